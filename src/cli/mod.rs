@@ -1,0 +1,45 @@
+//! The `territory` command line: parsing (clap) and the commands. Each command reads
+//! its inputs, calls the library and prints; errors come back as one line.
+
+mod common;
+mod evaluate;
+mod reproduce;
+mod solve;
+pub(crate) mod train;
+
+use clap::{Parser, Subcommand};
+
+pub use common::CliError;
+pub use train::curve_csv;
+
+/// The guarding-a-territory game: exact solutions, the paper's learners, and a server.
+#[derive(Debug, Parser)]
+#[command(name = "territory", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Solve a game exactly (Shapley value iteration): the value and both Nash policies.
+    Solve(solve::SolveArgs),
+    /// Train a defender and an invader against each other and save both policies and the learning curve.
+    Train(train::TrainArgs),
+    /// Evaluate a defender against an invader: exact mean terminal distance, rates and exploitability.
+    Evaluate(evaluate::EvaluateArgs),
+    /// Run the paper's experiments and write curves, figures and a report.
+    Reproduce(reproduce::ReproduceArgs),
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Solve(a) => solve::run(a),
+        Command::Train(a) => train::run(a),
+        Command::Evaluate(a) => evaluate::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
+    }
+}

@@ -1,0 +1,149 @@
+//! The learners of the paper and its baselines, behind one [`Learner`] trait, and the
+//! training loop. Pure: randomness comes in as a seeded [`TerritoryRng`], progress goes
+//! out through a callback, and nothing here reads a clock or a file.
+
+mod fixed;
+mod minimax_q;
+mod phc;
+mod q_learning;
+mod spec;
+mod train;
+
+pub use fixed::{Fixed, fixed_right_08, random_policy};
+pub use minimax_q::{MinimaxQ, MinimaxQParams};
+pub use phc::{Clock, Phc, PhcParams};
+pub use q_learning::{QLearning, QLearningParams};
+pub use spec::{ALGORITHMS, Algorithm, LearnError, LearnerSpec, build_learner};
+pub use train::{CurvePoint, TrainConfig, TrainRun, simulate, train};
+
+use crate::game::{Game, Role, StateId};
+use crate::policy::{Policy, PolicyMeta, PolicyTable};
+use crate::rng::TerritoryRng;
+
+/// One joint move as one player saw it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transition {
+    /// The state the player acted in.
+    pub state: StateId,
+    /// The player's own action index.
+    pub action: usize,
+    /// The opponent's action index.
+    pub opponent: usize,
+    /// The player's reward for the move.
+    pub reward: f64,
+    /// The state after the move (meaningless when `done`).
+    pub next: StateId,
+    /// Whether the move ended the game (capture or invasion).
+    pub done: bool,
+}
+
+/// A player of either role that acts, learns from joint transitions and shows its
+/// current policy.
+pub trait Learner {
+    /// The role it plays.
+    fn role(&self) -> Role;
+    /// The algorithm's name (`minimax-q`, `wolf-phc`, ...).
+    fn algorithm(&self) -> &str;
+    /// The parameters it runs with, in full.
+    fn parameters(&self) -> serde_json::Value;
+    /// Chooses an action index in the live state `s`, exploring as the algorithm does.
+    fn act(&mut self, s: StateId, rng: &mut TerritoryRng) -> usize;
+    /// Learns from a joint transition out of a state it acted in.
+    fn observe(&mut self, t: &Transition);
+    /// Writes its current policy at `s` (without exploration) into `out`.
+    fn policy_probs(&self, s: StateId, out: &mut [f64]);
+    /// Number of updates so far.
+    fn updates(&self) -> u64;
+
+    /// The current policy as a table over every live state of `game`.
+    fn policy_table(&self, game: &Game) -> PolicyTable {
+        PolicyTable::from_fn(game, self.role(), |s, out| self.policy_probs(s, out))
+    }
+
+    /// The current policy with its provenance.
+    fn to_policy(&self, game: &Game, iterations: u64, seed: u64) -> Policy {
+        Policy {
+            game: game.spec().clone(),
+            meta: PolicyMeta {
+                algorithm: self.algorithm().to_string(),
+                parameters: self.parameters(),
+                iterations,
+                seed,
+            },
+            table: self.policy_table(game),
+        }
+    }
+}
+
+/// Any learner, dispatched statically (the training loop is hot).
+#[derive(Clone, Debug)]
+pub enum AnyLearner {
+    /// Minimax-Q.
+    MinimaxQ(MinimaxQ),
+    /// WoLF-PHC or plain PHC.
+    Phc(Phc),
+    /// Independent Q-learning.
+    QLearning(QLearning),
+    /// A fixed policy (table, random, nash).
+    Fixed(Fixed),
+}
+
+macro_rules! dispatch {
+    ($self:expr, $l:ident => $e:expr) => {
+        match $self {
+            AnyLearner::MinimaxQ($l) => $e,
+            AnyLearner::Phc($l) => $e,
+            AnyLearner::QLearning($l) => $e,
+            AnyLearner::Fixed($l) => $e,
+        }
+    };
+}
+
+impl Learner for AnyLearner {
+    fn role(&self) -> Role {
+        dispatch!(self, l => l.role())
+    }
+    fn algorithm(&self) -> &str {
+        dispatch!(self, l => l.algorithm())
+    }
+    fn parameters(&self) -> serde_json::Value {
+        dispatch!(self, l => l.parameters())
+    }
+    #[inline]
+    fn act(&mut self, s: StateId, rng: &mut TerritoryRng) -> usize {
+        dispatch!(self, l => l.act(s, rng))
+    }
+    #[inline]
+    fn observe(&mut self, t: &Transition) {
+        dispatch!(self, l => l.observe(t))
+    }
+    fn policy_probs(&self, s: StateId, out: &mut [f64]) {
+        dispatch!(self, l => l.policy_probs(s, out))
+    }
+    fn updates(&self) -> u64 {
+        dispatch!(self, l => l.updates())
+    }
+}
+
+/// Draws from `probs` with probability `1 - exploration`, else uniformly.
+#[inline]
+fn explore_or_sample(rng: &mut TerritoryRng, exploration: f64, probs: &[f64]) -> usize {
+    if exploration > 0.0 && crate::rng::unit_f64(rng) < exploration {
+        crate::rng::below(rng, probs.len())
+    } else {
+        crate::rng::sample(rng, probs)
+    }
+}
+
+/// Writes the greedy distribution of `q` into `out`: ties share the mass equally.
+#[inline]
+fn greedy(q: &[f64], out: &mut [f64]) {
+    let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let ties = q.iter().filter(|&&v| v == best).count() as f64;
+    for (o, &v) in out.iter_mut().zip(q) {
+        *o = if v == best { 1.0 / ties } else { 0.0 };
+    }
+}
+
+#[cfg(test)]
+mod tests;

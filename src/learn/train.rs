@@ -1,0 +1,232 @@
+//! The training loop of the paper: both players act, the game steps, both learn; every
+//! `eval_every` iterations the current policies are frozen and tested from the start.
+
+use serde::Serialize;
+
+use super::{Learner, Transition};
+use crate::game::{Game, OutcomeKind, Role, Start};
+use crate::policy::PolicyTable;
+use crate::rng::{TerritoryRng, sample, seeded};
+use crate::solve::Evaluation;
+
+/// How a training run goes.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TrainConfig {
+    /// Iterations: joint moves, each followed by both players' updates.
+    pub iterations: u64,
+    /// Seed of the run (training and test play use separate streams derived from it).
+    pub seed: u64,
+    /// Whether learning episodes start at random valid positions instead of the game's start.
+    pub random_starts: bool,
+    /// Test every this many iterations (0: only at the start and the end).
+    pub eval_every: u64,
+    /// Test episodes per test, played from the game's start with frozen policies and
+    /// capped at the game's `max_steps`.
+    pub eval_episodes: u32,
+    /// Cap on learning episodes (restart after this many moves); `None`: learning
+    /// ignores the cap, as in the paper.
+    pub learn_max_steps: Option<u32>,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            iterations: 100_000,
+            seed: 1,
+            random_starts: false,
+            eval_every: 0,
+            eval_episodes: 100,
+            learn_max_steps: None,
+        }
+    }
+}
+
+/// One test during learning.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CurvePoint {
+    /// Iterations done when the test ran.
+    pub iteration: u64,
+    /// Mean terminal distance over the test episodes.
+    pub mean_distance: f64,
+    /// Fraction of test episodes ending in a capture.
+    pub capture_rate: f64,
+    /// Fraction ending in an invasion.
+    pub invasion_rate: f64,
+    /// Fraction reaching the step cap.
+    pub truncation_rate: f64,
+    /// The defender's policy at the start state (empty when the start is random).
+    pub defender_start: Vec<f64>,
+    /// The invader's policy at the start state (empty when the start is random).
+    pub invader_start: Vec<f64>,
+}
+
+/// What a training run produced besides the trained players.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TrainRun {
+    /// The tests, in order (the first at iteration 0, the last at the end).
+    pub curve: Vec<CurvePoint>,
+    /// Learning episodes finished (captures and invasions).
+    pub episodes: u64,
+}
+
+/// Iterations between two progress reports.
+const PROGRESS_CHUNK: u64 = 1 << 16;
+
+/// Seed of the test-play stream of a run with seed `seed`.
+fn eval_seed(seed: u64) -> u64 {
+    seed ^ 0x9E37_79B9_7F4A_7C15
+}
+
+/// Trains `defender` and `invader` against each other on `game`. `progress` is called
+/// now and then with the iterations done so far.
+pub fn train<D: Learner, I: Learner>(
+    game: &Game,
+    defender: &mut D,
+    invader: &mut I,
+    config: &TrainConfig,
+    progress: &mut dyn FnMut(u64),
+) -> TrainRun {
+    assert_eq!(defender.role(), Role::Defender, "defender plays the defender");
+    assert_eq!(invader.role(), Role::Invader, "invader plays the invader");
+    let mut rng = seeded(config.seed);
+    let mut eval_rng = seeded(eval_seed(config.seed));
+    let starts = if config.random_starts {
+        Game::new(
+            game.spec()
+                .clone()
+                .with_starts(Start::Random, Start::Random)
+                .expect("a valid game has a valid random start"),
+        )
+    } else {
+        game.clone()
+    };
+    let mut curve = vec![test(game, defender, invader, config, 0, &mut eval_rng)];
+    let mut state = starts.sample_start(&mut rng);
+    let mut steps = 0u32;
+    let mut episodes = 0u64;
+    let mut done = 0u64;
+    while done < config.iterations {
+        let mut stop = (done + PROGRESS_CHUNK).min(config.iterations);
+        if config.eval_every > 0 {
+            stop = stop.min((done / config.eval_every + 1) * config.eval_every);
+        }
+        for _ in done..stop {
+            let a_d = defender.act(state, &mut rng);
+            let a_i = invader.act(state, &mut rng);
+            let step = game.step(state, a_i, a_d);
+            let over = step.outcome.kind.is_done();
+            defender.observe(&Transition {
+                state,
+                action: a_d,
+                opponent: a_i,
+                reward: step.outcome.defender_reward,
+                next: step.state,
+                done: over,
+            });
+            invader.observe(&Transition {
+                state,
+                action: a_i,
+                opponent: a_d,
+                reward: step.outcome.invader_reward,
+                next: step.state,
+                done: over,
+            });
+            steps += 1;
+            if over || config.learn_max_steps.is_some_and(|cap| steps >= cap) {
+                episodes += over as u64;
+                state = starts.sample_start(&mut rng);
+                steps = 0;
+            } else {
+                state = step.state;
+            }
+        }
+        done = stop;
+        let at_eval = config.eval_every > 0 && done % config.eval_every == 0;
+        if at_eval || done == config.iterations {
+            curve.push(test(game, defender, invader, config, done, &mut eval_rng));
+        }
+        progress(done);
+    }
+    TrainRun { curve, episodes }
+}
+
+fn test<D: Learner, I: Learner>(
+    game: &Game,
+    defender: &D,
+    invader: &I,
+    config: &TrainConfig,
+    iteration: u64,
+    rng: &mut TerritoryRng,
+) -> CurvePoint {
+    let (d, i) = (defender.policy_table(game), invader.policy_table(game));
+    let eval = simulate(game, &d, &i, config.eval_episodes, rng);
+    let at_start = |t: &PolicyTable| game.start_state().map(|s| t.probs(s).to_vec()).unwrap_or_default();
+    CurvePoint {
+        iteration,
+        mean_distance: eval.mean_distance,
+        capture_rate: eval.capture_rate,
+        invasion_rate: eval.invasion_rate,
+        truncation_rate: eval.truncation_rate,
+        defender_start: at_start(&d),
+        invader_start: at_start(&i),
+    }
+}
+
+/// Plays `episodes` episodes of two fixed policies from the game's start, capped at
+/// `max_steps`, and averages them (the Monte Carlo counterpart of
+/// [`crate::solve::evaluate_exact`]).
+pub fn simulate(
+    game: &Game,
+    defender: &PolicyTable,
+    invader: &PolicyTable,
+    episodes: u32,
+    rng: &mut TerritoryRng,
+) -> Evaluation {
+    let mut out = Evaluation {
+        mean_distance: 0.0,
+        capture_rate: 0.0,
+        invasion_rate: 0.0,
+        truncation_rate: 0.0,
+        mean_steps: 0.0,
+        defender_return: 0.0,
+    };
+    if episodes == 0 {
+        return out;
+    }
+    let gamma = game.spec().discount();
+    for _ in 0..episodes {
+        let mut s = game.sample_start(rng);
+        let mut discount = 1.0;
+        for n in 1.. {
+            let a_d = sample(rng, defender.probs(s));
+            let a_i = sample(rng, invader.probs(s));
+            let st = game.step_capped(s, a_i, a_d, n);
+            match st.outcome.kind {
+                OutcomeKind::Ongoing => {
+                    s = st.state;
+                    discount *= gamma;
+                    continue;
+                }
+                OutcomeKind::Capture => out.capture_rate += 1.0,
+                OutcomeKind::Invasion => out.invasion_rate += 1.0,
+                OutcomeKind::Truncated => out.truncation_rate += 1.0,
+            }
+            out.mean_distance += st.outcome.distance as f64;
+            out.mean_steps += n as f64;
+            out.defender_return += discount * st.outcome.defender_reward;
+            break;
+        }
+    }
+    let k = episodes as f64;
+    for x in [
+        &mut out.mean_distance,
+        &mut out.capture_rate,
+        &mut out.invasion_rate,
+        &mut out.truncation_rate,
+        &mut out.mean_steps,
+        &mut out.defender_return,
+    ] {
+        *x /= k;
+    }
+    out
+}

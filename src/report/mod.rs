@@ -1,0 +1,4 @@
+//! Figures and the reproduction of the paper's experiments.
+
+pub mod plot;
+pub mod reproduce;
