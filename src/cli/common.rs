@@ -82,9 +82,9 @@ pub fn player(
     nash: Option<&NashSolution>,
 ) -> Result<AnyLearner, CliError> {
     let path = Path::new(name);
-    if name.ends_with(".json") || path.is_file() {
+    if name.ends_with(".json") || name.contains('/') || path.is_file() {
         let policy = load_policy(path, game.spec(), role)?;
-        return Ok(AnyLearner::Fixed(Fixed::new(policy.meta.algorithm, policy.table)));
+        return Ok(AnyLearner::Fixed(Fixed::from_policy(policy)));
     }
     let spec: LearnerSpec = name.parse().map_err(|e| CliError(format!("--{role}: {e}")))?;
     build_learner(game, role, &spec, nash).map_err(|e| CliError(format!("--{role}: {e}")))

@@ -37,9 +37,6 @@ pub fn run(args: EvaluateArgs) -> Result<(), CliError> {
     let nash = shapley(&game, 1e-10, 1_000_000);
     let fixed = |name: &str, role| -> Result<_, CliError> {
         let p = player(name, &game, role, Some(&nash))?;
-        if p.algorithm() != "nash" && p.updates() == 0 && !matches!(p, crate::learn::AnyLearner::Fixed(_)) {
-            unreachable!("fresh learners are Fixed or have no updates");
-        }
         if !matches!(p, crate::learn::AnyLearner::Fixed(_)) {
             return Err(CliError::new(format!(
                 "--{role}: {name} is a learning algorithm; evaluate takes a policy file or nash, random, fixed-0.8-right"
@@ -53,6 +50,9 @@ pub fn run(args: EvaluateArgs) -> Result<(), CliError> {
     let tol = 1e-10;
     let ex_d = exploitability(&game, &nash, &d, tol);
     let ex_i = exploitability(&game, &nash, &i, tol);
+    if args.episodes == Some(0) {
+        return Err(CliError::new("--episodes must be at least 1"));
+    }
     let simulated = args.episodes.map(|k| simulate(&game, &d, &i, k, &mut seeded(args.seed)));
     if args.json {
         println!(

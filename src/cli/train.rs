@@ -88,6 +88,9 @@ pub fn run(args: TrainArgs) -> Result<(), CliError> {
     if args.iterations == 0 || args.iterations > MAX_ITERATIONS {
         return Err(CliError::new(format!("--iterations must be between 1 and {MAX_ITERATIONS}, got {}", args.iterations)));
     }
+    if args.eval_episodes == 0 {
+        return Err(CliError::new("--eval-episodes must be at least 1 (each test plays that many episodes)"));
+    }
     let game = Game::new(spec);
     let mut defender = player(&args.defender, &game, Role::Defender, None)?;
     let mut invader = player(&args.invader, &game, Role::Invader, None)?;

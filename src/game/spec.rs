@@ -181,6 +181,14 @@ pub enum Capture {
 }
 
 impl Capture {
+    /// The name used in JSON: `neighbourhood` or `same_cell`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Capture::Neighbourhood => "neighbourhood",
+            Capture::SameCell => "same_cell",
+        }
+    }
+
     /// Whether an invader on `invader` is captured by a defender on `defender`.
     pub fn captures(self, defender: Cell, invader: Cell) -> bool {
         match self {

@@ -3,7 +3,7 @@
 
 use super::{Learner, Transition};
 use crate::game::{Action, Game, Role, StateId};
-use crate::policy::PolicyTable;
+use crate::policy::{Policy, PolicyMeta, PolicyTable};
 use crate::rng::{TerritoryRng, sample};
 
 /// A player that draws from a fixed table and ignores what happens.
@@ -11,6 +11,8 @@ use crate::rng::{TerritoryRng, sample};
 pub struct Fixed {
     name: String,
     table: PolicyTable,
+    /// Where a table loaded from a policy came from; kept when the policy is saved again.
+    origin: Option<PolicyMeta>,
 }
 
 impl Fixed {
@@ -19,6 +21,17 @@ impl Fixed {
         Fixed {
             name: name.into(),
             table,
+            origin: None,
+        }
+    }
+
+    /// A fixed player playing a stored policy; saving it again keeps the policy's own
+    /// provenance (algorithm, parameters, iterations, seed).
+    pub fn from_policy(policy: Policy) -> Fixed {
+        Fixed {
+            name: policy.meta.algorithm.clone(),
+            table: policy.table,
+            origin: Some(policy.meta),
         }
     }
 
@@ -51,6 +64,18 @@ impl Learner for Fixed {
     }
     fn policy_table(&self, _game: &Game) -> PolicyTable {
         self.table.clone()
+    }
+    fn to_policy(&self, game: &Game, _iterations: u64, _seed: u64) -> Policy {
+        Policy {
+            game: game.spec().clone(),
+            meta: self.origin.clone().unwrap_or_else(|| PolicyMeta {
+                algorithm: self.name.clone(),
+                parameters: serde_json::json!({}),
+                iterations: 0,
+                seed: 0,
+            }),
+            table: self.table.clone(),
+        }
     }
 }
 

@@ -125,14 +125,22 @@ impl Learner for AnyLearner {
     }
 }
 
-/// Draws from `probs` with probability `1 - exploration`, else uniformly.
+/// Draws from `probs` with probability `1 - exploration`, else uniformly: one draw from
+/// the mixture `exploration / n + (1 - exploration) * probs`.
 #[inline]
 fn explore_or_sample(rng: &mut TerritoryRng, exploration: f64, probs: &[f64]) -> usize {
-    if exploration > 0.0 && crate::rng::unit_f64(rng) < exploration {
-        crate::rng::below(rng, probs.len())
-    } else {
-        crate::rng::sample(rng, probs)
+    let u = crate::rng::unit_f64(rng);
+    let uniform = exploration / probs.len() as f64;
+    let keep = 1.0 - exploration;
+    let last = probs.len() - 1;
+    let mut acc = 0.0;
+    for (i, p) in probs[..last].iter().enumerate() {
+        acc += uniform + keep * p;
+        if u < acc {
+            return i;
+        }
     }
+    last
 }
 
 /// Writes the greedy distribution of `q` into `out`: ties share the mass equally.

@@ -111,11 +111,8 @@ pub struct Phc {
     avg: Vec<f64>,
     count: Vec<u32>,
     updates: u64,
-}
-
-#[inline]
-fn rate(c: f64, d: f64, t: f64) -> f64 {
-    1.0 / (c + t / d)
+    /// `1 / d` of alpha, delta_win and delta_lose.
+    inv_d: [f64; 3],
 }
 
 impl Phc {
@@ -133,6 +130,7 @@ impl Phc {
             avg: vec![1.0 / own as f64; n * own],
             count: vec![0; n],
             updates: 0,
+            inv_d: [1.0 / params.alpha_d, 1.0 / params.delta_win_d, 1.0 / params.delta_lose_d],
             params,
         }
     }
@@ -167,7 +165,19 @@ impl Learner for Phc {
             Clock::State => self.count[s] as f64,
             Clock::Global => self.updates as f64,
         };
-        let alpha = rate(p.alpha_c, p.alpha_d, tt);
+        // Four rates, 1/(c + t/d) each, and 1/C(s): one division for all of them (the hot
+        // loop is bound by divisions otherwise).
+        let [ia, iw, il] = self.inv_d;
+        let den_alpha = p.alpha_c + tt * ia;
+        let den_win = p.delta_win_c + tt * iw;
+        let den_lose = p.delta_lose_c + tt * il;
+        let den_count = (self.count[s] + 1) as f64;
+        let (ab, wl) = (den_alpha * den_count, den_win * den_lose);
+        let r = 1.0 / (ab * wl);
+        let alpha = r * wl * den_count;
+        let inv_c = r * wl * den_alpha;
+        let delta_win = r * ab * den_lose;
+        let delta_lose = r * ab * den_win;
         let base = s * own;
 
         // Q-learning on the player's own actions.
@@ -187,7 +197,6 @@ impl Learner for Phc {
 
         // The average policy.
         self.count[s] += 1;
-        let inv_c = 1.0 / self.count[s] as f64;
         for (m, &x) in avg.iter_mut().zip(pi.iter()) {
             *m += (x - *m) * inv_c;
         }
@@ -199,13 +208,9 @@ impl Learner for Phc {
                 cur += pi[a] * q[a];
                 mean += avg[a] * q[a];
             }
-            if cur > mean {
-                rate(p.delta_win_c, p.delta_win_d, tt)
-            } else {
-                rate(p.delta_lose_c, p.delta_lose_d, tt)
-            }
+            if cur > mean { delta_win } else { delta_lose }
         } else {
-            rate(p.delta_win_c, p.delta_win_d, tt)
+            delta_win
         };
 
         // Climb: every non-greedy action gives up min(pi(a), delta / (|A| - 1)); the

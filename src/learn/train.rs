@@ -21,7 +21,7 @@ pub struct TrainConfig {
     /// Test every this many iterations (0: only at the start and the end).
     pub eval_every: u64,
     /// Test episodes per test, played from the game's start with frozen policies and
-    /// capped at the game's `max_steps`.
+    /// capped at the game's `max_steps` (0: no tests, the curve stays empty).
     pub eval_episodes: u32,
     /// Cap on learning episodes (restart after this many moves); `None`: learning
     /// ignores the cap, as in the paper.
@@ -63,7 +63,8 @@ pub struct CurvePoint {
 /// What a training run produced besides the trained players.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TrainRun {
-    /// The tests, in order (the first at iteration 0, the last at the end).
+    /// The tests, in order (the first at iteration 0, the last at the end; none when
+    /// `eval_episodes` is 0).
     pub curve: Vec<CurvePoint>,
     /// Learning episodes finished (captures and invasions).
     pub episodes: u64,
@@ -100,7 +101,11 @@ pub fn train<D: Learner, I: Learner>(
     } else {
         game.clone()
     };
-    let mut curve = vec![test(game, defender, invader, config, 0, &mut eval_rng)];
+    let testing = config.eval_episodes > 0;
+    let mut curve = Vec::new();
+    if testing {
+        curve.push(test(game, defender, invader, config, 0, &mut eval_rng));
+    }
     let mut state = starts.sample_start(&mut rng);
     let mut steps = 0u32;
     let mut episodes = 0u64;
@@ -142,7 +147,7 @@ pub fn train<D: Learner, I: Learner>(
         }
         done = stop;
         let at_eval = config.eval_every > 0 && done % config.eval_every == 0;
-        if at_eval || done == config.iterations {
+        if testing && (at_eval || done == config.iterations) {
             curve.push(test(game, defender, invader, config, done, &mut eval_rng));
         }
         progress(done);

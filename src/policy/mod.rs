@@ -174,11 +174,11 @@ pub fn same_rules(a: &GameSpec, b: &GameSpec) -> bool {
 
 fn describe(spec: &GameSpec) -> String {
     format!(
-        "{}x{} grid, territory {}, {:?} capture, invader actions {:?}, defender actions {:?}, invasion reward {}, discount {}",
+        "{}x{} grid, territory {}, {} capture, invader actions {:?}, defender actions {:?}, invasion reward {}, discount {}",
         spec.width(),
         spec.height(),
         spec.territory(),
-        spec.capture(),
+        spec.capture().name(),
         spec.actions(Role::Invader).iter().map(|a| a.name()).collect::<Vec<_>>(),
         spec.actions(Role::Defender).iter().map(|a| a.name()).collect::<Vec<_>>(),
         spec.invasion_reward(),
