@@ -45,28 +45,38 @@ impl GameArgs {
         if let Some(name) = &self.preset {
             return Ok((preset_or_err(name).map_err(CliError)?, name.clone()));
         }
-        let path = self.game.as_ref().expect("clap requires one of --preset and --game");
+        let path = self
+            .game
+            .as_ref()
+            .expect("clap requires one of --preset and --game");
         let text = read(path)?;
-        let spec = GameSpec::from_json(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let spec =
+            GameSpec::from_json(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         Ok((spec, name))
     }
 }
 
 /// Reads a file, with its name in the error.
 pub fn read(path: &Path) -> Result<String, CliError> {
-    std::fs::read_to_string(path).map_err(|e| CliError(format!("cannot read {}: {e}", path.display())))
+    std::fs::read_to_string(path)
+        .map_err(|e| CliError(format!("cannot read {}: {e}", path.display())))
 }
 
 /// Writes a file, with its name in the error.
 pub fn write(path: &Path, contents: impl AsRef<[u8]>) -> Result<(), CliError> {
-    std::fs::write(path, contents).map_err(|e| CliError(format!("cannot write {}: {e}", path.display())))
+    std::fs::write(path, contents)
+        .map_err(|e| CliError(format!("cannot write {}: {e}", path.display())))
 }
 
 /// Loads a policy file and checks it can play `role` in `spec`.
 pub fn load_policy(path: &Path, spec: &GameSpec, role: Role) -> Result<Policy, CliError> {
     let text = read(path)?;
-    let policy = Policy::from_json(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
+    let policy =
+        Policy::from_json(&text).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
     policy
         .check_fits(spec, role)
         .map_err(|e| CliError(format!("{}: {e}", path.display())))?;
@@ -86,6 +96,8 @@ pub fn player(
         let policy = load_policy(path, game.spec(), role)?;
         return Ok(AnyLearner::Fixed(Fixed::from_policy(policy)));
     }
-    let spec: LearnerSpec = name.parse().map_err(|e| CliError(format!("--{role}: {e}")))?;
+    let spec: LearnerSpec = name
+        .parse()
+        .map_err(|e| CliError(format!("--{role}: {e}")))?;
     build_learner(game, role, &spec, nash).map_err(|e| CliError(format!("--{role}: {e}")))
 }

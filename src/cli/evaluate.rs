@@ -53,7 +53,9 @@ pub fn run(args: EvaluateArgs) -> Result<(), CliError> {
     if args.episodes == Some(0) {
         return Err(CliError::new("--episodes must be at least 1"));
     }
-    let simulated = args.episodes.map(|k| simulate(&game, &d, &i, k, &mut seeded(args.seed)));
+    let simulated = args
+        .episodes
+        .map(|k| simulate(&game, &d, &i, k, &mut seeded(args.seed)));
     if args.json {
         println!(
             "{}",
@@ -67,18 +69,34 @@ pub fn run(args: EvaluateArgs) -> Result<(), CliError> {
             })
         );
     } else {
-        println!("{} (defender) vs {} (invader) on {name}", args.defender, args.invader);
+        println!(
+            "{} (defender) vs {} (invader) on {name}",
+            args.defender, args.invader
+        );
         println!(
             "exact: mean terminal distance {:.4}, capture {:.4}, invasion {:.4}, truncated {:.4}, mean steps {:.2}, defender return {:.4}",
-            exact.mean_distance, exact.capture_rate, exact.invasion_rate, exact.truncation_rate, exact.mean_steps, exact.defender_return
+            exact.mean_distance,
+            exact.capture_rate,
+            exact.invasion_rate,
+            exact.truncation_rate,
+            exact.mean_steps,
+            exact.defender_return
         );
         if let Some(s) = simulated {
             println!(
                 "simulated ({} episodes, seed {}): mean terminal distance {:.4}, capture {:.4}, invasion {:.4}, truncated {:.4}",
-                args.episodes.unwrap_or(0), args.seed, s.mean_distance, s.capture_rate, s.invasion_rate, s.truncation_rate
+                args.episodes.unwrap_or(0),
+                args.seed,
+                s.mean_distance,
+                s.capture_rate,
+                s.invasion_rate,
+                s.truncation_rate
             );
         }
-        println!("game value {:.6}; exploitability: defender {ex_d:.6}, invader {ex_i:.6}", nash.start_value(&game));
+        println!(
+            "game value {:.6}; exploitability: defender {ex_d:.6}, invader {ex_i:.6}",
+            nash.start_value(&game)
+        );
     }
     Ok(())
 }

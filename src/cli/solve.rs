@@ -24,7 +24,11 @@ pub struct SolveArgs {
 }
 
 /// A role's start-state policy as action name -> probability.
-pub fn start_policy(game: &Game, table: &crate::policy::PolicyTable, s: u32) -> BTreeMap<&'static str, f64> {
+pub fn start_policy(
+    game: &Game,
+    table: &crate::policy::PolicyTable,
+    s: u32,
+) -> BTreeMap<&'static str, f64> {
     game.spec()
         .actions(table.role())
         .iter()
@@ -36,7 +40,10 @@ pub fn start_policy(game: &Game, table: &crate::policy::PolicyTable, s: u32) -> 
 pub fn run(args: SolveArgs) -> Result<(), CliError> {
     let (spec, name) = args.game.spec()?;
     if !(args.tolerance > 0.0 && args.tolerance.is_finite()) {
-        return Err(CliError::new(format!("--tolerance must be a positive number, got {}", args.tolerance)));
+        return Err(CliError::new(format!(
+            "--tolerance must be a positive number, got {}",
+            args.tolerance
+        )));
     }
     let game = Game::new(spec);
     let started = Instant::now();
@@ -66,7 +73,13 @@ pub fn run(args: SolveArgs) -> Result<(), CliError> {
         });
         println!("{out}");
     } else {
-        println!("game {name}: {} live states, solved in {} sweeps ({:.1} ms) to within {:e}", nash.model.len(), nash.sweeps, seconds * 1e3, nash.tolerance);
+        println!(
+            "game {name}: {} live states, solved in {} sweeps ({:.1} ms) to within {:e}",
+            nash.model.len(),
+            nash.sweeps,
+            seconds * 1e3,
+            nash.tolerance
+        );
         println!("value at the start (defender, discounted): {value:.6}");
         match policies {
             Some((d, i)) => {

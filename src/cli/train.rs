@@ -71,7 +71,12 @@ pub fn curve_csv(game: &Game, curve: &[CurvePoint]) -> String {
             format!("{:.6}", p.invasion_rate),
             format!("{:.6}", p.truncation_rate),
         ];
-        row.extend(p.defender_start.iter().chain(&p.invader_start).map(|x| format!("{x:.6}")));
+        row.extend(
+            p.defender_start
+                .iter()
+                .chain(&p.invader_start)
+                .map(|x| format!("{x:.6}")),
+        );
         out += &(row.join(",") + "\n");
     }
     out
@@ -79,25 +84,49 @@ pub fn curve_csv(game: &Game, curve: &[CurvePoint]) -> String {
 
 fn slug(s: &str) -> String {
     let base = s.rsplit('/').next().unwrap_or(s);
-    let base = base.split(':').next().unwrap_or(base).trim_end_matches(".json");
-    base.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '.' { c } else { '_' }).collect()
+    let base = base
+        .split(':')
+        .next()
+        .unwrap_or(base)
+        .trim_end_matches(".json");
+    base.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 pub fn run(args: TrainArgs) -> Result<(), CliError> {
     let (spec, name) = args.game.spec()?;
     if args.iterations == 0 || args.iterations > MAX_ITERATIONS {
-        return Err(CliError::new(format!("--iterations must be between 1 and {MAX_ITERATIONS}, got {}", args.iterations)));
+        return Err(CliError::new(format!(
+            "--iterations must be between 1 and {MAX_ITERATIONS}, got {}",
+            args.iterations
+        )));
     }
     if args.eval_episodes == 0 {
-        return Err(CliError::new("--eval-episodes must be at least 1 (each test plays that many episodes)"));
+        return Err(CliError::new(
+            "--eval-episodes must be at least 1 (each test plays that many episodes)",
+        ));
     }
     let game = Game::new(spec);
     let mut defender = player(&args.defender, &game, Role::Defender, None)?;
     let mut invader = player(&args.invader, &game, Role::Invader, None)?;
     let out = args.out.clone().unwrap_or_else(|| {
-        PathBuf::from("runs").join(format!("{}-{}-{}-seed{}", slug(&name), slug(&args.defender), slug(&args.invader), args.seed))
+        PathBuf::from("runs").join(format!(
+            "{}-{}-{}-seed{}",
+            slug(&name),
+            slug(&args.defender),
+            slug(&args.invader),
+            args.seed
+        ))
     });
-    std::fs::create_dir_all(&out).map_err(|e| CliError::new(format!("cannot create {}: {e}", out.display())))?;
+    std::fs::create_dir_all(&out)
+        .map_err(|e| CliError::new(format!("cannot create {}: {e}", out.display())))?;
     let config = TrainConfig {
         iterations: args.iterations,
         seed: args.seed,
@@ -109,8 +138,10 @@ pub fn run(args: TrainArgs) -> Result<(), CliError> {
     let bar = if std::io::stderr().is_terminal() {
         let bar = indicatif::ProgressBar::new(args.iterations);
         bar.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} iterations ({per_sec}, eta {eta})")
-                .expect("a valid template"),
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} iterations ({per_sec}, eta {eta})",
+            )
+            .expect("a valid template"),
         );
         Some(bar)
     } else {
@@ -126,7 +157,10 @@ pub fn run(args: TrainArgs) -> Result<(), CliError> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    for (role, learner) in [("defender", &defender as &dyn Learner), ("invader", &invader)] {
+    for (role, learner) in [
+        ("defender", &defender as &dyn Learner),
+        ("invader", &invader),
+    ] {
         let policy = learner.to_policy(&game, args.iterations, args.seed);
         let text = serde_json::to_string_pretty(&policy.to_json()).expect("JSON");
         write(&out.join(format!("{role}.json")), text + "\n")?;

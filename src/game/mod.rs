@@ -226,7 +226,8 @@ impl Game {
     pub fn step(&self, s: StateId, invader: usize, defender: usize) -> Step {
         let (i, d) = (s / self.cells, s % self.cells);
         let ni = self.invader_next[i as usize * self.spec.actions(Role::Invader).len() + invader];
-        let nd = self.defender_next[d as usize * self.spec.actions(Role::Defender).len() + defender];
+        let nd =
+            self.defender_next[d as usize * self.spec.actions(Role::Defender).len() + defender];
         let state = ni as u32 * self.cells + nd as u32;
         let distance = self.distance[ni as usize] as u32;
         let (kind, defender_reward) = if ni == self.territory {
@@ -251,7 +252,13 @@ impl Game {
     /// first move of an episode) that would otherwise leave the game going on ends it as
     /// truncated when `step_number >= max_steps`.
     #[inline]
-    pub fn step_capped(&self, s: StateId, invader: usize, defender: usize, step_number: u32) -> Step {
+    pub fn step_capped(
+        &self,
+        s: StateId,
+        invader: usize,
+        defender: usize,
+        step_number: u32,
+    ) -> Step {
         let mut step = self.step(s, invader, defender);
         if step.outcome.kind == OutcomeKind::Ongoing && step_number >= self.spec.max_steps() {
             step.outcome.kind = OutcomeKind::Truncated;

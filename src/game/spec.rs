@@ -477,10 +477,7 @@ impl GameSpec {
         if !raw.invasion_reward.is_finite() || raw.invasion_reward < 0.0 {
             return Err(SpecError::new(
                 "invasion_reward",
-                format!(
-                    "must be a finite number >= 0, got {}",
-                    raw.invasion_reward
-                ),
+                format!("must be a finite number >= 0, got {}", raw.invasion_reward),
             ));
         }
         if !(raw.discount > 0.0 && raw.discount < 1.0) {
@@ -522,15 +519,15 @@ impl GameSpec {
                     format!("{i} is the territory: the game would be over before it starts"),
                 ));
             }
-            if let Start::Fixed(d) = self.defender_start {
-                if self.capture.captures(d, i) {
-                    return Err(SpecError::new(
-                        "defender_start",
-                        format!(
-                            "the invader at {i} starts inside the capture region of a defender at {d}"
-                        ),
-                    ));
-                }
+            if let Start::Fixed(d) = self.defender_start
+                && self.capture.captures(d, i)
+            {
+                return Err(SpecError::new(
+                    "defender_start",
+                    format!(
+                        "the invader at {i} starts inside the capture region of a defender at {d}"
+                    ),
+                ));
             }
         }
         let any_valid = self

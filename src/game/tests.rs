@@ -23,9 +23,16 @@ fn presets_match_the_rule_book() {
     assert_eq!(g6.defender_start(), Start::Fixed(Cell::new(0, 5)));
     assert_eq!(g6.actions(Role::Invader), &Action::MOVES);
     assert_eq!(g6.capture(), Capture::Neighbourhood);
-    assert_eq!((g6.invasion_reward(), g6.discount(), g6.max_steps()), (10.0, 0.9, 200));
+    assert_eq!(
+        (g6.invasion_reward(), g6.discount(), g6.max_steps()),
+        (10.0, 0.9, 200)
+    );
     assert!(preset("paper-3x3").is_none());
-    assert!(preset_or_err("nope").unwrap_err().contains("paper-2x2, paper-6x6"));
+    assert!(
+        preset_or_err("nope")
+            .unwrap_err()
+            .contains("paper-2x2, paper-6x6")
+    );
 }
 
 #[test]
@@ -33,14 +40,23 @@ fn two_by_two_transitions_by_hand() {
     let g = two_by_two();
     let s1 = g.start_state().unwrap();
     let idx = |r, a| g.action_index(r, a).unwrap();
-    let (right, down) = (idx(Role::Invader, Action::Right), idx(Role::Invader, Action::Down));
-    let (up, left) = (idx(Role::Defender, Action::Up), idx(Role::Defender, Action::Left));
+    let (right, down) = (
+        idx(Role::Invader, Action::Right),
+        idx(Role::Invader, Action::Down),
+    );
+    let (up, left) = (
+        idx(Role::Defender, Action::Up),
+        idx(Role::Defender, Action::Left),
+    );
     // Same cell: capture at distance 1.
     for (i, d) in [(right, up), (down, left)] {
         let st = g.step(s1, i, d);
         assert_eq!(st.outcome.kind, OutcomeKind::Capture);
         assert_eq!(st.outcome.distance, 1);
-        assert_eq!((st.outcome.defender_reward, st.outcome.invader_reward), (1.0, -1.0));
+        assert_eq!(
+            (st.outcome.defender_reward, st.outcome.invader_reward),
+            (1.0, -1.0)
+        );
     }
     // Crossed: play goes on, and the invader walks in on the next move.
     let st = g.step(s1, right, left);
@@ -50,7 +66,10 @@ fn two_by_two_transitions_by_hand() {
         let end = g.step(st.state, down, d);
         assert_eq!(end.outcome.kind, OutcomeKind::Invasion);
         assert_eq!(end.outcome.distance, 0);
-        assert_eq!((end.outcome.defender_reward, end.outcome.invader_reward), (-10.0, 10.0));
+        assert_eq!(
+            (end.outcome.defender_reward, end.outcome.invader_reward),
+            (-10.0, 10.0)
+        );
     }
     // A move into the wall stays put.
     let after = g.step(st.state, right, left);
@@ -86,7 +105,10 @@ fn step_capped_truncates_only_a_live_move_at_the_cap() {
     let s = g.start_state().unwrap();
     let up = g.action_index(Role::Invader, Action::Up).unwrap();
     let dup = g.action_index(Role::Defender, Action::Down).unwrap();
-    assert_eq!(g.step_capped(s, up, dup, 2).outcome.kind, OutcomeKind::Ongoing);
+    assert_eq!(
+        g.step_capped(s, up, dup, 2).outcome.kind,
+        OutcomeKind::Ongoing
+    );
     let t = g.step_capped(s, up, dup, 3).outcome;
     assert_eq!(t.kind, OutcomeKind::Truncated);
     assert_eq!(t.distance, 8);
@@ -105,10 +127,22 @@ fn json_form_round_trips_and_defaults_apply() {
     assert_eq!(spec.defender_start(), Start::Random);
     let text = spec.to_json().to_string();
     for field in [
-        "width", "height", "territory", "invader_start", "defender_start", "capture",
-        "invader_actions", "defender_actions", "invasion_reward", "discount", "max_steps",
+        "width",
+        "height",
+        "territory",
+        "invader_start",
+        "defender_start",
+        "capture",
+        "invader_actions",
+        "defender_actions",
+        "invasion_reward",
+        "discount",
+        "max_steps",
     ] {
-        assert!(text.contains(&format!("\"{field}\"")), "{field} missing in {text}");
+        assert!(
+            text.contains(&format!("\"{field}\"")),
+            "{field} missing in {text}"
+        );
     }
     assert_eq!(GameSpec::from_json(&text).unwrap(), spec);
     let p = preset("paper-2x2").unwrap();
@@ -117,12 +151,10 @@ fn json_form_round_trips_and_defaults_apply() {
 
 #[test]
 fn bad_specs_name_their_field() {
-    let check = |json: &str, field: &str| {
-        match GameSpec::from_json(json) {
-            Err(SpecJsonError::Spec(e)) => assert_eq!(e.field, field, "{json}: {e}"),
-            Err(SpecJsonError::Json(e)) => assert!(e.to_string().contains(field), "{json}: {e}"),
-            Ok(_) => panic!("accepted {json}"),
-        }
+    let check = |json: &str, field: &str| match GameSpec::from_json(json) {
+        Err(SpecJsonError::Spec(e)) => assert_eq!(e.field, field, "{json}: {e}"),
+        Err(SpecJsonError::Json(e)) => assert!(e.to_string().contains(field), "{json}: {e}"),
+        Ok(_) => panic!("accepted {json}"),
     };
     let base = |extra: &str| {
         format!(
@@ -130,13 +162,22 @@ fn bad_specs_name_their_field() {
         )
     };
     check(&base("").replace("\"width\": 3", "\"width\": 0"), "width");
-    check(&base("").replace("\"height\": 3", "\"height\": 65"), "height");
+    check(
+        &base("").replace("\"height\": 3", "\"height\": 65"),
+        "height",
+    );
     check(&base("").replace("[2, 2]", "[3, 2]"), "territory");
     check(&base("").replace("[0, 0]", "[2, 2]"), "invader_start");
     check(&base("").replace("[2, 0]", "[1, 1]"), "defender_start");
-    check(&base("").replace("[2, 0]", "\"anywhere\""), "defender_start");
+    check(
+        &base("").replace("[2, 0]", "\"anywhere\""),
+        "defender_start",
+    );
     check(&base(r#", "invader_actions": []"#), "invader_actions");
-    check(&base(r#", "defender_actions": ["up", "up"]"#), "defender_actions");
+    check(
+        &base(r#", "defender_actions": ["up", "up"]"#),
+        "defender_actions",
+    );
     check(&base(r#", "defender_actions": ["jump"]"#), "jump");
     check(&base(r#", "capture": "ring""#), "ring");
     check(&base(r#", "discount": 1.0"#), "discount");
@@ -148,27 +189,49 @@ fn bad_specs_name_their_field() {
         r#"{"width": 1, "height": 1, "territory": [0, 0], "invader_start": "random", "defender_start": "random"}"#,
         "invader_start",
     );
-    assert!(matches!(GameSpec::from_json("{"), Err(SpecJsonError::Json(_))));
+    assert!(matches!(
+        GameSpec::from_json("{"),
+        Err(SpecJsonError::Json(_))
+    ));
 }
 
 fn arb_spec() -> impl Strategy<Value = GameSpec> {
-    (1u32..=7, 1u32..=7, any::<u64>(), any::<bool>(), 1usize..32, 1usize..32).prop_filter_map(
-        "no valid start",
-        |(w, h, seed, same_cell, ia, da)| {
+    (
+        1u32..=7,
+        1u32..=7,
+        any::<u64>(),
+        any::<bool>(),
+        1usize..32,
+        1usize..32,
+    )
+        .prop_filter_map("no valid start", |(w, h, seed, same_cell, ia, da)| {
             let mut rng = seeded(seed);
-            let mut cell = || [below(&mut rng, w as usize) as u32, below(&mut rng, h as usize) as u32];
+            let mut cell = || {
+                [
+                    below(&mut rng, w as usize) as u32,
+                    below(&mut rng, h as usize) as u32,
+                ]
+            };
             let t = cell();
             let pick = |mask: usize| -> Vec<Action> {
-                Action::ALL.iter().enumerate().filter(|(k, _)| mask >> k & 1 == 1).map(|(_, a)| *a).collect()
+                Action::ALL
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| mask >> k & 1 == 1)
+                    .map(|(_, a)| *a)
+                    .collect()
             };
             GameSpec::builder(w, h, t, Start::Random, Start::Random)
-                .capture(if same_cell { Capture::SameCell } else { Capture::Neighbourhood })
+                .capture(if same_cell {
+                    Capture::SameCell
+                } else {
+                    Capture::Neighbourhood
+                })
                 .invader_actions(&pick(ia))
                 .defender_actions(&pick(da))
                 .build()
                 .ok()
-        },
-    )
+        })
 }
 
 proptest! {

@@ -45,13 +45,19 @@ impl MinimaxQParams {
 
     pub(crate) fn validate(&self) -> Result<(), String> {
         if !(0.0..=1.0).contains(&self.exploration) {
-            return Err(format!("exploration must be in [0, 1], got {}", self.exploration));
+            return Err(format!(
+                "exploration must be in [0, 1], got {}",
+                self.exploration
+            ));
         }
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {
             return Err(format!("alpha must be in (0, 1], got {}", self.alpha));
         }
         if !(self.alpha_final > 0.0 && self.alpha_final <= self.alpha) {
-            return Err(format!("alpha_final must be in (0, alpha], got {}", self.alpha_final));
+            return Err(format!(
+                "alpha_final must be in (0, alpha], got {}",
+                self.alpha_final
+            ));
         }
         if self.decay_updates == 0 {
             return Err("decay_updates must be at least 1".into());
@@ -128,13 +134,22 @@ impl Learner for MinimaxQ {
     #[inline]
     fn act(&mut self, s: StateId, rng: &mut TerritoryRng) -> usize {
         let base = s as usize * self.own;
-        explore_or_sample(rng, self.params.exploration, &self.pi[base..base + self.own])
+        explore_or_sample(
+            rng,
+            self.params.exploration,
+            &self.pi[base..base + self.own],
+        )
     }
     #[inline]
     fn observe(&mut self, t: &Transition) {
         let (own, opp) = (self.own, self.opp);
         let s = t.state as usize;
-        let target = t.reward + if t.done { 0.0 } else { self.gamma * self.v[t.next as usize] };
+        let target = t.reward
+            + if t.done {
+                0.0
+            } else {
+                self.gamma * self.v[t.next as usize]
+            };
         let block = &mut self.q[s * own * opp..(s + 1) * own * opp];
         let q = &mut block[t.action * opp + t.opponent];
         *q += self.alpha * (target - *q);

@@ -70,7 +70,10 @@ impl Default for PhcParams {
 impl PhcParams {
     pub(crate) fn validate(&self, wolf: bool) -> Result<(), String> {
         if !(0.0..=1.0).contains(&self.exploration) {
-            return Err(format!("exploration must be in [0, 1], got {}", self.exploration));
+            return Err(format!(
+                "exploration must be in [0, 1], got {}",
+                self.exploration
+            ));
         }
         let rates = [
             ("alpha", self.alpha_c, self.alpha_d),
@@ -79,7 +82,9 @@ impl PhcParams {
         ];
         for (name, c, d) in rates {
             if !(c >= 1.0 && c.is_finite()) {
-                return Err(format!("{name}_c must be >= 1 (the rate 1/c must be <= 1), got {c}"));
+                return Err(format!(
+                    "{name}_c must be >= 1 (the rate 1/c must be <= 1), got {c}"
+                ));
             }
             if !(d > 0.0 && d.is_finite()) {
                 return Err(format!("{name}_d must be > 0, got {d}"));
@@ -130,7 +135,11 @@ impl Phc {
             avg: vec![1.0 / own as f64; n * own],
             count: vec![0; n],
             updates: 0,
-            inv_d: [1.0 / params.alpha_d, 1.0 / params.delta_win_d, 1.0 / params.delta_lose_d],
+            inv_d: [
+                1.0 / params.alpha_d,
+                1.0 / params.delta_win_d,
+                1.0 / params.delta_lose_d,
+            ],
             params,
         }
     }
@@ -154,7 +163,11 @@ impl Learner for Phc {
     #[inline]
     fn act(&mut self, s: StateId, rng: &mut TerritoryRng) -> usize {
         let base = s as usize * self.own;
-        explore_or_sample(rng, self.params.exploration, &self.pi[base..base + self.own])
+        explore_or_sample(
+            rng,
+            self.params.exploration,
+            &self.pi[base..base + self.own],
+        )
     }
     #[inline]
     fn observe(&mut self, t: &Transition) {
@@ -185,7 +198,10 @@ impl Learner for Phc {
             0.0
         } else {
             let nb = t.next as usize * own;
-            self.q[nb..nb + own].iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            self.q[nb..nb + own]
+                .iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max)
         };
         let target = t.reward + self.gamma * next_max;
         let qa = &mut self.q[base + t.action];

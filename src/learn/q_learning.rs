@@ -123,7 +123,12 @@ impl Learner for QLearning {
             + if t.done {
                 0.0
             } else {
-                self.gamma * self.q(t.next as usize).iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                self.gamma
+                    * self
+                        .q(t.next as usize)
+                        .iter()
+                        .copied()
+                        .fold(f64::NEG_INFINITY, f64::max)
             };
         let q = &mut self.q[t.state as usize * self.own + t.action];
         *q += self.alpha * (target - *q);

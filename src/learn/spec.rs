@@ -5,7 +5,9 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use super::{AnyLearner, Fixed, MinimaxQ, MinimaxQParams, Phc, PhcParams, QLearning, QLearningParams};
+use super::{
+    AnyLearner, Fixed, MinimaxQ, MinimaxQParams, Phc, PhcParams, QLearning, QLearningParams,
+};
 use crate::game::{Game, Role};
 
 /// The algorithms a player can run.
@@ -48,12 +50,19 @@ pub const ALGORITHMS: [(Algorithm, &str); 7] = [
 impl Algorithm {
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
-        ALGORITHMS.iter().find(|(a, _)| *a == self).map(|(_, n)| *n).expect("listed")
+        ALGORITHMS
+            .iter()
+            .find(|(a, _)| *a == self)
+            .map(|(_, n)| *n)
+            .expect("listed")
     }
 
     /// Whether it learns from play.
     pub fn learns(self) -> bool {
-        matches!(self, Algorithm::MinimaxQ | Algorithm::WolfPhc | Algorithm::Phc | Algorithm::QLearning)
+        matches!(
+            self,
+            Algorithm::MinimaxQ | Algorithm::WolfPhc | Algorithm::Phc | Algorithm::QLearning
+        )
     }
 }
 
@@ -78,7 +87,9 @@ impl FromStr for Algorithm {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum LearnError {
     /// No such algorithm.
-    #[error("unknown algorithm {0:?} (known: minimax-q, wolf-phc, phc, q-learning, random, nash, fixed-0.8-right)")]
+    #[error(
+        "unknown algorithm {0:?} (known: minimax-q, wolf-phc, phc, q-learning, random, nash, fixed-0.8-right)"
+    )]
     UnknownAlgorithm(String),
     /// A parameter is unknown or out of range.
     #[error("bad parameters for {algorithm}: {message}")]
@@ -140,7 +151,8 @@ impl FromStr for LearnerSpec {
                     message: format!("expected key=value, got {pair:?}"),
                 });
             };
-            let value = serde_json::from_str(v).unwrap_or_else(|_| serde_json::Value::String(v.into()));
+            let value =
+                serde_json::from_str(v).unwrap_or_else(|_| serde_json::Value::String(v.into()));
             spec.params.insert(k.trim().to_string(), value);
         }
         Ok(spec)
@@ -148,9 +160,11 @@ impl FromStr for LearnerSpec {
 }
 
 fn params<T: serde::de::DeserializeOwned>(spec: &LearnerSpec) -> Result<T, LearnError> {
-    serde_json::from_value(serde_json::Value::Object(spec.params.clone())).map_err(|e| LearnError::Params {
-        algorithm: spec.algorithm,
-        message: e.to_string(),
+    serde_json::from_value(serde_json::Value::Object(spec.params.clone())).map_err(|e| {
+        LearnError::Params {
+            algorithm: spec.algorithm,
+            message: e.to_string(),
+        }
     })
 }
 
@@ -170,7 +184,10 @@ pub fn build_learner(
         if spec.params.is_empty() {
             Ok(())
         } else {
-            Err(bad(format!("takes no parameters, got {:?}", spec.params.keys().collect::<Vec<_>>())))
+            Err(bad(format!(
+                "takes no parameters, got {:?}",
+                spec.params.keys().collect::<Vec<_>>()
+            )))
         }
     };
     Ok(match spec.algorithm {
@@ -198,7 +215,9 @@ pub fn build_learner(
             no_params()?;
             let table = match nash {
                 Some(n) => n.policy(role).clone(),
-                None => crate::solve::shapley(game, 1e-9, 100_000).policy(role).clone(),
+                None => crate::solve::shapley(game, 1e-9, 100_000)
+                    .policy(role)
+                    .clone(),
             };
             AnyLearner::Fixed(Fixed::new("nash", table))
         }

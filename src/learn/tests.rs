@@ -17,10 +17,22 @@ fn spec(s: &str) -> LearnerSpec {
 }
 
 /// Trains both players and returns them with the run.
-fn run(g: &Game, d: &LearnerSpec, i: &LearnerSpec, iterations: u64, seed: u64) -> (AnyLearner, AnyLearner, TrainRun) {
+fn run(
+    g: &Game,
+    d: &LearnerSpec,
+    i: &LearnerSpec,
+    iterations: u64,
+    seed: u64,
+) -> (AnyLearner, AnyLearner, TrainRun) {
     let mut dl = build_learner(g, Role::Defender, d, None).unwrap();
     let mut il = build_learner(g, Role::Invader, i, None).unwrap();
-    let config = TrainConfig { iterations, seed, eval_every: iterations / 4, eval_episodes: 200, ..TrainConfig::default() };
+    let config = TrainConfig {
+        iterations,
+        seed,
+        eval_every: iterations / 4,
+        eval_episodes: 200,
+        ..TrainConfig::default()
+    };
     let r = train(g, &mut dl, &mut il, &config, &mut |_| {});
     (dl, il, r)
 }
@@ -34,7 +46,11 @@ fn start_probs(g: &Game, l: &AnyLearner) -> Vec<f64> {
 #[test]
 fn two_by_two_self_play_ends_near_the_nash_policy() {
     let g = game("paper-2x2");
-    for (name, s) in [("minimax-q", spec("minimax-q")), ("wolf-phc", wolf_spec()), ("wolf-phc defaults", spec("wolf-phc"))] {
+    for (name, s) in [
+        ("minimax-q", spec("minimax-q")),
+        ("wolf-phc", wolf_spec()),
+        ("wolf-phc defaults", spec("wolf-phc")),
+    ] {
         for seed in [1, 2, 3] {
             let (d, i, _) = run(&g, &s, &s, 200_000, seed);
             for p in start_probs(&g, &d).into_iter().chain(start_probs(&g, &i)) {
@@ -51,11 +67,19 @@ fn against_the_fixed_invader_wolf_finds_the_best_response_and_minimax_q_does_not
     let fixed = spec("fixed-0.8-right");
     for seed in [1, 2, 3] {
         let (wolf, _, _) = run(&g, &wolf_spec(), &fixed, 100_000, seed);
-        assert!(start_probs(&g, &wolf)[up] > 0.95, "seed {seed}: {:?}", start_probs(&g, &wolf));
+        assert!(
+            start_probs(&g, &wolf)[up] > 0.95,
+            "seed {seed}: {:?}",
+            start_probs(&g, &wolf)
+        );
         let (wolf_defaults, _, _) = run(&g, &spec("wolf-phc"), &fixed, 100_000, seed);
         assert!(start_probs(&g, &wolf_defaults)[up] > 0.95);
         let (mq, _, _) = run(&g, &spec("minimax-q"), &fixed, 100_000, seed);
-        assert!((start_probs(&g, &mq)[up] - 0.5).abs() < 0.1, "seed {seed}: {:?}", start_probs(&g, &mq));
+        assert!(
+            (start_probs(&g, &mq)[up] - 0.5).abs() < 0.1,
+            "seed {seed}: {:?}",
+            start_probs(&g, &mq)
+        );
     }
 }
 
@@ -66,10 +90,18 @@ fn six_by_six_self_play_ends_near_distance_two() {
         for seed in [1, 2] {
             let (d, i, r) = run(&g, &s, &s, iterations, seed);
             let exact = evaluate_exact(&g, &d.policy_table(&g), &i.policy_table(&g));
-            assert!((exact.mean_distance - 2.0).abs() <= 0.3, "{} seed {seed}: {exact:?}", s.algorithm);
+            assert!(
+                (exact.mean_distance - 2.0).abs() <= 0.3,
+                "{} seed {seed}: {exact:?}",
+                s.algorithm
+            );
             let last = r.curve.last().unwrap();
             assert_eq!(last.iteration, iterations);
-            assert!((last.mean_distance - 2.0).abs() <= 0.3, "{} seed {seed}: last test {last:?}", s.algorithm);
+            assert!(
+                (last.mean_distance - 2.0).abs() <= 0.3,
+                "{} seed {seed}: last test {last:?}",
+                s.algorithm
+            );
         }
     }
 }
@@ -84,7 +116,11 @@ fn same_seed_same_numbers() {
         assert_eq!(d1.policy_table(&g), d2.policy_table(&g));
         assert_eq!(i1.policy_table(&g), i2.policy_table(&g));
         let (d3, _, _) = run(&g, &spec(s), &spec("random"), 30_000, 8);
-        assert_ne!(d1.policy_table(&g), d3.policy_table(&g), "{s}: another seed gave the same policy");
+        assert_ne!(
+            d1.policy_table(&g),
+            d3.policy_table(&g),
+            "{s}: another seed gave the same policy"
+        );
     }
 }
 
@@ -96,7 +132,14 @@ fn minimax_q_learning_rate_follows_the_paper() {
     let mut l = MinimaxQ::new(&g, Role::Defender, p);
     let s = g.start_state().unwrap();
     for _ in 0..1_000_000 {
-        l.observe(&Transition { state: s, action: 0, opponent: 1, reward: 1.0, next: s, done: true });
+        l.observe(&Transition {
+            state: s,
+            action: 0,
+            opponent: 1,
+            reward: 1.0,
+            next: s,
+            done: true,
+        });
     }
     assert!((l.alpha() - 0.01).abs() < 1e-6, "{}", l.alpha());
     assert_eq!(l.updates(), 1_000_000);
@@ -108,7 +151,11 @@ fn q_learning_and_phc_learn_the_best_response_to_the_fixed_invader() {
     let up = g.action_index(Role::Defender, Action::Up).unwrap();
     for s in ["q-learning", "phc"] {
         let (d, _, _) = run(&g, &spec(s), &spec("fixed-0.8-right"), 100_000, 1);
-        assert!(start_probs(&g, &d)[up] > 0.95, "{s}: {:?}", start_probs(&g, &d));
+        assert!(
+            start_probs(&g, &d)[up] > 0.95,
+            "{s}: {:?}",
+            start_probs(&g, &d)
+        );
     }
 }
 
@@ -125,17 +172,25 @@ fn learner_specs_parse_and_reject_clearly() {
     };
     assert!(err("sarsa", Role::Defender).contains("unknown algorithm \"sarsa\""));
     assert!(err("minimax-q:speed=3", Role::Defender).contains("unknown field `speed`"));
-    assert!(err("minimax-q:exploration=2", Role::Defender).contains("exploration must be in [0, 1]"));
+    assert!(
+        err("minimax-q:exploration=2", Role::Defender).contains("exploration must be in [0, 1]")
+    );
     assert!(err("wolf-phc:delta_lose_c=30000", Role::Defender).contains("delta_lose > delta_win"));
     assert!(err("fixed-0.8-right", Role::Defender).contains("invader policy"));
     assert!(err("random:x=1", Role::Invader).contains("takes no parameters"));
     assert!(err("minimax-q:alpha", Role::Invader).contains("key=value"));
     // The fixed invader needs right and down.
     let up_only = Game::new(
-        GameSpec::builder(3, 3, [2, 2], Start::Fixed(Cell::new(0, 0)), Start::Fixed(Cell::new(2, 0)))
-            .invader_actions(&[Action::Up, Action::Left])
-            .build()
-            .unwrap(),
+        GameSpec::builder(
+            3,
+            3,
+            [2, 2],
+            Start::Fixed(Cell::new(0, 0)),
+            Start::Fixed(Cell::new(2, 0)),
+        )
+        .invader_actions(&[Action::Up, Action::Left])
+        .build()
+        .unwrap(),
     );
     let e = build_learner(&up_only, Role::Invader, &spec("fixed-0.8-right"), None).unwrap_err();
     assert!(e.to_string().contains("right and down"), "{e}");
@@ -144,22 +199,39 @@ fn learner_specs_parse_and_reject_clearly() {
 use crate::game::Cell;
 
 fn arb_spec() -> impl Strategy<Value = GameSpec> {
-    (1u32..=5, 1u32..=5, any::<u64>(), any::<bool>(), 1usize..32, 1usize..32).prop_filter_map(
-        "no valid start",
-        |(w, h, seed, same_cell, ia, da)| {
+    (
+        1u32..=5,
+        1u32..=5,
+        any::<u64>(),
+        any::<bool>(),
+        1usize..32,
+        1usize..32,
+    )
+        .prop_filter_map("no valid start", |(w, h, seed, same_cell, ia, da)| {
             let mut rng = seeded(seed);
-            let t = [below(&mut rng, w as usize) as u32, below(&mut rng, h as usize) as u32];
+            let t = [
+                below(&mut rng, w as usize) as u32,
+                below(&mut rng, h as usize) as u32,
+            ];
             let pick = |mask: usize| -> Vec<Action> {
-                Action::ALL.iter().enumerate().filter(|(k, _)| mask >> k & 1 == 1).map(|(_, a)| *a).collect()
+                Action::ALL
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| mask >> k & 1 == 1)
+                    .map(|(_, a)| *a)
+                    .collect()
             };
             GameSpec::builder(w, h, t, Start::Random, Start::Random)
-                .capture(if same_cell { Capture::SameCell } else { Capture::Neighbourhood })
+                .capture(if same_cell {
+                    Capture::SameCell
+                } else {
+                    Capture::Neighbourhood
+                })
                 .invader_actions(&pick(ia))
                 .defender_actions(&pick(da))
                 .build()
                 .ok()
-        },
-    )
+        })
 }
 
 proptest! {

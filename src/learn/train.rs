@@ -87,7 +87,11 @@ pub fn train<D: Learner, I: Learner>(
     config: &TrainConfig,
     progress: &mut dyn FnMut(u64),
 ) -> TrainRun {
-    assert_eq!(defender.role(), Role::Defender, "defender plays the defender");
+    assert_eq!(
+        defender.role(),
+        Role::Defender,
+        "defender plays the defender"
+    );
     assert_eq!(invader.role(), Role::Invader, "invader plays the invader");
     let mut rng = seeded(config.seed);
     let mut eval_rng = seeded(eval_seed(config.seed));
@@ -112,8 +116,8 @@ pub fn train<D: Learner, I: Learner>(
     let mut done = 0u64;
     while done < config.iterations {
         let mut stop = (done + PROGRESS_CHUNK).min(config.iterations);
-        if config.eval_every > 0 {
-            stop = stop.min((done / config.eval_every + 1) * config.eval_every);
+        if let Some(tests) = done.checked_div(config.eval_every) {
+            stop = stop.min((tests + 1) * config.eval_every);
         }
         for _ in done..stop {
             let a_d = defender.act(state, &mut rng);
@@ -146,7 +150,7 @@ pub fn train<D: Learner, I: Learner>(
             }
         }
         done = stop;
-        let at_eval = config.eval_every > 0 && done % config.eval_every == 0;
+        let at_eval = config.eval_every > 0 && done.is_multiple_of(config.eval_every);
         if testing && (at_eval || done == config.iterations) {
             curve.push(test(game, defender, invader, config, done, &mut eval_rng));
         }
@@ -165,7 +169,11 @@ fn test<D: Learner, I: Learner>(
 ) -> CurvePoint {
     let (d, i) = (defender.policy_table(game), invader.policy_table(game));
     let eval = simulate(game, &d, &i, config.eval_episodes, rng);
-    let at_start = |t: &PolicyTable| game.start_state().map(|s| t.probs(s).to_vec()).unwrap_or_default();
+    let at_start = |t: &PolicyTable| {
+        game.start_state()
+            .map(|s| t.probs(s).to_vec())
+            .unwrap_or_default()
+    };
     CurvePoint {
         iteration,
         mean_distance: eval.mean_distance,

@@ -7,7 +7,9 @@ pub mod response;
 pub mod shapley;
 
 pub use model::Model;
-pub use response::{BestResponse, Evaluation, best_response, evaluate_exact, exploitability, policy_values};
+pub use response::{
+    BestResponse, Evaluation, best_response, evaluate_exact, exploitability, policy_values,
+};
 pub use shapley::{NashSolution, shapley};
 
 #[cfg(test)]

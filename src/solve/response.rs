@@ -24,7 +24,12 @@ pub struct BestResponse {
 
 /// The best response of `fixed.role().other()` to `fixed`, by value iteration on the MDP
 /// the fixed policy leaves, until `|V - V_br|_inf <= tolerance` is guaranteed.
-pub fn best_response(game: &Game, model: &Model, fixed: &PolicyTable, tolerance: f64) -> BestResponse {
+pub fn best_response(
+    game: &Game,
+    model: &Model,
+    fixed: &PolicyTable,
+    tolerance: f64,
+) -> BestResponse {
     assert!(fixed.fits(game), "policy table does not fit the game");
     let role = fixed.role().other();
     let (rows, cols) = (model.rows, model.cols);
@@ -73,7 +78,12 @@ pub fn best_response(game: &Game, model: &Model, fixed: &PolicyTable, tolerance:
 /// How much a best responder gains against `policy` over the value of the game, at the
 /// start (in the defender's discounted reward). Zero for a Nash policy, never negative
 /// beyond the solver tolerance.
-pub fn exploitability(game: &Game, nash: &NashSolution, policy: &PolicyTable, tolerance: f64) -> f64 {
+pub fn exploitability(
+    game: &Game,
+    nash: &NashSolution,
+    policy: &PolicyTable,
+    tolerance: f64,
+) -> f64 {
     let br = best_response(game, &nash.model, policy, tolerance);
     let v_star = nash.start_value(game);
     match policy.role() {
@@ -136,7 +146,10 @@ pub struct Evaluation {
 /// Evaluates a policy pair exactly by pushing the distribution over positions through
 /// the induced Markov chain for `max_steps` moves from the (uniform) start distribution.
 pub fn evaluate_exact(game: &Game, defender: &PolicyTable, invader: &PolicyTable) -> Evaluation {
-    assert!(defender.fits(game) && invader.fits(game), "policy does not fit the game");
+    assert!(
+        defender.fits(game) && invader.fits(game),
+        "policy does not fit the game"
+    );
     let model = Model::new(game);
     let (rows, cols) = (model.rows, model.cols);
     let starts = game.start_states();
@@ -157,8 +170,7 @@ pub fn evaluate_exact(game: &Game, defender: &PolicyTable, invader: &PolicyTable
     let mut discount = 1.0;
     for step in 1..=max_steps {
         let mut live = 0.0;
-        for k in 0..model.len() {
-            let w = mass[k];
+        for (k, &w) in mass.iter().enumerate() {
             if w == 0.0 {
                 continue;
             }

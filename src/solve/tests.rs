@@ -38,7 +38,11 @@ fn two_by_two_values_and_policies_match_the_rule_book() {
     let g = game("paper-2x2");
     let nash = shapley(&g, TOL, 10_000);
     let s1 = g.start_state().unwrap();
-    assert!((nash.value(s1) + 4.0).abs() < 1e-9, "V(s1) = {}", nash.value(s1));
+    assert!(
+        (nash.value(s1) + 4.0).abs() < 1e-9,
+        "V(s1) = {}",
+        nash.value(s1)
+    );
     assert!((nash.start_value(&g) + 4.0).abs() < 1e-9);
     for p in nash.defender.probs(s1).iter().chain(nash.invader.probs(s1)) {
         assert!((p - 0.5).abs() < 1e-9);
@@ -50,7 +54,11 @@ fn two_by_two_values_and_policies_match_the_rule_book() {
     }
     // Q_D at s1 (rows: defender up, left; columns: invader down, right).
     let mut q = [0.0; 4];
-    nash.model.matrix(nash.model.ordinal[s1 as usize] as usize, &nash.values, &mut q);
+    nash.model.matrix(
+        nash.model.ordinal[s1 as usize] as usize,
+        &nash.values,
+        &mut q,
+    );
     for (got, want) in q.iter().zip([-9.0, 1.0, 1.0, -9.0]) {
         assert!((got - want).abs() < 1e-9, "{q:?}");
     }
@@ -63,7 +71,11 @@ fn six_by_six_value_is_capture_at_two_after_six_moves() {
     let g = game("paper-6x6");
     let nash = shapley(&g, 1e-9, 10_000);
     let want = 2.0 * 0.9f64.powi(5);
-    assert!((nash.start_value(&g) - want).abs() < 1e-9, "{} vs {want}", nash.start_value(&g));
+    assert!(
+        (nash.start_value(&g) - want).abs() < 1e-9,
+        "{} vs {want}",
+        nash.start_value(&g)
+    );
     // Nash play from the start captures at distance 2 (the paper's worst-case distance).
     let eval = evaluate_exact(&g, &nash.defender, &nash.invader);
     assert!((eval.mean_distance - 2.0).abs() < 1e-6, "{eval:?}");
@@ -154,7 +166,10 @@ fn exact_evaluation_agrees_with_simulation() {
     let mut rng = seeded(3);
     let mut random_table = |role| {
         PolicyTable::from_fn(&g, role, |_, p| {
-            let w: Vec<f64> = p.iter().map(|_| 0.05 + below(&mut rng, 100) as f64).collect();
+            let w: Vec<f64> = p
+                .iter()
+                .map(|_| 0.05 + below(&mut rng, 100) as f64)
+                .collect();
             let sum: f64 = w.iter().sum();
             for (x, y) in p.iter_mut().zip(w) {
                 *x = y / sum;
@@ -167,26 +182,46 @@ fn exact_evaluation_agrees_with_simulation() {
     assert!((total - 1.0).abs() < 1e-9, "{exact:?}");
     let mc = simulate(&g, &d, &i, 200_000, 11);
     // Distances are at most 10: the standard error of 200k episodes is below 0.01.
-    assert!((mc - exact.mean_distance).abs() < 0.04, "mc {mc} exact {exact:?}");
+    assert!(
+        (mc - exact.mean_distance).abs() < 0.04,
+        "mc {mc} exact {exact:?}"
+    );
 }
 
 fn arb_spec() -> impl Strategy<Value = GameSpec> {
-    (1u32..=5, 1u32..=5, any::<u64>(), any::<bool>(), 1usize..32, 1usize..32).prop_filter_map(
-        "no valid start",
-        |(w, h, seed, same_cell, ia, da)| {
+    (
+        1u32..=5,
+        1u32..=5,
+        any::<u64>(),
+        any::<bool>(),
+        1usize..32,
+        1usize..32,
+    )
+        .prop_filter_map("no valid start", |(w, h, seed, same_cell, ia, da)| {
             let mut rng = seeded(seed);
-            let t = [below(&mut rng, w as usize) as u32, below(&mut rng, h as usize) as u32];
+            let t = [
+                below(&mut rng, w as usize) as u32,
+                below(&mut rng, h as usize) as u32,
+            ];
             let pick = |mask: usize| -> Vec<Action> {
-                Action::ALL.iter().enumerate().filter(|(k, _)| mask >> k & 1 == 1).map(|(_, a)| *a).collect()
+                Action::ALL
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| mask >> k & 1 == 1)
+                    .map(|(_, a)| *a)
+                    .collect()
             };
             GameSpec::builder(w, h, t, Start::Random, Start::Random)
-                .capture(if same_cell { Capture::SameCell } else { Capture::Neighbourhood })
+                .capture(if same_cell {
+                    Capture::SameCell
+                } else {
+                    Capture::Neighbourhood
+                })
                 .invader_actions(&pick(ia))
                 .defender_actions(&pick(da))
                 .build()
                 .ok()
-        },
-    )
+        })
 }
 
 proptest! {
