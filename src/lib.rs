@@ -15,3 +15,4 @@ pub mod policy;
 pub mod report;
 pub mod rng;
 pub mod solve;
+pub mod store;

@@ -1,0 +1,144 @@
+//! Durable storage of policies, trainings, matches and episodes, behind one trait.
+//!
+//! The store knows nothing about game rules: it keeps records. JSON fields (`body`,
+//! `request`, `curve`, `spec`, `summary`, `moves`) are stored verbatim as text and never
+//! parsed here; status fields are plain strings whose vocabulary belongs to the caller.
+//!
+//! [`open`] picks the backend from the URL. This build has one, [`SqliteStore`]; a
+//! PostgreSQL backend is planned behind the same [`Store`] trait.
+
+mod sqlite;
+
+#[cfg(test)]
+mod tests;
+
+use std::sync::Arc;
+
+pub use sqlite::SqliteStore;
+
+pub type StoreResult<T> = Result<T, StoreError>;
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("not found: {0}")]
+    NotFound(String),
+    #[error("already exists: {0}")]
+    Conflict(String),
+    #[error("database error: {0}")]
+    Database(String),
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PolicyRecord {
+    pub id: String,
+    pub name: String,
+    /// Game key: preset name or "custom".
+    pub game: String,
+    /// "invader" | "defender".
+    pub role: String,
+    pub algorithm: String,
+    /// Built by the server at first start.
+    pub reference: bool,
+    pub exploitability: Option<f64>,
+    pub hash: String,
+    /// The full policy JSON document (territory-policy/v1), stored verbatim.
+    pub body: String,
+    pub created_at_ms: i64,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainingRecord {
+    pub id: String,
+    /// "queued" | "running" | "finished" | "failed" | "interrupted".
+    pub status: String,
+    /// JSON of the request.
+    pub request: String,
+    pub done: u64,
+    pub total: u64,
+    /// JSON.
+    pub curve: Option<String>,
+    /// Policy id.
+    pub defender_policy: Option<String>,
+    /// Policy id.
+    pub invader_policy: Option<String>,
+    pub error: Option<String>,
+    pub created_at_ms: i64,
+    pub updated_at_ms: i64,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MatchRecord {
+    pub id: String,
+    /// "open" | "finished" | "closed" | "abandoned" | "interrupted" | "forfeited".
+    pub status: String,
+    /// JSON: game spec, seats, seed, deadline (opaque to the store).
+    pub spec: String,
+    /// JSON: score so far etc. (opaque).
+    pub summary: String,
+    pub created_at_ms: i64,
+    pub updated_at_ms: i64,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeRecord {
+    pub match_id: String,
+    pub number: u32,
+    /// "capture" | "invasion" | "truncated" | "abandoned".
+    pub outcome: String,
+    pub distance: u32,
+    pub steps: u32,
+    /// JSON array of joint moves (opaque).
+    pub moves: String,
+    pub created_at_ms: i64,
+}
+
+#[async_trait::async_trait]
+pub trait Store: Send + Sync + 'static {
+    /// Checks that the database answers.
+    async fn ping(&self) -> StoreResult<()>;
+
+    /// Conflict on a duplicate id or name.
+    async fn insert_policy(&self, p: &PolicyRecord) -> StoreResult<()>;
+    /// NotFound when no policy has this id.
+    async fn get_policy(&self, id: &str) -> StoreResult<PolicyRecord>;
+    /// NotFound when no policy has this name.
+    async fn get_policy_by_name(&self, name: &str) -> StoreResult<PolicyRecord>;
+    /// Full records, ordered by `created_at_ms`, then name.
+    async fn list_policies(&self) -> StoreResult<Vec<PolicyRecord>>;
+
+    /// Inserts the record, or replaces every field of the one with the same id.
+    async fn upsert_training(&self, t: &TrainingRecord) -> StoreResult<()>;
+    /// NotFound when no training has this id.
+    async fn get_training(&self, id: &str) -> StoreResult<TrainingRecord>;
+    /// Ordered by `created_at_ms`, then id.
+    async fn list_trainings(&self) -> StoreResult<Vec<TrainingRecord>>;
+
+    /// Inserts the record, or replaces every field of the one with the same id.
+    async fn upsert_match(&self, m: &MatchRecord) -> StoreResult<()>;
+    /// NotFound when no match has this id.
+    async fn get_match(&self, id: &str) -> StoreResult<MatchRecord>;
+    /// At most `limit` matches, newest (`created_at_ms`) first, ties by id descending.
+    async fn list_matches(&self, limit: u32) -> StoreResult<Vec<MatchRecord>>;
+    /// Marks every match still "open" as `status` (used at shutdown and at start-up after a
+    /// crash), setting `updated_at_ms = now_ms`; returns how many.
+    async fn close_open_matches(&self, status: &str, now_ms: i64) -> StoreResult<u64>;
+    /// Marks trainings "queued"/"running" as "interrupted", setting
+    /// `updated_at_ms = now_ms`; returns how many.
+    async fn interrupt_trainings(&self, now_ms: i64) -> StoreResult<u64>;
+
+    /// Conflict on a duplicate (match_id, number); NotFound when the match record does not
+    /// exist (upsert the match first). Committed when it returns.
+    async fn insert_episode(&self, e: &EpisodeRecord) -> StoreResult<()>;
+    /// The match's episodes by number (empty when there are none or no such match).
+    async fn list_episodes(&self, match_id: &str) -> StoreResult<Vec<EpisodeRecord>>;
+
+    /// Closes the pool; waits for checked-out connections to come back.
+    async fn close(&self);
+}
+
+/// Opens the store named by `url`: `sqlite://PATH` (created if missing, with its parent
+/// folder), `sqlite://:memory:` (tests), or a bare path without scheme. Runs the embedded
+/// migrations. Any other scheme is refused with a clear [`StoreError::Database`].
+pub async fn open(url: &str) -> StoreResult<Arc<dyn Store>> {
+    Ok(Arc::new(SqliteStore::open(url).await?))
+}

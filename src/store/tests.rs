@@ -1,0 +1,503 @@
+//! The store against real SQLite files in temporary folders.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use tempfile::TempDir;
+
+use super::*;
+
+fn url(dir: &TempDir) -> String {
+    format!("sqlite://{}", dir.path().join("territory.db").display())
+}
+
+async fn fresh() -> (TempDir, Arc<dyn Store>) {
+    let dir = TempDir::new().unwrap();
+    let store = open(&url(&dir)).await.unwrap();
+    (dir, store)
+}
+
+fn policy(id: &str, name: &str, created_at_ms: i64) -> PolicyRecord {
+    PolicyRecord {
+        id: id.into(),
+        name: name.into(),
+        game: "paper".into(),
+        role: "defender".into(),
+        algorithm: "minimax-q".into(),
+        reference: false,
+        exploitability: Some(0.125),
+        hash: format!("sha256:{id}"),
+        body: format!(
+            r#"{{"format":"territory-policy/v1","id":"{id}","note":"é ✓ \"quoted\"","table":[[0.5,0.5]]}}"#
+        ),
+        created_at_ms,
+    }
+}
+
+fn training(id: &str, status: &str, created_at_ms: i64) -> TrainingRecord {
+    TrainingRecord {
+        id: id.into(),
+        status: status.into(),
+        request: r#"{"game":"paper","algorithm":"phc","steps":1000}"#.into(),
+        done: 0,
+        total: 1000,
+        curve: None,
+        defender_policy: None,
+        invader_policy: None,
+        error: None,
+        created_at_ms,
+        updated_at_ms: created_at_ms,
+    }
+}
+
+fn a_match(id: &str, status: &str, created_at_ms: i64) -> MatchRecord {
+    MatchRecord {
+        id: id.into(),
+        status: status.into(),
+        spec: format!(r#"{{"game":"paper","seed":{created_at_ms}}}"#),
+        summary: r#"{"episodes":0}"#.into(),
+        created_at_ms,
+        updated_at_ms: created_at_ms,
+    }
+}
+
+fn episode(match_id: &str, number: u32) -> EpisodeRecord {
+    EpisodeRecord {
+        match_id: match_id.into(),
+        number,
+        outcome: if number.is_multiple_of(2) {
+            "capture"
+        } else {
+            "invasion"
+        }
+        .into(),
+        distance: number % 7,
+        steps: number.saturating_add(3),
+        moves: format!(r#"[["N","S"],["E","W"],[{number},0]]"#),
+        created_at_ms: 1_000 + i64::from(number),
+    }
+}
+
+#[tokio::test]
+async fn ping_answers() {
+    let (_dir, store) = fresh().await;
+    store.ping().await.unwrap();
+    store.close().await;
+}
+
+#[tokio::test]
+async fn policies_round_trip_and_list_in_order() {
+    let (_dir, store) = fresh().await;
+    let mut reference = policy("p-ref", "reference-defender", 10);
+    reference.reference = true;
+    reference.exploitability = None;
+    reference.role = "invader".into();
+    let b = policy("p-b", "bravo", 20);
+    let a = policy("p-a", "alpha", 20); // same instant as bravo: ordered by name
+    let early = policy("p-z", "zulu", 5);
+    for p in [&reference, &b, &a, &early] {
+        store.insert_policy(p).await.unwrap();
+    }
+
+    assert_eq!(store.get_policy("p-ref").await.unwrap(), reference);
+    assert_eq!(store.get_policy_by_name("bravo").await.unwrap(), b);
+    let listed = store.list_policies().await.unwrap();
+    assert_eq!(listed, vec![early, reference, a, b]);
+    store.close().await;
+}
+
+#[tokio::test]
+async fn policy_conflicts_on_duplicate_id_or_name() {
+    let (_dir, store) = fresh().await;
+    store.insert_policy(&policy("p1", "one", 1)).await.unwrap();
+
+    let same_name = store.insert_policy(&policy("p2", "one", 2)).await;
+    match same_name {
+        Err(StoreError::Conflict(msg)) => assert!(msg.contains("one"), "{msg}"),
+        other => panic!("expected Conflict, got {other:?}"),
+    }
+    let same_id = store.insert_policy(&policy("p1", "uno", 3)).await;
+    match same_id {
+        Err(StoreError::Conflict(msg)) => assert!(msg.contains("p1"), "{msg}"),
+        other => panic!("expected Conflict, got {other:?}"),
+    }
+    // Nothing of the refused inserts landed.
+    assert_eq!(store.list_policies().await.unwrap().len(), 1);
+    store.close().await;
+}
+
+#[tokio::test]
+async fn missing_records_are_not_found() {
+    let (_dir, store) = fresh().await;
+    assert!(matches!(
+        store.get_policy("nope").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert!(matches!(
+        store.get_policy_by_name("nope").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert!(matches!(
+        store.get_training("nope").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert!(matches!(
+        store.get_match("nope").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert_eq!(store.list_episodes("nope").await.unwrap(), vec![]);
+    let err = store.get_match("m-404").await.unwrap_err();
+    assert_eq!(err.to_string(), r#"not found: match "m-404""#);
+    store.close().await;
+}
+
+#[tokio::test]
+async fn trainings_upsert_round_trip_and_list_in_order() {
+    let (_dir, store) = fresh().await;
+    let mut t = training("t2", "queued", 200);
+    store.upsert_training(&t).await.unwrap();
+    assert_eq!(store.get_training("t2").await.unwrap(), t);
+
+    // An upsert replaces every field.
+    t.status = "finished".into();
+    t.done = i64::MAX as u64;
+    t.total = i64::MAX as u64;
+    t.curve = Some(r#"[[0,1.0],[1000,0.01]]"#.into());
+    t.defender_policy = Some("p-d".into());
+    t.invader_policy = Some("p-i".into());
+    t.error = Some("none really".into());
+    t.updated_at_ms = 900;
+    store.upsert_training(&t).await.unwrap();
+    assert_eq!(store.get_training("t2").await.unwrap(), t);
+
+    let t1 = training("t1", "running", 100);
+    let t3 = training("t3", "failed", 200); // same instant as t2: ordered by id
+    store.upsert_training(&t3).await.unwrap();
+    store.upsert_training(&t1).await.unwrap();
+    assert_eq!(
+        store.list_trainings().await.unwrap(),
+        vec![t1, t.clone(), t3]
+    );
+
+    // A counter SQLite cannot hold is refused, not wrapped.
+    let mut huge = training("t4", "queued", 1);
+    huge.total = u64::MAX;
+    assert!(matches!(
+        store.upsert_training(&huge).await,
+        Err(StoreError::Database(_))
+    ));
+    assert!(matches!(
+        store.get_training("t4").await,
+        Err(StoreError::NotFound(_))
+    ));
+    store.close().await;
+}
+
+#[tokio::test]
+async fn matches_upsert_round_trip_and_list_newest_first() {
+    let (_dir, store) = fresh().await;
+    let mut m = a_match("m1", "open", 10);
+    store.upsert_match(&m).await.unwrap();
+    assert_eq!(store.get_match("m1").await.unwrap(), m);
+    m.status = "finished".into();
+    m.summary = r#"{"episodes":3,"score":[2,1]}"#.into();
+    m.updated_at_ms = 99;
+    store.upsert_match(&m).await.unwrap();
+    assert_eq!(store.get_match("m1").await.unwrap(), m);
+
+    let m3 = a_match("m3", "open", 30);
+    let m2 = a_match("m2", "open", 20);
+    let m2b = a_match("m2b", "open", 20);
+    for x in [&m3, &m2, &m2b] {
+        store.upsert_match(x).await.unwrap();
+    }
+    assert_eq!(
+        store.list_matches(10).await.unwrap(),
+        vec![m3.clone(), m2b.clone(), m2.clone(), m.clone()]
+    );
+    assert_eq!(store.list_matches(2).await.unwrap(), vec![m3, m2b]);
+    assert_eq!(store.list_matches(0).await.unwrap(), vec![]);
+    store.close().await;
+}
+
+#[tokio::test]
+async fn episodes_round_trip_by_number_and_conflict_on_duplicates() {
+    let (_dir, store) = fresh().await;
+    store.upsert_match(&a_match("m1", "open", 1)).await.unwrap();
+    store.upsert_match(&a_match("m2", "open", 2)).await.unwrap();
+    for n in [2, 0, 10, 1] {
+        store.insert_episode(&episode("m1", n)).await.unwrap();
+    }
+    store.insert_episode(&episode("m2", 0)).await.unwrap();
+
+    let got = store.list_episodes("m1").await.unwrap();
+    let want: Vec<_> = [0, 1, 2, 10]
+        .into_iter()
+        .map(|n| episode("m1", n))
+        .collect();
+    assert_eq!(got, want);
+    assert_eq!(
+        store.list_episodes("m2").await.unwrap(),
+        vec![episode("m2", 0)]
+    );
+
+    let mut dup = episode("m1", 2);
+    dup.outcome = "truncated".into();
+    match store.insert_episode(&dup).await {
+        Err(StoreError::Conflict(msg)) => assert!(msg.contains("episode 2"), "{msg}"),
+        other => panic!("expected Conflict, got {other:?}"),
+    }
+    assert_eq!(
+        store.list_episodes("m1").await.unwrap()[2],
+        episode("m1", 2)
+    );
+
+    // Episodes belong to a stored match.
+    match store.insert_episode(&episode("ghost", 0)).await {
+        Err(StoreError::NotFound(msg)) => assert!(msg.contains("ghost"), "{msg}"),
+        other => panic!("expected NotFound, got {other:?}"),
+    }
+
+    // Extreme values survive.
+    let mut big = episode("m2", u32::MAX);
+    big.distance = u32::MAX;
+    big.steps = u32::MAX;
+    store.insert_episode(&big).await.unwrap();
+    assert_eq!(store.list_episodes("m2").await.unwrap().last(), Some(&big));
+    store.close().await;
+}
+
+#[tokio::test]
+async fn close_open_matches_and_interrupt_trainings() {
+    let (_dir, store) = fresh().await;
+    for (id, status) in [
+        ("a", "open"),
+        ("b", "finished"),
+        ("c", "open"),
+        ("d", "abandoned"),
+    ] {
+        store.upsert_match(&a_match(id, status, 1)).await.unwrap();
+    }
+    for (id, status) in [
+        ("q", "queued"),
+        ("r", "running"),
+        ("f", "finished"),
+        ("x", "failed"),
+        ("i", "interrupted"),
+    ] {
+        store
+            .upsert_training(&training(id, status, 1))
+            .await
+            .unwrap();
+    }
+
+    assert_eq!(
+        store.close_open_matches("interrupted", 777).await.unwrap(),
+        2
+    );
+    assert_eq!(
+        store.close_open_matches("interrupted", 778).await.unwrap(),
+        0
+    );
+    for (id, status, updated) in [
+        ("a", "interrupted", 777),
+        ("b", "finished", 1),
+        ("c", "interrupted", 777),
+        ("d", "abandoned", 1),
+    ] {
+        let m = store.get_match(id).await.unwrap();
+        assert_eq!(
+            (m.status.as_str(), m.updated_at_ms),
+            (status, updated),
+            "match {id}"
+        );
+    }
+
+    assert_eq!(store.interrupt_trainings(888).await.unwrap(), 2);
+    assert_eq!(store.interrupt_trainings(889).await.unwrap(), 0);
+    for (id, status, updated) in [
+        ("q", "interrupted", 888),
+        ("r", "interrupted", 888),
+        ("f", "finished", 1),
+        ("x", "failed", 1),
+        ("i", "interrupted", 1),
+    ] {
+        let t = store.get_training(id).await.unwrap();
+        assert_eq!(
+            (t.status.as_str(), t.updated_at_ms),
+            (status, updated),
+            "training {id}"
+        );
+    }
+    store.close().await;
+}
+
+#[tokio::test]
+async fn everything_survives_close_and_reopen() {
+    let dir = TempDir::new().unwrap();
+    let url = url(&dir);
+    let p = policy("p1", "one", 1);
+    let t = training("t1", "running", 2);
+    let m = a_match("m1", "open", 3);
+    let e = episode("m1", 0);
+    {
+        let store = open(&url).await.unwrap();
+        store.insert_policy(&p).await.unwrap();
+        store.upsert_training(&t).await.unwrap();
+        store.upsert_match(&m).await.unwrap();
+        store.insert_episode(&e).await.unwrap();
+        store.close().await;
+    }
+    // Twice: migrations that already ran are recognised, not rerun.
+    for _ in 0..2 {
+        let store = SqliteStore::open(&url).await.unwrap();
+        assert_eq!(store.get_policy("p1").await.unwrap(), p);
+        assert_eq!(store.get_training("t1").await.unwrap(), t);
+        assert_eq!(store.get_match("m1").await.unwrap(), m);
+        assert_eq!(store.list_episodes("m1").await.unwrap(), vec![e.clone()]);
+        let applied: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM _sqlx_migrations")
+            .fetch_one(store.pool())
+            .await
+            .unwrap();
+        assert_eq!(applied, 1);
+        // Constraints still hold after a reopen.
+        assert!(matches!(
+            store.insert_episode(&e).await,
+            Err(StoreError::Conflict(_))
+        ));
+        store.close().await;
+    }
+}
+
+#[tokio::test]
+async fn file_database_uses_wal_normal_sync_and_foreign_keys() {
+    let dir = TempDir::new().unwrap();
+    let store = SqliteStore::open(&url(&dir)).await.unwrap();
+    let mode: String = sqlx::query_scalar("PRAGMA journal_mode")
+        .fetch_one(store.pool())
+        .await
+        .unwrap();
+    assert_eq!(mode.to_lowercase(), "wal");
+    let sync: i64 = sqlx::query_scalar("PRAGMA synchronous")
+        .fetch_one(store.pool())
+        .await
+        .unwrap();
+    assert_eq!(sync, 1, "synchronous = NORMAL");
+    let fk: i64 = sqlx::query_scalar("PRAGMA foreign_keys")
+        .fetch_one(store.pool())
+        .await
+        .unwrap();
+    assert_eq!(fk, 1);
+    store.close().await;
+}
+
+#[tokio::test]
+async fn unsupported_urls_are_refused_clearly() {
+    for bad in [
+        "postgres://territory:s3cret@db.example/territory",
+        "postgresql://localhost/territory",
+        "mysql://localhost/territory",
+    ] {
+        let err = match open(bad).await {
+            Err(e) => e,
+            Ok(_) => panic!("{bad} was accepted"),
+        };
+        let StoreError::Database(msg) = &err else {
+            panic!("{bad}: expected Database, got {err:?}");
+        };
+        assert!(msg.starts_with("unsupported database URL"), "{msg}");
+        assert!(msg.contains("this build supports sqlite://"), "{msg}");
+        assert!(
+            msg.contains("PostgreSQL is planned behind the same Store trait"),
+            "{msg}"
+        );
+        assert!(
+            !msg.contains("s3cret"),
+            "the message leaks the password: {msg}"
+        );
+    }
+    assert!(matches!(open("").await, Err(StoreError::Database(_))));
+    assert!(matches!(
+        open("sqlite://").await,
+        Err(StoreError::Database(_))
+    ));
+}
+
+#[tokio::test]
+async fn bare_paths_and_missing_folders_are_accepted() {
+    let dir = TempDir::new().unwrap();
+    let nested = dir.path().join("a").join("b").join("bare.db");
+    let store = open(nested.to_str().unwrap()).await.unwrap();
+    store.insert_policy(&policy("p1", "one", 1)).await.unwrap();
+    store.close().await;
+    assert!(Path::new(&nested).is_file());
+
+    let with_scheme = format!("sqlite://{}", nested.display());
+    let store = open(&with_scheme).await.unwrap();
+    assert_eq!(store.list_policies().await.unwrap().len(), 1);
+    store.close().await;
+
+    let fresh_folder = format!("sqlite://{}", dir.path().join("c").join("x.db").display());
+    let store = open(&fresh_folder).await.unwrap();
+    store.ping().await.unwrap();
+    store.close().await;
+}
+
+#[tokio::test]
+async fn in_memory_databases_keep_their_data_and_stay_apart() {
+    let one = open("sqlite://:memory:").await.unwrap();
+    let two = open("sqlite://:memory:").await.unwrap();
+    one.upsert_match(&a_match("m1", "open", 1)).await.unwrap();
+    for n in 0..5 {
+        one.insert_episode(&episode("m1", n)).await.unwrap();
+    }
+    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    assert_eq!(one.list_episodes("m1").await.unwrap().len(), 5);
+    assert!(matches!(
+        two.get_match("m1").await,
+        Err(StoreError::NotFound(_))
+    ));
+    one.close().await;
+    two.close().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn concurrent_episode_inserts_all_land() {
+    let (_dir, store) = fresh().await;
+    store.upsert_match(&a_match("m1", "open", 1)).await.unwrap();
+    store.upsert_match(&a_match("m2", "open", 2)).await.unwrap();
+    const TASKS: u32 = 8;
+    const PER_TASK: u32 = 25;
+    let mut handles = Vec::new();
+    for task in 0..TASKS {
+        let store = Arc::clone(&store);
+        handles.push(tokio::spawn(async move {
+            for i in 0..PER_TASK {
+                let number = task * PER_TASK + i; // 0..200, disjoint per task
+                let match_id = if number.is_multiple_of(2) { "m1" } else { "m2" };
+                store
+                    .insert_episode(&episode(match_id, number))
+                    .await
+                    .unwrap();
+                // Readers run beside the writers.
+                if i % 5 == 0 {
+                    store.list_episodes(match_id).await.unwrap();
+                }
+            }
+        }));
+    }
+    for h in handles {
+        h.await.unwrap();
+    }
+    let m1 = store.list_episodes("m1").await.unwrap();
+    let m2 = store.list_episodes("m2").await.unwrap();
+    assert_eq!(m1.len() + m2.len(), (TASKS * PER_TASK) as usize);
+    let mut numbers: Vec<u32> = m1.iter().chain(&m2).map(|e| e.number).collect();
+    numbers.sort_unstable();
+    assert_eq!(numbers, (0..TASKS * PER_TASK).collect::<Vec<_>>());
+    assert!(m1.windows(2).all(|w| w[0].number < w[1].number));
+    for e in m1.iter().chain(&m2) {
+        assert_eq!(*e, episode(&e.match_id, e.number));
+    }
+    store.close().await;
+}
