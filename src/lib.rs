@@ -8,6 +8,7 @@
 //! - [`learn`]: the learners and the training loop (pure; randomness is passed in).
 //! - [`report`]: figures (SVG, PNG) and the paper reproduction.
 
+pub mod app;
 pub mod cli;
 pub mod game;
 pub mod learn;

@@ -148,11 +148,17 @@ pub fn run(args: TrainArgs) -> Result<(), CliError> {
         None
     };
     let started = Instant::now();
-    let run = train(&game, &mut defender, &mut invader, &config, &mut |done| {
-        if let Some(b) = &bar {
-            b.set_position(done);
-        }
-    });
+    let run = train(
+        &game,
+        &mut defender,
+        &mut invader,
+        &config,
+        &mut |done, _| {
+            if let Some(b) = &bar {
+                b.set_position(done);
+            }
+        },
+    );
     let seconds = started.elapsed().as_secs_f64();
     if let Some(b) = bar {
         b.finish_and_clear();

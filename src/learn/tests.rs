@@ -33,7 +33,7 @@ fn run(
         eval_episodes: 200,
         ..TrainConfig::default()
     };
-    let r = train(g, &mut dl, &mut il, &config, &mut |_| {});
+    let r = train(g, &mut dl, &mut il, &config, &mut |_, _| {});
     (dl, il, r)
 }
 
@@ -246,7 +246,7 @@ proptest! {
             let mut d = build_learner(&g, Role::Defender, &s, None).unwrap();
             let mut i = build_learner(&g, Role::Invader, &s, None).unwrap();
             let config = TrainConfig { iterations: 3_000, seed, eval_episodes: 5, ..TrainConfig::default() };
-            let r = train(&g, &mut d, &mut i, &config, &mut |_| {});
+            let r = train(&g, &mut d, &mut i, &config, &mut |_, _| {});
             for p in &r.curve {
                 prop_assert!((p.capture_rate + p.invasion_rate + p.truncation_rate - 1.0).abs() < 1e-9);
             }

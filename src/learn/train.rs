@@ -1,7 +1,7 @@
 //! The training loop of the paper: both players act, the game steps, both learn; every
 //! `eval_every` iterations the current policies are frozen and tested from the start.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{Learner, Transition};
 use crate::game::{Game, OutcomeKind, Role, Start};
@@ -42,7 +42,7 @@ impl Default for TrainConfig {
 }
 
 /// One test during learning.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CurvePoint {
     /// Iterations done when the test ran.
     pub iteration: u64,
@@ -79,13 +79,13 @@ fn eval_seed(seed: u64) -> u64 {
 }
 
 /// Trains `defender` and `invader` against each other on `game`. `progress` is called
-/// now and then with the iterations done so far.
+/// now and then with the iterations done so far and the curve so far.
 pub fn train<D: Learner, I: Learner>(
     game: &Game,
     defender: &mut D,
     invader: &mut I,
     config: &TrainConfig,
-    progress: &mut dyn FnMut(u64),
+    progress: &mut dyn FnMut(u64, &[CurvePoint]),
 ) -> TrainRun {
     assert_eq!(
         defender.role(),
@@ -154,7 +154,7 @@ pub fn train<D: Learner, I: Learner>(
         if testing && (at_eval || done == config.iterations) {
             curve.push(test(game, defender, invader, config, done, &mut eval_rng));
         }
-        progress(done);
+        progress(done, &curve);
     }
     TrainRun { curve, episodes }
 }

@@ -179,8 +179,14 @@ fn describe(spec: &GameSpec) -> String {
         spec.height(),
         spec.territory(),
         spec.capture().name(),
-        spec.actions(Role::Invader).iter().map(|a| a.name()).collect::<Vec<_>>(),
-        spec.actions(Role::Defender).iter().map(|a| a.name()).collect::<Vec<_>>(),
+        spec.actions(Role::Invader)
+            .iter()
+            .map(|a| a.name())
+            .collect::<Vec<_>>(),
+        spec.actions(Role::Defender)
+            .iter()
+            .map(|a| a.name())
+            .collect::<Vec<_>>(),
         spec.invasion_reward(),
         spec.discount()
     )
@@ -262,7 +268,10 @@ impl Policy {
                 "actions {:?} are not the game's {} actions {:?}",
                 file.actions.iter().map(|a| a.name()).collect::<Vec<_>>(),
                 role,
-                spec.actions(role).iter().map(|a| a.name()).collect::<Vec<_>>()
+                spec.actions(role)
+                    .iter()
+                    .map(|a| a.name())
+                    .collect::<Vec<_>>()
             )));
         }
         let mut table = PolicyTable::uniform(&game, role);
@@ -277,7 +286,12 @@ impl Policy {
                 )));
             }
             let s = game.state_id(entry.invader, entry.defender);
-            let at = || format!("state invader {} defender {}", entry.invader, entry.defender);
+            let at = || {
+                format!(
+                    "state invader {} defender {}",
+                    entry.invader, entry.defender
+                )
+            };
             if !game.is_live(s) {
                 return Err(PolicyError::Table(format!("{} is terminal", at())));
             }
@@ -372,7 +386,10 @@ mod tests {
         let p = sample();
         let mut v = p.to_json();
         v["states"][0]["probs"] = serde_json::json!([0.25, 0.25, 0.25, 0.25]);
-        assert!(matches!(Policy::from_json(&v.to_string()), Err(PolicyError::Hash { .. })));
+        assert!(matches!(
+            Policy::from_json(&v.to_string()),
+            Err(PolicyError::Hash { .. })
+        ));
 
         let mut v = p.to_json();
         v["states"][0]["probs"] = serde_json::json!([0.5, 0.25, 0.25, 0.25]);
@@ -383,11 +400,19 @@ mod tests {
         let mut v = p.to_json();
         v["states"].as_array_mut().unwrap().pop();
         v.as_object_mut().unwrap().remove("hash");
-        assert!(Policy::from_json(&v.to_string()).unwrap_err().to_string().contains("missing"));
+        assert!(
+            Policy::from_json(&v.to_string())
+                .unwrap_err()
+                .to_string()
+                .contains("missing")
+        );
 
         let mut v = p.to_json();
         v["format"] = "territory-policy/v0".into();
-        assert!(matches!(Policy::from_json(&v.to_string()), Err(PolicyError::Format(_))));
+        assert!(matches!(
+            Policy::from_json(&v.to_string()),
+            Err(PolicyError::Format(_))
+        ));
 
         let two = preset("paper-2x2").unwrap();
         let e = p.check_fits(&two, Role::Defender).unwrap_err();

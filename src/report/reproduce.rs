@@ -9,7 +9,9 @@ use std::time::Instant;
 use super::plot::{Chart, Series};
 use crate::cli::curve_csv;
 use crate::game::{Action, Game, Role, preset};
-use crate::learn::{Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, train};
+use crate::learn::{
+    Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, train,
+};
 use crate::policy::PolicyTable;
 use crate::solve::{NashSolution, best_response, evaluate_exact, exploitability, shapley};
 
@@ -33,11 +35,25 @@ pub struct Budgets {
 impl Budgets {
     /// `--quick`: every claim still shows, in well under a minute.
     pub fn quick() -> Budgets {
-        Budgets { two: 200_000, six_minimax: 1_000_000, six_wolf: 5_000_000, seeds: vec![1, 2, 3], tests: 40, episodes: 500 }
+        Budgets {
+            two: 200_000,
+            six_minimax: 1_000_000,
+            six_wolf: 5_000_000,
+            seeds: vec![1, 2, 3],
+            tests: 40,
+            episodes: 500,
+        }
     }
     /// The default: every curve has flattened.
     pub fn full() -> Budgets {
-        Budgets { two: 1_000_000, six_minimax: 4_000_000, six_wolf: 40_000_000, seeds: vec![1, 2, 3, 4, 5], tests: 100, episodes: 1000 }
+        Budgets {
+            two: 1_000_000,
+            six_minimax: 4_000_000,
+            six_wolf: 40_000_000,
+            seeds: vec![1, 2, 3, 4, 5],
+            tests: 100,
+            episodes: 1000,
+        }
     }
 }
 
@@ -86,8 +102,10 @@ fn run_experiment(
     let game = Game::new(preset(preset_name).expect("a preset"));
     let mut runs = Vec::new();
     for &seed in &budgets.seeds {
-        let mut d = build_learner(&game, Role::Defender, defender, Some(nash)).map_err(|e| e.to_string())?;
-        let mut i = build_learner(&game, Role::Invader, invader, Some(nash)).map_err(|e| e.to_string())?;
+        let mut d = build_learner(&game, Role::Defender, defender, Some(nash))
+            .map_err(|e| e.to_string())?;
+        let mut i =
+            build_learner(&game, Role::Invader, invader, Some(nash)).map_err(|e| e.to_string())?;
         let config = TrainConfig {
             iterations,
             seed,
@@ -97,7 +115,7 @@ fn run_experiment(
             learn_max_steps: None,
         };
         let started = Instant::now();
-        let run = train(&game, &mut d, &mut i, &config, &mut |_| {});
+        let run = train(&game, &mut d, &mut i, &config, &mut |_, _| {});
         runs.push(Run {
             seed,
             curve: run.curve,
@@ -107,7 +125,14 @@ fn run_experiment(
         });
     }
     let name = |s: &LearnerSpec| s.algorithm.name().to_string();
-    Ok(Experiment { id, preset: preset_name, defender: name(defender), invader: name(invader), iterations, runs })
+    Ok(Experiment {
+        id,
+        preset: preset_name,
+        defender: name(defender),
+        invader: name(invader),
+        iterations,
+        runs,
+    })
 }
 
 /// The first test after the start from which every later test satisfies `ok` (the test at
@@ -133,16 +158,27 @@ fn spread(xs: &[f64]) -> String {
 fn median(mut xs: Vec<f64>) -> f64 {
     xs.sort_by(|a, b| a.total_cmp(b));
     let n = xs.len();
-    if n % 2 == 1 { xs[n / 2] } else { (xs[n / 2 - 1] + xs[n / 2]) / 2.0 }
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        (xs[n / 2 - 1] + xs[n / 2]) / 2.0
+    }
 }
 
 fn settle_text(ts: &[Option<u64>]) -> String {
-    ts.iter().map(|t| t.map(|t| t.to_string()).unwrap_or_else(|| "never".into())).collect::<Vec<_>>().join(", ")
+    ts.iter()
+        .map(|t| t.map(|t| t.to_string()).unwrap_or_else(|| "never".into()))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Median settling iteration (never = infinity).
 fn settle_median(ts: &[Option<u64>]) -> f64 {
-    median(ts.iter().map(|t| t.map(|t| t as f64).unwrap_or(f64::INFINITY)).collect())
+    median(
+        ts.iter()
+            .map(|t| t.map(|t| t as f64).unwrap_or(f64::INFINITY))
+            .collect(),
+    )
 }
 
 struct Row {
@@ -157,7 +193,11 @@ struct Row {
 
 /// Runs every experiment and writes its outputs under `out`.
 pub fn run(quick: bool, out: &Path) -> Result<(), String> {
-    let budgets = if quick { Budgets::quick() } else { Budgets::full() };
+    let budgets = if quick {
+        Budgets::quick()
+    } else {
+        Budgets::full()
+    };
     let started = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let g2 = Game::new(preset("paper-2x2").expect("preset"));
@@ -174,27 +214,53 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
     let a3w = run_experiment("A3-wolf-phc", "paper-2x2", &wolf, &fixed, b.two, b, &nash2)?;
     let b1 = run_experiment("B1", "paper-6x6", &mq, &mq, b.six_minimax, b, &nash6)?;
     let b2 = run_experiment("B2", "paper-6x6", &wolf, &wolf, b.six_wolf, b, &nash6)?;
-    let b3m = run_experiment("B3-minimax-q", "paper-6x6", &mq, &random, b.six_minimax, b, &nash6)?;
-    let b3w = run_experiment("B3-wolf-phc", "paper-6x6", &wolf, &random, b.six_wolf, b, &nash6)?;
+    let b3m = run_experiment(
+        "B3-minimax-q",
+        "paper-6x6",
+        &mq,
+        &random,
+        b.six_minimax,
+        b,
+        &nash6,
+    )?;
+    let b3w = run_experiment(
+        "B3-wolf-phc",
+        "paper-6x6",
+        &wolf,
+        &random,
+        b.six_wolf,
+        b,
+        &nash6,
+    )?;
     let all = [&a1, &a2, &a3m, &a3w, &b1, &b2, &b3m, &b3w];
 
     for e in all {
         let game = if e.preset == "paper-2x2" { &g2 } else { &g6 };
         for r in &e.runs {
             let path = out.join(format!("{}-seed{}.csv", e.id, r.seed));
-            std::fs::write(&path, curve_csv(game, &r.curve)).map_err(|err| format!("cannot write {}: {err}", path.display()))?;
+            std::fs::write(&path, curve_csv(game, &r.curve))
+                .map_err(|err| format!("cannot write {}: {err}", path.display()))?;
         }
     }
 
     let s1 = g2.start_state().expect("fixed start");
     let up = g2.action_index(Role::Defender, Action::Up).expect("up");
     let down = g2.action_index(Role::Invader, Action::Down).expect("down");
-    let near_half = |p: &CurvePoint| (p.defender_start[up] - 0.5).abs() <= 0.05 && (p.invader_start[down] - 0.5).abs() <= 0.05;
+    let near_half = |p: &CurvePoint| {
+        (p.defender_start[up] - 0.5).abs() <= 0.05 && (p.invader_start[down] - 0.5).abs() <= 0.05
+    };
     let mut rows = Vec::new();
 
     // A1, A2: self-play on 2x2 converges to 0.5 / 0.5 at s1.
-    let settle_a: Vec<Vec<Option<u64>>> =
-        [&a1, &a2].iter().map(|e| e.runs.iter().map(|r| settled_at(&r.curve, near_half)).collect()).collect();
+    let settle_a: Vec<Vec<Option<u64>>> = [&a1, &a2]
+        .iter()
+        .map(|e| {
+            e.runs
+                .iter()
+                .map(|r| settled_at(&r.curve, near_half))
+                .collect()
+        })
+        .collect();
     for (k, e) in [&a1, &a2].into_iter().enumerate() {
         let ups: Vec<f64> = e.runs.iter().map(|r| r.defender.probs(s1)[up]).collect();
         let downs: Vec<f64> = e.runs.iter().map(|r| r.invader.probs(s1)[down]).collect();
@@ -238,7 +304,12 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
     let exact_pair = |r: &Run| evaluate_exact(&g6, &r.defender, &r.invader).mean_distance;
     let settle_b: Vec<Vec<Option<u64>>> = [&b1, &b2]
         .iter()
-        .map(|e| e.runs.iter().map(|r| settled_at(&r.curve, |p| (p.mean_distance - 2.0).abs() <= 0.3)).collect())
+        .map(|e| {
+            e.runs
+                .iter()
+                .map(|r| settled_at(&r.curve, |p| (p.mean_distance - 2.0).abs() <= 0.3))
+                .collect()
+        })
         .collect();
     let v6 = evaluate_exact(&g6, &nash6.defender, &nash6.invader).mean_distance;
     for (k, e) in [&b1, &b2].into_iter().enumerate() {
@@ -247,7 +318,8 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
         rows.push(Row {
             id: e.id.into(),
             claim: if k == 0 {
-                "6x6 Minimax-Q self-play: average terminal distance converges to the worst case".into()
+                "6x6 Minimax-Q self-play: average terminal distance converges to the worst case"
+                    .into()
             } else {
                 "6x6 WoLF-PHC self-play: also converges to 2, more slowly".into()
             },
@@ -256,7 +328,11 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
             ours: format!(
                 "{:.3} exact ({:.3} in the last test); within 0.3 from iteration {}",
                 d[0],
-                e.runs[0].curve.last().map(|p| p.mean_distance).unwrap_or(f64::NAN),
+                e.runs[0]
+                    .curve
+                    .last()
+                    .map(|p| p.mean_distance)
+                    .unwrap_or(f64::NAN),
                 settle_text(&settle_b[k][..1])
             ),
             seeds: format!("{}; settled at {}", spread(&d), settle_text(&settle_b[k])),
@@ -299,7 +375,10 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
         claim: "Minimax-Q-trained against WoLF-PHC-trained policies (6x6)".into(),
         paper: "compared after learning (no number survived)".into(),
         exact: format!("Nash vs Nash {v6:.3}"),
-        ours: format!("Minimax-Q defender vs WoLF invader {:.3}; WoLF defender vs Minimax-Q invader {:.3}", cross[0].0, cross[0].1),
+        ours: format!(
+            "Minimax-Q defender vs WoLF invader {:.3}; WoLF defender vs Minimax-Q invader {:.3}",
+            cross[0].0, cross[0].1
+        ),
         seeds: format!(
             "{}; {}",
             spread(&cross.iter().map(|c| c.0).collect::<Vec<_>>()),
@@ -308,12 +387,23 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
         pass: true,
     });
 
-    write_figures(out, &g2, [&a1, &a2, &a3m, &a3w], [&b1, &b2, &b3m, &b3w], v6, br6_distance)?;
+    write_figures(
+        out,
+        &g2,
+        [&a1, &a2, &a3m, &a3w],
+        [&b1, &b2, &b3m, &b3w],
+        v6,
+        br6_distance,
+    )?;
 
     // Exploitability of every learned policy.
     let mut expl = String::new();
     for e in all {
-        let (game, nash) = if e.preset == "paper-2x2" { (&g2, &nash2) } else { (&g6, &nash6) };
+        let (game, nash) = if e.preset == "paper-2x2" {
+            (&g2, &nash2)
+        } else {
+            (&g6, &nash6)
+        };
         for (role, alg) in [(Role::Defender, &e.defender), (Role::Invader, &e.invader)] {
             if !alg.parse::<Algorithm>().is_ok_and(|a| a.learns()) {
                 continue;
@@ -321,9 +411,28 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
             let xs: Vec<f64> = e
                 .runs
                 .iter()
-                .map(|r| exploitability(game, nash, if role == Role::Defender { &r.defender } else { &r.invader }, 1e-10))
+                .map(|r| {
+                    exploitability(
+                        game,
+                        nash,
+                        if role == Role::Defender {
+                            &r.defender
+                        } else {
+                            &r.invader
+                        },
+                        1e-10,
+                    )
+                })
                 .collect();
-            let _ = writeln!(expl, "| {} | {} | {} | {:.4} | {} |", e.id, role, alg, xs[0], spread(&xs));
+            let _ = writeln!(
+                expl,
+                "| {} | {} | {} | {:.4} | {} |",
+                e.id,
+                role,
+                alg,
+                xs[0],
+                spread(&xs)
+            );
         }
     }
     let nash_expl = [(&g2, &nash2, "paper-2x2"), (&g6, &nash6, "paper-6x6")]
@@ -339,7 +448,10 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
         .join("; ");
 
     let mut md = String::new();
-    let _ = writeln!(md, "# Reproduction of Lu & Schwartz (ACC 2010), guarding a territory\n");
+    let _ = writeln!(
+        md,
+        "# Reproduction of Lu & Schwartz (ACC 2010), guarding a territory\n"
+    );
     let _ = writeln!(
         md,
         "Produced by `territory reproduce{}` in {:.1} s. Seeds {:?} (the first is the fixed seed of the figures and of the \"ours\" column; the seeds column gives the spread over all of them).\n",
@@ -347,15 +459,39 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
         started.elapsed().as_secs_f64(),
         budgets.seeds
     );
-    let _ = writeln!(md, "| # | claim | paper | exact | ours (seed {}) | all seeds | claim holds |", budgets.seeds[0]);
+    let _ = writeln!(
+        md,
+        "| # | claim | paper | exact | ours (seed {}) | all seeds | claim holds |",
+        budgets.seeds[0]
+    );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     for r in &rows {
-        let _ = writeln!(md, "| {} | {} | {} | {} | {} | {} | {} |", r.id, r.claim, r.paper, r.exact, r.ours, r.seeds, if r.pass { "pass" } else { "FAIL" });
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            r.id,
+            r.claim,
+            r.paper,
+            r.exact,
+            r.ours,
+            r.seeds,
+            if r.pass { "pass" } else { "FAIL" }
+        );
     }
-    let _ = writeln!(md, "\nConvergence criteria: A rows, both start-state probabilities within 0.05 of 0.5 at the end of every run (\"settled\" = the first test from which every later test is within 0.05); A3, Minimax-Q's P(up) within 0.1 of 0.5 and WoLF-PHC's above 0.95 on every seed; B1/B2, exact mean terminal distance of the final policy pair within 0.3 of 2 on every seed (settled: tests within 0.3); \"more slowly\" compares the median settling iteration. Exact numbers come from Shapley value iteration to 1e-10, best responses by value iteration, and distances from the exact Markov chain of the policy pair (capped at 200 moves).\n");
+    let _ = writeln!(
+        md,
+        "\nConvergence criteria: A rows, both start-state probabilities within 0.05 of 0.5 at the end of every run (\"settled\" = the first test from which every later test is within 0.05); A3, Minimax-Q's P(up) within 0.1 of 0.5 and WoLF-PHC's above 0.95 on every seed; B1/B2, exact mean terminal distance of the final policy pair within 0.3 of 2 on every seed (settled: tests within 0.3); \"more slowly\" compares the median settling iteration. Exact numbers come from Shapley value iteration to 1e-10, best responses by value iteration, and distances from the exact Markov chain of the policy pair (capped at 200 moves).\n"
+    );
     let _ = writeln!(md, "## Exploitability of the learned policies\n");
-    let _ = writeln!(md, "How much a best responder gains over the game value at the start (discounted defender reward; 0 = Nash). Nash policies from the solver: {nash_expl}.\n");
-    let _ = writeln!(md, "| experiment | role | algorithm | seed {} | all seeds |\n|---|---|---|---|---|", budgets.seeds[0]);
+    let _ = writeln!(
+        md,
+        "How much a best responder gains over the game value at the start (discounted defender reward; 0 = Nash). Nash policies from the solver: {nash_expl}.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| experiment | role | algorithm | seed {} | all seeds |\n|---|---|---|---|---|",
+        budgets.seeds[0]
+    );
     md += &expl;
     let _ = writeln!(md, "\n## Budgets and parameters\n");
     let _ = writeln!(
@@ -365,26 +501,54 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
     );
     let show = |s: &LearnerSpec| {
         let g = Game::new(preset("paper-6x6").expect("preset"));
-        build_learner(&g, Role::Defender, s, Some(&nash6)).map(|l| l.parameters().to_string()).unwrap_or_default()
+        build_learner(&g, Role::Defender, s, Some(&nash6))
+            .map(|l| l.parameters().to_string())
+            .unwrap_or_default()
     };
     let _ = writeln!(md, "- Minimax-Q (the paper's): `{}`", show(&mq));
-    let _ = writeln!(md, "- WoLF-PHC (rates `1/(c + t/d)`, t = visits of the state): `{}`", show(&wolf));
-    let _ = writeln!(md, "- Time per run (seed {}): {}", budgets.seeds[0], all.iter().map(|e| format!("{} {:.2} s", e.id, e.runs[0].seconds)).collect::<Vec<_>>().join(", "));
+    let _ = writeln!(
+        md,
+        "- WoLF-PHC (rates `1/(c + t/d)`, t = visits of the state): `{}`",
+        show(&wolf)
+    );
+    let _ = writeln!(
+        md,
+        "- Time per run (seed {}): {}",
+        budgets.seeds[0],
+        all.iter()
+            .map(|e| format!("{} {:.2} s", e.id, e.runs[0].seconds))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     let _ = writeln!(md, "\n## Figures\n");
     for f in ["A1", "A2", "A3-minimax-q", "A3-wolf-phc"] {
-        let _ = writeln!(md, "- `{f}-policy.svg` / `.png`: policy at s1 against iterations");
+        let _ = writeln!(
+            md,
+            "- `{f}-policy.svg` / `.png`: policy at s1 against iterations"
+        );
     }
     for f in ["B1", "B2", "B3-minimax-q", "B3-wolf-phc"] {
-        let _ = writeln!(md, "- `{f}-distance.svg` / `.png`: average terminal distance in tests against iterations, every seed");
+        let _ = writeln!(
+            md,
+            "- `{f}-distance.svg` / `.png`: average terminal distance in tests against iterations, every seed"
+        );
     }
     let path = out.join("report.md");
     std::fs::write(&path, &md).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    let failed: Vec<&str> = rows.iter().filter(|r| !r.pass).map(|r| r.id.as_str()).collect();
+    let failed: Vec<&str> = rows
+        .iter()
+        .filter(|r| !r.pass)
+        .map(|r| r.id.as_str())
+        .collect();
     println!(
         "reproduced {} experiments in {:.1} s: {}; wrote {}",
         rows.len(),
         started.elapsed().as_secs_f64(),
-        if failed.is_empty() { "every claim holds".to_string() } else { format!("claims FAILED: {}", failed.join(", ")) },
+        if failed.is_empty() {
+            "every claim holds".to_string()
+        } else {
+            format!("claims FAILED: {}", failed.join(", "))
+        },
         path.display()
     );
     Ok(())
@@ -392,7 +556,8 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
 
 fn save(out: &Path, name: &str, chart: &Chart) -> Result<(), String> {
     let svg = out.join(format!("{name}.svg"));
-    std::fs::write(&svg, chart.to_svg()).map_err(|e| format!("cannot write {}: {e}", svg.display()))?;
+    std::fs::write(&svg, chart.to_svg())
+        .map_err(|e| format!("cannot write {}: {e}", svg.display()))?;
     let png = out.join(format!("{name}.png"));
     std::fs::write(&png, chart.to_png()).map_err(|e| format!("cannot write {}: {e}", png.display()))
 }
@@ -408,7 +573,10 @@ fn write_figures(
     for e in two {
         let run = &e.runs[0];
         let mut chart = Chart::new(
-            format!("{}: {} (defender) vs {} (invader), policy at s1, seed {}", e.id, e.defender, e.invader, run.seed),
+            format!(
+                "{}: {} (defender) vs {} (invader), policy at s1, seed {}",
+                e.id, e.defender, e.invader, run.seed
+            ),
             "iterations",
             "probability",
         );
@@ -419,8 +587,14 @@ fn write_figures(
                     Role::Defender => p.defender_start[k],
                     Role::Invader => p.invader_start[k],
                 };
-                let points = run.curve.iter().map(|p| (p.iteration as f64, at(p))).collect();
-                chart.series.push(Series::new(format!("{role} {}", a.name()), points));
+                let points = run
+                    .curve
+                    .iter()
+                    .map(|p| (p.iteration as f64, at(p)))
+                    .collect();
+                chart
+                    .series
+                    .push(Series::new(format!("{role} {}", a.name()), points));
             }
         }
         chart.reference_lines.push((0.5, "Nash 0.5".into()));
@@ -428,17 +602,30 @@ fn write_figures(
     }
     for e in six {
         let mut chart = Chart::new(
-            format!("{}: {} (defender) vs {} (invader), {} iterations", e.id, e.defender, e.invader, e.iterations),
+            format!(
+                "{}: {} (defender) vs {} (invader), {} iterations",
+                e.id, e.defender, e.invader, e.iterations
+            ),
             "iterations",
             "average terminal distance",
         );
         for r in &e.runs {
-            chart.series.push(Series::new(format!("seed {}", r.seed), r.curve.iter().map(|p| (p.iteration as f64, p.mean_distance)).collect()));
+            chart.series.push(Series::new(
+                format!("seed {}", r.seed),
+                r.curve
+                    .iter()
+                    .map(|p| (p.iteration as f64, p.mean_distance))
+                    .collect(),
+            ));
         }
         if e.invader == "random" {
-            chart.reference_lines.push((br_distance, format!("best response {br_distance:.2}")));
+            chart
+                .reference_lines
+                .push((br_distance, format!("best response {br_distance:.2}")));
         } else {
-            chart.reference_lines.push((nash_distance, format!("Nash {nash_distance:.0}")));
+            chart
+                .reference_lines
+                .push((nash_distance, format!("Nash {nash_distance:.0}")));
         }
         save(out, &format!("{}-distance", e.id), &chart)?;
     }

@@ -128,6 +128,9 @@ pub trait Store: Send + Sync + 'static {
 
     /// Conflict on a duplicate (match_id, number); NotFound when the match record does not
     /// exist (upsert the match first). Committed when it returns.
+    /// Upserts `matches` and inserts `episodes` in one transaction (matches first, so
+    /// episodes of a new match may come in the same call); durable when it returns.
+    async fn commit(&self, matches: &[MatchRecord], episodes: &[EpisodeRecord]) -> StoreResult<()>;
     async fn insert_episode(&self, e: &EpisodeRecord) -> StoreResult<()>;
     /// The match's episodes by number (empty when there are none or no such match).
     async fn list_episodes(&self, match_id: &str) -> StoreResult<Vec<EpisodeRecord>>;

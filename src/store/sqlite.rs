@@ -22,6 +22,15 @@ static MIGRATOR: Migrator = sqlx::migrate!("./migrations");
 const FILE_POOL_SIZE: u32 = 4;
 const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
 
+const UPSERT_MATCH: &str = "INSERT INTO matches (id, status, spec, summary, created_at_ms, updated_at_ms) \
+     VALUES (?, ?, ?, ?, ?, ?) \
+     ON CONFLICT (id) DO UPDATE SET status = excluded.status, spec = excluded.spec, \
+     summary = excluded.summary, created_at_ms = excluded.created_at_ms, \
+     updated_at_ms = excluded.updated_at_ms";
+
+const INSERT_EPISODE: &str = "INSERT INTO episodes (match_id, number, outcome, distance, steps, moves, \
+     created_at_ms) VALUES (?, ?, ?, ?, ?, ?, ?)";
+
 /// A [`Store`] on one SQLite database.
 pub struct SqliteStore {
     pool: sqlx::SqlitePool,
@@ -372,21 +381,15 @@ impl Store for SqliteStore {
     }
 
     async fn upsert_match(&self, m: &MatchRecord) -> StoreResult<()> {
-        sqlx::query(
-            "INSERT INTO matches (id, status, spec, summary, created_at_ms, updated_at_ms) \
-             VALUES (?, ?, ?, ?, ?, ?) \
-             ON CONFLICT (id) DO UPDATE SET status = excluded.status, spec = excluded.spec, \
-             summary = excluded.summary, created_at_ms = excluded.created_at_ms, \
-             updated_at_ms = excluded.updated_at_ms",
-        )
-        .bind(m.id.clone())
-        .bind(m.status.clone())
-        .bind(m.spec.clone())
-        .bind(m.summary.clone())
-        .bind(m.created_at_ms)
-        .bind(m.updated_at_ms)
-        .execute(&self.pool)
-        .await?;
+        sqlx::query(UPSERT_MATCH)
+            .bind(m.id.clone())
+            .bind(m.status.clone())
+            .bind(m.spec.clone())
+            .bind(m.summary.clone())
+            .bind(m.created_at_ms)
+            .bind(m.updated_at_ms)
+            .execute(&self.pool)
+            .await?;
         Ok(())
     }
 
@@ -436,21 +439,54 @@ impl Store for SqliteStore {
         Ok(done.rows_affected())
     }
 
+    async fn commit(&self, matches: &[MatchRecord], episodes: &[EpisodeRecord]) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        for m in matches {
+            sqlx::query(UPSERT_MATCH)
+                .bind(m.id.clone())
+                .bind(m.status.clone())
+                .bind(m.spec.clone())
+                .bind(m.summary.clone())
+                .bind(m.created_at_ms)
+                .bind(m.updated_at_ms)
+                .execute(&mut *tx)
+                .await?;
+        }
+        for e in episodes {
+            sqlx::query(INSERT_EPISODE)
+                .bind(e.match_id.clone())
+                .bind(i64::from(e.number))
+                .bind(e.outcome.clone())
+                .bind(i64::from(e.distance))
+                .bind(i64::from(e.steps))
+                .bind(e.moves.clone())
+                .bind(e.created_at_ms)
+                .execute(&mut *tx)
+                .await
+                .map_err(|err| match StoreError::from(err) {
+                    StoreError::Conflict(_) => StoreError::Conflict(format!(
+                        "episode {} of match {:?}",
+                        e.number, e.match_id
+                    )),
+                    other => other,
+                })?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
     async fn insert_episode(&self, e: &EpisodeRecord) -> StoreResult<()> {
         // One statement in autocommit mode: committed (in the WAL) when it returns.
-        let result = sqlx::query(
-            "INSERT INTO episodes (match_id, number, outcome, distance, steps, moves, \
-             created_at_ms) VALUES (?, ?, ?, ?, ?, ?, ?)",
-        )
-        .bind(e.match_id.clone())
-        .bind(i64::from(e.number))
-        .bind(e.outcome.clone())
-        .bind(i64::from(e.distance))
-        .bind(i64::from(e.steps))
-        .bind(e.moves.clone())
-        .bind(e.created_at_ms)
-        .execute(&self.pool)
-        .await;
+        let result = sqlx::query(INSERT_EPISODE)
+            .bind(e.match_id.clone())
+            .bind(i64::from(e.number))
+            .bind(e.outcome.clone())
+            .bind(i64::from(e.distance))
+            .bind(i64::from(e.steps))
+            .bind(e.moves.clone())
+            .bind(e.created_at_ms)
+            .execute(&self.pool)
+            .await;
         match result {
             Ok(_) => Ok(()),
             Err(sqlx::Error::Database(db)) if db.is_foreign_key_violation() => Err(

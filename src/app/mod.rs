@@ -1,0 +1,302 @@
+//! The use-case layer: everything the server does, whatever the transport. REST and gRPC
+//! handlers convert their wire types, call one of these functions and convert back; no
+//! game logic lives in a handler.
+//!
+//! State is one cheap-to-clone [`App`] of `Arc`s. Locks are `std::sync` ones held for a
+//! few microseconds and never across an `.await`; CPU-heavy work (training, exact solves,
+//! reference policies) runs on the blocking pool.
+
+mod error;
+mod matches;
+mod metrics;
+mod policies;
+mod trainings;
+pub mod views;
+
+use std::collections::{BTreeMap, HashMap};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+pub use error::{AppError, ErrorKind};
+pub use matches::{CreateMatch, SeatRequest};
+pub use metrics::Metrics;
+pub use policies::{REFERENCE_SEED, StoredPolicy, policy_id, reference_budget, reference_policies};
+pub use trainings::TrainingRequest;
+use views::{PresetView, SolutionView};
+
+use crate::game::{Game, GameSpec, PRESET_NAMES, preset};
+use crate::solve::NashSolution;
+use crate::store::Store;
+
+/// Limits and defaults of the server.
+#[derive(Clone, Debug)]
+pub struct AppConfig {
+    /// Open matches at most; more are refused with `too_many_matches`.
+    pub max_open_matches: usize,
+    /// A match with no request for this long is closed as abandoned.
+    pub match_ttl: Duration,
+    /// Per-move deadline when a match does not set one.
+    pub default_move_deadline: Duration,
+    /// The longest per-move deadline a match may ask for.
+    pub max_move_deadline: Duration,
+    /// Training jobs that run at once.
+    pub training_workers: usize,
+    /// Training jobs that may wait for a worker.
+    pub training_queue: usize,
+    /// The largest training budget.
+    pub max_training_iterations: u64,
+    /// The largest game (in live states) the server solves exactly on request.
+    pub max_solve_states: usize,
+    /// The largest game (in positions) of a match, a training or an uploaded policy.
+    pub max_policy_states: usize,
+    /// When set, uploads and trainings need this token (`x-admin-token`).
+    pub admin_token: Option<String>,
+}
+
+impl Default for AppConfig {
+    fn default() -> Self {
+        AppConfig {
+            max_open_matches: 10_000,
+            match_ttl: Duration::from_secs(600),
+            default_move_deadline: Duration::from_secs(5),
+            max_move_deadline: Duration::from_secs(600),
+            training_workers: 1,
+            training_queue: 8,
+            max_training_iterations: 1_000_000_000,
+            max_solve_states: 50_000,
+            max_policy_states: 1_000_000,
+            admin_token: None,
+        }
+    }
+}
+
+/// The server's state: cheap to clone, shared by every handler.
+#[derive(Clone)]
+pub struct App {
+    inner: Arc<Inner>,
+}
+
+struct Inner {
+    config: AppConfig,
+    store: Arc<dyn Store>,
+    policies: policies::Registry,
+    /// Exact solutions by the spec's JSON text.
+    solutions: Mutex<HashMap<String, Arc<NashSolution>>>,
+    matches: matches::Matches,
+    trainings: trainings::Trainings,
+    metrics: Metrics,
+    ready: AtomicBool,
+}
+
+/// Milliseconds since the Unix epoch.
+pub fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as i64)
+        .unwrap_or(0)
+}
+
+/// The preset a spec is, or `custom`.
+pub fn game_name(spec: &GameSpec) -> String {
+    PRESET_NAMES
+        .iter()
+        .find(|n| preset(n).as_ref() == Some(spec))
+        .map(|n| n.to_string())
+        .unwrap_or_else(|| "custom".into())
+}
+
+/// `n` random bytes from the operating system, hex-encoded.
+pub(crate) fn random_hex(bytes: usize) -> String {
+    let mut buf = vec![0u8; bytes];
+    getrandom::fill(&mut buf).expect("the operating system's random source works");
+    hex::encode(buf)
+}
+
+/// A game named by a request: a preset, or a full spec.
+#[derive(Clone, Debug)]
+pub enum GameInput {
+    /// A preset name.
+    Preset(String),
+    /// A spec (already validated).
+    Spec(GameSpec),
+}
+
+impl GameInput {
+    /// The spec.
+    pub fn resolve(&self) -> Result<GameSpec, AppError> {
+        match self {
+            GameInput::Preset(name) => {
+                crate::game::preset_or_err(name).map_err(|m| AppError::invalid("unknown_preset", m))
+            }
+            GameInput::Spec(s) => Ok(s.clone()),
+        }
+    }
+}
+
+impl App {
+    /// Starts the use cases over `store`: loads the policies (building the reference ones
+    /// on first start), marks what a previous process left open as interrupted, and starts
+    /// the background tasks (match expiry, the episode writer). Needs a tokio runtime.
+    pub async fn start(config: AppConfig, store: Arc<dyn Store>) -> Result<App, AppError> {
+        let app = App {
+            inner: Arc::new(Inner {
+                matches: matches::Matches::new(store.clone()),
+                trainings: trainings::Trainings::new(&config),
+                config,
+                store,
+                policies: Default::default(),
+                solutions: Mutex::new(HashMap::new()),
+                metrics: Metrics::default(),
+                ready: AtomicBool::new(false),
+            }),
+        };
+        let now = now_ms();
+        let stale = app
+            .inner
+            .store
+            .close_open_matches("interrupted", now)
+            .await?;
+        let jobs = app.inner.store.interrupt_trainings(now).await?;
+        if stale + jobs > 0 {
+            tracing::warn!(
+                matches = stale,
+                trainings = jobs,
+                "marked work left open by a previous run as interrupted"
+            );
+        }
+        app.load_policies().await?;
+        app.spawn_expiry();
+        app.inner.ready.store(true, Ordering::SeqCst);
+        Ok(app)
+    }
+
+    /// Whether the reference policies are loaded and the server takes requests.
+    pub fn is_ready(&self) -> bool {
+        self.inner.ready.load(Ordering::SeqCst)
+    }
+
+    /// Checks that the database answers.
+    pub async fn check_database(&self) -> Result<(), AppError> {
+        Ok(self.inner.store.ping().await?)
+    }
+
+    /// The server's limits.
+    pub fn config(&self) -> &AppConfig {
+        &self.inner.config
+    }
+
+    /// Counters for `/metrics`.
+    pub fn metrics(&self) -> &Metrics {
+        &self.inner.metrics
+    }
+
+    /// Open matches now.
+    pub fn open_matches(&self) -> usize {
+        self.inner.matches.len()
+    }
+
+    /// Training jobs queued or running now.
+    pub fn active_trainings(&self) -> usize {
+        self.inner.trainings.active()
+    }
+
+    fn check_admin(&self, given: Option<&str>) -> Result<(), AppError> {
+        let Some(want) = &self.inner.config.admin_token else {
+            return Ok(());
+        };
+        match given {
+            None => Err(AppError::new(
+                ErrorKind::Unauthenticated,
+                "admin_token_required",
+                "this server requires an admin token (x-admin-token) for this",
+            )),
+            Some(g) if bool::from(subtle::ConstantTimeEq::ct_eq(g.as_bytes(), want.as_bytes())) => {
+                Ok(())
+            }
+            Some(_) => Err(AppError::new(
+                ErrorKind::PermissionDenied,
+                "bad_admin_token",
+                "the admin token is wrong",
+            )),
+        }
+    }
+
+    /// The presets.
+    pub fn presets(&self) -> Vec<PresetView> {
+        PRESET_NAMES
+            .iter()
+            .map(|n| PresetView {
+                name: n.to_string(),
+                game: preset(n).expect("preset").to_json(),
+            })
+            .collect()
+    }
+
+    /// The exact solution of `spec` (cached), solved on the blocking pool.
+    pub(crate) async fn nash(&self, spec: &GameSpec) -> Result<Arc<NashSolution>, AppError> {
+        let key = spec.to_json().to_string();
+        if let Some(s) = self.inner.solutions.lock().expect("lock").get(&key) {
+            return Ok(s.clone());
+        }
+        let game = Game::new(spec.clone());
+        let live = game.live_states().count();
+        if live > self.inner.config.max_solve_states {
+            return Err(AppError::new(
+                ErrorKind::TooLarge,
+                "game_too_large",
+                format!(
+                    "the game has {live} live states; this server solves at most {}",
+                    self.inner.config.max_solve_states
+                ),
+            ));
+        }
+        let solved =
+            tokio::task::spawn_blocking(move || crate::solve::shapley(&game, 1e-10, 1_000_000))
+                .await
+                .map_err(|e| AppError::internal(format!("solver panicked: {e}")))?;
+        let solved = Arc::new(solved);
+        self.inner
+            .solutions
+            .lock()
+            .expect("lock")
+            .insert(key, solved.clone());
+        Ok(solved)
+    }
+
+    /// The exact solution of a preset or a spec.
+    pub async fn solution(&self, game: &GameInput) -> Result<SolutionView, AppError> {
+        let spec = game.resolve()?;
+        let nash = self.nash(&spec).await?;
+        let g = Game::new(spec.clone());
+        let at_start = |role| {
+            g.start_state().map(|s| {
+                spec.actions(role)
+                    .iter()
+                    .zip(nash.policy(role).probs(s))
+                    .map(|(a, p)| (a.name().to_string(), *p))
+                    .collect::<BTreeMap<_, _>>()
+            })
+        };
+        let value = nash.start_value(&g);
+        Ok(SolutionView {
+            game_name: game_name(&spec),
+            game: spec.to_json(),
+            value,
+            invader_value: -value,
+            defender_policy: at_start(crate::game::Role::Defender),
+            invader_policy: at_start(crate::game::Role::Invader),
+            states: nash.model.len(),
+            sweeps: nash.sweeps,
+            tolerance: nash.tolerance,
+        })
+    }
+
+    /// Graceful stop: refuse new work, mark open matches interrupted, close the store.
+    pub async fn shutdown(&self) {
+        self.inner.ready.store(false, Ordering::SeqCst);
+        let n = self.inner.matches.interrupt_all().await;
+        tracing::info!(matches = n, "open matches marked interrupted");
+        self.inner.store.close().await;
+    }
+}

@@ -1,0 +1,296 @@
+//! What the use cases return: plain data that both front ends render (REST serialises it
+//! as JSON as it is; gRPC converts it to its messages).
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::game::{Action, Cell, OutcomeKind, Role};
+use crate::learn::{CurvePoint, LearnerSpec};
+
+/// What one seat sees.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    /// The seat's role.
+    pub role: Role,
+    /// Episode number, from 1.
+    pub episode: u32,
+    /// Moves played in this episode.
+    pub step: u32,
+    /// The invader's cell.
+    pub invader: Cell,
+    /// The defender's cell.
+    pub defender: Cell,
+    /// The territory.
+    pub territory: Cell,
+    /// Dense id of the position (see the game core).
+    pub state_id: u32,
+    /// The actions this seat may send.
+    pub legal_actions: Vec<Action>,
+    /// Whether the episode is over (send reset for the next one).
+    pub done: bool,
+}
+
+/// How an episode ended.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OutcomeView {
+    /// capture, invasion or truncated.
+    pub kind: OutcomeKind,
+    /// Manhattan distance from the invader to the territory at the end.
+    pub distance: u32,
+}
+
+/// Both actions of a joint move.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JointActions {
+    /// The invader's action.
+    pub invader: Action,
+    /// The defender's action.
+    pub defender: Action,
+}
+
+/// The result of one seat's step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepResult {
+    /// The seat's observation after the move.
+    pub observation: Observation,
+    /// The seat's reward for the move.
+    pub reward: f64,
+    /// Whether the move ended the episode.
+    pub done: bool,
+    /// How the episode ended, when it did.
+    pub outcome: Option<OutcomeView>,
+    /// Both actions of the move.
+    pub actions: JointActions,
+    /// Seats whose action was missing at the deadline and replaced by the default action.
+    pub timeouts: Vec<Role>,
+    /// The match status after the move (`open`, or `forfeited` when a seat lost by timeouts).
+    pub match_status: String,
+}
+
+/// A remote seat's credentials, returned once at creation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SeatToken {
+    /// Send as `Authorization: Bearer <token>` (REST) or `authorization` metadata (gRPC).
+    pub token: String,
+}
+
+/// A new match.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CreatedMatch {
+    /// The match id.
+    pub id: String,
+    /// One token per remote seat.
+    pub seats: BTreeMap<Role, SeatToken>,
+    /// The first observation of the first remote seat (the invader's when both are remote).
+    pub observation: Observation,
+    /// The first observation of every remote seat.
+    pub observations: BTreeMap<Role, Observation>,
+}
+
+/// A seat as others see it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SeatView {
+    /// `remote` or `policy`.
+    pub kind: String,
+    /// The policy's name, for a policy seat.
+    pub policy: Option<String>,
+    /// The policy's id, for a policy seat.
+    pub policy_id: Option<String>,
+    /// Moves this seat missed (default action played).
+    pub timeouts: u32,
+    /// Moves missed in a row now.
+    pub consecutive_timeouts: u32,
+    /// Whether this seat lost the match by timeouts.
+    pub forfeited: bool,
+}
+
+/// The running score of a match.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Score {
+    /// Finished episodes (capture, invasion, truncated).
+    pub episodes: u32,
+    /// Captures.
+    pub captures: u32,
+    /// Invasions.
+    pub invasions: u32,
+    /// Truncations.
+    pub truncations: u32,
+    /// Episodes left unfinished (reset, close, expiry).
+    pub abandoned: u32,
+    /// Sum of the terminal distances of the finished episodes.
+    pub total_distance: u64,
+    /// Mean terminal distance of the finished episodes (null before the first).
+    pub mean_distance: Option<f64>,
+}
+
+/// A match as anyone may see it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MatchView {
+    /// The match id.
+    pub id: String,
+    /// open, finished, closed, abandoned, interrupted or forfeited.
+    pub status: String,
+    /// The preset name, or `custom`.
+    pub game_name: String,
+    /// The game spec in full.
+    pub game: serde_json::Value,
+    /// The seats.
+    pub seats: BTreeMap<Role, SeatView>,
+    /// The seed of the server's draws (starts, server policies).
+    pub seed: u64,
+    /// Per-move deadline.
+    pub move_deadline_ms: u64,
+    /// Current episode number.
+    pub episode: u32,
+    /// Moves in the current episode.
+    pub step: u32,
+    /// Positions now.
+    pub invader: Cell,
+    /// Positions now.
+    pub defender: Cell,
+    /// Whether the current episode is over.
+    pub done: bool,
+    /// The score so far.
+    pub score: Score,
+    /// The seat that forfeited, if any.
+    pub forfeited_by: Option<Role>,
+    /// Unix milliseconds.
+    pub created_at_ms: i64,
+    /// Unix milliseconds.
+    pub updated_at_ms: i64,
+}
+
+/// One joint move in a replay.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MoveView {
+    /// The invader's action.
+    pub invader: Action,
+    /// The defender's action.
+    pub defender: Action,
+    /// Seats whose default action was played because they missed the deadline.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub timeouts: Vec<Role>,
+}
+
+/// One episode in a replay.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeView {
+    /// Episode number, from 1.
+    pub number: u32,
+    /// Where it started: invader cell.
+    pub invader_start: Cell,
+    /// Where it started: defender cell.
+    pub defender_start: Cell,
+    /// The joint moves in order.
+    pub moves: Vec<MoveView>,
+    /// How it ended; `abandoned` or null (still being played) otherwise.
+    pub outcome: Option<String>,
+    /// Terminal distance (for finished episodes).
+    pub distance: Option<u32>,
+}
+
+/// Everything needed to replay a match exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReplayView {
+    /// The match id.
+    pub id: String,
+    /// The game spec.
+    pub game: serde_json::Value,
+    /// Every episode, finished ones first, the current one last when it has moves.
+    pub episodes: Vec<EpisodeView>,
+}
+
+/// A stored policy's description.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PolicyView {
+    /// Stable id.
+    pub id: String,
+    /// Unique name, e.g. `paper-6x6/defender/minimax-q`.
+    pub name: String,
+    /// The preset it plays, or `custom`.
+    pub game: String,
+    /// Its role.
+    pub role: Role,
+    /// The algorithm that made it.
+    pub algorithm: String,
+    /// Whether the server built it at first start.
+    pub reference: bool,
+    /// How much a best responder gains against it over the game value (exact).
+    pub exploitability: Option<f64>,
+    /// Content hash.
+    pub hash: String,
+    /// Training iterations.
+    pub iterations: u64,
+    /// Training seed.
+    pub seed: u64,
+    /// Learner parameters.
+    pub parameters: serde_json::Value,
+    /// Unix milliseconds.
+    pub created_at_ms: i64,
+}
+
+/// A training job.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainingView {
+    /// Job id.
+    pub id: String,
+    /// queued, running, finished, failed or interrupted.
+    pub status: String,
+    /// The preset or `custom`.
+    pub game: String,
+    /// The defender's learner.
+    pub defender: LearnerSpec,
+    /// The invader's learner.
+    pub invader: LearnerSpec,
+    /// Iterations asked for.
+    pub iterations: u64,
+    /// Seed.
+    pub seed: u64,
+    /// Iterations done.
+    pub done: u64,
+    /// The learning curve so far (complete when finished).
+    pub curve: Vec<CurvePoint>,
+    /// The trained defender policy's id (when finished).
+    pub defender_policy: Option<String>,
+    /// The trained invader policy's id (when finished).
+    pub invader_policy: Option<String>,
+    /// Why it failed.
+    pub error: Option<String>,
+    /// Unix milliseconds.
+    pub created_at_ms: i64,
+    /// Unix milliseconds.
+    pub updated_at_ms: i64,
+}
+
+/// The exact solution of a game.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolutionView {
+    /// The preset or `custom`.
+    pub game_name: String,
+    /// The spec.
+    pub game: serde_json::Value,
+    /// The defender's value at the start (discounted).
+    pub value: f64,
+    /// The invader's value (the negation).
+    pub invader_value: f64,
+    /// The defender's Nash policy at the start (null for random starts).
+    pub defender_policy: Option<BTreeMap<String, f64>>,
+    /// The invader's Nash policy at the start.
+    pub invader_policy: Option<BTreeMap<String, f64>>,
+    /// Live states.
+    pub states: usize,
+    /// Shapley sweeps.
+    pub sweeps: usize,
+    /// The guaranteed error bound on every value.
+    pub tolerance: f64,
+}
+
+/// A preset.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PresetView {
+    /// Its name.
+    pub name: String,
+    /// Its spec.
+    pub game: serde_json::Value,
+}
