@@ -765,7 +765,7 @@ impl App {
                 let mut deadline = Some(deadline);
                 loop {
                     tokio::select! {
-                        changed = rx.wait_for(|v| *v >= target) => {
+                        changed = async { rx.wait_for(|v| *v >= target).await.map(|_| ()) } => {
                             if changed.is_err() {
                                 return Err(AppError::new(ErrorKind::Unavailable, "match_closed", "the match was closed while this step waited"));
                             }

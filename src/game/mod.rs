@@ -106,7 +106,12 @@ pub struct Game {
     defender_next: Vec<u16>,
     /// Manhattan distance of each cell to the territory.
     distance: Vec<u8>,
+    /// Column and row of each cell (no division on the hot path).
+    xy: Vec<(u8, u8)>,
     territory: u16,
+    /// `ceil(2^64 / cells)`: splits a state id without a division (Lemire's fastdiv,
+    /// exact for every 32-bit numerator).
+    div_cells: u64,
     neighbourhood: bool,
     invasion_reward: f64,
 }
@@ -130,7 +135,9 @@ impl Game {
                 .iter()
                 .map(|c| c.manhattan(spec.territory()) as u8)
                 .collect(),
+            xy: cells.iter().map(|c| (c.x, c.y)).collect(),
             territory: index(spec.territory()),
+            div_cells: u64::MAX / cells.len() as u64 + 1,
             neighbourhood: spec.capture() == Capture::Neighbourhood,
             invasion_reward: spec.invasion_reward(),
             cells: cells.len() as u32,
@@ -169,6 +176,13 @@ impl Game {
         self.spec.actions(role)[k]
     }
 
+    /// (invader cell, defender cell) of a state id.
+    #[inline]
+    fn split(&self, s: StateId) -> (u32, u32) {
+        let i = ((self.div_cells as u128 * s as u128) >> 64) as u32;
+        (i, s - i * self.cells)
+    }
+
     fn cell_index(&self, c: Cell) -> u32 {
         c.y as u32 * self.width as u32 + c.x as u32
     }
@@ -184,14 +198,15 @@ impl Game {
 
     /// The position of a state id: (invader, defender).
     pub fn position(&self, s: StateId) -> (Cell, Cell) {
-        (self.cell_at(s / self.cells), self.cell_at(s % self.cells))
+        let (i, d) = self.split(s);
+        (self.cell_at(i), self.cell_at(d))
     }
 
     /// Whether a state ends the game (invasion or capture), and how; `None` for a state
     /// in which play goes on.
     #[inline]
     pub fn end_of(&self, s: StateId) -> Option<(OutcomeKind, u32)> {
-        let (i, d) = (s / self.cells, s % self.cells);
+        let (i, d) = self.split(s);
         let distance = self.distance[i as usize] as u32;
         if i == self.territory as u32 {
             Some((OutcomeKind::Invasion, 0))
@@ -211,8 +226,7 @@ impl Game {
     #[inline]
     fn captured(&self, i: u32, d: u32) -> bool {
         if self.neighbourhood {
-            let w = self.width as u32;
-            let (ix, iy, dx, dy) = (i % w, i / w, d % w, d / w);
+            let ((ix, iy), (dx, dy)) = (self.xy[i as usize], self.xy[d as usize]);
             ix.abs_diff(dx) <= 1 && iy.abs_diff(dy) <= 1
         } else {
             i == d
@@ -224,7 +238,7 @@ impl Game {
     /// Never truncates; see [`Game::step_capped`].
     #[inline]
     pub fn step(&self, s: StateId, invader: usize, defender: usize) -> Step {
-        let (i, d) = (s / self.cells, s % self.cells);
+        let (i, d) = self.split(s);
         let ni = self.invader_next[i as usize * self.spec.actions(Role::Invader).len() + invader];
         let nd =
             self.defender_next[d as usize * self.spec.actions(Role::Defender).len() + defender];

@@ -280,3 +280,27 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn state_ids_split_exactly_on_the_largest_grid() {
+    let spec = GameSpec::builder(64, 64, [63, 63], Start::Random, Start::Random)
+        .build()
+        .unwrap();
+    let g = Game::new(spec.clone());
+    let mut rng = seeded(5);
+    let corners = [
+        Cell::new(0, 0),
+        Cell::new(63, 63),
+        Cell::new(0, 63),
+        Cell::new(63, 0),
+    ];
+    for k in 0..100_000 {
+        let (i, d) = if k < 16 {
+            (corners[k % 4], corners[k / 4])
+        } else {
+            let mut c = || Cell::new(below(&mut rng, 64) as u8, below(&mut rng, 64) as u8);
+            (c(), c())
+        };
+        assert_eq!(g.position(g.state_id(i, d)), (i, d));
+    }
+}

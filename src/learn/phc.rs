@@ -144,6 +144,90 @@ impl Phc {
         }
     }
 
+    /// One update with `N` own actions (fixed-size arrays: no bounds checks, unrolled loops).
+    #[inline(always)]
+    fn update<const N: usize>(&mut self, t: &Transition) {
+        let p = &self.params;
+        let s = t.state as usize;
+        let tt = match p.clock {
+            Clock::State => self.count[s] as f64,
+            Clock::Global => self.updates as f64,
+        };
+        // Three rates 1/(c + t/d) and 1/C(s) from one division (the loop is bound by
+        // divisions otherwise).
+        let [ia, iw, il] = self.inv_d;
+        let den_alpha = p.alpha_c + tt * ia;
+        let den_win = p.delta_win_c + tt * iw;
+        let den_lose = p.delta_lose_c + tt * il;
+        let den_count = (self.count[s] + 1) as f64;
+        let (ab, wl) = (den_alpha * den_count, den_win * den_lose);
+        let r = 1.0 / (ab * wl);
+        let alpha = r * wl * den_count;
+        let inv_c = r * wl * den_alpha;
+        let delta_win = r * ab * den_lose;
+        let delta_lose = r * ab * den_win;
+        self.count[s] += 1;
+        self.updates += 1;
+
+        // Q-learning on the player's own actions.
+        let next_max = if t.done {
+            0.0
+        } else {
+            let next: &[f64; N] = self.q[t.next as usize * N..][..N]
+                .try_into()
+                .expect("N actions");
+            next.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        };
+        let target = t.reward + self.gamma * next_max;
+        let q: &mut [f64; N] = (&mut self.q[s * N..][..N]).try_into().expect("N actions");
+        q[t.action] += alpha * (target - q[t.action]);
+        let pi: &mut [f64; N] = (&mut self.pi[s * N..][..N]).try_into().expect("N actions");
+        let avg: &mut [f64; N] = (&mut self.avg[s * N..][..N]).try_into().expect("N actions");
+
+        // The average policy, and WoLF's comparison of it with the current one against Q.
+        let (mut cur, mut mean) = (0.0, 0.0);
+        for a in 0..N {
+            avg[a] += (pi[a] - avg[a]) * inv_c;
+            cur += pi[a] * q[a];
+            mean += avg[a] * q[a];
+        }
+        let delta = if !self.wolf || cur > mean {
+            delta_win
+        } else {
+            delta_lose
+        };
+
+        // Climb: every non-greedy action gives up min(pi(a), delta / (|A| - 1)); the
+        // greedy actions (all ties) share what was given up.
+        if N > 1 {
+            let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let step = delta * (1.0 / (N - 1) as f64);
+            let mut moved = 0.0;
+            let mut winners = 0u32;
+            for a in 0..N {
+                if q[a] == best {
+                    winners += 1;
+                } else {
+                    let d = pi[a].min(step);
+                    pi[a] -= d;
+                    moved += d;
+                }
+            }
+            if (winners as usize) < N {
+                let share = if winners == 1 {
+                    moved
+                } else {
+                    moved / winners as f64
+                };
+                for a in 0..N {
+                    if q[a] == best {
+                        pi[a] += share;
+                    }
+                }
+            }
+        }
+    }
+
     /// The average policy at `s` (WoLF's yardstick; for PHC, tracked the same way).
     pub fn average_probs(&self, s: StateId) -> &[f64] {
         &self.avg[s as usize * self.own..(s as usize + 1) * self.own]
@@ -171,88 +255,14 @@ impl Learner for Phc {
     }
     #[inline]
     fn observe(&mut self, t: &Transition) {
-        let p = &self.params;
-        let own = self.own;
-        let s = t.state as usize;
-        let tt = match p.clock {
-            Clock::State => self.count[s] as f64,
-            Clock::Global => self.updates as f64,
-        };
-        // Four rates, 1/(c + t/d) each, and 1/C(s): one division for all of them (the hot
-        // loop is bound by divisions otherwise).
-        let [ia, iw, il] = self.inv_d;
-        let den_alpha = p.alpha_c + tt * ia;
-        let den_win = p.delta_win_c + tt * iw;
-        let den_lose = p.delta_lose_c + tt * il;
-        let den_count = (self.count[s] + 1) as f64;
-        let (ab, wl) = (den_alpha * den_count, den_win * den_lose);
-        let r = 1.0 / (ab * wl);
-        let alpha = r * wl * den_count;
-        let inv_c = r * wl * den_alpha;
-        let delta_win = r * ab * den_lose;
-        let delta_lose = r * ab * den_win;
-        let base = s * own;
-
-        // Q-learning on the player's own actions.
-        let next_max = if t.done {
-            0.0
-        } else {
-            let nb = t.next as usize * own;
-            self.q[nb..nb + own]
-                .iter()
-                .copied()
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
-        let target = t.reward + self.gamma * next_max;
-        let qa = &mut self.q[base + t.action];
-        *qa += alpha * (target - *qa);
-
-        let q = &self.q[base..base + own];
-        let pi = &mut self.pi[base..base + own];
-        let avg = &mut self.avg[base..base + own];
-
-        // The average policy.
-        self.count[s] += 1;
-        for (m, &x) in avg.iter_mut().zip(pi.iter()) {
-            *m += (x - *m) * inv_c;
+        match self.own {
+            1 => self.update::<1>(t),
+            2 => self.update::<2>(t),
+            3 => self.update::<3>(t),
+            4 => self.update::<4>(t),
+            5 => self.update::<5>(t),
+            n => unreachable!("a role has 1 to 5 actions, not {n}"),
         }
-
-        // The step: WoLF compares the current and the average policy against Q.
-        let delta = if self.wolf {
-            let (mut cur, mut mean) = (0.0, 0.0);
-            for a in 0..own {
-                cur += pi[a] * q[a];
-                mean += avg[a] * q[a];
-            }
-            if cur > mean { delta_win } else { delta_lose }
-        } else {
-            delta_win
-        };
-
-        // Climb: every non-greedy action gives up min(pi(a), delta / (|A| - 1)); the
-        // greedy actions (all ties) share what was given up.
-        if own > 1 {
-            let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let winners = q.iter().filter(|&&v| v == best).count();
-            if winners < own {
-                let step = delta / (own - 1) as f64;
-                let mut moved = 0.0;
-                for a in 0..own {
-                    if q[a] != best {
-                        let d = pi[a].min(step);
-                        pi[a] -= d;
-                        moved += d;
-                    }
-                }
-                let share = moved / winners as f64;
-                for a in 0..own {
-                    if q[a] == best {
-                        pi[a] += share;
-                    }
-                }
-            }
-        }
-        self.updates += 1;
     }
     fn policy_probs(&self, s: StateId, out: &mut [f64]) {
         let base = s as usize * self.own;
