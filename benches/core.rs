@@ -11,7 +11,10 @@ use territory::solve::shapley;
 
 fn random_play(c: &mut Criterion) {
     let game = Game::new(preset("paper-6x6").unwrap());
-    let (ni, nd) = (game.num_actions(Role::Invader), game.num_actions(Role::Defender));
+    let (ni, nd) = (
+        game.num_actions(Role::Invader),
+        game.num_actions(Role::Defender),
+    );
     let start = game.start_state().unwrap();
     const STEPS: u64 = 1_000_000;
     let mut g = c.benchmark_group("game");
@@ -47,8 +50,14 @@ fn self_play(c: &mut Criterion) {
             b.iter(|| {
                 let mut d = build_learner(&game, Role::Defender, &spec, None).unwrap();
                 let mut i = build_learner(&game, Role::Invader, &spec, None).unwrap();
-                let config = TrainConfig { iterations, seed: 1, eval_every: 0, eval_episodes: 0, ..TrainConfig::default() };
-                black_box(train(&game, &mut d, &mut i, &config, &mut |_| {}))
+                let config = TrainConfig {
+                    iterations,
+                    seed: 1,
+                    eval_every: 0,
+                    eval_episodes: 0,
+                    ..TrainConfig::default()
+                };
+                black_box(train(&game, &mut d, &mut i, &config, &mut |_, _| {}))
             })
         });
     }
@@ -58,9 +67,13 @@ fn self_play(c: &mut Criterion) {
 fn solve(c: &mut Criterion) {
     let game = Game::new(preset("paper-6x6").unwrap());
     let mut g = c.benchmark_group("solve");
-    g.bench_function("shapley_6x6_1e-9", |b| b.iter(|| black_box(shapley(&game, 1e-9, 100_000).sweeps)));
+    g.bench_function("shapley_6x6_1e-9", |b| {
+        b.iter(|| black_box(shapley(&game, 1e-9, 100_000).sweeps))
+    });
     let two = Game::new(preset("paper-2x2").unwrap());
-    g.bench_function("shapley_2x2_1e-9", |b| b.iter(|| black_box(shapley(&two, 1e-9, 100_000).sweeps)));
+    g.bench_function("shapley_2x2_1e-9", |b| {
+        b.iter(|| black_box(shapley(&two, 1e-9, 100_000).sweeps))
+    });
     g.finish();
 }
 

@@ -11,9 +11,12 @@
 pub mod app;
 pub mod cli;
 pub mod game;
+pub mod grpc;
+pub mod http;
 pub mod learn;
 pub mod policy;
 pub mod report;
 pub mod rng;
+pub mod server;
 pub mod solve;
 pub mod store;

@@ -10,7 +10,7 @@ use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::Duration;
 
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::Instant;
 
@@ -26,6 +26,9 @@ use crate::store::{EpisodeRecord, MatchRecord, Store};
 
 /// Consecutive missed deadlines that forfeit a match.
 pub const FORFEIT_AFTER: u32 = 3;
+
+/// How often a finished episode also rewrites the match's summary record.
+const RECORD_EVERY: Duration = Duration::from_secs(1);
 
 /// Resolved moves kept for seats that read their result late.
 const RECENT_MOVES: usize = 8;
@@ -77,7 +80,7 @@ struct Seat {
 }
 
 /// One joint move as recorded.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct MoveRec {
     /// Action indices, invader then defender.
     a: [u8; 2],
@@ -125,6 +128,8 @@ struct MatchState {
     score: Score,
     last_activity: Instant,
     created_at_ms: i64,
+    /// When the match record (status and score) was last written.
+    recorded_at: Instant,
 }
 
 /// One match's lock and its move channel.
@@ -323,12 +328,12 @@ impl MatchState {
         });
         self.seq += 1;
         self.opened = Instant::now();
-        for k in 0..2 {
-            if timeouts[k] {
-                self.seats[k].timeouts += 1;
-                self.seats[k].consecutive += 1;
+        for (seat, &missed) in self.seats.iter_mut().zip(&timeouts) {
+            if missed {
+                seat.timeouts += 1;
+                seat.consecutive += 1;
             } else {
-                self.seats[k].consecutive = 0;
+                seat.consecutive = 0;
             }
         }
         let mut episode = None;
@@ -370,8 +375,7 @@ impl MatchState {
 
     fn episode_record(&self, outcome: &str, distance: u32) -> EpisodeRecord {
         let (i, d) = self.game.position(self.start);
-        let moves =
-            serde_json::json!({ "invader_start": i, "defender_start": d, "moves": self.moves });
+        let moves = serde_json::json!({ "invader_start": i, "defender_start": d, "moves": compact_moves::encode(&self.moves) });
         EpisodeRecord {
             match_id: self.id.clone(),
             number: self.episode,
@@ -460,6 +464,17 @@ impl MatchState {
         }
     }
 
+    /// The match record to write with a resolved move: always when the match ended, and
+    /// with a finished episode at most once a second (the episodes are the durable
+    /// truth; the record's score is a summary).
+    fn record_due(&mut self, episode_ended: bool, status: &str) -> Option<MatchRecord> {
+        let due = status != "open" || (episode_ended && self.recorded_at.elapsed() >= RECORD_EVERY);
+        due.then(|| {
+            self.recorded_at = Instant::now();
+            self.record()
+        })
+    }
+
     fn step_result(&self, r: &Resolved, role: Role) -> StepResult {
         let (invader, defender) = self.game.position(r.state);
         let done = r.kind.is_done();
@@ -502,7 +517,7 @@ impl MatchState {
 /// What a step must do after the lock is released.
 enum Plan {
     /// The move is resolved: commit (if it ended an episode), publish, reply.
-    Done(Resolved, Option<EpisodeRecord>, Option<MatchRecord>),
+    Done(Box<(Resolved, Option<EpisodeRecord>, Option<MatchRecord>)>),
     /// Wait for the other seat until the deadline.
     Wait { target: u64, deadline: Instant },
 }
@@ -632,6 +647,7 @@ impl App {
             score: Score::default(),
             last_activity: now,
             created_at_ms: now_ms(),
+            recorded_at: now,
         };
         st.begin_episode();
         let observations: BTreeMap<Role, Observation> =
@@ -749,8 +765,8 @@ impl App {
             }
             let plan = if st.pending[other].is_some() {
                 let (r, ep) = st.resolve([false, false]);
-                let rec = (ep.is_some() || r.status != "open").then(|| st.record());
-                Plan::Done(r, ep, rec)
+                let rec = st.record_due(ep.is_some(), r.status);
+                Plan::Done(Box::new((r, ep, rec)))
             } else {
                 Plan::Wait {
                     target: st.seq + 1,
@@ -760,7 +776,10 @@ impl App {
             (role, plan)
         };
         match plan {
-            Plan::Done(r, ep, rec) => self.publish(&entry, r, ep, rec, role).await,
+            Plan::Done(done) => {
+                let (r, ep, rec) = *done;
+                self.publish(&entry, r, ep, rec, role).await
+            }
             Plan::Wait { target, deadline } => {
                 let mut deadline = Some(deadline);
                 loop {
@@ -785,7 +804,7 @@ impl App {
                                     let mut t = [false, false];
                                     t[other] = true;
                                     let (r, ep) = st.resolve(t);
-                                    let rec = (ep.is_some() || r.status != "open").then(|| st.record());
+                                    let rec = st.record_due(ep.is_some(), r.status);
                                     Some((r, ep, rec))
                                 } else {
                                     None
@@ -816,30 +835,45 @@ impl App {
     /// Commits what a resolved move produced, then tells waiting seats, then replies.
     async fn publish(
         &self,
-        entry: &Entry,
+        entry: &Arc<Entry>,
         r: Resolved,
         ep: Option<EpisodeRecord>,
         rec: Option<MatchRecord>,
         role: Role,
     ) -> Result<StepResult, AppError> {
-        let ended = ep.is_some();
+        let seq = r.seq;
+        let notify = move |entry: &Entry| {
+            entry.committed.send_if_modified(|v| {
+                if seq > *v {
+                    *v = seq;
+                    true
+                } else {
+                    false
+                }
+            });
+        };
         if ep.is_some() || rec.is_some() {
-            self.inner
-                .matches
-                .commit(rec.into_iter().collect(), ep.into_iter().collect())
-                .await?;
+            // Commit and wake the other seat on a task of its own, so that a caller that
+            // goes away mid-commit (a client disconnect) cannot leave the other seat waiting.
+            let (app, entry2, ended) = (self.clone(), entry.clone(), ep.is_some());
+            let committed = tokio::spawn(async move {
+                let result = app
+                    .inner
+                    .matches
+                    .commit(rec.into_iter().collect(), ep.into_iter().collect())
+                    .await;
+                if ended && result.is_ok() {
+                    app.inner.metrics.record_episode();
+                }
+                notify(&entry2);
+                result
+            });
+            committed
+                .await
+                .map_err(|e| AppError::internal(format!("commit task failed: {e}")))??;
+        } else {
+            notify(entry);
         }
-        if ended {
-            self.inner.metrics.record_episode();
-        }
-        entry.committed.send_if_modified(|v| {
-            if r.seq > *v {
-                *v = r.seq;
-                true
-            } else {
-                false
-            }
-        });
         let st = entry.state.lock().expect("lock");
         Ok(st.step_result(&r, role))
     }
@@ -883,8 +917,14 @@ impl App {
             return Ok(e.state.lock().expect("lock").view());
         }
         match self.inner.store.get_match(id).await {
-            Ok(rec) => serde_json::from_str(&rec.summary)
-                .map_err(|e| AppError::internal(format!("stored match {id} unreadable: {e}"))),
+            Ok(rec) => {
+                let mut view: MatchView = serde_json::from_str(&rec.summary).map_err(|e| {
+                    AppError::internal(format!("stored match {id} unreadable: {e}"))
+                })?;
+                // The status column is updated on its own (e.g. interrupted after a crash).
+                view.status = rec.status;
+                Ok(view)
+            }
             Err(crate::store::StoreError::NotFound(_)) => Err(AppError::not_found(
                 "match_not_found",
                 format!("no match {id:?}"),
@@ -915,8 +955,9 @@ impl App {
                 break;
             }
             if rec.status != "open"
-                && let Ok(v) = serde_json::from_str::<MatchView>(&rec.summary)
+                && let Ok(mut v) = serde_json::from_str::<MatchView>(&rec.summary)
             {
+                v.status = rec.status;
                 out.push(v);
             }
         }
@@ -1031,7 +1072,54 @@ impl App {
 struct StoredMoves {
     invader_start: crate::game::Cell,
     defender_start: crate::game::Cell,
+    #[serde(deserialize_with = "compact_moves::deserialize")]
     moves: Vec<MoveRec>,
+}
+
+/// Stored moves as one string, two characters a move (invader, defender): the action
+/// index as a digit, or as a letter (`a` = 0, ...) when that seat timed out. A 6x6 episode
+/// takes a few bytes instead of a JSON array of objects.
+mod compact_moves {
+    use super::MoveRec;
+    use serde::{Deserialize, Deserializer};
+
+    pub fn encode(moves: &[MoveRec]) -> String {
+        let mut out = String::with_capacity(moves.len() * 2);
+        for m in moves {
+            for k in 0..2 {
+                let base = if m.t[k] { b'a' } else { b'0' };
+                out.push((base + m.a[k]) as char);
+            }
+        }
+        out
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<MoveRec>, D::Error> {
+        let text = String::deserialize(d)?;
+        let bytes = text.as_bytes();
+        if bytes.len() % 2 != 0 {
+            return Err(serde::de::Error::custom("moves must come in pairs"));
+        }
+        let one = |b: u8| match b {
+            b'0'..=b'9' => Ok((b - b'0', false)),
+            b'a'..=b'j' => Ok((b - b'a', true)),
+            _ => Err(serde::de::Error::custom(format!(
+                "bad move character {:?}",
+                b as char
+            ))),
+        };
+        bytes
+            .chunks(2)
+            .map(|p| {
+                let (i, ti) = one(p[0])?;
+                let (d, td) = one(p[1])?;
+                Ok(MoveRec {
+                    a: [i, d],
+                    t: [ti, td],
+                })
+            })
+            .collect()
+    }
 }
 
 fn episode_view(spec: &crate::game::GameSpec, r: &EpisodeRecord) -> Result<EpisodeView, AppError> {

@@ -121,6 +121,15 @@ impl Metrics {
                 self.episodes.load(Ordering::Relaxed),
             ),
         ];
+        let rss = resident_bytes();
+        let gauges = gauges.into_iter().chain(rss.map(|b| {
+            (
+                "process_resident_memory_bytes",
+                "Resident memory of the server process.",
+                "gauge",
+                b,
+            )
+        }));
         for (name, help, kind, v) in gauges {
             let _ = writeln!(
                 out,
@@ -129,4 +138,12 @@ impl Metrics {
         }
         out
     }
+}
+
+/// The process's resident memory, from `/proc/self/status` (Linux; `None` elsewhere).
+fn resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }

@@ -196,6 +196,11 @@ impl App {
         self.inner.matches.len()
     }
 
+    /// Policies the server can seat.
+    pub fn policy_count(&self) -> usize {
+        self.inner.policies.len()
+    }
+
     /// Training jobs queued or running now.
     pub fn active_trainings(&self) -> usize {
         self.inner.trainings.active()

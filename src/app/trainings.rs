@@ -257,6 +257,13 @@ impl App {
             if let Err(e) = app.inner.store.upsert_training(&rec).await {
                 tracing::error!(error = %e, "could not store a finished training");
             }
+            // The store has the final state now; followers keep their receivers.
+            app.inner
+                .trainings
+                .jobs
+                .write()
+                .expect("lock")
+                .remove(&rec.id);
             app.inner.trainings.active.fetch_sub(1, Ordering::SeqCst);
         });
         Ok(view)

@@ -3,7 +3,9 @@
 
 mod common;
 mod evaluate;
+mod loadgen;
 mod reproduce;
+mod serve;
 mod solve;
 pub(crate) mod train;
 
@@ -24,6 +26,10 @@ pub struct Cli {
 /// The commands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run the game server: REST and gRPC, with the reference policies ready.
+    Serve(serve::ServeArgs),
+    /// Drive a running server with concurrent agents and report steps/s and latency.
+    Loadgen(loadgen::LoadgenArgs),
     /// Solve a game exactly (Shapley value iteration): the value and both Nash policies.
     Solve(solve::SolveArgs),
     /// Train a defender and an invader against each other and save both policies and the learning curve.
@@ -37,6 +43,8 @@ pub enum Command {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
+        Command::Serve(a) => serve::run(a),
+        Command::Loadgen(a) => loadgen::run(a),
         Command::Solve(a) => solve::run(a),
         Command::Train(a) => train::run(a),
         Command::Evaluate(a) => evaluate::run(a),

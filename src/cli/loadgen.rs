@@ -1,0 +1,471 @@
+//! `territory loadgen`: C concurrent remote agents, each in its own match against a server
+//! policy, over REST (keep-alive), gRPC unary or the gRPC `Play` stream; prints steps/s
+//! and the step latency percentiles. `--idle-matches N` instead opens N matches and reports
+//! the server's resident memory.
+
+use std::time::{Duration, Instant};
+
+use clap::{Args, ValueEnum};
+use serde_json::{Value, json};
+use tokio::sync::mpsc;
+use tokio_stream::StreamExt;
+use tokio_stream::wrappers::ReceiverStream;
+
+use super::common::CliError;
+use crate::grpc::pb;
+use crate::rng::{below, seeded};
+
+/// How the agents talk to the server.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Transport {
+    /// REST with keep-alive connections.
+    Rest,
+    /// gRPC unary Step calls.
+    Grpc,
+    /// The gRPC Play stream, one per agent.
+    Stream,
+}
+
+/// Arguments of `territory loadgen`.
+#[derive(Debug, Args)]
+pub struct LoadgenArgs {
+    /// The server's REST base URL.
+    #[arg(long, default_value = "http://127.0.0.1:8080")]
+    pub http: String,
+    /// The server's gRPC URL.
+    #[arg(long, default_value = "http://127.0.0.1:50051")]
+    pub grpc: String,
+    /// Concurrent agents, each in its own match.
+    #[arg(long, default_value_t = 64)]
+    pub agents: usize,
+    /// rest, grpc (unary) or stream (the Play stream).
+    #[arg(long, value_enum, default_value_t = Transport::Stream)]
+    pub transport: Transport,
+    /// How long to run, in seconds (after every match is open).
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// The game.
+    #[arg(long, default_value = "paper-6x6")]
+    pub preset: String,
+    /// The server policy in the defender's seat; the agents play the invader.
+    #[arg(long, default_value = "paper-6x6/defender/minimax-q")]
+    pub opponent: String,
+    /// Instead of playing: open this many matches, leave them idle, report the server's memory.
+    #[arg(long, value_name = "N")]
+    pub idle_matches: Option<usize>,
+    /// Worker threads of the load generator's runtime.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What one agent measured.
+#[derive(Default)]
+struct Tally {
+    latencies_ns: Vec<u64>,
+    errors: u64,
+    episodes: u64,
+}
+
+const ACTIONS: [&str; 4] = ["up", "down", "left", "right"];
+
+pub fn run(args: LoadgenArgs) -> Result<(), CliError> {
+    if args.agents == 0 || args.seconds.is_nan() || args.seconds <= 0.0 || args.threads == 0 {
+        return Err(CliError::new(
+            "--agents, --seconds and --threads must be positive",
+        ));
+    }
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(args.threads)
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::new(format!("cannot start the runtime: {e}")))?;
+    runtime.block_on(async move {
+        match args.idle_matches {
+            Some(n) => idle(&args, n).await,
+            None => load(&args).await,
+        }
+    })
+}
+
+fn rest_client() -> reqwest::Client {
+    reqwest::Client::builder()
+        .pool_max_idle_per_host(1024)
+        .tcp_nodelay(true)
+        .build()
+        .expect("a client")
+}
+
+async fn create_rest(
+    client: &reqwest::Client,
+    args: &LoadgenArgs,
+    seed: u64,
+) -> Result<(String, String), CliError> {
+    let body = json!({"preset": args.preset, "invader": {"remote": true}, "defender": {"policy": args.opponent}, "seed": seed});
+    let resp = client
+        .post(format!("{}/v1/matches", args.http))
+        .json(&body)
+        .send()
+        .await
+        .map_err(|e| {
+            CliError::new(format!(
+                "cannot reach {}: {e} (is `territory serve` running there?)",
+                args.http
+            ))
+        })?;
+    let status = resp.status();
+    let v: Value = resp
+        .json()
+        .await
+        .map_err(|e| CliError::new(format!("bad reply: {e}")))?;
+    if !status.is_success() {
+        return Err(CliError::new(format!(
+            "creating a match failed: {status} {v}"
+        )));
+    }
+    let id = v["id"].as_str().unwrap_or_default().to_string();
+    let token = v["seats"]["invader"]["token"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    Ok((id, token))
+}
+
+async fn grpc_channel(url: &str) -> Result<tonic::transport::Channel, CliError> {
+    tonic::transport::Endpoint::from_shared(url.to_string())
+        .map_err(|e| CliError::new(format!("bad --grpc URL {url}: {e}")))?
+        .tcp_nodelay(true)
+        .connect()
+        .await
+        .map_err(|e| {
+            CliError::new(format!(
+                "cannot reach {url}: {e} (is `territory serve` running there?)"
+            ))
+        })
+}
+
+fn auth<T>(msg: T, token: &str) -> tonic::Request<T> {
+    let mut req = tonic::Request::new(msg);
+    req.metadata_mut().insert(
+        "authorization",
+        format!("Bearer {token}").parse().expect("ascii token"),
+    );
+    req
+}
+
+/// Opens the agent's match, says so on `ready`, waits for the window's end on `go`, then
+/// plays until then.
+async fn agent(
+    args: &LoadgenArgs,
+    k: usize,
+    ready: tokio::sync::oneshot::Sender<()>,
+    mut go: tokio::sync::watch::Receiver<Option<Instant>>,
+) -> Result<Tally, CliError> {
+    let mut ready = Some(ready);
+    let mut rng = seeded(k as u64 + 1);
+    let mut tally = Tally::default();
+    let mut pick = move || ACTIONS[below(&mut rng, 4)];
+    match args.transport {
+        Transport::Rest => {
+            let client = rest_client();
+            let (id, token) = create_rest(&client, args, k as u64).await?;
+            let until = open_gate(&mut ready, &mut go).await;
+            let (step_url, reset_url) = (
+                format!("{}/v1/matches/{id}/step", args.http),
+                format!("{}/v1/matches/{id}/reset", args.http),
+            );
+            while Instant::now() < until {
+                let t = Instant::now();
+                let r = client
+                    .post(&step_url)
+                    .bearer_auth(&token)
+                    .json(&json!({"action": pick()}))
+                    .send()
+                    .await;
+                let v: Option<Value> = match r {
+                    Ok(resp) if resp.status().is_success() => resp.json().await.ok(),
+                    _ => None,
+                };
+                tally.latencies_ns.push(t.elapsed().as_nanos() as u64);
+                match v {
+                    None => tally.errors += 1,
+                    Some(v) if v["done"] == true => {
+                        tally.episodes += 1;
+                        let _ = client.post(&reset_url).bearer_auth(&token).send().await;
+                    }
+                    Some(_) => {}
+                }
+            }
+        }
+        Transport::Grpc | Transport::Stream => {
+            let channel = grpc_channel(&args.grpc).await?;
+            let mut client = pb::matches_client::MatchesClient::new(channel);
+            let seat = |policy: Option<String>| pb::Seat {
+                kind: Some(match policy {
+                    None => pb::seat::Kind::Remote(pb::seat::Remote {}),
+                    Some(p) => pb::seat::Kind::Policy(p),
+                }),
+            };
+            let created = client
+                .create_match(pb::CreateMatchRequest {
+                    game: Some(pb::GameSelector {
+                        game: Some(pb::game_selector::Game::Preset(args.preset.clone())),
+                    }),
+                    invader: Some(seat(None)),
+                    defender: Some(seat(Some(args.opponent.clone()))),
+                    seed: Some(k as u64),
+                    move_deadline_ms: None,
+                })
+                .await
+                .map_err(|s| CliError::new(format!("creating a match failed: {}", s.message())))?
+                .into_inner();
+            let token = created
+                .seats
+                .first()
+                .map(|s| s.token.clone())
+                .unwrap_or_default();
+            let action = |name: &str| match name {
+                "up" => pb::Action::Up,
+                "down" => pb::Action::Down,
+                "left" => pb::Action::Left,
+                _ => pb::Action::Right,
+            } as i32;
+            if args.transport == Transport::Grpc {
+                let until = open_gate(&mut ready, &mut go).await;
+                while Instant::now() < until {
+                    let t = Instant::now();
+                    let req = pb::StepRequest {
+                        match_id: created.id.clone(),
+                        action: action(pick()),
+                        expected_step: None,
+                    };
+                    let r = client.step(auth(req, &token)).await;
+                    tally.latencies_ns.push(t.elapsed().as_nanos() as u64);
+                    match r {
+                        Err(_) => tally.errors += 1,
+                        Ok(resp) if resp.get_ref().result.as_ref().is_some_and(|r| r.done) => {
+                            tally.episodes += 1;
+                            let _ = client
+                                .reset(auth(
+                                    pb::ResetRequest {
+                                        match_id: created.id.clone(),
+                                    },
+                                    &token,
+                                ))
+                                .await;
+                        }
+                        Ok(_) => {}
+                    }
+                }
+            } else {
+                let (tx, rx) = mpsc::channel(4);
+                let join = pb::PlayRequest {
+                    seq: Some(0),
+                    request: Some(pb::play_request::Request::Join(pb::play_request::Join {
+                        match_id: created.id.clone(),
+                        token,
+                    })),
+                };
+                tx.send(join)
+                    .await
+                    .map_err(|_| CliError::new("stream closed"))?;
+                let mut replies = client
+                    .play(ReceiverStream::new(rx))
+                    .await
+                    .map_err(|s| CliError::new(format!("Play failed: {}", s.message())))?
+                    .into_inner();
+                let _joined = replies.next().await;
+                let until = open_gate(&mut ready, &mut go).await;
+                let mut seq = 1;
+                while Instant::now() < until {
+                    let t = Instant::now();
+                    let act = pb::play_request::Request::Act(pb::play_request::Act {
+                        action: action(pick()),
+                        expected_step: None,
+                    });
+                    if tx
+                        .send(pb::PlayRequest {
+                            seq: Some(seq),
+                            request: Some(act),
+                        })
+                        .await
+                        .is_err()
+                    {
+                        tally.errors += 1;
+                        break;
+                    }
+                    seq += 1;
+                    let reply = replies.next().await;
+                    tally.latencies_ns.push(t.elapsed().as_nanos() as u64);
+                    match reply.and_then(Result::ok).and_then(|r| r.response) {
+                        Some(pb::play_response::Response::Step(r)) if r.done => {
+                            tally.episodes += 1;
+                            let reset =
+                                pb::play_request::Request::Reset(pb::play_request::Reset {});
+                            let _ = tx
+                                .send(pb::PlayRequest {
+                                    seq: Some(seq),
+                                    request: Some(reset),
+                                })
+                                .await;
+                            seq += 1;
+                            let _ = replies.next().await;
+                        }
+                        Some(pb::play_response::Response::Step(_)) => {}
+                        _ => tally.errors += 1,
+                    }
+                }
+            }
+        }
+    }
+    Ok(tally)
+}
+
+/// Tells the driver this agent's match is open, then waits for the end of the window.
+async fn open_gate(
+    ready: &mut Option<tokio::sync::oneshot::Sender<()>>,
+    go: &mut tokio::sync::watch::Receiver<Option<Instant>>,
+) -> Instant {
+    if let Some(r) = ready.take() {
+        let _ = r.send(());
+    }
+    let _ = go.wait_for(|v| v.is_some()).await;
+    go.borrow().unwrap_or_else(Instant::now)
+}
+
+fn percentile(sorted: &[u64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((sorted.len() as f64 - 1.0) * q).round() as usize;
+    sorted[k] as f64 / 1e3
+}
+
+async fn load(args: &LoadgenArgs) -> Result<(), CliError> {
+    // Every agent opens its match first; the clock starts when all are ready.
+    let (go_tx, go_rx) = tokio::sync::watch::channel(None::<Instant>);
+    let shared = std::sync::Arc::new(clone_args(args));
+    let mut tasks = Vec::new();
+    let mut readies = Vec::new();
+    for k in 0..args.agents {
+        let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
+        readies.push(ready_rx);
+        let (a, go) = (shared.clone(), go_rx.clone());
+        tasks.push(tokio::spawn(
+            async move { agent(&a, k, ready_tx, go).await },
+        ));
+    }
+    for (k, r) in readies.into_iter().enumerate() {
+        if r.await.is_err() {
+            // The agent failed before it was ready: report its error.
+            let t = tasks.swap_remove(k);
+            t.await
+                .map_err(|e| CliError::new(format!("agent panicked: {e}")))??;
+            return Err(CliError::new("an agent could not open its match"));
+        }
+    }
+    let started = Instant::now();
+    go_tx.send_replace(Some(started + Duration::from_secs_f64(args.seconds)));
+    let mut all = Tally::default();
+    for t in tasks {
+        let tally = t
+            .await
+            .map_err(|e| CliError::new(format!("agent panicked: {e}")))??;
+        all.latencies_ns.extend(tally.latencies_ns);
+        all.errors += tally.errors;
+        all.episodes += tally.episodes;
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    all.latencies_ns.sort_unstable();
+    let steps = all.latencies_ns.len() as u64;
+    let rate = steps as f64 / elapsed;
+    let (p50, p99) = (
+        percentile(&all.latencies_ns, 0.5),
+        percentile(&all.latencies_ns, 0.99),
+    );
+    let transport = format!("{:?}", args.transport).to_lowercase();
+    if args.json {
+        println!(
+            "{}",
+            json!({"transport": transport, "agents": args.agents, "seconds": elapsed, "steps": steps, "steps_per_second": rate,
+                   "p50_us": p50, "p99_us": p99, "errors": all.errors, "episodes": all.episodes})
+        );
+    } else {
+        println!(
+            "transport={transport} agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0} p50={p50:.0}us p99={p99:.0}us episodes={} errors={}",
+            args.agents, all.episodes, all.errors
+        );
+    }
+    Ok(())
+}
+
+fn clone_args(a: &LoadgenArgs) -> LoadgenArgs {
+    LoadgenArgs {
+        http: a.http.clone(),
+        grpc: a.grpc.clone(),
+        agents: a.agents,
+        transport: a.transport,
+        seconds: a.seconds,
+        preset: a.preset.clone(),
+        opponent: a.opponent.clone(),
+        idle_matches: a.idle_matches,
+        threads: a.threads,
+        json: a.json,
+    }
+}
+
+async fn idle(args: &LoadgenArgs, n: usize) -> Result<(), CliError> {
+    let client = rest_client();
+    let rss = |client: reqwest::Client, base: String| async move {
+        let text = client
+            .get(format!("{base}/metrics"))
+            .send()
+            .await
+            .map_err(|e| CliError::new(format!("cannot reach {base}: {e}")))?
+            .text()
+            .await
+            .map_err(|e| CliError::new(e.to_string()))?;
+        Ok::<_, CliError>(
+            text.lines()
+                .find_map(|l| l.strip_prefix("process_resident_memory_bytes "))
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .unwrap_or(f64::NAN),
+        )
+    };
+    let before = rss(client.clone(), args.http.clone()).await?;
+    let started = Instant::now();
+    let mut opened = 0usize;
+    let mut pending = tokio::task::JoinSet::new();
+    for k in 0..n {
+        let (c, a) = (client.clone(), clone_args(args));
+        pending.spawn(async move { create_rest(&c, &a, k as u64).await });
+        if pending.len() >= 32
+            && let Some(r) = pending.join_next().await
+        {
+            r.map_err(|e| CliError::new(e.to_string()))??;
+            opened += 1;
+        }
+    }
+    while let Some(r) = pending.join_next().await {
+        r.map_err(|e| CliError::new(e.to_string()))??;
+        opened += 1;
+    }
+    let after = rss(client.clone(), args.http.clone()).await?;
+    let mb = |b: f64| b / (1024.0 * 1024.0);
+    if args.json {
+        println!(
+            "{}",
+            json!({"idle_matches": opened, "seconds": started.elapsed().as_secs_f64(), "rss_before_bytes": before, "rss_after_bytes": after})
+        );
+    } else {
+        println!(
+            "idle_matches={opened} opened_in={:.1}s server_rss_before={:.1}MB server_rss_after={:.1}MB",
+            started.elapsed().as_secs_f64(),
+            mb(before),
+            mb(after)
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,197 @@
+//! The gRPC edge of errors and credentials: [`AppError`] to [`Status`] (the one mapping of
+//! [`ErrorKind`] to a gRPC code), the seat and admin tokens from metadata, and the request
+//! counter every method reports to.
+
+use tonic::metadata::{MetadataMap, MetadataValue};
+use tonic::{Code, Response, Status};
+
+use crate::app::{App, AppError, ErrorKind};
+
+/// The metadata key that carries the stable error code of a failed call.
+pub(crate) const ERROR_CODE_KEY: &str = "x-error-code";
+
+/// The gRPC code of an error class.
+pub(crate) fn code_of(kind: ErrorKind) -> Code {
+    match kind {
+        ErrorKind::InvalidArgument => Code::InvalidArgument,
+        ErrorKind::Unauthenticated => Code::Unauthenticated,
+        ErrorKind::PermissionDenied => Code::PermissionDenied,
+        ErrorKind::NotFound => Code::NotFound,
+        ErrorKind::Conflict => Code::AlreadyExists,
+        ErrorKind::FailedPrecondition => Code::FailedPrecondition,
+        ErrorKind::ResourceExhausted => Code::ResourceExhausted,
+        ErrorKind::TooLarge => Code::InvalidArgument,
+        ErrorKind::Unavailable => Code::Unavailable,
+        ErrorKind::Internal => Code::Internal,
+    }
+}
+
+/// The client's view of an error: logged when internal, never with the detail sent.
+fn public(e: &AppError) -> String {
+    if e.kind == ErrorKind::Internal {
+        tracing::error!(code = e.code, detail = %e.message, "internal error");
+    }
+    e.public_message()
+}
+
+/// The status of a failed call: `code: message`, with the code in `x-error-code` as well.
+pub(crate) fn status(e: &AppError) -> Status {
+    let mut s = Status::new(code_of(e.kind), format!("{}: {}", e.code, public(e)));
+    if let Ok(v) = MetadataValue::try_from(e.code) {
+        s.metadata_mut().insert(ERROR_CODE_KEY, v);
+    }
+    s
+}
+
+/// A per-request error on a Play stream, with the code the unary call would have had.
+pub(crate) fn play_error(e: &AppError) -> super::pb::PlayError {
+    super::pb::PlayError {
+        status_code: code_of(e.kind) as i32,
+        code: e.code.to_string(),
+        message: public(e),
+    }
+}
+
+/// What a stream gets when the server starts to shut down.
+pub(crate) fn shutting_down() -> AppError {
+    AppError::new(
+        ErrorKind::Unavailable,
+        "shutting_down",
+        "the server is stopping; reconnect to another instance or retry later",
+    )
+}
+
+/// The canonical name of a gRPC code, as the metrics label it.
+pub(crate) fn code_name(code: Code) -> &'static str {
+    match code {
+        Code::Ok => "OK",
+        Code::Cancelled => "CANCELLED",
+        Code::Unknown => "UNKNOWN",
+        Code::InvalidArgument => "INVALID_ARGUMENT",
+        Code::DeadlineExceeded => "DEADLINE_EXCEEDED",
+        Code::NotFound => "NOT_FOUND",
+        Code::AlreadyExists => "ALREADY_EXISTS",
+        Code::PermissionDenied => "PERMISSION_DENIED",
+        Code::ResourceExhausted => "RESOURCE_EXHAUSTED",
+        Code::FailedPrecondition => "FAILED_PRECONDITION",
+        Code::Aborted => "ABORTED",
+        Code::OutOfRange => "OUT_OF_RANGE",
+        Code::Unimplemented => "UNIMPLEMENTED",
+        Code::Internal => "INTERNAL",
+        Code::Unavailable => "UNAVAILABLE",
+        Code::DataLoss => "DATA_LOSS",
+        Code::Unauthenticated => "UNAUTHENTICATED",
+    }
+}
+
+/// Counts a call of `method` (e.g. `/territory.v1.Matches/Step`) that ended with `code`.
+pub(crate) fn record(app: &App, method: &str, code: Code) {
+    app.metrics()
+        .record_request("grpc", method, code_name(code));
+}
+
+/// Counts a unary call and turns its result into tonic's.
+pub(crate) fn reply<T>(
+    app: &App,
+    method: &str,
+    result: Result<T, AppError>,
+) -> Result<Response<T>, Status> {
+    let result = result.map_err(|e| status(&e));
+    let code = result.as_ref().map_or_else(Status::code, |_| Code::Ok);
+    record(app, method, code);
+    result.map(Response::new)
+}
+
+/// The seat token of `authorization: Bearer <token>`, when the metadata has one.
+pub(crate) fn seat_token(metadata: &MetadataMap) -> Result<Option<String>, AppError> {
+    let Some(value) = metadata.get("authorization") else {
+        return Ok(None);
+    };
+    let malformed = || {
+        AppError::new(
+            ErrorKind::Unauthenticated,
+            "bad_authorization",
+            "the authorization metadata must be `Bearer <token>`",
+        )
+    };
+    let value = value.to_str().map_err(|_| malformed())?;
+    let (scheme, token) = value.split_once(' ').ok_or_else(malformed)?;
+    if !scheme.eq_ignore_ascii_case("bearer") {
+        return Err(malformed());
+    }
+    Ok(Some(token.trim().to_string()))
+}
+
+/// The admin token of `x-admin-token`, when the metadata has one.
+pub(crate) fn admin_token(metadata: &MetadataMap) -> Result<Option<String>, AppError> {
+    match metadata.get("x-admin-token") {
+        None => Ok(None),
+        Some(v) => v.to_str().map(|s| Some(s.to_string())).map_err(|_| {
+            AppError::new(
+                ErrorKind::Unauthenticated,
+                "bad_admin_token",
+                "the x-admin-token metadata must be printable ASCII",
+            )
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metadata(key: &'static str, value: &'static str) -> MetadataMap {
+        let mut m = MetadataMap::new();
+        m.insert(key, MetadataValue::from_static(value));
+        m
+    }
+
+    #[test]
+    fn every_kind_maps_to_its_code_and_keeps_the_error_code() {
+        let cases = [
+            (ErrorKind::InvalidArgument, Code::InvalidArgument),
+            (ErrorKind::Unauthenticated, Code::Unauthenticated),
+            (ErrorKind::PermissionDenied, Code::PermissionDenied),
+            (ErrorKind::NotFound, Code::NotFound),
+            (ErrorKind::Conflict, Code::AlreadyExists),
+            (ErrorKind::FailedPrecondition, Code::FailedPrecondition),
+            (ErrorKind::ResourceExhausted, Code::ResourceExhausted),
+            (ErrorKind::TooLarge, Code::InvalidArgument),
+            (ErrorKind::Unavailable, Code::Unavailable),
+        ];
+        for (kind, code) in cases {
+            let s = status(&AppError::new(kind, "some_code", "what to fix"));
+            assert_eq!(s.code(), code, "{kind:?}");
+            assert_eq!(s.message(), "some_code: what to fix");
+            assert_eq!(s.metadata().get(ERROR_CODE_KEY).unwrap(), "some_code");
+        }
+    }
+
+    #[test]
+    fn internal_detail_is_not_sent() {
+        let s = status(&AppError::internal("disk on fire at /var/db"));
+        assert_eq!(s.code(), Code::Internal);
+        assert!(!s.message().contains("disk"), "{}", s.message());
+        assert!(s.message().starts_with("internal: "));
+    }
+
+    #[test]
+    fn bearer_tokens() {
+        assert_eq!(seat_token(&MetadataMap::new()), Ok(None));
+        assert_eq!(
+            seat_token(&metadata("authorization", "Bearer abc")),
+            Ok(Some("abc".into()))
+        );
+        assert_eq!(
+            seat_token(&metadata("authorization", "bearer abc")),
+            Ok(Some("abc".into()))
+        );
+        for bad in ["abc", "Basic abc"] {
+            let e = seat_token(&metadata("authorization", bad)).unwrap_err();
+            assert_eq!(
+                (e.kind, e.code),
+                (ErrorKind::Unauthenticated, "bad_authorization")
+            );
+        }
+    }
+}

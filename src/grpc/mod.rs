@@ -1,0 +1,148 @@
+//! The gRPC front end (tonic): the `territory.v1` services of `proto/territory/v1`, plus
+//! `grpc.health.v1` and server reflection. A thin adapter over [`crate::app`]: each method
+//! converts its prost message to the use case's types ([`convert`]), calls the same
+//! [`App`] method the REST front end calls, and converts the answer back; errors map to a
+//! `Status` in one place ([`error`]). No game logic lives here.
+//!
+//! Streams (`WatchTraining`, `Play`) are answered by a spawned task feeding an mpsc
+//! channel, so a client that goes away is noticed when a send fails; every such task also
+//! ends when the server starts to shut down, so graceful shutdown never waits on an
+//! agent that keeps its stream open.
+
+mod convert;
+mod error;
+mod games;
+mod matches;
+mod play;
+mod policies;
+mod trainings;
+
+use std::future::Future;
+use std::time::Duration;
+
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+use tokio_stream::StreamExt as _;
+use tokio_stream::wrappers::TcpListenerStream;
+use tonic::transport::Server;
+
+use crate::app::{App, AppError};
+
+/// The generated messages, clients and servers of `territory.v1`.
+#[allow(missing_docs, clippy::all, clippy::pedantic)]
+pub mod pb {
+    tonic::include_proto!("territory.v1");
+
+    /// The encoded descriptor set of `territory.v1`, as server reflection serves it.
+    pub const FILE_DESCRIPTOR_SET: &[u8] =
+        tonic::include_file_descriptor_set!("territory_descriptor");
+}
+
+use pb::games_server::GamesServer;
+use pb::matches_server::MatchesServer;
+use pb::policies_server::PoliciesServer;
+use pb::trainings_server::TrainingsServer;
+
+/// The largest request the Policies service accepts (an uploaded policy document of a
+/// large game runs to tens of megabytes); the other services keep tonic's 4 MiB.
+const MAX_POLICY_REQUEST_BYTES: usize = 64 << 20;
+
+/// A signal that resolves once the server starts to shut down (or stopped altogether).
+#[derive(Clone)]
+pub(crate) struct Stopping(watch::Receiver<bool>);
+
+impl Stopping {
+    /// Resolves when shutdown has begun.
+    pub(crate) async fn wait(&mut self) {
+        // An error means the sender is gone, which only happens once serving has ended.
+        let _ = self.0.wait_for(|stopping| *stopping).await;
+    }
+}
+
+/// Runs a use case that changes state on a task of its own, so that it runs to its end
+/// (its commit included) even when the call is cancelled and its handler dropped; the REST
+/// front end does the same.
+pub(crate) async fn detached<T: Send + 'static>(
+    work: impl Future<Output = Result<T, AppError>> + Send + 'static,
+) -> Result<T, AppError> {
+    tokio::spawn(work)
+        .await
+        .unwrap_or_else(|e| Err(AppError::internal(format!("request task failed: {e}"))))
+}
+
+/// Serves every `territory.v1` service, health and reflection on `listener` until
+/// `shutdown` resolves; then refuses new calls, ends open streams with UNAVAILABLE and
+/// waits for in-flight unary calls to finish.
+pub async fn serve(
+    listener: TcpListener,
+    app: App,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<(), tonic::transport::Error> {
+    let (health, health_service) = tonic_health::server::health_reporter();
+    let names = [
+        <GamesServer<games::GamesService> as tonic::server::NamedService>::NAME,
+        <PoliciesServer<policies::PoliciesService> as tonic::server::NamedService>::NAME,
+        <TrainingsServer<trainings::TrainingsService> as tonic::server::NamedService>::NAME,
+        <MatchesServer<matches::MatchesService> as tonic::server::NamedService>::NAME,
+    ];
+    for name in names {
+        health
+            .set_service_status(name, tonic_health::ServingStatus::Serving)
+            .await;
+    }
+    let reflection = || {
+        tonic_reflection::server::Builder::configure()
+            .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+            .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+    };
+    // The descriptor sets are compiled into the binary; a failure here is a build bug.
+    let reflection_v1 = reflection()
+        .build_v1()
+        .expect("the compiled descriptor sets are valid");
+    let reflection_v1alpha = reflection()
+        .build_v1alpha()
+        .expect("the compiled descriptor sets are valid");
+
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let stopping = Stopping(stop_rx);
+    let signal = async move {
+        shutdown.await;
+        for name in names.into_iter().chain([""]) {
+            health
+                .set_service_status(name, tonic_health::ServingStatus::NotServing)
+                .await;
+        }
+        let _ = stop_tx.send(true);
+        tracing::info!("gRPC: shutting down, ending open streams");
+    };
+
+    // Agents exchange small frames in lock step: switch Nagle's algorithm off, which
+    // tonic's own `tcp_nodelay` cannot do for a listener we hand it.
+    let incoming = TcpListenerStream::new(listener).map(|conn| {
+        let conn = conn?;
+        conn.set_nodelay(true)?;
+        Ok::<_, std::io::Error>(conn)
+    });
+
+    Server::builder()
+        // Notice agents whose connection died without a reset.
+        .http2_keepalive_interval(Some(Duration::from_secs(30)))
+        .http2_keepalive_timeout(Some(Duration::from_secs(10)))
+        .add_service(health_service)
+        .add_service(reflection_v1)
+        .add_service(reflection_v1alpha)
+        .add_service(GamesServer::new(games::GamesService::new(app.clone())))
+        .add_service(
+            PoliciesServer::new(policies::PoliciesService::new(app.clone()))
+                .max_decoding_message_size(MAX_POLICY_REQUEST_BYTES),
+        )
+        .add_service(TrainingsServer::new(trainings::TrainingsService::new(
+            app.clone(),
+            stopping.clone(),
+        )))
+        .add_service(MatchesServer::new(matches::MatchesService::new(
+            app, stopping,
+        )))
+        .serve_with_incoming_shutdown(incoming, signal)
+        .await
+}

@@ -1,0 +1,143 @@
+//! `territory.v1.Trainings`: training jobs, and `WatchTraining`, which follows one job's
+//! progress until it finishes.
+
+use tokio::sync::{mpsc, watch};
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::{Code, Request, Response, Status};
+
+use crate::app::views::TrainingView;
+use crate::app::{App, AppError, TrainingRequest};
+
+use super::error::{admin_token, record, reply, shutting_down, status};
+use super::pb::{self, trainings_server::Trainings};
+use super::{Stopping, detached};
+
+const WATCH: &str = "/territory.v1.Trainings/WatchTraining";
+
+/// Messages a watcher may fall behind by before the sender waits for it.
+const WATCH_BUFFER: usize = 8;
+
+/// The Trainings service over the use cases.
+pub(crate) struct TrainingsService {
+    /// The use cases.
+    app: App,
+    /// Ends open watches when the server shuts down.
+    stopping: Stopping,
+}
+
+impl TrainingsService {
+    pub(crate) fn new(app: App, stopping: Stopping) -> Self {
+        TrainingsService { app, stopping }
+    }
+}
+
+#[tonic::async_trait]
+impl Trainings for TrainingsService {
+    async fn start_training(
+        &self,
+        request: Request<pb::StartTrainingRequest>,
+    ) -> Result<Response<pb::StartTrainingResponse>, Status> {
+        let result = async {
+            let admin = admin_token(request.metadata())?;
+            let req = TrainingRequest::try_from(request.into_inner())?;
+            let app = self.app.clone();
+            let view =
+                detached(async move { app.start_training(req, admin.as_deref()).await }).await?;
+            Ok::<_, AppError>(pb::StartTrainingResponse {
+                training: Some(view.into()),
+            })
+        }
+        .await;
+        reply(&self.app, "/territory.v1.Trainings/StartTraining", result)
+    }
+
+    async fn get_training(
+        &self,
+        request: Request<pb::GetTrainingRequest>,
+    ) -> Result<Response<pb::GetTrainingResponse>, Status> {
+        let result = self
+            .app
+            .get_training(&request.into_inner().id)
+            .await
+            .map(|v| pb::GetTrainingResponse {
+                training: Some(v.into()),
+            });
+        reply(&self.app, "/territory.v1.Trainings/GetTraining", result)
+    }
+
+    async fn list_trainings(
+        &self,
+        _request: Request<pb::ListTrainingsRequest>,
+    ) -> Result<Response<pb::ListTrainingsResponse>, Status> {
+        let result = self
+            .app
+            .list_trainings()
+            .await
+            .map(|v| pb::ListTrainingsResponse {
+                trainings: v.into_iter().map(Into::into).collect(),
+            });
+        reply(&self.app, "/territory.v1.Trainings/ListTrainings", result)
+    }
+
+    type WatchTrainingStream = ReceiverStream<Result<pb::WatchTrainingResponse, Status>>;
+
+    async fn watch_training(
+        &self,
+        request: Request<pb::WatchTrainingRequest>,
+    ) -> Result<Response<Self::WatchTrainingStream>, Status> {
+        let updates = match self.app.watch_training(&request.into_inner().id).await {
+            Ok(rx) => rx,
+            Err(e) => {
+                let s = status(&e);
+                record(&self.app, WATCH, s.code());
+                return Err(s);
+            }
+        };
+        let (tx, rx) = mpsc::channel(WATCH_BUFFER);
+        let (app, stopping) = (self.app.clone(), self.stopping.clone());
+        tokio::spawn(async move {
+            let code = follow(updates, tx, stopping).await;
+            record(&app, WATCH, code);
+        });
+        Ok(Response::new(ReceiverStream::new(rx)))
+    }
+}
+
+/// Sends the job as it is, then every update, until it is over, the client goes away or
+/// the server stops. Returns the code the call ended with.
+async fn follow(
+    mut updates: watch::Receiver<TrainingView>,
+    tx: mpsc::Sender<Result<pb::WatchTrainingResponse, Status>>,
+    mut stopping: Stopping,
+) -> Code {
+    loop {
+        let view = updates.borrow_and_update().clone();
+        let over = !matches!(view.status.as_str(), "queued" | "running");
+        let message = pb::WatchTrainingResponse {
+            training: Some(view.into()),
+        };
+        if tx.send(Ok(message)).await.is_err() {
+            return Code::Cancelled;
+        }
+        if over {
+            return Code::Ok;
+        }
+        tokio::select! {
+            changed = updates.changed() => {
+                if changed.is_err() {
+                    let s = status(&AppError::internal(
+                        "a training's progress channel closed before the job ended",
+                    ));
+                    let code = s.code();
+                    let _ = tx.send(Err(s)).await;
+                    return code;
+                }
+            }
+            _ = tx.closed() => return Code::Cancelled,
+            _ = stopping.wait() => {
+                let _ = tx.send(Err(status(&shutting_down()))).await;
+                return Code::Unavailable;
+            }
+        }
+    }
+}

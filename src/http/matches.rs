@@ -1,0 +1,157 @@
+//! `/v1/matches`: open a match, step a seat, reset, look, replay, close.
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+
+use super::dto::{CreateMatchRequest, ListMatchesQuery, MatchList, ResetReply, StepRequest};
+use super::error::{ApiError, ErrorBody};
+use super::extract::{Json, Path, Query, SeatToken};
+use super::{detached, schema};
+use crate::app::views::{MatchView, ReplayView, StepResult};
+use crate::app::{App, CreateMatch};
+
+/// Opens a match. Each remote seat gets a token, returned only here.
+#[utoipa::path(
+    post, path = "/v1/matches", tag = "matches", operation_id = "create_match",
+    request_body = CreateMatchRequest,
+    responses(
+        (status = 201, description = "The match is open", body = schema::CreatedMatch),
+        (status = 400, description = "unknown_preset, invalid_spec, invalid_deadline, policy_mismatch, no_remote_seat, malformed body", body = ErrorBody),
+        (status = 404, description = "A seat's policy does not exist", body = ErrorBody),
+        (status = 413, description = "Body or game too large", body = ErrorBody),
+        (status = 503, description = "too_many_matches, or the server is not ready", body = ErrorBody),
+    )
+)]
+pub async fn create(
+    State(app): State<App>,
+    Json(body): Json<CreateMatchRequest>,
+) -> Result<impl IntoResponse, ApiError> {
+    let req = CreateMatch::try_from(body)?;
+    let created = detached(async move { app.create_match(req).await }).await?;
+    Ok((StatusCode::CREATED, axum::Json(created)))
+}
+
+/// Plays the seat's action for the current move. With a remote opponent the reply comes
+/// when both actions are in, or at the deadline (the missing seat plays its default
+/// action and is listed in `timeouts`; three in a row forfeit the match).
+#[utoipa::path(
+    post, path = "/v1/matches/{id}/step", tag = "matches", operation_id = "step",
+    params(("id" = String, Path, description = "Match id")),
+    request_body = StepRequest,
+    security(("seat_token" = [])),
+    responses(
+        (status = 200, description = "The move is resolved", body = schema::StepResult),
+        (status = 400, description = "unknown_action, illegal_action, malformed body", body = ErrorBody),
+        (status = 401, description = "missing_token", body = ErrorBody),
+        (status = 403, description = "wrong_token", body = ErrorBody),
+        (status = 404, description = "match_not_found", body = ErrorBody),
+        (status = 409, description = "episode_over, stale_step, action_pending, match_over", body = ErrorBody),
+    )
+)]
+pub async fn step(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    SeatToken(token): SeatToken,
+    Json(body): Json<StepRequest>,
+) -> Result<axum::Json<StepResult>, ApiError> {
+    let result = detached(async move {
+        app.step(&id, token.as_deref(), &body.action, body.step)
+            .await
+    })
+    .await?;
+    Ok(axum::Json(result))
+}
+
+/// Starts the next episode (an unfinished one is recorded as abandoned).
+#[utoipa::path(
+    post, path = "/v1/matches/{id}/reset", tag = "matches", operation_id = "reset",
+    params(("id" = String, Path, description = "Match id")),
+    security(("seat_token" = [])),
+    responses(
+        (status = 200, description = "The new episode's first observation", body = ResetReply),
+        (status = 401, description = "missing_token", body = ErrorBody),
+        (status = 403, description = "wrong_token", body = ErrorBody),
+        (status = 404, description = "match_not_found", body = ErrorBody),
+        (status = 409, description = "move_pending, match_over", body = ErrorBody),
+    )
+)]
+pub async fn reset(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    SeatToken(token): SeatToken,
+) -> Result<axum::Json<ResetReply>, ApiError> {
+    let observation = detached(async move { app.reset(&id, token.as_deref()).await }).await?;
+    Ok(axum::Json(ResetReply { observation }))
+}
+
+/// Recent matches, open ones first.
+#[utoipa::path(
+    get, path = "/v1/matches", tag = "matches", operation_id = "list_matches",
+    params(ListMatchesQuery),
+    responses(
+        (status = 200, description = "Matches", body = MatchList),
+        (status = 400, description = "Bad limit", body = ErrorBody),
+    )
+)]
+pub async fn list(
+    State(app): State<App>,
+    Query(q): Query<ListMatchesQuery>,
+) -> Result<axum::Json<MatchList>, ApiError> {
+    let matches = app.list_matches(q.limit()?).await?;
+    Ok(axum::Json(MatchList { matches }))
+}
+
+/// A match, open or over.
+#[utoipa::path(
+    get, path = "/v1/matches/{id}", tag = "matches", operation_id = "get_match",
+    params(("id" = String, Path, description = "Match id")),
+    responses(
+        (status = 200, description = "The match", body = schema::MatchView),
+        (status = 404, description = "match_not_found", body = ErrorBody),
+    )
+)]
+pub async fn get(
+    State(app): State<App>,
+    Path(id): Path<String>,
+) -> Result<axum::Json<MatchView>, ApiError> {
+    Ok(axum::Json(app.get_match(&id).await?))
+}
+
+/// Every episode of a match with its joint moves.
+#[utoipa::path(
+    get, path = "/v1/matches/{id}/replay", tag = "matches", operation_id = "get_replay",
+    params(("id" = String, Path, description = "Match id")),
+    responses(
+        (status = 200, description = "The replay", body = schema::ReplayView),
+        (status = 404, description = "match_not_found", body = ErrorBody),
+    )
+)]
+pub async fn replay(
+    State(app): State<App>,
+    Path(id): Path<String>,
+) -> Result<axum::Json<ReplayView>, ApiError> {
+    Ok(axum::Json(app.replay(&id).await?))
+}
+
+/// Closes a match (a seat's token is needed).
+#[utoipa::path(
+    delete, path = "/v1/matches/{id}", tag = "matches", operation_id = "close_match",
+    params(("id" = String, Path, description = "Match id")),
+    security(("seat_token" = [])),
+    responses(
+        (status = 200, description = "The closed match", body = schema::MatchView),
+        (status = 401, description = "missing_token", body = ErrorBody),
+        (status = 403, description = "wrong_token", body = ErrorBody),
+        (status = 404, description = "match_not_found", body = ErrorBody),
+        (status = 409, description = "match_over", body = ErrorBody),
+    )
+)]
+pub async fn close(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    SeatToken(token): SeatToken,
+) -> Result<axum::Json<MatchView>, ApiError> {
+    let view = detached(async move { app.close_match(&id, token.as_deref()).await }).await?;
+    Ok(axum::Json(view))
+}

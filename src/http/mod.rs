@@ -1,0 +1,345 @@
+//! The REST front end (axum): routes, wire types, the JSON error body, request counting
+//! and the OpenAPI document. A thin adapter over [`crate::app`]: every handler converts
+//! its request, calls one use case and sends the view back; no game logic lives here.
+//!
+//! The router is built from one table ([`routes`]), so the set of served routes can be
+//! compared with `/openapi.json` by a test and the two cannot drift apart unnoticed.
+
+mod dto;
+mod error;
+mod extract;
+mod games;
+mod matches;
+mod ops;
+mod policies;
+pub mod schema;
+mod trainings;
+
+use std::future::Future;
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
+use axum::handler::Handler;
+use axum::http::{Method, StatusCode, Uri};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{MethodFilter, on};
+use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
+use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
+use utoipa::{Modify, OpenApi};
+
+pub use error::{ApiError, ErrorBody, ErrorDetail, status_of};
+pub use extract::ADMIN_HEADER;
+pub use ops::PROMETHEUS_CONTENT_TYPE;
+
+use crate::app::{App, AppError};
+
+/// The largest request body, in bytes; a larger one is refused with 413 `body_too_large`.
+pub const BODY_LIMIT: usize = 64 * 1024;
+
+/// The largest body of a policy upload: a policy document holds a row per position (a
+/// 6x6 policy is already larger than [`BODY_LIMIT`]), so uploads get a limit of their own.
+pub const POLICY_BODY_LIMIT: usize = 16 * 1024 * 1024;
+
+/// How much longer than the longest move deadline a request may take before it is
+/// answered with 503 `request_timeout` (a step legitimately waits up to its deadline).
+pub const REQUEST_TIMEOUT_MARGIN: Duration = Duration::from_secs(30);
+
+/// The route label of requests that matched no route (never the raw path, whose values
+/// are unbounded).
+pub const UNMATCHED_ROUTE: &str = "unmatched";
+
+/// An HTTP method the table uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Verb {
+    /// `GET` (and `HEAD`).
+    Get,
+    /// `POST`.
+    Post,
+    /// `DELETE`.
+    Delete,
+}
+
+impl Verb {
+    /// The method's name, e.g. `GET`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Verb::Get => "GET",
+            Verb::Post => "POST",
+            Verb::Delete => "DELETE",
+        }
+    }
+
+    fn filter(self) -> MethodFilter {
+        match self {
+            Verb::Get => MethodFilter::GET,
+            Verb::Post => MethodFilter::POST,
+            Verb::Delete => MethodFilter::DELETE,
+        }
+    }
+}
+
+/// One route the router serves: a method and the path template as axum matches it
+/// (`{id}` is a segment, `{*name}` the rest of the path).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Route {
+    /// The method.
+    pub method: Verb,
+    /// The path template.
+    pub path: &'static str,
+}
+
+/// The router under construction and the list of what it serves.
+struct Table {
+    router: Router<App>,
+    routes: Vec<Route>,
+}
+
+impl Table {
+    fn new() -> Table {
+        Table {
+            router: Router::new(),
+            routes: Vec::new(),
+        }
+    }
+
+    /// Adds a route whose body may be [`BODY_LIMIT`] bytes.
+    fn add<H, T>(self, method: Verb, path: &'static str, handler: H) -> Table
+    where
+        H: Handler<T, App>,
+        T: 'static,
+    {
+        self.add_with_limit(method, path, handler, BODY_LIMIT)
+    }
+
+    /// Adds a route whose body may be `limit` bytes.
+    fn add_with_limit<H, T>(
+        mut self,
+        method: Verb,
+        path: &'static str,
+        handler: H,
+        limit: usize,
+    ) -> Table
+    where
+        H: Handler<T, App>,
+        T: 'static,
+    {
+        let handler = handler.layer(DefaultBodyLimit::max(limit));
+        self.router = self.router.route(path, on(method.filter(), handler));
+        self.routes.push(Route { method, path });
+        self
+    }
+}
+
+fn table() -> Table {
+    use Verb::{Delete, Get, Post};
+    Table::new()
+        .add(Get, "/healthz", ops::healthz)
+        .add(Get, "/readyz", ops::readyz)
+        .add(Get, "/metrics", ops::metrics)
+        .add(Get, "/openapi.json", ops::openapi)
+        .add(Get, "/v1/presets", games::list)
+        .add(Get, "/v1/presets/{name}", games::get)
+        .add(Get, "/v1/presets/{name}/solution", games::preset_solution)
+        .add(Post, "/v1/solutions", games::solve)
+        .add(Post, "/v1/matches", matches::create)
+        .add(Get, "/v1/matches", matches::list)
+        .add(Get, "/v1/matches/{id}", matches::get)
+        .add(Delete, "/v1/matches/{id}", matches::close)
+        .add(Post, "/v1/matches/{id}/step", matches::step)
+        .add(Post, "/v1/matches/{id}/reset", matches::reset)
+        .add(Get, "/v1/matches/{id}/replay", matches::replay)
+        .add(Get, "/v1/policies", policies::list)
+        .add_with_limit(Post, "/v1/policies", policies::upload, POLICY_BODY_LIMIT)
+        .add(Get, "/v1/policies/{*name}", policies::get)
+        .add(Post, "/v1/trainings", trainings::start)
+        .add(Get, "/v1/trainings", trainings::list)
+        .add(Get, "/v1/trainings/{id}", trainings::get)
+        .add(Get, "/v1/trainings/{id}/events", trainings::events)
+}
+
+/// Every route [`router`] serves, in the order they are added.
+pub fn routes() -> Vec<Route> {
+    table().routes
+}
+
+/// The REST API over `app`: the routes of [`routes`], JSON errors for unknown routes
+/// (404) and wrong methods (405), body limits ([`BODY_LIMIT`], [`POLICY_BODY_LIMIT`] for
+/// uploads), a request time limit, request counting by route template and status, and
+/// tracing that never records headers (they carry seat and admin tokens).
+pub fn router(app: App) -> Router {
+    let time_limit = app.config().max_move_deadline + REQUEST_TIMEOUT_MARGIN;
+    table()
+        .router
+        // Applies to the routes added so far: all of them.
+        .method_not_allowed_fallback(method_not_allowed)
+        .fallback(not_found)
+        .layer(middleware::from_fn_with_state(time_limit, limit_time))
+        .layer(middleware::from_fn_with_state(app.clone(), count_requests))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(DefaultMakeSpan::new().include_headers(false))
+                .on_response(DefaultOnResponse::new().include_headers(false)),
+        )
+        .with_state(app)
+}
+
+async fn not_found(uri: Uri) -> ApiError {
+    ApiError::no_route(uri.path())
+}
+
+async fn method_not_allowed(method: Method, uri: Uri) -> ApiError {
+    ApiError::method_not_allowed(method.as_str(), uri.path())
+}
+
+/// Counts every request by its route template (`/v1/matches/{id}/step`) and status.
+async fn count_requests(State(app): State<App>, req: Request, next: Next) -> Response {
+    let route = req
+        .extensions()
+        .get::<MatchedPath>()
+        .map(|p| p.as_str().to_owned());
+    let response = next.run(req).await;
+    app.metrics().record_request(
+        "http",
+        route.as_deref().unwrap_or(UNMATCHED_ROUTE),
+        response.status().as_str(),
+    );
+    response
+}
+
+/// Answers 503 `request_timeout` when the handler takes longer than `limit`. State
+/// changes survive it: they run detached (see [`detached`]).
+async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> Response {
+    match tokio::time::timeout(limit, next.run(req)).await {
+        Ok(response) => response,
+        Err(_) => ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "request_timeout",
+            format!("no reply within {} s", limit.as_secs()),
+        )
+        .into_response(),
+    }
+}
+
+/// Runs a use case that changes state on a task of its own, so that it runs to the end
+/// (its commit included) even when the client goes away and the handler is dropped.
+async fn detached<T: Send + 'static>(
+    work: impl Future<Output = Result<T, AppError>> + Send + 'static,
+) -> Result<T, ApiError> {
+    match tokio::spawn(work).await {
+        Ok(result) => result.map_err(ApiError::from),
+        Err(e) => Err(AppError::internal(format!("request task failed: {e}")).into()),
+    }
+}
+
+/// The OpenAPI document of [`router`].
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "territory",
+        description = "Game server for the guarding-a-territory grid game (Lu & Schwartz, 2010): \
+                       matches between remote agents and server policies, policies, training jobs, \
+                       exact solutions. Every 4xx and 5xx has the body {\"error\": {\"code\", \"message\"}}."
+    ),
+    paths(
+        ops::healthz,
+        ops::readyz,
+        ops::metrics,
+        ops::openapi,
+        games::list,
+        games::get,
+        games::preset_solution,
+        games::solve,
+        matches::create,
+        matches::list,
+        matches::get,
+        matches::close,
+        matches::step,
+        matches::reset,
+        matches::replay,
+        policies::list,
+        policies::upload,
+        policies::get,
+        trainings::start,
+        trainings::list,
+        trainings::get,
+        trainings::events,
+    ),
+    components(schemas(ErrorBody, schema::GameSpec, schema::Learner)),
+    modifiers(&SecuritySchemes),
+    tags(
+        (name = "matches", description = "Play: open a match, step, reset, replay"),
+        (name = "policies", description = "Stored policies"),
+        (name = "trainings", description = "Training jobs"),
+        (name = "games", description = "Presets and exact solutions"),
+        (name = "operations", description = "Health, readiness, metrics, this document"),
+    )
+)]
+pub struct ApiDoc;
+
+/// Declares the two credentials: the seat token and the admin token.
+struct SecuritySchemes;
+
+impl Modify for SecuritySchemes {
+    fn modify(&self, doc: &mut utoipa::openapi::OpenApi) {
+        let components = doc.components.get_or_insert_with(Default::default);
+        components.add_security_scheme(
+            "seat_token",
+            SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()),
+        );
+        components.add_security_scheme(
+            "admin_token",
+            SecurityScheme::ApiKey(ApiKey::Header(ApiKeyValue::new(ADMIN_HEADER))),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeSet;
+
+    use super::*;
+
+    /// `{*name}` in axum is `{name}` in OpenAPI.
+    fn openapi_path(path: &str) -> String {
+        path.replace("{*", "{")
+    }
+
+    #[test]
+    fn the_document_lists_exactly_the_served_routes() {
+        let doc = serde_json::to_value(ApiDoc::openapi()).unwrap();
+        let mut documented = BTreeSet::new();
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            for method in item.as_object().unwrap().keys() {
+                if [
+                    "get", "post", "put", "delete", "patch", "head", "options", "trace",
+                ]
+                .contains(&method.as_str())
+                {
+                    documented.insert((method.to_uppercase(), path.clone()));
+                }
+            }
+        }
+        let served: BTreeSet<_> = routes()
+            .iter()
+            .map(|r| (r.method.name().to_string(), openapi_path(r.path)))
+            .collect();
+        assert_eq!(routes().len(), served.len(), "a route is added twice");
+        assert_eq!(documented, served);
+    }
+
+    #[test]
+    fn operation_ids_are_unique() {
+        let doc = serde_json::to_value(ApiDoc::openapi()).unwrap();
+        let mut seen = BTreeSet::new();
+        for item in doc["paths"].as_object().unwrap().values() {
+            for op in item.as_object().unwrap().values() {
+                if let Some(id) = op.get("operationId").and_then(|v| v.as_str()) {
+                    assert!(seen.insert(id.to_string()), "operationId {id} twice");
+                }
+            }
+        }
+        assert_eq!(seen.len(), routes().len());
+    }
+}

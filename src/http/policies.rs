@@ -1,0 +1,73 @@
+//! `/v1/policies`: list, fetch (with the document), upload.
+//!
+//! Policy names contain `/` (`paper-6x6/defender/minimax-q`), so one wildcard route
+//! `/v1/policies/{*name}` takes them both URL-encoded in one segment (`%2F`, decoded by
+//! the extractor) and as a plain tail.
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+
+use super::dto::{PolicyDocument, PolicyList, UploadPolicyRequest};
+use super::error::{ApiError, ErrorBody};
+use super::extract::{AdminToken, Json, Path};
+use super::{detached, schema};
+use crate::app::{App, AppError};
+
+/// Every policy the server can seat.
+#[utoipa::path(
+    get, path = "/v1/policies", tag = "policies", operation_id = "list_policies",
+    responses((status = 200, description = "Policies", body = PolicyList))
+)]
+pub async fn list(State(app): State<App>) -> axum::Json<PolicyList> {
+    axum::Json(PolicyList {
+        policies: app.list_policies(),
+    })
+}
+
+/// A policy by id or name, with its full document.
+#[utoipa::path(
+    get, path = "/v1/policies/{name}", tag = "policies", operation_id = "get_policy",
+    params(("name" = String, Path, description = "Policy id or name; the `/` of a name may be sent as is or as `%2F`")),
+    responses(
+        (status = 200, description = "The policy and its document", body = PolicyDocument),
+        (status = 404, description = "policy_not_found", body = ErrorBody),
+    )
+)]
+pub async fn get(
+    State(app): State<App>,
+    Path(name): Path<String>,
+) -> Result<axum::Json<PolicyDocument>, ApiError> {
+    let (policy, body) = app.policy_document(&name).await?;
+    let document = serde_json::from_str(&body)
+        .map_err(|e| AppError::internal(format!("stored policy {} is not JSON: {e}", policy.id)))?;
+    Ok(axum::Json(PolicyDocument { policy, document }))
+}
+
+/// Uploads a policy document under a new name.
+#[utoipa::path(
+    post, path = "/v1/policies", tag = "policies", operation_id = "upload_policy",
+    request_body = UploadPolicyRequest,
+    security((), ("admin_token" = [])),
+    responses(
+        (status = 201, description = "Stored", body = schema::PolicyView),
+        (status = 400, description = "invalid_policy, invalid_name, malformed body", body = ErrorBody),
+        (status = 401, description = "admin_token_required", body = ErrorBody),
+        (status = 403, description = "bad_admin_token", body = ErrorBody),
+        (status = 409, description = "policy_exists", body = ErrorBody),
+        (status = 413, description = "Body or game too large", body = ErrorBody),
+    )
+)]
+pub async fn upload(
+    State(app): State<App>,
+    AdminToken(admin): AdminToken,
+    Json(body): Json<UploadPolicyRequest>,
+) -> Result<impl IntoResponse, ApiError> {
+    let document = body.document.to_string();
+    let view = detached(async move {
+        app.upload_policy(&body.name, &document, admin.as_deref())
+            .await
+    })
+    .await?;
+    Ok((StatusCode::CREATED, axum::Json(view)))
+}

@@ -1,0 +1,119 @@
+//! `/v1/trainings`: start a job, list, look, and follow one as Server-Sent Events.
+
+use std::convert::Infallible;
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+use axum::response::sse::{Event, KeepAlive, Sse};
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+
+use super::dto::{StartTrainingRequest, TrainingList};
+use super::error::{ApiError, ErrorBody};
+use super::extract::{AdminToken, Json, Path};
+use super::{detached, schema};
+use crate::app::views::TrainingView;
+use crate::app::{App, TrainingRequest};
+
+/// Statuses after which a job does not change.
+const FINAL: [&str; 3] = ["finished", "failed", "interrupted"];
+
+/// Queues a training job (a defender and an invader learning against each other).
+#[utoipa::path(
+    post, path = "/v1/trainings", tag = "trainings", operation_id = "start_training",
+    request_body = StartTrainingRequest,
+    security((), ("admin_token" = [])),
+    responses(
+        (status = 202, description = "Queued", body = schema::TrainingView),
+        (status = 400, description = "invalid_learner, invalid_iterations, invalid_spec, unknown_preset, malformed body", body = ErrorBody),
+        (status = 401, description = "admin_token_required", body = ErrorBody),
+        (status = 403, description = "bad_admin_token", body = ErrorBody),
+        (status = 413, description = "Body or game too large", body = ErrorBody),
+        (status = 503, description = "training_queue_full", body = ErrorBody),
+    )
+)]
+pub async fn start(
+    State(app): State<App>,
+    AdminToken(admin): AdminToken,
+    Json(body): Json<StartTrainingRequest>,
+) -> Result<impl IntoResponse, ApiError> {
+    let req = TrainingRequest::try_from(body)?;
+    let view = detached(async move { app.start_training(req, admin.as_deref()).await }).await?;
+    Ok((StatusCode::ACCEPTED, axum::Json(view)))
+}
+
+/// Every training job, oldest first.
+#[utoipa::path(
+    get, path = "/v1/trainings", tag = "trainings", operation_id = "list_trainings",
+    responses((status = 200, description = "Jobs", body = TrainingList))
+)]
+pub async fn list(State(app): State<App>) -> Result<axum::Json<TrainingList>, ApiError> {
+    Ok(axum::Json(TrainingList {
+        trainings: app.list_trainings().await?,
+    }))
+}
+
+/// A training job.
+#[utoipa::path(
+    get, path = "/v1/trainings/{id}", tag = "trainings", operation_id = "get_training",
+    params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "The job", body = schema::TrainingView),
+        (status = 404, description = "training_not_found", body = ErrorBody),
+    )
+)]
+pub async fn get(
+    State(app): State<App>,
+    Path(id): Path<String>,
+) -> Result<axum::Json<TrainingView>, ApiError> {
+    Ok(axum::Json(app.get_training(&id).await?))
+}
+
+/// Follows a job: one `progress` event (data: the job as JSON) per update, the last one
+/// with the final state (`finished`, `failed` or `interrupted`); then the stream ends.
+#[utoipa::path(
+    get, path = "/v1/trainings/{id}/events", tag = "trainings", operation_id = "follow_training",
+    params(("id" = String, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "`text/event-stream` of `progress` events whose data is a TrainingView",
+         content_type = "text/event-stream", body = schema::TrainingView),
+        (status = 404, description = "training_not_found", body = ErrorBody),
+    )
+)]
+pub async fn events(
+    State(app): State<App>,
+    Path(id): Path<String>,
+) -> Result<impl IntoResponse, ApiError> {
+    let mut jobs = app.watch_training(&id).await?;
+    // A task feeds the stream, so that a client that goes away is noticed (the send
+    // fails or the channel closes) and the task ends instead of watching forever.
+    let (tx, rx) = mpsc::channel::<Result<Event, Infallible>>(16);
+    tokio::spawn(async move {
+        loop {
+            let view = jobs.borrow_and_update().clone();
+            let last = FINAL.contains(&view.status.as_str());
+            let event = match Event::default().event("progress").json_data(&view) {
+                Ok(e) => e,
+                Err(e) => {
+                    tracing::error!(training = %view.id, error = %e, "cannot encode a progress event");
+                    return;
+                }
+            };
+            let sent = tx.send(Ok(event)).await.is_ok();
+            if last || !sent {
+                return;
+            }
+            tokio::select! {
+                changed = jobs.changed() => {
+                    // The job's sender is gone without a final state: nothing more will come.
+                    if changed.is_err() {
+                        return;
+                    }
+                }
+                _ = tx.closed() => return,
+            }
+        }
+    });
+    Ok(Sse::new(ReceiverStream::new(rx)).keep_alive(KeepAlive::default()))
+}

@@ -1,0 +1,71 @@
+//! Wiring: the use cases, both front ends and the shutdown signal. `main` reads the
+//! configuration and calls [`run`]; tests call [`run`] on listeners bound to port 0.
+
+use std::future::Future;
+
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+
+use crate::app::{App, AppConfig};
+
+/// Starts the use-case layer over the database at `db_url`.
+pub async fn start_app(db_url: &str, config: AppConfig) -> anyhow::Result<App> {
+    let store = crate::store::open(db_url)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot open the database: {e}"))?;
+    App::start(config, store)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot start: {}", e.message))
+}
+
+/// Serves REST on `http` and gRPC on `grpc` until `shutdown` resolves; then stops
+/// accepting, lets in-flight requests finish, marks open matches interrupted and closes
+/// the database.
+pub async fn run(
+    http: TcpListener,
+    grpc: TcpListener,
+    app: App,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    let (stop_tx, stop_rx) = watch::channel(false);
+    tokio::spawn(async move {
+        shutdown.await;
+        let _ = stop_tx.send(true);
+    });
+    let stopped = |mut rx: watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|s| *s).await;
+    };
+    tracing::info!(http = %http.local_addr()?, grpc = %grpc.local_addr()?, "listening");
+    let rest = axum::serve(http, crate::http::router(app.clone()))
+        .with_graceful_shutdown(stopped(stop_rx.clone()));
+    let rpc = crate::grpc::serve(grpc, app.clone(), stopped(stop_rx.clone()));
+    let (r1, r2) = tokio::join!(async { rest.await.map_err(anyhow::Error::from) }, async {
+        rpc.await.map_err(anyhow::Error::from)
+    });
+    app.shutdown().await;
+    tracing::info!("stopped");
+    r1.and(r2)
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {},
+        _ = term => {},
+    }
+    tracing::info!("shutdown signal received");
+}

@@ -1,0 +1,1431 @@
+//! The gRPC front end over the wire: the real server (`server::run`, REST and gRPC on
+//! `127.0.0.1:0`) over a fresh SQLite file per test, driven through the generated stubs.
+//!
+//! The first start of a server builds the reference policies (several seconds), so the
+//! binary builds one template database once and every test starts from a copy of it.
+
+use std::net::SocketAddr;
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use tempfile::TempDir;
+use tokio::net::TcpListener;
+use tokio::sync::{mpsc, oneshot};
+use tokio_stream::StreamExt as _;
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::transport::Channel;
+use tonic::{Code, Request, Status, Streaming};
+
+use territory::app::{App, AppConfig, CreateMatch, GameInput, SeatRequest};
+use territory::grpc::pb::{
+    self, games_client::GamesClient, matches_client::MatchesClient, play_request, play_response,
+    policies_client::PoliciesClient, trainings_client::TrainingsClient,
+};
+
+const DEFENDER: &str = "paper-6x6/defender/minimax-q";
+
+// ----- the server -----
+
+/// The bytes of a database on which the reference policies are built, shared by every
+/// test (kept in memory, so that no file outlives the test binary).
+fn template() -> &'static [u8] {
+    static TEMPLATE: OnceLock<Vec<u8>> = OnceLock::new();
+    TEMPLATE.get_or_init(|| {
+        let dir = TempDir::new().expect("temp dir");
+        let path = dir.path().join("template.db");
+        let db = path.to_str().expect("utf-8 path").to_string();
+        // Its own runtime on its own thread: the tests' runtimes come and go. Shutting the
+        // app down closes the pool, which checkpoints the WAL into the file.
+        std::thread::spawn(move || {
+            let rt = tokio::runtime::Runtime::new().expect("runtime");
+            rt.block_on(async {
+                let app = start_app(&db, AppConfig::default()).await;
+                app.shutdown().await;
+            });
+        })
+        .join()
+        .expect("the template database builds");
+        std::fs::read(&path).expect("read the template")
+    })
+}
+
+async fn start_app(db: &str, config: AppConfig) -> App {
+    territory::server::start_app(db, config)
+        .await
+        .expect("the app starts")
+}
+
+/// A running server (`server::run`: REST and gRPC) over a copy of the template database.
+struct Server {
+    /// The gRPC listener's address.
+    addr: SocketAddr,
+    /// The use cases behind the server, for in-process comparisons.
+    app: App,
+    stop: Option<oneshot::Sender<()>>,
+    task: tokio::task::JoinHandle<anyhow::Result<()>>,
+    _dir: TempDir,
+}
+
+async fn spawn_server() -> Server {
+    spawn_server_with(AppConfig::default()).await
+}
+
+async fn spawn_server_with(config: AppConfig) -> Server {
+    let dir = TempDir::new().expect("temp dir");
+    let db = dir.path().join("territory.db");
+    std::fs::write(&db, template()).expect("write the template");
+    let app = start_app(db.to_str().expect("utf-8 path"), config).await;
+    let http = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let grpc = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let addr = grpc.local_addr().expect("address");
+    let (stop, stopped) = oneshot::channel::<()>();
+    let task = tokio::spawn(territory::server::run(http, grpc, app.clone(), async {
+        let _ = stopped.await;
+    }));
+    Server {
+        addr,
+        app,
+        stop: Some(stop),
+        task,
+        _dir: dir,
+    }
+}
+
+impl Server {
+    async fn channel(&self) -> Channel {
+        Channel::from_shared(format!("http://{}", self.addr))
+            .expect("uri")
+            .connect()
+            .await
+            .expect("connect")
+    }
+    async fn games(&self) -> GamesClient<Channel> {
+        GamesClient::new(self.channel().await)
+    }
+    async fn policies(&self) -> PoliciesClient<Channel> {
+        PoliciesClient::new(self.channel().await)
+    }
+    async fn trainings(&self) -> TrainingsClient<Channel> {
+        TrainingsClient::new(self.channel().await)
+    }
+    async fn matches(&self) -> MatchesClient<Channel> {
+        MatchesClient::new(self.channel().await)
+    }
+
+    /// Shuts the server down gracefully (which shuts the app down too); returns what
+    /// `server::run` returned.
+    async fn shutdown(mut self) -> anyhow::Result<()> {
+        let _ = self.stop.take().expect("running").send(());
+        tokio::time::timeout(Duration::from_secs(10), self.task)
+            .await
+            .expect("the server stops within 10 s")
+            .expect("the server task")
+    }
+}
+
+// ----- helpers -----
+
+fn authed<T>(message: T, token: &str) -> Request<T> {
+    let mut r = Request::new(message);
+    r.metadata_mut().insert(
+        "authorization",
+        format!("Bearer {token}").parse().expect("ascii"),
+    );
+    r
+}
+
+/// Checks a failed call's code and its stable error code (message prefix and metadata).
+#[track_caller]
+fn check_error(s: &Status, code: Code, error_code: &str) {
+    assert_eq!(s.code(), code, "{s:?}");
+    assert!(
+        s.message().starts_with(&format!("{error_code}: ")),
+        "message {:?} should start with {error_code}",
+        s.message()
+    );
+    assert_eq!(
+        s.metadata()
+            .get("x-error-code")
+            .map(|v| v.to_str().unwrap()),
+        Some(error_code),
+        "{s:?}"
+    );
+}
+
+fn preset(name: &str) -> Option<pb::GameSelector> {
+    Some(pb::GameSelector {
+        game: Some(pb::game_selector::Game::Preset(name.into())),
+    })
+}
+
+fn remote() -> Option<pb::Seat> {
+    Some(pb::Seat {
+        kind: Some(pb::seat::Kind::Remote(pb::seat::Remote {})),
+    })
+}
+
+fn policy_seat(name: &str) -> Option<pb::Seat> {
+    Some(pb::Seat {
+        kind: Some(pb::seat::Kind::Policy(name.into())),
+    })
+}
+
+/// A remote invader against the minimax-Q defender of paper-6x6.
+fn against_minimax_q(seed: u64) -> pb::CreateMatchRequest {
+    pb::CreateMatchRequest {
+        game: preset("paper-6x6"),
+        invader: remote(),
+        defender: policy_seat(DEFENDER),
+        seed: Some(seed),
+        move_deadline_ms: None,
+    }
+}
+
+/// Creates a match; returns its id and the first remote seat's token and observation.
+async fn create(
+    client: &mut MatchesClient<Channel>,
+    req: pb::CreateMatchRequest,
+) -> (String, String, pb::Observation) {
+    let created = client.create_match(req).await.expect("create").into_inner();
+    let token = created.seats[0].token.clone();
+    (created.id, token, created.observation.expect("observation"))
+}
+
+/// The scripted invader: straight for the territory, columns first, then rows, with a
+/// detour up or left every third step so that episodes differ from one another.
+fn invader_action(o: &pb::Observation) -> pb::Action {
+    let (me, goal) = (o.invader.unwrap(), o.territory.unwrap());
+    let wanted = if o.step % 3 == 2 && me.y > 0 {
+        pb::Action::Up
+    } else if me.x < goal.x {
+        pb::Action::Right
+    } else if me.x > goal.x {
+        pb::Action::Left
+    } else if me.y < goal.y {
+        pb::Action::Down
+    } else {
+        pb::Action::Up
+    };
+    assert!(
+        o.legal_actions.contains(&(wanted as i32)),
+        "{wanted:?} is legal"
+    );
+    wanted
+}
+
+/// One joint move as seen by the invader: (invader, defender, outcome kind, distance).
+type Move = (i32, i32, Option<(i32, u32)>);
+
+fn move_of(r: &pb::StepResult) -> Move {
+    let a = r.actions.unwrap();
+    (
+        a.invader,
+        a.defender,
+        r.outcome.map(|o| (o.kind, o.distance)),
+    )
+}
+
+/// Plays one episode with unary Step calls; returns its moves.
+async fn play_episode_unary(
+    client: &mut MatchesClient<Channel>,
+    id: &str,
+    token: &str,
+    mut obs: pb::Observation,
+) -> Vec<Move> {
+    let mut moves = Vec::new();
+    loop {
+        let step = obs.step;
+        let req = pb::StepRequest {
+            match_id: id.into(),
+            action: invader_action(&obs) as i32,
+            expected_step: Some(step),
+        };
+        let r = client
+            .step(authed(req, token))
+            .await
+            .expect("step")
+            .into_inner()
+            .result
+            .expect("result");
+        moves.push(move_of(&r));
+        obs = r.observation.expect("observation");
+        assert_eq!(obs.step, step + 1);
+        if r.done {
+            assert!(r.outcome.is_some(), "a finished episode says how it ended");
+            return moves;
+        }
+        assert!(moves.len() < 300, "the episode ends");
+    }
+}
+
+/// Plays one episode through the use-case layer directly; returns its moves.
+async fn play_episode_in_process(app: &App, id: &str, token: &str) -> Vec<Move> {
+    let mut obs = pb::Observation::from(app.observe(id, Some(token)).await.expect("observe"));
+    let mut moves = Vec::new();
+    loop {
+        let a = pb::Action::try_from(invader_action(&obs) as i32).unwrap();
+        let name = a
+            .as_str_name()
+            .trim_start_matches("ACTION_")
+            .to_ascii_lowercase();
+        let r = pb::StepResult::from(
+            app.step(id, Some(token), &name, Some(obs.step))
+                .await
+                .expect("in-process step"),
+        );
+        moves.push(move_of(&r));
+        obs = r.observation.unwrap();
+        if r.done {
+            return moves;
+        }
+    }
+}
+
+/// A Play stream as a client holds it.
+struct Play {
+    tx: mpsc::Sender<pb::PlayRequest>,
+    rx: Streaming<pb::PlayResponse>,
+}
+
+impl Play {
+    /// Opens a Play call, with the token in the `authorization` metadata when given.
+    async fn open(server: &Server, metadata_token: Option<&str>) -> Play {
+        let (tx, outbound) = mpsc::channel(64);
+        let mut req = Request::new(ReceiverStream::new(outbound));
+        if let Some(t) = metadata_token {
+            req.metadata_mut()
+                .insert("authorization", format!("Bearer {t}").parse().unwrap());
+        }
+        let rx = server
+            .matches()
+            .await
+            .play(req)
+            .await
+            .expect("play")
+            .into_inner();
+        Play { tx, rx }
+    }
+
+    async fn send(&self, seq: u64, request: play_request::Request) {
+        self.tx
+            .send(pb::PlayRequest {
+                seq: Some(seq),
+                request: Some(request),
+            })
+            .await
+            .expect("the stream is open");
+    }
+
+    async fn recv(&mut self) -> Result<Option<pb::PlayResponse>, Status> {
+        tokio::time::timeout(Duration::from_secs(10), self.rx.message())
+            .await
+            .expect("a response within 10 s")
+    }
+
+    /// Sends one request and reads its answer, which must echo `seq`.
+    async fn call(&mut self, seq: u64, request: play_request::Request) -> play_response::Response {
+        self.send(seq, request).await;
+        let r = self.recv().await.expect("ok").expect("a response");
+        assert_eq!(r.seq, Some(seq), "responses come in order");
+        r.response.expect("a response body")
+    }
+
+    async fn join(&mut self, match_id: &str, token: &str) -> play_response::Joined {
+        let join = play_request::Request::Join(play_request::Join {
+            match_id: match_id.into(),
+            token: token.into(),
+        });
+        match self.call(0, join).await {
+            play_response::Response::Joined(j) => j,
+            other => panic!("expected joined, got {other:?}"),
+        }
+    }
+}
+
+fn act(action: pb::Action) -> play_request::Request {
+    play_request::Request::Act(play_request::Act {
+        action: action as i32,
+        expected_step: None,
+    })
+}
+
+/// Plays one episode over a joined Play stream; returns its moves.
+async fn play_episode_stream(
+    play: &mut Play,
+    mut obs: pb::Observation,
+    seq: &mut u64,
+) -> Vec<Move> {
+    let mut moves = Vec::new();
+    loop {
+        *seq += 1;
+        let r = match play.call(*seq, act(invader_action(&obs))).await {
+            play_response::Response::Step(r) => r,
+            other => panic!("expected a step result, got {other:?}"),
+        };
+        moves.push(move_of(&r));
+        obs = r.observation.unwrap();
+        if r.done {
+            return moves;
+        }
+    }
+}
+
+fn replay_moves(episode: &pb::Episode) -> Vec<(i32, i32)> {
+    episode
+        .moves
+        .iter()
+        .map(|m| (m.invader, m.defender))
+        .collect()
+}
+
+fn joint(moves: &[Move]) -> Vec<(i32, i32)> {
+    moves.iter().map(|m| (m.0, m.1)).collect()
+}
+
+// ----- tests -----
+
+#[tokio::test]
+async fn presets_and_solutions_round_trip() {
+    let server = spawn_server().await;
+    let mut games = server.games().await;
+
+    let presets = games
+        .list_presets(pb::ListPresetsRequest {})
+        .await
+        .unwrap()
+        .into_inner()
+        .presets;
+    let names: Vec<&str> = presets.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(names, ["paper-2x2", "paper-6x6"]);
+    for p in &presets {
+        let spec: serde_json::Value = serde_json::from_str(&p.game_json).unwrap();
+        assert!(spec["width"].is_u64(), "{spec}");
+        let got = games
+            .get_preset(pb::GetPresetRequest {
+                name: p.name.clone(),
+            })
+            .await
+            .unwrap()
+            .into_inner()
+            .preset
+            .unwrap();
+        assert_eq!(&got, p);
+    }
+    let e = games
+        .get_preset(pb::GetPresetRequest {
+            name: "nope".into(),
+        })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::NotFound, "unknown_preset");
+
+    let solution = games
+        .get_solution(pb::GetSolutionRequest {
+            game: preset("paper-2x2"),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .solution
+        .unwrap();
+    assert_eq!(solution.game_name, "paper-2x2");
+    assert!(solution.value.is_finite());
+    assert_eq!(solution.invader_value, -solution.value);
+    let start = solution
+        .defender_policy
+        .expect("a fixed start has a start policy");
+    let total: f64 = start.actions.iter().map(|a| a.probability).sum();
+    assert!((total - 1.0).abs() < 1e-9, "{start:?}");
+    assert!(
+        start
+            .actions
+            .iter()
+            .all(|a| [pb::Action::Up as i32, pb::Action::Left as i32].contains(&a.action))
+    );
+
+    // A spec as JSON text.
+    let custom = games
+        .get_solution(pb::GetSolutionRequest {
+            game: Some(pb::GameSelector {
+                game: Some(pb::game_selector::Game::GameJson(
+                    r#"{"width":3,"height":3,"territory":[2,2],"invader_start":[0,0],"defender_start":[2,0]}"#.into(),
+                )),
+            }),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .solution
+        .unwrap();
+    assert_eq!(custom.game_name, "custom");
+    assert!(custom.states > 0);
+
+    let e = games
+        .get_solution(pb::GetSolutionRequest {
+            game: preset("nope"),
+        })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::InvalidArgument, "unknown_preset");
+    let e = games
+        .get_solution(pb::GetSolutionRequest { game: None })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::InvalidArgument, "invalid_request");
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn policies_round_trip() {
+    let server = spawn_server().await;
+    let mut policies = server.policies().await;
+
+    let list = policies
+        .list_policies(pb::ListPoliciesRequest {})
+        .await
+        .unwrap()
+        .into_inner()
+        .policies;
+    let reference = list
+        .iter()
+        .find(|p| p.name == DEFENDER)
+        .expect("the reference minimax-Q defender");
+    assert_eq!(reference.role, pb::Role::Defender as i32);
+    assert_eq!(reference.game, "paper-6x6");
+    assert_eq!(reference.algorithm, "minimax-q");
+    assert!(reference.reference);
+    assert!(reference.exploitability.is_some_and(|e| e >= -1e-9));
+    assert!(
+        serde_json::from_str::<serde_json::Value>(&reference.params_json)
+            .unwrap()
+            .is_object()
+    );
+
+    for key in [reference.name.clone(), reference.id.clone()] {
+        let got = policies
+            .get_policy(pb::GetPolicyRequest { policy: key })
+            .await
+            .unwrap()
+            .into_inner();
+        assert_eq!(got.policy.as_ref(), Some(reference));
+        let doc: serde_json::Value = serde_json::from_str(&got.document_json).unwrap();
+        assert!(doc.is_object());
+    }
+    let e = policies
+        .get_policy(pb::GetPolicyRequest {
+            policy: "no/such/policy".into(),
+        })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::NotFound, "policy_not_found");
+
+    // Upload the reference document under a new name.
+    let document = policies
+        .get_policy(pb::GetPolicyRequest {
+            policy: DEFENDER.into(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .document_json;
+    let upload = pb::UploadPolicyRequest {
+        name: "mine/defender".into(),
+        document_json: document.clone(),
+    };
+    let uploaded = policies
+        .upload_policy(upload.clone())
+        .await
+        .unwrap()
+        .into_inner()
+        .policy
+        .unwrap();
+    assert_eq!(uploaded.name, "mine/defender");
+    assert!(!uploaded.reference);
+    assert_eq!(uploaded.hash, reference.hash);
+    let e = policies.upload_policy(upload).await.unwrap_err();
+    check_error(&e, Code::AlreadyExists, "policy_exists");
+    let e = policies
+        .upload_policy(pb::UploadPolicyRequest {
+            name: "broken".into(),
+            document_json: "{".into(),
+        })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::InvalidArgument, "invalid_policy");
+    let list = policies
+        .list_policies(pb::ListPoliciesRequest {})
+        .await
+        .unwrap()
+        .into_inner()
+        .policies;
+    assert!(list.iter().any(|p| p.id == uploaded.id));
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn an_admin_token_guards_uploads_and_trainings() {
+    let server = spawn_server_with(AppConfig {
+        admin_token: Some("s3cret".into()),
+        ..AppConfig::default()
+    })
+    .await;
+    let mut policies = server.policies().await;
+    let document = policies
+        .get_policy(pb::GetPolicyRequest {
+            policy: "paper-2x2/defender/nash".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .document_json;
+    let upload = |admin: Option<&str>| {
+        let mut r = Request::new(pb::UploadPolicyRequest {
+            name: "guarded".into(),
+            document_json: document.clone(),
+        });
+        if let Some(a) = admin {
+            r.metadata_mut().insert("x-admin-token", a.parse().unwrap());
+        }
+        r
+    };
+    let e = policies.upload_policy(upload(None)).await.unwrap_err();
+    check_error(&e, Code::Unauthenticated, "admin_token_required");
+    let e = policies
+        .upload_policy(upload(Some("guess")))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::PermissionDenied, "bad_admin_token");
+    policies
+        .upload_policy(upload(Some("s3cret")))
+        .await
+        .unwrap();
+
+    let e = server
+        .trainings()
+        .await
+        .start_training(training_request(20_000))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::Unauthenticated, "admin_token_required");
+    server.shutdown().await.unwrap();
+}
+
+fn training_request(iterations: u64) -> pb::StartTrainingRequest {
+    let learner = |p: &str| {
+        Some(pb::Learner {
+            algorithm: "minimax-q".into(),
+            params_json: p.into(),
+        })
+    };
+    pb::StartTrainingRequest {
+        game: preset("paper-2x2"),
+        defender: learner(""),
+        invader: learner(r#"{"exploration":0.3}"#),
+        iterations,
+        seed: 7,
+        eval_every: None,
+        eval_episodes: Some(50),
+    }
+}
+
+#[tokio::test]
+async fn trainings_round_trip_and_watch_until_finished() {
+    let server = spawn_server().await;
+    let mut trainings = server.trainings().await;
+
+    let started = trainings
+        .start_training(training_request(20_000))
+        .await
+        .unwrap()
+        .into_inner()
+        .training
+        .unwrap();
+    assert_eq!(started.iterations, 20_000);
+    assert_eq!(started.game, "paper-2x2");
+    assert_eq!(started.defender.as_ref().unwrap().algorithm, "minimax-q");
+
+    let mut stream = trainings
+        .watch_training(pb::WatchTrainingRequest {
+            id: started.id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let mut seen = Vec::new();
+    while let Some(m) = tokio::time::timeout(Duration::from_secs(30), stream.message())
+        .await
+        .expect("progress within 30 s")
+        .expect("the watch does not fail")
+    {
+        seen.push(m.training.unwrap());
+    }
+    let last = seen.last().expect("at least one message").clone();
+    assert_eq!(last.status, pb::TrainingStatus::Finished as i32, "{last:?}");
+    assert_eq!(last.done, 20_000);
+    assert_eq!(last.curve.last().unwrap().iteration, 20_000);
+    assert!(last.defender_policy.is_some() && last.invader_policy.is_some());
+    assert!(
+        seen.windows(2).all(|w| w[0].done <= w[1].done),
+        "progress only grows"
+    );
+    assert!(
+        seen[..seen.len() - 1]
+            .iter()
+            .all(|t| t.status != pb::TrainingStatus::Finished as i32),
+        "the stream ends with the first finished message"
+    );
+
+    let got = trainings
+        .get_training(pb::GetTrainingRequest {
+            id: started.id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .training
+        .unwrap();
+    assert_eq!(got.status, last.status);
+    assert_eq!(got.curve, last.curve);
+    let list = trainings
+        .list_trainings(pb::ListTrainingsRequest {})
+        .await
+        .unwrap()
+        .into_inner()
+        .trainings;
+    assert!(list.iter().any(|t| t.id == started.id));
+    // The trained policy can be fetched.
+    server
+        .policies()
+        .await
+        .get_policy(pb::GetPolicyRequest {
+            policy: last.defender_policy.unwrap(),
+        })
+        .await
+        .unwrap();
+    // Watching a finished job sends its final state and ends.
+    let mut again = trainings
+        .watch_training(pb::WatchTrainingRequest { id: started.id })
+        .await
+        .unwrap()
+        .into_inner();
+    let m = again.message().await.unwrap().unwrap().training.unwrap();
+    assert_eq!(m.status, pb::TrainingStatus::Finished as i32);
+    assert!(again.message().await.unwrap().is_none());
+
+    // Bad requests.
+    let mut bad = training_request(20_000);
+    bad.defender.as_mut().unwrap().params_json = "[1]".into();
+    let e = trainings.start_training(bad).await.unwrap_err();
+    check_error(&e, Code::InvalidArgument, "invalid_learner");
+    assert!(
+        e.message().contains("defender.params_json"),
+        "{}",
+        e.message()
+    );
+    let e = trainings
+        .start_training(training_request(0))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::InvalidArgument, "invalid_iterations");
+    let e = trainings
+        .get_training(pb::GetTrainingRequest {
+            id: "t_nope".into(),
+        })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::NotFound, "training_not_found");
+    let e = trainings
+        .watch_training(pb::WatchTrainingRequest {
+            id: "t_nope".into(),
+        })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::NotFound, "training_not_found");
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_seeded_match_against_minimax_q_over_unary_calls() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    let created = matches
+        .create_match(against_minimax_q(42))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(created.seats.len(), 1);
+    assert_eq!(created.seats[0].role, pb::Role::Invader as i32);
+    assert_eq!(created.observations.len(), 1);
+    let (id, token) = (created.id.clone(), created.seats[0].token.clone());
+    let obs = created.observation.unwrap();
+    assert_eq!((obs.episode, obs.step, obs.done), (1, 0, false));
+    assert_eq!(obs.invader, Some(pb::Cell { x: 0, y: 0 }));
+    assert_eq!(obs.defender, Some(pb::Cell { x: 0, y: 5 }));
+    assert_eq!(obs.territory, Some(pb::Cell { x: 4, y: 4 }));
+    assert_eq!(obs.legal_actions.len(), 4, "paper-6x6 has no stay");
+
+    let moves = play_episode_unary(&mut matches, &id, &token, obs).await;
+    let (kind, distance) = moves.last().unwrap().2.unwrap();
+    assert_ne!(kind, pb::OutcomeKind::Unspecified as i32);
+
+    let m = matches
+        .get_match(pb::GetMatchRequest { id: id.clone() })
+        .await
+        .unwrap()
+        .into_inner()
+        .r#match
+        .unwrap();
+    assert_eq!(m.status, pb::MatchStatus::Open as i32);
+    assert_eq!(m.seed, 42);
+    assert!(m.done);
+    assert_eq!(m.seats.len(), 2);
+    assert_eq!(m.seats[1].policy.as_deref(), Some(DEFENDER));
+    let score = m.score.unwrap();
+    assert_eq!(score.episodes, 1);
+    assert_eq!(score.total_distance, distance as u64);
+
+    let replay = matches
+        .replay(pb::ReplayRequest { id: id.clone() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(replay.episodes.len(), 1);
+    assert_eq!(replay_moves(&replay.episodes[0]), joint(&moves));
+    assert_eq!(replay.episodes[0].outcome, kind);
+    assert_eq!(replay.episodes[0].distance, Some(distance));
+
+    let next = matches
+        .reset(authed(
+            pb::ResetRequest {
+                match_id: id.clone(),
+            },
+            &token,
+        ))
+        .await
+        .unwrap()
+        .into_inner()
+        .observation
+        .unwrap();
+    assert_eq!((next.episode, next.step, next.done), (2, 0, false));
+    play_episode_unary(&mut matches, &id, &token, next).await;
+
+    let listed = matches
+        .list_matches(pb::ListMatchesRequest { limit: 0 })
+        .await
+        .unwrap()
+        .into_inner()
+        .matches;
+    assert!(listed.iter().any(|m| m.id == id));
+
+    let closed = matches
+        .close_match(authed(pb::CloseMatchRequest { id: id.clone() }, &token))
+        .await
+        .unwrap()
+        .into_inner()
+        .r#match
+        .unwrap();
+    assert_eq!(closed.status, pb::MatchStatus::Closed as i32);
+    assert_eq!(closed.score.unwrap().episodes, 2);
+    let e = matches
+        .step(authed(
+            pb::StepRequest {
+                match_id: id.clone(),
+                action: pb::Action::Right as i32,
+                expected_step: None,
+            },
+            &token,
+        ))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::FailedPrecondition, "match_over");
+    // A closed match is still readable from the store.
+    let m = matches
+        .get_match(pb::GetMatchRequest { id: id.clone() })
+        .await
+        .unwrap()
+        .into_inner()
+        .r#match
+        .unwrap();
+    assert_eq!(m.status, pb::MatchStatus::Closed as i32);
+    assert_eq!(
+        matches
+            .replay(pb::ReplayRequest { id })
+            .await
+            .unwrap()
+            .into_inner()
+            .episodes
+            .len(),
+        2
+    );
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn the_same_match_over_the_play_stream() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    // Two matches with one seed: one played over unary calls, one over Play.
+    let (unary_id, unary_token, unary_obs) = create(&mut matches, against_minimax_q(7)).await;
+    let unary = play_episode_unary(&mut matches, &unary_id, &unary_token, unary_obs).await;
+
+    let (id, token, _) = create(&mut matches, against_minimax_q(7)).await;
+    let mut play = Play::open(&server, Some(&token)).await;
+    // The token travels in the metadata; the join message leaves it empty.
+    let joined = play.join(&id, "").await;
+    assert_eq!(joined.role, pb::Role::Invader as i32);
+    let m = joined.r#match.unwrap();
+    assert_eq!((m.id.as_str(), m.seed), (id.as_str(), 7));
+    assert!(serde_json::from_str::<serde_json::Value>(&m.game_json).is_ok());
+    let obs = joined.observation.unwrap();
+    assert_eq!((obs.episode, obs.step), (1, 0));
+
+    let mut seq = 0;
+    let streamed = play_episode_stream(&mut play, obs, &mut seq).await;
+    assert_eq!(
+        streamed, unary,
+        "the stream plays the same episode as unary calls"
+    );
+
+    // Pipelined: several requests in flight, answered in order.
+    seq += 1;
+    let reset_seq = seq;
+    play.send(
+        reset_seq,
+        play_request::Request::Reset(play_request::Reset {}),
+    )
+    .await;
+    play.send(reset_seq + 1, act(pb::Action::Right)).await;
+    play.send(reset_seq + 2, act(pb::Action::Right)).await;
+    for (k, want_step) in [(0, 0), (1, 1), (2, 2)] {
+        let r = play.recv().await.unwrap().unwrap();
+        assert_eq!(r.seq, Some(reset_seq + k));
+        let step = match r.response.unwrap() {
+            play_response::Response::Observation(o) => o.step,
+            play_response::Response::Step(s) => s.observation.unwrap().step,
+            other => panic!("unexpected {other:?}"),
+        };
+        assert_eq!(step, want_step);
+    }
+
+    // Close: answered with `end`, then the stream finishes.
+    let end = match play
+        .call(99, play_request::Request::Close(play_request::Close {}))
+        .await
+    {
+        play_response::Response::End(e) => e,
+        other => panic!("expected end, got {other:?}"),
+    };
+    assert_eq!(end.status, pb::MatchStatus::Closed as i32);
+    assert_eq!(end.r#match.unwrap().score.unwrap().episodes, 1);
+    assert!(
+        play.recv().await.unwrap().is_none(),
+        "the stream ends after `end`"
+    );
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn grpc_plays_the_same_episodes_as_the_use_case_layer() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    let (id, token, mut obs) = create(&mut matches, against_minimax_q(1234)).await;
+    let local = server
+        .app
+        .create_match(CreateMatch {
+            game: GameInput::Preset("paper-6x6".into()),
+            invader: SeatRequest::Remote,
+            defender: SeatRequest::Policy(DEFENDER.into()),
+            seed: Some(1234),
+            move_deadline_ms: None,
+        })
+        .await
+        .unwrap();
+    let local_token = &local.seats.values().next().unwrap().token;
+    for episode in 1..=3 {
+        let over_grpc = play_episode_unary(&mut matches, &id, &token, obs).await;
+        let in_process = play_episode_in_process(&server.app, &local.id, local_token).await;
+        assert_eq!(over_grpc, in_process, "episode {episode}");
+        obs = matches
+            .reset(authed(
+                pb::ResetRequest {
+                    match_id: id.clone(),
+                },
+                &token,
+            ))
+            .await
+            .unwrap()
+            .into_inner()
+            .observation
+            .unwrap();
+        server
+            .app
+            .reset(&local.id, Some(local_token))
+            .await
+            .unwrap();
+    }
+    // The replays agree move for move, outcome for outcome.
+    let remote = matches
+        .replay(pb::ReplayRequest { id })
+        .await
+        .unwrap()
+        .into_inner();
+    let direct = pb::ReplayResponse::from(server.app.replay(&local.id).await.unwrap());
+    assert_eq!(remote.episodes.len(), 3);
+    assert_eq!(remote.episodes, direct.episodes);
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn bad_requests_get_the_right_codes_and_the_server_goes_on() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    let on_2x2 = || pb::CreateMatchRequest {
+        game: preset("paper-2x2"),
+        invader: remote(),
+        defender: policy_seat("paper-2x2/defender/nash"),
+        seed: Some(3),
+        move_deadline_ms: None,
+    };
+
+    // Unknown preset, then a good one.
+    let mut req = on_2x2();
+    req.game = preset("paper-9x9");
+    let e = matches.create_match(req).await.unwrap_err();
+    check_error(&e, Code::InvalidArgument, "unknown_preset");
+    assert!(
+        e.message().contains("paper-2x2"),
+        "lists the presets: {}",
+        e.message()
+    );
+    // A spec that names a bad field.
+    let mut req = on_2x2();
+    req.game = Some(pb::GameSelector {
+        game: Some(pb::game_selector::Game::GameJson(
+            r#"{"width":3,"height":3,"territory":[7,1],"invader_start":[0,0],"defender_start":[2,2]}"#.into(),
+        )),
+    });
+    let e = matches.create_match(req).await.unwrap_err();
+    check_error(&e, Code::InvalidArgument, "invalid_spec");
+    assert!(
+        e.message().contains("territory"),
+        "names the field: {}",
+        e.message()
+    );
+    let mut req = on_2x2();
+    req.game = Some(pb::GameSelector {
+        game: Some(pb::game_selector::Game::GameJson("{not json".into())),
+    });
+    check_error(
+        &matches.create_match(req).await.unwrap_err(),
+        Code::InvalidArgument,
+        "invalid_spec",
+    );
+    let mut req = on_2x2();
+    req.defender = None;
+    check_error(
+        &matches.create_match(req).await.unwrap_err(),
+        Code::InvalidArgument,
+        "invalid_request",
+    );
+    let mut req = on_2x2();
+    req.defender = policy_seat(DEFENDER);
+    check_error(
+        &matches.create_match(req).await.unwrap_err(),
+        Code::InvalidArgument,
+        "policy_mismatch",
+    );
+    let (id, token, _) = create(&mut matches, on_2x2()).await;
+
+    let step = |action: pb::Action| pb::StepRequest {
+        match_id: id.clone(),
+        action: action as i32,
+        expected_step: None,
+    };
+    // Illegal action (the 2x2 invader moves only down or right).
+    let e = matches
+        .step(authed(step(pb::Action::Up), &token))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::InvalidArgument, "illegal_action");
+    let e = matches
+        .step(authed(step(pb::Action::Unspecified), &token))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::InvalidArgument, "unknown_action");
+    // No token, a malformed one, a wrong one.
+    let e = matches.step(step(pb::Action::Right)).await.unwrap_err();
+    check_error(&e, Code::Unauthenticated, "missing_token");
+    let mut r = Request::new(step(pb::Action::Right));
+    r.metadata_mut()
+        .insert("authorization", "Token abc".parse().unwrap());
+    check_error(
+        &matches.step(r).await.unwrap_err(),
+        Code::Unauthenticated,
+        "bad_authorization",
+    );
+    let e = matches
+        .step(authed(step(pb::Action::Right), "not-the-token"))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::PermissionDenied, "wrong_token");
+    // A stale step.
+    let mut stale = step(pb::Action::Right);
+    stale.expected_step = Some(5);
+    let e = matches.step(authed(stale, &token)).await.unwrap_err();
+    check_error(&e, Code::FailedPrecondition, "stale_step");
+    // Unknown match.
+    let mut unknown = step(pb::Action::Right);
+    unknown.match_id = "m_nope".into();
+    let e = matches.step(authed(unknown, &token)).await.unwrap_err();
+    check_error(&e, Code::NotFound, "match_not_found");
+    let e = matches
+        .get_match(pb::GetMatchRequest {
+            id: "m_nope".into(),
+        })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::NotFound, "match_not_found");
+    let e = matches
+        .list_matches(pb::ListMatchesRequest { limit: 5000 })
+        .await
+        .unwrap_err();
+    check_error(&e, Code::InvalidArgument, "invalid_request");
+
+    // After all that the match still plays: right, then down onto the territory, unless
+    // the defender captures first; either way the episode ends within two moves...
+    let r = matches
+        .step(authed(step(pb::Action::Right), &token))
+        .await
+        .unwrap()
+        .into_inner()
+        .result
+        .unwrap();
+    if !r.done {
+        let r = matches
+            .step(authed(step(pb::Action::Down), &token))
+            .await
+            .unwrap()
+            .into_inner()
+            .result
+            .unwrap();
+        assert!(r.done, "{r:?}");
+    }
+    // ...where a step is refused...
+    let e = matches
+        .step(authed(step(pb::Action::Right), &token))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::FailedPrecondition, "episode_over");
+    // ...until a reset.
+    matches
+        .reset(authed(
+            pb::ResetRequest {
+                match_id: id.clone(),
+            },
+            &token,
+        ))
+        .await
+        .unwrap();
+    matches
+        .step(authed(step(pb::Action::Right), &token))
+        .await
+        .unwrap();
+
+    // Every call was counted by its method and code.
+    let metrics = server.app.metrics().render(0, 0, 0);
+    for line in [
+        r#"route="/territory.v1.Matches/Step",status="OK""#,
+        r#"route="/territory.v1.Matches/Step",status="INVALID_ARGUMENT""#,
+        r#"route="/territory.v1.Matches/Step",status="UNAUTHENTICATED""#,
+        r#"route="/territory.v1.Matches/Step",status="PERMISSION_DENIED""#,
+        r#"route="/territory.v1.Matches/Step",status="NOT_FOUND""#,
+        r#"route="/territory.v1.Matches/Step",status="FAILED_PRECONDITION""#,
+        r#"route="/territory.v1.Matches/CreateMatch",status="INVALID_ARGUMENT""#,
+    ] {
+        assert!(
+            metrics.contains(&format!(
+                r#"territory_requests_total{{transport="grpc",{line}}}"#
+            )),
+            "{line} in\n{metrics}"
+        );
+    }
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_faulty_play_request_gets_an_error_and_the_stream_goes_on() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    let (id, token, _) = create(&mut matches, against_minimax_q(5)).await;
+    // The token in the join message this time.
+    let mut play = Play::open(&server, None).await;
+    play.join(&id, &token).await;
+
+    let error = |r: play_response::Response| match r {
+        play_response::Response::Error(e) => e,
+        other => panic!("expected an error, got {other:?}"),
+    };
+    let e = error(play.call(1, act(pb::Action::Stay)).await);
+    assert_eq!(
+        (e.status_code, e.code.as_str()),
+        (Code::InvalidArgument as i32, "illegal_action")
+    );
+    assert!(e.message.contains("up, down, left, right"), "{}", e.message);
+    let e = error(play.call(2, act(pb::Action::Unspecified)).await);
+    assert_eq!(e.code, "unknown_action");
+    let e = error(
+        play.call(
+            3,
+            play_request::Request::Join(play_request::Join {
+                match_id: id.clone(),
+                token: token.clone(),
+            }),
+        )
+        .await,
+    );
+    assert_eq!(e.code, "already_joined");
+    play.tx
+        .send(pb::PlayRequest {
+            seq: Some(4),
+            request: None,
+        })
+        .await
+        .unwrap();
+    let r = play.recv().await.unwrap().unwrap();
+    assert_eq!(r.seq, Some(4));
+    assert_eq!(error(r.response.unwrap()).code, "empty_request");
+    let stale = play_request::Request::Act(play_request::Act {
+        action: pb::Action::Right as i32,
+        expected_step: Some(3),
+    });
+    let e = error(play.call(5, stale).await);
+    assert_eq!(
+        (e.status_code, e.code.as_str()),
+        (Code::FailedPrecondition as i32, "stale_step")
+    );
+
+    // The stream goes on: a legal action is played.
+    match play.call(6, act(pb::Action::Right)).await {
+        play_response::Response::Step(r) => {
+            assert_eq!(r.observation.unwrap().step, 1);
+            assert_eq!(r.actions.unwrap().invader, pb::Action::Right as i32);
+        }
+        other => panic!("expected a step, got {other:?}"),
+    }
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_failed_join_ends_the_play_call_with_its_code() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    let (id, token, _) = create(&mut matches, against_minimax_q(5)).await;
+    let join = |match_id: &str, token: &str| {
+        play_request::Request::Join(play_request::Join {
+            match_id: match_id.into(),
+            token: token.into(),
+        })
+    };
+    for (request, code, error_code) in [
+        (join(&id, ""), Code::Unauthenticated, "missing_token"),
+        (join(&id, "wrong"), Code::PermissionDenied, "wrong_token"),
+        (join("m_nope", &token), Code::NotFound, "match_not_found"),
+        (act(pb::Action::Right), Code::InvalidArgument, "join_first"),
+    ] {
+        let mut play = Play::open(&server, None).await;
+        play.send(1, request).await;
+        let e = play.recv().await.unwrap_err();
+        check_error(&e, code, error_code);
+    }
+    // The seat still joins.
+    Play::open(&server, None).await.join(&id, &token).await;
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn the_play_stream_ends_when_the_opponent_forfeits() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    // Both seats remote; the defender never moves, so each move waits out a short
+    // deadline and plays the defender's default action, until it forfeits.
+    let created = matches
+        .create_match(pb::CreateMatchRequest {
+            game: preset("paper-6x6"),
+            invader: remote(),
+            defender: remote(),
+            seed: Some(9),
+            move_deadline_ms: Some(30),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let invader = created
+        .seats
+        .iter()
+        .find(|s| s.role == pb::Role::Invader as i32)
+        .unwrap();
+    let mut play = Play::open(&server, Some(&invader.token)).await;
+    play.join(&created.id, "").await;
+    let mut last = None;
+    for seq in 1..=3 {
+        match play.call(seq, act(pb::Action::Right)).await {
+            play_response::Response::Step(r) => {
+                assert_eq!(r.timeouts, [pb::Role::Defender as i32]);
+                last = Some(r);
+            }
+            other => panic!("expected a step, got {other:?}"),
+        }
+    }
+    assert_eq!(
+        last.unwrap().match_status,
+        pb::MatchStatus::Forfeited as i32
+    );
+    let r = play.recv().await.unwrap().unwrap();
+    assert_eq!(r.seq, None, "`end` answers no request");
+    let end = match r.response.unwrap() {
+        play_response::Response::End(e) => e,
+        other => panic!("expected end, got {other:?}"),
+    };
+    assert_eq!(end.status, pb::MatchStatus::Forfeited as i32);
+    assert_eq!(
+        end.r#match.unwrap().forfeited_by,
+        Some(pb::Role::Defender as i32)
+    );
+    assert!(play.recv().await.unwrap().is_none());
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_client_that_drops_its_play_stream_does_not_break_the_server() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    let (id, token, _) = create(&mut matches, against_minimax_q(11)).await;
+
+    // Join, play one move, then leave with more moves in flight and unread.
+    let mut play = Play::open(&server, Some(&token)).await;
+    play.join(&id, "").await;
+    play.call(1, act(pb::Action::Right)).await;
+    play.send(2, act(pb::Action::Right)).await;
+    play.send(3, act(pb::Action::Right)).await;
+    drop(play);
+
+    // The server still answers, and the seat can join again and go on where the match is.
+    let m = matches
+        .get_match(pb::GetMatchRequest { id: id.clone() })
+        .await
+        .unwrap()
+        .into_inner()
+        .r#match
+        .unwrap();
+    assert_eq!(m.status, pb::MatchStatus::Open as i32);
+    let mut again = Play::open(&server, Some(&token)).await;
+    let obs = again.join(&id, "").await.observation.unwrap();
+    assert!((1..=3).contains(&obs.step), "step {}", obs.step);
+    let mut seq = 10;
+    let moves = play_episode_stream(&mut again, obs, &mut seq).await;
+    assert!(!moves.is_empty());
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn shutdown_ends_open_streams() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    let (id, token, _) = create(&mut matches, against_minimax_q(13)).await;
+    let mut play = Play::open(&server, Some(&token)).await;
+    play.join(&id, "").await;
+    let served = tokio::spawn(server.shutdown());
+    let e = play.recv().await.unwrap_err();
+    check_error(&e, Code::Unavailable, "shutting_down");
+    served.await.unwrap().expect("serve returns cleanly");
+}
+
+#[tokio::test]
+async fn health_reports_serving() {
+    use tonic_health::pb::{
+        HealthCheckRequest, health_check_response::ServingStatus, health_client::HealthClient,
+    };
+    let server = spawn_server().await;
+    let mut health = HealthClient::new(server.channel().await);
+    for service in [
+        "",
+        "territory.v1.Matches",
+        "territory.v1.Games",
+        "territory.v1.Policies",
+        "territory.v1.Trainings",
+    ] {
+        let r = health
+            .check(HealthCheckRequest {
+                service: service.into(),
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        assert_eq!(r.status, ServingStatus::Serving as i32, "{service:?}");
+    }
+    let e = health
+        .check(HealthCheckRequest {
+            service: "territory.v1.Nope".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), Code::NotFound);
+    server.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn reflection_lists_the_services() {
+    use tonic_reflection::pb::v1::{
+        ServerReflectionRequest, server_reflection_client::ServerReflectionClient,
+        server_reflection_request::MessageRequest, server_reflection_response::MessageResponse,
+    };
+    let server = spawn_server().await;
+    let mut client = ServerReflectionClient::new(server.channel().await);
+    let requests = [
+        MessageRequest::ListServices(String::new()),
+        MessageRequest::FileContainingSymbol("territory.v1.Matches".into()),
+    ]
+    .map(|m| ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(m),
+    });
+    let mut responses = client
+        .server_reflection_info(tokio_stream::iter(requests))
+        .await
+        .unwrap()
+        .into_inner();
+    let listed = match responses
+        .next()
+        .await
+        .unwrap()
+        .unwrap()
+        .message_response
+        .unwrap()
+    {
+        MessageResponse::ListServicesResponse(l) => {
+            l.service.into_iter().map(|s| s.name).collect::<Vec<_>>()
+        }
+        other => panic!("expected a service list, got {other:?}"),
+    };
+    for name in [
+        "territory.v1.Games",
+        "territory.v1.Policies",
+        "territory.v1.Trainings",
+        "territory.v1.Matches",
+        "grpc.health.v1.Health",
+    ] {
+        assert!(listed.iter().any(|s| s == name), "{name} in {listed:?}");
+    }
+    match responses
+        .next()
+        .await
+        .unwrap()
+        .unwrap()
+        .message_response
+        .unwrap()
+    {
+        MessageResponse::FileDescriptorResponse(f) => assert!(!f.file_descriptor_proto.is_empty()),
+        other => panic!("expected a file descriptor, got {other:?}"),
+    }
+    server.shutdown().await.unwrap();
+}

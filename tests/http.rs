@@ -1,0 +1,1612 @@
+//! The REST front end over the wire: the real server (`server::run`, REST and gRPC on
+//! `127.0.0.1:0`) over a fresh SQLite file per test, driven with reqwest.
+//!
+//! The first start of a server builds the reference policies (several seconds), so the
+//! binary builds one template database once and every test starts from a copy of it.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use reqwest::Method;
+use serde_json::{Value, json};
+use tempfile::TempDir;
+use tokio::net::TcpListener;
+use tokio::sync::oneshot;
+
+use territory::app::{App, AppConfig};
+
+const DEFENDER: &str = "paper-6x6/defender/minimax-q";
+const ADMIN: &str = "s3cret";
+
+// ----- the server -----
+
+/// A database on which the reference policies are built, shared by every test.
+fn template() -> &'static Path {
+    static TEMPLATE: OnceLock<(TempDir, PathBuf)> = OnceLock::new();
+    let (_, path) = TEMPLATE.get_or_init(|| {
+        let dir = TempDir::new_in(env!("CARGO_TARGET_TMPDIR")).expect("temp dir");
+        let path = dir.path().join("template.db");
+        let db = path.to_str().expect("utf-8 path").to_string();
+        // Its own runtime on its own thread: the tests' runtimes come and go. Shutting the
+        // app down closes the pool, which checkpoints the WAL into the file.
+        std::thread::spawn(move || {
+            let rt = tokio::runtime::Runtime::new().expect("runtime");
+            rt.block_on(async {
+                let app = territory::server::start_app(&db, AppConfig::default())
+                    .await
+                    .expect("the template app starts");
+                app.shutdown().await;
+            });
+        })
+        .join()
+        .expect("the template database builds");
+        (dir, path)
+    });
+    path
+}
+
+/// A running server over a copy of the template database.
+struct Server {
+    /// `http://127.0.0.1:PORT` of the REST listener.
+    base: String,
+    client: reqwest::Client,
+    /// The use cases behind the server.
+    app: App,
+    stop: Option<oneshot::Sender<()>>,
+    task: tokio::task::JoinHandle<anyhow::Result<()>>,
+    _dir: TempDir,
+}
+
+async fn spawn_server() -> Server {
+    spawn_server_with(AppConfig::default()).await
+}
+
+async fn spawn_server_with(config: AppConfig) -> Server {
+    let dir = TempDir::new().expect("temp dir");
+    let db = dir.path().join("territory.db");
+    std::fs::copy(template(), &db).expect("copy the template");
+    let app = territory::server::start_app(db.to_str().expect("utf-8 path"), config)
+        .await
+        .expect("the app starts");
+    let http = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let grpc = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let base = format!("http://{}", http.local_addr().expect("address"));
+    let (stop, stopped) = oneshot::channel::<()>();
+    let task = tokio::spawn(territory::server::run(http, grpc, app.clone(), async {
+        let _ = stopped.await;
+    }));
+    Server {
+        base,
+        client: reqwest::Client::new(),
+        app,
+        stop: Some(stop),
+        task,
+        _dir: dir,
+    }
+}
+
+/// A reply: status, headers, and the body as JSON (`Value::Null` when it is not JSON).
+#[derive(Debug)]
+struct Reply {
+    status: u16,
+    headers: reqwest::header::HeaderMap,
+    text: String,
+    body: Value,
+}
+
+impl Reply {
+    /// The body, after checking the status.
+    #[track_caller]
+    fn ok(self, status: u16) -> Value {
+        assert_eq!(self.status, status, "{self:?}");
+        self.body
+    }
+
+    /// Checks an error reply: status, the JSON error body and its code; returns the message.
+    #[track_caller]
+    fn error(&self, status: u16, code: &str) -> String {
+        assert_eq!(self.status, status, "{self:?}");
+        assert_eq!(self.body["error"]["code"], code, "{self:?}");
+        let message = self.body["error"]["message"].as_str().expect("a message");
+        assert!(!message.is_empty(), "{self:?}");
+        message.to_string()
+    }
+}
+
+/// Sends a request and reads the whole reply.
+async fn exchange(req: reqwest::RequestBuilder) -> Reply {
+    let resp = req.send().await.expect("the server answers");
+    let status = resp.status().as_u16();
+    let headers = resp.headers().clone();
+    let text = resp.text().await.expect("a body");
+    let body = serde_json::from_str(&text).unwrap_or(Value::Null);
+    Reply {
+        status,
+        headers,
+        text,
+        body,
+    }
+}
+
+/// What a request sends as its body.
+enum Body {
+    None,
+    Json(Value),
+    /// Raw bytes with this content type.
+    Raw(&'static str, Vec<u8>),
+}
+
+impl Server {
+    async fn send(&self, method: Method, path: &str, token: Option<&str>, body: Body) -> Reply {
+        let mut req = self.client.request(method, format!("{}{path}", self.base));
+        if let Some(t) = token {
+            req = req.bearer_auth(t);
+        }
+        req = match body {
+            Body::None => req,
+            Body::Json(v) => req.json(&v),
+            Body::Raw(content_type, bytes) => req
+                .header(reqwest::header::CONTENT_TYPE, content_type)
+                .body(bytes),
+        };
+        exchange(req).await
+    }
+
+    async fn get(&self, path: &str) -> Reply {
+        self.send(Method::GET, path, None, Body::None).await
+    }
+
+    async fn post(&self, path: &str, body: Value) -> Reply {
+        self.send(Method::POST, path, None, Body::Json(body)).await
+    }
+
+    async fn post_as(&self, token: &str, path: &str, body: Value) -> Reply {
+        self.send(Method::POST, path, Some(token), Body::Json(body))
+            .await
+    }
+
+    async fn post_admin(&self, admin: Option<&str>, path: &str, body: Value) -> Reply {
+        let mut req = self.client.post(format!("{}{path}", self.base)).json(&body);
+        if let Some(a) = admin {
+            req = req.header("x-admin-token", a);
+        }
+        exchange(req).await
+    }
+
+    /// Opens a match; returns the reply body.
+    async fn create(&self, body: Value) -> Value {
+        self.post("/v1/matches", body).await.ok(201)
+    }
+
+    /// Steps a seat; insists on success.
+    async fn step(&self, id: &str, token: &str, action: &str) -> Value {
+        self.post_as(
+            token,
+            &format!("/v1/matches/{id}/step"),
+            json!({"action": action}),
+        )
+        .await
+        .ok(200)
+    }
+
+    /// Stops the server gracefully and checks that it stopped cleanly.
+    async fn stop(mut self) {
+        let _ = self.stop.take().expect("running").send(());
+        tokio::time::timeout(Duration::from_secs(10), self.task)
+            .await
+            .expect("the server stops within 10 s")
+            .expect("the server task")
+            .expect("the server stops cleanly");
+    }
+}
+
+// ----- helpers -----
+
+/// A remote invader against the minimax-Q defender of paper-6x6.
+fn against_minimax_q(seed: u64) -> Value {
+    json!({
+        "preset": "paper-6x6", "invader": {"remote": true},
+        "defender": {"policy": DEFENDER}, "seed": seed, "move_deadline_ms": 5000
+    })
+}
+
+/// Both seats remote.
+fn two_remote(preset: &str, deadline_ms: u64) -> Value {
+    json!({
+        "preset": preset, "invader": {"remote": true}, "defender": {"remote": true},
+        "seed": 1, "move_deadline_ms": deadline_ms
+    })
+}
+
+fn token(created: &Value, role: &str) -> String {
+    created["seats"][role]["token"]
+        .as_str()
+        .expect("a token for the seat")
+        .to_string()
+}
+
+/// The scripted invader: straight for the territory, columns first, with a detour up
+/// every third step; always one of the legal actions.
+fn invader_action(o: &Value) -> &'static str {
+    let (x, y) = (
+        o["invader"][0].as_u64().unwrap(),
+        o["invader"][1].as_u64().unwrap(),
+    );
+    let (gx, gy) = (
+        o["territory"][0].as_u64().unwrap(),
+        o["territory"][1].as_u64().unwrap(),
+    );
+    let step = o["step"].as_u64().unwrap();
+    let wanted = if step % 3 == 2 && y > 0 {
+        "up"
+    } else if x < gx {
+        "right"
+    } else if y < gy {
+        "down"
+    } else if x > gx {
+        "left"
+    } else {
+        "up"
+    };
+    let legal: Vec<&str> = o["legal_actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_str().unwrap())
+        .collect();
+    if legal.contains(&wanted) {
+        wanted
+    } else {
+        ["right", "down", "left", "up", "stay"]
+            .into_iter()
+            .find(|a| legal.contains(a))
+            .expect("some legal action")
+    }
+}
+
+/// Plays the scripted invader until the episode ends; returns every step result.
+async fn play_episode(server: &Server, id: &str, token: &str, first: &Value) -> Vec<Value> {
+    let mut obs = first.clone();
+    let mut results = Vec::new();
+    for _ in 0..500 {
+        let r = server.step(id, token, invader_action(&obs)).await;
+        obs = r["observation"].clone();
+        let done = r["done"] == true;
+        results.push(r);
+        if done {
+            return results;
+        }
+    }
+    panic!("the episode did not end within 500 moves");
+}
+
+/// Checks a body against a component of the OpenAPI document: it has every required
+/// property and nothing the schema does not list.
+#[track_caller]
+fn conforms(doc: &Value, schema: &str, body: &Value) {
+    let s = &doc["components"]["schemas"][schema];
+    let props: BTreeSet<&str> = s["properties"]
+        .as_object()
+        .unwrap_or_else(|| panic!("schema {schema} has properties"))
+        .keys()
+        .map(String::as_str)
+        .collect();
+    let keys: BTreeSet<&str> = body
+        .as_object()
+        .unwrap_or_else(|| panic!("{schema}: not an object: {body}"))
+        .keys()
+        .map(String::as_str)
+        .collect();
+    let extra: Vec<_> = keys.difference(&props).collect();
+    assert!(
+        extra.is_empty(),
+        "{schema}: fields {extra:?} are not documented"
+    );
+    for r in s["required"].as_array().into_iter().flatten() {
+        let r = r.as_str().unwrap();
+        assert!(
+            keys.contains(r),
+            "{schema}: required field {r} is missing in {body}"
+        );
+    }
+}
+
+// ----- the tests -----
+
+#[tokio::test]
+async fn every_read_route_answers() {
+    let server = spawn_server().await;
+    assert_eq!(
+        server.get("/healthz").await.ok(200),
+        json!({"status": "ok"})
+    );
+    assert_eq!(server.get("/readyz").await.ok(200)["status"], "ready");
+
+    let presets = server.get("/v1/presets").await.ok(200);
+    let names: Vec<_> = presets["presets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].clone())
+        .collect();
+    assert_eq!(names, vec![json!("paper-2x2"), json!("paper-6x6")]);
+    let six = server.get("/v1/presets/paper-6x6").await.ok(200);
+    assert_eq!(six["game"]["width"], 6);
+    server
+        .get("/v1/presets/nope")
+        .await
+        .error(404, "unknown_preset");
+    server
+        .get("/v1/presets/nope/solution")
+        .await
+        .error(404, "unknown_preset");
+
+    let by_get = server.get("/v1/presets/paper-2x2/solution").await.ok(200);
+    let by_post = server
+        .post("/v1/solutions", json!({"preset": "paper-2x2"}))
+        .await
+        .ok(200);
+    assert_eq!(by_get, by_post);
+    let custom = server
+        .post("/v1/solutions", json!({"game": by_get["game"].clone()}))
+        .await
+        .ok(200);
+    assert_eq!(custom["value"], by_get["value"]);
+    assert!(by_get["tolerance"].as_f64().unwrap() < 1e-6);
+
+    let policies = server.get("/v1/policies").await.ok(200);
+    let listed = policies["policies"].as_array().unwrap();
+    assert!(listed.len() >= 20, "{} policies", listed.len());
+    let minimax = listed
+        .iter()
+        .find(|p| p["name"] == DEFENDER)
+        .expect("the reference defender");
+    let id = minimax["id"].as_str().unwrap();
+    let by_id = server.get(&format!("/v1/policies/{id}")).await.ok(200);
+    let by_tail = server
+        .get(&format!("/v1/policies/{DEFENDER}"))
+        .await
+        .ok(200);
+    let by_encoded = server
+        .get(&format!("/v1/policies/{}", DEFENDER.replace('/', "%2F")))
+        .await
+        .ok(200);
+    assert_eq!(by_id, by_tail);
+    assert_eq!(by_id, by_encoded);
+    assert_eq!(&by_id["policy"], minimax);
+    assert_eq!(by_id["document"]["format"], "territory-policy/v1");
+    server
+        .get("/v1/policies/no/such/policy")
+        .await
+        .error(404, "policy_not_found");
+
+    assert!(server.get("/v1/matches").await.ok(200)["matches"].is_array());
+    assert!(server.get("/v1/trainings").await.ok(200)["trainings"].is_array());
+    server
+        .get("/v1/trainings/t_nope")
+        .await
+        .error(404, "training_not_found");
+    server
+        .get("/v1/trainings/t_nope/events")
+        .await
+        .error(404, "training_not_found");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn a_seeded_match_is_played_to_the_end_reset_and_replayed() {
+    let server = spawn_server().await;
+    let created = server.create(against_minimax_q(7)).await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let tok = token(&created, "invader");
+    assert!(created["seats"].get("defender").is_none(), "{created}");
+    let first = &created["observation"];
+    assert_eq!(first, &created["observations"]["invader"]);
+    assert_eq!(
+        (
+            first["role"].clone(),
+            first["episode"].clone(),
+            first["step"].clone()
+        ),
+        (json!("invader"), json!(1), json!(0))
+    );
+    assert_eq!(
+        (first["invader"].clone(), first["defender"].clone()),
+        (json!([0, 0]), json!([0, 5]))
+    );
+
+    let results = play_episode(&server, &id, &tok, first).await;
+    let last = results.last().unwrap();
+    let outcome = last["outcome"].clone();
+    assert!(
+        ["capture", "invasion", "truncated"].contains(&outcome["kind"].as_str().unwrap()),
+        "{last}"
+    );
+    assert_eq!(last["observation"]["done"], true);
+    for (k, r) in results.iter().enumerate() {
+        assert_eq!(r["observation"]["step"], k + 1);
+        assert_eq!(r["match_status"], "open");
+        assert_eq!(r["timeouts"], json!([]));
+        assert_eq!(r["outcome"].is_null(), k + 1 < results.len(), "{r}");
+    }
+    server
+        .post_as(
+            &tok,
+            &format!("/v1/matches/{id}/step"),
+            json!({"action": "right"}),
+        )
+        .await
+        .error(409, "episode_over");
+
+    let view = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+    assert_eq!(
+        (view["status"].clone(), view["done"].clone()),
+        (json!("open"), json!(true))
+    );
+    assert_eq!(view["score"]["episodes"], 1);
+    assert_eq!(view["seats"]["defender"]["policy"], DEFENDER);
+
+    let reset = server
+        .send(
+            Method::POST,
+            &format!("/v1/matches/{id}/reset"),
+            Some(&tok),
+            Body::None,
+        )
+        .await
+        .ok(200);
+    assert_eq!(
+        (
+            reset["observation"]["episode"].clone(),
+            reset["observation"]["step"].clone()
+        ),
+        (json!(2), json!(0))
+    );
+    assert_eq!(reset["observation"]["done"], false);
+
+    let replay = server
+        .get(&format!("/v1/matches/{id}/replay"))
+        .await
+        .ok(200);
+    let episodes = replay["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 1, "{replay}");
+    let ep = &episodes[0];
+    assert_eq!(ep["number"], 1);
+    assert_eq!(
+        (ep["invader_start"].clone(), ep["defender_start"].clone()),
+        (json!([0, 0]), json!([0, 5]))
+    );
+    assert_eq!(ep["outcome"], outcome["kind"]);
+    assert_eq!(ep["distance"], outcome["distance"]);
+    let moves = ep["moves"].as_array().unwrap();
+    assert_eq!(moves.len(), results.len());
+    for (m, r) in moves.iter().zip(&results) {
+        assert_eq!(
+            (&m["invader"], &m["defender"]),
+            (&r["actions"]["invader"], &r["actions"]["defender"])
+        );
+    }
+
+    // The same seed and the same invader moves give the same defender moves.
+    let again = server.create(against_minimax_q(7)).await;
+    let again_id = again["id"].as_str().unwrap();
+    let replayed = play_episode(
+        &server,
+        again_id,
+        &token(&again, "invader"),
+        &again["observation"],
+    )
+    .await;
+    let actions = |rs: &[Value]| rs.iter().map(|r| r["actions"].clone()).collect::<Vec<_>>();
+    assert_eq!(actions(&replayed), actions(&results));
+
+    let closed = server
+        .send(
+            Method::DELETE,
+            &format!("/v1/matches/{id}"),
+            Some(&tok),
+            Body::None,
+        )
+        .await
+        .ok(200);
+    assert_eq!(closed["status"], "closed");
+    assert_eq!(
+        server.get(&format!("/v1/matches/{id}")).await.ok(200)["status"],
+        "closed"
+    );
+    let listed = server.get("/v1/matches?limit=10").await.ok(200);
+    let ids: Vec<_> = listed["matches"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["id"].clone())
+        .collect();
+    assert!(
+        ids.contains(&json!(id)) && ids.contains(&json!(again_id)),
+        "{ids:?}"
+    );
+    assert_eq!(
+        server.get("/v1/matches?limit=1").await.ok(200)["matches"]
+            .as_array()
+            .unwrap()
+            .len(),
+        1
+    );
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn two_remote_seats_stepping_at_once_see_the_same_move() {
+    let server = spawn_server().await;
+    let created = server.create(two_remote("paper-6x6", 5000)).await;
+    let id = created["id"].as_str().unwrap();
+    let (inv, def) = (token(&created, "invader"), token(&created, "defender"));
+    assert_eq!(created["observations"]["defender"]["role"], "defender");
+    let path = format!("/v1/matches/{id}/step");
+    for (k, (a, d)) in [("right", "up"), ("down", "up"), ("right", "left")]
+        .into_iter()
+        .enumerate()
+    {
+        let (ri, rd) = tokio::join!(
+            server.post_as(&inv, &path, json!({"action": a, "step": k})),
+            server.post_as(&def, &path, json!({"action": d, "step": k})),
+        );
+        let (ri, rd) = (ri.ok(200), rd.ok(200));
+        assert_eq!(ri["actions"], json!({"invader": a, "defender": d}));
+        assert_eq!(ri["actions"], rd["actions"]);
+        assert_eq!(ri["observation"]["role"], "invader");
+        assert_eq!(rd["observation"]["role"], "defender");
+        for field in ["invader", "defender", "step", "state_id"] {
+            assert_eq!(
+                ri["observation"][field], rd["observation"][field],
+                "{field}"
+            );
+        }
+        assert_eq!(
+            ri["reward"].as_f64().unwrap(),
+            -rd["reward"].as_f64().unwrap()
+        );
+    }
+    // An action that answers an old observation is refused.
+    server
+        .post_as(&inv, &path, json!({"action": "right", "step": 0}))
+        .await
+        .error(409, "stale_step");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn a_seat_that_misses_three_deadlines_forfeits() {
+    let server = spawn_server().await;
+    let opened = Instant::now();
+    let created = server.create(two_remote("paper-6x6", 100)).await;
+    let id = created["id"].as_str().unwrap();
+    let inv = token(&created, "invader");
+    for k in 1..=3 {
+        let sent = Instant::now();
+        let r = server.step(id, &inv, "right").await;
+        let waited = sent.elapsed();
+        // Each reply waits for the deadline (the defender never answers)...
+        assert!(
+            waited >= Duration::from_millis(50),
+            "move {k} came after {waited:?}"
+        );
+        assert!(
+            waited < Duration::from_secs(3),
+            "move {k} came after {waited:?}"
+        );
+        assert_eq!(r["timeouts"], json!(["defender"]), "{r}");
+        assert_eq!(
+            r["match_status"],
+            if k < 3 { "open" } else { "forfeited" },
+            "{r}"
+        );
+    }
+    // ...and each deadline runs from the previous move: three of them at least.
+    let total = opened.elapsed();
+    assert!(
+        total >= Duration::from_millis(300),
+        "three moves took {total:?}"
+    );
+    let view = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+    assert_eq!(view["status"], "forfeited");
+    assert_eq!(view["forfeited_by"], "defender");
+    assert_eq!(view["seats"]["defender"]["forfeited"], true);
+    assert_eq!(view["seats"]["defender"]["timeouts"], 3);
+    server
+        .post_as(
+            &inv,
+            &format!("/v1/matches/{id}/step"),
+            json!({"action": "right"}),
+        )
+        .await
+        .error(409, "match_over");
+    let replay = server
+        .get(&format!("/v1/matches/{id}/replay"))
+        .await
+        .ok(200);
+    let moves = replay["episodes"][0]["moves"].as_array().unwrap();
+    assert!(
+        moves.iter().all(|m| m["timeouts"] == json!(["defender"])),
+        "{replay}"
+    );
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn seat_tokens_belong_to_their_match() {
+    let server = spawn_server().await;
+    let a = server.create(against_minimax_q(1)).await;
+    let b = server.create(against_minimax_q(2)).await;
+    let (a_id, b_tok) = (a["id"].as_str().unwrap(), token(&b, "invader"));
+    let step = format!("/v1/matches/{a_id}/step");
+    server
+        .post_as(&b_tok, &step, json!({"action": "right"}))
+        .await
+        .error(403, "wrong_token");
+    server
+        .post(&step, json!({"action": "right"}))
+        .await
+        .error(401, "missing_token");
+    let basic = server
+        .client
+        .post(format!("{}{step}", server.base))
+        .header("authorization", "Basic Zm9vOmJhcg==")
+        .json(&json!({"action": "right"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(basic.status().as_u16(), 401);
+    let reset = format!("/v1/matches/{a_id}/reset");
+    server
+        .send(Method::POST, &reset, Some(&b_tok), Body::None)
+        .await
+        .error(403, "wrong_token");
+    server
+        .send(Method::POST, &reset, None, Body::None)
+        .await
+        .error(401, "missing_token");
+    let close = format!("/v1/matches/{a_id}");
+    server
+        .send(Method::DELETE, &close, Some(&b_tok), Body::None)
+        .await
+        .error(403, "wrong_token");
+    server
+        .send(Method::DELETE, &close, None, Body::None)
+        .await
+        .error(401, "missing_token");
+    // The match is untouched and its own token still works.
+    server.step(a_id, &token(&a, "invader"), "right").await;
+    server.stop().await;
+}
+
+/// One bad request and what it must get.
+struct Bad {
+    what: &'static str,
+    method: Method,
+    path: String,
+    token: Option<String>,
+    body: Body,
+    status: u16,
+    code: &'static str,
+    /// A word the message must contain.
+    says: &'static str,
+}
+
+#[tokio::test]
+async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
+    let server = spawn_server().await;
+    // Matches the table needs: one fresh, one 2x2, one whose episode is over.
+    let six = server.create(against_minimax_q(3)).await;
+    let (six_id, six_tok) = (
+        six["id"].as_str().unwrap().to_string(),
+        token(&six, "invader"),
+    );
+    let two = json!({"preset": "paper-2x2", "invader": {"remote": true}, "defender": {"policy": "paper-2x2/defender/nash"}, "seed": 1});
+    let small = server.create(two.clone()).await;
+    let (small_id, small_tok) = (
+        small["id"].as_str().unwrap().to_string(),
+        token(&small, "invader"),
+    );
+    let over = server.create(two.clone()).await;
+    let (over_id, over_tok) = (
+        over["id"].as_str().unwrap().to_string(),
+        token(&over, "invader"),
+    );
+    play_episode(&server, &over_id, &over_tok, &over["observation"]).await;
+
+    let game = |patch: Value| {
+        let mut g = json!({"width": 6, "height": 6, "territory": [4, 4], "invader_start": [0, 0], "defender_start": [0, 5]});
+        for (k, v) in patch.as_object().unwrap() {
+            g[k] = v.clone();
+        }
+        json!({"game": g, "invader": {"remote": true}, "defender": {"remote": true}})
+    };
+    let create = |body: Body, status, code, says, what| Bad {
+        what,
+        method: Method::POST,
+        path: "/v1/matches".into(),
+        token: None,
+        body,
+        status,
+        code,
+        says,
+    };
+    let step = |id: &str, tok: &str, body: Value, status, code, says, what| Bad {
+        what,
+        method: Method::POST,
+        path: format!("/v1/matches/{id}/step"),
+        token: Some(tok.to_string()),
+        body: Body::Json(body),
+        status,
+        code,
+        says,
+    };
+    let huge = format!(
+        "{{\"preset\": \"paper-6x6\", \"pad\": \"{}\"}}",
+        "x".repeat(70 * 1024)
+    );
+    let table = vec![
+        create(
+            Body::Raw("application/json", b"{\"preset\": ".to_vec()),
+            400,
+            "malformed_json",
+            "",
+            "truncated JSON",
+        ),
+        create(
+            Body::Raw("application/json", b"not json".to_vec()),
+            400,
+            "malformed_json",
+            "",
+            "not JSON",
+        ),
+        create(
+            Body::Raw("text/plain", b"{}".to_vec()),
+            400,
+            "invalid_request",
+            "Content-Type",
+            "wrong content type",
+        ),
+        create(
+            Body::None,
+            400,
+            "invalid_request",
+            "Content-Type",
+            "no body",
+        ),
+        create(
+            Body::Json(json!({"preset": "paper-6x6", "invader": {"remote": true}})),
+            400,
+            "invalid_request",
+            "defender",
+            "missing field",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"remote": true}, "colour": "red"}),
+            ),
+            400,
+            "invalid_request",
+            "colour",
+            "unknown field",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"remote": "yes"}}),
+            ),
+            400,
+            "invalid_request",
+            "",
+            "wrong type",
+        ),
+        create(
+            Body::Json(json!({"invader": {"remote": true}, "defender": {"remote": true}})),
+            400,
+            "invalid_request",
+            "preset",
+            "no game",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "game": {}, "invader": {"remote": true}, "defender": {"remote": true}}),
+            ),
+            400,
+            "invalid_request",
+            "both",
+            "preset and game",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-9x9", "invader": {"remote": true}, "defender": {"remote": true}}),
+            ),
+            400,
+            "unknown_preset",
+            "paper-9x9",
+            "unknown preset",
+        ),
+        create(
+            Body::Json(game(json!({"width": 0}))),
+            400,
+            "invalid_spec",
+            "width",
+            "width 0",
+        ),
+        create(
+            Body::Json(game(json!({"width": 65}))),
+            400,
+            "invalid_spec",
+            "width",
+            "width 65",
+        ),
+        create(
+            Body::Json(game(json!({"territory": [9, 9]}))),
+            400,
+            "invalid_spec",
+            "territory",
+            "territory off the grid",
+        ),
+        create(
+            Body::Json(game(json!({"gravity": 1}))),
+            400,
+            "invalid_spec",
+            "gravity",
+            "unknown spec field",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"remote": false}}),
+            ),
+            400,
+            "invalid_request",
+            "remote",
+            "a seat that is neither",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "invader": {"policy": "paper-6x6/invader/nash"}, "defender": {"policy": DEFENDER}}),
+            ),
+            400,
+            "no_remote_seat",
+            "remote",
+            "no remote seat",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "nobody"}}),
+            ),
+            404,
+            "policy_not_found",
+            "nobody",
+            "unknown policy",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "paper-6x6/invader/nash"}}),
+            ),
+            400,
+            "policy_mismatch",
+            "defender",
+            "policy of the other role",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "paper-2x2/defender/nash"}}),
+            ),
+            400,
+            "policy_mismatch",
+            "",
+            "policy of another game",
+        ),
+        create(
+            Body::Json(
+                json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"remote": true}, "move_deadline_ms": 0}),
+            ),
+            400,
+            "invalid_deadline",
+            "move_deadline_ms",
+            "deadline 0",
+        ),
+        create(
+            Body::Raw("application/json", huge.into_bytes()),
+            413,
+            "body_too_large",
+            "bytes",
+            "oversized body",
+        ),
+        step(
+            &six_id,
+            &six_tok,
+            json!({"action": "jump"}),
+            400,
+            "unknown_action",
+            "jump",
+            "unknown action",
+        ),
+        step(
+            &six_id,
+            &six_tok,
+            json!({"action": "stay"}),
+            400,
+            "illegal_action",
+            "stay",
+            "stay where it is not an action",
+        ),
+        step(
+            &small_id,
+            &small_tok,
+            json!({"action": "up"}),
+            400,
+            "illegal_action",
+            "up",
+            "2x2 invader up",
+        ),
+        step(
+            &six_id,
+            &six_tok,
+            json!({"action": "right", "step": 4}),
+            409,
+            "stale_step",
+            "step",
+            "stale step",
+        ),
+        step(
+            &six_id,
+            &six_tok,
+            json!({"move": "right"}),
+            400,
+            "invalid_request",
+            "",
+            "step without action",
+        ),
+        step(
+            &over_id,
+            &over_tok,
+            json!({"action": "right"}),
+            409,
+            "episode_over",
+            "reset",
+            "step after the episode ended",
+        ),
+        step(
+            "m_nope",
+            &six_tok,
+            json!({"action": "right"}),
+            404,
+            "match_not_found",
+            "m_nope",
+            "unknown match",
+        ),
+        Bad {
+            what: "unknown match (GET)",
+            method: Method::GET,
+            path: "/v1/matches/m_nope".into(),
+            token: None,
+            body: Body::None,
+            status: 404,
+            code: "match_not_found",
+            says: "m_nope",
+        },
+        Bad {
+            what: "unknown replay",
+            method: Method::GET,
+            path: "/v1/matches/m_nope/replay".into(),
+            token: None,
+            body: Body::None,
+            status: 404,
+            code: "match_not_found",
+            says: "",
+        },
+        Bad {
+            what: "bad limit",
+            method: Method::GET,
+            path: "/v1/matches?limit=lots".into(),
+            token: None,
+            body: Body::None,
+            status: 400,
+            code: "invalid_request",
+            says: "limit",
+        },
+        Bad {
+            what: "limit 0",
+            method: Method::GET,
+            path: "/v1/matches?limit=0".into(),
+            token: None,
+            body: Body::None,
+            status: 400,
+            code: "invalid_request",
+            says: "limit",
+        },
+        Bad {
+            what: "unknown route",
+            method: Method::GET,
+            path: "/v2/everything".into(),
+            token: None,
+            body: Body::None,
+            status: 404,
+            code: "not_found",
+            says: "/v2/everything",
+        },
+        Bad {
+            what: "wrong method",
+            method: Method::PUT,
+            path: "/v1/matches".into(),
+            token: None,
+            body: Body::None,
+            status: 405,
+            code: "method_not_allowed",
+            says: "PUT",
+        },
+        Bad {
+            what: "wrong method on a parameterised route",
+            method: Method::PATCH,
+            path: format!("/v1/matches/{six_id}"),
+            token: None,
+            body: Body::None,
+            status: 405,
+            code: "method_not_allowed",
+            says: "PATCH",
+        },
+        Bad {
+            what: "solution of a bad spec",
+            method: Method::POST,
+            path: "/v1/solutions".into(),
+            token: None,
+            body: Body::Json(json!({"game": {"width": 3}})),
+            status: 400,
+            code: "invalid_spec",
+            says: "height",
+        },
+        Bad {
+            what: "training with a bad learner",
+            method: Method::POST,
+            path: "/v1/trainings".into(),
+            token: None,
+            body: Body::Json(
+                json!({"preset": "paper-2x2", "defender": "telepathy", "invader": "random", "iterations": 10, "seed": 1}),
+            ),
+            status: 400,
+            code: "invalid_learner",
+            says: "telepathy",
+        },
+        Bad {
+            what: "training of zero iterations",
+            method: Method::POST,
+            path: "/v1/trainings".into(),
+            token: None,
+            body: Body::Json(
+                json!({"preset": "paper-2x2", "defender": "random", "invader": "random", "iterations": 0, "seed": 1}),
+            ),
+            status: 400,
+            code: "invalid_iterations",
+            says: "iterations",
+        },
+        Bad {
+            what: "policy upload that is not a policy",
+            method: Method::POST,
+            path: "/v1/policies".into(),
+            token: None,
+            body: Body::Json(json!({"name": "junk", "document": {"format": "nope"}})),
+            status: 400,
+            code: "invalid_policy",
+            says: "",
+        },
+    ];
+    for bad in table {
+        let reply = server
+            .send(
+                bad.method.clone(),
+                &bad.path,
+                bad.token.as_deref(),
+                bad.body,
+            )
+            .await;
+        assert_eq!(reply.status, bad.status, "{}: {reply:?}", bad.what);
+        let message = reply.error(bad.status, bad.code);
+        assert!(
+            message.contains(bad.says),
+            "{}: {message:?} should mention {:?}",
+            bad.what,
+            bad.says
+        );
+        assert_eq!(
+            reply
+                .headers
+                .get("content-type")
+                .and_then(|v| v.to_str().ok()),
+            Some("application/json"),
+            "{}",
+            bad.what
+        );
+        if bad.status == 405 {
+            assert!(
+                reply.headers.contains_key("allow"),
+                "{}: {reply:?}",
+                bad.what
+            );
+        }
+        // A good request still works after it.
+        let good = server.create(against_minimax_q(5)).await;
+        let r = server
+            .step(
+                good["id"].as_str().unwrap(),
+                &token(&good, "invader"),
+                "right",
+            )
+            .await;
+        assert_eq!(r["observation"]["step"], 1, "after {}", bad.what);
+    }
+    // The standing matches were not disturbed.
+    assert_eq!(
+        server.step(&six_id, &six_tok, "right").await["observation"]["step"],
+        1
+    );
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn too_many_open_matches_are_refused_until_one_closes() {
+    let server = spawn_server_with(AppConfig {
+        max_open_matches: 2,
+        ..AppConfig::default()
+    })
+    .await;
+    let first = server.create(against_minimax_q(1)).await;
+    server.create(against_minimax_q(2)).await;
+    let refused = server.post("/v1/matches", against_minimax_q(3)).await;
+    refused.error(503, "too_many_matches");
+    let close = format!("/v1/matches/{}", first["id"].as_str().unwrap());
+    server
+        .send(
+            Method::DELETE,
+            &close,
+            Some(&token(&first, "invader")),
+            Body::None,
+        )
+        .await
+        .ok(200);
+    server.create(against_minimax_q(3)).await;
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn policies_round_trip_and_are_refused_when_taken_or_tampered() {
+    let server = spawn_server().await;
+    let original = server
+        .get(&format!("/v1/policies/{DEFENDER}"))
+        .await
+        .ok(200);
+    let document = original["document"].clone();
+    // A 6x6 policy is larger than the ordinary body limit: uploads have their own.
+    assert!(document.to_string().len() > territory::http::BODY_LIMIT);
+    let uploaded = server
+        .post(
+            "/v1/policies",
+            json!({"name": "copies/defender", "document": document}),
+        )
+        .await
+        .ok(201);
+    assert_eq!(uploaded["name"], "copies/defender");
+    assert_eq!(uploaded["hash"], original["policy"]["hash"]);
+    assert_eq!(uploaded["reference"], false);
+    assert_ne!(uploaded["id"], original["policy"]["id"]);
+    let fetched = server.get("/v1/policies/copies%2Fdefender").await.ok(200);
+    assert_eq!(fetched["document"], document);
+    assert_eq!(fetched["policy"], uploaded);
+    let listed = server.get("/v1/policies").await.ok(200);
+    assert!(listed["policies"].as_array().unwrap().contains(&uploaded));
+
+    server
+        .post(
+            "/v1/policies",
+            json!({"name": "copies/defender", "document": document}),
+        )
+        .await
+        .error(409, "policy_exists");
+    let mut tampered = document.clone();
+    let n = tampered["actions"].as_array().unwrap().len();
+    tampered["states"][0]["probs"] = json!(vec![1.0 / n as f64; n]);
+    let message = server
+        .post(
+            "/v1/policies",
+            json!({"name": "copies/tampered", "document": tampered}),
+        )
+        .await
+        .error(400, "invalid_policy");
+    assert!(message.contains("hash"), "{message}");
+    let huge = json!({"name": "copies/huge", "document": {"pad": "x".repeat(territory::http::POLICY_BODY_LIMIT)}});
+    server
+        .post("/v1/policies", huge)
+        .await
+        .error(413, "body_too_large");
+    // The uploaded copy can sit in a match.
+    let created = server
+        .create(json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "copies/defender"}, "seed": 1}))
+        .await;
+    let view = server
+        .get(&format!("/v1/matches/{}", created["id"].as_str().unwrap()))
+        .await
+        .ok(200);
+    assert_eq!(view["seats"]["defender"]["policy_id"], uploaded["id"]);
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn uploads_and_trainings_need_the_admin_token_when_the_server_has_one() {
+    let server = spawn_server_with(AppConfig {
+        admin_token: Some(ADMIN.into()),
+        ..AppConfig::default()
+    })
+    .await;
+    let document = server
+        .get(&format!("/v1/policies/{DEFENDER}"))
+        .await
+        .ok(200)["document"]
+        .clone();
+    let upload = json!({"name": "admin/defender", "document": document});
+    server
+        .post_admin(None, "/v1/policies", upload.clone())
+        .await
+        .error(401, "admin_token_required");
+    server
+        .post_admin(Some("guess"), "/v1/policies", upload.clone())
+        .await
+        .error(403, "bad_admin_token");
+    server
+        .post_admin(Some(ADMIN), "/v1/policies", upload)
+        .await
+        .ok(201);
+    let training = json!({"preset": "paper-2x2", "defender": "random", "invader": "random", "iterations": 100, "seed": 1});
+    server
+        .post_admin(None, "/v1/trainings", training.clone())
+        .await
+        .error(401, "admin_token_required");
+    server
+        .post_admin(Some("guess"), "/v1/trainings", training)
+        .await
+        .error(403, "bad_admin_token");
+    server.stop().await;
+}
+
+/// Reads a Server-Sent Events stream to its end; returns each (event, data) pair.
+async fn read_events(mut resp: reqwest::Response) -> Vec<(String, Value)> {
+    let mut buffer = String::new();
+    while let Some(chunk) = tokio::time::timeout(Duration::from_secs(60), resp.chunk())
+        .await
+        .expect("an event or the end within 60 s")
+        .expect("the stream reads")
+    {
+        buffer.push_str(std::str::from_utf8(&chunk).expect("UTF-8"));
+    }
+    buffer
+        .split("\n\n")
+        .filter(|block| block.lines().any(|l| l.starts_with("data:")))
+        .map(|block| {
+            let field = |name: &str| {
+                block
+                    .lines()
+                    .filter_map(|l| l.strip_prefix(name))
+                    .map(|v| v.strip_prefix(' ').unwrap_or(v))
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            };
+            let data = serde_json::from_str(&field("data:")).expect("event data is JSON");
+            (field("event:"), data)
+        })
+        .collect()
+}
+
+#[tokio::test]
+async fn a_training_job_is_followed_to_the_end_by_polling_and_by_events() {
+    let server = spawn_server().await;
+    let job = server
+        .post(
+            "/v1/trainings",
+            json!({
+                "preset": "paper-2x2", "defender": "minimax-q",
+                "invader": {"algorithm": "wolf-phc", "params": {}},
+                "iterations": 20_000, "seed": 3, "eval_every": 2_000, "eval_episodes": 20
+            }),
+        )
+        .await
+        .ok(202);
+    assert_eq!(job["status"], "queued");
+    let id = job["id"].as_str().unwrap().to_string();
+
+    let events = async {
+        let resp = server
+            .client
+            .get(format!("{}/v1/trainings/{id}/events", server.base))
+            .send()
+            .await
+            .expect("the stream opens");
+        assert_eq!(resp.status().as_u16(), 200);
+        let content_type = resp.headers()["content-type"].to_str().unwrap().to_string();
+        assert!(
+            content_type.starts_with("text/event-stream"),
+            "{content_type}"
+        );
+        read_events(resp).await
+    };
+    let polled = async {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let view = server.get(&format!("/v1/trainings/{id}")).await.ok(200);
+            if view["status"] != "queued" && view["status"] != "running" {
+                return view;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the job did not finish in 60 s: {view}"
+            );
+            tokio::time::sleep(Duration::from_millis(25)).await;
+        }
+    };
+    let (events, polled) = tokio::join!(events, polled);
+
+    assert_eq!(polled["status"], "finished", "{polled}");
+    assert_eq!(polled["done"], 20_000);
+    assert!(!polled["curve"].as_array().unwrap().is_empty(), "{polled}");
+    assert!(!events.is_empty());
+    assert!(
+        events.iter().all(|(name, _)| name == "progress"),
+        "{events:?}"
+    );
+    let done: Vec<u64> = events
+        .iter()
+        .map(|(_, v)| v["done"].as_u64().unwrap())
+        .collect();
+    assert!(done.windows(2).all(|w| w[0] <= w[1]), "{done:?}");
+    let (_, last) = events.last().unwrap();
+    assert_eq!(last, &polled);
+
+    let listed = server.get("/v1/policies").await.ok(200);
+    let ids: Vec<&Value> = listed["policies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| &p["id"])
+        .collect();
+    for role in ["defender_policy", "invader_policy"] {
+        assert!(
+            ids.contains(&&polled[role]),
+            "{role} {} is not listed",
+            polled[role]
+        );
+    }
+    let name = format!("trainings/{id}/defender/minimax-q");
+    let trained = server.get(&format!("/v1/policies/{name}")).await.ok(200);
+    assert_eq!(trained["policy"]["id"], polled["defender_policy"]);
+    assert_eq!(trained["policy"]["iterations"], 20_000);
+    let trainings = server.get("/v1/trainings").await.ok(200);
+    assert!(trainings["trainings"].as_array().unwrap().contains(&polled));
+    // Following a finished job gives its final state at once.
+    let replayed = read_events(
+        server
+            .client
+            .get(format!("{}/v1/trainings/{id}/events", server.base))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(replayed.len(), 1);
+    assert_eq!(replayed[0].1, polled);
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn health_readiness_and_metrics() {
+    let server = spawn_server().await;
+    assert_eq!(
+        server.get("/healthz").await.ok(200),
+        json!({"status": "ok"})
+    );
+    let ready = server.get("/readyz").await.ok(200);
+    assert_eq!(ready["checks"], json!({"app": "ok", "database": "ok"}));
+
+    let created = server.create(against_minimax_q(9)).await;
+    server
+        .step(
+            created["id"].as_str().unwrap(),
+            &token(&created, "invader"),
+            "right",
+        )
+        .await;
+    server.get("/v2/nothing").await.error(404, "not_found");
+    let metrics = server.get("/metrics").await;
+    assert_eq!(metrics.status, 200);
+    assert_eq!(metrics.headers["content-type"], "text/plain; version=0.0.4");
+    let text = &metrics.text;
+    for line in [
+        "territory_requests_total{transport=\"http\",route=\"/v1/matches/{id}/step\",status=\"200\"} 1",
+        "territory_requests_total{transport=\"http\",route=\"/v1/matches\",status=\"201\"} 1",
+        "territory_requests_total{transport=\"http\",route=\"unmatched\",status=\"404\"} 1",
+        "territory_step_seconds_count 1",
+        "territory_open_matches 1",
+    ] {
+        assert!(
+            text.lines().any(|l| l == line),
+            "no line {line:?} in\n{text}"
+        );
+    }
+    assert!(
+        text.contains("# TYPE territory_step_seconds histogram"),
+        "{text}"
+    );
+    assert!(
+        text.contains("territory_step_seconds_bucket{le=\"+Inf\"} 1"),
+        "{text}"
+    );
+    assert!(!text.contains(&token(&created, "invader")));
+
+    // A stopped app is not ready, and says why in the JSON error body.
+    server.app.shutdown().await;
+    let down = server.get("/readyz").await;
+    down.error(503, "not_ready");
+    assert_eq!(
+        down.body["checks"],
+        json!({"app": "not_ready", "database": "unreachable"})
+    );
+    assert_eq!(
+        server.get("/healthz").await.ok(200),
+        json!({"status": "ok"})
+    );
+}
+
+/// A concrete path for a route template.
+fn concrete(template: &str) -> String {
+    template
+        .replace("{*name}", "some/policy")
+        .replace("{name}", "some-name")
+        .replace("{id}", "some-id")
+}
+
+#[tokio::test]
+async fn the_openapi_document_lists_every_route_and_describes_the_bodies() {
+    let server = spawn_server().await;
+    let doc = server.get("/openapi.json").await.ok(200);
+    assert!(
+        doc["openapi"].as_str().unwrap().starts_with("3."),
+        "{}",
+        doc["openapi"]
+    );
+
+    // The document's (method, path) pairs are exactly the router's.
+    let mut documented = BTreeSet::new();
+    for (path, item) in doc["paths"].as_object().unwrap() {
+        for method in item.as_object().unwrap().keys() {
+            documented.insert((method.to_uppercase(), path.clone()));
+        }
+    }
+    let routes = territory::http::routes();
+    let served: BTreeSet<(String, String)> = routes
+        .iter()
+        .map(|r| (r.method.name().to_string(), r.path.replace("{*", "{")))
+        .collect();
+    assert_eq!(documented, served);
+    for expected in [
+        ("POST", "/v1/matches"),
+        ("POST", "/v1/matches/{id}/step"),
+        ("POST", "/v1/matches/{id}/reset"),
+        ("DELETE", "/v1/matches/{id}"),
+        ("GET", "/v1/policies/{name}"),
+        ("GET", "/v1/trainings/{id}/events"),
+        ("GET", "/metrics"),
+        ("GET", "/openapi.json"),
+    ] {
+        assert!(
+            served.contains(&(expected.0.to_string(), expected.1.to_string())),
+            "{expected:?}"
+        );
+    }
+
+    // And the router really serves them: each documented method reaches a handler (no
+    // `not_found` / `method_not_allowed` from the router), every other method is a 405.
+    let paths: BTreeSet<&str> = routes.iter().map(|r| r.path).collect();
+    for path in paths {
+        let url = concrete(path);
+        for method in [
+            Method::GET,
+            Method::POST,
+            Method::DELETE,
+            Method::PUT,
+            Method::PATCH,
+        ] {
+            let listed = routes
+                .iter()
+                .any(|r| r.path == path && r.method.name() == method.as_str());
+            let reply = server.send(method.clone(), &url, None, Body::None).await;
+            let code = reply.body["error"]["code"].as_str().unwrap_or("");
+            if listed {
+                assert!(
+                    reply.status != 405 && code != "not_found",
+                    "{method} {url} is documented but not served: {reply:?}"
+                );
+            } else {
+                assert_eq!(
+                    reply.status, 405,
+                    "{method} {url} is served but not documented: {reply:?}"
+                );
+            }
+        }
+    }
+
+    // The documented bodies are the bodies the server sends.
+    let created = server.create(against_minimax_q(4)).await;
+    conforms(&doc, "CreatedMatch", &created);
+    conforms(&doc, "SeatTokens", &created["seats"]);
+    conforms(&doc, "SeatToken", &created["seats"]["invader"]);
+    conforms(&doc, "Observation", &created["observation"]);
+    let id = created["id"].as_str().unwrap();
+    let results = play_episode(
+        &server,
+        id,
+        &token(&created, "invader"),
+        &created["observation"],
+    )
+    .await;
+    conforms(&doc, "StepResult", &results[0]);
+    conforms(&doc, "StepResult", results.last().unwrap());
+    conforms(&doc, "OutcomeView", &results.last().unwrap()["outcome"]);
+    conforms(&doc, "JointActions", &results[0]["actions"]);
+    let view = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+    conforms(&doc, "MatchView", &view);
+    conforms(&doc, "MatchSeats", &view["seats"]);
+    conforms(&doc, "SeatView", &view["seats"]["defender"]);
+    conforms(&doc, "Score", &view["score"]);
+    conforms(&doc, "GameSpec", &view["game"]);
+    conforms(&doc, "MatchList", &server.get("/v1/matches").await.ok(200));
+    let replay = server
+        .get(&format!("/v1/matches/{id}/replay"))
+        .await
+        .ok(200);
+    conforms(&doc, "ReplayView", &replay);
+    conforms(&doc, "EpisodeView", &replay["episodes"][0]);
+    conforms(&doc, "MoveView", &replay["episodes"][0]["moves"][0]);
+    let reset = server
+        .send(
+            Method::POST,
+            &format!("/v1/matches/{id}/reset"),
+            Some(&token(&created, "invader")),
+            Body::None,
+        )
+        .await
+        .ok(200);
+    conforms(&doc, "ResetReply", &reset);
+    let policy = server
+        .get(&format!("/v1/policies/{DEFENDER}"))
+        .await
+        .ok(200);
+    conforms(&doc, "PolicyDocument", &policy);
+    conforms(&doc, "PolicyView", &policy["policy"]);
+    conforms(
+        &doc,
+        "PolicyList",
+        &server.get("/v1/policies").await.ok(200),
+    );
+    let presets = server.get("/v1/presets").await.ok(200);
+    conforms(&doc, "PresetList", &presets);
+    conforms(&doc, "PresetView", &presets["presets"][0]);
+    let solution = server.get("/v1/presets/paper-2x2/solution").await.ok(200);
+    conforms(&doc, "SolutionView", &solution);
+    let job = server
+        .post("/v1/trainings", json!({"preset": "paper-2x2", "defender": "random", "invader": "random", "iterations": 100, "seed": 1}))
+        .await
+        .ok(202);
+    conforms(&doc, "TrainingView", &job);
+    conforms(&doc, "LearnerSpec", &job["defender"]);
+    conforms(
+        &doc,
+        "TrainingList",
+        &server.get("/v1/trainings").await.ok(200),
+    );
+    conforms(&doc, "Health", &server.get("/healthz").await.ok(200));
+    conforms(&doc, "Readiness", &server.get("/readyz").await.ok(200));
+    let error = server.get("/v1/matches/m_nope").await;
+    conforms(&doc, "ErrorBody", &error.body);
+    conforms(&doc, "ErrorDetail", &error.body["error"]);
+    server.stop().await;
+}

@@ -1,0 +1,337 @@
+//! The server as a process: start it on ephemeral ports, kill it (SIGKILL, then SIGTERM),
+//! start it again on the same database, and check that nothing finished was lost.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+/// A running `territory serve` and the address of its REST API.
+struct Server {
+    child: Child,
+    http: String,
+    grpc: String,
+    log: mpsc::Receiver<String>,
+}
+
+impl Server {
+    fn start(db: &Path) -> Server {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_territory"))
+            .args([
+                "serve",
+                "--http",
+                "127.0.0.1:0",
+                "--grpc",
+                "127.0.0.1:0",
+                "--db",
+            ])
+            .arg(format!("sqlite://{}", db.display()))
+            .env("RUST_LOG", "info")
+            .env_remove("TERRITORY_ADMIN_TOKEN")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the binary starts");
+        let (tx, rx) = mpsc::channel();
+        let stderr = child.stderr.take().expect("piped");
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        let started = Instant::now();
+        let (mut http, mut grpc) = (None, None);
+        let mut seen = Vec::new();
+        while http.is_none() || grpc.is_none() {
+            let left = Duration::from_secs(180).saturating_sub(started.elapsed());
+            let line = rx.recv_timeout(left).unwrap_or_else(|_| {
+                panic!("no `listening` line; log so far:\n{}", seen.join("\n"))
+            });
+            if line.contains("listening") {
+                let field = |name: &str| {
+                    line.split_whitespace()
+                        .find_map(|w| w.strip_prefix(&format!("{name}=")))
+                        .map(|v| v.trim_matches(|c| c == '"' || c == ',').to_string())
+                };
+                http = field("http");
+                grpc = field("grpc");
+            }
+            seen.push(line);
+        }
+        let server = Server {
+            child,
+            http: format!("http://{}", http.unwrap()),
+            grpc: grpc.unwrap(),
+            log: rx,
+        };
+        server.wait_ready();
+        server
+    }
+
+    fn wait_ready(&self) {
+        let started = Instant::now();
+        loop {
+            if let Ok(r) = ureq_get(&format!("{}/readyz", self.http))
+                && r.0 == 200
+            {
+                return;
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(60),
+                "the server never became ready"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn kill(mut self) {
+        self.child.kill().expect("SIGKILL");
+        self.child.wait().expect("reaped");
+    }
+
+    fn terminate(mut self) -> std::process::ExitStatus {
+        let pid = self.child.id().to_string();
+        let status = Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .expect("kill runs");
+        assert!(status.success());
+        let started = Instant::now();
+        loop {
+            if let Some(s) = self.child.try_wait().expect("try_wait") {
+                let log: Vec<String> = self.log.try_iter().collect();
+                assert!(
+                    log.iter().any(|l| l.contains("stopped")),
+                    "no orderly stop in the log: {log:?}"
+                );
+                return s;
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(30),
+                "the server did not stop on SIGTERM"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// A blocking HTTP request through reqwest on a throwaway runtime.
+fn request(
+    method: &str,
+    url: &str,
+    token: Option<&str>,
+    body: Option<Value>,
+) -> Result<(u16, Value), String> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| e.to_string())?;
+    rt.block_on(async {
+        let client = reqwest::Client::new();
+        let mut req = client.request(method.parse().unwrap(), url);
+        if let Some(t) = token {
+            req = req.bearer_auth(t);
+        }
+        if let Some(b) = body {
+            req = req.json(&b);
+        }
+        let resp = req.send().await.map_err(|e| e.to_string())?;
+        let status = resp.status().as_u16();
+        let text = resp.text().await.map_err(|e| e.to_string())?;
+        Ok((
+            status,
+            serde_json::from_str(&text).unwrap_or(Value::String(text)),
+        ))
+    })
+}
+
+fn ureq_get(url: &str) -> Result<(u16, Value), String> {
+    request("GET", url, None, None)
+}
+
+fn ok(method: &str, url: &str, token: Option<&str>, body: Option<Value>) -> Value {
+    let (status, v) = request(method, url, token, body).expect("the request is answered");
+    assert!((200..300).contains(&status), "{method} {url}: {status} {v}");
+    v
+}
+
+/// Plays the invader's episode to its end (moving right, then down, towards the territory).
+fn play_episode(base: &str, id: &str, token: &str) -> Value {
+    for n in 0..300 {
+        let action = if n % 2 == 0 { "right" } else { "down" };
+        let r = ok(
+            "POST",
+            &format!("{base}/v1/matches/{id}/step"),
+            Some(token),
+            Some(json!({ "action": action })),
+        );
+        if r["done"] == true {
+            return r;
+        }
+    }
+    panic!("the episode never ended");
+}
+
+fn temp_db() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("territory.db");
+    (dir, db)
+}
+
+#[test]
+fn a_killed_server_loses_nothing_it_finished() {
+    let (_dir, db) = temp_db();
+    let server = Server::start(&db);
+    let base = server.http.clone();
+    assert!(!server.grpc.is_empty());
+
+    // Reference policies were built on first start.
+    let policies = ok("GET", &format!("{base}/v1/policies"), None, None);
+    let names: Vec<&str> = policies["policies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    for role in ["invader", "defender"] {
+        for algo in ["nash", "random", "minimax-q", "wolf-phc", "q-learning"] {
+            assert!(
+                names.contains(&format!("paper-6x6/{role}/{algo}").as_str()),
+                "{names:?}"
+            );
+        }
+    }
+
+    // A finished episode, an episode in progress, a finished training, an uploaded policy.
+    let created = ok(
+        "POST",
+        &format!("{base}/v1/matches"),
+        None,
+        Some(
+            json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "paper-6x6/defender/minimax-q"}, "seed": 3}),
+        ),
+    );
+    let id = created["id"].as_str().unwrap().to_string();
+    let token = created["seats"]["invader"]["token"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let last = play_episode(&base, &id, &token);
+    ok(
+        "POST",
+        &format!("{base}/v1/matches/{id}/reset"),
+        Some(&token),
+        None,
+    );
+    ok(
+        "POST",
+        &format!("{base}/v1/matches/{id}/step"),
+        Some(&token),
+        Some(json!({"action": "up"})),
+    );
+
+    let training = ok(
+        "POST",
+        &format!("{base}/v1/trainings"),
+        None,
+        Some(
+            json!({"preset": "paper-2x2", "defender": "wolf-phc", "invader": "minimax-q", "iterations": 20000, "seed": 5}),
+        ),
+    );
+    let tid = training["id"].as_str().unwrap().to_string();
+    let started = Instant::now();
+    let finished = loop {
+        let t = ok("GET", &format!("{base}/v1/trainings/{tid}"), None, None);
+        if t["status"] == "finished" {
+            break t;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "training stuck: {t}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let doc = ok(
+        "GET",
+        &format!("{base}/v1/policies/paper-2x2%2Fdefender%2Fnash"),
+        None,
+        None,
+    );
+    ok(
+        "POST",
+        &format!("{base}/v1/policies"),
+        None,
+        Some(json!({"name": "mine/nash-copy", "document": doc["document"]})),
+    );
+
+    server.kill();
+
+    let server = Server::start(&db);
+    let base = server.http.clone();
+    // The finished episode is there, with its moves and outcome; the open match is interrupted.
+    let replay = ok("GET", &format!("{base}/v1/matches/{id}/replay"), None, None);
+    let episodes = replay["episodes"].as_array().unwrap();
+    assert_eq!(episodes[0]["outcome"], last["outcome"]["kind"]);
+    assert_eq!(episodes[0]["distance"], last["outcome"]["distance"]);
+    assert_eq!(
+        episodes[0]["moves"].as_array().unwrap().len() as u64,
+        last["observation"]["step"].as_u64().unwrap()
+    );
+    let m = ok("GET", &format!("{base}/v1/matches/{id}"), None, None);
+    assert_eq!(m["status"], "interrupted");
+    let (status, err) = request(
+        "POST",
+        &format!("{base}/v1/matches/{id}/step"),
+        Some(&token),
+        Some(json!({"action": "up"})),
+    )
+    .unwrap();
+    assert_eq!(status, 409, "{err}");
+    // The training and its policies, and the uploaded policy.
+    let t = ok("GET", &format!("{base}/v1/trainings/{tid}"), None, None);
+    assert_eq!(t["status"], "finished");
+    assert_eq!(t["curve"], finished["curve"]);
+    let policies = ok("GET", &format!("{base}/v1/policies"), None, None);
+    let ids: Vec<&str> = policies["policies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["id"].as_str().unwrap())
+        .collect();
+    assert!(ids.contains(&finished["defender_policy"].as_str().unwrap()));
+    assert!(ids.contains(&finished["invader_policy"].as_str().unwrap()));
+    let names: Vec<&str> = policies["policies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert!(names.contains(&"mine/nash-copy"));
+    // The restart did not rebuild the reference policies: same ids as before.
+    assert_eq!(policies["policies"].as_array().unwrap().len(), ids.len());
+
+    // SIGTERM: an orderly stop that marks the open match interrupted.
+    let created = ok(
+        "POST",
+        &format!("{base}/v1/matches"),
+        None,
+        Some(
+            json!({"preset": "paper-2x2", "invader": {"remote": true}, "defender": {"policy": "paper-2x2/defender/nash"}}),
+        ),
+    );
+    let id2 = created["id"].as_str().unwrap().to_string();
+    let status = server.terminate();
+    assert!(status.success(), "exit status {status}");
+    let server = Server::start(&db);
+    let m = ok(
+        "GET",
+        &format!("{}/v1/matches/{id2}", server.http),
+        None,
+        None,
+    );
+    assert_eq!(m["status"], "interrupted");
+    server.kill();
+}
