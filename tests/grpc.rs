@@ -59,6 +59,8 @@ async fn start_app(db: &str, config: AppConfig) -> App {
 struct Server {
     /// The gRPC listener's address.
     addr: SocketAddr,
+    /// The REST listener's address.
+    http_addr: SocketAddr,
     /// The use cases behind the server, for in-process comparisons.
     app: App,
     stop: Option<oneshot::Sender<()>>,
@@ -78,12 +80,14 @@ async fn spawn_server_with(config: AppConfig) -> Server {
     let http = TcpListener::bind("127.0.0.1:0").await.expect("bind");
     let grpc = TcpListener::bind("127.0.0.1:0").await.expect("bind");
     let addr = grpc.local_addr().expect("address");
+    let http_addr = http.local_addr().expect("address");
     let (stop, stopped) = oneshot::channel::<()>();
     let task = tokio::spawn(territory::server::run(http, grpc, app.clone(), async {
         let _ = stopped.await;
     }));
     Server {
         addr,
+        http_addr,
         app,
         stop: Some(stop),
         task,
@@ -1428,4 +1432,139 @@ async fn reflection_lists_the_services() {
         other => panic!("expected a file descriptor, got {other:?}"),
     }
     server.shutdown().await.unwrap();
+}
+
+/// The action names the REST API uses, by the proto enum value.
+fn action_name(a: i32) -> &'static str {
+    match pb::Action::try_from(a).expect("an action") {
+        pb::Action::Up => "up",
+        pb::Action::Down => "down",
+        pb::Action::Left => "left",
+        pb::Action::Right => "right",
+        pb::Action::Stay => "stay",
+        pb::Action::Unspecified => "unspecified",
+    }
+}
+
+#[tokio::test]
+async fn the_same_seeded_match_over_rest_and_over_grpc_gives_the_same_episodes() {
+    let server = spawn_server().await;
+    let mut client = server.matches().await;
+    let rest = reqwest::Client::new();
+    let base = format!("http://{}", server.http_addr);
+    for seed in [3u64, 11] {
+        // gRPC: two episodes.
+        let (id, token, obs) = create(&mut client, against_minimax_q(seed)).await;
+        let mut over_grpc = vec![play_episode_unary(&mut client, &id, &token, obs).await];
+        let obs = client
+            .reset(authed(
+                pb::ResetRequest {
+                    match_id: id.clone(),
+                },
+                &token,
+            ))
+            .await
+            .expect("reset")
+            .into_inner()
+            .observation
+            .expect("observation");
+        over_grpc.push(play_episode_unary(&mut client, &id, &token, obs).await);
+
+        // REST: the same seed and the same scripted invader.
+        let created: serde_json::Value = rest
+            .post(format!("{base}/v1/matches"))
+            .json(&serde_json::json!({"preset": "paper-6x6", "invader": {"remote": true},
+                                      "defender": {"policy": "paper-6x6/defender/minimax-q"}, "seed": seed}))
+            .send().await.expect("create").json().await.expect("json");
+        let rid = created["id"].as_str().expect("id").to_string();
+        let rtoken = created["seats"]["invader"]["token"]
+            .as_str()
+            .expect("token")
+            .to_string();
+        let mut over_rest = Vec::new();
+        let mut obs_json = created["observation"].clone();
+        for episode in 0..2 {
+            let mut moves = Vec::new();
+            loop {
+                // The same script, fed the REST observation.
+                let cell = |v: &serde_json::Value| pb::Cell {
+                    x: v[0].as_u64().unwrap() as u32,
+                    y: v[1].as_u64().unwrap() as u32,
+                };
+                let o = pb::Observation {
+                    step: obs_json["step"].as_u64().unwrap() as u32,
+                    invader: Some(cell(&obs_json["invader"])),
+                    territory: Some(cell(&obs_json["territory"])),
+                    legal_actions: vec![1, 2, 3, 4],
+                    ..Default::default()
+                };
+                let action = action_name(invader_action(&o) as i32);
+                let r: serde_json::Value = rest
+                    .post(format!("{base}/v1/matches/{rid}/step"))
+                    .bearer_auth(&rtoken)
+                    .json(&serde_json::json!({"action": action}))
+                    .send()
+                    .await
+                    .expect("step")
+                    .json()
+                    .await
+                    .expect("json");
+                let outcome = r["outcome"].as_object().map(|o| {
+                    (
+                        o["kind"].as_str().unwrap().to_string(),
+                        o["distance"].as_u64().unwrap() as u32,
+                    )
+                });
+                moves.push((
+                    r["actions"]["invader"].as_str().unwrap().to_string(),
+                    r["actions"]["defender"].as_str().unwrap().to_string(),
+                    outcome,
+                ));
+                obs_json = r["observation"].clone();
+                if r["done"] == true {
+                    break;
+                }
+                assert!(moves.len() < 300);
+            }
+            over_rest.push(moves);
+            if episode == 0 {
+                let r: serde_json::Value = rest
+                    .post(format!("{base}/v1/matches/{rid}/reset"))
+                    .bearer_auth(&rtoken)
+                    .send()
+                    .await
+                    .expect("reset")
+                    .json()
+                    .await
+                    .expect("json");
+                obs_json = r["observation"].clone();
+            }
+        }
+        let kind_name = |k: i32| match pb::OutcomeKind::try_from(k).expect("a kind") {
+            pb::OutcomeKind::Capture => "capture",
+            pb::OutcomeKind::Invasion => "invasion",
+            pb::OutcomeKind::Truncated => "truncated",
+            _ => "other",
+        };
+        let as_names: Vec<Vec<(String, String, Option<(String, u32)>)>> = over_grpc
+            .iter()
+            .map(|ep| {
+                ep.iter()
+                    .map(|(i, d, o)| {
+                        (
+                            action_name(*i).to_string(),
+                            action_name(*d).to_string(),
+                            o.map(|(k, dist)| (kind_name(k).to_string(), dist)),
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        assert_eq!(
+            as_names, over_rest,
+            "seed {seed}: REST and gRPC episodes differ"
+        );
+        assert!(over_rest.iter().all(|ep| ep.last().unwrap().2.is_some()));
+    }
+    server.shutdown().await.expect("clean stop");
 }

@@ -1610,3 +1610,58 @@ async fn the_openapi_document_lists_every_route_and_describes_the_bodies() {
     conforms(&doc, "ErrorDetail", &error.body["error"]);
     server.stop().await;
 }
+
+#[tokio::test]
+async fn an_idle_match_expires_as_abandoned_and_keeps_its_moves() {
+    let server = spawn_server_with(AppConfig {
+        match_ttl: Duration::from_millis(300),
+        ..AppConfig::default()
+    })
+    .await;
+    let created = server.create(against_minimax_q(5)).await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let tok = token(&created, "invader");
+    let step = format!("/v1/matches/{id}/step");
+    server
+        .send(
+            Method::POST,
+            &step,
+            Some(&tok),
+            Body::Json(json!({"action": "up"})),
+        )
+        .await
+        .ok(200);
+    // The sweeper runs every TTL/10; wait (bounded) until it has closed the match.
+    let started = std::time::Instant::now();
+    let view = loop {
+        let v = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+        if v["status"] != "open" {
+            break v;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "the match never expired: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    assert_eq!(view["status"], "abandoned");
+    assert_eq!(view["score"]["abandoned"], 1);
+    let replay = server
+        .get(&format!("/v1/matches/{id}/replay"))
+        .await
+        .ok(200);
+    assert_eq!(replay["episodes"][0]["outcome"], "abandoned");
+    assert_eq!(replay["episodes"][0]["moves"].as_array().unwrap().len(), 1);
+    let late = server
+        .send(
+            Method::POST,
+            &step,
+            Some(&tok),
+            Body::Json(json!({"action": "up"})),
+        )
+        .await;
+    assert!(late.error(409, "match_over").contains("abandoned"));
+    // The server goes on: a new match works.
+    server.create(against_minimax_q(6)).await;
+    server.stop().await;
+}

@@ -205,6 +205,59 @@ fn a_killed_server_loses_nothing_it_finished() {
         }
     }
 
+    // Every reference policy's listed exploitability is what `territory evaluate` computes.
+    let dir = tempfile::tempdir().unwrap();
+    for p in policies["policies"].as_array().unwrap() {
+        let (name, role, game) = (
+            p["name"].as_str().unwrap(),
+            p["role"].as_str().unwrap(),
+            p["game"].as_str().unwrap(),
+        );
+        let doc = ok(
+            "GET",
+            &format!("{base}/v1/policies/{}", p["id"].as_str().unwrap()),
+            None,
+            None,
+        );
+        let file = dir
+            .path()
+            .join(format!("{}.json", p["id"].as_str().unwrap()));
+        std::fs::write(&file, doc["document"].to_string()).unwrap();
+        let (d, i) = if role == "defender" {
+            (file.to_str().unwrap(), "nash")
+        } else {
+            ("nash", file.to_str().unwrap())
+        };
+        let out = Command::new(env!("CARGO_BIN_EXE_territory"))
+            .args([
+                "evaluate",
+                "--preset",
+                game,
+                "--defender",
+                d,
+                "--invader",
+                i,
+                "--json",
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let eval: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let computed = eval[format!("{role}_exploitability")].as_f64().unwrap();
+        let listed = p["exploitability"].as_f64().unwrap();
+        assert!(
+            (computed - listed).abs() < 1e-9,
+            "{name}: listed {listed}, evaluate says {computed}"
+        );
+        if name.ends_with("/nash") {
+            assert!(listed.abs() < 1e-8, "{name}: {listed}");
+        }
+    }
+
     // A finished episode, an episode in progress, a finished training, an uploaded policy.
     let created = ok(
         "POST",
