@@ -1434,6 +1434,9 @@ async fn reflection_lists_the_services() {
     server.shutdown().await.unwrap();
 }
 
+/// A joint move by action names: (invader, defender, outcome kind and distance).
+type NamedMove = (String, String, Option<(String, u32)>);
+
 /// The action names the REST API uses, by the proto enum value.
 fn action_name(a: i32) -> &'static str {
     match pb::Action::try_from(a).expect("an action") {
@@ -1546,7 +1549,7 @@ async fn the_same_seeded_match_over_rest_and_over_grpc_gives_the_same_episodes()
             pb::OutcomeKind::Truncated => "truncated",
             _ => "other",
         };
-        let as_names: Vec<Vec<(String, String, Option<(String, u32)>)>> = over_grpc
+        let as_names: Vec<Vec<NamedMove>> = over_grpc
             .iter()
             .map(|ep| {
                 ep.iter()
