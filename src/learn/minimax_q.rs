@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Learner, Transition, explore_or_sample};
+use super::{Learner, Mix, Transition, explore_or_sample};
 use crate::game::{Game, Role, StateId};
 use crate::rng::TerritoryRng;
 use crate::solve::matrix::solve_small;
@@ -74,6 +74,7 @@ impl MinimaxQParams {
 pub struct MinimaxQ {
     role: Role,
     params: MinimaxQParams,
+    mix: Mix,
     gamma: f64,
     own: usize,
     opp: usize,
@@ -95,6 +96,7 @@ impl MinimaxQ {
         let n = game.num_states();
         MinimaxQ {
             role,
+            mix: Mix::new(params.exploration, own),
             gamma: game.spec().discount(),
             own,
             opp,
@@ -134,11 +136,7 @@ impl Learner for MinimaxQ {
     #[inline]
     fn act(&mut self, s: StateId, rng: &mut TerritoryRng) -> usize {
         let base = s as usize * self.own;
-        explore_or_sample(
-            rng,
-            self.params.exploration,
-            &self.pi[base..base + self.own],
-        )
+        explore_or_sample(rng, self.mix, &self.pi[base..base + self.own])
     }
     #[inline]
     fn observe(&mut self, t: &Transition) {

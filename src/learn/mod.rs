@@ -125,17 +125,33 @@ impl Learner for AnyLearner {
     }
 }
 
-/// Draws from `probs` with probability `1 - exploration`, else uniformly: one draw from
-/// the mixture `exploration / n + (1 - exploration) * probs`.
+/// Exploration as a mixture: with probability `exploration` a uniform action, else a
+/// draw from the policy; kept as the two weights so that acting needs no division.
+#[derive(Clone, Copy, Debug)]
+struct Mix {
+    /// `exploration / n`.
+    uniform: f64,
+    /// `1 - exploration`.
+    keep: f64,
+}
+
+impl Mix {
+    fn new(exploration: f64, actions: usize) -> Mix {
+        Mix {
+            uniform: exploration / actions as f64,
+            keep: 1.0 - exploration,
+        }
+    }
+}
+
+/// One draw from the mixture `mix.uniform + mix.keep * probs`.
 #[inline]
-fn explore_or_sample(rng: &mut TerritoryRng, exploration: f64, probs: &[f64]) -> usize {
+fn explore_or_sample(rng: &mut TerritoryRng, mix: Mix, probs: &[f64]) -> usize {
     let u = crate::rng::unit_f64(rng);
-    let uniform = exploration / probs.len() as f64;
-    let keep = 1.0 - exploration;
     let last = probs.len() - 1;
     let mut acc = 0.0;
     for (i, p) in probs[..last].iter().enumerate() {
-        acc += uniform + keep * p;
+        acc += mix.uniform + mix.keep * p;
         if u < acc {
             return i;
         }

@@ -11,7 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Learner, Transition, explore_or_sample};
+use super::{Learner, Mix, Transition, explore_or_sample};
 use crate::game::{Game, Role, StateId};
 use crate::rng::TerritoryRng;
 
@@ -108,6 +108,7 @@ impl PhcParams {
 pub struct Phc {
     role: Role,
     params: PhcParams,
+    mix: Mix,
     wolf: bool,
     gamma: f64,
     own: usize,
@@ -127,6 +128,7 @@ impl Phc {
         let n = game.num_states();
         Phc {
             role,
+            mix: Mix::new(params.exploration, own),
             wolf,
             gamma: game.spec().discount(),
             own,
@@ -247,11 +249,7 @@ impl Learner for Phc {
     #[inline]
     fn act(&mut self, s: StateId, rng: &mut TerritoryRng) -> usize {
         let base = s as usize * self.own;
-        explore_or_sample(
-            rng,
-            self.params.exploration,
-            &self.pi[base..base + self.own],
-        )
+        explore_or_sample(rng, self.mix, &self.pi[base..base + self.own])
     }
     #[inline]
     fn observe(&mut self, t: &Transition) {

@@ -452,21 +452,30 @@ impl Store for SqliteStore {
                 .execute(&mut *tx)
                 .await?;
         }
-        for e in episodes {
-            sqlx::query(INSERT_EPISODE)
-                .bind(e.match_id.clone())
-                .bind(i64::from(e.number))
-                .bind(e.outcome.clone())
-                .bind(i64::from(e.distance))
-                .bind(i64::from(e.steps))
-                .bind(e.moves.clone())
-                .bind(e.created_at_ms)
+        // Many rows a statement: each statement is a round trip to the database thread.
+        for chunk in episodes.chunks(256) {
+            let mut insert = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+                "INSERT INTO episodes (match_id, number, outcome, distance, steps, moves, created_at_ms) ",
+            );
+            insert.push_values(chunk, |mut row, e| {
+                row.push_bind(e.match_id.clone())
+                    .push_bind(i64::from(e.number))
+                    .push_bind(e.outcome.clone())
+                    .push_bind(i64::from(e.distance))
+                    .push_bind(i64::from(e.steps))
+                    .push_bind(e.moves.clone())
+                    .push_bind(e.created_at_ms);
+            });
+            insert
+                .build()
                 .execute(&mut *tx)
                 .await
                 .map_err(|err| match StoreError::from(err) {
                     StoreError::Conflict(_) => StoreError::Conflict(format!(
-                        "episode {} of match {:?}",
-                        e.number, e.match_id
+                        "an episode among {} (first: episode {} of match {:?})",
+                        chunk.len(),
+                        chunk[0].number,
+                        chunk[0].match_id
                     )),
                     other => other,
                 })?;
