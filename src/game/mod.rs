@@ -334,4 +334,6 @@ impl Game {
 }
 
 #[cfg(test)]
+pub(crate) mod testing;
+#[cfg(test)]
 mod tests;

@@ -196,42 +196,7 @@ fn bad_specs_name_their_field() {
 }
 
 fn arb_spec() -> impl Strategy<Value = GameSpec> {
-    (
-        1u32..=7,
-        1u32..=7,
-        any::<u64>(),
-        any::<bool>(),
-        1usize..32,
-        1usize..32,
-    )
-        .prop_filter_map("no valid start", |(w, h, seed, same_cell, ia, da)| {
-            let mut rng = seeded(seed);
-            let mut cell = || {
-                [
-                    below(&mut rng, w as usize) as u32,
-                    below(&mut rng, h as usize) as u32,
-                ]
-            };
-            let t = cell();
-            let pick = |mask: usize| -> Vec<Action> {
-                Action::ALL
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| mask >> k & 1 == 1)
-                    .map(|(_, a)| *a)
-                    .collect()
-            };
-            GameSpec::builder(w, h, t, Start::Random, Start::Random)
-                .capture(if same_cell {
-                    Capture::SameCell
-                } else {
-                    Capture::Neighbourhood
-                })
-                .invader_actions(&pick(ia))
-                .defender_actions(&pick(da))
-                .build()
-                .ok()
-        })
+    crate::game::testing::arb_spec(7)
 }
 
 proptest! {

@@ -2,9 +2,8 @@
 //! learners' invariants.
 
 use super::*;
-use crate::game::{Action, Capture, GameSpec, Start, preset};
+use crate::game::{Action, GameSpec, Start, preset};
 use crate::report::reproduce::wolf_spec;
-use crate::rng::{below, seeded};
 use crate::solve::evaluate_exact;
 use proptest::prelude::*;
 
@@ -199,39 +198,7 @@ fn learner_specs_parse_and_reject_clearly() {
 use crate::game::Cell;
 
 fn arb_spec() -> impl Strategy<Value = GameSpec> {
-    (
-        1u32..=5,
-        1u32..=5,
-        any::<u64>(),
-        any::<bool>(),
-        1usize..32,
-        1usize..32,
-    )
-        .prop_filter_map("no valid start", |(w, h, seed, same_cell, ia, da)| {
-            let mut rng = seeded(seed);
-            let t = [
-                below(&mut rng, w as usize) as u32,
-                below(&mut rng, h as usize) as u32,
-            ];
-            let pick = |mask: usize| -> Vec<Action> {
-                Action::ALL
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| mask >> k & 1 == 1)
-                    .map(|(_, a)| *a)
-                    .collect()
-            };
-            GameSpec::builder(w, h, t, Start::Random, Start::Random)
-                .capture(if same_cell {
-                    Capture::SameCell
-                } else {
-                    Capture::Neighbourhood
-                })
-                .invader_actions(&pick(ia))
-                .defender_actions(&pick(da))
-                .build()
-                .ok()
-        })
+    crate::game::testing::arb_spec(5)
 }
 
 proptest! {

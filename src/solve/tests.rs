@@ -1,7 +1,7 @@
 //! The solver against the values known by hand (GAME.md) and against its own definitions.
 
 use super::*;
-use crate::game::{Action, Capture, Cell, Game, GameSpec, Role, Start, preset};
+use crate::game::{Action, Cell, Game, GameSpec, Role, preset};
 use crate::policy::PolicyTable;
 use crate::rng::{below, sample, seeded};
 use proptest::prelude::*;
@@ -189,39 +189,7 @@ fn exact_evaluation_agrees_with_simulation() {
 }
 
 fn arb_spec() -> impl Strategy<Value = GameSpec> {
-    (
-        1u32..=5,
-        1u32..=5,
-        any::<u64>(),
-        any::<bool>(),
-        1usize..32,
-        1usize..32,
-    )
-        .prop_filter_map("no valid start", |(w, h, seed, same_cell, ia, da)| {
-            let mut rng = seeded(seed);
-            let t = [
-                below(&mut rng, w as usize) as u32,
-                below(&mut rng, h as usize) as u32,
-            ];
-            let pick = |mask: usize| -> Vec<Action> {
-                Action::ALL
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| mask >> k & 1 == 1)
-                    .map(|(_, a)| *a)
-                    .collect()
-            };
-            GameSpec::builder(w, h, t, Start::Random, Start::Random)
-                .capture(if same_cell {
-                    Capture::SameCell
-                } else {
-                    Capture::Neighbourhood
-                })
-                .invader_actions(&pick(ia))
-                .defender_actions(&pick(da))
-                .build()
-                .ok()
-        })
+    crate::game::testing::arb_spec(5)
 }
 
 proptest! {
