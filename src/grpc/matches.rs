@@ -77,17 +77,17 @@ impl Matches for MatchesService {
             let token = seat_token(request.metadata())?;
             let r = request.into_inner();
             let action = action(r.action)?;
-            let app = self.app.clone();
-            let result = detached(async move {
-                app.step(
+            // Not detached: a move that a dropped call resolves is still committed and
+            // published by the use case itself (see `App::step`).
+            let result = self
+                .app
+                .step(
                     &r.match_id,
                     token.as_deref(),
                     action.name(),
                     r.expected_step,
                 )
-                .await
-            })
-            .await?;
+                .await?;
             Ok::<_, AppError>(pb::StepResponse {
                 result: Some(result.into()),
             })

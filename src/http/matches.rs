@@ -55,11 +55,11 @@ pub async fn step(
     SeatToken(token): SeatToken,
     Json(body): Json<StepRequest>,
 ) -> Result<axum::Json<StepResult>, ApiError> {
-    let result = detached(async move {
-        app.step(&id, token.as_deref(), &body.action, body.step)
-            .await
-    })
-    .await?;
+    // Not detached: a move that a dropped request resolves is still committed and
+    // published by the use case itself (see `App::step`).
+    let result = app
+        .step(&id, token.as_deref(), &body.action, body.step)
+        .await?;
     Ok(axum::Json(result))
 }
 
