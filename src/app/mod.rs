@@ -113,6 +113,17 @@ pub(crate) fn random_hex(bytes: usize) -> String {
     hex::encode(buf)
 }
 
+/// Runs a use case that changes state on a task of its own, so that it runs to its end
+/// (its commit included) even when the request is cancelled and its handler dropped. Both
+/// front ends wrap their state-changing calls in it.
+pub async fn detached<T: Send + 'static>(
+    work: impl std::future::Future<Output = Result<T, AppError>> + Send + 'static,
+) -> Result<T, AppError> {
+    tokio::spawn(work)
+        .await
+        .unwrap_or_else(|e| Err(AppError::internal(format!("request task failed: {e}"))))
+}
+
 /// A game named by a request: a preset, or a full spec.
 #[derive(Clone, Debug)]
 pub enum GameInput {

@@ -26,7 +26,8 @@ use tokio_stream::StreamExt as _;
 use tokio_stream::wrappers::TcpListenerStream;
 use tonic::transport::Server;
 
-use crate::app::{App, AppError};
+use crate::app::App;
+pub(crate) use crate::app::detached;
 
 /// The generated messages, clients and servers of `territory.v1`.
 #[allow(missing_docs, clippy::all, clippy::pedantic)]
@@ -57,17 +58,6 @@ impl Stopping {
         // An error means the sender is gone, which only happens once serving has ended.
         let _ = self.0.wait_for(|stopping| *stopping).await;
     }
-}
-
-/// Runs a use case that changes state on a task of its own, so that it runs to its end
-/// (its commit included) even when the call is cancelled and its handler dropped; the REST
-/// front end does the same.
-pub(crate) async fn detached<T: Send + 'static>(
-    work: impl Future<Output = Result<T, AppError>> + Send + 'static,
-) -> Result<T, AppError> {
-    tokio::spawn(work)
-        .await
-        .unwrap_or_else(|e| Err(AppError::internal(format!("request task failed: {e}"))))
 }
 
 /// Serves every `territory.v1` service, health and reflection on `listener` until

@@ -15,7 +15,6 @@ mod policies;
 pub mod schema;
 mod trainings;
 
-use std::future::Future;
 use std::time::Duration;
 
 use axum::Router;
@@ -33,7 +32,7 @@ pub use error::{ApiError, ErrorBody, ErrorDetail, status_of};
 pub use extract::ADMIN_HEADER;
 pub use ops::PROMETHEUS_CONTENT_TYPE;
 
-use crate::app::{App, AppError};
+use crate::app::{App, detached};
 
 /// The largest request body, in bytes; a larger one is refused with 413 `body_too_large`.
 pub const BODY_LIMIT: usize = 64 * 1024;
@@ -209,7 +208,7 @@ async fn count_requests(State(app): State<App>, req: Request, next: Next) -> Res
 }
 
 /// Answers 503 `request_timeout` when the handler takes longer than `limit`. State
-/// changes survive it: they run detached (see [`detached`]).
+/// changes survive it: they run detached (see [`crate::app::detached`]).
 async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> Response {
     match tokio::time::timeout(limit, next.run(req)).await {
         Ok(response) => response,
@@ -219,17 +218,6 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
             format!("no reply within {} s", limit.as_secs()),
         )
         .into_response(),
-    }
-}
-
-/// Runs a use case that changes state on a task of its own, so that it runs to the end
-/// (its commit included) even when the client goes away and the handler is dropped.
-async fn detached<T: Send + 'static>(
-    work: impl Future<Output = Result<T, AppError>> + Send + 'static,
-) -> Result<T, ApiError> {
-    match tokio::spawn(work).await {
-        Ok(result) => result.map_err(ApiError::from),
-        Err(e) => Err(AppError::internal(format!("request task failed: {e}")).into()),
     }
 }
 
