@@ -1665,3 +1665,108 @@ async fn an_idle_match_expires_as_abandoned_and_keeps_its_moves() {
     server.create(against_minimax_q(6)).await;
     server.stop().await;
 }
+
+#[tokio::test]
+async fn a_match_is_followed_move_by_move_as_server_sent_events() {
+    let server = spawn_server().await;
+    let created = server.create(against_minimax_q(11)).await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let tok = token(&created, "invader");
+    let resp = server
+        .client
+        .get(format!("{}/v1/matches/{id}/events", server.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 200);
+    let events = tokio::spawn(read_events(resp));
+    let results = play_episode(&server, &id, &tok, &created["observation"]).await;
+    let closed = server
+        .send(
+            Method::DELETE,
+            &format!("/v1/matches/{id}"),
+            Some(&tok),
+            Body::None,
+        )
+        .await
+        .ok(200);
+    assert_eq!(closed["status"], "closed");
+    let events = events.await.unwrap();
+
+    assert!(events.len() >= 2, "{events:?}");
+    assert!(events.iter().all(|(name, _)| name == "match"), "{events:?}");
+    let (_, first) = &events[0];
+    assert_eq!(first["id"], id.as_str());
+    assert_eq!(
+        first["trail"][0]["invader"],
+        created["observation"]["invader"]
+    );
+    assert_eq!(
+        first["trail"][0]["defender"],
+        created["observation"]["defender"]
+    );
+    let (_, last) = events.last().unwrap();
+    assert_eq!(last["status"], "closed");
+    // Every event's trail is the episode so far: the start and one point per move.
+    let mut prev_step = -1i64;
+    for (_, e) in &events {
+        let step = e["step"].as_i64().unwrap();
+        assert_eq!(e["trail"].as_array().unwrap().len() as i64, step + 1, "{e}");
+        assert!(
+            step > prev_step || e["status"] != "open",
+            "steps go forward: {events:?}"
+        );
+        prev_step = step;
+    }
+    // The episode's trail is what the seat saw after each move, and the last move is
+    // the one the seat was told about.
+    let trail = last["trail"].as_array().unwrap();
+    assert_eq!(trail.len(), results.len() + 1);
+    for (point, r) in trail[1..].iter().zip(&results) {
+        assert_eq!(point["invader"], r["observation"]["invader"]);
+        assert_eq!(point["defender"], r["observation"]["defender"]);
+    }
+    let final_move = &results.last().unwrap()["actions"];
+    assert_eq!(last["last_move"]["invader"], final_move["invader"]);
+    assert_eq!(last["last_move"]["defender"], final_move["defender"]);
+
+    // A match that is over gives its stored view once.
+    let resp = server
+        .client
+        .get(format!("{}/v1/matches/{id}/events", server.base))
+        .send()
+        .await
+        .unwrap();
+    let again = read_events(resp).await;
+    assert_eq!(again.len(), 1);
+    assert_eq!(again[0].1["status"], "closed");
+    server
+        .get("/v1/matches/m_nope/events")
+        .await
+        .error(404, "match_not_found");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn the_web_application_is_served_at_the_root() {
+    let server = spawn_server().await;
+    let resp = server
+        .client
+        .get(format!("{}/", server.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 200);
+    assert!(
+        resp.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("text/html")
+    );
+    assert!(resp.text().await.unwrap().contains("<html"));
+    server
+        .get("/ui/no-such-file.js")
+        .await
+        .error(404, "not_found");
+    server.stop().await;
+}

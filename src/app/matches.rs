@@ -16,8 +16,8 @@ use tokio::time::Instant;
 
 use super::error::{AppError, ErrorKind};
 use super::views::{
-    CreatedMatch, EpisodeView, JointActions, MatchView, MoveView, Observation, OutcomeView,
-    ReplayView, Score, SeatToken, SeatView, StepResult,
+    CreatedMatch, EpisodeView, JointActions, LiveMatchView, MatchView, MoveView, Observation,
+    OutcomeView, ReplayView, Score, SeatToken, SeatView, StepResult, TrailPoint,
 };
 use super::{App, GameInput, StoredPolicy, game_name, now_ms, random_hex};
 use crate::game::{Action, Game, OutcomeKind, Role, StateId};
@@ -130,6 +130,44 @@ struct MatchState {
     created_at_ms: i64,
     /// When the match record (status and score) was last written.
     recorded_at: Instant,
+}
+
+/// A watcher of one match (see [`App::follow_match`]).
+pub struct MatchFollower {
+    live: Option<(Arc<Entry>, watch::Receiver<u64>)>,
+    first: bool,
+    stored: Option<LiveMatchView>,
+}
+
+impl MatchFollower {
+    /// The next view: immediately the first time, then after each resolved move; `None`
+    /// once the match is over and its last view was given.
+    pub async fn next(&mut self) -> Option<LiveMatchView> {
+        let Some((entry, rx)) = &mut self.live else {
+            return self.stored.take();
+        };
+        if self.first {
+            self.first = false;
+            rx.borrow_and_update();
+        } else {
+            if *rx.borrow() == u64::MAX && !rx.has_changed().unwrap_or(false) {
+                self.live = None;
+                return None;
+            }
+            if rx.changed().await.is_err() {
+                self.live = None;
+                return None;
+            }
+            rx.borrow_and_update();
+        }
+        let view = entry.state.lock().expect("lock").live_view();
+        if view.info.status != "open" {
+            // The last view: the next call ends the stream.
+            self.live = None;
+            self.stored = None;
+        }
+        Some(view)
+    }
 }
 
 /// One match's lock and its move channel.
@@ -452,6 +490,34 @@ impl MatchState {
         }
     }
 
+    fn live_view(&self) -> LiveMatchView {
+        let spec = self.game.spec();
+        let mut state = self.start;
+        let point = |s: StateId| {
+            let (invader, defender) = self.game.position(s);
+            TrailPoint { invader, defender }
+        };
+        let mut trail = Vec::with_capacity(self.moves.len() + 1);
+        trail.push(point(state));
+        for (k, m) in self.moves.iter().enumerate() {
+            state = self
+                .game
+                .step_capped(state, m.a[0] as usize, m.a[1] as usize, k as u32 + 1)
+                .state;
+            trail.push(point(state));
+        }
+        let last_move = self.moves.last().map(|m| MoveView {
+            invader: spec.actions(Role::Invader)[m.a[0] as usize],
+            defender: spec.actions(Role::Defender)[m.a[1] as usize],
+            timeouts: ROLES.iter().filter(|&&x| m.t[slot(x)]).copied().collect(),
+        });
+        LiveMatchView {
+            info: self.view(),
+            trail,
+            last_move,
+        }
+    }
+
     fn record(&self) -> MatchRecord {
         let view = self.view();
         MatchRecord {
@@ -539,6 +605,30 @@ impl App {
             )),
             Err(e) => Err(e.into()),
         }
+    }
+
+    /// Follows a match for watchers (the web page, SSE): the first [`MatchFollower::next`]
+    /// is the match now, then one view per resolved move, the last one when the match
+    /// is no longer open. A match that is already over gives its stored view once.
+    pub async fn follow_match(&self, id: &str) -> Result<MatchFollower, AppError> {
+        if let Some(entry) = self.inner.matches.get(id) {
+            let rx = entry.committed.subscribe();
+            return Ok(MatchFollower {
+                live: Some((entry, rx)),
+                first: true,
+                stored: None,
+            });
+        }
+        let info = self.get_match(id).await?;
+        Ok(MatchFollower {
+            live: None,
+            first: true,
+            stored: Some(LiveMatchView {
+                info,
+                trail: Vec::new(),
+                last_move: None,
+            }),
+        })
     }
 
     /// Opens a match.

@@ -19,7 +19,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 pub use error::{AppError, ErrorKind};
-pub use matches::{CreateMatch, SeatRequest};
+pub use matches::{CreateMatch, MatchFollower, SeatRequest};
 pub use metrics::Metrics;
 pub use policies::{REFERENCE_SEED, StoredPolicy, policy_id, reference_budget, reference_policies};
 pub use trainings::TrainingRequest;

@@ -161,6 +161,28 @@ pub struct MatchView {
     pub updated_at_ms: i64,
 }
 
+/// Both positions at one moment of an episode.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrailPoint {
+    /// The invader's cell.
+    pub invader: Cell,
+    /// The defender's cell.
+    pub defender: Cell,
+}
+
+/// A match as a watcher sees it after each move: the match, the positions of the current
+/// (or just finished) episode from its start, and the last joint move.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LiveMatchView {
+    /// The match.
+    #[serde(flatten)]
+    pub info: MatchView,
+    /// Positions of the current episode: the start, then one per move.
+    pub trail: Vec<TrailPoint>,
+    /// The last joint move of the episode, if any.
+    pub last_move: Option<MoveView>,
+}
+
 /// One joint move in a replay.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MoveView {

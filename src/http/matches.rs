@@ -155,3 +155,22 @@ pub async fn close(
     let view = detached(async move { app.close_match(&id, token.as_deref()).await }).await?;
     Ok(axum::Json(view))
 }
+
+/// Follows a match: one `match` event (data: the match, `trail`, the positions of the
+/// current episode from its start, and `last_move`) now and after every move; the last
+/// one when the match is no longer open, then the stream ends.
+#[utoipa::path(
+    get, path = "/v1/matches/{id}/events", tag = "matches", operation_id = "follow_match",
+    params(("id" = String, Path, description = "Match id")),
+    responses(
+        (status = 200, description = "`text/event-stream` of `match` events whose data is a MatchView with `trail` and `last_move`",
+         content_type = "text/event-stream", body = schema::MatchView),
+        (status = 404, description = "match_not_found", body = ErrorBody),
+    )
+)]
+pub async fn events(
+    State(app): State<App>,
+    Path(id): Path<String>,
+) -> Result<impl IntoResponse, ApiError> {
+    Ok(super::sse::feed(app.follow_match(&id).await?))
+}

@@ -13,7 +13,9 @@ mod matches;
 mod ops;
 mod policies;
 pub mod schema;
+mod sse;
 mod trainings;
+mod web;
 
 use std::time::Duration;
 
@@ -149,6 +151,7 @@ fn table() -> Table {
         .add(Post, "/v1/matches/{id}/step", matches::step)
         .add(Post, "/v1/matches/{id}/reset", matches::reset)
         .add(Get, "/v1/matches/{id}/replay", matches::replay)
+        .add(Get, "/v1/matches/{id}/events", matches::events)
         .add(Get, "/v1/policies", policies::list)
         .add_with_limit(Post, "/v1/policies", policies::upload, POLICY_BODY_LIMIT)
         .add(Get, "/v1/policies/{*name}", policies::get)
@@ -171,6 +174,7 @@ pub fn router(app: App) -> Router {
     let time_limit = app.config().max_move_deadline + REQUEST_TIMEOUT_MARGIN;
     table()
         .router
+        .merge(web::router())
         // Applies to the routes added so far: all of them.
         .method_not_allowed_fallback(method_not_allowed)
         .fallback(not_found)
@@ -246,6 +250,7 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         matches::step,
         matches::reset,
         matches::replay,
+        matches::events,
         policies::list,
         policies::upload,
         policies::get,
