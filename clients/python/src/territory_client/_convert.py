@@ -1,0 +1,448 @@
+"""REST JSON bodies and protobuf messages to the shared dataclasses of :mod:`.types`."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Optional
+
+from .types import (
+    Cell,
+    CreatedMatch,
+    CurvePoint,
+    Episode,
+    JointActions,
+    Learner,
+    Match,
+    Move,
+    Observation,
+    Outcome,
+    Policy,
+    PolicyDocument,
+    Preset,
+    Replay,
+    Score,
+    SeatInfo,
+    Solution,
+    StepResult,
+    Training,
+)
+
+# ----- protobuf enum values <-> the REST words -----
+
+ROLE_NAMES = {1: "invader", 2: "defender"}
+ROLE_VALUES = {v: k for k, v in ROLE_NAMES.items()}
+ACTION_NAMES = {1: "up", 2: "down", 3: "left", 4: "right", 5: "stay"}
+ACTION_VALUES = {v: k for k, v in ACTION_NAMES.items()}
+OUTCOME_NAMES = {1: "capture", 2: "invasion", 3: "truncated", 4: "abandoned"}
+MATCH_STATUS_NAMES = {
+    1: "open",
+    2: "finished",
+    3: "closed",
+    4: "abandoned",
+    5: "interrupted",
+    6: "forfeited",
+}
+TRAINING_STATUS_NAMES = {1: "queued", 2: "running", 3: "finished", 4: "failed", 5: "interrupted"}
+SEAT_KIND_NAMES = {1: "remote", 2: "policy"}
+
+
+def _name(table: dict[int, str], value: int) -> str:
+    return table.get(value, "unspecified")
+
+
+# ----- REST -----
+
+
+def _cell(v: Any) -> Cell:
+    return Cell(int(v[0]), int(v[1]))
+
+
+def observation_from_json(o: dict[str, Any]) -> Observation:
+    inv, dfd, ter = o["invader"], o["defender"], o["territory"]
+    return Observation(
+        o["role"],
+        o["episode"],
+        o["step"],
+        Cell(inv[0], inv[1]),
+        Cell(dfd[0], dfd[1]),
+        Cell(ter[0], ter[1]),
+        o["state_id"],
+        tuple(o["legal_actions"]),
+        o["done"],
+    )
+
+
+def step_from_json(s: dict[str, Any]) -> StepResult:
+    outcome = s.get("outcome")
+    actions = s["actions"]
+    return StepResult(
+        observation_from_json(s["observation"]),
+        float(s["reward"]) + 0.0,
+        s["done"],
+        Outcome(outcome["kind"], outcome["distance"]) if outcome else None,
+        JointActions(actions["invader"], actions["defender"]),
+        tuple(s.get("timeouts") or ()),
+        s["match_status"],
+    )
+
+
+def created_from_json(c: dict[str, Any]) -> CreatedMatch:
+    return CreatedMatch(
+        id=c["id"],
+        tokens={role: seat["token"] for role, seat in c["seats"].items()},
+        observation=observation_from_json(c["observation"]),
+        observations={r: observation_from_json(o) for r, o in c["observations"].items()},
+    )
+
+
+def match_from_json(m: dict[str, Any]) -> Match:
+    seats = {
+        role: SeatInfo(
+            role=role,
+            kind=s["kind"],
+            policy=s.get("policy"),
+            policy_id=s.get("policy_id"),
+            timeouts=s["timeouts"],
+            consecutive_timeouts=s["consecutive_timeouts"],
+            forfeited=s["forfeited"],
+        )
+        for role, s in m["seats"].items()
+    }
+    sc = m["score"]
+    return Match(
+        id=m["id"],
+        status=m["status"],
+        game_name=m["game_name"],
+        game=m["game"],
+        seats=seats,
+        seed=m["seed"],
+        move_deadline_ms=m["move_deadline_ms"],
+        episode=m["episode"],
+        step=m["step"],
+        invader=_cell(m["invader"]),
+        defender=_cell(m["defender"]),
+        done=m["done"],
+        score=Score(
+            episodes=sc["episodes"],
+            captures=sc["captures"],
+            invasions=sc["invasions"],
+            truncations=sc["truncations"],
+            abandoned=sc["abandoned"],
+            total_distance=sc["total_distance"],
+            mean_distance=sc.get("mean_distance"),
+        ),
+        forfeited_by=m.get("forfeited_by"),
+        created_at_ms=m["created_at_ms"],
+        updated_at_ms=m["updated_at_ms"],
+    )
+
+
+def replay_from_json(r: dict[str, Any]) -> Replay:
+    return Replay(
+        id=r["id"],
+        game=r["game"],
+        episodes=tuple(
+            Episode(
+                number=e["number"],
+                invader_start=_cell(e["invader_start"]),
+                defender_start=_cell(e["defender_start"]),
+                moves=tuple(
+                    Move(m["invader"], m["defender"], tuple(m.get("timeouts") or ()))
+                    for m in e["moves"]
+                ),
+                outcome=e.get("outcome"),
+                distance=e.get("distance"),
+            )
+            for e in r["episodes"]
+        ),
+    )
+
+
+def policy_from_json(p: dict[str, Any]) -> Policy:
+    return Policy(
+        id=p["id"],
+        name=p["name"],
+        game=p["game"],
+        role=p["role"],
+        algorithm=p["algorithm"],
+        reference=p["reference"],
+        exploitability=p.get("exploitability"),
+        hash=p["hash"],
+        iterations=p["iterations"],
+        seed=p["seed"],
+        parameters=p.get("parameters") or {},
+        created_at_ms=p["created_at_ms"],
+    )
+
+
+def policy_document_from_json(d: dict[str, Any]) -> PolicyDocument:
+    return PolicyDocument(policy=policy_from_json(d["policy"]), document=d["document"])
+
+
+def preset_from_json(p: dict[str, Any]) -> Preset:
+    return Preset(name=p["name"], game=p["game"])
+
+
+def solution_from_json(s: dict[str, Any]) -> Solution:
+    return Solution(
+        game_name=s["game_name"],
+        game=s["game"],
+        value=s["value"],
+        invader_value=s["invader_value"],
+        defender_policy=s.get("defender_policy"),
+        invader_policy=s.get("invader_policy"),
+        states=s["states"],
+        sweeps=s["sweeps"],
+        tolerance=s["tolerance"],
+    )
+
+
+def _learner_from_json(v: Any) -> Learner:
+    if isinstance(v, str):
+        return Learner(v, {})
+    return Learner(v["algorithm"], v.get("params") or {})
+
+
+def training_from_json(t: dict[str, Any]) -> Training:
+    return Training(
+        id=t["id"],
+        status=t["status"],
+        game=t["game"],
+        defender=_learner_from_json(t["defender"]),
+        invader=_learner_from_json(t["invader"]),
+        iterations=t["iterations"],
+        seed=t["seed"],
+        done=t["done"],
+        curve=tuple(
+            CurvePoint(
+                iteration=c["iteration"],
+                mean_distance=c["mean_distance"],
+                capture_rate=c["capture_rate"],
+                invasion_rate=c["invasion_rate"],
+                truncation_rate=c["truncation_rate"],
+                defender_start=tuple(c.get("defender_start") or ()),
+                invader_start=tuple(c.get("invader_start") or ()),
+            )
+            for c in t["curve"]
+        ),
+        defender_policy=t.get("defender_policy"),
+        invader_policy=t.get("invader_policy"),
+        error=t.get("error"),
+        created_at_ms=t["created_at_ms"],
+        updated_at_ms=t["updated_at_ms"],
+    )
+
+
+# ----- protobuf -----
+
+
+def _opt(msg: Any, name: str) -> Optional[Any]:
+    return getattr(msg, name) if msg.HasField(name) else None
+
+
+def _json(text: str) -> Any:
+    return json.loads(text) if text else {}
+
+
+def cell_from_pb(c: Any) -> Cell:
+    return Cell(c.x, c.y)
+
+
+def observation_from_pb(o: Any) -> Observation:
+    inv, dfd, ter = o.invader, o.defender, o.territory
+    return Observation(
+        ROLE_NAMES.get(o.role, "unspecified"),
+        o.episode,
+        o.step,
+        Cell(inv.x, inv.y),
+        Cell(dfd.x, dfd.y),
+        Cell(ter.x, ter.y),
+        o.state_id,
+        tuple([ACTION_NAMES.get(a, "unspecified") for a in o.legal_actions]),
+        o.done,
+    )
+
+
+def step_from_pb(s: Any) -> StepResult:
+    done = s.done
+    actions = s.actions
+    if done and s.HasField("outcome"):
+        oc = s.outcome
+        outcome: Optional[Outcome] = Outcome(OUTCOME_NAMES.get(oc.kind, "unspecified"), oc.distance)
+    else:
+        outcome = None
+    timeouts = s.timeouts
+    return StepResult(
+        observation_from_pb(s.observation),
+        s.reward + 0.0,
+        done,
+        outcome,
+        JointActions(
+            ACTION_NAMES.get(actions.invader, "unspecified"),
+            ACTION_NAMES.get(actions.defender, "unspecified"),
+        ),
+        tuple([ROLE_NAMES.get(r, "unspecified") for r in timeouts]) if timeouts else (),
+        MATCH_STATUS_NAMES.get(s.match_status, "unspecified"),
+    )
+
+
+def created_from_pb(c: Any) -> CreatedMatch:
+    return CreatedMatch(
+        id=c.id,
+        tokens={_name(ROLE_NAMES, s.role): s.token for s in c.seats},
+        observation=observation_from_pb(c.observation),
+        observations={_name(ROLE_NAMES, o.role): observation_from_pb(o) for o in c.observations},
+    )
+
+
+def match_from_pb(m: Any) -> Match:
+    seats = {}
+    for s in m.seats:
+        role = _name(ROLE_NAMES, s.role)
+        seats[role] = SeatInfo(
+            role=role,
+            kind=_name(SEAT_KIND_NAMES, s.kind),
+            policy=_opt(s, "policy"),
+            policy_id=_opt(s, "policy_id"),
+            timeouts=s.timeouts,
+            consecutive_timeouts=s.consecutive_timeouts,
+            forfeited=s.forfeited,
+        )
+    sc = m.score
+    forfeited_by = _opt(m, "forfeited_by")
+    return Match(
+        id=m.id,
+        status=_name(MATCH_STATUS_NAMES, m.status),
+        game_name=m.game_name,
+        game=_json(m.game_json),
+        seats=seats,
+        seed=m.seed,
+        move_deadline_ms=m.move_deadline_ms,
+        episode=m.episode,
+        step=m.step,
+        invader=cell_from_pb(m.invader),
+        defender=cell_from_pb(m.defender),
+        done=m.done,
+        score=Score(
+            episodes=sc.episodes,
+            captures=sc.captures,
+            invasions=sc.invasions,
+            truncations=sc.truncations,
+            abandoned=sc.abandoned,
+            total_distance=sc.total_distance,
+            mean_distance=_opt(sc, "mean_distance"),
+        ),
+        forfeited_by=None if forfeited_by is None else _name(ROLE_NAMES, forfeited_by),
+        created_at_ms=m.created_at_ms,
+        updated_at_ms=m.updated_at_ms,
+    )
+
+
+def replay_from_pb(r: Any) -> Replay:
+    return Replay(
+        id=r.id,
+        game=_json(r.game_json),
+        episodes=tuple(
+            Episode(
+                number=e.number,
+                invader_start=cell_from_pb(e.invader_start),
+                defender_start=cell_from_pb(e.defender_start),
+                moves=tuple(
+                    Move(
+                        _name(ACTION_NAMES, mv.invader),
+                        _name(ACTION_NAMES, mv.defender),
+                        tuple(_name(ROLE_NAMES, t) for t in mv.timeouts),
+                    )
+                    for mv in e.moves
+                ),
+                outcome=OUTCOME_NAMES.get(e.outcome),
+                distance=_opt(e, "distance"),
+            )
+            for e in r.episodes
+        ),
+    )
+
+
+def policy_from_pb(p: Any) -> Policy:
+    return Policy(
+        id=p.id,
+        name=p.name,
+        game=p.game,
+        role=_name(ROLE_NAMES, p.role),
+        algorithm=p.algorithm,
+        reference=p.reference,
+        exploitability=_opt(p, "exploitability"),
+        hash=p.hash,
+        iterations=p.iterations,
+        seed=p.seed,
+        parameters=_json(p.params_json),
+        created_at_ms=p.created_at_ms,
+    )
+
+
+def preset_from_pb(p: Any) -> Preset:
+    return Preset(name=p.name, game=_json(p.game_json))
+
+
+def _start_policy(msg: Any, name: str) -> Optional[dict[str, float]]:
+    if not msg.HasField(name):
+        return None
+    return {_name(ACTION_NAMES, a.action): a.probability for a in getattr(msg, name).actions}
+
+
+def solution_from_pb(s: Any) -> Solution:
+    return Solution(
+        game_name=s.game_name,
+        game=_json(s.game_json),
+        value=s.value,
+        invader_value=s.invader_value,
+        defender_policy=_start_policy(s, "defender_policy"),
+        invader_policy=_start_policy(s, "invader_policy"),
+        states=s.states,
+        sweeps=s.sweeps,
+        tolerance=s.tolerance,
+    )
+
+
+def training_from_pb(t: Any) -> Training:
+    return Training(
+        id=t.id,
+        status=_name(TRAINING_STATUS_NAMES, t.status),
+        game=t.game,
+        defender=Learner(t.defender.algorithm, _json(t.defender.params_json)),
+        invader=Learner(t.invader.algorithm, _json(t.invader.params_json)),
+        iterations=t.iterations,
+        seed=t.seed,
+        done=t.done,
+        curve=tuple(
+            CurvePoint(
+                iteration=c.iteration,
+                mean_distance=c.mean_distance,
+                capture_rate=c.capture_rate,
+                invasion_rate=c.invasion_rate,
+                truncation_rate=c.truncation_rate,
+                defender_start=tuple(c.defender_start),
+                invader_start=tuple(c.invader_start),
+            )
+            for c in t.curve
+        ),
+        defender_policy=_opt(t, "defender_policy"),
+        invader_policy=_opt(t, "invader_policy"),
+        error=_opt(t, "error"),
+        created_at_ms=t.created_at_ms,
+        updated_at_ms=t.updated_at_ms,
+    )
+
+
+# ----- request arguments -----
+
+
+def learner_arg(v: Any) -> Learner:
+    """A learner argument: ``"minimax-q"``, a :class:`Learner`, or ``{"algorithm", "params"}``."""
+    if isinstance(v, Learner):
+        return v
+    if isinstance(v, str):
+        return Learner(v, {})
+    if isinstance(v, dict) and "algorithm" in v:
+        return Learner(v["algorithm"], dict(v.get("params") or {}))
+    raise TypeError(f"a learner is an algorithm name, a Learner or a dict, got {v!r}")

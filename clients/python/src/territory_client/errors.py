@@ -1,0 +1,76 @@
+"""The one exception type of both clients."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+__all__ = ["TerritoryError", "HTTP_STATUS_OF_GRPC"]
+
+#: The HTTP status the REST API gives the same fault as a gRPC status code (by name).
+HTTP_STATUS_OF_GRPC = {
+    "INVALID_ARGUMENT": 400,
+    "UNAUTHENTICATED": 401,
+    "PERMISSION_DENIED": 403,
+    "NOT_FOUND": 404,
+    "ALREADY_EXISTS": 409,
+    "FAILED_PRECONDITION": 409,
+    "RESOURCE_EXHAUSTED": 503,
+    "UNAVAILABLE": 503,
+    "INTERNAL": 500,
+}
+
+
+class TerritoryError(Exception):
+    """A failed call, over either transport.
+
+    Attributes:
+        code: the server's stable error code, e.g. ``illegal_action``, ``wrong_token``,
+            ``policy_not_found`` (the same over REST and gRPC). A fault that never reached
+            the server has a client-side code: ``connection_failed``, ``protocol_error``,
+            or the lowercase gRPC status name (``unavailable``, ``deadline_exceeded``).
+        message: what went wrong and what to do about it.
+        http_status: the HTTP status of a REST reply (None over gRPC).
+        grpc_status: the gRPC status code name, e.g. ``INVALID_ARGUMENT`` (None over REST).
+        transport: ``rest``, ``grpc`` or ``stream``.
+    """
+
+    def __init__(
+        self,
+        code: str,
+        message: str,
+        *,
+        http_status: Optional[int] = None,
+        grpc_status: Optional[str] = None,
+        transport: str = "",
+    ) -> None:
+        super().__init__(f"{code}: {message}")
+        self.code = code
+        self.message = message
+        self.http_status = http_status
+        self.grpc_status = grpc_status
+        self.transport = transport
+
+    @property
+    def status(self) -> Optional[int]:
+        """The HTTP status of the fault: the reply's over REST, the REST equivalent over gRPC."""
+        if self.http_status is not None:
+            return self.http_status
+        if self.grpc_status is not None:
+            return HTTP_STATUS_OF_GRPC.get(self.grpc_status)
+        return None
+
+    def __repr__(self) -> str:
+        where = self.http_status if self.http_status is not None else self.grpc_status
+        return f"TerritoryError({self.code!r}, {self.message!r}, status={where!r})"
+
+    def __reduce__(self):  # picklable, keyword arguments included
+        return (
+            _rebuild,
+            (self.code, self.message, self.http_status, self.grpc_status, self.transport),
+        )
+
+
+def _rebuild(code, message, http_status, grpc_status, transport) -> TerritoryError:
+    return TerritoryError(
+        code, message, http_status=http_status, grpc_status=grpc_status, transport=transport
+    )

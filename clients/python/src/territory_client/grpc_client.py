@@ -1,0 +1,465 @@
+"""The gRPC client: the unary calls of ``territory.v1`` and the ``Play`` stream."""
+
+from __future__ import annotations
+
+import json
+import queue
+import re
+from typing import Any, Iterator, Mapping, Optional, Sequence
+
+import grpc
+
+from . import _convert as cv
+from ._pb import territory_pb2 as pb
+from ._pb import territory_pb2_grpc as pb_grpc
+from .base import REMOTE, Client, LearnerArg, policy_name
+from .errors import TerritoryError
+from .types import (
+    CreatedMatch,
+    Match,
+    Observation,
+    Policy,
+    PolicyDocument,
+    Preset,
+    Replay,
+    Solution,
+    StepResult,
+    Training,
+)
+
+__all__ = ["GrpcClient", "PlaySession", "grpc_target"]
+
+_CODE_PREFIX = re.compile(r"^([a-z][a-z0-9_]*): (.*)$", re.DOTALL)
+_STATUS_NAMES = {c.value[0]: c.name for c in grpc.StatusCode}
+# Error codes after which the server ends a Play stream (the match is no longer open).
+_OVER = frozenset({"match_over", "match_closed"})
+
+
+def grpc_target(url: str) -> str:
+    """A gRPC target from ``host:port``, ``grpc://host:port`` or any target grpc takes."""
+    for prefix in ("grpc://", "http://"):
+        if url.startswith(prefix):
+            return url[len(prefix) :].rstrip("/")
+    if url.startswith("https://"):
+        raise ValueError("TLS targets are not supported: give host:port of a plaintext gRPC port")
+    return url
+
+
+def rpc_error(e: grpc.RpcError, transport: str = "grpc") -> TerritoryError:
+    """The :class:`TerritoryError` of a failed call: the code from ``x-error-code`` or
+    the ``code: message`` status message, else the lowercase status name."""
+    status = e.code() if hasattr(e, "code") else grpc.StatusCode.UNKNOWN
+    details = (e.details() if hasattr(e, "details") else None) or ""
+    metadata = {}
+    try:
+        metadata = {k: v for k, v in (e.trailing_metadata() or ())}
+    except Exception:  # noqa: BLE001 - a channel-level failure has no metadata
+        pass
+    code = metadata.get("x-error-code")
+    message = details
+    m = _CODE_PREFIX.match(details)
+    if m and (code is None or m.group(1) == code):
+        code, message = m.group(1), m.group(2)
+    if not code:
+        code = status.name.lower()
+    return TerritoryError(code, message, grpc_status=status.name, transport=transport)
+
+
+def _game(preset: Optional[str], game: Optional[Mapping[str, Any]]) -> Any:
+    if game is not None:
+        return pb.GameSelector(game_json=json.dumps(dict(game)))
+    if preset is None:
+        raise ValueError("name a preset or give a game spec")
+    return pb.GameSelector(preset=preset)
+
+
+def _seat(value: str, preset: Optional[str], role: str) -> Any:
+    if value == REMOTE:
+        return pb.Seat(remote=pb.Seat.Remote())
+    return pb.Seat(policy=policy_name(value, preset, role))
+
+
+def _learner(v: LearnerArg) -> Any:
+    learner = cv.learner_arg(v)
+    return pb.Learner(
+        algorithm=learner.algorithm,
+        params_json=json.dumps(dict(learner.params)) if learner.params else "",
+    )
+
+
+class GrpcClient(Client):
+    """The gRPC API of a territory server.
+
+    ``GrpcClient("127.0.0.1:50051")``. Every method of
+    :class:`~territory_client.Client`, plus :meth:`play` for the ``Play`` stream (the
+    fast path). Errors are :class:`~territory_client.TerritoryError` with the server's
+    ``code`` and the gRPC status name. Safe to share between threads.
+    """
+
+    transport = "grpc"
+
+    def __init__(
+        self,
+        target: str = "127.0.0.1:50051",
+        *,
+        timeout: Optional[float] = 120.0,
+        options: Sequence[tuple[str, Any]] = (),
+    ) -> None:
+        self.target = grpc_target(target)
+        self.timeout = timeout
+        self.channel = grpc.insecure_channel(self.target, options=list(options))
+        self._games = pb_grpc.GamesStub(self.channel)
+        self._policies = pb_grpc.PoliciesStub(self.channel)
+        self._trainings = pb_grpc.TrainingsStub(self.channel)
+        self._matches = pb_grpc.MatchesStub(self.channel)
+        self._auth: dict[str, tuple[tuple[str, str], ...]] = {}
+
+    def _md(self, token: Optional[str]) -> Optional[tuple[tuple[str, str], ...]]:
+        if token is None:
+            return None
+        md = self._auth.get(token)
+        if md is None:
+            md = (("authorization", f"Bearer {token}"),)
+            if len(self._auth) < 1024:
+                self._auth[token] = md
+        return md
+
+    def _call(self, method: Any, request: Any, metadata: Any = None) -> Any:
+        try:
+            return method(request, timeout=self.timeout, metadata=metadata)
+        except grpc.RpcError as e:
+            raise rpc_error(e) from None
+
+    # ----- games -----
+
+    def list_presets(self) -> list[Preset]:
+        r = self._call(self._games.ListPresets, pb.ListPresetsRequest())
+        return [cv.preset_from_pb(p) for p in r.presets]
+
+    def get_preset(self, name: str) -> Preset:
+        return cv.preset_from_pb(self._call(self._games.GetPreset, pb.GetPresetRequest(name=name)).preset)
+
+    def solution(
+        self, preset: Optional[str] = None, *, game: Optional[Mapping[str, Any]] = None
+    ) -> Solution:
+        r = self._call(self._games.GetSolution, pb.GetSolutionRequest(game=_game(preset, game)))
+        return cv.solution_from_pb(r.solution)
+
+    # ----- matches -----
+
+    def create_match(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        invader: str = REMOTE,
+        defender: str = REMOTE,
+        seed: Optional[int] = None,
+        move_deadline_ms: Optional[int] = None,
+        game: Optional[Mapping[str, Any]] = None,
+    ) -> CreatedMatch:
+        short = preset if game is None else None
+        req = pb.CreateMatchRequest(
+            game=_game(preset, game),
+            invader=_seat(invader, short, "invader"),
+            defender=_seat(defender, short, "defender"),
+        )
+        if seed is not None:
+            req.seed = seed
+        if move_deadline_ms is not None:
+            req.move_deadline_ms = move_deadline_ms
+        return cv.created_from_pb(self._call(self._matches.CreateMatch, req))
+
+    def step(
+        self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
+    ) -> StepResult:
+        req = pb.StepRequest(match_id=match_id, action=_action(action))
+        if expected_step is not None:
+            req.expected_step = expected_step
+        return cv.step_from_pb(self._call(self._matches.Step, req, self._md(token)).result)
+
+    def reset(self, match_id: str, token: str) -> Observation:
+        r = self._call(self._matches.Reset, pb.ResetRequest(match_id=match_id), self._md(token))
+        return cv.observation_from_pb(r.observation)
+
+    def get_match(self, match_id: str) -> Match:
+        return cv.match_from_pb(self._call(self._matches.GetMatch, pb.GetMatchRequest(id=match_id)).match)
+
+    def list_matches(self, limit: Optional[int] = None) -> list[Match]:
+        r = self._call(self._matches.ListMatches, pb.ListMatchesRequest(limit=limit or 0))
+        return [cv.match_from_pb(m) for m in r.matches]
+
+    def replay(self, match_id: str) -> Replay:
+        return cv.replay_from_pb(self._call(self._matches.Replay, pb.ReplayRequest(id=match_id)))
+
+    def close_match(self, match_id: str, token: str) -> Match:
+        r = self._call(self._matches.CloseMatch, pb.CloseMatchRequest(id=match_id), self._md(token))
+        return cv.match_from_pb(r.match)
+
+    def play(self, match_id: str, token: str) -> "PlaySession":
+        """Joins a seat on a ``Play`` stream (see :class:`PlaySession`)."""
+        return PlaySession(self, match_id, token)
+
+    # ----- policies -----
+
+    def list_policies(self) -> list[Policy]:
+        r = self._call(self._policies.ListPolicies, pb.ListPoliciesRequest())
+        return [cv.policy_from_pb(p) for p in r.policies]
+
+    def get_policy(self, policy: str) -> PolicyDocument:
+        r = self._call(self._policies.GetPolicy, pb.GetPolicyRequest(policy=policy))
+        return PolicyDocument(policy=cv.policy_from_pb(r.policy), document=json.loads(r.document_json))
+
+    def upload_policy(
+        self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
+    ) -> Policy:
+        req = pb.UploadPolicyRequest(name=name, document_json=json.dumps(dict(document)))
+        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        return cv.policy_from_pb(self._call(self._policies.UploadPolicy, req, md).policy)
+
+    # ----- trainings -----
+
+    def start_training(
+        self,
+        preset: Optional[str] = "paper-2x2",
+        *,
+        defender: LearnerArg,
+        invader: LearnerArg,
+        iterations: int,
+        seed: int = 0,
+        eval_every: Optional[int] = None,
+        eval_episodes: Optional[int] = None,
+        game: Optional[Mapping[str, Any]] = None,
+        admin_token: Optional[str] = None,
+    ) -> Training:
+        req = pb.StartTrainingRequest(
+            game=_game(preset, game),
+            defender=_learner(defender),
+            invader=_learner(invader),
+            iterations=iterations,
+            seed=seed,
+        )
+        if eval_every is not None:
+            req.eval_every = eval_every
+        if eval_episodes is not None:
+            req.eval_episodes = eval_episodes
+        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        return cv.training_from_pb(self._call(self._trainings.StartTraining, req, md).training)
+
+    def get_training(self, training_id: str) -> Training:
+        r = self._call(self._trainings.GetTraining, pb.GetTrainingRequest(id=training_id))
+        return cv.training_from_pb(r.training)
+
+    def list_trainings(self) -> list[Training]:
+        r = self._call(self._trainings.ListTrainings, pb.ListTrainingsRequest())
+        return [cv.training_from_pb(t) for t in r.trainings]
+
+    def watch_training(self, training_id: str) -> Iterator[Training]:
+        """``WatchTraining``: the job now, then one message per progress update."""
+        call = self._trainings.WatchTraining(pb.WatchTrainingRequest(id=training_id))
+        try:
+            for message in call:
+                training = cv.training_from_pb(message.training)
+                yield training
+                if training.finished:
+                    return
+        except grpc.RpcError as e:
+            raise rpc_error(e) from None
+        finally:
+            call.cancel()
+
+    # ----- lifetime -----
+
+    def close(self) -> None:
+        self.channel.close()
+
+    def __repr__(self) -> str:
+        return f"GrpcClient({self.target!r})"
+
+
+def _action(action: str) -> int:
+    try:
+        return cv.ACTION_VALUES[action]
+    except KeyError:
+        raise TerritoryError(
+            "unknown_action",
+            f"unknown action {action!r}; actions are {', '.join(cv.ACTION_VALUES)}",
+            transport="grpc",
+        ) from None
+
+
+_END = object()
+
+
+class PlaySession:
+    """One seat on a ``Play`` stream: the low-latency way to play.
+
+    ``session = client.play(match_id, token)`` joins the seat (``joined`` holds the
+    first observation and the match); then :meth:`act` plays one action and returns the
+    :class:`~territory_client.StepResult`, :meth:`reset` starts the next episode and
+    :meth:`close` closes the match. A refused request (an illegal action, a step after
+    the episode ended) raises :class:`~territory_client.TerritoryError` and the stream
+    goes on; once the match is no longer open (closed, forfeited, expired) every call
+    raises ``match_over``.
+
+    :meth:`submit` and :meth:`receive` split :meth:`act` in two, so that one thread can
+    drive several seats at once (submit every seat's action, then receive every result).
+    Use it as a context manager, or call :meth:`leave` (keeps the match open) or
+    :meth:`close` (closes it).
+    """
+
+    def __init__(self, client: GrpcClient, match_id: str, token: str) -> None:
+        self.match_id = match_id
+        self._requests: "queue.SimpleQueue[Any]" = queue.SimpleQueue()
+        self._call = client._matches.Play(iter(self._requests.get, _END))
+        self._responses = self._call
+        self._pending = 0
+        self.ended: Optional[Match] = None
+        self._acts = {name: pb.PlayRequest(act=pb.PlayRequest.Act(action=value)) for name, value in cv.ACTION_VALUES.items()}
+        self._reset = pb.PlayRequest(reset=pb.PlayRequest.Reset())
+        self._requests.put(pb.PlayRequest(seq=0, join=pb.PlayRequest.Join(match_id=match_id, token=token)))
+        resp = self._next()
+        if resp.WhichOneof("response") != "joined":
+            self._abandon()
+            raise TerritoryError("protocol_error", f"expected `joined`, got {resp}", transport="stream")
+        j = resp.joined
+        #: The seat's role.
+        self.role: str = cv.ROLE_NAMES.get(j.role, "unspecified")
+        #: The seat's observation when it joined.
+        self.observation: Observation = cv.observation_from_pb(j.observation)
+        #: The match when the seat joined (game spec, deadline, seats).
+        self.match: Match = cv.match_from_pb(j.match)
+
+    # ----- the stream -----
+
+    def _next(self) -> Any:
+        try:
+            return next(self._responses)
+        except StopIteration:
+            raise TerritoryError(
+                "stream_ended", "the server ended the Play stream", transport="stream"
+            ) from None
+        except grpc.RpcError as e:
+            raise rpc_error(e, "stream") from None
+
+    def _answer(self, expected: str) -> Any:
+        """The answer to the oldest request, or the error it got."""
+        if self.ended is not None and self._pending == 0:
+            raise self._over()
+        resp = self._next()
+        self._pending -= 1
+        kind = resp.WhichOneof("response")
+        if kind == expected:
+            return getattr(resp, kind)
+        if kind == "error":
+            e = resp.error
+            status = _STATUS_NAMES.get(e.status_code, "UNKNOWN")
+            raise TerritoryError(e.code, e.message, grpc_status=status, transport="stream")
+        if kind == "end":
+            self.ended = cv.match_from_pb(resp.end.match)
+            self._pending = 0
+            self._finish()
+            raise self._over()
+        raise TerritoryError("protocol_error", f"expected `{expected}`, got `{kind}`", transport="stream")
+
+    def _over(self) -> TerritoryError:
+        status = self.ended.status if self.ended is not None else "over"
+        return TerritoryError(
+            "match_over",
+            f"the match is {status}; open a new one",
+            grpc_status="FAILED_PRECONDITION",
+            transport="stream",
+        )
+
+    def _finish(self) -> None:
+        """Half-closes the request stream (the server then finishes the call)."""
+        if self._requests is not None:
+            self._requests.put(_END)
+            self._requests = None  # type: ignore[assignment]
+
+    def _abandon(self) -> None:
+        self._finish()
+        self._call.cancel()
+
+    def _put(self, request: Any) -> None:
+        if self._requests is None:
+            raise self._over() if self.ended is not None else TerritoryError(
+                "stream_ended", "this Play session has left the match", transport="stream"
+            )
+        self._requests.put(request)
+        self._pending += 1
+
+    # ----- playing -----
+
+    def submit(self, action: str, *, expected_step: Optional[int] = None) -> None:
+        """Sends the seat's action for the current move; :meth:`receive` gets its result."""
+        if expected_step is None:
+            request = self._acts.get(action)
+            if request is None:
+                _action(action)
+        else:
+            request = pb.PlayRequest(act=pb.PlayRequest.Act(action=_action(action), expected_step=expected_step))
+        self._put(request)
+
+    def receive(self) -> StepResult:
+        """The result of the oldest :meth:`submit`."""
+        result = cv.step_from_pb(self._answer("step"))
+        self.observation = result.observation
+        return result
+
+    def act(self, action: str, *, expected_step: Optional[int] = None) -> StepResult:
+        """Plays the seat's action and returns the result of the move."""
+        self.submit(action, expected_step=expected_step)
+        return self.receive()
+
+    def act_raw(self, action: str) -> Any:
+        """:meth:`act` without the conversion: the ``territory.v1.StepResult`` message."""
+        request = self._acts.get(action)
+        if request is None:
+            _action(action)
+        self._put(request)
+        return self._answer("step")
+
+    def reset(self) -> Observation:
+        """Starts the next episode; returns the seat's first observation of it."""
+        self._put(self._reset)
+        self.observation = cv.observation_from_pb(self._answer("observation"))
+        return self.observation
+
+    def close(self) -> Match:
+        """Closes the match and ends the stream; returns the closed match."""
+        if self.ended is not None:
+            self._finish()
+            return self.ended
+        self._put(pb.PlayRequest(close=pb.PlayRequest.Close()))
+        try:
+            end = self._answer("end")
+        except TerritoryError:
+            if self.ended is not None:
+                return self.ended
+            raise
+        self.ended = cv.match_from_pb(end.match)
+        self._finish()
+        return self.ended
+
+    def leave(self) -> None:
+        """Ends the stream and leaves the match open (another stream may join the seat)."""
+        self._finish()
+        try:
+            for _ in self._responses:
+                pass
+        except grpc.RpcError:
+            pass
+
+    def __enter__(self) -> "PlaySession":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._requests is not None:
+            self.leave()
+
+    def __del__(self) -> None:
+        try:
+            if self._requests is not None:
+                self._abandon()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass

@@ -1,0 +1,366 @@
+"""The REST client: JSON over HTTP/1.1 with one persistent connection per thread.
+
+Built on the standard library's :mod:`http.client` rather than a general HTTP client:
+a step is one small request, and the per-request overhead of the client decides the
+steps per second an agent gets.
+"""
+
+from __future__ import annotations
+
+import http.client
+import json
+import socket
+import threading
+from typing import Any, Iterator, Mapping, Optional
+from urllib.parse import quote, urlsplit
+
+from . import _convert as cv
+from .base import REMOTE, Client, LearnerArg, policy_name
+from .errors import TerritoryError
+from .types import (
+    CreatedMatch,
+    Match,
+    Observation,
+    Policy,
+    PolicyDocument,
+    Preset,
+    Replay,
+    Solution,
+    StepResult,
+    Training,
+)
+
+__all__ = ["RestClient"]
+
+_JSON = "application/json"
+# Errors of a kept-alive connection that the server closed in the meantime: the request
+# was not processed, so it is sent once more on a fresh connection.
+_STALE = (http.client.RemoteDisconnected, BrokenPipeError, ConnectionResetError)
+
+
+class RestClient(Client):
+    """The REST API of a territory server.
+
+    ``RestClient("http://127.0.0.1:8080")``. Every method of
+    :class:`~territory_client.Client`; errors are
+    :class:`~territory_client.TerritoryError` with the server's ``code`` and the HTTP
+    status. Safe to share between threads (each thread gets its own connection).
+    """
+
+    transport = "rest"
+
+    def __init__(self, url: str = "http://127.0.0.1:8080", *, timeout: float = 120.0) -> None:
+        parts = urlsplit(url if "://" in url else f"http://{url}")
+        if parts.scheme not in ("http", "https"):
+            raise ValueError(f"a REST url is http:// or https://, got {url!r}")
+        self.url = f"{parts.scheme}://{parts.netloc}{parts.path.rstrip('/')}"
+        self._scheme = parts.scheme
+        self._host = parts.hostname or "127.0.0.1"
+        self._port = parts.port or (443 if parts.scheme == "https" else 80)
+        self._prefix = parts.path.rstrip("/")
+        self.timeout = timeout
+        self._local = threading.local()
+        self._all: list[http.client.HTTPConnection] = []
+        self._lock = threading.Lock()
+        # Encoded step bodies, one per action (a step is the hot path).
+        self._step_bodies = {a: json.dumps({"action": a}).encode() for a in cv.ACTION_VALUES}
+
+    # ----- transport -----
+
+    def _connection(self) -> http.client.HTTPConnection:
+        conn = getattr(self._local, "conn", None)
+        if conn is None:
+            cls = http.client.HTTPSConnection if self._scheme == "https" else http.client.HTTPConnection
+            conn = cls(self._host, self._port, timeout=self.timeout)
+            conn.connect()
+            conn.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._local.conn = conn
+            with self._lock:
+                self._all.append(conn)
+        return conn
+
+    def _drop(self) -> None:
+        conn = getattr(self._local, "conn", None)
+        if conn is not None:
+            conn.close()
+            self._local.conn = None
+
+    def _send(
+        self, method: str, path: str, body: Optional[bytes], headers: dict[str, str]
+    ) -> http.client.HTTPResponse:
+        for attempt in (0, 1):
+            fresh = getattr(self._local, "conn", None) is None
+            try:
+                conn = self._connection()
+                conn.request(method, self._prefix + path, body=body, headers=headers)
+                return conn.getresponse()
+            except _STALE as e:
+                self._drop()
+                if fresh or attempt == 1:
+                    raise TerritoryError(
+                        "connection_failed", f"{method} {self.url}{path}: {e}", transport="rest"
+                    ) from e
+            except (OSError, http.client.HTTPException) as e:
+                self._drop()
+                raise TerritoryError(
+                    "connection_failed", f"{method} {self.url}{path}: {e}", transport="rest"
+                ) from e
+        raise AssertionError("unreachable")
+
+    def _call(
+        self,
+        method: str,
+        path: str,
+        body: Any = None,
+        *,
+        token: Optional[str] = None,
+        admin_token: Optional[str] = None,
+        raw: Optional[bytes] = None,
+    ) -> Any:
+        headers = {"accept": _JSON}
+        data = raw
+        if data is None and body is not None:
+            data = json.dumps(body).encode()
+        if data is not None:
+            headers["content-type"] = _JSON
+        if token is not None:
+            headers["authorization"] = f"Bearer {token}"
+        if admin_token is not None:
+            headers["x-admin-token"] = admin_token
+        resp = self._send(method, path, data, headers)
+        try:
+            payload = resp.read()
+        except (OSError, http.client.HTTPException) as e:
+            self._drop()
+            raise TerritoryError("connection_failed", f"{method} {path}: {e}", transport="rest") from e
+        if resp.will_close:
+            self._drop()
+        if resp.status >= 400:
+            raise _error(resp.status, payload)
+        try:
+            return json.loads(payload)
+        except ValueError as e:
+            raise TerritoryError(
+                "protocol_error",
+                f"{method} {path}: the reply is not JSON: {payload[:200]!r}",
+                http_status=resp.status,
+                transport="rest",
+            ) from e
+
+    # ----- games -----
+
+    def list_presets(self) -> list[Preset]:
+        return [cv.preset_from_json(p) for p in self._call("GET", "/v1/presets")["presets"]]
+
+    def get_preset(self, name: str) -> Preset:
+        return cv.preset_from_json(self._call("GET", f"/v1/presets/{_seg(name)}"))
+
+    def solution(
+        self, preset: Optional[str] = None, *, game: Optional[Mapping[str, Any]] = None
+    ) -> Solution:
+        if game is not None:
+            return cv.solution_from_json(self._call("POST", "/v1/solutions", {"game": dict(game)}))
+        if preset is None:
+            raise ValueError("name a preset or give a game spec")
+        return cv.solution_from_json(self._call("GET", f"/v1/presets/{_seg(preset)}/solution"))
+
+    # ----- matches -----
+
+    def create_match(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        invader: str = REMOTE,
+        defender: str = REMOTE,
+        seed: Optional[int] = None,
+        move_deadline_ms: Optional[int] = None,
+        game: Optional[Mapping[str, Any]] = None,
+    ) -> CreatedMatch:
+        body: dict[str, Any] = {
+            "invader": _seat(invader, preset if game is None else None, "invader"),
+            "defender": _seat(defender, preset if game is None else None, "defender"),
+        }
+        if game is not None:
+            body["game"] = dict(game)
+        if preset is not None and game is None:
+            body["preset"] = preset
+        if seed is not None:
+            body["seed"] = seed
+        if move_deadline_ms is not None:
+            body["move_deadline_ms"] = move_deadline_ms
+        return cv.created_from_json(self._call("POST", "/v1/matches", body))
+
+    def step(
+        self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
+    ) -> StepResult:
+        raw = self._step_bodies.get(action) if expected_step is None else None
+        if raw is None:
+            body: dict[str, Any] = {"action": action}
+            if expected_step is not None:
+                body["step"] = expected_step
+            raw = json.dumps(body).encode()
+        return cv.step_from_json(
+            self._call("POST", f"/v1/matches/{_seg(match_id)}/step", token=token, raw=raw)
+        )
+
+    def reset(self, match_id: str, token: str) -> Observation:
+        reply = self._call("POST", f"/v1/matches/{_seg(match_id)}/reset", token=token)
+        return cv.observation_from_json(reply["observation"])
+
+    def get_match(self, match_id: str) -> Match:
+        return cv.match_from_json(self._call("GET", f"/v1/matches/{_seg(match_id)}"))
+
+    def list_matches(self, limit: Optional[int] = None) -> list[Match]:
+        path = "/v1/matches" if limit is None else f"/v1/matches?limit={int(limit)}"
+        return [cv.match_from_json(m) for m in self._call("GET", path)["matches"]]
+
+    def replay(self, match_id: str) -> Replay:
+        return cv.replay_from_json(self._call("GET", f"/v1/matches/{_seg(match_id)}/replay"))
+
+    def close_match(self, match_id: str, token: str) -> Match:
+        return cv.match_from_json(
+            self._call("DELETE", f"/v1/matches/{_seg(match_id)}", token=token)
+        )
+
+    # ----- policies -----
+
+    def list_policies(self) -> list[Policy]:
+        return [cv.policy_from_json(p) for p in self._call("GET", "/v1/policies")["policies"]]
+
+    def get_policy(self, policy: str) -> PolicyDocument:
+        return cv.policy_document_from_json(self._call("GET", f"/v1/policies/{_seg(policy)}"))
+
+    def upload_policy(
+        self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
+    ) -> Policy:
+        body = {"name": name, "document": dict(document)}
+        return cv.policy_from_json(
+            self._call("POST", "/v1/policies", body, admin_token=admin_token)
+        )
+
+    # ----- trainings -----
+
+    def start_training(
+        self,
+        preset: Optional[str] = "paper-2x2",
+        *,
+        defender: LearnerArg,
+        invader: LearnerArg,
+        iterations: int,
+        seed: int = 0,
+        eval_every: Optional[int] = None,
+        eval_episodes: Optional[int] = None,
+        game: Optional[Mapping[str, Any]] = None,
+        admin_token: Optional[str] = None,
+    ) -> Training:
+        body: dict[str, Any] = {
+            "defender": _learner(defender),
+            "invader": _learner(invader),
+            "iterations": iterations,
+            "seed": seed,
+        }
+        if game is not None:
+            body["game"] = dict(game)
+        elif preset is not None:
+            body["preset"] = preset
+        if eval_every is not None:
+            body["eval_every"] = eval_every
+        if eval_episodes is not None:
+            body["eval_episodes"] = eval_episodes
+        return cv.training_from_json(
+            self._call("POST", "/v1/trainings", body, admin_token=admin_token)
+        )
+
+    def get_training(self, training_id: str) -> Training:
+        return cv.training_from_json(self._call("GET", f"/v1/trainings/{_seg(training_id)}"))
+
+    def list_trainings(self) -> list[Training]:
+        return [cv.training_from_json(t) for t in self._call("GET", "/v1/trainings")["trainings"]]
+
+    def watch_training(self, training_id: str) -> Iterator[Training]:
+        """Server-Sent Events of ``GET /v1/trainings/{id}/events``, on a connection of
+        their own (closed when the iteration ends or is abandoned)."""
+        cls = http.client.HTTPSConnection if self._scheme == "https" else http.client.HTTPConnection
+        conn = cls(self._host, self._port, timeout=self.timeout)
+        path = f"{self._prefix}/v1/trainings/{_seg(training_id)}/events"
+        try:
+            try:
+                conn.request("GET", path, headers={"accept": "text/event-stream"})
+                resp = conn.getresponse()
+            except (OSError, http.client.HTTPException) as e:
+                raise TerritoryError("connection_failed", f"GET {path}: {e}", transport="rest") from e
+            if resp.status >= 400:
+                raise _error(resp.status, resp.read())
+            for event, data in _sse(resp):
+                if event in ("progress", "message"):
+                    training = cv.training_from_json(json.loads(data))
+                    yield training
+                    if training.finished:
+                        return
+        finally:
+            conn.close()
+
+    # ----- lifetime -----
+
+    def close(self) -> None:
+        with self._lock:
+            conns, self._all = self._all, []
+        for c in conns:
+            c.close()
+        self._local = threading.local()
+
+    def __repr__(self) -> str:
+        return f"RestClient({self.url!r})"
+
+
+def _seg(value: str) -> str:
+    """One path segment, percent-encoded (a policy name's ``/`` included)."""
+    return quote(str(value), safe="")
+
+
+def _seat(value: str, preset: Optional[str], role: str) -> dict[str, Any]:
+    if value == REMOTE:
+        return {"remote": True}
+    return {"policy": policy_name(value, preset, role)}
+
+
+def _learner(v: LearnerArg) -> dict[str, Any]:
+    learner = cv.learner_arg(v)
+    return {"algorithm": learner.algorithm, "params": dict(learner.params)}
+
+
+def _error(status: int, payload: bytes) -> TerritoryError:
+    try:
+        detail = json.loads(payload)["error"]
+        return TerritoryError(
+            detail["code"], detail["message"], http_status=status, transport="rest"
+        )
+    except (ValueError, KeyError, TypeError):
+        text = payload[:200].decode("utf-8", "replace")
+        return TerritoryError(f"http_{status}", text or f"HTTP {status}", http_status=status, transport="rest")
+
+
+def _sse(resp: http.client.HTTPResponse) -> Iterator[tuple[str, str]]:
+    """(event, data) pairs of a text/event-stream body."""
+    event, data = "message", []
+    while True:
+        try:
+            line = resp.readline()
+        except (OSError, http.client.HTTPException) as e:
+            raise TerritoryError("connection_failed", f"event stream: {e}", transport="rest") from e
+        if not line:
+            return
+        text = line.decode("utf-8").rstrip("\r\n")
+        if not text:
+            if data:
+                yield event, "\n".join(data)
+            event, data = "message", []
+        elif text.startswith(":"):
+            continue
+        else:
+            name, _, value = text.partition(":")
+            value = value[1:] if value.startswith(" ") else value
+            if name == "event":
+                event = value
+            elif name == "data":
+                data.append(value)
