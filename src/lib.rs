@@ -6,6 +6,7 @@
 //! - [`solve`]: matrix games, Shapley value iteration, best responses, exact evaluation (pure).
 //! - [`policy`]: policy tables and their JSON form (pure).
 //! - [`learn`]: the learners and the training loop (pure; randomness is passed in).
+//! - [`tournament`]: round robins of fixed policies, standings and ratings (pure).
 //! - [`report`]: figures (SVG, PNG) and the paper reproduction.
 
 pub mod app;
@@ -20,3 +21,4 @@ pub mod rng;
 pub mod server;
 pub mod solve;
 pub mod store;
+pub mod tournament;
