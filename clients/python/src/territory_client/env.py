@@ -313,7 +313,12 @@ class TerritoryParallelEnv(ParallelEnv):
     A capture or an invasion terminates every agent; the game's ``max_steps`` truncates.
     """
 
-    metadata = {"render_modes": ["ansi", "human"], "name": "territory_v0", "is_parallelizable": True}
+    metadata = {
+        "render_modes": ["ansi", "human"],
+        "render_fps": 4,
+        "name": "territory_v0",
+        "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -461,7 +466,7 @@ class TerritoryEnv(gymnasium.Env):
     invasion, ``truncated`` the game's ``max_steps``.
     """
 
-    metadata = {"render_modes": ["ansi", "human"]}
+    metadata = {"render_modes": ["ansi", "human"], "render_fps": 4}
 
     def __init__(
         self,

@@ -13,6 +13,7 @@ from . import _convert as cv
 from ._pb import territory_pb2 as pb
 from ._pb import territory_pb2_grpc as pb_grpc
 from .base import REMOTE, Client, LearnerArg, policy_name
+from ._h2stream import Ended, H2Stream, split_host_port
 from .errors import TerritoryError
 from .types import (
     CreatedMatch,
@@ -104,8 +105,13 @@ class GrpcClient(Client):
         *,
         timeout: Optional[float] = 120.0,
         options: Sequence[tuple[str, Any]] = (),
+        stream_engine: Optional[str] = None,
     ) -> None:
         self.target = grpc_target(target)
+        if stream_engine is None:
+            stream_engine = "h2" if split_host_port(self.target) else "grpcio"
+        #: How :meth:`play` runs the Play stream: ``"h2"`` or ``"grpcio"`` (see :class:`PlaySession`).
+        self.stream_engine = stream_engine
         self.timeout = timeout
         self.channel = grpc.insecure_channel(self.target, options=list(options))
         self._games = pb_grpc.GamesStub(self.channel)
@@ -195,9 +201,9 @@ class GrpcClient(Client):
         r = self._call(self._matches.CloseMatch, pb.CloseMatchRequest(id=match_id), self._md(token))
         return cv.match_from_pb(r.match)
 
-    def play(self, match_id: str, token: str) -> "PlaySession":
+    def play(self, match_id: str, token: str, *, engine: Optional[str] = None) -> "PlaySession":
         """Joins a seat on a ``Play`` stream (see :class:`PlaySession`)."""
-        return PlaySession(self, match_id, token)
+        return PlaySession(self, match_id, token, engine)
 
     # ----- policies -----
 
@@ -288,64 +294,149 @@ def _action(action: str) -> int:
 
 
 _END = object()
+_PLAY_PATH = "/territory.v1.Matches/Play"
+
+
+class _GrpcioStream:
+    """The Play call over grpcio's synchronous API (a thread consumes the requests)."""
+
+    def __init__(self, client: GrpcClient) -> None:
+        self._requests: "queue.SimpleQueue[Any]" = queue.SimpleQueue()
+        self._call = client._matches.Play(iter(self._requests.get, _END))
+        self._finished = False
+
+    def send(self, message: Any, data: Optional[bytes] = None) -> None:
+        self._requests.put(message)
+
+    def recv(self) -> Any:
+        try:
+            return next(self._call)
+        except StopIteration:
+            raise Ended() from None
+        except grpc.RpcError as e:
+            raise rpc_error(e, "stream") from None
+
+    def finish(self) -> None:
+        if not self._finished:
+            self._finished = True
+            self._requests.put(_END)
+
+    def drain(self) -> None:
+        try:
+            for _ in self._call:
+                pass
+        except grpc.RpcError:
+            pass
+
+    def cancel(self) -> None:
+        self.finish()
+        self._call.cancel()
+
+
+class _H2Stream:
+    """The Play call on an HTTP/2 connection of its own, driven in the caller's thread."""
+
+    def __init__(self, client: GrpcClient, address: tuple[str, int]) -> None:
+        self._stream = H2Stream(
+            address[0], address[1], _PLAY_PATH, pb.PlayResponse.FromString, timeout=client.timeout
+        )
+
+    def send(self, message: Any, data: Optional[bytes] = None) -> None:
+        self._stream.send(data if data is not None else message.SerializeToString())
+
+    def recv(self) -> Any:
+        return self._stream.recv()
+
+    def finish(self) -> None:
+        self._stream.finish()
+
+    def drain(self) -> None:
+        self._stream.drain()
+
+    def cancel(self) -> None:
+        self._stream.cancel()
 
 
 class PlaySession:
     """One seat on a ``Play`` stream: the low-latency way to play.
 
-    ``session = client.play(match_id, token)`` joins the seat (``joined`` holds the
-    first observation and the match); then :meth:`act` plays one action and returns the
-    :class:`~territory_client.StepResult`, :meth:`reset` starts the next episode and
-    :meth:`close` closes the match. A refused request (an illegal action, a step after
-    the episode ended) raises :class:`~territory_client.TerritoryError` and the stream
-    goes on; once the match is no longer open (closed, forfeited, expired) every call
-    raises ``match_over``.
+    ``session = client.play(match_id, token)`` joins the seat (``role``,
+    ``observation`` and ``match`` hold what the server answered); then :meth:`act` plays
+    one action and returns the :class:`~territory_client.StepResult`, :meth:`reset`
+    starts the next episode and :meth:`close` closes the match. A refused request (an
+    illegal action, a step after the episode ended) raises
+    :class:`~territory_client.TerritoryError` and the stream goes on; once the match is
+    no longer open (closed, forfeited, expired) every call raises ``match_over``.
 
     :meth:`submit` and :meth:`receive` split :meth:`act` in two, so that one thread can
     drive several seats at once (submit every seat's action, then receive every result).
     Use it as a context manager, or call :meth:`leave` (keeps the match open) or
-    :meth:`close` (closes it).
+    :meth:`close` (closes it). One session is used by one thread at a time.
+
+    ``engine``: ``"h2"`` (the default for a ``host:port`` target) runs the stream on an
+    HTTP/2 connection of its own in the calling thread; ``"grpcio"`` uses the client's
+    grpcio channel (any target grpcio takes; about 2.5 times slower per move).
     """
 
-    def __init__(self, client: GrpcClient, match_id: str, token: str) -> None:
+    def __init__(self, client: GrpcClient, match_id: str, token: str, engine: Optional[str] = None) -> None:
         self.match_id = match_id
-        self._requests: "queue.SimpleQueue[Any]" = queue.SimpleQueue()
-        self._call = client._matches.Play(iter(self._requests.get, _END))
-        self._responses = self._call
+        address = split_host_port(client.target)
+        if engine is None:
+            engine = client.stream_engine
+        if engine == "h2" and address is None:
+            raise ValueError(f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'")
+        if engine == "h2":
+            self._stream: Any = _H2Stream(client, address)  # type: ignore[arg-type]
+        elif engine == "grpcio":
+            self._stream = _GrpcioStream(client)
+        else:
+            raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
+        self.engine = engine
+        self._open = True
         self._pending = 0
+        #: The match as it ended (closed, forfeited, expired), once it has.
         self.ended: Optional[Match] = None
-        self._acts = {name: pb.PlayRequest(act=pb.PlayRequest.Act(action=value)) for name, value in cv.ACTION_VALUES.items()}
-        self._reset = pb.PlayRequest(reset=pb.PlayRequest.Reset())
-        self._requests.put(pb.PlayRequest(seq=0, join=pb.PlayRequest.Join(match_id=match_id, token=token)))
-        resp = self._next()
+        self._acts = {}
+        for name, value in cv.ACTION_VALUES.items():
+            m = pb.PlayRequest(act=pb.PlayRequest.Act(action=value))
+            self._acts[name] = (m, m.SerializeToString())
+        m = pb.PlayRequest(reset=pb.PlayRequest.Reset())
+        self._reset = (m, m.SerializeToString())
+        join = pb.PlayRequest(seq=0, join=pb.PlayRequest.Join(match_id=match_id, token=token))
+        try:
+            self._stream.send(join)
+            resp = self._stream.recv()
+        except Ended:
+            self._stream.cancel()
+            raise TerritoryError("stream_ended", "the server ended the Play stream before `joined`", transport="stream") from None
+        except TerritoryError:
+            self._stream.cancel()
+            raise
         if resp.WhichOneof("response") != "joined":
-            self._abandon()
+            self._stream.cancel()
             raise TerritoryError("protocol_error", f"expected `joined`, got {resp}", transport="stream")
         j = resp.joined
         #: The seat's role.
         self.role: str = cv.ROLE_NAMES.get(j.role, "unspecified")
-        #: The seat's observation when it joined.
+        #: The seat's last observation (when it joined, then after every act and reset).
         self.observation: Observation = cv.observation_from_pb(j.observation)
         #: The match when the seat joined (game spec, deadline, seats).
         self.match: Match = cv.match_from_pb(j.match)
 
     # ----- the stream -----
 
-    def _next(self) -> Any:
-        try:
-            return next(self._responses)
-        except StopIteration:
-            raise TerritoryError(
-                "stream_ended", "the server ended the Play stream", transport="stream"
-            ) from None
-        except grpc.RpcError as e:
-            raise rpc_error(e, "stream") from None
-
     def _answer(self, expected: str) -> Any:
         """The answer to the oldest request, or the error it got."""
-        if self.ended is not None and self._pending == 0:
-            raise self._over()
-        resp = self._next()
+        try:
+            resp = self._stream.recv()
+        except Ended:
+            self._open = False
+            self._stream.cancel()
+            raise TerritoryError("stream_ended", "the server ended the Play stream", transport="stream") from None
+        except TerritoryError:
+            self._open = False
+            self._stream.cancel()
+            raise
         self._pending -= 1
         kind = resp.WhichOneof("response")
         if kind == expected:
@@ -353,13 +444,29 @@ class PlaySession:
         if kind == "error":
             e = resp.error
             status = _STATUS_NAMES.get(e.status_code, "UNKNOWN")
-            raise TerritoryError(e.code, e.message, grpc_status=status, transport="stream")
+            error = TerritoryError(e.code, e.message, grpc_status=status, transport="stream")
+            if e.code in _OVER and self._pending == 0:
+                # The match is no longer open: the server's `end` follows.
+                self._take_end()
+            raise error
         if kind == "end":
             self.ended = cv.match_from_pb(resp.end.match)
             self._pending = 0
-            self._finish()
+            self._leave()
             raise self._over()
         raise TerritoryError("protocol_error", f"expected `{expected}`, got `{kind}`", transport="stream")
+
+    def _take_end(self) -> None:
+        try:
+            resp = self._stream.recv()
+        except (Ended, TerritoryError):
+            resp = None
+        if resp is not None and resp.WhichOneof("response") == "end":
+            self.ended = cv.match_from_pb(resp.end.match)
+            self._leave()
+        else:
+            self._open = False
+            self._stream.cancel()
 
     def _over(self) -> TerritoryError:
         status = self.ended.status if self.ended is not None else "over"
@@ -370,34 +477,30 @@ class PlaySession:
             transport="stream",
         )
 
-    def _finish(self) -> None:
-        """Half-closes the request stream (the server then finishes the call)."""
-        if self._requests is not None:
-            self._requests.put(_END)
-            self._requests = None  # type: ignore[assignment]
-
-    def _abandon(self) -> None:
-        self._finish()
-        self._call.cancel()
-
-    def _put(self, request: Any) -> None:
-        if self._requests is None:
-            raise self._over() if self.ended is not None else TerritoryError(
-                "stream_ended", "this Play session has left the match", transport="stream"
-            )
-        self._requests.put(request)
+    def _put(self, request: tuple[Any, Optional[bytes]]) -> None:
+        if not self._open:
+            if self.ended is not None:
+                raise self._over()
+            raise TerritoryError("stream_ended", "this Play session has ended", transport="stream")
+        self._stream.send(request[0], request[1])
         self._pending += 1
+
+    def _leave(self) -> None:
+        if self._open:
+            self._open = False
+            self._stream.finish()
+            self._stream.drain()
 
     # ----- playing -----
 
     def submit(self, action: str, *, expected_step: Optional[int] = None) -> None:
         """Sends the seat's action for the current move; :meth:`receive` gets its result."""
-        if expected_step is None:
-            request = self._acts.get(action)
-            if request is None:
-                _action(action)
-        else:
-            request = pb.PlayRequest(act=pb.PlayRequest.Act(action=_action(action), expected_step=expected_step))
+        request = self._acts.get(action) if expected_step is None else None
+        if request is None:
+            m = pb.PlayRequest(act=pb.PlayRequest.Act(action=_action(action)))
+            if expected_step is not None:
+                m.act.expected_step = expected_step
+            request = (m, None)
         self._put(request)
 
     def receive(self) -> StepResult:
@@ -416,7 +519,7 @@ class PlaySession:
         request = self._acts.get(action)
         if request is None:
             _action(action)
-        self._put(request)
+        self._put(request)  # type: ignore[arg-type]
         return self._answer("step")
 
     def reset(self) -> Observation:
@@ -428,9 +531,10 @@ class PlaySession:
     def close(self) -> Match:
         """Closes the match and ends the stream; returns the closed match."""
         if self.ended is not None:
-            self._finish()
+            self._leave()
             return self.ended
-        self._put(pb.PlayRequest(close=pb.PlayRequest.Close()))
+        m = pb.PlayRequest(close=pb.PlayRequest.Close())
+        self._put((m, None))
         try:
             end = self._answer("end")
         except TerritoryError:
@@ -438,28 +542,28 @@ class PlaySession:
                 return self.ended
             raise
         self.ended = cv.match_from_pb(end.match)
-        self._finish()
+        self._leave()
         return self.ended
 
     def leave(self) -> None:
         """Ends the stream and leaves the match open (another stream may join the seat)."""
-        self._finish()
-        try:
-            for _ in self._responses:
-                pass
-        except grpc.RpcError:
-            pass
+        self._leave()
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the stream can still carry requests."""
+        return self._open
 
     def __enter__(self) -> "PlaySession":
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._requests is not None:
-            self.leave()
+        self._leave()
 
     def __del__(self) -> None:
         try:
-            if self._requests is not None:
-                self._abandon()
+            if getattr(self, "_open", False):
+                self._open = False
+                self._stream.cancel()
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass

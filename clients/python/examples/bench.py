@@ -1,0 +1,104 @@
+#!/usr/bin/env python3
+"""Steps per second of one Python agent against a server policy.
+
+One agent plays the invader of one paper-6x6 match against a server policy (default
+`paper-6x6/defender/random`) with random actions, resetting after every episode, and
+reports moves per second (the resets' time included) and the per-move latency.
+
+    python examples/bench.py --transport stream --url 127.0.0.1:50051 --steps 20000
+    python examples/bench.py --transport rest --url http://127.0.0.1:8080 --steps 20000
+    python examples/bench.py --transport grpc --url 127.0.0.1:50051 --steps 20000 --runs 3
+
+Transports: `stream` (the gRPC Play stream: `PlaySession.act`), `grpc` (unary `Step`
+calls) and `rest` (`POST /v1/matches/{id}/step` on one kept-alive connection).
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import statistics
+import time
+
+from territory_client import GrpcClient, RestClient
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--transport", default="stream", choices=["stream", "grpc", "rest"], help="default stream")
+    p.add_argument("--url", help="host:port of the gRPC port (default 127.0.0.1:50051) or http://host:port of the REST port (default http://127.0.0.1:8080)")
+    p.add_argument("--steps", type=int, default=10000, help="moves per run (default 10000)")
+    p.add_argument("--runs", type=int, default=1, help="runs, each in a new match; the median is printed last (default 1)")
+    p.add_argument("--warmup", type=int, default=500, help="moves before timing starts (default 500)")
+    p.add_argument("--preset", default="paper-6x6", help="default paper-6x6")
+    p.add_argument("--opponent", default="random", help="the defender's server policy (default random)")
+    p.add_argument("--raw", action="store_true", help="stream only: skip the conversion to StepResult (PlaySession.act_raw)")
+    p.add_argument("--seed", type=int, default=1, help="match seed (default 1)")
+    return p.parse_args(argv)
+
+
+def one_run(args, client, seed: int) -> tuple[float, float, float]:
+    created = client.create_match(args.preset, invader="remote", defender=args.opponent, seed=seed)
+    mid, token = created.id, created.tokens["invader"]
+    legal = list(created.observation.legal_actions)
+    rng = random.Random(seed)
+    plan = [rng.choice(legal) for _ in range(4096)]
+    if args.transport == "stream":
+        session = client.play(mid, token)
+        if args.raw:
+            act = session.act_raw
+        else:
+            act = session.act
+        reset = session.reset
+    else:
+        def act(a):
+            return client.step(mid, token, a)
+
+        def reset():
+            return client.reset(mid, token)
+
+    clock = time.perf_counter
+    for i in range(args.warmup):
+        if act(plan[i & 4095]).done:
+            reset()
+    latencies = []
+    started = clock()
+    for i in range(args.steps):
+        t = clock()
+        result = act(plan[i & 4095])
+        latencies.append(clock() - t)
+        if result.done:
+            reset()
+    elapsed = clock() - started
+    if args.transport == "stream":
+        session.close()
+    else:
+        client.close_match(mid, token)
+    latencies.sort()
+    p50 = latencies[len(latencies) // 2] * 1e6
+    p99 = latencies[min(len(latencies) - 1, int(len(latencies) * 0.99))] * 1e6
+    return args.steps / elapsed, p50, p99
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.raw and args.transport != "stream":
+        raise SystemExit("--raw is for --transport stream")
+    if args.transport == "rest":
+        client = RestClient(args.url or "http://127.0.0.1:8080")
+    else:
+        client = GrpcClient(args.url or "127.0.0.1:50051")
+    rates = []
+    try:
+        for run in range(args.runs):
+            rate, p50, p99 = one_run(args, client, args.seed + run)
+            rates.append(rate)
+            print(f"run {run + 1}: {args.transport}{' (raw)' if args.raw else ''}: {rate:,.0f} steps/s, p50 {p50:.0f} us, p99 {p99:.0f} us ({args.steps} moves)")
+    finally:
+        client.close()
+    print(f"median {args.transport}{' (raw)' if args.raw else ''}: {statistics.median(rates):,.0f} steps/s over {args.runs} run(s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,261 @@
+"""Every client method, over both transports, against a live server."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+import pytest
+
+from territory_client import (
+    Cell,
+    GrpcClient,
+    Learner,
+    Match,
+    Observation,
+    PolicyDocument,
+    RestClient,
+    StepResult,
+    TerritoryError,
+    Training,
+)
+
+SMALL_GAME = {
+    "width": 3,
+    "height": 3,
+    "territory": [2, 2],
+    "invader_start": [0, 0],
+    "defender_start": [2, 0],
+}
+
+
+def play_to_end(client, match_id, token, actions=("right", "down")):
+    """Steps until the episode ends; returns the results."""
+    results = []
+    for k in range(400):
+        r = client.step(match_id, token, actions[k % len(actions)])
+        results.append(r)
+        if r.done:
+            return results
+    raise AssertionError("the episode did not end")
+
+
+def test_presets(client):
+    names = [p.name for p in client.list_presets()]
+    assert {"paper-2x2", "paper-6x6"} <= set(names)
+    p = client.get_preset("paper-6x6")
+    assert p.name == "paper-6x6"
+    assert (p.game["width"], p.game["height"], p.game["territory"]) == (6, 6, [4, 4])
+    assert p.game["invader_actions"] == ["up", "down", "left", "right"]
+
+
+def test_solutions(client):
+    s = client.solution("paper-2x2")
+    assert s.game_name == "paper-2x2"
+    assert s.value == pytest.approx(-4.0)
+    assert s.invader_value == pytest.approx(4.0)
+    assert s.defender_policy == pytest.approx({"up": 0.5, "left": 0.5})
+    assert s.invader_policy == pytest.approx({"down": 0.5, "right": 0.5})
+    assert client.solution("paper-6x6").value == pytest.approx(2 * 0.9**5, abs=1e-6)
+    custom = client.solution(game=SMALL_GAME)
+    assert custom.game_name == "custom" and custom.states > 0
+
+
+def test_a_match_from_creation_to_close(client):
+    created = client.create_match("paper-6x6", invader="remote", defender="paper-6x6/defender/minimax-q", seed=7)
+    assert created.id.startswith("m_")
+    assert set(created.tokens) == {"invader"} and set(created.observations) == {"invader"}
+    obs = created.observation
+    assert isinstance(obs, Observation)
+    assert (obs.role, obs.episode, obs.step, obs.done) == ("invader", 1, 0, False)
+    assert (obs.invader, obs.defender, obs.territory) == (Cell(0, 0), Cell(0, 5), Cell(4, 4))
+    assert obs.legal_actions == ("up", "down", "left", "right")
+    token = created.tokens["invader"]
+
+    results = play_to_end(client, created.id, token)
+    last = results[-1]
+    assert isinstance(last, StepResult)
+    assert [r.observation.step for r in results] == list(range(1, len(results) + 1))
+    assert all(not r.done and r.outcome is None and r.reward == 0 for r in results[:-1])
+    assert last.done and last.observation.done and last.outcome is not None
+    assert last.outcome.kind in ("capture", "invasion")
+    expected = 10.0 if last.outcome.kind == "invasion" else -float(last.outcome.distance)
+    assert last.reward == expected
+    assert last.actions.invader in ("right", "down") and last.match_status == "open"
+
+    with pytest.raises(TerritoryError) as e:
+        client.step(created.id, token, "up")
+    assert e.value.code == "episode_over"
+
+    again = client.reset(created.id, token)
+    assert (again.episode, again.step, again.done) == (2, 0, False)
+
+    m = client.get_match(created.id)
+    assert isinstance(m, Match)
+    assert (m.id, m.status, m.game_name, m.seed, m.episode, m.step) == (created.id, "open", "paper-6x6", 7, 2, 0)
+    assert m.seats["invader"].kind == "remote"
+    assert m.seats["defender"].kind == "policy"
+    assert m.seats["defender"].policy == "paper-6x6/defender/minimax-q"
+    assert m.score.episodes == 1 and m.score.mean_distance == last.outcome.distance
+    assert created.id in [x.id for x in client.list_matches()]
+    assert len(client.list_matches(limit=1)) == 1
+
+    replay = client.replay(created.id)
+    assert replay.id == created.id and replay.game["width"] == 6
+    (episode,) = replay.episodes
+    assert episode.number == 1 and episode.outcome == last.outcome.kind
+    assert episode.distance == last.outcome.distance
+    assert (episode.invader_start, episode.defender_start) == (Cell(0, 0), Cell(0, 5))
+    assert [(mv.invader, mv.defender) for mv in episode.moves] == [
+        (r.actions.invader, r.actions.defender) for r in results
+    ]
+
+    closed = client.close_match(created.id, token)
+    assert closed.status == "closed"
+    assert client.get_match(created.id).status == "closed"
+    with pytest.raises(TerritoryError) as e:
+        client.step(created.id, token, "up")
+    assert e.value.code == "match_over"
+
+
+def test_short_reference_names_and_custom_games(client):
+    created = client.create_match("paper-2x2", invader="nash", defender="remote", seed=3)
+    m = client.get_match(created.id)
+    assert m.seats["invader"].policy == "paper-2x2/invader/nash"
+    assert created.observation.role == "defender"
+    assert created.observation.legal_actions == ("up", "left")
+    client.close_match(created.id, created.tokens["defender"])
+
+    custom = client.create_match(None, game=SMALL_GAME, seed=1)
+    assert set(custom.tokens) == {"invader", "defender"}
+    assert client.get_match(custom.id).game_name == "custom"
+    client.close_match(custom.id, custom.tokens["invader"])
+
+
+def test_both_seats_remote_move_together(client):
+    created = client.create_match("paper-6x6", seed=11, move_deadline_ms=10_000)
+    assert set(created.tokens) == {"invader", "defender"}
+    assert created.observations["defender"].role == "defender"
+    results = {}
+
+    def defender():
+        results["defender"] = client.step(created.id, created.tokens["defender"], "up")
+
+    t = threading.Thread(target=defender)
+    t.start()
+    results["invader"] = client.step(created.id, created.tokens["invader"], "right")
+    t.join(timeout=30)
+    inv, dfd = results["invader"], results["defender"]
+    assert inv.actions == dfd.actions
+    assert (inv.actions.invader, inv.actions.defender) == ("right", "up")
+    assert inv.observation.role == "invader" and dfd.observation.role == "defender"
+    assert (inv.observation.invader, inv.observation.defender) == (Cell(1, 0), Cell(0, 4))
+    assert inv.timeouts == () and dfd.timeouts == ()
+    client.close_match(created.id, created.tokens["defender"])
+
+
+def test_expected_step_refuses_a_stale_action(client):
+    created = client.create_match("paper-6x6", defender="random", seed=2)
+    token = created.tokens["invader"]
+    assert client.step(created.id, token, "right", expected_step=0).observation.step == 1
+    with pytest.raises(TerritoryError) as e:
+        client.step(created.id, token, "right", expected_step=0)
+    assert e.value.code == "stale_step" and e.value.status == 409
+    client.close_match(created.id, token)
+
+
+def test_policies(client):
+    policies = client.list_policies()
+    names = {p.name for p in policies}
+    for preset in ("paper-2x2", "paper-6x6"):
+        for role in ("invader", "defender"):
+            for algo in ("nash", "random", "minimax-q", "wolf-phc", "q-learning"):
+                assert f"{preset}/{role}/{algo}" in names
+    nash = next(p for p in policies if p.name == "paper-6x6/defender/nash")
+    assert nash.role == "defender" and nash.algorithm == "nash" and nash.reference
+    assert nash.exploitability == pytest.approx(0.0, abs=1e-6)
+    doc = client.get_policy("paper-6x6/defender/nash")
+    assert isinstance(doc, PolicyDocument)
+    assert doc.policy == nash
+    assert doc.document["format"] == "territory-policy/v1"
+    assert client.get_policy(nash.id).policy.name == nash.name
+
+
+def test_upload_policy(client):
+    doc = client.get_policy("paper-2x2/defender/nash").document
+    name = f"tests/{client.transport}/defender-copy"
+    uploaded = client.upload_policy(name, doc)
+    assert uploaded.name == name and uploaded.role == "defender" and not uploaded.reference
+    assert client.get_policy(name).policy == uploaded
+    with pytest.raises(TerritoryError) as e:
+        client.upload_policy(name, doc)
+    assert e.value.code in ("policy_exists", "already_exists") and e.value.status == 409
+
+
+def test_training_start_follow_get(client):
+    started = client.start_training(
+        "paper-2x2",
+        defender="minimax-q",
+        invader=Learner("wolf-phc", {}),
+        iterations=2000,
+        seed=1,
+        eval_every=500,
+        eval_episodes=20,
+    )
+    assert isinstance(started, Training)
+    assert started.game == "paper-2x2" and started.iterations == 2000
+    assert started.defender.algorithm == "minimax-q" and started.invader.algorithm == "wolf-phc"
+    seen = list(client.watch_training(started.id))
+    assert seen, "no progress event"
+    final = seen[-1]
+    assert final.status == "finished" and final.finished and final.done == 2000
+    assert [p.iteration for p in final.curve] == [0, 500, 1000, 1500, 2000]
+    assert all(0.0 <= p.capture_rate <= 1.0 for p in final.curve)
+    assert len(final.curve[0].defender_start) == 2
+    assert final.defender_policy and final.invader_policy
+    got = client.get_training(started.id)
+    assert dataclasses.replace(got, updated_at_ms=0) == dataclasses.replace(final, updated_at_ms=0)
+    assert started.id in [t.id for t in client.list_trainings()]
+    assert client.wait_training(started.id).status == "finished"
+    trained = client.get_policy(final.defender_policy).policy
+    assert trained.algorithm == "minimax-q" and trained.iterations == 2000
+
+
+def _same(a, b, **ignore):
+    return dataclasses.replace(a, **ignore) == dataclasses.replace(b, **ignore)
+
+
+def test_both_transports_give_the_same_results(rest, grpc_client):
+    """The same seed and actions give equal dataclasses over REST and gRPC."""
+    runs = {}
+    for c in (rest, grpc_client):
+        created = c.create_match("paper-6x6", defender="minimax-q", seed=123)
+        token = created.tokens["invader"]
+        steps = play_to_end(c, created.id, token, actions=("down", "right", "right", "down"))
+        reset = c.reset(created.id, token)
+        runs[c.transport] = (created, steps, reset, c.get_match(created.id), c.replay(created.id))
+        c.close_match(created.id, token)
+    (c1, s1, r1, m1, p1), (c2, s2, r2, m2, p2) = runs["rest"], runs["grpc"]
+    assert c1.observation == c2.observation and c1.observations == c2.observations
+    assert s1 == s2
+    assert r1 == r2
+    assert _same(m1, m2, id="", created_at_ms=0, updated_at_ms=0)
+    assert _same(p1, p2, id="")
+    assert rest.solution("paper-6x6") == grpc_client.solution("paper-6x6")
+    assert rest.list_presets() == grpc_client.list_presets()
+    assert rest.get_policy("paper-2x2/invader/wolf-phc") == grpc_client.get_policy("paper-2x2/invader/wolf-phc")
+
+
+def test_clients_are_context_managers_and_safe_across_threads(server):
+    with RestClient(server.http_url) as r, GrpcClient(server.grpc_target) as g:
+        out = []
+
+        def work(c):
+            out.append(len(c.list_presets()))
+
+        threads = [threading.Thread(target=work, args=(c,)) for c in (r, g) for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=30)
+        assert out == [2] * 8
