@@ -1,0 +1,242 @@
+#!/usr/bin/env node
+/**
+ * Plays a whole match over the gRPC `Play` stream: the greedy agent of `agent.ts` in one
+ * seat, a server policy in the other. Prints each episode's outcome and a summary.
+ *
+ *   node dist/examples/play.js --url 127.0.0.1:50051 --episodes 20 --policy minimax-q
+ *
+ * `node dist/examples/play.js --help` lists the flags.
+ */
+
+import { pathToFileURL } from "node:url";
+import { parseArgs } from "node:util";
+
+import {
+  GrpcClient,
+  type OutcomeKind,
+  type PlayEnd,
+  type Role,
+  TerritoryError,
+  policyName,
+} from "../src/index.js";
+import { agent } from "./agent.js";
+
+const HELP = `Plays a match over the gRPC Play stream: a greedy agent against a server policy.
+
+Usage: node dist/examples/play.js [options]
+
+Options:
+  --url ADDR        gRPC address of the server, host:port (default: $TERRITORY_GRPC or 127.0.0.1:50051)
+  --episodes N      episodes to play (default 10)
+  --policy NAME     the opponent: a policy id or name; a short reference name
+                    (nash, random, minimax-q, wolf-phc, q-learning) means
+                    {preset}/{opponent's role}/NAME (default minimax-q)
+  --role ROLE       the seat the agent plays: invader or defender (default invader)
+  --preset NAME     the game of a short policy name (default paper-6x6)
+  --seed N          seed of the server's draws (default 1)
+  --json            print one JSON summary instead of text
+  -h, --help        this help
+
+Exit status: 0 when the match was played, 1 when the server refused something, 2 for bad flags.`;
+
+/** What the example is asked to do. */
+export interface PlayConfig {
+  url: string;
+  episodes: number;
+  policy: string;
+  role: Role;
+  preset: string;
+  seed: number;
+}
+
+/** One finished episode. */
+export interface EpisodeReport {
+  episode: number;
+  outcome: OutcomeKind;
+  distance: number;
+  steps: number;
+  reward: number;
+}
+
+/** The whole match. */
+export interface MatchReport {
+  match_id: string;
+  policy: string;
+  role: Role;
+  episodes: EpisodeReport[];
+  captures: number;
+  invasions: number;
+  truncations: number;
+  mean_distance: number | null;
+  mean_reward: number | null;
+  steps: number;
+  seconds: number;
+  /** The server's score when the match closed. */
+  server_score: PlayEnd["match"]["score"];
+}
+
+/** Plays the match; `onEpisode` sees each episode as it ends. */
+export async function playMatch(
+  config: PlayConfig,
+  onEpisode: (e: EpisodeReport) => void = () => {},
+): Promise<MatchReport> {
+  const client = new GrpcClient(config.url);
+  try {
+    const opponent: Role = config.role === "invader" ? "defender" : "invader";
+    const name = policyName(config.policy, config.preset, opponent);
+    const { policy, document } = await client.getPolicy(name);
+    if (policy.role !== opponent) {
+      throw new TerritoryError(
+        "policy_mismatch",
+        `${policy.name} plays the ${policy.role}; the agent plays the ${config.role}, so pick a ${opponent} policy`,
+        { transport: "grpc" },
+      );
+    }
+    const game = policy.game === "custom" ? { game: document["game"] as never } : { preset: policy.game };
+    const created = await client.createMatch({
+      ...game,
+      [config.role]: "remote",
+      [opponent]: policy.id,
+      seed: config.seed,
+    });
+    const started = performance.now();
+    const session = await client.play(created.id, created.token);
+    const episodes: EpisodeReport[] = [];
+    let steps = 0;
+    try {
+      let observation = session.observation;
+      for (let n = 1; n <= config.episodes; n++) {
+        if (n > 1) observation = await session.reset();
+        let reward = 0;
+        for (;;) {
+          const result = await session.act(agent(observation, session.match.game));
+          steps++;
+          reward += result.reward;
+          observation = result.observation;
+          if (result.done && result.outcome) {
+            const report = {
+              episode: observation.episode,
+              outcome: result.outcome.kind,
+              distance: result.outcome.distance,
+              steps: observation.step,
+              reward,
+            };
+            episodes.push(report);
+            onEpisode(report);
+            break;
+          }
+          if (result.match_status !== "open") {
+            throw new TerritoryError("match_over", `the match is ${result.match_status}`, { transport: "stream" });
+          }
+        }
+      }
+    } catch (e) {
+      session.cancel();
+      throw e;
+    }
+    const end = await session.close();
+    const seconds = (performance.now() - started) / 1000;
+    const count = (k: OutcomeKind) => episodes.filter((e) => e.outcome === k).length;
+    const mean = (f: (e: EpisodeReport) => number) =>
+      episodes.length === 0 ? null : episodes.reduce((s, e) => s + f(e), 0) / episodes.length;
+    return {
+      match_id: created.id,
+      policy: policy.name,
+      role: config.role,
+      episodes,
+      captures: count("capture"),
+      invasions: count("invasion"),
+      truncations: count("truncated"),
+      mean_distance: mean((e) => e.distance),
+      mean_reward: mean((e) => e.reward),
+      steps,
+      seconds,
+      server_score: end.match.score,
+    };
+  } finally {
+    client.close();
+  }
+}
+
+/** The flags, or a message saying what is wrong with them. */
+export function parseFlags(argv: string[]): { help: true } | { json: boolean; config: PlayConfig } {
+  const { values } = parseArgs({
+    args: argv,
+    strict: true,
+    options: {
+      url: { type: "string" },
+      episodes: { type: "string", default: "10" },
+      policy: { type: "string", default: "minimax-q" },
+      role: { type: "string", default: "invader" },
+      preset: { type: "string", default: "paper-6x6" },
+      seed: { type: "string", default: "1" },
+      json: { type: "boolean", default: false },
+      help: { type: "boolean", short: "h", default: false },
+    },
+  });
+  if (values.help) return { help: true };
+  const integer = (flag: string, text: string, min: number) => {
+    const n = Number(text);
+    if (!Number.isSafeInteger(n) || n < min) throw new Error(`--${flag} must be an integer >= ${min}, got ${text}`);
+    return n;
+  };
+  if (values.role !== "invader" && values.role !== "defender") {
+    throw new Error(`--role must be invader or defender, got ${values.role}`);
+  }
+  return {
+    json: values.json,
+    config: {
+      url: values.url ?? process.env["TERRITORY_GRPC"] ?? "127.0.0.1:50051",
+      episodes: integer("episodes", values.episodes, 1),
+      policy: values.policy,
+      role: values.role,
+      preset: values.preset,
+      seed: integer("seed", values.seed, 0),
+    },
+  };
+}
+
+/** The command line: returns the exit status. */
+export async function main(argv: string[]): Promise<number> {
+  let flags: ReturnType<typeof parseFlags>;
+  try {
+    flags = parseFlags(argv);
+  } catch (e) {
+    console.error(`error: ${e instanceof Error ? e.message : String(e)}\n\n${HELP}`);
+    return 2;
+  }
+  if ("help" in flags) {
+    console.log(HELP);
+    return 0;
+  }
+  const { json, config } = flags;
+  try {
+    const report = await playMatch(config, (e) => {
+      if (!json) {
+        console.log(
+          `episode ${e.episode}: ${e.outcome} at distance ${e.distance} after ${e.steps} steps (reward ${e.reward})`,
+        );
+      }
+    });
+    if (json) {
+      console.log(JSON.stringify(report));
+    } else {
+      const fmt = (x: number | null) => (x === null ? "-" : x.toFixed(2));
+      console.log(
+        `summary: ${report.episodes.length} episodes as the ${report.role} against ${report.policy}: ` +
+          `${report.captures} captures, ${report.invasions} invasions, ${report.truncations} truncated; ` +
+          `mean terminal distance ${fmt(report.mean_distance)}, mean reward ${fmt(report.mean_reward)}; ` +
+          `${report.steps} steps in ${report.seconds.toFixed(2)} s (match ${report.match_id})`,
+      );
+    }
+    return 0;
+  } catch (e) {
+    const what = e instanceof TerritoryError ? `${e.code}: ${e.message}` : e instanceof Error ? e.message : String(e);
+    console.error(`error: ${what}`);
+    return 1;
+  }
+}
+
+if (process.argv[1] && import.meta.url === pathToFileURL(process.argv[1]).href) {
+  process.exitCode = await main(process.argv.slice(2));
+}

@@ -1,0 +1,343 @@
+/**
+ * The gRPC wire of both {@link GrpcClient} and {@link PlaySession}: call metadata, the
+ * action enum, errors from a status, and proto messages (as proto-loader turns them into
+ * objects) converted to the shared types of `types.ts`.
+ */
+
+import * as grpc from "@grpc/grpc-js";
+
+import type { GameArg, LearnerArg } from "./client.js";
+import { TerritoryError, type Transport } from "./errors.js";
+import type {
+  Action,
+  Cell,
+  CreatedMatch,
+  Episode,
+  GameSpec,
+  JsonObject,
+  Match,
+  MatchStatus,
+  Observation,
+  Outcome,
+  Policy,
+  Preset,
+  Replay,
+  Role,
+  SeatInfo,
+  Solution,
+  StepResult,
+  Training,
+} from "./types.js";
+
+// A message as proto-loader turns it into an object; checked by the conversions below.
+export type Wire = any; // eslint-disable-line @typescript-eslint/no-explicit-any
+
+/** Credentials of one call. */
+export interface Auth {
+  token?: string | undefined;
+  adminToken?: string | undefined;
+}
+
+// ----- requests -----
+
+/** The call metadata of a seat token or an admin token. */
+export function metadata(auth: Auth): grpc.Metadata {
+  const m = new grpc.Metadata();
+  if (auth.token !== undefined) m.set("authorization", `Bearer ${auth.token}`);
+  if (auth.adminToken !== undefined) m.set("x-admin-token", auth.adminToken);
+  return m;
+}
+
+export function selector(game: GameArg): Record<string, string> {
+  return typeof game === "string" ? { preset: game } : { game_json: JSON.stringify(game.game) };
+}
+
+/**
+ * The `Action` enum name of an action word. An unknown word is sent as
+ * ACTION_UNSPECIFIED, so the server refuses it with `unknown_action`, as REST does.
+ */
+export function actionValue(action: string): string {
+  return ["up", "down", "left", "right", "stay"].includes(action) ? `ACTION_${action.toUpperCase()}` : "ACTION_UNSPECIFIED";
+}
+
+/**
+ * A learner as the proto carries it. The string form `ALGO:key=value,...` is split here
+ * the way the server splits it for REST (each value JSON if it parses, else a string).
+ */
+export function learner(l: LearnerArg, role: Role): { algorithm: string; params_json: string } {
+  if (typeof l !== "string") return { algorithm: l.algorithm, params_json: JSON.stringify(l.params ?? {}) };
+  const colon = l.indexOf(":");
+  const algorithm = colon < 0 ? l : l.slice(0, colon);
+  const params: JsonObject = {};
+  for (const pair of (colon < 0 ? "" : l.slice(colon + 1)).split(",").filter((p) => p !== "")) {
+    const eq = pair.indexOf("=");
+    if (eq < 0) {
+      throw new TerritoryError("invalid_learner", `${role}: expected key=value, got ${JSON.stringify(pair)}`, {
+        transport: "grpc",
+      });
+    }
+    const value = pair.slice(eq + 1);
+    let parsed: JsonObject[string];
+    try {
+      parsed = JSON.parse(value);
+    } catch {
+      parsed = value;
+    }
+    params[pair.slice(0, eq).trim()] = parsed;
+  }
+  return { algorithm, params_json: JSON.stringify(params) };
+}
+
+// ----- errors -----
+
+/** Whether `e` looks like a grpc-js status error. */
+export function isServiceError(e: unknown): e is grpc.ServiceError {
+  return typeof e === "object" && e !== null && typeof (e as { code?: unknown }).code === "number" && "details" in e;
+}
+
+/**
+ * The error of a failed call. The server's status message is `code: message` and the
+ * code is also in the `x-error-code` metadata; a status without either (the transport's
+ * own, e.g. UNAVAILABLE when nothing listens) gets the lowercase status name as its code.
+ */
+export function grpcError(err: grpc.ServiceError, transport: Transport): TerritoryError {
+  const details = err.details ?? "";
+  const fromMetadata = err.metadata?.get("x-error-code")?.[0];
+  let code = typeof fromMetadata === "string" ? fromMetadata : fromMetadata?.toString();
+  let message = details;
+  if (code !== undefined && details.startsWith(`${code}: `)) {
+    message = details.slice(code.length + 2);
+  } else if (code === undefined) {
+    const m = /^([a-z][a-z0-9_]*): ([\s\S]*)$/.exec(details);
+    if (m) {
+      code = m[1] as string;
+      message = m[2] as string;
+    } else {
+      code = (grpc.status[err.code] ?? "unknown").toLowerCase();
+    }
+  }
+  return new TerritoryError(code, message, { grpcCode: err.code, transport, cause: err });
+}
+
+// ----- conversions from the proto messages -----
+
+/** The lowercase word of an enum value name, e.g. `ACTION_UP` -> `up` (null for UNSPECIFIED). */
+export function word(value: unknown, prefix: string): string | null {
+  const name = String(value);
+  if (name === `${prefix}_UNSPECIFIED` || name === "0") return null;
+  return name.startsWith(`${prefix}_`) ? name.slice(prefix.length + 1).toLowerCase() : name.toLowerCase();
+}
+
+const role = (v: unknown) => word(v, "ROLE") as Role;
+const action = (v: unknown) => word(v, "ACTION") as Action;
+const matchStatus = (v: unknown) => word(v, "MATCH_STATUS") as MatchStatus;
+
+export function parseJson(text: string, field: string): unknown {
+  try {
+    return JSON.parse(text);
+  } catch (e) {
+    throw new TerritoryError("protocol_error", `\`${field}\` is not JSON: ${String(text).slice(0, 200)}`, {
+      transport: "grpc",
+      cause: e,
+    });
+  }
+}
+
+const spec = (text: string) => parseJson(text, "game_json") as GameSpec;
+
+/** An optional scalar: null when unset. */
+function opt<T>(value: T | undefined | null): T | null {
+  return value === undefined ? null : value;
+}
+
+function cell(c: Wire): Cell {
+  return { x: c?.x ?? 0, y: c?.y ?? 0 };
+}
+
+export function preset(p: Wire): Preset {
+  return { name: p.name, game: spec(p.game_json) };
+}
+
+function startPolicy(p: Wire): Partial<Record<Action, number>> | null {
+  if (!p) return null;
+  const out: Partial<Record<Action, number>> = {};
+  for (const a of p.actions as Wire[]) out[action(a.action)] = a.probability;
+  return out;
+}
+
+export function solution(s: Wire): Solution {
+  return {
+    game_name: s.game_name,
+    game: spec(s.game_json),
+    value: s.value,
+    invader_value: s.invader_value,
+    defender_policy: startPolicy(s.defender_policy),
+    invader_policy: startPolicy(s.invader_policy),
+    states: s.states,
+    sweeps: s.sweeps,
+    tolerance: s.tolerance,
+  };
+}
+
+/** An `Observation` message as the shared type. */
+export function observation(o: Wire): Observation {
+  return {
+    role: role(o.role),
+    episode: o.episode,
+    step: o.step,
+    invader: cell(o.invader),
+    defender: cell(o.defender),
+    territory: cell(o.territory),
+    state_id: o.state_id,
+    legal_actions: (o.legal_actions as Wire[]).map(action),
+    done: o.done,
+  };
+}
+
+function outcome(o: Wire): Outcome | null {
+  if (!o) return null;
+  return { kind: word(o.kind, "OUTCOME_KIND") as Outcome["kind"], distance: o.distance };
+}
+
+/** A `StepResult` message as the shared type. */
+export function stepResult(s: Wire): StepResult {
+  return {
+    observation: observation(s.observation),
+    reward: s.reward,
+    done: s.done,
+    outcome: outcome(s.outcome),
+    actions: { invader: action(s.actions?.invader), defender: action(s.actions?.defender) },
+    timeouts: (s.timeouts as Wire[]).map(role),
+    match_status: matchStatus(s.match_status),
+  };
+}
+
+export function createdMatch(c: Wire): CreatedMatch {
+  const tokens: Partial<Record<Role, string>> = {};
+  for (const t of c.seats as Wire[]) tokens[role(t.role)] = t.token;
+  const observations: Partial<Record<Role, Observation>> = {};
+  for (const o of c.observations as Wire[]) {
+    const obs = observation(o);
+    observations[obs.role] = obs;
+  }
+  const first = observation(c.observation);
+  return { id: c.id, tokens, token: tokens[first.role] ?? "", observation: first, observations };
+}
+
+function seatInfo(s: Wire): SeatInfo {
+  return {
+    role: role(s.role),
+    kind: word(s.kind, "KIND") as SeatInfo["kind"],
+    policy: opt(s.policy),
+    policy_id: opt(s.policy_id),
+    timeouts: s.timeouts,
+    consecutive_timeouts: s.consecutive_timeouts,
+    forfeited: s.forfeited,
+  };
+}
+
+/** A `Match` message as the shared type. */
+export function match(m: Wire): Match {
+  const seats = {} as Record<Role, SeatInfo>;
+  for (const s of m.seats as Wire[]) {
+    const info = seatInfo(s);
+    seats[info.role] = info;
+  }
+  const score = m.score ?? {};
+  return {
+    id: m.id,
+    status: matchStatus(m.status),
+    game_name: m.game_name,
+    game: spec(m.game_json),
+    seats,
+    seed: m.seed,
+    move_deadline_ms: m.move_deadline_ms,
+    episode: m.episode,
+    step: m.step,
+    invader: cell(m.invader),
+    defender: cell(m.defender),
+    done: m.done,
+    score: {
+      episodes: score.episodes ?? 0,
+      captures: score.captures ?? 0,
+      invasions: score.invasions ?? 0,
+      truncations: score.truncations ?? 0,
+      abandoned: score.abandoned ?? 0,
+      total_distance: score.total_distance ?? 0,
+      mean_distance: opt(score.mean_distance),
+    },
+    forfeited_by: m.forfeited_by === undefined || m.forfeited_by === null ? null : role(m.forfeited_by),
+    created_at_ms: m.created_at_ms,
+    updated_at_ms: m.updated_at_ms,
+  };
+}
+
+function episode(e: Wire): Episode {
+  return {
+    number: e.number,
+    invader_start: cell(e.invader_start),
+    defender_start: cell(e.defender_start),
+    moves: (e.moves as Wire[]).map((m) => ({
+      invader: action(m.invader),
+      defender: action(m.defender),
+      timeouts: (m.timeouts as Wire[]).map(role),
+    })),
+    outcome: word(e.outcome, "OUTCOME_KIND") as Episode["outcome"],
+    distance: opt(e.distance),
+  };
+}
+
+export function replay(r: Wire): Replay {
+  return { id: r.id, game: spec(r.game_json), episodes: (r.episodes as Wire[]).map(episode) };
+}
+
+export function policy(p: Wire): Policy {
+  return {
+    id: p.id,
+    name: p.name,
+    game: p.game,
+    role: role(p.role),
+    algorithm: p.algorithm,
+    reference: p.reference,
+    exploitability: opt(p.exploitability),
+    hash: p.hash,
+    iterations: p.iterations,
+    seed: p.seed,
+    parameters: (p.params_json ? parseJson(p.params_json, "params_json") : {}) as JsonObject,
+    created_at_ms: p.created_at_ms,
+  };
+}
+
+function learnerView(l: Wire): { algorithm: string; params: JsonObject } {
+  return {
+    algorithm: l?.algorithm ?? "",
+    params: (l?.params_json ? parseJson(l.params_json, "params_json") : {}) as JsonObject,
+  };
+}
+
+export function training(t: Wire): Training {
+  return {
+    id: t.id,
+    status: word(t.status, "TRAINING_STATUS") as Training["status"],
+    game: t.game,
+    defender: learnerView(t.defender),
+    invader: learnerView(t.invader),
+    iterations: t.iterations,
+    seed: t.seed,
+    done: t.done,
+    curve: (t.curve as Wire[]).map((c) => ({
+      iteration: c.iteration,
+      mean_distance: c.mean_distance,
+      capture_rate: c.capture_rate,
+      invasion_rate: c.invasion_rate,
+      truncation_rate: c.truncation_rate,
+      defender_start: [...c.defender_start],
+      invader_start: [...c.invader_start],
+    })),
+    defender_policy: opt(t.defender_policy),
+    invader_policy: opt(t.invader_policy),
+    error: opt(t.error),
+    created_at_ms: t.created_at_ms,
+    updated_at_ms: t.updated_at_ms,
+  };
+}

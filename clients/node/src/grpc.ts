@@ -1,0 +1,274 @@
+/**
+ * The gRPC client: `@grpc/grpc-js` with `territory.proto` loaded at run time by
+ * `@grpc/proto-loader` (see {@link findProto}); seat tokens in the `authorization`
+ * metadata, the admin token in `x-admin-token`; the `Play` stream as a {@link PlaySession}.
+ */
+
+import * as grpc from "@grpc/grpc-js";
+
+import {
+  type CreateMatchOptions,
+  type GameArg,
+  type StartTrainingOptions,
+  type StepOptions,
+  type TerritoryClient,
+  type WaitOptions,
+  type WatchOptions,
+  REMOTE,
+  policyName,
+  waitTraining,
+} from "./client.js";
+import { TerritoryError } from "./errors.js";
+import {
+  type Auth,
+  type Wire,
+  actionValue,
+  createdMatch,
+  grpcError,
+  isServiceError,
+  learner,
+  match,
+  metadata,
+  observation,
+  parseJson,
+  policy,
+  preset,
+  replay,
+  selector,
+  solution,
+  stepResult,
+  training,
+} from "./grpc-wire.js";
+import { PlaySession, type PlayOptions } from "./play.js";
+import { type TerritoryServices, findProto, loadServices } from "./proto.js";
+import type {
+  Action,
+  CreatedMatch,
+  JsonObject,
+  Match,
+  Observation,
+  Policy,
+  PolicyDocument,
+  Preset,
+  Replay,
+  Role,
+  Solution,
+  StepResult,
+  Training,
+} from "./types.js";
+
+/** Options of {@link GrpcClient}. */
+export interface GrpcClientOptions {
+  /** The proto file to load (see {@link findProto} for where it is looked for otherwise). */
+  protoPath?: string;
+  /** Channel credentials (default: insecure, for `host:port` of a plain-text server). */
+  credentials?: grpc.ChannelCredentials;
+  /** Gives up on a unary call after this many milliseconds (DEADLINE_EXCEEDED); none by default. */
+  timeoutMs?: number;
+  /** Extra channel options of grpc-js. */
+  channelOptions?: grpc.ChannelOptions;
+}
+
+/** The gRPC client of a territory server, e.g. `new GrpcClient("127.0.0.1:50051")`. */
+export class GrpcClient implements TerritoryClient {
+  readonly transport = "grpc" as const;
+  /** The server address, `host:port`. */
+  readonly address: string;
+  /** The proto file this client loaded. */
+  readonly protoPath: string;
+  private readonly timeoutMs: number | undefined;
+  private readonly games: grpc.Client;
+  private readonly policies: grpc.Client;
+  private readonly trainings: grpc.Client;
+  /** The Matches service client (also used by {@link PlaySession}). */
+  readonly matches: grpc.Client;
+
+  constructor(address: string, options: GrpcClientOptions = {}) {
+    this.address = address.replace(/^grpc:\/\//, "");
+    this.protoPath = findProto(options.protoPath);
+    this.timeoutMs = options.timeoutMs;
+    const services: TerritoryServices = loadServices(this.protoPath);
+    const credentials = options.credentials ?? grpc.credentials.createInsecure();
+    const channelOptions = options.channelOptions ?? {};
+    this.matches = new services.Matches(this.address, credentials, channelOptions);
+    // One channel for the four services.
+    const shared = { ...channelOptions, channelOverride: this.matches.getChannel() };
+    this.games = new services.Games(this.address, credentials, shared);
+    this.policies = new services.Policies(this.address, credentials, shared);
+    this.trainings = new services.Trainings(this.address, credentials, shared);
+  }
+
+  // ----- transport -----
+
+  /** One unary call. */
+  private unary(client: grpc.Client, method: string, request: object, auth: Auth = {}): Promise<Wire> {
+    const call = (client as unknown as Record<string, Function>)[method];
+    if (typeof call !== "function") {
+      return Promise.reject(
+        new TerritoryError("protocol_error", `the loaded proto has no method ${method}`, { transport: "grpc" }),
+      );
+    }
+    const options: grpc.CallOptions = {};
+    if (this.timeoutMs !== undefined) options.deadline = new Date(Date.now() + this.timeoutMs);
+    return new Promise((resolve, reject) => {
+      call.call(client, request, metadata(auth), options, (err: grpc.ServiceError | null, response: Wire) => {
+        if (err) reject(grpcError(err, "grpc"));
+        else resolve(response);
+      });
+    });
+  }
+
+  // ----- games -----
+
+  async listPresets(): Promise<Preset[]> {
+    const r = await this.unary(this.games, "ListPresets", {});
+    return (r.presets as Wire[]).map(preset);
+  }
+
+  async getPreset(name: string): Promise<Preset> {
+    const r = await this.unary(this.games, "GetPreset", { name });
+    return preset(r.preset);
+  }
+
+  async solution(game: GameArg): Promise<Solution> {
+    const r = await this.unary(this.games, "GetSolution", { game: selector(game) });
+    return solution(r.solution);
+  }
+
+  // ----- matches -----
+
+  async createMatch(options: CreateMatchOptions = {}): Promise<CreatedMatch> {
+    const presetName = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
+    const seat = (s: string | undefined, role: Role) =>
+      (s ?? REMOTE) === REMOTE ? { remote: {} } : { policy: policyName(s as string, presetName, role) };
+    const request: Record<string, unknown> = {
+      game: options.game !== undefined ? { game_json: JSON.stringify(options.game) } : { preset: presetName },
+      invader: seat(options.invader, "invader"),
+      defender: seat(options.defender, "defender"),
+    };
+    if (options.seed !== undefined) request["seed"] = options.seed;
+    if (options.moveDeadlineMs !== undefined) request["move_deadline_ms"] = options.moveDeadlineMs;
+    return createdMatch(await this.unary(this.matches, "CreateMatch", request));
+  }
+
+  async step(matchId: string, token: string, action: Action, options: StepOptions = {}): Promise<StepResult> {
+    const request: Record<string, unknown> = { match_id: matchId, action: actionValue(action) };
+    if (options.expectedStep !== undefined) request["expected_step"] = options.expectedStep;
+    const r = await this.unary(this.matches, "Step", request, { token });
+    return stepResult(r.result);
+  }
+
+  async reset(matchId: string, token: string): Promise<Observation> {
+    const r = await this.unary(this.matches, "Reset", { match_id: matchId }, { token });
+    return observation(r.observation);
+  }
+
+  async getMatch(matchId: string): Promise<Match> {
+    const r = await this.unary(this.matches, "GetMatch", { id: matchId });
+    return match(r.match);
+  }
+
+  async listMatches(options: { limit?: number } = {}): Promise<Match[]> {
+    const r = await this.unary(this.matches, "ListMatches", { limit: options.limit ?? 0 });
+    return (r.matches as Wire[]).map(match);
+  }
+
+  async replay(matchId: string): Promise<Replay> {
+    return replay(await this.unary(this.matches, "Replay", { id: matchId }));
+  }
+
+  async closeMatch(matchId: string, token: string): Promise<Match> {
+    const r = await this.unary(this.matches, "CloseMatch", { id: matchId }, { token });
+    return match(r.match);
+  }
+
+  /**
+   * Opens a `Play` stream and joins the seat of `token` in the match: every request on it
+   * is answered in order, a refused one with a {@link TerritoryError} while the stream
+   * goes on. Rejects with the join's error (e.g. `wrong_token`).
+   */
+  play(matchId: string, token: string, options: PlayOptions = {}): Promise<PlaySession> {
+    return PlaySession.open(this.matches, matchId, token, options);
+  }
+
+  // ----- policies -----
+
+  async listPolicies(): Promise<Policy[]> {
+    const r = await this.unary(this.policies, "ListPolicies", {});
+    return (r.policies as Wire[]).map(policy);
+  }
+
+  async getPolicy(name: string): Promise<PolicyDocument> {
+    const r = await this.unary(this.policies, "GetPolicy", { policy: name });
+    return { policy: policy(r.policy), document: parseJson(r.document_json, "document_json") as JsonObject };
+  }
+
+  async uploadPolicy(name: string, document: JsonObject, options: { adminToken?: string } = {}): Promise<Policy> {
+    const r = await this.unary(
+      this.policies,
+      "UploadPolicy",
+      { name, document_json: JSON.stringify(document) },
+      { adminToken: options.adminToken },
+    );
+    return policy(r.policy);
+  }
+
+  // ----- trainings -----
+
+  async startTraining(options: StartTrainingOptions): Promise<Training> {
+    const presetName = options.game === undefined ? (options.preset ?? "paper-2x2") : options.preset;
+    const request: Record<string, unknown> = {
+      game: options.game !== undefined ? { game_json: JSON.stringify(options.game) } : { preset: presetName },
+      defender: learner(options.defender, "defender"),
+      invader: learner(options.invader, "invader"),
+      iterations: options.iterations,
+      seed: options.seed ?? 0,
+    };
+    if (options.evalEvery !== undefined) request["eval_every"] = options.evalEvery;
+    if (options.evalEpisodes !== undefined) request["eval_episodes"] = options.evalEpisodes;
+    const r = await this.unary(this.trainings, "StartTraining", request, { adminToken: options.adminToken });
+    return training(r.training);
+  }
+
+  async getTraining(trainingId: string): Promise<Training> {
+    const r = await this.unary(this.trainings, "GetTraining", { id: trainingId });
+    return training(r.training);
+  }
+
+  async listTrainings(): Promise<Training[]> {
+    const r = await this.unary(this.trainings, "ListTrainings", {});
+    return (r.trainings as Wire[]).map(training);
+  }
+
+  async *watchTraining(trainingId: string, options: WatchOptions = {}): AsyncGenerator<Training> {
+    const watch = (this.trainings as unknown as Record<string, Function>)["WatchTraining"] as Function;
+    const call: grpc.ClientReadableStream<Wire> = watch.call(this.trainings, { id: trainingId }, new grpc.Metadata());
+    const abort = () => call.cancel();
+    if (options.signal?.aborted) abort();
+    options.signal?.addEventListener("abort", abort, { once: true });
+    try {
+      for await (const message of call) yield training((message as Wire).training);
+    } catch (e) {
+      if (options.signal?.aborted) {
+        throw new TerritoryError("aborted", `WatchTraining ${trainingId}: aborted`, { transport: "grpc", cause: e });
+      }
+      throw isServiceError(e) ? grpcError(e, "grpc") : e;
+    } finally {
+      options.signal?.removeEventListener("abort", abort);
+      call.cancel();
+    }
+  }
+
+  waitTraining(trainingId: string, options: WaitOptions = {}): Promise<Training> {
+    return waitTraining(this, trainingId, options);
+  }
+
+  // ----- lifetime -----
+
+  close(): void {
+    this.games.close();
+    this.policies.close();
+    this.trainings.close();
+    this.matches.close();
+  }
+}

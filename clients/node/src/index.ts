@@ -1,0 +1,29 @@
+/**
+ * `territory-client`: the TypeScript client of the territory game server.
+ *
+ * - {@link RestClient} (built-in `fetch`) and {@link GrpcClient} (`@grpc/grpc-js`, the
+ *   proto loaded at run time) share one method set ({@link TerritoryClient}), one set of
+ *   result types and one error class ({@link TerritoryError}).
+ * - {@link GrpcClient.play} opens the `Play` stream of a seat ({@link PlaySession}).
+ */
+
+export * from "./types.js";
+export * from "./errors.js";
+export {
+  type CreateMatchOptions,
+  type GameArg,
+  type LearnerArg,
+  type SeatArg,
+  type StartTrainingOptions,
+  type StepOptions,
+  type TerritoryClient,
+  type WaitOptions,
+  type WatchOptions,
+  REFERENCE_ALGORITHMS,
+  REMOTE,
+  policyName,
+} from "./client.js";
+export { RestClient, type RestClientOptions, type ServerSentEvent, serverSentEvents } from "./rest.js";
+export { GrpcClient, type GrpcClientOptions } from "./grpc.js";
+export { PlaySession, type PlayEnd, type PlayOptions } from "./play.js";
+export { findProto, protoCandidates, PROTO_FILE } from "./proto.js";

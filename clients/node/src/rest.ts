@@ -1,0 +1,515 @@
+/**
+ * The REST client: the built-in `fetch`, JSON bodies, `authorization: Bearer <token>`
+ * for seat tokens, Server-Sent Events for training progress.
+ */
+
+import {
+  type CreateMatchOptions,
+  type GameArg,
+  type StartTrainingOptions,
+  type StepOptions,
+  type TerritoryClient,
+  type WaitOptions,
+  type WatchOptions,
+  REMOTE,
+  learnerArg,
+  policyName,
+  waitTraining,
+} from "./client.js";
+import { TerritoryError } from "./errors.js";
+import type {
+  Action,
+  Cell,
+  CreatedMatch,
+  Episode,
+  GameSpec,
+  JsonObject,
+  Match,
+  MatchStatus,
+  Observation,
+  Policy,
+  PolicyDocument,
+  Preset,
+  Replay,
+  Role,
+  SeatInfo,
+  Solution,
+  StepResult,
+  Training,
+} from "./types.js";
+
+/** Options of {@link RestClient}. */
+export interface RestClientOptions {
+  /** Gives up on a request after this many milliseconds (`timeout`); none by default. */
+  timeoutMs?: number;
+  /** Headers sent with every request. */
+  headers?: Record<string, string>;
+}
+
+/** What one request sends. */
+interface Call {
+  body?: unknown;
+  token?: string;
+  adminToken?: string | undefined;
+  query?: Record<string, string | number | undefined>;
+  signal?: AbortSignal | undefined;
+  /** Whether the client's time limit applies (not to event streams). */
+  timed?: boolean;
+}
+
+// Any JSON the server sends; checked by the conversions below.
+// eslint-disable-next-line @typescript-eslint/no-explicit-any
+type Wire = any;
+
+/** The REST client of a territory server, e.g. `new RestClient("http://127.0.0.1:8080")`. */
+export class RestClient implements TerritoryClient {
+  readonly transport = "rest" as const;
+  /** The server's base URL, without a trailing slash. */
+  readonly baseUrl: string;
+  private readonly timeoutMs: number | undefined;
+  private readonly headers: Record<string, string>;
+
+  constructor(baseUrl: string, options: RestClientOptions = {}) {
+    this.baseUrl = baseUrl.replace(/\/+$/, "");
+    this.timeoutMs = options.timeoutMs;
+    this.headers = { ...(options.headers ?? {}) };
+  }
+
+  // ----- transport -----
+
+  /** Sends one request; returns the response once its status is a success. */
+  private async send(method: string, path: string, call: Call = {}): Promise<Response> {
+    const url = new URL(this.baseUrl + path);
+    for (const [k, v] of Object.entries(call.query ?? {})) {
+      if (v !== undefined) url.searchParams.set(k, String(v));
+    }
+    const headers: Record<string, string> = { accept: "application/json", ...this.headers };
+    if (call.body !== undefined) headers["content-type"] = "application/json";
+    if (call.token !== undefined) headers["authorization"] = `Bearer ${call.token}`;
+    if (call.adminToken !== undefined) headers["x-admin-token"] = call.adminToken;
+    const signals: AbortSignal[] = [];
+    if (call.signal) signals.push(call.signal);
+    const timer =
+      call.timed !== false && this.timeoutMs !== undefined ? AbortSignal.timeout(this.timeoutMs) : undefined;
+    if (timer) signals.push(timer);
+    let response: Response;
+    try {
+      response = await fetch(url, {
+        method,
+        headers,
+        body: call.body === undefined ? null : JSON.stringify(call.body),
+        signal: signals.length === 0 ? null : AbortSignal.any(signals),
+      });
+    } catch (e) {
+      throw fetchError(e, `${method} ${url.pathname}`, timer, this.timeoutMs);
+    }
+    if (!response.ok) throw await errorOf(response);
+    return response;
+  }
+
+  /** Sends one request and returns its JSON body. */
+  private async json(method: string, path: string, call: Call = {}): Promise<Wire> {
+    const response = await this.send(method, path, call);
+    const text = await response.text();
+    try {
+      return JSON.parse(text);
+    } catch (e) {
+      throw new TerritoryError("protocol_error", `${method} ${path}: the reply is not JSON: ${text.slice(0, 200)}`, {
+        httpStatus: response.status,
+        transport: "rest",
+        cause: e,
+      });
+    }
+  }
+
+  // ----- games -----
+
+  async listPresets(): Promise<Preset[]> {
+    const body = await this.json("GET", "/v1/presets");
+    return (body.presets as Wire[]).map(preset);
+  }
+
+  async getPreset(name: string): Promise<Preset> {
+    return preset(await this.json("GET", `/v1/presets/${encodeURIComponent(name)}`));
+  }
+
+  async solution(game: GameArg): Promise<Solution> {
+    if (typeof game === "string") {
+      return solution(await this.json("GET", `/v1/presets/${encodeURIComponent(game)}/solution`));
+    }
+    return solution(await this.json("POST", "/v1/solutions", { body: { game: game.game } }));
+  }
+
+  // ----- matches -----
+
+  async createMatch(options: CreateMatchOptions = {}): Promise<CreatedMatch> {
+    const preset = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
+    const seat = (s: string | undefined, role: Role) =>
+      (s ?? REMOTE) === REMOTE ? { remote: true } : { policy: policyName(s as string, preset, role) };
+    const body: Record<string, unknown> = {
+      invader: seat(options.invader, "invader"),
+      defender: seat(options.defender, "defender"),
+    };
+    if (preset !== undefined) body["preset"] = preset;
+    if (options.game !== undefined) body["game"] = options.game;
+    if (options.seed !== undefined) body["seed"] = options.seed;
+    if (options.moveDeadlineMs !== undefined) body["move_deadline_ms"] = options.moveDeadlineMs;
+    return createdMatch(await this.json("POST", "/v1/matches", { body }));
+  }
+
+  async step(matchId: string, token: string, action: Action, options: StepOptions = {}): Promise<StepResult> {
+    const body: Record<string, unknown> = { action };
+    if (options.expectedStep !== undefined) body["step"] = options.expectedStep;
+    return stepResult(await this.json("POST", `/v1/matches/${encodeURIComponent(matchId)}/step`, { body, token }));
+  }
+
+  async reset(matchId: string, token: string): Promise<Observation> {
+    const body = await this.json("POST", `/v1/matches/${encodeURIComponent(matchId)}/reset`, { token });
+    return observation(body.observation);
+  }
+
+  async getMatch(matchId: string): Promise<Match> {
+    return match(await this.json("GET", `/v1/matches/${encodeURIComponent(matchId)}`));
+  }
+
+  async listMatches(options: { limit?: number } = {}): Promise<Match[]> {
+    const body = await this.json("GET", "/v1/matches", { query: { limit: options.limit } });
+    return (body.matches as Wire[]).map(match);
+  }
+
+  async replay(matchId: string): Promise<Replay> {
+    return replay(await this.json("GET", `/v1/matches/${encodeURIComponent(matchId)}/replay`));
+  }
+
+  async closeMatch(matchId: string, token: string): Promise<Match> {
+    return match(await this.json("DELETE", `/v1/matches/${encodeURIComponent(matchId)}`, { token }));
+  }
+
+  // ----- policies -----
+
+  async listPolicies(): Promise<Policy[]> {
+    const body = await this.json("GET", "/v1/policies");
+    return (body.policies as Wire[]).map(policy);
+  }
+
+  async getPolicy(name: string): Promise<PolicyDocument> {
+    const body = await this.json("GET", `/v1/policies/${encodeURIComponent(name)}`);
+    return { policy: policy(body.policy), document: body.document as JsonObject };
+  }
+
+  async uploadPolicy(name: string, document: JsonObject, options: { adminToken?: string } = {}): Promise<Policy> {
+    return policy(
+      await this.json("POST", "/v1/policies", { body: { name, document }, adminToken: options.adminToken }),
+    );
+  }
+
+  // ----- trainings -----
+
+  async startTraining(options: StartTrainingOptions): Promise<Training> {
+    const preset = options.game === undefined ? (options.preset ?? "paper-2x2") : options.preset;
+    const body: Record<string, unknown> = {
+      defender: learnerArg(options.defender),
+      invader: learnerArg(options.invader),
+      iterations: options.iterations,
+      seed: options.seed ?? 0,
+    };
+    if (preset !== undefined) body["preset"] = preset;
+    if (options.game !== undefined) body["game"] = options.game;
+    if (options.evalEvery !== undefined) body["eval_every"] = options.evalEvery;
+    if (options.evalEpisodes !== undefined) body["eval_episodes"] = options.evalEpisodes;
+    return training(await this.json("POST", "/v1/trainings", { body, adminToken: options.adminToken }));
+  }
+
+  async getTraining(trainingId: string): Promise<Training> {
+    return training(await this.json("GET", `/v1/trainings/${encodeURIComponent(trainingId)}`));
+  }
+
+  async listTrainings(): Promise<Training[]> {
+    const body = await this.json("GET", "/v1/trainings");
+    return (body.trainings as Wire[]).map(training);
+  }
+
+  async *watchTraining(trainingId: string, options: WatchOptions = {}): AsyncGenerator<Training> {
+    const path = `/v1/trainings/${encodeURIComponent(trainingId)}/events`;
+    const response = await this.send("GET", path, { signal: options.signal, timed: false });
+    if (response.body === null) return;
+    try {
+      for await (const event of serverSentEvents(response.body)) {
+        if (event.event !== "progress") continue;
+        let data: Wire;
+        try {
+          data = JSON.parse(event.data);
+        } catch (e) {
+          throw new TerritoryError("protocol_error", `a progress event is not JSON: ${event.data.slice(0, 200)}`, {
+            transport: "rest",
+            cause: e,
+          });
+        }
+        yield training(data);
+      }
+    } catch (e) {
+      if (e instanceof TerritoryError) throw e;
+      throw fetchError(e, `GET ${path}`, undefined, undefined);
+    }
+  }
+
+  waitTraining(trainingId: string, options: WaitOptions = {}): Promise<Training> {
+    return waitTraining(this, trainingId, options);
+  }
+
+  // ----- lifetime -----
+
+  /** Nothing to close: `fetch` keeps no connection the client owns. */
+  close(): void {}
+}
+
+// ----- errors -----
+
+/** The error of a reply whose status is not a success. */
+async function errorOf(response: Response): Promise<TerritoryError> {
+  const text = await response.text().catch(() => "");
+  try {
+    const body = JSON.parse(text);
+    const e = body?.error;
+    if (e && typeof e.code === "string" && typeof e.message === "string") {
+      return new TerritoryError(e.code, e.message, { httpStatus: response.status, transport: "rest" });
+    }
+  } catch {
+    // Not JSON: fall through.
+  }
+  return new TerritoryError(`http_${response.status}`, text.slice(0, 500) || response.statusText, {
+    httpStatus: response.status,
+    transport: "rest",
+  });
+}
+
+/** The error of a request that got no reply. */
+function fetchError(e: unknown, what: string, timer: AbortSignal | undefined, timeoutMs: number | undefined) {
+  if (timer?.aborted) {
+    return new TerritoryError("timeout", `${what}: no reply within ${timeoutMs} ms`, { transport: "rest", cause: e });
+  }
+  if (e instanceof Error && (e.name === "AbortError" || e.name === "TimeoutError")) {
+    return new TerritoryError("aborted", `${what}: aborted`, { transport: "rest", cause: e });
+  }
+  const cause = e instanceof Error && e.cause instanceof Error ? `: ${e.cause.message}` : "";
+  const message = e instanceof Error ? e.message : String(e);
+  return new TerritoryError("connection_failed", `${what}: ${message}${cause}`, { transport: "rest", cause: e });
+}
+
+// ----- Server-Sent Events -----
+
+/** One Server-Sent Event. */
+export interface ServerSentEvent {
+  /** The event type (`message` when the event names none). */
+  event: string;
+  /** The data lines, joined by newlines. */
+  data: string;
+  /** The last event id seen, if any. */
+  id: string | undefined;
+}
+
+/** Parses a `text/event-stream` body into its events (comments and retry fields skipped). */
+export async function* serverSentEvents(body: AsyncIterable<Uint8Array>): AsyncGenerator<ServerSentEvent> {
+  const decoder = new TextDecoder();
+  let buffer = "";
+  let event = "";
+  let data: string[] = [];
+  let id: string | undefined;
+  const line = function* (text: string): Generator<ServerSentEvent> {
+    if (text === "") {
+      if (data.length > 0) yield { event: event || "message", data: data.join("\n"), id };
+      event = "";
+      data = [];
+      return;
+    }
+    if (text.startsWith(":")) return;
+    const colon = text.indexOf(":");
+    const field = colon < 0 ? text : text.slice(0, colon);
+    let value = colon < 0 ? "" : text.slice(colon + 1);
+    if (value.startsWith(" ")) value = value.slice(1);
+    if (field === "event") event = value;
+    else if (field === "data") data.push(value);
+    else if (field === "id") id = value;
+  };
+  for await (const chunk of body) {
+    buffer += decoder.decode(chunk, { stream: true });
+    let end: RegExpExecArray | null;
+    const eol = /\r\n|\r|\n/g;
+    let start = 0;
+    while ((end = eol.exec(buffer)) !== null) {
+      // A lone `\r` at the end may be the first half of `\r\n`: wait for more.
+      if (end[0] === "\r" && end.index === buffer.length - 1) break;
+      yield* line(buffer.slice(start, end.index));
+      start = end.index + end[0].length;
+    }
+    buffer = buffer.slice(start);
+  }
+  buffer += decoder.decode();
+  if (buffer !== "") yield* line(buffer);
+  yield* line("");
+}
+
+// ----- conversions from the REST JSON -----
+
+function cell(c: Wire): Cell {
+  return { x: c[0], y: c[1] };
+}
+
+function preset(p: Wire): Preset {
+  return { name: p.name, game: p.game as GameSpec };
+}
+
+function solution(s: Wire): Solution {
+  return {
+    game_name: s.game_name,
+    game: s.game,
+    value: s.value,
+    invader_value: s.invader_value,
+    defender_policy: s.defender_policy ?? null,
+    invader_policy: s.invader_policy ?? null,
+    states: s.states,
+    sweeps: s.sweeps,
+    tolerance: s.tolerance,
+  };
+}
+
+export function observation(o: Wire): Observation {
+  return {
+    role: o.role,
+    episode: o.episode,
+    step: o.step,
+    invader: cell(o.invader),
+    defender: cell(o.defender),
+    territory: cell(o.territory),
+    state_id: o.state_id,
+    legal_actions: [...o.legal_actions],
+    done: o.done,
+  };
+}
+
+function stepResult(s: Wire): StepResult {
+  return {
+    observation: observation(s.observation),
+    reward: s.reward,
+    done: s.done,
+    outcome: s.outcome ? { kind: s.outcome.kind, distance: s.outcome.distance } : null,
+    actions: { invader: s.actions.invader, defender: s.actions.defender },
+    timeouts: [...(s.timeouts ?? [])],
+    match_status: s.match_status as MatchStatus,
+  };
+}
+
+function createdMatch(c: Wire): CreatedMatch {
+  const tokens: Partial<Record<Role, string>> = {};
+  const observations: Partial<Record<Role, Observation>> = {};
+  for (const role of ["invader", "defender"] as const) {
+    if (c.seats?.[role]) tokens[role] = c.seats[role].token;
+    if (c.observations?.[role]) observations[role] = observation(c.observations[role]);
+  }
+  const first = observation(c.observation);
+  return { id: c.id, tokens, token: tokens[first.role] ?? "", observation: first, observations };
+}
+
+function seatInfo(role: Role, s: Wire): SeatInfo {
+  return {
+    role,
+    kind: s.kind,
+    policy: s.policy ?? null,
+    policy_id: s.policy_id ?? null,
+    timeouts: s.timeouts,
+    consecutive_timeouts: s.consecutive_timeouts,
+    forfeited: s.forfeited,
+  };
+}
+
+function match(m: Wire): Match {
+  return {
+    id: m.id,
+    status: m.status,
+    game_name: m.game_name,
+    game: m.game,
+    seats: { invader: seatInfo("invader", m.seats.invader), defender: seatInfo("defender", m.seats.defender) },
+    seed: m.seed,
+    move_deadline_ms: m.move_deadline_ms,
+    episode: m.episode,
+    step: m.step,
+    invader: cell(m.invader),
+    defender: cell(m.defender),
+    done: m.done,
+    score: {
+      episodes: m.score.episodes,
+      captures: m.score.captures,
+      invasions: m.score.invasions,
+      truncations: m.score.truncations,
+      abandoned: m.score.abandoned,
+      total_distance: m.score.total_distance,
+      mean_distance: m.score.mean_distance ?? null,
+    },
+    forfeited_by: m.forfeited_by ?? null,
+    created_at_ms: m.created_at_ms,
+    updated_at_ms: m.updated_at_ms,
+  };
+}
+
+function episode(e: Wire): Episode {
+  return {
+    number: e.number,
+    invader_start: cell(e.invader_start),
+    defender_start: cell(e.defender_start),
+    moves: (e.moves as Wire[]).map((m) => ({
+      invader: m.invader,
+      defender: m.defender,
+      timeouts: [...(m.timeouts ?? [])],
+    })),
+    outcome: e.outcome ?? null,
+    distance: e.distance ?? null,
+  };
+}
+
+function replay(r: Wire): Replay {
+  return { id: r.id, game: r.game, episodes: (r.episodes as Wire[]).map(episode) };
+}
+
+function policy(p: Wire): Policy {
+  return {
+    id: p.id,
+    name: p.name,
+    game: p.game,
+    role: p.role,
+    algorithm: p.algorithm,
+    reference: p.reference,
+    exploitability: p.exploitability ?? null,
+    hash: p.hash,
+    iterations: p.iterations,
+    seed: p.seed,
+    parameters: p.parameters ?? {},
+    created_at_ms: p.created_at_ms,
+  };
+}
+
+function training(t: Wire): Training {
+  return {
+    id: t.id,
+    status: t.status,
+    game: t.game,
+    defender: { algorithm: t.defender.algorithm, params: t.defender.params ?? {} },
+    invader: { algorithm: t.invader.algorithm, params: t.invader.params ?? {} },
+    iterations: t.iterations,
+    seed: t.seed,
+    done: t.done,
+    curve: (t.curve as Wire[]).map((c) => ({
+      iteration: c.iteration,
+      mean_distance: c.mean_distance,
+      capture_rate: c.capture_rate,
+      invasion_rate: c.invasion_rate,
+      truncation_rate: c.truncation_rate,
+      defender_start: [...c.defender_start],
+      invader_start: [...c.invader_start],
+    })),
+    defender_policy: t.defender_policy ?? null,
+    invader_policy: t.invader_policy ?? null,
+    error: t.error ?? null,
+    created_at_ms: t.created_at_ms,
+    updated_at_ms: t.updated_at_ms,
+  };
+}
