@@ -203,7 +203,7 @@ function outcome(o: Wire): Outcome | null {
 export function stepResult(s: Wire): StepResult {
   return {
     observation: observation(s.observation),
-    reward: s.reward,
+    reward: s.reward + 0,
     done: s.done,
     outcome: outcome(s.outcome),
     actions: { invader: action(s.actions?.invader), defender: action(s.actions?.defender) },

@@ -390,7 +390,8 @@ export function observation(o: Wire): Observation {
 function stepResult(s: Wire): StepResult {
   return {
     observation: observation(s.observation),
-    reward: s.reward,
+    // The server writes the invader's reward of a move that ends nothing as -0.0: made 0.
+    reward: s.reward + 0,
     done: s.done,
     outcome: s.outcome ? { kind: s.outcome.kind, distance: s.outcome.distance } : null,
     actions: { invader: s.actions.invader, defender: s.actions.defender },
