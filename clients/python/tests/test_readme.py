@@ -1,0 +1,55 @@
+"""The ```sh blocks of clients/README.md marked `<!-- run -->`, run with bash against
+the test server, so that the documented protocol cannot drift from the server."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+README = Path(__file__).resolve().parents[2] / "README.md"
+BLOCK = re.compile(r"<!-- run -->\s*\n```sh\n(.*?)\n```", re.DOTALL)
+
+
+def blocks() -> list[str]:
+    return BLOCK.findall(README.read_text(encoding="utf-8"))
+
+
+def test_the_readme_has_its_runnable_blocks():
+    assert len(blocks()) == 3
+
+
+@pytest.mark.skipif(shutil.which("curl") is None, reason="curl is not installed")
+def test_the_curl_walkthrough_runs(server):
+    script = "set -euo pipefail\n" + "\n".join(blocks()) + "\n"
+    proc = subprocess.run(
+        ["bash", "-c", script],
+        env={**os.environ, "TERRITORY": server.http_url},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    out = proc.stdout
+    assert proc.returncode == 0, f"exit {proc.returncode}\nstdout:\n{out}\nstderr:\n{proc.stderr}"
+    lines = out.splitlines()
+    match_id = re.fullmatch(r"match (m_[0-9a-f]+)", lines[0]).group(1)
+    assert lines[1].startswith('first observation: {"role": "invader", "episode": 1, "step": 0, "invader": [0, 0]')
+    moves = [l for l in lines if l.startswith("move ")]
+    assert moves and moves[0].startswith("move 1: invader right, defender ")
+    over = next(l for l in lines if l.startswith("episode over: "))
+    m = re.fullmatch(r'episode over: \{"kind": "(capture|invasion)", "distance": (\d+)\}, reward (-?[\d.]+)', over)
+    assert m, over
+    kind, distance, reward = m.group(1), int(m.group(2)), float(m.group(3))
+    assert reward == (10.0 if kind == "invasion" else -distance)
+    rest = lines[lines.index(over) + 1 :]
+    assert rest[0] == "2"  # the new episode
+    assert f'"episodes": 1, "captures": {int(kind == "capture")}' in rest[1]
+    assert re.fullmatch(rf"episode 1: {kind} at distance {distance}, moves( [rdlu]{{2}}){{{len(moves)}}}", rest[2]), rest[2]
+    assert rest[3] == "closed"
+    assert rest[4].startswith('{"error":{"code":"match_over"') and rest[4].endswith("HTTP 409")
+    assert match_id in rest[4]
