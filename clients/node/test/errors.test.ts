@@ -15,6 +15,9 @@ import { TRANSPORTS, clientOf, useServer } from "./helpers/fixture.js";
 
 const f = useServer();
 
+/** No test may hang the run. */
+const T = { timeout: 30_000 };
+
 /** A fault case: what to call and what must come back. */
 interface Case {
   name: string;
@@ -151,7 +154,7 @@ const CASES: Case[] = [
 for (const transport of TRANSPORTS) {
   describe(`${transport}: errors carry the server's code and status`, () => {
     for (const c of CASES) {
-      it(c.name, async () => {
+      it(c.name, T, async () => {
         await assert.rejects(c.call(clientOf(f, transport)), (e: unknown) => {
           assert.ok(e instanceof TerritoryError, String(e));
           assert.ok(e instanceof Error);
@@ -177,7 +180,7 @@ for (const transport of TRANSPORTS) {
 }
 
 describe("the same fault has the same message over both transports", () => {
-  it("wrong_token and illegal_action", async () => {
+  it("wrong_token and illegal_action", T, async () => {
     const messages: string[][] = [];
     for (const c of f.clients) {
       const m = await open(c);
@@ -199,7 +202,7 @@ describe("the same fault has the same message over both transports", () => {
     assert.deepEqual(messages[0], messages[1]);
   });
 
-  it("the gRPC status name and toString", async () => {
+  it("the gRPC status name and toString", T, async () => {
     await assert.rejects(f.grpc.getPolicy("nope"), (e: TerritoryError) => {
       assert.equal(e.grpcStatus, "NOT_FOUND");
       assert.match(String(e), /^TerritoryError: policy_not_found: .* \(NOT_FOUND\)$/);
@@ -223,7 +226,7 @@ describe("a server that is not there", () => {
     return port;
   }
 
-  it("rest: connection_failed", async () => {
+  it("rest: connection_failed", T, async () => {
     const c = new RestClient(`http://127.0.0.1:${await freePort()}`);
     await assert.rejects(c.listPresets(), (e: TerritoryError) => {
       assert.equal(e.code, "connection_failed");
@@ -232,7 +235,7 @@ describe("a server that is not there", () => {
     });
   });
 
-  it("grpc: unavailable", async () => {
+  it("grpc: unavailable", T, async () => {
     const c = new GrpcClient(`127.0.0.1:${await freePort()}`, { timeoutMs: 10_000 });
     try {
       await assert.rejects(c.listPresets(), (e: TerritoryError) => {
@@ -246,7 +249,7 @@ describe("a server that is not there", () => {
     }
   });
 
-  it("rest: a time limit gives timeout", async () => {
+  it("rest: a time limit gives timeout", T, async () => {
     // A step against a remote seat that never moves waits for the deadline.
     const m = await f.rest.createMatch({ seed: 1, moveDeadlineMs: 5_000 });
     const c = new RestClient(f.server.http, { timeoutMs: 100 });
@@ -254,7 +257,7 @@ describe("a server that is not there", () => {
     await f.rest.closeMatch(m.id, m.token);
   });
 
-  it("grpc: a time limit gives deadline_exceeded", async () => {
+  it("grpc: a time limit gives deadline_exceeded", T, async () => {
     const m = await f.grpc.createMatch({ seed: 1, moveDeadlineMs: 5_000 });
     const c = new GrpcClient(f.server.grpc, { timeoutMs: 100 });
     try {

@@ -8,12 +8,15 @@ import { TRANSPORTS, clientOf, useServer } from "./helpers/fixture.js";
 
 const f = useServer();
 
+/** No test may hang the run. */
+const T = { timeout: 30_000 };
+
 /** A 3x3 game with a fixed start, small enough to solve at once. */
 const SMALL: GameSpec = { width: 3, height: 3, territory: [2, 2], invader_start: [0, 0], defender_start: [2, 0] };
 
 for (const transport of TRANSPORTS) {
   describe(`${transport}: games`, () => {
-    it("lists the presets", async () => {
+    it("lists the presets", T, async () => {
       const presets = await clientOf(f, transport).listPresets();
       const names = presets.map((p) => p.name);
       assert.ok(names.includes("paper-2x2") && names.includes("paper-6x6"), names.join(","));
@@ -22,14 +25,14 @@ for (const transport of TRANSPORTS) {
       assert.deepEqual(six?.game.territory, [4, 4]);
     });
 
-    it("gets one preset", async () => {
+    it("gets one preset", T, async () => {
       const p = await clientOf(f, transport).getPreset("paper-2x2");
       assert.equal(p.name, "paper-2x2");
       assert.equal(p.game.capture, "same_cell");
       assert.deepEqual(p.game.invader_actions, ["down", "right"]);
     });
 
-    it("solves a preset: the paper's 2x2 values", async () => {
+    it("solves a preset: the paper's 2x2 values", T, async () => {
       const s = await clientOf(f, transport).solution("paper-2x2");
       assert.equal(s.game_name, "paper-2x2");
       assert.ok(Math.abs(s.value - -4) < 1e-9, String(s.value));
@@ -39,7 +42,7 @@ for (const transport of TRANSPORTS) {
       assert.ok(s.states > 0 && s.sweeps > 0 && s.tolerance > 0);
     });
 
-    it("solves a full game spec", async () => {
+    it("solves a full game spec", T, async () => {
       const s = await clientOf(f, transport).solution({ game: SMALL });
       assert.equal(s.game_name, "custom");
       assert.equal(s.game.width, 3);
@@ -47,14 +50,14 @@ for (const transport of TRANSPORTS) {
       assert.notEqual(s.defender_policy, null);
     });
 
-    it("solves paper-6x6 to 2 * 0.9^5", async () => {
+    it("solves paper-6x6 to 2 * 0.9^5", T, async () => {
       const s = await clientOf(f, transport).solution("paper-6x6");
       assert.ok(Math.abs(s.value - 2 * 0.9 ** 5) < 1e-6, String(s.value));
     });
   });
 
   describe(`${transport}: matches`, () => {
-    it("plays, resets, looks, lists, replays and closes a match", async () => {
+    it("plays, resets, looks, lists, replays and closes a match", T, async () => {
       const c = clientOf(f, transport);
       const created = await c.createMatch({ preset: "paper-6x6", invader: "remote", defender: "minimax-q", seed: 7 });
       assert.match(created.id, /^m_/);
@@ -139,7 +142,7 @@ for (const transport of TRANSPORTS) {
       assert.equal(after.episodes.at(-1)?.outcome, "abandoned");
     });
 
-    it("opens a match of a full game spec with two remote seats", async () => {
+    it("opens a match of a full game spec with two remote seats", T, async () => {
       const c = clientOf(f, transport);
       const created = await c.createMatch({ game: SMALL, seed: 1, moveDeadlineMs: 10_000 });
       assert.deepEqual(Object.keys(created.tokens).sort(), ["defender", "invader"]);
@@ -161,7 +164,7 @@ for (const transport of TRANSPORTS) {
       await c.closeMatch(created.id, created.tokens.defender as string);
     });
 
-    it("refuses a stale step", async () => {
+    it("refuses a stale step", T, async () => {
       const c = clientOf(f, transport);
       const m = await c.createMatch({ invader: "remote", defender: "random", seed: 3 });
       await c.step(m.id, m.token, "right", { expectedStep: 0 });
@@ -175,7 +178,7 @@ for (const transport of TRANSPORTS) {
   });
 
   describe(`${transport}: policies`, () => {
-    it("lists the reference policies", async () => {
+    it("lists the reference policies", T, async () => {
       const policies = await clientOf(f, transport).listPolicies();
       const names = new Set(policies.map((p) => p.name));
       for (const preset of ["paper-2x2", "paper-6x6"]) {
@@ -193,7 +196,7 @@ for (const transport of TRANSPORTS) {
       assert.equal(typeof p?.parameters, "object");
     });
 
-    it("gets a policy by name and by id, with its document", async () => {
+    it("gets a policy by name and by id, with its document", T, async () => {
       const c = clientOf(f, transport);
       const byName = await c.getPolicy("paper-6x6/defender/minimax-q");
       assert.equal(byName.policy.name, "paper-6x6/defender/minimax-q");
@@ -202,7 +205,7 @@ for (const transport of TRANSPORTS) {
       assert.deepEqual(byId.policy, byName.policy);
     });
 
-    it("uploads a policy document under a new name", async () => {
+    it("uploads a policy document under a new name", T, async () => {
       const c = clientOf(f, transport);
       const { policy, document } = await c.getPolicy("paper-2x2/defender/nash");
       const name = `node-test/${transport}/defender/nash-copy`;
@@ -217,7 +220,7 @@ for (const transport of TRANSPORTS) {
   });
 
   describe(`${transport}: trainings`, () => {
-    it("starts a job, follows it to its end and gets it", async () => {
+    it("starts a job, follows it to its end and gets it", T, async () => {
       const c = clientOf(f, transport);
       const job = await c.startTraining({
         preset: "paper-2x2",
@@ -260,7 +263,7 @@ for (const transport of TRANSPORTS) {
       assert.equal((await c.getPolicy(last.defender_policy as string)).policy.role, "defender");
     });
 
-    it("takes the ALGO:key=value learner form", async () => {
+    it("takes the ALGO:key=value learner form", T, async () => {
       const c = clientOf(f, transport);
       const job = await c.startTraining({
         defender: "q-learning:exploration=0.3",
@@ -274,7 +277,7 @@ for (const transport of TRANSPORTS) {
       assert.equal(done.status, "finished");
     });
 
-    it("stops following when the signal aborts", async () => {
+    it("stops following when the signal aborts", T, async () => {
       const c = clientOf(f, transport);
       const job = await c.startTraining({ defender: "minimax-q", invader: "minimax-q", iterations: 200, seed: 2 });
       const controller = new AbortController();
@@ -293,7 +296,7 @@ for (const transport of TRANSPORTS) {
 }
 
 describe("both transports give the same results", () => {
-  it("the same seed and actions play the same match", async () => {
+  it("the same seed and actions play the same match", T, async () => {
     const strip = <T extends object>(x: T, ...keys: string[]) =>
       Object.fromEntries(Object.entries(x).filter(([k]) => !keys.includes(k)));
     const runs = [];
@@ -320,7 +323,7 @@ describe("both transports give the same results", () => {
     assert.deepEqual(runs[0], runs[1]);
   });
 
-  it("the same presets, solutions and policies", async () => {
+  it("the same presets, solutions and policies", T, async () => {
     const [rest, grpc] = f.clients as [typeof f.rest, typeof f.grpc];
     assert.deepEqual(await rest.listPresets(), await grpc.listPresets());
     assert.deepEqual(await rest.solution("paper-6x6"), await grpc.solution("paper-6x6"));
@@ -329,7 +332,7 @@ describe("both transports give the same results", () => {
     assert.deepEqual(await rest.getPolicy(name), await grpc.getPolicy(name));
   });
 
-  it("the same training run from the same seed", async () => {
+  it("the same training run from the same seed", T, async () => {
     const curves = [];
     for (const c of f.clients) {
       const job = await c.startTraining({

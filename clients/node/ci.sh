@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# CI of the TypeScript client, from the repository root: bash clients/node/ci.sh
+#
+# Installs from package-lock.json, builds, and runs the tests against real servers. The
+# server binary is $TERRITORY_BIN, else target/debug/territory, else target/release/territory.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+if [[ -z "${TERRITORY_BIN:-}" ]]; then
+  for profile in debug release; do
+    if [[ -x "../../target/$profile/territory" ]]; then
+      TERRITORY_BIN="$(cd ../../target/$profile && pwd)/territory"
+      break
+    fi
+  done
+fi
+if [[ -z "${TERRITORY_BIN:-}" || ! -x "$TERRITORY_BIN" ]]; then
+  echo "clients/node/ci.sh: no server binary (set TERRITORY_BIN or cargo build)" >&2
+  exit 1
+fi
+export TERRITORY_BIN
+echo "== clients/node: server $TERRITORY_BIN, node $(node --version)"
+
+echo "== npm ci"
+npm ci --no-audit --no-fund
+
+echo "== npm run build"
+npm run build
+
+# One server start on an empty database trains the reference policies; every test server
+# then starts from a copy of that database and is ready at once.
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+echo "== warm database"
+node dist/test/helpers/warm.js "$work/seed.db"
+export TERRITORY_TEST_SEED_DB="$work/seed.db"
+
+echo "== node --test"
+node --test dist/test/*.test.js
