@@ -136,3 +136,164 @@ describe('matches', () => {
     });
   });
 });
+
+describe('play', () => {
+  test('a person plays the invader by keyboard', async () => {
+    await withPage('#/play', async (page) => {
+      await page.locator('#play-opponent option').first().waitFor({ state: 'attached' });
+      await page.selectOption('#play-preset', 'paper-6x6');
+      await page.check('#seat-invader');
+      await page.selectOption('#play-opponent', 'paper-6x6/defender/minimax-q');
+      await page.fill('#play-seed', '3');
+      await page.getByRole('button', { name: 'Take the seat' }).click();
+      const board = page.locator('#play-board');
+      await board.waitFor();
+      assert.equal(await board.getAttribute('data-invader'), '0,0');
+      assert.equal(await page.locator('#play-step').textContent(), '0');
+      await page.keyboard.press('ArrowRight');
+      await page.waitForFunction(() => document.querySelector('#play-step')?.textContent === '1');
+      assert.equal(await board.getAttribute('data-invader'), '1,0');
+      await page.keyboard.press('d');
+      await page.waitForFunction(() => document.querySelector('#play-step')?.textContent === '2');
+      assert.equal(await board.getAttribute('data-invader'), '2,0');
+      assert.match(await page.locator('#play-said').textContent(), /You played right/);
+      // The invader of this game has no stay: the page says so and sends nothing.
+      await page.keyboard.press(' ');
+      assert.match(await page.locator('#play-said').textContent(), /cannot stay/);
+      assert.equal(await page.locator('#play-step').textContent(), '2');
+      // Play on until the episode ends, then the next episode starts from Enter.
+      for (let i = 0; i < 30 && !(await page.locator('#play-next').isVisible()); i++) {
+        const step = await page.locator('#play-step').textContent();
+        const [x] = (await board.getAttribute('data-invader')).split(',').map(Number);
+        await page.keyboard.press(x < 4 ? 'ArrowRight' : 'ArrowDown');
+        await page.waitForFunction((s) => document.querySelector('#play-step')?.textContent !== s
+          || !document.querySelector('#play-next')?.hidden, step);
+      }
+      assert.ok(await page.locator('#play-next').isVisible(), 'the episode ended');
+      assert.match(await page.locator('#play-outcome').textContent(), /Captured|Invasion/);
+      await page.locator('#play-score', { hasText: '1 finished' }).waitFor();
+      await screenshot(page, 'play-done');
+      await page.keyboard.press('Enter');
+      await page.waitForFunction(() => document.querySelector('#play-step')?.textContent === '0'
+        && document.querySelector('#play-episode')?.textContent === '2');
+      assert.equal(await board.getAttribute('data-invader'), '0,0');
+      await screenshot(page, 'play');
+    });
+  });
+
+  test('the play page fits a phone-width screen', async () => {
+    await withPage('#/play?preset=paper-2x2&seat=defender', async (page) => {
+      await page.locator('#play-opponent option').first().waitFor({ state: 'attached' });
+      assert.equal(await page.inputValue('#play-opponent'), 'paper-2x2/invader/minimax-q');
+      await page.getByRole('button', { name: 'Take the seat' }).click();
+      await page.locator('#play-board').waitFor();
+      const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+      assert.ok(overflow <= 0, `no horizontal scrolling (${overflow} px too wide)`);
+      const box = await page.locator('#play-board').boundingBox();
+      assert.ok(box.width <= 375 && box.width > 200, `the board scales to the screen (${box.width} px)`);
+      await screenshot(page, 'play-phone');
+    }, { width: 375, height: 740 });
+  });
+});
+
+describe('policies', () => {
+  test('a policy is drawn as arrows beside the Nash policy, and a click moves the opponent', async () => {
+    await withPage('#/policies?name=paper-6x6%2Finvader%2Fminimax-q', async (page) => {
+      const mine = page.locator('#policy-board');
+      await mine.locator('.arrow').first().waitFor();
+      assert.ok(await mine.locator('.arrow').count() > 10, 'arrows in the cells');
+      assert.ok(await page.locator('#nash-board .arrow').count() > 10, 'arrows on the Nash board');
+      assert.equal(await mine.getAttribute('data-defender'), '0,5', 'the opponent starts at its start cell');
+      const before = await mine.locator('.dist').evaluateAll((gs) => gs.map((g) => g.dataset.cell).join(' '));
+      await mine.locator('rect.cell[data-x="3"][data-y="2"]').click();
+      assert.equal(await mine.getAttribute('data-defender'), '3,2');
+      assert.equal(await page.locator('#nash-board').getAttribute('data-defender'), '3,2');
+      assert.match(await page.locator('#opponent-text').textContent(), /\(3, 2\)/);
+      const after = await mine.locator('.dist').evaluateAll((gs) => gs.map((g) => g.dataset.cell).join(' '));
+      assert.notEqual(after, before, 'the drawn cells follow the opponent');
+      // Keyboard: focus a cell and press Enter.
+      await mine.locator('rect.cell[data-x="1"][data-y="1"]').focus();
+      await page.keyboard.press('Enter');
+      assert.equal(await mine.getAttribute('data-defender'), '1,1');
+      await screenshot(page, 'policies');
+      await page.selectOption('#policy-select', 'paper-2x2/defender/random');
+      await page.locator('#policy-facts', { hasText: 'random' }).waitFor();
+      await page.locator('#policy-board .arrow').first().waitFor();
+      assert.equal(await page.locator('#policy-board').getAttribute('data-invader'), '0,0');
+    });
+  });
+});
+
+describe('trainings', () => {
+  test('a short training started from the form draws its learning curve', async () => {
+    await withPage('#/trainings', async (page) => {
+      await page.locator('#train-preset option').first().waitFor({ state: 'attached' });
+      await page.selectOption('#train-preset', 'paper-2x2');
+      await page.selectOption('#train-defender', 'minimax-q');
+      await page.selectOption('#train-invader', 'wolf-phc');
+      await page.fill('#train-iterations', '20000');
+      await page.fill('#train-eval-every', '2000');
+      await page.fill('#train-eval-episodes', '50');
+      await page.getByRole('button', { name: 'Start training' }).click();
+      await page.waitForURL(/#\/trainings\/t_/);
+      await page.locator('#training-status', { hasText: 'finished' }).waitFor({ timeout: 60_000 });
+      const line = page.locator('#distance-chart polyline.series');
+      await line.waitFor();
+      assert.equal(await line.getAttribute('data-points'), '11', 'one point per test: at 0, every 2000, and the end');
+      assert.equal(await page.locator('#defender-start-chart polyline.series').count(), 2, 'one line per defender action');
+      assert.equal(await page.locator('#invader-start-chart polyline.series').count(), 2);
+      await page.locator('#training-policies a').first().waitFor();
+      await screenshot(page, 'training');
+      await page.goto(`${server.base}/#/trainings`);
+      await page.locator('#trainings-table tbody tr[data-training]').first().waitFor();
+      await screenshot(page, 'trainings');
+    });
+  });
+
+  test('a refused training shows the API error', async () => {
+    const { page, close } = await openPage(browser);
+    try {
+      await page.goto(`${server.base}/#/trainings`);
+      await page.locator('#train-preset option').first().waitFor({ state: 'attached' });
+      await page.selectOption('#train-defender', 'fixed-0.8-right');
+      await page.getByRole('button', { name: 'Start training' }).click();
+      const alert = page.locator('#errors .error');
+      await alert.waitFor();
+      assert.match(await alert.textContent(), /Starting the training: defender: .*\(invalid_learner, HTTP 400\)/);
+      assert.match(page.url(), /#\/trainings$/, 'the page stays on the form');
+    } finally {
+      await close();
+    }
+  });
+});
+
+describe('tournaments', () => {
+  test('a small tournament started from the form shows its standings when it finishes', async () => {
+    // Fails clearly while the server has no tournaments.
+    const probe = await fetch(`${server.base}/v1/tournaments`);
+    assert.equal(probe.status, 200, `GET /v1/tournaments answers ${probe.status}: ${await probe.text()}`);
+    await withPage('#/tournaments', async (page) => {
+      await page.locator('#tour-preset option').first().waitFor({ state: 'attached' });
+      await page.selectOption('#tour-preset', 'paper-6x6');
+      await page.fill('#tour-episodes', '10');
+      for (const name of ['nash', 'random', 'minimax-q']) await page.check(`#tour-entrant-${name}`);
+      for (const name of ['wolf-phc', 'q-learning']) await page.uncheck(`#tour-entrant-${name}`);
+      await page.getByRole('button', { name: 'Start tournament' }).click();
+      await page.waitForURL(/#\/tournaments\/t/);
+      await page.locator('#tournament-status[data-status="finished"]').waitFor({ timeout: 60_000 });
+      for (const role of ['defender', 'invader']) {
+        const rows = page.locator(`#standings-${role} tbody tr`);
+        assert.equal(await rows.count(), 3, `three ${role}s`);
+        const names = await rows.evaluateAll((trs) => trs.map((tr) => tr.dataset.entrant).sort());
+        assert.deepEqual(names, ['minimax-q', 'nash', 'random']);
+        assert.ok(await page.locator(`#ratings-${role} circle.dot`).count() === 3, `three ${role} ratings drawn`);
+      }
+      assert.equal(await page.locator('#pairwise tbody tr').count(), 3);
+      assert.ok(await page.locator('#pairwise td.heat-cell[style]').count() >= 6, 'every pairing has a coloured cell');
+      await screenshot(page, 'tournament');
+      await page.goto(`${server.base}/#/tournaments`);
+      await page.locator('#tournaments-table tbody tr[data-tournament]').first().waitFor();
+      await screenshot(page, 'tournaments');
+    });
+  });
+});

@@ -1,0 +1,235 @@
+// One tournament: standings per role with the exploitability beside the score, ratings
+// with their uncertainty, the pairwise matrix as a heat map, live while it runs.
+
+import { api, follow, seg } from '../api.js';
+import { ticks } from '../chart.js';
+import { h, num, pct, s, showError, when } from '../dom.js';
+
+const FINAL = ['finished', 'cancelled'];
+const Z95 = 1.96;
+
+function ci(st) {
+  return st.ci95 ? `[${num(st.ci95[0])}, ${num(st.ci95[1])}]` : '';
+}
+
+function standingsTable(role, rows) {
+  const better = role === 'defender' ? 'higher' : 'lower';
+  return h('div', { class: 'table-wrap' },
+    h('table', { class: 'data standings', id: `standings-${role}` },
+      h('caption', { class: 'sr-only' }, `${role} standings, best first (${better} mean distance is better)`),
+      h('thead', {}, h('tr', {},
+        h('th', { scope: 'col', class: 'num' }, '#'),
+        h('th', { scope: 'col' }, 'Entrant'),
+        h('th', { scope: 'col', class: 'num' }, 'Episodes'),
+        h('th', { scope: 'col', class: 'num' }, 'Mean distance'),
+        h('th', { scope: 'col', class: 'num' }, '95% CI'),
+        h('th', { scope: 'col', class: 'num' }, 'Exploitability'),
+        h('th', { scope: 'col', class: 'num' }, 'Rating ± SE'),
+        h('th', { scope: 'col', class: 'num' }, 'Capture'),
+        h('th', { scope: 'col', class: 'num' }, 'Invasion'),
+        h('th', { scope: 'col', class: 'num' }, 'Step cap'),
+        h('th', { scope: 'col', class: 'num' }, 'Timeouts'),
+        h('th', { scope: 'col', class: 'num' }, 'Forfeits'))),
+      h('tbody', {}, rows.map((st, i) => h('tr', { dataset: { entrant: st.name } },
+        h('td', { class: 'num' }, String(i + 1)),
+        h('th', { scope: 'row' }, st.name),
+        h('td', { class: 'num' }, String(st.episodes)),
+        h('td', { class: 'num' }, num(st.mean_distance)),
+        h('td', { class: 'num' }, ci(st)),
+        h('td', { class: 'num exploit' }, num(st.exploitability, 3)),
+        h('td', { class: 'num' }, st.rating === null || st.rating === undefined ? '–' : `${num(st.rating)} ± ${num(st.rating_se)}`),
+        h('td', { class: 'num' }, pct(st.capture_rate)),
+        h('td', { class: 'num' }, pct(st.invasion_rate)),
+        h('td', { class: 'num' }, pct(st.truncation_rate)),
+        h('td', { class: 'num' }, String(st.timeouts ?? 0)),
+        h('td', { class: 'num' }, String(st.forfeits ?? 0)))))));
+}
+
+/** Ratings with 95% intervals (rating ± 1.96 SE), one row per entrant. */
+function ratingPlot(role, rows) {
+  const rated = rows.filter((r) => r.rating !== null && r.rating !== undefined);
+  if (!rated.length) return h('p', { class: 'muted' }, 'No ratings yet.');
+  const lo = Math.min(...rated.map((r) => r.rating - Z95 * (r.rating_se || 0)));
+  const hi = Math.max(...rated.map((r) => r.rating + Z95 * (r.rating_se || 0)));
+  const a = lo === hi ? lo - 1 : lo;
+  const b = lo === hi ? hi + 1 : hi;
+  const W = 420;
+  const rowH = 20;
+  const left = 96;
+  const right = 56;
+  const H = rated.length * rowH + 26;
+  const x = (v) => left + ((v - a) / (b - a)) * (W - left - right);
+  const svg = s('svg', {
+    class: 'intervals', viewBox: `0 0 ${W} ${H}`, role: 'img', id: `ratings-${role}`,
+    'aria-label': `${role} ratings with 95% intervals: ${rated.map((r) => `${r.name} ${num(r.rating)} ± ${num(Z95 * (r.rating_se || 0))}`).join('; ')}`,
+  });
+  for (const t of ticks(a, b, 4)) {
+    svg.append(s('line', { class: 'axis', x1: x(t), x2: x(t), y1: 4, y2: H - 18, 'stroke-dasharray': '2 3' }),
+      s('text', { x: x(t), y: H - 6, 'text-anchor': 'middle' }, String(t)));
+  }
+  rated.forEach((r, i) => {
+    const y = 12 + i * rowH;
+    const se = Z95 * (r.rating_se || 0);
+    svg.append(
+      s('text', { x: left - 6, y: y + 3, 'text-anchor': 'end' }, r.name),
+      s('line', { class: 'whisker', x1: x(r.rating - se), x2: x(r.rating + se), y1: y, y2: y }),
+      s('circle', { class: 'dot', cx: x(r.rating), cy: y, r: 3.5 }),
+      s('text', { x: W - right + 6, y: y + 3 }, num(r.rating)),
+    );
+  });
+  return svg;
+}
+
+/** A colour from light (low distance: good for the invader) to dark blue (high: good for the defender). */
+function heat(t) {
+  const lo = [255, 244, 214];
+  const hiC = [31, 95, 168];
+  const c = lo.map((v, i) => Math.round(v + (hiC[i] - v) * t));
+  return `rgb(${c.join(',')})`;
+}
+
+function heatMap(pw, nash) {
+  const vals = pw.mean_distance.flat().filter((v) => v !== null && v !== undefined);
+  if (!pw.entrants.length) return h('p', { class: 'muted' }, 'No entrants.');
+  const lo = vals.length ? Math.min(...vals) : 0;
+  const hi = vals.length ? Math.max(...vals) : 1;
+  const t = (v) => (hi > lo ? (v - lo) / (hi - lo) : 0.5);
+  const table = h('table', { class: 'data heat', id: 'pairwise' },
+    h('caption', { class: 'sr-only' }, 'Mean terminal distance by pairing: rows defend, columns invade'),
+    h('thead', {}, h('tr', {}, h('th', { scope: 'col' }, 'Defender \\ Invader'), pw.entrants.map((n) => h('th', { scope: 'col' }, n)))),
+    h('tbody', {}, pw.entrants.map((d, i) => h('tr', {},
+      h('th', { scope: 'row' }, d),
+      pw.entrants.map((inv, j) => {
+        const v = (pw.mean_distance[i] || [])[j];
+        if (v === null || v === undefined) {
+          return h('td', { class: `heat-cell${i === j ? ' diag' : ''}`, 'aria-label': i === j ? 'not played (same entrant)' : 'not played yet' }, '–');
+        }
+        const k = t(v);
+        return h('td', {
+          class: 'heat-cell',
+          style: `background:${heat(k)};color:${k > 0.55 ? '#fff' : '#1d1f21'}`,
+          title: `${d} defending against ${inv}: mean distance ${num(v)}`,
+        }, num(v));
+      })))));
+  const legend = h('div', { class: 'heat-legend' },
+    h('span', {}, `${num(lo)} (invader better)`),
+    h('span', { class: 'bar', style: `background:linear-gradient(to right, ${heat(0)}, ${heat(1)})`, 'aria-hidden': 'true' }),
+    h('span', {}, `${num(hi)} (defender better)`),
+    nash !== null && nash !== undefined ? h('span', { class: 'muted' }, ` · Nash play: ${num(nash)}`) : null);
+  return h('div', {}, h('div', { class: 'table-wrap' }, table), legend);
+}
+
+function entrantsTable(entrants) {
+  return h('div', { class: 'table-wrap' },
+    h('table', { class: 'data', id: 'entrants' },
+      h('thead', {}, h('tr', {}, ['Entrant', 'Kind', 'Defender policy', 'Invader policy', 'Exploitability (defender)', 'Exploitability (invader)'].map((t) => h('th', { scope: 'col' }, t)))),
+      h('tbody', {}, entrants.map((e) => h('tr', {},
+        h('th', { scope: 'row' }, e.name),
+        h('td', {}, e.kind),
+        h('td', {}, e.defender ? h('a', { href: `#/policies?name=${encodeURIComponent(e.defender)}` }, e.defender) : '–'),
+        h('td', {}, e.invader ? h('a', { href: `#/policies?name=${encodeURIComponent(e.invader)}` }, e.invader) : '–'),
+        h('td', { class: 'num' }, num(e.exploitability && e.exploitability.defender, 3)),
+        h('td', { class: 'num' }, num(e.exploitability && e.exploitability.invader, 3)))))));
+}
+
+export async function render(root, [id], _query, ctx) {
+  document.title = `Tournament ${id} · territory`;
+  root.append(h('h1', {}, `Tournament ${id}`));
+  let view;
+  try {
+    view = await api(`/v1/tournaments/${seg(id)}`, { signal: ctx.signal });
+  } catch (e) {
+    if (e.name !== 'AbortError') {
+      showError(e, `Loading tournament ${id}`);
+      root.append(h('p', {}, h('a', { href: '#/tournaments' }, 'Back to the tournaments')));
+    }
+    return;
+  }
+
+  const status = h('span', { id: 'tournament-status' });
+  const progress = h('progress', { id: 'tournament-progress', 'aria-label': 'Tournament progress' });
+  const progressText = h('span', { id: 'tournament-done' });
+  const playing = h('p', { id: 'tournament-playing', class: 'muted', 'aria-live': 'polite' });
+  const liveNote = h('span', { class: 'muted' });
+  const cancel = h('button', { type: 'button', class: 'secondary', id: 'tournament-cancel' }, 'Cancel the tournament');
+  const standings = h('div', { class: 'split', id: 'standings' });
+  const ratings = h('div', { class: 'split', id: 'ratings' });
+  const pairwise = h('section', { class: 'panel', 'aria-labelledby': 'pw-h' });
+  const entrants = h('section', { class: 'panel', 'aria-labelledby': 'ent-h' });
+  root.append(
+    h('section', { class: 'panel' },
+      h('dl', { class: 'facts' },
+        h('dt', {}, 'Status'), h('dd', {}, status, ' ', liveNote),
+        h('dt', {}, 'Game'), h('dd', {}, view.game_name),
+        h('dt', {}, 'Episodes a pairing'), h('dd', {}, String(view.episodes)),
+        h('dt', {}, 'Seed'), h('dd', {}, String(view.seed)),
+        h('dt', {}, 'Nash distance'), h('dd', { id: 'tournament-nash' }, `${num(view.nash_distance)} (mean terminal distance of exact Nash play from the start; a defender wins an episode that ends farther out)`),
+        h('dt', {}, 'Progress'), h('dd', {}, progress, ' ', progressText),
+        h('dt', {}, 'Created'), h('dd', {}, when(view.created_at_ms))),
+      playing,
+      h('div', { class: 'form-actions' }, cancel)),
+    standings, ratings, pairwise, entrants);
+
+  cancel.addEventListener('click', async () => {
+    cancel.disabled = true;
+    try {
+      show(await api(`/v1/tournaments/${seg(id)}/cancel`, { method: 'POST' }));
+    } catch (e) {
+      showError(e, 'Cancelling the tournament');
+    } finally {
+      cancel.disabled = false;
+    }
+  });
+
+  function show(v) {
+    if (!v || !v.standings) return;
+    status.textContent = v.status;
+    status.className = `status status-${v.status}`;
+    status.dataset.status = v.status;
+    const p = v.progress || { done: 0, total: 0 };
+    progress.max = Math.max(1, p.total);
+    progress.value = p.done;
+    progressText.textContent = `${p.done} of ${p.total} played`;
+    cancel.hidden = FINAL.includes(v.status);
+    if (FINAL.includes(v.status)) playing.textContent = '';
+    const st = v.standings;
+    standings.replaceChildren(...['defender', 'invader'].map((role) => h('section', { class: 'panel', 'aria-labelledby': `st-${role}-h` },
+      h('h2', { id: `st-${role}-h` }, role === 'defender' ? 'Defenders' : 'Invaders'),
+      h('p', { class: 'muted' }, role === 'defender' ? 'Best first: the higher the mean terminal distance, the better.' : 'Best first: the lower the mean terminal distance, the better.'),
+      standingsTable(role, st[role] || []))));
+    ratings.replaceChildren(...['defender', 'invader'].map((role) => h('section', { class: 'panel', 'aria-labelledby': `rt-${role}-h` },
+      h('h2', { id: `rt-${role}-h` }, `${role === 'defender' ? 'Defender' : 'Invader'} ratings`),
+      h('p', { class: 'muted' }, 'Bradley-Terry ratings in logits (higher is better in each role), with 95% intervals.'),
+      ratingPlot(role, st[role] || []))));
+    const pw = v.pairwise || st.pairwise;
+    pairwise.replaceChildren(h('h2', { id: 'pw-h' }, 'Pairwise mean distance'),
+      h('p', { class: 'muted' }, 'Rows defend, columns invade.'),
+      pw ? heatMap(pw, v.nash_distance) : h('p', { class: 'muted' }, 'Not available.'));
+    entrants.replaceChildren(h('h2', { id: 'ent-h' }, 'Entrants'), entrantsTable(v.entrants || []));
+  }
+
+  show(view);
+  if (FINAL.includes(view.status)) return;
+  liveNote.textContent = '(live)';
+  const stop = follow(`/v1/tournaments/${seg(id)}/events`, {
+    tournament: (v) => {
+      show(v);
+      if (FINAL.includes(v.status)) {
+        liveNote.textContent = '';
+        return true;
+      }
+      return false;
+    },
+    match_started: (m) => {
+      playing.replaceChildren('Now playing: ', `${m.defender} defending against ${m.invader}`,
+        m.match_id ? h('span', {}, ' (', h('a', { href: `#/matches/${encodeURIComponent(m.match_id)}` }, m.match_id), ')') : '');
+    },
+    match_finished: (m) => {
+      playing.textContent = `Finished: ${m.defender} defending against ${m.invader}.`;
+    },
+  }, (e) => {
+    liveNote.textContent = '(not live)';
+    showError(e);
+  });
+  ctx.onCleanup(stop);
+}
