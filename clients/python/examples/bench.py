@@ -32,6 +32,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--warmup", type=int, default=500, help="moves before timing starts (default 500)")
     p.add_argument("--preset", default="paper-6x6", help="default paper-6x6")
     p.add_argument("--opponent", default="random", help="the defender's server policy (default random)")
+    p.add_argument("--engine", choices=["h2", "grpcio"], help="stream only: how the Play stream runs (default h2; grpcio: the grpcio channel)")
     p.add_argument("--raw", action="store_true", help="stream only: skip the conversion to StepResult (PlaySession.act_raw)")
     p.add_argument("--seed", type=int, default=1, help="match seed (default 1)")
     return p.parse_args(argv)
@@ -44,7 +45,7 @@ def one_run(args, client, seed: int) -> tuple[float, float, float]:
     rng = random.Random(seed)
     plan = [rng.choice(legal) for _ in range(4096)]
     if args.transport == "stream":
-        session = client.play(mid, token)
+        session = client.play(mid, token, engine=args.engine)
         if args.raw:
             act = session.act_raw
         else:
@@ -80,10 +81,15 @@ def one_run(args, client, seed: int) -> tuple[float, float, float]:
     return args.steps / elapsed, p50, p99
 
 
+def label(args) -> str:
+    extra = [x for x in (args.engine, "raw" if args.raw else None) if x]
+    return args.transport + (f" ({', '.join(extra)})" if extra else "")
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.raw and args.transport != "stream":
-        raise SystemExit("--raw is for --transport stream")
+    if (args.raw or args.engine) and args.transport != "stream":
+        raise SystemExit("--raw and --engine are for --transport stream")
     if args.transport == "rest":
         client = RestClient(args.url or "http://127.0.0.1:8080")
     else:
@@ -93,10 +99,10 @@ def main(argv=None) -> int:
         for run in range(args.runs):
             rate, p50, p99 = one_run(args, client, args.seed + run)
             rates.append(rate)
-            print(f"run {run + 1}: {args.transport}{' (raw)' if args.raw else ''}: {rate:,.0f} steps/s, p50 {p50:.0f} us, p99 {p99:.0f} us ({args.steps} moves)")
+            print(f"run {run + 1}: {label(args)}: {rate:,.0f} steps/s, p50 {p50:.0f} us, p99 {p99:.0f} us ({args.steps} moves)")
     finally:
         client.close()
-    print(f"median {args.transport}{' (raw)' if args.raw else ''}: {statistics.median(rates):,.0f} steps/s over {args.runs} run(s)")
+    print(f"median {label(args)}: {statistics.median(rates):,.0f} steps/s over {args.runs} run(s)")
     return 0
 
 

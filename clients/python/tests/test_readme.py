@@ -53,3 +53,22 @@ def test_the_curl_walkthrough_runs(server):
     assert rest[3] == "closed"
     assert rest[4].startswith('{"error":{"code":"match_over"') and rest[4].endswith("HTTP 409")
     assert match_id in rest[4]
+
+
+PY_README = Path(__file__).resolve().parents[1] / "README.md"
+PY_BLOCK = re.compile(r"```python\n(.*?)\n```", re.DOTALL)
+
+
+def test_the_python_readme_examples_run(server, capsys):
+    """The ```python blocks of clients/python/README.md in turn, in one namespace, with
+    the test server's addresses."""
+    blocks = PY_BLOCK.findall(PY_README.read_text(encoding="utf-8"))
+    assert len(blocks) == 3
+    namespace: dict = {}
+    for index, block in enumerate(blocks):
+        code = block.replace("http://127.0.0.1:8080", server.http_url).replace("127.0.0.1:50051", server.grpc_target)
+        exec(compile(code, f"clients/python/README.md, python block {index + 1}", "exec"), namespace)
+    out = capsys.readouterr().out
+    assert "Observation(role='invader', episode=1, step=0" in out
+    assert re.search(r"Outcome\(kind='(capture|invasion)', distance=\d+\) -?\d+\.\d", out), out
+    assert "match_over 409" in out
