@@ -1206,3 +1206,189 @@ fn help_of_every_subcommand_mentions_each_flag() {
         version.stdout
     );
 }
+
+#[test]
+fn a_tournament_in_process_prints_standings_that_follow_from_the_rules() {
+    let t = json(&[
+        "tournament",
+        "--preset",
+        "paper-6x6",
+        "--entrant",
+        "nash",
+        "--entrant",
+        "random",
+        "--entrant",
+        "mq=train:minimax-q@20000",
+        "--episodes",
+        "300",
+        "--seed",
+        "4",
+        "--json",
+    ]);
+    assert_eq!(t["pairings"], 6);
+    assert_eq!(t["total_episodes"], 1800);
+    // Nash play on this board always ends at distance 2 (GAME.md).
+    close(num(&t, "nash_distance"), 2.0, 1e-9, "nash distance");
+    let pw = &t["standings"]["pairwise"];
+    assert_eq!(pw["entrants"], serde_json::json!(["nash", "random", "mq"]));
+    close(
+        pw["mean_distance"][0][0].as_f64().map_or(-1.0, |v| v),
+        -1.0,
+        0.0,
+        "diagonal empty",
+    );
+    close(
+        pw["mean_distance"][0][1].as_f64().unwrap(),
+        6.59,
+        0.35,
+        "nash defender vs random invader",
+    );
+    for role in ["defender", "invader"] {
+        let rows = t["standings"][role].as_array().unwrap();
+        assert_eq!(rows.len(), 3);
+        for r in rows {
+            assert_eq!(r["episodes"], 600, "{r}");
+            let rates =
+                num(r, "capture_rate") + num(r, "invasion_rate") + num(r, "truncation_rate");
+            close(rates, 1.0, 1e-9, "rates sum to one");
+            let ci = r["ci95"].as_array().unwrap();
+            assert!(ci[0].as_f64().unwrap() <= num(r, "mean_distance"));
+            assert!(num(r, "mean_distance") <= ci[1].as_f64().unwrap());
+            let e = num(r, "exploitability");
+            if r["name"] == "nash" {
+                assert!(e.abs() < 1e-6, "nash is unexploitable: {e}");
+            } else if r["name"] == "random" {
+                assert!(e > 1.0, "random is exploitable: {e}");
+            }
+        }
+        // The random policy is the worst in both roles here.
+        assert_eq!(rows.last().unwrap()["name"], "random", "{role}: {rows:?}");
+    }
+    // Ratings sum to zero over both roles (their gauge).
+    let sum: f64 = ["defender", "invader"]
+        .iter()
+        .flat_map(|r| {
+            t["standings"][*r]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| num(x, "rating"))
+        })
+        .sum();
+    close(sum, 0.0, 1e-6, "ratings sum");
+
+    // The same seed gives the same standings.
+    let again = json(&[
+        "tournament",
+        "--preset",
+        "paper-6x6",
+        "--entrant",
+        "nash",
+        "--entrant",
+        "random",
+        "--entrant",
+        "mq=train:minimax-q@20000",
+        "--episodes",
+        "300",
+        "--seed",
+        "4",
+        "--json",
+    ]);
+    assert_eq!(again["standings"], t["standings"]);
+
+    // The table form names every entrant in both roles.
+    let text = ok(&[
+        "tournament",
+        "--preset",
+        "paper-2x2",
+        "--entrant",
+        "nash",
+        "--entrant",
+        "random",
+        "--episodes",
+        "50",
+    ]);
+    assert!(
+        text.stdout.contains("defender") && text.stdout.contains("invader"),
+        "{}",
+        text.stdout
+    );
+    assert!(
+        text.stdout.contains("mean distance by pairing"),
+        "{}",
+        text.stdout
+    );
+}
+
+#[test]
+fn tournament_errors_are_one_line() {
+    let e = our_error(&["tournament", "--preset", "paper-2x2", "--entrant", "nash"]);
+    assert!(e.contains("at least two"), "{e}");
+    let e = our_error(&[
+        "tournament",
+        "--preset",
+        "paper-2x2",
+        "--entrant",
+        "nash",
+        "--entrant",
+        "bogus",
+    ]);
+    assert!(e.contains("bogus"), "{e}");
+    let e = our_error(&[
+        "tournament",
+        "--preset",
+        "paper-2x2",
+        "--entrant",
+        "nash",
+        "--entrant",
+        "nash",
+    ]);
+    assert!(e.contains("two entrants are named"), "{e}");
+    let e = our_error(&[
+        "tournament",
+        "--preset",
+        "paper-2x2",
+        "--entrant",
+        "nash",
+        "--entrant",
+        "random",
+        "--episodes",
+        "0",
+    ]);
+    assert!(e.contains("--episodes"), "{e}");
+    let e = our_error(&[
+        "tournament",
+        "--preset",
+        "paper-2x2",
+        "--entrant",
+        "nash",
+        "--entrant",
+        "x=train:nope",
+    ]);
+    assert!(e.contains("nope"), "{e}");
+    let e = our_error(&[
+        "tournament",
+        "--preset",
+        "paper-2x2",
+        "--entrant",
+        "nash",
+        "--entrant",
+        "x=files:missing.json,missing.json",
+    ]);
+    assert!(e.contains("missing.json"), "{e}");
+    let dir = TempDir::new().unwrap();
+    std::fs::write(dir.path().join("g.json"), r#"{"width": 3, "height": 3, "territory": [2, 2], "invader_start": [0, 0], "defender_start": [2, 1]}"#).unwrap();
+    let e = our_error_in(
+        dir.path(),
+        &[
+            "tournament",
+            "--game",
+            "g.json",
+            "--entrant",
+            "nash",
+            "--entrant",
+            "minimax-q",
+        ],
+    );
+    assert!(e.contains("presets only"), "{e}");
+}

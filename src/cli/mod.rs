@@ -7,6 +7,7 @@ mod loadgen;
 mod reproduce;
 mod serve;
 mod solve;
+mod tournament;
 pub(crate) mod train;
 
 use clap::{Parser, Subcommand};
@@ -38,6 +39,8 @@ pub enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Run the paper's experiments and write curves, figures and a report.
     Reproduce(reproduce::ReproduceArgs),
+    /// Run a round-robin tournament of policies and learners in process and print the standings.
+    Tournament(tournament::TournamentArgs),
 }
 
 /// Runs a parsed command line.
@@ -49,5 +52,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Train(a) => train::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Tournament(a) => tournament::run(a),
     }
 }

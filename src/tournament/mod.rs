@@ -16,8 +16,10 @@ pub mod ratings;
 use serde::{Deserialize, Serialize};
 
 use crate::game::{Game, OutcomeKind, Role, StateId};
-use crate::policy::PolicyTable;
+use crate::learn::{AnyLearner, Fixed, Learner, LearnerSpec, TrainConfig, build_learner, train};
+use crate::policy::{Policy, PolicyTable};
 use crate::rng::{sample, seeded};
+use crate::solve::NashSolution;
 
 /// One scheduled pairing: entrant `defender` (an index) defends against entrant `invader`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -189,6 +191,46 @@ pub fn play_pairing(
         }
     }
     out
+}
+
+/// Trains a learner entrant in both roles: in self-play (`opponents` is `None`: its
+/// defender and invader learn against each other), or each role against a fixed policy of
+/// the other (`opponents` = `[defender, invader]`; the entrant's defender learns against
+/// the fixed invader and its invader against the fixed defender). Returns the entrant's
+/// `[defender, invader]` policies.
+pub fn train_entrant(
+    game: &Game,
+    spec: &LearnerSpec,
+    iterations: u64,
+    seed: u64,
+    opponents: Option<[&PolicyTable; 2]>,
+    nash: Option<&NashSolution>,
+) -> Result<[Policy; 2], String> {
+    let config = TrainConfig {
+        iterations,
+        seed,
+        eval_episodes: 0,
+        ..TrainConfig::default()
+    };
+    let build = |role| build_learner(game, role, spec, nash).map_err(|e| e.to_string());
+    let fixed = |t: &PolicyTable| AnyLearner::Fixed(Fixed::new("opponent", t.clone()));
+    let (d, i) = match opponents {
+        None => {
+            let (mut d, mut i) = (build(Role::Defender)?, build(Role::Invader)?);
+            train(game, &mut d, &mut i, &config, &mut |_, _| {});
+            (d, i)
+        }
+        Some([opp_d, opp_i]) => {
+            let (mut d, mut i) = (build(Role::Defender)?, build(Role::Invader)?);
+            train(game, &mut d, &mut fixed(opp_i), &config, &mut |_, _| {});
+            train(game, &mut fixed(opp_d), &mut i, &config, &mut |_, _| {});
+            (d, i)
+        }
+    };
+    Ok([
+        d.to_policy(game, iterations, seed),
+        i.to_policy(game, iterations, seed),
+    ])
 }
 
 /// An entrant as the standings see it.

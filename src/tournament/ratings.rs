@@ -11,9 +11,15 @@
 //! `N(0, PRIOR_SD^2)` on every rating: without it, a side that wins every episode (the
 //! Nash defender against a random invader, say) would have an infinite estimate, and the
 //! common level of the two roles would be unidentified. The prior is weak: with a few
-//! hundred episodes a pairing, the data decide. The standard errors are the square roots
-//! of the diagonal of the inverse of the negative Hessian of the log posterior at the
-//! estimate (the Laplace approximation).
+//! hundred episodes a pairing, the data decide.
+//!
+//! Only differences `d_a - v_b` are identified: adding one constant to every rating of
+//! both roles changes no probability. The prior settles that constant so that all
+//! ratings sum to zero (the likelihood is flat along it, so the prior's pull is the only
+//! one), and the standard errors are taken in the same gauge: the covariance is the
+//! inverse of the negative Hessian of the log posterior at the estimate (the Laplace
+//! approximation), projected onto the ratings that sum to zero. So a rating's standard
+//! error says how well it is known relative to the others, not the arbitrary level.
 
 /// The prior's standard deviation, in logits.
 pub const PRIOR_SD: f64 = 3.0;
@@ -126,8 +132,20 @@ pub fn fit(n: usize, games: &[Game]) -> Option<Fit> {
             break;
         }
     }
-    let cov_diag = inverse_diagonal(&hessian, m)?;
-    let se: Vec<f64> = cov_diag.iter().map(|v| v.max(0.0).sqrt()).collect();
+    let cov = inverse(&hessian, m)?;
+    // Project onto sum-zero ratings: C' = P C P with P = I - 11'/m, whose diagonal is
+    // C_kk - 2 mean_j C_kj + mean_jl C_jl.
+    let row_means: Vec<f64> = (0..m)
+        .map(|k| cov[k * m..(k + 1) * m].iter().sum::<f64>() / m as f64)
+        .collect();
+    let grand = row_means.iter().sum::<f64>() / m as f64;
+    let se: Vec<f64> = (0..m)
+        .map(|k| {
+            (cov[k * m + k] - 2.0 * row_means[k] + grand)
+                .max(0.0)
+                .sqrt()
+        })
+        .collect();
     Some(Fit {
         defender: theta[..n].to_vec(),
         invader: theta[n..].to_vec(),
@@ -180,15 +198,16 @@ fn solve_spd(a: &[f64], b: &[f64], m: usize) -> Option<Vec<f64>> {
     Some(solve_with(&cholesky(a, m)?, b, m))
 }
 
-fn inverse_diagonal(a: &[f64], m: usize) -> Option<Vec<f64>> {
+/// The inverse of a symmetric positive definite matrix (row-major).
+fn inverse(a: &[f64], m: usize) -> Option<Vec<f64>> {
     let l = cholesky(a, m)?;
-    Some(
-        (0..m)
-            .map(|k| {
-                let mut e = vec![0.0; m];
-                e[k] = 1.0;
-                solve_with(&l, &e, m)[k]
-            })
-            .collect(),
-    )
+    let mut out = vec![0.0; m * m];
+    for k in 0..m {
+        let mut e = vec![0.0; m];
+        e[k] = 1.0;
+        for (j, v) in solve_with(&l, &e, m).into_iter().enumerate() {
+            out[j * m + k] = v;
+        }
+    }
+    Some(out)
 }

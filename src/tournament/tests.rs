@@ -219,11 +219,12 @@ fn one_pairing_ratings_solve_their_first_order_condition() {
             fit.defender[0]
         );
         assert!((fit.invader[0] + lo).abs() < 1e-8);
-        // Laplace standard error: the negative Hessian is [[h + p, -h], [-h, h + p]] with
-        // h = t s (1 - s) and p the prior precision; its inverse has (h + p) / ((h+p)^2 - h^2).
+        // Laplace standard error in the sum-zero gauge: the negative Hessian is
+        // [[h + p, -h], [-h, h + p]] with h = t s (1 - s) and p the prior precision; the
+        // contrast x = d - v has variance 2 / (2h + p) and d = x / 2.
         let s = 1.0 / (1.0 + (-2.0 * lo).exp());
         let (h, p) = (t * s * (1.0 - s), 1.0 / (PRIOR_SD * PRIOR_SD));
-        let var = (h + p) / ((h + p) * (h + p) - h * h);
+        let var = 1.0 / (2.0 * (2.0 * h + p));
         assert!((fit.defender_se[0] - var.sqrt()).abs() < 1e-8);
     }
 }
@@ -257,7 +258,8 @@ fn ratings_recover_the_strengths_that_generated_the_results() {
         for b in 0..n {
             let est = fit.defender[a] - fit.invader[b];
             let truth = d_true[a] - v_true[b];
-            let se = (fit.defender_se[a].powi(2) + fit.invader_se[b].powi(2)).sqrt();
+            // The two are not independent; twice the larger error bounds the contrast's.
+            let se = 2.0 * fit.defender_se[a].max(fit.invader_se[b]);
             assert!(
                 (est - truth).abs() < 4.0 * se + 0.02,
                 "{a} {b}: {est} vs {truth} (se {se})"
