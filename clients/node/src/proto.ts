@@ -4,14 +4,14 @@
  * Where it is looked for, first found wins:
  * 1. the `protoPath` option of {@link GrpcClient};
  * 2. the `TERRITORY_PROTO` environment variable;
- * 3. the repository's `proto/territory/v1/territory.proto`, two folders above this
- *    package (`clients/node` in the repository): a checkout always speaks the current API;
+ * 3. in a checkout (this package at `clients/node`), the repository's
+ *    `proto/territory/v1/territory.proto`: a checkout always speaks the current API;
  * 4. the copy `npm run build` puts in this package's own `proto/` folder, so that a packed
  *    or installed package works outside the repository.
  */
 
 import { existsSync } from "node:fs";
-import { dirname, join, resolve } from "node:path";
+import { basename, dirname, join, resolve } from "node:path";
 import { fileURLToPath } from "node:url";
 
 import * as grpc from "@grpc/grpc-js";
@@ -29,7 +29,9 @@ export function protoCandidates(explicit?: string): string[] {
   if (explicit) out.push(resolve(explicit));
   const env = process.env["TERRITORY_PROTO"];
   if (env) out.push(resolve(env));
-  out.push(join(PACKAGE_ROOT, "..", "..", "proto", PROTO_FILE));
+  // Only from a checkout (`<repo>/clients/node`), never from an installed package's
+  // neighbours (`<project>/node_modules/territory-client`).
+  if (basename(dirname(PACKAGE_ROOT)) === "clients") out.push(join(PACKAGE_ROOT, "..", "..", "proto", PROTO_FILE));
   out.push(join(PACKAGE_ROOT, "proto", PROTO_FILE));
   return out;
 }

@@ -2,6 +2,7 @@
 
 import assert from "node:assert/strict";
 import { existsSync } from "node:fs";
+import { join } from "node:path";
 import { describe, it } from "node:test";
 
 import { agent, moved } from "../examples/agent.js";
@@ -14,6 +15,7 @@ import {
   protoCandidates,
   serverSentEvents,
 } from "../src/index.js";
+import { REPO_ROOT } from "./helpers/server.js";
 
 /** The body as chunks of `size` bytes. */
 async function* chunks(text: string, size: number): AsyncGenerator<Uint8Array> {
@@ -74,7 +76,9 @@ describe("the proto file", () => {
   it("is found in the repository", () => {
     const p = findProto();
     assert.ok(existsSync(p), p);
-    assert.match(p, /proto\/territory\/v1\/territory\.proto$/);
+    if (!process.env["TERRITORY_PROTO"]) {
+      assert.equal(p, join(REPO_ROOT, "proto", "territory", "v1", "territory.proto"));
+    }
   });
   it("an explicit path comes first", () => {
     assert.equal(protoCandidates("/x/y.proto")[0], "/x/y.proto");
