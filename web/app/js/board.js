@@ -43,16 +43,27 @@ export function createBoard(game, opts = {}) {
         dataset: { x: String(x), y: String(y) },
       });
       if (opts.onCell) {
+        // A grid of buttons with one tab stop: the arrow keys move between cells,
+        // Enter or Space picks one.
         const name = `Cell ${cellName([x, y])}${isTerritory ? ', the territory' : ''}`;
-        rect.setAttribute('tabindex', '0');
+        rect.setAttribute('tabindex', x === 0 && y === 0 ? '0' : '-1');
         rect.setAttribute('role', 'button');
         rect.setAttribute('aria-label', name);
         rect.classList.add('clickable');
-        rect.addEventListener('click', () => opts.onCell([x, y]));
+        rect.addEventListener('click', () => {
+          rove([x, y], false);
+          opts.onCell([x, y]);
+        });
         rect.addEventListener('keydown', (ev) => {
+          const step = { ArrowUp: [0, -1], ArrowDown: [0, 1], ArrowLeft: [-1, 0], ArrowRight: [1, 0] }[ev.key];
           if (ev.key === 'Enter' || ev.key === ' ') {
             ev.preventDefault();
             opts.onCell([x, y]);
+          } else if (step) {
+            ev.preventDefault();
+            const nx = Math.min(game.width - 1, Math.max(0, x + step[0]));
+            const ny = Math.min(game.height - 1, Math.max(0, y + step[1]));
+            rove([nx, ny], true);
           }
         });
       }
@@ -65,6 +76,14 @@ export function createBoard(game, opts = {}) {
   svg.append(cells, region, trail, overlay, players);
 
   let state = { invader: null, defender: null, trail: [] };
+
+  /** Makes `c` the grid's one tab stop (and focuses it when `focus`). */
+  function rove(c, focus) {
+    for (const el of cellEls) el.setAttribute('tabindex', '-1');
+    const el = cellEls[c[1] * game.width + c[0]];
+    el.setAttribute('tabindex', '0');
+    if (focus) el.focus();
+  }
 
   function drawPlayers() {
     players.replaceChildren();
@@ -127,6 +146,10 @@ export function createBoard(game, opts = {}) {
         const el = cellEls[c[1] * game.width + c[0]];
         if (el) el.classList.add(cls);
       }
+    },
+    /** Makes `c` the cell that the Tab key reaches. */
+    setTabStop(c) {
+      if (opts.onCell) rove(c, false);
     },
     cellEl(c) {
       return cellEls[c[1] * game.width + c[0]];

@@ -84,5 +84,16 @@ export function lineChart(spec) {
     { class: 'legend' },
     spec.series.map((se, i) => h('li', {}, h('span', { class: `swatch s${i}`, 'aria-hidden': 'true' }), se.name)),
   );
-  return h('figure', { class: 'chart-box' }, h('figcaption', {}, spec.title), svg, legend);
+  // The numbers behind the lines, for those who do not see the chart.
+  const xsAll = [...new Set(all.map((p) => p[0]))].sort((a, b) => a - b);
+  const lookup = spec.series.map((se) => new Map(se.points.map((p) => [p[0], p[1]])));
+  const data = h('details', { class: 'chart-data' },
+    h('summary', {}, 'Data'),
+    h('div', { class: 'table-wrap' },
+      h('table', { class: 'data' },
+        h('thead', {}, h('tr', {}, h('th', { scope: 'col', class: 'num' }, spec.xLabel), spec.series.map((se) => h('th', { scope: 'col', class: 'num' }, se.name)))),
+        h('tbody', {}, xsAll.map((x) => h('tr', {},
+          h('td', { class: 'num' }, x.toLocaleString()),
+          lookup.map((m) => h('td', { class: 'num' }, m.has(x) ? Number(m.get(x)).toFixed(3) : '–'))))))));
+  return h('figure', { class: 'chart-box' }, h('figcaption', {}, spec.title), svg, legend, data);
 }

@@ -88,3 +88,19 @@ export function select(attrs, options, selected) {
     options.map(([value, text]) => h('option', { value, selected: value === selected }, text)),
   );
 }
+
+/**
+ * Replaces the rows of `tbody`, keeping the keyboard focus on the same row's link when it
+ * was there (lists that refresh themselves must not throw the focus away).
+ */
+export function replaceRows(tbody, rows) {
+  const active = document.activeElement;
+  const row = active && tbody.contains(active) ? active.closest('tr') : null;
+  const key = row ? JSON.stringify(row.dataset) : null;
+  tbody.replaceChildren(...rows);
+  if (key) {
+    const again = [...tbody.rows].find((r) => JSON.stringify(r.dataset) === key);
+    const link = again && again.querySelector('a, button');
+    if (link) link.focus();
+  }
+}

@@ -215,6 +215,11 @@ describe('policies', () => {
       await mine.locator('rect.cell[data-x="1"][data-y="1"]').focus();
       await page.keyboard.press('Enter');
       assert.equal(await mine.getAttribute('data-defender'), '1,1');
+      await page.keyboard.press('ArrowRight');
+      await page.keyboard.press('ArrowDown');
+      await page.keyboard.press(' ');
+      assert.equal(await mine.getAttribute('data-defender'), '2,2', 'arrow keys move between cells');
+      assert.equal(await mine.locator('rect.cell[tabindex="0"]').count(), 1, 'one tab stop in the grid');
       await screenshot(page, 'policies');
       await page.selectOption('#policy-select', 'paper-2x2/defender/random');
       await page.locator('#policy-facts', { hasText: 'random' }).waitFor();

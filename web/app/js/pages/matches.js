@@ -1,7 +1,7 @@
 // Live and recent matches: a table that refreshes itself every few seconds.
 
 import { api } from '../api.js';
-import { h, num, showError, when } from '../dom.js';
+import { h, num, replaceRows, showError, when } from '../dom.js';
 
 const REFRESH_MS = 3000;
 
@@ -50,7 +50,7 @@ export async function render(root, _params, _query, ctx) {
     try {
       const { matches } = await api('/v1/matches?limit=100', { signal: ctx.signal });
       const open = matches.filter((m) => m.status === 'open').length;
-      body.replaceChildren(...(matches.length ? matches.map(row) : [h('tr', {}, h('td', { colspan: 10 }, 'No matches yet.'))]));
+      replaceRows(body, (matches.length ? matches.map(row) : [h('tr', {}, h('td', { colspan: 10 }, 'No matches yet.'))]));
       summary.textContent = `${matches.length} matches, ${open} live.`;
       failed = false;
     } catch (e) {

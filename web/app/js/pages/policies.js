@@ -75,6 +75,7 @@ function drawPolicy(board, game, table, opponent) {
   }
   board.mark('dead', dead);
   board.mark('chosen', [opponent]);
+  board.setTabStop(opponent);
   // The opponent, drawn on its cell; the defender's capture region when it is the opponent.
   if (table.role === 'invader') board.update({ defender: opponent, invader: null, trail: [] });
   else board.update({ invader: opponent, defender: null, trail: [], showRegion: false });
@@ -89,7 +90,7 @@ export async function render(root, _params, query, ctx) {
   document.title = 'Policies · territory';
   root.append(
     h('h1', {}, 'Policies'),
-    h('p', {}, 'Pick a policy, then click a cell (or focus it and press Enter) to put the opponent there. Each cell shows the action distribution of the chosen player standing in that cell: arrows scaled by probability, a circle for staying. Greyed cells are positions where the episode is already over.'),
+    h('p', {}, 'Pick a policy, then click a cell to put the opponent there (or Tab to the grid, move with the arrow keys and press Enter). Each cell shows the action distribution of the chosen player standing in that cell: arrows scaled by probability, a circle for staying. Greyed cells are positions where the episode is already over.'),
   );
   let list;
   try {

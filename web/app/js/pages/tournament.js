@@ -152,7 +152,7 @@ export async function render(root, [id], _query, ctx) {
   const playing = h('p', { id: 'tournament-playing', class: 'muted', 'aria-live': 'polite' });
   const liveNote = h('span', { class: 'muted' });
   const cancel = h('button', { type: 'button', class: 'secondary', id: 'tournament-cancel' }, 'Cancel the tournament');
-  const standings = h('div', { class: 'split', id: 'standings' });
+  const standings = h('div', { id: 'standings' });
   const ratings = h('div', { class: 'split', id: 'ratings' });
   const pairwise = h('section', { class: 'panel', 'aria-labelledby': 'pw-h' });
   const entrants = h('section', { class: 'panel', 'aria-labelledby': 'ent-h' });

@@ -1,7 +1,7 @@
 // Tournaments: a form that starts a round robin between policies, and the list.
 
 import { api } from '../api.js';
-import { field, h, select, showError, when } from '../dom.js';
+import { field, h, replaceRows, select, showError, when } from '../dom.js';
 
 const REFRESH_MS = 3000;
 /** Reference policies every preset has, for both roles (`{preset}/{role}/{name}`). */
@@ -101,7 +101,7 @@ export async function render(root, _params, _query, ctx) {
     try {
       const { tournaments } = await api('/v1/tournaments', { signal: ctx.signal });
       const rows = tournaments.slice().sort((a, b) => b.created_at_ms - a.created_at_ms).map(row);
-      body.replaceChildren(...(rows.length ? rows : [h('tr', {}, h('td', { colspan: 9 }, 'No tournaments yet.'))]));
+      replaceRows(body, (rows.length ? rows : [h('tr', {}, h('td', { colspan: 9 }, 'No tournaments yet.'))]));
       failed = false;
     } catch (e) {
       if (e.name === 'AbortError') return;

@@ -1,7 +1,7 @@
 // Trainings: a form that starts a training job, and the list of jobs.
 
 import { api } from '../api.js';
-import { field, h, num, select, showError, when } from '../dom.js';
+import { field, h, num, replaceRows, select, showError, when } from '../dom.js';
 
 const REFRESH_MS = 3000;
 export const ALGORITHMS = ['minimax-q', 'wolf-phc', 'phc', 'q-learning', 'random', 'nash', 'fixed-0.8-right'];
@@ -92,7 +92,7 @@ export async function render(root, _params, _query, ctx) {
     try {
       const { trainings } = await api('/v1/trainings', { signal: ctx.signal });
       const rows = trainings.slice().reverse().map(row);
-      body.replaceChildren(...(rows.length ? rows : [h('tr', {}, h('td', { colspan: 8 }, 'No training jobs yet.'))]));
+      replaceRows(body, (rows.length ? rows : [h('tr', {}, h('td', { colspan: 8 }, 'No training jobs yet.'))]));
       failed = false;
     } catch (e) {
       if (e.name === 'AbortError') return;
