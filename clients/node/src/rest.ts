@@ -55,6 +55,8 @@ interface Call {
   signal?: AbortSignal | undefined;
   /** Whether the client's time limit applies (not to event streams). */
   timed?: boolean;
+  /** The `accept` header (default JSON). */
+  accept?: string;
 }
 
 // Any JSON the server sends; checked by the conversions below.
@@ -83,7 +85,7 @@ export class RestClient implements TerritoryClient {
     for (const [k, v] of Object.entries(call.query ?? {})) {
       if (v !== undefined) url.searchParams.set(k, String(v));
     }
-    const headers: Record<string, string> = { accept: "application/json", ...this.headers };
+    const headers: Record<string, string> = { accept: call.accept ?? "application/json", ...this.headers };
     if (call.body !== undefined) headers["content-type"] = "application/json";
     if (call.token !== undefined) headers["authorization"] = `Bearer ${call.token}`;
     if (call.adminToken !== undefined) headers["x-admin-token"] = call.adminToken;
@@ -231,7 +233,11 @@ export class RestClient implements TerritoryClient {
 
   async *watchTraining(trainingId: string, options: WatchOptions = {}): AsyncGenerator<Training> {
     const path = `/v1/trainings/${encodeURIComponent(trainingId)}/events`;
-    const response = await this.send("GET", path, { signal: options.signal, timed: false });
+    const response = await this.send("GET", path, {
+      signal: options.signal,
+      timed: false,
+      accept: "text/event-stream",
+    });
     if (response.body === null) return;
     try {
       for await (const event of serverSentEvents(response.body)) {
