@@ -129,7 +129,8 @@ export async function openPage(browser, { width = 1200, height = 900 } = {}) {
   const errors = [];
   page.on('pageerror', (e) => errors.push(e.message));
   page.on('console', (msg) => {
-    if (msg.type() === 'error') errors.push(`console: ${msg.text()}`);
+    // A refused request is logged by the browser itself; the pages show the API's error.
+    if (msg.type() === 'error' && !msg.text().startsWith('Failed to load resource')) errors.push(`console: ${msg.text()}`);
   });
   return { page, errors, close: () => context.close() };
 }

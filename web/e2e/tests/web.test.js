@@ -68,6 +68,30 @@ describe('pages', () => {
   });
 });
 
+describe('phone width', () => {
+  for (const [hash, ready] of [
+    ['#/', 'h1'],
+    ['#/matches', '#matches-table'],
+    ['#/policies', '#policy-board .arrow'],
+    ['#/trainings', '#training-form'],
+    ['#/tournaments', '#tournament-form'],
+    ['#/play', '#play-form'],
+  ]) {
+    test(`${hash} fits a 360 px wide screen`, async () => {
+      await withPage(hash, async (page) => {
+        await page.locator(ready).first().waitFor();
+        const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+        assert.ok(overflow <= 0, `no horizontal scrolling (${overflow} px too wide)`);
+        for (const board of await page.locator('svg.board').all()) {
+          const box = await board.boundingBox();
+          assert.ok(box.width <= 360 && box.width >= 200, `the grid scales (${box.width} px)`);
+        }
+        await screenshot(page, `phone-${hash.replace(/[#/]/g, '') || 'home'}`);
+      }, { width: 360, height: 740 });
+    });
+  }
+});
+
 describe('matches', () => {
   test('the list shows a live match', async () => {
     const created = await remoteInvaderMatch();
