@@ -138,6 +138,7 @@ export class GrpcClient implements TerritoryClient {
   // ----- matches -----
 
   async createMatch(options: CreateMatchOptions = {}): Promise<CreatedMatch> {
+    oneGame(options);
     const presetName = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
     const seat = (s: string | undefined, role: Role) =>
       (s ?? REMOTE) === REMOTE ? { remote: {} } : { policy: policyName(s as string, presetName, role) };
@@ -169,6 +170,13 @@ export class GrpcClient implements TerritoryClient {
   }
 
   async listMatches(options: { limit?: number } = {}): Promise<Match[]> {
+    // The proto reads 0 as "the default"; REST refuses it, and so does this client.
+    if (options.limit === 0) {
+      throw new TerritoryError("invalid_request", "limit must be between 1 and 1000, got 0", {
+        grpcCode: 3,
+        transport: "grpc",
+      });
+    }
     const r = await this.unary(this.matches, "ListMatches", { limit: options.limit ?? 0 });
     return (r.matches as Wire[]).map(match);
   }
@@ -216,6 +224,7 @@ export class GrpcClient implements TerritoryClient {
   // ----- trainings -----
 
   async startTraining(options: StartTrainingOptions): Promise<Training> {
+    oneGame(options);
     const presetName = options.game === undefined ? (options.preset ?? "paper-2x2") : options.preset;
     const request: Record<string, unknown> = {
       game: options.game !== undefined ? { game_json: JSON.stringify(options.game) } : { preset: presetName },
@@ -270,5 +279,18 @@ export class GrpcClient implements TerritoryClient {
     this.policies.close();
     this.trainings.close();
     this.matches.close();
+  }
+}
+
+/**
+ * Refuses a request that names its game twice, as the REST API does (the proto's oneof
+ * would silently keep one of the two).
+ */
+function oneGame(options: { preset?: string | undefined; game?: unknown }): void {
+  if (options.preset !== undefined && options.game !== undefined) {
+    throw new TerritoryError("invalid_request", 'give either "preset" or "game", not both', {
+      grpcCode: 3,
+      transport: "grpc",
+    });
   }
 }

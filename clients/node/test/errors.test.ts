@@ -118,6 +118,24 @@ const CASES: Case[] = [
     grpc: 3,
   },
   {
+    name: "a match that names its game twice",
+    call: (c) =>
+      c.createMatch({
+        preset: "paper-6x6",
+        game: { width: 3, height: 3, territory: [1, 1], invader_start: [0, 0], defender_start: [2, 2] },
+      }),
+    code: "invalid_request",
+    http: 400,
+    grpc: 3,
+  },
+  {
+    name: "a list limit of 0",
+    call: (c) => c.listMatches({ limit: 0 }),
+    code: "invalid_request",
+    http: 400,
+    grpc: 3,
+  },
+  {
     name: "an unknown preset",
     call: (c) => c.getPreset("paper-9x9"),
     code: "unknown_preset",
