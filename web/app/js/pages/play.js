@@ -194,11 +194,17 @@ export async function render(root, _params, query, ctx) {
     arena.replaceChildren(h('p', {}, 'You left the match. ', h('a', { href: `#/matches/${encodeURIComponent(s.id)}` }, 'See it'), '.'));
   }
 
-  ctx.onCleanup(() => {
-    // Leaving the page closes an open match (its seat could not be played any more).
+  // Leaving the page (or closing the tab) closes an open match: nobody could play its seat.
+  const closeOnLeave = () => {
     if (session) {
       fetch(`/v1/matches/${seg(session.id)}`, { method: 'DELETE', headers: { authorization: `Bearer ${session.token}` }, keepalive: true }).catch(() => {});
+      session = null;
     }
+  };
+  window.addEventListener('pagehide', closeOnLeave);
+  ctx.onCleanup(() => {
+    window.removeEventListener('pagehide', closeOnLeave);
+    closeOnLeave();
   });
 
   form.addEventListener('submit', async (ev) => {
