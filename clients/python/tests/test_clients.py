@@ -259,3 +259,32 @@ def test_clients_are_context_managers_and_safe_across_threads(server):
         for t in threads:
             t.join(timeout=30)
         assert out == [2] * 8
+
+
+def test_missed_deadlines_and_forfeit(client):
+    """A remote seat that does not act plays its default action at the deadline; three
+    misses in a row forfeit the match."""
+    created = client.create_match("paper-6x6", seed=1, move_deadline_ms=30)
+    token = created.tokens["invader"]
+    results = [client.step(created.id, token, a) for a in ("right", "right", "down")]
+    assert [r.timeouts for r in results] == [("defender",)] * 3
+    assert results[0].actions.defender == "up"  # its first action: the 6x6 seats have no `stay`
+    assert [r.match_status for r in results] == ["open", "open", "forfeited"]
+    m = client.get_match(created.id)
+    assert (m.status, m.forfeited_by) == ("forfeited", "defender")
+    assert m.seats["defender"].forfeited and m.seats["defender"].timeouts == 3
+    replay = client.replay(created.id)
+    assert all(mv.timeouts == ("defender",) for mv in replay.episodes[-1].moves)
+    with pytest.raises(TerritoryError) as e:
+        client.step(created.id, token, "up")
+    assert e.value.code == "match_over"
+
+
+def test_a_forfeit_ends_the_play_stream(grpc_client):
+    created = grpc_client.create_match("paper-6x6", seed=1, move_deadline_ms=30)
+    s = grpc_client.play(created.id, created.tokens["invader"])
+    statuses = [s.act("right").match_status for _ in range(3)]
+    assert statuses == ["open", "open", "forfeited"]
+    with pytest.raises(TerritoryError) as e:
+        s.act("right")
+    assert e.value.code == "match_over" and s.ended is not None and s.ended.status == "forfeited"

@@ -140,9 +140,9 @@ def test_bad_arguments(url):
         env.step({"invader": 7})
     with pytest.raises(ValueError):
         env.step({})
-    with pytest.raises(TerritoryError) as e:
-        env.step({"invader": "stay"})
-    assert e.value.code == "illegal_action"
+    with pytest.raises(ValueError):
+        env.step({"invader": "stay"})  # not one of the 6x6 invader's actions
+    assert env.step({"invader": "right"})[0]["invader"]["invader"].tolist() == [1, 0]
     env.close()
     with pytest.raises(TerritoryError) as e:
         TerritoryParallelEnv(url("grpc"), seats=("invader",), opponent="no-such-policy").reset()

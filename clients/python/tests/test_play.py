@@ -112,3 +112,21 @@ def test_a_bad_join_is_refused(grpc_client, engine):
         grpc_client.play("m_0000000000000000", "x", engine=engine)
     assert e.value.code == "match_not_found" and e.value.grpc_status == "NOT_FOUND"
     grpc_client.close_match(created.id, created.tokens["invader"])
+
+
+def test_a_connection_lost_while_idle_is_replaced(grpc_client):
+    """The server closes a connection whose keep-alive pings go unanswered (nothing reads
+    an h2 session's socket while its agent idles); the next request takes the seat again
+    on a new connection."""
+    import socket
+
+    created = grpc_client.create_match("paper-6x6", defender="random", seed=3)
+    s = grpc_client.play(created.id, created.tokens["invader"], engine="h2")
+    assert s.act("right").observation.step == 1
+    inner = s._stream._stream
+    inner._sock.shutdown(socket.SHUT_RDWR)  # as if the server had dropped it
+    inner.last_io -= 60
+    r = s.act("right")
+    assert r.observation.step == 2 and r.observation.invader == Cell(2, 0)
+    assert s._stream._stream is not inner
+    s.close()

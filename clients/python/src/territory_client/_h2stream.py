@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import socket
 import struct
+import time
 from typing import Any, Callable, Optional
 from urllib.parse import unquote
 
@@ -86,6 +87,9 @@ class H2Stream:
         self._code: Optional[str] = None
         self._ended = False
         self._closed = False
+        self._timeout = timeout
+        #: When the connection last carried anything (time.monotonic()).
+        self.last_io = time.monotonic()
         try:
             self._sock = socket.create_connection((host, port), timeout=timeout)
         except OSError as e:
@@ -171,6 +175,39 @@ class H2Stream:
             self._fail_transport(e)
         if not data:
             self._fail_transport(ConnectionError("the server closed the connection"))
+        self._process(data)
+
+    def poll(self) -> bool:
+        """Handles what the server sent meanwhile without waiting (answers its pings);
+        False when the stream or its connection is gone."""
+        if self._closed or self._ended:
+            return False
+        try:
+            self._sock.setblocking(False)
+            while True:
+                try:
+                    data = self._sock.recv(1 << 16)
+                except (BlockingIOError, InterruptedError):
+                    break
+                if not data:
+                    self._ended = True
+                    break
+                self._process(data)
+        except (OSError, TerritoryError):
+            self._ended = True
+        finally:
+            if not self._closed:
+                try:
+                    self._sock.settimeout(self._timeout)
+                except OSError:
+                    self._ended = True
+        if self._ended:
+            self.close()
+        self.last_io = time.monotonic()
+        return not self._ended
+
+    def _process(self, data: bytes) -> None:
+        self.last_io = time.monotonic()
         try:
             events = self._conn.receive_data(data)
         except h2.exceptions.ProtocolError as e:

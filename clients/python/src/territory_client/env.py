@@ -266,9 +266,11 @@ class _Spaces:
         }
 
     def action_name(self, role: str, action: ActionArg) -> str:
-        if isinstance(action, str):
-            return action
         names = self.actions[role]
+        if isinstance(action, str):
+            if action not in names:
+                raise ValueError(f"the {role}'s actions are {', '.join(names)}, got {action!r}")
+            return action
         k = int(action)
         if not 0 <= k < len(names):
             raise ValueError(f"the {role}'s action is 0 to {len(names) - 1} ({', '.join(names)}), got {action!r}")
@@ -411,12 +413,17 @@ class TerritoryParallelEnv(ParallelEnv):
             obs[r] = self._spaces.obs(res.observation, r)
             rewards[r] = float(res.reward)
             kind = res.outcome.kind if res.outcome else None
+            # A match that is no longer open (a seat forfeited by missing deadlines)
+            # truncates the episode: the next reset goes on in a new match.
+            over = res.match_status != "open"
             terms[r] = res.done and kind != "truncated"
-            truncs[r] = res.done and kind == "truncated"
+            truncs[r] = (res.done and kind == "truncated") or (over and not res.done)
             infos[r] = _info(res.observation, res)
+            if over:
+                infos[r]["match_status"] = res.match_status
         first = next(iter(results.values()))
         self._last, self._last_result = first.observation, first
-        if first.done:
+        if first.done or first.match_status != "open":
             self.agents = []
         if self.render_mode == "human":
             self.render()

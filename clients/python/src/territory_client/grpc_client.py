@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import queue
 import re
+import time
 from typing import Any, Iterator, Mapping, Optional, Sequence
 
 import grpc
@@ -295,10 +296,15 @@ def _action(action: str) -> int:
 
 _END = object()
 _PLAY_PATH = "/territory.v1.Matches/Play"
+# A Play connection idle this long is checked before the next request.
+_IDLE_CHECK_S = 1.0
 
 
 class _GrpcioStream:
     """The Play call over grpcio's synchronous API (a thread consumes the requests)."""
+
+    def alive(self) -> bool:
+        return True  # grpcio's own threads keep the connection
 
     def __init__(self, client: GrpcClient) -> None:
         self._requests: "queue.SimpleQueue[Any]" = queue.SimpleQueue()
@@ -340,6 +346,13 @@ class _H2Stream:
         self._stream = H2Stream(
             address[0], address[1], _PLAY_PATH, pb.PlayResponse.FromString, timeout=client.timeout
         )
+
+    def alive(self) -> bool:
+        """Whether the connection survived an idle time (the server closes one whose
+        keep-alive pings go unanswered, and nothing reads them while the agent idles)."""
+        if time.monotonic() - self._stream.last_io < _IDLE_CHECK_S:
+            return True
+        return self._stream.poll()
 
     def send(self, message: Any, data: Optional[bytes] = None) -> None:
         self._stream.send(data if data is not None else message.SerializeToString())
@@ -385,13 +398,10 @@ class PlaySession:
             engine = client.stream_engine
         if engine == "h2" and address is None:
             raise ValueError(f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'")
-        if engine == "h2":
-            self._stream: Any = _H2Stream(client, address)  # type: ignore[arg-type]
-        elif engine == "grpcio":
-            self._stream = _GrpcioStream(client)
-        else:
+        if engine not in ("h2", "grpcio"):
             raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
         self.engine = engine
+        self._client, self._address, self._token = client, address, token
         self._open = True
         self._pending = 0
         #: The match as it ended (closed, forfeited, expired), once it has.
@@ -402,7 +412,15 @@ class PlaySession:
             self._acts[name] = (m, m.SerializeToString())
         m = pb.PlayRequest(reset=pb.PlayRequest.Reset())
         self._reset = (m, m.SerializeToString())
-        join = pb.PlayRequest(seq=0, join=pb.PlayRequest.Join(match_id=match_id, token=token))
+        self._join()
+
+    def _join(self) -> None:
+        """Opens the stream and takes the seat."""
+        if self.engine == "h2":
+            self._stream: Any = _H2Stream(self._client, self._address)  # type: ignore[arg-type]
+        else:
+            self._stream = _GrpcioStream(self._client)
+        join = pb.PlayRequest(seq=0, join=pb.PlayRequest.Join(match_id=self.match_id, token=self._token))
         try:
             self._stream.send(join)
             resp = self._stream.recv()
@@ -416,6 +434,8 @@ class PlaySession:
             self._stream.cancel()
             raise TerritoryError("protocol_error", f"expected `joined`, got {resp}", transport="stream")
         j = resp.joined
+        self._open = True
+        self._pending = 0
         #: The seat's role.
         self.role: str = cv.ROLE_NAMES.get(j.role, "unspecified")
         #: The seat's last observation (when it joined, then after every act and reset).
@@ -482,6 +502,11 @@ class PlaySession:
             if self.ended is not None:
                 raise self._over()
             raise TerritoryError("stream_ended", "this Play session has ended", transport="stream")
+        if self._pending == 0 and not self._stream.alive():
+            # The connection did not survive an idle time: take the seat again on a new
+            # one (nothing was in flight, so nothing is lost or played twice).
+            self._stream.cancel()
+            self._join()
         self._stream.send(request[0], request[1])
         self._pending += 1
 
