@@ -92,6 +92,33 @@ pub struct EpisodeRecord {
     pub created_at_ms: i64,
 }
 
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TournamentRecord {
+    pub id: String,
+    /// "pending" | "running" | "finished" | "cancelled" | "failed".
+    pub status: String,
+    /// JSON of the request (opaque).
+    pub spec: String,
+    /// JSON of the prepared state (opaque).
+    pub state: Option<String>,
+    pub error: Option<String>,
+    pub created_at_ms: i64,
+    pub updated_at_ms: i64,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PairingRecord {
+    pub tournament_id: String,
+    /// Position in the tournament's schedule.
+    pub number: u32,
+    pub defender: String,
+    pub invader: String,
+    pub match_id: Option<String>,
+    /// JSON of the result (opaque).
+    pub result: String,
+    pub created_at_ms: i64,
+}
+
 #[async_trait::async_trait]
 pub trait Store: Send + Sync + 'static {
     /// Checks that the database answers.
@@ -134,6 +161,28 @@ pub trait Store: Send + Sync + 'static {
     async fn insert_episode(&self, e: &EpisodeRecord) -> StoreResult<()>;
     /// The match's episodes by number (empty when there are none or no such match).
     async fn list_episodes(&self, match_id: &str) -> StoreResult<Vec<EpisodeRecord>>;
+
+    /// Inserts the record, or replaces every field of the one with the same id.
+    async fn upsert_tournament(&self, t: &TournamentRecord) -> StoreResult<()>;
+    /// NotFound when no tournament has this id.
+    async fn get_tournament(&self, id: &str) -> StoreResult<TournamentRecord>;
+    /// At most `limit` tournaments, newest first, ties by id descending.
+    async fn list_tournaments(&self, limit: u32) -> StoreResult<Vec<TournamentRecord>>;
+    /// Tournaments whose status is one of `statuses`, oldest first.
+    async fn tournaments_with_status(
+        &self,
+        statuses: &[&str],
+    ) -> StoreResult<Vec<TournamentRecord>>;
+    /// Upserts `matches`, inserts `episodes` and then `pairings`, in one transaction.
+    /// Conflict on a pairing stored twice; NotFound when its tournament does not exist.
+    async fn commit_pairings(
+        &self,
+        pairings: &[PairingRecord],
+        matches: &[MatchRecord],
+        episodes: &[EpisodeRecord],
+    ) -> StoreResult<()>;
+    /// A tournament's stored pairings, by number.
+    async fn list_pairings(&self, tournament_id: &str) -> StoreResult<Vec<PairingRecord>>;
 
     /// Closes the pool; waits for checked-out connections to come back.
     async fn close(&self);

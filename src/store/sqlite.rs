@@ -11,7 +11,8 @@ use sqlx::sqlite::{
 };
 
 use super::{
-    EpisodeRecord, MatchRecord, PolicyRecord, Store, StoreError, StoreResult, TrainingRecord,
+    EpisodeRecord, MatchRecord, PairingRecord, PolicyRecord, Store, StoreError, StoreResult,
+    TournamentRecord, TrainingRecord,
 };
 
 /// The migrations under `migrations/`, embedded in the binary at build time.
@@ -243,6 +244,21 @@ fn match_from_row(r: &SqliteRow) -> StoreResult<MatchRecord> {
     })
 }
 
+const SELECT_TOURNAMENT: &str =
+    "SELECT id, status, spec, state, error, created_at_ms, updated_at_ms FROM tournaments";
+
+fn tournament_from_row(r: &SqliteRow) -> StoreResult<TournamentRecord> {
+    Ok(TournamentRecord {
+        id: r.try_get("id")?,
+        status: r.try_get("status")?,
+        spec: r.try_get("spec")?,
+        state: r.try_get("state")?,
+        error: r.try_get("error")?,
+        created_at_ms: r.try_get("created_at_ms")?,
+        updated_at_ms: r.try_get("updated_at_ms")?,
+    })
+}
+
 fn episode_from_row(r: &SqliteRow) -> StoreResult<EpisodeRecord> {
     Ok(EpisodeRecord {
         match_id: r.try_get("match_id")?,
@@ -440,6 +456,15 @@ impl Store for SqliteStore {
     }
 
     async fn commit(&self, matches: &[MatchRecord], episodes: &[EpisodeRecord]) -> StoreResult<()> {
+        self.commit_pairings(&[], matches, episodes).await
+    }
+
+    async fn commit_pairings(
+        &self,
+        pairings: &[PairingRecord],
+        matches: &[MatchRecord],
+        episodes: &[EpisodeRecord],
+    ) -> StoreResult<()> {
         let mut tx = self.pool.begin().await?;
         for m in matches {
             sqlx::query(UPSERT_MATCH)
@@ -480,8 +505,128 @@ impl Store for SqliteStore {
                     other => other,
                 })?;
         }
+        for p in pairings {
+            let result = sqlx::query(
+                "INSERT INTO tournament_pairings (tournament_id, number, defender, invader, \
+                 match_id, result, created_at_ms) VALUES (?, ?, ?, ?, ?, ?, ?)",
+            )
+            .bind(p.tournament_id.clone())
+            .bind(i64::from(p.number))
+            .bind(p.defender.clone())
+            .bind(p.invader.clone())
+            .bind(p.match_id.clone())
+            .bind(p.result.clone())
+            .bind(p.created_at_ms)
+            .execute(&mut *tx)
+            .await;
+            match result {
+                Ok(_) => {}
+                Err(sqlx::Error::Database(db)) if db.is_foreign_key_violation() => {
+                    return Err(StoreError::NotFound(format!(
+                        "tournament {:?} (pairing {})",
+                        p.tournament_id, p.number
+                    )));
+                }
+                Err(e) => {
+                    return Err(match StoreError::from(e) {
+                        StoreError::Conflict(_) => StoreError::Conflict(format!(
+                            "pairing {} of tournament {:?}",
+                            p.number, p.tournament_id
+                        )),
+                        other => other,
+                    });
+                }
+            }
+        }
         tx.commit().await?;
         Ok(())
+    }
+
+    async fn upsert_tournament(&self, t: &TournamentRecord) -> StoreResult<()> {
+        sqlx::query(
+            "INSERT INTO tournaments (id, status, spec, state, error, created_at_ms, updated_at_ms) \
+             VALUES (?, ?, ?, ?, ?, ?, ?) \
+             ON CONFLICT (id) DO UPDATE SET status = excluded.status, spec = excluded.spec, \
+             state = excluded.state, error = excluded.error, \
+             created_at_ms = excluded.created_at_ms, updated_at_ms = excluded.updated_at_ms",
+        )
+        .bind(t.id.clone())
+        .bind(t.status.clone())
+        .bind(t.spec.clone())
+        .bind(t.state.clone())
+        .bind(t.error.clone())
+        .bind(t.created_at_ms)
+        .bind(t.updated_at_ms)
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    async fn get_tournament(&self, id: &str) -> StoreResult<TournamentRecord> {
+        sqlx::query(
+            "SELECT id, status, spec, state, error, created_at_ms, updated_at_ms \
+             FROM tournaments WHERE id = ?",
+        )
+        .bind(id.to_owned())
+        .fetch_optional(&self.pool)
+        .await?
+        .as_ref()
+        .map(tournament_from_row)
+        .transpose()?
+        .ok_or_else(|| StoreError::NotFound(format!("tournament {id:?}")))
+    }
+
+    async fn list_tournaments(&self, limit: u32) -> StoreResult<Vec<TournamentRecord>> {
+        let rows = sqlx::query(
+            "SELECT id, status, spec, state, error, created_at_ms, updated_at_ms \
+             FROM tournaments ORDER BY created_at_ms DESC, id DESC LIMIT ?",
+        )
+        .bind(i64::from(limit))
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(tournament_from_row).collect()
+    }
+
+    async fn tournaments_with_status(
+        &self,
+        statuses: &[&str],
+    ) -> StoreResult<Vec<TournamentRecord>> {
+        if statuses.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(format!(
+            "{SELECT_TOURNAMENT} WHERE status IN ("
+        ));
+        let mut list = q.separated(", ");
+        for s in statuses {
+            list.push_bind(s.to_string());
+        }
+        q.push(") ORDER BY created_at_ms, id");
+        let rows = q.build().fetch_all(&self.pool).await?;
+        rows.iter().map(tournament_from_row).collect()
+    }
+
+    async fn list_pairings(&self, tournament_id: &str) -> StoreResult<Vec<PairingRecord>> {
+        let rows = sqlx::query(
+            "SELECT tournament_id, number, defender, invader, match_id, result, created_at_ms \
+             FROM tournament_pairings WHERE tournament_id = ? ORDER BY number",
+        )
+        .bind(tournament_id.to_owned())
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .map(|r| {
+                Ok(PairingRecord {
+                    tournament_id: r.try_get("tournament_id")?,
+                    number: to_u32("tournament_pairings.number", r.try_get("number")?)?,
+                    defender: r.try_get("defender")?,
+                    invader: r.try_get("invader")?,
+                    match_id: r.try_get("match_id")?,
+                    result: r.try_get("result")?,
+                    created_at_ms: r.try_get("created_at_ms")?,
+                })
+            })
+            .collect()
     }
 
     async fn insert_episode(&self, e: &EpisodeRecord) -> StoreResult<()> {

@@ -359,7 +359,10 @@ async fn everything_survives_close_and_reopen() {
             .fetch_one(store.pool())
             .await
             .unwrap();
-        assert_eq!(applied, 1);
+        let embedded = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/migrations"))
+            .unwrap()
+            .count() as i64;
+        assert_eq!(applied, embedded, "every migration applied once");
         // Constraints still hold after a reopen.
         assert!(matches!(
             store.insert_episode(&e).await,
@@ -499,5 +502,106 @@ async fn concurrent_episode_inserts_all_land() {
     for e in m1.iter().chain(&m2) {
         assert_eq!(*e, episode(&e.match_id, e.number));
     }
+    store.close().await;
+}
+
+fn tournament(id: &str, status: &str, created_at_ms: i64) -> TournamentRecord {
+    TournamentRecord {
+        id: id.into(),
+        status: status.into(),
+        spec: r#"{"game":"paper","episodes":10}"#.into(),
+        state: None,
+        error: None,
+        created_at_ms,
+        updated_at_ms: created_at_ms,
+    }
+}
+
+fn pairing(tournament_id: &str, number: u32, match_id: Option<&str>) -> PairingRecord {
+    PairingRecord {
+        tournament_id: tournament_id.into(),
+        number,
+        defender: "a".into(),
+        invader: "b".into(),
+        match_id: match_id.map(Into::into),
+        result: format!(r#"{{"episodes":{number}}}"#),
+        created_at_ms: 5,
+    }
+}
+
+#[tokio::test]
+async fn tournaments_and_their_pairings_round_trip() {
+    let dir = TempDir::new().unwrap();
+    let store = open(&url(&dir)).await.unwrap();
+    let mut t = tournament("t1", "pending", 10);
+    store.upsert_tournament(&t).await.unwrap();
+    store
+        .upsert_tournament(&tournament("t0", "finished", 5))
+        .await
+        .unwrap();
+    t.status = "running".into();
+    t.state = Some(r#"{"nash_distance":2.0}"#.into());
+    t.updated_at_ms = 20;
+    store.upsert_tournament(&t).await.unwrap();
+    assert_eq!(store.get_tournament("t1").await.unwrap(), t);
+    let listed: Vec<String> = store
+        .list_tournaments(10)
+        .await
+        .unwrap()
+        .into_iter()
+        .map(|r| r.id)
+        .collect();
+    assert_eq!(listed, ["t1", "t0"]);
+    let live = store
+        .tournaments_with_status(&["pending", "running"])
+        .await
+        .unwrap();
+    assert_eq!(live, vec![t.clone()]);
+    assert!(matches!(
+        store.get_tournament("nope").await,
+        Err(StoreError::NotFound(_))
+    ));
+
+    // A pairing, its match and its episodes land together.
+    let m = a_match("m1", "finished", 11);
+    let eps = [episode("m1", 1), episode("m1", 2)];
+    store
+        .commit_pairings(&[pairing("t1", 0, Some("m1"))], &[m.clone()], &eps)
+        .await
+        .unwrap();
+    store
+        .commit_pairings(&[pairing("t1", 1, None)], &[], &[])
+        .await
+        .unwrap();
+    // Storing a pairing twice is refused and takes its match and episodes with it.
+    let again = store
+        .commit_pairings(
+            &[pairing("t1", 1, Some("m2"))],
+            &[a_match("m2", "finished", 12)],
+            &[episode("m2", 1)],
+        )
+        .await;
+    assert!(matches!(again, Err(StoreError::Conflict(_))), "{again:?}");
+    assert!(matches!(
+        store.get_match("m2").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert!(store.list_episodes("m2").await.unwrap().is_empty());
+    // A pairing of no tournament is refused.
+    let orphan = store
+        .commit_pairings(&[pairing("t9", 0, None)], &[], &[])
+        .await;
+    assert!(matches!(orphan, Err(StoreError::NotFound(_))), "{orphan:?}");
+    store.close().await;
+
+    // And all of it survives reopening the file.
+    let store = open(&url(&dir)).await.unwrap();
+    let stored = store.list_pairings("t1").await.unwrap();
+    assert_eq!(
+        stored,
+        vec![pairing("t1", 0, Some("m1")), pairing("t1", 1, None)]
+    );
+    assert_eq!(store.list_episodes("m1").await.unwrap().len(), 2);
+    assert_eq!(store.get_tournament("t1").await.unwrap(), t);
     store.close().await;
 }

@@ -1,0 +1,27 @@
+-- Tournaments: the request, the prepared state (policies of learner entrants,
+-- exploitability, the Nash threshold) and every finished pairing with its result.
+-- A pairing row is written in the same transaction as its match and episodes, so a
+-- pairing is either wholly stored or not at all (and is played again after a restart).
+
+CREATE TABLE tournaments (
+    id             TEXT    NOT NULL PRIMARY KEY,
+    status         TEXT    NOT NULL,           -- pending | running | finished | cancelled | failed
+    spec           TEXT    NOT NULL,           -- JSON: game, episodes, seed, entrants (token hashes only)
+    state          TEXT,                       -- JSON: what preparation produced
+    error          TEXT,
+    created_at_ms  INTEGER NOT NULL,
+    updated_at_ms  INTEGER NOT NULL
+);
+CREATE INDEX tournaments_created ON tournaments (created_at_ms, id);
+CREATE INDEX tournaments_status ON tournaments (status);
+
+CREATE TABLE tournament_pairings (
+    tournament_id  TEXT    NOT NULL REFERENCES tournaments (id) ON DELETE CASCADE,
+    number         INTEGER NOT NULL CHECK (number >= 0),
+    defender       TEXT    NOT NULL,           -- entrant name
+    invader        TEXT    NOT NULL,           -- entrant name
+    match_id       TEXT,                       -- the match holding its episodes (none when forfeited unplayed)
+    result         TEXT    NOT NULL,           -- JSON, opaque
+    created_at_ms  INTEGER NOT NULL,
+    PRIMARY KEY (tournament_id, number)
+) WITHOUT ROWID;
