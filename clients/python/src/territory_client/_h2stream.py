@@ -129,7 +129,10 @@ class H2Stream:
                 self._fail_transport(e)
 
     def send(self, data: bytes) -> None:
-        """Sends one serialised message."""
+        """Sends one serialised message (:class:`Ended` when the server has finished
+        the stream already)."""
+        if self._ended:
+            raise Ended()  # the server finished the stream; what it sent last is unread
         frame = _PREFIX.pack(0, len(data)) + data
         while self._conn.local_flow_control_window(self._sid) < len(frame):
             self._receive()  # wait for the server's window update

@@ -507,7 +507,13 @@ class PlaySession:
             # one (nothing was in flight, so nothing is lost or played twice).
             self._stream.cancel()
             self._join()
-        self._stream.send(request[0], request[1])
+        try:
+            self._stream.send(request[0], request[1])
+        except Ended:
+            # The server finished the stream (the match ended after the last answer):
+            # its `end` is read and the request is refused.
+            self._pending += 1
+            self._answer("")
         self._pending += 1
 
     def _leave(self) -> None:
