@@ -25,15 +25,37 @@ from territory_client import GrpcClient, RestClient
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--transport", default="stream", choices=["stream", "grpc", "rest"], help="default stream")
-    p.add_argument("--url", help="host:port of the gRPC port (default 127.0.0.1:50051) or http://host:port of the REST port (default http://127.0.0.1:8080)")
+    p.add_argument(
+        "--transport", default="stream", choices=["stream", "grpc", "rest"], help="default stream"
+    )
+    p.add_argument(
+        "--url",
+        help="host:port of the gRPC port (default 127.0.0.1:50051) or http://host:port of the REST port (default http://127.0.0.1:8080)",
+    )
     p.add_argument("--steps", type=int, default=10000, help="moves per run (default 10000)")
-    p.add_argument("--runs", type=int, default=1, help="runs, each in a new match; the median is printed last (default 1)")
-    p.add_argument("--warmup", type=int, default=500, help="moves before timing starts (default 500)")
+    p.add_argument(
+        "--runs",
+        type=int,
+        default=1,
+        help="runs, each in a new match; the median is printed last (default 1)",
+    )
+    p.add_argument(
+        "--warmup", type=int, default=500, help="moves before timing starts (default 500)"
+    )
     p.add_argument("--preset", default="paper-6x6", help="default paper-6x6")
-    p.add_argument("--opponent", default="random", help="the defender's server policy (default random)")
-    p.add_argument("--engine", choices=["h2", "grpcio"], help="stream only: how the Play stream runs (default h2; grpcio: the grpcio channel)")
-    p.add_argument("--raw", action="store_true", help="stream only: skip the conversion to StepResult (PlaySession.act_raw)")
+    p.add_argument(
+        "--opponent", default="random", help="the defender's server policy (default random)"
+    )
+    p.add_argument(
+        "--engine",
+        choices=["h2", "grpcio"],
+        help="stream only: how the Play stream runs (default h2; grpcio: the grpcio channel)",
+    )
+    p.add_argument(
+        "--raw",
+        action="store_true",
+        help="stream only: skip the conversion to StepResult (PlaySession.act_raw)",
+    )
     p.add_argument("--seed", type=int, default=1, help="match seed (default 1)")
     return p.parse_args(argv)
 
@@ -52,6 +74,7 @@ def one_run(args, client, seed: int) -> tuple[float, float, float]:
             act = session.act
         reset = session.reset
     else:
+
         def act(a):
             return client.step(mid, token, a)
 
@@ -99,7 +122,9 @@ def main(argv=None) -> int:
         for run in range(args.runs):
             rate, p50, p99 = one_run(args, client, args.seed + run)
             rates.append(rate)
-            print(f"run {run + 1}: {label(args)}: {rate:,.0f} steps/s, p50 {p50:.0f} us, p99 {p99:.0f} us ({args.steps} moves)")
+            print(
+                f"run {run + 1}: {label(args)}: {rate:,.0f} steps/s, p50 {p50:.0f} us, p99 {p99:.0f} us ({args.steps} moves)"
+            )
     finally:
         client.close()
     print(f"median {label(args)}: {statistics.median(rates):,.0f} steps/s over {args.runs} run(s)")

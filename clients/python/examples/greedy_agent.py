@@ -46,13 +46,32 @@ def greedy(role, obs, names, game, rng: random.Random) -> int:
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--url", help="server address of the transport: host:port for gRPC (default 127.0.0.1:50051), http://host:port for REST (default http://127.0.0.1:8080)")
-    p.add_argument("--transport", default="grpc", choices=["grpc", "grpc-unary", "rest"], help="grpc: the Play stream (default)")
+    p.add_argument(
+        "--url",
+        help="server address of the transport: host:port for gRPC (default 127.0.0.1:50051), http://host:port for REST (default http://127.0.0.1:8080)",
+    )
+    p.add_argument(
+        "--transport",
+        default="grpc",
+        choices=["grpc", "grpc-unary", "rest"],
+        help="grpc: the Play stream (default)",
+    )
     p.add_argument("--preset", default="paper-6x6", help="preset game (default paper-6x6)")
-    p.add_argument("--role", default="both", choices=["invader", "defender", "both"], help="the seat(s) played greedily here (default both)")
-    p.add_argument("--opponent", default="random", help="server policy of the other seat when one seat is played here (default random)")
+    p.add_argument(
+        "--role",
+        default="both",
+        choices=["invader", "defender", "both"],
+        help="the seat(s) played greedily here (default both)",
+    )
+    p.add_argument(
+        "--opponent",
+        default="random",
+        help="server policy of the other seat when one seat is played here (default random)",
+    )
     p.add_argument("--episodes", type=int, default=10, help="episodes to play (default 10)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the match and of the tie breaks (default 0)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the match and of the tie breaks (default 0)"
+    )
     p.add_argument("--render", action="store_true", help="print the grid after every move")
     return p.parse_args(argv)
 
@@ -88,11 +107,18 @@ def main(argv=None) -> int:
             outcomes[info["outcome"]] += 1
             distances.append(info["distance"])
             lengths.append(info["step"])
-            print(f"episode {episode + 1}: {info['outcome']} at distance {info['distance']} after {info['step']} moves")
-        print(f"match {env.match_id}: greedy {', '.join(env.possible_agents)} against {env.opponent or 'each other'}")
+            print(
+                f"episode {episode + 1}: {info['outcome']} at distance {info['distance']} after {info['step']} moves"
+            )
+        print(
+            f"match {env.match_id}: greedy {', '.join(env.possible_agents)} against {env.opponent or 'each other'}"
+        )
         for a in env.possible_agents:
             print(f"  {a}: mean return {returns[a] / args.episodes:+.3f}")
-        print(f"  mean terminal distance {sum(distances) / len(distances):.3f}, mean length {sum(lengths) / len(lengths):.1f}; " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())))
+        print(
+            f"  mean terminal distance {sum(distances) / len(distances):.3f}, mean length {sum(lengths) / len(lengths):.1f}; "
+            + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items()))
+        )
     finally:
         env.close()
     return 0

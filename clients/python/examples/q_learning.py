@@ -23,19 +23,58 @@ from territory_client import TerritoryEnv
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--url", help="server address of the transport: host:port for gRPC (default 127.0.0.1:50051), http://host:port for REST (default http://127.0.0.1:8080)")
-    p.add_argument("--transport", default="grpc", choices=["grpc", "grpc-unary", "rest"], help="grpc: the Play stream (default)")
+    p.add_argument(
+        "--url",
+        help="server address of the transport: host:port for gRPC (default 127.0.0.1:50051), http://host:port for REST (default http://127.0.0.1:8080)",
+    )
+    p.add_argument(
+        "--transport",
+        default="grpc",
+        choices=["grpc", "grpc-unary", "rest"],
+        help="grpc: the Play stream (default)",
+    )
     p.add_argument("--preset", default="paper-6x6", help="preset game (default paper-6x6)")
-    p.add_argument("--role", default="invader", choices=["invader", "defender"], help="the seat that learns (default invader)")
-    p.add_argument("--opponent", default="minimax-q", help="server policy of the other seat (default minimax-q, i.e. {preset}/{other role}/minimax-q)")
+    p.add_argument(
+        "--role",
+        default="invader",
+        choices=["invader", "defender"],
+        help="the seat that learns (default invader)",
+    )
+    p.add_argument(
+        "--opponent",
+        default="minimax-q",
+        help="server policy of the other seat (default minimax-q, i.e. {preset}/{other role}/minimax-q)",
+    )
     p.add_argument("--episodes", type=int, default=3000, help="training episodes (default 3000)")
-    p.add_argument("--block", type=int, default=300, help="episodes per line of the learning curve (default 300)")
-    p.add_argument("--eval-episodes", type=int, default=200, help="greedy episodes after training (default 200; 0 to skip)")
+    p.add_argument(
+        "--block",
+        type=int,
+        default=300,
+        help="episodes per line of the learning curve (default 300)",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=200,
+        help="greedy episodes after training (default 200; 0 to skip)",
+    )
     p.add_argument("--alpha", type=float, default=0.2, help="learning rate (default 0.2)")
     p.add_argument("--gamma", type=float, default=0.9, help="discount (default 0.9, the paper's)")
-    p.add_argument("--epsilon", type=float, default=0.2, help="exploration at the start, decayed linearly to --epsilon-end (default 0.2)")
-    p.add_argument("--epsilon-end", type=float, default=0.02, help="exploration at the end of training (default 0.02)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the match and of the agent (default 0)")
+    p.add_argument(
+        "--epsilon",
+        type=float,
+        default=0.2,
+        help="exploration at the start, decayed linearly to --epsilon-end (default 0.2)",
+    )
+    p.add_argument(
+        "--epsilon-end",
+        type=float,
+        default=0.02,
+        help="exploration at the end of training (default 0.02)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the match and of the agent (default 0)"
+    )
     return p.parse_args(argv)
 
 
@@ -61,11 +100,21 @@ def run_episode(env, q, rng, epsilon, alpha, gamma, learn):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    env = TerritoryEnv(args.url, preset=args.preset, role=args.role, opponent=args.opponent, transport=args.transport)
+    env = TerritoryEnv(
+        args.url,
+        preset=args.preset,
+        role=args.role,
+        opponent=args.opponent,
+        transport=args.transport,
+    )
     rng = np.random.default_rng(args.seed)
     q = np.zeros((env.observation_space["state_id"].n, env.action_space.n))
-    print(f"Q-learning {args.role} against {env.opponent} over {args.transport}: {args.episodes} episodes")
-    print(f"{'episodes':>13} {'epsilon':>7} {'mean return':>11} {'mean distance':>13} {'invasions':>9} {'steps/s':>8}")
+    print(
+        f"Q-learning {args.role} against {env.opponent} over {args.transport}: {args.episodes} episodes"
+    )
+    print(
+        f"{'episodes':>13} {'epsilon':>7} {'mean return':>11} {'mean distance':>13} {'invasions':>9} {'steps/s':>8}"
+    )
     started = time.perf_counter()
     try:
         env.reset(seed=args.seed)  # a fresh match with this seed; episodes follow in it
@@ -90,7 +139,10 @@ def main(argv=None) -> int:
                 block_returns, block_distances, invasions = [], [], 0
                 steps_before, block_start = steps, time.perf_counter()
         if args.eval_episodes > 0:
-            results = [run_episode(env, q, rng, 0.0, 0.0, args.gamma, learn=False) for _ in range(args.eval_episodes)]
+            results = [
+                run_episode(env, q, rng, 0.0, 0.0, args.gamma, learn=False)
+                for _ in range(args.eval_episodes)
+            ]
             print(
                 f"greedy policy, {args.eval_episodes} episodes: mean return {np.mean([r for r, _ in results]):.3f}, "
                 f"mean terminal distance {np.mean([i['distance'] for _, i in results]):.3f}"

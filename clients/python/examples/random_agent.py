@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """A random agent: plays seats of a live match with uniformly random legal actions.
 
-    python examples/random_agent.py --url 127.0.0.1:50051 --episodes 20
-    python examples/random_agent.py --url http://127.0.0.1:8080 --transport rest --role defender --opponent nash
+python examples/random_agent.py --url 127.0.0.1:50051 --episodes 20
+python examples/random_agent.py --url http://127.0.0.1:8080 --transport rest --role defender --opponent nash
 """
 
 from __future__ import annotations
@@ -15,13 +15,32 @@ from territory_client import TerritoryParallelEnv
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--url", help="server address of the transport: host:port for gRPC (default 127.0.0.1:50051), http://host:port for REST (default http://127.0.0.1:8080)")
-    p.add_argument("--transport", default="grpc", choices=["grpc", "grpc-unary", "rest"], help="grpc: the Play stream (default)")
+    p.add_argument(
+        "--url",
+        help="server address of the transport: host:port for gRPC (default 127.0.0.1:50051), http://host:port for REST (default http://127.0.0.1:8080)",
+    )
+    p.add_argument(
+        "--transport",
+        default="grpc",
+        choices=["grpc", "grpc-unary", "rest"],
+        help="grpc: the Play stream (default)",
+    )
     p.add_argument("--preset", default="paper-6x6", help="preset game (default paper-6x6)")
-    p.add_argument("--role", default="invader", choices=["invader", "defender", "both"], help="the seat(s) played here (default invader)")
-    p.add_argument("--opponent", default="random", help="server policy of the other seat, e.g. minimax-q or paper-6x6/defender/nash (default random)")
+    p.add_argument(
+        "--role",
+        default="invader",
+        choices=["invader", "defender", "both"],
+        help="the seat(s) played here (default invader)",
+    )
+    p.add_argument(
+        "--opponent",
+        default="random",
+        help="server policy of the other seat, e.g. minimax-q or paper-6x6/defender/nash (default random)",
+    )
     p.add_argument("--episodes", type=int, default=20, help="episodes to play (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the match and of the agent (default 0)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the match and of the agent (default 0)"
+    )
     p.add_argument("--render", action="store_true", help="print the grid after every move")
     return p.parse_args(argv)
 
@@ -58,10 +77,15 @@ def main(argv=None) -> int:
             info = next(iter(infos.values()))
             outcomes[info["outcome"]] += 1
             distances.append(info["distance"])
-        print(f"match {env.match_id}: {args.episodes} episodes, {steps} moves, opponent {env.opponent or '(both seats here)'}")
+        print(
+            f"match {env.match_id}: {args.episodes} episodes, {steps} moves, opponent {env.opponent or '(both seats here)'}"
+        )
         for a in env.possible_agents:
             print(f"  {a}: mean return {returns[a] / args.episodes:+.3f}")
-        print(f"  mean terminal distance {sum(distances) / len(distances):.3f}; " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())))
+        print(
+            f"  mean terminal distance {sum(distances) / len(distances):.3f}; "
+            + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items()))
+        )
     finally:
         env.close()
     return 0

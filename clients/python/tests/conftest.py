@@ -78,7 +78,9 @@ class Server:
             if m:
                 return m.group(1), m.group(2)
             if self.process.poll() is not None:
-                raise RuntimeError(f"the server exited with {self.process.returncode}:\n{self.log()[-3000:]}")
+                raise RuntimeError(
+                    f"the server exited with {self.process.returncode}:\n{self.log()[-3000:]}"
+                )
             time.sleep(0.05)
         self.stop()
         raise RuntimeError(f"the server did not listen within {timeout} s:\n{self.log()[-3000:]}")

@@ -62,7 +62,9 @@ def test_solutions(client):
 
 
 def test_a_match_from_creation_to_close(client):
-    created = client.create_match("paper-6x6", invader="remote", defender="paper-6x6/defender/minimax-q", seed=7)
+    created = client.create_match(
+        "paper-6x6", invader="remote", defender="paper-6x6/defender/minimax-q", seed=7
+    )
     assert created.id.startswith("m_")
     assert set(created.tokens) == {"invader"} and set(created.observations) == {"invader"}
     obs = created.observation
@@ -92,7 +94,14 @@ def test_a_match_from_creation_to_close(client):
 
     m = client.get_match(created.id)
     assert isinstance(m, Match)
-    assert (m.id, m.status, m.game_name, m.seed, m.episode, m.step) == (created.id, "open", "paper-6x6", 7, 2, 0)
+    assert (m.id, m.status, m.game_name, m.seed, m.episode, m.step) == (
+        created.id,
+        "open",
+        "paper-6x6",
+        7,
+        2,
+        0,
+    )
     assert m.seats["invader"].kind == "remote"
     assert m.seats["defender"].kind == "policy"
     assert m.seats["defender"].policy == "paper-6x6/defender/minimax-q"
@@ -243,7 +252,9 @@ def test_both_transports_give_the_same_results(rest, grpc_client):
     assert _same(p1, p2, id="")
     assert rest.solution("paper-6x6") == grpc_client.solution("paper-6x6")
     assert rest.list_presets() == grpc_client.list_presets()
-    assert rest.get_policy("paper-2x2/invader/wolf-phc") == grpc_client.get_policy("paper-2x2/invader/wolf-phc")
+    assert rest.get_policy("paper-2x2/invader/wolf-phc") == grpc_client.get_policy(
+        "paper-2x2/invader/wolf-phc"
+    )
 
 
 def test_clients_are_context_managers_and_safe_across_threads(server):

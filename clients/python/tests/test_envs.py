@@ -19,7 +19,9 @@ SEATS = [("invader", "defender"), ("invader",), ("defender",)]
 
 def make(url, transport, seats=("invader", "defender"), **kw):
     opponent = kw.pop("opponent", None if len(seats) == 2 else "minimax-q")
-    return TerritoryParallelEnv(url(transport), seats=seats, opponent=opponent, transport=transport, **kw)
+    return TerritoryParallelEnv(
+        url(transport), seats=seats, opponent=opponent, transport=transport, **kw
+    )
 
 
 @pytest.mark.parametrize("transport", TRANSPORTS)
@@ -48,7 +50,13 @@ def test_gymnasium_env_checker(url, transport):
 
 
 def test_gymnasium_make(url):
-    env = gymnasium.make(f"territory_client.env:{ENV_ID}", url=url("grpc"), role="defender", opponent="random", render_mode="ansi")
+    env = gymnasium.make(
+        f"territory_client.env:{ENV_ID}",
+        url=url("grpc"),
+        role="defender",
+        opponent="random",
+        render_mode="ansi",
+    )
     check_env(env.unwrapped)
     obs, _ = env.reset(seed=3)
     assert obs in env.observation_space
@@ -66,7 +74,9 @@ def trajectory(env, seed, episodes=3):
                 env.action_space(a).seed(seed + i)
         out.append((obs, infos))
         while env.agents:
-            actions = {a: env.action_space(a).sample(mask=obs[a]["action_mask"]) for a in env.agents}
+            actions = {
+                a: env.action_space(a).sample(mask=obs[a]["action_mask"]) for a in env.agents
+            }
             obs, rew, term, trunc, infos = env.step(actions)
             out.append((actions, obs, rew, term, trunc, infos))
     return out
@@ -99,18 +109,28 @@ def test_transports_give_the_same_trajectory(url):
 def test_spaces_observations_and_rewards(url, grpc_client):
     env = make(url, "grpc", ("invader", "defender"), preset="paper-2x2")
     assert env.possible_agents == ["invader", "defender"]
-    assert env.action_names("invader") == ("down", "right") and env.action_names("defender") == ("up", "left")
+    assert env.action_names("invader") == ("down", "right") and env.action_names("defender") == (
+        "up",
+        "left",
+    )
     assert env.action_space("invader").n == 2
     obs, infos = env.reset(seed=1)
     o = obs["invader"]
     assert o in env.observation_space("invader")
-    assert list(o["invader"]) == [0, 0] and list(o["defender"]) == [1, 1] and list(o["territory"]) == [1, 1]
+    assert (
+        list(o["invader"]) == [0, 0]
+        and list(o["defender"]) == [1, 1]
+        and list(o["territory"]) == [1, 1]
+    )
     assert int(o["state_id"]) == 3 and list(o["action_mask"]) == [1, 1]
     assert infos["invader"] == {"episode": 1, "step": 0}
     assert env.match_id and grpc_client.get_match(env.match_id).status == "open"
     # Invader right, defender up: the invader reaches [1, 0] and the defender [1, 0]: a capture.
     obs, rew, term, trunc, infos = env.step({"invader": "right", "defender": 0})
-    assert term == {"invader": True, "defender": True} and trunc == {"invader": False, "defender": False}
+    assert term == {"invader": True, "defender": True} and trunc == {
+        "invader": False,
+        "defender": False,
+    }
     assert rew == {"invader": -1.0, "defender": 1.0}
     assert infos["invader"]["outcome"] == "capture" and infos["invader"]["distance"] == 1
     assert infos["defender"]["actions"] == {"invader": "right", "defender": "up"}

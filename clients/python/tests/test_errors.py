@@ -105,10 +105,14 @@ def test_unknown_preset_and_bad_requests(client):
         client.create_match(None, game={"width": 0})
     assert e.value.code == "invalid_spec" and e.value.status == 400
     with pytest.raises(TerritoryError) as e:
-        client.create_match("paper-6x6", invader="paper-6x6/invader/nash", defender="paper-6x6/defender/nash")
+        client.create_match(
+            "paper-6x6", invader="paper-6x6/invader/nash", defender="paper-6x6/defender/nash"
+        )
     assert e.value.code == "no_remote_seat"
     with pytest.raises(TerritoryError) as e:
-        client.start_training("paper-2x2", defender="no-such-algorithm", invader="nash", iterations=10)
+        client.start_training(
+            "paper-2x2", defender="no-such-algorithm", invader="nash", iterations=10
+        )
     assert e.value.code == "invalid_learner" and e.value.status == 400
     with pytest.raises(TerritoryError) as e:
         client.get_training("t_0000000000000000")
@@ -153,4 +157,9 @@ def test_no_server():
 def test_errors_pickle():
     e = TerritoryError("illegal_action", "no", grpc_status="INVALID_ARGUMENT", transport="grpc")
     back = pickle.loads(pickle.dumps(e))
-    assert (back.code, back.message, back.grpc_status, back.status) == ("illegal_action", "no", "INVALID_ARGUMENT", 400)
+    assert (back.code, back.message, back.grpc_status, back.status) == (
+        "illegal_action",
+        "no",
+        "INVALID_ARGUMENT",
+        400,
+    )

@@ -38,18 +38,25 @@ def test_the_curl_walkthrough_runs(server):
     assert proc.returncode == 0, f"exit {proc.returncode}\nstdout:\n{out}\nstderr:\n{proc.stderr}"
     lines = out.splitlines()
     match_id = re.fullmatch(r"match (m_[0-9a-f]+)", lines[0]).group(1)
-    assert lines[1].startswith('first observation: {"role": "invader", "episode": 1, "step": 0, "invader": [0, 0]')
+    assert lines[1].startswith(
+        'first observation: {"role": "invader", "episode": 1, "step": 0, "invader": [0, 0]'
+    )
     moves = [l for l in lines if l.startswith("move ")]
     assert moves and moves[0].startswith("move 1: invader right, defender ")
     over = next(l for l in lines if l.startswith("episode over: "))
-    m = re.fullmatch(r'episode over: \{"kind": "(capture|invasion)", "distance": (\d+)\}, reward (-?[\d.]+)', over)
+    m = re.fullmatch(
+        r'episode over: \{"kind": "(capture|invasion)", "distance": (\d+)\}, reward (-?[\d.]+)',
+        over,
+    )
     assert m, over
     kind, distance, reward = m.group(1), int(m.group(2)), float(m.group(3))
     assert reward == (10.0 if kind == "invasion" else -distance)
     rest = lines[lines.index(over) + 1 :]
     assert rest[0] == "2"  # the new episode
     assert f'"episodes": 1, "captures": {int(kind == "capture")}' in rest[1]
-    assert re.fullmatch(rf"episode 1: {kind} at distance {distance}, moves( [rdlu]{{2}}){{{len(moves)}}}", rest[2]), rest[2]
+    assert re.fullmatch(
+        rf"episode 1: {kind} at distance {distance}, moves( [rdlu]{{2}}){{{len(moves)}}}", rest[2]
+    ), rest[2]
     assert rest[3] == "closed"
     assert rest[4].startswith('{"error":{"code":"match_over"') and rest[4].endswith("HTTP 409")
     assert match_id in rest[4]
@@ -66,8 +73,12 @@ def test_the_python_readme_examples_run(server, capsys):
     assert len(blocks) == 3
     namespace: dict = {}
     for index, block in enumerate(blocks):
-        code = block.replace("http://127.0.0.1:8080", server.http_url).replace("127.0.0.1:50051", server.grpc_target)
-        exec(compile(code, f"clients/python/README.md, python block {index + 1}", "exec"), namespace)
+        code = block.replace("http://127.0.0.1:8080", server.http_url).replace(
+            "127.0.0.1:50051", server.grpc_target
+        )
+        exec(
+            compile(code, f"clients/python/README.md, python block {index + 1}", "exec"), namespace
+        )
     out = capsys.readouterr().out
     assert "Observation(role='invader', episode=1, step=0" in out
     assert re.search(r"Outcome\(kind='(capture|invasion)', distance=\d+\) -?\d+\.\d", out), out

@@ -94,7 +94,10 @@ class H2Stream:
             self._sock = socket.create_connection((host, port), timeout=timeout)
         except OSError as e:
             raise TerritoryError(
-                "unavailable", f"cannot connect to {host}:{port}: {e}", grpc_status="UNAVAILABLE", transport="stream"
+                "unavailable",
+                f"cannot connect to {host}:{port}: {e}",
+                grpc_status="UNAVAILABLE",
+                transport="stream",
             ) from e
         self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._conn = h2.connection.H2Connection(
@@ -139,7 +142,9 @@ class H2Stream:
         try:
             self._conn.send_data(self._sid, frame)
         except h2.exceptions.ProtocolError as e:
-            raise TerritoryError("stream_ended", f"cannot send on the stream: {e}", transport="stream") from e
+            raise TerritoryError(
+                "stream_ended", f"cannot send on the stream: {e}", transport="stream"
+            ) from e
         self._flush()
 
     def finish(self) -> None:
@@ -173,7 +178,12 @@ class H2Stream:
         try:
             data = self._sock.recv(1 << 16)
         except socket.timeout as e:
-            raise TerritoryError("deadline_exceeded", "no answer on the Play stream in time", grpc_status="DEADLINE_EXCEEDED", transport="stream") from e
+            raise TerritoryError(
+                "deadline_exceeded",
+                "no answer on the Play stream in time",
+                grpc_status="DEADLINE_EXCEEDED",
+                transport="stream",
+            ) from e
         except OSError as e:
             self._fail_transport(e)
         if not data:
@@ -227,7 +237,10 @@ class H2Stream:
             elif isinstance(ev, h2.events.StreamReset):
                 self._ended = True
                 if self._status is None:
-                    self._status, self._message = 1, f"the server reset the stream (error code {ev.error_code})"
+                    self._status, self._message = (
+                        1,
+                        f"the server reset the stream (error code {ev.error_code})",
+                    )
             elif isinstance(ev, h2.events.ConnectionTerminated):
                 self._ended = True
                 if self._status is None:
@@ -237,7 +250,10 @@ class H2Stream:
     def _headers(self, headers: Any) -> None:
         for name, value in headers:
             if name == ":status" and value != "200":
-                self._status, self._message = 14 if value in ("502", "503", "504") else 2, f"HTTP status {value}"
+                self._status, self._message = (
+                    14 if value in ("502", "503", "504") else 2,
+                    f"HTTP status {value}",
+                )
             elif name == "grpc-status":
                 self._status = int(value)
             elif name == "grpc-message":
@@ -253,14 +269,24 @@ class H2Stream:
         message = self._message
         code = self._code
         head, sep, rest = message.partition(": ")
-        if sep and (code is None or head == code) and head.replace("_", "").isalnum() and head.islower():
+        if (
+            sep
+            and (code is None or head == code)
+            and head.replace("_", "").isalnum()
+            and head.islower()
+        ):
             code, message = head, rest
         raise TerritoryError(code or name.lower(), message, grpc_status=name, transport="stream")
 
     def _fail_transport(self, e: BaseException) -> None:
         self._ended = True
         self.close()
-        raise TerritoryError("unavailable", f"the Play stream's connection failed: {e}", grpc_status="UNAVAILABLE", transport="stream") from e
+        raise TerritoryError(
+            "unavailable",
+            f"the Play stream's connection failed: {e}",
+            grpc_status="UNAVAILABLE",
+            transport="stream",
+        ) from e
 
     # ----- lifetime -----
 

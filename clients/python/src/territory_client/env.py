@@ -123,7 +123,9 @@ class _Driver:
                 raise ValueError(f"transport {transport!r} needs a GrpcClient")
             self._owns_client = False
         self.client = client
-        self.game: dict[str, Any] = dict(game) if game is not None else client.get_preset(preset).game  # type: ignore[arg-type]
+        self.game: dict[str, Any] = (
+            dict(game) if game is not None else client.get_preset(preset).game
+        )  # type: ignore[arg-type]
         self.opponent: Optional[str] = None
         if len(self.seats) == 1:
             other = _other(self.seats[0])
@@ -273,7 +275,9 @@ class _Spaces:
             return action
         k = int(action)
         if not 0 <= k < len(names):
-            raise ValueError(f"the {role}'s action is 0 to {len(names) - 1} ({', '.join(names)}), got {action!r}")
+            raise ValueError(
+                f"the {role}'s action is 0 to {len(names) - 1} ({', '.join(names)}), got {action!r}"
+            )
         return names[k]
 
 
@@ -431,7 +435,9 @@ class TerritoryParallelEnv(ParallelEnv):
 
     def render(self) -> Optional[str]:
         if self.render_mode is None:
-            gymnasium.logger.warn("render() without a render_mode: pass render_mode='ansi' or 'human'")
+            gymnasium.logger.warn(
+                "render() without a render_mode: pass render_mode='ansi' or 'human'"
+            )
             return None
         text = self._text()
         if self.render_mode == "human":
@@ -544,7 +550,9 @@ class TerritoryEnv(gymnasium.Env):
 
     def render(self) -> Optional[str]:
         if self.render_mode is None:
-            gymnasium.logger.warn("render() without a render_mode: pass render_mode='ansi' or 'human'")
+            gymnasium.logger.warn(
+                "render() without a render_mode: pass render_mode='ansi' or 'human'"
+            )
             return None
         text = self._env._text()
         if self.render_mode == "human":

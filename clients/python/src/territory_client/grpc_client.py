@@ -144,7 +144,9 @@ class GrpcClient(Client):
         return [cv.preset_from_pb(p) for p in r.presets]
 
     def get_preset(self, name: str) -> Preset:
-        return cv.preset_from_pb(self._call(self._games.GetPreset, pb.GetPresetRequest(name=name)).preset)
+        return cv.preset_from_pb(
+            self._call(self._games.GetPreset, pb.GetPresetRequest(name=name)).preset
+        )
 
     def solution(
         self, preset: Optional[str] = None, *, game: Optional[Mapping[str, Any]] = None
@@ -189,7 +191,9 @@ class GrpcClient(Client):
         return cv.observation_from_pb(r.observation)
 
     def get_match(self, match_id: str) -> Match:
-        return cv.match_from_pb(self._call(self._matches.GetMatch, pb.GetMatchRequest(id=match_id)).match)
+        return cv.match_from_pb(
+            self._call(self._matches.GetMatch, pb.GetMatchRequest(id=match_id)).match
+        )
 
     def list_matches(self, limit: Optional[int] = None) -> list[Match]:
         r = self._call(self._matches.ListMatches, pb.ListMatchesRequest(limit=limit or 0))
@@ -214,7 +218,9 @@ class GrpcClient(Client):
 
     def get_policy(self, policy: str) -> PolicyDocument:
         r = self._call(self._policies.GetPolicy, pb.GetPolicyRequest(policy=policy))
-        return PolicyDocument(policy=cv.policy_from_pb(r.policy), document=json.loads(r.document_json))
+        return PolicyDocument(
+            policy=cv.policy_from_pb(r.policy), document=json.loads(r.document_json)
+        )
 
     def upload_policy(
         self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
@@ -391,13 +397,17 @@ class PlaySession:
     grpcio channel (any target grpcio takes; about 2.5 times slower per move).
     """
 
-    def __init__(self, client: GrpcClient, match_id: str, token: str, engine: Optional[str] = None) -> None:
+    def __init__(
+        self, client: GrpcClient, match_id: str, token: str, engine: Optional[str] = None
+    ) -> None:
         self.match_id = match_id
         address = split_host_port(client.target)
         if engine is None:
             engine = client.stream_engine
         if engine == "h2" and address is None:
-            raise ValueError(f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'")
+            raise ValueError(
+                f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'"
+            )
         if engine not in ("h2", "grpcio"):
             raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
         self.engine = engine
@@ -420,19 +430,27 @@ class PlaySession:
             self._stream: Any = _H2Stream(self._client, self._address)  # type: ignore[arg-type]
         else:
             self._stream = _GrpcioStream(self._client)
-        join = pb.PlayRequest(seq=0, join=pb.PlayRequest.Join(match_id=self.match_id, token=self._token))
+        join = pb.PlayRequest(
+            seq=0, join=pb.PlayRequest.Join(match_id=self.match_id, token=self._token)
+        )
         try:
             self._stream.send(join)
             resp = self._stream.recv()
         except Ended:
             self._stream.cancel()
-            raise TerritoryError("stream_ended", "the server ended the Play stream before `joined`", transport="stream") from None
+            raise TerritoryError(
+                "stream_ended",
+                "the server ended the Play stream before `joined`",
+                transport="stream",
+            ) from None
         except TerritoryError:
             self._stream.cancel()
             raise
         if resp.WhichOneof("response") != "joined":
             self._stream.cancel()
-            raise TerritoryError("protocol_error", f"expected `joined`, got {resp}", transport="stream")
+            raise TerritoryError(
+                "protocol_error", f"expected `joined`, got {resp}", transport="stream"
+            )
         j = resp.joined
         self._open = True
         self._pending = 0
@@ -452,7 +470,9 @@ class PlaySession:
         except Ended:
             self._open = False
             self._stream.cancel()
-            raise TerritoryError("stream_ended", "the server ended the Play stream", transport="stream") from None
+            raise TerritoryError(
+                "stream_ended", "the server ended the Play stream", transport="stream"
+            ) from None
         except TerritoryError:
             self._open = False
             self._stream.cancel()
@@ -474,7 +494,9 @@ class PlaySession:
             self._pending = 0
             self._leave()
             raise self._over()
-        raise TerritoryError("protocol_error", f"expected `{expected}`, got `{kind}`", transport="stream")
+        raise TerritoryError(
+            "protocol_error", f"expected `{expected}`, got `{kind}`", transport="stream"
+        )
 
     def _take_end(self) -> None:
         try:

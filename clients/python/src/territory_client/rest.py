@@ -70,7 +70,11 @@ class RestClient(Client):
     def _connection(self) -> http.client.HTTPConnection:
         conn = getattr(self._local, "conn", None)
         if conn is None:
-            cls = http.client.HTTPSConnection if self._scheme == "https" else http.client.HTTPConnection
+            cls = (
+                http.client.HTTPSConnection
+                if self._scheme == "https"
+                else http.client.HTTPConnection
+            )
             conn = cls(self._host, self._port, timeout=self.timeout)
             conn.connect()
             conn.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -132,7 +136,9 @@ class RestClient(Client):
             payload = resp.read()
         except (OSError, http.client.HTTPException) as e:
             self._drop()
-            raise TerritoryError("connection_failed", f"{method} {path}: {e}", transport="rest") from e
+            raise TerritoryError(
+                "connection_failed", f"{method} {path}: {e}", transport="rest"
+            ) from e
         if resp.will_close:
             self._drop()
         if resp.status >= 400:
@@ -288,7 +294,9 @@ class RestClient(Client):
                 conn.request("GET", path, headers={"accept": "text/event-stream"})
                 resp = conn.getresponse()
             except (OSError, http.client.HTTPException) as e:
-                raise TerritoryError("connection_failed", f"GET {path}: {e}", transport="rest") from e
+                raise TerritoryError(
+                    "connection_failed", f"GET {path}: {e}", transport="rest"
+                ) from e
             if resp.status >= 400:
                 raise _error(resp.status, resp.read())
             for event, data in _sse(resp):
@@ -337,7 +345,9 @@ def _error(status: int, payload: bytes) -> TerritoryError:
         )
     except (ValueError, KeyError, TypeError):
         text = payload[:200].decode("utf-8", "replace")
-        return TerritoryError(f"http_{status}", text or f"HTTP {status}", http_status=status, transport="rest")
+        return TerritoryError(
+            f"http_{status}", text or f"HTTP {status}", http_status=status, transport="rest"
+        )
 
 
 def _sse(resp: http.client.HTTPResponse) -> Iterator[tuple[str, str]]:
