@@ -200,3 +200,21 @@ def test_render(url, capsys):
     human.step(3)
     assert "episode 1, step 1 (invader right" in capsys.readouterr().out
     human.close()
+
+
+def test_an_env_on_a_given_client(server, grpc_client):
+    from territory_client import connect
+
+    env = TerritoryParallelEnv(seats=("defender",), opponent="nash", client=grpc_client)
+    obs, _ = env.reset(seed=4)
+    assert env.opponent == "paper-6x6/invader/nash" and obs["defender"]["defender"].tolist() == [0, 5]
+    env.close()
+    assert grpc_client.list_presets()  # the given client stays open
+    with connect(server.http_url, "rest") as c:
+        env = TerritoryEnv(role="invader", transport="rest", client=c)
+        env.reset(seed=1)
+        match_id = env.match_id
+        env.close()
+        assert c.get_match(match_id).status == "closed"
+    with pytest.raises(ValueError):
+        connect(server.grpc_target, "carrier-pigeon")

@@ -117,6 +117,10 @@ def test_unknown_preset_and_bad_requests(client):
     with pytest.raises(TerritoryError) as e:
         client.get_training("t_0000000000000000")
     assert e.value.status == 404
+    for limit in (0, 5000):
+        with pytest.raises(TerritoryError) as e:
+            client.list_matches(limit)
+        assert e.value.code == "invalid_request" and e.value.status == 400
 
 
 def test_episode_over_then_match_over(client, match):

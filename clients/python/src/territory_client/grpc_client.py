@@ -196,6 +196,14 @@ class GrpcClient(Client):
         )
 
     def list_matches(self, limit: Optional[int] = None) -> list[Match]:
+        if limit is not None and limit < 1:
+            # gRPC reads 0 as "the default"; refused as REST refuses it.
+            raise TerritoryError(
+                "invalid_request",
+                f"limit must be between 1 and 1000, got {limit}",
+                grpc_status="INVALID_ARGUMENT",
+                transport="grpc",
+            )
         r = self._call(self._matches.ListMatches, pb.ListMatchesRequest(limit=limit or 0))
         return [cv.match_from_pb(m) for m in r.matches]
 
