@@ -55,6 +55,18 @@ pub struct CreateMatch {
     pub seed: Option<u64>,
     /// Per-move deadline in milliseconds (the server's default when absent).
     pub move_deadline_ms: Option<u64>,
+    /// A match the server paces (tournament matches); `None`: the seats pace it.
+    pub paced: Option<Paced>,
+}
+
+/// How the server paces a match: it enforces the move deadline on every seat (a seat
+/// whose action is missing plays its default action and the timeout is recorded, also
+/// when no other seat waits), starts each next episode itself (a reset then only returns
+/// the new episode's observation), and finishes the match after `episodes` episodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Paced {
+    /// Episodes to play.
+    pub episodes: u32,
 }
 
 fn slot(role: Role) -> usize {
@@ -130,6 +142,7 @@ struct MatchState {
     created_at_ms: i64,
     /// When the match record (status and score) was last written.
     recorded_at: Instant,
+    paced: Option<Paced>,
 }
 
 /// A watcher of one match (see [`App::follow_match`]).
@@ -392,6 +405,13 @@ impl MatchState {
             self.status = "forfeited";
             self.forfeited_by = Some(ROLES[k]);
         }
+        if let Some(p) = self.paced
+            && episode.is_some()
+            && self.status == "open"
+            && self.score.episodes >= p.episodes
+        {
+            self.status = "finished";
+        }
         let r = Resolved {
             seq: self.seq,
             actions: a,
@@ -407,6 +427,9 @@ impl MatchState {
         self.recent.push_back(r.clone());
         if self.recent.len() > RECENT_MOVES {
             self.recent.pop_front();
+        }
+        if self.paced.is_some() && episode.is_some() && self.status == "open" {
+            self.begin_episode();
         }
         (r, episode)
     }
@@ -709,9 +732,11 @@ impl App {
                 "at least one seat must be remote ({\"remote\": true}); policy-against-policy play is a tournament",
             ));
         }
-        let seed = req
-            .seed
-            .unwrap_or_else(|| u64::from_str_radix(&random_hex(8), 16).unwrap_or(0));
+        // A drawn seed stays below 2^53, so that clients holding JSON numbers as doubles
+        // read it exactly.
+        let seed = req.seed.unwrap_or_else(|| {
+            u64::from_str_radix(&random_hex(8), 16).unwrap_or(0) & ((1 << 53) - 1)
+        });
         let id = format!("m_{}", random_hex(8));
         let now = Instant::now();
         let mut st = MatchState {
@@ -738,6 +763,7 @@ impl App {
             last_activity: now,
             created_at_ms: now_ms(),
             recorded_at: now,
+            paced: req.paced,
         };
         st.begin_episode();
         let observations: BTreeMap<Role, Observation> =
@@ -749,13 +775,19 @@ impl App {
             .clone();
         self.inner.store.upsert_match(&st.record()).await?;
         let (committed, _) = watch::channel(0);
-        self.inner.matches.map.write().expect("lock").insert(
-            id.clone(),
-            Arc::new(Entry {
-                state: Mutex::new(st),
-                committed,
-            }),
-        );
+        let entry = Arc::new(Entry {
+            state: Mutex::new(st),
+            committed,
+        });
+        self.inner
+            .matches
+            .map
+            .write()
+            .expect("lock")
+            .insert(id.clone(), entry.clone());
+        if req.paced.is_some() {
+            self.spawn_pacer(entry);
+        }
         tracing::debug!(match_id = %id, "match opened");
         Ok(CreatedMatch {
             id,
@@ -931,7 +963,20 @@ impl App {
         rec: Option<MatchRecord>,
         role: Role,
     ) -> Result<StepResult, AppError> {
-        let seq = r.seq;
+        self.commit_move(entry, r.seq, ep, rec).await?;
+        let st = entry.state.lock().expect("lock");
+        Ok(st.step_result(&r, role))
+    }
+
+    /// Commits what move `seq` produced (when there is something to write), then tells
+    /// waiting seats and watchers.
+    async fn commit_move(
+        &self,
+        entry: &Arc<Entry>,
+        seq: u64,
+        ep: Option<EpisodeRecord>,
+        rec: Option<MatchRecord>,
+    ) -> Result<(), AppError> {
         let notify = move |entry: &Entry| {
             entry.committed.send_if_modified(|v| {
                 if seq > *v {
@@ -964,8 +1009,97 @@ impl App {
         } else {
             notify(entry);
         }
-        let st = entry.state.lock().expect("lock");
-        Ok(st.step_result(&r, role))
+        Ok(())
+    }
+
+    /// The deadline keeper of a paced match: whenever a move stays unresolved for the
+    /// deadline, every missing seat plays its default action (recorded as a timeout; a
+    /// policy seat draws its action), as if a seat had waited. Ends with the match.
+    fn spawn_pacer(&self, entry: Arc<Entry>) {
+        let app = self.clone();
+        tokio::spawn(async move {
+            let mut rx = entry.committed.subscribe();
+            loop {
+                let (armed, due) = {
+                    let st = entry.state.lock().expect("lock");
+                    if st.status != "open" {
+                        return;
+                    }
+                    (st.seq, st.opened + st.deadline)
+                };
+                tokio::select! {
+                    _ = tokio::time::sleep_until(due) => {}
+                    changed = rx.wait_for(|v| *v > armed) => {
+                        if changed.is_err() { return; }
+                        continue;
+                    }
+                }
+                let plan = {
+                    let mut st = entry.state.lock().expect("lock");
+                    if st.status != "open" {
+                        return;
+                    }
+                    if st.seq != armed || Instant::now() < st.opened + st.deadline {
+                        None
+                    } else {
+                        let mut t = [false, false];
+                        for k in 0..2 {
+                            if st.pending[k].is_some() {
+                                continue;
+                            }
+                            let a = match &st.seats[k].kind {
+                                SeatKind::Policy(p) => {
+                                    let p = p.clone();
+                                    let s = st.state;
+                                    sample(&mut st.rng, p.policy.table.probs(s))
+                                }
+                                SeatKind::Remote { .. } => {
+                                    t[k] = true;
+                                    st.default_action(ROLES[k])
+                                }
+                            };
+                            st.pending[k] = Some(a);
+                        }
+                        let (r, ep) = st.resolve(t);
+                        let rec = st.record_due(ep.is_some(), r.status);
+                        Some((r.seq, ep, rec))
+                    }
+                };
+                if let Some((seq, ep, rec)) = plan {
+                    app.inner.metrics.record_timeout();
+                    if let Err(e) = app.commit_move(&entry, seq, ep, rec).await {
+                        tracing::error!(error = %e, "could not commit a move played at its deadline");
+                    }
+                }
+            }
+        });
+    }
+
+    /// Waits until the match is no longer open, drops it from memory and returns its final
+    /// view (for whoever runs the match, e.g. a tournament).
+    pub(crate) async fn match_over(&self, id: &str) -> Result<MatchView, AppError> {
+        let Some(entry) = self.inner.matches.get(id) else {
+            return self.get_match(id).await;
+        };
+        let mut rx = entry.committed.subscribe();
+        loop {
+            let status = entry.state.lock().expect("lock").status;
+            if status != "open" {
+                break;
+            }
+            if rx.changed().await.is_err() {
+                break;
+            }
+        }
+        self.finish(id, &entry, "closed").await
+    }
+
+    /// Closes an open match on the server's behalf (e.g. its tournament was cancelled).
+    pub(crate) async fn close_by_server(&self, id: &str) -> Result<(), AppError> {
+        if let Some(entry) = self.inner.matches.get(id) {
+            self.finish(id, &entry, "closed").await?;
+        }
+        Ok(())
     }
 
     /// Starts the next episode. A reset during an episode records it as abandoned; a reset
@@ -1241,4 +1375,103 @@ fn episode_view(spec: &crate::game::GameSpec, r: &EpisodeRecord) -> Result<Episo
         outcome: finished.then(|| r.outcome.clone()),
         distance: finished.then_some(r.distance),
     })
+}
+
+/// The records of a match played in process between two server policies (a tournament
+/// pairing): the match, closed, and its episodes, in the form live matches store them.
+pub(crate) fn played_match_records(
+    id: &str,
+    game: &Game,
+    seed: u64,
+    seats: [&StoredPolicy; 2],
+    result: &crate::tournament::PairingResult,
+    logs: &[crate::tournament::EpisodeLog],
+) -> (MatchRecord, Vec<EpisodeRecord>) {
+    let now = now_ms();
+    let spec = game.spec();
+    let seat_views = ROLES
+        .iter()
+        .map(|&r| {
+            let p = seats[slot(r)];
+            let view = SeatView {
+                kind: "policy".into(),
+                policy: Some(p.view.name.clone()),
+                policy_id: Some(p.view.id.clone()),
+                timeouts: 0,
+                consecutive_timeouts: 0,
+                forfeited: false,
+            };
+            (r, view)
+        })
+        .collect();
+    let total_distance: u64 = result
+        .distances
+        .iter()
+        .enumerate()
+        .map(|(d, n)| d as u64 * n)
+        .sum();
+    let (invader, defender) = logs
+        .last()
+        .map(|l| game.position(l.start))
+        .unwrap_or_else(|| game.position(game.start_states()[0]));
+    let view = MatchView {
+        id: id.into(),
+        status: "closed".into(),
+        game_name: game_name(spec),
+        game: spec.to_json(),
+        seats: seat_views,
+        seed,
+        move_deadline_ms: 0,
+        episode: result.episodes,
+        step: 0,
+        invader,
+        defender,
+        done: true,
+        score: Score {
+            episodes: result.episodes,
+            captures: result.captures,
+            invasions: result.invasions,
+            truncations: result.truncations,
+            abandoned: 0,
+            total_distance,
+            mean_distance: result.mean_distance(),
+        },
+        forfeited_by: None,
+        created_at_ms: now,
+        updated_at_ms: now,
+    };
+    let record = MatchRecord {
+        id: id.into(),
+        status: "closed".into(),
+        spec: serde_json::json!({ "game": view.game, "seed": seed, "move_deadline_ms": 0 })
+            .to_string(),
+        summary: serde_json::to_string(&view).expect("a view serialises"),
+        created_at_ms: now,
+        updated_at_ms: now,
+    };
+    let episodes = logs
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            let (i, d) = game.position(l.start);
+            let moves: Vec<MoveRec> = l
+                .moves
+                .iter()
+                .map(|m| MoveRec {
+                    a: *m,
+                    t: [false, false],
+                })
+                .collect();
+            EpisodeRecord {
+                match_id: id.into(),
+                number: k as u32 + 1,
+                outcome: l.kind.name().into(),
+                distance: l.distance,
+                steps: l.moves.len() as u32,
+                moves: serde_json::json!({ "invader_start": i, "defender_start": d, "moves": compact_moves::encode(&moves) }).to_string(),
+                created_at_ms: now,
+            }
+        })
+        .collect();
+    (record, episodes)
 }

@@ -10,6 +10,7 @@ mod error;
 mod matches;
 mod metrics;
 mod policies;
+mod tournaments;
 mod trainings;
 pub mod views;
 
@@ -19,9 +20,13 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 pub use error::{AppError, ErrorKind};
-pub use matches::{CreateMatch, MatchFollower, SeatRequest};
+pub use matches::{CreateMatch, MatchFollower, Paced, SeatRequest};
 pub use metrics::Metrics;
 pub use policies::{REFERENCE_SEED, StoredPolicy, policy_id, reference_budget, reference_policies};
+pub use tournaments::{
+    EntrantKind, EntrantSession, FINAL_STATUSES, MAX_POLL_WAIT, TournamentEvent,
+    TournamentFollower, TournamentRequest,
+};
 pub use trainings::TrainingRequest;
 use views::{PresetView, SolutionView};
 
@@ -50,8 +55,21 @@ pub struct AppConfig {
     pub max_solve_states: usize,
     /// The largest game (in positions) of a match, a training or an uploaded policy.
     pub max_policy_states: usize,
-    /// When set, uploads and trainings need this token (`x-admin-token`).
+    /// When set, uploads, trainings and tournaments need this token (`x-admin-token`).
     pub admin_token: Option<String>,
+    /// Entrants of a tournament at most.
+    pub max_tournament_entrants: usize,
+    /// Episodes per pairing at most.
+    pub max_tournament_episodes: u32,
+    /// Episodes of a whole tournament at most (pairings times episodes).
+    pub max_tournament_total_episodes: u64,
+    /// Training iterations of a learner entrant at most.
+    pub max_tournament_training_iterations: u64,
+    /// Tournaments that run at once.
+    pub max_running_tournaments: usize,
+    /// How long a remote entrant may be away before it forfeits, when a tournament does
+    /// not say.
+    pub tournament_grace: Duration,
 }
 
 impl Default for AppConfig {
@@ -67,6 +85,12 @@ impl Default for AppConfig {
             max_solve_states: 50_000,
             max_policy_states: 1_000_000,
             admin_token: None,
+            max_tournament_entrants: 128,
+            max_tournament_episodes: 100_000,
+            max_tournament_total_episodes: 20_000_000,
+            max_tournament_training_iterations: 50_000_000,
+            max_running_tournaments: 8,
+            tournament_grace: Duration::from_secs(30),
         }
     }
 }
@@ -85,6 +109,7 @@ struct Inner {
     solutions: Mutex<HashMap<String, Arc<NashSolution>>>,
     matches: matches::Matches,
     trainings: trainings::Trainings,
+    tournaments: tournaments::Tournaments,
     metrics: Metrics,
     ready: AtomicBool,
 }
@@ -154,6 +179,7 @@ impl App {
             inner: Arc::new(Inner {
                 matches: matches::Matches::new(store.clone()),
                 trainings: trainings::Trainings::new(&config),
+                tournaments: Default::default(),
                 config,
                 store,
                 policies: Default::default(),
@@ -179,6 +205,10 @@ impl App {
         app.load_policies().await?;
         app.spawn_expiry();
         app.inner.ready.store(true, Ordering::SeqCst);
+        let resumed = app.resume_tournaments().await?;
+        if resumed > 0 {
+            tracing::info!(tournaments = resumed, "resumed tournaments left running");
+        }
         Ok(app)
     }
 

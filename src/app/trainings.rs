@@ -51,6 +51,11 @@ impl Trainings {
         }
     }
 
+    /// A worker slot (tournaments train their learner entrants on the same workers).
+    pub(crate) async fn permit(&self) -> Option<tokio::sync::OwnedSemaphorePermit> {
+        self.workers.clone().acquire_owned().await.ok()
+    }
+
     pub(crate) fn active(&self) -> usize {
         self.active.load(Ordering::SeqCst)
     }

@@ -316,3 +316,151 @@ pub struct PresetView {
     /// Its spec.
     pub game: serde_json::Value,
 }
+
+/// A value for each role.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PerRole<T> {
+    /// As defender.
+    pub defender: T,
+    /// As invader.
+    pub invader: T,
+}
+
+/// Pairings played so far and in all.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Pairings stored.
+    pub done: u32,
+    /// Pairings in the schedule.
+    pub total: u32,
+}
+
+/// A tournament entrant as anyone sees it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EntrantView {
+    /// Its name.
+    pub name: String,
+    /// policy, learner or remote.
+    pub kind: String,
+    /// The policy it defends with (id), once known.
+    pub defender: Option<String>,
+    /// The policy it invades with (id), once known.
+    pub invader: Option<String>,
+    /// For a learner: its algorithm and parameters.
+    pub learner: Option<LearnerSpec>,
+    /// For a remote entrant: whether an agent is connected now.
+    pub connected: Option<bool>,
+    /// Its exploitability in each role (the exact computation), for server-side entrants.
+    pub exploitability: PerRole<Option<f64>>,
+}
+
+/// A tournament with its standings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TournamentView {
+    /// Its id.
+    pub id: String,
+    /// pending (preparing: training learners, computing exploitability), running,
+    /// finished, cancelled or failed.
+    pub status: String,
+    /// The preset name, or `custom`.
+    pub game_name: String,
+    /// The game spec in full.
+    pub game: serde_json::Value,
+    /// Episodes per pairing.
+    pub episodes: u32,
+    /// The seed every pairing's draws derive from.
+    pub seed: u64,
+    /// Per-move deadline of matches with remote entrants.
+    pub move_deadline_ms: u64,
+    /// How long a remote entrant may be away before its pairings are forfeited.
+    pub grace_ms: u64,
+    /// Pairings done and in all.
+    pub progress: Progress,
+    /// The mean terminal distance of exact Nash play from the start: the line a
+    /// defender's episode must pass to count as a win in the ratings.
+    pub nash_distance: Option<f64>,
+    /// The entrants, in entry order.
+    pub entrants: Vec<EntrantView>,
+    /// Standings per role.
+    pub standings: PerRole<Vec<crate::tournament::Standing>>,
+    /// Mean distance of every pairing played (row defends, column invades).
+    pub pairwise: crate::tournament::Pairwise,
+    /// Why it failed, for a failed tournament.
+    pub error: Option<String>,
+    /// Unix milliseconds.
+    pub created_at_ms: i64,
+    /// Unix milliseconds.
+    pub updated_at_ms: i64,
+}
+
+/// An entrant as its creator sees it: with the token of a remote entrant.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CreatedEntrant {
+    /// Its name.
+    pub name: String,
+    /// policy, learner or remote.
+    pub kind: String,
+    /// A remote entrant's token (send as `authorization: Bearer <token>`); given only here.
+    pub token: Option<String>,
+}
+
+/// A tournament just created.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CreatedTournament {
+    /// Its id.
+    pub id: String,
+    /// Its status (pending).
+    pub status: String,
+    /// The entrants, with the tokens of remote ones.
+    pub entrants: Vec<CreatedEntrant>,
+}
+
+/// A match a remote entrant is to play.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Assignment {
+    /// The tournament.
+    pub tournament_id: String,
+    /// The match (play it with the match endpoints or the Play stream).
+    pub match_id: String,
+    /// The seat's token in that match.
+    pub token: String,
+    /// The entrant's role in the match.
+    pub role: Role,
+    /// The other entrant.
+    pub opponent: String,
+    /// Episodes the match lasts.
+    pub episodes: u32,
+    /// Per-move deadline.
+    pub move_deadline_ms: u64,
+    /// The pairing's number in the schedule.
+    pub pairing: u32,
+}
+
+/// The answer to a remote entrant asking for its next match.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NextMatch {
+    /// The tournament's status; when it is finished, cancelled or failed, no match comes.
+    pub status: String,
+    /// The entrant asking.
+    pub entrant: String,
+    /// The match to play now, if one is waiting.
+    #[serde(rename = "match")]
+    pub assignment: Option<Assignment>,
+}
+
+/// A pairing that started or finished, as tournament events carry it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairingEvent {
+    /// The tournament.
+    pub tournament_id: String,
+    /// The pairing's number in the schedule.
+    pub pairing: u32,
+    /// The defending entrant.
+    pub defender: String,
+    /// The invading entrant.
+    pub invader: String,
+    /// The match that plays it (none for pairings played in process or forfeited unplayed).
+    pub match_id: Option<String>,
+    /// For a finished pairing: what it produced.
+    pub result: Option<crate::tournament::PairingResult>,
+}

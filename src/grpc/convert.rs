@@ -64,6 +64,7 @@ impl TryFrom<pb::CreateMatchRequest> for CreateMatch {
             defender: seat(r.defender, "defender")?,
             seed: r.seed,
             move_deadline_ms: r.move_deadline_ms,
+            paced: None,
         })
     }
 }

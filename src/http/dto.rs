@@ -8,8 +8,12 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::error::ApiError;
 use super::schema;
-use crate::app::views::{MatchView, Observation, PolicyView, PresetView, TrainingView};
-use crate::app::{CreateMatch, GameInput, SeatRequest, TrainingRequest};
+use crate::app::views::{
+    MatchView, Observation, PerRole, PolicyView, PresetView, TournamentView, TrainingView,
+};
+use crate::app::{
+    CreateMatch, EntrantKind, GameInput, SeatRequest, TournamentRequest, TrainingRequest,
+};
 use crate::game::GameSpec;
 use crate::learn::LearnerSpec;
 
@@ -92,6 +96,7 @@ impl TryFrom<CreateMatchRequest> for CreateMatch {
             defender: r.defender.try_into()?,
             seed: r.seed,
             move_deadline_ms: r.move_deadline_ms,
+            paced: None,
         })
     }
 }
@@ -349,4 +354,189 @@ mod tests {
             );
         }
     }
+}
+
+/// `POST /v1/tournaments`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({
+    "preset": "paper-6x6", "episodes": 200, "seed": 1,
+    "entrants": [
+        {"name": "mq", "defender": "paper-6x6/defender/minimax-q", "invader": "paper-6x6/invader/minimax-q"},
+        {"name": "nash", "policy": "nash"},
+        {"name": "wolf", "learner": {"algorithm": "wolf-phc", "iterations": 200000}},
+        {"name": "mine", "remote": true}
+    ]
+}))]
+pub struct CreateTournamentRequest {
+    /// A preset name; or give `game`.
+    pub preset: Option<String>,
+    /// A full game spec; or give `preset`.
+    #[schema(value_type = Option<schema::GameSpec>)]
+    pub game: Option<Value>,
+    /// Episodes per pairing (each entrant meets each other one in both roles).
+    #[serde(default = "default_tournament_episodes")]
+    pub episodes: u32,
+    /// Seed of every pairing's draws; drawn when absent.
+    pub seed: Option<u64>,
+    /// Per-move deadline of matches with remote entrants; the server's default when absent.
+    pub move_deadline_ms: Option<u64>,
+    /// How long a remote entrant may be away (no stream, no poll) before it forfeits its
+    /// pairings; the server's default (30 s) when absent.
+    pub grace_ms: Option<u64>,
+    /// Two entrants or more.
+    pub entrants: Vec<EntrantRequest>,
+}
+
+fn default_tournament_episodes() -> u32 {
+    100
+}
+
+/// An entrant: exactly one of `policy`, `defender` + `invader`, `learner`, `remote`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EntrantRequest {
+    /// Its name: 1 to 64 letters, digits, `-`, `_`, `.`.
+    pub name: String,
+    /// A reference label for both roles (`nash`, `random`, `minimax-q`, `wolf-phc`,
+    /// `q-learning`: the preset's reference policies).
+    pub policy: Option<String>,
+    /// The defender's policy (id, name or label).
+    pub defender: Option<String>,
+    /// The invader's policy (id, name or label).
+    pub invader: Option<String>,
+    /// A learner trained in both roles before play.
+    pub learner: Option<LearnerEntrant>,
+    /// `true`: an agent plays over the network with the token in the reply.
+    pub remote: Option<bool>,
+}
+
+/// A learner entrant.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerEntrant {
+    /// `ALGO` or `ALGO:key=value,...` (`minimax-q`, `wolf-phc`, `phc`, `q-learning`).
+    pub algorithm: String,
+    /// Parameters (merged over those in `algorithm`).
+    #[schema(value_type = Option<Object>)]
+    pub params: Option<serde_json::Map<String, Value>>,
+    /// Training iterations (default 200000; per role against an opponent).
+    pub iterations: Option<u64>,
+    /// `"self"` (the default: self-play), a label or policy name for both roles, or
+    /// `{"defender": ..., "invader": ...}`.
+    #[schema(value_type = Option<Object>)]
+    pub opponent: Option<Value>,
+}
+
+impl TryFrom<CreateTournamentRequest> for TournamentRequest {
+    type Error = ApiError;
+
+    fn try_from(r: CreateTournamentRequest) -> Result<TournamentRequest, ApiError> {
+        let entrants = r
+            .entrants
+            .into_iter()
+            .map(|e| {
+                let name = e.name.clone();
+                entrant_kind(e).map(|k| (name, k))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(TournamentRequest {
+            game: game_input(r.preset, r.game)?,
+            episodes: r.episodes,
+            seed: r.seed,
+            move_deadline_ms: r.move_deadline_ms,
+            grace_ms: r.grace_ms,
+            entrants,
+        })
+    }
+}
+
+fn entrant_kind(e: EntrantRequest) -> Result<EntrantKind, ApiError> {
+    let bad = |m: String| {
+        ApiError::new(
+            axum::http::StatusCode::BAD_REQUEST,
+            "invalid_entrant",
+            format!("entrant {:?}: {m}", e.name),
+        )
+    };
+    let one_of = "an entrant has exactly one of \"policy\", \"defender\" with \"invader\", \"learner\", \"remote\": true";
+    match (&e.policy, &e.defender, &e.invader, &e.learner, e.remote) {
+        (Some(p), None, None, None, None | Some(false)) => Ok(EntrantKind::Policies {
+            defender: p.clone(),
+            invader: p.clone(),
+        }),
+        (None, Some(d), Some(i), None, None | Some(false)) => Ok(EntrantKind::Policies {
+            defender: d.clone(),
+            invader: i.clone(),
+        }),
+        (None, None, None, Some(l), None | Some(false)) => {
+            let mut spec: LearnerSpec = l
+                .algorithm
+                .parse()
+                .map_err(|m| bad(format!("learner: {m}")))?;
+            if let Some(params) = &l.params {
+                for (k, v) in params {
+                    spec = spec.with(k, v.clone());
+                }
+            }
+            let opponent = match &l.opponent {
+                None => None,
+                Some(Value::String(s)) if s == "self" => None,
+                Some(Value::String(s)) => Some(PerRole {
+                    defender: s.clone(),
+                    invader: s.clone(),
+                }),
+                Some(Value::Object(o)) => match (o.get("defender"), o.get("invader"), o.len()) {
+                    (Some(Value::String(d)), Some(Value::String(i)), 2) => Some(PerRole {
+                        defender: d.clone(),
+                        invader: i.clone(),
+                    }),
+                    _ => {
+                        return Err(bad(
+                            "opponent is \"self\", a policy, or {\"defender\": ..., \"invader\": ...}".into(),
+                        ));
+                    }
+                },
+                Some(_) => {
+                    return Err(bad(
+                        "opponent is \"self\", a policy, or {\"defender\": ..., \"invader\": ...}"
+                            .into(),
+                    ));
+                }
+            };
+            Ok(EntrantKind::Learner {
+                learner: spec,
+                iterations: l.iterations.unwrap_or(200_000),
+                opponent,
+            })
+        }
+        (None, None, None, None, Some(true)) => Ok(EntrantKind::Remote),
+        _ => Err(bad(one_of.into())),
+    }
+}
+
+/// `GET /v1/tournaments`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TournamentList {
+    /// Newest first.
+    #[schema(value_type = Vec<schema::TournamentView>)]
+    pub tournaments: Vec<TournamentView>,
+}
+
+/// `GET /v1/tournaments`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct ListTournamentsQuery {
+    /// At most this many (default 50, at most 500).
+    pub limit: Option<u32>,
+}
+
+/// `GET /v1/tournaments/{id}/next`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct NextMatchQuery {
+    /// Wait this long for a match (default 30000, at most 60000).
+    pub wait_ms: Option<u64>,
+    /// Skip this match (the one just finished) if it is still offered.
+    pub after: Option<String>,
 }

@@ -14,6 +14,7 @@ mod ops;
 mod policies;
 pub mod schema;
 mod sse;
+mod tournaments;
 mod trainings;
 mod web;
 
@@ -159,6 +160,12 @@ fn table() -> Table {
         .add(Get, "/v1/trainings", trainings::list)
         .add(Get, "/v1/trainings/{id}", trainings::get)
         .add(Get, "/v1/trainings/{id}/events", trainings::events)
+        .add(Post, "/v1/tournaments", tournaments::create)
+        .add(Get, "/v1/tournaments", tournaments::list)
+        .add(Get, "/v1/tournaments/{id}", tournaments::get)
+        .add(Post, "/v1/tournaments/{id}/cancel", tournaments::cancel)
+        .add(Get, "/v1/tournaments/{id}/events", tournaments::events)
+        .add(Get, "/v1/tournaments/{id}/next", tournaments::next)
 }
 
 /// Every route [`router`] serves, in the order they are added.
@@ -258,6 +265,12 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         trainings::list,
         trainings::get,
         trainings::events,
+        tournaments::create,
+        tournaments::list,
+        tournaments::get,
+        tournaments::cancel,
+        tournaments::events,
+        tournaments::next,
     ),
     components(schemas(ErrorBody, schema::GameSpec, schema::Learner)),
     modifiers(&SecuritySchemes),
@@ -265,6 +278,7 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         (name = "matches", description = "Play: open a match, step, reset, replay"),
         (name = "policies", description = "Stored policies"),
         (name = "trainings", description = "Training jobs"),
+        (name = "tournaments", description = "Round-robin tournaments of policies, learners and remote agents"),
         (name = "games", description = "Presets and exact solutions"),
         (name = "operations", description = "Health, readiness, metrics, this document"),
     )

@@ -493,3 +493,179 @@ pub struct PresetView {
     /// Its spec.
     pub game: GameSpec,
 }
+
+/// A value per role.
+#[derive(ToSchema)]
+pub struct PerRoleNumber {
+    /// As defender.
+    pub defender: Option<f64>,
+    /// As invader.
+    pub invader: Option<f64>,
+}
+
+/// Pairings done and in all.
+#[derive(ToSchema)]
+pub struct Progress {
+    /// Pairings stored.
+    pub done: u32,
+    /// Pairings in the schedule.
+    pub total: u32,
+}
+
+/// A tournament entrant.
+#[derive(ToSchema)]
+pub struct EntrantView {
+    /// Its name.
+    pub name: String,
+    /// policy, learner or remote.
+    pub kind: String,
+    /// The policy it defends with (id), once known.
+    pub defender: Option<String>,
+    /// The policy it invades with (id), once known.
+    pub invader: Option<String>,
+    /// A learner's algorithm and parameters.
+    pub learner: Option<LearnerSpec>,
+    /// A remote entrant: whether an agent is connected now.
+    pub connected: Option<bool>,
+    /// Exploitability in each role (exact), for server-side entrants.
+    pub exploitability: PerRoleNumber,
+}
+
+/// One row of a role's standings.
+#[derive(ToSchema)]
+pub struct Standing {
+    /// The entrant.
+    pub name: String,
+    /// Episodes played in this role.
+    pub episodes: u32,
+    /// Mean terminal distance.
+    pub mean_distance: Option<f64>,
+    /// 95% confidence interval of the mean (normal approximation), `[low, high]`.
+    pub ci95: Option<Vec<f64>>,
+    /// Share of episodes ended by a capture.
+    pub capture_rate: Option<f64>,
+    /// Share ended by an invasion.
+    pub invasion_rate: Option<f64>,
+    /// Share ended by the step cap.
+    pub truncation_rate: Option<f64>,
+    /// Moves missed in this role.
+    pub timeouts: u32,
+    /// Pairings forfeited in this role.
+    pub forfeits: u32,
+    /// Bradley-Terry rating in this role (logits; all ratings sum to zero).
+    pub rating: Option<f64>,
+    /// Its standard error.
+    pub rating_se: Option<f64>,
+    /// Exploitability in this role, when the server knows the policy.
+    pub exploitability: Option<f64>,
+}
+
+/// Standings per role.
+#[derive(ToSchema)]
+pub struct StandingsPerRole {
+    /// Defenders, best (highest mean distance) first.
+    pub defender: Vec<Standing>,
+    /// Invaders, best (lowest mean distance) first.
+    pub invader: Vec<Standing>,
+}
+
+/// Mean distance of every pairing: row = the defending entrant, column = the invader.
+#[derive(ToSchema)]
+pub struct Pairwise {
+    /// Entrant names (rows and columns).
+    pub entrants: Vec<String>,
+    /// `mean_distance[d][i]`, null when not played.
+    pub mean_distance: Vec<Vec<Option<f64>>>,
+}
+
+/// A tournament with its standings.
+#[derive(ToSchema)]
+pub struct TournamentView {
+    /// Its id.
+    pub id: String,
+    /// pending, running, finished, cancelled or failed.
+    pub status: String,
+    /// The preset or `custom`.
+    pub game_name: String,
+    /// The game.
+    pub game: GameSpec,
+    /// Episodes per pairing.
+    pub episodes: u32,
+    /// The seed.
+    pub seed: u64,
+    /// Per-move deadline of matches with remote entrants.
+    pub move_deadline_ms: u64,
+    /// How long a remote entrant may be away before it forfeits.
+    pub grace_ms: u64,
+    /// Pairings done and in all.
+    pub progress: Progress,
+    /// Mean terminal distance of exact Nash play: the line a defender must pass to win an episode in the ratings.
+    pub nash_distance: Option<f64>,
+    /// The entrants.
+    pub entrants: Vec<EntrantView>,
+    /// Standings per role.
+    pub standings: StandingsPerRole,
+    /// The pairwise matrix.
+    pub pairwise: Pairwise,
+    /// Why it failed.
+    pub error: Option<String>,
+    /// Unix milliseconds.
+    pub created_at_ms: i64,
+    /// Unix milliseconds.
+    pub updated_at_ms: i64,
+}
+
+/// An entrant just created, with a remote entrant's token.
+#[derive(ToSchema)]
+pub struct CreatedEntrant {
+    /// Its name.
+    pub name: String,
+    /// policy, learner or remote.
+    pub kind: String,
+    /// A remote entrant's token, given only here.
+    pub token: Option<String>,
+}
+
+/// A tournament just created.
+#[derive(ToSchema)]
+pub struct CreatedTournament {
+    /// Its id.
+    pub id: String,
+    /// pending.
+    pub status: String,
+    /// The entrants, with the tokens of remote ones.
+    pub entrants: Vec<CreatedEntrant>,
+}
+
+/// A match a remote entrant is to play.
+#[derive(ToSchema)]
+pub struct Assignment {
+    /// The tournament.
+    pub tournament_id: String,
+    /// The match: play it with `/v1/matches/{id}/step` and `/reset`.
+    pub match_id: String,
+    /// The seat's token in that match.
+    pub token: String,
+    /// The entrant's role.
+    pub role: Role,
+    /// The other entrant.
+    pub opponent: String,
+    /// Episodes the match lasts.
+    pub episodes: u32,
+    /// Per-move deadline.
+    pub move_deadline_ms: u64,
+    /// The pairing's number.
+    pub pairing: u32,
+}
+
+/// The next match of a remote entrant.
+#[derive(ToSchema)]
+pub struct NextMatch {
+    /// The tournament's status; once final, no match comes.
+    pub status: String,
+    /// The entrant asking.
+    pub entrant: String,
+    /// The match to play now, or null when none came within the wait.
+    #[serde(rename = "match")]
+    pub assignment: Option<Assignment>,
+}

@@ -50,3 +50,15 @@ impl Source for crate::app::MatchFollower {
         self.next().await.map(|v| ("match", v))
     }
 }
+
+impl Source for crate::app::TournamentFollower {
+    type Data = serde_json::Value;
+    async fn next_event(&mut self) -> Option<(&'static str, Self::Data)> {
+        use crate::app::TournamentEvent as E;
+        Some(match self.next().await? {
+            E::Updated(v) => ("tournament", serde_json::to_value(&*v).ok()?),
+            E::MatchStarted(p) => ("match_started", serde_json::to_value(&p).ok()?),
+            E::MatchFinished(p) => ("match_finished", serde_json::to_value(&p).ok()?),
+        })
+    }
+}

@@ -1,0 +1,158 @@
+//! `/v1/tournaments`: create, list, look (with standings), follow as Server-Sent Events,
+//! cancel, and the remote entrant's long-poll for its next match.
+
+use std::time::Duration;
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
+
+use super::dto::{CreateTournamentRequest, ListTournamentsQuery, NextMatchQuery, TournamentList};
+use super::error::{ApiError, ErrorBody};
+use super::extract::{AdminToken, Json, Path, Query, SeatToken};
+use super::{detached, schema};
+use crate::app::views::{NextMatch, TournamentView};
+use crate::app::{App, MAX_POLL_WAIT, TournamentRequest};
+
+/// Creates a tournament and starts it: learner entrants train first, then every entrant
+/// meets every other one in both roles. Remote entrants get a token, returned only here.
+#[utoipa::path(
+    post, path = "/v1/tournaments", tag = "tournaments", operation_id = "create_tournament",
+    request_body = CreateTournamentRequest,
+    security((), ("admin_token" = [])),
+    responses(
+        (status = 201, description = "Created; it runs in the background", body = schema::CreatedTournament),
+        (status = 400, description = "too_few_entrants, too_many_entrants, invalid_entrant, duplicate_entrant, invalid_learner, invalid_iterations, invalid_episodes, tournament_too_large, policy_mismatch, invalid_deadline, invalid_grace, unknown_preset, invalid_spec", body = ErrorBody),
+        (status = 401, description = "admin_token_required", body = ErrorBody),
+        (status = 403, description = "bad_admin_token", body = ErrorBody),
+        (status = 404, description = "An entrant's policy does not exist", body = ErrorBody),
+        (status = 503, description = "too_many_tournaments, or the server is not ready", body = ErrorBody),
+    )
+)]
+pub async fn create(
+    State(app): State<App>,
+    AdminToken(admin): AdminToken,
+    Json(body): Json<CreateTournamentRequest>,
+) -> Result<impl IntoResponse, ApiError> {
+    let req = TournamentRequest::try_from(body)?;
+    let created =
+        detached(async move { app.create_tournament(req, admin.as_deref()).await }).await?;
+    Ok((StatusCode::CREATED, axum::Json(created)))
+}
+
+/// Recent tournaments, newest first, with their standings.
+#[utoipa::path(
+    get, path = "/v1/tournaments", tag = "tournaments", operation_id = "list_tournaments",
+    params(ListTournamentsQuery),
+    responses(
+        (status = 200, description = "Tournaments", body = TournamentList),
+        (status = 400, description = "invalid_request", body = ErrorBody),
+    )
+)]
+pub async fn list(
+    State(app): State<App>,
+    Query(q): Query<ListTournamentsQuery>,
+) -> Result<axum::Json<TournamentList>, ApiError> {
+    let limit = match q.limit {
+        None => 50,
+        Some(n @ 1..=500) => n,
+        Some(n) => {
+            return Err(ApiError::invalid_request(format!(
+                "limit must be between 1 and 500, got {n}"
+            )));
+        }
+    };
+    Ok(axum::Json(TournamentList {
+        tournaments: app.list_tournaments(limit).await?,
+    }))
+}
+
+/// A tournament: status, progress, standings per role (mean distance with its 95%
+/// interval, outcome rates, timeouts, forfeits, rating, exploitability) and the pairwise
+/// matrix.
+#[utoipa::path(
+    get, path = "/v1/tournaments/{id}", tag = "tournaments", operation_id = "get_tournament",
+    params(("id" = String, Path, description = "Tournament id")),
+    responses(
+        (status = 200, description = "The tournament", body = schema::TournamentView),
+        (status = 404, description = "tournament_not_found", body = ErrorBody),
+    )
+)]
+pub async fn get(
+    State(app): State<App>,
+    Path(id): Path<String>,
+) -> Result<axum::Json<TournamentView>, ApiError> {
+    Ok(axum::Json(app.get_tournament(&id).await?))
+}
+
+/// Cancels a running tournament: open matches are closed, stored pairings stay.
+#[utoipa::path(
+    post, path = "/v1/tournaments/{id}/cancel", tag = "tournaments", operation_id = "cancel_tournament",
+    params(("id" = String, Path, description = "Tournament id")),
+    security((), ("admin_token" = [])),
+    responses(
+        (status = 200, description = "The cancelled tournament", body = schema::TournamentView),
+        (status = 401, description = "admin_token_required", body = ErrorBody),
+        (status = 403, description = "bad_admin_token", body = ErrorBody),
+        (status = 404, description = "tournament_not_found", body = ErrorBody),
+        (status = 409, description = "tournament_over", body = ErrorBody),
+    )
+)]
+pub async fn cancel(
+    State(app): State<App>,
+    AdminToken(admin): AdminToken,
+    Path(id): Path<String>,
+) -> Result<axum::Json<TournamentView>, ApiError> {
+    let view = detached(async move { app.cancel_tournament(&id, admin.as_deref()).await }).await?;
+    Ok(axum::Json(view))
+}
+
+/// Follows a tournament: a `tournament` event (data: the tournament) now, after every
+/// finished pairing and at the end; `match_started` and `match_finished` events (data: the
+/// pairing, its entrants, its match and, when finished, its result) as they happen. The
+/// stream ends after the tournament's final state.
+#[utoipa::path(
+    get, path = "/v1/tournaments/{id}/events", tag = "tournaments", operation_id = "follow_tournament",
+    params(("id" = String, Path, description = "Tournament id")),
+    responses(
+        (status = 200, description = "`text/event-stream` of `tournament`, `match_started` and `match_finished` events",
+         content_type = "text/event-stream", body = schema::TournamentView),
+        (status = 404, description = "tournament_not_found", body = ErrorBody),
+    )
+)]
+pub async fn events(
+    State(app): State<App>,
+    Path(id): Path<String>,
+) -> Result<impl IntoResponse, ApiError> {
+    Ok(super::sse::feed(app.follow_tournament(&id).await?))
+}
+
+/// A remote entrant's next match (the entrant's token as `authorization: Bearer`): the
+/// match waiting now, or the first assigned within `wait_ms`; `match` is null when none
+/// came or the tournament is over (`status`). Play it with the match endpoints (its own
+/// seat token is in the reply); the server starts every episode itself, so after an
+/// episode ends a reset just returns the next episode's first observation.
+#[utoipa::path(
+    get, path = "/v1/tournaments/{id}/next", tag = "tournaments", operation_id = "next_tournament_match",
+    params(("id" = String, Path, description = "Tournament id"), NextMatchQuery),
+    security(("seat_token" = [])),
+    responses(
+        (status = 200, description = "The next match, or none yet", body = schema::NextMatch),
+        (status = 401, description = "missing_token", body = ErrorBody),
+        (status = 403, description = "wrong_token", body = ErrorBody),
+        (status = 404, description = "tournament_not_found", body = ErrorBody),
+        (status = 409, description = "tournament_over", body = ErrorBody),
+    )
+)]
+pub async fn next(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    SeatToken(token): SeatToken,
+    Query(q): Query<NextMatchQuery>,
+) -> Result<axum::Json<NextMatch>, ApiError> {
+    let wait = Duration::from_millis(q.wait_ms.unwrap_or(30_000)).min(MAX_POLL_WAIT);
+    Ok(axum::Json(
+        app.next_match(&id, token.as_deref(), wait, q.after.as_deref())
+            .await?,
+    ))
+}
