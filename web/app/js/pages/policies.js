@@ -111,8 +111,11 @@ export async function render(root, _params, query, ctx) {
   const chooser = h('select', { id: 'policy-select' },
     [...byGame].map(([gameName, ps]) => h('optgroup', { label: gameName },
       ps.map((p) => h('option', { value: p.name }, p.name)))));
+  // `name` may also be a policy id (tournaments and trainings name policies by id).
   const wanted = query.get('name');
-  chooser.value = list.some((p) => p.name === wanted) ? wanted : (list.find((p) => p.name === 'paper-6x6/defender/minimax-q') || list[0]).name;
+  const found = list.find((p) => p.name === wanted || p.id === wanted)
+    || list.find((p) => p.name === 'paper-6x6/defender/minimax-q') || list[0];
+  chooser.value = found.name;
   const facts = h('dl', { class: 'facts', id: 'policy-facts' });
   const where = h('p', { id: 'opponent-text', 'aria-live': 'polite' });
   const boards = h('div', { class: 'split', id: 'policy-boards' });

@@ -5,7 +5,7 @@ import { api, follow, seg } from '../api.js';
 import { ticks } from '../chart.js';
 import { h, num, pct, s, showError, when } from '../dom.js';
 
-const FINAL = ['finished', 'cancelled'];
+const FINAL = ['finished', 'cancelled', 'failed'];
 const Z95 = 1.96;
 
 function ci(st) {
@@ -119,15 +119,21 @@ function heatMap(pw, nash) {
   return h('div', {}, h('div', { class: 'table-wrap' }, table), legend);
 }
 
-function entrantsTable(entrants) {
+function entrantsTable(entrants, names) {
+  const policy = (id) => (id ? h('a', { href: `#/policies?name=${encodeURIComponent(names.get(id) || id)}` }, names.get(id) || id) : '–');
+  const kind = (e) => {
+    if (e.kind === 'learner' && e.learner) return `learner (${e.learner.algorithm})`;
+    if (e.kind === 'remote') return `remote${e.connected === true ? ', connected' : e.connected === false ? ', not connected' : ''}`;
+    return e.kind;
+  };
   return h('div', { class: 'table-wrap' },
     h('table', { class: 'data', id: 'entrants' },
-      h('thead', {}, h('tr', {}, ['Entrant', 'Kind', 'Defender policy', 'Invader policy', 'Exploitability (defender)', 'Exploitability (invader)'].map((t) => h('th', { scope: 'col' }, t)))),
+      h('thead', {}, h('tr', {}, ['Entrant', 'Kind', 'Defender policy', 'Invader policy', 'Exploitability (defender)', 'Exploitability (invader)'].map((x) => h('th', { scope: 'col' }, x)))),
       h('tbody', {}, entrants.map((e) => h('tr', {},
         h('th', { scope: 'row' }, e.name),
-        h('td', {}, e.kind),
-        h('td', {}, e.defender ? h('a', { href: `#/policies?name=${encodeURIComponent(e.defender)}` }, e.defender) : '–'),
-        h('td', {}, e.invader ? h('a', { href: `#/policies?name=${encodeURIComponent(e.invader)}` }, e.invader) : '–'),
+        h('td', {}, kind(e)),
+        h('td', {}, policy(e.defender)),
+        h('td', {}, policy(e.invader)),
         h('td', { class: 'num' }, num(e.exploitability && e.exploitability.defender, 3)),
         h('td', { class: 'num' }, num(e.exploitability && e.exploitability.invader, 3)))))));
 }
@@ -145,8 +151,18 @@ export async function render(root, [id], _query, ctx) {
     }
     return;
   }
+  // Entrants name their policies by id; the page shows names.
+  const names = new Map();
+  try {
+    const { policies } = await api('/v1/policies', { signal: ctx.signal });
+    for (const p of policies) names.set(p.id, p.name);
+  } catch (e) {
+    if (e.name === 'AbortError') return;
+    showError(e, 'Loading the policy names');
+  }
 
   const status = h('span', { id: 'tournament-status' });
+  const nash = h('span', { id: 'tournament-nash' });
   const progress = h('progress', { id: 'tournament-progress', 'aria-label': 'Tournament progress' });
   const progressText = h('span', { id: 'tournament-done' });
   const playing = h('p', { id: 'tournament-playing', class: 'muted', 'aria-live': 'polite' });
@@ -163,7 +179,7 @@ export async function render(root, [id], _query, ctx) {
         h('dt', {}, 'Game'), h('dd', {}, view.game_name),
         h('dt', {}, 'Episodes a pairing'), h('dd', {}, String(view.episodes)),
         h('dt', {}, 'Seed'), h('dd', {}, String(view.seed)),
-        h('dt', {}, 'Nash distance'), h('dd', { id: 'tournament-nash' }, `${num(view.nash_distance)} (mean terminal distance of exact Nash play from the start; a defender wins an episode that ends farther out)`),
+        h('dt', {}, 'Nash distance'), h('dd', {}, nash),
         h('dt', {}, 'Progress'), h('dd', {}, progress, ' ', progressText),
         h('dt', {}, 'Created'), h('dd', {}, when(view.created_at_ms))),
       playing,
@@ -183,9 +199,13 @@ export async function render(root, [id], _query, ctx) {
 
   function show(v) {
     if (!v || !v.standings) return;
-    status.textContent = v.status;
+    status.textContent = v.status === 'pending' ? 'pending (training learners, computing exploitability)' : v.status;
+    if (v.error) status.textContent += `: ${v.error}`;
     status.className = `status status-${v.status}`;
     status.dataset.status = v.status;
+    nash.textContent = v.nash_distance === null || v.nash_distance === undefined
+      ? '–'
+      : `${num(v.nash_distance)} (mean terminal distance of exact Nash play from the start; in the ratings a defender wins an episode that ends farther out)`;
     const p = v.progress || { done: 0, total: 0 };
     progress.max = Math.max(1, p.total);
     progress.value = p.done;
@@ -205,7 +225,7 @@ export async function render(root, [id], _query, ctx) {
     pairwise.replaceChildren(h('h2', { id: 'pw-h' }, 'Pairwise mean distance'),
       h('p', { class: 'muted' }, 'Rows defend, columns invade.'),
       pw ? heatMap(pw, v.nash_distance) : h('p', { class: 'muted' }, 'Not available.'));
-    entrants.replaceChildren(h('h2', { id: 'ent-h' }, 'Entrants'), entrantsTable(v.entrants || []));
+    entrants.replaceChildren(h('h2', { id: 'ent-h' }, 'Entrants'), entrantsTable(v.entrants || [], names));
   }
 
   show(view);

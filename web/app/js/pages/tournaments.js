@@ -7,6 +7,7 @@ const REFRESH_MS = 3000;
 /** Reference policies every preset has, for both roles (`{preset}/{role}/{name}`). */
 const REFERENCE = ['nash', 'random', 'minimax-q', 'wolf-phc', 'q-learning'];
 const DEFAULT_ON = ['nash', 'random', 'minimax-q'];
+const LEARNERS = ['minimax-q', 'wolf-phc', 'phc', 'q-learning'];
 
 function row(t) {
   const p = t.progress || { done: 0, total: 0 };
@@ -51,6 +52,10 @@ export async function render(root, _params, _query, ctx) {
   }
   fillExtra();
   preset.addEventListener('change', fillExtra);
+  // Or a learner, trained in both roles before play.
+  const learnerName = h('input', { type: 'text', id: 'tour-learner-name', placeholder: 'e.g. wolf', autocomplete: 'off' });
+  const learnerAlgo = select({ id: 'tour-learner-algorithm' }, [['', '(none)'], ...LEARNERS.map((a) => [a, a])], '');
+  const learnerIterations = h('input', { type: 'number', id: 'tour-learner-iterations', min: 1, step: 1, placeholder: '200000', inputmode: 'numeric' });
   const submit = h('button', { type: 'submit', id: 'tour-start' }, 'Start tournament');
   const form = h('form', { class: 'panel', id: 'tournament-form', 'aria-labelledby': 'tour-h' },
     h('h2', { id: 'tour-h' }, 'Start a tournament'),
@@ -61,11 +66,16 @@ export async function render(root, _params, _query, ctx) {
       field('Seed', seed)),
     h('fieldset', {}, h('legend', {}, 'Reference entrants (both roles)'),
       h('div', { class: 'checks' }, checks.map((c) => h('label', {}, c, c.value)))),
-    h('fieldset', {}, h('legend', {}, 'Another entrant (optional)'),
+    h('fieldset', {}, h('legend', {}, 'An entrant of two stored policies (optional)'),
       h('div', { class: 'form-grid' },
         field('Name', extraName),
         field('Defender policy', extraDefender),
         field('Invader policy', extraInvader))),
+    h('fieldset', {}, h('legend', {}, 'A learner entrant (optional; trained by self-play first)'),
+      h('div', { class: 'form-grid' },
+        field('Name', learnerName),
+        field('Algorithm', learnerAlgo),
+        field('Training iterations', learnerIterations))),
     h('div', { class: 'form-actions' }, submit));
   form.addEventListener('submit', async (ev) => {
     ev.preventDefault();
@@ -75,6 +85,11 @@ export async function render(root, _params, _query, ctx) {
       if (extraDefender.value) e.defender = extraDefender.value;
       if (extraInvader.value) e.invader = extraInvader.value;
       entrants.push(e);
+    }
+    if (learnerAlgo.value) {
+      const learner = { algorithm: learnerAlgo.value };
+      if (learnerIterations.value) learner.iterations = Number(learnerIterations.value);
+      entrants.push({ name: learnerName.value.trim() || `${learnerAlgo.value}-learner`, learner });
     }
     const body = { preset: preset.value, episodes: Number(episodes.value), seed: Number(seed.value), entrants };
     submit.disabled = true;
