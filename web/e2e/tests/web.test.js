@@ -246,8 +246,9 @@ describe('policies', () => {
       assert.equal(await mine.locator('rect.cell[tabindex="0"]').count(), 1, 'one tab stop in the grid');
       await screenshot(page, 'policies');
       await page.selectOption('#policy-select', 'paper-2x2/defender/random');
-      await page.locator('#policy-facts', { hasText: 'random' }).waitFor();
-      await page.locator('#policy-board .arrow').first().waitFor();
+      await page.locator('#policy-boards h2', { hasText: 'paper-2x2/defender/random' }).waitFor();
+      assert.match(await page.locator('#policy-facts').textContent(), /random/);
+      assert.ok(await page.locator('#policy-board .arrow').count() > 0);
       assert.equal(await page.locator('#policy-board').getAttribute('data-invader'), '0,0');
     });
   });

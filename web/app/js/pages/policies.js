@@ -152,13 +152,6 @@ export async function render(root, _params, query, ctx) {
     const p = doc.policy;
     const game = doc.document.game;
     const role = p.role;
-    facts.replaceChildren(
-      h('dt', {}, 'Role'), h('dd', {}, role),
-      h('dt', {}, 'Game'), h('dd', {}, `${p.game} (${game.width}×${game.height})`),
-      h('dt', {}, 'Algorithm'), h('dd', {}, p.algorithm),
-      h('dt', {}, 'Exploitability'), h('dd', { id: 'policy-exploitability' }, p.exploitability === null ? '–' : num(p.exploitability, 4)),
-      h('dt', {}, 'Training'), h('dd', {}, p.iterations ? `${p.iterations.toLocaleString()} iterations, seed ${p.seed}` : 'constructed'),
-    );
     const tables = [{ title: `${name}`, table: tableOf(doc.document), id: 'policy-board' }];
     const nashName = `${p.game}/${role}/nash`;
     let nashNote = null;
@@ -176,8 +169,21 @@ export async function render(root, _params, query, ctx) {
       nashNote = 'A custom game has no reference Nash policy on the server.';
     }
     if (chooser.value !== name) return;
-    if (!opponent || opponent[0] >= game.width || opponent[1] >= game.height || !shown || shown.game.width !== game.width || shown.game.height !== game.height) {
-      opponent = at.length === 2 && at.every((v) => Number.isInteger(v)) && at[0] < game.width && at[1] < game.height ? at : defaultOpponent(game, role);
+    const factItems = [
+      h('dt', {}, 'Role'), h('dd', {}, role),
+      h('dt', {}, 'Game'), h('dd', {}, `${p.game} (${game.width}×${game.height})`),
+      h('dt', {}, 'Algorithm'), h('dd', {}, p.algorithm),
+      h('dt', {}, 'Exploitability'), h('dd', { id: 'policy-exploitability' }, p.exploitability === null ? '–' : num(p.exploitability, 4)),
+      h('dt', {}, 'Training'), h('dd', {}, p.iterations ? `${p.iterations.toLocaleString()} iterations, seed ${p.seed}` : 'constructed'),
+    ];
+    facts.replaceChildren(...factItems);
+    // The opponent stays where it is while the grid and the role stay; the first view
+    // takes it from the address (`at=x,y`).
+    if (!shown) {
+      const fits = at.length === 2 && at.every((v) => Number.isInteger(v) && v >= 0) && at[0] < game.width && at[1] < game.height;
+      opponent = fits ? at : defaultOpponent(game, role);
+    } else if (shown.role !== role || shown.game.width !== game.width || shown.game.height !== game.height) {
+      opponent = defaultOpponent(game, role);
     }
     const made = tables.map((t) => {
       const board = createBoard(game, {
