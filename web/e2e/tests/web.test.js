@@ -326,4 +326,25 @@ describe('tournaments', () => {
       await screenshot(page, 'tournaments');
     });
   });
+
+  test('a running tournament is shown live and can be cancelled from its page', async () => {
+    // A remote entrant that never connects keeps the tournament running.
+    const created = await rest(server.base, '/v1/tournaments', {
+      body: {
+        preset: 'paper-6x6',
+        episodes: 5,
+        seed: 2,
+        entrants: [{ name: 'nash', policy: 'nash' }, { name: 'random', policy: 'random' }, { name: 'agent', remote: true }],
+      },
+    });
+    await withPage(`#/tournaments/${created.id}`, async (page) => {
+      await page.locator('#tournament-status[data-status="running"], #tournament-status[data-status="pending"]').waitFor();
+      await page.locator('text=(live)').waitFor();
+      assert.match(await page.locator('#entrants').textContent(), /remote, not connected/);
+      await page.getByRole('button', { name: 'Cancel the tournament' }).click();
+      await page.locator('#tournament-status[data-status="cancelled"]').waitFor();
+      assert.ok(await page.getByRole('button', { name: 'Cancel the tournament' }).isHidden());
+      await screenshot(page, 'tournament-cancelled');
+    });
+  });
 });

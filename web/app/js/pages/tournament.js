@@ -245,7 +245,10 @@ export async function render(root, [id], _query, ctx) {
         m.match_id ? h('span', {}, ' (', h('a', { href: `#/matches/${encodeURIComponent(m.match_id)}` }, m.match_id), ')') : '');
     },
     match_finished: (m) => {
-      playing.textContent = `Finished: ${m.defender} defending against ${m.invader}.`;
+      const r = m.result;
+      const mean = r && r.episodes ? ` mean distance ${num(r.distances.reduce((acc, n, d) => acc + n * d, 0) / r.episodes)}` : '';
+      playing.replaceChildren(`Finished: ${m.defender} defending against ${m.invader}${mean ? ',' : ''}${mean}`,
+        m.match_id ? h('span', {}, ' (', h('a', { href: `#/matches/${encodeURIComponent(m.match_id)}` }, m.match_id), ')') : '', '.');
     },
   }, (e) => {
     liveNote.textContent = '(not live)';
