@@ -941,6 +941,7 @@ async fn grpc_plays_the_same_episodes_as_the_use_case_layer() {
             defender: SeatRequest::Policy(DEFENDER.into()),
             seed: Some(1234),
             move_deadline_ms: None,
+            paced: None,
         })
         .await
         .unwrap();

@@ -388,3 +388,124 @@ fn a_killed_server_loses_nothing_it_finished() {
     assert_eq!(m["status"], "interrupted");
     server.kill();
 }
+
+fn tournament(base: &str, id: &str) -> Value {
+    ok("GET", &format!("{base}/v1/tournaments/{id}"), None, None)
+}
+
+/// Every stored pairing of a tournament with its match and that match's episode count,
+/// read from the database file itself (the server is not running).
+fn stored_pairings(db: &Path, id: &str) -> Vec<(u32, Option<String>, String, usize)> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let store = territory::store::open(&format!("sqlite://{}", db.display()))
+            .await
+            .unwrap();
+        let mut out = Vec::new();
+        for p in store.list_pairings(id).await.unwrap() {
+            let episodes = match &p.match_id {
+                Some(m) => store.list_episodes(m).await.unwrap().len(),
+                None => 0,
+            };
+            out.push((p.number, p.match_id, p.result, episodes));
+        }
+        store.close().await;
+        out
+    })
+}
+
+#[test]
+fn a_tournament_killed_midway_resumes_without_replaying_or_losing_pairings() {
+    let (_dir, db) = temp_db();
+    let server = Server::start(&db);
+    let episodes = 10_000u32;
+    let created = ok(
+        "POST",
+        &format!("{}/v1/tournaments", server.http),
+        None,
+        Some(json!({
+            "preset": "paper-6x6", "episodes": episodes, "seed": 3,
+            "entrants": [
+                {"name": "nash", "policy": "nash"}, {"name": "random", "policy": "random"},
+                {"name": "mq", "policy": "minimax-q"}, {"name": "wolf", "policy": "wolf-phc"},
+                {"name": "ql", "policy": "q-learning"},
+                {"name": "mixed", "defender": "minimax-q", "invader": "nash"}
+            ]
+        })),
+    );
+    let id = created["id"].as_str().unwrap().to_string();
+    let total = 30;
+    // Kill it once some pairings are stored and others are not.
+    let started = Instant::now();
+    loop {
+        let t = tournament(&server.http, &id);
+        let done = t["progress"]["done"].as_u64().unwrap();
+        assert_eq!(t["progress"]["total"], total);
+        if done >= 2 {
+            assert!(
+                done < total,
+                "the tournament finished before it could be killed: {t}"
+            );
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no pairing stored: {t}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    server.kill();
+    let before = stored_pairings(&db, &id);
+    assert!(
+        before.len() >= 2 && before.len() < total as usize,
+        "{}",
+        before.len()
+    );
+    for (_, m, _, n) in &before {
+        assert!(m.is_some());
+        assert_eq!(
+            *n, episodes as usize,
+            "a stored pairing has all its episodes"
+        );
+    }
+
+    let server = Server::start(&db);
+    let started = Instant::now();
+    let finished = loop {
+        let t = tournament(&server.http, &id);
+        if t["status"] == "finished" {
+            break t;
+        }
+        assert_ne!(t["status"], "failed", "{t}");
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "never finished: {t}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert_eq!(finished["progress"]["done"], total);
+    server.terminate();
+
+    let after = stored_pairings(&db, &id);
+    assert_eq!(after.len(), total as usize, "every pairing stored once");
+    let numbers: std::collections::BTreeSet<u32> = after.iter().map(|p| p.0).collect();
+    assert_eq!(numbers.len(), total as usize);
+    for p in &before {
+        let same = after.iter().find(|a| a.0 == p.0).unwrap();
+        assert_eq!(same, p, "a pairing stored before the kill was played again");
+    }
+    for (_, m, _, n) in &after {
+        assert!(m.is_some());
+        assert_eq!(*n, episodes as usize);
+    }
+    // The standings count every episode exactly once: each entrant played 5 pairings in
+    // each role.
+    for role in ["defender", "invader"] {
+        for row in finished["standings"][role].as_array().unwrap() {
+            assert_eq!(row["episodes"], 5 * episodes, "{role}: {row}");
+        }
+    }
+}

@@ -39,7 +39,7 @@ impl TryFrom<pb::GameSelector> for GameInput {
 }
 
 /// The game of a request's `game` field.
-fn game(g: Option<pb::GameSelector>) -> Result<GameInput, AppError> {
+pub(crate) fn game(g: Option<pb::GameSelector>) -> Result<GameInput, AppError> {
     required(g, "game")?.try_into()
 }
 
@@ -70,7 +70,7 @@ impl TryFrom<pb::CreateMatchRequest> for CreateMatch {
 }
 
 /// A learner of a `StartTrainingRequest` field.
-fn learner(l: Option<pb::Learner>, field: &str) -> Result<LearnerSpec, AppError> {
+pub(crate) fn learner(l: Option<pb::Learner>, field: &str) -> Result<LearnerSpec, AppError> {
     let l = required(l, field)?;
     let algorithm = l
         .algorithm
@@ -178,7 +178,7 @@ impl From<OutcomeKind> for pb::OutcomeKind {
     }
 }
 
-fn role(r: Role) -> i32 {
+pub(crate) fn role(r: Role) -> i32 {
     pb::Role::from(r).into()
 }
 
@@ -199,7 +199,7 @@ fn status_value(prefix: &str, word: &str, from_name: fn(&str) -> Option<i32>) ->
     })
 }
 
-fn match_status(word: &str) -> i32 {
+pub(crate) fn match_status(word: &str) -> i32 {
     status_value("MATCH_STATUS", word, |n| {
         pb::MatchStatus::from_str_name(n).map(Into::into)
     })

@@ -4,7 +4,7 @@
 //! [`App`] method the REST front end calls, and converts the answer back; errors map to a
 //! `Status` in one place ([`error`]). No game logic lives here.
 //!
-//! Streams (`WatchTraining`, `Play`) are answered by a spawned task feeding an mpsc
+//! Streams (`WatchTraining`, `Play`, `WatchTournament`, `Compete`) are answered by a spawned task feeding an mpsc
 //! channel, so a client that goes away is noticed when a send fails; every such task also
 //! ends when the server starts to shut down, so graceful shutdown never waits on an
 //! agent that keeps its stream open.
@@ -15,6 +15,7 @@ mod games;
 mod matches;
 mod play;
 mod policies;
+mod tournaments;
 mod trainings;
 
 use std::future::Future;
@@ -42,6 +43,7 @@ pub mod pb {
 use pb::games_server::GamesServer;
 use pb::matches_server::MatchesServer;
 use pb::policies_server::PoliciesServer;
+use pb::tournaments_server::TournamentsServer;
 use pb::trainings_server::TrainingsServer;
 
 /// The largest request the Policies service accepts (an uploaded policy document of a
@@ -74,6 +76,7 @@ pub async fn serve(
         <PoliciesServer<policies::PoliciesService> as tonic::server::NamedService>::NAME,
         <TrainingsServer<trainings::TrainingsService> as tonic::server::NamedService>::NAME,
         <MatchesServer<matches::MatchesService> as tonic::server::NamedService>::NAME,
+        <TournamentsServer<tournaments::TournamentsService> as tonic::server::NamedService>::NAME,
     ];
     for name in names {
         health
@@ -130,6 +133,9 @@ pub async fn serve(
             app.clone(),
             stopping.clone(),
         )))
+        .add_service(TournamentsServer::new(
+            tournaments::TournamentsService::new(app.clone(), stopping.clone()),
+        ))
         .add_service(MatchesServer::new(matches::MatchesService::new(
             app, stopping,
         )))
