@@ -714,3 +714,347 @@ class PlayResponse(_message.Message):
     error: PlayError
     end: PlayResponse.End
     def __init__(self, seq: _Optional[int] = ..., joined: _Optional[_Union[PlayResponse.Joined, _Mapping]] = ..., step: _Optional[_Union[StepResult, _Mapping]] = ..., observation: _Optional[_Union[Observation, _Mapping]] = ..., error: _Optional[_Union[PlayError, _Mapping]] = ..., end: _Optional[_Union[PlayResponse.End, _Mapping]] = ...) -> None: ...
+
+class TournamentEntrant(_message.Message):
+    __slots__ = ("name", "policy", "policies", "learner", "remote")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    POLICY_FIELD_NUMBER: _ClassVar[int]
+    POLICIES_FIELD_NUMBER: _ClassVar[int]
+    LEARNER_FIELD_NUMBER: _ClassVar[int]
+    REMOTE_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    policy: str
+    policies: PolicyPair
+    learner: LearnerEntrant
+    remote: RemoteEntrant
+    def __init__(self, name: _Optional[str] = ..., policy: _Optional[str] = ..., policies: _Optional[_Union[PolicyPair, _Mapping]] = ..., learner: _Optional[_Union[LearnerEntrant, _Mapping]] = ..., remote: _Optional[_Union[RemoteEntrant, _Mapping]] = ...) -> None: ...
+
+class PolicyPair(_message.Message):
+    __slots__ = ("defender", "invader")
+    DEFENDER_FIELD_NUMBER: _ClassVar[int]
+    INVADER_FIELD_NUMBER: _ClassVar[int]
+    defender: str
+    invader: str
+    def __init__(self, defender: _Optional[str] = ..., invader: _Optional[str] = ...) -> None: ...
+
+class LearnerEntrant(_message.Message):
+    __slots__ = ("learner", "iterations", "opponent")
+    LEARNER_FIELD_NUMBER: _ClassVar[int]
+    ITERATIONS_FIELD_NUMBER: _ClassVar[int]
+    OPPONENT_FIELD_NUMBER: _ClassVar[int]
+    learner: Learner
+    iterations: int
+    opponent: PolicyPair
+    def __init__(self, learner: _Optional[_Union[Learner, _Mapping]] = ..., iterations: _Optional[int] = ..., opponent: _Optional[_Union[PolicyPair, _Mapping]] = ...) -> None: ...
+
+class RemoteEntrant(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class CreateTournamentRequest(_message.Message):
+    __slots__ = ("game", "episodes", "seed", "move_deadline_ms", "grace_ms", "entrants")
+    GAME_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    SEED_FIELD_NUMBER: _ClassVar[int]
+    MOVE_DEADLINE_MS_FIELD_NUMBER: _ClassVar[int]
+    GRACE_MS_FIELD_NUMBER: _ClassVar[int]
+    ENTRANTS_FIELD_NUMBER: _ClassVar[int]
+    game: GameSelector
+    episodes: int
+    seed: int
+    move_deadline_ms: int
+    grace_ms: int
+    entrants: _containers.RepeatedCompositeFieldContainer[TournamentEntrant]
+    def __init__(self, game: _Optional[_Union[GameSelector, _Mapping]] = ..., episodes: _Optional[int] = ..., seed: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ..., grace_ms: _Optional[int] = ..., entrants: _Optional[_Iterable[_Union[TournamentEntrant, _Mapping]]] = ...) -> None: ...
+
+class CreatedEntrant(_message.Message):
+    __slots__ = ("name", "kind", "token")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    KIND_FIELD_NUMBER: _ClassVar[int]
+    TOKEN_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    kind: str
+    token: str
+    def __init__(self, name: _Optional[str] = ..., kind: _Optional[str] = ..., token: _Optional[str] = ...) -> None: ...
+
+class CreateTournamentResponse(_message.Message):
+    __slots__ = ("id", "status", "entrants")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    ENTRANTS_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    status: str
+    entrants: _containers.RepeatedCompositeFieldContainer[CreatedEntrant]
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., entrants: _Optional[_Iterable[_Union[CreatedEntrant, _Mapping]]] = ...) -> None: ...
+
+class GetTournamentRequest(_message.Message):
+    __slots__ = ("id",)
+    ID_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    def __init__(self, id: _Optional[str] = ...) -> None: ...
+
+class GetTournamentResponse(_message.Message):
+    __slots__ = ("tournament",)
+    TOURNAMENT_FIELD_NUMBER: _ClassVar[int]
+    tournament: Tournament
+    def __init__(self, tournament: _Optional[_Union[Tournament, _Mapping]] = ...) -> None: ...
+
+class ListTournamentsRequest(_message.Message):
+    __slots__ = ("limit",)
+    LIMIT_FIELD_NUMBER: _ClassVar[int]
+    limit: int
+    def __init__(self, limit: _Optional[int] = ...) -> None: ...
+
+class ListTournamentsResponse(_message.Message):
+    __slots__ = ("tournaments",)
+    TOURNAMENTS_FIELD_NUMBER: _ClassVar[int]
+    tournaments: _containers.RepeatedCompositeFieldContainer[Tournament]
+    def __init__(self, tournaments: _Optional[_Iterable[_Union[Tournament, _Mapping]]] = ...) -> None: ...
+
+class CancelTournamentRequest(_message.Message):
+    __slots__ = ("id",)
+    ID_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    def __init__(self, id: _Optional[str] = ...) -> None: ...
+
+class CancelTournamentResponse(_message.Message):
+    __slots__ = ("tournament",)
+    TOURNAMENT_FIELD_NUMBER: _ClassVar[int]
+    tournament: Tournament
+    def __init__(self, tournament: _Optional[_Union[Tournament, _Mapping]] = ...) -> None: ...
+
+class WatchTournamentRequest(_message.Message):
+    __slots__ = ("id",)
+    ID_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    def __init__(self, id: _Optional[str] = ...) -> None: ...
+
+class WatchTournamentResponse(_message.Message):
+    __slots__ = ("tournament", "match_started", "match_finished")
+    TOURNAMENT_FIELD_NUMBER: _ClassVar[int]
+    MATCH_STARTED_FIELD_NUMBER: _ClassVar[int]
+    MATCH_FINISHED_FIELD_NUMBER: _ClassVar[int]
+    tournament: Tournament
+    match_started: PairingEvent
+    match_finished: PairingEvent
+    def __init__(self, tournament: _Optional[_Union[Tournament, _Mapping]] = ..., match_started: _Optional[_Union[PairingEvent, _Mapping]] = ..., match_finished: _Optional[_Union[PairingEvent, _Mapping]] = ...) -> None: ...
+
+class PairingEvent(_message.Message):
+    __slots__ = ("tournament_id", "pairing", "defender", "invader", "match_id", "episodes", "mean_distance", "forfeited_by")
+    TOURNAMENT_ID_FIELD_NUMBER: _ClassVar[int]
+    PAIRING_FIELD_NUMBER: _ClassVar[int]
+    DEFENDER_FIELD_NUMBER: _ClassVar[int]
+    INVADER_FIELD_NUMBER: _ClassVar[int]
+    MATCH_ID_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    MEAN_DISTANCE_FIELD_NUMBER: _ClassVar[int]
+    FORFEITED_BY_FIELD_NUMBER: _ClassVar[int]
+    tournament_id: str
+    pairing: int
+    defender: str
+    invader: str
+    match_id: str
+    episodes: int
+    mean_distance: float
+    forfeited_by: Role
+    def __init__(self, tournament_id: _Optional[str] = ..., pairing: _Optional[int] = ..., defender: _Optional[str] = ..., invader: _Optional[str] = ..., match_id: _Optional[str] = ..., episodes: _Optional[int] = ..., mean_distance: _Optional[float] = ..., forfeited_by: _Optional[_Union[Role, str]] = ...) -> None: ...
+
+class Tournament(_message.Message):
+    __slots__ = ("id", "status", "game_name", "game_json", "episodes", "seed", "move_deadline_ms", "grace_ms", "done", "total", "nash_distance", "entrants", "defender_standings", "invader_standings", "pairwise", "error", "created_at_ms", "updated_at_ms")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    GAME_NAME_FIELD_NUMBER: _ClassVar[int]
+    GAME_JSON_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    SEED_FIELD_NUMBER: _ClassVar[int]
+    MOVE_DEADLINE_MS_FIELD_NUMBER: _ClassVar[int]
+    GRACE_MS_FIELD_NUMBER: _ClassVar[int]
+    DONE_FIELD_NUMBER: _ClassVar[int]
+    TOTAL_FIELD_NUMBER: _ClassVar[int]
+    NASH_DISTANCE_FIELD_NUMBER: _ClassVar[int]
+    ENTRANTS_FIELD_NUMBER: _ClassVar[int]
+    DEFENDER_STANDINGS_FIELD_NUMBER: _ClassVar[int]
+    INVADER_STANDINGS_FIELD_NUMBER: _ClassVar[int]
+    PAIRWISE_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
+    CREATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
+    UPDATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    status: str
+    game_name: str
+    game_json: str
+    episodes: int
+    seed: int
+    move_deadline_ms: int
+    grace_ms: int
+    done: int
+    total: int
+    nash_distance: float
+    entrants: _containers.RepeatedCompositeFieldContainer[EntrantInfo]
+    defender_standings: _containers.RepeatedCompositeFieldContainer[StandingRow]
+    invader_standings: _containers.RepeatedCompositeFieldContainer[StandingRow]
+    pairwise: _containers.RepeatedCompositeFieldContainer[PairwiseRow]
+    error: str
+    created_at_ms: int
+    updated_at_ms: int
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., game_name: _Optional[str] = ..., game_json: _Optional[str] = ..., episodes: _Optional[int] = ..., seed: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ..., grace_ms: _Optional[int] = ..., done: _Optional[int] = ..., total: _Optional[int] = ..., nash_distance: _Optional[float] = ..., entrants: _Optional[_Iterable[_Union[EntrantInfo, _Mapping]]] = ..., defender_standings: _Optional[_Iterable[_Union[StandingRow, _Mapping]]] = ..., invader_standings: _Optional[_Iterable[_Union[StandingRow, _Mapping]]] = ..., pairwise: _Optional[_Iterable[_Union[PairwiseRow, _Mapping]]] = ..., error: _Optional[str] = ..., created_at_ms: _Optional[int] = ..., updated_at_ms: _Optional[int] = ...) -> None: ...
+
+class EntrantInfo(_message.Message):
+    __slots__ = ("name", "kind", "defender_policy", "invader_policy", "connected", "defender_exploitability", "invader_exploitability")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    KIND_FIELD_NUMBER: _ClassVar[int]
+    DEFENDER_POLICY_FIELD_NUMBER: _ClassVar[int]
+    INVADER_POLICY_FIELD_NUMBER: _ClassVar[int]
+    CONNECTED_FIELD_NUMBER: _ClassVar[int]
+    DEFENDER_EXPLOITABILITY_FIELD_NUMBER: _ClassVar[int]
+    INVADER_EXPLOITABILITY_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    kind: str
+    defender_policy: str
+    invader_policy: str
+    connected: bool
+    defender_exploitability: float
+    invader_exploitability: float
+    def __init__(self, name: _Optional[str] = ..., kind: _Optional[str] = ..., defender_policy: _Optional[str] = ..., invader_policy: _Optional[str] = ..., connected: _Optional[bool] = ..., defender_exploitability: _Optional[float] = ..., invader_exploitability: _Optional[float] = ...) -> None: ...
+
+class StandingRow(_message.Message):
+    __slots__ = ("name", "episodes", "mean_distance", "ci95_low", "ci95_high", "capture_rate", "invasion_rate", "truncation_rate", "timeouts", "forfeits", "rating", "rating_se", "exploitability")
+    NAME_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    MEAN_DISTANCE_FIELD_NUMBER: _ClassVar[int]
+    CI95_LOW_FIELD_NUMBER: _ClassVar[int]
+    CI95_HIGH_FIELD_NUMBER: _ClassVar[int]
+    CAPTURE_RATE_FIELD_NUMBER: _ClassVar[int]
+    INVASION_RATE_FIELD_NUMBER: _ClassVar[int]
+    TRUNCATION_RATE_FIELD_NUMBER: _ClassVar[int]
+    TIMEOUTS_FIELD_NUMBER: _ClassVar[int]
+    FORFEITS_FIELD_NUMBER: _ClassVar[int]
+    RATING_FIELD_NUMBER: _ClassVar[int]
+    RATING_SE_FIELD_NUMBER: _ClassVar[int]
+    EXPLOITABILITY_FIELD_NUMBER: _ClassVar[int]
+    name: str
+    episodes: int
+    mean_distance: float
+    ci95_low: float
+    ci95_high: float
+    capture_rate: float
+    invasion_rate: float
+    truncation_rate: float
+    timeouts: int
+    forfeits: int
+    rating: float
+    rating_se: float
+    exploitability: float
+    def __init__(self, name: _Optional[str] = ..., episodes: _Optional[int] = ..., mean_distance: _Optional[float] = ..., ci95_low: _Optional[float] = ..., ci95_high: _Optional[float] = ..., capture_rate: _Optional[float] = ..., invasion_rate: _Optional[float] = ..., truncation_rate: _Optional[float] = ..., timeouts: _Optional[int] = ..., forfeits: _Optional[int] = ..., rating: _Optional[float] = ..., rating_se: _Optional[float] = ..., exploitability: _Optional[float] = ...) -> None: ...
+
+class PairwiseRow(_message.Message):
+    __slots__ = ("defender", "mean_distance")
+    DEFENDER_FIELD_NUMBER: _ClassVar[int]
+    MEAN_DISTANCE_FIELD_NUMBER: _ClassVar[int]
+    defender: str
+    mean_distance: _containers.RepeatedCompositeFieldContainer[OptionalDouble]
+    def __init__(self, defender: _Optional[str] = ..., mean_distance: _Optional[_Iterable[_Union[OptionalDouble, _Mapping]]] = ...) -> None: ...
+
+class OptionalDouble(_message.Message):
+    __slots__ = ("value",)
+    VALUE_FIELD_NUMBER: _ClassVar[int]
+    value: float
+    def __init__(self, value: _Optional[float] = ...) -> None: ...
+
+class CompeteRequest(_message.Message):
+    __slots__ = ("join", "move")
+    JOIN_FIELD_NUMBER: _ClassVar[int]
+    MOVE_FIELD_NUMBER: _ClassVar[int]
+    join: CompeteJoin
+    move: CompeteMove
+    def __init__(self, join: _Optional[_Union[CompeteJoin, _Mapping]] = ..., move: _Optional[_Union[CompeteMove, _Mapping]] = ...) -> None: ...
+
+class CompeteJoin(_message.Message):
+    __slots__ = ("tournament_id", "token")
+    TOURNAMENT_ID_FIELD_NUMBER: _ClassVar[int]
+    TOKEN_FIELD_NUMBER: _ClassVar[int]
+    tournament_id: str
+    token: str
+    def __init__(self, tournament_id: _Optional[str] = ..., token: _Optional[str] = ...) -> None: ...
+
+class CompeteMove(_message.Message):
+    __slots__ = ("match_id", "turn", "action")
+    MATCH_ID_FIELD_NUMBER: _ClassVar[int]
+    TURN_FIELD_NUMBER: _ClassVar[int]
+    ACTION_FIELD_NUMBER: _ClassVar[int]
+    match_id: str
+    turn: int
+    action: Action
+    def __init__(self, match_id: _Optional[str] = ..., turn: _Optional[int] = ..., action: _Optional[_Union[Action, str]] = ...) -> None: ...
+
+class CompeteResponse(_message.Message):
+    __slots__ = ("joined", "match_started", "turn", "match_ended", "tournament_ended")
+    JOINED_FIELD_NUMBER: _ClassVar[int]
+    MATCH_STARTED_FIELD_NUMBER: _ClassVar[int]
+    TURN_FIELD_NUMBER: _ClassVar[int]
+    MATCH_ENDED_FIELD_NUMBER: _ClassVar[int]
+    TOURNAMENT_ENDED_FIELD_NUMBER: _ClassVar[int]
+    joined: CompeteJoined
+    match_started: CompeteMatchStarted
+    turn: CompeteTurn
+    match_ended: CompeteMatchEnded
+    tournament_ended: CompeteTournamentEnded
+    def __init__(self, joined: _Optional[_Union[CompeteJoined, _Mapping]] = ..., match_started: _Optional[_Union[CompeteMatchStarted, _Mapping]] = ..., turn: _Optional[_Union[CompeteTurn, _Mapping]] = ..., match_ended: _Optional[_Union[CompeteMatchEnded, _Mapping]] = ..., tournament_ended: _Optional[_Union[CompeteTournamentEnded, _Mapping]] = ...) -> None: ...
+
+class CompeteJoined(_message.Message):
+    __slots__ = ("tournament_id", "entrant")
+    TOURNAMENT_ID_FIELD_NUMBER: _ClassVar[int]
+    ENTRANT_FIELD_NUMBER: _ClassVar[int]
+    tournament_id: str
+    entrant: str
+    def __init__(self, tournament_id: _Optional[str] = ..., entrant: _Optional[str] = ...) -> None: ...
+
+class CompeteMatchStarted(_message.Message):
+    __slots__ = ("match_id", "role", "opponent", "episodes", "move_deadline_ms", "pairing")
+    MATCH_ID_FIELD_NUMBER: _ClassVar[int]
+    ROLE_FIELD_NUMBER: _ClassVar[int]
+    OPPONENT_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    MOVE_DEADLINE_MS_FIELD_NUMBER: _ClassVar[int]
+    PAIRING_FIELD_NUMBER: _ClassVar[int]
+    match_id: str
+    role: Role
+    opponent: str
+    episodes: int
+    move_deadline_ms: int
+    pairing: int
+    def __init__(self, match_id: _Optional[str] = ..., role: _Optional[_Union[Role, str]] = ..., opponent: _Optional[str] = ..., episodes: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ..., pairing: _Optional[int] = ...) -> None: ...
+
+class CompeteTurn(_message.Message):
+    __slots__ = ("match_id", "turn", "observation", "last", "error")
+    MATCH_ID_FIELD_NUMBER: _ClassVar[int]
+    TURN_FIELD_NUMBER: _ClassVar[int]
+    OBSERVATION_FIELD_NUMBER: _ClassVar[int]
+    LAST_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
+    match_id: str
+    turn: int
+    observation: Observation
+    last: StepResult
+    error: str
+    def __init__(self, match_id: _Optional[str] = ..., turn: _Optional[int] = ..., observation: _Optional[_Union[Observation, _Mapping]] = ..., last: _Optional[_Union[StepResult, _Mapping]] = ..., error: _Optional[str] = ...) -> None: ...
+
+class CompeteMatchEnded(_message.Message):
+    __slots__ = ("match_id", "status", "episodes", "mean_distance")
+    MATCH_ID_FIELD_NUMBER: _ClassVar[int]
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    MEAN_DISTANCE_FIELD_NUMBER: _ClassVar[int]
+    match_id: str
+    status: MatchStatus
+    episodes: int
+    mean_distance: float
+    def __init__(self, match_id: _Optional[str] = ..., status: _Optional[_Union[MatchStatus, str]] = ..., episodes: _Optional[int] = ..., mean_distance: _Optional[float] = ...) -> None: ...
+
+class CompeteTournamentEnded(_message.Message):
+    __slots__ = ("tournament_id", "status")
+    TOURNAMENT_ID_FIELD_NUMBER: _ClassVar[int]
+    STATUS_FIELD_NUMBER: _ClassVar[int]
+    tournament_id: str
+    status: str
+    def __init__(self, tournament_id: _Optional[str] = ..., status: _Optional[str] = ...) -> None: ...

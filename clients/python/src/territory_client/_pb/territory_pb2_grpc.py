@@ -986,3 +986,318 @@ class Matches:
             timeout,
             metadata,
             _registered_method=True)
+
+
+class TournamentsStub:
+    """Round-robin tournaments between stored policies, learners trained first and remote
+    agents. Every entrant meets every other one in both roles; the standings give each
+    role's mean terminal distance with its 95% interval, outcome rates, timeouts, forfeits,
+    a Bradley-Terry rating and, for server-side entrants, the exact exploitability.
+    """
+
+    def __init__(self, channel):
+        """Constructor.
+
+        Args:
+            channel: A grpc.Channel.
+        """
+        self.CreateTournament = channel.unary_unary(
+                '/territory.v1.Tournaments/CreateTournament',
+                request_serializer=territory_dot_v1_dot_territory__pb2.CreateTournamentRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.CreateTournamentResponse.FromString,
+                _registered_method=True)
+        self.GetTournament = channel.unary_unary(
+                '/territory.v1.Tournaments/GetTournament',
+                request_serializer=territory_dot_v1_dot_territory__pb2.GetTournamentRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.GetTournamentResponse.FromString,
+                _registered_method=True)
+        self.ListTournaments = channel.unary_unary(
+                '/territory.v1.Tournaments/ListTournaments',
+                request_serializer=territory_dot_v1_dot_territory__pb2.ListTournamentsRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.ListTournamentsResponse.FromString,
+                _registered_method=True)
+        self.CancelTournament = channel.unary_unary(
+                '/territory.v1.Tournaments/CancelTournament',
+                request_serializer=territory_dot_v1_dot_territory__pb2.CancelTournamentRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.CancelTournamentResponse.FromString,
+                _registered_method=True)
+        self.WatchTournament = channel.unary_stream(
+                '/territory.v1.Tournaments/WatchTournament',
+                request_serializer=territory_dot_v1_dot_territory__pb2.WatchTournamentRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.WatchTournamentResponse.FromString,
+                _registered_method=True)
+        self.Compete = channel.stream_stream(
+                '/territory.v1.Tournaments/Compete',
+                request_serializer=territory_dot_v1_dot_territory__pb2.CompeteRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.CompeteResponse.FromString,
+                _registered_method=True)
+
+
+class TournamentsServicer:
+    """Round-robin tournaments between stored policies, learners trained first and remote
+    agents. Every entrant meets every other one in both roles; the standings give each
+    role's mean terminal distance with its 95% interval, outcome rates, timeouts, forfeits,
+    a Bradley-Terry rating and, for server-side entrants, the exact exploitability.
+    """
+
+    def CreateTournament(self, request, context):
+        """Creates a tournament and starts it. Remote entrants get a token, returned only here.
+        Needs `x-admin-token` metadata when the server has an admin token.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def GetTournament(self, request, context):
+        """A tournament with its standings.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def ListTournaments(self, request, context):
+        """Recent tournaments, newest first.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def CancelTournament(self, request, context):
+        """Cancels a running tournament (stored pairings stay).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def WatchTournament(self, request, context):
+        """The tournament now, then every pairing started and finished and every standings
+        update, until it is over.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def Compete(self, request_iterator, context):
+        """A remote entrant plays the tournament over one stream. The first request is `join`
+        (the tournament id and the entrant's token); the server answers `joined`, then for
+        each of the entrant's matches `match_started`, a `turn` for every move (answer each
+        with a `move` echoing the turn's `match_id` and `turn`), and `match_ended`; the server
+        starts every episode itself. When the tournament is over it sends
+        `tournament_ended` and finishes the call with OK. A refused move is answered by the
+        same turn again with `error` set. A missed deadline plays the default action; three
+        in a row forfeit the match (as in Matches). An entrant whose stream closes and who
+        does not come back within the grace period forfeits the pairings scheduled for it.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+
+def add_TournamentsServicer_to_server(servicer, server):
+    rpc_method_handlers = {
+            'CreateTournament': grpc.unary_unary_rpc_method_handler(
+                    servicer.CreateTournament,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.CreateTournamentRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.CreateTournamentResponse.SerializeToString,
+            ),
+            'GetTournament': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetTournament,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.GetTournamentRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.GetTournamentResponse.SerializeToString,
+            ),
+            'ListTournaments': grpc.unary_unary_rpc_method_handler(
+                    servicer.ListTournaments,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.ListTournamentsRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.ListTournamentsResponse.SerializeToString,
+            ),
+            'CancelTournament': grpc.unary_unary_rpc_method_handler(
+                    servicer.CancelTournament,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.CancelTournamentRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.CancelTournamentResponse.SerializeToString,
+            ),
+            'WatchTournament': grpc.unary_stream_rpc_method_handler(
+                    servicer.WatchTournament,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.WatchTournamentRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.WatchTournamentResponse.SerializeToString,
+            ),
+            'Compete': grpc.stream_stream_rpc_method_handler(
+                    servicer.Compete,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.CompeteRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.CompeteResponse.SerializeToString,
+            ),
+    }
+    generic_handler = grpc.method_handlers_generic_handler(
+            'territory.v1.Tournaments', rpc_method_handlers)
+    server.add_generic_rpc_handlers((generic_handler,))
+    server.add_registered_method_handlers('territory.v1.Tournaments', rpc_method_handlers)
+
+
+ # This class is part of an EXPERIMENTAL API.
+class Tournaments:
+    """Round-robin tournaments between stored policies, learners trained first and remote
+    agents. Every entrant meets every other one in both roles; the standings give each
+    role's mean terminal distance with its 95% interval, outcome rates, timeouts, forfeits,
+    a Bradley-Terry rating and, for server-side entrants, the exact exploitability.
+    """
+
+    @staticmethod
+    def CreateTournament(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/territory.v1.Tournaments/CreateTournament',
+            territory_dot_v1_dot_territory__pb2.CreateTournamentRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.CreateTournamentResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetTournament(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/territory.v1.Tournaments/GetTournament',
+            territory_dot_v1_dot_territory__pb2.GetTournamentRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.GetTournamentResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def ListTournaments(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/territory.v1.Tournaments/ListTournaments',
+            territory_dot_v1_dot_territory__pb2.ListTournamentsRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.ListTournamentsResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def CancelTournament(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/territory.v1.Tournaments/CancelTournament',
+            territory_dot_v1_dot_territory__pb2.CancelTournamentRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.CancelTournamentResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def WatchTournament(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_stream(
+            request,
+            target,
+            '/territory.v1.Tournaments/WatchTournament',
+            territory_dot_v1_dot_territory__pb2.WatchTournamentRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.WatchTournamentResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def Compete(request_iterator,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.stream_stream(
+            request_iterator,
+            target,
+            '/territory.v1.Tournaments/Compete',
+            territory_dot_v1_dot_territory__pb2.CompeteRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.CompeteResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
