@@ -134,3 +134,12 @@ export async function openPage(browser, { width = 1200, height = 900 } = {}) {
   });
   return { page, errors, close: () => context.close() };
 }
+
+/** axe-core's serious and critical violations on the page, one line each. */
+export async function axe(page) {
+  await page.addScriptTag({ path: join(dirname(fileURLToPath(import.meta.resolve('axe-core'))), 'axe.min.js') });
+  const result = await page.evaluate(() => window.axe.run(document, { resultTypes: ['violations'] }));
+  return result.violations
+    .filter((v) => v.impact === 'serious' || v.impact === 'critical')
+    .map((v) => `${v.id}: ${v.help} (${v.nodes.map((n) => n.target.join(' ')).slice(0, 3).join('; ')})`);
+}

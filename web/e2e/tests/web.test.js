@@ -4,7 +4,7 @@
 
 import assert from 'node:assert/strict';
 import { after, before, describe, test } from 'node:test';
-import { launchBrowser, openPage, rest, screenshot, startServer } from './harness.js';
+import { axe, launchBrowser, openPage, rest, screenshot, startServer } from './harness.js';
 
 let server;
 let browser;
@@ -65,6 +65,40 @@ describe('pages', () => {
     } finally {
       await close();
     }
+  });
+});
+
+describe('accessibility', () => {
+  // axe-core's rules on every page; a serious or critical violation fails.
+  for (const [hash, ready] of [
+    ['#/', 'h1'],
+    ['#/matches', '#matches-table'],
+    ['#/policies', '#policy-board .arrow'],
+    ['#/trainings', '#training-form'],
+    ['#/tournaments', '#tournament-form'],
+    ['#/play', '#play-form'],
+  ]) {
+    test(`${hash} has no serious axe violations`, async () => {
+      await withPage(hash, async (page) => {
+        await page.locator(ready).first().waitFor();
+        const found = await axe(page);
+        assert.deepEqual(found, [], 'axe violations');
+      });
+    });
+  }
+
+  test('a match page and the play board have no serious axe violations', async () => {
+    const created = await remoteInvaderMatch();
+    await withPage(`#/matches/${created.id}`, async (page) => {
+      await page.locator('#live-note', { hasText: 'live' }).waitFor();
+      assert.deepEqual(await axe(page), []);
+    });
+    await withPage('#/play', async (page) => {
+      await page.locator('#play-opponent option').first().waitFor({ state: 'attached' });
+      await page.getByRole('button', { name: 'Take the seat' }).click();
+      await page.locator('#play-board').waitFor();
+      assert.deepEqual(await axe(page), []);
+    });
   });
 });
 
@@ -273,6 +307,7 @@ describe('trainings', () => {
       assert.equal(await page.locator('#defender-start-chart polyline.series').count(), 2, 'one line per defender action');
       assert.equal(await page.locator('#invader-start-chart polyline.series').count(), 2);
       await page.locator('#training-policies a').first().waitFor();
+      assert.deepEqual(await axe(page), [], 'axe violations on the training page');
       await screenshot(page, 'training');
       await page.goto(`${server.base}/#/trainings`);
       await page.locator('#trainings-table tbody tr[data-training]').first().waitFor();
@@ -320,6 +355,7 @@ describe('tournaments', () => {
       }
       assert.equal(await page.locator('#pairwise tbody tr').count(), 3);
       assert.ok(await page.locator('#pairwise td.heat-cell[style]').count() >= 6, 'every pairing has a coloured cell');
+      assert.deepEqual(await axe(page), [], 'axe violations on the tournament page');
       await screenshot(page, 'tournament');
       await page.goto(`${server.base}/#/tournaments`);
       await page.locator('#tournaments-table tbody tr[data-tournament]').first().waitFor();

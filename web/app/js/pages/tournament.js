@@ -81,11 +81,26 @@ function ratingPlot(role, rows) {
 }
 
 /** A colour from light (low distance: good for the invader) to dark blue (high: good for the defender). */
-function heat(t) {
+function heatRgb(t) {
   const lo = [255, 244, 214];
   const hiC = [31, 95, 168];
-  const c = lo.map((v, i) => Math.round(v + (hiC[i] - v) * t));
-  return `rgb(${c.join(',')})`;
+  return lo.map((v, i) => Math.round(v + (hiC[i] - v) * t));
+}
+
+function heat(t) {
+  return `rgb(${heatRgb(t).join(',')})`;
+}
+
+/** The text colour (near-black or white) with the higher contrast on the cell's colour. */
+function ink(t) {
+  const lin = (v) => {
+    const c = v / 255;
+    return c <= 0.03928 ? c / 12.92 : ((c + 0.055) / 1.055) ** 2.4;
+  };
+  const [r, g, b] = heatRgb(t).map(lin);
+  const lum = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+  const dark = 0.0144; // #1d1f21
+  return (lum + 0.05) / (dark + 0.05) >= 1.05 / (lum + 0.05) ? '#1d1f21' : '#fff';
 }
 
 function heatMap(pw, nash) {
@@ -107,7 +122,7 @@ function heatMap(pw, nash) {
         const k = t(v);
         return h('td', {
           class: 'heat-cell',
-          style: `background:${heat(k)};color:${k > 0.55 ? '#fff' : '#1d1f21'}`,
+          style: `background:${heat(k)};color:${ink(k)}`,
           title: `${d} defending against ${inv}: mean distance ${num(v)}`,
         }, num(v));
       })))));
