@@ -126,6 +126,36 @@ describe('phone width', () => {
   }
 });
 
+describe('phone width, pages of one thing', () => {
+  async function fits(page, name) {
+    const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+    assert.ok(overflow <= 0, `no horizontal scrolling (${overflow} px too wide)`);
+    await screenshot(page, `phone-${name}`);
+  }
+
+  test('a match page fits a 360 px wide screen', async () => {
+    const created = await remoteInvaderMatch();
+    await withPage(`#/matches/${created.id}`, async (page) => {
+      await page.locator('#live-note', { hasText: 'live' }).waitFor();
+      const box = await page.locator('#live-board').boundingBox();
+      assert.ok(box.width <= 360 && box.width >= 200, `the grid scales (${box.width} px)`);
+      await fits(page, 'match');
+    }, { width: 360, height: 740 });
+  });
+
+  test('a tournament page fits a 360 px wide screen', async () => {
+    const probe = await fetch(`${server.base}/v1/tournaments`);
+    assert.equal(probe.status, 200, `GET /v1/tournaments answers ${probe.status}`);
+    const created = await rest(server.base, '/v1/tournaments', {
+      body: { preset: 'paper-2x2', episodes: 5, seed: 3, entrants: [{ name: 'nash', policy: 'nash' }, { name: 'random', policy: 'random' }] },
+    });
+    await withPage(`#/tournaments/${created.id}`, async (page) => {
+      await page.locator('#tournament-status[data-status="finished"]').waitFor();
+      await fits(page, 'tournament');
+    }, { width: 360, height: 740 });
+  });
+});
+
 describe('matches', () => {
   test('the list shows a live match', async () => {
     const created = await remoteInvaderMatch();
