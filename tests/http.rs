@@ -1770,3 +1770,643 @@ async fn the_web_application_is_served_at_the_root() {
         .error(404, "not_found");
     server.stop().await;
 }
+
+// ----- tournaments -----
+
+/// The defender chases the invader: the legal move that most reduces their distance.
+fn defender_action(o: &Value) -> String {
+    let at = |k: &str| (o[k][0].as_i64().unwrap(), o[k][1].as_i64().unwrap());
+    let ((ix, iy), (dx, dy)) = (at("invader"), at("defender"));
+    let legal: Vec<String> = o["legal_actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_str().unwrap().to_string())
+        .collect();
+    let after = |a: &str| match a {
+        "up" => (dx, dy - 1),
+        "down" => (dx, dy + 1),
+        "left" => (dx - 1, dy),
+        "right" => (dx + 1, dy),
+        _ => (dx, dy),
+    };
+    legal
+        .iter()
+        .min_by_key(|a| {
+            let (x, y) = after(a);
+            (x - ix).abs() + (y - iy).abs()
+        })
+        .unwrap()
+        .clone()
+}
+
+/// Plays a remote entrant's tournament over REST (long-poll, then the match endpoints)
+/// until it is over; with `late`, the first move of its first match comes after that
+/// long (past the deadline). Returns the ids of the matches it played.
+async fn compete_over_rest(
+    server: &Server,
+    tid: &str,
+    token: &str,
+    late: Option<Duration>,
+) -> Vec<String> {
+    let mut played = Vec::new();
+    let mut late = late;
+    loop {
+        let after = played
+            .last()
+            .map(|m: &String| format!("&after={m}"))
+            .unwrap_or_default();
+        let next = server
+            .send(
+                Method::GET,
+                &format!("/v1/tournaments/{tid}/next?wait_ms=2000{after}"),
+                Some(token),
+                Body::None,
+            )
+            .await
+            .ok(200);
+        if next["match"].is_null() {
+            if ["finished", "cancelled", "failed"].contains(&next["status"].as_str().unwrap()) {
+                return played;
+            }
+            continue;
+        }
+        let a = &next["match"];
+        let (mid, seat) = (
+            a["match_id"].as_str().unwrap().to_string(),
+            a["token"].as_str().unwrap().to_string(),
+        );
+        let role = a["role"].as_str().unwrap().to_string();
+        let mut obs = server
+            .send(
+                Method::POST,
+                &format!("/v1/matches/{mid}/reset"),
+                Some(&seat),
+                Body::None,
+            )
+            .await
+            .ok(200)["observation"]
+            .clone();
+        if let Some(d) = late.take() {
+            tokio::time::sleep(d).await;
+        }
+        loop {
+            let action = if role == "invader" {
+                invader_action(&obs).to_string()
+            } else {
+                defender_action(&obs)
+            };
+            let r = server
+                .post_as(
+                    &seat,
+                    &format!("/v1/matches/{mid}/step"),
+                    json!({"action": action}),
+                )
+                .await;
+            if r.status != 200 {
+                // The match ended under us (e.g. finished by the pacer): ask for the next one.
+                assert_eq!(r.body["error"]["code"], "match_over", "{r:?}");
+                break;
+            }
+            if r.body["match_status"] != "open" {
+                break;
+            }
+            obs = if r.body["done"] == true {
+                server
+                    .send(
+                        Method::POST,
+                        &format!("/v1/matches/{mid}/reset"),
+                        Some(&seat),
+                        Body::None,
+                    )
+                    .await
+                    .ok(200)["observation"]
+                    .clone()
+            } else {
+                r.body["observation"].clone()
+            };
+        }
+        played.push(mid);
+    }
+}
+
+async fn wait_tournament(server: &Server, id: &str) -> Value {
+    let started = Instant::now();
+    loop {
+        let t = server.get(&format!("/v1/tournaments/{id}")).await.ok(200);
+        if ["finished", "cancelled", "failed"].contains(&t["status"].as_str().unwrap()) {
+            return t;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "the tournament never ended: {t}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+fn row<'a>(t: &'a Value, role: &str, name: &str) -> &'a Value {
+    t["standings"][role]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == name)
+        .unwrap_or_else(|| panic!("no {role} row for {name}: {t}"))
+}
+
+#[tokio::test]
+async fn a_tournament_of_server_entrants_gives_standings_that_follow_from_the_rules() {
+    let server = spawn_server().await;
+    let episodes = 1500u64;
+    let created = server
+        .post("/v1/tournaments", json!({
+            "preset": "paper-6x6", "episodes": episodes, "seed": 9,
+            "entrants": [
+                {"name": "nash", "policy": "nash"},
+                {"name": "random", "policy": "random"},
+                {"name": "mq", "defender": "paper-6x6/defender/minimax-q", "invader": "minimax-q"},
+                {"name": "wolf", "learner": {"algorithm": "wolf-phc:exploration=0.05", "iterations": 30000}}
+            ]
+        }))
+        .await
+        .ok(201);
+    assert_eq!(created["status"], "pending");
+    assert!(
+        created["entrants"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|e| e["token"].is_null())
+    );
+    let id = created["id"].as_str().unwrap().to_string();
+    let t = wait_tournament(&server, &id).await;
+    assert_eq!(t["status"], "finished", "{t}");
+    assert_eq!(t["progress"], json!({"done": 12, "total": 12}));
+    // Nash play on this board ends at distance 2 (GAME.md).
+    assert!((t["nash_distance"].as_f64().unwrap() - 2.0).abs() < 1e-9);
+
+    // Exploitability: the listed figures of the policies, zero for Nash.
+    let nash_def = server
+        .get("/v1/policies/paper-6x6/defender/nash")
+        .await
+        .ok(200);
+    let nash = &t["entrants"][0];
+    assert_eq!(
+        nash["exploitability"]["defender"],
+        nash_def["policy"]["exploitability"]
+    );
+    assert!(nash["exploitability"]["defender"].as_f64().unwrap().abs() < 1e-6);
+    assert!(nash["exploitability"]["invader"].as_f64().unwrap().abs() < 1e-6);
+    let random_inv = server
+        .get("/v1/policies/paper-6x6/invader/random")
+        .await
+        .ok(200);
+    assert_eq!(
+        t["entrants"][1]["exploitability"]["invader"],
+        random_inv["policy"]["exploitability"]
+    );
+    let wolf = &t["entrants"][3];
+    assert_eq!(wolf["kind"], "learner");
+    assert!(wolf["exploitability"]["defender"].as_f64().unwrap() >= -1e-6);
+    let wolf_policy = server
+        .get(&format!(
+            "/v1/policies/{}",
+            wolf["defender"].as_str().unwrap()
+        ))
+        .await
+        .ok(200);
+    assert_eq!(
+        wolf_policy["policy"]["name"],
+        format!("tournaments/{id}/wolf/defender")
+    );
+
+    // Every entrant met the three others in both roles.
+    for role in ["defender", "invader"] {
+        let rows = t["standings"][role].as_array().unwrap();
+        assert_eq!(rows.len(), 4);
+        for r in rows {
+            assert_eq!(r["episodes"], 3 * episodes, "{r}");
+            let rates = ["capture_rate", "invasion_rate", "truncation_rate"]
+                .iter()
+                .map(|k| r[*k].as_f64().unwrap())
+                .sum::<f64>();
+            assert!((rates - 1.0).abs() < 1e-9);
+            let (lo, hi, m) = (
+                r["ci95"][0].as_f64().unwrap(),
+                r["ci95"][1].as_f64().unwrap(),
+                r["mean_distance"].as_f64().unwrap(),
+            );
+            assert!(lo <= m && m <= hi);
+            assert_eq!(r["forfeits"], 0);
+            assert_eq!(r["timeouts"], 0);
+        }
+        let means: Vec<f64> = rows
+            .iter()
+            .map(|r| r["mean_distance"].as_f64().unwrap())
+            .collect();
+        if role == "defender" {
+            assert!(means.windows(2).all(|w| w[0] >= w[1]), "{means:?}");
+        } else {
+            assert!(means.windows(2).all(|w| w[0] <= w[1]), "{means:?}");
+        }
+    }
+    let ratings: f64 = ["defender", "invader"]
+        .iter()
+        .flat_map(|r| {
+            t["standings"][*r]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x["rating"].as_f64().unwrap())
+        })
+        .sum();
+    assert!(ratings.abs() < 1e-6, "ratings sum to zero: {ratings}");
+    // Nash defends better than random, in distance and in rating.
+    assert!(
+        row(&t, "defender", "nash")["rating"].as_f64()
+            > row(&t, "defender", "random")["rating"].as_f64()
+    );
+
+    // Nash against Nash-like reference play: the pairwise matrix against the exact value.
+    // Nash defender against the random invader: the exact mean from the solver.
+    let game = territory::game::Game::new(territory::game::preset("paper-6x6").unwrap());
+    let solved = territory::solve::shapley(&game, 1e-10, 100_000);
+    let uniform = territory::policy::PolicyTable::uniform(&game, territory::game::Role::Invader);
+    let exact = territory::solve::evaluate_exact(
+        &game,
+        solved.policy(territory::game::Role::Defender),
+        &uniform,
+    );
+    let simulated = t["pairwise"]["mean_distance"][0][1].as_f64().unwrap();
+    // Distances lie in 0..=10: the standard error of 1500 episodes is below 10/sqrt(1500)/2.
+    assert!(
+        (simulated - exact.mean_distance).abs() < 4.0 * 5.0 / (episodes as f64).sqrt(),
+        "{simulated} vs {}",
+        exact.mean_distance
+    );
+    assert!(t["pairwise"]["mean_distance"][0][0].is_null());
+    assert_eq!(
+        t["pairwise"]["mean_distance"][0][2], 2.0,
+        "Nash against minimax-Q ends at 2 (both play the saddle point)"
+    );
+
+    // Each pairing's episodes are stored as a match, replayable.
+    let listed = server.get("/v1/tournaments").await.ok(200);
+    assert_eq!(listed["tournaments"][0]["id"], id.as_str());
+    assert_eq!(listed["tournaments"][0]["standings"], t["standings"]);
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn remote_entrants_play_over_rest_and_an_absent_one_forfeits() {
+    let server = spawn_server().await;
+    let episodes = 3;
+    let created = server
+        .post(
+            "/v1/tournaments",
+            json!({
+                "preset": "paper-6x6", "episodes": episodes, "seed": 2,
+                "move_deadline_ms": 300, "grace_ms": 400,
+                "entrants": [
+                    {"name": "nash", "policy": "nash"},
+                    {"name": "me", "remote": true},
+                    {"name": "ghost", "remote": true}
+                ]
+            }),
+        )
+        .await
+        .ok(201);
+    let id = created["id"].as_str().unwrap().to_string();
+    let token = |name: &str| {
+        created["entrants"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["name"] == name)
+            .unwrap()["token"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let (me, ghost) = (token("me"), token("ghost"));
+    assert_ne!(me, ghost);
+    let events = tokio::spawn(read_events(
+        server
+            .client
+            .get(format!("{}/v1/tournaments/{id}/events", server.base))
+            .send()
+            .await
+            .unwrap(),
+    ));
+    // Tokens: none, a wrong one, another tournament's.
+    server
+        .get(&format!("/v1/tournaments/{id}/next"))
+        .await
+        .error(401, "missing_token");
+    server
+        .send(
+            Method::GET,
+            &format!("/v1/tournaments/{id}/next"),
+            Some("nope"),
+            Body::None,
+        )
+        .await
+        .error(403, "wrong_token");
+    server
+        .send(
+            Method::GET,
+            "/v1/tournaments/tr_nope/next",
+            Some(&me),
+            Body::None,
+        )
+        .await
+        .error(404, "tournament_not_found");
+
+    let played = compete_over_rest(&server, &id, &me, Some(Duration::from_millis(700))).await;
+    let t = wait_tournament(&server, &id).await;
+    assert_eq!(t["status"], "finished", "{t}");
+    assert_eq!(t["progress"]["done"], 6);
+    // `me` played nash in both roles; its pairings with the ghost were forfeited by the ghost.
+    assert_eq!(played.len(), 2, "{played:?}");
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "me")["episodes"], episodes, "{t}");
+        assert_eq!(row(&t, role, "ghost")["episodes"], 0);
+        assert_eq!(row(&t, role, "ghost")["forfeits"], 2);
+        assert_eq!(row(&t, role, "me")["forfeits"], 0);
+        assert!(row(&t, role, "ghost")["mean_distance"].is_null());
+        // Forfeited episodes count as lost: the ghost rates lowest.
+        let ghost_rating = row(&t, role, "ghost")["rating"].as_f64().unwrap();
+        assert!(
+            t["standings"][role]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|r| r["name"] == "ghost" || r["rating"].as_f64().unwrap() > ghost_rating)
+        );
+    }
+    // The late first move was played by the deadline and recorded as a timeout.
+    let timeouts = row(&t, "defender", "me")["timeouts"].as_u64().unwrap()
+        + row(&t, "invader", "me")["timeouts"].as_u64().unwrap();
+    assert!(timeouts >= 1, "{t}");
+    let first = server
+        .get(&format!("/v1/matches/{}", played[0]))
+        .await
+        .ok(200);
+    assert_eq!(first["status"], "finished", "{first}");
+    assert_eq!(first["score"]["episodes"], episodes);
+    let seats = first["seats"].as_object().unwrap();
+    assert!(
+        seats.values().any(|s| s["timeouts"].as_u64().unwrap() >= 1),
+        "{first}"
+    );
+    let replay = server
+        .get(&format!("/v1/matches/{}/replay", played[0]))
+        .await
+        .ok(200);
+    assert!(
+        replay["episodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|e| e["moves"].as_array().unwrap())
+            .any(|m| !m["timeouts"].as_array().unwrap().is_empty())
+    );
+
+    // The event stream: the tournament first, every pairing, the final state last.
+    let events = events.await.unwrap();
+    assert_eq!(events[0].0, "tournament");
+    let finished: Vec<&Value> = events
+        .iter()
+        .filter(|(n, _)| n == "match_finished")
+        .map(|(_, v)| v)
+        .collect();
+    assert_eq!(finished.len(), 6, "{events:?}");
+    let started: Vec<&Value> = events
+        .iter()
+        .filter(|(n, _)| n == "match_started")
+        .map(|(_, v)| v)
+        .collect();
+    assert!(started.iter().any(|s| s["match_id"] == played[0].as_str()));
+    let (last_name, last) = events.last().unwrap();
+    assert_eq!(last_name, "tournament");
+    assert_eq!(last["status"], "finished");
+
+    // Over: no more matches, and the entrant is told so.
+    server
+        .send(
+            Method::GET,
+            &format!("/v1/tournaments/{id}/next"),
+            Some(&me),
+            Body::None,
+        )
+        .await
+        .error(409, "tournament_over");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn a_running_tournament_is_cancelled() {
+    let server = spawn_server().await;
+    let created = server
+        .post(
+            "/v1/tournaments",
+            json!({
+                "preset": "paper-2x2", "episodes": 5, "grace_ms": 600000,
+                "entrants": [{"name": "nash", "policy": "nash"}, {"name": "late", "remote": true}]
+            }),
+        )
+        .await
+        .ok(201);
+    let id = created["id"].as_str().unwrap().to_string();
+    // Wait until its first match is waiting for the remote entrant.
+    let token = created["entrants"][1]["token"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let next = server
+        .send(
+            Method::GET,
+            &format!("/v1/tournaments/{id}/next?wait_ms=10000"),
+            Some(&token),
+            Body::None,
+        )
+        .await
+        .ok(200);
+    let mid = next["match"]["match_id"].as_str().unwrap().to_string();
+    let t = server
+        .post(&format!("/v1/tournaments/{id}/cancel"), json!({}))
+        .await
+        .ok(200);
+    assert_eq!(t["status"], "cancelled");
+    assert_eq!(
+        server.get(&format!("/v1/tournaments/{id}")).await.ok(200)["status"],
+        "cancelled"
+    );
+    assert_eq!(
+        server.get(&format!("/v1/matches/{mid}")).await.ok(200)["status"],
+        "closed"
+    );
+    server
+        .post(&format!("/v1/tournaments/{id}/cancel"), json!({}))
+        .await
+        .error(409, "tournament_over");
+    server
+        .post("/v1/tournaments/tr_nope/cancel", json!({}))
+        .await
+        .error(404, "tournament_not_found");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn bad_tournaments_are_refused_and_the_server_goes_on() {
+    let server = spawn_server().await;
+    let two = |extra: Value| {
+        let mut body = json!({"preset": "paper-6x6", "episodes": 10, "entrants": [{"name": "a", "policy": "nash"}, {"name": "b", "policy": "random"}]});
+        for (k, v) in extra.as_object().unwrap() {
+            body[k] = v.clone();
+        }
+        body
+    };
+    let cases: Vec<(Value, u16, &str)> = vec![
+        (
+            json!({"preset": "paper-6x6", "entrants": []}),
+            400,
+            "too_few_entrants",
+        ),
+        (
+            json!({"preset": "paper-6x6", "entrants": [{"name": "a", "policy": "nash"}]}),
+            400,
+            "too_few_entrants",
+        ),
+        (
+            json!({"preset": "nope", "entrants": [{"name": "a", "policy": "nash"}, {"name": "b", "policy": "random"}]}),
+            400,
+            "unknown_preset",
+        ),
+        (two(json!({"episodes": 0})), 400, "invalid_episodes"),
+        (
+            two(json!({"episodes": 1_000_000_000u64})),
+            400,
+            "invalid_episodes",
+        ),
+        (two(json!({"move_deadline_ms": 0})), 400, "invalid_deadline"),
+        (
+            two(json!({"grace_ms": 100_000_000u64})),
+            400,
+            "invalid_grace",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "policy": "nash"}, {"name": "a", "policy": "random"}]}),
+            ),
+            400,
+            "duplicate_entrant",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a b", "policy": "nash"}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "invalid_entrant",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "policy": "nash", "remote": true}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "invalid_entrant",
+        ),
+        (
+            two(json!({"entrants": [{"name": "a"}, {"name": "b", "policy": "random"}]})),
+            400,
+            "invalid_entrant",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "policy": "no-such"}, {"name": "b", "policy": "random"}]}),
+            ),
+            404,
+            "policy_not_found",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "policy": "paper-2x2/defender/nash"}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "policy_mismatch",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "defender": "paper-6x6/invader/nash", "invader": "nash"}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "policy_mismatch",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "learner": {"algorithm": "nope"}}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "invalid_entrant",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "learner": {"algorithm": "wolf-phc", "iterations": 0}}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "invalid_iterations",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "learner": {"algorithm": "wolf-phc", "iterations": 1_000_000_000_000u64}}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "invalid_iterations",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "learner": {"algorithm": "wolf-phc", "params": {"alpha": -1}}}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "invalid_learner",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "learner": {"algorithm": "random"}}, {"name": "b", "policy": "random"}]}),
+            ),
+            400,
+            "invalid_learner",
+        ),
+        (
+            two(
+                json!({"entrants": [{"name": "a", "learner": {"algorithm": "wolf-phc", "opponent": "no-such"}}, {"name": "b", "policy": "random"}]}),
+            ),
+            404,
+            "policy_not_found",
+        ),
+        (two(json!({"bogus": 1})), 400, "invalid_request"),
+    ];
+    for (body, status, code) in cases {
+        let r = server.post("/v1/tournaments", body.clone()).await;
+        assert_eq!(
+            (r.status, r.body["error"]["code"].as_str().unwrap_or("")),
+            (status, code),
+            "{body}: {r:?}"
+        );
+        // And the server keeps serving.
+        server.get("/v1/presets").await.ok(200);
+    }
+    server
+        .get("/v1/tournaments/tr_nope")
+        .await
+        .error(404, "tournament_not_found");
+    server
+        .get("/v1/tournaments?limit=0")
+        .await
+        .error(400, "invalid_request");
+    assert_eq!(
+        server.get("/v1/tournaments").await.ok(200)["tournaments"],
+        json!([])
+    );
+    server.stop().await;
+}
