@@ -18,8 +18,9 @@ use tonic::{Code, Request, Status, Streaming};
 
 use territory::app::{App, AppConfig, CreateMatch, GameInput, SeatRequest};
 use territory::grpc::pb::{
-    self, games_client::GamesClient, matches_client::MatchesClient, play_request, play_response,
-    policies_client::PoliciesClient, trainings_client::TrainingsClient,
+    self, compete_request, compete_response, games_client::GamesClient,
+    matches_client::MatchesClient, play_request, play_response, policies_client::PoliciesClient,
+    tournaments_client::TournamentsClient, trainings_client::TrainingsClient,
 };
 
 const DEFENDER: &str = "paper-6x6/defender/minimax-q";
@@ -1571,4 +1572,282 @@ async fn the_same_seeded_match_over_rest_and_over_grpc_gives_the_same_episodes()
         assert!(over_rest.iter().all(|ep| ep.last().unwrap().2.is_some()));
     }
     server.shutdown().await.expect("clean stop");
+}
+
+// ----- tournaments -----
+
+/// The greedy remote agent: the invader heads for the territory, the defender for the
+/// invader; an action index of the proto's `Action` enum among the legal ones.
+fn greedy(o: &pb::Observation) -> i32 {
+    let cell = |c: &Option<pb::Cell>| {
+        let c = c.as_ref().expect("a cell");
+        (c.x as i64, c.y as i64)
+    };
+    let (me, target) = if o.role == pb::Role::Invader as i32 {
+        (cell(&o.invader), cell(&o.territory))
+    } else {
+        (cell(&o.defender), cell(&o.invader))
+    };
+    let after = |a: i32| match pb::Action::try_from(a).unwrap() {
+        pb::Action::Up => (me.0, me.1 - 1),
+        pb::Action::Down => (me.0, me.1 + 1),
+        pb::Action::Left => (me.0 - 1, me.1),
+        pb::Action::Right => (me.0 + 1, me.1),
+        _ => me,
+    };
+    *o.legal_actions
+        .iter()
+        .min_by_key(|&&a| {
+            let (x, y) = after(a);
+            (x - target.0).abs() + (y - target.1).abs()
+        })
+        .expect("a legal action")
+}
+
+/// What a Compete session saw.
+#[derive(Default, Debug)]
+struct Competed {
+    entrant: String,
+    matches: Vec<String>,
+    ended: Vec<pb::CompeteMatchEnded>,
+    refused: usize,
+    final_status: String,
+}
+
+/// Plays a whole tournament over `Compete`. With `illegal_first`, the first answer is an
+/// action the seat does not have (the invader's `stay` on paper-6x6).
+async fn compete(server: &Server, tid: &str, token: &str, illegal_first: bool) -> Competed {
+    let mut client = TournamentsClient::new(server.channel().await);
+    let (tx, rx) = mpsc::channel(16);
+    tx.send(pb::CompeteRequest {
+        kind: Some(compete_request::Kind::Join(pb::CompeteJoin {
+            tournament_id: tid.into(),
+            token: token.into(),
+        })),
+    })
+    .await
+    .unwrap();
+    let mut inbound = client
+        .compete(ReceiverStream::new(rx))
+        .await
+        .expect("joined")
+        .into_inner();
+    let mut seen = Competed::default();
+    let mut illegal = illegal_first;
+    while let Some(m) = inbound.message().await.expect("the stream reads") {
+        match m.kind.expect("a kind") {
+            compete_response::Kind::Joined(j) => seen.entrant = j.entrant,
+            compete_response::Kind::MatchStarted(s) => seen.matches.push(s.match_id),
+            compete_response::Kind::Turn(t) => {
+                if t.error.is_some() {
+                    seen.refused += 1;
+                }
+                let obs = t.observation.expect("an observation");
+                let action = if illegal && obs.role == pb::Role::Invader as i32 {
+                    illegal = false;
+                    pb::Action::Stay as i32
+                } else {
+                    greedy(&obs)
+                };
+                tx.send(pb::CompeteRequest {
+                    kind: Some(compete_request::Kind::Move(pb::CompeteMove {
+                        match_id: t.match_id,
+                        turn: t.turn,
+                        action,
+                    })),
+                })
+                .await
+                .unwrap();
+            }
+            compete_response::Kind::MatchEnded(e) => seen.ended.push(e),
+            compete_response::Kind::TournamentEnded(e) => seen.final_status = e.status,
+        }
+    }
+    seen
+}
+
+#[tokio::test]
+async fn a_remote_entrant_competes_over_a_stream_and_watchers_see_every_pairing() {
+    let server = spawn_server().await;
+    let mut t = TournamentsClient::new(server.channel().await);
+    let entrant = |name: &str, kind: pb::tournament_entrant::Kind| pb::TournamentEntrant {
+        name: name.into(),
+        kind: Some(kind),
+    };
+    let episodes = 4;
+    let created = t
+        .create_tournament(pb::CreateTournamentRequest {
+            game: Some(pb::GameSelector {
+                game: Some(pb::game_selector::Game::Preset("paper-6x6".into())),
+            }),
+            episodes,
+            seed: Some(5),
+            move_deadline_ms: Some(5000),
+            grace_ms: Some(30_000),
+            entrants: vec![
+                entrant("nash", pb::tournament_entrant::Kind::Policy("nash".into())),
+                entrant(
+                    "mixed",
+                    pb::tournament_entrant::Kind::Policies(pb::PolicyPair {
+                        defender: "minimax-q".into(),
+                        invader: "random".into(),
+                    }),
+                ),
+                entrant(
+                    "agent",
+                    pb::tournament_entrant::Kind::Remote(pb::RemoteEntrant {}),
+                ),
+            ],
+        })
+        .await
+        .expect("created")
+        .into_inner();
+    let token = created.entrants[2]
+        .token
+        .clone()
+        .expect("a remote entrant's token");
+    assert!(created.entrants[0].token.is_none());
+    let watch = t
+        .watch_tournament(pb::WatchTournamentRequest {
+            id: created.id.clone(),
+        })
+        .await
+        .expect("watching")
+        .into_inner();
+    let watched = tokio::spawn(async move {
+        let mut watch = watch;
+        let mut events = Vec::new();
+        while let Some(e) = watch.message().await.expect("the watch reads") {
+            events.push(e.event.expect("an event"));
+        }
+        events
+    });
+
+    // A wrong token, and a stream that does not join first, are refused.
+    let mut c = TournamentsClient::new(server.channel().await);
+    let (bad_tx, bad_rx) = mpsc::channel(1);
+    bad_tx
+        .send(pb::CompeteRequest {
+            kind: Some(compete_request::Kind::Join(pb::CompeteJoin {
+                tournament_id: created.id.clone(),
+                token: "nope".into(),
+            })),
+        })
+        .await
+        .unwrap();
+    let refused = c.compete(ReceiverStream::new(bad_rx)).await.unwrap_err();
+    assert_eq!(refused.code(), Code::PermissionDenied);
+    assert!(refused.message().starts_with("wrong_token"), "{refused:?}");
+    let (bad_tx, bad_rx) = mpsc::channel(1);
+    bad_tx
+        .send(pb::CompeteRequest {
+            kind: Some(compete_request::Kind::Move(pb::CompeteMove::default())),
+        })
+        .await
+        .unwrap();
+    let refused = c.compete(ReceiverStream::new(bad_rx)).await.unwrap_err();
+    assert_eq!(refused.code(), Code::InvalidArgument);
+
+    let seen = compete(&server, &created.id, &token, true).await;
+    assert_eq!(seen.entrant, "agent");
+    assert_eq!(seen.final_status, "finished");
+    assert_eq!(seen.matches.len(), 4, "two opponents, both roles: {seen:?}");
+    assert_eq!(
+        seen.refused, 1,
+        "the illegal action was refused once: {seen:?}"
+    );
+    for e in &seen.ended {
+        assert_eq!(e.status, pb::MatchStatus::Finished as i32, "{e:?}");
+        assert_eq!(e.episodes, episodes);
+    }
+
+    let view = t
+        .get_tournament(pb::GetTournamentRequest {
+            id: created.id.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .tournament
+        .unwrap();
+    assert_eq!(view.status, "finished");
+    assert_eq!((view.done, view.total), (6, 6));
+    for rows in [&view.defender_standings, &view.invader_standings] {
+        assert_eq!(rows.len(), 3);
+        for r in rows {
+            assert_eq!(r.episodes, 2 * episodes, "{r:?}");
+        }
+    }
+    let agent = view.entrants.iter().find(|e| e.name == "agent").unwrap();
+    assert_eq!(agent.kind, "remote");
+    assert!(agent.defender_exploitability.is_none());
+    // The same standings over REST.
+    let rest: serde_json::Value = reqwest::get(format!(
+        "http://{}/v1/tournaments/{}",
+        server.http_addr, created.id
+    ))
+    .await
+    .unwrap()
+    .json()
+    .await
+    .unwrap();
+    for (k, r) in view.defender_standings.iter().enumerate() {
+        let other = &rest["standings"]["defender"][k];
+        assert_eq!(other["name"], r.name.as_str());
+        assert_eq!(other["mean_distance"].as_f64(), r.mean_distance);
+        assert_eq!(other["rating"].as_f64(), r.rating);
+    }
+    assert_eq!(view.pairwise.len(), 3);
+    assert!(view.pairwise[0].mean_distance[0].value.is_none());
+
+    let events = watched.await.unwrap();
+    use pb::watch_tournament_response::Event;
+    assert!(matches!(events.first(), Some(Event::Tournament(_))));
+    match events.last() {
+        Some(Event::Tournament(v)) => assert_eq!(v.status, "finished"),
+        other => panic!("the last event is the final state: {other:?}"),
+    }
+    let finished = events
+        .iter()
+        .filter(|e| matches!(e, Event::MatchFinished(_)))
+        .count();
+    assert_eq!(finished, 6);
+    let started: Vec<&pb::PairingEvent> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::MatchStarted(p) => Some(p),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(started.len(), 4, "one per match with the remote entrant");
+    assert!(
+        started
+            .iter()
+            .all(|p| seen.matches.contains(p.match_id.as_ref().unwrap()))
+    );
+
+    // Bad requests are refused with the code in the status message.
+    let one = t
+        .create_tournament(pb::CreateTournamentRequest {
+            game: Some(pb::GameSelector {
+                game: Some(pb::game_selector::Game::Preset("paper-6x6".into())),
+            }),
+            entrants: vec![entrant(
+                "nash",
+                pb::tournament_entrant::Kind::Policy("nash".into()),
+            )],
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(one.code(), Code::InvalidArgument);
+    assert!(one.message().starts_with("too_few_entrants"), "{one:?}");
+    let missing = t
+        .get_tournament(pb::GetTournamentRequest {
+            id: "tr_nope".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(missing.code(), Code::NotFound);
+    server.shutdown().await.unwrap();
 }
