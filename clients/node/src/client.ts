@@ -3,10 +3,14 @@
 import { TerritoryError, type Transport } from "./errors.js";
 import type {
   Action,
+  CompeteSummary,
+  CompeteMatchResult,
   CreatedMatch,
+  CreatedTournament,
   GameSpec,
   JsonObject,
   Match,
+  NextMatch,
   Observation,
   Policy,
   PolicyDocument,
@@ -15,9 +19,12 @@ import type {
   Role,
   Solution,
   StepResult,
+  Tournament,
+  TournamentEvent,
+  TournamentMatch,
   Training,
 } from "./types.js";
-import { isFinal } from "./types.js";
+import { isFinal, isTournamentOver } from "./types.js";
 
 /** The algorithms of the server's reference policies (`{preset}/{role}/{algorithm}`). */
 export const REFERENCE_ALGORITHMS: ReadonlySet<string> = new Set([
@@ -112,6 +119,99 @@ export interface WaitOptions extends WatchOptions {
   timeoutMs?: number;
 }
 
+// ----- tournaments -----
+
+/**
+ * A learner entrant: trained in both roles before play. `algorithm` is `"ALGO"` or
+ * `"ALGO:key=value,..."` (`minimax-q`, `wolf-phc`, `phc`, `q-learning`), `params` are
+ * merged over it.
+ */
+export interface LearnerEntrantArg {
+  algorithm: string;
+  params?: JsonObject;
+  /** Training iterations (the server's default, 200000, when absent; at least 1). */
+  iterations?: number;
+  /**
+   * Whom it trains against: `"self"` (the default: self-play), a policy for both roles (a
+   * reference label such as `"nash"`, a name or an id), or one per role.
+   */
+  opponent?: string | { defender: string; invader: string };
+}
+
+/**
+ * A tournament entrant: exactly one of `policy` (a reference label such as `"minimax-q"`,
+ * or a policy usable in both roles), `defender` with `invader` (a policy per role: ids,
+ * names or labels), `learner`, or `remote: true` (an agent plays it over the network
+ * with the token in the reply).
+ */
+export interface EntrantArg {
+  /** 1 to 64 letters, digits, `-`, `_`, `.`. */
+  name: string;
+  policy?: string;
+  defender?: string;
+  invader?: string;
+  learner?: LearnerEntrantArg;
+  remote?: boolean;
+}
+
+/** Options of {@link TerritoryClient.createTournament}. */
+export interface CreateTournamentOptions {
+  /** A preset name (default `paper-6x6` unless `game` is given). */
+  preset?: string;
+  /** A full game spec instead of a preset. */
+  game?: GameSpec;
+  /** Two entrants or more. */
+  entrants: EntrantArg[];
+  /** Episodes per pairing (default 100); each entrant meets each other one in both roles. */
+  episodes?: number;
+  /** Seed of every pairing's draws (drawn by the server when absent). */
+  seed?: number;
+  /** Per-move deadline of matches with remote entrants (the server's default when absent). */
+  moveDeadlineMs?: number;
+  /** How long a remote entrant may be away before it forfeits its pairings (default 30 s). */
+  graceMs?: number;
+  /** The admin token, when the server asks for one. */
+  adminToken?: string;
+}
+
+/** Options of {@link TerritoryClient.nextMatch}. */
+export interface NextMatchOptions extends WatchOptions {
+  /** How long the server waits for a match (default 30000, at most 60000). */
+  waitMs?: number;
+  /** The match just played: skipped if it is still offered. */
+  after?: string;
+}
+
+/** Options of {@link TerritoryClient.waitTournament}. */
+export type WaitTournamentOptions = WaitOptions;
+
+/** What a {@link CompeteAgent} is told besides the observation. */
+export interface CompeteContext {
+  /** The match being played: role, opponent, pairing, episodes, deadline. */
+  match: TournamentMatch;
+  /** The tournament's game. */
+  game: GameSpec;
+  /** The result of the previous move of this match (null on its first move). */
+  last: StepResult | null;
+}
+
+/**
+ * An agent for {@link TerritoryClient.compete}: the action for an observation (the
+ * observation's `role` says which seat it plays). It may be async; it must answer within
+ * the match's move deadline, or the server plays the seat's default action.
+ */
+export type CompeteAgent = (observation: Observation, context: CompeteContext) => Action | Promise<Action>;
+
+/** Options of {@link TerritoryClient.compete}. */
+export interface CompeteOptions extends WatchOptions {
+  /** Called when a match starts. */
+  onMatchStarted?: (match: TournamentMatch) => void;
+  /** Called when a match is over, with how it went. */
+  onMatchEnded?: (result: CompeteMatchResult) => void;
+  /** REST: how long each long-poll for the next match waits (default 30000, at most 60000). */
+  pollWaitMs?: number;
+}
+
 /**
  * The methods of {@link RestClient} and {@link GrpcClient}: the same names, arguments,
  * results and errors ({@link TerritoryError}) over either transport.
@@ -170,6 +270,41 @@ export interface TerritoryClient {
   /** Follows a job to its end and returns its final state. */
   waitTraining(trainingId: string, options?: WaitOptions): Promise<Training>;
 
+  // ----- tournaments -----
+  /**
+   * Creates a tournament and starts it: learner entrants train first, then every entrant
+   * meets every other one in both roles. The reply holds the remote entrants' tokens.
+   */
+  createTournament(options: CreateTournamentOptions): Promise<CreatedTournament>;
+  /** A tournament with its standings (`tournament_not_found` when there is none). */
+  getTournament(tournamentId: string): Promise<Tournament>;
+  /** Recent tournaments, newest first (`limit`: 1 to 500, default 50). */
+  listTournaments(options?: { limit?: number }): Promise<Tournament[]>;
+  /** Cancels a running tournament (stored pairings stay); `tournament_over` when it is over. */
+  cancelTournament(tournamentId: string, options?: { adminToken?: string }): Promise<Tournament>;
+  /**
+   * Follows a tournament: a `tournament` event now, `match_started` and `match_finished`
+   * events as pairings start and finish, a `tournament` event after finished pairings, and
+   * last a `tournament` event with a final status (REST: Server-Sent Events; gRPC:
+   * WatchTournament).
+   */
+  watchTournament(tournamentId: string, options?: WatchOptions): AsyncIterable<TournamentEvent>;
+  /** Follows a tournament to its end and returns its final state. */
+  waitTournament(tournamentId: string, options?: WaitTournamentOptions): Promise<Tournament>;
+  /**
+   * A remote entrant's next match (REST long-poll with the entrant's token): the match
+   * waiting now, or the first assigned within `waitMs`; `match` is null when none came or
+   * the tournament is over. gRPC has no such call (a gRPC entrant plays over the Compete
+   * stream): {@link GrpcClient.nextMatch} rejects with `unsupported`.
+   */
+  nextMatch(tournamentId: string, token: string, options?: NextMatchOptions): Promise<NextMatch>;
+  /**
+   * Plays a whole tournament as the remote entrant of `token`, `agent` choosing every
+   * action, and returns a summary once the tournament is over. gRPC: over the `Compete`
+   * stream; REST: the long-poll for each match, then the match endpoints.
+   */
+  compete(tournamentId: string, token: string, agent: CompeteAgent, options?: CompeteOptions): Promise<CompeteSummary>;
+
   // ----- lifetime -----
   /** Closes the client's connections (not any match). */
   close(): void;
@@ -212,4 +347,63 @@ export async function waitTraining(
   throw new TerritoryError("training_timeout", `training ${trainingId} is ${last.status} ${when}`, {
     transport: client.transport,
   });
+}
+
+/** The shared body of `waitTournament`: follows the tournament and returns its final state. */
+export async function waitTournament(
+  client: TerritoryClient,
+  tournamentId: string,
+  options: WaitTournamentOptions = {},
+): Promise<Tournament> {
+  const signals: AbortSignal[] = [];
+  if (options.signal) signals.push(options.signal);
+  if (options.timeoutMs !== undefined) signals.push(AbortSignal.timeout(options.timeoutMs));
+  const signal = signals.length === 0 ? undefined : AbortSignal.any(signals);
+  let last: Tournament | undefined;
+  try {
+    for await (const event of client.watchTournament(tournamentId, signal ? { signal } : {})) {
+      if (event.type !== "tournament") continue;
+      last = event.tournament;
+      if (isTournamentOver(last)) return last;
+    }
+  } catch (e) {
+    const timedOut = options.timeoutMs !== undefined && !options.signal?.aborted && signal?.aborted;
+    if (!timedOut) throw e;
+  }
+  if (last === undefined || !isTournamentOver(last)) {
+    last = await client.getTournament(tournamentId);
+    if (isTournamentOver(last)) return last;
+  }
+  const when =
+    options.timeoutMs !== undefined && signal?.aborted
+      ? `after ${options.timeoutMs} ms`
+      : "when its event stream ended";
+  throw new TerritoryError("tournament_timeout", `tournament ${tournamentId} is ${last.status} ${when}`, {
+    transport: client.transport,
+  });
+}
+
+/** The kind of an entrant argument, or the reason it has none (the server's wording). */
+export function entrantKindOf(
+  e: EntrantArg,
+): { policy: string } | { policies: { defender: string; invader: string } } | { learner: LearnerEntrantArg } | { remote: true } | string {
+  const kinds: string[] = [];
+  if (e.policy !== undefined) kinds.push("policy");
+  if (e.defender !== undefined || e.invader !== undefined) kinds.push("policies");
+  if (e.learner !== undefined) kinds.push("learner");
+  if (e.remote === true) kinds.push("remote");
+  const oneOf =
+    'an entrant has exactly one of "policy", "defender" with "invader", "learner", "remote": true';
+  if (kinds.length !== 1) return oneOf;
+  switch (kinds[0]) {
+    case "policy":
+      return { policy: e.policy as string };
+    case "policies":
+      if (e.defender === undefined || e.invader === undefined) return oneOf;
+      return { policies: { defender: e.defender, invader: e.invader } };
+    case "learner":
+      return { learner: e.learner as LearnerEntrantArg };
+    default:
+      return { remote: true };
+  }
 }

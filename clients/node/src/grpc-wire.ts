@@ -6,7 +6,7 @@
 
 import * as grpc from "@grpc/grpc-js";
 
-import type { GameArg, LearnerArg } from "./client.js";
+import { type EntrantArg, type GameArg, type LearnerArg, entrantKindOf } from "./client.js";
 import { TerritoryError, type Transport } from "./errors.js";
 import type {
   Action,
@@ -25,7 +25,11 @@ import type {
   Role,
   SeatInfo,
   Solution,
+  Standing,
   StepResult,
+  Tournament,
+  TournamentEvent,
+  PairingEvent,
   Training,
 } from "./types.js";
 
@@ -64,7 +68,7 @@ export function actionValue(action: string): string {
  * A learner as the proto carries it. The string form `ALGO:key=value,...` is split here
  * the way the server splits it for REST (each value JSON if it parses, else a string).
  */
-export function learner(l: LearnerArg, role: Role): { algorithm: string; params_json: string } {
+export function learner(l: LearnerArg, role: string): { algorithm: string; params_json: string } {
   if (typeof l !== "string") return { algorithm: l.algorithm, params_json: JSON.stringify(l.params ?? {}) };
   const colon = l.indexOf(":");
   const algorithm = colon < 0 ? l : l.slice(0, colon);
@@ -340,4 +344,128 @@ export function training(t: Wire): Training {
     created_at_ms: t.created_at_ms,
     updated_at_ms: t.updated_at_ms,
   };
+}
+
+// ----- tournaments -----
+
+/** The error of a request the proto cannot carry as the REST API would take it. */
+export function invalid(code: string, message: string): TerritoryError {
+  return new TerritoryError(code, message, { grpcCode: 3, transport: "grpc" });
+}
+
+/** A `TournamentEntrant` message; refuses an entrant without exactly one kind, as REST does. */
+export function entrant(e: EntrantArg): Record<string, unknown> {
+  const kind = entrantKindOf(e);
+  if (typeof kind === "string") throw invalid("invalid_entrant", `entrant ${JSON.stringify(e.name)}: ${kind}`);
+  if ("policy" in kind) return { name: e.name, policy: kind.policy };
+  if ("policies" in kind) return { name: e.name, policies: kind.policies };
+  if ("remote" in kind) return { name: e.name, remote: {} };
+  const l = kind.learner;
+  // The proto reads 0 as "the default"; REST refuses it, and so does this client.
+  if (l.iterations !== undefined && l.iterations < 1) {
+    throw invalid(
+      "invalid_iterations",
+      `entrant ${JSON.stringify(e.name)}: iterations must be at least 1, got ${l.iterations}`,
+    );
+  }
+  const parsed = learner(l.algorithm, `entrant ${JSON.stringify(e.name)}: learner`);
+  const params = { ...(JSON.parse(parsed.params_json) as JsonObject), ...(l.params ?? {}) };
+  const out: Record<string, unknown> = {
+    learner: { algorithm: parsed.algorithm, params_json: JSON.stringify(params) },
+    iterations: l.iterations ?? 0,
+  };
+  const o = l.opponent;
+  if (typeof o === "string") {
+    if (o !== "self") out["opponent"] = { defender: o, invader: o };
+  } else if (o !== undefined) {
+    out["opponent"] = { defender: o.defender, invader: o.invader };
+  }
+  return { name: e.name, learner: out };
+}
+
+function standingRow(s: Wire): Standing {
+  const low = opt<number>(s.ci95_low);
+  const high = opt<number>(s.ci95_high);
+  return {
+    name: s.name,
+    episodes: s.episodes,
+    mean_distance: opt(s.mean_distance),
+    ci95: low === null || high === null ? null : [low, high],
+    capture_rate: opt(s.capture_rate),
+    invasion_rate: opt(s.invasion_rate),
+    truncation_rate: opt(s.truncation_rate),
+    timeouts: s.timeouts,
+    forfeits: s.forfeits,
+    rating: opt(s.rating),
+    rating_se: opt(s.rating_se),
+    exploitability: opt(s.exploitability),
+  };
+}
+
+/** A `Tournament` message as the shared type. */
+export function tournament(t: Wire): Tournament {
+  const rows = t.pairwise as Wire[];
+  return {
+    id: t.id,
+    status: t.status,
+    game_name: t.game_name,
+    game: spec(t.game_json),
+    episodes: t.episodes,
+    seed: t.seed,
+    move_deadline_ms: t.move_deadline_ms,
+    grace_ms: t.grace_ms,
+    progress: { done: t.done, total: t.total },
+    nash_distance: opt(t.nash_distance),
+    entrants: (t.entrants as Wire[]).map((e) => ({
+      name: e.name,
+      kind: e.kind,
+      defender: opt(e.defender_policy),
+      invader: opt(e.invader_policy),
+      connected: opt(e.connected),
+      exploitability: { defender: opt(e.defender_exploitability), invader: opt(e.invader_exploitability) },
+    })),
+    standings: {
+      defender: (t.defender_standings as Wire[]).map(standingRow),
+      invader: (t.invader_standings as Wire[]).map(standingRow),
+    },
+    pairwise: {
+      entrants: rows.map((r) => r.defender as string),
+      mean_distance: rows.map((r) => (r.mean_distance as Wire[]).map((c) => opt<number>(c.value))),
+    },
+    error: opt(t.error),
+    created_at_ms: t.created_at_ms,
+    updated_at_ms: t.updated_at_ms,
+  };
+}
+
+/** A `PairingEvent` message; `finished` says whether it carries a result. */
+export function pairingEvent(p: Wire, finished: boolean): PairingEvent {
+  return {
+    tournament_id: p.tournament_id,
+    pairing: p.pairing,
+    defender: p.defender,
+    invader: p.invader,
+    match_id: opt(p.match_id),
+    result: finished
+      ? {
+          episodes: p.episodes,
+          mean_distance: opt(p.mean_distance),
+          forfeited_by: word(p.forfeited_by, "ROLE") as Role | null,
+        }
+      : null,
+  };
+}
+
+/** A `WatchTournamentResponse` as the shared event type. */
+export function tournamentEvent(m: Wire): TournamentEvent {
+  switch (m.event) {
+    case "tournament":
+      return { type: "tournament", tournament: tournament(m.tournament) };
+    case "match_started":
+      return { type: "match_started", pairing: pairingEvent(m.match_started, false) };
+    case "match_finished":
+      return { type: "match_finished", pairing: pairingEvent(m.match_finished, true) };
+    default:
+      throw new TerritoryError("protocol_error", `an unknown tournament event \`${m.event}\``, { transport: "grpc" });
+  }
 }

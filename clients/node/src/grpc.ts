@@ -7,24 +7,34 @@
 import * as grpc from "@grpc/grpc-js";
 
 import {
+  type CompeteAgent,
+  type CompeteOptions,
   type CreateMatchOptions,
+  type CreateTournamentOptions,
   type GameArg,
+  type NextMatchOptions,
   type StartTrainingOptions,
   type StepOptions,
   type TerritoryClient,
   type WaitOptions,
+  type WaitTournamentOptions,
   type WatchOptions,
   REMOTE,
   policyName,
+  waitTournament,
   waitTraining,
 } from "./client.js";
+import { competeOverStream } from "./compete.js";
+import { CompeteStream } from "./compete-stream.js";
 import { TerritoryError } from "./errors.js";
 import {
   type Auth,
   type Wire,
   actionValue,
   createdMatch,
+  entrant,
   grpcError,
+  invalid,
   isServiceError,
   learner,
   match,
@@ -37,15 +47,21 @@ import {
   selector,
   solution,
   stepResult,
+  tournament,
+  tournamentEvent,
   training,
 } from "./grpc-wire.js";
 import { PlaySession, type PlayOptions } from "./play.js";
 import { type TerritoryServices, findProto, loadServices } from "./proto.js";
 import type {
   Action,
+  CompeteSummary,
   CreatedMatch,
+  CreatedTournament,
+  EntrantKind,
   JsonObject,
   Match,
+  NextMatch,
   Observation,
   Policy,
   PolicyDocument,
@@ -54,6 +70,9 @@ import type {
   Role,
   Solution,
   StepResult,
+  Tournament,
+  TournamentEvent,
+  TournamentStatus,
   Training,
 } from "./types.js";
 
@@ -80,6 +99,7 @@ export class GrpcClient implements TerritoryClient {
   private readonly games: grpc.Client;
   private readonly policies: grpc.Client;
   private readonly trainings: grpc.Client;
+  private readonly tournaments: grpc.Client | undefined;
   /** The Matches service client (also used by {@link PlaySession}). */
   readonly matches: grpc.Client;
 
@@ -96,6 +116,17 @@ export class GrpcClient implements TerritoryClient {
     this.games = new services.Games(this.address, credentials, shared);
     this.policies = new services.Policies(this.address, credentials, shared);
     this.trainings = new services.Trainings(this.address, credentials, shared);
+    this.tournaments = services.Tournaments && new services.Tournaments(this.address, credentials, shared);
+  }
+
+  /** The Tournaments service client (rejects when the loaded proto has none). */
+  private tournamentService(): grpc.Client {
+    if (this.tournaments === undefined) {
+      throw new TerritoryError("protocol_error", `the loaded proto (${this.protoPath}) has no Tournaments service`, {
+        transport: "grpc",
+      });
+    }
+    return this.tournaments;
   }
 
   // ----- transport -----
@@ -272,9 +303,126 @@ export class GrpcClient implements TerritoryClient {
     return waitTraining(this, trainingId, options);
   }
 
+  // ----- tournaments -----
+
+  async createTournament(options: CreateTournamentOptions): Promise<CreatedTournament> {
+    oneGame(options);
+    // The proto reads 0 as "the default"; REST refuses it, and so does this client.
+    if (options.episodes !== undefined && options.episodes < 1) {
+      throw invalid("invalid_episodes", `episodes must be at least 1 per pairing, got ${options.episodes}`);
+    }
+    const presetName = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
+    const request: Record<string, unknown> = {
+      game: options.game !== undefined ? { game_json: JSON.stringify(options.game) } : { preset: presetName },
+      episodes: options.episodes ?? 0,
+      entrants: options.entrants.map(entrant),
+    };
+    if (options.seed !== undefined) request["seed"] = options.seed;
+    if (options.moveDeadlineMs !== undefined) request["move_deadline_ms"] = options.moveDeadlineMs;
+    if (options.graceMs !== undefined) request["grace_ms"] = options.graceMs;
+    const r = await this.unary(this.tournamentService(), "CreateTournament", request, {
+      adminToken: options.adminToken,
+    });
+    const entrants = (r.entrants as Wire[]).map((e) => ({
+      name: e.name as string,
+      kind: e.kind as EntrantKind,
+      token: (e.token ?? null) as string | null,
+    }));
+    const tokens: Record<string, string> = {};
+    for (const e of entrants) if (e.token !== null) tokens[e.name] = e.token;
+    return { id: r.id, status: r.status as TournamentStatus, entrants, tokens };
+  }
+
+  async getTournament(tournamentId: string): Promise<Tournament> {
+    const r = await this.unary(this.tournamentService(), "GetTournament", { id: tournamentId });
+    return tournament(r.tournament);
+  }
+
+  async listTournaments(options: { limit?: number } = {}): Promise<Tournament[]> {
+    if (options.limit === 0) throw invalid("invalid_request", "limit must be between 1 and 500, got 0");
+    const r = await this.unary(this.tournamentService(), "ListTournaments", { limit: options.limit ?? 0 });
+    return (r.tournaments as Wire[]).map(tournament);
+  }
+
+  async cancelTournament(tournamentId: string, options: { adminToken?: string } = {}): Promise<Tournament> {
+    const r = await this.unary(
+      this.tournamentService(),
+      "CancelTournament",
+      { id: tournamentId },
+      { adminToken: options.adminToken },
+    );
+    return tournament(r.tournament);
+  }
+
+  async *watchTournament(tournamentId: string, options: WatchOptions = {}): AsyncGenerator<TournamentEvent> {
+    const service = this.tournamentService();
+    const watch = (service as unknown as Record<string, Function>)["WatchTournament"] as Function;
+    const call: grpc.ClientReadableStream<Wire> = watch.call(service, { id: tournamentId }, new grpc.Metadata());
+    const abort = () => call.cancel();
+    if (options.signal?.aborted) abort();
+    options.signal?.addEventListener("abort", abort, { once: true });
+    try {
+      for await (const message of call) yield tournamentEvent(message);
+    } catch (e) {
+      if (options.signal?.aborted) {
+        throw new TerritoryError("aborted", `WatchTournament ${tournamentId}: aborted`, { transport: "grpc", cause: e });
+      }
+      throw isServiceError(e) ? grpcError(e, "grpc") : e;
+    } finally {
+      options.signal?.removeEventListener("abort", abort);
+      call.cancel();
+    }
+  }
+
+  waitTournament(tournamentId: string, options: WaitTournamentOptions = {}): Promise<Tournament> {
+    return waitTournament(this, tournamentId, options);
+  }
+
+  /**
+   * Not over gRPC: the proto has no long-poll; a gRPC entrant learns of its matches on
+   * its Compete stream ({@link compete}, {@link competeStream}), which carries no seat
+   * token to play them elsewhere. Always rejects with `unsupported`; use
+   * {@link RestClient.nextMatch} to play a tournament's matches over REST.
+   */
+  nextMatch(tournamentId: string, _token: string, _options: NextMatchOptions = {}): Promise<NextMatch> {
+    return Promise.reject(
+      new TerritoryError(
+        "unsupported",
+        `nextMatch ${tournamentId}: gRPC has no long-poll for the next match; play over the Compete stream (compete, competeStream) or use RestClient.nextMatch`,
+        { grpcCode: grpc.status.UNIMPLEMENTED, transport: "grpc" },
+      ),
+    );
+  }
+
+  /**
+   * Opens a `Compete` stream and joins as the remote entrant of `token`: the server's
+   * messages come one by one from {@link CompeteStream.next}, each turn answered with
+   * {@link CompeteStream.move}. Rejects with the join's error (`wrong_token`,
+   * `tournament_over`, `tournament_not_found`).
+   */
+  competeStream(tournamentId: string, token: string): Promise<CompeteStream> {
+    try {
+      return CompeteStream.open(this.tournamentService(), tournamentId, token);
+    } catch (e) {
+      return Promise.reject(e);
+    }
+  }
+
+  async compete(
+    tournamentId: string,
+    token: string,
+    agent: CompeteAgent,
+    options: CompeteOptions = {},
+  ): Promise<CompeteSummary> {
+    const { game } = await this.getTournament(tournamentId);
+    const stream = await this.competeStream(tournamentId, token);
+    return competeOverStream(this, stream, game, agent, options);
+  }
+
   // ----- lifetime -----
 
   close(): void {
+    this.tournaments?.close();
     this.games.close();
     this.policies.close();
     this.trainings.close();

@@ -5,12 +5,22 @@
  *   proto loaded at run time) share one method set ({@link TerritoryClient}), one set of
  *   result types and one error class ({@link TerritoryError}).
  * - {@link GrpcClient.play} opens the `Play` stream of a seat ({@link PlaySession}).
+ * - `compete(tournamentId, token, agent)` plays a whole tournament as a remote entrant
+ *   (gRPC: the `Compete` stream, {@link CompeteStream}; REST: long-poll and match calls).
  */
 
 export * from "./types.js";
 export * from "./errors.js";
 export {
+  type CompeteAgent,
+  type CompeteContext,
+  type CompeteOptions,
   type CreateMatchOptions,
+  type CreateTournamentOptions,
+  type EntrantArg,
+  type LearnerEntrantArg,
+  type NextMatchOptions,
+  type WaitTournamentOptions,
   type GameArg,
   type LearnerArg,
   type SeatArg,
@@ -26,4 +36,6 @@ export {
 export { RestClient, type RestClientOptions, type ServerSentEvent, serverSentEvents } from "./rest.js";
 export { GrpcClient, type GrpcClientOptions } from "./grpc.js";
 export { PlaySession, type PlayEnd, type PlayOptions } from "./play.js";
+export { CompeteStream, type CompeteMatchEnd, type CompeteMessage, type CompeteTurn } from "./compete-stream.js";
+export { observationOf } from "./compete.js";
 export { findProto, protoCandidates, PROTO_FILE } from "./proto.js";

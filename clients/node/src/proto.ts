@@ -66,12 +66,14 @@ export const LOADER_OPTIONS: protoLoader.Options = {
 /** A service client constructor of the loaded package. */
 export type ServiceConstructor = grpc.ServiceClientConstructor;
 
-/** The four services of `territory.v1`. */
+/** The services of `territory.v1`. */
 export interface TerritoryServices {
   Games: ServiceConstructor;
   Policies: ServiceConstructor;
   Trainings: ServiceConstructor;
   Matches: ServiceConstructor;
+  /** Absent from a proto older than tournaments. */
+  Tournaments?: ServiceConstructor;
 }
 
 const cache = new Map<string, TerritoryServices>();

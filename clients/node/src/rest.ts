@@ -4,23 +4,34 @@
  */
 
 import {
+  type CompeteAgent,
+  type CompeteOptions,
   type CreateMatchOptions,
+  type CreateTournamentOptions,
+  type EntrantArg,
   type GameArg,
+  type NextMatchOptions,
   type StartTrainingOptions,
   type StepOptions,
   type TerritoryClient,
   type WaitOptions,
+  type WaitTournamentOptions,
   type WatchOptions,
   REMOTE,
   learnerArg,
   policyName,
+  waitTournament,
   waitTraining,
 } from "./client.js";
+import { competeOverRest } from "./compete.js";
 import { TerritoryError } from "./errors.js";
 import type {
   Action,
+  AssignedMatch,
   Cell,
+  CompeteSummary,
   CreatedMatch,
+  CreatedTournament,
   Episode,
   GameSpec,
   JsonObject,
@@ -34,8 +45,13 @@ import type {
   Role,
   SeatInfo,
   Solution,
+  Standing,
   StepResult,
+  Tournament,
+  TournamentEvent,
   Training,
+  NextMatch,
+  PairingEvent,
 } from "./types.js";
 
 /** Options of {@link RestClient}. */
@@ -57,6 +73,8 @@ interface Call {
   timed?: boolean;
   /** The `accept` header (default JSON). */
   accept?: string;
+  /** Added to the client's time limit (a long-poll's wait). */
+  extraMs?: number;
 }
 
 // Any JSON the server sends; checked by the conversions below.
@@ -91,8 +109,8 @@ export class RestClient implements TerritoryClient {
     if (call.adminToken !== undefined) headers["x-admin-token"] = call.adminToken;
     const signals: AbortSignal[] = [];
     if (call.signal) signals.push(call.signal);
-    const timer =
-      call.timed !== false && this.timeoutMs !== undefined ? AbortSignal.timeout(this.timeoutMs) : undefined;
+    const limit = this.timeoutMs === undefined ? undefined : this.timeoutMs + (call.extraMs ?? 0);
+    const timer = call.timed !== false && limit !== undefined ? AbortSignal.timeout(limit) : undefined;
     if (timer) signals.push(timer);
     let response: Response;
     try {
@@ -103,7 +121,7 @@ export class RestClient implements TerritoryClient {
         signal: signals.length === 0 ? null : AbortSignal.any(signals),
       });
     } catch (e) {
-      throw fetchError(e, `${method} ${url.pathname}`, timer, this.timeoutMs);
+      throw fetchError(e, `${method} ${url.pathname}`, timer, limit);
     }
     if (!response.ok) throw await errorOf(response);
     return response;
@@ -233,6 +251,15 @@ export class RestClient implements TerritoryClient {
 
   async *watchTraining(trainingId: string, options: WatchOptions = {}): AsyncGenerator<Training> {
     const path = `/v1/trainings/${encodeURIComponent(trainingId)}/events`;
+    for await (const { data } of this.events(path, ["progress"], options)) yield training(data);
+  }
+
+  /** The events named `names` of an event stream, with their data parsed as JSON. */
+  private async *events(
+    path: string,
+    names: readonly string[],
+    options: WatchOptions,
+  ): AsyncGenerator<{ event: string; data: Wire }> {
     const response = await this.send("GET", path, {
       signal: options.signal,
       timed: false,
@@ -241,17 +268,17 @@ export class RestClient implements TerritoryClient {
     if (response.body === null) return;
     try {
       for await (const event of serverSentEvents(response.body)) {
-        if (event.event !== "progress") continue;
+        if (!names.includes(event.event)) continue;
         let data: Wire;
         try {
           data = JSON.parse(event.data);
         } catch (e) {
-          throw new TerritoryError("protocol_error", `a progress event is not JSON: ${event.data.slice(0, 200)}`, {
+          throw new TerritoryError("protocol_error", `a ${event.event} event is not JSON: ${event.data.slice(0, 200)}`, {
             transport: "rest",
             cause: e,
           });
         }
-        yield training(data);
+        yield { event: event.event, data };
       }
     } catch (e) {
       if (e instanceof TerritoryError) throw e;
@@ -261,6 +288,74 @@ export class RestClient implements TerritoryClient {
 
   waitTraining(trainingId: string, options: WaitOptions = {}): Promise<Training> {
     return waitTraining(this, trainingId, options);
+  }
+
+  // ----- tournaments -----
+
+  async createTournament(options: CreateTournamentOptions): Promise<CreatedTournament> {
+    const preset = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
+    const body: Record<string, unknown> = { entrants: options.entrants.map(entrantBody) };
+    if (preset !== undefined) body["preset"] = preset;
+    if (options.game !== undefined) body["game"] = options.game;
+    if (options.episodes !== undefined) body["episodes"] = options.episodes;
+    if (options.seed !== undefined) body["seed"] = options.seed;
+    if (options.moveDeadlineMs !== undefined) body["move_deadline_ms"] = options.moveDeadlineMs;
+    if (options.graceMs !== undefined) body["grace_ms"] = options.graceMs;
+    const c = await this.json("POST", "/v1/tournaments", { body, adminToken: options.adminToken });
+    const entrants = (c.entrants as Wire[]).map((e) => ({ name: e.name, kind: e.kind, token: e.token ?? null }));
+    const tokens: Record<string, string> = {};
+    for (const e of entrants) if (e.token !== null) tokens[e.name] = e.token;
+    return { id: c.id, status: c.status, entrants, tokens };
+  }
+
+  async getTournament(tournamentId: string): Promise<Tournament> {
+    return tournament(await this.json("GET", `/v1/tournaments/${encodeURIComponent(tournamentId)}`));
+  }
+
+  async listTournaments(options: { limit?: number } = {}): Promise<Tournament[]> {
+    const body = await this.json("GET", "/v1/tournaments", { query: { limit: options.limit } });
+    return (body.tournaments as Wire[]).map(tournament);
+  }
+
+  async cancelTournament(tournamentId: string, options: { adminToken?: string } = {}): Promise<Tournament> {
+    return tournament(
+      await this.json("POST", `/v1/tournaments/${encodeURIComponent(tournamentId)}/cancel`, {
+        adminToken: options.adminToken,
+      }),
+    );
+  }
+
+  async *watchTournament(tournamentId: string, options: WatchOptions = {}): AsyncGenerator<TournamentEvent> {
+    const path = `/v1/tournaments/${encodeURIComponent(tournamentId)}/events`;
+    for await (const { event, data } of this.events(path, ["tournament", "match_started", "match_finished"], options)) {
+      if (event === "tournament") yield { type: "tournament", tournament: tournament(data) };
+      else yield { type: event as "match_started" | "match_finished", pairing: pairingEvent(data) };
+    }
+  }
+
+  waitTournament(tournamentId: string, options: WaitTournamentOptions = {}): Promise<Tournament> {
+    return waitTournament(this, tournamentId, options);
+  }
+
+  async nextMatch(tournamentId: string, token: string, options: NextMatchOptions = {}): Promise<NextMatch> {
+    const waitMs = options.waitMs ?? 30_000;
+    const n = await this.json("GET", `/v1/tournaments/${encodeURIComponent(tournamentId)}/next`, {
+      // An empty token sends no header: the server answers `missing_token`.
+      ...(token === "" ? {} : { token }),
+      query: { wait_ms: options.waitMs, after: options.after },
+      signal: options.signal,
+      extraMs: waitMs,
+    });
+    return { status: n.status, entrant: n.entrant, match: n.match ? assignedMatch(n.match) : null };
+  }
+
+  compete(
+    tournamentId: string,
+    token: string,
+    agent: CompeteAgent,
+    options: CompeteOptions = {},
+  ): Promise<CompeteSummary> {
+    return competeOverRest(this, tournamentId, token, agent, options);
   }
 
   // ----- lifetime -----
@@ -518,5 +613,109 @@ function training(t: Wire): Training {
     error: t.error ?? null,
     created_at_ms: t.created_at_ms,
     updated_at_ms: t.updated_at_ms,
+  };
+}
+
+/** An entrant as the REST API takes it (the server checks that it has exactly one kind). */
+function entrantBody(e: EntrantArg): Record<string, unknown> {
+  const out: Record<string, unknown> = { name: e.name };
+  if (e.policy !== undefined) out["policy"] = e.policy;
+  if (e.defender !== undefined) out["defender"] = e.defender;
+  if (e.invader !== undefined) out["invader"] = e.invader;
+  if (e.remote !== undefined) out["remote"] = e.remote;
+  if (e.learner !== undefined) {
+    const l: Record<string, unknown> = { algorithm: e.learner.algorithm };
+    if (e.learner.params !== undefined) l["params"] = e.learner.params;
+    if (e.learner.iterations !== undefined) l["iterations"] = e.learner.iterations;
+    if (e.learner.opponent !== undefined) l["opponent"] = e.learner.opponent;
+    out["learner"] = l;
+  }
+  return out;
+}
+
+function standing(s: Wire): Standing {
+  return {
+    name: s.name,
+    episodes: s.episodes,
+    mean_distance: s.mean_distance ?? null,
+    ci95: s.ci95 ? [s.ci95[0], s.ci95[1]] : null,
+    capture_rate: s.capture_rate ?? null,
+    invasion_rate: s.invasion_rate ?? null,
+    truncation_rate: s.truncation_rate ?? null,
+    timeouts: s.timeouts,
+    forfeits: s.forfeits,
+    rating: s.rating ?? null,
+    rating_se: s.rating_se ?? null,
+    exploitability: s.exploitability ?? null,
+  };
+}
+
+function tournament(t: Wire): Tournament {
+  return {
+    id: t.id,
+    status: t.status,
+    game_name: t.game_name,
+    game: t.game as GameSpec,
+    episodes: t.episodes,
+    seed: t.seed,
+    move_deadline_ms: t.move_deadline_ms,
+    grace_ms: t.grace_ms,
+    progress: { done: t.progress.done, total: t.progress.total },
+    nash_distance: t.nash_distance ?? null,
+    entrants: (t.entrants as Wire[]).map((e) => ({
+      name: e.name,
+      kind: e.kind,
+      defender: e.defender ?? null,
+      invader: e.invader ?? null,
+      connected: e.connected ?? null,
+      exploitability: { defender: e.exploitability?.defender ?? null, invader: e.exploitability?.invader ?? null },
+    })),
+    standings: {
+      defender: (t.standings.defender as Wire[]).map(standing),
+      invader: (t.standings.invader as Wire[]).map(standing),
+    },
+    pairwise: {
+      entrants: [...t.pairwise.entrants],
+      mean_distance: (t.pairwise.mean_distance as Wire[][]).map((row) => row.map((x) => x ?? null)),
+    },
+    error: t.error ?? null,
+    created_at_ms: t.created_at_ms,
+    updated_at_ms: t.updated_at_ms,
+  };
+}
+
+function pairingEvent(p: Wire): PairingEvent {
+  const r = p.result;
+  let result: PairingEvent["result"] = null;
+  if (r) {
+    // The mean as the server computes it (gRPC carries it as is).
+    let sum = 0;
+    (r.distances as number[]).forEach((n, d) => (sum += n * d));
+    result = {
+      episodes: r.episodes,
+      mean_distance: r.episodes > 0 ? sum / r.episodes : null,
+      forfeited_by: r.forfeited_by ?? null,
+    };
+  }
+  return {
+    tournament_id: p.tournament_id,
+    pairing: p.pairing,
+    defender: p.defender,
+    invader: p.invader,
+    match_id: p.match_id ?? null,
+    result,
+  };
+}
+
+function assignedMatch(a: Wire): AssignedMatch {
+  return {
+    tournament_id: a.tournament_id,
+    match_id: a.match_id,
+    role: a.role,
+    opponent: a.opponent,
+    episodes: a.episodes,
+    move_deadline_ms: a.move_deadline_ms,
+    pairing: a.pairing,
+    token: a.token,
   };
 }

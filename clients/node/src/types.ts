@@ -339,3 +339,219 @@ export interface Training {
 export function isFinal(training: Pick<Training, "status">): boolean {
   return FINAL_TRAINING_STATUSES.has(training.status);
 }
+
+// ----- tournaments -----
+
+/** The state of a tournament (`pending`: training learners and computing exploitability). */
+export type TournamentStatus = "pending" | "running" | "finished" | "cancelled" | "failed";
+
+/** Tournament statuses after which a tournament does not change. */
+export const FINAL_TOURNAMENT_STATUSES: ReadonlySet<TournamentStatus> = new Set(["finished", "cancelled", "failed"]);
+
+/** Whether a tournament will not change any more (finished, cancelled or failed). */
+export function isTournamentOver(tournament: { status: string }): boolean {
+  return FINAL_TOURNAMENT_STATUSES.has(tournament.status as TournamentStatus);
+}
+
+/** What an entrant is: stored policies, a learner trained before play, or a remote agent. */
+export type EntrantKind = "policy" | "learner" | "remote";
+
+/** A tournament entrant as anyone may see it. */
+export interface TournamentEntrant {
+  name: string;
+  kind: EntrantKind;
+  /** The policy it defends with (id), once known; null for a remote entrant. */
+  defender: string | null;
+  /** The policy it invades with (id), once known; null for a remote entrant. */
+  invader: string | null;
+  /** For a remote entrant: whether an agent is connected now (null for the others). */
+  connected: boolean | null;
+  /** Its exploitability in each role (the server's exact computation), for server-side entrants. */
+  exploitability: { defender: number | null; invader: number | null };
+}
+
+/** One row of a role's standings. */
+export interface Standing {
+  /** The entrant. */
+  name: string;
+  /** Episodes played in this role. */
+  episodes: number;
+  /** Mean terminal distance over them (null before the first). */
+  mean_distance: number | null;
+  /** Its 95% confidence interval, `[low, high]` (two episodes at least). */
+  ci95: [number, number] | null;
+  capture_rate: number | null;
+  invasion_rate: number | null;
+  truncation_rate: number | null;
+  /** Moves this entrant missed in this role. */
+  timeouts: number;
+  /** Pairings this entrant forfeited in this role. */
+  forfeits: number;
+  /** Its Bradley-Terry rating in this role (logits; the ratings sum to zero). */
+  rating: number | null;
+  /** The rating's standard error. */
+  rating_se: number | null;
+  /** Its exploitability in this role, when known. */
+  exploitability: number | null;
+}
+
+/** Mean terminal distances by pairing: row = the defending entrant, column = the invader. */
+export interface Pairwise {
+  /** Entrant names in entry order (rows and columns). */
+  entrants: string[];
+  /** `mean_distance[d][i]`: the mean distance when entrant `d` defends against `i` (null: not played). */
+  mean_distance: (number | null)[][];
+}
+
+/** A tournament with its standings. */
+export interface Tournament {
+  id: string;
+  status: TournamentStatus;
+  /** The preset name, or `custom`. */
+  game_name: string;
+  game: GameSpec;
+  /** Episodes per pairing. */
+  episodes: number;
+  /** The seed every pairing's draws derive from. */
+  seed: number;
+  /** Per-move deadline of matches with remote entrants. */
+  move_deadline_ms: number;
+  /** How long a remote entrant may be away before its pairings are forfeited. */
+  grace_ms: number;
+  /** Pairings stored and in all (every entrant meets every other one in both roles). */
+  progress: { done: number; total: number };
+  /**
+   * The mean terminal distance of exact Nash play from the start: a defender's episode
+   * farther than this counts as a win in the ratings (null while pending).
+   */
+  nash_distance: number | null;
+  /** The entrants, in entry order. */
+  entrants: TournamentEntrant[];
+  /** Standings per role, best first (defenders: highest mean distance; invaders: lowest). */
+  standings: { defender: Standing[]; invader: Standing[] };
+  pairwise: Pairwise;
+  /** Why it failed. */
+  error: string | null;
+  created_at_ms: number;
+  updated_at_ms: number;
+}
+
+/** An entrant of a tournament just created. */
+export interface CreatedEntrant {
+  name: string;
+  kind: EntrantKind;
+  /** A remote entrant's token (given only here); null for the others. */
+  token: string | null;
+}
+
+/** A tournament just created: its id and the tokens of its remote entrants. */
+export interface CreatedTournament {
+  id: string;
+  /** `pending`. */
+  status: TournamentStatus;
+  entrants: CreatedEntrant[];
+  /** Remote entrant name -> its token. */
+  tokens: Record<string, string>;
+}
+
+/** A match a remote entrant plays in a tournament. */
+export interface TournamentMatch {
+  tournament_id: string;
+  match_id: string;
+  /** The entrant's role in the match. */
+  role: Role;
+  /** The other entrant. */
+  opponent: string;
+  /** Episodes the match lasts (the server starts each one itself). */
+  episodes: number;
+  move_deadline_ms: number;
+  /** The pairing's number in the schedule. */
+  pairing: number;
+}
+
+/** A match assigned to a remote entrant, with the seat token to play it (REST long-poll). */
+export interface AssignedMatch extends TournamentMatch {
+  /** The seat's token in that match. */
+  token: string;
+}
+
+/** The answer to a remote entrant asking for its next match. */
+export interface NextMatch {
+  /** The tournament's status; when final, no match comes. */
+  status: TournamentStatus;
+  /** The entrant asking (the token's). */
+  entrant: string;
+  /** The match to play now; null when none came within the wait, or the tournament is over. */
+  match: AssignedMatch | null;
+}
+
+/** What a finished pairing produced. */
+export interface PairingResult {
+  /** Episodes played to their end. */
+  episodes: number;
+  /** Their mean terminal distance (null when none was played). */
+  mean_distance: number | null;
+  /** The role that forfeited the pairing (timeouts, a disconnect, never connecting). */
+  forfeited_by: Role | null;
+}
+
+/** A pairing that started or finished. */
+export interface PairingEvent {
+  tournament_id: string;
+  /** The pairing's number in the schedule. */
+  pairing: number;
+  /** The defending entrant. */
+  defender: string;
+  /** The invading entrant. */
+  invader: string;
+  /** The match that plays it (null for pairings played in process or forfeited unplayed). */
+  match_id: string | null;
+  /** For a finished pairing: what it produced; null when it has just started. */
+  result: PairingResult | null;
+}
+
+/**
+ * An event of a followed tournament: `tournament` (its state: first, after finished
+ * pairings, and last with a final status), `match_started` (a pairing's match opened),
+ * `match_finished` (a pairing was stored).
+ */
+export type TournamentEvent =
+  | { type: "tournament"; tournament: Tournament }
+  | { type: "match_started"; pairing: PairingEvent }
+  | { type: "match_finished"; pairing: PairingEvent };
+
+/** How one tournament match went for a remote entrant that {@link TerritoryClient.compete} played. */
+export interface CompeteMatchResult {
+  match: TournamentMatch;
+  /** The match's final status: `finished` (every episode played), `forfeited`, `closed` (cancelled). */
+  status: MatchStatus;
+  /** Episodes played to their end. */
+  episodes: number;
+  /** Their mean terminal distance (null when none). */
+  mean_distance: number | null;
+  /** Actions the agent sent. */
+  moves: number;
+  /** Answers the server refused or that a deadline overtook (the agent was asked again). */
+  refused: number;
+  /** Moves the server played for the seat at its deadline (the seat's timeouts). */
+  timeouts: number;
+  /** The seat that forfeited the match, if any. */
+  forfeited_by: Role | null;
+}
+
+/** What {@link TerritoryClient.compete} returns once the tournament is over. */
+export interface CompeteSummary {
+  tournament_id: string;
+  /** The entrant the token belongs to. */
+  entrant: string;
+  /** The tournament's final status. */
+  status: TournamentStatus;
+  /** Every match played, in order. */
+  matches: CompeteMatchResult[];
+  /** Actions sent in all. */
+  moves: number;
+  /** Seconds from the start to the end. */
+  seconds: number;
+  /** The tournament at the end, with its final standings. */
+  tournament: Tournament;
+}

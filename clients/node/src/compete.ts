@@ -1,0 +1,349 @@
+/**
+ * `compete`: a remote entrant plays a whole tournament for an agent, over either
+ * transport.
+ *
+ * - REST ({@link competeOverRest}): long-poll `GET /v1/tournaments/{id}/next` for each
+ *   match, play it with the match endpoints (the match's own seat token), poll again with
+ *   `after` = the match just played, until the tournament is over. The server starts every
+ *   episode itself; the client reads each episode's first position from the match
+ *   (`getMatch`), never with a reset (see {@link observationOf}).
+ * - gRPC ({@link competeOverStream}): the `Compete` stream, a {@link CompeteStream}; the
+ *   server sends a turn per move and the agent's action answers it.
+ *
+ * Both return the same {@link CompeteSummary}, built from the same calls at the end of
+ * each match (`getMatch`) and of the tournament (`getTournament`).
+ */
+
+import type { CompeteAgent, CompeteContext, CompeteOptions, TerritoryClient } from "./client.js";
+import type { CompeteStream, CompeteTurn } from "./compete-stream.js";
+import { TerritoryError, type Transport, isTerritoryError } from "./errors.js";
+import {
+  type Action,
+  ACTIONS,
+  type AssignedMatch,
+  type CompeteMatchResult,
+  type CompeteSummary,
+  type GameSpec,
+  type Match,
+  type NextMatch,
+  type Observation,
+  type Role,
+  type StepResult,
+  type TournamentMatch,
+  type TournamentStatus,
+  isTournamentOver,
+} from "./types.js";
+
+/**
+ * The observation of the seat `role` in an open match, built from the match as anyone
+ * sees it (`getMatch`): the same fields the server's observation has.
+ *
+ * The REST `compete` uses it for the first position of each episode. A reset would also
+ * give it, but in a tournament match a reset is refused (`move_pending`) once the other
+ * seat has moved, and after a deadline has played a move it abandons the episode.
+ */
+export function observationOf(match: Match, role: Role): Observation {
+  const { game } = match;
+  const cells = game.width * game.height;
+  const cell = (c: { x: number; y: number }) => c.y * game.width + c.x;
+  const actions = (role === "invader" ? game.invader_actions : game.defender_actions) ?? ACTIONS;
+  return {
+    role,
+    episode: match.episode,
+    step: match.step,
+    invader: { ...match.invader },
+    defender: { ...match.defender },
+    territory: { x: game.territory[0], y: game.territory[1] },
+    state_id: cell(match.invader) * cells + cell(match.defender),
+    legal_actions: [...actions],
+    done: match.done,
+  };
+}
+
+/** A match without its seat token. */
+export function tournamentMatch(a: AssignedMatch): TournamentMatch {
+  return {
+    tournament_id: a.tournament_id,
+    match_id: a.match_id,
+    role: a.role,
+    opponent: a.opponent,
+    episodes: a.episodes,
+    move_deadline_ms: a.move_deadline_ms,
+    pairing: a.pairing,
+  };
+}
+
+/** Asks the agent; an action that is not legal here is the agent's fault, not the server's. */
+async function ask(
+  agent: CompeteAgent,
+  observation: Observation,
+  context: CompeteContext,
+  transport: Transport,
+): Promise<Action> {
+  const action = await agent(observation, context);
+  if (!observation.legal_actions.includes(action)) {
+    throw new TerritoryError(
+      "illegal_action",
+      `the agent answered ${JSON.stringify(action)} as the ${observation.role}; legal here: ${observation.legal_actions.join(", ")}`,
+      { transport },
+    );
+  }
+  return action;
+}
+
+/** How a match went, from the match as the server stored it. */
+async function matchResult(
+  client: TerritoryClient,
+  match: TournamentMatch,
+  moves: number,
+  refused: number,
+): Promise<CompeteMatchResult> {
+  const m = await client.getMatch(match.match_id);
+  return {
+    match,
+    status: m.status,
+    episodes: m.score.episodes,
+    mean_distance: m.score.mean_distance,
+    moves,
+    refused,
+    timeouts: m.seats[match.role].timeouts,
+    forfeited_by: m.forfeited_by,
+  };
+}
+
+/** An `aborted` error when the signal has fired. */
+function checkAborted(signal: AbortSignal | undefined, transport: Transport, what: string): void {
+  if (signal?.aborted) throw new TerritoryError("aborted", `${what}: aborted`, { transport, cause: signal.reason });
+}
+
+/** Step refusals after which the agent is asked again about the position now. */
+const ASK_AGAIN = new Set(["stale_step", "episode_over"]);
+
+/** Plays one assigned match over the match endpoints. */
+async function playMatch(
+  client: TerritoryClient,
+  assigned: AssignedMatch,
+  game: GameSpec,
+  agent: CompeteAgent,
+  signal: AbortSignal,
+): Promise<CompeteMatchResult> {
+  const match = tournamentMatch(assigned);
+  const { match_id: id, token, role } = assigned;
+  let moves = 0;
+  let refused = 0;
+  let last: StepResult | null = null;
+  const now = async () => {
+    const view = await client.getMatch(id);
+    return view.status === "open" ? observationOf(view, role) : null;
+  };
+  let observation = await now();
+  while (observation !== null) {
+    checkAborted(signal, client.transport, `compete ${match.tournament_id}`);
+    const action = await ask(agent, observation, { match, game, last }, client.transport);
+    let result: StepResult;
+    try {
+      moves++;
+      result = await client.step(id, token, action, { expectedStep: observation.step });
+    } catch (e) {
+      if (isTerritoryError(e, "match_over")) break;
+      if (isTerritoryError(e) && ASK_AGAIN.has(e.code)) {
+        // Too late: the deadline played the seat's default action.
+        refused++;
+        observation = await now();
+        continue;
+      }
+      throw e;
+    }
+    last = result;
+    if (result.match_status !== "open") break;
+    // After an episode's end the server has started the next one already.
+    observation = result.done ? await now() : result.observation;
+  }
+  return matchResult(client, match, moves, refused);
+}
+
+/** A signal that fires with `outer` or when the returned `abort` is called. */
+function linkedSignal(outer: AbortSignal | undefined): { signal: AbortSignal; abort: () => void; unlink: () => void } {
+  const controller = new AbortController();
+  const onAbort = () => controller.abort(outer?.reason);
+  if (outer?.aborted) onAbort();
+  outer?.addEventListener("abort", onAbort, { once: true });
+  return {
+    signal: controller.signal,
+    abort: () => controller.abort(),
+    unlink: () => outer?.removeEventListener("abort", onAbort),
+  };
+}
+
+/**
+ * Plays a tournament over REST: long-poll for the next match, play it, poll again.
+ *
+ * The poll for the next match is sent as soon as a match starts and kept open while it is
+ * played: the server counts a REST entrant as present (not forfeiting its next pairings
+ * after the grace period) only while one of its long-polls is open.
+ */
+export async function competeOverRest(
+  client: TerritoryClient,
+  tournamentId: string,
+  token: string,
+  agent: CompeteAgent,
+  options: CompeteOptions = {},
+): Promise<CompeteSummary> {
+  const started = performance.now();
+  const { game } = await client.getTournament(tournamentId);
+  const link = linkedSignal(options.signal);
+  const { signal } = link;
+  let answered = false;
+  /** The next match, or the end: asks again while the long-poll comes back empty. */
+  const poll = async (after: string | undefined): Promise<NextMatch | "over"> => {
+    for (;;) {
+      let next: NextMatch;
+      try {
+        next = await client.nextMatch(tournamentId, token, {
+          ...(options.pollWaitMs === undefined ? {} : { waitMs: options.pollWaitMs }),
+          ...(after === undefined ? {} : { after }),
+          signal,
+        });
+      } catch (e) {
+        // The tournament ended between two polls (it is no longer live).
+        if (answered && isTerritoryError(e, "tournament_over")) return "over";
+        throw e;
+      }
+      answered = true;
+      if (next.match !== null || isTournamentOver(next)) return next;
+    }
+  };
+  let entrant = "";
+  let moves = 0;
+  const matches: CompeteMatchResult[] = [];
+  try {
+    let pending = poll(undefined);
+    for (;;) {
+      const next = await pending;
+      if (next === "over") break;
+      entrant = next.entrant;
+      if (next.match === null) break;
+      const assigned = next.match;
+      pending = poll(assigned.match_id);
+      pending.catch(() => undefined); // awaited after the match; an early failure must not go unhandled
+      options.onMatchStarted?.(tournamentMatch(assigned));
+      const result = await playMatch(client, assigned, game, agent, signal);
+      moves += result.moves;
+      matches.push(result);
+      options.onMatchEnded?.(result);
+    }
+  } catch (e) {
+    if (options.signal?.aborted && !isTerritoryError(e, "aborted")) {
+      throw new TerritoryError("aborted", `compete ${tournamentId}: aborted`, { transport: client.transport, cause: e });
+    }
+    throw e;
+  } finally {
+    link.abort(); // a long-poll still open
+    link.unlink();
+  }
+  const tournament = await client.getTournament(tournamentId);
+  return {
+    tournament_id: tournamentId,
+    entrant,
+    status: tournament.status,
+    matches,
+    moves,
+    seconds: (performance.now() - started) / 1000,
+    tournament,
+  };
+}
+
+/**
+ * Plays a tournament over an open {@link CompeteStream}: answers every turn with the
+ * agent's action, and returns once the server has said the tournament ended.
+ *
+ * A turn that a newer one (the deadline played the move) or the end of its match has
+ * already overtaken is not answered.
+ */
+export async function competeOverStream(
+  client: TerritoryClient,
+  stream: CompeteStream,
+  game: GameSpec,
+  agent: CompeteAgent,
+  options: CompeteOptions = {},
+): Promise<CompeteSummary> {
+  const started = performance.now();
+  const tournamentId = stream.tournamentId;
+  const onAbort = () => stream.cancel();
+  if (options.signal?.aborted) onAbort();
+  options.signal?.addEventListener("abort", onAbort, { once: true });
+  let status: TournamentStatus | undefined;
+  let moves = 0;
+  const matches: CompeteMatchResult[] = [];
+  try {
+    let current: { match: TournamentMatch; moves: number; refused: number } | null = null;
+    const turnOf = (turn: CompeteTurn) => {
+      if (current === null || current.match.match_id !== turn.match_id) {
+        throw new TerritoryError("protocol_error", `a turn of match ${turn.match_id} came outside its match`, {
+          transport: "stream",
+        });
+      }
+      return current;
+    };
+    for (;;) {
+      const message = await stream.next();
+      if (message === null) {
+        if (status !== undefined) break;
+        throw new TerritoryError("stream_ended", "the Compete stream ended before `tournament_ended`", {
+          transport: "stream",
+        });
+      }
+      switch (message.type) {
+        case "match_started":
+          current = { match: message.match, moves: 0, refused: 0 };
+          options.onMatchStarted?.(message.match);
+          break;
+        case "turn": {
+          const { turn } = message;
+          const playing = turnOf(turn);
+          if (turn.error !== null) playing.refused++;
+          if (stream.superseded(turn)) break;
+          const action = await ask(agent, turn.observation, { match: playing.match, game, last: turn.last }, "stream");
+          if (stream.superseded(turn) || !stream.open) break;
+          stream.move(turn.match_id, turn.turn, action);
+          playing.moves++;
+          moves++;
+          break;
+        }
+        case "match_ended": {
+          if (current === null || current.match.match_id !== message.ended.match_id) {
+            throw new TerritoryError("protocol_error", `match ${message.ended.match_id} ended outside its match`, {
+              transport: "stream",
+            });
+          }
+          const result = await matchResult(client, current.match, current.moves, current.refused);
+          matches.push(result);
+          current = null;
+          options.onMatchEnded?.(result);
+          break;
+        }
+        case "tournament_ended":
+          status = message.status;
+          break;
+      }
+    }
+  } catch (e) {
+    stream.cancel();
+    if (options.signal?.aborted) {
+      throw new TerritoryError("aborted", `compete ${tournamentId}: aborted`, { transport: "stream", cause: e });
+    }
+    throw e;
+  } finally {
+    options.signal?.removeEventListener("abort", onAbort);
+  }
+  const tournament = await client.getTournament(tournamentId);
+  return {
+    tournament_id: tournamentId,
+    entrant: stream.entrant,
+    status: tournament.status,
+    matches,
+    moves,
+    seconds: (performance.now() - started) / 1000,
+    tournament,
+  };
+}
