@@ -4,35 +4,51 @@
   typed results (:mod:`territory_client.types`) and one error type, :class:`TerritoryError`.
 - :class:`PlaySession` (``GrpcClient.play``): one seat on the gRPC ``Play`` stream, the
   fast path for agents.
+- Tournaments: ``create_tournament``, ``watch_tournament``, ... on both clients, and
+  :func:`compete` (``Client.compete``): a remote entrant's agent plays a whole tournament.
 - :class:`TerritoryParallelEnv` (PettingZoo) and :class:`TerritoryEnv` (Gymnasium):
   environments over a live server match.
 """
 
-from .base import REFERENCE_ALGORITHMS, REMOTE, Client, policy_name
+from .base import REFERENCE_ALGORITHMS, REMOTE, Agent, Client, policy_name
 from .errors import TerritoryError
 from .grpc_client import GrpcClient, PlaySession
 from .rest import RestClient
 from .types import (
     ACTIONS,
     ROLES,
+    Assignment,
     Cell,
+    CompeteSummary,
+    CreatedEntrant,
     CreatedMatch,
+    CreatedTournament,
     CurvePoint,
+    Entrant,
     Episode,
     JointActions,
     Learner,
     Match,
+    MatchPlayed,
     Move,
+    NextMatch,
     Observation,
     Outcome,
+    PairingEvent,
+    Pairwise,
     Policy,
     PolicyDocument,
     Preset,
+    Progress,
     Replay,
     Score,
     SeatInfo,
     Solution,
+    Standing,
+    Standings,
     StepResult,
+    Tournament,
+    TournamentEvent,
     Training,
 )
 
@@ -46,6 +62,22 @@ def connect(url: str, transport: str = "grpc", **kwargs) -> Client:
     if transport in ("grpc", "grpc-unary", "stream"):
         return GrpcClient(url, **kwargs)
     raise ValueError(f"transport is 'grpc' or 'rest', got {transport!r}")
+
+
+def compete(
+    url: str,
+    tournament_id: str,
+    token: str,
+    agent: Agent,
+    transport: str = "grpc",
+    **kwargs,
+) -> CompeteSummary:
+    """Plays a whole tournament as a remote entrant (see :meth:`Client.compete`):
+    ``transport="grpc"`` (``url`` is ``host:port``; the ``Compete`` stream) or ``"rest"``
+    (``url`` is ``http://host:port``; the long-poll and the match endpoints). ``kwargs``
+    go to :meth:`Client.compete` (``on_match_start``, ``on_match_end``, ...)."""
+    with connect(url, transport) as client:
+        return client.compete(tournament_id, token, agent, **kwargs)
 
 
 def __getattr__(name: str):
@@ -62,32 +94,48 @@ __all__ = [
     "ROLES",
     "REFERENCE_ALGORITHMS",
     "REMOTE",
+    "Agent",
+    "Assignment",
     "Cell",
     "Client",
+    "CompeteSummary",
+    "CreatedEntrant",
     "CreatedMatch",
+    "CreatedTournament",
     "CurvePoint",
+    "Entrant",
     "Episode",
     "GrpcClient",
     "JointActions",
     "Learner",
     "Match",
+    "MatchPlayed",
     "Move",
+    "NextMatch",
     "Observation",
     "Outcome",
+    "PairingEvent",
+    "Pairwise",
     "PlaySession",
     "Policy",
     "PolicyDocument",
     "Preset",
+    "Progress",
     "Replay",
     "RestClient",
     "Score",
     "SeatInfo",
     "Solution",
+    "Standing",
+    "Standings",
     "StepResult",
     "TerritoryEnv",
     "TerritoryError",
     "TerritoryParallelEnv",
+    "Tournament",
+    "TournamentEvent",
     "Training",
+    "compete",
     "connect",
     "policy_name",
 ]

@@ -3,27 +3,39 @@
 from __future__ import annotations
 
 import json
-from typing import Any, Optional
+from typing import Any, Mapping, Optional
 
 from .types import (
+    Assignment,
     Cell,
+    CreatedEntrant,
     CreatedMatch,
+    CreatedTournament,
     CurvePoint,
+    Entrant,
     Episode,
     JointActions,
     Learner,
     Match,
     Move,
+    NextMatch,
     Observation,
     Outcome,
+    PairingEvent,
+    Pairwise,
     Policy,
     PolicyDocument,
     Preset,
+    Progress,
     Replay,
     Score,
     SeatInfo,
     Solution,
+    Standing,
+    Standings,
     StepResult,
+    Tournament,
+    TournamentEvent,
     Training,
 )
 
@@ -233,6 +245,149 @@ def training_from_json(t: dict[str, Any]) -> Training:
     )
 
 
+def observation_of_match(m: Match, role: str) -> Observation:
+    """The observation of seat ``role`` built from a match view (no side effect on the
+    match, unlike a reset): the same fields the server's observations hold."""
+    game = m.game
+    width, cells = game["width"], game["width"] * game["height"]
+    inv, dfd, ter = m.invader, m.defender, game["territory"]
+    return Observation(
+        role,
+        m.episode,
+        m.step,
+        inv,
+        dfd,
+        Cell(ter[0], ter[1]),
+        (inv.y * width + inv.x) * cells + dfd.y * width + dfd.x,
+        tuple(game[f"{role}_actions"]),
+        m.done,
+    )
+
+
+# ----- tournaments (REST) -----
+
+
+def _standing_from_json(s: dict[str, Any]) -> Standing:
+    ci = s.get("ci95")
+    return Standing(
+        name=s["name"],
+        episodes=s["episodes"],
+        mean_distance=s.get("mean_distance"),
+        ci95=(ci[0], ci[1]) if ci else None,
+        capture_rate=s.get("capture_rate"),
+        invasion_rate=s.get("invasion_rate"),
+        truncation_rate=s.get("truncation_rate"),
+        timeouts=s["timeouts"],
+        forfeits=s["forfeits"],
+        rating=s.get("rating"),
+        rating_se=s.get("rating_se"),
+        exploitability=s.get("exploitability"),
+    )
+
+
+def _entrant_from_json(e: dict[str, Any]) -> Entrant:
+    learner = e.get("learner")
+    x = e.get("exploitability") or {}
+    return Entrant(
+        name=e["name"],
+        kind=e["kind"],
+        defender_policy=e.get("defender"),
+        invader_policy=e.get("invader"),
+        learner=_learner_from_json(learner) if learner else None,
+        connected=e.get("connected"),
+        defender_exploitability=x.get("defender"),
+        invader_exploitability=x.get("invader"),
+    )
+
+
+def tournament_from_json(t: dict[str, Any]) -> Tournament:
+    st, pw, pr = t["standings"], t["pairwise"], t["progress"]
+    return Tournament(
+        id=t["id"],
+        status=t["status"],
+        game_name=t["game_name"],
+        game=t["game"],
+        episodes=t["episodes"],
+        seed=t["seed"],
+        move_deadline_ms=t["move_deadline_ms"],
+        grace_ms=t["grace_ms"],
+        progress=Progress(pr["done"], pr["total"]),
+        nash_distance=t.get("nash_distance"),
+        entrants=tuple(_entrant_from_json(e) for e in t["entrants"]),
+        standings=Standings(
+            defender=tuple(_standing_from_json(s) for s in st["defender"]),
+            invader=tuple(_standing_from_json(s) for s in st["invader"]),
+        ),
+        pairwise=Pairwise(
+            entrants=tuple(pw["entrants"]),
+            mean_distance=tuple(tuple(row) for row in pw["mean_distance"]),
+        ),
+        error=t.get("error"),
+        created_at_ms=t["created_at_ms"],
+        updated_at_ms=t["updated_at_ms"],
+    )
+
+
+def created_tournament_from_json(c: dict[str, Any]) -> CreatedTournament:
+    return CreatedTournament(
+        id=c["id"],
+        status=c["status"],
+        entrants=tuple(
+            CreatedEntrant(e["name"], e["kind"], e.get("token")) for e in c["entrants"]
+        ),
+    )
+
+
+def assignment_from_json(a: dict[str, Any]) -> Assignment:
+    return Assignment(
+        tournament_id=a["tournament_id"],
+        match_id=a["match_id"],
+        token=a.get("token"),
+        role=a["role"],
+        opponent=a["opponent"],
+        episodes=a["episodes"],
+        move_deadline_ms=a["move_deadline_ms"],
+        pairing=a["pairing"],
+    )
+
+
+def next_match_from_json(n: dict[str, Any]) -> NextMatch:
+    a = n.get("match")
+    return NextMatch(
+        status=n["status"],
+        entrant=n["entrant"],
+        match=assignment_from_json(a) if a else None,
+    )
+
+
+def pairing_event_from_json(p: dict[str, Any]) -> PairingEvent:
+    r = p.get("result") or {}
+    episodes = r.get("episodes", 0)
+    mean = None
+    if episodes:
+        # As the server computes it (and sends it over gRPC): sum of n * d, over episodes.
+        total = 0.0
+        for d, n in enumerate(r.get("distances") or ()):
+            total = total + float(n) * float(d)
+        mean = total / float(episodes)
+    return PairingEvent(
+        tournament_id=p["tournament_id"],
+        pairing=p["pairing"],
+        defender=p["defender"],
+        invader=p["invader"],
+        match_id=p.get("match_id"),
+        episodes=episodes,
+        mean_distance=mean,
+        forfeited_by=r.get("forfeited_by"),
+    )
+
+
+def tournament_event_from_json(event: str, data: dict[str, Any]) -> TournamentEvent:
+    if event == "tournament":
+        return TournamentEvent(event, tournament=tournament_from_json(data))
+    return TournamentEvent(event, pairing=pairing_event_from_json(data))
+
+
 # ----- protobuf -----
 
 
@@ -434,6 +589,116 @@ def training_from_pb(t: Any) -> Training:
     )
 
 
+# ----- tournaments (protobuf) -----
+
+
+def _standing_from_pb(s: Any) -> Standing:
+    ci = (
+        (s.ci95_low, s.ci95_high)
+        if s.HasField("ci95_low") and s.HasField("ci95_high")
+        else None
+    )
+    return Standing(
+        name=s.name,
+        episodes=s.episodes,
+        mean_distance=_opt(s, "mean_distance"),
+        ci95=ci,
+        capture_rate=_opt(s, "capture_rate"),
+        invasion_rate=_opt(s, "invasion_rate"),
+        truncation_rate=_opt(s, "truncation_rate"),
+        timeouts=s.timeouts,
+        forfeits=s.forfeits,
+        rating=_opt(s, "rating"),
+        rating_se=_opt(s, "rating_se"),
+        exploitability=_opt(s, "exploitability"),
+    )
+
+
+def tournament_from_pb(t: Any) -> Tournament:
+    return Tournament(
+        id=t.id,
+        status=t.status,
+        game_name=t.game_name,
+        game=_json(t.game_json),
+        episodes=t.episodes,
+        seed=t.seed,
+        move_deadline_ms=t.move_deadline_ms,
+        grace_ms=t.grace_ms,
+        progress=Progress(t.done, t.total),
+        nash_distance=_opt(t, "nash_distance"),
+        entrants=tuple(
+            Entrant(
+                name=e.name,
+                kind=e.kind,
+                defender_policy=_opt(e, "defender_policy"),
+                invader_policy=_opt(e, "invader_policy"),
+                learner=None,  # not in EntrantInfo
+                connected=_opt(e, "connected"),
+                defender_exploitability=_opt(e, "defender_exploitability"),
+                invader_exploitability=_opt(e, "invader_exploitability"),
+            )
+            for e in t.entrants
+        ),
+        standings=Standings(
+            defender=tuple(_standing_from_pb(s) for s in t.defender_standings),
+            invader=tuple(_standing_from_pb(s) for s in t.invader_standings),
+        ),
+        pairwise=Pairwise(
+            entrants=tuple(row.defender for row in t.pairwise),
+            mean_distance=tuple(
+                tuple(_opt(c, "value") for c in row.mean_distance) for row in t.pairwise
+            ),
+        ),
+        error=_opt(t, "error"),
+        created_at_ms=t.created_at_ms,
+        updated_at_ms=t.updated_at_ms,
+    )
+
+
+def created_tournament_from_pb(c: Any) -> CreatedTournament:
+    return CreatedTournament(
+        id=c.id,
+        status=c.status,
+        entrants=tuple(CreatedEntrant(e.name, e.kind, _opt(e, "token")) for e in c.entrants),
+    )
+
+
+def pairing_event_from_pb(p: Any) -> PairingEvent:
+    return PairingEvent(
+        tournament_id=p.tournament_id,
+        pairing=p.pairing,
+        defender=p.defender,
+        invader=p.invader,
+        match_id=_opt(p, "match_id"),
+        episodes=p.episodes,
+        mean_distance=_opt(p, "mean_distance"),
+        forfeited_by=ROLE_NAMES.get(p.forfeited_by),
+    )
+
+
+def tournament_event_from_pb(w: Any) -> TournamentEvent:
+    kind = w.WhichOneof("event")
+    if kind == "tournament":
+        return TournamentEvent(kind, tournament=tournament_from_pb(w.tournament))
+    if kind is None:
+        return TournamentEvent("unspecified")
+    return TournamentEvent(kind, pairing=pairing_event_from_pb(getattr(w, kind)))
+
+
+def assignment_from_pb(tournament_id: str, m: Any) -> Assignment:
+    """The assignment of a ``CompeteMatchStarted`` (the stream plays the seat: no token)."""
+    return Assignment(
+        tournament_id=tournament_id,
+        match_id=m.match_id,
+        token=None,
+        role=_name(ROLE_NAMES, m.role),
+        opponent=m.opponent,
+        episodes=m.episodes,
+        move_deadline_ms=m.move_deadline_ms,
+        pairing=m.pairing,
+    )
+
+
 # ----- request arguments -----
 
 
@@ -446,3 +711,52 @@ def learner_arg(v: Any) -> Learner:
     if isinstance(v, dict) and "algorithm" in v:
         return Learner(v["algorithm"], dict(v.get("params") or {}))
     raise TypeError(f"a learner is an algorithm name, a Learner or a dict, got {v!r}")
+
+
+#: The kinds of an entrant (exactly one per entrant; ``defender`` goes with ``invader``).
+ENTRANT_KINDS = ("policy", "defender", "invader", "learner", "remote")
+_LEARNER_KEYS = ("algorithm", "params", "iterations", "opponent")
+
+
+def _learner_entrant(v: Any) -> Any:
+    if isinstance(v, Learner):
+        return {"algorithm": v.algorithm, "params": dict(v.params)}
+    if isinstance(v, str):
+        return {"algorithm": v}
+    if isinstance(v, Mapping):
+        return dict(v)
+    return v  # left for the server to refuse
+
+
+def entrant_specs(entrants: Any) -> list[dict[str, Any]]:
+    """Entrant arguments as the REST API's entrant objects.
+
+    ``entrants`` is a sequence of dicts in that shape (``{"name": "mq", "policy":
+    "minimax-q"}``, ``{"name": "x", "defender": ..., "invader": ...}``, ``{"name": "w",
+    "learner": {"algorithm": "wolf-phc", "iterations": 20000}}``, ``{"name": "me",
+    "remote": True}``), or a mapping name -> kind: ``"remote"``, a policy label or name,
+    a :class:`Learner`, or a dict of the kind's keys.
+    """
+    if isinstance(entrants, Mapping):
+        out = []
+        for name, v in entrants.items():
+            if v == "remote":
+                out.append({"name": name, "remote": True})
+            elif isinstance(v, str):
+                out.append({"name": name, "policy": v})
+            elif isinstance(v, Learner):
+                out.append({"name": name, "learner": _learner_entrant(v)})
+            elif isinstance(v, Mapping):
+                out.append({"name": name, **v})
+            else:
+                raise TypeError(
+                    f"entrant {name!r}: 'remote', a policy, a Learner or a dict, got {v!r}"
+                )
+    elif isinstance(entrants, (str, bytes)):
+        raise TypeError("entrants is a list of entrant dicts or a mapping name -> kind")
+    else:
+        out = [dict(e) for e in entrants]
+    for e in out:
+        if "learner" in e:
+            e["learner"] = _learner_entrant(e["learner"])
+    return out

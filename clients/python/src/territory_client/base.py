@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
-from typing import Any, Iterator, Mapping, Optional, Union
+from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
 
 from .errors import TerritoryError
 from .types import (
+    Assignment,
+    CompeteSummary,
     CreatedMatch,
+    CreatedTournament,
     Learner,
     Match,
+    MatchPlayed,
+    NextMatch,
     Observation,
     Policy,
     PolicyDocument,
@@ -18,10 +23,12 @@ from .types import (
     Replay,
     Solution,
     StepResult,
+    Tournament,
+    TournamentEvent,
     Training,
 )
 
-__all__ = ["Client", "REFERENCE_ALGORITHMS", "REMOTE", "policy_name"]
+__all__ = ["Agent", "Client", "REFERENCE_ALGORITHMS", "REMOTE", "policy_name"]
 
 #: The algorithms of the server's reference policies (``{preset}/{role}/{algorithm}``).
 REFERENCE_ALGORITHMS = frozenset({"nash", "random", "minimax-q", "wolf-phc", "q-learning"})
@@ -30,6 +37,60 @@ REFERENCE_ALGORITHMS = frozenset({"nash", "random", "minimax-q", "wolf-phc", "q-
 REMOTE = "remote"
 
 LearnerArg = Union[str, Learner, Mapping[str, Any]]
+#: Entrants of :meth:`Client.create_tournament`: entrant dicts, or a mapping name -> kind.
+EntrantsArg = Union[Sequence[Mapping[str, Any]], Mapping[str, Any]]
+#: An agent of :meth:`Client.compete`: the seat's observation -> an action name (or an
+#: index into ``observation.legal_actions``).
+Agent = Callable[[Observation], Union[str, int]]
+
+
+def match_played(client: Client, a: Assignment, moves: int, errors: list[str]) -> MatchPlayed:
+    """What :meth:`Client.compete` returns for one match: read from the match at its end."""
+    try:
+        m: Optional[Match] = client.get_match(a.match_id)
+    except TerritoryError:
+        m = None
+    return MatchPlayed(
+        assignment=a,
+        status=m.status if m is not None else "unknown",
+        episodes=m.score.episodes if m is not None else 0,
+        mean_distance=m.score.mean_distance if m is not None else None,
+        moves=moves,
+        errors=tuple(errors),
+        match=m,
+    )
+
+
+def compete_summary(
+    client: Client,
+    tournament_id: str,
+    entrant: str,
+    status: Optional[str],
+    played: list[MatchPlayed],
+) -> CompeteSummary:
+    try:
+        t: Optional[Tournament] = client.get_tournament(tournament_id)
+    except TerritoryError:
+        t = None
+    if t is not None:
+        status = t.status if status is None or t.finished else status
+    return CompeteSummary(
+        tournament_id=tournament_id,
+        entrant=entrant,
+        status=status or "unknown",
+        matches=tuple(played),
+        tournament=t,
+    )
+
+
+def choose(agent: Agent, observation: Observation) -> str:
+    """The agent's action for an observation, as an action name."""
+    action = agent(observation)
+    if isinstance(action, str):
+        return action
+    if isinstance(action, int) and not isinstance(action, bool):
+        return observation.legal_actions[action]
+    raise TypeError(f"an agent returns an action name or an index, got {action!r}")
 
 
 def policy_name(policy: str, preset: Optional[str], role: str) -> str:
@@ -187,6 +248,90 @@ class Client(ABC):
             f"{time.monotonic() - started:.1f} s",
             transport=self.transport,
         )
+
+    # ----- tournaments -----
+
+    @abstractmethod
+    def create_tournament(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        entrants: EntrantsArg,
+        episodes: Optional[int] = None,
+        seed: Optional[int] = None,
+        move_deadline_ms: Optional[int] = None,
+        grace_ms: Optional[int] = None,
+        game: Optional[Mapping[str, Any]] = None,
+        admin_token: Optional[str] = None,
+    ) -> CreatedTournament:
+        """Creates a round-robin tournament and starts it (learner entrants train first,
+        then every entrant meets every other one in both roles, ``episodes`` per pairing,
+        100 by default).
+
+        ``entrants``: two or more, as the REST API's entrant objects (``{"name": "mq",
+        "policy": "minimax-q"}``, ``{"name": "x", "defender": ..., "invader": ...}``,
+        ``{"name": "w", "learner": {"algorithm": "wolf-phc", "iterations": 20000}}``,
+        ``{"name": "me", "remote": True}``) or a mapping name -> kind (``"remote"``, a
+        policy, a :class:`~territory_client.Learner` or a dict of the kind's keys).
+        The reply's ``tokens`` hold the remote entrants' tokens (given only here).
+        ``grace_ms``: how long a remote entrant may be away before it forfeits.
+        """
+
+    @abstractmethod
+    def get_tournament(self, tournament_id: str) -> Tournament:
+        """A tournament with its standings (``tournament_not_found`` when there is none)."""
+
+    @abstractmethod
+    def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
+        """Recent tournaments, newest first (``limit``: 1 to 500, default 50)."""
+
+    @abstractmethod
+    def cancel_tournament(
+        self, tournament_id: str, *, admin_token: Optional[str] = None
+    ) -> Tournament:
+        """Cancels a running tournament (its open matches close; stored pairings stay)."""
+
+    @abstractmethod
+    def watch_tournament(self, tournament_id: str) -> Iterator[TournamentEvent]:
+        """Follows a tournament: a ``tournament`` event now, ``match_started`` and
+        ``match_finished`` events as pairings are played, a ``tournament`` event after
+        each stored pairing, and last one whose tournament is final (REST: Server-Sent
+        Events; gRPC: ``WatchTournament``)."""
+
+    @abstractmethod
+    def next_match(
+        self,
+        tournament_id: str,
+        token: str,
+        *,
+        wait_ms: Optional[int] = None,
+        after: Optional[str] = None,
+    ) -> NextMatch:
+        """A remote entrant's next match (REST long-poll): the one waiting now, else the
+        first assigned within ``wait_ms`` (default 30000, at most 60000); ``after``
+        skips the match just played. Over gRPC there is no long-poll: it raises
+        ``not_supported`` (use :meth:`compete`, the ``Compete`` stream)."""
+
+    @abstractmethod
+    def compete(
+        self,
+        tournament_id: str,
+        token: str,
+        agent: Agent,
+        *,
+        on_match_start: Optional[Callable[[Assignment], None]] = None,
+        on_match_end: Optional[Callable[[MatchPlayed], None]] = None,
+    ) -> CompeteSummary:
+        """Plays a whole tournament as the remote entrant of ``token``: every match the
+        server assigns, ``agent(observation) -> action`` choosing each move, until the
+        tournament is over. Returns what was played (:class:`CompeteSummary`).
+
+        gRPC: the ``Compete`` stream (one stream for the whole tournament). REST: the
+        long-poll for each match, then the match endpoints. An action the server refuses
+        (illegal) is asked for again; a move the agent is too late for is played by the
+        server (the default action) and the agent gets the next position. An exception
+        of the agent or of a callback ends the play (the entrant may come back within
+        the tournament's grace period)."""
 
     # ----- lifetime -----
 

@@ -6,19 +6,34 @@ import json
 import queue
 import re
 import time
-from typing import Any, Iterator, Mapping, Optional, Sequence
+from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
 
 import grpc
 
 from . import _convert as cv
 from ._pb import territory_pb2 as pb
 from ._pb import territory_pb2_grpc as pb_grpc
-from .base import REMOTE, Client, LearnerArg, policy_name
+from .base import (
+    REMOTE,
+    Agent,
+    Client,
+    EntrantsArg,
+    LearnerArg,
+    choose,
+    compete_summary,
+    match_played,
+    policy_name,
+)
 from ._h2stream import Ended, H2Stream, split_host_port
 from .errors import TerritoryError
 from .types import (
+    Assignment,
+    CompeteSummary,
     CreatedMatch,
+    CreatedTournament,
     Match,
+    MatchPlayed,
+    NextMatch,
     Observation,
     Policy,
     PolicyDocument,
@@ -26,6 +41,8 @@ from .types import (
     Replay,
     Solution,
     StepResult,
+    Tournament,
+    TournamentEvent,
     Training,
 )
 
@@ -89,6 +106,93 @@ def _learner(v: LearnerArg) -> Any:
     )
 
 
+def _invalid(code: str, message: str) -> TerritoryError:
+    """A request gRPC cannot express, refused before it is sent (as REST's server would)."""
+    return TerritoryError(code, message, grpc_status="INVALID_ARGUMENT", transport="grpc")
+
+
+def _entrant(e: Mapping[str, Any]) -> Any:
+    """An entrant dict (the REST shape) as a ``TournamentEntrant``."""
+    name = e.get("name")
+    if not isinstance(name, str):
+        raise _invalid("invalid_request", f"an entrant needs a name, got {dict(e)!r}")
+    quoted = json.dumps(name)
+    unknown = sorted(set(e) - {"name", *cv.ENTRANT_KINDS})
+    if unknown:
+        raise _invalid(
+            "invalid_entrant",
+            f"entrant {quoted}: unknown field {unknown[0]!r}; an entrant has name, "
+            + ", ".join(cv.ENTRANT_KINDS),
+        )
+    given = {k for k in cv.ENTRANT_KINDS if e.get(k) is not None and k != "remote"}
+    remote = e.get("remote")
+    if remote is not None and not isinstance(remote, bool):
+        raise _invalid("invalid_entrant", f"entrant {quoted}: remote is true or false")
+    if remote:
+        given.add("remote")
+    msg = pb.TournamentEntrant(name=name)
+    if given == {"policy"}:
+        msg.policy = e["policy"]
+    elif given == {"defender", "invader"}:
+        msg.policies.CopyFrom(pb.PolicyPair(defender=e["defender"], invader=e["invader"]))
+    elif given == {"learner"}:
+        msg.learner.CopyFrom(_learner_entrant(quoted, e["learner"]))
+    elif given == {"remote"}:
+        msg.remote.CopyFrom(pb.RemoteEntrant())
+    else:
+        raise _invalid(
+            "invalid_entrant",
+            f"entrant {quoted}: an entrant has exactly one of \"policy\", \"defender\" "
+            'with "invader", "learner", "remote": true',
+        )
+    return msg
+
+
+def _learner_entrant(quoted: str, v: Any) -> Any:
+    if not isinstance(v, Mapping) or not isinstance(v.get("algorithm"), str):
+        raise _invalid("invalid_entrant", f"entrant {quoted}: learner needs an algorithm")
+    unknown = sorted(set(v) - {"algorithm", "params", "iterations", "opponent"})
+    if unknown:
+        raise _invalid(
+            "invalid_entrant", f"entrant {quoted}: learner: unknown field {unknown[0]!r}"
+        )
+    params = v.get("params") or {}
+    out = pb.LearnerEntrant(
+        learner=pb.Learner(
+            algorithm=v["algorithm"], params_json=json.dumps(dict(params)) if params else ""
+        )
+    )
+    iterations = v.get("iterations")
+    if iterations is not None:
+        if int(iterations) < 1:
+            # gRPC reads 0 as "the default"; refused as REST refuses it.
+            raise _invalid(
+                "invalid_iterations",
+                f"entrant {quoted}: iterations must be at least 1, got {iterations}",
+            )
+        out.iterations = int(iterations)
+    opponent = v.get("opponent")
+    if opponent is None or opponent == "self":
+        pass
+    elif isinstance(opponent, str):
+        out.opponent.CopyFrom(pb.PolicyPair(defender=opponent, invader=opponent))
+    elif (
+        isinstance(opponent, Mapping)
+        and set(opponent) == {"defender", "invader"}
+        and all(isinstance(x, str) for x in opponent.values())
+    ):
+        out.opponent.CopyFrom(
+            pb.PolicyPair(defender=opponent["defender"], invader=opponent["invader"])
+        )
+    else:
+        raise _invalid(
+            "invalid_entrant",
+            f'entrant {quoted}: opponent is "self", a policy, or '
+            '{"defender": ..., "invader": ...}',
+        )
+    return out
+
+
 class GrpcClient(Client):
     """The gRPC API of a territory server.
 
@@ -119,6 +223,7 @@ class GrpcClient(Client):
         self._policies = pb_grpc.PoliciesStub(self.channel)
         self._trainings = pb_grpc.TrainingsStub(self.channel)
         self._matches = pb_grpc.MatchesStub(self.channel)
+        self._tournaments = pb_grpc.TournamentsStub(self.channel)
         self._auth: dict[str, tuple[tuple[str, str], ...]] = {}
 
     def _md(self, token: Optional[str]) -> Optional[tuple[tuple[str, str], ...]]:
@@ -288,6 +393,170 @@ class GrpcClient(Client):
         finally:
             call.cancel()
 
+    # ----- tournaments -----
+
+    def create_tournament(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        entrants: EntrantsArg,
+        episodes: Optional[int] = None,
+        seed: Optional[int] = None,
+        move_deadline_ms: Optional[int] = None,
+        grace_ms: Optional[int] = None,
+        game: Optional[Mapping[str, Any]] = None,
+        admin_token: Optional[str] = None,
+    ) -> CreatedTournament:
+        req = pb.CreateTournamentRequest(
+            game=_game(preset, game),
+            entrants=[_entrant(e) for e in cv.entrant_specs(entrants)],
+        )
+        if episodes is not None:
+            if episodes < 1:
+                # gRPC reads 0 as "the default"; refused as REST refuses it.
+                raise _invalid(
+                    "invalid_episodes", f"episodes must be at least 1 per pairing, got {episodes}"
+                )
+            req.episodes = episodes
+        if seed is not None:
+            req.seed = seed
+        if move_deadline_ms is not None:
+            req.move_deadline_ms = move_deadline_ms
+        if grace_ms is not None:
+            req.grace_ms = grace_ms
+        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        return cv.created_tournament_from_pb(
+            self._call(self._tournaments.CreateTournament, req, md)
+        )
+
+    def get_tournament(self, tournament_id: str) -> Tournament:
+        r = self._call(self._tournaments.GetTournament, pb.GetTournamentRequest(id=tournament_id))
+        return cv.tournament_from_pb(r.tournament)
+
+    def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
+        if limit is not None and limit < 1:
+            # gRPC reads 0 as "the default"; refused as REST refuses it.
+            raise _invalid("invalid_request", f"limit must be between 1 and 500, got {limit}")
+        r = self._call(
+            self._tournaments.ListTournaments, pb.ListTournamentsRequest(limit=limit or 0)
+        )
+        return [cv.tournament_from_pb(t) for t in r.tournaments]
+
+    def cancel_tournament(
+        self, tournament_id: str, *, admin_token: Optional[str] = None
+    ) -> Tournament:
+        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        r = self._call(
+            self._tournaments.CancelTournament, pb.CancelTournamentRequest(id=tournament_id), md
+        )
+        return cv.tournament_from_pb(r.tournament)
+
+    def watch_tournament(self, tournament_id: str) -> Iterator[TournamentEvent]:
+        """``WatchTournament``: the tournament now, then its events until it is over."""
+        call = self._tournaments.WatchTournament(pb.WatchTournamentRequest(id=tournament_id))
+        try:
+            for message in call:
+                ev = cv.tournament_event_from_pb(message)
+                yield ev
+                if ev.tournament is not None and ev.tournament.finished:
+                    return
+        except grpc.RpcError as e:
+            raise rpc_error(e) from None
+        finally:
+            call.cancel()
+
+    def next_match(
+        self,
+        tournament_id: str,
+        token: str,
+        *,
+        wait_ms: Optional[int] = None,
+        after: Optional[str] = None,
+    ) -> NextMatch:
+        """Not over gRPC: its entrants play on the ``Compete`` stream (:meth:`compete`),
+        which assigns the matches itself and plays the seat without a match token.
+        Raises ``not_supported``; ``RestClient.next_match`` is the long-poll."""
+        raise TerritoryError(
+            "not_supported",
+            "gRPC has no long-poll for a tournament's next match: play with compete() "
+            "(the Compete stream), or ask RestClient.next_match",
+            grpc_status="UNIMPLEMENTED",
+            transport="grpc",
+        )
+
+    def compete(
+        self,
+        tournament_id: str,
+        token: str,
+        agent: Agent,
+        *,
+        on_match_start: Optional[Callable[[Assignment], None]] = None,
+        on_match_end: Optional[Callable[[MatchPlayed], None]] = None,
+        engine: Optional[str] = None,
+    ) -> CompeteSummary:
+        """Plays the tournament on one ``Compete`` stream: the server sends a turn for
+        every move of every match of the entrant, the agent's action answers it.
+
+        ``engine``: as for :meth:`play` (``"h2"``: the stream on an HTTP/2 connection
+        of its own, driven in this thread; ``"grpcio"``: the client's channel). The
+        stream has no deadline: it lasts as long as the tournament."""
+        stream = _open_stream(
+            self,
+            engine,
+            _COMPETE_PATH,
+            self._tournaments.Compete,
+            pb.CompeteResponse.FromString,
+            timeout=None,
+        )
+        played: list[MatchPlayed] = []
+        entrant, status = "", None
+        try:
+            join = pb.CompeteJoin(tournament_id=tournament_id, token=token)
+            stream.send(pb.CompeteRequest(join=join))
+            try:
+                first = stream.recv()
+            except Ended:
+                raise TerritoryError(
+                    "stream_ended",
+                    "the server ended the Compete stream before `joined`",
+                    transport="stream",
+                ) from None
+            if first.WhichOneof("kind") != "joined":
+                raise TerritoryError(
+                    "protocol_error", f"expected `joined`, got {first}", transport="stream"
+                )
+            entrant = first.joined.entrant
+            playing = _Playing(tournament_id)
+            while True:
+                try:
+                    resp = stream.recv()
+                except Ended:
+                    break
+                kind = resp.WhichOneof("kind")
+                if kind == "turn":
+                    t = resp.turn
+                    move = playing.turn(t, agent)
+                    if move is not None:
+                        try:
+                            stream.send(move)
+                        except Ended:
+                            pass  # the server finished the stream: its last word is read next
+                elif kind == "match_started":
+                    a = playing.start(resp.match_started)
+                    if on_match_start is not None:
+                        on_match_start(a)
+                elif kind == "match_ended":
+                    done = playing.end(self, resp.match_ended)
+                    if done is not None:
+                        played.append(done)
+                        if on_match_end is not None:
+                            on_match_end(done)
+                elif kind == "tournament_ended":
+                    status = resp.tournament_ended.status
+        finally:
+            stream.cancel()
+        return compete_summary(self, tournament_id, entrant, status, played)
+
     # ----- lifetime -----
 
     def close(self) -> None:
@@ -310,19 +579,20 @@ def _action(action: str) -> int:
 
 _END = object()
 _PLAY_PATH = "/territory.v1.Matches/Play"
+_COMPETE_PATH = "/territory.v1.Tournaments/Compete"
 # A Play connection idle this long is checked before the next request.
 _IDLE_CHECK_S = 1.0
 
 
 class _GrpcioStream:
-    """The Play call over grpcio's synchronous API (a thread consumes the requests)."""
+    """A bidirectional call over grpcio's synchronous API (a thread consumes the requests)."""
 
     def alive(self) -> bool:
         return True  # grpcio's own threads keep the connection
 
-    def __init__(self, client: GrpcClient) -> None:
+    def __init__(self, method: Any, timeout: Optional[float] = None) -> None:
         self._requests: "queue.SimpleQueue[Any]" = queue.SimpleQueue()
-        self._call = client._matches.Play(iter(self._requests.get, _END))
+        self._call = method(iter(self._requests.get, _END), timeout=timeout)
         self._finished = False
 
     def send(self, message: Any, data: Optional[bytes] = None) -> None:
@@ -354,12 +624,16 @@ class _GrpcioStream:
 
 
 class _H2Stream:
-    """The Play call on an HTTP/2 connection of its own, driven in the caller's thread."""
+    """A bidirectional call on an HTTP/2 connection of its own, driven in the caller's thread."""
 
-    def __init__(self, client: GrpcClient, address: tuple[str, int]) -> None:
-        self._stream = H2Stream(
-            address[0], address[1], _PLAY_PATH, pb.PlayResponse.FromString, timeout=client.timeout
-        )
+    def __init__(
+        self,
+        address: tuple[str, int],
+        path: str,
+        parse: Callable[[bytes], Any],
+        timeout: Optional[float],
+    ) -> None:
+        self._stream = H2Stream(address[0], address[1], path, parse, timeout=timeout)
 
     def alive(self) -> bool:
         """Whether the connection survived an idle time (the server closes one whose
@@ -382,6 +656,106 @@ class _H2Stream:
 
     def cancel(self) -> None:
         self._stream.cancel()
+
+
+def _open_stream(
+    client: GrpcClient,
+    engine: Optional[str],
+    path: str,
+    method: Any,
+    parse: Callable[[bytes], Any],
+    timeout: Optional[float],
+) -> Any:
+    """A bidirectional call on the ``engine`` asked for (default: the client's)."""
+    if engine is None:
+        engine = client.stream_engine
+    if engine not in ("h2", "grpcio"):
+        raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
+    if engine == "grpcio":
+        return _GrpcioStream(method, timeout)
+    address = split_host_port(client.target)
+    if address is None:
+        raise ValueError(
+            f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'"
+        )
+    return _H2Stream(address, path, parse, timeout)
+
+
+# The turn errors of the Compete stream that say what happened to the entrant's moves.
+# A deadline turn: the server played the default action and read nothing of ours.
+_LATE = "the deadline passed"
+# A move answering an earlier turn: the server read one of ours that was too late.
+_STALE = "the move answers turn"
+
+
+class _Playing:
+    """The Compete stream's matches as they are played: turns answered, errors seen.
+
+    The server reads the entrant's moves in order, one per turn it sends, and a move that
+    answers an earlier turn than the current one is refused with a new turn. So a move
+    sent after its deadline passed (the server has moved on and sent a new turn) would be
+    read as the answer to the new turn, refused, and each later answer would be one turn
+    behind in turn. To stay in step, the moves sent and not yet read are counted (a
+    deadline turn reads none, every other turn after a match's first reads one) and a
+    turn is answered only when none is left in flight: the stale move is read and
+    refused first, and the server's next turn is answered.
+    """
+
+    def __init__(self, tournament_id: str) -> None:
+        self.tournament_id = tournament_id
+        self.assignment: Optional[Assignment] = None
+        self.moves = 0
+        self.errors: list[str] = []
+        #: Moves sent that the server has not read yet.
+        self.inflight = 0
+        #: Whether the last turn was left unanswered (a move of ours was still in flight).
+        self.holding = False
+        #: Deadline turns of the current match.
+        self.late = 0
+
+    def start(self, m: Any) -> Assignment:
+        self.assignment = cv.assignment_from_pb(self.tournament_id, m)
+        self.moves, self.errors, self.late = 0, [], 0
+        return self.assignment
+
+    def turn(self, t: Any, agent: Agent) -> Optional[Any]:
+        """The move answering a turn, or None when the turn is to be left unanswered."""
+        error = t.error if t.HasField("error") else None
+        if error is not None:
+            self.errors.append(error)
+        if error is not None and error.startswith(_LATE):
+            self.late += 1
+            if self.holding:
+                # A whole deadline passed with nothing of ours to read: none is in flight.
+                self.inflight = 0
+        elif t.turn > 1 and self.inflight:
+            if not (error is not None and error.startswith(_STALE) and not self.holding):
+                self.inflight -= 1
+            # else: the server read a stale move not counted; ours is still in flight.
+        if self.inflight:
+            self.holding = True
+            return None
+        self.holding = False
+        action = choose(agent, cv.observation_from_pb(t.observation))
+        self.moves += 1
+        self.inflight += 1
+        return pb.CompeteRequest(
+            move=pb.CompeteMove(match_id=t.match_id, turn=t.turn, action=_action(action))
+        )
+
+    def end(self, client: GrpcClient, m: Any) -> Optional[MatchPlayed]:
+        a = self.assignment
+        if a is None or a.match_id != m.match_id:
+            return None
+        self.assignment = None
+        played = match_played(client, a, self.moves, self.errors)
+        if self.inflight:
+            # The last move was read (it ended the match) unless the server played the
+            # seat's default action for it: a timeout more than the deadline turns seen.
+            seat = played.match.seats.get(a.role) if played.match is not None else None
+            self.inflight = 1 if seat is not None and seat.timeouts > self.late else 0
+        self.holding = False
+        return played
 
 
 class PlaySession:
@@ -435,9 +809,14 @@ class PlaySession:
     def _join(self) -> None:
         """Opens the stream and takes the seat."""
         if self.engine == "h2":
-            self._stream: Any = _H2Stream(self._client, self._address)  # type: ignore[arg-type]
+            self._stream: Any = _H2Stream(
+                self._address,  # type: ignore[arg-type]
+                _PLAY_PATH,
+                pb.PlayResponse.FromString,
+                self._client.timeout,
+            )
         else:
-            self._stream = _GrpcioStream(self._client)
+            self._stream = _GrpcioStream(self._client._matches.Play)
         join = pb.PlayRequest(
             seq=0, join=pb.PlayRequest.Join(match_id=self.match_id, token=self._token)
         )

@@ -11,15 +11,32 @@ import http.client
 import json
 import socket
 import threading
-from typing import Any, Iterator, Mapping, Optional
-from urllib.parse import quote, urlsplit
+import time
+from typing import Any, Callable, Iterator, Mapping, Optional
+from urllib.parse import quote, urlencode, urlsplit
 
 from . import _convert as cv
-from .base import REMOTE, Client, LearnerArg, policy_name
+from .base import (
+    REMOTE,
+    Agent,
+    Client,
+    EntrantsArg,
+    LearnerArg,
+    choose,
+    compete_summary,
+    match_played,
+    policy_name,
+)
 from .errors import TerritoryError
 from .types import (
+    FINAL_TOURNAMENT_STATUSES,
+    Assignment,
+    CompeteSummary,
     CreatedMatch,
+    CreatedTournament,
     Match,
+    MatchPlayed,
+    NextMatch,
     Observation,
     Policy,
     PolicyDocument,
@@ -27,6 +44,8 @@ from .types import (
     Replay,
     Solution,
     StepResult,
+    Tournament,
+    TournamentEvent,
     Training,
 )
 
@@ -90,12 +109,21 @@ class RestClient(Client):
             self._local.conn = None
 
     def _send(
-        self, method: str, path: str, body: Optional[bytes], headers: dict[str, str]
+        self,
+        method: str,
+        path: str,
+        body: Optional[bytes],
+        headers: dict[str, str],
+        timeout: Optional[float] = None,
     ) -> http.client.HTTPResponse:
         for attempt in (0, 1):
             fresh = getattr(self._local, "conn", None) is None
             try:
                 conn = self._connection()
+                want = self.timeout if timeout is None else timeout
+                if getattr(conn, "_read_timeout", self.timeout) != want:
+                    conn.sock.settimeout(want)  # a long-poll waits longer than a call
+                    conn._read_timeout = want  # type: ignore[attr-defined]
                 conn.request(method, self._prefix + path, body=body, headers=headers)
                 return conn.getresponse()
             except _STALE as e:
@@ -120,6 +148,7 @@ class RestClient(Client):
         token: Optional[str] = None,
         admin_token: Optional[str] = None,
         raw: Optional[bytes] = None,
+        timeout: Optional[float] = None,
     ) -> Any:
         headers = {"accept": _JSON}
         data = raw
@@ -131,7 +160,7 @@ class RestClient(Client):
             headers["authorization"] = f"Bearer {token}"
         if admin_token is not None:
             headers["x-admin-token"] = admin_token
-        resp = self._send(method, path, data, headers)
+        resp = self._send(method, path, data, headers, timeout)
         try:
             payload = resp.read()
         except (OSError, http.client.HTTPException) as e:
@@ -286,9 +315,19 @@ class RestClient(Client):
     def watch_training(self, training_id: str) -> Iterator[Training]:
         """Server-Sent Events of ``GET /v1/trainings/{id}/events``, on a connection of
         their own (closed when the iteration ends or is abandoned)."""
+        for event, data in self._events(f"/v1/trainings/{_seg(training_id)}/events"):
+            if event in ("progress", "message"):
+                training = cv.training_from_json(json.loads(data))
+                yield training
+                if training.finished:
+                    return
+
+    def _events(self, path: str) -> Iterator[tuple[str, str]]:
+        """The (event, data) pairs of a Server-Sent Events endpoint, on a connection of
+        their own (closed when the iteration ends or is abandoned)."""
         cls = http.client.HTTPSConnection if self._scheme == "https" else http.client.HTTPConnection
         conn = cls(self._host, self._port, timeout=self.timeout)
-        path = f"{self._prefix}/v1/trainings/{_seg(training_id)}/events"
+        path = f"{self._prefix}{path}"
         try:
             try:
                 conn.request("GET", path, headers={"accept": "text/event-stream"})
@@ -299,15 +338,180 @@ class RestClient(Client):
                 ) from e
             if resp.status >= 400:
                 raise _error(resp.status, resp.read())
-            for event, data in _sse(resp):
-                if event in ("progress", "message"):
-                    training = cv.training_from_json(json.loads(data))
-                    yield training
-                    if training.finished:
-                        return
+            yield from _sse(resp)
         finally:
             conn.close()
 
+    # ----- tournaments -----
+
+    def create_tournament(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        entrants: EntrantsArg,
+        episodes: Optional[int] = None,
+        seed: Optional[int] = None,
+        move_deadline_ms: Optional[int] = None,
+        grace_ms: Optional[int] = None,
+        game: Optional[Mapping[str, Any]] = None,
+        admin_token: Optional[str] = None,
+    ) -> CreatedTournament:
+        body: dict[str, Any] = {"entrants": cv.entrant_specs(entrants)}
+        if game is not None:
+            body["game"] = dict(game)
+        elif preset is not None:
+            body["preset"] = preset
+        for key, value in (
+            ("episodes", episodes),
+            ("seed", seed),
+            ("move_deadline_ms", move_deadline_ms),
+            ("grace_ms", grace_ms),
+        ):
+            if value is not None:
+                body[key] = value
+        return cv.created_tournament_from_json(
+            self._call("POST", "/v1/tournaments", body, admin_token=admin_token)
+        )
+
+    def get_tournament(self, tournament_id: str) -> Tournament:
+        return cv.tournament_from_json(self._call("GET", f"/v1/tournaments/{_seg(tournament_id)}"))
+
+    def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
+        path = "/v1/tournaments" if limit is None else f"/v1/tournaments?limit={int(limit)}"
+        return [cv.tournament_from_json(t) for t in self._call("GET", path)["tournaments"]]
+
+    def cancel_tournament(
+        self, tournament_id: str, *, admin_token: Optional[str] = None
+    ) -> Tournament:
+        return cv.tournament_from_json(
+            self._call(
+                "POST", f"/v1/tournaments/{_seg(tournament_id)}/cancel", admin_token=admin_token
+            )
+        )
+
+    def watch_tournament(self, tournament_id: str) -> Iterator[TournamentEvent]:
+        """Server-Sent Events of ``GET /v1/tournaments/{id}/events``."""
+        for event, data in self._events(f"/v1/tournaments/{_seg(tournament_id)}/events"):
+            if event not in ("tournament", "match_started", "match_finished"):
+                continue
+            ev = cv.tournament_event_from_json(event, json.loads(data))
+            yield ev
+            if ev.tournament is not None and ev.tournament.finished:
+                return
+
+    def next_match(
+        self,
+        tournament_id: str,
+        token: str,
+        *,
+        wait_ms: Optional[int] = None,
+        after: Optional[str] = None,
+    ) -> NextMatch:
+        query = {}
+        if wait_ms is not None:
+            query["wait_ms"] = int(wait_ms)
+        if after is not None:
+            query["after"] = after
+        path = f"/v1/tournaments/{_seg(tournament_id)}/next"
+        if query:
+            path += "?" + urlencode(query)
+        # The server holds the request up to wait_ms (default 30 s, at most 60 s).
+        wait_s = (30_000 if wait_ms is None else min(int(wait_ms), 60_000)) / 1000
+        reply = self._call(
+            "GET", path, token=token, timeout=max(self.timeout or 0.0, wait_s + 30.0)
+        )
+        return cv.next_match_from_json(reply)
+
+    def compete(
+        self,
+        tournament_id: str,
+        token: str,
+        agent: Agent,
+        *,
+        on_match_start: Optional[Callable[[Assignment], None]] = None,
+        on_match_end: Optional[Callable[[MatchPlayed], None]] = None,
+        wait_ms: int = 30_000,
+    ) -> CompeteSummary:
+        """Plays the tournament over REST: the long-poll (``GET
+        /v1/tournaments/{id}/next``) for each match, then the match endpoints with the
+        match's seat token. While a match is played a second long-poll stays open in a
+        thread, so that the entrant counts as present however long the match lasts."""
+        played: list[MatchPlayed] = []
+        after: Optional[str] = None
+        entrant, status = "", None
+        presence = _Presence(self, tournament_id, token)
+        try:
+            while True:
+                try:
+                    nm = self.next_match(tournament_id, token, wait_ms=wait_ms, after=after)
+                except TerritoryError as e:
+                    if e.code == "tournament_over":
+                        break  # over, and no longer live
+                    raise
+                entrant = nm.entrant
+                if nm.match is None:
+                    if nm.status in FINAL_TOURNAMENT_STATUSES:
+                        status = nm.status
+                        break
+                    continue
+                a = nm.match
+                if on_match_start is not None:
+                    on_match_start(a)
+                presence.during(a.match_id)
+                try:
+                    result = self._play_assignment(a, agent)
+                finally:
+                    presence.during(None)
+                played.append(result)
+                after = a.match_id
+                if on_match_end is not None:
+                    on_match_end(result)
+        finally:
+            presence.stop()
+        return compete_summary(self, tournament_id, entrant, status, played)
+
+    def _play_assignment(self, a: Assignment, agent: Agent) -> MatchPlayed:
+        """Plays one match of a tournament over the match endpoints. Observations come
+        from the moves' results and, at each episode's start, from the match view (a
+        reset would also give it, but abandons an episode the server has already moved on
+        in when this seat was late)."""
+        token = a.token or ""
+        moves, errors = 0, []
+        over = {"match_over", "match_closed", "match_not_found"}
+
+        def fresh() -> tuple[str, Optional[Observation]]:
+            m = self.get_match(a.match_id)
+            return m.status, cv.observation_of_match(m, a.role) if m.status == "open" else None
+
+        status, obs = fresh()
+        while status == "open" and obs is not None:
+            action = choose(agent, obs)
+            moves += 1
+            try:
+                r = self.step(a.match_id, token, action, expected_step=obs.step)
+            except TerritoryError as e:
+                if e.code in over:
+                    break
+                if e.code in ("illegal_action", "unknown_action"):
+                    errors.append(f"{e.code}: {e.message}")
+                    continue  # the same position again
+                if e.code in ("stale_step", "episode_over", "move_pending"):
+                    # The server moved on without this seat (its deadline passed).
+                    errors.append(f"{e.code}: {e.message}")
+                    status, obs = fresh()
+                    continue
+                raise
+            status = r.match_status
+            if status != "open":
+                break
+            if r.done:
+                # The server has started the next episode already.
+                status, obs = fresh()
+            else:
+                obs = r.observation
+        return match_played(self, a, moves, errors)
+
+    # ----- lifetime -----
     # ----- lifetime -----
 
     def close(self) -> None:
@@ -319,6 +523,55 @@ class RestClient(Client):
 
     def __repr__(self) -> str:
         return f"RestClient({self.url!r})"
+
+
+class _Presence:
+    """A long-poll kept open in a thread while a match is played over the match
+    endpoints. The server counts a remote entrant as present while it has a poll (or a
+    Compete stream) open, or within the grace period after one; playing a match's moves
+    does not count, so without this an entrant whose match outlasts the grace period
+    would forfeit its next pairing the moment that match ends."""
+
+    def __init__(self, client: "RestClient", tournament_id: str, token: str) -> None:
+        self._client, self._tid, self._token = client, tournament_id, token
+        self._after: Optional[str] = None
+        self._stopped = False
+        self._cond = threading.Condition()
+        self._thread: Optional[threading.Thread] = None
+
+    def during(self, match_id: Optional[str]) -> None:
+        """Polls while match ``match_id`` is played (None: not any more)."""
+        with self._cond:
+            self._after = match_id
+            self._cond.notify_all()
+        if match_id is not None and self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="territory-presence", daemon=True)
+            self._thread.start()
+
+    def stop(self) -> None:
+        with self._cond:
+            self._stopped = True
+            self._after = None
+            self._cond.notify_all()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while self._after is None and not self._stopped:
+                    self._cond.wait()
+                if self._stopped:
+                    return
+                after = self._after
+            started = time.monotonic()
+            try:
+                nm = self._client.next_match(self._tid, self._token, wait_ms=20_000, after=after)
+                if nm.status in FINAL_TOURNAMENT_STATUSES:
+                    return
+            except TerritoryError as e:
+                if e.code in ("tournament_over", "wrong_token", "tournament_not_found"):
+                    return
+            if time.monotonic() - started < 0.05:
+                time.sleep(0.05)  # the next match is waiting: no busy loop until it is taken
 
 
 def _seg(value: str) -> str:

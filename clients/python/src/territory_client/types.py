@@ -36,6 +36,21 @@ __all__ = [
     "CurvePoint",
     "Training",
     "FINAL_TRAINING_STATUSES",
+    "FINAL_TOURNAMENT_STATUSES",
+    "Progress",
+    "Entrant",
+    "Standing",
+    "Standings",
+    "Pairwise",
+    "Tournament",
+    "CreatedEntrant",
+    "CreatedTournament",
+    "Assignment",
+    "NextMatch",
+    "PairingEvent",
+    "TournamentEvent",
+    "MatchPlayed",
+    "CompeteSummary",
 ]
 
 #: Every action the server knows, in the order of the protobuf enum.
@@ -44,6 +59,8 @@ ACTIONS: tuple[str, ...] = ("up", "down", "left", "right", "stay")
 ROLES: tuple[str, ...] = ("invader", "defender")
 #: Training statuses after which a job does not change.
 FINAL_TRAINING_STATUSES = frozenset({"finished", "failed", "interrupted"})
+#: Tournament statuses after which a tournament does not change.
+FINAL_TOURNAMENT_STATUSES = frozenset({"finished", "cancelled", "failed"})
 
 
 class Cell(NamedTuple):
@@ -291,3 +308,248 @@ class Training:
     def finished(self) -> bool:
         """Whether the job will not change any more (finished, failed or interrupted)."""
         return self.status in FINAL_TRAINING_STATUSES
+
+
+# ----- tournaments -----
+
+
+class Progress(NamedTuple):
+    """Pairings stored so far and in all."""
+
+    done: int
+    total: int
+
+
+@dataclass(frozen=True, slots=True)
+class Entrant:
+    """A tournament entrant as anyone sees it."""
+
+    name: str
+    #: ``policy``, ``learner`` or ``remote``.
+    kind: str
+    #: The policy ids it defends and invades with, once known (None for a remote entrant).
+    defender_policy: Optional[str]
+    invader_policy: Optional[str]
+    #: A learner entrant's algorithm and parameters. REST only: gRPC's ``EntrantInfo``
+    #: does not carry it, so over gRPC it is None.
+    learner: Optional[Learner]
+    #: A remote entrant: whether an agent is connected now (None for the others).
+    connected: Optional[bool]
+    #: Exploitability in each role (the exact computation), for server-side entrants.
+    defender_exploitability: Optional[float]
+    invader_exploitability: Optional[float]
+
+
+@dataclass(frozen=True, slots=True)
+class Standing:
+    """One entrant's row in one role's standings."""
+
+    name: str
+    #: Episodes it played in this role.
+    episodes: int
+    #: Mean terminal distance over them (a defender wants it high, an invader low).
+    mean_distance: Optional[float]
+    #: The mean's 95% confidence interval ``(low, high)``, from two episodes on.
+    ci95: Optional[tuple[float, float]]
+    capture_rate: Optional[float]
+    invasion_rate: Optional[float]
+    truncation_rate: Optional[float]
+    #: Moves it missed in this role (its default action was played).
+    timeouts: int
+    #: Pairings it forfeited in this role.
+    forfeits: int
+    #: Bradley-Terry rating in this role (logits) and its standard error.
+    rating: Optional[float]
+    rating_se: Optional[float]
+    #: Exploitability in this role, when the server knows it.
+    exploitability: Optional[float]
+
+
+@dataclass(frozen=True, slots=True)
+class Standings:
+    """Both roles' standings, best first."""
+
+    #: Defenders, highest mean distance first.
+    defender: tuple[Standing, ...]
+    #: Invaders, lowest mean distance first.
+    invader: tuple[Standing, ...]
+
+    def row(self, role: str, name: str) -> Standing:
+        """The row of entrant ``name`` in ``role``'s standings (KeyError when none)."""
+        for s in getattr(self, role):
+            if s.name == name:
+                return s
+        raise KeyError(f"no entrant {name!r} in the {role} standings")
+
+
+@dataclass(frozen=True, slots=True)
+class Pairwise:
+    """Mean terminal distance of every pairing: row = the defender, column = the invader."""
+
+    #: Entrant names in entry order (the rows and the columns).
+    entrants: tuple[str, ...]
+    #: ``mean_distance[d][i]``: entrant ``d`` defending against ``i`` (None: not played).
+    mean_distance: tuple[tuple[Optional[float], ...], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Tournament:
+    """A tournament with its standings."""
+
+    id: str
+    #: ``pending`` (learners training, exploitability computed), ``running``,
+    #: ``finished``, ``cancelled`` or ``failed``.
+    status: str
+    game_name: str
+    game: dict[str, Any]
+    #: Episodes per pairing (every entrant meets every other one in both roles).
+    episodes: int
+    seed: int
+    move_deadline_ms: int
+    grace_ms: int
+    progress: Progress
+    #: Mean terminal distance of exact Nash play from the start (the ratings' win line).
+    nash_distance: Optional[float]
+    #: In entry order.
+    entrants: tuple[Entrant, ...]
+    standings: Standings
+    pairwise: Pairwise
+    #: Why it failed, for a failed tournament.
+    error: Optional[str]
+    created_at_ms: int
+    updated_at_ms: int
+
+    @property
+    def finished(self) -> bool:
+        """Whether the tournament will not change any more (finished, cancelled or failed)."""
+        return self.status in FINAL_TOURNAMENT_STATUSES
+
+
+@dataclass(frozen=True, slots=True)
+class CreatedEntrant:
+    """An entrant as its creator sees it."""
+
+    name: str
+    kind: str
+    #: A remote entrant's token (given only once, in the creation's reply).
+    token: Optional[str]
+
+
+@dataclass(frozen=True, slots=True)
+class CreatedTournament:
+    """A tournament just created (it runs in the background)."""
+
+    id: str
+    status: str
+    entrants: tuple[CreatedEntrant, ...]
+
+    @property
+    def tokens(self) -> dict[str, str]:
+        """Entrant name -> token, for every remote entrant."""
+        return {e.name: e.token for e in self.entrants if e.token is not None}
+
+
+@dataclass(frozen=True, slots=True)
+class Assignment:
+    """A match a remote entrant is to play."""
+
+    tournament_id: str
+    match_id: str
+    #: The seat's token in that match (None on the gRPC ``Compete`` stream, which plays
+    #: the seat itself).
+    token: Optional[str]
+    #: The entrant's role in the match.
+    role: str
+    #: The other entrant's name.
+    opponent: str
+    #: Episodes the match lasts.
+    episodes: int
+    move_deadline_ms: int
+    #: The pairing's number in the schedule.
+    pairing: int
+
+
+@dataclass(frozen=True, slots=True)
+class NextMatch:
+    """The answer to a remote entrant's long-poll."""
+
+    #: The tournament's status; no match comes once it is final.
+    status: str
+    #: The entrant asking.
+    entrant: str
+    #: The match to play now; None when none came within the wait or it is over.
+    match: Optional[Assignment]
+
+
+@dataclass(frozen=True, slots=True)
+class PairingEvent:
+    """A pairing that started or finished."""
+
+    tournament_id: str
+    pairing: int
+    #: The defending and the invading entrant.
+    defender: str
+    invader: str
+    #: The match playing it (None for pairings forfeited unplayed).
+    match_id: Optional[str]
+    #: For a finished pairing: episodes played and their mean terminal distance
+    #: (0 and None for a started one).
+    episodes: int
+    mean_distance: Optional[float]
+    #: The role that forfeited the pairing, if one did.
+    forfeited_by: Optional[str]
+
+
+@dataclass(frozen=True, slots=True)
+class TournamentEvent:
+    """One event of :meth:`~territory_client.Client.watch_tournament`."""
+
+    #: ``tournament`` (the tournament now: first, after every stored pairing, and last
+    #: with a final status), ``match_started`` or ``match_finished``.
+    kind: str
+    #: For ``tournament`` events.
+    tournament: Optional[Tournament] = None
+    #: For ``match_started`` and ``match_finished`` events.
+    pairing: Optional[PairingEvent] = None
+
+
+@dataclass(frozen=True, slots=True)
+class MatchPlayed:
+    """One match that :meth:`~territory_client.Client.compete` played."""
+
+    assignment: Assignment
+    #: How the match ended: ``finished``, ``forfeited``, ``closed`` (cancelled), ...
+    status: str
+    #: Finished episodes and their mean terminal distance.
+    episodes: int
+    mean_distance: Optional[float]
+    #: Actions the agent chose (refused ones included).
+    moves: int
+    #: Why some turns went wrong: a refused action, or a deadline that passed (the server
+    #: played the default action), in the server's words.
+    errors: tuple[str, ...]
+    #: The match as it ended (score, seats with their timeouts); None if it could not be read.
+    match: Optional[Match]
+
+
+@dataclass(frozen=True, slots=True)
+class CompeteSummary:
+    """What :meth:`~territory_client.Client.compete` did for one entrant."""
+
+    tournament_id: str
+    entrant: str
+    #: The tournament's final status.
+    status: str
+    matches: tuple[MatchPlayed, ...]
+    #: The tournament at the end, with its standings (None if it could not be read).
+    tournament: Optional[Tournament]
+
+    @property
+    def episodes(self) -> int:
+        """Finished episodes over every match played."""
+        return sum(m.episodes for m in self.matches)
+
+    @property
+    def moves(self) -> int:
+        """Actions the agent chose over every match."""
+        return sum(m.moves for m in self.matches)
