@@ -500,6 +500,15 @@ class GrpcClient(Client):
         ``engine``: as for :meth:`play` (``"h2"``: the stream on an HTTP/2 connection
         of its own, driven in this thread; ``"grpcio"``: the client's channel). The
         stream has no deadline: it lasts as long as the tournament."""
+        if not token:
+            # Refused as REST refuses a request without a token (the server would read an
+            # empty token in `join` as a wrong one).
+            raise TerritoryError(
+                "missing_token",
+                "give the entrant's token (from the tournament's creation)",
+                grpc_status="UNAUTHENTICATED",
+                transport="stream",
+            )
         stream = _open_stream(
             self,
             engine,

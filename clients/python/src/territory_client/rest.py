@@ -445,9 +445,9 @@ class RestClient(Client):
                 try:
                     nm = self.next_match(tournament_id, token, wait_ms=wait_ms, after=after)
                 except TerritoryError as e:
-                    if e.code == "tournament_over":
-                        break  # over, and no longer live
-                    raise
+                    if e.code == "tournament_over" and entrant:
+                        break  # it ended after this entrant's last match
+                    raise  # a tournament over before it joined raises, as over gRPC
                 entrant = nm.entrant
                 if nm.match is None:
                     if nm.status in FINAL_TOURNAMENT_STATUSES:
