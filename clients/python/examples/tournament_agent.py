@@ -65,9 +65,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument("--tournament", required=True, help="the tournament id (tr_...)")
     p.add_argument("--token", required=True, help="the remote entrant's token")
-    p.add_argument(
-        "--agent", default="greedy", choices=["greedy", "random"], help="default greedy"
-    )
+    p.add_argument("--agent", default="greedy", choices=["greedy", "random"], help="default greedy")
     p.add_argument("--seed", type=int, default=0, help="seed of the agent's draws (default 0)")
     return p.parse_args(argv)
 
@@ -90,8 +88,13 @@ def _num(v, fmt: str) -> str:
 
 def standings_table(t: Tournament, role: str) -> list[str]:
     rows: tuple[Standing, ...] = getattr(t.standings, role)
-    head = f"  {'#':>2} {'entrant':<16} {'episodes':>8} {'mean dist':>9} {'95% interval':>15} {'capture':>7} {'invasion':>8} {'timeouts':>8} {'forfeits':>8} {'rating':>7} {'exploit.':>8}"
-    out = [f"{role} standings ({'higher' if role == 'defender' else 'lower'} mean distance is better):", head]
+    better = "higher" if role == "defender" else "lower"
+    head = (
+        f"  {'#':>2} {'entrant':<16} {'episodes':>8} {'mean dist':>9} {'95% interval':>15} "
+        f"{'capture':>7} {'invasion':>8} {'timeouts':>8} {'forfeits':>8} {'rating':>7} "
+        f"{'exploit.':>8}"
+    )
+    out = [f"{role} standings ({better} mean distance is better):", head]
     for k, s in enumerate(rows, 1):
         ci = "-" if s.ci95 is None else f"[{s.ci95[0]:.2f}, {s.ci95[1]:.2f}]"
         out.append(

@@ -17,9 +17,7 @@ from conftest import EXAMPLES
 from territory_client import (
     CompeteSummary,
     CreatedTournament,
-    GrpcClient,
     Learner,
-    RestClient,
     TerritoryError,
     Tournament,
     TournamentEvent,
@@ -137,7 +135,9 @@ def test_compete_over_both_transports(played, rest, grpc_client):
         # One match against every other entrant in each role.
         assert len(s.matches) == 2 * (n - 1)
         assert sorted((m.assignment.opponent, m.assignment.role) for m in s.matches) == sorted(
-            (o, role) for o in ("mq", "x", "w", "g", "r") if o != name
+            (o, role)
+            for o in ("mq", "x", "w", "g", "r")
+            if o != name
             for role in ("invader", "defender")
         )
         assert list(s.matches) == ended[name]
@@ -223,6 +223,7 @@ def test_events(played):
     assert len(remote) == 2 * 2 * (n - 1) - 2  # g's and r's, the two between them once
     assert sorted(p.pairing for p in started) == sorted(remote)
     assert all(p.episodes == 0 and p.mean_distance is None and p.match_id for p in started)
+
     # Both transports give the same pairing events (REST's mean computed as the server's).
     def key(e):
         return (e.kind, e.pairing.pairing)
@@ -240,9 +241,7 @@ def test_watch_a_finished_tournament(played, client):
 
 
 def _remote_tournament(client, **kwargs):
-    args = dict(
-        entrants={"n": "nash", "me": "remote"}, episodes=3, seed=3, grace_ms=60000
-    )
+    args = dict(entrants={"n": "nash", "me": "remote"}, episodes=3, seed=3, grace_ms=60000)
     args.update(kwargs)
     return client.create_tournament("paper-6x6", **args)
 
@@ -304,8 +303,10 @@ def test_next_match(rest):
 
 def test_bad_entrants(client):
     cases = [
-        ([{"name": "a", "policy": "nash", "remote": True}, {"name": "b", "remote": True}],
-         "invalid_entrant"),
+        (
+            [{"name": "a", "policy": "nash", "remote": True}, {"name": "b", "remote": True}],
+            "invalid_entrant",
+        ),
         ([{"name": "a", "defender": "nash"}, {"name": "b", "remote": True}], "invalid_entrant"),
         ({"a": {}, "b": "remote"}, "invalid_entrant"),
         ({"a b": "nash", "b": "remote"}, "invalid_entrant"),
@@ -323,8 +324,8 @@ def test_bad_entrants(client):
     assert e.value.code == "invalid_episodes" and e.value.status == 400
     with pytest.raises(TerritoryError) as e:
         client.create_tournament(
-            "paper-6x6", entrants={"a": "nash", "b": {"learner": {"algorithm": "q-learning",
-                                                                   "iterations": 0}}}
+            "paper-6x6",
+            entrants={"a": "nash", "b": {"learner": {"algorithm": "q-learning", "iterations": 0}}},
         )
     assert e.value.code == "invalid_iterations" and e.value.status == 400
     with pytest.raises(TerritoryError) as e:
@@ -411,9 +412,9 @@ def test_rest_entrant_stays_present_through_a_long_match(rest):
 
     s = rest.compete(created.id, created.tokens["me"], slow)
     assert [m.status for m in s.matches] == ["finished", "finished"]
-    assert max(
-        (m.match.updated_at_ms - m.match.created_at_ms) for m in s.matches
-    ) > 1000, "a match shorter than the grace period proves nothing"
+    assert max((m.match.updated_at_ms - m.match.created_at_ms) for m in s.matches) > 1000, (
+        "a match shorter than the grace period proves nothing"
+    )
     for role in ("defender", "invader"):
         assert s.tournament.standings.row(role, "me").forfeits == 0
 
@@ -422,8 +423,14 @@ def test_rest_entrant_stays_present_through_a_long_match(rest):
     "game",
     [
         None,
-        {"width": 5, "height": 3, "territory": [3, 1], "invader_start": [0, 0],
-         "defender_start": [4, 2], "invader_actions": ["down", "right"]},
+        {
+            "width": 5,
+            "height": 3,
+            "territory": [3, 1],
+            "invader_start": [0, 0],
+            "defender_start": [4, 2],
+            "invader_actions": ["down", "right"],
+        },
     ],
 )
 def test_observation_of_match(rest, game):
@@ -436,7 +443,7 @@ def test_observation_of_match(rest, game):
     for _ in range(3):
         results = {}
 
-        def act(role):
+        def act(role, results=results):
             obs = created.observations[role]
             results[role] = rest.step(created.id, tokens[role], obs.legal_actions[-1])
 
@@ -527,8 +534,16 @@ def test_example(rest, url, transport, agent):
         "paper-6x6", entrants={"mq": "minimax-q", "me": "remote"}, episodes=3, seed=2
     )
     out = run_example(
-        "--url", url(transport), "--transport", transport, "--agent", agent,
-        "--tournament", created.id, "--token", created.tokens["me"],
+        "--url",
+        url(transport),
+        "--transport",
+        transport,
+        "--agent",
+        agent,
+        "--tournament",
+        created.id,
+        "--token",
+        created.tokens["me"],
     )
     assert f"playing {agent} over {transport}" in out
     matches = re.findall(
@@ -544,8 +559,19 @@ def test_example(rest, url, transport, agent):
 
 def test_example_unknown_tournament(url):
     proc = subprocess.run(
-        [sys.executable, str(EXAMPLES / "tournament_agent.py"), "--url", url("grpc"),
-         "--tournament", "tr_0000000000000000", "--token", "x"],
-        capture_output=True, text=True, timeout=60, check=False,
+        [
+            sys.executable,
+            str(EXAMPLES / "tournament_agent.py"),
+            "--url",
+            url("grpc"),
+            "--tournament",
+            "tr_0000000000000000",
+            "--token",
+            "x",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
     )
     assert proc.returncode == 1 and "tournament_not_found" in proc.stderr

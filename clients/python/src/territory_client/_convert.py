@@ -332,9 +332,7 @@ def created_tournament_from_json(c: dict[str, Any]) -> CreatedTournament:
     return CreatedTournament(
         id=c["id"],
         status=c["status"],
-        entrants=tuple(
-            CreatedEntrant(e["name"], e["kind"], e.get("token")) for e in c["entrants"]
-        ),
+        entrants=tuple(CreatedEntrant(e["name"], e["kind"], e.get("token")) for e in c["entrants"]),
     )
 
 
@@ -593,11 +591,7 @@ def training_from_pb(t: Any) -> Training:
 
 
 def _standing_from_pb(s: Any) -> Standing:
-    ci = (
-        (s.ci95_low, s.ci95_high)
-        if s.HasField("ci95_low") and s.HasField("ci95_high")
-        else None
-    )
+    ci = (s.ci95_low, s.ci95_high) if s.HasField("ci95_low") and s.HasField("ci95_high") else None
     return Standing(
         name=s.name,
         episodes=s.episodes,

@@ -142,7 +142,7 @@ def _entrant(e: Mapping[str, Any]) -> Any:
     else:
         raise _invalid(
             "invalid_entrant",
-            f"entrant {quoted}: an entrant has exactly one of \"policy\", \"defender\" "
+            f'entrant {quoted}: an entrant has exactly one of "policy", "defender" '
             'with "invader", "learner", "remote": true',
         )
     return msg

@@ -545,7 +545,9 @@ class _Presence:
             self._after = match_id
             self._cond.notify_all()
         if match_id is not None and self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="territory-presence", daemon=True)
+            self._thread = threading.Thread(
+                target=self._run, name="territory-presence", daemon=True
+            )
             self._thread.start()
 
     def stop(self) -> None:
