@@ -17,10 +17,12 @@ from conftest import EXAMPLES
 from territory_client import (
     CompeteSummary,
     CreatedTournament,
+    GrpcClient,
     Learner,
     TerritoryError,
     Tournament,
     TournamentEvent,
+    compete,
 )
 from territory_client import _convert as cv
 
@@ -400,6 +402,19 @@ def test_a_late_agent_keeps_in_step(client):
     assert second.match.seats[second.assignment.role].timeouts == 0, second
     assert second.errors == ()
     assert len(first.errors) <= 2  # the deadline passed, the late move refused
+
+
+def test_compete_on_grpcio_and_from_an_address(rest, server):
+    """The Compete stream on grpcio's channel; territory_client.compete from an address;
+    an agent that answers with an index into the legal actions."""
+    created = _remote_tournament(rest, episodes=2)
+    with GrpcClient(server.grpc_target) as g:
+        s = g.compete(created.id, created.tokens["me"], lambda obs: 0, engine="grpcio")
+    assert s.status == "finished" and [m.episodes for m in s.matches] == [2, 2]
+    for transport, address in (("grpc", server.grpc_target), ("rest", server.http_url)):
+        created = _remote_tournament(rest, episodes=2)
+        s = compete(address, created.id, created.tokens["me"], lambda obs: -1, transport)
+        assert s.status == "finished" and s.episodes == 4 and s.entrant == "me"
 
 
 def test_rest_entrant_stays_present_through_a_long_match(rest):

@@ -483,12 +483,18 @@ class RestClient(Client):
             m = self.get_match(a.match_id)
             return m.status, cv.observation_of_match(m, a.role) if m.status == "open" else None
 
+        # A step waits for the other seat up to the move's deadline.
+        timeout = max(self.timeout or 0.0, a.move_deadline_ms / 1000 + 30.0)
+        path = f"/v1/matches/{_seg(a.match_id)}/step"
         status, obs = fresh()
         while status == "open" and obs is not None:
             action = choose(agent, obs)
             moves += 1
+            raw = json.dumps({"action": action, "step": obs.step}).encode()
             try:
-                r = self.step(a.match_id, token, action, expected_step=obs.step)
+                r = cv.step_from_json(
+                    self._call("POST", path, token=token, raw=raw, timeout=timeout)
+                )
             except TerritoryError as e:
                 if e.code in over:
                     break
