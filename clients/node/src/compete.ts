@@ -91,14 +91,25 @@ async function ask(
   return action;
 }
 
-/** How a match went, from the match as the server stored it. */
+/** How long {@link matchResult} waits for a match that is over to show as such. */
+const SETTLE_MS = 5_000;
+
+/**
+ * How a match that is over went, from the match as the server stored it. Just after a
+ * match is closed (e.g. by a cancel) the server may still show its last stored state,
+ * open, for a moment: it is read again until it is not.
+ */
 async function matchResult(
   client: TerritoryClient,
   match: TournamentMatch,
   moves: number,
   refused: number,
 ): Promise<CompeteMatchResult> {
-  const m = await client.getMatch(match.match_id);
+  let m = await client.getMatch(match.match_id);
+  for (const end = Date.now() + SETTLE_MS; m.status === "open" && Date.now() < end; ) {
+    await new Promise((resolve) => setTimeout(resolve, 20));
+    m = await client.getMatch(match.match_id);
+  }
   return {
     match,
     status: m.status,

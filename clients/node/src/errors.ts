@@ -53,7 +53,8 @@ export interface TerritoryErrorInit {
  * `code` is the server's stable error code, e.g. `illegal_action`, `wrong_token`,
  * `policy_not_found`: the same over REST, gRPC and the Play stream. A fault that never
  * reached the server has a client-side code: `connection_failed`, `protocol_error`,
- * `stream_ended`, `timeout`, or the lowercase gRPC status name (`unavailable`,
+ * `stream_ended`, `timeout`, `aborted`, `training_timeout`, `tournament_timeout`,
+ * `unsupported`, or the lowercase gRPC status name (`unavailable`,
  * `deadline_exceeded`, ...) when a gRPC status carries no server code.
  */
 export class TerritoryError extends Error {

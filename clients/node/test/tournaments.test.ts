@@ -75,7 +75,7 @@ const E = 3;
 const ENTRANTS: EntrantArg[] = [
   { name: "mq", policy: "minimax-q" },
   { name: "x", defender: "paper-6x6/defender/nash", invader: "paper-6x6/invader/random" },
-  { name: "w", learner: { algorithm: "wolf-phc", iterations: 2000 } },
+  { name: "w", learner: { algorithm: "wolf-phc", iterations: 20000 } },
   { name: "g", remote: true },
   { name: "r", remote: true },
 ];
@@ -199,18 +199,20 @@ describe("a tournament played by two remote entrants at once, over gRPC and over
     // first and last (final), a match_finished per pairing, a match_started per pairing
     // with a remote entrant.
     const [long, short] = restEvents.length >= grpcEvents.length ? [restEvents, grpcEvents] : [grpcEvents, restEvents];
-    if (long.length === short.length) assert.deepEqual(long, short);
-    else assert.deepEqual(long.slice(long.length - short.length + 1), short.slice(1));
+    assert.deepEqual(long.slice(long.length - short.length + 1), short.slice(1));
     const first = restEvents[0];
     const last = restEvents.at(-1);
     assert.equal(first?.type, "tournament");
     assert.ok(last?.type === "tournament" && last.tournament.status === "finished", JSON.stringify(last).slice(0, 200));
     assert.deepEqual(last.tournament.standings, t.standings);
     assert.deepEqual(last.tournament.progress, t.progress);
+    // Followed from before play began (pending: the learner trains), nothing is missed;
+    // else the first event may be a view up to 200 ms old (the server republishes it at
+    // most that often), and the pairings stored before the stream began are not in it.
     const fromStart = first.type === "tournament" && first.tournament.status === "pending";
-    const before = first.type === "tournament" ? first.tournament.progress.done : 0;
     const finished = restEvents.flatMap((e) => (e.type === "match_finished" ? [e.pairing] : []));
-    assert.equal(finished.length, N * (N - 1) - before);
+    if (fromStart) assert.equal(finished.length, N * (N - 1));
+    else assert.ok(finished.length <= N * (N - 1));
     assert.equal(new Set(finished.map((p) => p.pairing)).size, finished.length);
     for (const p of finished) {
       assert.equal(p.tournament_id, id);
