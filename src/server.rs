@@ -18,9 +18,14 @@ pub async fn start_app(db_url: &str, config: AppConfig) -> anyhow::Result<App> {
         .map_err(|e| anyhow::anyhow!("cannot start: {}", e.message))
 }
 
+/// How long shutdown waits for in-flight requests and open streams before it drops
+/// their connections.
+pub const DRAIN_LIMIT: std::time::Duration = std::time::Duration::from_secs(10);
+
 /// Serves REST on `http` and gRPC on `grpc` until `shutdown` resolves; then stops
-/// accepting, lets in-flight requests finish, marks open matches interrupted and closes
-/// the database.
+/// accepting, lets in-flight requests finish (for at most [`DRAIN_LIMIT`]: a client that
+/// holds a finished stream open cannot hold the stop), marks open matches interrupted and
+/// closes the database.
 pub async fn run(
     http: TcpListener,
     grpc: TcpListener,
@@ -39,9 +44,22 @@ pub async fn run(
     let rest = axum::serve(http, crate::http::router(app.clone()))
         .with_graceful_shutdown(stopped(stop_rx.clone()));
     let rpc = crate::grpc::serve(grpc, app.clone(), stopped(stop_rx.clone()));
-    let (r1, r2) = tokio::join!(async { rest.await.map_err(anyhow::Error::from) }, async {
-        rpc.await.map_err(anyhow::Error::from)
-    });
+    let both = async {
+        tokio::join!(async { rest.await.map_err(anyhow::Error::from) }, async {
+            rpc.await.map_err(anyhow::Error::from)
+        })
+    };
+    let drained = async {
+        stopped(stop_rx.clone()).await;
+        tokio::time::sleep(DRAIN_LIMIT).await;
+    };
+    let (r1, r2) = tokio::select! {
+        r = both => r,
+        _ = drained => {
+            tracing::warn!(limit_s = DRAIN_LIMIT.as_secs(), "connections still open at the drain limit: dropping them");
+            (Ok(()), Ok(()))
+        }
+    };
     app.shutdown().await;
     tracing::info!("stopped");
     r1.and(r2)

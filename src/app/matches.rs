@@ -569,7 +569,8 @@ impl MatchState {
         let done = r.kind.is_done();
         let reward = match role {
             Role::Defender => r.defender_reward,
-            Role::Invader => -r.defender_reward,
+            // `+ 0.0` turns the negation of a zero into +0 (JSON would carry `-0.0`).
+            Role::Invader => -r.defender_reward + 0.0,
         };
         StepResult {
             observation: Observation {

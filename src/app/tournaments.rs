@@ -1439,24 +1439,22 @@ impl TournamentFollower {
             return Some(TournamentEvent::Updated(Box::new(v)));
         }
         let events = self.events.as_mut()?;
-        loop {
-            match events.recv().await {
-                Ok(TournamentEvent::Updated(v)) => {
-                    if FINAL_STATUSES.contains(&v.status.as_str()) {
-                        self.events = None;
-                    }
-                    return Some(TournamentEvent::Updated(v));
-                }
-                Ok(e) => return Some(e),
-                Err(broadcast::error::RecvError::Lagged(_)) => {
-                    // Too slow to see every event: give the state now instead.
-                    let v = self.live.as_ref()?.view.borrow().clone();
-                    return Some(TournamentEvent::Updated(Box::new(v)));
-                }
-                Err(broadcast::error::RecvError::Closed) => {
+        match events.recv().await {
+            Ok(TournamentEvent::Updated(v)) => {
+                if FINAL_STATUSES.contains(&v.status.as_str()) {
                     self.events = None;
-                    return None;
                 }
+                Some(TournamentEvent::Updated(v))
+            }
+            Ok(e) => Some(e),
+            Err(broadcast::error::RecvError::Lagged(_)) => {
+                // Too slow to see every event: give the state now instead.
+                let v = self.live.as_ref()?.view.borrow().clone();
+                Some(TournamentEvent::Updated(Box::new(v)))
+            }
+            Err(broadcast::error::RecvError::Closed) => {
+                self.events = None;
+                None
             }
         }
     }

@@ -24,6 +24,9 @@ pub enum Transport {
     Grpc,
     /// The gRPC Play stream, one per agent.
     Stream,
+    /// A hosted tournament of `--agents` remote entrants, each on a gRPC Compete stream
+    /// (remote against remote: every move waits for both agents).
+    Compete,
 }
 
 /// Arguments of `territory loadgen`.
@@ -85,6 +88,7 @@ pub fn run(args: LoadgenArgs) -> Result<(), CliError> {
     runtime.block_on(async move {
         match args.idle_matches {
             Some(n) => idle(&args, n).await,
+            None if args.transport == Transport::Compete => compete_load(&args).await,
             None => load(&args).await,
         }
     })
@@ -199,7 +203,7 @@ async fn agent(
                 }
             }
         }
-        Transport::Grpc | Transport::Stream => {
+        Transport::Grpc | Transport::Stream | Transport::Compete => {
             let channel = grpc_channel(&args.grpc).await?;
             let mut client = pb::matches_client::MatchesClient::new(channel);
             let seat = |policy: Option<String>| pb::Seat {
@@ -341,6 +345,144 @@ fn percentile(sorted: &[u64], q: f64) -> f64 {
     }
     let k = ((sorted.len() as f64 - 1.0) * q).round() as usize;
     sorted[k] as f64 / 1e3
+}
+
+/// `--transport compete`: one tournament, every agent a remote entrant on its own Compete
+/// stream answering every turn at once; counts the agents' moves in the window, then
+/// cancels the tournament.
+async fn compete_load(args: &LoadgenArgs) -> Result<(), CliError> {
+    if args.agents < 2 {
+        return Err(CliError::new(
+            "--transport compete needs at least two --agents",
+        ));
+    }
+    let client = rest_client();
+    let entrants: Vec<Value> = (0..args.agents)
+        .map(|k| json!({"name": format!("agent-{k}"), "remote": true}))
+        .collect();
+    let created: Value = client
+        .post(format!("{}/v1/tournaments", args.http))
+        .json(&json!({"preset": args.preset, "episodes": 1000, "seed": 1, "entrants": entrants}))
+        .send()
+        .await
+        .map_err(|e| CliError::new(format!("cannot reach {}: {e}", args.http)))?
+        .json()
+        .await
+        .map_err(|e| CliError::new(format!("creating the tournament failed: {e}")))?;
+    let id = created["id"]
+        .as_str()
+        .ok_or_else(|| CliError::new(format!("creating the tournament failed: {created}")))?
+        .to_string();
+    let tokens: Vec<String> = created["entrants"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|e| e["token"].as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    let (go_tx, go_rx) = tokio::sync::watch::channel(None::<Instant>);
+    let mut tasks = Vec::new();
+    for (k, token) in tokens.into_iter().enumerate() {
+        let (grpc, id, mut go) = (args.grpc.clone(), id.clone(), go_rx.clone());
+        tasks.push(tokio::spawn(async move {
+            let channel = grpc_channel(&grpc).await?;
+            let mut client = pb::tournaments_client::TournamentsClient::new(channel);
+            let (tx, rx) = mpsc::channel(4);
+            let join = pb::CompeteRequest {
+                kind: Some(pb::compete_request::Kind::Join(pb::CompeteJoin {
+                    tournament_id: id,
+                    token,
+                })),
+            };
+            tx.send(join)
+                .await
+                .map_err(|_| CliError::new("stream closed"))?;
+            let mut inbound = client
+                .compete(ReceiverStream::new(rx))
+                .await
+                .map_err(|s| CliError::new(format!("Compete failed: {}", s.message())))?
+                .into_inner();
+            let mut rng = seeded(k as u64);
+            let mut tally = Tally::default();
+            let _ = go.wait_for(|v| v.is_some()).await;
+            let until = go.borrow().unwrap_or_else(Instant::now);
+            let mut sent: Option<Instant> = None;
+            while let Some(Ok(m)) = inbound.next().await {
+                if let Some(t) = sent.take() {
+                    tally.latencies_ns.push(t.elapsed().as_nanos() as u64);
+                }
+                if Instant::now() >= until {
+                    break;
+                }
+                match m.kind {
+                    Some(pb::compete_response::Kind::Turn(t)) => {
+                        let legal = t.observation.map(|o| o.legal_actions).unwrap_or_default();
+                        if legal.is_empty() {
+                            tally.errors += 1;
+                            continue;
+                        }
+                        let action = legal[below(&mut rng, legal.len())];
+                        let mv = pb::CompeteRequest {
+                            kind: Some(pb::compete_request::Kind::Move(pb::CompeteMove {
+                                match_id: t.match_id,
+                                turn: t.turn,
+                                action,
+                            })),
+                        };
+                        if t.last.as_ref().is_some_and(|l| l.done) {
+                            tally.episodes += 1;
+                        }
+                        if tx.send(mv).await.is_err() {
+                            break;
+                        }
+                        sent = Some(Instant::now());
+                    }
+                    Some(pb::compete_response::Kind::TournamentEnded(_)) => break,
+                    _ => {}
+                }
+            }
+            Ok::<Tally, CliError>(tally)
+        }));
+    }
+    // The agents join during the first second; the window starts after it.
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let started = Instant::now();
+    go_tx.send_replace(Some(started + Duration::from_secs_f64(args.seconds)));
+    let mut all = Tally::default();
+    for t in tasks {
+        let tally = t
+            .await
+            .map_err(|e| CliError::new(format!("agent panicked: {e}")))??;
+        all.latencies_ns.extend(tally.latencies_ns);
+        all.errors += tally.errors;
+        all.episodes += tally.episodes;
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    let _ = client
+        .post(format!("{}/v1/tournaments/{id}/cancel", args.http))
+        .send()
+        .await;
+    all.latencies_ns.sort_unstable();
+    let steps = all.latencies_ns.len() as u64;
+    let rate = steps as f64 / elapsed;
+    let (p50, p99) = (
+        percentile(&all.latencies_ns, 0.5),
+        percentile(&all.latencies_ns, 0.99),
+    );
+    if args.json {
+        println!(
+            "{}",
+            json!({"transport": "compete", "agents": args.agents, "seconds": elapsed, "steps": steps, "steps_per_second": rate,
+                   "p50_us": p50, "p99_us": p99, "errors": all.errors, "episodes": all.episodes, "tournament": id})
+        );
+    } else {
+        println!(
+            "transport=compete agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0} p50={p50:.0}us p99={p99:.0}us episodes={} errors={} tournament={id}",
+            args.agents, all.episodes, all.errors
+        );
+    }
+    Ok(())
 }
 
 async fn load(args: &LoadgenArgs) -> Result<(), CliError> {

@@ -566,7 +566,11 @@ async fn tournaments_and_their_pairings_round_trip() {
     let m = a_match("m1", "finished", 11);
     let eps = [episode("m1", 1), episode("m1", 2)];
     store
-        .commit_pairings(&[pairing("t1", 0, Some("m1"))], &[m.clone()], &eps)
+        .commit_pairings(
+            &[pairing("t1", 0, Some("m1"))],
+            std::slice::from_ref(&m),
+            &eps,
+        )
         .await
         .unwrap();
     store

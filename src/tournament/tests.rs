@@ -232,16 +232,16 @@ fn one_pairing_ratings_solve_their_first_order_condition() {
 #[test]
 fn ratings_recover_the_strengths_that_generated_the_results() {
     let n = 5;
-    let d_true = [1.0, 0.5, 0.0, -0.5, -1.0];
-    let v_true = [-0.8, 0.2, 0.0, 0.6, 1.2];
+    let d_true: [f64; 5] = [1.0, 0.5, 0.0, -0.5, -1.0];
+    let v_true: [f64; 5] = [-0.8, 0.2, 0.0, 0.6, 1.2];
     let mut rng = seeded(11);
     let mut games = Vec::new();
-    for a in 0..n {
-        for b in 0..n {
+    for (a, &da) in d_true.iter().enumerate() {
+        for (b, &vb) in v_true.iter().enumerate() {
             if a == b {
                 continue;
             }
-            let p = 1.0 / (1.0 + (-(d_true[a] - v_true[b]) as f64).exp());
+            let p = 1.0 / (1.0 + (vb - da).exp());
             let t = 4000;
             let w = (0..t).filter(|_| unit_f64(&mut rng) < p).count();
             games.push(ratings::Game {
@@ -254,10 +254,10 @@ fn ratings_recover_the_strengths_that_generated_the_results() {
     }
     let fit = ratings::fit(n, &games).unwrap();
     // Only differences d_a - v_b are identified by the data: compare those.
-    for a in 0..n {
-        for b in 0..n {
+    for (a, &da) in d_true.iter().enumerate() {
+        for (b, &vb) in v_true.iter().enumerate() {
             let est = fit.defender[a] - fit.invader[b];
-            let truth = d_true[a] - v_true[b];
+            let truth = da - vb;
             // The two are not independent; twice the larger error bounds the contrast's.
             let se = 2.0 * fit.defender_se[a].max(fit.invader_se[b]);
             assert!(
