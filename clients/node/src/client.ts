@@ -82,6 +82,11 @@ export interface StepOptions {
    * match has moved on without it.
    */
   expectedStep?: number;
+  /**
+   * This call's time limit in milliseconds, instead of the client's `timeoutMs` (a step
+   * with a remote opponent waits for it up to the match's move deadline).
+   */
+  timeoutMs?: number;
 }
 
 /** A learner argument: `"ALGO"`, `"ALGO:key=value,..."` or `{algorithm, params}`. */

@@ -127,6 +127,9 @@ function checkAborted(signal: AbortSignal | undefined, transport: Transport, wha
   if (signal?.aborted) throw new TerritoryError("aborted", `${what}: aborted`, { transport, cause: signal.reason });
 }
 
+/** How much longer than the move deadline a REST step may take. */
+const STEP_MARGIN_MS = 30_000;
+
 /** Step refusals after which the agent is asked again about the position now. */
 const ASK_AGAIN = new Set(["stale_step", "episode_over"]);
 
@@ -154,7 +157,11 @@ async function playMatch(
     let result: StepResult;
     try {
       moves++;
-      result = await client.step(id, token, action, { expectedStep: observation.step });
+      // The step waits for the other seat up to the deadline, whatever the client's time limit.
+      result = await client.step(id, token, action, {
+        expectedStep: observation.step,
+        timeoutMs: assigned.move_deadline_ms + STEP_MARGIN_MS,
+      });
     } catch (e) {
       if (isTerritoryError(e, "match_over")) break;
       if (isTerritoryError(e) && ASK_AGAIN.has(e.code)) {

@@ -132,7 +132,13 @@ export class GrpcClient implements TerritoryClient {
   // ----- transport -----
 
   /** One unary call. */
-  private unary(client: grpc.Client, method: string, request: object, auth: Auth = {}): Promise<Wire> {
+  private unary(
+    client: grpc.Client,
+    method: string,
+    request: object,
+    auth: Auth = {},
+    timeoutMs: number | undefined = this.timeoutMs,
+  ): Promise<Wire> {
     const call = (client as unknown as Record<string, Function>)[method];
     if (typeof call !== "function") {
       return Promise.reject(
@@ -140,7 +146,7 @@ export class GrpcClient implements TerritoryClient {
       );
     }
     const options: grpc.CallOptions = {};
-    if (this.timeoutMs !== undefined) options.deadline = new Date(Date.now() + this.timeoutMs);
+    if (timeoutMs !== undefined) options.deadline = new Date(Date.now() + timeoutMs);
     return new Promise((resolve, reject) => {
       call.call(client, request, metadata(auth), options, (err: grpc.ServiceError | null, response: Wire) => {
         if (err) reject(grpcError(err, "grpc"));
@@ -186,7 +192,7 @@ export class GrpcClient implements TerritoryClient {
   async step(matchId: string, token: string, action: Action, options: StepOptions = {}): Promise<StepResult> {
     const request: Record<string, unknown> = { match_id: matchId, action: actionValue(action) };
     if (options.expectedStep !== undefined) request["expected_step"] = options.expectedStep;
-    const r = await this.unary(this.matches, "Step", request, { token });
+    const r = await this.unary(this.matches, "Step", request, { token }, options.timeoutMs ?? this.timeoutMs);
     return stepResult(r.result);
   }
 

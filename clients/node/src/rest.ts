@@ -75,6 +75,8 @@ interface Call {
   accept?: string;
   /** Added to the client's time limit (a long-poll's wait). */
   extraMs?: number;
+  /** This call's time limit instead of the client's. */
+  timeoutMs?: number | undefined;
 }
 
 // Any JSON the server sends; checked by the conversions below.
@@ -109,7 +111,8 @@ export class RestClient implements TerritoryClient {
     if (call.adminToken !== undefined) headers["x-admin-token"] = call.adminToken;
     const signals: AbortSignal[] = [];
     if (call.signal) signals.push(call.signal);
-    const limit = this.timeoutMs === undefined ? undefined : this.timeoutMs + (call.extraMs ?? 0);
+    const limit =
+      call.timeoutMs ?? (this.timeoutMs === undefined ? undefined : this.timeoutMs + (call.extraMs ?? 0));
     const timer = call.timed !== false && limit !== undefined ? AbortSignal.timeout(limit) : undefined;
     if (timer) signals.push(timer);
     let response: Response;
@@ -180,7 +183,13 @@ export class RestClient implements TerritoryClient {
   async step(matchId: string, token: string, action: Action, options: StepOptions = {}): Promise<StepResult> {
     const body: Record<string, unknown> = { action };
     if (options.expectedStep !== undefined) body["step"] = options.expectedStep;
-    return stepResult(await this.json("POST", `/v1/matches/${encodeURIComponent(matchId)}/step`, { body, token }));
+    return stepResult(
+      await this.json("POST", `/v1/matches/${encodeURIComponent(matchId)}/step`, {
+        body,
+        token,
+        timeoutMs: options.timeoutMs,
+      }),
+    );
   }
 
   async reset(matchId: string, token: string): Promise<Observation> {

@@ -13,6 +13,7 @@ import {
   type CompeteMatchResult,
   type CompeteSummary,
   type EntrantArg,
+  RestClient,
   type TerritoryClient,
   TerritoryError,
   type Tournament,
@@ -494,6 +495,41 @@ describe("remote entrants that leave, or play long matches", () => {
       assert.equal(row.forfeits, 0);
       assert.equal(row.episodes, 4);
     }
+  });
+});
+
+describe("REST compete and the client's time limit", () => {
+  it("a step waits for the other remote entrant up to the move deadline, past the client's timeoutMs", T, async () => {
+    const quick = new RestClient(f.server.http, { timeoutMs: 250 });
+    const t = await f.grpc.createTournament({
+      preset: "paper-2x2",
+      episodes: 1,
+      moveDeadlineMs: 3000,
+      entrants: [
+        { name: "g", remote: true },
+        { name: "r", remote: true },
+      ],
+    });
+    // The gRPC entrant thinks for 600 ms before its first move of each match.
+    const thoughtful: CompeteAgent = async (o, ctx) => {
+      if (o.step === 0) await sleep(600);
+      return agent(o, ctx);
+    };
+    const [g, r] = await Promise.all([
+      f.grpc.compete(t.id, t.tokens["g"]!, thoughtful),
+      quick.compete(t.id, t.tokens["r"]!, agent),
+    ]);
+    for (const s of [g, r]) {
+      assert.equal(s.status, "finished");
+      assert.equal(s.matches.length, 2);
+      for (const m of s.matches) {
+        assert.equal(m.status, "finished", JSON.stringify(m));
+        assert.equal(m.timeouts, 0);
+        assert.equal(m.refused, 0);
+      }
+    }
+    // The client's own calls keep its limit.
+    await refused(quick.step("m_0000000000000000", "x", "up", { timeoutMs: 5000 }), "match_not_found", { http: 404 });
   });
 });
 
