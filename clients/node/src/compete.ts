@@ -40,7 +40,7 @@ import {
  *
  * The REST `compete` uses it for the first position of each episode. A reset would also
  * give it, but in a tournament match a reset is refused (`move_pending`) once the other
- * seat has moved, and after a deadline has played a move it abandons the episode.
+ * seat has moved.
  */
 export function observationOf(match: Match, role: Role): Observation {
   const { game } = match;
@@ -197,8 +197,8 @@ function linkedSignal(outer: AbortSignal | undefined): { signal: AbortSignal; ab
  * Plays a tournament over REST: long-poll for the next match, play it, poll again.
  *
  * The poll for the next match is sent as soon as a match starts and kept open while it is
- * played: the server counts a REST entrant as present (not forfeiting its next pairings
- * after the grace period) only while one of its long-polls is open.
+ * played, so the entrant shows as connected (and present: an absent entrant forfeits its
+ * next pairings after the grace period) throughout a match, however long.
  */
 export async function competeOverRest(
   client: TerritoryClient,

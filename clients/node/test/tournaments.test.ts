@@ -336,7 +336,7 @@ describe("tournament errors, by code", () => {
       await refused(f.rest.nextMatch("tr_0000000000000000", "x", { waitMs: 10 }), "tournament_not_found", { http: 404 });
       await refused(f.rest.compete(t.id, "not-the-token", agent), "wrong_token", { http: 403, transport: "rest" });
       await refused(f.grpc.compete(t.id, "not-the-token", agent), "wrong_token", { grpc: 7, transport: "stream" });
-      await refused(f.grpc.competeStream(t.id, ""), "wrong_token", { grpc: 7, transport: "stream" });
+      await refused(f.grpc.competeStream(t.id, ""), "missing_token", { grpc: 16, transport: "stream" });
       // gRPC has no long-poll: its entrants play over the Compete stream.
       await refused(f.grpc.nextMatch(t.id, t.tokens["me"]!), "unsupported", { grpc: 12, transport: "grpc" });
       // The right token: the entrant's first match.
@@ -470,8 +470,8 @@ describe("remote entrants that leave, or play long matches", () => {
   });
 
   it("REST: an entrant whose matches last longer than the grace period is still present", T, async () => {
-    // The server counts a REST entrant present while a long-poll of its is open; compete
-    // keeps one open while it plays, so the next pairings are not forfeited.
+    // Each match lasts longer than the grace period: the entrant is present all along
+    // (compete keeps its next long-poll open while it plays), so nothing is forfeited.
     const t = await f.rest.createTournament({
       episodes: 4,
       moveDeadlineMs: 2000,
