@@ -2154,6 +2154,8 @@ async fn remote_entrants_play_over_rest_and_an_absent_one_forfeits() {
         .ok(200);
     assert_eq!(first["status"], "finished", "{first}");
     assert_eq!(first["score"]["episodes"], episodes);
+    // The agent reset after every episode: in a paced match that only reads the next one.
+    assert_eq!(first["score"]["abandoned"], 0, "{first}");
     let seats = first["seats"].as_object().unwrap();
     assert!(
         seats.values().any(|s| s["timeouts"].as_u64().unwrap() >= 1),
@@ -2347,7 +2349,7 @@ async fn bad_tournaments_are_refused_and_the_server_goes_on() {
                 json!({"entrants": [{"name": "a", "learner": {"algorithm": "nope"}}, {"name": "b", "policy": "random"}]}),
             ),
             400,
-            "invalid_entrant",
+            "invalid_learner",
         ),
         (
             two(

@@ -1112,6 +1112,11 @@ impl App {
             let role = st.authenticate(token)?;
             st.check_open()?;
             st.last_activity = Instant::now();
+            if st.paced.is_some() {
+                // A paced match starts its episodes itself: a reset only reads the
+                // episode being played (it never abandons it, nor waits for a move).
+                return Ok(st.observation(role));
+            }
             if st.pending.iter().any(Option::is_some) {
                 return Err(AppError::precondition(
                     "move_pending",
@@ -1248,13 +1253,17 @@ impl App {
             }
             (st.view(), st.record(), ep)
         };
+        // Stored first, then dropped from memory: a read in between sees the entry (already
+        // over), never an older stored record.
+        let stored = self
+            .inner
+            .matches
+            .commit(vec![rec], ep.into_iter().collect())
+            .await;
         self.inner.matches.remove(id);
         // Wake seats waiting on a move that will not come.
         entry.committed.send_replace(u64::MAX);
-        self.inner
-            .matches
-            .commit(vec![rec], ep.into_iter().collect())
-            .await?;
+        stored?;
         Ok(view)
     }
 

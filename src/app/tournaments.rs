@@ -1204,8 +1204,13 @@ impl App {
             }
         }
         let view = self.match_over(&created.id).await?;
-        for k in [p.defender, p.invader] {
+        for (k, role) in [(p.defender, Role::Defender), (p.invader, Role::Invader)] {
             if let Some(r) = &live.remotes[k] {
+                // Playing a match to its end is being present (a REST agent polls only
+                // between matches); one that forfeited it was not.
+                if view.forfeited_by != Some(role) {
+                    *r.last_seen.lock().expect("lock") = Some(Instant::now());
+                }
                 r.assignment.send_if_modified(|a| {
                     if a.as_ref().is_some_and(|a| a.match_id == created.id) {
                         *a = None;
@@ -1361,7 +1366,7 @@ impl App {
         id: &str,
         token: Option<&str>,
     ) -> Result<EntrantSession, AppError> {
-        let Some(token) = token else {
+        let Some(token) = token.filter(|t| !t.is_empty()) else {
             return Err(AppError::new(
                 ErrorKind::Unauthenticated,
                 "missing_token",

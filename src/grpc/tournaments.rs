@@ -469,46 +469,54 @@ impl Competitor {
             }))
             .await?;
             // The agent's answer, unless the match moves on without it (its deadline).
-            let answer = loop {
-                let mut stopping = self.stopping.clone();
-                tokio::select! {
-                    m = self.inbound.message() => break m,
-                    _ = stopping.wait() => return Err(Stop::Shutdown),
-                    view = async {
-                        match follower.as_mut() {
-                            Some(f) => f.next().await,
-                            None => std::future::pending().await,
-                        }
-                    } => {
-                        match view {
-                            None => break 'turns,
-                            Some(v) if v.info.status != "open" => break 'turns,
-                            Some(v) if v.info.episode != obs.episode || v.info.step != obs.step => {
-                                error = Some("the deadline passed: the default action was played".into());
-                                continue 'turns;
+            let mv = 'answer: loop {
+                let answer = loop {
+                    let mut stopping = self.stopping.clone();
+                    tokio::select! {
+                        m = self.inbound.message() => break m,
+                        _ = stopping.wait() => return Err(Stop::Shutdown),
+                        view = async {
+                            match follower.as_mut() {
+                                Some(f) => f.next().await,
+                                None => std::future::pending().await,
                             }
-                            Some(_) => {}
+                        } => {
+                            match view {
+                                None => break 'turns,
+                                Some(v) if v.info.status != "open" => break 'turns,
+                                Some(v) if v.info.episode != obs.episode || v.info.step != obs.step => {
+                                    error = Some("the deadline passed: the default action was played".into());
+                                    continue 'turns;
+                                }
+                                Some(_) => {}
+                            }
                         }
                     }
+                };
+                let mv = match answer {
+                    Ok(Some(pb::CompeteRequest {
+                        kind: Some(compete_request::Kind::Move(m)),
+                    })) => m,
+                    Ok(Some(_)) => {
+                        error = Some("expected a `move` answering the turn".into());
+                        continue 'turns;
+                    }
+                    Ok(None) | Err(_) => return Err(Stop::Gone),
+                };
+                if mv.match_id == a.match_id && mv.turn < turn {
+                    // A late answer to an earlier turn (the deadline played it): drop it and
+                    // wait for the answer to this one.
+                    continue 'answer;
                 }
-            };
-            let mv = match answer {
-                Ok(Some(pb::CompeteRequest {
-                    kind: Some(compete_request::Kind::Move(m)),
-                })) => m,
-                Ok(Some(_)) => {
-                    error = Some("expected a `move` answering the turn".into());
-                    continue;
+                if mv.match_id != a.match_id || mv.turn != turn {
+                    error = Some(format!(
+                        "the move answers turn {} of match {:?}; this is turn {turn} of {:?}",
+                        mv.turn, mv.match_id, a.match_id
+                    ));
+                    continue 'turns;
                 }
-                Ok(None) | Err(_) => return Err(Stop::Gone),
+                break mv;
             };
-            if mv.match_id != a.match_id || mv.turn != turn {
-                error = Some(format!(
-                    "the move answers turn {} of match {:?}; this is turn {turn} of {:?}",
-                    mv.turn, mv.match_id, a.match_id
-                ));
-                continue;
-            }
             let step = async {
                 let act = action(mv.action)?;
                 let (app, id, token) = (self.app.clone(), a.match_id.clone(), a.token.clone());
@@ -541,6 +549,7 @@ impl Competitor {
             status: match_status(status_word),
             episodes,
             mean_distance: mean,
+            last: last.take(),
         }))
         .await?;
         Ok(())

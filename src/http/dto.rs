@@ -470,10 +470,13 @@ fn entrant_kind(e: EntrantRequest) -> Result<EntrantKind, ApiError> {
             invader: i.clone(),
         }),
         (None, None, None, Some(l), None | Some(false)) => {
-            let mut spec: LearnerSpec = l
-                .algorithm
-                .parse()
-                .map_err(|m| bad(format!("learner: {m}")))?;
+            let mut spec: LearnerSpec = l.algorithm.parse().map_err(|m| {
+                ApiError::new(
+                    axum::http::StatusCode::BAD_REQUEST,
+                    "invalid_learner",
+                    format!("entrant {:?}: learner: {m}", e.name),
+                )
+            })?;
             if let Some(params) = &l.params {
                 for (k, v) in params {
                     spec = spec.with(k, v.clone());

@@ -1040,16 +1040,18 @@ class CompeteTurn(_message.Message):
     def __init__(self, match_id: _Optional[str] = ..., turn: _Optional[int] = ..., observation: _Optional[_Union[Observation, _Mapping]] = ..., last: _Optional[_Union[StepResult, _Mapping]] = ..., error: _Optional[str] = ...) -> None: ...
 
 class CompeteMatchEnded(_message.Message):
-    __slots__ = ("match_id", "status", "episodes", "mean_distance")
+    __slots__ = ("match_id", "status", "episodes", "mean_distance", "last")
     MATCH_ID_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     EPISODES_FIELD_NUMBER: _ClassVar[int]
     MEAN_DISTANCE_FIELD_NUMBER: _ClassVar[int]
+    LAST_FIELD_NUMBER: _ClassVar[int]
     match_id: str
     status: MatchStatus
     episodes: int
     mean_distance: float
-    def __init__(self, match_id: _Optional[str] = ..., status: _Optional[_Union[MatchStatus, str]] = ..., episodes: _Optional[int] = ..., mean_distance: _Optional[float] = ...) -> None: ...
+    last: StepResult
+    def __init__(self, match_id: _Optional[str] = ..., status: _Optional[_Union[MatchStatus, str]] = ..., episodes: _Optional[int] = ..., mean_distance: _Optional[float] = ..., last: _Optional[_Union[StepResult, _Mapping]] = ...) -> None: ...
 
 class CompeteTournamentEnded(_message.Message):
     __slots__ = ("tournament_id", "status")

@@ -1082,7 +1082,8 @@ class TournamentsServicer:
         (the tournament id and the entrant's token); the server answers `joined`, then for
         each of the entrant's matches `match_started`, a `turn` for every move (answer each
         with a `move` echoing the turn's `match_id` and `turn`), and `match_ended`; the server
-        starts every episode itself. When the tournament is over it sends
+        starts every episode itself. A move that answers an earlier turn (it came after the
+        deadline, which played the default action and opened a new turn) is dropped. When the tournament is over it sends
         `tournament_ended` and finishes the call with OK. A refused move is answered by the
         same turn again with `error` set. A missed deadline plays the default action; three
         in a row forfeit the match (as in Matches). An entrant whose stream closes and who
