@@ -77,18 +77,28 @@ tail -n 3 "$work/python.log" | sed 's/^/python agent: /'
 tail -n 3 "$work/typescript.log" | sed 's/^/typescript agent: /'
 
 # The standings, as the server computed them.
-curl -sf "$base/v1/tournaments/$id" | "$python" -c '
+cat >"$work/standings.py" <<'PY'
 import json, sys
+
 t = json.load(sys.stdin)
-print(f"\nstatus {t[\"status\"]}, {t[\"progress\"][\"done\"]}/{t[\"progress\"][\"total\"]} pairings; "
-      f"a defender wins an episode that ends beyond {t[\"nash_distance\"]:.3f}")
-fmt = lambda v, d=3: "-" if v is None else f"{v:.{d}f}"
+done, total = t["progress"]["done"], t["progress"]["total"]
+print(f"\nstatus {t['status']}, {done}/{total} pairings; "
+      f"a defender wins an episode that ends beyond {t['nash_distance']:.3f}")
+
+
+def fmt(v, d=3):
+    return "-" if v is None else f"{v:.{d}f}"
+
+
 for role in ("defender", "invader"):
-    print(f"\n{role:<12} {\"episodes\":>8} {\"mean\":>7} {\"95% interval\":>17} {\"rating (se)\":>14} {\"exploitability\":>14} {\"timeouts\":>8} {\"forfeits\":>8}")
+    print(f"\n{role:<12} {'episodes':>8} {'mean':>7} {'95% interval':>17} "
+          f"{'rating (se)':>14} {'exploitability':>14} {'timeouts':>8} {'forfeits':>8}")
     for r in t["standings"][role]:
-        ci = "-" if r["ci95"] is None else f"[{r[\"ci95\"][0]:.3f}, {r[\"ci95\"][1]:.3f}]"
-        rating = "-" if r["rating"] is None else f"{r[\"rating\"]:+.2f} ({r[\"rating_se\"]:.2f})"
-        print(f"{r[\"name\"]:<12} {r[\"episodes\"]:>8} {fmt(r[\"mean_distance\"]):>7} {ci:>17} {rating:>14} {fmt(r[\"exploitability\"], 4):>14} {r[\"timeouts\"]:>8} {r[\"forfeits\"]:>8}")
-if t["status"] != "finished" or t["progress"]["done"] != t["progress"]["total"]:
+        ci = "-" if r["ci95"] is None else f"[{r['ci95'][0]:.3f}, {r['ci95'][1]:.3f}]"
+        rating = "-" if r["rating"] is None else f"{r['rating']:+.2f} ({r['rating_se']:.2f})"
+        print(f"{r['name']:<12} {r['episodes']:>8} {fmt(r['mean_distance']):>7} {ci:>17} "
+              f"{rating:>14} {fmt(r['exploitability'], 4):>14} {r['timeouts']:>8} {r['forfeits']:>8}")
+if t["status"] != "finished" or done != total:
     sys.exit("the tournament did not finish every pairing")
-'
+PY
+curl -sf "$base/v1/tournaments/$id" | "$python" "$work/standings.py"
