@@ -326,6 +326,15 @@ impl Live {
         self.view.send_replace(view);
     }
 
+    /// The view now, computed afresh (the published one may be up to
+    /// [`STANDINGS_EVERY`] old).
+    fn current_view(&self) -> TournamentView {
+        let st = self.state.lock().expect("lock");
+        build_view(&self.id, &self.spec, self.created_at_ms, &st, &|k| {
+            self.connected(k)
+        })
+    }
+
     fn record(&self) -> TournamentRecord {
         let st = self.state.lock().expect("lock");
         TournamentRecord {
@@ -1344,8 +1353,10 @@ impl App {
     pub async fn follow_tournament(&self, id: &str) -> Result<TournamentFollower, AppError> {
         match self.inner.tournaments.get(id) {
             Some(live) => {
+                // Subscribed first, then the view: every pairing stored from now on comes
+                // as an event, every one stored before is in the view.
                 let events = live.events.subscribe();
-                let first = live.view.borrow().clone();
+                let first = live.current_view();
                 Ok(TournamentFollower {
                     first: Some(first),
                     events: Some(events),

@@ -690,24 +690,17 @@ def _open_stream(
     return _H2Stream(address, path, parse, timeout)
 
 
-# The turn errors of the Compete stream that say what happened to the entrant's moves.
-# A deadline turn: the server played the default action and read nothing of ours.
+# The turn error of the Compete stream after a deadline turn: the server played the
+# seat's default action.
 _LATE = "the deadline passed"
-# A move answering an earlier turn: the server read one of ours that was too late.
-_STALE = "the move answers turn"
 
 
 class _Playing:
     """The Compete stream's matches as they are played: turns answered, errors seen.
 
-    The server reads the entrant's moves in order, one per turn it sends, and a move that
-    answers an earlier turn than the current one is refused with a new turn. So a move
-    sent after its deadline passed (the server has moved on and sent a new turn) would be
-    read as the answer to the new turn, refused, and each later answer would be one turn
-    behind in turn. To stay in step, the moves sent and not yet read are counted (a
-    deadline turn reads none, every other turn after a match's first reads one) and a
-    turn is answered only when none is left in flight: the stale move is read and
-    refused first, and the server's next turn is answered.
+    Every turn is answered. A move that comes after its deadline answers a turn the
+    server has already moved past (it played the default action and sent a new turn);
+    the server drops such a move, so the answers never fall behind.
     """
 
     def __init__(self, tournament_id: str) -> None:
@@ -715,10 +708,6 @@ class _Playing:
         self.assignment: Optional[Assignment] = None
         self.moves = 0
         self.errors: list[str] = []
-        #: Moves sent that the server has not read yet.
-        self.inflight = 0
-        #: Whether the last turn was left unanswered (a move of ours was still in flight).
-        self.holding = False
         #: Deadline turns of the current match.
         self.late = 0
 
@@ -728,26 +717,14 @@ class _Playing:
         return self.assignment
 
     def turn(self, t: Any, agent: Agent) -> Optional[Any]:
-        """The move answering a turn, or None when the turn is to be left unanswered."""
+        """The move answering a turn."""
         error = t.error if t.HasField("error") else None
         if error is not None:
             self.errors.append(error)
-        if error is not None and error.startswith(_LATE):
-            self.late += 1
-            if self.holding:
-                # A whole deadline passed with nothing of ours to read: none is in flight.
-                self.inflight = 0
-        elif t.turn > 1 and self.inflight:
-            if not (error is not None and error.startswith(_STALE) and not self.holding):
-                self.inflight -= 1
-            # else: the server read a stale move not counted; ours is still in flight.
-        if self.inflight:
-            self.holding = True
-            return None
-        self.holding = False
+            if error.startswith(_LATE):
+                self.late += 1
         action = choose(agent, cv.observation_from_pb(t.observation))
         self.moves += 1
-        self.inflight += 1
         return pb.CompeteRequest(
             move=pb.CompeteMove(match_id=t.match_id, turn=t.turn, action=_action(action))
         )
@@ -757,14 +734,7 @@ class _Playing:
         if a is None or a.match_id != m.match_id:
             return None
         self.assignment = None
-        played = match_played(client, a, self.moves, self.errors)
-        if self.inflight:
-            # The last move was read (it ended the match) unless the server played the
-            # seat's default action for it: a timeout more than the deadline turns seen.
-            seat = played.match.seats.get(a.role) if played.match is not None else None
-            self.inflight = 1 if seat is not None and seat.timeouts > self.late else 0
-        self.holding = False
-        return played
+        return match_played(client, a, self.moves, self.errors)
 
 
 class PlaySession:
