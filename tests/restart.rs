@@ -509,3 +509,151 @@ fn a_tournament_killed_midway_resumes_without_replaying_or_losing_pairings() {
         }
     }
 }
+
+/// Plays a tournament match over REST with a simple agent until the match is over
+/// (or only `moves` moves, when given). Returns the last step reply.
+fn play_assignment(base: &str, a: &Value, moves: Option<usize>) -> Value {
+    let (mid, seat) = (
+        a["match_id"].as_str().unwrap(),
+        a["token"].as_str().unwrap(),
+    );
+    let invader = a["role"] == "invader";
+    let mut last = Value::Null;
+    for n in 0..2000 {
+        if moves.is_some_and(|m| n >= m) {
+            return last;
+        }
+        let obs = ok(
+            "POST",
+            &format!("{base}/v1/matches/{mid}/reset"),
+            Some(seat),
+            None,
+        )["observation"]
+            .clone();
+        let (x, y) = (
+            obs["invader"][0].as_i64().unwrap(),
+            obs["invader"][1].as_i64().unwrap(),
+        );
+        let (dx, dy) = (
+            obs["defender"][0].as_i64().unwrap(),
+            obs["defender"][1].as_i64().unwrap(),
+        );
+        let action = if invader {
+            if x < 4 {
+                "right"
+            } else if y < 4 {
+                "down"
+            } else {
+                "left"
+            }
+        } else if dx < x {
+            "right"
+        } else if dx > x {
+            "left"
+        } else if dy < y {
+            "down"
+        } else {
+            "up"
+        };
+        let (status, r) = request(
+            "POST",
+            &format!("{base}/v1/matches/{mid}/step"),
+            Some(seat),
+            Some(json!({"action": action})),
+        )
+        .expect("the step is answered");
+        if status != 200 {
+            assert_eq!(r["error"]["code"], "match_over", "{r}");
+            return last;
+        }
+        last = r;
+        if last["match_status"] != "open" {
+            return last;
+        }
+    }
+    panic!("the match never ended");
+}
+
+#[test]
+fn a_remote_match_cut_by_a_kill_is_played_again_after_the_restart() {
+    let (_dir, db) = temp_db();
+    let server = Server::start(&db);
+    let created = ok(
+        "POST",
+        &format!("{}/v1/tournaments", server.http),
+        None,
+        Some(json!({
+            "preset": "paper-6x6", "episodes": 3, "seed": 4, "move_deadline_ms": 10000, "grace_ms": 120000,
+            "entrants": [{"name": "nash", "policy": "nash"}, {"name": "me", "remote": true}]
+        })),
+    );
+    let id = created["id"].as_str().unwrap().to_string();
+    let token = created["entrants"][1]["token"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let next = |base: &str, after: Option<&str>| {
+        let after = after.map(|a| format!("&after={a}")).unwrap_or_default();
+        ok(
+            "GET",
+            &format!("{base}/v1/tournaments/{id}/next?wait_ms=20000{after}"),
+            Some(&token),
+            None,
+        )
+    };
+    // Two moves into the first match, the server dies.
+    let first = next(&server.http, None)["match"].clone();
+    let cut = first["match_id"].as_str().unwrap().to_string();
+    play_assignment(&server.http, &first, Some(2));
+    server.kill();
+
+    // After the restart the same token plays on: the cut pairing again, as a new match.
+    let server = Server::start(&db);
+    assert_eq!(
+        ok(
+            "GET",
+            &format!("{}/v1/matches/{cut}", server.http),
+            None,
+            None
+        )["status"],
+        "interrupted"
+    );
+    let mut played = Vec::new();
+    loop {
+        let n = next(&server.http, played.last().map(String::as_str));
+        if n["match"].is_null() {
+            if n["status"] == "finished" {
+                break;
+            }
+            continue;
+        }
+        let last = play_assignment(&server.http, &n["match"], None);
+        assert_eq!(last["match_status"], "finished", "{last}");
+        played.push(n["match"]["match_id"].as_str().unwrap().to_string());
+    }
+    assert_eq!(
+        played.len(),
+        2,
+        "both pairings played after the restart: {played:?}"
+    );
+    assert!(!played.contains(&cut));
+    let t = tournament(&server.http, &id);
+    assert_eq!(t["status"], "finished");
+    for role in ["defender", "invader"] {
+        let me = t["standings"][role]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == "me")
+            .unwrap();
+        assert_eq!(me["episodes"], 3, "{role}: {me}");
+        assert_eq!(me["forfeits"], 0);
+    }
+    server.terminate();
+    let stored = stored_pairings(&db, &id);
+    assert_eq!(stored.len(), 2);
+    for (_, m, _, n) in &stored {
+        assert!(played.contains(m.as_ref().unwrap()), "{m:?}");
+        assert_eq!(*n, 3, "each stored pairing's match has its three episodes");
+    }
+}

@@ -265,7 +265,7 @@ pub struct Standing {
     pub episodes: u32,
     /// Mean terminal distance over them.
     pub mean_distance: Option<f64>,
-    /// Its 95% confidence interval (normal approximation; two episodes at least).
+    /// Its 95% confidence interval (normal approximation, cut at 0; two episodes at least).
     pub ci95: Option<[f64; 2]>,
     /// Share of episodes ended by a capture.
     pub capture_rate: Option<f64>,
@@ -414,7 +414,8 @@ impl Totals {
             let m = self.sum / n;
             let var = ((self.sum_sq - n * m * m) / (n - 1.0)).max(0.0);
             let half = 1.96 * (var / n).sqrt();
-            [m - half, m + half]
+            // Distances are never negative: neither is the interval.
+            [(m - half).max(0.0), m + half]
         });
         let rate = |k: u64| played.then(|| k as f64 / n);
         Standing {
