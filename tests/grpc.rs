@@ -1851,3 +1851,55 @@ async fn a_remote_entrant_competes_over_a_stream_and_watchers_see_every_pairing(
     assert_eq!(missing.code(), Code::NotFound);
     server.shutdown().await.unwrap();
 }
+
+#[tokio::test]
+async fn a_waiting_play_stream_is_told_at_once_when_the_other_seat_closes_the_match() {
+    let server = spawn_server().await;
+    let mut matches = server.matches().await;
+    let created = matches
+        .create_match(pb::CreateMatchRequest {
+            game: preset("paper-6x6"),
+            invader: remote(),
+            defender: remote(),
+            seed: Some(3),
+            move_deadline_ms: Some(60_000),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let token = |role: pb::Role| {
+        created
+            .seats
+            .iter()
+            .find(|s| s.role == role as i32)
+            .unwrap()
+            .token
+            .clone()
+    };
+    // The defender joins and then sends nothing.
+    let mut defender = Play::open(&server, Some(&token(pb::Role::Defender))).await;
+    defender.join(&created.id, "").await;
+    matches
+        .close_match(authed(
+            pb::CloseMatchRequest {
+                id: created.id.clone(),
+            },
+            &token(pb::Role::Invader),
+        ))
+        .await
+        .unwrap();
+    let r = tokio::time::timeout(Duration::from_secs(10), defender.recv())
+        .await
+        .expect("told within 10 s, not at its next request")
+        .unwrap()
+        .unwrap();
+    match r.response.unwrap() {
+        play_response::Response::End(e) => assert_eq!(e.status, pb::MatchStatus::Closed as i32),
+        other => panic!("expected end, got {other:?}"),
+    }
+    assert!(
+        defender.recv().await.unwrap().is_none(),
+        "the call finishes"
+    );
+    server.shutdown().await.unwrap();
+}

@@ -4,7 +4,8 @@
 //! (an illegal action, a step after the episode ended, a stale step) is answered with a
 //! `PlayError` and the stream goes on; a failed join, a server shutdown or a client that
 //! breaks the protocol at the transport level end the call. When the match is no longer
-//! open the server sends `End` and finishes with OK.
+//! open the server sends `End` and finishes with OK, also to a seat that is waiting
+//! between requests.
 //!
 //! One spawned task per stream reads a request, calls the use case, and feeds the answer
 //! to an mpsc channel that tonic drains into the response stream; a client that goes away
@@ -89,10 +90,16 @@ impl Session {
             Ok(seat) => seat,
             Err(code) => return code,
         };
+        // Watches the match, so that a seat waiting between requests learns at once that
+        // the match is over (closed by the other seat, expired, forfeited).
+        let mut follower = self.app.follow_match(&seat.match_id).await.ok();
         loop {
-            let request = match self.next().await {
-                Ok(r) => r,
-                Err(code) => return code,
+            let request = tokio::select! {
+                r = self.next() => match r {
+                    Ok(r) => r,
+                    Err(code) => return code,
+                },
+                _ = over(&mut follower) => return self.end(&seat).await,
             };
             let (answer, then) = match self.answer(&seat, request.request).await {
                 Ok(a) => a,
@@ -271,6 +278,18 @@ impl Session {
                 }
             }
             Err(e) => self.fail(e).await,
+        }
+    }
+}
+
+/// Resolves once the followed match is no longer open (never without a follower).
+async fn over(follower: &mut Option<crate::app::MatchFollower>) {
+    let Some(f) = follower.as_mut() else {
+        return std::future::pending().await;
+    };
+    while let Some(view) = f.next().await {
+        if view.info.status != "open" {
+            return;
         }
     }
 }
