@@ -706,8 +706,9 @@ class MatchesServicer:
         then every request gets exactly one response, in order, echoing its `seq`. A fault of
         one request (an illegal action, a step after the episode ended) is answered with
         `error` and the stream goes on. When the match is no longer open (closed, forfeited,
-        expired) the server sends `end` and finishes the stream with OK. A failed join ends
-        the call with the error's status; so does a server shutdown (UNAVAILABLE).
+        expired) the server sends `end` and finishes the stream with OK, at once, also to a
+        seat that sent no request since. A failed join ends the call with the error's status;
+        so does a server shutdown (UNAVAILABLE).
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
