@@ -657,3 +657,45 @@ fn a_remote_match_cut_by_a_kill_is_played_again_after_the_restart() {
         assert_eq!(*n, 3, "each stored pairing's match has its three episodes");
     }
 }
+
+#[test]
+fn the_load_tool_drives_matches_and_a_hosted_tournament() {
+    let (_dir, db) = temp_db();
+    let server = Server::start(&db);
+    let grpc = format!("http://{}", server.grpc);
+    let run = |transport: &str, agents: &str| -> Value {
+        let out = Command::new(env!("CARGO_BIN_EXE_territory"))
+            .args([
+                "loadgen",
+                "--http",
+                &server.http,
+                "--grpc",
+                &grpc,
+                "--transport",
+                transport,
+            ])
+            .args(["--agents", agents, "--seconds", "1", "--json"])
+            .output()
+            .expect("loadgen runs");
+        assert!(
+            out.status.success(),
+            "loadgen {transport}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).expect("one JSON object")
+    };
+    for transport in ["rest", "grpc", "stream"] {
+        let r = run(transport, "2");
+        assert_eq!(r["transport"], transport);
+        assert!(r["steps"].as_u64().unwrap() > 0, "{r}");
+        assert_eq!(r["errors"], 0, "{r}");
+    }
+    let r = run("compete", "4");
+    assert!(r["steps"].as_u64().unwrap() > 0, "{r}");
+    assert_eq!(r["errors"], 0, "{r}");
+    // The tool cancels its tournament when its window is over.
+    let t = tournament(&server.http, r["tournament"].as_str().unwrap());
+    assert_eq!(t["status"], "cancelled", "{t}");
+    assert!(t["progress"]["done"].as_u64().unwrap() < t["progress"]["total"].as_u64().unwrap());
+    server.terminate();
+}

@@ -449,39 +449,13 @@ async fn compete_load(args: &LoadgenArgs) -> Result<(), CliError> {
     tokio::time::sleep(Duration::from_secs(1)).await;
     let started = Instant::now();
     go_tx.send_replace(Some(started + Duration::from_secs_f64(args.seconds)));
-    let mut all = Tally::default();
-    for t in tasks {
-        let tally = t
-            .await
-            .map_err(|e| CliError::new(format!("agent panicked: {e}")))??;
-        all.latencies_ns.extend(tally.latencies_ns);
-        all.errors += tally.errors;
-        all.episodes += tally.episodes;
-    }
+    let all = collect(tasks).await?;
     let elapsed = started.elapsed().as_secs_f64();
     let _ = client
         .post(format!("{}/v1/tournaments/{id}/cancel", args.http))
         .send()
         .await;
-    all.latencies_ns.sort_unstable();
-    let steps = all.latencies_ns.len() as u64;
-    let rate = steps as f64 / elapsed;
-    let (p50, p99) = (
-        percentile(&all.latencies_ns, 0.5),
-        percentile(&all.latencies_ns, 0.99),
-    );
-    if args.json {
-        println!(
-            "{}",
-            json!({"transport": "compete", "agents": args.agents, "seconds": elapsed, "steps": steps, "steps_per_second": rate,
-                   "p50_us": p50, "p99_us": p99, "errors": all.errors, "episodes": all.episodes, "tournament": id})
-        );
-    } else {
-        println!(
-            "transport=compete agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0} p50={p50:.0}us p99={p99:.0}us episodes={} errors={} tournament={id}",
-            args.agents, all.episodes, all.errors
-        );
-    }
+    report(args, all, elapsed, Some(&id));
     Ok(())
 }
 
@@ -510,6 +484,15 @@ async fn load(args: &LoadgenArgs) -> Result<(), CliError> {
     }
     let started = Instant::now();
     go_tx.send_replace(Some(started + Duration::from_secs_f64(args.seconds)));
+    let all = collect(tasks).await?;
+    report(args, all, started.elapsed().as_secs_f64(), None);
+    Ok(())
+}
+
+/// Waits for every agent and adds up what they measured.
+async fn collect(
+    tasks: Vec<tokio::task::JoinHandle<Result<Tally, CliError>>>,
+) -> Result<Tally, CliError> {
     let mut all = Tally::default();
     for t in tasks {
         let tally = t
@@ -519,7 +502,11 @@ async fn load(args: &LoadgenArgs) -> Result<(), CliError> {
         all.errors += tally.errors;
         all.episodes += tally.episodes;
     }
-    let elapsed = started.elapsed().as_secs_f64();
+    Ok(all)
+}
+
+/// Prints steps/s and the latency percentiles of a run (and the tournament it drove).
+fn report(args: &LoadgenArgs, mut all: Tally, elapsed: f64, tournament: Option<&str>) {
     all.latencies_ns.sort_unstable();
     let steps = all.latencies_ns.len() as u64;
     let rate = steps as f64 / elapsed;
@@ -529,18 +516,21 @@ async fn load(args: &LoadgenArgs) -> Result<(), CliError> {
     );
     let transport = format!("{:?}", args.transport).to_lowercase();
     if args.json {
-        println!(
-            "{}",
-            json!({"transport": transport, "agents": args.agents, "seconds": elapsed, "steps": steps, "steps_per_second": rate,
-                   "p50_us": p50, "p99_us": p99, "errors": all.errors, "episodes": all.episodes})
-        );
+        let mut v = json!({"transport": transport, "agents": args.agents, "seconds": elapsed, "steps": steps, "steps_per_second": rate,
+                           "p50_us": p50, "p99_us": p99, "errors": all.errors, "episodes": all.episodes});
+        if let Some(t) = tournament {
+            v["tournament"] = json!(t);
+        }
+        println!("{v}");
     } else {
+        let t = tournament
+            .map(|t| format!(" tournament={t}"))
+            .unwrap_or_default();
         println!(
-            "transport={transport} agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0} p50={p50:.0}us p99={p99:.0}us episodes={} errors={}",
+            "transport={transport} agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0} p50={p50:.0}us p99={p99:.0}us episodes={} errors={}{t}",
             args.agents, all.episodes, all.errors
         );
     }
-    Ok(())
 }
 
 fn clone_args(a: &LoadgenArgs) -> LoadgenArgs {
