@@ -73,8 +73,7 @@ if [[ $status -ne 0 ]]; then
   cat "$work/python.log" "$work/typescript.log" >&2
   exit 1
 fi
-tail -n 3 "$work/python.log" | sed 's/^/python agent: /'
-tail -n 3 "$work/typescript.log" | sed 's/^/typescript agent: /'
+echo "both agents played to the end ($(grep -c . "$work/python.log") lines of Python output, $(grep -c . "$work/typescript.log") of TypeScript)"
 
 # The standings, as the server computed them.
 cat >"$work/standings.py" <<'PY'

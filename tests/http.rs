@@ -2412,3 +2412,55 @@ async fn bad_tournaments_are_refused_and_the_server_goes_on() {
     );
     server.stop().await;
 }
+
+#[tokio::test]
+async fn a_remote_entrant_that_connects_late_within_the_grace_period_plays_everything() {
+    let server = spawn_server().await;
+    let created = server
+        .post(
+            "/v1/tournaments",
+            json!({
+                "preset": "paper-6x6", "episodes": 2, "seed": 6,
+                "move_deadline_ms": 100, "grace_ms": 20000,
+                "entrants": [{"name": "nash", "policy": "nash"}, {"name": "late", "remote": true}]
+            }),
+        )
+        .await
+        .ok(201);
+    let id = created["id"].as_str().unwrap().to_string();
+    let token = created["entrants"][1]["token"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    // Longer than three deadlines: a match opened before it connects would be forfeited.
+    tokio::time::sleep(Duration::from_millis(600)).await;
+    let t = server.get(&format!("/v1/tournaments/{id}")).await.ok(200);
+    assert_eq!(
+        t["progress"]["done"], 0,
+        "nothing is played before it connects: {t}"
+    );
+    let played = compete_over_rest(&server, &id, &token, None).await;
+    assert_eq!(played.len(), 2);
+    let t = wait_tournament(&server, &id).await;
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "late")["episodes"], 2, "{t}");
+        assert_eq!(row(&t, role, "late")["forfeits"], 0, "{t}");
+    }
+    // A label names the preset's reference policy in a match too.
+    let m = server
+        .create(json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "minimax-q"}}))
+        .await;
+    assert_eq!(
+        m["seats"]["invader"]["token"].as_str().map(str::len),
+        Some(32)
+    );
+    let view = server
+        .get(&format!("/v1/matches/{}", m["id"].as_str().unwrap()))
+        .await
+        .ok(200);
+    assert_eq!(
+        view["seats"]["defender"]["policy"],
+        "paper-6x6/defender/minimax-q"
+    );
+    server.stop().await;
+}

@@ -1388,7 +1388,7 @@ fn episode_view(spec: &crate::game::GameSpec, r: &EpisodeRecord) -> Result<Episo
 }
 
 /// The records of a match played in process between two server policies (a tournament
-/// pairing): the match, closed, and its episodes, in the form live matches store them.
+/// pairing): the match, finished, and its episodes, in the form live matches store them.
 pub(crate) fn played_match_records(
     id: &str,
     game: &Game,
@@ -1426,7 +1426,7 @@ pub(crate) fn played_match_records(
         .unwrap_or_else(|| game.position(game.start_states()[0]));
     let view = MatchView {
         id: id.into(),
-        status: "closed".into(),
+        status: "finished".into(),
         game_name: game_name(spec),
         game: spec.to_json(),
         seats: seat_views,
@@ -1452,7 +1452,7 @@ pub(crate) fn played_match_records(
     };
     let record = MatchRecord {
         id: id.into(),
-        status: "closed".into(),
+        status: "finished".into(),
         spec: serde_json::json!({ "game": view.game, "seed": seed, "move_deadline_ms": 0 })
             .to_string(),
         summary: serde_json::to_string(&view).expect("a view serialises"),

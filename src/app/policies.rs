@@ -315,7 +315,14 @@ impl App {
         spec: &GameSpec,
         role: Role,
     ) -> Result<Arc<StoredPolicy>, AppError> {
-        let p = self.policy(id_or_name)?;
+        // A bare label (`minimax-q`) names the preset's reference policy for the role.
+        let full = format!("{}/{role}/{id_or_name}", super::game_name(spec));
+        let p = match self.policy(id_or_name) {
+            Err(e) if !id_or_name.contains('/') && !id_or_name.starts_with("pol_") => {
+                self.policy(&full).map_err(|_| e)?
+            }
+            other => other?,
+        };
         p.policy.check_fits(spec, role).map_err(|e| {
             AppError::invalid(
                 "policy_mismatch",

@@ -206,15 +206,6 @@ fn valid_name(name: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
 }
 
-/// A policy named in a request: a bare label (`nash`) is the preset's reference policy.
-fn expand(name: &str, game_name: &str, role: Role) -> String {
-    if name.contains('/') || name.starts_with("pol_") {
-        name.to_string()
-    } else {
-        format!("{game_name}/{role}/{name}")
-    }
-}
-
 /// Builds a view from a tournament's parts.
 fn build_view(
     id: &str,
@@ -351,22 +342,29 @@ impl Live {
         }
     }
 
-    /// Whether a remote entrant counts as present: connected now, or within the grace
-    /// period of its last connection (or of the start of play, if never seen).
-    fn present(&self, k: usize) -> bool {
+    /// Whether a remote entrant can be given a match now: it is connected, or was within
+    /// the grace period (a REST agent between two polls); `Wait` while one that has never
+    /// connected is still within the grace period from the start of play; `Absent` after.
+    fn presence(&self, k: usize) -> Presence {
         let Some(r) = &self.remotes[k] else {
-            return true;
+            return Presence::Ready;
         };
         if r.connections.load(Ordering::SeqCst) > 0 {
-            return true;
+            return Presence::Ready;
         }
         let grace = Duration::from_millis(self.spec.grace_ms);
-        let since = r
-            .last_seen
-            .lock()
-            .expect("lock")
-            .or_else(|| self.state.lock().expect("lock").play_started);
-        since.is_none_or(|t| t.elapsed() < grace)
+        match *r.last_seen.lock().expect("lock") {
+            Some(t) if t.elapsed() < grace => Presence::Ready,
+            Some(_) => Presence::Absent,
+            None => {
+                let started = self.state.lock().expect("lock").play_started;
+                if started.is_none_or(|t| t.elapsed() < grace) {
+                    Presence::Wait
+                } else {
+                    Presence::Absent
+                }
+            }
+        }
     }
 
     fn cancelled(&self) -> bool {
@@ -388,6 +386,17 @@ impl Live {
             result,
         }
     }
+}
+
+/// Whether a remote entrant can play now.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Presence {
+    /// Connected, or seen within the grace period.
+    Ready,
+    /// Never connected yet, within the grace period: its pairings wait.
+    Wait,
+    /// Away for longer than the grace period: its pairings are forfeited.
+    Absent,
 }
 
 /// A remote entrant's connection (a Compete stream or a long-poll) while it lasts.
@@ -570,8 +579,7 @@ impl App {
                 ));
             }
             let policy = |p: &str, role: Role| -> Result<String, AppError> {
-                let full = expand(p, &gname, role);
-                self.seat_policy(&full, &spec, role)
+                self.seat_policy(p, &spec, role)
                     .map(|sp| sp.view.id.clone())
                     .map_err(|e| {
                         AppError::new(e.kind, e.code, format!("entrant {name:?}: {}", e.message))
@@ -1016,16 +1024,23 @@ impl App {
                     .into_iter()
                     .filter(|&e| live.remotes[e].is_some())
                     .collect();
+                // An entrant in a match is present; its other pairings wait for it.
                 if remotes.iter().any(|e| busy.contains(e)) {
                     k += 1;
                     continue;
                 }
-                remote.remove(k);
+                let presence: Vec<Presence> = remotes.iter().map(|&e| live.presence(e)).collect();
                 let absent: Vec<usize> = remotes
                     .iter()
-                    .copied()
-                    .filter(|&e| !live.present(e))
+                    .zip(&presence)
+                    .filter(|(_, p)| **p == Presence::Absent)
+                    .map(|(&e, _)| e)
                     .collect();
+                if absent.is_empty() && presence.contains(&Presence::Wait) {
+                    k += 1;
+                    continue;
+                }
+                remote.remove(k);
                 if !absent.is_empty() {
                     let role = if absent.contains(&p.defender) {
                         Role::Defender
@@ -1053,15 +1068,12 @@ impl App {
                         .map(|r| vec![(p, r)])
                 });
             }
-            if tasks.is_empty() {
-                if remote.is_empty() && server_side.is_empty() {
-                    return Ok("finished");
-                }
-                // Only pairings of busy entrants remain, which cannot be: busy ones have tasks.
-                return Err(AppError::internal("tournament scheduling stalled"));
+            if tasks.is_empty() && remote.is_empty() && server_side.is_empty() {
+                return Ok("finished");
             }
+            // What remains waits for a task to end, or for entrants to connect.
             tokio::select! {
-                joined = tasks.join_next() => {
+                joined = tasks.join_next(), if !tasks.is_empty() => {
                     let Some(joined) = joined else { continue };
                     let done = joined.map_err(|e| AppError::internal(format!("pairing task failed: {e}")))??;
                     for (p, _) in &done {

@@ -35,7 +35,7 @@ pub struct LoadgenArgs {
     /// The server's REST base URL.
     #[arg(long, default_value = "http://127.0.0.1:8080")]
     pub http: String,
-    /// The server's gRPC URL.
+    /// The server's gRPC address (`host:port` or `http://host:port`).
     #[arg(long, default_value = "http://127.0.0.1:50051")]
     pub grpc: String,
     /// Concurrent agents, each in its own match.
@@ -138,6 +138,14 @@ async fn create_rest(
 }
 
 async fn grpc_channel(url: &str) -> Result<tonic::transport::Channel, CliError> {
+    // `host:port`, as `serve` prints it, or a URL.
+    let owned;
+    let url = if url.contains("://") {
+        url
+    } else {
+        owned = format!("http://{url}");
+        &owned
+    };
     tonic::transport::Endpoint::from_shared(url.to_string())
         .map_err(|e| CliError::new(format!("bad --grpc URL {url}: {e}")))?
         .tcp_nodelay(true)

@@ -37,7 +37,8 @@ pub struct TournamentArgs {
     /// An entrant (repeat; see below).
     #[arg(long = "entrant", value_name = "SPEC", required = true)]
     pub entrants: Vec<String>,
-    /// Episodes per pairing and role.
+    /// Episodes per pairing (a pairing is one entrant defending against another; every
+    /// entrant meets every other in both roles).
     #[arg(long, default_value_t = 100)]
     pub episodes: u32,
     /// Seed of the tournament (each pairing's draws derive from it).
@@ -234,11 +235,11 @@ pub fn run(args: TournamentArgs) -> Result<(), CliError> {
         return Ok(());
     }
     println!(
-        "{game_label}: {} entrants, {} pairings x {} episodes = {total} episodes played in {:.3} s ({:.3} s to prepare: solving, training, exploitability)",
+        "{game_label}: {} entrants, {} pairings x {} episodes = {total} episodes played in {:.2} ms ({:.3} s to prepare: solving, training, exploitability)",
         tables.len(),
         schedule.len(),
         args.episodes,
-        played.as_secs_f64(),
+        played.as_secs_f64() * 1e3,
         preparation.as_secs_f64()
     );
     println!(

@@ -59,9 +59,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         "--transport",
-        default="grpc",
+        default=None,
         choices=["grpc", "rest"],
-        help="grpc: the Compete stream (default); rest: the long-poll and the match endpoints",
+        help="grpc: the Compete stream; rest: the long-poll and the match endpoints "
+        "(default: rest for an http:// or https:// --url, else grpc)",
     )
     p.add_argument("--tournament", required=True, help="the tournament id (tr_...)")
     p.add_argument("--token", required=True, help="the remote entrant's token")
@@ -107,6 +108,8 @@ def standings_table(t: Tournament, role: str) -> list[str]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.transport is None:
+        args.transport = "rest" if (args.url or "").startswith(("http://", "https://")) else "grpc"
     url = args.url or DEFAULT_URLS[args.transport]
     rng = random.Random(args.seed)
     with connect(url, args.transport) as client:
