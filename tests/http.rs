@@ -1816,15 +1816,20 @@ async fn compete_over_rest(
             .last()
             .map(|m: &String| format!("&after={m}"))
             .unwrap_or_default();
-        let next = server
+        let reply = server
             .send(
                 Method::GET,
                 &format!("/v1/tournaments/{tid}/next?wait_ms=2000{after}"),
                 Some(token),
                 Body::None,
             )
-            .await
-            .ok(200);
+            .await;
+        // A tournament that ended while the agent played its last match answers 409.
+        if reply.status == 409 {
+            assert_eq!(reply.body["error"]["code"], "tournament_over", "{reply:?}");
+            return played;
+        }
+        let next = reply.ok(200);
         if next["match"].is_null() {
             if ["finished", "cancelled", "failed"].contains(&next["status"].as_str().unwrap()) {
                 return played;

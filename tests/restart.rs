@@ -592,14 +592,18 @@ fn a_remote_match_cut_by_a_kill_is_played_again_after_the_restart() {
         .as_str()
         .unwrap()
         .to_string();
+    // The next match; a tournament that ended meanwhile answers 409 `tournament_over`,
+    // read here as `{"status": "finished"}`.
     let next = |base: &str, after: Option<&str>| {
         let after = after.map(|a| format!("&after={a}")).unwrap_or_default();
-        ok(
-            "GET",
-            &format!("{base}/v1/tournaments/{id}/next?wait_ms=20000{after}"),
-            Some(&token),
-            None,
-        )
+        let url = format!("{base}/v1/tournaments/{id}/next?wait_ms=20000{after}");
+        let (status, v) = request("GET", &url, Some(&token), None).expect("answered");
+        if status == 409 {
+            assert_eq!(v["error"]["code"], "tournament_over", "{v}");
+            return json!({"status": "finished", "match": null});
+        }
+        assert_eq!(status, 200, "{v}");
+        v
     };
     // Two moves into the first match, the server dies.
     let first = next(&server.http, None)["match"].clone();
