@@ -186,13 +186,13 @@ describe("Play: the end of a match", () => {
     assert.deepEqual(rd.actions, ri.actions);
     assert.equal(ri.observation.role, "invader");
     assert.equal(rd.observation.role, "defender");
-    // A close from one seat: the other seat's next request is refused with
-    // match_over, and its stream ends.
+    // A close from one seat: the other seat's stream is told at once (`end`), and a
+    // request after that is refused.
     const end = await inv.close();
     assert.equal(end.status, "closed");
-    await refused(def.act("left"), "match_over", 9);
     assert.equal((await def.ended).status, "closed");
     assert.equal(def.open, false);
+    await assert.rejects(def.act("left"), (e: { code?: string }) => e.code === "stream_ended");
   });
 
   it("leave stops the stream and keeps the match open for a later join", T, async () => {
