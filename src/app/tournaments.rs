@@ -776,26 +776,31 @@ impl App {
             .await?;
         let n = records.len();
         for rec in records {
-            let spec: Spec = serde_json::from_str(&rec.spec).map_err(|e| {
-                AppError::internal(format!("stored tournament {} unreadable: {e}", rec.id))
-            })?;
-            let prepared: Option<Prepared> = rec
-                .state
-                .as_deref()
-                .map(serde_json::from_str)
-                .transpose()
-                .map_err(|e| {
-                    AppError::internal(format!(
-                        "stored tournament {} state unreadable: {e}",
-                        rec.id
-                    ))
-                })?;
-            let results = self.stored_results(&rec.id, &spec).await?;
+            let (spec, prepared, results) = self.read_stored(&rec).await?;
             tracing::info!(tournament = %rec.id, done = results.len(), "resuming a tournament");
             let live = self.live_tournament(rec.id, spec, rec.created_at_ms, prepared, results)?;
             self.launch(live);
         }
         Ok(n)
+    }
+
+    /// A stored tournament's request, prepared state and stored pairings.
+    async fn read_stored(
+        &self,
+        rec: &TournamentRecord,
+    ) -> Result<(Spec, Option<Prepared>, Vec<(Pairing, PairingResult)>), AppError> {
+        let unreadable = |e: serde_json::Error| {
+            AppError::internal(format!("stored tournament {} unreadable: {e}", rec.id))
+        };
+        let spec: Spec = serde_json::from_str(&rec.spec).map_err(unreadable)?;
+        let prepared: Option<Prepared> = rec
+            .state
+            .as_deref()
+            .map(serde_json::from_str)
+            .transpose()
+            .map_err(unreadable)?;
+        let results = self.stored_results(&rec.id, &spec).await?;
+        Ok((spec, prepared, results))
     }
 
     async fn stored_results(
@@ -1297,18 +1302,7 @@ impl App {
     }
 
     async fn stored_view(&self, rec: TournamentRecord) -> Result<TournamentView, AppError> {
-        let spec: Spec = serde_json::from_str(&rec.spec).map_err(|e| {
-            AppError::internal(format!("stored tournament {} unreadable: {e}", rec.id))
-        })?;
-        let prepared: Option<Prepared> = rec
-            .state
-            .as_deref()
-            .map(serde_json::from_str)
-            .transpose()
-            .map_err(|e| {
-                AppError::internal(format!("stored tournament {} unreadable: {e}", rec.id))
-            })?;
-        let results = self.stored_results(&rec.id, &spec).await?;
+        let (spec, prepared, results) = self.read_stored(&rec).await?;
         let st = LiveState {
             status: rec.status,
             prepared,
