@@ -41,8 +41,12 @@ pub async fn run(
         let _ = rx.wait_for(|s| *s).await;
     };
     tracing::info!(http = %http.local_addr()?, grpc = %grpc.local_addr()?, "listening");
-    let rest = axum::serve(http, crate::http::router(app.clone()))
-        .with_graceful_shutdown(stopped(stop_rx.clone()));
+    let rest = axum::serve(
+        http,
+        crate::http::router(app.clone())
+            .into_make_service_with_connect_info::<std::net::SocketAddr>(),
+    )
+    .with_graceful_shutdown(stopped(stop_rx.clone()));
     let rpc = crate::grpc::serve(grpc, app.clone(), stopped(stop_rx.clone()));
     let both = async {
         tokio::join!(async { rest.await.map_err(anyhow::Error::from) }, async {

@@ -269,12 +269,14 @@ async fn play_episode_in_process(app: &App, id: &str, token: &str) -> Vec<Move> 
     let mut moves = Vec::new();
     loop {
         let a = pb::Action::try_from(invader_action(&obs) as i32).unwrap();
-        let name = a
+        let action: territory::game::Action = a
             .as_str_name()
             .trim_start_matches("ACTION_")
-            .to_ascii_lowercase();
+            .to_ascii_lowercase()
+            .parse()
+            .unwrap();
         let r = pb::StepResult::from(
-            app.step(id, Some(token), &name, Some(obs.step))
+            app.step(id, Some(token), action, Some(obs.step))
                 .await
                 .expect("in-process step"),
         );
@@ -627,7 +629,7 @@ fn training_request(iterations: u64) -> pb::StartTrainingRequest {
         defender: learner(""),
         invader: learner(r#"{"exploration":0.3}"#),
         iterations,
-        seed: 7,
+        seed: Some(7),
         eval_every: None,
         eval_episodes: Some(50),
     }
@@ -936,14 +938,17 @@ async fn grpc_plays_the_same_episodes_as_the_use_case_layer() {
     let (id, token, mut obs) = create(&mut matches, against_minimax_q(1234)).await;
     let local = server
         .app
-        .create_match(CreateMatch {
-            game: GameInput::Preset("paper-6x6".into()),
-            invader: SeatRequest::Remote,
-            defender: SeatRequest::Policy(DEFENDER.into()),
-            seed: Some(1234),
-            move_deadline_ms: None,
-            paced: None,
-        })
+        .create_match(
+            CreateMatch {
+                game: GameInput::Preset("paper-6x6".into()),
+                invader: SeatRequest::Remote,
+                defender: SeatRequest::Policy(DEFENDER.into()),
+                seed: Some(1234),
+                move_deadline_ms: None,
+                paced: None,
+            },
+            &territory::app::Caller::default(),
+        )
         .await
         .unwrap();
     let local_token = &local.seats.values().next().unwrap().token;
@@ -1073,7 +1078,7 @@ async fn bad_requests_get_the_right_codes_and_the_server_goes_on() {
         .step(authed(step(pb::Action::Right), "not-the-token"))
         .await
         .unwrap_err();
-    check_error(&e, Code::PermissionDenied, "wrong_token");
+    check_error(&e, Code::Unauthenticated, "invalid_token");
     // A stale step.
     let mut stale = step(pb::Action::Right);
     stale.expected_step = Some(5);
@@ -1234,7 +1239,7 @@ async fn a_failed_join_ends_the_play_call_with_its_code() {
     };
     for (request, code, error_code) in [
         (join(&id, ""), Code::Unauthenticated, "missing_token"),
-        (join(&id, "wrong"), Code::PermissionDenied, "wrong_token"),
+        (join(&id, "wrong"), Code::Unauthenticated, "invalid_token"),
         (join("m_nope", &token), Code::NotFound, "match_not_found"),
         (act(pb::Action::Right), Code::InvalidArgument, "join_first"),
     ] {
@@ -1611,7 +1616,7 @@ struct Competed {
     matches: Vec<String>,
     ended: Vec<pb::CompeteMatchEnded>,
     refused: usize,
-    final_status: String,
+    final_status: i32,
 }
 
 /// Plays a whole tournament over `Compete`. With `illegal_first`, the first answer is an
@@ -1660,7 +1665,7 @@ async fn compete(server: &Server, tid: &str, token: &str, illegal_first: bool) -
                 .unwrap();
             }
             compete_response::Kind::MatchEnded(e) => seen.ended.push(e),
-            compete_response::Kind::TournamentEnded(e) => seen.final_status = e.status,
+            compete_response::Kind::TournamentEnded(e) => seen.final_status = e.status_enum,
         }
     }
     seen
@@ -1736,8 +1741,11 @@ async fn a_remote_entrant_competes_over_a_stream_and_watchers_see_every_pairing(
         .await
         .unwrap();
     let refused = c.compete(ReceiverStream::new(bad_rx)).await.unwrap_err();
-    assert_eq!(refused.code(), Code::PermissionDenied);
-    assert!(refused.message().starts_with("wrong_token"), "{refused:?}");
+    assert_eq!(refused.code(), Code::Unauthenticated);
+    assert!(
+        refused.message().starts_with("invalid_token"),
+        "{refused:?}"
+    );
     let (bad_tx, bad_rx) = mpsc::channel(1);
     bad_tx
         .send(pb::CompeteRequest {
@@ -1750,7 +1758,7 @@ async fn a_remote_entrant_competes_over_a_stream_and_watchers_see_every_pairing(
 
     let seen = compete(&server, &created.id, &token, true).await;
     assert_eq!(seen.entrant, "agent");
-    assert_eq!(seen.final_status, "finished");
+    assert_eq!(seen.final_status, pb::TournamentStatus::Finished as i32);
     assert_eq!(seen.matches.len(), 4, "two opponents, both roles: {seen:?}");
     assert_eq!(
         seen.refused, 1,
@@ -1770,7 +1778,7 @@ async fn a_remote_entrant_competes_over_a_stream_and_watchers_see_every_pairing(
         .into_inner()
         .tournament
         .unwrap();
-    assert_eq!(view.status, "finished");
+    assert_eq!(view.status_enum, pb::TournamentStatus::Finished as i32);
     assert_eq!((view.done, view.total), (6, 6));
     for rows in [&view.defender_standings, &view.invader_standings] {
         assert_eq!(rows.len(), 3);
@@ -1804,7 +1812,9 @@ async fn a_remote_entrant_competes_over_a_stream_and_watchers_see_every_pairing(
     use pb::watch_tournament_response::Event;
     assert!(matches!(events.first(), Some(Event::Tournament(_))));
     match events.last() {
-        Some(Event::Tournament(v)) => assert_eq!(v.status, "finished"),
+        Some(Event::Tournament(v)) => {
+            assert_eq!(v.status_enum, pb::TournamentStatus::Finished as i32)
+        }
         other => panic!("the last event is the final state: {other:?}"),
     }
     let finished = events

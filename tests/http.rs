@@ -1,286 +1,16 @@
 //! The REST front end over the wire: the real server (`server::run`, REST and gRPC on
-//! `127.0.0.1:0`) over a fresh SQLite file per test, driven with reqwest.
-//!
-//! The first start of a server builds the reference policies (several seconds), so the
-//! binary builds one template database once and every test starts from a copy of it.
+//! `127.0.0.1:0`) over a fresh SQLite file per test, driven with reqwest (see `support`).
+
+mod support;
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use reqwest::Method;
 use serde_json::{Value, json};
-use tempfile::TempDir;
-use tokio::net::TcpListener;
-use tokio::sync::oneshot;
 
-use territory::app::{App, AppConfig};
-
-const DEFENDER: &str = "paper-6x6/defender/minimax-q";
-const ADMIN: &str = "s3cret";
-
-// ----- the server -----
-
-/// A database on which the reference policies are built, shared by every test.
-fn template() -> &'static Path {
-    static TEMPLATE: OnceLock<(TempDir, PathBuf)> = OnceLock::new();
-    let (_, path) = TEMPLATE.get_or_init(|| {
-        let dir = TempDir::new_in(env!("CARGO_TARGET_TMPDIR")).expect("temp dir");
-        let path = dir.path().join("template.db");
-        let db = path.to_str().expect("utf-8 path").to_string();
-        // Its own runtime on its own thread: the tests' runtimes come and go. Shutting the
-        // app down closes the pool, which checkpoints the WAL into the file.
-        std::thread::spawn(move || {
-            let rt = tokio::runtime::Runtime::new().expect("runtime");
-            rt.block_on(async {
-                let app = territory::server::start_app(&db, AppConfig::default())
-                    .await
-                    .expect("the template app starts");
-                app.shutdown().await;
-            });
-        })
-        .join()
-        .expect("the template database builds");
-        (dir, path)
-    });
-    path
-}
-
-/// A running server over a copy of the template database.
-struct Server {
-    /// `http://127.0.0.1:PORT` of the REST listener.
-    base: String,
-    client: reqwest::Client,
-    /// The use cases behind the server.
-    app: App,
-    stop: Option<oneshot::Sender<()>>,
-    task: tokio::task::JoinHandle<anyhow::Result<()>>,
-    _dir: TempDir,
-}
-
-async fn spawn_server() -> Server {
-    spawn_server_with(AppConfig::default()).await
-}
-
-async fn spawn_server_with(config: AppConfig) -> Server {
-    let dir = TempDir::new().expect("temp dir");
-    let db = dir.path().join("territory.db");
-    std::fs::copy(template(), &db).expect("copy the template");
-    let app = territory::server::start_app(db.to_str().expect("utf-8 path"), config)
-        .await
-        .expect("the app starts");
-    let http = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let grpc = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let base = format!("http://{}", http.local_addr().expect("address"));
-    let (stop, stopped) = oneshot::channel::<()>();
-    let task = tokio::spawn(territory::server::run(http, grpc, app.clone(), async {
-        let _ = stopped.await;
-    }));
-    Server {
-        base,
-        client: reqwest::Client::new(),
-        app,
-        stop: Some(stop),
-        task,
-        _dir: dir,
-    }
-}
-
-/// A reply: status, headers, and the body as JSON (`Value::Null` when it is not JSON).
-#[derive(Debug)]
-struct Reply {
-    status: u16,
-    headers: reqwest::header::HeaderMap,
-    text: String,
-    body: Value,
-}
-
-impl Reply {
-    /// The body, after checking the status.
-    #[track_caller]
-    fn ok(self, status: u16) -> Value {
-        assert_eq!(self.status, status, "{self:?}");
-        self.body
-    }
-
-    /// Checks an error reply: status, the JSON error body and its code; returns the message.
-    #[track_caller]
-    fn error(&self, status: u16, code: &str) -> String {
-        assert_eq!(self.status, status, "{self:?}");
-        assert_eq!(self.body["error"]["code"], code, "{self:?}");
-        let message = self.body["error"]["message"].as_str().expect("a message");
-        assert!(!message.is_empty(), "{self:?}");
-        message.to_string()
-    }
-}
-
-/// Sends a request and reads the whole reply.
-async fn exchange(req: reqwest::RequestBuilder) -> Reply {
-    let resp = req.send().await.expect("the server answers");
-    let status = resp.status().as_u16();
-    let headers = resp.headers().clone();
-    let text = resp.text().await.expect("a body");
-    let body = serde_json::from_str(&text).unwrap_or(Value::Null);
-    Reply {
-        status,
-        headers,
-        text,
-        body,
-    }
-}
-
-/// What a request sends as its body.
-enum Body {
-    None,
-    Json(Value),
-    /// Raw bytes with this content type.
-    Raw(&'static str, Vec<u8>),
-}
-
-impl Server {
-    async fn send(&self, method: Method, path: &str, token: Option<&str>, body: Body) -> Reply {
-        let mut req = self.client.request(method, format!("{}{path}", self.base));
-        if let Some(t) = token {
-            req = req.bearer_auth(t);
-        }
-        req = match body {
-            Body::None => req,
-            Body::Json(v) => req.json(&v),
-            Body::Raw(content_type, bytes) => req
-                .header(reqwest::header::CONTENT_TYPE, content_type)
-                .body(bytes),
-        };
-        exchange(req).await
-    }
-
-    async fn get(&self, path: &str) -> Reply {
-        self.send(Method::GET, path, None, Body::None).await
-    }
-
-    async fn post(&self, path: &str, body: Value) -> Reply {
-        self.send(Method::POST, path, None, Body::Json(body)).await
-    }
-
-    async fn post_as(&self, token: &str, path: &str, body: Value) -> Reply {
-        self.send(Method::POST, path, Some(token), Body::Json(body))
-            .await
-    }
-
-    async fn post_admin(&self, admin: Option<&str>, path: &str, body: Value) -> Reply {
-        let mut req = self.client.post(format!("{}{path}", self.base)).json(&body);
-        if let Some(a) = admin {
-            req = req.header("x-admin-token", a);
-        }
-        exchange(req).await
-    }
-
-    /// Opens a match; returns the reply body.
-    async fn create(&self, body: Value) -> Value {
-        self.post("/v1/matches", body).await.ok(201)
-    }
-
-    /// Steps a seat; insists on success.
-    async fn step(&self, id: &str, token: &str, action: &str) -> Value {
-        self.post_as(
-            token,
-            &format!("/v1/matches/{id}/step"),
-            json!({"action": action}),
-        )
-        .await
-        .ok(200)
-    }
-
-    /// Stops the server gracefully and checks that it stopped cleanly.
-    async fn stop(mut self) {
-        let _ = self.stop.take().expect("running").send(());
-        tokio::time::timeout(Duration::from_secs(10), self.task)
-            .await
-            .expect("the server stops within 10 s")
-            .expect("the server task")
-            .expect("the server stops cleanly");
-    }
-}
-
-// ----- helpers -----
-
-/// A remote invader against the minimax-Q defender of paper-6x6.
-fn against_minimax_q(seed: u64) -> Value {
-    json!({
-        "preset": "paper-6x6", "invader": {"remote": true},
-        "defender": {"policy": DEFENDER}, "seed": seed, "move_deadline_ms": 5000
-    })
-}
-
-/// Both seats remote.
-fn two_remote(preset: &str, deadline_ms: u64) -> Value {
-    json!({
-        "preset": preset, "invader": {"remote": true}, "defender": {"remote": true},
-        "seed": 1, "move_deadline_ms": deadline_ms
-    })
-}
-
-fn token(created: &Value, role: &str) -> String {
-    created["seats"][role]["token"]
-        .as_str()
-        .expect("a token for the seat")
-        .to_string()
-}
-
-/// The scripted invader: straight for the territory, columns first, with a detour up
-/// every third step; always one of the legal actions.
-fn invader_action(o: &Value) -> &'static str {
-    let (x, y) = (
-        o["invader"][0].as_u64().unwrap(),
-        o["invader"][1].as_u64().unwrap(),
-    );
-    let (gx, gy) = (
-        o["territory"][0].as_u64().unwrap(),
-        o["territory"][1].as_u64().unwrap(),
-    );
-    let step = o["step"].as_u64().unwrap();
-    let wanted = if step % 3 == 2 && y > 0 {
-        "up"
-    } else if x < gx {
-        "right"
-    } else if y < gy {
-        "down"
-    } else if x > gx {
-        "left"
-    } else {
-        "up"
-    };
-    let legal: Vec<&str> = o["legal_actions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|a| a.as_str().unwrap())
-        .collect();
-    if legal.contains(&wanted) {
-        wanted
-    } else {
-        ["right", "down", "left", "up", "stay"]
-            .into_iter()
-            .find(|a| legal.contains(a))
-            .expect("some legal action")
-    }
-}
-
-/// Plays the scripted invader until the episode ends; returns every step result.
-async fn play_episode(server: &Server, id: &str, token: &str, first: &Value) -> Vec<Value> {
-    let mut obs = first.clone();
-    let mut results = Vec::new();
-    for _ in 0..500 {
-        let r = server.step(id, token, invader_action(&obs)).await;
-        obs = r["observation"].clone();
-        let done = r["done"] == true;
-        results.push(r);
-        if done {
-            return results;
-        }
-    }
-    panic!("the episode did not end within 500 moves");
-}
+use support::*;
+use territory::app::AppConfig;
 
 /// Checks a body against a component of the OpenAPI document: it has every required
 /// property and nothing the schema does not list.
@@ -677,8 +407,46 @@ async fn seat_tokens_belong_to_their_match() {
         .send(Method::DELETE, &close, None, Body::None)
         .await
         .error(401, "missing_token");
+    // A token the server never issued is unauthenticated (RFC 6750 `invalid_token`), on
+    // every route that takes a seat token; a closed match's own token is `match_over`.
+    let never = "0123456789abcdef0123456789abcdef";
+    server
+        .post_as(never, &step, json!({"action": "right"}))
+        .await
+        .error(401, "invalid_token");
+    server
+        .send(Method::POST, &reset, Some(never), Body::None)
+        .await
+        .error(401, "invalid_token");
+    server
+        .send(Method::DELETE, &close, Some(never), Body::None)
+        .await
+        .error(401, "invalid_token");
     // The match is untouched and its own token still works.
     server.step(a_id, &token(&a, "invader"), "right").await;
+    let b_id = b["id"].as_str().unwrap();
+    server
+        .send(
+            Method::DELETE,
+            &format!("/v1/matches/{b_id}"),
+            Some(&b_tok),
+            Body::None,
+        )
+        .await
+        .ok(200);
+    // `b`'s token was issued by this server, for another match: still 403 after `b` closed.
+    server
+        .post_as(&b_tok, &step, json!({"action": "right"}))
+        .await
+        .error(403, "wrong_token");
+    server
+        .post_as(
+            &b_tok,
+            &format!("/v1/matches/{b_id}/step"),
+            json!({"action": "right"}),
+        )
+        .await
+        .error(409, "match_over");
     server.stop().await;
 }
 
@@ -1270,34 +1038,6 @@ async fn uploads_and_trainings_need_the_admin_token_when_the_server_has_one() {
     server.stop().await;
 }
 
-/// Reads a Server-Sent Events stream to its end; returns each (event, data) pair.
-async fn read_events(mut resp: reqwest::Response) -> Vec<(String, Value)> {
-    let mut buffer = String::new();
-    while let Some(chunk) = tokio::time::timeout(Duration::from_secs(60), resp.chunk())
-        .await
-        .expect("an event or the end within 60 s")
-        .expect("the stream reads")
-    {
-        buffer.push_str(std::str::from_utf8(&chunk).expect("UTF-8"));
-    }
-    buffer
-        .split("\n\n")
-        .filter(|block| block.lines().any(|l| l.starts_with("data:")))
-        .map(|block| {
-            let field = |name: &str| {
-                block
-                    .lines()
-                    .filter_map(|l| l.strip_prefix(name))
-                    .map(|v| v.strip_prefix(' ').unwrap_or(v))
-                    .collect::<Vec<_>>()
-                    .join("\n")
-            };
-            let data = serde_json::from_str(&field("data:")).expect("event data is JSON");
-            (field("event:"), data)
-        })
-        .collect()
-}
-
 #[tokio::test]
 async fn a_training_job_is_followed_to_the_end_by_polling_and_by_events() {
     let server = spawn_server().await;
@@ -1773,152 +1513,6 @@ async fn the_web_application_is_served_at_the_root() {
 
 // ----- tournaments -----
 
-/// The defender chases the invader: the legal move that most reduces their distance.
-fn defender_action(o: &Value) -> String {
-    let at = |k: &str| (o[k][0].as_i64().unwrap(), o[k][1].as_i64().unwrap());
-    let ((ix, iy), (dx, dy)) = (at("invader"), at("defender"));
-    let legal: Vec<String> = o["legal_actions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|a| a.as_str().unwrap().to_string())
-        .collect();
-    let after = |a: &str| match a {
-        "up" => (dx, dy - 1),
-        "down" => (dx, dy + 1),
-        "left" => (dx - 1, dy),
-        "right" => (dx + 1, dy),
-        _ => (dx, dy),
-    };
-    legal
-        .iter()
-        .min_by_key(|a| {
-            let (x, y) = after(a);
-            (x - ix).abs() + (y - iy).abs()
-        })
-        .unwrap()
-        .clone()
-}
-
-/// Plays a remote entrant's tournament over REST (long-poll, then the match endpoints)
-/// until it is over; with `late`, the first move of its first match comes after that
-/// long (past the deadline). Returns the ids of the matches it played.
-async fn compete_over_rest(
-    server: &Server,
-    tid: &str,
-    token: &str,
-    late: Option<Duration>,
-) -> Vec<String> {
-    let mut played = Vec::new();
-    let mut late = late;
-    loop {
-        let after = played
-            .last()
-            .map(|m: &String| format!("&after={m}"))
-            .unwrap_or_default();
-        let reply = server
-            .send(
-                Method::GET,
-                &format!("/v1/tournaments/{tid}/next?wait_ms=2000{after}"),
-                Some(token),
-                Body::None,
-            )
-            .await;
-        // A tournament that ended while the agent played its last match answers 409.
-        if reply.status == 409 {
-            assert_eq!(reply.body["error"]["code"], "tournament_over", "{reply:?}");
-            return played;
-        }
-        let next = reply.ok(200);
-        if next["match"].is_null() {
-            if ["finished", "cancelled", "failed"].contains(&next["status"].as_str().unwrap()) {
-                return played;
-            }
-            continue;
-        }
-        let a = &next["match"];
-        let (mid, seat) = (
-            a["match_id"].as_str().unwrap().to_string(),
-            a["token"].as_str().unwrap().to_string(),
-        );
-        let role = a["role"].as_str().unwrap().to_string();
-        let mut obs = server
-            .send(
-                Method::POST,
-                &format!("/v1/matches/{mid}/reset"),
-                Some(&seat),
-                Body::None,
-            )
-            .await
-            .ok(200)["observation"]
-            .clone();
-        if let Some(d) = late.take() {
-            tokio::time::sleep(d).await;
-        }
-        loop {
-            let action = if role == "invader" {
-                invader_action(&obs).to_string()
-            } else {
-                defender_action(&obs)
-            };
-            let r = server
-                .post_as(
-                    &seat,
-                    &format!("/v1/matches/{mid}/step"),
-                    json!({"action": action}),
-                )
-                .await;
-            if r.status != 200 {
-                // The match ended under us (e.g. finished by the pacer): ask for the next one.
-                assert_eq!(r.body["error"]["code"], "match_over", "{r:?}");
-                break;
-            }
-            if r.body["match_status"] != "open" {
-                break;
-            }
-            obs = if r.body["done"] == true {
-                server
-                    .send(
-                        Method::POST,
-                        &format!("/v1/matches/{mid}/reset"),
-                        Some(&seat),
-                        Body::None,
-                    )
-                    .await
-                    .ok(200)["observation"]
-                    .clone()
-            } else {
-                r.body["observation"].clone()
-            };
-        }
-        played.push(mid);
-    }
-}
-
-async fn wait_tournament(server: &Server, id: &str) -> Value {
-    let started = Instant::now();
-    loop {
-        let t = server.get(&format!("/v1/tournaments/{id}")).await.ok(200);
-        if ["finished", "cancelled", "failed"].contains(&t["status"].as_str().unwrap()) {
-            return t;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(120),
-            "the tournament never ended: {t}"
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-}
-
-fn row<'a>(t: &'a Value, role: &str, name: &str) -> &'a Value {
-    t["standings"][role]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["name"] == name)
-        .unwrap_or_else(|| panic!("no {role} row for {name}: {t}"))
-}
-
 #[tokio::test]
 async fn a_tournament_of_server_entrants_gives_standings_that_follow_from_the_rules() {
     let server = spawn_server().await;
@@ -2116,7 +1710,7 @@ async fn remote_entrants_play_over_rest_and_an_absent_one_forfeits() {
             Body::None,
         )
         .await
-        .error(403, "wrong_token");
+        .error(401, "invalid_token");
     server
         .send(
             Method::GET,

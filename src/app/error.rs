@@ -1,8 +1,12 @@
 //! The one error type of the use-case layer. Each front end maps [`ErrorKind`] to its own
-//! status (HTTP status code, gRPC code); `code` is the stable machine-readable name and
+//! status (HTTP status code, gRPC code); [`ErrorCode`] is the stable machine-readable name
+//! (one enum, so that the OpenAPI document lists every code the server can send) and
 //! `message` says what to fix.
 
 use std::fmt;
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
 
 use crate::store::StoreError;
 
@@ -11,9 +15,9 @@ use crate::store::StoreError;
 pub enum ErrorKind {
     /// The request is malformed or names something invalid (400 / INVALID_ARGUMENT).
     InvalidArgument,
-    /// No seat token (401 / UNAUTHENTICATED).
+    /// No credential, or one the server never issued (401 / UNAUTHENTICATED).
     Unauthenticated,
-    /// A token that is not this seat's (403 / PERMISSION_DENIED).
+    /// A credential the server issued for something else (403 / PERMISSION_DENIED).
     PermissionDenied,
     /// No such resource (404 / NOT_FOUND).
     NotFound,
@@ -21,14 +25,169 @@ pub enum ErrorKind {
     Conflict,
     /// The request does not fit the resource's state (409 / FAILED_PRECONDITION).
     FailedPrecondition,
-    /// A limit is reached (503 / RESOURCE_EXHAUSTED).
+    /// A limit is reached; retry later (429 with `Retry-After` / RESOURCE_EXHAUSTED).
     ResourceExhausted,
     /// The request is larger than allowed (413 / INVALID_ARGUMENT).
     TooLarge,
+    /// The request has the documented shape but breaks a rule between its fields or with
+    /// the server's state that a schema cannot state (422 / INVALID_ARGUMENT): a cell off
+    /// the grid, a policy made for another game, two entrants of one name.
+    Unprocessable,
     /// The server is starting or stopping (503 / UNAVAILABLE).
     Unavailable,
     /// A fault of the server (500 / INTERNAL); the detail is logged, not sent.
     Internal,
+}
+
+macro_rules! error_codes {
+    ($($(#[$doc:meta])* $variant:ident = $name:literal,)*) => {
+        /// The stable name of a failure, sent as `error.code` (REST), as the prefix of the
+        /// status message and the `x-error-code` metadata (gRPC).
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
+        #[serde(rename_all = "snake_case")]
+        pub enum ErrorCode {
+            $($(#[$doc])* $variant,)*
+        }
+
+        impl ErrorCode {
+            /// Every code, in declaration order.
+            pub const ALL: &'static [ErrorCode] = &[$(ErrorCode::$variant,)*];
+
+            /// The code's name, e.g. `illegal_action`.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(ErrorCode::$variant => $name,)*
+                }
+            }
+        }
+    };
+}
+
+error_codes! {
+    /// A seat's action for the current move is already in.
+    ActionPending = "action_pending",
+    /// The server requires the admin token for this.
+    AdminTokenRequired = "admin_token_required",
+    /// The resource exists already.
+    AlreadyExists = "already_exists",
+    /// A stream that holds a seat asked to join again.
+    AlreadyJoined = "already_joined",
+    /// The admin token is wrong or malformed.
+    BadAdminToken = "bad_admin_token",
+    /// The authorization header or metadata is not `Bearer <token>`.
+    BadAuthorization = "bad_authorization",
+    /// The request body is larger than the route takes.
+    BodyTooLarge = "body_too_large",
+    /// The tournament was cancelled.
+    Cancelled = "cancelled",
+    /// Two tournament entrants have the same name.
+    DuplicateEntrant = "duplicate_entrant",
+    /// A stream request set none of its fields.
+    EmptyRequest = "empty_request",
+    /// The episode is over; reset for the next one.
+    EpisodeOver = "episode_over",
+    /// The game is larger than this server plays or solves.
+    GameTooLarge = "game_too_large",
+    /// The seat cannot play this action in this game.
+    IllegalAction = "illegal_action",
+    /// A fault of the server.
+    Internal = "internal",
+    /// The server stopped while the request ran.
+    Interrupted = "interrupted",
+    /// A move deadline out of range.
+    InvalidDeadline = "invalid_deadline",
+    /// A tournament entrant is malformed.
+    InvalidEntrant = "invalid_entrant",
+    /// Episodes per pairing out of range.
+    InvalidEpisodes = "invalid_episodes",
+    /// Test episodes of a training out of range.
+    InvalidEvalEpisodes = "invalid_eval_episodes",
+    /// The test interval of a training out of range.
+    InvalidEvalEvery = "invalid_eval_every",
+    /// A grace period out of range.
+    InvalidGrace = "invalid_grace",
+    /// Training iterations out of range.
+    InvalidIterations = "invalid_iterations",
+    /// A learner name or its parameters are wrong.
+    InvalidLearner = "invalid_learner",
+    /// A policy name is malformed.
+    InvalidName = "invalid_name",
+    /// A policy document is malformed or its hash does not match.
+    InvalidPolicy = "invalid_policy",
+    /// The request does not have the shape the route takes.
+    InvalidRequest = "invalid_request",
+    /// A game spec is invalid; the message names the field.
+    InvalidSpec = "invalid_spec",
+    /// A token this server never issued (RFC 6750 `invalid_token`).
+    InvalidToken = "invalid_token",
+    /// The first request of a stream must join.
+    JoinFirst = "join_first",
+    /// The request body is not JSON.
+    MalformedJson = "malformed_json",
+    /// The match was closed while a step waited.
+    MatchClosed = "match_closed",
+    /// No match has this id.
+    MatchNotFound = "match_not_found",
+    /// The match is over.
+    MatchOver = "match_over",
+    /// The path does not take this method.
+    MethodNotAllowed = "method_not_allowed",
+    /// No credential was sent.
+    MissingToken = "missing_token",
+    /// A seat's action waits for this move; step instead of resetting.
+    MovePending = "move_pending",
+    /// A match needs at least one remote seat.
+    NoRemoteSeat = "no_remote_seat",
+    /// No route has this path, or a stored record is gone.
+    NotFound = "not_found",
+    /// The server is starting or stopping.
+    NotReady = "not_ready",
+    /// A policy of this name exists.
+    PolicyExists = "policy_exists",
+    /// A policy does not fit the game or role it is used for.
+    PolicyMismatch = "policy_mismatch",
+    /// No policy has this id or name.
+    PolicyNotFound = "policy_not_found",
+    /// No reply within the server's request time limit.
+    RequestTimeout = "request_timeout",
+    /// The server is stopping.
+    ShuttingDown = "shutting_down",
+    /// The action answers an earlier step.
+    StaleStep = "stale_step",
+    /// A tournament needs at least two entrants.
+    TooFewEntrants = "too_few_entrants",
+    /// More tournament entrants than this server takes.
+    TooManyEntrants = "too_many_entrants",
+    /// The open-match limit (of the server, or of this client address) is reached.
+    TooManyMatches = "too_many_matches",
+    /// The limit of streams and long-polls held at once (per token or client address).
+    TooManyStreams = "too_many_streams",
+    /// The running-tournament limit (of the server, or of this client address).
+    TooManyTournaments = "too_many_tournaments",
+    /// The running-training limit of this client address is reached.
+    TooManyTrainings = "too_many_trainings",
+    /// No tournament has this id.
+    TournamentNotFound = "tournament_not_found",
+    /// The tournament is over.
+    TournamentOver = "tournament_over",
+    /// Pairings times episodes exceed what this server plays in one tournament.
+    TournamentTooLarge = "tournament_too_large",
+    /// No training has this id.
+    TrainingNotFound = "training_not_found",
+    /// The training queue is full.
+    TrainingQueueFull = "training_queue_full",
+    /// Not an action of the game.
+    UnknownAction = "unknown_action",
+    /// No preset has this name.
+    UnknownPreset = "unknown_preset",
+    /// A token this server issued, for another match, seat or tournament.
+    WrongToken = "wrong_token",
+}
+
+impl fmt::Display for ErrorCode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// A failed use case.
@@ -37,35 +196,58 @@ pub struct AppError {
     /// The class.
     pub kind: ErrorKind,
     /// Stable name, e.g. `illegal_action`.
-    pub code: &'static str,
+    pub code: ErrorCode,
     /// What went wrong and what to do about it.
     pub message: String,
+    /// For a limit that is reached: when to try again.
+    pub retry_after: Option<Duration>,
 }
 
 impl AppError {
     /// An error of `kind` with `code` and `message`.
-    pub fn new(kind: ErrorKind, code: &'static str, message: impl Into<String>) -> AppError {
+    pub fn new(kind: ErrorKind, code: ErrorCode, message: impl Into<String>) -> AppError {
         AppError {
             kind,
             code,
             message: message.into(),
+            retry_after: None,
         }
     }
     /// 400 `code`.
-    pub fn invalid(code: &'static str, message: impl Into<String>) -> AppError {
+    pub fn invalid(code: ErrorCode, message: impl Into<String>) -> AppError {
         AppError::new(ErrorKind::InvalidArgument, code, message)
     }
     /// 404 `code`.
-    pub fn not_found(code: &'static str, message: impl Into<String>) -> AppError {
+    pub fn not_found(code: ErrorCode, message: impl Into<String>) -> AppError {
         AppError::new(ErrorKind::NotFound, code, message)
     }
+    /// 422 `code`: well-formed, but against a rule between fields (see
+    /// [`ErrorKind::Unprocessable`]).
+    pub fn unprocessable(code: ErrorCode, message: impl Into<String>) -> AppError {
+        AppError::new(ErrorKind::Unprocessable, code, message)
+    }
     /// 409 `code` (state).
-    pub fn precondition(code: &'static str, message: impl Into<String>) -> AppError {
+    pub fn precondition(code: ErrorCode, message: impl Into<String>) -> AppError {
         AppError::new(ErrorKind::FailedPrecondition, code, message)
+    }
+    /// 429 `code`: a limit is reached; retry after `after`.
+    pub fn exhausted(code: ErrorCode, message: impl Into<String>, after: Duration) -> AppError {
+        AppError {
+            retry_after: Some(after),
+            ..AppError::new(ErrorKind::ResourceExhausted, code, message)
+        }
+    }
+    /// 503 `not_ready`: the server is starting or stopping.
+    pub fn not_ready() -> AppError {
+        AppError::new(
+            ErrorKind::Unavailable,
+            ErrorCode::NotReady,
+            "the server is starting or stopping",
+        )
     }
     /// 500 `internal`, with the detail kept for the log.
     pub fn internal(detail: impl Into<String>) -> AppError {
-        AppError::new(ErrorKind::Internal, "internal", detail)
+        AppError::new(ErrorKind::Internal, ErrorCode::Internal, detail)
     }
     /// The message a client may see (internal detail is replaced).
     pub fn public_message(&self) -> String {
@@ -88,14 +270,31 @@ impl From<StoreError> for AppError {
     fn from(e: StoreError) -> Self {
         match e {
             StoreError::NotFound(what) => {
-                AppError::not_found("not_found", format!("{what} does not exist"))
+                AppError::not_found(ErrorCode::NotFound, format!("{what} does not exist"))
             }
             StoreError::Conflict(what) => AppError::new(
                 ErrorKind::Conflict,
-                "already_exists",
+                ErrorCode::AlreadyExists,
                 format!("{what} already exists"),
             ),
+            StoreError::Busy(message) => {
+                AppError::new(ErrorKind::Unavailable, ErrorCode::NotReady, message)
+            }
             StoreError::Database(detail) => AppError::internal(format!("storage: {detail}")),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_code_serialises_as_its_name() {
+        for &code in ErrorCode::ALL {
+            assert_eq!(serde_json::to_value(code).unwrap(), code.name());
+            let back: ErrorCode = serde_json::from_value(code.name().into()).unwrap();
+            assert_eq!(back, code);
         }
     }
 }

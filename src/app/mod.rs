@@ -7,9 +7,12 @@
 //! reference policies) runs on the blocking pool.
 
 mod error;
+mod limits;
 mod matches;
 mod metrics;
 mod policies;
+pub mod states;
+mod tokens;
 mod tournaments;
 mod trainings;
 pub mod views;
@@ -19,13 +22,17 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-pub use error::{AppError, ErrorKind};
-pub use matches::{CreateMatch, MatchFollower, Paced, SeatRequest};
+pub use error::{AppError, ErrorCode, ErrorKind};
+pub use limits::{Caller, Limits, Permit};
+pub use matches::{CreateMatch, FORFEIT_AFTER, MatchFollower, Paced, SeatRequest};
 pub use metrics::Metrics;
 pub use policies::{REFERENCE_SEED, StoredPolicy, policy_id, reference_budget, reference_policies};
+pub use states::{
+    EntrantKindName, EpisodeOutcome, MatchStatus, SeatKind, TournamentStatus, TrainingStatus,
+};
 pub use tournaments::{
-    EntrantKind, EntrantSession, FINAL_STATUSES, MAX_POLL_WAIT, TournamentEvent,
-    TournamentFollower, TournamentRequest,
+    Agent, AgentMessage, CompeteEvent, EntrantKind, EntrantSession, MAX_POLL_WAIT, Stop,
+    TournamentEvent, TournamentFollower, TournamentRequest, Turn,
 };
 pub use trainings::TrainingRequest;
 use views::{PresetView, SolutionView};
@@ -70,6 +77,10 @@ pub struct AppConfig {
     /// How long a remote entrant may be away before it forfeits, when a tournament does
     /// not say.
     pub tournament_grace: Duration,
+    /// Capacity per client address and per token.
+    pub limits: Limits,
+    /// Proxies whose `X-Forwarded-For` names the client (none: the peer is the client).
+    pub trusted_proxies: Vec<std::net::IpAddr>,
 }
 
 impl Default for AppConfig {
@@ -91,6 +102,8 @@ impl Default for AppConfig {
             max_tournament_training_iterations: 50_000_000,
             max_running_tournaments: 8,
             tournament_grace: Duration::from_secs(30),
+            limits: Limits::default(),
+            trusted_proxies: Vec::new(),
         }
     }
 }
@@ -110,6 +123,7 @@ struct Inner {
     matches: matches::Matches,
     trainings: trainings::Trainings,
     tournaments: tournaments::Tournaments,
+    limiter: limits::Limiter,
     metrics: Metrics,
     ready: AtomicBool,
 }
@@ -120,6 +134,33 @@ pub fn now_ms() -> i64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_millis() as i64)
         .unwrap_or(0)
+}
+
+/// The time, read once by the async shells and handed to the plain state machines (which
+/// read no clock): a monotonic instant for deadlines, and wall-clock milliseconds for
+/// records.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Now {
+    /// For deadlines and durations.
+    pub at: std::time::Instant,
+    /// Milliseconds since the Unix epoch, for records.
+    pub unix_ms: i64,
+}
+
+impl Now {
+    /// The time now.
+    pub fn read() -> Now {
+        Now {
+            at: std::time::Instant::now(),
+            unix_ms: now_ms(),
+        }
+    }
+}
+
+/// A seed drawn for a request that gave none: below 2^53, so that clients holding JSON
+/// numbers as doubles read it exactly.
+pub(crate) fn random_seed() -> u64 {
+    u64::from_str_radix(&random_hex(8), 16).unwrap_or(0) & ((1 << 53) - 1)
 }
 
 /// The preset a spec is, or `custom`.
@@ -162,9 +203,8 @@ impl GameInput {
     /// The spec.
     pub fn resolve(&self) -> Result<GameSpec, AppError> {
         match self {
-            GameInput::Preset(name) => {
-                crate::game::preset_or_err(name).map_err(|m| AppError::invalid("unknown_preset", m))
-            }
+            GameInput::Preset(name) => crate::game::preset_or_err(name)
+                .map_err(|m| AppError::invalid(ErrorCode::UnknownPreset, m)),
             GameInput::Spec(s) => Ok(s.clone()),
         }
     }
@@ -180,6 +220,7 @@ impl App {
                 matches: matches::Matches::new(store.clone()),
                 trainings: trainings::Trainings::new(&config),
                 tournaments: Default::default(),
+                limiter: Default::default(),
                 config,
                 store,
                 policies: Default::default(),
@@ -188,11 +229,12 @@ impl App {
                 ready: AtomicBool::new(false),
             }),
         };
+        app.inner.store.claim().await?;
         let now = now_ms();
         let stale = app
             .inner
             .store
-            .close_open_matches("interrupted", now)
+            .close_open_matches(MatchStatus::Interrupted.name(), now)
             .await?;
         let jobs = app.inner.store.interrupt_trainings(now).await?;
         if stale + jobs > 0 {
@@ -254,7 +296,7 @@ impl App {
         match given {
             None => Err(AppError::new(
                 ErrorKind::Unauthenticated,
-                "admin_token_required",
+                ErrorCode::AdminTokenRequired,
                 "this server requires an admin token (x-admin-token) for this",
             )),
             Some(g) if bool::from(subtle::ConstantTimeEq::ct_eq(g.as_bytes(), want.as_bytes())) => {
@@ -262,7 +304,7 @@ impl App {
             }
             Some(_) => Err(AppError::new(
                 ErrorKind::PermissionDenied,
-                "bad_admin_token",
+                ErrorCode::BadAdminToken,
                 "the admin token is wrong",
             )),
         }
@@ -290,7 +332,7 @@ impl App {
         if live > self.inner.config.max_solve_states {
             return Err(AppError::new(
                 ErrorKind::TooLarge,
-                "game_too_large",
+                ErrorCode::GameTooLarge,
                 format!(
                     "the game has {live} live states; this server solves at most {}",
                     self.inner.config.max_solve_states

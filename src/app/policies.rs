@@ -6,7 +6,7 @@ use std::sync::{Arc, RwLock};
 
 use sha2::{Digest, Sha256};
 
-use super::error::AppError;
+use super::error::{AppError, ErrorCode};
 use super::views::PolicyView;
 use super::{App, game_name, now_ms};
 use crate::game::{Game, GameSpec, PRESET_NAMES, Role, preset};
@@ -254,7 +254,7 @@ impl App {
     pub fn policy(&self, id_or_name: &str) -> Result<Arc<StoredPolicy>, AppError> {
         self.inner.policies.get(id_or_name).ok_or_else(|| {
             AppError::not_found(
-                "policy_not_found",
+                ErrorCode::PolicyNotFound,
                 format!("no policy with id or name {id_or_name:?} (GET /v1/policies lists them)"),
             )
         })
@@ -281,24 +281,24 @@ impl App {
         let name = name.trim();
         if name.is_empty() || name.len() > 200 || name.chars().any(|c| c.is_control()) {
             return Err(AppError::invalid(
-                "invalid_name",
+                ErrorCode::InvalidName,
                 "a policy name must be 1 to 200 printable characters",
             ));
         }
         if self.inner.policies.get(name).is_some() {
             return Err(AppError::new(
                 super::ErrorKind::Conflict,
-                "policy_exists",
+                ErrorCode::PolicyExists,
                 format!("a policy named {name:?} exists already"),
             ));
         }
         let policy = Policy::from_json(document)
-            .map_err(|e| AppError::invalid("invalid_policy", e.to_string()))?;
+            .map_err(|e| AppError::invalid(ErrorCode::InvalidPolicy, e.to_string()))?;
         let states = Game::new(policy.game.clone()).num_states();
         if states > self.inner.config.max_policy_states {
             return Err(AppError::new(
                 super::ErrorKind::TooLarge,
-                "game_too_large",
+                ErrorCode::GameTooLarge,
                 format!(
                     "the policy's game has {states} positions; this server accepts at most {}",
                     self.inner.config.max_policy_states
@@ -325,7 +325,7 @@ impl App {
         };
         p.policy.check_fits(spec, role).map_err(|e| {
             AppError::invalid(
-                "policy_mismatch",
+                ErrorCode::PolicyMismatch,
                 format!("policy {:?} cannot play the {role} here: {e}", p.view.name),
             )
         })?;

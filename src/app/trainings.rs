@@ -8,7 +8,9 @@ use std::sync::{Arc, RwLock};
 
 use tokio::sync::{Semaphore, watch};
 
-use super::error::{AppError, ErrorKind};
+use super::error::{AppError, ErrorCode, ErrorKind};
+use super::limits::{Caller, Held};
+use super::states::TrainingStatus;
 use super::views::TrainingView;
 use super::{App, AppConfig, GameInput, game_name, now_ms, random_hex};
 use crate::game::{Game, Role};
@@ -26,8 +28,8 @@ pub struct TrainingRequest {
     pub invader: LearnerSpec,
     /// Iterations.
     pub iterations: u64,
-    /// Seed.
-    pub seed: u64,
+    /// Seed (drawn when absent).
+    pub seed: Option<u64>,
     /// Test every this many iterations (default: a tenth of the run).
     pub eval_every: Option<u64>,
     /// Episodes per test (default 200).
@@ -64,7 +66,7 @@ impl Trainings {
 fn record(v: &TrainingView, request: &str) -> TrainingRecord {
     TrainingRecord {
         id: v.id.clone(),
-        status: v.status.clone(),
+        status: v.status.name().into(),
         request: request.to_string(),
         done: v.done,
         total: v.iterations,
@@ -83,6 +85,7 @@ impl App {
         &self,
         req: TrainingRequest,
         admin: Option<&str>,
+        caller: &Caller,
     ) -> Result<TrainingView, AppError> {
         self.check_admin(admin)?;
         let spec = req.game.resolve()?;
@@ -91,7 +94,7 @@ impl App {
         if game.num_states() > cfg.max_policy_states {
             return Err(AppError::new(
                 ErrorKind::TooLarge,
-                "game_too_large",
+                ErrorCode::GameTooLarge,
                 format!(
                     "the grid has {} positions; trainings take at most {}",
                     game.num_states(),
@@ -101,7 +104,7 @@ impl App {
         }
         if req.iterations == 0 || req.iterations > cfg.max_training_iterations {
             return Err(AppError::invalid(
-                "invalid_iterations",
+                ErrorCode::InvalidIterations,
                 format!(
                     "iterations must be between 1 and {}, got {}",
                     cfg.max_training_iterations, req.iterations
@@ -112,13 +115,13 @@ impl App {
         let eval_episodes = req.eval_episodes.unwrap_or(200);
         if eval_episodes == 0 || eval_episodes > 100_000 {
             return Err(AppError::invalid(
-                "invalid_eval_episodes",
+                ErrorCode::InvalidEvalEpisodes,
                 format!("eval_episodes must be between 1 and 100000, got {eval_episodes}"),
             ));
         }
         if eval_every == 0 || req.iterations / eval_every > 10_000 {
             return Err(AppError::invalid(
-                "invalid_eval_every",
+                ErrorCode::InvalidEvalEvery,
                 "eval_every must be at least 1 and leave at most 10000 tests per run",
             ));
         }
@@ -132,31 +135,38 @@ impl App {
         };
         // Build both players now so that bad parameters are refused before queueing.
         let defender = build_learner(&game, Role::Defender, &req.defender, nash.as_deref())
-            .map_err(|e| AppError::invalid("invalid_learner", format!("defender: {e}")))?;
+            .map_err(|e| AppError::invalid(ErrorCode::InvalidLearner, format!("defender: {e}")))?;
         let invader = build_learner(&game, Role::Invader, &req.invader, nash.as_deref())
-            .map_err(|e| AppError::invalid("invalid_learner", format!("invader: {e}")))?;
+            .map_err(|e| AppError::invalid(ErrorCode::InvalidLearner, format!("invader: {e}")))?;
+        let held = self.inner.limiter.acquire(
+            Held::Training,
+            caller,
+            cfg.limits.trainings_per_address,
+            None,
+        )?;
         let t = &self.inner.trainings;
         if t.active.fetch_add(1, Ordering::SeqCst) >= t.capacity {
             t.active.fetch_sub(1, Ordering::SeqCst);
-            return Err(AppError::new(
-                ErrorKind::ResourceExhausted,
-                "training_queue_full",
+            return Err(AppError::exhausted(
+                ErrorCode::TrainingQueueFull,
                 format!(
                     "{} training jobs are queued or running, the limit of this server; retry later",
                     t.capacity
                 ),
+                std::time::Duration::from_secs(5),
             ));
         }
         let now = now_ms();
         let id = format!("t_{}", random_hex(8));
+        let seed = req.seed.unwrap_or_else(super::random_seed);
         let view = TrainingView {
             id: id.clone(),
-            status: "queued".into(),
+            status: TrainingStatus::Queued,
             game: game_name(&spec),
             defender: req.defender.clone(),
             invader: req.invader.clone(),
             iterations: req.iterations,
-            seed: req.seed,
+            seed,
             done: 0,
             curve: Vec::new(),
             defender_policy: None,
@@ -167,7 +177,7 @@ impl App {
         };
         let request = serde_json::json!({
             "game": spec.to_json(), "defender": req.defender, "invader": req.invader,
-            "iterations": req.iterations, "seed": req.seed, "eval_every": eval_every, "eval_episodes": eval_episodes,
+            "iterations": req.iterations, "seed": seed, "eval_every": eval_every, "eval_episodes": eval_episodes,
         })
         .to_string();
         if let Err(e) = self
@@ -183,7 +193,7 @@ impl App {
         t.jobs.write().expect("lock").insert(id.clone(), tx.clone());
         let config = TrainConfig {
             iterations: req.iterations,
-            seed: req.seed,
+            seed,
             random_starts: false,
             eval_every,
             eval_episodes,
@@ -191,9 +201,10 @@ impl App {
         };
         let app = self.clone();
         tokio::spawn(async move {
+            let _held = held;
             let permit = app.inner.trainings.workers.clone().acquire_owned().await;
             tx.send_modify(|v| {
-                v.status = "running".into();
+                v.status = TrainingStatus::Running;
                 v.updated_at_ms = now_ms();
             });
             let rec = record(&tx.borrow(), &request);
@@ -245,7 +256,7 @@ impl App {
                 v.updated_at_ms = now_ms();
                 match &outcome {
                     Ok((run, (d, i))) => {
-                        v.status = "finished".into();
+                        v.status = TrainingStatus::Finished;
                         v.done = v.iterations;
                         v.curve = run.curve.clone();
                         v.defender_policy = Some(d.clone());
@@ -253,7 +264,7 @@ impl App {
                     }
                     Err(e) => {
                         tracing::error!(training = %v.id, error = %e, "training failed");
-                        v.status = "failed".into();
+                        v.status = TrainingStatus::Failed;
                         v.error = Some(e.public_message());
                     }
                 }
@@ -286,7 +297,7 @@ impl App {
             .await
             .map_err(|e| match e {
                 crate::store::StoreError::NotFound(_) => {
-                    AppError::not_found("training_not_found", format!("no training {id:?}"))
+                    AppError::not_found(ErrorCode::TrainingNotFound, format!("no training {id:?}"))
                 }
                 e => e.into(),
             })?;
@@ -332,7 +343,10 @@ fn view_of_record(rec: &TrainingRecord) -> Result<TrainingView, AppError> {
     };
     Ok(TrainingView {
         id: rec.id.clone(),
-        status: rec.status.clone(),
+        status: rec
+            .status
+            .parse()
+            .map_err(|e: String| AppError::internal(format!("stored training {}: {e}", rec.id)))?,
         game: game_name(&spec),
         defender: spec_of("defender")?,
         invader: spec_of("invader")?,

@@ -4,12 +4,16 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
 
-use crate::game::{Action, Cell, OutcomeKind, Role};
+use super::states::{
+    EntrantKindName, EpisodeOutcome, MatchStatus, SeatKind, TournamentStatus, TrainingStatus,
+};
+use crate::game::{Action, Cell, GameSpec, OutcomeKind, Role};
 use crate::learn::{CurvePoint, LearnerSpec};
 
 /// What one seat sees.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Observation {
     /// The seat's role.
     pub role: Role,
@@ -32,7 +36,7 @@ pub struct Observation {
 }
 
 /// How an episode ended.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct OutcomeView {
     /// capture, invasion or truncated.
     pub kind: OutcomeKind,
@@ -41,7 +45,7 @@ pub struct OutcomeView {
 }
 
 /// Both actions of a joint move.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct JointActions {
     /// The invader's action.
     pub invader: Action,
@@ -50,7 +54,7 @@ pub struct JointActions {
 }
 
 /// The result of one seat's step.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct StepResult {
     /// The seat's observation after the move.
     pub observation: Observation,
@@ -64,19 +68,20 @@ pub struct StepResult {
     pub actions: JointActions,
     /// Seats whose action was missing at the deadline and replaced by the default action.
     pub timeouts: Vec<Role>,
-    /// The match status after the move (`open`, or `forfeited` when a seat lost by timeouts).
-    pub match_status: String,
+    /// The match status after the move (`open`, or `forfeited` when a seat lost by
+    /// timeouts, `finished` after a tournament match's last episode).
+    pub match_status: MatchStatus,
 }
 
 /// A remote seat's credentials, returned once at creation.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct SeatToken {
     /// Send as `Authorization: Bearer <token>` (REST) or `authorization` metadata (gRPC).
     pub token: String,
 }
 
 /// A new match.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct CreatedMatch {
     /// The match id.
     pub id: String,
@@ -89,10 +94,10 @@ pub struct CreatedMatch {
 }
 
 /// A seat as others see it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct SeatView {
-    /// `remote` or `policy`.
-    pub kind: String,
+    /// Who sits in the seat.
+    pub kind: SeatKind,
     /// The policy's name, for a policy seat.
     pub policy: Option<String>,
     /// The policy's id, for a policy seat.
@@ -106,7 +111,7 @@ pub struct SeatView {
 }
 
 /// The running score of a match.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Score {
     /// Finished episodes (capture, invasion, truncated).
     pub episodes: u32,
@@ -125,15 +130,16 @@ pub struct Score {
 }
 
 /// A match as anyone may see it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct MatchView {
     /// The match id.
     pub id: String,
-    /// open, finished, closed, abandoned, interrupted or forfeited.
-    pub status: String,
+    /// Where the match stands.
+    pub status: MatchStatus,
     /// The preset name, or `custom`.
     pub game_name: String,
     /// The game spec in full.
+    #[schema(value_type = GameSpec)]
     pub game: serde_json::Value,
     /// The seats.
     pub seats: BTreeMap<Role, SeatView>,
@@ -162,7 +168,7 @@ pub struct MatchView {
 }
 
 /// Both positions at one moment of an episode.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct TrailPoint {
     /// The invader's cell.
     pub invader: Cell,
@@ -172,7 +178,7 @@ pub struct TrailPoint {
 
 /// A match as a watcher sees it after each move: the match, the positions of the current
 /// (or just finished) episode from its start, and the last joint move.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct LiveMatchView {
     /// The match.
     #[serde(flatten)]
@@ -184,7 +190,7 @@ pub struct LiveMatchView {
 }
 
 /// One joint move in a replay.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct MoveView {
     /// The invader's action.
     pub invader: Action,
@@ -196,7 +202,7 @@ pub struct MoveView {
 }
 
 /// One episode in a replay.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct EpisodeView {
     /// Episode number, from 1.
     pub number: u32,
@@ -206,25 +212,26 @@ pub struct EpisodeView {
     pub defender_start: Cell,
     /// The joint moves in order.
     pub moves: Vec<MoveView>,
-    /// How it ended; `abandoned` or null (still being played) otherwise.
-    pub outcome: Option<String>,
+    /// How it ended; null while it is being played.
+    pub outcome: Option<EpisodeOutcome>,
     /// Terminal distance (for finished episodes).
     pub distance: Option<u32>,
 }
 
 /// Everything needed to replay a match exactly.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct ReplayView {
     /// The match id.
     pub id: String,
     /// The game spec.
+    #[schema(value_type = GameSpec)]
     pub game: serde_json::Value,
     /// Every episode, finished ones first, the current one last when it has moves.
     pub episodes: Vec<EpisodeView>,
 }
 
 /// A stored policy's description.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct PolicyView {
     /// Stable id.
     pub id: String,
@@ -253,12 +260,12 @@ pub struct PolicyView {
 }
 
 /// A training job.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct TrainingView {
     /// Job id.
     pub id: String,
-    /// queued, running, finished, failed or interrupted.
-    pub status: String,
+    /// Where the job stands.
+    pub status: TrainingStatus,
     /// The preset or `custom`.
     pub game: String,
     /// The defender's learner.
@@ -286,11 +293,12 @@ pub struct TrainingView {
 }
 
 /// The exact solution of a game.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct SolutionView {
     /// The preset or `custom`.
     pub game_name: String,
     /// The spec.
+    #[schema(value_type = GameSpec)]
     pub game: serde_json::Value,
     /// The defender's value at the start (discounted).
     pub value: f64,
@@ -309,16 +317,17 @@ pub struct SolutionView {
 }
 
 /// A preset.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct PresetView {
     /// Its name.
     pub name: String,
     /// Its spec.
+    #[schema(value_type = GameSpec)]
     pub game: serde_json::Value,
 }
 
 /// A value for each role.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct PerRole<T> {
     /// As defender.
     pub defender: T,
@@ -327,21 +336,23 @@ pub struct PerRole<T> {
 }
 
 /// Pairings played so far and in all.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Progress {
     /// Pairings stored.
     pub done: u32,
     /// Pairings in the schedule.
     pub total: u32,
+    /// Pairings stored as failed (a fault of the server; they count for no one).
+    pub failed: u32,
 }
 
 /// A tournament entrant as anyone sees it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct EntrantView {
     /// Its name.
     pub name: String,
-    /// policy, learner or remote.
-    pub kind: String,
+    /// What the entrant is.
+    pub kind: EntrantKindName,
     /// The policy it defends with (id), once known.
     pub defender: Option<String>,
     /// The policy it invades with (id), once known.
@@ -355,16 +366,17 @@ pub struct EntrantView {
 }
 
 /// A tournament with its standings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct TournamentView {
     /// Its id.
     pub id: String,
-    /// pending (preparing: training learners, computing exploitability), running,
-    /// finished, cancelled or failed.
-    pub status: String,
+    /// Where the tournament stands (`pending` while learners train and exploitability is
+    /// computed).
+    pub status: TournamentStatus,
     /// The preset name, or `custom`.
     pub game_name: String,
     /// The game spec in full.
+    #[schema(value_type = GameSpec)]
     pub game: serde_json::Value,
     /// Episodes per pairing.
     pub episodes: u32,
@@ -394,29 +406,29 @@ pub struct TournamentView {
 }
 
 /// An entrant as its creator sees it: with the token of a remote entrant.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct CreatedEntrant {
     /// Its name.
     pub name: String,
-    /// policy, learner or remote.
-    pub kind: String,
+    /// What the entrant is.
+    pub kind: EntrantKindName,
     /// A remote entrant's token (send as `authorization: Bearer <token>`); given only here.
     pub token: Option<String>,
 }
 
 /// A tournament just created.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct CreatedTournament {
     /// Its id.
     pub id: String,
     /// Its status (pending).
-    pub status: String,
+    pub status: TournamentStatus,
     /// The entrants, with the tokens of remote ones.
     pub entrants: Vec<CreatedEntrant>,
 }
 
 /// A match a remote entrant is to play.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Assignment {
     /// The tournament.
     pub tournament_id: String,
@@ -437,10 +449,10 @@ pub struct Assignment {
 }
 
 /// The answer to a remote entrant asking for its next match.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct NextMatch {
     /// The tournament's status; when it is finished, cancelled or failed, no match comes.
-    pub status: String,
+    pub status: TournamentStatus,
     /// The entrant asking.
     pub entrant: String,
     /// The match to play now, if one is waiting.
@@ -449,7 +461,7 @@ pub struct NextMatch {
 }
 
 /// A pairing that started or finished, as tournament events carry it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct PairingEvent {
     /// The tournament.
     pub tournament_id: String,

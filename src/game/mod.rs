@@ -15,6 +15,7 @@
 //! assert_eq!(step.outcome.defender_reward, 1.0);
 //! ```
 
+mod schema;
 mod spec;
 
 pub use spec::{
@@ -31,7 +32,9 @@ use crate::rng::below;
 pub type StateId = u32;
 
 /// How a step left the game.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, utoipa::ToSchema,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum OutcomeKind {
     /// The game goes on.

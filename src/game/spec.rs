@@ -54,7 +54,19 @@ impl fmt::Display for Cell {
 }
 
 /// A move. Moving off the grid leaves the player where it is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Action {
     /// `y - 1`.
@@ -123,7 +135,19 @@ impl FromStr for Action {
 }
 
 /// The two players.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Role {
     /// Wants to reach the territory (minimises the terminal distance).
@@ -171,7 +195,7 @@ impl FromStr for Role {
 }
 
 /// The set of cells from which the defender captures the invader.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Capture {
     /// The 3x3 block centred on the defender (Chebyshev distance <= 1).
@@ -251,6 +275,9 @@ pub struct SpecError {
     pub field: &'static str,
     /// What is wrong with it and what would be accepted.
     pub message: String,
+    /// Whether the fault is between fields (a cell off the grid, a start that ends the
+    /// game at once): a spec that its JSON Schema accepts may still have one.
+    pub across_fields: bool,
 }
 
 impl SpecError {
@@ -258,12 +285,23 @@ impl SpecError {
         SpecError {
             field,
             message: message.into(),
+            across_fields: false,
+        }
+    }
+
+    fn across_fields(self) -> Self {
+        SpecError {
+            across_fields: true,
+            ..self
         }
     }
 }
 
+/// The largest step cap of an episode.
+pub const MAX_STEPS: u32 = 1_000_000;
+
 /// The JSON form of a game specification as a user writes it: every field but the grid
-/// and the cells is optional and takes its default.
+/// and the cells is optional, absent or `null`, and takes its default.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawSpec {
@@ -272,18 +310,18 @@ struct RawSpec {
     territory: [u32; 2],
     invader_start: RawStart,
     defender_start: RawStart,
-    #[serde(default = "default_capture")]
-    capture: Capture,
-    #[serde(default = "default_actions")]
-    invader_actions: Vec<Action>,
-    #[serde(default = "default_actions")]
-    defender_actions: Vec<Action>,
-    #[serde(default = "default_invasion_reward")]
-    invasion_reward: f64,
-    #[serde(default = "default_discount")]
-    discount: f64,
-    #[serde(default = "default_max_steps")]
-    max_steps: u32,
+    #[serde(default)]
+    capture: Option<Capture>,
+    #[serde(default)]
+    invader_actions: Option<Vec<Action>>,
+    #[serde(default)]
+    defender_actions: Option<Vec<Action>>,
+    #[serde(default)]
+    invasion_reward: Option<f64>,
+    #[serde(default)]
+    discount: Option<f64>,
+    #[serde(default)]
+    max_steps: Option<u32>,
 }
 
 /// A start as written, before the cell is checked against the grid.
@@ -345,32 +383,32 @@ pub struct GameSpecBuilder {
 impl GameSpecBuilder {
     /// Sets the capture region.
     pub fn capture(mut self, capture: Capture) -> Self {
-        self.raw.capture = capture;
+        self.raw.capture = Some(capture);
         self
     }
     /// Sets the invader's actions.
     pub fn invader_actions(mut self, actions: &[Action]) -> Self {
-        self.raw.invader_actions = actions.to_vec();
+        self.raw.invader_actions = Some(actions.to_vec());
         self
     }
     /// Sets the defender's actions.
     pub fn defender_actions(mut self, actions: &[Action]) -> Self {
-        self.raw.defender_actions = actions.to_vec();
+        self.raw.defender_actions = Some(actions.to_vec());
         self
     }
     /// Sets the reward for an invasion.
     pub fn invasion_reward(mut self, r: f64) -> Self {
-        self.raw.invasion_reward = r;
+        self.raw.invasion_reward = Some(r);
         self
     }
     /// Sets the discount factor.
     pub fn discount(mut self, g: f64) -> Self {
-        self.raw.discount = g;
+        self.raw.discount = Some(g);
         self
     }
     /// Sets the evaluation cap on steps per episode.
     pub fn max_steps(mut self, n: u32) -> Self {
-        self.raw.max_steps = n;
+        self.raw.max_steps = Some(n);
         self
     }
     /// Validates and builds the spec.
@@ -403,14 +441,20 @@ impl GameSpec {
                 territory,
                 invader_start: raw_start(invader_start),
                 defender_start: raw_start(defender_start),
-                capture: default_capture(),
-                invader_actions: default_actions(),
-                defender_actions: default_actions(),
-                invasion_reward: default_invasion_reward(),
-                discount: default_discount(),
-                max_steps: default_max_steps(),
+                capture: None,
+                invader_actions: None,
+                defender_actions: None,
+                invasion_reward: None,
+                discount: None,
+                max_steps: None,
             },
         }
+    }
+
+    /// Validates a JSON value (already parsed).
+    pub fn from_value(value: serde_json::Value) -> Result<GameSpec, SpecJsonError> {
+        let raw: RawSpec = serde_json::from_value(value).map_err(SpecJsonError::Json)?;
+        GameSpec::from_raw(raw).map_err(SpecJsonError::Spec)
     }
 
     /// Parses and validates the JSON form.
@@ -441,12 +485,18 @@ impl GameSpec {
             if x < width as u32 && y < height as u32 {
                 Ok(Cell::new(x as u8, y as u8))
             } else {
-                Err(SpecError::new(
+                let off = SpecError::new(
                     field,
                     format!(
                         "cell [{x}, {y}] is off the {width} x {height} grid (x must be < {width}, y < {height})"
                     ),
-                ))
+                );
+                // Within 0..64 the schema accepts it; only the grid's size refuses it.
+                Err(if x < MAX_SIDE && y < MAX_SIDE {
+                    off.across_fields()
+                } else {
+                    off
+                })
             }
         };
         let start = |field, s: RawStart| match s {
@@ -472,24 +522,33 @@ impl GameSpec {
             }
             Ok(sorted)
         };
-        let invader_actions = actions("invader_actions", raw.invader_actions)?;
-        let defender_actions = actions("defender_actions", raw.defender_actions)?;
-        if !raw.invasion_reward.is_finite() || raw.invasion_reward < 0.0 {
+        let invader_actions = actions(
+            "invader_actions",
+            raw.invader_actions.unwrap_or_else(default_actions),
+        )?;
+        let defender_actions = actions(
+            "defender_actions",
+            raw.defender_actions.unwrap_or_else(default_actions),
+        )?;
+        let invasion_reward = raw.invasion_reward.unwrap_or_else(default_invasion_reward);
+        if !invasion_reward.is_finite() || invasion_reward < 0.0 {
             return Err(SpecError::new(
                 "invasion_reward",
-                format!("must be a finite number >= 0, got {}", raw.invasion_reward),
+                format!("must be a finite number >= 0, got {invasion_reward}"),
             ));
         }
-        if !(raw.discount > 0.0 && raw.discount < 1.0) {
+        let discount = raw.discount.unwrap_or_else(default_discount);
+        if !(discount > 0.0 && discount < 1.0) {
             return Err(SpecError::new(
                 "discount",
-                format!("must be strictly between 0 and 1, got {}", raw.discount),
+                format!("must be strictly between 0 and 1, got {discount}"),
             ));
         }
-        if raw.max_steps == 0 || raw.max_steps > 1_000_000 {
+        let max_steps = raw.max_steps.unwrap_or_else(default_max_steps);
+        if max_steps == 0 || max_steps > MAX_STEPS {
             return Err(SpecError::new(
                 "max_steps",
-                format!("must be between 1 and 1000000, got {}", raw.max_steps),
+                format!("must be between 1 and {MAX_STEPS}, got {max_steps}"),
             ));
         }
         let spec = GameSpec {
@@ -498,14 +557,14 @@ impl GameSpec {
             territory,
             invader_start,
             defender_start,
-            capture: raw.capture,
+            capture: raw.capture.unwrap_or_else(default_capture),
             invader_actions,
             defender_actions,
-            invasion_reward: raw.invasion_reward,
-            discount: raw.discount,
-            max_steps: raw.max_steps,
+            invasion_reward,
+            discount,
+            max_steps,
         };
-        spec.check_starts()?;
+        spec.check_starts().map_err(SpecError::across_fields)?;
         Ok(spec)
     }
 

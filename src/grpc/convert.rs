@@ -9,7 +9,10 @@ use crate::app::views::{
     CreatedMatch, EpisodeView, JointActions, MatchView, MoveView, Observation, OutcomeView,
     PolicyView, PresetView, ReplayView, Score, SeatView, SolutionView, StepResult, TrainingView,
 };
-use crate::app::{AppError, CreateMatch, GameInput, SeatRequest, TrainingRequest};
+use crate::app::{
+    AppError, CreateMatch, EpisodeOutcome, ErrorCode, GameInput, MatchStatus, SeatKind,
+    SeatRequest, TournamentStatus, TrainingRequest, TrainingStatus,
+};
 use crate::game::{Action, Cell, GameSpec, OutcomeKind, Role};
 use crate::learn::{CurvePoint, LearnerSpec};
 
@@ -19,7 +22,9 @@ use super::pb;
 
 /// A required message field, or `invalid_request` naming it.
 pub(crate) fn required<T>(value: Option<T>, field: &str) -> Result<T, AppError> {
-    value.ok_or_else(|| AppError::invalid("invalid_request", format!("`{field}` is required")))
+    value.ok_or_else(|| {
+        AppError::invalid(ErrorCode::InvalidRequest, format!("`{field}` is required"))
+    })
 }
 
 impl TryFrom<pb::GameSelector> for GameInput {
@@ -29,9 +34,11 @@ impl TryFrom<pb::GameSelector> for GameInput {
             Some(pb::game_selector::Game::Preset(name)) => Ok(GameInput::Preset(name)),
             Some(pb::game_selector::Game::GameJson(text)) => GameSpec::from_json(&text)
                 .map(GameInput::Spec)
-                .map_err(|e| AppError::invalid("invalid_spec", format!("`game_json`: {e}"))),
+                .map_err(|e| {
+                    AppError::invalid(ErrorCode::InvalidSpec, format!("`game_json`: {e}"))
+                }),
             None => Err(AppError::invalid(
-                "invalid_request",
+                ErrorCode::InvalidRequest,
                 "`game` must name a `preset` or carry a `game_json` spec",
             )),
         }
@@ -49,7 +56,7 @@ fn seat(s: Option<pb::Seat>, field: &str) -> Result<SeatRequest, AppError> {
         Some(pb::seat::Kind::Remote(_)) => Ok(SeatRequest::Remote),
         Some(pb::seat::Kind::Policy(p)) => Ok(SeatRequest::Policy(p)),
         None => Err(AppError::invalid(
-            "invalid_request",
+            ErrorCode::InvalidRequest,
             format!("`{field}` must be `remote` or name a `policy`"),
         )),
     }
@@ -72,16 +79,18 @@ impl TryFrom<pb::CreateMatchRequest> for CreateMatch {
 /// A learner of a `StartTrainingRequest` field.
 pub(crate) fn learner(l: Option<pb::Learner>, field: &str) -> Result<LearnerSpec, AppError> {
     let l = required(l, field)?;
-    let algorithm = l
-        .algorithm
-        .parse()
-        .map_err(|e| AppError::invalid("invalid_learner", format!("`{field}.algorithm`: {e}")))?;
+    let algorithm = l.algorithm.parse().map_err(|e| {
+        AppError::invalid(
+            ErrorCode::InvalidLearner,
+            format!("`{field}.algorithm`: {e}"),
+        )
+    })?;
     let params = if l.params_json.trim().is_empty() {
         Default::default()
     } else {
         serde_json::from_str(&l.params_json).map_err(|e| {
             AppError::invalid(
-                "invalid_learner",
+                ErrorCode::InvalidLearner,
                 format!("`{field}.params_json` must be a JSON object: {e}"),
             )
         })?
@@ -113,11 +122,13 @@ pub(crate) fn action(value: i32) -> Result<Action, AppError> {
         Ok(pb::Action::Right) => Ok(Action::Right),
         Ok(pb::Action::Stay) => Ok(Action::Stay),
         Ok(pb::Action::Unspecified) => Err(AppError::invalid(
-            "unknown_action",
-            "`action` is required: ACTION_UP, ACTION_DOWN, ACTION_LEFT, ACTION_RIGHT or ACTION_STAY",
+            ErrorCode::UnknownAction,
+            "`action` is ACTION_UNSPECIFIED (0): send ACTION_UP (1), ACTION_DOWN (2), ACTION_LEFT (3), \
+             ACTION_RIGHT (4) or ACTION_STAY (5); a client library may send 0 for a name it \
+             does not know (the actions are up, down, left, right, stay)",
         )),
         Err(_) => Err(AppError::invalid(
-            "unknown_action",
+            ErrorCode::UnknownAction,
             format!("`action` {value} is not an Action value (1 to 5)"),
         )),
     }
@@ -129,7 +140,7 @@ pub(crate) fn limit(value: u32) -> Result<u32, AppError> {
         0 => Ok(100),
         1..=1000 => Ok(value),
         _ => Err(AppError::invalid(
-            "invalid_request",
+            ErrorCode::InvalidRequest,
             format!("`limit` must be between 1 and 1000 (0 for 100), got {value}"),
         )),
     }
@@ -190,31 +201,71 @@ fn roles(rs: &[Role]) -> Vec<i32> {
     rs.iter().map(|&r| role(r)).collect()
 }
 
-/// A status word of the use cases (`open`, `forfeited`, ...) as the enum value named
-/// `{PREFIX}_{WORD}`; unspecified (and a warning) for a word the proto lacks.
-fn status_value(prefix: &str, word: &str, from_name: fn(&str) -> Option<i32>) -> i32 {
-    from_name(&format!("{prefix}_{}", word.to_ascii_uppercase())).unwrap_or_else(|| {
-        tracing::warn!(status = word, "a status the gRPC enum does not name");
-        0
-    })
+impl From<MatchStatus> for pb::MatchStatus {
+    fn from(s: MatchStatus) -> Self {
+        match s {
+            MatchStatus::Open => pb::MatchStatus::Open,
+            MatchStatus::Finished => pb::MatchStatus::Finished,
+            MatchStatus::Closed => pb::MatchStatus::Closed,
+            MatchStatus::Abandoned => pb::MatchStatus::Abandoned,
+            MatchStatus::Interrupted => pb::MatchStatus::Interrupted,
+            MatchStatus::Forfeited => pb::MatchStatus::Forfeited,
+        }
+    }
 }
 
-pub(crate) fn match_status(word: &str) -> i32 {
-    status_value("MATCH_STATUS", word, |n| {
-        pb::MatchStatus::from_str_name(n).map(Into::into)
-    })
+/// A match status as the proto enum's value.
+pub(crate) fn match_status(s: MatchStatus) -> i32 {
+    pb::MatchStatus::from(s).into()
 }
 
-fn training_status(word: &str) -> i32 {
-    status_value("TRAINING_STATUS", word, |n| {
-        pb::TrainingStatus::from_str_name(n).map(Into::into)
-    })
+impl From<TrainingStatus> for pb::TrainingStatus {
+    fn from(s: TrainingStatus) -> Self {
+        match s {
+            TrainingStatus::Queued => pb::TrainingStatus::Queued,
+            TrainingStatus::Running => pb::TrainingStatus::Running,
+            TrainingStatus::Finished => pb::TrainingStatus::Finished,
+            TrainingStatus::Failed => pb::TrainingStatus::Failed,
+            TrainingStatus::Interrupted => pb::TrainingStatus::Interrupted,
+        }
+    }
 }
 
-fn episode_outcome(word: &str) -> i32 {
-    status_value("OUTCOME_KIND", word, |n| {
-        pb::OutcomeKind::from_str_name(n).map(Into::into)
-    })
+impl From<TournamentStatus> for pb::TournamentStatus {
+    fn from(s: TournamentStatus) -> Self {
+        match s {
+            TournamentStatus::Pending => pb::TournamentStatus::Pending,
+            TournamentStatus::Running => pb::TournamentStatus::Running,
+            TournamentStatus::Finished => pb::TournamentStatus::Finished,
+            TournamentStatus::Cancelled => pb::TournamentStatus::Cancelled,
+            TournamentStatus::Failed => pb::TournamentStatus::Failed,
+        }
+    }
+}
+
+/// A tournament status as the proto enum's value.
+pub(crate) fn tournament_status(s: TournamentStatus) -> i32 {
+    pb::TournamentStatus::from(s).into()
+}
+
+impl From<EpisodeOutcome> for pb::OutcomeKind {
+    fn from(o: EpisodeOutcome) -> Self {
+        match o {
+            EpisodeOutcome::Capture => pb::OutcomeKind::Capture,
+            EpisodeOutcome::Invasion => pb::OutcomeKind::Invasion,
+            EpisodeOutcome::Truncated => pb::OutcomeKind::Truncated,
+            EpisodeOutcome::Abandoned => pb::OutcomeKind::Abandoned,
+        }
+    }
+}
+
+impl From<SeatKind> for pb::seat_info::Kind {
+    fn from(k: SeatKind) -> Self {
+        match k {
+            SeatKind::Remote => pb::seat_info::Kind::Remote,
+            SeatKind::Policy => pb::seat_info::Kind::Policy,
+        }
+    }
 }
 
 impl From<PresetView> for pb::Preset {
@@ -303,7 +354,7 @@ impl From<TrainingView> for pb::Training {
     fn from(t: TrainingView) -> Self {
         pb::Training {
             id: t.id,
-            status: training_status(&t.status),
+            status: pb::TrainingStatus::from(t.status).into(),
             game: t.game,
             defender: Some(t.defender.into()),
             invader: Some(t.invader.into()),
@@ -363,7 +414,7 @@ impl From<StepResult> for pb::StepResult {
             outcome: s.outcome.map(Into::into),
             actions: Some(s.actions.into()),
             timeouts: roles(&s.timeouts),
-            match_status: match_status(&s.match_status),
+            match_status: match_status(s.match_status),
         }
     }
 }
@@ -387,14 +438,9 @@ impl From<CreatedMatch> for pb::CreateMatchResponse {
 }
 
 fn seat_info(r: Role, s: SeatView) -> pb::SeatInfo {
-    let kind = match s.kind.as_str() {
-        "remote" => pb::seat_info::Kind::Remote,
-        "policy" => pb::seat_info::Kind::Policy,
-        _ => pb::seat_info::Kind::Unspecified,
-    };
     pb::SeatInfo {
         role: role(r),
-        kind: kind.into(),
+        kind: pb::seat_info::Kind::from(s.kind).into(),
         policy: s.policy,
         policy_id: s.policy_id,
         timeouts: s.timeouts,
@@ -424,7 +470,7 @@ impl From<MatchView> for pb::Match {
         seats.sort_by_key(|(r, _)| *r != Role::Invader);
         pb::Match {
             id: m.id,
-            status: match_status(&m.status),
+            status: match_status(m.status),
             game_name: m.game_name,
             game_json: m.game.to_string(),
             seats: seats.into_iter().map(|(r, s)| seat_info(r, s)).collect(),
@@ -460,7 +506,7 @@ impl From<EpisodeView> for pb::Episode {
             invader_start: Some(e.invader_start.into()),
             defender_start: Some(e.defender_start.into()),
             moves: e.moves.into_iter().map(Into::into).collect(),
-            outcome: e.outcome.as_deref().map_or(0, episode_outcome),
+            outcome: e.outcome.map_or(0, |o| pb::OutcomeKind::from(o).into()),
             distance: e.distance,
         }
     }
@@ -494,11 +540,11 @@ mod tests {
         .unwrap_err();
         assert_eq!(
             (e.kind, e.code),
-            (ErrorKind::InvalidArgument, "invalid_spec")
+            (ErrorKind::InvalidArgument, ErrorCode::InvalidSpec)
         );
         assert!(e.message.contains("width"), "{}", e.message);
         let e = GameInput::try_from(pb::GameSelector { game: None }).unwrap_err();
-        assert_eq!(e.code, "invalid_request");
+        assert_eq!(e.code, ErrorCode::InvalidRequest);
     }
 
     #[test]
@@ -506,34 +552,45 @@ mod tests {
         for a in Action::ALL {
             assert_eq!(action(act(a)), Ok(a));
         }
-        assert_eq!(action(0).unwrap_err().code, "unknown_action");
-        assert_eq!(action(99).unwrap_err().code, "unknown_action");
+        assert_eq!(action(0).unwrap_err().code, ErrorCode::UnknownAction);
+        assert_eq!(action(99).unwrap_err().code, ErrorCode::UnknownAction);
     }
 
     #[test]
-    fn every_status_word_has_an_enum_value() {
-        for w in [
-            "open",
-            "finished",
-            "closed",
-            "abandoned",
-            "interrupted",
-            "forfeited",
-        ] {
-            assert_ne!(match_status(w), 0, "{w}");
-        }
-        for w in ["queued", "running", "finished", "failed", "interrupted"] {
-            assert_ne!(training_status(w), 0, "{w}");
-        }
-        for w in ["capture", "invasion", "truncated", "abandoned"] {
-            assert_ne!(episode_outcome(w), 0, "{w}");
-        }
+    fn every_state_has_its_own_enum_value() {
+        let distinct = |values: Vec<i32>| {
+            let mut sorted = values.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(sorted.len(), values.len(), "{values:?}");
+            assert!(!values.contains(&0), "{values:?}");
+        };
+        distinct(MatchStatus::ALL.iter().map(|&s| match_status(s)).collect());
+        distinct(
+            TrainingStatus::ALL
+                .iter()
+                .map(|&s| pb::TrainingStatus::from(s) as i32)
+                .collect(),
+        );
+        distinct(
+            TournamentStatus::ALL
+                .iter()
+                .map(|&s| tournament_status(s))
+                .collect(),
+        );
+        distinct(
+            EpisodeOutcome::ALL
+                .iter()
+                .map(|&o| pb::OutcomeKind::from(o) as i32)
+                .collect(),
+        );
         for k in [
             OutcomeKind::Capture,
             OutcomeKind::Invasion,
             OutcomeKind::Truncated,
         ] {
-            assert_eq!(episode_outcome(k.name()), pb::OutcomeKind::from(k) as i32);
+            let episode = EpisodeOutcome::of(k).unwrap();
+            assert_eq!(pb::OutcomeKind::from(episode), pb::OutcomeKind::from(k));
         }
     }
 

@@ -5,7 +5,7 @@
 use tonic::metadata::{MetadataMap, MetadataValue};
 use tonic::{Code, Response, Status};
 
-use crate::app::{App, AppError, ErrorKind};
+use crate::app::{App, AppError, Caller, ErrorCode, ErrorKind};
 
 /// The metadata key that carries the stable error code of a failed call.
 pub(crate) const ERROR_CODE_KEY: &str = "x-error-code";
@@ -21,6 +21,7 @@ pub(crate) fn code_of(kind: ErrorKind) -> Code {
         ErrorKind::FailedPrecondition => Code::FailedPrecondition,
         ErrorKind::ResourceExhausted => Code::ResourceExhausted,
         ErrorKind::TooLarge => Code::InvalidArgument,
+        ErrorKind::Unprocessable => Code::InvalidArgument,
         ErrorKind::Unavailable => Code::Unavailable,
         ErrorKind::Internal => Code::Internal,
     }
@@ -29,7 +30,7 @@ pub(crate) fn code_of(kind: ErrorKind) -> Code {
 /// The client's view of an error: logged when internal, never with the detail sent.
 fn public(e: &AppError) -> String {
     if e.kind == ErrorKind::Internal {
-        tracing::error!(code = e.code, detail = %e.message, "internal error");
+        tracing::error!(code = e.code.name(), detail = %e.message, "internal error");
     }
     e.public_message()
 }
@@ -37,7 +38,7 @@ fn public(e: &AppError) -> String {
 /// The status of a failed call: `code: message`, with the code in `x-error-code` as well.
 pub(crate) fn status(e: &AppError) -> Status {
     let mut s = Status::new(code_of(e.kind), format!("{}: {}", e.code, public(e)));
-    if let Ok(v) = MetadataValue::try_from(e.code) {
+    if let Ok(v) = MetadataValue::try_from(e.code.name()) {
         s.metadata_mut().insert(ERROR_CODE_KEY, v);
     }
     s
@@ -47,7 +48,7 @@ pub(crate) fn status(e: &AppError) -> Status {
 pub(crate) fn play_error(e: &AppError) -> super::pb::PlayError {
     super::pb::PlayError {
         status_code: code_of(e.kind) as i32,
-        code: e.code.to_string(),
+        code: e.code.name().to_string(),
         message: public(e),
     }
 }
@@ -56,7 +57,7 @@ pub(crate) fn play_error(e: &AppError) -> super::pb::PlayError {
 pub(crate) fn shutting_down() -> AppError {
     AppError::new(
         ErrorKind::Unavailable,
-        "shutting_down",
+        ErrorCode::ShuttingDown,
         "the server is stopping; reconnect to another instance or retry later",
     )
 }
@@ -102,6 +103,20 @@ pub(crate) fn reply<T>(
     result.map(Response::new)
 }
 
+/// Who sends a call, for the per-address limits: the peer, or behind a trusted proxy the
+/// address of its `x-forwarded-for` metadata (see [`Caller::behind`]).
+pub(crate) fn caller<T>(app: &App, request: &tonic::Request<T>) -> Caller {
+    let Some(peer) = request.remote_addr() else {
+        return Caller::default();
+    };
+    let forwarded = request
+        .metadata()
+        .get_all("x-forwarded-for")
+        .iter()
+        .filter_map(|v| v.to_str().ok());
+    Caller::behind(peer.ip(), forwarded, &app.config().trusted_proxies)
+}
+
 /// The seat token of `authorization: Bearer <token>`, when the metadata has one.
 pub(crate) fn seat_token(metadata: &MetadataMap) -> Result<Option<String>, AppError> {
     let Some(value) = metadata.get("authorization") else {
@@ -110,7 +125,7 @@ pub(crate) fn seat_token(metadata: &MetadataMap) -> Result<Option<String>, AppEr
     let malformed = || {
         AppError::new(
             ErrorKind::Unauthenticated,
-            "bad_authorization",
+            ErrorCode::BadAuthorization,
             "the authorization metadata must be `Bearer <token>`",
         )
     };
@@ -129,7 +144,7 @@ pub(crate) fn admin_token(metadata: &MetadataMap) -> Result<Option<String>, AppE
         Some(v) => v.to_str().map(|s| Some(s.to_string())).map_err(|_| {
             AppError::new(
                 ErrorKind::Unauthenticated,
-                "bad_admin_token",
+                ErrorCode::BadAdminToken,
                 "the x-admin-token metadata must be printable ASCII",
             )
         }),
@@ -160,10 +175,14 @@ mod tests {
             (ErrorKind::Unavailable, Code::Unavailable),
         ];
         for (kind, code) in cases {
-            let s = status(&AppError::new(kind, "some_code", "what to fix"));
+            let s = status(&AppError::new(
+                kind,
+                ErrorCode::IllegalAction,
+                "what to fix",
+            ));
             assert_eq!(s.code(), code, "{kind:?}");
-            assert_eq!(s.message(), "some_code: what to fix");
-            assert_eq!(s.metadata().get(ERROR_CODE_KEY).unwrap(), "some_code");
+            assert_eq!(s.message(), "illegal_action: what to fix");
+            assert_eq!(s.metadata().get(ERROR_CODE_KEY).unwrap(), "illegal_action");
         }
     }
 
@@ -190,7 +209,7 @@ mod tests {
             let e = seat_token(&metadata("authorization", bad)).unwrap_err();
             assert_eq!(
                 (e.kind, e.code),
-                (ErrorKind::Unauthenticated, "bad_authorization")
+                (ErrorKind::Unauthenticated, ErrorCode::BadAuthorization)
             );
         }
     }

@@ -2,7 +2,7 @@
 
 use tonic::{Request, Response, Status};
 
-use crate::app::{App, AppError, GameInput};
+use crate::app::{App, AppError, ErrorCode, GameInput};
 
 use super::convert::required;
 use super::error::reply;
@@ -52,7 +52,7 @@ impl Games for GamesService {
                 let message = crate::game::preset_or_err(&name)
                     .err()
                     .unwrap_or_else(|| format!("unknown preset {name:?}"));
-                AppError::not_found("unknown_preset", message)
+                AppError::not_found(ErrorCode::UnknownPreset, message)
             });
         reply(&self.app, "/territory.v1.Games/GetPreset", result)
     }

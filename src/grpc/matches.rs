@@ -6,7 +6,7 @@ use tonic::{Request, Response, Status, Streaming};
 use crate::app::{App, AppError, CreateMatch};
 
 use super::convert::{action, limit};
-use super::error::{reply, seat_token};
+use super::error::{caller, reply, seat_token};
 use super::pb::{self, matches_server::Matches};
 use super::{Stopping, detached};
 
@@ -30,10 +30,11 @@ impl Matches for MatchesService {
         &self,
         request: Request<pb::CreateMatchRequest>,
     ) -> Result<Response<pb::CreateMatchResponse>, Status> {
+        let caller = caller(&self.app, &request);
         let result = async {
             let req = CreateMatch::try_from(request.into_inner())?;
             let app = self.app.clone();
-            let created = detached(async move { app.create_match(req).await }).await?;
+            let created = detached(async move { app.create_match(req, &caller).await }).await?;
             Ok::<_, AppError>(created.into())
         }
         .await;
@@ -81,12 +82,7 @@ impl Matches for MatchesService {
             // published by the use case itself (see `App::step`).
             let result = self
                 .app
-                .step(
-                    &r.match_id,
-                    token.as_deref(),
-                    action.name(),
-                    r.expected_step,
-                )
+                .step(&r.match_id, token.as_deref(), action, r.expected_step)
                 .await?;
             Ok::<_, AppError>(pb::StepResponse {
                 result: Some(result.into()),

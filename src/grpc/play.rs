@@ -18,10 +18,10 @@ use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Code, Request, Status, Streaming};
 
-use crate::app::{App, AppError};
+use crate::app::{App, AppError, Caller, ErrorCode, Permit};
 
 use super::convert::action;
-use super::error::{play_error, record, seat_token, shutting_down, status};
+use super::error::{caller, play_error, record, seat_token, shutting_down, status};
 use super::pb::{self, play_request, play_response};
 use super::{Stopping, detached};
 
@@ -39,10 +39,12 @@ pub(crate) fn start(
     request: Request<Streaming<pb::PlayRequest>>,
 ) -> ReceiverStream<Result<pb::PlayResponse, Status>> {
     let metadata_token = seat_token(request.metadata());
+    let caller = caller(&app, &request);
     let (tx, rx) = mpsc::channel(PLAY_BUFFER);
     let mut session = Session {
         app,
         stopping,
+        caller,
         inbound: request.into_inner(),
         tx,
     };
@@ -59,6 +61,8 @@ struct Session {
     app: App,
     /// Ends the session when the server shuts down.
     stopping: Stopping,
+    /// Who holds the stream (for the stream limits).
+    caller: Caller,
     /// The client's requests.
     inbound: Streaming<pb::PlayRequest>,
     /// The responses, drained by tonic.
@@ -71,6 +75,8 @@ struct Seat {
     match_id: String,
     /// The seat's token (from the join message or the call's metadata).
     token: String,
+    /// The stream's share of the stream limits.
+    _permit: Permit,
 }
 
 /// What the session does after sending an answer.
@@ -157,14 +163,14 @@ impl Session {
         let first = match self.next().await {
             Ok(r) => r,
             Err(Code::Ok) => {
-                let e = AppError::invalid("join_first", "the stream ended before a `join`");
+                let e = AppError::invalid(ErrorCode::JoinFirst, "the stream ended before a `join`");
                 return Err(self.fail(e).await);
             }
             Err(code) => return Err(code),
         };
         let Some(play_request::Request::Join(join)) = first.request else {
             let e = AppError::invalid(
-                "join_first",
+                ErrorCode::JoinFirst,
                 "the first request on a Play stream must be `join`, with the match id and the \
                  seat token (there or in the `authorization` metadata)",
             );
@@ -178,11 +184,12 @@ impl Session {
                 Some(token)
             };
             let observation = self.app.observe(&match_id, token.as_deref()).await?;
+            let permit = self.app.hold_stream(&self.caller, token.as_deref())?;
             let view = self.app.get_match(&match_id).await?;
-            Ok::<_, AppError>((token.unwrap_or_default(), observation, view))
+            Ok::<_, AppError>((token.unwrap_or_default(), observation, view, permit))
         }
         .await;
-        let (token, observation, view) = match joined {
+        let (token, observation, view, permit) = match joined {
             Ok(j) => j,
             Err(e) => return Err(self.fail(e).await),
         };
@@ -195,7 +202,11 @@ impl Session {
         if !self.send(first.seq, answer).await {
             return Err(Code::Cancelled);
         }
-        Ok(Seat { match_id, token })
+        Ok(Seat {
+            match_id,
+            token,
+            _permit: permit,
+        })
     }
 
     /// The answer to one request after `join`. `Err` only when the server is stopping.
@@ -213,11 +224,11 @@ impl Session {
         };
         match request {
             None => Ok(refused(AppError::invalid(
-                "empty_request",
+                ErrorCode::EmptyRequest,
                 "a Play request must set one of `join`, `act`, `reset` or `close`",
             ))),
             Some(play_request::Request::Join(_)) => Ok(refused(AppError::invalid(
-                "already_joined",
+                ErrorCode::AlreadyJoined,
                 "this stream holds a seat already; open another stream for another seat",
             ))),
             Some(play_request::Request::Act(act)) => {
@@ -227,15 +238,14 @@ impl Session {
                 };
                 let app = self.app.clone();
                 let (id, token, expected) = (id.to_string(), seat.token.clone(), act.expected_step);
-                let step =
-                    async move { app.step(&id, Some(&token), action.name(), expected).await };
+                let step = async move { app.step(&id, Some(&token), action, expected).await };
                 let result = tokio::select! {
                     r = detached(step) => r,
                     _ = self.stopping.wait() => return Err(self.fail(shutting_down()).await),
                 };
                 match result {
                     Ok(r) => {
-                        let then = if r.match_status == "open" {
+                        let then = if r.match_status.is_open() {
                             Then::Continue
                         } else {
                             Then::End
@@ -261,7 +271,7 @@ impl Session {
 
     /// The error answer to a request, followed by `End` when the match is no longer open.
     async fn refused_or_over(&self, seat: &Seat, e: AppError) -> (play_response::Response, Then) {
-        let over = matches!(self.app.get_match(&seat.match_id).await, Ok(m) if m.status != "open");
+        let over = matches!(self.app.get_match(&seat.match_id).await, Ok(m) if !m.status.is_open());
         let then = if over { Then::End } else { Then::Continue };
         (play_response::Response::Error(play_error(&e)), then)
     }
@@ -288,7 +298,7 @@ async fn over(follower: &mut Option<crate::app::MatchFollower>) {
         return std::future::pending().await;
     };
     while let Some(view) = f.next().await {
-        if view.info.status != "open" {
+        if !view.info.status.is_open() {
             return;
         }
     }

@@ -1,25 +1,25 @@
 //! `territory.v1.Tournaments`: create, get, list, cancel, `WatchTournament`, and
 //! `Compete`, the remote entrant's stream.
 //!
-//! `Compete` is an adapter over the same use cases as REST: it waits for the entrant's next
-//! match ([`crate::app::EntrantSession::next`], as the REST long-poll does), then plays it
-//! for the agent with [`App::observe`] and [`App::step`], sending a turn for every move
-//! and the agent's answers back as steps. A move the pacer played at the deadline (the
-//! agent was late) shows as a new turn for the next position.
+//! `Compete` is a transport for [`App::compete`], the use case that plays a tournament
+//! turn by turn: this module only turns its events into responses and the stream's
+//! requests into the agent's messages ([`StreamAgent`]).
+
+use std::future::Future;
 
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Code, Request, Response, Status, Streaming};
 
-use crate::app::views::{Assignment, PairingEvent, TournamentView};
+use crate::app::views::{PairingEvent, TournamentView};
 use crate::app::{
-    App, AppError, EntrantKind, ErrorKind, FINAL_STATUSES, MAX_POLL_WAIT, TournamentEvent,
-    TournamentRequest,
+    Agent, AgentMessage, App, AppError, CompeteEvent, EntrantKind, ErrorCode, Stop,
+    TournamentEvent, TournamentRequest,
 };
 use crate::learn::LearnerSpec;
 
-use super::convert::{action, game, learner, match_status, role};
-use super::error::{admin_token, record, reply, shutting_down, status};
+use super::convert::{action, game, learner, match_status, role, tournament_status};
+use super::error::{admin_token, caller, record, reply, shutting_down, status};
 use super::pb::{self, compete_request, compete_response, tournaments_server::Tournaments};
 use super::{Stopping, detached};
 
@@ -48,7 +48,10 @@ impl TryFrom<pb::CreateTournamentRequest> for TournamentRequest {
             .into_iter()
             .map(|e| {
                 let bad = |m: &str| {
-                    AppError::invalid("invalid_entrant", format!("entrant {:?}: {m}", e.name))
+                    AppError::invalid(
+                        ErrorCode::InvalidEntrant,
+                        format!("entrant {:?}: {m}", e.name),
+                    )
                 };
                 let kind = match e.kind {
                     Some(pb::tournament_entrant::Kind::Policy(p)) => EntrantKind::Policies {
@@ -92,6 +95,8 @@ impl TryFrom<pb::CreateTournamentRequest> for TournamentRequest {
     }
 }
 
+// The status words are kept beside `status_enum` for clients older than it.
+#[allow(deprecated)]
 impl From<TournamentView> for pb::Tournament {
     fn from(v: TournamentView) -> Self {
         let row = |s: crate::tournament::Standing| pb::StandingRow {
@@ -112,7 +117,9 @@ impl From<TournamentView> for pb::Tournament {
         let names = v.pairwise.entrants.clone();
         pb::Tournament {
             id: v.id,
-            status: v.status,
+            status: v.status.name().into(),
+            status_enum: tournament_status(v.status),
+            failed: v.progress.failed,
             game_name: v.game_name,
             game_json: v.game.to_string(),
             episodes: v.episodes,
@@ -127,7 +134,7 @@ impl From<TournamentView> for pb::Tournament {
                 .into_iter()
                 .map(|e| pb::EntrantInfo {
                     name: e.name,
-                    kind: e.kind,
+                    kind: e.kind.name().into(),
                     defender_policy: e.defender,
                     invader_policy: e.invader,
                     connected: e.connected,
@@ -169,6 +176,7 @@ impl From<PairingEvent> for pb::PairingEvent {
             episodes: r.episodes,
             mean_distance: r.mean_distance(),
             forfeited_by: r.forfeited_by.map_or(0, role),
+            error: r.error,
         }
     }
 }
@@ -179,21 +187,27 @@ impl Tournaments for TournamentsService {
         &self,
         request: Request<pb::CreateTournamentRequest>,
     ) -> Result<Response<pb::CreateTournamentResponse>, Status> {
+        let caller = caller(&self.app, &request);
         let result = async {
             let admin = admin_token(request.metadata())?;
             let req = TournamentRequest::try_from(request.into_inner())?;
             let app = self.app.clone();
             let created =
-                detached(async move { app.create_tournament(req, admin.as_deref()).await }).await?;
+                detached(
+                    async move { app.create_tournament(req, admin.as_deref(), &caller).await },
+                )
+                .await?;
+            #[allow(deprecated)] // the status word, for clients older than `status_enum`
             Ok::<_, AppError>(pb::CreateTournamentResponse {
                 id: created.id,
-                status: created.status,
+                status: created.status.name().into(),
+                status_enum: tournament_status(created.status),
                 entrants: created
                     .entrants
                     .into_iter()
                     .map(|e| pb::CreatedEntrant {
                         name: e.name,
-                        kind: e.kind,
+                        kind: e.kind.name().into(),
                         token: e.token,
                     })
                     .collect(),
@@ -232,7 +246,7 @@ impl Tournaments for TournamentsService {
                 n @ 1..=500 => n,
                 n => {
                     return Err(AppError::invalid(
-                        "invalid_request",
+                        ErrorCode::InvalidRequest,
                         format!("limit must be between 1 and 500, got {n}"),
                     ));
                 }
@@ -326,6 +340,7 @@ impl Tournaments for TournamentsService {
         &self,
         request: Request<Streaming<pb::CompeteRequest>>,
     ) -> Result<Response<Self::CompeteStream>, Status> {
+        let caller = caller(&self.app, &request);
         let mut inbound = request.into_inner();
         let fail = |app: &App, e: AppError| {
             let s = status(&e);
@@ -340,7 +355,7 @@ impl Tournaments for TournamentsService {
                 return Err(fail(
                     &self.app,
                     AppError::invalid(
-                        "join_first",
+                        ErrorCode::JoinFirst,
                         "the first request of a Compete stream is `join` (tournament id and token)",
                     ),
                 ));
@@ -349,209 +364,120 @@ impl Tournaments for TournamentsService {
         };
         let session = self
             .app
-            .join_tournament(&join.tournament_id, Some(&join.token))
+            .join_tournament(&join.tournament_id, Some(&join.token), &caller)
             .await
             .map_err(|e| fail(&self.app, e))?;
         let (tx, rx) = mpsc::channel(32);
         let (app, stopping) = (self.app.clone(), self.stopping.clone());
         tokio::spawn(async move {
-            let mut c = Competitor {
-                app: app.clone(),
+            let mut agent = StreamAgent {
                 inbound,
                 tx,
                 stopping,
             };
-            let code = c.run(session).await;
+            let code = match app.compete(&session, &mut agent).await {
+                Ok(()) => Code::Ok,
+                Err(Stop::Gone) => Code::Cancelled,
+                Err(Stop::Shutdown) => {
+                    let _ = agent.tx.send(Err(status(&shutting_down()))).await;
+                    Code::Unavailable
+                }
+            };
             record(&app, COMPETE, code);
         });
         Ok(Response::new(ReceiverStream::new(rx)))
     }
 }
 
-/// One Compete call.
-struct Competitor {
-    app: App,
+/// A `Compete` stream as the use case's [`Agent`]: events go out as responses, moves
+/// come in as requests, and the agent is gone when the stream closes or the server stops.
+struct StreamAgent {
     inbound: Streaming<pb::CompeteRequest>,
     tx: CompeteTx,
     stopping: Stopping,
 }
 
-/// Why a Compete session stopped early.
-enum Stop {
-    /// The client went away (or broke the protocol at the transport level).
-    Gone,
-    /// The server is shutting down.
-    Shutdown,
+impl Agent for StreamAgent {
+    fn send(&mut self, event: CompeteEvent) -> impl Future<Output = Result<(), Stop>> + Send {
+        let message = pb::CompeteResponse {
+            kind: Some(compete_kind(event)),
+        };
+        async move { self.tx.send(Ok(message)).await.map_err(|_| Stop::Gone) }
+    }
+
+    fn recv(&mut self) -> impl Future<Output = Result<AgentMessage, Stop>> + Send {
+        async move {
+            tokio::select! {
+                m = self.inbound.message() => match m {
+                    Ok(Some(pb::CompeteRequest { kind: Some(compete_request::Kind::Move(m)) })) => {
+                        Ok(AgentMessage::Move { match_id: m.match_id, turn: m.turn, action: action(m.action) })
+                    }
+                    Ok(Some(_)) => Ok(AgentMessage::Other),
+                    Ok(None) | Err(_) => Err(Stop::Gone),
+                },
+                _ = self.stopping.wait() => Err(Stop::Shutdown),
+            }
+        }
+    }
+
+    fn gone(&mut self) -> impl Future<Output = Stop> + Send {
+        async move {
+            tokio::select! {
+                _ = self.stopping.wait() => Stop::Shutdown,
+                _ = self.tx.closed() => Stop::Gone,
+            }
+        }
+    }
 }
 
-impl Competitor {
-    async fn send(&self, kind: compete_response::Kind) -> Result<(), Stop> {
-        self.tx
-            .send(Ok(pb::CompeteResponse { kind: Some(kind) }))
-            .await
-            .map_err(|_| Stop::Gone)
-    }
-
-    async fn run(&mut self, session: crate::app::EntrantSession) -> Code {
-        match self.play(&session).await {
-            Ok(()) => Code::Ok,
-            Err(Stop::Gone) => Code::Cancelled,
-            Err(Stop::Shutdown) => {
-                let _ = self.tx.send(Err(status(&shutting_down()))).await;
-                Code::Unavailable
-            }
-        }
-    }
-
-    async fn play(&mut self, session: &crate::app::EntrantSession) -> Result<(), Stop> {
-        self.send(compete_response::Kind::Joined(pb::CompeteJoined {
-            tournament_id: session.tournament_id().into(),
-            entrant: session.entrant().into(),
-        }))
-        .await?;
-        let mut after: Option<String> = None;
-        loop {
-            let mut stopping = self.stopping.clone();
-            let next = tokio::select! {
-                n = session.next(MAX_POLL_WAIT, after.as_deref()) => n,
-                _ = stopping.wait() => return Err(Stop::Shutdown),
-                _ = self.tx.closed() => return Err(Stop::Gone),
-            };
-            match next.assignment {
-                Some(a) => {
-                    self.play_match(&a).await?;
-                    after = Some(a.match_id);
-                }
-                None if FINAL_STATUSES.contains(&next.status.as_str()) => {
-                    self.send(compete_response::Kind::TournamentEnded(
-                        pb::CompeteTournamentEnded {
-                            tournament_id: session.tournament_id().into(),
-                            status: next.status,
-                        },
-                    ))
-                    .await?;
-                    return Ok(());
-                }
-                None => {}
-            }
-        }
-    }
-
-    /// Plays one match for the agent: a turn per move until the match is over.
-    async fn play_match(&mut self, a: &Assignment) -> Result<(), Stop> {
-        self.send(compete_response::Kind::MatchStarted(
-            pb::CompeteMatchStarted {
-                match_id: a.match_id.clone(),
+/// An event of the use case as the stream's message.
+#[allow(deprecated)] // the status words are kept for clients older than `status_enum`
+fn compete_kind(event: CompeteEvent) -> compete_response::Kind {
+    match event {
+        CompeteEvent::Joined {
+            tournament_id,
+            entrant,
+        } => compete_response::Kind::Joined(pb::CompeteJoined {
+            tournament_id,
+            entrant,
+        }),
+        CompeteEvent::MatchStarted(a) => {
+            compete_response::Kind::MatchStarted(pb::CompeteMatchStarted {
+                match_id: a.match_id,
                 role: role(a.role),
-                opponent: a.opponent.clone(),
+                opponent: a.opponent,
                 episodes: a.episodes,
                 move_deadline_ms: a.move_deadline_ms,
                 pairing: a.pairing,
-            },
-        ))
-        .await?;
-        let mut follower = self.app.follow_match(&a.match_id).await.ok();
-        let mut turn = 0u64;
-        let mut last = None;
-        let mut error: Option<String> = None;
-        'turns: loop {
-            let obs = match self.app.observe(&a.match_id, Some(&a.token)).await {
-                Ok(o) => o,
-                Err(_) => break,
-            };
-            turn += 1;
-            self.send(compete_response::Kind::Turn(pb::CompeteTurn {
-                match_id: a.match_id.clone(),
-                turn,
-                observation: Some(obs.clone().into()),
-                last: last.take(),
-                error: error.take(),
-            }))
-            .await?;
-            // The agent's answer, unless the match moves on without it (its deadline).
-            let mv = 'answer: loop {
-                let answer = loop {
-                    let mut stopping = self.stopping.clone();
-                    tokio::select! {
-                        m = self.inbound.message() => break m,
-                        _ = stopping.wait() => return Err(Stop::Shutdown),
-                        view = async {
-                            match follower.as_mut() {
-                                Some(f) => f.next().await,
-                                None => std::future::pending().await,
-                            }
-                        } => {
-                            match view {
-                                None => break 'turns,
-                                Some(v) if v.info.status != "open" => break 'turns,
-                                Some(v) if v.info.episode != obs.episode || v.info.step != obs.step => {
-                                    error = Some("the deadline passed: the default action was played".into());
-                                    continue 'turns;
-                                }
-                                Some(_) => {}
-                            }
-                        }
-                    }
-                };
-                let mv = match answer {
-                    Ok(Some(pb::CompeteRequest {
-                        kind: Some(compete_request::Kind::Move(m)),
-                    })) => m,
-                    Ok(Some(_)) => {
-                        error = Some("expected a `move` answering the turn".into());
-                        continue 'turns;
-                    }
-                    Ok(None) | Err(_) => return Err(Stop::Gone),
-                };
-                if mv.match_id == a.match_id && mv.turn < turn {
-                    // A late answer to an earlier turn (the deadline played it): drop it and
-                    // wait for the answer to this one.
-                    continue 'answer;
-                }
-                if mv.match_id != a.match_id || mv.turn != turn {
-                    error = Some(format!(
-                        "the move answers turn {} of match {:?}; this is turn {turn} of {:?}",
-                        mv.turn, mv.match_id, a.match_id
-                    ));
-                    continue 'turns;
-                }
-                break mv;
-            };
-            let step = async {
-                let act = action(mv.action)?;
-                let (app, id, token) = (self.app.clone(), a.match_id.clone(), a.token.clone());
-                detached(async move {
-                    app.step(&id, Some(&token), act.name(), Some(obs.step))
-                        .await
-                })
-                .await
-            }
-            .await;
-            match step {
-                Ok(r) => {
-                    let open = r.match_status == "open";
-                    last = Some(r.into());
-                    if !open {
-                        break;
-                    }
-                }
-                Err(e) if e.code == "match_over" || e.kind == ErrorKind::NotFound => break,
-                Err(e) => error = Some(format!("{}: {}", e.code, e.public_message())),
-            }
+            })
         }
-        let view = self.app.get_match(&a.match_id).await;
-        let (status_word, episodes, mean) = match &view {
-            Ok(v) => (v.status.as_str(), v.score.episodes, v.score.mean_distance),
-            Err(_) => ("closed", 0, None),
-        };
-        self.send(compete_response::Kind::MatchEnded(pb::CompeteMatchEnded {
-            match_id: a.match_id.clone(),
-            status: match_status(status_word),
+        CompeteEvent::Turn(t) => compete_response::Kind::Turn(pb::CompeteTurn {
+            match_id: t.match_id,
+            turn: t.turn,
+            observation: Some(t.observation.into()),
+            last: t.last.map(|r| (*r).into()),
+            error: t.error,
+        }),
+        CompeteEvent::MatchEnded {
+            match_id,
+            status,
             episodes,
-            mean_distance: mean,
-            last: last.take(),
-        }))
-        .await?;
-        Ok(())
+            mean_distance,
+            last,
+        } => compete_response::Kind::MatchEnded(pb::CompeteMatchEnded {
+            match_id,
+            status: match_status(status),
+            episodes,
+            mean_distance,
+            last: last.map(|r| (*r).into()),
+        }),
+        CompeteEvent::TournamentEnded {
+            tournament_id,
+            status,
+        } => compete_response::Kind::TournamentEnded(pb::CompeteTournamentEnded {
+            tournament_id,
+            status: status.name().into(),
+            status_enum: tournament_status(status),
+        }),
     }
 }

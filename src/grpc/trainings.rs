@@ -8,7 +8,7 @@ use tonic::{Code, Request, Response, Status};
 use crate::app::views::TrainingView;
 use crate::app::{App, AppError, TrainingRequest};
 
-use super::error::{admin_token, record, reply, shutting_down, status};
+use super::error::{admin_token, caller, record, reply, shutting_down, status};
 use super::pb::{self, trainings_server::Trainings};
 use super::{Stopping, detached};
 
@@ -37,12 +37,14 @@ impl Trainings for TrainingsService {
         &self,
         request: Request<pb::StartTrainingRequest>,
     ) -> Result<Response<pb::StartTrainingResponse>, Status> {
+        let caller = caller(&self.app, &request);
         let result = async {
             let admin = admin_token(request.metadata())?;
             let req = TrainingRequest::try_from(request.into_inner())?;
             let app = self.app.clone();
             let view =
-                detached(async move { app.start_training(req, admin.as_deref()).await }).await?;
+                detached(async move { app.start_training(req, admin.as_deref(), &caller).await })
+                    .await?;
             Ok::<_, AppError>(pb::StartTrainingResponse {
                 training: Some(view.into()),
             })
@@ -112,7 +114,7 @@ async fn follow(
 ) -> Code {
     loop {
         let view = updates.borrow_and_update().clone();
-        let over = !matches!(view.status.as_str(), "queued" | "running");
+        let over = view.status.is_final();
         let message = pb::WatchTrainingResponse {
             training: Some(view.into()),
         };

@@ -1,41 +1,42 @@
 //! REST request bodies and the reply envelopes REST adds around the app's views. Requests
 //! are owned here and convert to the use-case types with `TryFrom`, refusing bad input
 //! with a 400 that says what to fix; the app's views themselves are the reply bodies.
+//!
+//! Each request type derives its OpenAPI schema with its real constraints. What one field
+//! cannot say (exactly one of several fields) is stated once per type in
+//! [`super::contract`]. Every optional field takes `null` as absent. The numeric limits
+//! are those of the server's default configuration (a test holds them together).
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use utoipa::openapi::schema::{ObjectBuilder, OneOfBuilder, Schema, Type};
+use utoipa::openapi::{Ref, RefOr};
 use utoipa::{IntoParams, ToSchema};
 
 use super::error::ApiError;
-use super::schema;
 use crate::app::views::{
     MatchView, Observation, PerRole, PolicyView, PresetView, TournamentView, TrainingView,
 };
 use crate::app::{
-    CreateMatch, EntrantKind, GameInput, SeatRequest, TournamentRequest, TrainingRequest,
+    CreateMatch, EntrantKind, ErrorCode, GameInput, SeatRequest, TournamentRequest, TrainingRequest,
 };
-use crate::game::GameSpec;
+use crate::game::{Action, GameSpec};
 use crate::learn::LearnerSpec;
 
-/// The game of a request: `preset` or `game`, exactly one.
+/// The preset a request plays when it names no game.
+pub const DEFAULT_PRESET: &str = "paper-6x6";
+
+/// The game of a request: `preset` or `game`, at most one (neither: [`DEFAULT_PRESET`]).
 fn game_input(preset: Option<String>, game: Option<Value>) -> Result<GameInput, ApiError> {
     match (preset, game) {
         (Some(name), None) => Ok(GameInput::Preset(name)),
-        (None, Some(spec)) => serde_json::from_value::<GameSpec>(spec)
+        (None, Some(spec)) => GameSpec::from_value(spec)
             .map(GameInput::Spec)
-            .map_err(|e| {
-                ApiError::new(
-                    axum::http::StatusCode::BAD_REQUEST,
-                    "invalid_spec",
-                    e.to_string(),
-                )
-            }),
+            .map_err(ApiError::spec),
         (Some(_), Some(_)) => Err(ApiError::invalid_request(
             "give either \"preset\" or \"game\", not both",
         )),
-        (None, None) => Err(ApiError::invalid_request(
-            "name the game: \"preset\": \"paper-6x6\" or \"game\": {a full game spec}",
-        )),
+        (None, None) => Ok(GameInput::Preset(DEFAULT_PRESET.into())),
     }
 }
 
@@ -47,10 +48,11 @@ fn game_input(preset: Option<String>, game: Option<Value>) -> Result<GameInput, 
     "defender": {"policy": "paper-6x6/defender/minimax-q"}, "seed": 7, "move_deadline_ms": 5000
 }))]
 pub struct CreateMatchRequest {
-    /// A preset name (`paper-2x2`, `paper-6x6`); or give `game`.
+    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    #[schema(value_type = Option<Preset>)]
     pub preset: Option<String>,
-    /// A full game spec; or give `preset`.
-    #[schema(value_type = Option<schema::GameSpec>)]
+    /// A full game spec instead of a preset.
+    #[schema(value_type = Option<GameSpec>)]
     pub game: Option<Value>,
     /// The invader's seat.
     pub invader: SeatChoice,
@@ -58,8 +60,21 @@ pub struct CreateMatchRequest {
     pub defender: SeatChoice,
     /// Seed of the server's draws (random starts, policy seats); drawn when absent.
     pub seed: Option<u64>,
-    /// Per-move deadline; the server's default when absent.
+    /// Per-move deadline; the server's default (5000) when absent.
+    #[schema(minimum = 1, maximum = 600000)]
     pub move_deadline_ms: Option<u64>,
+}
+
+/// A preset's name.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// The paper's 2x2 grid.
+    #[serde(rename = "paper-2x2")]
+    Paper2x2,
+    /// The paper's 6x6 grid.
+    #[serde(rename = "paper-6x6")]
+    Paper6x6,
 }
 
 /// A seat: `{"remote": true}` (the reply holds its token) or `{"policy": "<id or name>"}`.
@@ -68,7 +83,8 @@ pub struct CreateMatchRequest {
 pub struct SeatChoice {
     /// `true`: a remote agent plays this seat.
     pub remote: Option<bool>,
-    /// A server policy plays this seat (id or name, see `GET /v1/policies`).
+    /// A server policy plays this seat (id, name or a label such as `minimax-q`; see
+    /// `GET /v1/policies`).
     pub policy: Option<String>,
 }
 
@@ -106,11 +122,36 @@ impl TryFrom<CreateMatchRequest> for CreateMatch {
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"action": "right", "step": 0}))]
 pub struct StepRequest {
-    /// `up`, `down`, `left`, `right` or `stay` (one of the seat's `legal_actions`).
+    /// One of the seat's `legal_actions`.
+    #[schema(value_type = Action)]
     pub action: String,
     /// The `step` of the observation this action answers; refused as `stale_step` when
     /// the match has moved on without it.
     pub step: Option<u32>,
+}
+
+impl StepRequest {
+    /// The action.
+    pub fn action(&self) -> Result<Action, ApiError> {
+        self.action.parse().map_err(|m: String| {
+            ApiError::new(
+                axum::http::StatusCode::BAD_REQUEST,
+                ErrorCode::UnknownAction,
+                m,
+            )
+        })
+    }
+}
+
+/// A `limit` query of a list.
+fn list_limit(limit: Option<u32>, default: u32, max: u32) -> Result<u32, ApiError> {
+    match limit {
+        None => Ok(default),
+        Some(n) if (1..=max).contains(&n) => Ok(n),
+        Some(n) => Err(ApiError::invalid_request(format!(
+            "limit must be between 1 and {max}, got {n}"
+        ))),
+    }
 }
 
 /// `GET /v1/matches` query.
@@ -118,26 +159,15 @@ pub struct StepRequest {
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct ListMatchesQuery {
-    /// At most this many matches (1 to 1000, default 100), open ones first.
+    /// At most this many matches (default 100), open ones first.
+    #[param(minimum = 1, maximum = 1000)]
     pub limit: Option<u32>,
 }
 
 impl ListMatchesQuery {
-    /// The largest `limit`.
-    pub const MAX: u32 = 1000;
-    /// The `limit` when none is given.
-    pub const DEFAULT: u32 = 100;
-
     /// The validated limit.
     pub fn limit(&self) -> Result<u32, ApiError> {
-        match self.limit {
-            None => Ok(Self::DEFAULT),
-            Some(n @ 1..=Self::MAX) => Ok(n),
-            Some(n) => Err(ApiError::invalid_request(format!(
-                "limit must be between 1 and {}, got {n}",
-                Self::MAX
-            ))),
-        }
+        list_limit(self.limit, 100, 1000)
     }
 }
 
@@ -146,10 +176,11 @@ impl ListMatchesQuery {
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"preset": "paper-2x2"}))]
 pub struct SolutionRequest {
-    /// A preset name; or give `game`.
+    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    #[schema(value_type = Option<Preset>)]
     pub preset: Option<String>,
-    /// A full game spec; or give `preset`.
-    #[schema(value_type = Option<schema::GameSpec>)]
+    /// A full game spec instead of a preset.
+    #[schema(value_type = Option<GameSpec>)]
     pub game: Option<Value>,
 }
 
@@ -165,11 +196,17 @@ impl TryFrom<SolutionRequest> for GameInput {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UploadPolicyRequest {
-    /// The new policy's unique name.
-    #[schema(example = "mine/defender/v1")]
+    /// The new policy's unique name: 1 to 200 characters, no control characters, not
+    /// blank (leading and trailing spaces are dropped).
+    #[schema(
+        example = "mine/defender/v1",
+        min_length = 1,
+        max_length = 200,
+        pattern = r"^[^\x00-\x1f\x7f-\x9f]*[^\s\x00-\x1f\x7f-\x9f][^\x00-\x1f\x7f-\x9f]*$"
+    )]
     pub name: String,
-    /// The policy document (`territory-policy/v1`), as `GET /v1/policies/{name}` returns it.
-    #[schema(value_type = Object)]
+    /// The policy document, as `GET /v1/policies/{name}` returns it.
+    #[schema(value_type = crate::policy::PolicyFile)]
     pub document: Value,
 }
 
@@ -181,25 +218,67 @@ pub struct UploadPolicyRequest {
     "invader": {"algorithm": "wolf-phc", "params": {}}, "iterations": 20000, "seed": 1
 }))]
 pub struct StartTrainingRequest {
-    /// A preset name; or give `game`.
+    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    #[schema(value_type = Option<Preset>)]
     pub preset: Option<String>,
-    /// A full game spec; or give `preset`.
-    #[schema(value_type = Option<schema::GameSpec>)]
+    /// A full game spec instead of a preset.
+    #[schema(value_type = Option<GameSpec>)]
     pub game: Option<Value>,
     /// The defender's learner.
-    #[schema(value_type = schema::Learner)]
+    #[schema(schema_with = learner_schema)]
     pub defender: Value,
     /// The invader's learner.
-    #[schema(value_type = schema::Learner)]
+    #[schema(schema_with = learner_schema)]
     pub invader: Value,
     /// Training iterations.
+    #[schema(minimum = 1, maximum = 1000000000)]
     pub iterations: u64,
-    /// Seed of the run.
-    pub seed: u64,
-    /// Test every this many iterations (default: a tenth of the run).
+    /// Seed of the run; drawn when absent (the job's view shows it).
+    pub seed: Option<u64>,
+    /// Test every this many iterations (default: a tenth of the run); at most 10000 tests.
+    #[schema(minimum = 1)]
     pub eval_every: Option<u64>,
     /// Episodes per test (default 200).
+    #[schema(minimum = 1, maximum = 100000)]
     pub eval_episodes: Option<u32>,
+}
+
+/// The schema of a learner in a request: `"ALGO"`, `"ALGO:key=value,..."` or the object
+/// form. The algorithms are the learner registry's.
+pub fn learner_schema() -> Schema {
+    let names: Vec<String> = crate::learn::ALGORITHMS
+        .iter()
+        .map(|(_, n)| regex_escape(n))
+        .collect();
+    let pattern = format!(
+        "^({})(:[A-Za-z0-9_]+=[^,=]+(,[A-Za-z0-9_]+=[^,=]+)*)?$",
+        names.join("|")
+    );
+    Schema::OneOf(
+        OneOfBuilder::new()
+            .item(
+                ObjectBuilder::new()
+                    .schema_type(Type::String)
+                    .pattern(Some(pattern))
+                    .examples(["minimax-q", "wolf-phc:delta_win=0.05"]),
+            )
+            .item(RefOr::Ref(Ref::from_schema_name("LearnerSpec")))
+            .description(Some(
+                "A learner: `\"ALGO\"`, `\"ALGO:key=value,...\"` or `{\"algorithm\": ..., \
+                 \"params\": {...}}`. A parameter the algorithm does not take is answered \
+                 422 `invalid_learner`.",
+            ))
+            .build(),
+    )
+}
+
+fn regex_escape(s: &str) -> String {
+    s.chars()
+        .flat_map(|c| {
+            let special = ".+*?()[]{}|^$\\".contains(c);
+            special.then_some('\\').into_iter().chain([c])
+        })
+        .collect()
 }
 
 /// A learner: `"ALGO"`, `"ALGO:key=value,..."` or `{"algorithm": ..., "params": {...}}`.
@@ -207,7 +286,7 @@ fn learner(role: &str, v: Value) -> Result<LearnerSpec, ApiError> {
     let bad = |m: String| {
         ApiError::new(
             axum::http::StatusCode::BAD_REQUEST,
-            "invalid_learner",
+            ErrorCode::InvalidLearner,
             format!("{role}: {m}"),
         )
     };
@@ -247,7 +326,6 @@ impl TryFrom<StartTrainingRequest> for TrainingRequest {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct MatchList {
     /// Recent matches, open ones first.
-    #[schema(value_type = Vec<schema::MatchView>)]
     pub matches: Vec<MatchView>,
 }
 
@@ -255,7 +333,6 @@ pub struct MatchList {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct ResetReply {
     /// The seat's first observation of the new episode.
-    #[schema(value_type = schema::Observation)]
     pub observation: Observation,
 }
 
@@ -263,18 +340,16 @@ pub struct ResetReply {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct PolicyList {
     /// Every policy the server can seat, oldest first.
-    #[schema(value_type = Vec<schema::PolicyView>)]
     pub policies: Vec<PolicyView>,
 }
 
 /// `GET /v1/policies/{name}`.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct PolicyDocument {
+pub struct PolicyReply {
     /// The policy's description.
-    #[schema(value_type = schema::PolicyView)]
     pub policy: PolicyView,
-    /// The full policy document (`territory-policy/v1`), uploadable as it is.
-    #[schema(value_type = Object)]
+    /// The full policy document, uploadable as it is.
+    #[schema(value_type = crate::policy::PolicyFile)]
     pub document: Value,
 }
 
@@ -282,7 +357,6 @@ pub struct PolicyDocument {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct PresetList {
     /// The presets.
-    #[schema(value_type = Vec<schema::PresetView>)]
     pub presets: Vec<PresetView>,
 }
 
@@ -290,8 +364,251 @@ pub struct PresetList {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct TrainingList {
     /// Every training job, oldest first.
-    #[schema(value_type = Vec<schema::TrainingView>)]
     pub trainings: Vec<TrainingView>,
+}
+
+/// `POST /v1/tournaments`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({
+    "preset": "paper-6x6", "episodes": 200, "seed": 1,
+    "entrants": [
+        {"name": "mq", "defender": "paper-6x6/defender/minimax-q", "invader": "paper-6x6/invader/minimax-q"},
+        {"name": "nash", "policy": "nash"},
+        {"name": "wolf", "learner": {"algorithm": "wolf-phc", "iterations": 200000}},
+        {"name": "mine", "remote": true}
+    ]
+}))]
+pub struct CreateTournamentRequest {
+    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    #[schema(value_type = Option<Preset>)]
+    pub preset: Option<String>,
+    /// A full game spec instead of a preset.
+    #[schema(value_type = Option<GameSpec>)]
+    pub game: Option<Value>,
+    /// Episodes per pairing (each entrant meets each other one in both roles); default 100.
+    #[schema(minimum = 1, maximum = 100000)]
+    pub episodes: Option<u32>,
+    /// Seed of every pairing's draws; drawn when absent.
+    pub seed: Option<u64>,
+    /// Per-move deadline of matches with remote entrants; the server's default when absent.
+    #[schema(minimum = 1, maximum = 600000)]
+    pub move_deadline_ms: Option<u64>,
+    /// How long a remote entrant may be away (no stream, no poll) before it forfeits its
+    /// pairings; the server's default (30000) when absent.
+    #[schema(maximum = 3600000)]
+    pub grace_ms: Option<u64>,
+    /// Two entrants or more, with distinct names.
+    #[schema(min_items = 2, max_items = 128)]
+    pub entrants: Vec<EntrantRequest>,
+}
+
+/// An entrant: exactly one of `policy`, `defender` with `invader`, `learner`, or
+/// `"remote": true`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EntrantRequest {
+    /// Its name: 1 to 64 letters, digits, `-`, `_`, `.`.
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
+    pub name: String,
+    /// A policy for both roles: a reference label (`nash`, `random`, `minimax-q`,
+    /// `wolf-phc`, `q-learning`: the preset's reference policies) or, where one policy
+    /// plays both roles, its name.
+    pub policy: Option<String>,
+    /// The defender's policy (id, name or label).
+    pub defender: Option<String>,
+    /// The invader's policy (id, name or label).
+    pub invader: Option<String>,
+    /// A learner trained in both roles before play.
+    pub learner: Option<LearnerEntrant>,
+    /// `true`: an agent plays over the network with the token in the reply.
+    pub remote: Option<bool>,
+}
+
+/// A learner entrant.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerEntrant {
+    /// `ALGO` or `ALGO:key=value,...` (see `learner` of `POST /v1/trainings`).
+    #[schema(schema_with = learner_schema)]
+    pub algorithm: Value,
+    /// Parameters (merged over those in `algorithm`).
+    #[schema(value_type = Option<Object>)]
+    pub params: Option<serde_json::Map<String, Value>>,
+    /// Training iterations (default 200000; per role against an opponent).
+    #[schema(minimum = 1, maximum = 50000000)]
+    pub iterations: Option<u64>,
+    /// `"self"` (the default: self-play), a label or policy name for both roles, or
+    /// `{"defender": ..., "invader": ...}`.
+    #[schema(schema_with = opponent_schema)]
+    pub opponent: Option<Value>,
+}
+
+/// The schema of a learner entrant's opponent.
+pub fn opponent_schema() -> Schema {
+    Schema::OneOf(
+        OneOfBuilder::new()
+            .item(ObjectBuilder::new().schema_type(Type::String))
+            .item(
+                ObjectBuilder::new()
+                    .schema_type(Type::Object)
+                    .property("defender", ObjectBuilder::new().schema_type(Type::String))
+                    .required("defender")
+                    .property("invader", ObjectBuilder::new().schema_type(Type::String))
+                    .required("invader")
+                    .additional_properties(Some(
+                        utoipa::openapi::schema::AdditionalProperties::FreeForm(false),
+                    )),
+            )
+            .item(ObjectBuilder::new().schema_type(Type::Null))
+            .description(Some(
+                "`\"self\"` (self-play), a policy for both roles, or one per role; null: self-play.",
+            ))
+            .build(),
+    )
+}
+
+impl TryFrom<CreateTournamentRequest> for TournamentRequest {
+    type Error = ApiError;
+
+    fn try_from(r: CreateTournamentRequest) -> Result<TournamentRequest, ApiError> {
+        let entrants = r
+            .entrants
+            .into_iter()
+            .map(|e| {
+                let name = e.name.clone();
+                entrant_kind(e).map(|k| (name, k))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(TournamentRequest {
+            game: game_input(r.preset, r.game)?,
+            episodes: r.episodes.unwrap_or(DEFAULT_TOURNAMENT_EPISODES),
+            seed: r.seed,
+            move_deadline_ms: r.move_deadline_ms,
+            grace_ms: r.grace_ms,
+            entrants,
+        })
+    }
+}
+
+/// Episodes per pairing when a tournament does not say.
+pub const DEFAULT_TOURNAMENT_EPISODES: u32 = 100;
+
+/// Training iterations of a learner entrant that does not say.
+pub const DEFAULT_ENTRANT_ITERATIONS: u64 = 200_000;
+
+fn entrant_kind(e: EntrantRequest) -> Result<EntrantKind, ApiError> {
+    let bad = |m: &str| {
+        ApiError::new(
+            axum::http::StatusCode::BAD_REQUEST,
+            ErrorCode::InvalidEntrant,
+            format!("entrant {:?}: {m}", e.name),
+        )
+    };
+    let one_of = "an entrant has exactly one of \"policy\", \"defender\" with \"invader\", \"learner\", \"remote\": true";
+    let remote = e.remote.unwrap_or(false);
+    match (&e.policy, &e.defender, &e.invader, &e.learner, remote) {
+        (Some(p), None, None, None, false) => Ok(EntrantKind::Policies {
+            defender: p.clone(),
+            invader: p.clone(),
+        }),
+        (None, Some(d), Some(i), None, false) => Ok(EntrantKind::Policies {
+            defender: d.clone(),
+            invader: i.clone(),
+        }),
+        (None, None, None, Some(l), false) => {
+            let mut spec = learner(
+                &format!("entrant {:?}: learner", e.name),
+                l.algorithm.clone(),
+            )?;
+            if let Some(params) = &l.params {
+                for (k, v) in params {
+                    spec = spec.with(k, v.clone());
+                }
+            }
+            let opponent = match &l.opponent {
+                None | Some(Value::Null) => None,
+                Some(Value::String(s)) if s == "self" => None,
+                Some(Value::String(s)) => Some(PerRole {
+                    defender: s.clone(),
+                    invader: s.clone(),
+                }),
+                Some(Value::Object(o)) => match (o.get("defender"), o.get("invader"), o.len()) {
+                    (Some(Value::String(d)), Some(Value::String(i)), 2) => Some(PerRole {
+                        defender: d.clone(),
+                        invader: i.clone(),
+                    }),
+                    _ => {
+                        return Err(bad(
+                            "opponent is \"self\", a policy, or {\"defender\": ..., \"invader\": ...}",
+                        ));
+                    }
+                },
+                Some(_) => {
+                    return Err(bad(
+                        "opponent is \"self\", a policy, or {\"defender\": ..., \"invader\": ...}",
+                    ));
+                }
+            };
+            Ok(EntrantKind::Learner {
+                learner: spec,
+                iterations: l.iterations.unwrap_or(DEFAULT_ENTRANT_ITERATIONS),
+                opponent,
+            })
+        }
+        (None, None, None, None, true) => Ok(EntrantKind::Remote),
+        _ => Err(bad(one_of)),
+    }
+}
+
+/// `GET /v1/tournaments`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TournamentList {
+    /// Newest first.
+    pub tournaments: Vec<TournamentView>,
+}
+
+/// `GET /v1/tournaments` query.
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct ListTournamentsQuery {
+    /// At most this many (default 50).
+    #[param(minimum = 1, maximum = 500)]
+    pub limit: Option<u32>,
+}
+
+impl ListTournamentsQuery {
+    /// The validated limit.
+    pub fn limit(&self) -> Result<u32, ApiError> {
+        list_limit(self.limit, 50, 500)
+    }
+}
+
+/// `GET /v1/tournaments/{id}/next` query.
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct NextMatchQuery {
+    /// Wait this long for a match (default 30000).
+    #[param(maximum = 60000)]
+    pub wait_ms: Option<u64>,
+    /// Skip this match (the one just finished) if it is still offered.
+    pub after: Option<String>,
+}
+
+impl NextMatchQuery {
+    /// The validated wait.
+    pub fn wait(&self) -> Result<std::time::Duration, ApiError> {
+        let max = crate::app::MAX_POLL_WAIT.as_millis() as u64;
+        match self.wait_ms {
+            None => Ok(std::time::Duration::from_millis(30_000)),
+            Some(ms) if ms <= max => Ok(std::time::Duration::from_millis(ms)),
+            Some(ms) => Err(ApiError::invalid_request(format!(
+                "wait_ms must be at most {max}, got {ms}"
+            ))),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -306,15 +623,18 @@ mod tests {
     }
 
     #[test]
-    fn a_match_names_its_game_once() {
+    fn a_match_names_its_game_at_most_once_and_null_is_absent() {
         let seats = json!({"remote": true});
         let both =
             create(json!({"preset": "paper-2x2", "game": {}, "invader": seats, "defender": seats}));
-        assert_eq!(both.unwrap_err().code(), "invalid_request");
-        let neither = create(json!({"invader": seats, "defender": seats}));
-        assert_eq!(neither.unwrap_err().code(), "invalid_request");
+        assert_eq!(both.unwrap_err().code(), ErrorCode::InvalidRequest);
+        let neither = create(json!({"invader": seats, "defender": seats})).unwrap();
+        assert!(matches!(neither.game, GameInput::Preset(p) if p == DEFAULT_PRESET));
+        let null =
+            create(json!({"preset": null, "game": null, "invader": seats, "defender": seats}));
+        assert!(null.is_ok());
         let bad = create(json!({"game": {"width": 0}, "invader": seats, "defender": seats}));
-        assert_eq!(bad.unwrap_err().code(), "invalid_spec");
+        assert_eq!(bad.unwrap_err().code(), ErrorCode::InvalidSpec);
     }
 
     #[test]
@@ -350,196 +670,23 @@ mod tests {
         ] {
             assert_eq!(
                 learner("defender", bad).unwrap_err().code(),
-                "invalid_learner"
+                ErrorCode::InvalidLearner
             );
         }
     }
-}
 
-/// `POST /v1/tournaments`.
-#[derive(Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({
-    "preset": "paper-6x6", "episodes": 200, "seed": 1,
-    "entrants": [
-        {"name": "mq", "defender": "paper-6x6/defender/minimax-q", "invader": "paper-6x6/invader/minimax-q"},
-        {"name": "nash", "policy": "nash"},
-        {"name": "wolf", "learner": {"algorithm": "wolf-phc", "iterations": 200000}},
-        {"name": "mine", "remote": true}
-    ]
-}))]
-pub struct CreateTournamentRequest {
-    /// A preset name; or give `game`.
-    pub preset: Option<String>,
-    /// A full game spec; or give `preset`.
-    #[schema(value_type = Option<schema::GameSpec>)]
-    pub game: Option<Value>,
-    /// Episodes per pairing (each entrant meets each other one in both roles).
-    #[serde(default = "default_tournament_episodes")]
-    pub episodes: u32,
-    /// Seed of every pairing's draws; drawn when absent.
-    pub seed: Option<u64>,
-    /// Per-move deadline of matches with remote entrants; the server's default when absent.
-    pub move_deadline_ms: Option<u64>,
-    /// How long a remote entrant may be away (no stream, no poll) before it forfeits its
-    /// pairings; the server's default (30 s) when absent.
-    pub grace_ms: Option<u64>,
-    /// Two entrants or more.
-    pub entrants: Vec<EntrantRequest>,
-}
-
-fn default_tournament_episodes() -> u32 {
-    100
-}
-
-/// An entrant: exactly one of `policy`, `defender` + `invader`, `learner`, `remote`.
-#[derive(Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct EntrantRequest {
-    /// Its name: 1 to 64 letters, digits, `-`, `_`, `.`.
-    pub name: String,
-    /// A reference label for both roles (`nash`, `random`, `minimax-q`, `wolf-phc`,
-    /// `q-learning`: the preset's reference policies).
-    pub policy: Option<String>,
-    /// The defender's policy (id, name or label).
-    pub defender: Option<String>,
-    /// The invader's policy (id, name or label).
-    pub invader: Option<String>,
-    /// A learner trained in both roles before play.
-    pub learner: Option<LearnerEntrant>,
-    /// `true`: an agent plays over the network with the token in the reply.
-    pub remote: Option<bool>,
-}
-
-/// A learner entrant.
-#[derive(Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct LearnerEntrant {
-    /// `ALGO` or `ALGO:key=value,...` (`minimax-q`, `wolf-phc`, `phc`, `q-learning`).
-    pub algorithm: String,
-    /// Parameters (merged over those in `algorithm`).
-    #[schema(value_type = Option<Object>)]
-    pub params: Option<serde_json::Map<String, Value>>,
-    /// Training iterations (default 200000; per role against an opponent).
-    pub iterations: Option<u64>,
-    /// `"self"` (the default: self-play), a label or policy name for both roles, or
-    /// `{"defender": ..., "invader": ...}`.
-    #[schema(value_type = Option<Object>)]
-    pub opponent: Option<Value>,
-}
-
-impl TryFrom<CreateTournamentRequest> for TournamentRequest {
-    type Error = ApiError;
-
-    fn try_from(r: CreateTournamentRequest) -> Result<TournamentRequest, ApiError> {
-        let entrants = r
-            .entrants
-            .into_iter()
-            .map(|e| {
-                let name = e.name.clone();
-                entrant_kind(e).map(|k| (name, k))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(TournamentRequest {
-            game: game_input(r.preset, r.game)?,
-            episodes: r.episodes,
-            seed: r.seed,
-            move_deadline_ms: r.move_deadline_ms,
-            grace_ms: r.grace_ms,
-            entrants,
-        })
-    }
-}
-
-fn entrant_kind(e: EntrantRequest) -> Result<EntrantKind, ApiError> {
-    let bad = |m: String| {
-        ApiError::new(
-            axum::http::StatusCode::BAD_REQUEST,
-            "invalid_entrant",
-            format!("entrant {:?}: {m}", e.name),
-        )
-    };
-    let one_of = "an entrant has exactly one of \"policy\", \"defender\" with \"invader\", \"learner\", \"remote\": true";
-    match (&e.policy, &e.defender, &e.invader, &e.learner, e.remote) {
-        (Some(p), None, None, None, None | Some(false)) => Ok(EntrantKind::Policies {
-            defender: p.clone(),
-            invader: p.clone(),
-        }),
-        (None, Some(d), Some(i), None, None | Some(false)) => Ok(EntrantKind::Policies {
-            defender: d.clone(),
-            invader: i.clone(),
-        }),
-        (None, None, None, Some(l), None | Some(false)) => {
-            let mut spec: LearnerSpec = l.algorithm.parse().map_err(|m| {
-                ApiError::new(
-                    axum::http::StatusCode::BAD_REQUEST,
-                    "invalid_learner",
-                    format!("entrant {:?}: learner: {m}", e.name),
-                )
-            })?;
-            if let Some(params) = &l.params {
-                for (k, v) in params {
-                    spec = spec.with(k, v.clone());
-                }
-            }
-            let opponent = match &l.opponent {
-                None => None,
-                Some(Value::String(s)) if s == "self" => None,
-                Some(Value::String(s)) => Some(PerRole {
-                    defender: s.clone(),
-                    invader: s.clone(),
-                }),
-                Some(Value::Object(o)) => match (o.get("defender"), o.get("invader"), o.len()) {
-                    (Some(Value::String(d)), Some(Value::String(i)), 2) => Some(PerRole {
-                        defender: d.clone(),
-                        invader: i.clone(),
-                    }),
-                    _ => {
-                        return Err(bad(
-                            "opponent is \"self\", a policy, or {\"defender\": ..., \"invader\": ...}".into(),
-                        ));
-                    }
-                },
-                Some(_) => {
-                    return Err(bad(
-                        "opponent is \"self\", a policy, or {\"defender\": ..., \"invader\": ...}"
-                            .into(),
-                    ));
-                }
-            };
-            Ok(EntrantKind::Learner {
-                learner: spec,
-                iterations: l.iterations.unwrap_or(200_000),
-                opponent,
-            })
+    #[test]
+    fn the_learner_pattern_matches_what_the_parser_takes() {
+        let Schema::OneOf(one_of) = learner_schema() else {
+            panic!("a oneOf")
+        };
+        let RefOr::T(Schema::Object(string)) = &one_of.items[0] else {
+            panic!("the string form first")
+        };
+        let pattern = string.pattern.clone().unwrap();
+        for (_, name) in crate::learn::ALGORITHMS {
+            assert!(pattern.contains(&regex_escape(name)), "{pattern}");
+            assert!(name.parse::<LearnerSpec>().is_ok(), "{name}");
         }
-        (None, None, None, None, Some(true)) => Ok(EntrantKind::Remote),
-        _ => Err(bad(one_of.into())),
     }
-}
-
-/// `GET /v1/tournaments`.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct TournamentList {
-    /// Newest first.
-    #[schema(value_type = Vec<schema::TournamentView>)]
-    pub tournaments: Vec<TournamentView>,
-}
-
-/// `GET /v1/tournaments`.
-#[derive(Debug, Deserialize, IntoParams)]
-#[serde(deny_unknown_fields)]
-pub struct ListTournamentsQuery {
-    /// At most this many (default 50, at most 500).
-    pub limit: Option<u32>,
-}
-
-/// `GET /v1/tournaments/{id}/next`.
-#[derive(Debug, Deserialize, IntoParams)]
-#[serde(deny_unknown_fields)]
-pub struct NextMatchQuery {
-    /// Wait this long for a match (default 30000, at most 60000).
-    pub wait_ms: Option<u64>,
-    /// Skip this match (the one just finished) if it is still offered.
-    pub after: Option<String>,
 }

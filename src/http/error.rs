@@ -2,17 +2,17 @@
 //! Use-case errors map here by [`ErrorKind`]; extractor rejections map here too, so that
 //! every 4xx and 5xx the server sends has the same shape.
 
-use std::borrow::Cow;
+use std::time::Duration;
 
 use axum::Json;
 use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
-use axum::http::StatusCode;
+use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use utoipa::ToSchema;
 
 use super::{BODY_LIMIT, POLICY_BODY_LIMIT};
-use crate::app::{AppError, ErrorKind};
+use crate::app::{AppError, ErrorCode, ErrorKind};
 
 /// A failed REST request.
 #[derive(Debug)]
@@ -20,9 +20,11 @@ pub struct ApiError {
     /// The HTTP status.
     status: StatusCode,
     /// The stable machine-readable name, e.g. `illegal_action`.
-    code: Cow<'static, str>,
+    code: ErrorCode,
     /// What went wrong, for the client.
     message: String,
+    /// Sent as `Retry-After` (whole seconds, at least 1).
+    retry_after: Option<Duration>,
 }
 
 /// The body of every error response.
@@ -36,36 +38,50 @@ pub struct ErrorBody {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct ErrorDetail {
     /// Stable machine-readable name, e.g. `illegal_action`, `not_found`.
-    #[schema(example = "illegal_action")]
-    pub code: String,
+    pub code: ErrorCode,
     /// What went wrong and what to do about it.
     pub message: String,
 }
 
 impl ApiError {
     /// An error with this status, code and message.
-    pub fn new(
-        status: StatusCode,
-        code: impl Into<Cow<'static, str>>,
-        message: impl Into<String>,
-    ) -> ApiError {
+    pub fn new(status: StatusCode, code: ErrorCode, message: impl Into<String>) -> ApiError {
         ApiError {
             status,
-            code: code.into(),
+            code,
             message: message.into(),
+            retry_after: None,
+        }
+    }
+
+    /// 400 `invalid_spec`: a game spec that its schema refuses.
+    pub fn invalid_spec(message: impl Into<String>) -> ApiError {
+        ApiError::new(StatusCode::BAD_REQUEST, ErrorCode::InvalidSpec, message)
+    }
+
+    /// A game spec refused: 400 `invalid_spec` when its schema refuses it too, 422 when
+    /// only a rule between its fields does (a cell off the grid, no valid start).
+    pub fn spec(e: crate::game::SpecJsonError) -> ApiError {
+        match &e {
+            crate::game::SpecJsonError::Spec(s) if s.across_fields => ApiError::new(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                ErrorCode::InvalidSpec,
+                e.to_string(),
+            ),
+            _ => ApiError::invalid_spec(e.to_string()),
         }
     }
 
     /// 400 `invalid_request`: the request does not have the shape the route takes.
     pub fn invalid_request(message: impl Into<String>) -> ApiError {
-        ApiError::new(StatusCode::BAD_REQUEST, "invalid_request", message)
+        ApiError::new(StatusCode::BAD_REQUEST, ErrorCode::InvalidRequest, message)
     }
 
     /// 404 `not_found`: no route has this path.
     pub fn no_route(path: &str) -> ApiError {
         ApiError::new(
             StatusCode::NOT_FOUND,
-            "not_found",
+            ErrorCode::NotFound,
             format!("no route {path:?} (GET /openapi.json lists the routes)"),
         )
     }
@@ -74,7 +90,7 @@ impl ApiError {
     pub fn method_not_allowed(method: &str, path: &str) -> ApiError {
         ApiError::new(
             StatusCode::METHOD_NOT_ALLOWED,
-            "method_not_allowed",
+            ErrorCode::MethodNotAllowed,
             format!(
                 "{path:?} does not take {method} (the Allow header lists the methods it takes)"
             ),
@@ -87,8 +103,8 @@ impl ApiError {
     }
 
     /// The error code.
-    pub fn code(&self) -> &str {
-        &self.code
+    pub fn code(&self) -> ErrorCode {
+        self.code
     }
 }
 
@@ -100,8 +116,10 @@ pub fn status_of(kind: ErrorKind) -> StatusCode {
         ErrorKind::PermissionDenied => StatusCode::FORBIDDEN,
         ErrorKind::NotFound => StatusCode::NOT_FOUND,
         ErrorKind::Conflict | ErrorKind::FailedPrecondition => StatusCode::CONFLICT,
-        ErrorKind::ResourceExhausted | ErrorKind::Unavailable => StatusCode::SERVICE_UNAVAILABLE,
+        ErrorKind::ResourceExhausted => StatusCode::TOO_MANY_REQUESTS,
+        ErrorKind::Unavailable => StatusCode::SERVICE_UNAVAILABLE,
         ErrorKind::TooLarge => StatusCode::PAYLOAD_TOO_LARGE,
+        ErrorKind::Unprocessable => StatusCode::UNPROCESSABLE_ENTITY,
         ErrorKind::Internal => StatusCode::INTERNAL_SERVER_ERROR,
     }
 }
@@ -110,22 +128,27 @@ impl From<AppError> for ApiError {
     fn from(e: AppError) -> ApiError {
         if e.kind == ErrorKind::Internal {
             // The detail is for the operator; the client gets the public message.
-            tracing::error!(code = e.code, detail = %e.message, "internal error");
+            tracing::error!(code = e.code.name(), detail = %e.message, "internal error");
         }
-        ApiError::new(status_of(e.kind), e.code, e.public_message())
+        ApiError {
+            retry_after: e.retry_after,
+            ..ApiError::new(status_of(e.kind), e.code, e.public_message())
+        }
     }
 }
 
 impl From<JsonRejection> for ApiError {
     fn from(r: JsonRejection) -> ApiError {
         match &r {
-            JsonRejection::JsonSyntaxError(_) => {
-                ApiError::new(StatusCode::BAD_REQUEST, "malformed_json", r.body_text())
-            }
+            JsonRejection::JsonSyntaxError(_) => ApiError::new(
+                StatusCode::BAD_REQUEST,
+                ErrorCode::MalformedJson,
+                r.body_text(),
+            ),
             JsonRejection::MissingJsonContentType(_) => ApiError::invalid_request(r.body_text()),
             _ if r.status() == StatusCode::PAYLOAD_TOO_LARGE => ApiError::new(
                 StatusCode::PAYLOAD_TOO_LARGE,
-                "body_too_large",
+                ErrorCode::BodyTooLarge,
                 format!(
                     "the request body is too large: at most {BODY_LIMIT} bytes \
                      ({POLICY_BODY_LIMIT} for a policy upload)"
@@ -149,7 +172,7 @@ impl From<PathRejection> for ApiError {
             tracing::error!(detail = %r.body_text(), "path extraction failed");
             return ApiError::new(
                 StatusCode::INTERNAL_SERVER_ERROR,
-                "internal",
+                ErrorCode::Internal,
                 "internal server error; the server log has the detail",
             );
         }
@@ -161,11 +184,18 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let body = ErrorBody {
             error: ErrorDetail {
-                code: self.code.into_owned(),
+                code: self.code,
                 message: self.message,
             },
         };
-        (self.status, Json(body)).into_response()
+        let mut response = (self.status, Json(body)).into_response();
+        if let Some(after) = self.retry_after {
+            let seconds = after.as_secs_f64().ceil().max(1.0) as u64;
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(seconds));
+        }
+        response
     }
 }
 
@@ -182,8 +212,9 @@ mod tests {
             (ErrorKind::NotFound, 404),
             (ErrorKind::Conflict, 409),
             (ErrorKind::FailedPrecondition, 409),
-            (ErrorKind::ResourceExhausted, 503),
+            (ErrorKind::ResourceExhausted, 429),
             (ErrorKind::TooLarge, 413),
+            (ErrorKind::Unprocessable, 422),
             (ErrorKind::Unavailable, 503),
             (ErrorKind::Internal, 500),
         ];
@@ -196,7 +227,7 @@ mod tests {
     fn internal_detail_is_not_sent() {
         let e = ApiError::from(AppError::internal("disk /var/secret is full"));
         assert_eq!(e.status(), StatusCode::INTERNAL_SERVER_ERROR);
-        assert_eq!(e.code(), "internal");
+        assert_eq!(e.code(), ErrorCode::Internal);
         assert!(!e.message.contains("secret"), "{}", e.message);
     }
 }

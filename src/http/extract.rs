@@ -2,12 +2,15 @@
 //! the JSON error body like every other failure), and the two credentials a request may
 //! carry: a seat token and an admin token.
 
-use axum::extract::{FromRequest, FromRequestParts, Request};
+use std::net::SocketAddr;
+
+use axum::extract::{ConnectInfo, FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 use axum::http::{HeaderMap, header};
 use serde::de::DeserializeOwned;
 
 use super::error::ApiError;
+use crate::app::{App, Caller};
 
 /// A JSON body; rejections are 400 `malformed_json` / `invalid_request`, 413 `body_too_large`.
 pub struct Json<T>(pub T);
@@ -87,6 +90,31 @@ impl<S: Send + Sync> FromRequestParts<S> for AdminToken {
             .and_then(|v| v.to_str().ok())
             .map(|v| v.trim().to_string());
         Ok(AdminToken(token))
+    }
+}
+
+/// Who sends the request, for the per-address limits: the peer's address, or, when the
+/// peer is a trusted proxy, the address it forwarded in `X-Forwarded-For` (see
+/// [`Caller::behind`]).
+pub struct ClientCaller(pub Caller);
+
+impl FromRequestParts<App> for ClientCaller {
+    type Rejection = std::convert::Infallible;
+
+    async fn from_request_parts(parts: &mut Parts, app: &App) -> Result<Self, Self::Rejection> {
+        let Some(ConnectInfo(peer)) = parts.extensions.get::<ConnectInfo<SocketAddr>>() else {
+            return Ok(ClientCaller(Caller::default()));
+        };
+        let forwarded = parts
+            .headers
+            .get_all("x-forwarded-for")
+            .iter()
+            .filter_map(|v| v.to_str().ok());
+        Ok(ClientCaller(Caller::behind(
+            peer.ip(),
+            forwarded,
+            &app.config().trusted_proxies,
+        )))
     }
 }
 

@@ -6,9 +6,8 @@ use axum::http::StatusCode;
 use super::dto::{PresetList, SolutionRequest};
 use super::error::{ApiError, ErrorBody};
 use super::extract::{Json, Path};
-use super::schema;
 use crate::app::views::{PresetView, SolutionView};
-use crate::app::{App, GameInput};
+use crate::app::{App, ErrorCode, GameInput};
 
 /// The preset named in a path: 404 when there is none (a path names a resource).
 fn preset(app: &App, name: &str) -> Result<PresetView, ApiError> {
@@ -19,7 +18,7 @@ fn preset(app: &App, name: &str) -> Result<PresetView, ApiError> {
             let message = crate::game::preset_or_err(name)
                 .err()
                 .unwrap_or_else(|| format!("unknown preset {name:?}"));
-            ApiError::new(StatusCode::NOT_FOUND, "unknown_preset", message)
+            ApiError::new(StatusCode::NOT_FOUND, ErrorCode::UnknownPreset, message)
         })
 }
 
@@ -39,7 +38,7 @@ pub async fn list(State(app): State<App>) -> axum::Json<PresetList> {
     get, path = "/v1/presets/{name}", tag = "games", operation_id = "get_preset",
     params(("name" = String, Path, description = "Preset name, e.g. paper-6x6")),
     responses(
-        (status = 200, description = "The preset", body = schema::PresetView),
+        (status = 200, description = "The preset", body = PresetView),
         (status = 404, description = "unknown_preset", body = ErrorBody),
     )
 )]
@@ -55,7 +54,7 @@ pub async fn get(
     get, path = "/v1/presets/{name}/solution", tag = "games", operation_id = "get_preset_solution",
     params(("name" = String, Path, description = "Preset name, e.g. paper-6x6")),
     responses(
-        (status = 200, description = "The solution", body = schema::SolutionView),
+        (status = 200, description = "The solution", body = SolutionView),
         (status = 404, description = "unknown_preset", body = ErrorBody),
     )
 )]
@@ -74,7 +73,7 @@ pub async fn preset_solution(
     post, path = "/v1/solutions", tag = "games", operation_id = "solve_game",
     request_body = SolutionRequest,
     responses(
-        (status = 200, description = "The solution", body = schema::SolutionView),
+        (status = 200, description = "The solution", body = SolutionView),
         (status = 400, description = "unknown_preset, invalid_spec, malformed body", body = ErrorBody),
         (status = 413, description = "game_too_large", body = ErrorBody),
     )

@@ -4,11 +4,11 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 
+use super::detached;
 use super::dto::{CreateMatchRequest, ListMatchesQuery, MatchList, ResetReply, StepRequest};
 use super::error::{ApiError, ErrorBody};
-use super::extract::{Json, Path, Query, SeatToken};
-use super::{detached, schema};
-use crate::app::views::{MatchView, ReplayView, StepResult};
+use super::extract::{ClientCaller, Json, Path, Query, SeatToken};
+use crate::app::views::{CreatedMatch, MatchView, ReplayView, StepResult};
 use crate::app::{App, CreateMatch};
 
 /// Opens a match. Each remote seat gets a token, returned only here.
@@ -16,7 +16,7 @@ use crate::app::{App, CreateMatch};
     post, path = "/v1/matches", tag = "matches", operation_id = "create_match",
     request_body = CreateMatchRequest,
     responses(
-        (status = 201, description = "The match is open", body = schema::CreatedMatch),
+        (status = 201, description = "The match is open", body = CreatedMatch),
         (status = 400, description = "unknown_preset, invalid_spec, invalid_deadline, policy_mismatch, no_remote_seat, malformed body", body = ErrorBody),
         (status = 404, description = "A seat's policy does not exist", body = ErrorBody),
         (status = 413, description = "Body or game too large", body = ErrorBody),
@@ -25,10 +25,11 @@ use crate::app::{App, CreateMatch};
 )]
 pub async fn create(
     State(app): State<App>,
+    ClientCaller(caller): ClientCaller,
     Json(body): Json<CreateMatchRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
     let req = CreateMatch::try_from(body)?;
-    let created = detached(async move { app.create_match(req).await }).await?;
+    let created = detached(async move { app.create_match(req, &caller).await }).await?;
     Ok((StatusCode::CREATED, axum::Json(created)))
 }
 
@@ -41,7 +42,7 @@ pub async fn create(
     request_body = StepRequest,
     security(("seat_token" = [])),
     responses(
-        (status = 200, description = "The move is resolved", body = schema::StepResult),
+        (status = 200, description = "The move is resolved", body = StepResult),
         (status = 400, description = "unknown_action, illegal_action, malformed body", body = ErrorBody),
         (status = 401, description = "missing_token", body = ErrorBody),
         (status = 403, description = "wrong_token", body = ErrorBody),
@@ -57,9 +58,8 @@ pub async fn step(
 ) -> Result<axum::Json<StepResult>, ApiError> {
     // Not detached: a move that a dropped request resolves is still committed and
     // published by the use case itself (see `App::step`).
-    let result = app
-        .step(&id, token.as_deref(), &body.action, body.step)
-        .await?;
+    let action = body.action()?;
+    let result = app.step(&id, token.as_deref(), action, body.step).await?;
     Ok(axum::Json(result))
 }
 
@@ -107,7 +107,7 @@ pub async fn list(
     get, path = "/v1/matches/{id}", tag = "matches", operation_id = "get_match",
     params(("id" = String, Path, description = "Match id")),
     responses(
-        (status = 200, description = "The match", body = schema::MatchView),
+        (status = 200, description = "The match", body = MatchView),
         (status = 404, description = "match_not_found", body = ErrorBody),
     )
 )]
@@ -123,7 +123,7 @@ pub async fn get(
     get, path = "/v1/matches/{id}/replay", tag = "matches", operation_id = "get_replay",
     params(("id" = String, Path, description = "Match id")),
     responses(
-        (status = 200, description = "The replay", body = schema::ReplayView),
+        (status = 200, description = "The replay", body = ReplayView),
         (status = 404, description = "match_not_found", body = ErrorBody),
     )
 )]
@@ -140,7 +140,7 @@ pub async fn replay(
     params(("id" = String, Path, description = "Match id")),
     security(("seat_token" = [])),
     responses(
-        (status = 200, description = "The closed match", body = schema::MatchView),
+        (status = 200, description = "The closed match", body = MatchView),
         (status = 401, description = "missing_token", body = ErrorBody),
         (status = 403, description = "wrong_token", body = ErrorBody),
         (status = 404, description = "match_not_found", body = ErrorBody),
@@ -164,7 +164,7 @@ pub async fn close(
     params(("id" = String, Path, description = "Match id")),
     responses(
         (status = 200, description = "`text/event-stream` of `match` events whose data is a MatchView with `trail` and `last_move`",
-         content_type = "text/event-stream", body = schema::MatchView),
+         content_type = "text/event-stream", body = MatchView),
         (status = 404, description = "match_not_found", body = ErrorBody),
     )
 )]

@@ -5,6 +5,7 @@
 //! The router is built from one table ([`routes`]), so the set of served routes can be
 //! compared with `/openapi.json` by a test and the two cannot drift apart unnoticed.
 
+pub mod contract;
 mod dto;
 mod error;
 mod extract;
@@ -12,7 +13,6 @@ mod games;
 mod matches;
 mod ops;
 mod policies;
-pub mod schema;
 mod sse;
 mod tournaments;
 mod trainings;
@@ -35,7 +35,7 @@ pub use error::{ApiError, ErrorBody, ErrorDetail, status_of};
 pub use extract::ADMIN_HEADER;
 pub use ops::PROMETHEUS_CONTENT_TYPE;
 
-use crate::app::{App, detached};
+use crate::app::{App, ErrorCode, detached};
 
 /// The largest request body, in bytes; a larger one is refused with 413 `body_too_large`.
 pub const BODY_LIMIT: usize = 64 * 1024;
@@ -225,7 +225,7 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         Ok(response) => response,
         Err(_) => ApiError::new(
             StatusCode::SERVICE_UNAVAILABLE,
-            "request_timeout",
+            ErrorCode::RequestTimeout,
             format!("no reply within {} s", limit.as_secs()),
         )
         .into_response(),
@@ -272,7 +272,14 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         tournaments::events,
         tournaments::next,
     ),
-    components(schemas(ErrorBody, schema::GameSpec, schema::Learner)),
+    components(schemas(
+        ErrorBody,
+        crate::game::GameSpec,
+        crate::learn::LearnerSpec,
+        crate::app::views::LiveMatchView,
+        crate::app::views::PairingEvent,
+        crate::policy::PolicyFile,
+    )),
     modifiers(&SecuritySchemes),
     tags(
         (name = "matches", description = "Play: open a match, step, reset, replay"),
@@ -315,7 +322,7 @@ mod tests {
 
     #[test]
     fn the_document_lists_exactly_the_served_routes() {
-        let doc = serde_json::to_value(ApiDoc::openapi()).unwrap();
+        let doc = contract::document();
         let mut documented = BTreeSet::new();
         for (path, item) in doc["paths"].as_object().unwrap() {
             for method in item.as_object().unwrap().keys() {
@@ -336,9 +343,63 @@ mod tests {
         assert_eq!(documented, served);
     }
 
+    /// Every `$ref` of the document, with where it is.
+    fn refs<'a>(v: &'a serde_json::Value, at: String, out: &mut Vec<(String, &'a str)>) {
+        match v {
+            serde_json::Value::Object(o) => {
+                if let Some(serde_json::Value::String(r)) = o.get("$ref") {
+                    out.push((at.clone(), r));
+                }
+                for (k, v) in o {
+                    refs(v, format!("{at}/{k}"), out);
+                }
+            }
+            serde_json::Value::Array(a) => {
+                for (k, v) in a.iter().enumerate() {
+                    refs(v, format!("{at}/{k}"), out);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    #[test]
+    fn every_route_documents_its_bodies_and_every_reference_resolves() {
+        let doc = contract::document();
+        let mut found = Vec::new();
+        refs(doc, String::new(), &mut found);
+        for (at, r) in &found {
+            let name = r
+                .strip_prefix("#/components/schemas/")
+                .unwrap_or_else(|| panic!("{at}: {r} is not a component"));
+            assert!(
+                doc["components"]["schemas"][name].is_object(),
+                "{at}: {r} is not in the document"
+            );
+        }
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            for (method, op) in item.as_object().unwrap() {
+                if let Some(body) = op.get("requestBody") {
+                    let schema = &body["content"]["application/json"]["schema"];
+                    assert!(
+                        schema.is_object(),
+                        "{method} {path}: the request body's schema"
+                    );
+                }
+                for (status, response) in op["responses"].as_object().unwrap() {
+                    let content = response["content"].as_object();
+                    assert!(
+                        content.is_some_and(|c| c.values().all(|m| m["schema"].is_object())),
+                        "{method} {path} {status}: every response documents its body"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn operation_ids_are_unique() {
-        let doc = serde_json::to_value(ApiDoc::openapi()).unwrap();
+        let doc = contract::document();
         let mut seen = BTreeSet::new();
         for item in doc["paths"].as_object().unwrap().values() {
             for op in item.as_object().unwrap().values() {

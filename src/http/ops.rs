@@ -4,10 +4,10 @@ use axum::extract::State;
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
-use utoipa::{OpenApi, ToSchema};
+use utoipa::ToSchema;
 
 use super::error::ErrorDetail;
-use crate::app::App;
+use crate::app::{App, ErrorCode};
 
 /// The content type of the Prometheus text exposition format.
 pub const PROMETHEUS_CONTENT_TYPE: &str = "text/plain; version=0.0.4";
@@ -81,7 +81,7 @@ pub async fn readyz(State(app): State<App>) -> Response {
     let body = Readiness {
         status: "unavailable",
         error: Some(ErrorDetail {
-            code: "not_ready".into(),
+            code: ErrorCode::NotReady,
             message: format!(
                 "not ready: app {}, database {}",
                 checks.app, checks.database
@@ -111,6 +111,6 @@ pub async fn metrics(State(app): State<App>) -> impl IntoResponse {
     get, path = "/openapi.json", tag = "operations", operation_id = "openapi",
     responses((status = 200, description = "The OpenAPI document", content_type = "application/json", body = Object))
 )]
-pub async fn openapi() -> axum::Json<utoipa::openapi::OpenApi> {
-    axum::Json(super::ApiDoc::openapi())
+pub async fn openapi() -> axum::Json<&'static serde_json::Value> {
+    axum::Json(super::contract::document())
 }

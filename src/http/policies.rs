@@ -8,10 +8,11 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 
-use super::dto::{PolicyDocument, PolicyList, UploadPolicyRequest};
+use super::detached;
+use super::dto::{PolicyList, PolicyReply, UploadPolicyRequest};
 use super::error::{ApiError, ErrorBody};
 use super::extract::{AdminToken, Json, Path};
-use super::{detached, schema};
+use crate::app::views::PolicyView;
 use crate::app::{App, AppError};
 
 /// Every policy the server can seat.
@@ -30,18 +31,18 @@ pub async fn list(State(app): State<App>) -> axum::Json<PolicyList> {
     get, path = "/v1/policies/{name}", tag = "policies", operation_id = "get_policy",
     params(("name" = String, Path, description = "Policy id or name; the `/` of a name may be sent as is or as `%2F`")),
     responses(
-        (status = 200, description = "The policy and its document", body = PolicyDocument),
+        (status = 200, description = "The policy and its document", body = PolicyReply),
         (status = 404, description = "policy_not_found", body = ErrorBody),
     )
 )]
 pub async fn get(
     State(app): State<App>,
     Path(name): Path<String>,
-) -> Result<axum::Json<PolicyDocument>, ApiError> {
+) -> Result<axum::Json<PolicyReply>, ApiError> {
     let (policy, body) = app.policy_document(&name).await?;
     let document = serde_json::from_str(&body)
         .map_err(|e| AppError::internal(format!("stored policy {} is not JSON: {e}", policy.id)))?;
-    Ok(axum::Json(PolicyDocument { policy, document }))
+    Ok(axum::Json(PolicyReply { policy, document }))
 }
 
 /// Uploads a policy document under a new name.
@@ -50,7 +51,7 @@ pub async fn get(
     request_body = UploadPolicyRequest,
     security((), ("admin_token" = [])),
     responses(
-        (status = 201, description = "Stored", body = schema::PolicyView),
+        (status = 201, description = "Stored", body = PolicyView),
         (status = 400, description = "invalid_policy, invalid_name, malformed body", body = ErrorBody),
         (status = 401, description = "admin_token_required", body = ErrorBody),
         (status = 403, description = "bad_admin_token", body = ErrorBody),

@@ -1,18 +1,16 @@
 //! `/v1/tournaments`: create, list, look (with standings), follow as Server-Sent Events,
 //! cancel, and the remote entrant's long-poll for its next match.
 
-use std::time::Duration;
-
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::IntoResponse;
 
+use super::detached;
 use super::dto::{CreateTournamentRequest, ListTournamentsQuery, NextMatchQuery, TournamentList};
 use super::error::{ApiError, ErrorBody};
-use super::extract::{AdminToken, Json, Path, Query, SeatToken};
-use super::{detached, schema};
-use crate::app::views::{NextMatch, TournamentView};
-use crate::app::{App, MAX_POLL_WAIT, TournamentRequest};
+use super::extract::{AdminToken, ClientCaller, Json, Path, Query, SeatToken};
+use crate::app::views::{CreatedTournament, NextMatch, TournamentView};
+use crate::app::{App, TournamentRequest};
 
 /// Creates a tournament and starts it: learner entrants train first, then every entrant
 /// meets every other one in both roles. Remote entrants get a token, returned only here.
@@ -21,7 +19,7 @@ use crate::app::{App, MAX_POLL_WAIT, TournamentRequest};
     request_body = CreateTournamentRequest,
     security((), ("admin_token" = [])),
     responses(
-        (status = 201, description = "Created; it runs in the background", body = schema::CreatedTournament),
+        (status = 201, description = "Created; it runs in the background", body = CreatedTournament),
         (status = 400, description = "too_few_entrants, too_many_entrants, invalid_entrant, duplicate_entrant, invalid_learner, invalid_iterations, invalid_episodes, tournament_too_large, policy_mismatch, invalid_deadline, invalid_grace, unknown_preset, invalid_spec", body = ErrorBody),
         (status = 401, description = "admin_token_required", body = ErrorBody),
         (status = 403, description = "bad_admin_token", body = ErrorBody),
@@ -32,11 +30,13 @@ use crate::app::{App, MAX_POLL_WAIT, TournamentRequest};
 pub async fn create(
     State(app): State<App>,
     AdminToken(admin): AdminToken,
+    ClientCaller(caller): ClientCaller,
     Json(body): Json<CreateTournamentRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
     let req = TournamentRequest::try_from(body)?;
     let created =
-        detached(async move { app.create_tournament(req, admin.as_deref()).await }).await?;
+        detached(async move { app.create_tournament(req, admin.as_deref(), &caller).await })
+            .await?;
     Ok((StatusCode::CREATED, axum::Json(created)))
 }
 
@@ -53,17 +53,8 @@ pub async fn list(
     State(app): State<App>,
     Query(q): Query<ListTournamentsQuery>,
 ) -> Result<axum::Json<TournamentList>, ApiError> {
-    let limit = match q.limit {
-        None => 50,
-        Some(n @ 1..=500) => n,
-        Some(n) => {
-            return Err(ApiError::invalid_request(format!(
-                "limit must be between 1 and 500, got {n}"
-            )));
-        }
-    };
     Ok(axum::Json(TournamentList {
-        tournaments: app.list_tournaments(limit).await?,
+        tournaments: app.list_tournaments(q.limit()?).await?,
     }))
 }
 
@@ -74,7 +65,7 @@ pub async fn list(
     get, path = "/v1/tournaments/{id}", tag = "tournaments", operation_id = "get_tournament",
     params(("id" = String, Path, description = "Tournament id")),
     responses(
-        (status = 200, description = "The tournament", body = schema::TournamentView),
+        (status = 200, description = "The tournament", body = TournamentView),
         (status = 404, description = "tournament_not_found", body = ErrorBody),
     )
 )]
@@ -91,7 +82,7 @@ pub async fn get(
     params(("id" = String, Path, description = "Tournament id")),
     security((), ("admin_token" = [])),
     responses(
-        (status = 200, description = "The cancelled tournament", body = schema::TournamentView),
+        (status = 200, description = "The cancelled tournament", body = TournamentView),
         (status = 401, description = "admin_token_required", body = ErrorBody),
         (status = 403, description = "bad_admin_token", body = ErrorBody),
         (status = 404, description = "tournament_not_found", body = ErrorBody),
@@ -116,7 +107,7 @@ pub async fn cancel(
     params(("id" = String, Path, description = "Tournament id")),
     responses(
         (status = 200, description = "`text/event-stream` of `tournament`, `match_started` and `match_finished` events",
-         content_type = "text/event-stream", body = schema::TournamentView),
+         content_type = "text/event-stream", body = TournamentView),
         (status = 404, description = "tournament_not_found", body = ErrorBody),
     )
 )]
@@ -137,7 +128,7 @@ pub async fn events(
     params(("id" = String, Path, description = "Tournament id"), NextMatchQuery),
     security(("seat_token" = [])),
     responses(
-        (status = 200, description = "The next match, or none yet", body = schema::NextMatch),
+        (status = 200, description = "The next match, or none yet", body = NextMatch),
         (status = 401, description = "missing_token", body = ErrorBody),
         (status = 403, description = "wrong_token", body = ErrorBody),
         (status = 404, description = "tournament_not_found", body = ErrorBody),
@@ -148,11 +139,12 @@ pub async fn next(
     State(app): State<App>,
     Path(id): Path<String>,
     SeatToken(token): SeatToken,
+    ClientCaller(caller): ClientCaller,
     Query(q): Query<NextMatchQuery>,
 ) -> Result<axum::Json<NextMatch>, ApiError> {
-    let wait = Duration::from_millis(q.wait_ms.unwrap_or(30_000)).min(MAX_POLL_WAIT);
+    let wait = q.wait()?;
     Ok(axum::Json(
-        app.next_match(&id, token.as_deref(), wait, q.after.as_deref())
+        app.next_match(&id, token.as_deref(), wait, q.after.as_deref(), &caller)
             .await?,
     ))
 }

@@ -9,15 +9,12 @@ use axum::response::sse::{Event, KeepAlive, Sse};
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 
+use super::detached;
 use super::dto::{StartTrainingRequest, TrainingList};
 use super::error::{ApiError, ErrorBody};
-use super::extract::{AdminToken, Json, Path};
-use super::{detached, schema};
+use super::extract::{AdminToken, ClientCaller, Json, Path};
 use crate::app::views::TrainingView;
 use crate::app::{App, TrainingRequest};
-
-/// Statuses after which a job does not change.
-const FINAL: [&str; 3] = ["finished", "failed", "interrupted"];
 
 /// Queues a training job (a defender and an invader learning against each other).
 #[utoipa::path(
@@ -25,7 +22,7 @@ const FINAL: [&str; 3] = ["finished", "failed", "interrupted"];
     request_body = StartTrainingRequest,
     security((), ("admin_token" = [])),
     responses(
-        (status = 202, description = "Queued", body = schema::TrainingView),
+        (status = 202, description = "Queued", body = TrainingView),
         (status = 400, description = "invalid_learner, invalid_iterations, invalid_spec, unknown_preset, malformed body", body = ErrorBody),
         (status = 401, description = "admin_token_required", body = ErrorBody),
         (status = 403, description = "bad_admin_token", body = ErrorBody),
@@ -36,10 +33,12 @@ const FINAL: [&str; 3] = ["finished", "failed", "interrupted"];
 pub async fn start(
     State(app): State<App>,
     AdminToken(admin): AdminToken,
+    ClientCaller(caller): ClientCaller,
     Json(body): Json<StartTrainingRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
     let req = TrainingRequest::try_from(body)?;
-    let view = detached(async move { app.start_training(req, admin.as_deref()).await }).await?;
+    let view =
+        detached(async move { app.start_training(req, admin.as_deref(), &caller).await }).await?;
     Ok((StatusCode::ACCEPTED, axum::Json(view)))
 }
 
@@ -59,7 +58,7 @@ pub async fn list(State(app): State<App>) -> Result<axum::Json<TrainingList>, Ap
     get, path = "/v1/trainings/{id}", tag = "trainings", operation_id = "get_training",
     params(("id" = String, Path, description = "Job id")),
     responses(
-        (status = 200, description = "The job", body = schema::TrainingView),
+        (status = 200, description = "The job", body = TrainingView),
         (status = 404, description = "training_not_found", body = ErrorBody),
     )
 )]
@@ -77,7 +76,7 @@ pub async fn get(
     params(("id" = String, Path, description = "Job id")),
     responses(
         (status = 200, description = "`text/event-stream` of `progress` events whose data is a TrainingView",
-         content_type = "text/event-stream", body = schema::TrainingView),
+         content_type = "text/event-stream", body = TrainingView),
         (status = 404, description = "training_not_found", body = ErrorBody),
     )
 )]
@@ -92,7 +91,7 @@ pub async fn events(
     tokio::spawn(async move {
         loop {
             let view = jobs.borrow_and_update().clone();
-            let last = FINAL.contains(&view.status.as_str());
+            let last = view.status.is_final();
             let event = match Event::default().event("progress").json_data(&view) {
                 Ok(e) => e,
                 Err(e) => {

@@ -13,7 +13,7 @@ use axum::routing::get;
 use rust_embed::RustEmbed;
 
 use super::ApiError;
-use crate::app::App;
+use crate::app::{App, ErrorCode};
 
 #[derive(RustEmbed)]
 #[folder = "web/app/"]
@@ -54,7 +54,7 @@ fn serve(path: &str) -> Response {
         }
         None => ApiError::new(
             StatusCode::NOT_FOUND,
-            "not_found",
+            ErrorCode::NotFound,
             format!("no page {path:?}"),
         )
         .into_response(),

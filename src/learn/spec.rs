@@ -11,7 +11,7 @@ use super::{
 use crate::game::{Game, Role};
 
 /// The algorithms a player can run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 pub enum Algorithm {
     /// Minimax-Q (learns).
     #[serde(rename = "minimax-q")]
@@ -112,12 +112,13 @@ pub enum LearnError {
 }
 
 /// An algorithm and the parameters that differ from its defaults.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct LearnerSpec {
     /// The algorithm.
     pub algorithm: Algorithm,
     /// Parameters (JSON object; omitted ones take the algorithm's defaults).
     #[serde(default)]
+    #[schema(value_type = Object)]
     pub params: serde_json::Map<String, serde_json::Value>,
 }
 

@@ -42,7 +42,7 @@ impl Default for TrainConfig {
 }
 
 /// One test during learning.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct CurvePoint {
     /// Iterations done when the test ran.
     pub iteration: u64,

@@ -131,31 +131,57 @@ pub enum PolicyError {
     },
 }
 
-#[derive(Serialize, Deserialize)]
+/// A policy document, `territory-policy/v1`: a policy as a file, an upload or a download.
+/// Every live state of the game appears once, with a distribution over the role's actions
+/// (in the order of `actions`) that sums to 1; `hash` (optional on upload) is checked
+/// against the content.
+#[derive(Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
-struct PolicyFile {
-    format: String,
-    role: Role,
-    game: serde_json::Value,
-    algorithm: String,
+#[schema(as = PolicyDocument)]
+pub struct PolicyFile {
+    /// Always `territory-policy/v1`.
+    #[schema(pattern = "^territory-policy/v1$")]
+    pub format: String,
+    /// The role it plays.
+    pub role: Role,
+    /// The game it was made for.
+    #[schema(value_type = GameSpec)]
+    pub game: serde_json::Value,
+    /// The algorithm that made it (free text, e.g. `minimax-q` or `my-agent`).
+    pub algorithm: String,
+    /// Learner parameters (free JSON).
     #[serde(default)]
-    parameters: serde_json::Value,
+    #[schema(value_type = Object)]
+    pub parameters: serde_json::Value,
+    /// Training iterations.
     #[serde(default)]
-    iterations: u64,
+    pub iterations: u64,
+    /// Training seed.
     #[serde(default)]
-    seed: u64,
-    actions: Vec<Action>,
-    states: Vec<StateEntry>,
+    pub seed: u64,
+    /// The role's actions, in the game's order; `probs` follow this order.
+    #[schema(min_items = 1)]
+    pub actions: Vec<Action>,
+    /// One entry per live state of the game.
+    pub states: Vec<StateEntry>,
+    /// `sha256:<hex>` of the content; checked when present.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    hash: Option<String>,
+    #[schema(pattern = "^sha256:[0-9a-f]{64}$")]
+    pub hash: Option<String>,
 }
 
-#[derive(Serialize, Deserialize)]
+/// One state of a policy document: both cells and the action distribution there.
+#[derive(Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
-struct StateEntry {
-    invader: Cell,
-    defender: Cell,
-    probs: Vec<f64>,
+#[schema(as = PolicyState)]
+pub struct StateEntry {
+    /// The invader's cell.
+    pub invader: Cell,
+    /// The defender's cell.
+    pub defender: Cell,
+    /// Probabilities of the role's actions, in the order of the document's `actions`.
+    #[schema(min_items = 1)]
+    pub probs: Vec<f64>,
 }
 
 /// Whether two specs have the same rules (grid, territory, capture, actions, rewards,

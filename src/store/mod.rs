@@ -26,6 +26,9 @@ pub enum StoreError {
     Conflict(String),
     #[error("database error: {0}")]
     Database(String),
+    /// The database is claimed by another server process.
+    #[error("{0}")]
+    Busy(String),
 }
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -119,6 +122,16 @@ pub struct PairingRecord {
     pub created_at_ms: i64,
 }
 
+/// A credential the server issued, by hash (the token itself is never stored).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TokenRecord {
+    /// Hex SHA-256 of the token.
+    pub hash: String,
+    /// The match or tournament it was issued for.
+    pub owner: String,
+    pub created_at_ms: i64,
+}
+
 #[async_trait::async_trait]
 pub trait Store: Send + Sync + 'static {
     /// Checks that the database answers.
@@ -183,6 +196,16 @@ pub trait Store: Send + Sync + 'static {
     ) -> StoreResult<()>;
     /// A tournament's stored pairings, by number.
     async fn list_pairings(&self, tournament_id: &str) -> StoreResult<Vec<PairingRecord>>;
+
+    /// Records issued tokens (by hash); a hash stored twice is kept once.
+    async fn insert_tokens(&self, tokens: &[TokenRecord]) -> StoreResult<()>;
+    /// Whether a token of this hash was ever issued.
+    async fn token_known(&self, hash: &str) -> StoreResult<bool>;
+
+    /// Claims the database for this process, when the backend allows one server only (a
+    /// SQLite file): a second claim, by another process, is refused with one line saying
+    /// who holds it. The claim lasts as long as the store.
+    async fn claim(&self) -> StoreResult<()>;
 
     /// Closes the pool; waits for checked-out connections to come back.
     async fn close(&self);

@@ -12,7 +12,7 @@ use sqlx::sqlite::{
 
 use super::{
     EpisodeRecord, MatchRecord, PairingRecord, PolicyRecord, Store, StoreError, StoreResult,
-    TournamentRecord, TrainingRecord,
+    TokenRecord, TournamentRecord, TrainingRecord,
 };
 
 /// The migrations under `migrations/`, embedded in the binary at build time.
@@ -35,6 +35,10 @@ const INSERT_EPISODE: &str = "INSERT INTO episodes (match_id, number, outcome, d
 /// A [`Store`] on one SQLite database.
 pub struct SqliteStore {
     pool: sqlx::SqlitePool,
+    /// The database file (`None` in memory).
+    file: Option<PathBuf>,
+    /// The serving process's lock on the file, once claimed.
+    claim: std::sync::Mutex<Option<ServerLock>>,
 }
 
 impl From<sqlx::Error> for StoreError {
@@ -172,7 +176,11 @@ impl SqliteStore {
             pool.close().await;
             return Err(e.into());
         }
-        Ok(SqliteStore { pool })
+        Ok(SqliteStore {
+            pool,
+            file,
+            claim: std::sync::Mutex::new(None),
+        })
     }
 
     /// The connection pool (for diagnostics and tests).
@@ -666,7 +674,95 @@ impl Store for SqliteStore {
         rows.iter().map(episode_from_row).collect()
     }
 
+    async fn insert_tokens(&self, tokens: &[TokenRecord]) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        for t in tokens {
+            sqlx::query(
+                "INSERT INTO tokens (hash, owner, created_at_ms) VALUES (?, ?, ?) \
+                 ON CONFLICT (hash) DO NOTHING",
+            )
+            .bind(t.hash.clone())
+            .bind(t.owner.clone())
+            .bind(t.created_at_ms)
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn token_known(&self, hash: &str) -> StoreResult<bool> {
+        let row = sqlx::query("SELECT 1 FROM tokens WHERE hash = ?")
+            .bind(hash.to_owned())
+            .fetch_optional(&self.pool)
+            .await?;
+        Ok(row.is_some())
+    }
+
+    async fn claim(&self) -> StoreResult<()> {
+        let Some(file) = &self.file else {
+            return Ok(());
+        };
+        let mut held = self.claim.lock().expect("lock");
+        if held.is_some() {
+            return Ok(());
+        }
+        *held = Some(ServerLock::take(file)?);
+        Ok(())
+    }
+
     async fn close(&self) {
         self.pool.close().await;
+        self.claim.lock().expect("lock").take();
+    }
+}
+
+/// An exclusive lock on `<database>.lock` beside a SQLite file, held by the serving
+/// process: the operating system releases it when the process ends, however it ends.
+struct ServerLock {
+    _file: std::fs::File,
+}
+
+impl ServerLock {
+    fn take(db: &Path) -> StoreResult<ServerLock> {
+        use std::io::{Read, Seek, Write};
+        let mut path = db.as_os_str().to_owned();
+        path.push(".lock");
+        let path = PathBuf::from(path);
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| StoreError::Database(format!("cannot open {}: {e}", path.display())))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                let _ = file.read_to_string(&mut holder);
+                let holder = holder.trim();
+                let who = if holder.is_empty() {
+                    "another process".to_string()
+                } else {
+                    format!("process {holder}")
+                };
+                return Err(StoreError::Busy(format!(
+                    "{} is served by {who} already; stop that server or give this one another --db",
+                    db.display()
+                )));
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(StoreError::Database(format!(
+                    "cannot lock {}: {e}",
+                    path.display()
+                )));
+            }
+        }
+        let _ = file.set_len(0);
+        let _ = file.rewind();
+        let _ = write!(file, "{}", std::process::id());
+        let _ = file.flush();
+        Ok(ServerLock { _file: file })
     }
 }

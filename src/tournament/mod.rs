@@ -11,6 +11,7 @@
 //! Pairings against remote agents are played by the server (see `crate::app`); they give
 //! the same [`PairingResult`].
 
+pub mod prepare;
 pub mod ratings;
 
 use serde::{Deserialize, Serialize};
@@ -60,7 +61,7 @@ pub fn pairing_seed(seed: u64, index: u32) -> u64 {
 }
 
 /// What a pairing produced.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct PairingResult {
     /// Episodes played to their end (capture, invasion or the step cap).
     pub episodes: u32,
@@ -82,6 +83,10 @@ pub struct PairingResult {
     pub unplayed: u32,
     /// The match that recorded the pairing's episodes, when one did.
     pub match_id: Option<String>,
+    /// Why the pairing failed, when a fault of the server (not of an entrant) stopped it:
+    /// it counts for no one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 impl PairingResult {
@@ -257,7 +262,7 @@ impl EntrantInfo {
 }
 
 /// One row of a role's standings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct Standing {
     /// The entrant.
     pub name: String,
@@ -286,7 +291,7 @@ pub struct Standing {
 }
 
 /// Mean terminal distances by pairing: row = the defending entrant, column = the invader.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct Pairwise {
     /// Entrant names, in entry order (rows and columns).
     pub entrants: Vec<String>,

@@ -1,0 +1,990 @@
+//! One match as a plain state machine: seats, the pending actions of the current move,
+//! its resolution, deadlines, timeouts and forfeits, pacing, episodes and the score. It
+//! does no I/O and reads no clock: every call that depends on time takes the time, so the
+//! rules of a match are unit-tested without a runtime. The async shell around it
+//! ([`super`]) holds it under a mutex for a few table look-ups at a time, commits what it
+//! produces and wakes whoever waits.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use super::records::{MoveRec, episode_record};
+use crate::app::error::{AppError, ErrorCode};
+use crate::app::states::{EpisodeOutcome, MatchStatus, SeatKind as SeatKindName};
+use crate::app::tokens::{self, Refused};
+use crate::app::views::{
+    JointActions, LiveMatchView, MatchView, MoveView, Observation, OutcomeView, Score, SeatView,
+    StepResult, TrailPoint,
+};
+use crate::app::{Now, StoredPolicy};
+use crate::game::{Action, Game, OutcomeKind, Role, StateId};
+use crate::rng::{TerritoryRng, sample};
+use crate::store::{EpisodeRecord, MatchRecord};
+
+/// Consecutive missed deadlines that forfeit a match.
+pub const FORFEIT_AFTER: u32 = 3;
+
+/// How often a finished episode also rewrites the match's summary record.
+const RECORD_EVERY: Duration = Duration::from_secs(1);
+
+/// Resolved moves kept for seats that read their result late.
+const RECENT_MOVES: usize = 8;
+
+/// Both roles, invader first: the order of every per-seat array.
+pub(super) const ROLES: [Role; 2] = [Role::Invader, Role::Defender];
+
+/// The index of a role in per-seat arrays.
+pub(super) fn slot(role: Role) -> usize {
+    match role {
+        Role::Invader => 0,
+        Role::Defender => 1,
+    }
+}
+
+/// How the server paces a match: it enforces the move deadline on every seat (a seat
+/// whose action is missing plays its default action and the timeout is recorded, also
+/// when no other seat waits), starts each next episode itself (a reset then only returns
+/// the new episode's observation), and finishes the match after `episodes` episodes. A
+/// seat that closes a paced match forfeits it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Paced {
+    /// Episodes to play.
+    pub episodes: u32,
+}
+
+/// Who sits in a seat.
+#[derive(Debug)]
+pub(super) enum SeatKind {
+    /// A remote agent, known by the hash of its token.
+    Remote { token_hash: tokens::TokenHash },
+    /// A server policy.
+    Policy(Arc<StoredPolicy>),
+}
+
+/// A seat and its timeouts.
+#[derive(Debug)]
+pub(super) struct Seat {
+    pub kind: SeatKind,
+    timeouts: u32,
+    consecutive: u32,
+}
+
+impl Seat {
+    pub fn new(kind: SeatKind) -> Seat {
+        Seat {
+            kind,
+            timeouts: 0,
+            consecutive: 0,
+        }
+    }
+}
+
+/// One resolved joint move, as the seats read it.
+#[derive(Clone, Debug)]
+pub(super) struct Resolved {
+    /// Moves resolved in the match so far, this one included.
+    pub seq: u64,
+    actions: [usize; 2],
+    timeouts: [bool; 2],
+    kind: OutcomeKind,
+    distance: u32,
+    defender_reward: f64,
+    episode: u32,
+    step: u32,
+    state: StateId,
+    status: MatchStatus,
+}
+
+/// What a resolved move leaves to do: commit the episode it ended and the match record
+/// (when due), then wake the waiting seats.
+#[derive(Debug)]
+pub(super) struct Moved {
+    pub resolved: Resolved,
+    pub episode: Option<EpisodeRecord>,
+    pub record: Option<MatchRecord>,
+}
+
+/// The answer to a seat's action.
+#[derive(Debug)]
+pub(super) enum Submitted {
+    /// The move is resolved (the other seat had acted, or is a policy).
+    Moved(Box<Moved>),
+    /// The other seat has not acted: wait for move `target` until `deadline`.
+    Wait { target: u64, deadline: Instant },
+}
+
+/// What the pacer of a paced match does now.
+#[derive(Debug)]
+pub(super) enum Pace {
+    /// The match is over: the pacer ends.
+    Over,
+    /// Not due yet, or the move was resolved meanwhile: look again.
+    NotDue,
+    /// The deadline passed: the missing seats played.
+    Moved(Box<Moved>),
+}
+
+/// What a match is made of when it opens.
+pub(super) struct MatchInit {
+    pub id: String,
+    pub game: Arc<Game>,
+    pub game_name: String,
+    pub seats: [Seat; 2],
+    pub seed: u64,
+    pub deadline: Duration,
+    pub rng: TerritoryRng,
+    pub paced: Option<Paced>,
+}
+
+/// One match.
+#[derive(Debug)]
+pub(super) struct MatchState {
+    id: String,
+    game: Arc<Game>,
+    game_name: String,
+    seats: [Seat; 2],
+    seed: u64,
+    deadline: Duration,
+    rng: TerritoryRng,
+    status: MatchStatus,
+    forfeited_by: Option<Role>,
+    episode: u32,
+    step: u32,
+    state: StateId,
+    start: StateId,
+    done: bool,
+    moves: Vec<MoveRec>,
+    pending: [Option<usize>; 2],
+    /// Moves resolved so far in the match.
+    seq: u64,
+    /// When the current move opened (its deadline counts from here).
+    opened: Instant,
+    recent: VecDeque<Resolved>,
+    score: Score,
+    last_activity: Instant,
+    created_at_ms: i64,
+    /// When the match record (status and score) was last written.
+    recorded_at: Instant,
+    paced: Option<Paced>,
+}
+
+impl MatchState {
+    /// A match at the start of its first episode.
+    pub fn new(init: MatchInit, now: Now) -> MatchState {
+        let mut st = MatchState {
+            id: init.id,
+            game: init.game,
+            game_name: init.game_name,
+            seats: init.seats,
+            seed: init.seed,
+            deadline: init.deadline,
+            rng: init.rng,
+            status: MatchStatus::Open,
+            forfeited_by: None,
+            episode: 0,
+            step: 0,
+            state: 0,
+            start: 0,
+            done: false,
+            moves: Vec::new(),
+            pending: [None, None],
+            seq: 0,
+            opened: now.at,
+            recent: VecDeque::new(),
+            score: Score::default(),
+            last_activity: now.at,
+            created_at_ms: now.unix_ms,
+            recorded_at: now.at,
+            paced: init.paced,
+        };
+        st.begin_episode(now.at);
+        st
+    }
+
+    /// The match id.
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
+    /// Its status.
+    pub fn status(&self) -> MatchStatus {
+        self.status
+    }
+
+    /// The game it plays.
+    pub fn game(&self) -> &Arc<Game> {
+        &self.game
+    }
+
+    /// The seat a token holds.
+    pub fn authenticate(&self, token: Option<&str>) -> Result<Role, Refused> {
+        let Some(token) = token.filter(|t| !t.is_empty()) else {
+            return Err(Refused::Missing);
+        };
+        let hash = tokens::hash(token);
+        for (k, seat) in self.seats.iter().enumerate() {
+            if let SeatKind::Remote { token_hash } = &seat.kind
+                && tokens::same(token_hash, &hash)
+            {
+                return Ok(ROLES[k]);
+            }
+        }
+        Err(Refused::NotHere(hash))
+    }
+
+    /// `match_over` unless the match is open.
+    pub fn check_open(&self) -> Result<(), AppError> {
+        if self.status.is_open() {
+            Ok(())
+        } else {
+            Err(AppError::precondition(
+                ErrorCode::MatchOver,
+                format!("the match is {}; open a new one", self.status),
+            ))
+        }
+    }
+
+    /// Notes a request of a seat (the match does not expire while it gets some).
+    pub fn touch(&mut self, now: Instant) {
+        self.last_activity = now;
+    }
+
+    /// Whether the match should leave memory: it is over, or idle for `ttl`.
+    pub fn expired(&self, now: Instant, ttl: Duration) -> bool {
+        !self.status.is_open() || now.saturating_duration_since(self.last_activity) >= ttl
+    }
+
+    /// What a seat sees now.
+    pub fn observation(&self, role: Role) -> Observation {
+        let (invader, defender) = self.game.position(self.state);
+        Observation {
+            role,
+            episode: self.episode,
+            step: self.step,
+            invader,
+            defender,
+            territory: self.game.spec().territory(),
+            state_id: self.state,
+            legal_actions: self.game.legal_actions(role).to_vec(),
+            done: self.done,
+        }
+    }
+
+    /// The default action of a seat that missed the deadline: stay where legal, else its first action.
+    fn default_action(&self, role: Role) -> usize {
+        self.game.action_index(role, Action::Stay).unwrap_or(0)
+    }
+
+    /// A policy seat's draw for the current position.
+    fn draw(&mut self, k: usize) -> Option<usize> {
+        match &self.seats[k].kind {
+            SeatKind::Policy(p) => {
+                let p = p.clone();
+                Some(sample(&mut self.rng, p.policy.table.probs(self.state)))
+            }
+            SeatKind::Remote { .. } => None,
+        }
+    }
+
+    /// A remote seat's action for the current move. With a policy opponent the move is
+    /// resolved at once; with a remote one the seat waits for it until the deadline.
+    /// `expected_step`, when given, must be the step of the observation the action answers.
+    pub fn act(
+        &mut self,
+        role: Role,
+        action: Action,
+        expected_step: Option<u32>,
+        now: Now,
+    ) -> Result<Submitted, AppError> {
+        self.check_open()?;
+        self.touch(now.at);
+        if self.done {
+            return Err(AppError::precondition(
+                ErrorCode::EpisodeOver,
+                "the episode is over; reset to start the next one",
+            ));
+        }
+        if let Some(want) = expected_step
+            && want != self.step
+        {
+            return Err(AppError::precondition(
+                ErrorCode::StaleStep,
+                format!(
+                    "the action answers step {want} but the episode is at step {} (a move was resolved without it)",
+                    self.step
+                ),
+            ));
+        }
+        let k = self.game.action_index(role, action).ok_or_else(|| {
+            AppError::invalid(
+                ErrorCode::IllegalAction,
+                format!(
+                    "the {role} cannot play {action} in this game; its actions are {}",
+                    self.game
+                        .legal_actions(role)
+                        .iter()
+                        .map(|a| a.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+        })?;
+        let (me, other) = (slot(role), 1 - slot(role));
+        if self.pending[me].is_some() {
+            return Err(AppError::precondition(
+                ErrorCode::ActionPending,
+                "this seat's action for the current move is already in; wait for its result",
+            ));
+        }
+        self.pending[me] = Some(k);
+        if self.pending[other].is_none() {
+            self.pending[other] = self.draw(other);
+        }
+        Ok(if self.pending[other].is_some() {
+            Submitted::Moved(Box::new(self.resolve([false, false], now)))
+        } else {
+            Submitted::Wait {
+                target: self.seq + 1,
+                deadline: self.opened + self.deadline,
+            }
+        })
+    }
+
+    /// The deadline of move `target` passed while `role` waited for the other seat: the
+    /// other seat plays its default action (a timeout), unless the move was resolved
+    /// meanwhile (`None`: read it from the recent moves).
+    pub fn deadline_passed(
+        &mut self,
+        role: Role,
+        target: u64,
+        now: Now,
+    ) -> Result<Option<Box<Moved>>, AppError> {
+        let other = 1 - slot(role);
+        if !self.status.is_open() && self.seq < target {
+            return Err(AppError::precondition(
+                ErrorCode::MatchOver,
+                format!("the match is {}", self.status),
+            ));
+        }
+        if self.seq >= target || self.pending[other].is_some() {
+            return Ok(None);
+        }
+        self.pending[other] = Some(self.default_action(ROLES[other]));
+        let mut timeouts = [false, false];
+        timeouts[other] = true;
+        Ok(Some(Box::new(self.resolve(timeouts, now))))
+    }
+
+    /// The pacer's turn, after it last saw move `armed` resolved: at the deadline every
+    /// missing seat plays (a remote one its default action, recorded as a timeout; a
+    /// policy its draw).
+    pub fn pace(&mut self, armed: u64, now: Now) -> Pace {
+        if !self.status.is_open() {
+            return Pace::Over;
+        }
+        let due = self.opened + self.deadline;
+        if self.seq != armed || now.at < due {
+            return Pace::NotDue;
+        }
+        let mut timeouts = [false, false];
+        for k in 0..2 {
+            if self.pending[k].is_some() {
+                continue;
+            }
+            let a = match self.draw(k) {
+                Some(a) => a,
+                None => {
+                    timeouts[k] = true;
+                    self.default_action(ROLES[k])
+                }
+            };
+            self.pending[k] = Some(a);
+        }
+        Pace::Moved(Box::new(self.resolve(timeouts, now)))
+    }
+
+    /// The waiting pacer's next look: the last move it saw and when the current move is due.
+    pub fn pacer_wake(&self) -> Option<(u64, Instant)> {
+        self.status
+            .is_open()
+            .then(|| (self.seq, self.opened + self.deadline))
+    }
+
+    /// Plays the joint move of the pending actions.
+    fn resolve(&mut self, timeouts: [bool; 2], now: Now) -> Moved {
+        let a = [
+            self.pending[0].take().expect("both pending"),
+            self.pending[1].take().expect("both pending"),
+        ];
+        let step = self.game.step_capped(self.state, a[0], a[1], self.step + 1);
+        self.step += 1;
+        self.state = step.state;
+        self.moves.push(MoveRec {
+            a: [a[0] as u8, a[1] as u8],
+            t: timeouts,
+        });
+        self.seq += 1;
+        self.opened = now.at;
+        for (seat, &missed) in self.seats.iter_mut().zip(&timeouts) {
+            if missed {
+                seat.timeouts += 1;
+                seat.consecutive += 1;
+            } else {
+                seat.consecutive = 0;
+            }
+        }
+        let mut episode = None;
+        if let Some(outcome) = EpisodeOutcome::of(step.outcome.kind) {
+            self.done = true;
+            let o = &mut self.score;
+            o.episodes += 1;
+            match outcome {
+                EpisodeOutcome::Capture => o.captures += 1,
+                EpisodeOutcome::Invasion => o.invasions += 1,
+                _ => o.truncations += 1,
+            }
+            o.total_distance += u64::from(step.outcome.distance);
+            o.mean_distance = Some(o.total_distance as f64 / f64::from(o.episodes));
+            episode = Some(self.episode_record(outcome, step.outcome.distance, now.unix_ms));
+        }
+        if let Some(k) = (0..2).find(|&k| self.seats[k].consecutive >= FORFEIT_AFTER) {
+            self.status = MatchStatus::Forfeited;
+            self.forfeited_by = Some(ROLES[k]);
+        }
+        if let Some(p) = self.paced
+            && episode.is_some()
+            && self.status.is_open()
+            && self.score.episodes >= p.episodes
+        {
+            self.status = MatchStatus::Finished;
+        }
+        let resolved = Resolved {
+            seq: self.seq,
+            actions: a,
+            timeouts,
+            kind: step.outcome.kind,
+            distance: step.outcome.distance,
+            defender_reward: step.outcome.defender_reward,
+            episode: self.episode,
+            step: self.step,
+            state: self.state,
+            status: self.status,
+        };
+        self.recent.push_back(resolved.clone());
+        if self.recent.len() > RECENT_MOVES {
+            self.recent.pop_front();
+        }
+        if self.paced.is_some() && episode.is_some() && self.status.is_open() {
+            self.begin_episode(now.at);
+        }
+        let record = self.record_due(episode.is_some(), now);
+        Moved {
+            resolved,
+            episode,
+            record,
+        }
+    }
+
+    fn episode_record(
+        &self,
+        outcome: EpisodeOutcome,
+        distance: u32,
+        unix_ms: i64,
+    ) -> EpisodeRecord {
+        let (invader, defender) = self.game.position(self.start);
+        episode_record(
+            &self.id,
+            self.episode,
+            Some(outcome),
+            distance,
+            [invader, defender],
+            &self.moves,
+            unix_ms,
+        )
+    }
+
+    /// The current episode as far as it went, when it has moves and is not over (a replay
+    /// shows it last).
+    pub fn current_episode(&self) -> Option<EpisodeRecord> {
+        (!self.done && !self.moves.is_empty()).then(|| {
+            let (invader, defender) = self.game.position(self.start);
+            episode_record(
+                &self.id,
+                self.episode,
+                None,
+                0,
+                [invader, defender],
+                &self.moves,
+                0,
+            )
+        })
+    }
+
+    /// Records the current episode as abandoned when it has moves and is not over.
+    fn abandon_episode(&mut self, unix_ms: i64) -> Option<EpisodeRecord> {
+        if self.done || self.moves.is_empty() {
+            return None;
+        }
+        let (inv, _) = self.game.position(self.state);
+        self.score.abandoned += 1;
+        self.done = true;
+        let distance = inv.manhattan(self.game.spec().territory());
+        Some(self.episode_record(EpisodeOutcome::Abandoned, distance, unix_ms))
+    }
+
+    fn begin_episode(&mut self, now: Instant) {
+        self.episode += 1;
+        self.step = 0;
+        self.state = self.game.sample_start(&mut self.rng);
+        self.start = self.state;
+        self.done = false;
+        self.moves.clear();
+        self.pending = [None, None];
+        self.opened = now;
+    }
+
+    /// A seat's reset: the next episode starts (one with moves and not over is recorded as
+    /// abandoned; one without moves yet is kept, so both seats may send a reset). In a
+    /// paced match it only reads the episode being played. Returns the observation and
+    /// what to commit.
+    pub fn reset(
+        &mut self,
+        role: Role,
+        now: Now,
+    ) -> Result<(Observation, Option<(EpisodeRecord, MatchRecord)>), AppError> {
+        self.check_open()?;
+        self.touch(now.at);
+        if self.paced.is_some() {
+            return Ok((self.observation(role), None));
+        }
+        if self.pending.iter().any(Option::is_some) {
+            return Err(AppError::precondition(
+                ErrorCode::MovePending,
+                "a seat's action is waiting for this move; step instead, or wait for the move",
+            ));
+        }
+        if !self.done && self.moves.is_empty() {
+            return Ok((self.observation(role), None));
+        }
+        let abandoned = self.abandon_episode(now.unix_ms);
+        self.begin_episode(now.at);
+        let commit = abandoned.map(|ep| (ep, self.record(now.unix_ms)));
+        Ok((self.observation(role), commit))
+    }
+
+    /// Ends the match: an unfinished episode is recorded as abandoned, and the status
+    /// becomes `status` unless the match was over already. A seat that closes a paced
+    /// match (`by`) forfeits it. Returns the final view, the record and the episode to
+    /// commit.
+    pub fn end(
+        &mut self,
+        status: MatchStatus,
+        by: Option<Role>,
+        unix_ms: i64,
+    ) -> (MatchView, MatchRecord, Option<EpisodeRecord>) {
+        let episode = self.abandon_episode(unix_ms);
+        if self.status.is_open() {
+            match by {
+                Some(role) if self.paced.is_some() => {
+                    self.status = MatchStatus::Forfeited;
+                    self.forfeited_by = Some(role);
+                }
+                _ => self.status = status,
+            }
+        }
+        (self.view(unix_ms), self.record(unix_ms), episode)
+    }
+
+    /// The result of move `target` for `role`, from the recent moves.
+    pub fn result_of(&self, target: u64, role: Role) -> Result<StepResult, AppError> {
+        match self.recent.iter().find(|r| r.seq == target) {
+            Some(r) => Ok(self.step_result(r, role)),
+            None if !self.status.is_open() => Err(AppError::precondition(
+                ErrorCode::MatchOver,
+                format!("the match is {}", self.status),
+            )),
+            None => Err(AppError::internal(
+                "resolved move fell out of the recent window",
+            )),
+        }
+    }
+
+    /// The match as anyone may see it.
+    pub fn view(&self, unix_ms: i64) -> MatchView {
+        let seats = ROLES
+            .iter()
+            .map(|&r| {
+                let s = &self.seats[slot(r)];
+                let (kind, policy, policy_id) = match &s.kind {
+                    SeatKind::Remote { .. } => (SeatKindName::Remote, None, None),
+                    SeatKind::Policy(p) => (
+                        SeatKindName::Policy,
+                        Some(p.view.name.clone()),
+                        Some(p.view.id.clone()),
+                    ),
+                };
+                let view = SeatView {
+                    kind,
+                    policy,
+                    policy_id,
+                    timeouts: s.timeouts,
+                    consecutive_timeouts: s.consecutive,
+                    forfeited: self.forfeited_by == Some(r),
+                };
+                (r, view)
+            })
+            .collect::<BTreeMap<_, _>>();
+        let (invader, defender) = self.game.position(self.state);
+        MatchView {
+            id: self.id.clone(),
+            status: self.status,
+            game_name: self.game_name.clone(),
+            game: self.game.spec().to_json(),
+            seats,
+            seed: self.seed,
+            move_deadline_ms: self.deadline.as_millis() as u64,
+            episode: self.episode,
+            step: self.step,
+            invader,
+            defender,
+            done: self.done,
+            score: self.score.clone(),
+            forfeited_by: self.forfeited_by,
+            created_at_ms: self.created_at_ms,
+            updated_at_ms: unix_ms,
+        }
+    }
+
+    /// The match as a watcher sees it after a move.
+    pub fn live_view(&self, unix_ms: i64) -> LiveMatchView {
+        let spec = self.game.spec();
+        let mut state = self.start;
+        let point = |s: StateId| {
+            let (invader, defender) = self.game.position(s);
+            TrailPoint { invader, defender }
+        };
+        let mut trail = Vec::with_capacity(self.moves.len() + 1);
+        trail.push(point(state));
+        for (k, m) in self.moves.iter().enumerate() {
+            state = self
+                .game
+                .step_capped(state, m.a[0] as usize, m.a[1] as usize, k as u32 + 1)
+                .state;
+            trail.push(point(state));
+        }
+        let last_move = self.moves.last().map(|m| MoveView {
+            invader: spec.actions(Role::Invader)[m.a[0] as usize],
+            defender: spec.actions(Role::Defender)[m.a[1] as usize],
+            timeouts: timed_out(m.t),
+        });
+        LiveMatchView {
+            info: self.view(unix_ms),
+            trail,
+            last_move,
+        }
+    }
+
+    /// The match's record for the store.
+    pub fn record(&self, unix_ms: i64) -> MatchRecord {
+        let view = self.view(unix_ms);
+        MatchRecord {
+            id: self.id.clone(),
+            status: self.status.name().into(),
+            spec: serde_json::json!({
+                "game": view.game, "seed": self.seed, "move_deadline_ms": view.move_deadline_ms
+            })
+            .to_string(),
+            summary: serde_json::to_string(&view).expect("a view serialises"),
+            created_at_ms: self.created_at_ms,
+            updated_at_ms: view.updated_at_ms,
+        }
+    }
+
+    /// The match record to write with a resolved move: always when the match ended, and
+    /// with a finished episode at most once a second (the episodes are the durable
+    /// truth; the record's score is a summary).
+    fn record_due(&mut self, episode_ended: bool, now: Now) -> Option<MatchRecord> {
+        let due = !self.status.is_open()
+            || (episode_ended
+                && now.at.saturating_duration_since(self.recorded_at) >= RECORD_EVERY);
+        due.then(|| {
+            self.recorded_at = now.at;
+            self.record(now.unix_ms)
+        })
+    }
+
+    fn step_result(&self, r: &Resolved, role: Role) -> StepResult {
+        let (invader, defender) = self.game.position(r.state);
+        let done = r.kind.is_done();
+        let reward = match role {
+            Role::Defender => r.defender_reward,
+            // `+ 0.0` turns the negation of a zero into +0 (JSON would carry `-0.0`).
+            Role::Invader => -r.defender_reward + 0.0,
+        };
+        StepResult {
+            observation: Observation {
+                role,
+                episode: r.episode,
+                step: r.step,
+                invader,
+                defender,
+                territory: self.game.spec().territory(),
+                state_id: r.state,
+                legal_actions: self.game.legal_actions(role).to_vec(),
+                done,
+            },
+            reward,
+            done,
+            outcome: done.then_some(OutcomeView {
+                kind: r.kind,
+                distance: r.distance,
+            }),
+            actions: JointActions {
+                invader: self.game.action(Role::Invader, r.actions[0]),
+                defender: self.game.action(Role::Defender, r.actions[1]),
+            },
+            timeouts: timed_out(r.timeouts),
+            match_status: r.status,
+        }
+    }
+
+    /// The step result of a resolved move for `role`.
+    pub fn result_for(&self, moved: &Moved, role: Role) -> StepResult {
+        self.step_result(&moved.resolved, role)
+    }
+}
+
+/// The roles whose flag is set, invader first.
+pub(super) fn timed_out(flags: [bool; 2]) -> Vec<Role> {
+    ROLES.iter().filter(|&&r| flags[slot(r)]).copied().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::game::preset;
+    use crate::rng::seeded;
+
+    const TOKENS: [&str; 2] = ["invader-token", "defender-token"];
+
+    fn now0() -> Now {
+        Now {
+            at: Instant::now(),
+            unix_ms: 1_000,
+        }
+    }
+
+    fn later(now: Now, ms: u64) -> Now {
+        Now {
+            at: now.at + Duration::from_millis(ms),
+            unix_ms: now.unix_ms + ms as i64,
+        }
+    }
+
+    /// A paper-6x6 match (four moves each, no `stay`) with two remote seats and a 100 ms
+    /// deadline.
+    fn two_remote(paced: Option<Paced>, now: Now) -> MatchState {
+        let game = Arc::new(Game::new(preset("paper-6x6").unwrap()));
+        let remote = |t: &str| {
+            Seat::new(SeatKind::Remote {
+                token_hash: tokens::hash(t),
+            })
+        };
+        MatchState::new(
+            MatchInit {
+                id: "m_test".into(),
+                game_name: "paper-6x6".into(),
+                game,
+                seats: [remote(TOKENS[0]), remote(TOKENS[1])],
+                seed: 1,
+                deadline: Duration::from_millis(100),
+                rng: seeded(1),
+                paced,
+            },
+            now,
+        )
+    }
+
+    fn moved(s: Submitted) -> Box<Moved> {
+        match s {
+            Submitted::Moved(m) => m,
+            other => panic!("expected a resolved move, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn tokens_open_their_own_seat_only() {
+        let st = two_remote(None, now0());
+        assert_eq!(st.authenticate(Some(TOKENS[0])), Ok(Role::Invader));
+        assert_eq!(st.authenticate(Some(TOKENS[1])), Ok(Role::Defender));
+        assert_eq!(st.authenticate(None), Err(Refused::Missing));
+        assert_eq!(st.authenticate(Some("")), Err(Refused::Missing));
+        assert_eq!(
+            st.authenticate(Some("other")),
+            Err(Refused::NotHere(tokens::hash("other")))
+        );
+    }
+
+    #[test]
+    fn a_move_resolves_when_both_seats_acted() {
+        let now = now0();
+        let mut st = two_remote(None, now);
+        let Submitted::Wait { target, deadline } =
+            st.act(Role::Invader, Action::Right, Some(0), now).unwrap()
+        else {
+            panic!("the invader waits for the defender");
+        };
+        assert_eq!((target, deadline), (1, now.at + Duration::from_millis(100)));
+        let again = st.act(Role::Invader, Action::Down, None, now).unwrap_err();
+        assert_eq!(again.code, ErrorCode::ActionPending);
+        let m = moved(
+            st.act(Role::Defender, Action::Up, Some(0), later(now, 10))
+                .unwrap(),
+        );
+        assert_eq!(m.resolved.seq, 1);
+        let r = st.result_of(1, Role::Invader).unwrap();
+        assert_eq!(r.actions.invader, Action::Right);
+        assert_eq!(r.actions.defender, Action::Up);
+        assert!(r.timeouts.is_empty());
+        // The next action must answer step 1.
+        let stale = st
+            .act(Role::Invader, Action::Right, Some(0), now)
+            .unwrap_err();
+        assert_eq!(stale.code, ErrorCode::StaleStep);
+    }
+
+    #[test]
+    fn an_illegal_action_is_refused_and_changes_nothing() {
+        let now = now0();
+        let mut st = two_remote(None, now);
+        let e = st.act(Role::Invader, Action::Stay, None, now).unwrap_err();
+        assert_eq!(e.code, ErrorCode::IllegalAction);
+        assert!(e.message.contains("up, down, left, right"), "{}", e.message);
+        // The seat may still act.
+        assert!(matches!(
+            st.act(Role::Invader, Action::Up, None, now).unwrap(),
+            Submitted::Wait { .. }
+        ));
+    }
+
+    #[test]
+    fn a_missed_deadline_plays_the_default_action_and_three_forfeit() {
+        let mut now = now0();
+        let mut st = two_remote(None, now);
+        for missed in 1..=FORFEIT_AFTER {
+            let Submitted::Wait { target, .. } =
+                st.act(Role::Invader, Action::Up, None, now).unwrap()
+            else {
+                panic!("waits");
+            };
+            now = later(now, 150);
+            let m = st
+                .deadline_passed(Role::Invader, target, now)
+                .unwrap()
+                .unwrap();
+            let r = st.result_for(&m, Role::Invader);
+            assert_eq!(r.timeouts, vec![Role::Defender]);
+            // paper-6x6's defender cannot stay: its first action is its default.
+            assert_eq!(r.actions.defender, st.game().action(Role::Defender, 0));
+            let view = st.view(0);
+            assert_eq!(view.seats[&Role::Defender].timeouts, missed);
+            if missed < FORFEIT_AFTER {
+                assert_eq!(view.status, MatchStatus::Open);
+                if r.done {
+                    st.reset(Role::Invader, now).unwrap();
+                }
+            } else {
+                assert_eq!(view.status, MatchStatus::Forfeited);
+                assert_eq!(view.forfeited_by, Some(Role::Defender));
+                assert!(m.record.is_some(), "the end of a match is always recorded");
+            }
+        }
+    }
+
+    #[test]
+    fn the_pacer_plays_every_missing_seat_at_the_deadline_only() {
+        let now = now0();
+        let mut st = two_remote(Some(Paced { episodes: 2 }), now);
+        let (armed, due) = st.pacer_wake().unwrap();
+        assert!(matches!(st.pace(armed, later(now, 50)), Pace::NotDue));
+        assert_eq!(due, now.at + Duration::from_millis(100));
+        let Pace::Moved(m) = st.pace(armed, later(now, 100)) else {
+            panic!("due at the deadline");
+        };
+        assert_eq!(st.result_for(&m, Role::Invader).timeouts, ROLES.to_vec());
+        // Seen move 1: nothing until the next deadline.
+        assert!(matches!(st.pace(armed, later(now, 100)), Pace::NotDue));
+    }
+
+    #[test]
+    fn a_paced_match_starts_its_episodes_and_finishes_after_the_last() {
+        let mut now = now0();
+        let mut st = two_remote(Some(Paced { episodes: 2 }), now);
+        let mut episodes = 0;
+        while st.status().is_open() {
+            now = later(now, 1);
+            let obs = st.observation(Role::Invader);
+            assert!(!obs.done, "a paced match never waits for a reset");
+            let _ = st.act(Role::Invader, Action::Right, None, now).unwrap();
+            let m = moved(st.act(Role::Defender, Action::Left, None, now).unwrap());
+            if m.episode.is_some() {
+                episodes += 1;
+            }
+            if !st.status().is_open() {
+                break;
+            }
+            // A reset only reads.
+            let (o, commit) = st.reset(Role::Defender, now).unwrap();
+            assert!(commit.is_none());
+            assert_eq!(o.episode, st.observation(Role::Defender).episode);
+        }
+        assert_eq!(episodes, 2);
+        assert_eq!(st.status(), MatchStatus::Finished);
+    }
+
+    #[test]
+    fn a_seat_that_closes_a_paced_match_forfeits_it() {
+        let now = now0();
+        let mut st = two_remote(Some(Paced { episodes: 3 }), now);
+        let _ = st.act(Role::Invader, Action::Right, None, now).unwrap();
+        let (view, record, episode) = st.end(MatchStatus::Closed, Some(Role::Invader), 5);
+        assert_eq!(view.status, MatchStatus::Forfeited);
+        assert_eq!(view.forfeited_by, Some(Role::Invader));
+        assert_eq!(record.status, "forfeited");
+        assert!(episode.is_none(), "no move was resolved");
+        // Closing an unpaced match is just closing it.
+        let mut st = two_remote(None, now);
+        let (view, ..) = st.end(MatchStatus::Closed, Some(Role::Invader), 5);
+        assert_eq!(view.status, MatchStatus::Closed);
+        assert_eq!(view.forfeited_by, None);
+    }
+
+    #[test]
+    fn a_reset_mid_episode_records_it_as_abandoned() {
+        let now = now0();
+        let mut st = two_remote(None, now);
+        let _ = st.act(Role::Invader, Action::Right, None, now).unwrap();
+        let e = st.reset(Role::Defender, now).unwrap_err();
+        assert_eq!(e.code, ErrorCode::MovePending);
+        let _ = st.act(Role::Defender, Action::Up, None, now).unwrap();
+        let (obs, commit) = st.reset(Role::Defender, now).unwrap();
+        let (episode, _) = commit.expect("the abandoned episode is committed");
+        assert_eq!(episode.outcome, "abandoned");
+        assert_eq!((obs.episode, obs.step), (2, 0));
+        assert_eq!(st.view(0).score.abandoned, 1);
+        // A second reset before any move changes nothing.
+        let (again, commit) = st.reset(Role::Invader, now).unwrap();
+        assert!(commit.is_none());
+        assert_eq!(again.episode, 2);
+    }
+
+    #[test]
+    fn an_idle_match_expires() {
+        let now = now0();
+        let st = two_remote(None, now);
+        let ttl = Duration::from_secs(10);
+        assert!(!st.expired(now.at + Duration::from_secs(9), ttl));
+        assert!(st.expired(now.at + Duration::from_secs(10), ttl));
+    }
+}

@@ -1,0 +1,586 @@
+//! Hosted tournaments: validated on creation ([`create`]), stored, prepared (learner
+//! entrants trained, exploitability computed: [`crate::tournament::prepare`]), then played
+//! as a round robin in both roles until every pairing is stored ([`play`]); resumed after
+//! a restart from the pairings already stored.
+//!
+//! What to play when is the plain state of [`schedule`]; remote entrants take part
+//! through an [`EntrantSession`] ([`compete`]): a REST long-poll or a gRPC `Compete`
+//! stream. A fault of one entrant is that entrant's: closing its own match forfeits that
+//! pairing, and a pairing whose task fails is stored as failed; the tournament goes on.
+//!
+//! Each live tournament has one lock, [`Live::state`], and no other lock is taken while it
+//! is held: the watch and broadcast channels that carry its views and events are fed after
+//! it is released.
+
+mod compete;
+mod create;
+mod play;
+mod schedule;
+mod stored;
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, MutexGuard, RwLock};
+use std::time::{Duration, Instant};
+
+use tokio::sync::{Notify, broadcast, watch};
+
+pub use compete::{Agent, AgentMessage, CompeteEvent, EntrantSession, Stop, Turn};
+pub use stored::EntrantKind;
+
+use schedule::Presence;
+use stored::{Prepared, Spec, Stored, ViewParts, build_view};
+
+use super::error::{AppError, ErrorCode};
+use super::limits::Permit;
+use super::states::TournamentStatus;
+use super::tokens::TokenHash;
+use super::views::{Assignment, PairingEvent, TournamentView};
+use super::{App, GameInput, Now};
+use crate::game::Game;
+use crate::store::{StoreError, TournamentRecord};
+use crate::tournament::{Pairing, PairingResult};
+
+/// The longest a long-poll for the next match waits.
+pub const MAX_POLL_WAIT: Duration = Duration::from_secs(60);
+
+/// How often standings are recomputed at most while pairings finish.
+const STANDINGS_EVERY: Duration = Duration::from_millis(200);
+
+/// A request to run a tournament.
+#[derive(Clone, Debug)]
+pub struct TournamentRequest {
+    /// The game.
+    pub game: GameInput,
+    /// Episodes per pairing.
+    pub episodes: u32,
+    /// Seed (drawn when absent).
+    pub seed: Option<u64>,
+    /// Per-move deadline of matches with remote entrants (the server's default when absent).
+    pub move_deadline_ms: Option<u64>,
+    /// How long a remote entrant may be away before it forfeits (the server's default when absent).
+    pub grace_ms: Option<u64>,
+    /// The entrants: names and kinds.
+    pub entrants: Vec<(String, EntrantKind)>,
+}
+
+/// Something that happened in a tournament.
+#[derive(Clone, Debug)]
+pub enum TournamentEvent {
+    /// A pairing's match opened.
+    MatchStarted(PairingEvent),
+    /// A pairing was stored.
+    MatchFinished(PairingEvent),
+    /// The tournament changed: new standings, a new status.
+    Updated(Box<TournamentView>),
+}
+
+/// What changes while a tournament lives.
+struct LiveState {
+    status: TournamentStatus,
+    prepared: Option<Prepared>,
+    results: Vec<(Pairing, PairingResult)>,
+    error: Option<String>,
+    presence: Presence,
+    standings_at: Option<Instant>,
+    updated_at_ms: i64,
+}
+
+/// The view of a live tournament.
+fn live_view(
+    id: &str,
+    spec: &Spec,
+    created_at_ms: i64,
+    st: &LiveState,
+    now: Now,
+) -> TournamentView {
+    build_view(ViewParts {
+        id,
+        spec,
+        created_at_ms,
+        status: st.status,
+        prepared: st.prepared.as_ref(),
+        results: &st.results,
+        error: st.error.as_deref(),
+        updated_at_ms: st.updated_at_ms,
+        presence: Some((&st.presence, now.at)),
+    })
+}
+
+/// A tournament being prepared or played in this process.
+struct Live {
+    id: String,
+    spec: Spec,
+    game: Arc<Game>,
+    created_at_ms: i64,
+    /// The one lock of the tournament.
+    state: Mutex<LiveState>,
+    view: watch::Sender<TournamentView>,
+    events: broadcast::Sender<TournamentEvent>,
+    /// Per remote entrant: the match it is to play now.
+    assignments: Vec<Option<watch::Sender<Option<Assignment>>>>,
+    /// Per remote entrant: its token's hash.
+    token_hashes: Vec<Option<TokenHash>>,
+    cancel: watch::Sender<bool>,
+    /// Woken when an entrant connects or disconnects, so the schedule looks again.
+    presence_changed: Notify,
+    /// The creator's share of the running-tournament limit.
+    _permit: Option<Permit>,
+}
+
+impl Live {
+    fn lock(&self) -> MutexGuard<'_, LiveState> {
+        self.state
+            .lock()
+            .expect("a tournament lock is never poisoned")
+    }
+
+    fn view_of(&self, st: &LiveState, now: Now) -> TournamentView {
+        live_view(&self.id, &self.spec, self.created_at_ms, st, now)
+    }
+
+    /// Publishes the current view (standings recomputed at most every
+    /// [`STANDINGS_EVERY`] unless `force`).
+    fn publish(&self, force: bool) {
+        let now = Now::read();
+        let view = {
+            let mut st = self.lock();
+            if !force
+                && st
+                    .standings_at
+                    .is_some_and(|t| now.at.saturating_duration_since(t) < STANDINGS_EVERY)
+            {
+                return;
+            }
+            st.standings_at = Some(now.at);
+            st.updated_at_ms = now.unix_ms;
+            self.view_of(&st, now)
+        };
+        let _ = self
+            .events
+            .send(TournamentEvent::Updated(Box::new(view.clone())));
+        self.view.send_replace(view);
+    }
+
+    /// The view now, computed afresh (the published one may be up to
+    /// [`STANDINGS_EVERY`] old).
+    fn current_view(&self) -> TournamentView {
+        let st = self.lock();
+        self.view_of(&st, Now::read())
+    }
+
+    fn record(&self) -> TournamentRecord {
+        let st = self.lock();
+        TournamentRecord {
+            id: self.id.clone(),
+            status: st.status.name().into(),
+            spec: serde_json::to_string(&self.spec).expect("a spec serialises"),
+            state: st
+                .prepared
+                .as_ref()
+                .map(|p| serde_json::to_string(p).expect("a state serialises")),
+            error: st.error.clone(),
+            created_at_ms: self.created_at_ms,
+            updated_at_ms: Now::read().unix_ms,
+        }
+    }
+
+    fn cancelled(&self) -> bool {
+        *self.cancel.borrow()
+    }
+
+    fn pairing_event(
+        &self,
+        p: &Pairing,
+        match_id: Option<String>,
+        result: Option<PairingResult>,
+    ) -> PairingEvent {
+        PairingEvent {
+            tournament_id: self.id.clone(),
+            pairing: p.index,
+            defender: self.spec.entrants[p.defender].name.clone(),
+            invader: self.spec.entrants[p.invader].name.clone(),
+            match_id,
+            result,
+        }
+    }
+
+    /// Tells watchers and entrants that the tournament is over.
+    fn close_assignments(&self) {
+        for a in self.assignments.iter().flatten() {
+            a.send_replace(None);
+        }
+    }
+}
+
+/// The tournaments running in this process.
+#[derive(Default)]
+pub(crate) struct Tournaments {
+    live: RwLock<HashMap<String, Arc<Live>>>,
+}
+
+impl Tournaments {
+    fn get(&self, id: &str) -> Option<Arc<Live>> {
+        self.live.read().expect("lock").get(id).cloned()
+    }
+
+    fn insert(&self, live: Arc<Live>) {
+        self.live
+            .write()
+            .expect("lock")
+            .insert(live.id.clone(), live);
+    }
+
+    fn remove(&self, id: &str) {
+        self.live.write().expect("lock").remove(id);
+    }
+
+    pub(crate) fn running(&self) -> usize {
+        self.live.read().expect("lock").len()
+    }
+}
+
+impl App {
+    /// A live tournament from its stored parts.
+    fn live_tournament(
+        &self,
+        id: String,
+        spec: Spec,
+        created_at_ms: i64,
+        stored: Option<(Option<Prepared>, Vec<(Pairing, PairingResult)>)>,
+        permit: Option<Permit>,
+    ) -> Result<Arc<Live>, AppError> {
+        let game_spec = crate::game::GameSpec::from_json(&spec.game.to_string()).map_err(|e| {
+            AppError::internal(format!("tournament {id}: stored game unreadable: {e}"))
+        })?;
+        let (prepared, results) = stored.unwrap_or_default();
+        let token_hashes = spec
+            .entrants
+            .iter()
+            .map(|e| {
+                e.token_hash.as_deref().map(|h| {
+                    let mut out = [0u8; 32];
+                    hex::decode_to_slice(h, &mut out).map_err(|e| {
+                        AppError::internal(format!("tournament {id}: stored token hash: {e}"))
+                    })?;
+                    Ok::<_, AppError>(out)
+                })
+            })
+            .map(Option::transpose)
+            .collect::<Result<Vec<_>, _>>()?;
+        let st = LiveState {
+            status: TournamentStatus::Pending,
+            prepared,
+            results,
+            error: None,
+            presence: Presence::new(&spec.remote(), Duration::from_millis(spec.grace_ms)),
+            standings_at: None,
+            updated_at_ms: created_at_ms,
+        };
+        let first = live_view(&id, &spec, created_at_ms, &st, Now::read());
+        let live = Live {
+            assignments: token_hashes
+                .iter()
+                .map(|h| h.map(|_| watch::channel(None).0))
+                .collect(),
+            token_hashes,
+            id,
+            game: Arc::new(Game::new(game_spec)),
+            spec,
+            created_at_ms,
+            view: watch::channel(first).0,
+            state: Mutex::new(st),
+            events: broadcast::channel(1024).0,
+            cancel: watch::channel(false).0,
+            presence_changed: Notify::new(),
+            _permit: permit,
+        };
+        Ok(Arc::new(live))
+    }
+
+    /// Starts playing a live tournament on a task of its own, to its end.
+    fn launch(&self, live: Arc<Live>) {
+        self.inner.tournaments.insert(live.clone());
+        let app = self.clone();
+        tokio::spawn(async move {
+            let outcome = app.run_tournament(&live).await;
+            let status = match outcome {
+                Ok(status) => status,
+                Err(e) if !app.is_ready() => {
+                    tracing::info!(tournament = %live.id, error = %e, "tournament stopped by shutdown; it resumes at the next start");
+                    app.inner.tournaments.remove(&live.id);
+                    return;
+                }
+                Err(e) => {
+                    tracing::error!(tournament = %live.id, error = %e, "tournament failed");
+                    live.lock().error = Some(e.public_message());
+                    TournamentStatus::Failed
+                }
+            };
+            live.lock().status = status;
+            if let Err(e) = app.inner.store.upsert_tournament(&live.record()).await {
+                tracing::error!(tournament = %live.id, error = %e, "could not store a tournament's final state");
+            }
+            live.close_assignments();
+            live.publish(true);
+            app.inner.tournaments.remove(&live.id);
+            tracing::info!(tournament = %live.id, %status, "tournament over");
+        });
+    }
+
+    /// Resumes the tournaments a previous process left pending or running.
+    pub(crate) async fn resume_tournaments(&self) -> Result<usize, AppError> {
+        let records = self
+            .inner
+            .store
+            .tournaments_with_status(&[
+                TournamentStatus::Pending.name(),
+                TournamentStatus::Running.name(),
+            ])
+            .await?;
+        let n = records.len();
+        for rec in records {
+            let stored = self.read_stored(&rec).await?;
+            tracing::info!(tournament = %rec.id, done = stored.results.len(), "resuming a tournament");
+            let live = self.live_tournament(
+                rec.id,
+                stored.spec,
+                rec.created_at_ms,
+                Some((stored.prepared, stored.results)),
+                None,
+            )?;
+            self.launch(live);
+        }
+        Ok(n)
+    }
+
+    /// A stored tournament with its stored pairings.
+    async fn read_stored(&self, rec: &TournamentRecord) -> Result<Stored, AppError> {
+        let pairings = self.inner.store.list_pairings(&rec.id).await?;
+        Stored::read(rec, &pairings)
+    }
+
+    /// A tournament: live, or from the store.
+    pub async fn get_tournament(&self, id: &str) -> Result<TournamentView, AppError> {
+        if let Some(live) = self.inner.tournaments.get(id) {
+            return Ok(live.view.borrow().clone());
+        }
+        let rec = self
+            .inner
+            .store
+            .get_tournament(id)
+            .await
+            .map_err(|e| match e {
+                StoreError::NotFound(_) => tournament_not_found(id),
+                e => e.into(),
+            })?;
+        Ok(self.read_stored(&rec).await?.view(&rec))
+    }
+
+    /// Recent tournaments, newest first.
+    pub async fn list_tournaments(&self, limit: u32) -> Result<Vec<TournamentView>, AppError> {
+        let mut out = Vec::new();
+        for rec in self.inner.store.list_tournaments(limit).await? {
+            match self.inner.tournaments.get(&rec.id) {
+                Some(live) => out.push(live.view.borrow().clone()),
+                None => out.push(self.read_stored(&rec).await?.view(&rec)),
+            }
+        }
+        Ok(out)
+    }
+
+    /// `tournament_over` for a tournament that is not live (`tournament_not_found` for
+    /// one that never was).
+    async fn not_live(&self, id: &str) -> AppError {
+        match self.get_tournament(id).await {
+            Ok(view) => AppError::precondition(
+                ErrorCode::TournamentOver,
+                format!("tournament {id:?} is {}", view.status),
+            ),
+            Err(e) => e,
+        }
+    }
+
+    /// Cancels a running tournament (the admin token is needed when the server has one).
+    pub async fn cancel_tournament(
+        &self,
+        id: &str,
+        admin: Option<&str>,
+    ) -> Result<TournamentView, AppError> {
+        self.check_admin(admin)?;
+        let Some(live) = self.inner.tournaments.get(id) else {
+            return Err(self.not_live(id).await);
+        };
+        live.cancel.send_replace(true);
+        let mut rx = live.view.subscribe();
+        let view = rx
+            .wait_for(|v| v.status.is_final())
+            .await
+            .map(|v| v.clone());
+        match view {
+            Ok(v) => Ok(v),
+            Err(_) => self.get_tournament(id).await,
+        }
+    }
+
+    /// Follows a tournament: its view now, then every event, until it is over.
+    pub async fn follow_tournament(&self, id: &str) -> Result<TournamentFollower, AppError> {
+        match self.inner.tournaments.get(id) {
+            Some(live) => {
+                // Subscribed first, then the view: every pairing stored from now on comes
+                // as an event, every one stored before is in the view.
+                let events = live.events.subscribe();
+                let first = live.current_view();
+                Ok(TournamentFollower {
+                    first: Some(first),
+                    events: Some(events),
+                    live: Some(live),
+                })
+            }
+            None => Ok(TournamentFollower {
+                first: Some(self.get_tournament(id).await?),
+                events: None,
+                live: None,
+            }),
+        }
+    }
+}
+
+fn tournament_not_found(id: &str) -> AppError {
+    AppError::not_found(
+        ErrorCode::TournamentNotFound,
+        format!("no tournament {id:?}"),
+    )
+}
+
+/// A watcher of one tournament (see [`App::follow_tournament`]).
+pub struct TournamentFollower {
+    first: Option<TournamentView>,
+    events: Option<broadcast::Receiver<TournamentEvent>>,
+    live: Option<Arc<Live>>,
+}
+
+impl TournamentFollower {
+    /// The next event: the tournament now, then what happens, the last one a view whose
+    /// status is final; `None` after that.
+    pub async fn next(&mut self) -> Option<TournamentEvent> {
+        if let Some(v) = self.first.take() {
+            if v.status.is_final() {
+                self.events = None;
+            }
+            return Some(TournamentEvent::Updated(Box::new(v)));
+        }
+        let events = self.events.as_mut()?;
+        match events.recv().await {
+            Ok(TournamentEvent::Updated(v)) => {
+                if v.status.is_final() {
+                    self.events = None;
+                }
+                Some(TournamentEvent::Updated(v))
+            }
+            Ok(e) => Some(e),
+            Err(broadcast::error::RecvError::Lagged(_)) => {
+                // Too slow to see every event: give the state now instead.
+                let v = self.live.as_ref()?.view.borrow().clone();
+                Some(TournamentEvent::Updated(Box::new(v)))
+            }
+            Err(broadcast::error::RecvError::Closed) => {
+                self.events = None;
+                None
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::app::tokens;
+
+    /// A live tournament of a policy entrant and a remote entrant that never connected.
+    fn live() -> Live {
+        let spec = crate::game::preset("paper-2x2").unwrap();
+        let entrants = vec![
+            stored::StoredEntrant {
+                name: "nash".into(),
+                kind: EntrantKind::Policies {
+                    defender: "d".into(),
+                    invader: "i".into(),
+                },
+                token_hash: None,
+            },
+            stored::StoredEntrant {
+                name: "away".into(),
+                kind: EntrantKind::Remote,
+                token_hash: Some(hex::encode(tokens::hash("t"))),
+            },
+        ];
+        let stored = Spec {
+            game: spec.to_json(),
+            game_name: "paper-2x2".into(),
+            episodes: 1,
+            seed: 1,
+            move_deadline_ms: 100,
+            grace_ms: 60_000,
+            entrants,
+        };
+        let mut presence = Presence::new(&stored.remote(), Duration::from_secs(60));
+        presence.start_play(Instant::now());
+        let st = LiveState {
+            status: TournamentStatus::Running,
+            prepared: None,
+            results: Vec::new(),
+            error: None,
+            presence,
+            standings_at: None,
+            updated_at_ms: 0,
+        };
+        let first = live_view("tr_x", &stored, 0, &st, Now::read());
+        Live {
+            id: "tr_x".into(),
+            game: Arc::new(Game::new(spec)),
+            spec: stored,
+            created_at_ms: 0,
+            state: Mutex::new(st),
+            view: watch::channel(first).0,
+            events: broadcast::channel(16).0,
+            assignments: vec![None, Some(watch::channel(None).0)],
+            token_hashes: vec![None, Some(tokens::hash("t"))],
+            cancel: watch::channel(false).0,
+            presence_changed: Notify::new(),
+            _permit: None,
+        }
+    }
+
+    /// The scheduler checks the presence of an entrant that never connected while a
+    /// pairing publishes the standings and the entrant connects and disconnects: all
+    /// finish (the one lock of a tournament is never held with another).
+    #[test]
+    fn presence_publish_and_connections_at_once_finish() {
+        let live = Arc::new(live());
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        for k in 0..3 {
+            let (live, done) = (live.clone(), done_tx.clone());
+            std::thread::spawn(move || {
+                let end = Instant::now() + Duration::from_secs(2);
+                while Instant::now() < end {
+                    match k {
+                        0 => {
+                            let _ = live.lock().presence.readiness(1, Instant::now());
+                        }
+                        1 => live.publish(true),
+                        _ => {
+                            live.lock().presence.connect(1);
+                            live.lock().presence.disconnect(1, Instant::now());
+                        }
+                    }
+                }
+                let _ = done.send(());
+            });
+        }
+        for _ in 0..3 {
+            done_rx
+                .recv_timeout(Duration::from_secs(30))
+                .expect("presence, publish and connections deadlocked");
+        }
+    }
+}
