@@ -571,13 +571,6 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             "wrong type",
         ),
         create(
-            Body::Json(json!({"invader": {"remote": true}, "defender": {"remote": true}})),
-            400,
-            "invalid_request",
-            "preset",
-            "no game",
-        ),
-        create(
             Body::Json(
                 json!({"preset": "paper-6x6", "game": {}, "invader": {"remote": true}, "defender": {"remote": true}}),
             ),
@@ -611,7 +604,7 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
         ),
         create(
             Body::Json(game(json!({"territory": [9, 9]}))),
-            400,
+            422,
             "invalid_spec",
             "territory",
             "territory off the grid",
@@ -636,7 +629,7 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             Body::Json(
                 json!({"preset": "paper-6x6", "invader": {"policy": "paper-6x6/invader/nash"}, "defender": {"policy": DEFENDER}}),
             ),
-            400,
+            422,
             "no_remote_seat",
             "remote",
             "no remote seat",
@@ -654,7 +647,7 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             Body::Json(
                 json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "paper-6x6/invader/nash"}}),
             ),
-            400,
+            422,
             "policy_mismatch",
             "defender",
             "policy of the other role",
@@ -663,7 +656,7 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             Body::Json(
                 json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "paper-2x2/defender/nash"}}),
             ),
-            400,
+            422,
             "policy_mismatch",
             "",
             "policy of another game",
@@ -697,7 +690,7 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             &six_id,
             &six_tok,
             json!({"action": "stay"}),
-            400,
+            422,
             "illegal_action",
             "stay",
             "stay where it is not an action",
@@ -706,7 +699,7 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             &small_id,
             &small_tok,
             json!({"action": "up"}),
-            400,
+            422,
             "illegal_action",
             "up",
             "2x2 invader up",
@@ -924,7 +917,8 @@ async fn too_many_open_matches_are_refused_until_one_closes() {
     let first = server.create(against_minimax_q(1)).await;
     server.create(against_minimax_q(2)).await;
     let refused = server.post("/v1/matches", against_minimax_q(3)).await;
-    refused.error(503, "too_many_matches");
+    refused.error(429, "too_many_matches");
+    assert_eq!(refused.headers["retry-after"], "1", "{refused:?}");
     let close = format!("/v1/matches/{}", first["id"].as_str().unwrap());
     server
         .send(
@@ -982,7 +976,7 @@ async fn policies_round_trip_and_are_refused_when_taken_or_tampered() {
             json!({"name": "copies/tampered", "document": tampered}),
         )
         .await
-        .error(400, "invalid_policy");
+        .error(422, "invalid_policy");
     assert!(message.contains("hash"), "{message}");
     let huge = json!({"name": "copies/huge", "document": {"pad": "x".repeat(territory::http::POLICY_BODY_LIMIT)}});
     server
@@ -1277,7 +1271,6 @@ async fn the_openapi_document_lists_every_route_and_describes_the_bodies() {
     // The documented bodies are the bodies the server sends.
     let created = server.create(against_minimax_q(4)).await;
     conforms(&doc, "CreatedMatch", &created);
-    conforms(&doc, "SeatTokens", &created["seats"]);
     conforms(&doc, "SeatToken", &created["seats"]["invader"]);
     conforms(&doc, "Observation", &created["observation"]);
     let id = created["id"].as_str().unwrap();
@@ -1294,7 +1287,6 @@ async fn the_openapi_document_lists_every_route_and_describes_the_bodies() {
     conforms(&doc, "JointActions", &results[0]["actions"]);
     let view = server.get(&format!("/v1/matches/{id}")).await.ok(200);
     conforms(&doc, "MatchView", &view);
-    conforms(&doc, "MatchSeats", &view["seats"]);
     conforms(&doc, "SeatView", &view["seats"]["defender"]);
     conforms(&doc, "Score", &view["score"]);
     conforms(&doc, "GameSpec", &view["game"]);
@@ -1320,7 +1312,8 @@ async fn the_openapi_document_lists_every_route_and_describes_the_bodies() {
         .get(&format!("/v1/policies/{DEFENDER}"))
         .await
         .ok(200);
-    conforms(&doc, "PolicyDocument", &policy);
+    conforms(&doc, "PolicyReply", &policy);
+    conforms(&doc, "PolicyDocument", &policy["document"]);
     conforms(&doc, "PolicyView", &policy["policy"]);
     conforms(
         &doc,
@@ -1540,7 +1533,7 @@ async fn a_tournament_of_server_entrants_gives_standings_that_follow_from_the_ru
     let id = created["id"].as_str().unwrap().to_string();
     let t = wait_tournament(&server, &id).await;
     assert_eq!(t["status"], "finished", "{t}");
-    assert_eq!(t["progress"], json!({"done": 12, "total": 12}));
+    assert_eq!(t["progress"], json!({"done": 12, "total": 12, "failed": 0}));
     // Nash play on this board ends at distance 2 (GAME.md).
     assert!((t["nash_distance"].as_f64().unwrap() - 2.0).abs() < 1e-9);
 
@@ -1900,7 +1893,7 @@ async fn bad_tournaments_are_refused_and_the_server_goes_on() {
             two(
                 json!({"entrants": [{"name": "a", "policy": "nash"}, {"name": "a", "policy": "random"}]}),
             ),
-            400,
+            422,
             "duplicate_entrant",
         ),
         (
@@ -1933,14 +1926,14 @@ async fn bad_tournaments_are_refused_and_the_server_goes_on() {
             two(
                 json!({"entrants": [{"name": "a", "policy": "paper-2x2/defender/nash"}, {"name": "b", "policy": "random"}]}),
             ),
-            400,
+            422,
             "policy_mismatch",
         ),
         (
             two(
                 json!({"entrants": [{"name": "a", "defender": "paper-6x6/invader/nash", "invader": "nash"}, {"name": "b", "policy": "random"}]}),
             ),
-            400,
+            422,
             "policy_mismatch",
         ),
         (
@@ -1968,14 +1961,14 @@ async fn bad_tournaments_are_refused_and_the_server_goes_on() {
             two(
                 json!({"entrants": [{"name": "a", "learner": {"algorithm": "wolf-phc", "params": {"alpha": -1}}}, {"name": "b", "policy": "random"}]}),
             ),
-            400,
+            422,
             "invalid_learner",
         ),
         (
             two(
                 json!({"entrants": [{"name": "a", "learner": {"algorithm": "random"}}, {"name": "b", "policy": "random"}]}),
             ),
-            400,
+            422,
             "invalid_learner",
         ),
         (

@@ -279,7 +279,7 @@ impl App {
     ) -> Result<PolicyView, AppError> {
         self.check_admin(admin)?;
         let name = name.trim();
-        if name.is_empty() || name.len() > 200 || name.chars().any(|c| c.is_control()) {
+        if name.is_empty() || name.chars().count() > 200 || name.chars().any(|c| c.is_control()) {
             return Err(AppError::invalid(
                 ErrorCode::InvalidName,
                 "a policy name must be 1 to 200 printable characters",
@@ -292,8 +292,24 @@ impl App {
                 format!("a policy named {name:?} exists already"),
             ));
         }
-        let policy = Policy::from_json(document)
-            .map_err(|e| AppError::invalid(ErrorCode::InvalidPolicy, e.to_string()))?;
+        let policy = Policy::from_json(document).map_err(|e| {
+            // A document of the wrong shape is a 400; one whose table or hash does not
+            // fit its game breaks rules its schema cannot state: a 422.
+            let message = e.to_string();
+            use crate::game::SpecJsonError;
+            use crate::policy::PolicyError;
+            match e {
+                PolicyError::Json(_)
+                | PolicyError::Format(_)
+                | PolicyError::Game(SpecJsonError::Json(_)) => {
+                    AppError::invalid(ErrorCode::InvalidPolicy, message)
+                }
+                PolicyError::Game(SpecJsonError::Spec(s)) if !s.across_fields => {
+                    AppError::invalid(ErrorCode::InvalidPolicy, message)
+                }
+                _ => AppError::unprocessable(ErrorCode::InvalidPolicy, message),
+            }
+        })?;
         let states = Game::new(policy.game.clone()).num_states();
         if states > self.inner.config.max_policy_states {
             return Err(AppError::new(
@@ -324,7 +340,7 @@ impl App {
             other => other?,
         };
         p.policy.check_fits(spec, role).map_err(|e| {
-            AppError::invalid(
+            AppError::unprocessable(
                 ErrorCode::PolicyMismatch,
                 format!("policy {:?} cannot play the {role} here: {e}", p.view.name),
             )

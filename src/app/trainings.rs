@@ -119,10 +119,16 @@ impl App {
                 format!("eval_episodes must be between 1 and 100000, got {eval_episodes}"),
             ));
         }
-        if eval_every == 0 || req.iterations / eval_every > 10_000 {
+        if eval_every == 0 {
             return Err(AppError::invalid(
                 ErrorCode::InvalidEvalEvery,
-                "eval_every must be at least 1 and leave at most 10000 tests per run",
+                "eval_every must be at least 1",
+            ));
+        }
+        if req.iterations / eval_every > 10_000 {
+            return Err(AppError::unprocessable(
+                ErrorCode::InvalidEvalEvery,
+                "eval_every must leave at most 10000 tests per run (iterations / eval_every)",
             ));
         }
         let nash = if [&req.defender, &req.invader]
@@ -135,9 +141,13 @@ impl App {
         };
         // Build both players now so that bad parameters are refused before queueing.
         let defender = build_learner(&game, Role::Defender, &req.defender, nash.as_deref())
-            .map_err(|e| AppError::invalid(ErrorCode::InvalidLearner, format!("defender: {e}")))?;
-        let invader = build_learner(&game, Role::Invader, &req.invader, nash.as_deref())
-            .map_err(|e| AppError::invalid(ErrorCode::InvalidLearner, format!("invader: {e}")))?;
+            .map_err(|e| {
+                AppError::unprocessable(ErrorCode::InvalidLearner, format!("defender: {e}"))
+            })?;
+        let invader =
+            build_learner(&game, Role::Invader, &req.invader, nash.as_deref()).map_err(|e| {
+                AppError::unprocessable(ErrorCode::InvalidLearner, format!("invader: {e}"))
+            })?;
         let held = self.inner.limiter.acquire(
             Held::Training,
             caller,

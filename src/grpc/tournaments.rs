@@ -405,27 +405,23 @@ impl Agent for StreamAgent {
         async move { self.tx.send(Ok(message)).await.map_err(|_| Stop::Gone) }
     }
 
-    fn recv(&mut self) -> impl Future<Output = Result<AgentMessage, Stop>> + Send {
-        async move {
-            tokio::select! {
-                m = self.inbound.message() => match m {
-                    Ok(Some(pb::CompeteRequest { kind: Some(compete_request::Kind::Move(m)) })) => {
-                        Ok(AgentMessage::Move { match_id: m.match_id, turn: m.turn, action: action(m.action) })
-                    }
-                    Ok(Some(_)) => Ok(AgentMessage::Other),
-                    Ok(None) | Err(_) => Err(Stop::Gone),
-                },
-                _ = self.stopping.wait() => Err(Stop::Shutdown),
-            }
+    async fn recv(&mut self) -> Result<AgentMessage, Stop> {
+        tokio::select! {
+            m = self.inbound.message() => match m {
+                Ok(Some(pb::CompeteRequest { kind: Some(compete_request::Kind::Move(m)) })) => {
+                    Ok(AgentMessage::Move { match_id: m.match_id, turn: m.turn, action: action(m.action) })
+                }
+                Ok(Some(_)) => Ok(AgentMessage::Other),
+                Ok(None) | Err(_) => Err(Stop::Gone),
+            },
+            _ = self.stopping.wait() => Err(Stop::Shutdown),
         }
     }
 
-    fn gone(&mut self) -> impl Future<Output = Stop> + Send {
-        async move {
-            tokio::select! {
-                _ = self.stopping.wait() => Stop::Shutdown,
-                _ = self.tx.closed() => Stop::Gone,
-            }
+    async fn gone(&mut self) -> Stop {
+        tokio::select! {
+            _ = self.stopping.wait() => Stop::Shutdown,
+            _ = self.tx.closed() => Stop::Gone,
         }
     }
 }

@@ -107,6 +107,9 @@ pub enum PolicyError {
     /// Another format or version.
     #[error("unsupported policy format {0:?} (expected \"{FORMAT}\")")]
     Format(String),
+    /// Its game is not a valid game.
+    #[error("the policy's `game`: {0}")]
+    Game(crate::game::SpecJsonError),
     /// Made for another game.
     #[error("policy is for another game: {0}")]
     WrongGame(String),
@@ -286,7 +289,7 @@ impl Policy {
         if file.format != FORMAT {
             return Err(PolicyError::Format(file.format));
         }
-        let spec: GameSpec = serde_json::from_value(file.game)?;
+        let spec = GameSpec::from_value(file.game).map_err(PolicyError::Game)?;
         let game = Game::new(spec.clone());
         let role = file.role;
         if file.actions != spec.actions(role) {

@@ -435,16 +435,21 @@ pub async fn compete_over_rest(
             a["token"].as_str().unwrap().to_string(),
         );
         let role = a["role"].as_str().unwrap().to_string();
-        let mut obs = server
+        let first = server
             .send(
                 Method::POST,
                 &format!("/v1/matches/{mid}/reset"),
                 Some(&seat),
                 Body::None,
             )
-            .await
-            .ok(200)["observation"]
-            .clone();
+            .await;
+        if first.status == 409 {
+            // The match ended before this agent's first move (the other seat forfeited).
+            first.error(409, "match_over");
+            played.push(mid);
+            continue;
+        }
+        let mut obs = first.ok(200)["observation"].clone();
         if let Some(d) = late.take() {
             tokio::time::sleep(d).await;
         }

@@ -363,7 +363,7 @@ impl App {
             seat(Role::Defender, &req.defender)?,
         ];
         if tokens.is_empty() {
-            return Err(AppError::invalid(
+            return Err(AppError::unprocessable(
                 ErrorCode::NoRemoteSeat,
                 "at least one seat must be remote ({\"remote\": true}); policy-against-policy play is a tournament",
             ));

@@ -317,7 +317,7 @@ impl MatchState {
             ));
         }
         let k = self.game.action_index(role, action).ok_or_else(|| {
-            AppError::invalid(
+            AppError::unprocessable(
                 ErrorCode::IllegalAction,
                 format!(
                     "the {role} cannot play {action} in this game; its actions are {}",

@@ -66,7 +66,7 @@ impl App {
         }
         let pairings = (n * (n - 1)) as u64;
         if pairings * u64::from(req.episodes) > cfg.max_tournament_total_episodes {
-            return Err(AppError::invalid(
+            return Err(AppError::unprocessable(
                 ErrorCode::TournamentTooLarge,
                 format!(
                     "{pairings} pairings of {} episodes exceed this server's {} episodes a tournament",
@@ -136,7 +136,7 @@ impl App {
                 ));
             }
             if !names.insert(name.clone()) {
-                return Err(AppError::invalid(
+                return Err(AppError::unprocessable(
                     ErrorCode::DuplicateEntrant,
                     format!("two entrants are named {name:?}"),
                 ));
@@ -159,7 +159,7 @@ impl App {
                     opponent,
                 } => {
                     if !learner.algorithm.learns() {
-                        return Err(AppError::invalid(
+                        return Err(AppError::unprocessable(
                             ErrorCode::InvalidLearner,
                             format!(
                                 "entrant {name:?}: {} does not learn; enter it as a policy",
@@ -179,7 +179,7 @@ impl App {
                     for role in Role::BOTH {
                         crate::learn::build_learner(&game, role, &learner, nash.as_deref())
                             .map_err(|e| {
-                                AppError::invalid(
+                                AppError::unprocessable(
                                     ErrorCode::InvalidLearner,
                                     format!("entrant {name:?}: {e}"),
                                 )

@@ -74,6 +74,9 @@ pub enum TournamentEvent {
     Updated(Box<TournamentView>),
 }
 
+/// What a resumed tournament brings from the store: its preparation and its pairings.
+type StoredParts = (Option<Prepared>, Vec<(Pairing, PairingResult)>);
+
 /// What changes while a tournament lives.
 struct LiveState {
     status: TournamentStatus,
@@ -246,7 +249,7 @@ impl App {
         id: String,
         spec: Spec,
         created_at_ms: i64,
-        stored: Option<(Option<Prepared>, Vec<(Pairing, PairingResult)>)>,
+        stored: Option<StoredParts>,
         permit: Option<Permit>,
     ) -> Result<Arc<Live>, AppError> {
         let game_spec = crate::game::GameSpec::from_json(&spec.game.to_string()).map_err(|e| {
