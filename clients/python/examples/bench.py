@@ -18,15 +18,21 @@ from __future__ import annotations
 import argparse
 import random
 import statistics
+import sys
 import time
 
-from territory_client import GrpcClient, RestClient
+from territory_client import GrpcClient, RestClient, TerritoryError, transport_of
+from territory_client.address import DEFAULT_GRPC, DEFAULT_REST
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument(
-        "--transport", default="stream", choices=["stream", "grpc", "rest"], help="default stream"
+        "--transport",
+        default=None,
+        choices=["stream", "grpc", "rest"],
+        help="stream: the Play stream; grpc: a unary Step a move; rest "
+        "(default: rest for an http:// or https:// --url, else stream)",
     )
     p.add_argument(
         "--url",
@@ -109,14 +115,16 @@ def label(args) -> str:
     return args.transport + (f" ({', '.join(extra)})" if extra else "")
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def run(args: argparse.Namespace) -> int:
+    if args.transport is None:
+        args.transport = "rest" if transport_of(args.url) == "rest" else "stream"
     if (args.raw or args.engine) and args.transport != "stream":
-        raise SystemExit("--raw and --engine are for --transport stream")
+        print("error: --raw and --engine are for --transport stream", file=sys.stderr)
+        return 2
     if args.transport == "rest":
-        client = RestClient(args.url or "http://127.0.0.1:8080")
+        client = RestClient(args.url or DEFAULT_REST)
     else:
-        client = GrpcClient(args.url or "127.0.0.1:50051")
+        client = GrpcClient(args.url or DEFAULT_GRPC)
     rates = []
     try:
         for run in range(args.runs):
@@ -129,6 +137,14 @@ def main(argv=None) -> int:
         client.close()
     print(f"median {label(args)}: {statistics.median(rates):,.0f} steps/s over {args.runs} run(s)")
     return 0
+
+
+def main(argv=None) -> int:
+    try:
+        return run(parse_args(argv))
+    except TerritoryError as e:  # a bad --url, a refusal: one line, no traceback
+        print(f"error: {e.code}: {e.message}", file=sys.stderr)
+        return 2 if e.code == "invalid_address" else 1
 
 
 if __name__ == "__main__":

@@ -14,11 +14,12 @@ value is a capture at distance 2), then the greedy policy's score.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
 
-from territory_client import TerritoryEnv
+from territory_client import TerritoryEnv, TerritoryError
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -29,9 +30,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         "--transport",
-        default="grpc",
+        default=None,
         choices=["grpc", "grpc-unary", "rest"],
-        help="grpc: the Play stream (default)",
+        help="grpc: the Play stream; grpc-unary: a Step call a move; rest "
+        "(default: rest for an http:// or https:// --url, else grpc)",
     )
     p.add_argument("--preset", default="paper-6x6", help="preset game (default paper-6x6)")
     p.add_argument(
@@ -98,8 +100,7 @@ def run_episode(env, q, rng, epsilon, alpha, gamma, learn):
             return total, info
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def run(args: argparse.Namespace) -> int:
     env = TerritoryEnv(
         args.url,
         preset=args.preset,
@@ -152,6 +153,14 @@ def main(argv=None) -> int:
     finally:
         env.close()
     return 0
+
+
+def main(argv=None) -> int:
+    try:
+        return run(parse_args(argv))
+    except TerritoryError as e:  # a bad --url, a refusal: one line, no traceback
+        print(f"error: {e.code}: {e.message}", file=sys.stderr)
+        return 2 if e.code == "invalid_address" else 1
 
 
 if __name__ == "__main__":

@@ -8,9 +8,10 @@ python examples/random_agent.py --url http://127.0.0.1:8080 --transport rest --r
 from __future__ import annotations
 
 import argparse
+import sys
 from collections import Counter
 
-from territory_client import TerritoryParallelEnv
+from territory_client import TerritoryError, TerritoryParallelEnv
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -21,9 +22,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         "--transport",
-        default="grpc",
+        default=None,
         choices=["grpc", "grpc-unary", "rest"],
-        help="grpc: the Play stream (default)",
+        help="grpc: the Play stream; grpc-unary: a Step call a move; rest "
+        "(default: rest for an http:// or https:// --url, else grpc)",
     )
     p.add_argument("--preset", default="paper-6x6", help="preset game (default paper-6x6)")
     p.add_argument(
@@ -45,8 +47,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def run(args: argparse.Namespace) -> int:
     seats = ("invader", "defender") if args.role == "both" else (args.role,)
     env = TerritoryParallelEnv(
         args.url,
@@ -89,6 +90,14 @@ def main(argv=None) -> int:
     finally:
         env.close()
     return 0
+
+
+def main(argv=None) -> int:
+    try:
+        return run(parse_args(argv))
+    except TerritoryError as e:  # a bad --url, a refusal: one line, no traceback
+        print(f"error: {e.code}: {e.message}", file=sys.stderr)
+        return 2 if e.code == "invalid_address" else 1
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from territory_client import (
     TerritoryError,
     Tournament,
     connect,
+    transport_of,
 )
 
 DEFAULT_URLS = {"grpc": "127.0.0.1:50051", "rest": "http://127.0.0.1:8080"}
@@ -109,10 +110,15 @@ def standings_table(t: Tournament, role: str) -> list[str]:
 def main(argv=None) -> int:
     args = parse_args(argv)
     if args.transport is None:
-        args.transport = "rest" if (args.url or "").startswith(("http://", "https://")) else "grpc"
+        args.transport = transport_of(args.url)
     url = args.url or DEFAULT_URLS[args.transport]
     rng = random.Random(args.seed)
-    with connect(url, args.transport) as client:
+    try:
+        client = connect(url, args.transport)
+    except TerritoryError as e:  # a bad --url: one line, no traceback
+        print(f"error: {e.code}: {e.message}", file=sys.stderr)
+        return 2
+    with client:
         try:
             t = client.get_tournament(args.tournament)
         except TerritoryError as e:

@@ -148,10 +148,13 @@ def test_bad_arguments(url):
         TerritoryParallelEnv(url("grpc"), seats=("invader", "invader"))
     with pytest.raises(ValueError):
         TerritoryParallelEnv(url("grpc"), seats=("invader", "defender"), opponent="nash")
-    with pytest.raises(ValueError):
+    # A transport given with the other transport's port: told which port it is.
+    with pytest.raises(TerritoryError) as e:
         TerritoryParallelEnv(url("rest"), transport="grpc")
-    with pytest.raises(ValueError):
+    assert e.value.code == "wrong_port" and "REST port" in e.value.message
+    with pytest.raises(TerritoryError) as e:
         TerritoryParallelEnv(url("grpc"), transport="rest")
+    assert e.value.code == "wrong_port" and "gRPC port" in e.value.message
     with pytest.raises(ValueError):
         TerritoryParallelEnv(url("grpc"), transport="carrier-pigeon")
     env = make(url, "grpc", ("invader",))

@@ -10,6 +10,9 @@
   environments over a live server match.
 """
 
+from typing import Optional
+
+from .address import AddressError, grpc_address, rest_url, transport_of
 from .base import REFERENCE_ALGORITHMS, REMOTE, Agent, Client, policy_name
 from .errors import TerritoryError
 from .grpc_client import GrpcClient, PlaySession
@@ -55,8 +58,12 @@ from .types import (
 __version__ = "0.1.0"
 
 
-def connect(url: str, transport: str = "grpc", **kwargs) -> Client:
-    """A client for ``url``: ``transport="grpc"`` (``host:port``) or ``"rest"`` (``http://host:port``)."""
+def connect(url: str, transport: Optional[str] = None, **kwargs) -> Client:
+    """A client for ``url``: ``transport="grpc"`` (``host:port``) or ``"rest"``
+    (``http://host:port``); without ``transport``, the url's form picks it (``http://``
+    and ``https://`` are REST, anything else gRPC; see :mod:`territory_client.address`)."""
+    if transport is None:
+        transport = transport_of(url)
     if transport == "rest":
         return RestClient(url, **kwargs)
     if transport in ("grpc", "grpc-unary", "stream"):
@@ -69,13 +76,14 @@ def compete(
     tournament_id: str,
     token: str,
     agent: Agent,
-    transport: str = "grpc",
+    transport: Optional[str] = None,
     **kwargs,
 ) -> CompeteSummary:
     """Plays a whole tournament as a remote entrant (see :meth:`Client.compete`):
     ``transport="grpc"`` (``url`` is ``host:port``; the ``Compete`` stream) or ``"rest"``
-    (``url`` is ``http://host:port``; the long-poll and the match endpoints). ``kwargs``
-    go to :meth:`Client.compete` (``on_match_start``, ``on_match_end``, ...)."""
+    (``url`` is ``http://host:port``; the long-poll and the match endpoints); by default
+    the url's form picks it. ``kwargs`` go to :meth:`Client.compete` (``on_match_start``,
+    ``on_match_end``, ...)."""
     with connect(url, transport) as client:
         return client.compete(tournament_id, token, agent, **kwargs)
 
@@ -91,6 +99,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "ACTIONS",
+    "AddressError",
     "ROLES",
     "REFERENCE_ALGORITHMS",
     "REMOTE",
@@ -137,5 +146,8 @@ __all__ = [
     "Training",
     "compete",
     "connect",
+    "grpc_address",
     "policy_name",
+    "rest_url",
+    "transport_of",
 ]

@@ -23,6 +23,7 @@ import h2.connection
 import h2.events
 import h2.exceptions
 
+from .address import not_grpc_error
 from .errors import TerritoryError
 
 _STATUS_NAMES = {
@@ -85,6 +86,10 @@ class H2Stream:
         self._status: Optional[int] = None
         self._message = ""
         self._code: Optional[str] = None
+        # The HTTP status of a reply that is not gRPC (e.g. 404 from a REST port).
+        self._http_status: Optional[str] = None
+        self._grpc_status_seen = False
+        self._target = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
         self._ended = False
         self._closed = False
         self._timeout = timeout
@@ -250,11 +255,13 @@ class H2Stream:
     def _headers(self, headers: Any) -> None:
         for name, value in headers:
             if name == ":status" and value != "200":
+                self._http_status = value
                 self._status, self._message = (
                     14 if value in ("502", "503", "504") else 2,
                     f"HTTP status {value}",
                 )
             elif name == "grpc-status":
+                self._grpc_status_seen = True
                 self._status = int(value)
             elif name == "grpc-message":
                 self._message = unquote(value)
@@ -265,6 +272,8 @@ class H2Stream:
         status = 0 if self._status is None else self._status
         if status == 0:
             raise Ended()
+        if self._http_status is not None and not self._grpc_status_seen:
+            raise not_grpc_error(self._target, self._http_status, "stream")
         name = _STATUS_NAMES.get(status, "UNKNOWN")
         message = self._message
         code = self._code

@@ -198,7 +198,7 @@ class Client(ABC):
     @abstractmethod
     def start_training(
         self,
-        preset: Optional[str] = "paper-2x2",
+        preset: Optional[str] = "paper-6x6",
         *,
         defender: LearnerArg,
         invader: LearnerArg,

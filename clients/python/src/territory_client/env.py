@@ -6,13 +6,17 @@ Both play real matches on a territory server: every ``step`` is one move on the 
 opponent of a single seat is a server policy. The server is the authority on the rules,
 the rewards and the random draws.
 
-Addressing the server: ``url`` is the address of the transport you pick.
+Addressing the server (the rule of :mod:`territory_client.address`): ``url`` is the
+address of the transport, ``host:port`` for gRPC and ``http://host:port`` for REST.
 
-- ``transport="grpc"`` (the default): ``url`` is the gRPC address ``host:port`` (or
-  ``grpc://host:port``); steps and resets go over the ``Play`` stream (the fast path),
-  creating and closing matches over unary gRPC calls.
+- ``transport="grpc"`` (the default for a ``host:port`` url): steps and resets go over
+  the ``Play`` stream (the fast path), creating and closing matches over unary gRPC calls.
 - ``transport="grpc-unary"``: the same address, every move a unary ``Step`` call.
-- ``transport="rest"``: ``url`` is the REST address ``http://host:port``.
+- ``transport="rest"`` (the default for an ``http://`` or ``https://`` url).
+
+Without ``transport`` the url's form picks it; with one, either form of the address is
+read for that transport (``http://host:port`` as the gRPC ``host:port``, ``host:port`` as
+``http://host:port``).
 
 Seeding: ``reset(seed=s)`` opens a new match with server seed ``s`` (closing the one
 before), so the same seed and the same actions give the same trajectory: the server's
@@ -33,6 +37,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from .address import DEFAULT_GRPC, DEFAULT_REST, transport_of
 from .base import Client, policy_name
 from .errors import TerritoryError
 from .grpc_client import GrpcClient, PlaySession
@@ -87,10 +92,15 @@ class _Driver:
         game: Optional[Mapping[str, Any]],
         seats: Sequence[str],
         opponent: Optional[str],
-        transport: str,
+        transport: Optional[str],
         move_deadline_ms: Optional[int],
         client: Optional[Client],
     ) -> None:
+        if transport is None:
+            if client is not None:
+                transport = "rest" if isinstance(client, RestClient) else "grpc"
+            else:
+                transport = transport_of(url)
         if transport == "stream":
             transport = "grpc"
         if transport not in TRANSPORTS:
@@ -105,18 +115,8 @@ class _Driver:
         self.preset = preset if game is None else None
         if client is None:
             if url is None:
-                url = "http://127.0.0.1:8080" if transport == "rest" else "127.0.0.1:50051"
-            if transport == "rest":
-                if not url.startswith(("http://", "https://")):
-                    raise ValueError(f"transport 'rest' takes an http:// url, got {url!r}")
-                client = RestClient(url)
-            else:
-                if url.startswith(("http://", "https://")):
-                    raise ValueError(
-                        f"transport {transport!r} takes the gRPC address host:port, got {url!r} "
-                        "(use transport='rest' for the REST API)"
-                    )
-                client = GrpcClient(url)
+                url = DEFAULT_REST if transport == "rest" else DEFAULT_GRPC
+            client = RestClient(url) if transport == "rest" else GrpcClient(url)
             self._owns_client = True
         else:
             if transport != "rest" and not isinstance(client, GrpcClient):
@@ -303,7 +303,8 @@ class TerritoryParallelEnv(ParallelEnv):
         opponent: the server policy of the other seat when one seat is played here: a
             policy name or id, or a reference algorithm name (``"minimax-q"`` becomes
             ``"{preset}/{other role}/minimax-q"``); default ``"random"``.
-        transport: ``"grpc"`` (the ``Play`` stream), ``"grpc-unary"`` or ``"rest"``.
+        transport: ``"grpc"`` (the ``Play`` stream), ``"grpc-unary"`` or ``"rest"``;
+            by default the url's form picks ``"rest"`` (``http(s)://``) or ``"grpc"``.
         render_mode: ``"ansi"`` (``render()`` returns the grid as text), ``"human"``
             (prints it) or None.
         game: a full game spec instead of a preset (then give ``preset=None``).
@@ -332,7 +333,7 @@ class TerritoryParallelEnv(ParallelEnv):
         preset: Optional[str] = "paper-6x6",
         seats: Sequence[str] = ("invader", "defender"),
         opponent: Optional[str] = None,
-        transport: str = "grpc",
+        transport: Optional[str] = None,
         *,
         render_mode: Optional[str] = None,
         game: Optional[Mapping[str, Any]] = None,
@@ -487,7 +488,7 @@ class TerritoryEnv(gymnasium.Env):
         preset: Optional[str] = "paper-6x6",
         role: str = "invader",
         opponent: Optional[str] = None,
-        transport: str = "grpc",
+        transport: Optional[str] = None,
         *,
         render_mode: Optional[str] = None,
         game: Optional[Mapping[str, Any]] = None,

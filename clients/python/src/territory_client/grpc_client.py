@@ -25,6 +25,7 @@ from .base import (
     policy_name,
 )
 from ._h2stream import Ended, H2Stream, split_host_port
+from .address import DEFAULT_GRPC, grpc_address, not_grpc_error, speaks_http1
 from .errors import TerritoryError
 from .types import (
     Assignment,
@@ -55,18 +56,24 @@ _OVER = frozenset({"match_over", "match_closed"})
 
 
 def grpc_target(url: str) -> str:
-    """A gRPC target from ``host:port``, ``grpc://host:port`` or any target grpc takes."""
-    for prefix in ("grpc://", "http://"):
-        if url.startswith(prefix):
-            return url[len(prefix) :].rstrip("/")
-    if url.startswith("https://"):
-        raise ValueError("TLS targets are not supported: give host:port of a plaintext gRPC port")
-    return url
+    """A gRPC target from ``host:port``, ``grpc://host:port`` or ``http://host:port``
+    (see :func:`territory_client.address.grpc_address`)."""
+    return grpc_address(url)
 
 
-def rpc_error(e: grpc.RpcError, transport: str = "grpc") -> TerritoryError:
+# How a call fails when the port answers plain HTTP instead of gRPC.
+_NOT_GRPC_STATUSES = frozenset(
+    {grpc.StatusCode.UNIMPLEMENTED, grpc.StatusCode.INTERNAL, grpc.StatusCode.UNKNOWN}
+)
+_HTTP_STATUS = re.compile(r"(?:Received http2 header with status|HTTP status(?: code)?):? (\d{3})")
+
+
+def rpc_error(
+    e: grpc.RpcError, transport: str = "grpc", target: Optional[str] = None
+) -> TerritoryError:
     """The :class:`TerritoryError` of a failed call: the code from ``x-error-code`` or
-    the ``code: message`` status message, else the lowercase status name."""
+    the ``code: message`` status message, else the lowercase status name. A reply that
+    is plain HTTP rather than gRPC (a REST port) is ``wrong_port``."""
     status = e.code() if hasattr(e, "code") else grpc.StatusCode.UNKNOWN
     details = (e.details() if hasattr(e, "details") else None) or ""
     metadata = {}
@@ -75,6 +82,13 @@ def rpc_error(e: grpc.RpcError, transport: str = "grpc") -> TerritoryError:
     except Exception:  # noqa: BLE001 - a channel-level failure has no metadata
         pass
     code = metadata.get("x-error-code")
+    if code is None and target is not None and status in _NOT_GRPC_STATUSES:
+        plain = _HTTP_STATUS.search(details)
+        if plain:
+            return not_grpc_error(target, plain.group(1), transport)
+        address = split_host_port(target)
+        if address is not None and speaks_http1(*address):
+            return not_grpc_error(target, None, transport)
     message = details
     m = _CODE_PREFIX.match(details)
     if m and (code is None or m.group(1) == code):
@@ -196,7 +210,8 @@ def _learner_entrant(quoted: str, v: Any) -> Any:
 class GrpcClient(Client):
     """The gRPC API of a territory server.
 
-    ``GrpcClient("127.0.0.1:50051")``. Every method of
+    ``GrpcClient("127.0.0.1:50051")`` (also ``grpc://host:port`` or ``http://host:port``;
+    see :mod:`territory_client.address`). Every method of
     :class:`~territory_client.Client`, plus :meth:`play` for the ``Play`` stream (the
     fast path). Errors are :class:`~territory_client.TerritoryError` with the server's
     ``code`` and the gRPC status name. Safe to share between threads.
@@ -206,7 +221,7 @@ class GrpcClient(Client):
 
     def __init__(
         self,
-        target: str = "127.0.0.1:50051",
+        target: str = DEFAULT_GRPC,
         *,
         timeout: Optional[float] = 120.0,
         options: Sequence[tuple[str, Any]] = (),
@@ -240,7 +255,7 @@ class GrpcClient(Client):
         try:
             return method(request, timeout=self.timeout, metadata=metadata)
         except grpc.RpcError as e:
-            raise rpc_error(e) from None
+            raise rpc_error(e, target=self.target) from None
 
     # ----- games -----
 
@@ -346,7 +361,7 @@ class GrpcClient(Client):
 
     def start_training(
         self,
-        preset: Optional[str] = "paper-2x2",
+        preset: Optional[str] = "paper-6x6",
         *,
         defender: LearnerArg,
         invader: LearnerArg,
@@ -389,7 +404,7 @@ class GrpcClient(Client):
                 if training.finished:
                     return
         except grpc.RpcError as e:
-            raise rpc_error(e) from None
+            raise rpc_error(e, target=self.target) from None
         finally:
             call.cancel()
 
@@ -461,7 +476,7 @@ class GrpcClient(Client):
                 if ev.tournament is not None and ev.tournament.finished:
                     return
         except grpc.RpcError as e:
-            raise rpc_error(e) from None
+            raise rpc_error(e, target=self.target) from None
         finally:
             call.cancel()
 
@@ -599,7 +614,10 @@ class _GrpcioStream:
     def alive(self) -> bool:
         return True  # grpcio's own threads keep the connection
 
-    def __init__(self, method: Any, timeout: Optional[float] = None) -> None:
+    def __init__(
+        self, method: Any, timeout: Optional[float] = None, target: Optional[str] = None
+    ) -> None:
+        self._target = target
         self._requests: "queue.SimpleQueue[Any]" = queue.SimpleQueue()
         self._call = method(iter(self._requests.get, _END), timeout=timeout)
         self._finished = False
@@ -613,7 +631,7 @@ class _GrpcioStream:
         except StopIteration:
             raise Ended() from None
         except grpc.RpcError as e:
-            raise rpc_error(e, "stream") from None
+            raise rpc_error(e, "stream", self._target) from None
 
     def finish(self) -> None:
         if not self._finished:
@@ -681,7 +699,7 @@ def _open_stream(
     if engine not in ("h2", "grpcio"):
         raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
     if engine == "grpcio":
-        return _GrpcioStream(method, timeout)
+        return _GrpcioStream(method, timeout, client.target)
     address = split_host_port(client.target)
     if address is None:
         raise ValueError(
@@ -795,7 +813,7 @@ class PlaySession:
                 self._client.timeout,
             )
         else:
-            self._stream = _GrpcioStream(self._client._matches.Play)
+            self._stream = _GrpcioStream(self._client._matches.Play, target=self._client.target)
         join = pb.PlayRequest(
             seq=0, join=pb.PlayRequest.Join(match_id=self.match_id, token=self._token)
         )

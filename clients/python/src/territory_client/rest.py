@@ -10,12 +10,14 @@ from __future__ import annotations
 import http.client
 import json
 import socket
+import ssl
 import threading
 import time
 from typing import Any, Callable, Iterator, Mapping, Optional
 from urllib.parse import quote, urlencode, urlsplit
 
 from . import _convert as cv
+from .address import DEFAULT_REST, not_rest_error, rest_url
 from .base import (
     REMOTE,
     Agent,
@@ -60,7 +62,8 @@ _STALE = (http.client.RemoteDisconnected, BrokenPipeError, ConnectionResetError)
 class RestClient(Client):
     """The REST API of a territory server.
 
-    ``RestClient("http://127.0.0.1:8080")``. Every method of
+    ``RestClient("http://127.0.0.1:8080")`` (``host:port`` is read as
+    ``http://host:port``; see :mod:`territory_client.address`). Every method of
     :class:`~territory_client.Client`; errors are
     :class:`~territory_client.TerritoryError` with the server's ``code`` and the HTTP
     status. Safe to share between threads (each thread gets its own connection).
@@ -68,11 +71,9 @@ class RestClient(Client):
 
     transport = "rest"
 
-    def __init__(self, url: str = "http://127.0.0.1:8080", *, timeout: float = 120.0) -> None:
-        parts = urlsplit(url if "://" in url else f"http://{url}")
-        if parts.scheme not in ("http", "https"):
-            raise ValueError(f"a REST url is http:// or https://, got {url!r}")
-        self.url = f"{parts.scheme}://{parts.netloc}{parts.path.rstrip('/')}"
+    def __init__(self, url: str = DEFAULT_REST, *, timeout: float = 120.0) -> None:
+        self.url = rest_url(url)
+        parts = urlsplit(self.url)
         self._scheme = parts.scheme
         self._host = parts.hostname or "127.0.0.1"
         self._port = parts.port or (443 if parts.scheme == "https" else 80)
@@ -129,9 +130,23 @@ class RestClient(Client):
             except _STALE as e:
                 self._drop()
                 if fresh or attempt == 1:
-                    raise TerritoryError(
-                        "connection_failed", f"{method} {self.url}{path}: {e}", transport="rest"
+                    # A port that resets HTTP/1.1 requests may be the gRPC port: say so.
+                    raise not_rest_error(
+                        f"{method} {self.url}{path}", self._host, self._port, e
                     ) from e
+            except ssl.SSLError as e:
+                self._drop()
+                raise TerritoryError(
+                    "connection_failed",
+                    f"{method} {self.url}{path}: TLS failed ({e}); `territory serve` speaks "
+                    "plain HTTP: give http://host:port",
+                    transport="rest",
+                ) from e
+            except http.client.BadStatusLine as e:
+                self._drop()
+                raise not_rest_error(
+                    f"{method} {self.url}{path}", self._host, self._port, e
+                ) from e
             except (OSError, http.client.HTTPException) as e:
                 self._drop()
                 raise TerritoryError(
@@ -277,7 +292,7 @@ class RestClient(Client):
 
     def start_training(
         self,
-        preset: Optional[str] = "paper-2x2",
+        preset: Optional[str] = "paper-6x6",
         *,
         defender: LearnerArg,
         invader: LearnerArg,
