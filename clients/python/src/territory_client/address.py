@@ -121,8 +121,7 @@ def rest_url(address: str) -> str:
     if "://" not in text:
         if _host_port(text) is None:
             raise AddressError(
-                f"{address!r} is not a REST address: give http://host:port, "
-                f"e.g. {DEFAULT_REST}",
+                f"{address!r} is not a REST address: give http://host:port, e.g. {DEFAULT_REST}",
                 "rest",
             )
         return f"http://{text}"
@@ -144,8 +143,7 @@ def rest_url(address: str) -> str:
         parts.port  # noqa: B018 - raises ValueError for a port that is not a number
     except ValueError as e:
         raise AddressError(
-            f"{address!r} is not a REST address ({e}): give http://host:port, "
-            f"e.g. {DEFAULT_REST}",
+            f"{address!r} is not a REST address ({e}): give http://host:port, e.g. {DEFAULT_REST}",
             "rest",
         ) from None
     if not parts.hostname or parts.query or parts.fragment:

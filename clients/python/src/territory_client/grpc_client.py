@@ -207,6 +207,132 @@ def _learner_entrant(quoted: str, v: Any) -> Any:
     return out
 
 
+def match_request(
+    preset: Optional[str],
+    invader: str,
+    defender: str,
+    seed: Optional[int],
+    move_deadline_ms: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> Any:
+    """The ``CreateMatchRequest``."""
+    short = preset if game is None else None
+    req = pb.CreateMatchRequest(
+        game=_game(preset, game),
+        invader=_seat(invader, short, "invader"),
+        defender=_seat(defender, short, "defender"),
+    )
+    if seed is not None:
+        req.seed = seed
+    if move_deadline_ms is not None:
+        req.move_deadline_ms = move_deadline_ms
+    return req
+
+
+def step_request(match_id: str, action: str, expected_step: Optional[int]) -> Any:
+    """The ``StepRequest``."""
+    req = pb.StepRequest(match_id=match_id, action=_action(action))
+    if expected_step is not None:
+        req.expected_step = expected_step
+    return req
+
+
+def list_matches_request(limit: Optional[int]) -> Any:
+    """The ``ListMatchesRequest`` (a limit below 1 refused, as REST refuses it: gRPC
+    reads 0 as "the default")."""
+    if limit is not None and limit < 1:
+        raise _invalid("invalid_request", f"limit must be between 1 and 1000, got {limit}")
+    return pb.ListMatchesRequest(limit=limit or 0)
+
+
+def list_tournaments_request(limit: Optional[int]) -> Any:
+    """The ``ListTournamentsRequest`` (a limit below 1 refused, as over REST)."""
+    if limit is not None and limit < 1:
+        raise _invalid("invalid_request", f"limit must be between 1 and 500, got {limit}")
+    return pb.ListTournamentsRequest(limit=limit or 0)
+
+
+def training_request(
+    preset: Optional[str],
+    defender: LearnerArg,
+    invader: LearnerArg,
+    iterations: int,
+    seed: int,
+    eval_every: Optional[int],
+    eval_episodes: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> Any:
+    """The ``StartTrainingRequest``."""
+    req = pb.StartTrainingRequest(
+        game=_game(preset, game),
+        defender=_learner(defender),
+        invader=_learner(invader),
+        iterations=iterations,
+        seed=seed,
+    )
+    if eval_every is not None:
+        req.eval_every = eval_every
+    if eval_episodes is not None:
+        req.eval_episodes = eval_episodes
+    return req
+
+
+def tournament_request(
+    preset: Optional[str],
+    entrants: EntrantsArg,
+    episodes: Optional[int],
+    seed: Optional[int],
+    move_deadline_ms: Optional[int],
+    grace_ms: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> Any:
+    """The ``CreateTournamentRequest`` (0 episodes refused, as over REST)."""
+    req = pb.CreateTournamentRequest(
+        game=_game(preset, game),
+        entrants=[_entrant(e) for e in cv.entrant_specs(entrants)],
+    )
+    if episodes is not None:
+        if episodes < 1:
+            raise _invalid(
+                "invalid_episodes", f"episodes must be at least 1 per pairing, got {episodes}"
+            )
+        req.episodes = episodes
+    if seed is not None:
+        req.seed = seed
+    if move_deadline_ms is not None:
+        req.move_deadline_ms = move_deadline_ms
+    if grace_ms is not None:
+        req.grace_ms = grace_ms
+    return req
+
+
+def admin_metadata(admin_token: Optional[str]) -> Optional[tuple[tuple[str, str], ...]]:
+    """The ``x-admin-token`` metadata, when a token is given."""
+    return (("x-admin-token", admin_token),) if admin_token is not None else None
+
+
+def no_next_match() -> TerritoryError:
+    """What ``next_match`` raises over gRPC (there is no long-poll)."""
+    return TerritoryError(
+        "not_supported",
+        "gRPC has no long-poll for a tournament's next match: play with compete() "
+        "(the Compete stream), or ask RestClient.next_match",
+        grpc_status="UNIMPLEMENTED",
+        transport="grpc",
+    )
+
+
+def no_entrant_token() -> TerritoryError:
+    """``compete`` without a token, refused as REST refuses it (the server would read an
+    empty token in ``join`` as a wrong one)."""
+    return TerritoryError(
+        "missing_token",
+        "give the entrant's token (from the tournament's creation)",
+        grpc_status="UNAUTHENTICATED",
+        transport="stream",
+    )
+
+
 class GrpcClient(Client):
     """The gRPC API of a territory server.
 
@@ -286,24 +412,13 @@ class GrpcClient(Client):
         move_deadline_ms: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
     ) -> CreatedMatch:
-        short = preset if game is None else None
-        req = pb.CreateMatchRequest(
-            game=_game(preset, game),
-            invader=_seat(invader, short, "invader"),
-            defender=_seat(defender, short, "defender"),
-        )
-        if seed is not None:
-            req.seed = seed
-        if move_deadline_ms is not None:
-            req.move_deadline_ms = move_deadline_ms
+        req = match_request(preset, invader, defender, seed, move_deadline_ms, game)
         return cv.created_from_pb(self._call(self._matches.CreateMatch, req))
 
     def step(
         self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
     ) -> StepResult:
-        req = pb.StepRequest(match_id=match_id, action=_action(action))
-        if expected_step is not None:
-            req.expected_step = expected_step
+        req = step_request(match_id, action, expected_step)
         return cv.step_from_pb(self._call(self._matches.Step, req, self._md(token)).result)
 
     def reset(self, match_id: str, token: str) -> Observation:
@@ -316,15 +431,7 @@ class GrpcClient(Client):
         )
 
     def list_matches(self, limit: Optional[int] = None) -> list[Match]:
-        if limit is not None and limit < 1:
-            # gRPC reads 0 as "the default"; refused as REST refuses it.
-            raise TerritoryError(
-                "invalid_request",
-                f"limit must be between 1 and 1000, got {limit}",
-                grpc_status="INVALID_ARGUMENT",
-                transport="grpc",
-            )
-        r = self._call(self._matches.ListMatches, pb.ListMatchesRequest(limit=limit or 0))
+        r = self._call(self._matches.ListMatches, list_matches_request(limit))
         return [cv.match_from_pb(m) for m in r.matches]
 
     def replay(self, match_id: str) -> Replay:
@@ -354,7 +461,7 @@ class GrpcClient(Client):
         self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
     ) -> Policy:
         req = pb.UploadPolicyRequest(name=name, document_json=json.dumps(dict(document)))
-        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        md = admin_metadata(admin_token)
         return cv.policy_from_pb(self._call(self._policies.UploadPolicy, req, md).policy)
 
     # ----- trainings -----
@@ -372,18 +479,10 @@ class GrpcClient(Client):
         game: Optional[Mapping[str, Any]] = None,
         admin_token: Optional[str] = None,
     ) -> Training:
-        req = pb.StartTrainingRequest(
-            game=_game(preset, game),
-            defender=_learner(defender),
-            invader=_learner(invader),
-            iterations=iterations,
-            seed=seed,
+        req = training_request(
+            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
         )
-        if eval_every is not None:
-            req.eval_every = eval_every
-        if eval_episodes is not None:
-            req.eval_episodes = eval_episodes
-        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        md = admin_metadata(admin_token)
         return cv.training_from_pb(self._call(self._trainings.StartTraining, req, md).training)
 
     def get_training(self, training_id: str) -> Training:
@@ -422,24 +521,10 @@ class GrpcClient(Client):
         game: Optional[Mapping[str, Any]] = None,
         admin_token: Optional[str] = None,
     ) -> CreatedTournament:
-        req = pb.CreateTournamentRequest(
-            game=_game(preset, game),
-            entrants=[_entrant(e) for e in cv.entrant_specs(entrants)],
+        req = tournament_request(
+            preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game
         )
-        if episodes is not None:
-            if episodes < 1:
-                # gRPC reads 0 as "the default"; refused as REST refuses it.
-                raise _invalid(
-                    "invalid_episodes", f"episodes must be at least 1 per pairing, got {episodes}"
-                )
-            req.episodes = episodes
-        if seed is not None:
-            req.seed = seed
-        if move_deadline_ms is not None:
-            req.move_deadline_ms = move_deadline_ms
-        if grace_ms is not None:
-            req.grace_ms = grace_ms
-        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        md = admin_metadata(admin_token)
         return cv.created_tournament_from_pb(
             self._call(self._tournaments.CreateTournament, req, md)
         )
@@ -449,18 +534,13 @@ class GrpcClient(Client):
         return cv.tournament_from_pb(r.tournament)
 
     def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
-        if limit is not None and limit < 1:
-            # gRPC reads 0 as "the default"; refused as REST refuses it.
-            raise _invalid("invalid_request", f"limit must be between 1 and 500, got {limit}")
-        r = self._call(
-            self._tournaments.ListTournaments, pb.ListTournamentsRequest(limit=limit or 0)
-        )
+        r = self._call(self._tournaments.ListTournaments, list_tournaments_request(limit))
         return [cv.tournament_from_pb(t) for t in r.tournaments]
 
     def cancel_tournament(
         self, tournament_id: str, *, admin_token: Optional[str] = None
     ) -> Tournament:
-        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        md = admin_metadata(admin_token)
         r = self._call(
             self._tournaments.CancelTournament, pb.CancelTournamentRequest(id=tournament_id), md
         )
@@ -491,13 +571,7 @@ class GrpcClient(Client):
         """Not over gRPC: its entrants play on the ``Compete`` stream (:meth:`compete`),
         which assigns the matches itself and plays the seat without a match token.
         Raises ``not_supported``; ``RestClient.next_match`` is the long-poll."""
-        raise TerritoryError(
-            "not_supported",
-            "gRPC has no long-poll for a tournament's next match: play with compete() "
-            "(the Compete stream), or ask RestClient.next_match",
-            grpc_status="UNIMPLEMENTED",
-            transport="grpc",
-        )
+        raise no_next_match()
 
     def compete(
         self,
@@ -516,14 +590,7 @@ class GrpcClient(Client):
         of its own, driven in this thread; ``"grpcio"``: the client's channel). The
         stream has no deadline: it lasts as long as the tournament."""
         if not token:
-            # Refused as REST refuses a request without a token (the server would read an
-            # empty token in `join` as a wrong one).
-            raise TerritoryError(
-                "missing_token",
-                "give the entrant's token (from the tournament's creation)",
-                grpc_status="UNAUTHENTICATED",
-                transport="stream",
-            )
+            raise no_entrant_token()
         stream = _open_stream(
             self,
             engine,

@@ -226,18 +226,7 @@ class RestClient(Client):
         move_deadline_ms: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
     ) -> CreatedMatch:
-        body: dict[str, Any] = {
-            "invader": _seat(invader, preset if game is None else None, "invader"),
-            "defender": _seat(defender, preset if game is None else None, "defender"),
-        }
-        if game is not None:
-            body["game"] = dict(game)
-        if preset is not None and game is None:
-            body["preset"] = preset
-        if seed is not None:
-            body["seed"] = seed
-        if move_deadline_ms is not None:
-            body["move_deadline_ms"] = move_deadline_ms
+        body = match_body(preset, invader, defender, seed, move_deadline_ms, game)
         return cv.created_from_json(self._call("POST", "/v1/matches", body))
 
     def step(
@@ -245,10 +234,7 @@ class RestClient(Client):
     ) -> StepResult:
         raw = self._step_bodies.get(action) if expected_step is None else None
         if raw is None:
-            body: dict[str, Any] = {"action": action}
-            if expected_step is not None:
-                body["step"] = expected_step
-            raw = json.dumps(body).encode()
+            raw = step_body(action, expected_step)
         return cv.step_from_json(
             self._call("POST", f"/v1/matches/{_seg(match_id)}/step", token=token, raw=raw)
         )
@@ -303,20 +289,9 @@ class RestClient(Client):
         game: Optional[Mapping[str, Any]] = None,
         admin_token: Optional[str] = None,
     ) -> Training:
-        body: dict[str, Any] = {
-            "defender": _learner(defender),
-            "invader": _learner(invader),
-            "iterations": iterations,
-            "seed": seed,
-        }
-        if game is not None:
-            body["game"] = dict(game)
-        elif preset is not None:
-            body["preset"] = preset
-        if eval_every is not None:
-            body["eval_every"] = eval_every
-        if eval_episodes is not None:
-            body["eval_episodes"] = eval_episodes
+        body = training_body(
+            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
+        )
         return cv.training_from_json(
             self._call("POST", "/v1/trainings", body, admin_token=admin_token)
         )
@@ -371,19 +346,9 @@ class RestClient(Client):
         game: Optional[Mapping[str, Any]] = None,
         admin_token: Optional[str] = None,
     ) -> CreatedTournament:
-        body: dict[str, Any] = {"entrants": cv.entrant_specs(entrants)}
-        if game is not None:
-            body["game"] = dict(game)
-        elif preset is not None:
-            body["preset"] = preset
-        for key, value in (
-            ("episodes", episodes),
-            ("seed", seed),
-            ("move_deadline_ms", move_deadline_ms),
-            ("grace_ms", grace_ms),
-        ):
-            if value is not None:
-                body[key] = value
+        body = tournament_body(
+            preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game
+        )
         return cv.created_tournament_from_json(
             self._call("POST", "/v1/tournaments", body, admin_token=admin_token)
         )
@@ -422,16 +387,7 @@ class RestClient(Client):
         wait_ms: Optional[int] = None,
         after: Optional[str] = None,
     ) -> NextMatch:
-        query = {}
-        if wait_ms is not None:
-            query["wait_ms"] = int(wait_ms)
-        if after is not None:
-            query["after"] = after
-        path = f"/v1/tournaments/{_seg(tournament_id)}/next"
-        if query:
-            path += "?" + urlencode(query)
-        # The server holds the request up to wait_ms (default 30 s, at most 60 s).
-        wait_s = (30_000 if wait_ms is None else min(int(wait_ms), 60_000)) / 1000
+        path, wait_s = next_match_path(tournament_id, wait_ms, after)
         reply = self._call(
             "GET", path, token=token, timeout=max(self.timeout or 0.0, wait_s + 30.0)
         )
@@ -533,7 +489,6 @@ class RestClient(Client):
         return match_played(self, a, moves, errors)
 
     # ----- lifetime -----
-    # ----- lifetime -----
 
     def close(self) -> None:
         with self._lock:
@@ -595,6 +550,108 @@ class _Presence:
                     return
             if time.monotonic() - started < 0.05:
                 time.sleep(0.05)  # the next match is waiting: no busy loop until it is taken
+
+
+def match_body(
+    preset: Optional[str],
+    invader: str,
+    defender: str,
+    seed: Optional[int],
+    move_deadline_ms: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> dict[str, Any]:
+    """The body of ``POST /v1/matches``."""
+    body: dict[str, Any] = {
+        "invader": _seat(invader, preset if game is None else None, "invader"),
+        "defender": _seat(defender, preset if game is None else None, "defender"),
+    }
+    if game is not None:
+        body["game"] = dict(game)
+    if preset is not None and game is None:
+        body["preset"] = preset
+    if seed is not None:
+        body["seed"] = seed
+    if move_deadline_ms is not None:
+        body["move_deadline_ms"] = move_deadline_ms
+    return body
+
+
+def step_body(action: str, expected_step: Optional[int]) -> bytes:
+    """The encoded body of ``POST /v1/matches/{id}/step``."""
+    body: dict[str, Any] = {"action": action}
+    if expected_step is not None:
+        body["step"] = expected_step
+    return json.dumps(body).encode()
+
+
+def training_body(
+    preset: Optional[str],
+    defender: LearnerArg,
+    invader: LearnerArg,
+    iterations: int,
+    seed: int,
+    eval_every: Optional[int],
+    eval_episodes: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> dict[str, Any]:
+    """The body of ``POST /v1/trainings``."""
+    body: dict[str, Any] = {
+        "defender": _learner(defender),
+        "invader": _learner(invader),
+        "iterations": iterations,
+        "seed": seed,
+    }
+    if game is not None:
+        body["game"] = dict(game)
+    elif preset is not None:
+        body["preset"] = preset
+    if eval_every is not None:
+        body["eval_every"] = eval_every
+    if eval_episodes is not None:
+        body["eval_episodes"] = eval_episodes
+    return body
+
+
+def tournament_body(
+    preset: Optional[str],
+    entrants: EntrantsArg,
+    episodes: Optional[int],
+    seed: Optional[int],
+    move_deadline_ms: Optional[int],
+    grace_ms: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> dict[str, Any]:
+    """The body of ``POST /v1/tournaments``."""
+    body: dict[str, Any] = {"entrants": cv.entrant_specs(entrants)}
+    if game is not None:
+        body["game"] = dict(game)
+    elif preset is not None:
+        body["preset"] = preset
+    for key, value in (
+        ("episodes", episodes),
+        ("seed", seed),
+        ("move_deadline_ms", move_deadline_ms),
+        ("grace_ms", grace_ms),
+    ):
+        if value is not None:
+            body[key] = value
+    return body
+
+
+def next_match_path(
+    tournament_id: str, wait_ms: Optional[int], after: Optional[str]
+) -> tuple[str, float]:
+    """The path of the long-poll ``GET /v1/tournaments/{id}/next`` and how long the server
+    may hold it, in seconds (``wait_ms``: default 30 s, at most 60 s)."""
+    query: dict[str, Any] = {}
+    if wait_ms is not None:
+        query["wait_ms"] = int(wait_ms)
+    if after is not None:
+        query["after"] = after
+    path = f"/v1/tournaments/{_seg(tournament_id)}/next"
+    if query:
+        path += "?" + urlencode(query)
+    return path, (30_000 if wait_ms is None else min(int(wait_ms), 60_000)) / 1000
 
 
 def _seg(value: str) -> str:
