@@ -12,7 +12,7 @@
  * where it is.
  */
 
-import type { Action, Cell, GameSpec, Observation } from "../src/index.js";
+import type { Action, Cell, GameSpec, Observation } from "territory-client";
 
 /** The grid's size, when known. */
 export type Bounds = Pick<GameSpec, "width" | "height">;

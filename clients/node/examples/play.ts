@@ -13,13 +13,15 @@ import { pathToFileURL } from "node:url";
 import { parseArgs } from "node:util";
 
 import {
+  DEFAULT_GRPC,
+  grpcAddress,
   GrpcClient,
   type OutcomeKind,
   type PlayEnd,
+  policyName,
   type Role,
   TerritoryError,
-  policyName,
-} from "../src/index.js";
+} from "territory-client";
 import { agent } from "./agent.js";
 
 const HELP = `Plays a match over the gRPC Play stream: a greedy agent against a server policy.
@@ -187,7 +189,7 @@ export function parseFlags(argv: string[]): { help: true } | { json: boolean; co
   return {
     json: values.json,
     config: {
-      url: values.url ?? process.env["TERRITORY_GRPC"] ?? "127.0.0.1:50051",
+      url: grpcAddress(values.url ?? process.env["TERRITORY_GRPC"] ?? DEFAULT_GRPC),
       episodes: integer("episodes", values.episodes, 1),
       policy: values.policy,
       role: values.role,

@@ -18,12 +18,17 @@ import { parseArgs } from "node:util";
 import {
   type CompeteMatchResult,
   type CompeteSummary,
+  DEFAULT_GRPC,
+  DEFAULT_REST,
+  grpcAddress,
   GrpcClient,
   RestClient,
+  restUrl,
   type Standing,
   type TerritoryClient,
   TerritoryError,
-} from "../src/index.js";
+  transportOf,
+} from "territory-client";
 import { agent } from "./agent.js";
 
 const HELP = `Plays a tournament as a remote entrant with a greedy agent, until the tournament ends.
@@ -90,20 +95,17 @@ export function parseFlags(argv: string[]): { help: true } | { json: boolean; co
     if (!Number.isSafeInteger(n) || n < min) throw new Error(`--${flag} must be an integer >= ${min}, got ${text}`);
     return n;
   };
-  const http = values.url !== undefined && /^https?:\/\//.test(values.url);
-  const transport = values.transport ?? (http ? "rest" : "grpc");
+  const transport = values.transport ?? transportOf(values.url);
   if (transport !== "grpc" && transport !== "rest") {
     throw new Error(`--transport must be grpc or rest, got ${transport}`);
   }
-  if (transport === "grpc" && http) throw new Error(`--transport grpc needs a host:port --url, got ${values.url}`);
-  const url =
+  const given =
     values.url ??
     (transport === "grpc"
-      ? (process.env["TERRITORY_GRPC"] ?? "127.0.0.1:50051")
-      : (process.env["TERRITORY_URL"] ?? "http://127.0.0.1:8080"));
-  if (transport === "rest" && !/^https?:\/\//.test(url)) {
-    throw new Error(`--transport rest needs an http:// --url, got ${url}`);
-  }
+      ? (process.env["TERRITORY_GRPC"] ?? DEFAULT_GRPC)
+      : (process.env["TERRITORY_URL"] ?? DEFAULT_REST));
+  // Either form is read for the transport (the address rule of address.ts).
+  const url = transport === "grpc" ? grpcAddress(given) : restUrl(given);
   if (values.create) {
     if (values.tournament !== undefined || values.token !== undefined) {
       throw new Error("--create makes its own tournament: leave out --tournament and --token");

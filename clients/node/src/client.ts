@@ -94,7 +94,7 @@ export type LearnerArg = string | { algorithm: string; params?: JsonObject };
 
 /** Options of {@link TerritoryClient.startTraining}. */
 export interface StartTrainingOptions {
-  /** A preset name (default `paper-2x2` unless `game` is given). */
+  /** A preset name (default `paper-6x6` unless `game` is given, as for a match). */
   preset?: string;
   /** A full game spec instead of a preset. */
   game?: GameSpec;

@@ -6,6 +6,7 @@
 
 import * as grpc from "@grpc/grpc-js";
 
+import { notGrpcError } from "./address.js";
 import { type EntrantArg, type GameArg, type LearnerArg, entrantKindOf } from "./client.js";
 import { TerritoryError, type Transport } from "./errors.js";
 import type {
@@ -121,6 +122,17 @@ export function grpcError(err: grpc.ServiceError, transport: Transport): Territo
     }
   }
   return new TerritoryError(code, message, { grpcCode: err.code, transport, cause: err });
+}
+
+/**
+ * `wrong_port` for a call that the server at `target` answered as plain HTTP (grpc-js
+ * reports a non-200 HTTP status as UNIMPLEMENTED, "Received HTTP status code 404"): the
+ * REST port, most likely. Any other error is returned as it is.
+ */
+export function portHint(e: unknown, target: string): unknown {
+  if (!(e instanceof TerritoryError) || e.grpcCode !== grpc.status.UNIMPLEMENTED) return e;
+  const m = /Received HTTP status code (\d{3})/.exec(e.message);
+  return m ? notGrpcError(target, m[1], e.transport) : e;
 }
 
 // ----- conversions from the proto messages -----

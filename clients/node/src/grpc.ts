@@ -24,6 +24,7 @@ import {
   waitTournament,
   waitTraining,
 } from "./client.js";
+import { grpcAddress } from "./address.js";
 import { competeOverStream } from "./compete.js";
 import { CompeteStream } from "./compete-stream.js";
 import { TerritoryError } from "./errors.js";
@@ -42,6 +43,7 @@ import {
   observation,
   parseJson,
   policy,
+  portHint,
   preset,
   replay,
   selector,
@@ -88,7 +90,11 @@ export interface GrpcClientOptions {
   channelOptions?: grpc.ChannelOptions;
 }
 
-/** The gRPC client of a territory server, e.g. `new GrpcClient("127.0.0.1:50051")`. */
+/**
+ * The gRPC client of a territory server, e.g. `new GrpcClient("127.0.0.1:50051")` (also
+ * `grpc://host:port` or `http://host:port`; anything else throws `invalid_address`, see
+ * `address.ts`).
+ */
 export class GrpcClient implements TerritoryClient {
   readonly transport = "grpc" as const;
   /** The server address, `host:port`. */
@@ -104,7 +110,7 @@ export class GrpcClient implements TerritoryClient {
   readonly matches: grpc.Client;
 
   constructor(address: string, options: GrpcClientOptions = {}) {
-    this.address = address.replace(/^grpc:\/\//, "");
+    this.address = grpcAddress(address);
     this.protoPath = findProto(options.protoPath);
     this.timeoutMs = options.timeoutMs;
     const services: TerritoryServices = loadServices(this.protoPath);
@@ -149,7 +155,7 @@ export class GrpcClient implements TerritoryClient {
     if (timeoutMs !== undefined) options.deadline = new Date(Date.now() + timeoutMs);
     return new Promise((resolve, reject) => {
       call.call(client, request, metadata(auth), options, (err: grpc.ServiceError | null, response: Wire) => {
-        if (err) reject(grpcError(err, "grpc"));
+        if (err) reject(portHint(grpcError(err, "grpc"), this.address));
         else resolve(response);
       });
     });
@@ -233,7 +239,9 @@ export class GrpcClient implements TerritoryClient {
    * goes on. Rejects with the join's error (e.g. `wrong_token`).
    */
   play(matchId: string, token: string, options: PlayOptions = {}): Promise<PlaySession> {
-    return PlaySession.open(this.matches, matchId, token, options);
+    return PlaySession.open(this.matches, matchId, token, options).catch((e: unknown) => {
+      throw portHint(e, this.address);
+    });
   }
 
   // ----- policies -----
@@ -262,7 +270,7 @@ export class GrpcClient implements TerritoryClient {
 
   async startTraining(options: StartTrainingOptions): Promise<Training> {
     oneGame(options);
-    const presetName = options.game === undefined ? (options.preset ?? "paper-2x2") : options.preset;
+    const presetName = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
     const request: Record<string, unknown> = {
       game: options.game !== undefined ? { game_json: JSON.stringify(options.game) } : { preset: presetName },
       defender: learner(options.defender, "defender"),
@@ -298,7 +306,7 @@ export class GrpcClient implements TerritoryClient {
       if (options.signal?.aborted) {
         throw new TerritoryError("aborted", `WatchTraining ${trainingId}: aborted`, { transport: "grpc", cause: e });
       }
-      throw isServiceError(e) ? grpcError(e, "grpc") : e;
+      throw portHint(isServiceError(e) ? grpcError(e, "grpc") : e, this.address);
     } finally {
       options.signal?.removeEventListener("abort", abort);
       call.cancel();
@@ -373,7 +381,7 @@ export class GrpcClient implements TerritoryClient {
       if (options.signal?.aborted) {
         throw new TerritoryError("aborted", `WatchTournament ${tournamentId}: aborted`, { transport: "grpc", cause: e });
       }
-      throw isServiceError(e) ? grpcError(e, "grpc") : e;
+      throw portHint(isServiceError(e) ? grpcError(e, "grpc") : e, this.address);
     } finally {
       options.signal?.removeEventListener("abort", abort);
       call.cancel();
@@ -408,7 +416,9 @@ export class GrpcClient implements TerritoryClient {
    */
   competeStream(tournamentId: string, token: string): Promise<CompeteStream> {
     try {
-      return CompeteStream.open(this.tournamentService(), tournamentId, token);
+      return CompeteStream.open(this.tournamentService(), tournamentId, token).catch((e: unknown) => {
+        throw portHint(e, this.address);
+      });
     } catch (e) {
       return Promise.reject(e);
     }

@@ -39,3 +39,29 @@ export { PlaySession, type PlayEnd, type PlayOptions } from "./play.js";
 export { CompeteStream, type CompeteMatchEnd, type CompeteMessage, type CompeteTurn } from "./compete-stream.js";
 export { observationOf } from "./compete.js";
 export { findProto, protoCandidates, PROTO_FILE } from "./proto.js";
+export {
+  DEFAULT_GRPC,
+  DEFAULT_REST,
+  grpcAddress,
+  restUrl,
+  splitHostPort,
+  transportOf,
+} from "./address.js";
+export {
+  type CellArg,
+  type PolicyDocumentOptions,
+  type PolicyFile,
+  type PolicyRow,
+  type PolicyState,
+  type PolicyTable,
+  POLICY_FORMAT,
+  contentHash,
+  greedy,
+  isLive,
+  liveStates,
+  numStates,
+  policyDocument,
+  position,
+  rustFloat,
+  stateId,
+} from "./policy.js";

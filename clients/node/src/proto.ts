@@ -4,14 +4,14 @@
  * Where it is looked for, first found wins:
  * 1. the `protoPath` option of {@link GrpcClient};
  * 2. the `TERRITORY_PROTO` environment variable;
- * 3. in a checkout (this package at `clients/node`), the repository's
- *    `proto/territory/v1/territory.proto`: a checkout always speaks the current API;
- * 4. the copy `npm run build` puts in this package's own `proto/` folder, so that a packed
- *    or installed package works outside the repository.
+ * 3. the copy this package ships in its own `proto/` folder (committed, and checked
+ *    against the repository's `proto/` by `npm run check-proto` and the tests), so that
+ *    an installed package, a packed one, or a copy of the folder alone speaks the API
+ *    it was built for.
  */
 
 import { existsSync } from "node:fs";
-import { basename, dirname, join, resolve } from "node:path";
+import { dirname, join, resolve } from "node:path";
 import { fileURLToPath } from "node:url";
 
 import * as grpc from "@grpc/grpc-js";
@@ -29,9 +29,6 @@ export function protoCandidates(explicit?: string): string[] {
   if (explicit) out.push(resolve(explicit));
   const env = process.env["TERRITORY_PROTO"];
   if (env) out.push(resolve(env));
-  // Only from a checkout (`<repo>/clients/node`), never from an installed package's
-  // neighbours (`<project>/node_modules/territory-client`).
-  if (basename(dirname(PACKAGE_ROOT)) === "clients") out.push(join(PACKAGE_ROOT, "..", "..", "proto", PROTO_FILE));
   out.push(join(PACKAGE_ROOT, "proto", PROTO_FILE));
   return out;
 }

@@ -23,6 +23,7 @@ import {
   waitTournament,
   waitTraining,
 } from "./client.js";
+import { notRestError, restUrl, speaksOnlyHttp2 } from "./address.js";
 import { competeOverRest } from "./compete.js";
 import { TerritoryError } from "./errors.js";
 import type {
@@ -83,7 +84,11 @@ interface Call {
 // eslint-disable-next-line @typescript-eslint/no-explicit-any
 type Wire = any;
 
-/** The REST client of a territory server, e.g. `new RestClient("http://127.0.0.1:8080")`. */
+/**
+ * The REST client of a territory server, e.g. `new RestClient("http://127.0.0.1:8080")`
+ * (`host:port` is read as `http://host:port`; anything else that is not an `http(s)://`
+ * URL throws `invalid_address`, see `address.ts`).
+ */
 export class RestClient implements TerritoryClient {
   readonly transport = "rest" as const;
   /** The server's base URL, without a trailing slash. */
@@ -92,7 +97,7 @@ export class RestClient implements TerritoryClient {
   private readonly headers: Record<string, string>;
 
   constructor(baseUrl: string, options: RestClientOptions = {}) {
-    this.baseUrl = baseUrl.replace(/\/+$/, "");
+    this.baseUrl = restUrl(baseUrl);
     this.timeoutMs = options.timeoutMs;
     this.headers = { ...(options.headers ?? {}) };
   }
@@ -124,7 +129,14 @@ export class RestClient implements TerritoryClient {
         signal: signals.length === 0 ? null : AbortSignal.any(signals),
       });
     } catch (e) {
-      throw fetchError(e, `${method} ${url.pathname}`, timer, limit);
+      const error = fetchError(e, `${method} ${url.pathname}`, timer, limit);
+      // A port that does not speak HTTP/1.1 may be the gRPC port: say so.
+      if (error.code === "connection_failed" && notHttp1(e)) {
+        const port = Number(url.port || (url.protocol === "https:" ? 443 : 80));
+        const host = url.hostname.replace(/^\[|\]$/g, "");
+        if (await speaksOnlyHttp2(host, port)) throw notRestError(`${method} ${url.href}`, host, port);
+      }
+      throw error;
     }
     if (!response.ok) throw await errorOf(response);
     return response;
@@ -235,7 +247,7 @@ export class RestClient implements TerritoryClient {
   // ----- trainings -----
 
   async startTraining(options: StartTrainingOptions): Promise<Training> {
-    const preset = options.game === undefined ? (options.preset ?? "paper-2x2") : options.preset;
+    const preset = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
     const body: Record<string, unknown> = {
       defender: learnerArg(options.defender),
       invader: learnerArg(options.invader),
@@ -394,6 +406,13 @@ async function errorOf(response: Response): Promise<TerritoryError> {
 }
 
 /** The error of a request that got no reply. */
+/** Whether a failed fetch looks like a server that does not speak HTTP/1.1 (reset, or not a response). */
+function notHttp1(e: unknown): boolean {
+  const cause = e instanceof Error ? (e.cause as { code?: string; message?: string } | undefined) : undefined;
+  const text = `${cause?.code ?? ""} ${cause?.message ?? ""}`;
+  return /HPE_|ECONNRESET|UND_ERR_SOCKET|does not match the HTTP|other side closed/i.test(text);
+}
+
 function fetchError(e: unknown, what: string, timer: AbortSignal | undefined, timeoutMs: number | undefined) {
   if (timer?.aborted) {
     return new TerritoryError("timeout", `${what}: no reply within ${timeoutMs} ms`, { transport: "rest", cause: e });

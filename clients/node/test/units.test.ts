@@ -1,7 +1,7 @@
 /** Pieces that need no server: the event-stream parser, names, learners, the agent, the proto. */
 
 import assert from "node:assert/strict";
-import { existsSync } from "node:fs";
+import { existsSync, readFileSync } from "node:fs";
 import { join } from "node:path";
 import { describe, it } from "node:test";
 
@@ -15,7 +15,7 @@ import {
   protoCandidates,
   serverSentEvents,
 } from "../src/index.js";
-import { REPO_ROOT } from "./helpers/server.js";
+import { PACKAGE_ROOT, REPO_ROOT } from "./helpers/server.js";
 
 /** The body as chunks of `size` bytes. */
 async function* chunks(text: string, size: number): AsyncGenerator<Uint8Array> {
@@ -73,12 +73,18 @@ describe("TerritoryError", () => {
 });
 
 describe("the proto file", () => {
-  it("is found in the repository", () => {
+  it("is the package's own copy, and that copy is the repository's proto", () => {
     const p = findProto();
     assert.ok(existsSync(p), p);
     if (!process.env["TERRITORY_PROTO"]) {
-      assert.equal(p, join(REPO_ROOT, "proto", "territory", "v1", "territory.proto"));
+      assert.equal(p, join(PACKAGE_ROOT, "proto", "territory", "v1", "territory.proto"));
     }
+    const shipped = readFileSync(join(PACKAGE_ROOT, "proto", "territory", "v1", "territory.proto"));
+    const repository = readFileSync(join(REPO_ROOT, "proto", "territory", "v1", "territory.proto"));
+    assert.ok(
+      shipped.equals(repository),
+      "clients/node/proto/territory/v1/territory.proto differs from proto/: run `npm run sync-proto` and commit it",
+    );
   });
   it("an explicit path comes first", () => {
     assert.equal(protoCandidates("/x/y.proto")[0], "/x/y.proto");
