@@ -1,0 +1,34 @@
+/**
+ * The README's TypeScript, run: every ```ts block in order, as one program, type-checked
+ * and run against a real server. The tournament block plays its remote entrant alongside
+ * watching, so the run ends (watching first would wait for an entrant that never joins).
+ */
+
+import assert from "node:assert/strict";
+import { join } from "node:path";
+import { describe, it } from "node:test";
+
+import { compileAndRun, program, readDoc, tsBlocks, withServer } from "./helpers/docs.js";
+import { useServer } from "./helpers/fixture.js";
+import { PACKAGE_ROOT } from "./helpers/server.js";
+
+const f = useServer();
+
+describe("README.md", () => {
+  it("runs its TypeScript blocks in order", { timeout: 180_000 }, async () => {
+    const blocks = tsBlocks(readDoc(join(PACKAGE_ROOT, "README.md")));
+    assert.equal(blocks.length, 5);
+    const { stdout } = await compileAndRun("readme", withServer(program(blocks), f.server));
+    const lines = stdout.trim().split("\n");
+    // The quick start: an episode's outcome, the score, the refused wrong token.
+    assert.ok(lines.some((l) => /kind: '(capture|invasion)'/.test(l)), stdout);
+    assert.ok(lines.includes("wrong_token 403"), stdout);
+    // The training's progress ends finished.
+    assert.ok(lines.some((l) => l.startsWith("finished 20000 ")), stdout);
+    // The uploaded table and its exact exploitability (a number, not null).
+    assert.ok(lines.some((l) => /^pol_[0-9a-f]+ \d/.test(l)), stdout);
+    // The remote entrant played its six matches (three opponents, two roles).
+    assert.ok(lines.includes("finished 6"), stdout);
+    assert.equal(lines.filter((l) => / against (mq|x|w) finished /.test(l)).length, 6, stdout);
+  });
+});
