@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # CI of the TypeScript client, from the repository root: bash clients/node/ci.sh
 #
-# Installs from package-lock.json, builds, and runs the tests against real servers. The
-# server binary is $TERRITORY_BIN, else target/debug/territory, else target/release/territory.
+# Checks that the package's copy of the proto is the repository's, installs from
+# package-lock.json, builds, and runs the tests against real servers (one of them packs
+# a copy of this folder and installs it into a fresh project: it needs the npm registry,
+# or npm's cache). Needs only Node 20. The server binary is $TERRITORY_BIN, else
+# target/debug/territory, else target/release/territory.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -20,6 +23,9 @@ if [[ -z "${TERRITORY_BIN:-}" || ! -x "$TERRITORY_BIN" ]]; then
 fi
 export TERRITORY_BIN
 echo "== clients/node: server $TERRITORY_BIN, node $(node --version)"
+
+echo "== the package's proto is the repository's"
+node scripts/copy-proto.mjs --check
 
 echo "== npm ci"
 npm ci --no-audit --no-fund

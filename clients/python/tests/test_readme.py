@@ -70,7 +70,7 @@ def test_the_python_readme_examples_run(server, capsys):
     """The ```python blocks of clients/python/README.md in turn, in one namespace, with
     the test server's addresses."""
     blocks = PY_BLOCK.findall(PY_README.read_text(encoding="utf-8"))
-    assert len(blocks) == 4
+    assert len(blocks) == 6
     namespace: dict = {}
     for index, block in enumerate(blocks):
         code = block.replace("http://127.0.0.1:8080", server.http_url).replace(
@@ -83,6 +83,13 @@ def test_the_python_readme_examples_run(server, capsys):
     assert "Observation(role='invader', episode=1, step=0" in out
     assert re.search(r"Outcome\(kind='(capture|invasion)', distance=\d+\) -?\d+\.\d", out), out
     assert "match_over 409" in out
+    # The uploaded table, with its exact exploitability from the server.
+    uploaded = namespace["uploaded"]
+    assert f"\n{uploaded.id} {uploaded.exploitability}\n" in out and uploaded.exploitability > 0
+    assert uploaded.hash == namespace["doc"]["hash"]
+    # Eight seats in one event loop, each one episode against the random defender.
+    kinds = re.search(r"^\[('(capture|invasion|truncated)'(, )?){8}\]$", out, re.M)
+    assert kinds, out
     # The tournament: six matches of 20 episodes for the remote entrant, then its row.
     assert "\nfinished 6 120\n" in out, out
     assert "Standing(name='me', episodes=60, " in out
