@@ -166,7 +166,7 @@ export class CompeteStream implements AsyncIterable<CompeteMessage> {
   /** Answers a turn. */
   move(matchId: string, turn: number, action: Action): void {
     if (!this.open) throw this.failure ?? new TerritoryError("stream_ended", "the Compete stream has ended", { transport: "stream" });
-    this.call.write({ move: { match_id: matchId, turn, action: actionValue(action) } });
+    this.call.write({ move: { match_id: matchId, turn, action: actionValue(action, "stream") } });
   }
 
   /** Stops sending; the server then stops the entrant's stream (its grace period starts). */

@@ -61,8 +61,15 @@ export function selector(game: GameArg): Record<string, string> {
  * The `Action` enum name of an action word. An unknown word is sent as
  * ACTION_UNSPECIFIED, so the server refuses it with `unknown_action`, as REST does.
  */
-export function actionValue(action: string): string {
-  return ["up", "down", "left", "right", "stay"].includes(action) ? `ACTION_${action.toUpperCase()}` : "ACTION_UNSPECIFIED";
+export function actionValue(action: string, transport: Transport = "grpc"): string {
+  if (!["up", "down", "left", "right", "stay"].includes(action)) {
+    // Refused here, with the words REST uses: the proto has no value for it.
+    throw new TerritoryError("unknown_action", `unknown action ${JSON.stringify(action)} (expected up, down, left, right or stay)`, {
+      grpcCode: grpc.status.INVALID_ARGUMENT,
+      transport,
+    });
+  }
+  return `ACTION_${action.toUpperCase()}`;
 }
 
 /**

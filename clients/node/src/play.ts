@@ -146,7 +146,13 @@ export class PlaySession {
 
   /** Plays the seat's action for the current move; resolves with the move's result. */
   act(action: Action, options: { expectedStep?: number } = {}): Promise<StepResult> {
-    const act: Record<string, unknown> = { action: actionValue(action) };
+    let value: string;
+    try {
+      value = actionValue(action, "stream");
+    } catch (e) {
+      return Promise.reject(e);
+    }
+    const act: Record<string, unknown> = { action: value };
     if (options.expectedStep !== undefined) act["expected_step"] = options.expectedStep;
     return this.request("act", { act });
   }

@@ -290,3 +290,23 @@ describe("a server that is not there", () => {
     await f.grpc.closeMatch(m.id, m.token);
   });
 });
+
+describe("an action that is no action", () => {
+  it("is named in the error, over REST, gRPC and the Play stream alike", T, async () => {
+    for (const c of [f.rest, f.grpc]) {
+      const m = await c.createMatch({ defender: "nash" });
+      await assert.rejects(c.step(m.id, m.token, "jump" as never), (e: TerritoryError) => {
+        assert.equal(e.code, "unknown_action");
+        assert.match(e.message, /"jump".*up, down, left, right or stay/);
+        assert.equal(e.status, 400);
+        return true;
+      });
+      await c.closeMatch(m.id, m.token);
+    }
+    const m = await f.grpc.createMatch({ defender: "nash" });
+    const s = await f.grpc.play(m.id, m.token);
+    await assert.rejects(s.act("jump" as never), (e: TerritoryError) => /"jump"/.test(e.message) && e.transport === "stream");
+    assert.equal((await s.act("right")).observation.step, 1); // the stream goes on
+    await s.close();
+  });
+});
