@@ -9,6 +9,11 @@ value is a capture at distance 2), then the greedy policy's score.
 
     python examples/q_learning.py --url 127.0.0.1:50051
     python examples/q_learning.py --episodes 20000 --block 1000 --transport rest --url http://127.0.0.1:8080
+    python examples/q_learning.py --upload mine/invader/q-learning   # then store the greedy table
+
+With ``--upload NAME`` the learned table, played greedily, is stored on the server as a
+``territory-policy/v1`` document (territory_client.policy): the server prints back its
+exact exploitability, and tournaments and matches can seat it by that name.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import time
 import numpy as np
 
 from territory_client import TerritoryEnv, TerritoryError
+from territory_client.policy import policy_document
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -76,6 +82,14 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         "--seed", type=int, default=0, help="seed of the match and of the agent (default 0)"
+    )
+    p.add_argument(
+        "--upload",
+        metavar="NAME",
+        help="store the greedy table on the server as the policy NAME (a territory-policy/v1 document)",
+    )
+    p.add_argument(
+        "--admin-token", help="the server's admin token, when it asks for one (uploads)"
     )
     return p.parse_args(argv)
 
@@ -150,6 +164,21 @@ def run(args: argparse.Namespace) -> int:
             )
         elapsed = time.perf_counter() - started
         print(f"{steps} training moves in {elapsed:.1f} s; match {env.match_id}")
+        if args.upload:
+            # The table by state id, rows in the seat's action order: the document's form.
+            document = policy_document(
+                env.game,
+                args.role,
+                q_values=q,
+                algorithm="q-learning",
+                parameters={"alpha": args.alpha, "gamma": args.gamma, "epsilon": args.epsilon},
+                iterations=args.episodes,
+                seed=args.seed,
+            )
+            stored = env.client.upload_policy(args.upload, document, admin_token=args.admin_token)
+            print(
+                f"uploaded {stored.name} ({stored.id}): exploitability {stored.exploitability:.4f}"
+            )
     finally:
         env.close()
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import subprocess
+import uuid
 import sys
 
 import pytest
@@ -97,6 +98,31 @@ def test_q_learning(url):
     assert [l.split()[0] for l in lines] == ["1-20", "21-40", "41-60"]
     assert "against paper-6x6/defender/minimax-q" in out
     assert "greedy policy, 5 episodes" in out
+
+
+def test_q_learning_uploads_its_table(url, rest):
+    """--upload stores the greedy table: the server takes the document as it is, and its
+    exploitability is the one the listing shows."""
+    name = f"tests/q-learning/{uuid.uuid4().hex[:8]}"
+    out = run(
+        str(EXAMPLES / "q_learning.py"),
+        "--url",
+        url("rest"),
+        "--episodes",
+        "40",
+        "--block",
+        "20",
+        "--eval-episodes",
+        "0",
+        "--upload",
+        name,
+    )
+    m = re.search(r"^uploaded (\S+) \((pol_\w+)\): exploitability (\d+\.\d{4})$", out, re.M)
+    assert m and m.group(1) == name, out
+    listed = {p.name: p for p in rest.list_policies()}[name]
+    assert listed.id == m.group(2) and listed.algorithm == "q-learning" and listed.iterations == 40
+    assert f"{listed.exploitability:.4f}" == m.group(3)
+    assert rest.get_policy(name).document["parameters"]["alpha"] == 0.2
 
 
 @pytest.mark.parametrize("transport", ["stream", "grpc", "rest"])
