@@ -8,6 +8,11 @@
   :func:`compete` (``Client.compete``): a remote entrant's agent plays a whole tournament.
 - :class:`TerritoryParallelEnv` (PettingZoo) and :class:`TerritoryEnv` (Gymnasium):
   environments over a live server match.
+- :mod:`territory_client.aio`: the same clients for asyncio.
+- :mod:`territory_client.policy`: a tabular agent as a ``territory-policy/v1`` document,
+  for ``upload_policy``.
+- :mod:`territory_client.address`: the address rule (``host:port`` for gRPC,
+  ``http(s)://`` for REST).
 """
 
 from typing import Optional

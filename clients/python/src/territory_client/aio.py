@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from abc import ABC, abstractmethod
 import inspect
 import json
 import socket
@@ -122,22 +123,30 @@ async def _choose(agent: AsyncAgent, observation: Observation) -> str:
     raise TypeError(f"an agent returns an action name or an index, got {action!r}")
 
 
-class _Client:
+class _Client(ABC):
     """What both asyncio clients share: the helpers built on their methods."""
 
     transport = ""
 
-    async def get_match(self, match_id: str) -> Match:  # pragma: no cover - overridden
-        raise NotImplementedError
+    @abstractmethod
+    async def get_match(self, match_id: str) -> Match:
+        """A match, open or over."""
 
-    async def get_tournament(self, tournament_id: str) -> Tournament:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    async def get_tournament(self, tournament_id: str) -> Tournament:
+        """A tournament with its standings."""
 
-    def watch_training(self, training_id: str) -> AsyncIterator[Training]:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def watch_training(self, training_id: str) -> AsyncIterator[Training]:
+        """Follows a job: yields it now, then after every progress update."""
 
-    async def get_training(self, training_id: str) -> Training:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    async def get_training(self, training_id: str) -> Training:
+        """A training job."""
+
+    @abstractmethod
+    async def close(self) -> None:
+        """Closes the client's connections (not any match)."""
 
     async def wait_training(self, training_id: str, timeout: Optional[float] = None) -> Training:
         """Follows a job to its end and returns its final state (``training_timeout``
@@ -201,9 +210,6 @@ class _Client:
             matches=tuple(played),
             tournament=t,
         )
-
-    async def close(self) -> None:  # pragma: no cover - overridden
-        raise NotImplementedError
 
     async def __aenter__(self):
         return self
