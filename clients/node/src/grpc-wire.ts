@@ -116,6 +116,15 @@ export function grpcError(err: grpc.ServiceError, transport: Transport): Territo
   const details = err.details ?? "";
   const fromMetadata = err.metadata?.get("x-error-code")?.[0];
   let code = typeof fromMetadata === "string" ? fromMetadata : fromMetadata?.toString();
+  if (code === undefined && err.code === grpc.status.CANCELLED && details === "Timeout expired") {
+    // The call's deadline, seen first by the server (its timeout layer cancels the call):
+    // the same fault as the client seeing it first.
+    return new TerritoryError("deadline_exceeded", "the call's deadline passed (the server cancelled it: Timeout expired)", {
+      grpcCode: grpc.status.DEADLINE_EXCEEDED,
+      transport,
+      cause: err,
+    });
+  }
   let message = details;
   if (code !== undefined && details.startsWith(`${code}: `)) {
     message = details.slice(code.length + 2);

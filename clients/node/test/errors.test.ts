@@ -276,18 +276,22 @@ describe("a server that is not there", () => {
   });
 
   it("grpc: a time limit gives deadline_exceeded", T, async () => {
-    const m = await f.grpc.createMatch({ seed: 1, moveDeadlineMs: 5_000 });
+    // Whichever side sees the deadline first (the client, or the server's timeout layer,
+    // which cancels the call): twenty tries see both.
     const c = new GrpcClient(f.server.grpc, { timeoutMs: 100 });
     try {
-      await assert.rejects(c.step(m.id, m.token, "right"), (e: TerritoryError) => {
-        assert.equal(e.code, "deadline_exceeded");
-        assert.equal(e.grpcCode, 4);
-        return true;
-      });
+      for (let i = 0; i < 20; i++) {
+        const m = await f.grpc.createMatch({ seed: 1, moveDeadlineMs: 5_000 });
+        await assert.rejects(c.step(m.id, m.token, "right"), (e: TerritoryError) => {
+          assert.equal(e.code, "deadline_exceeded", e.message);
+          assert.equal(e.grpcCode, 4);
+          return true;
+        });
+        await f.grpc.closeMatch(m.id, m.token);
+      }
     } finally {
       c.close();
     }
-    await f.grpc.closeMatch(m.id, m.token);
   });
 });
 

@@ -158,6 +158,20 @@ def test_no_server():
     g.close()
 
 
+def test_a_grpc_time_limit_is_deadline_exceeded(grpc_client, server):
+    """Whichever side sees the deadline first (the client, or the server's timeout layer,
+    which cancels the call), the fault is deadline_exceeded. A step against a remote seat
+    that never moves waits past a 0.1 s limit; twenty tries see both sides."""
+    quick = GrpcClient(server.grpc_target, timeout=0.1)
+    for _ in range(20):
+        m = grpc_client.create_match("paper-6x6", seed=1, move_deadline_ms=5000)
+        with pytest.raises(TerritoryError) as e:
+            quick.step(m.id, m.tokens["invader"], "right")
+        assert (e.value.code, e.value.grpc_status) == ("deadline_exceeded", "DEADLINE_EXCEEDED")
+        grpc_client.close_match(m.id, m.tokens["invader"])
+    quick.close()
+
+
 def test_errors_pickle():
     e = TerritoryError("illegal_action", "no", grpc_status="INVALID_ARGUMENT", transport="grpc")
     back = pickle.loads(pickle.dumps(e))

@@ -82,6 +82,15 @@ def rpc_error(
     except Exception:  # noqa: BLE001 - a channel-level failure has no metadata
         pass
     code = metadata.get("x-error-code")
+    if code is None and status == grpc.StatusCode.CANCELLED and details == "Timeout expired":
+        # The call's deadline, seen first by the server (its timeout layer cancels the
+        # call): the same fault as the client seeing it first.
+        return TerritoryError(
+            "deadline_exceeded",
+            "the call's deadline passed (the server cancelled it: Timeout expired)",
+            grpc_status="DEADLINE_EXCEEDED",
+            transport=transport,
+        )
     if code is None and target is not None and status in _NOT_GRPC_STATUSES:
         plain = _HTTP_STATUS.search(details)
         if plain:
