@@ -6,6 +6,7 @@
 
 import * as grpc from "@grpc/grpc-js";
 
+import { notGrpcError } from "./address.js";
 import { type EntrantArg, type GameArg, type LearnerArg, entrantKindOf } from "./client.js";
 import { TerritoryError, type Transport } from "./errors.js";
 import type {
@@ -60,8 +61,15 @@ export function selector(game: GameArg): Record<string, string> {
  * The `Action` enum name of an action word. An unknown word is sent as
  * ACTION_UNSPECIFIED, so the server refuses it with `unknown_action`, as REST does.
  */
-export function actionValue(action: string): string {
-  return ["up", "down", "left", "right", "stay"].includes(action) ? `ACTION_${action.toUpperCase()}` : "ACTION_UNSPECIFIED";
+export function actionValue(action: string, transport: Transport = "grpc"): string {
+  if (!["up", "down", "left", "right", "stay"].includes(action)) {
+    // Refused here, with the words REST uses: the proto has no value for it.
+    throw new TerritoryError("unknown_action", `unknown action ${JSON.stringify(action)} (expected up, down, left, right or stay)`, {
+      grpcCode: grpc.status.INVALID_ARGUMENT,
+      transport,
+    });
+  }
+  return `ACTION_${action.toUpperCase()}`;
 }
 
 /**
@@ -108,6 +116,15 @@ export function grpcError(err: grpc.ServiceError, transport: Transport): Territo
   const details = err.details ?? "";
   const fromMetadata = err.metadata?.get("x-error-code")?.[0];
   let code = typeof fromMetadata === "string" ? fromMetadata : fromMetadata?.toString();
+  if (code === undefined && err.code === grpc.status.CANCELLED && details === "Timeout expired") {
+    // The call's deadline, seen first by the server (its timeout layer cancels the call):
+    // the same fault as the client seeing it first.
+    return new TerritoryError("deadline_exceeded", "the call's deadline passed (the server cancelled it: Timeout expired)", {
+      grpcCode: grpc.status.DEADLINE_EXCEEDED,
+      transport,
+      cause: err,
+    });
+  }
   let message = details;
   if (code !== undefined && details.startsWith(`${code}: `)) {
     message = details.slice(code.length + 2);
@@ -121,6 +138,17 @@ export function grpcError(err: grpc.ServiceError, transport: Transport): Territo
     }
   }
   return new TerritoryError(code, message, { grpcCode: err.code, transport, cause: err });
+}
+
+/**
+ * `wrong_port` for a call that the server at `target` answered as plain HTTP (grpc-js
+ * reports a non-200 HTTP status as UNIMPLEMENTED, "Received HTTP status code 404"): the
+ * REST port, most likely. Any other error is returned as it is.
+ */
+export function portHint(e: unknown, target: string): unknown {
+  if (!(e instanceof TerritoryError) || e.grpcCode !== grpc.status.UNIMPLEMENTED) return e;
+  const m = /Received HTTP status code (\d{3})/.exec(e.message);
+  return m ? notGrpcError(target, m[1], e.transport) : e;
 }
 
 // ----- conversions from the proto messages -----

@@ -25,6 +25,7 @@ from .base import (
     policy_name,
 )
 from ._h2stream import Ended, H2Stream, split_host_port
+from .address import DEFAULT_GRPC, grpc_address, not_grpc_error, speaks_http1
 from .errors import TerritoryError
 from .types import (
     Assignment,
@@ -55,18 +56,24 @@ _OVER = frozenset({"match_over", "match_closed"})
 
 
 def grpc_target(url: str) -> str:
-    """A gRPC target from ``host:port``, ``grpc://host:port`` or any target grpc takes."""
-    for prefix in ("grpc://", "http://"):
-        if url.startswith(prefix):
-            return url[len(prefix) :].rstrip("/")
-    if url.startswith("https://"):
-        raise ValueError("TLS targets are not supported: give host:port of a plaintext gRPC port")
-    return url
+    """A gRPC target from ``host:port``, ``grpc://host:port`` or ``http://host:port``
+    (see :func:`territory_client.address.grpc_address`)."""
+    return grpc_address(url)
 
 
-def rpc_error(e: grpc.RpcError, transport: str = "grpc") -> TerritoryError:
+# How a call fails when the port answers plain HTTP instead of gRPC.
+_NOT_GRPC_STATUSES = frozenset(
+    {grpc.StatusCode.UNIMPLEMENTED, grpc.StatusCode.INTERNAL, grpc.StatusCode.UNKNOWN}
+)
+_HTTP_STATUS = re.compile(r"(?:Received http2 header with status|HTTP status(?: code)?):? (\d{3})")
+
+
+def rpc_error(
+    e: grpc.RpcError, transport: str = "grpc", target: Optional[str] = None
+) -> TerritoryError:
     """The :class:`TerritoryError` of a failed call: the code from ``x-error-code`` or
-    the ``code: message`` status message, else the lowercase status name."""
+    the ``code: message`` status message, else the lowercase status name. A reply that
+    is plain HTTP rather than gRPC (a REST port) is ``wrong_port``."""
     status = e.code() if hasattr(e, "code") else grpc.StatusCode.UNKNOWN
     details = (e.details() if hasattr(e, "details") else None) or ""
     metadata = {}
@@ -75,6 +82,22 @@ def rpc_error(e: grpc.RpcError, transport: str = "grpc") -> TerritoryError:
     except Exception:  # noqa: BLE001 - a channel-level failure has no metadata
         pass
     code = metadata.get("x-error-code")
+    if code is None and status == grpc.StatusCode.CANCELLED and details == "Timeout expired":
+        # The call's deadline, seen first by the server (its timeout layer cancels the
+        # call): the same fault as the client seeing it first.
+        return TerritoryError(
+            "deadline_exceeded",
+            "the call's deadline passed (the server cancelled it: Timeout expired)",
+            grpc_status="DEADLINE_EXCEEDED",
+            transport=transport,
+        )
+    if code is None and target is not None and status in _NOT_GRPC_STATUSES:
+        plain = _HTTP_STATUS.search(details)
+        if plain:
+            return not_grpc_error(target, plain.group(1), transport)
+        address = split_host_port(target)
+        if address is not None and speaks_http1(*address):
+            return not_grpc_error(target, None, transport)
     message = details
     m = _CODE_PREFIX.match(details)
     if m and (code is None or m.group(1) == code):
@@ -193,10 +216,137 @@ def _learner_entrant(quoted: str, v: Any) -> Any:
     return out
 
 
+def match_request(
+    preset: Optional[str],
+    invader: str,
+    defender: str,
+    seed: Optional[int],
+    move_deadline_ms: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> Any:
+    """The ``CreateMatchRequest``."""
+    short = preset if game is None else None
+    req = pb.CreateMatchRequest(
+        game=_game(preset, game),
+        invader=_seat(invader, short, "invader"),
+        defender=_seat(defender, short, "defender"),
+    )
+    if seed is not None:
+        req.seed = seed
+    if move_deadline_ms is not None:
+        req.move_deadline_ms = move_deadline_ms
+    return req
+
+
+def step_request(match_id: str, action: str, expected_step: Optional[int]) -> Any:
+    """The ``StepRequest``."""
+    req = pb.StepRequest(match_id=match_id, action=_action(action))
+    if expected_step is not None:
+        req.expected_step = expected_step
+    return req
+
+
+def list_matches_request(limit: Optional[int]) -> Any:
+    """The ``ListMatchesRequest`` (a limit below 1 refused, as REST refuses it: gRPC
+    reads 0 as "the default")."""
+    if limit is not None and limit < 1:
+        raise _invalid("invalid_request", f"limit must be between 1 and 1000, got {limit}")
+    return pb.ListMatchesRequest(limit=limit or 0)
+
+
+def list_tournaments_request(limit: Optional[int]) -> Any:
+    """The ``ListTournamentsRequest`` (a limit below 1 refused, as over REST)."""
+    if limit is not None and limit < 1:
+        raise _invalid("invalid_request", f"limit must be between 1 and 500, got {limit}")
+    return pb.ListTournamentsRequest(limit=limit or 0)
+
+
+def training_request(
+    preset: Optional[str],
+    defender: LearnerArg,
+    invader: LearnerArg,
+    iterations: int,
+    seed: int,
+    eval_every: Optional[int],
+    eval_episodes: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> Any:
+    """The ``StartTrainingRequest``."""
+    req = pb.StartTrainingRequest(
+        game=_game(preset, game),
+        defender=_learner(defender),
+        invader=_learner(invader),
+        iterations=iterations,
+        seed=seed,
+    )
+    if eval_every is not None:
+        req.eval_every = eval_every
+    if eval_episodes is not None:
+        req.eval_episodes = eval_episodes
+    return req
+
+
+def tournament_request(
+    preset: Optional[str],
+    entrants: EntrantsArg,
+    episodes: Optional[int],
+    seed: Optional[int],
+    move_deadline_ms: Optional[int],
+    grace_ms: Optional[int],
+    game: Optional[Mapping[str, Any]],
+) -> Any:
+    """The ``CreateTournamentRequest`` (0 episodes refused, as over REST)."""
+    req = pb.CreateTournamentRequest(
+        game=_game(preset, game),
+        entrants=[_entrant(e) for e in cv.entrant_specs(entrants)],
+    )
+    if episodes is not None:
+        if episodes < 1:
+            raise _invalid(
+                "invalid_episodes", f"episodes must be at least 1 per pairing, got {episodes}"
+            )
+        req.episodes = episodes
+    if seed is not None:
+        req.seed = seed
+    if move_deadline_ms is not None:
+        req.move_deadline_ms = move_deadline_ms
+    if grace_ms is not None:
+        req.grace_ms = grace_ms
+    return req
+
+
+def admin_metadata(admin_token: Optional[str]) -> Optional[tuple[tuple[str, str], ...]]:
+    """The ``x-admin-token`` metadata, when a token is given."""
+    return (("x-admin-token", admin_token),) if admin_token is not None else None
+
+
+def no_next_match() -> TerritoryError:
+    """What ``next_match`` raises over gRPC (there is no long-poll)."""
+    return TerritoryError(
+        "not_supported",
+        "gRPC has no long-poll for a tournament's next match: play with compete() "
+        "(the Compete stream), or ask RestClient.next_match",
+        grpc_status="UNIMPLEMENTED",
+        transport="grpc",
+    )
+
+
+def no_entrant_token() -> TerritoryError:
+    """``compete`` without a token, refused as REST refuses it (the server would read an
+    empty token in ``join`` as a wrong one)."""
+    return TerritoryError(
+        "missing_token",
+        "give the entrant's token (from the tournament's creation)",
+        grpc_status="UNAUTHENTICATED",
+        transport="stream",
+    )
+
+
 class GrpcClient(Client):
     """The gRPC API of a territory server.
 
-    ``GrpcClient("127.0.0.1:50051")``. Every method of
+    ``GrpcClient("127.0.0.1:50051")`` (also ``grpc://host:port`` or ``http://host:port``;
+    see :mod:`territory_client.address`). Every method of
     :class:`~territory_client.Client`, plus :meth:`play` for the ``Play`` stream (the
     fast path). Errors are :class:`~territory_client.TerritoryError` with the server's
     ``code`` and the gRPC status name. Safe to share between threads.
@@ -206,7 +356,7 @@ class GrpcClient(Client):
 
     def __init__(
         self,
-        target: str = "127.0.0.1:50051",
+        target: str = DEFAULT_GRPC,
         *,
         timeout: Optional[float] = 120.0,
         options: Sequence[tuple[str, Any]] = (),
@@ -240,7 +390,7 @@ class GrpcClient(Client):
         try:
             return method(request, timeout=self.timeout, metadata=metadata)
         except grpc.RpcError as e:
-            raise rpc_error(e) from None
+            raise rpc_error(e, target=self.target) from None
 
     # ----- games -----
 
@@ -271,24 +421,13 @@ class GrpcClient(Client):
         move_deadline_ms: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
     ) -> CreatedMatch:
-        short = preset if game is None else None
-        req = pb.CreateMatchRequest(
-            game=_game(preset, game),
-            invader=_seat(invader, short, "invader"),
-            defender=_seat(defender, short, "defender"),
-        )
-        if seed is not None:
-            req.seed = seed
-        if move_deadline_ms is not None:
-            req.move_deadline_ms = move_deadline_ms
+        req = match_request(preset, invader, defender, seed, move_deadline_ms, game)
         return cv.created_from_pb(self._call(self._matches.CreateMatch, req))
 
     def step(
         self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
     ) -> StepResult:
-        req = pb.StepRequest(match_id=match_id, action=_action(action))
-        if expected_step is not None:
-            req.expected_step = expected_step
+        req = step_request(match_id, action, expected_step)
         return cv.step_from_pb(self._call(self._matches.Step, req, self._md(token)).result)
 
     def reset(self, match_id: str, token: str) -> Observation:
@@ -301,15 +440,7 @@ class GrpcClient(Client):
         )
 
     def list_matches(self, limit: Optional[int] = None) -> list[Match]:
-        if limit is not None and limit < 1:
-            # gRPC reads 0 as "the default"; refused as REST refuses it.
-            raise TerritoryError(
-                "invalid_request",
-                f"limit must be between 1 and 1000, got {limit}",
-                grpc_status="INVALID_ARGUMENT",
-                transport="grpc",
-            )
-        r = self._call(self._matches.ListMatches, pb.ListMatchesRequest(limit=limit or 0))
+        r = self._call(self._matches.ListMatches, list_matches_request(limit))
         return [cv.match_from_pb(m) for m in r.matches]
 
     def replay(self, match_id: str) -> Replay:
@@ -339,14 +470,14 @@ class GrpcClient(Client):
         self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
     ) -> Policy:
         req = pb.UploadPolicyRequest(name=name, document_json=json.dumps(dict(document)))
-        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        md = admin_metadata(admin_token)
         return cv.policy_from_pb(self._call(self._policies.UploadPolicy, req, md).policy)
 
     # ----- trainings -----
 
     def start_training(
         self,
-        preset: Optional[str] = "paper-2x2",
+        preset: Optional[str] = "paper-6x6",
         *,
         defender: LearnerArg,
         invader: LearnerArg,
@@ -357,18 +488,10 @@ class GrpcClient(Client):
         game: Optional[Mapping[str, Any]] = None,
         admin_token: Optional[str] = None,
     ) -> Training:
-        req = pb.StartTrainingRequest(
-            game=_game(preset, game),
-            defender=_learner(defender),
-            invader=_learner(invader),
-            iterations=iterations,
-            seed=seed,
+        req = training_request(
+            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
         )
-        if eval_every is not None:
-            req.eval_every = eval_every
-        if eval_episodes is not None:
-            req.eval_episodes = eval_episodes
-        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        md = admin_metadata(admin_token)
         return cv.training_from_pb(self._call(self._trainings.StartTraining, req, md).training)
 
     def get_training(self, training_id: str) -> Training:
@@ -389,7 +512,7 @@ class GrpcClient(Client):
                 if training.finished:
                     return
         except grpc.RpcError as e:
-            raise rpc_error(e) from None
+            raise rpc_error(e, target=self.target) from None
         finally:
             call.cancel()
 
@@ -407,24 +530,10 @@ class GrpcClient(Client):
         game: Optional[Mapping[str, Any]] = None,
         admin_token: Optional[str] = None,
     ) -> CreatedTournament:
-        req = pb.CreateTournamentRequest(
-            game=_game(preset, game),
-            entrants=[_entrant(e) for e in cv.entrant_specs(entrants)],
+        req = tournament_request(
+            preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game
         )
-        if episodes is not None:
-            if episodes < 1:
-                # gRPC reads 0 as "the default"; refused as REST refuses it.
-                raise _invalid(
-                    "invalid_episodes", f"episodes must be at least 1 per pairing, got {episodes}"
-                )
-            req.episodes = episodes
-        if seed is not None:
-            req.seed = seed
-        if move_deadline_ms is not None:
-            req.move_deadline_ms = move_deadline_ms
-        if grace_ms is not None:
-            req.grace_ms = grace_ms
-        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        md = admin_metadata(admin_token)
         return cv.created_tournament_from_pb(
             self._call(self._tournaments.CreateTournament, req, md)
         )
@@ -434,18 +543,13 @@ class GrpcClient(Client):
         return cv.tournament_from_pb(r.tournament)
 
     def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
-        if limit is not None and limit < 1:
-            # gRPC reads 0 as "the default"; refused as REST refuses it.
-            raise _invalid("invalid_request", f"limit must be between 1 and 500, got {limit}")
-        r = self._call(
-            self._tournaments.ListTournaments, pb.ListTournamentsRequest(limit=limit or 0)
-        )
+        r = self._call(self._tournaments.ListTournaments, list_tournaments_request(limit))
         return [cv.tournament_from_pb(t) for t in r.tournaments]
 
     def cancel_tournament(
         self, tournament_id: str, *, admin_token: Optional[str] = None
     ) -> Tournament:
-        md = (("x-admin-token", admin_token),) if admin_token is not None else None
+        md = admin_metadata(admin_token)
         r = self._call(
             self._tournaments.CancelTournament, pb.CancelTournamentRequest(id=tournament_id), md
         )
@@ -461,7 +565,7 @@ class GrpcClient(Client):
                 if ev.tournament is not None and ev.tournament.finished:
                     return
         except grpc.RpcError as e:
-            raise rpc_error(e) from None
+            raise rpc_error(e, target=self.target) from None
         finally:
             call.cancel()
 
@@ -476,13 +580,7 @@ class GrpcClient(Client):
         """Not over gRPC: its entrants play on the ``Compete`` stream (:meth:`compete`),
         which assigns the matches itself and plays the seat without a match token.
         Raises ``not_supported``; ``RestClient.next_match`` is the long-poll."""
-        raise TerritoryError(
-            "not_supported",
-            "gRPC has no long-poll for a tournament's next match: play with compete() "
-            "(the Compete stream), or ask RestClient.next_match",
-            grpc_status="UNIMPLEMENTED",
-            transport="grpc",
-        )
+        raise no_next_match()
 
     def compete(
         self,
@@ -501,14 +599,7 @@ class GrpcClient(Client):
         of its own, driven in this thread; ``"grpcio"``: the client's channel). The
         stream has no deadline: it lasts as long as the tournament."""
         if not token:
-            # Refused as REST refuses a request without a token (the server would read an
-            # empty token in `join` as a wrong one).
-            raise TerritoryError(
-                "missing_token",
-                "give the entrant's token (from the tournament's creation)",
-                grpc_status="UNAUTHENTICATED",
-                transport="stream",
-            )
+            raise no_entrant_token()
         stream = _open_stream(
             self,
             engine,
@@ -599,7 +690,10 @@ class _GrpcioStream:
     def alive(self) -> bool:
         return True  # grpcio's own threads keep the connection
 
-    def __init__(self, method: Any, timeout: Optional[float] = None) -> None:
+    def __init__(
+        self, method: Any, timeout: Optional[float] = None, target: Optional[str] = None
+    ) -> None:
+        self._target = target
         self._requests: "queue.SimpleQueue[Any]" = queue.SimpleQueue()
         self._call = method(iter(self._requests.get, _END), timeout=timeout)
         self._finished = False
@@ -613,7 +707,7 @@ class _GrpcioStream:
         except StopIteration:
             raise Ended() from None
         except grpc.RpcError as e:
-            raise rpc_error(e, "stream") from None
+            raise rpc_error(e, "stream", self._target) from None
 
     def finish(self) -> None:
         if not self._finished:
@@ -681,7 +775,7 @@ def _open_stream(
     if engine not in ("h2", "grpcio"):
         raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
     if engine == "grpcio":
-        return _GrpcioStream(method, timeout)
+        return _GrpcioStream(method, timeout, client.target)
     address = split_host_port(client.target)
     if address is None:
         raise ValueError(
@@ -795,7 +889,7 @@ class PlaySession:
                 self._client.timeout,
             )
         else:
-            self._stream = _GrpcioStream(self._client._matches.Play)
+            self._stream = _GrpcioStream(self._client._matches.Play, target=self._client.target)
         join = pb.PlayRequest(
             seq=0, join=pb.PlayRequest.Join(match_id=self.match_id, token=self._token)
         )
