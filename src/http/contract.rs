@@ -31,6 +31,70 @@ pub fn document() -> &'static Value {
     })
 }
 
+/// The JSON Schema (draft 2020-12) of one component, standing alone: the component with
+/// every component it refers to under `$defs`. `/v1/schemas/policy.json` serves the
+/// policy document's, the very schema `/openapi.json` describes uploads with.
+pub fn standalone(component: &str) -> Value {
+    let schemas = &document()["components"]["schemas"];
+    let mut defs = Map::new();
+    let mut todo = vec![component.to_string()];
+    while let Some(name) = todo.pop() {
+        if defs.contains_key(&name) {
+            continue;
+        }
+        let schema = schemas[&name].clone();
+        assert!(schema.is_object(), "the document has no component {name}");
+        let mut found = Vec::new();
+        collect_refs(&schema, &mut found);
+        todo.extend(found);
+        defs.insert(name, schema);
+    }
+    let mut root = defs.remove(component).expect("the component itself");
+    let mut out = Map::new();
+    out.insert(
+        "$schema".into(),
+        json!("https://json-schema.org/draft/2020-12/schema"),
+    );
+    out.insert("title".into(), json!(component));
+    if let Value::Object(o) = &mut root {
+        out.append(o);
+    }
+    out.insert("$defs".into(), Value::Object(defs));
+    let mut out = Value::Object(out);
+    rewrite_refs(&mut out);
+    out
+}
+
+fn collect_refs(v: &Value, out: &mut Vec<String>) {
+    match v {
+        Value::Object(o) => {
+            if let Some(Value::String(r)) = o.get("$ref")
+                && let Some(name) = r.strip_prefix("#/components/schemas/")
+            {
+                out.push(name.to_string());
+            }
+            o.values().for_each(|v| collect_refs(v, out));
+        }
+        Value::Array(a) => a.iter().for_each(|v| collect_refs(v, out)),
+        _ => {}
+    }
+}
+
+fn rewrite_refs(v: &mut Value) {
+    match v {
+        Value::Object(o) => {
+            if let Some(Value::String(r)) = o.get_mut("$ref")
+                && let Some(name) = r.strip_prefix("#/components/schemas/")
+            {
+                *r = format!("#/$defs/{name}");
+            }
+            o.values_mut().for_each(rewrite_refs);
+        }
+        Value::Array(a) => a.iter_mut().for_each(rewrite_refs),
+        _ => {}
+    }
+}
+
 /// The bounds of an integer `format`.
 fn format_bounds(format: &str) -> Option<(Value, Value)> {
     Some(match format {
@@ -226,6 +290,20 @@ mod tests {
         assert_eq!(v["a"]["minimum"], 1);
         assert_eq!(v["a"]["maximum"], json!(u64::MAX));
         assert_eq!(v["b"]["maximum"], json!(u32::MAX));
+    }
+
+    #[test]
+    fn the_policy_schema_stands_alone() {
+        let schema = standalone("PolicyDocument");
+        let mut refs = Vec::new();
+        collect_refs(&schema, &mut refs);
+        assert!(refs.is_empty(), "no reference into the OpenAPI document is left");
+        let text = schema.to_string();
+        for def in ["GameSpec", "Cell", "Action", "Role", "PolicyState"] {
+            assert!(schema["$defs"][def].is_object(), "{def} in {text}");
+        }
+        assert!(text.contains("#/$defs/GameSpec"));
+        assert_eq!(schema["required"].as_array().map(Vec::len), Some(6), "{text}");
     }
 
     #[test]

@@ -156,6 +156,7 @@ fn table() -> Table {
         .add(Get, "/v1/policies", policies::list)
         .add_with_limit(Post, "/v1/policies", policies::upload, POLICY_BODY_LIMIT)
         .add(Get, "/v1/policies/{*name}", policies::get)
+        .add(Get, "/v1/schemas/policy.json", policies::schema)
         .add(Post, "/v1/trainings", trainings::start)
         .add(Get, "/v1/trainings", trainings::list)
         .add(Get, "/v1/trainings/{id}", trainings::get)
@@ -261,6 +262,7 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         policies::list,
         policies::upload,
         policies::get,
+        policies::schema,
         trainings::start,
         trainings::list,
         trainings::get,

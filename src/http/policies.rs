@@ -45,6 +45,21 @@ pub async fn get(
     Ok(axum::Json(PolicyReply { policy, document }))
 }
 
+/// The JSON Schema (draft 2020-12) of a policy document, `territory-policy/v1`: what
+/// `POST /v1/policies` takes as `document` and `GET /v1/policies/{name}` returns.
+#[utoipa::path(
+    get, path = "/v1/schemas/policy.json", tag = "policies", operation_id = "get_policy_schema",
+    responses((status = 200, description = "The JSON Schema", content_type = "application/schema+json", body = Object))
+)]
+pub async fn schema() -> impl IntoResponse {
+    static SCHEMA: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    let text = SCHEMA.get_or_init(|| super::contract::standalone("PolicyDocument").to_string());
+    (
+        [(axum::http::header::CONTENT_TYPE, "application/schema+json")],
+        text.as_str(),
+    )
+}
+
 /// Uploads a policy document under a new name.
 #[utoipa::path(
     post, path = "/v1/policies", tag = "policies", operation_id = "upload_policy",

@@ -152,10 +152,10 @@ pub struct PolicyFile {
     pub game: serde_json::Value,
     /// The algorithm that made it (free text, e.g. `minimax-q` or `my-agent`).
     pub algorithm: String,
-    /// Learner parameters (free JSON).
+    /// Learner parameters (a JSON object, free-form).
     #[serde(default)]
-    #[schema(value_type = Object)]
-    pub parameters: serde_json::Value,
+    #[schema(value_type = Option<Object>)]
+    pub parameters: Option<serde_json::Map<String, serde_json::Value>>,
     /// Training iterations.
     #[serde(default)]
     pub iterations: u64,
@@ -272,7 +272,10 @@ impl Policy {
             role: self.table.role,
             game: self.game.to_json(),
             algorithm: self.meta.algorithm.clone(),
-            parameters: self.meta.parameters.clone(),
+            parameters: match &self.meta.parameters {
+                serde_json::Value::Object(o) => Some(o.clone()),
+                _ => None,
+            },
             iterations: self.meta.iterations,
             seed: self.meta.seed,
             actions: self.game.actions(self.table.role).to_vec(),
@@ -360,7 +363,9 @@ impl Policy {
             game: spec,
             meta: PolicyMeta {
                 algorithm: file.algorithm,
-                parameters: file.parameters,
+                parameters: file
+                    .parameters
+                    .map_or(serde_json::Value::Null, serde_json::Value::Object),
                 iterations: file.iterations,
                 seed: file.seed,
             },

@@ -32,7 +32,7 @@ export const HTTP_STATUS_OF_GRPC: Readonly<Record<number, number>> = {
   5: 404, // NOT_FOUND
   6: 409, // ALREADY_EXISTS
   9: 409, // FAILED_PRECONDITION
-  8: 503, // RESOURCE_EXHAUSTED
+  8: 429, // RESOURCE_EXHAUSTED
   14: 503, // UNAVAILABLE
   13: 500, // INTERNAL
 };

@@ -90,7 +90,7 @@ def test_errors_by_code(server, transport):
             token = m.tokens["invader"]
             with pytest.raises(TerritoryError) as e:
                 await c.step(m.id, "not-the-token", "up")
-            assert e.value.code == "wrong_token" and e.value.status == 403
+            assert e.value.code == "invalid_token" and e.value.status == 401
             with pytest.raises(TerritoryError) as e:
                 await c.step(m.id, token, "stay")
             assert e.value.code in ("illegal_action", "unknown_action")

@@ -8,12 +8,14 @@ import socket
 import pytest
 
 from territory_client import GrpcClient, RestClient, TerritoryError
+from territory_client.errors import HTTP_STATUS_OF_GRPC
 
 # code -> (HTTP status, gRPC status)
 EXPECTED = {
     "wrong_token": (403, "PERMISSION_DENIED"),
+    "invalid_token": (401, "UNAUTHENTICATED"),
     "missing_token": (401, "UNAUTHENTICATED"),
-    "illegal_action": (400, "INVALID_ARGUMENT"),
+    "illegal_action": (422, "INVALID_ARGUMENT"),
     "unknown_action": (400, "INVALID_ARGUMENT"),
     "policy_not_found": (404, "NOT_FOUND"),
     "match_not_found": (404, "NOT_FOUND"),
@@ -32,7 +34,10 @@ def check(e: TerritoryError, client, code: str, *, client_side: bool = False) ->
         assert (e.http_status, e.grpc_status, e.transport) == (http, None, "rest")
     elif not client_side:
         assert (e.grpc_status, e.http_status, e.transport) == (grpc, None, "grpc")
-    assert e.status == http or client_side
+    if client.transport == "rest":
+        assert e.status == http
+    elif not client_side:
+        assert e.status == HTTP_STATUS_OF_GRPC[grpc]
 
 
 @pytest.fixture
@@ -46,15 +51,24 @@ def match(client):
 
 
 def test_bad_token(client, match):
+    # A token the server never issued is unauthenticated (RFC 6750 invalid_token)...
     with pytest.raises(TerritoryError) as e:
         client.step(match.id, "0123456789abcdef0123456789abcdef", "down")
-    check(e.value, client, "wrong_token")
+    check(e.value, client, "invalid_token")
     with pytest.raises(TerritoryError) as e:
         client.reset(match.id, "nope")
-    check(e.value, client, "wrong_token")
+    check(e.value, client, "invalid_token")
     with pytest.raises(TerritoryError) as e:
         client.close_match(match.id, "nope")
-    check(e.value, client, "wrong_token")
+    check(e.value, client, "invalid_token")
+    # ...one it issued for another match is forbidden here.
+    other = client.create_match("paper-2x2", defender="nash", seed=2)
+    try:
+        with pytest.raises(TerritoryError) as e:
+            client.step(match.id, other.tokens["invader"], "down")
+        check(e.value, client, "wrong_token")
+    finally:
+        client.close_match(other.id, other.tokens["invader"])
 
 
 def test_missing_token(client, match):

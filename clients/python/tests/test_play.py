@@ -107,6 +107,10 @@ def test_a_bad_join_is_refused(grpc_client, engine):
     created = grpc_client.create_match("paper-6x6", defender="random", seed=4)
     with pytest.raises(TerritoryError) as e:
         grpc_client.play(created.id, "not-a-token", engine=engine)
+    assert e.value.code == "invalid_token" and e.value.grpc_status == "UNAUTHENTICATED"
+    other = grpc_client.create_match("paper-6x6", defender="random", seed=5)
+    with pytest.raises(TerritoryError) as e:
+        grpc_client.play(created.id, other.tokens["invader"], engine=engine)
     assert e.value.code == "wrong_token" and e.value.grpc_status == "PERMISSION_DENIED"
     with pytest.raises(TerritoryError) as e:
         grpc_client.play("m_0000000000000000", "x", engine=engine)

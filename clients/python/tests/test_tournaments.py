@@ -254,7 +254,7 @@ def test_entrant_token_errors(rest, grpc_client):
         for c in (rest, grpc_client):
             with pytest.raises(TerritoryError) as e:
                 c.compete(created.id, "0123456789abcdef0123456789abcdef", random_agent(0))
-            assert e.value.code == "wrong_token" and e.value.status == 403
+            assert e.value.code == "invalid_token" and e.value.status == 401
             with pytest.raises(TerritoryError) as e:
                 c.compete(created.id, "", random_agent(0))
             assert e.value.code == "missing_token" and e.value.status == 401
@@ -263,7 +263,14 @@ def test_entrant_token_errors(rest, grpc_client):
             assert e.value.code == "tournament_not_found" and e.value.status == 404
         with pytest.raises(TerritoryError) as e:
             rest.next_match(created.id, "nope", wait_ms=10)
-        assert (e.value.code, e.value.http_status) == ("wrong_token", 403)
+        assert (e.value.code, e.value.http_status) == ("invalid_token", 401)
+        other = _remote_tournament(rest)
+        try:
+            with pytest.raises(TerritoryError) as e:
+                rest.next_match(created.id, other.tokens["me"], wait_ms=10)
+            assert (e.value.code, e.value.http_status) == ("wrong_token", 403)
+        finally:
+            rest.cancel_tournament(other.id)
         with pytest.raises(TerritoryError) as e:
             rest.next_match(created.id, "", wait_ms=10)
         assert (e.value.code, e.value.http_status) == ("missing_token", 401)

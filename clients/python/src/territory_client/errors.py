@@ -6,7 +6,9 @@ from typing import Optional
 
 __all__ = ["TerritoryError", "HTTP_STATUS_OF_GRPC"]
 
-#: The HTTP status the REST API gives the same fault as a gRPC status code (by name).
+#: The HTTP status the REST API gives the same fault as a gRPC status code (by name). A
+#: REST 422 (a request that breaks a rule its schema cannot state, such as an illegal
+#: action) and a 413 are INVALID_ARGUMENT over gRPC, so they read as 400 here.
 HTTP_STATUS_OF_GRPC = {
     "INVALID_ARGUMENT": 400,
     "UNAUTHENTICATED": 401,
@@ -14,7 +16,7 @@ HTTP_STATUS_OF_GRPC = {
     "NOT_FOUND": 404,
     "ALREADY_EXISTS": 409,
     "FAILED_PRECONDITION": 409,
-    "RESOURCE_EXHAUSTED": 503,
+    "RESOURCE_EXHAUSTED": 429,
     "UNAVAILABLE": 503,
     "INTERNAL": 500,
 }

@@ -40,6 +40,15 @@ class MatchStatus(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     MATCH_STATUS_INTERRUPTED: _ClassVar[MatchStatus]
     MATCH_STATUS_FORFEITED: _ClassVar[MatchStatus]
 
+class TournamentStatus(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    TOURNAMENT_STATUS_UNSPECIFIED: _ClassVar[TournamentStatus]
+    TOURNAMENT_STATUS_PENDING: _ClassVar[TournamentStatus]
+    TOURNAMENT_STATUS_RUNNING: _ClassVar[TournamentStatus]
+    TOURNAMENT_STATUS_FINISHED: _ClassVar[TournamentStatus]
+    TOURNAMENT_STATUS_CANCELLED: _ClassVar[TournamentStatus]
+    TOURNAMENT_STATUS_FAILED: _ClassVar[TournamentStatus]
+
 class TrainingStatus(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     __slots__ = ()
     TRAINING_STATUS_UNSPECIFIED: _ClassVar[TrainingStatus]
@@ -69,6 +78,12 @@ MATCH_STATUS_CLOSED: MatchStatus
 MATCH_STATUS_ABANDONED: MatchStatus
 MATCH_STATUS_INTERRUPTED: MatchStatus
 MATCH_STATUS_FORFEITED: MatchStatus
+TOURNAMENT_STATUS_UNSPECIFIED: TournamentStatus
+TOURNAMENT_STATUS_PENDING: TournamentStatus
+TOURNAMENT_STATUS_RUNNING: TournamentStatus
+TOURNAMENT_STATUS_FINISHED: TournamentStatus
+TOURNAMENT_STATUS_CANCELLED: TournamentStatus
+TOURNAMENT_STATUS_FAILED: TournamentStatus
 TRAINING_STATUS_UNSPECIFIED: TrainingStatus
 TRAINING_STATUS_QUEUED: TrainingStatus
 TRAINING_STATUS_RUNNING: TrainingStatus
@@ -778,14 +793,16 @@ class CreatedEntrant(_message.Message):
     def __init__(self, name: _Optional[str] = ..., kind: _Optional[str] = ..., token: _Optional[str] = ...) -> None: ...
 
 class CreateTournamentResponse(_message.Message):
-    __slots__ = ("id", "status", "entrants")
+    __slots__ = ("id", "status", "entrants", "status_enum")
     ID_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     ENTRANTS_FIELD_NUMBER: _ClassVar[int]
+    STATUS_ENUM_FIELD_NUMBER: _ClassVar[int]
     id: str
     status: str
     entrants: _containers.RepeatedCompositeFieldContainer[CreatedEntrant]
-    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., entrants: _Optional[_Iterable[_Union[CreatedEntrant, _Mapping]]] = ...) -> None: ...
+    status_enum: TournamentStatus
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., entrants: _Optional[_Iterable[_Union[CreatedEntrant, _Mapping]]] = ..., status_enum: _Optional[_Union[TournamentStatus, str]] = ...) -> None: ...
 
 class GetTournamentRequest(_message.Message):
     __slots__ = ("id",)
@@ -840,7 +857,7 @@ class WatchTournamentResponse(_message.Message):
     def __init__(self, tournament: _Optional[_Union[Tournament, _Mapping]] = ..., match_started: _Optional[_Union[PairingEvent, _Mapping]] = ..., match_finished: _Optional[_Union[PairingEvent, _Mapping]] = ...) -> None: ...
 
 class PairingEvent(_message.Message):
-    __slots__ = ("tournament_id", "pairing", "defender", "invader", "match_id", "episodes", "mean_distance", "forfeited_by")
+    __slots__ = ("tournament_id", "pairing", "defender", "invader", "match_id", "episodes", "mean_distance", "forfeited_by", "error")
     TOURNAMENT_ID_FIELD_NUMBER: _ClassVar[int]
     PAIRING_FIELD_NUMBER: _ClassVar[int]
     DEFENDER_FIELD_NUMBER: _ClassVar[int]
@@ -849,6 +866,7 @@ class PairingEvent(_message.Message):
     EPISODES_FIELD_NUMBER: _ClassVar[int]
     MEAN_DISTANCE_FIELD_NUMBER: _ClassVar[int]
     FORFEITED_BY_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
     tournament_id: str
     pairing: int
     defender: str
@@ -857,10 +875,11 @@ class PairingEvent(_message.Message):
     episodes: int
     mean_distance: float
     forfeited_by: Role
-    def __init__(self, tournament_id: _Optional[str] = ..., pairing: _Optional[int] = ..., defender: _Optional[str] = ..., invader: _Optional[str] = ..., match_id: _Optional[str] = ..., episodes: _Optional[int] = ..., mean_distance: _Optional[float] = ..., forfeited_by: _Optional[_Union[Role, str]] = ...) -> None: ...
+    error: str
+    def __init__(self, tournament_id: _Optional[str] = ..., pairing: _Optional[int] = ..., defender: _Optional[str] = ..., invader: _Optional[str] = ..., match_id: _Optional[str] = ..., episodes: _Optional[int] = ..., mean_distance: _Optional[float] = ..., forfeited_by: _Optional[_Union[Role, str]] = ..., error: _Optional[str] = ...) -> None: ...
 
 class Tournament(_message.Message):
-    __slots__ = ("id", "status", "game_name", "game_json", "episodes", "seed", "move_deadline_ms", "grace_ms", "done", "total", "nash_distance", "entrants", "defender_standings", "invader_standings", "pairwise", "error", "created_at_ms", "updated_at_ms")
+    __slots__ = ("id", "status", "game_name", "game_json", "episodes", "seed", "move_deadline_ms", "grace_ms", "done", "total", "nash_distance", "entrants", "defender_standings", "invader_standings", "pairwise", "error", "created_at_ms", "updated_at_ms", "status_enum", "failed")
     ID_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     GAME_NAME_FIELD_NUMBER: _ClassVar[int]
@@ -879,6 +898,8 @@ class Tournament(_message.Message):
     ERROR_FIELD_NUMBER: _ClassVar[int]
     CREATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
     UPDATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
+    STATUS_ENUM_FIELD_NUMBER: _ClassVar[int]
+    FAILED_FIELD_NUMBER: _ClassVar[int]
     id: str
     status: str
     game_name: str
@@ -897,7 +918,9 @@ class Tournament(_message.Message):
     error: str
     created_at_ms: int
     updated_at_ms: int
-    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., game_name: _Optional[str] = ..., game_json: _Optional[str] = ..., episodes: _Optional[int] = ..., seed: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ..., grace_ms: _Optional[int] = ..., done: _Optional[int] = ..., total: _Optional[int] = ..., nash_distance: _Optional[float] = ..., entrants: _Optional[_Iterable[_Union[EntrantInfo, _Mapping]]] = ..., defender_standings: _Optional[_Iterable[_Union[StandingRow, _Mapping]]] = ..., invader_standings: _Optional[_Iterable[_Union[StandingRow, _Mapping]]] = ..., pairwise: _Optional[_Iterable[_Union[PairwiseRow, _Mapping]]] = ..., error: _Optional[str] = ..., created_at_ms: _Optional[int] = ..., updated_at_ms: _Optional[int] = ...) -> None: ...
+    status_enum: TournamentStatus
+    failed: int
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., game_name: _Optional[str] = ..., game_json: _Optional[str] = ..., episodes: _Optional[int] = ..., seed: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ..., grace_ms: _Optional[int] = ..., done: _Optional[int] = ..., total: _Optional[int] = ..., nash_distance: _Optional[float] = ..., entrants: _Optional[_Iterable[_Union[EntrantInfo, _Mapping]]] = ..., defender_standings: _Optional[_Iterable[_Union[StandingRow, _Mapping]]] = ..., invader_standings: _Optional[_Iterable[_Union[StandingRow, _Mapping]]] = ..., pairwise: _Optional[_Iterable[_Union[PairwiseRow, _Mapping]]] = ..., error: _Optional[str] = ..., created_at_ms: _Optional[int] = ..., updated_at_ms: _Optional[int] = ..., status_enum: _Optional[_Union[TournamentStatus, str]] = ..., failed: _Optional[int] = ...) -> None: ...
 
 class EntrantInfo(_message.Message):
     __slots__ = ("name", "kind", "defender_policy", "invader_policy", "connected", "defender_exploitability", "invader_exploitability")
@@ -1054,9 +1077,11 @@ class CompeteMatchEnded(_message.Message):
     def __init__(self, match_id: _Optional[str] = ..., status: _Optional[_Union[MatchStatus, str]] = ..., episodes: _Optional[int] = ..., mean_distance: _Optional[float] = ..., last: _Optional[_Union[StepResult, _Mapping]] = ...) -> None: ...
 
 class CompeteTournamentEnded(_message.Message):
-    __slots__ = ("tournament_id", "status")
+    __slots__ = ("tournament_id", "status", "status_enum")
     TOURNAMENT_ID_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
+    STATUS_ENUM_FIELD_NUMBER: _ClassVar[int]
     tournament_id: str
     status: str
-    def __init__(self, tournament_id: _Optional[str] = ..., status: _Optional[str] = ...) -> None: ...
+    status_enum: TournamentStatus
+    def __init__(self, tournament_id: _Optional[str] = ..., status: _Optional[str] = ..., status_enum: _Optional[_Union[TournamentStatus, str]] = ...) -> None: ...
