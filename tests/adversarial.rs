@@ -7,13 +7,24 @@
 //! | row | the adversary | what the server does |
 //! |---|---|---|
 //! | 1 | closes its own match (`DELETE /v1/matches/{id}` with its seat token) | that pairing is forfeited by it, recorded as such; the others play on |
+//! | 2 | disconnects mid-move (drops its `Compete` stream after a turn) and never comes back | its moves are played by the deadline, three in a row forfeit the match; once away longer than the grace period, its other pairings are forfeited unplayed |
+//! | 3 | drops its stream and reconnects with the same token | the match it was in goes on; it plays every pairing, forfeits nothing |
+//! | 4 | answers with an illegal action, malformed JSON, an oversized body, a truncated body (REST), an action that is no `Action` value, a message that is not protobuf and an oversized message (gRPC) | each is refused with its error (422, 400, 413; an error turn; the end of that stream), the match goes on, and the adversary's later moves count |
+//! | 5 | presents another tournament's token, and a seat token of a match it is not in | 403 `wrong_token`; nothing changes |
+//! | 6 | opens 100 `Compete` streams with one token | at most four are held at once, the others are refused with `too_many_streams` (RESOURCE_EXHAUSTED); one stream plays the tournament |
+//! | 7 | answers just inside the deadline, then just past it (200 ms either side) | the first move counts as sent; at the deadline the second is played by default, the timeout recorded, and the late answer dropped |
+//! | 8 | connects after the grace period | its pairings are forfeited unplayed; when it connects it learns that the tournament is over |
+//! | 9 | holds a stream open and sends nothing | every match of it is forfeited after three missed deadlines |
+//! | 10 | polls `next` in a tight loop | each poll is answered; other clients are answered quickly |
 
 mod support;
 
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use reqwest::Method;
 use serde_json::{Value, json};
+use territory::grpc::pb;
 
 use support::*;
 
@@ -182,4 +193,488 @@ async fn an_entrant_that_closes_its_own_match_forfeits_that_pairing_only() {
         assert_eq!(p.result["forfeited_by"], role, "{p:?}");
         assert!(closed.contains(p.match_id.as_ref().unwrap()), "{p:?}");
     }
+}
+
+/// The good agent, over REST, on its own task.
+fn good_agent(
+    server: &Arc<Server>,
+    tid: &str,
+    good: String,
+) -> tokio::task::JoinHandle<Vec<String>> {
+    let (server, tid) = (server.clone(), tid.to_string());
+    tokio::spawn(async move { compete_over_rest(&server, &tid, &good, None).await })
+}
+
+/// The server once the agents are done with it.
+fn alone(server: Arc<Server>) -> Server {
+    Arc::into_inner(server).expect("the agents are done")
+}
+
+/// The adversary's pairings in the store, with the role it played in each.
+fn of_bad(stored: &[StoredPairing]) -> Vec<(&StoredPairing, &'static str)> {
+    stored
+        .iter()
+        .filter_map(|p| {
+            if p.defender == "bad" {
+                Some((p, "defender"))
+            } else if p.invader == "bad" {
+                Some((p, "invader"))
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
+/// Row 2: the adversary drops its stream right after its first turn, for good.
+#[tokio::test]
+async fn an_entrant_that_disconnects_mid_move_forfeits_and_the_rest_play_on() {
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 200, 1500).await;
+    let good = good_agent(&server, &tid, good);
+    let mut c = Competing::join(&server, &tid, &bad).await.expect("joins");
+    loop {
+        match c.next().await {
+            Some(Ok(pb::compete_response::Kind::Turn(_))) => break,
+            Some(Ok(_)) => continue,
+            other => panic!("a turn comes: {other:?}"),
+        }
+    }
+    drop(c);
+    good.await.unwrap();
+    let (t, stored) = the_others_are_unharmed(alone(server), &tid).await;
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "bad")["forfeits"], 3, "{t}");
+    }
+    for (p, role) in of_bad(&stored) {
+        assert_eq!(p.result["forfeited_by"], role, "{p:?}");
+    }
+}
+
+/// Row 3: the adversary drops its stream mid-match and reconnects with its token.
+#[tokio::test]
+async fn an_entrant_that_reconnects_after_a_drop_plays_on() {
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 1000, 10_000).await;
+    let good = good_agent(&server, &tid, good);
+    let mut c = Competing::join(&server, &tid, &bad).await.expect("joins");
+    // Answer two turns, then drop the stream in the middle of the third.
+    let mut answered = 0;
+    while answered < 3 {
+        if let Some(Ok(pb::compete_response::Kind::Turn(t))) = c.next().await {
+            answered += 1;
+            if answered < 3 {
+                let action = sensible(t.observation.as_ref().unwrap());
+                c.answer(&t.match_id, t.turn, action).await;
+            }
+        }
+    }
+    drop(c);
+    let again = Competing::join(&server, &tid, &bad)
+        .await
+        .expect("joins again");
+    let seen = compete_grpc(again, |_| None).await;
+    assert!(matches!(
+        seen.last(),
+        Some(pb::compete_response::Kind::TournamentEnded(_))
+    ));
+    good.await.unwrap();
+    let (t, stored) = the_others_are_unharmed(alone(server), &tid).await;
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "bad")["forfeits"], 0, "{t}");
+    }
+    for (p, _) in of_bad(&stored) {
+        assert_eq!(p.episodes as u64, EPISODES, "{p:?}");
+    }
+}
+
+/// Row 4, REST: every fault is refused with its error, and the entrant's match goes on.
+#[tokio::test]
+async fn faulty_answers_over_rest_are_refused_and_the_match_goes_on() {
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 1000, 10_000).await;
+    let good = good_agent(&server, &tid, good);
+    let (mid, seat, _) = next_match(&server, &tid, &bad, None)
+        .await
+        .expect("a match");
+    let step = format!("/v1/matches/{mid}/step");
+    server
+        .post_as(&seat, &step, json!({"action": "stay"}))
+        .await
+        .error(422, "illegal_action");
+    server
+        .send(
+            Method::POST,
+            &step,
+            Some(&seat),
+            Body::Raw("application/json", b"{\"action\": ".to_vec()),
+        )
+        .await
+        .error(400, "malformed_json");
+    let huge = format!(
+        "{{\"action\": \"up\", \"pad\": \"{}\"}}",
+        "x".repeat(70 * 1024)
+    );
+    server
+        .send(
+            Method::POST,
+            &step,
+            Some(&seat),
+            Body::Raw("application/json", huge.into_bytes()),
+        )
+        .await
+        .error(413, "body_too_large");
+    // A body shorter than its Content-Length, then the connection closes.
+    truncated_post(&server, &step, &seat).await;
+    // The match is still open and the entrant plays it to its end like the others.
+    let view = server.get(&format!("/v1/matches/{mid}")).await.ok(200);
+    assert_eq!(view["status"], "open", "{view}");
+    let played = compete_over_rest(&server, &tid, &bad, None).await;
+    assert!(played.contains(&mid), "{played:?}");
+    good.await.unwrap();
+    let (t, _) = the_others_are_unharmed(alone(server), &tid).await;
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "bad")["forfeits"], 0, "{t}");
+    }
+}
+
+/// Sends a request whose body stops short of its Content-Length, then closes.
+async fn truncated_post(server: &Server, path: &str, token: &str) {
+    use tokio::io::AsyncWriteExt;
+    let addr = server.base.trim_start_matches("http://");
+    let mut socket = tokio::net::TcpStream::connect(addr).await.expect("connect");
+    let head = format!(
+        "POST {path} HTTP/1.1\r\nhost: {addr}\r\nauthorization: Bearer {token}\r\ncontent-type: application/json\r\ncontent-length: 100\r\n\r\n{{\"action\""
+    );
+    socket.write_all(head.as_bytes()).await.expect("write");
+    socket.shutdown().await.expect("shutdown");
+    drop(socket);
+}
+
+/// Row 4, gRPC: a move that is no `Action` value gets an error turn; a message that is not
+/// protobuf, and one over the size limit, end that stream only; the entrant reconnects and
+/// plays on.
+#[tokio::test]
+async fn faulty_messages_over_grpc_are_refused_and_the_entrant_plays_on() {
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 1000, 10_000).await;
+    let good = good_agent(&server, &tid, good);
+    let mut c = Competing::join(&server, &tid, &bad).await.expect("joins");
+    let turn = loop {
+        if let Some(Ok(pb::compete_response::Kind::Turn(t))) = c.next().await {
+            break t;
+        }
+    };
+    c.answer(&turn.match_id, turn.turn, 99).await;
+    let refused = loop {
+        if let Some(Ok(pb::compete_response::Kind::Turn(t))) = c.next().await {
+            break t;
+        }
+    };
+    let error = refused.error.clone().unwrap_or_default();
+    assert!(error.contains("unknown_action"), "{refused:?}");
+    drop(c);
+    // Raw frames: a valid join, then garbage.
+    let join = |token: &str| {
+        prost::Message::encode_to_vec(&pb::CompeteRequest {
+            kind: Some(pb::compete_request::Kind::Join(pb::CompeteJoin {
+                tournament_id: tid.clone(),
+                token: token.into(),
+            })),
+        })
+    };
+    for garbage in [vec![0xff; 32], vec![0x0a; 5 << 20]] {
+        let answers = compete_raw(&server, vec![join(&bad), garbage]).await;
+        let last = answers.last().expect("an answer");
+        assert!(last.is_err(), "the stream ends with a status: {answers:?}");
+        server.get("/v1/presets").await.ok(200);
+    }
+    let again = Competing::join(&server, &tid, &bad)
+        .await
+        .expect("joins again");
+    compete_grpc(again, |_| None).await;
+    good.await.unwrap();
+    let (t, _) = the_others_are_unharmed(alone(server), &tid).await;
+    assert_eq!(t["status"], "finished");
+}
+
+/// Row 5: tokens of something else are refused with 403, over both transports.
+#[tokio::test]
+async fn tokens_of_something_else_are_forbidden() {
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 1000, 10_000).await;
+    let (other, other_good, _) = tournament(&server, 1000, 10_000).await;
+    let good = good_agent(&server, &tid, good);
+    // Another tournament's entrant token, on this tournament.
+    server
+        .send(
+            Method::GET,
+            &format!("/v1/tournaments/{tid}/next?wait_ms=0"),
+            Some(&other_good),
+            Body::None,
+        )
+        .await
+        .error(403, "wrong_token");
+    let refused = Competing::join(&server, &tid, &other_good)
+        .await
+        .err()
+        .expect("refused");
+    assert_eq!(refused.code(), tonic::Code::PermissionDenied, "{refused:?}");
+    // A seat token of a match the adversary is not in: the good agent's first match.
+    let (mid, seat, _) = next_match(&server, &tid, &bad, None)
+        .await
+        .expect("a match");
+    let other_match = server
+        .create(json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "random"}}))
+        .await;
+    let foreign = token(&other_match, "invader");
+    server
+        .post_as(
+            &foreign,
+            &format!("/v1/matches/{mid}/step"),
+            json!({"action": "up"}),
+        )
+        .await
+        .error(403, "wrong_token");
+    server
+        .send(
+            Method::DELETE,
+            &format!("/v1/matches/{mid}"),
+            Some(&foreign),
+            Body::None,
+        )
+        .await
+        .error(403, "wrong_token");
+    let _ = seat;
+    compete_over_rest(&server, &tid, &bad, None).await;
+    good.await.unwrap();
+    let server = alone(server);
+    server
+        .post(&format!("/v1/tournaments/{other}/cancel"), json!({}))
+        .await
+        .ok(200);
+    let (t, _) = the_others_are_unharmed(server, &tid).await;
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "bad")["forfeits"], 0, "{t}");
+    }
+}
+
+/// Row 6: a hundred streams with one token; four are held at once.
+#[tokio::test]
+async fn a_hundred_streams_with_one_token_are_capped() {
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 1000, 10_000).await;
+    let good = good_agent(&server, &tid, good);
+    let mut held = Vec::new();
+    let mut refused = 0;
+    for _ in 0..100 {
+        match Competing::join(&server, &tid, &bad).await {
+            Ok(c) => held.push(c),
+            Err(s) => {
+                assert_eq!(s.code(), tonic::Code::ResourceExhausted, "{s:?}");
+                assert!(s.message().starts_with("too_many_streams"), "{s:?}");
+                refused += 1;
+            }
+        }
+    }
+    assert_eq!(held.len(), 4, "the default limit per token");
+    assert_eq!(refused, 96);
+    // REST long-polls count against the same limit.
+    server
+        .send(
+            Method::GET,
+            &format!("/v1/tournaments/{tid}/next?wait_ms=0"),
+            Some(&bad),
+            Body::None,
+        )
+        .await
+        .error(429, "too_many_streams");
+    // One plays; the others go away.
+    let player = held.remove(0);
+    drop(held);
+    compete_grpc(player, |_| None).await;
+    good.await.unwrap();
+    let (t, _) = the_others_are_unharmed(alone(server), &tid).await;
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "bad")["forfeits"], 0, "{t}");
+    }
+}
+
+/// Row 7: an answer 200 ms inside the deadline counts; one 200 ms past it is played by
+/// default, the timeout recorded and the late answer dropped.
+#[tokio::test]
+async fn answers_inside_the_deadline_count_and_late_ones_are_dropped() {
+    let deadline = 500;
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, deadline, 10_000).await;
+    let good = good_agent(&server, &tid, good);
+    let mut c = Competing::join(&server, &tid, &bad).await.expect("joins");
+    let (first, mid) = loop {
+        if let Some(Ok(pb::compete_response::Kind::Turn(t))) = c.next().await {
+            break (t.clone(), t.match_id);
+        }
+    };
+    // Inside: 300 ms after the turn, 200 ms before the deadline.
+    tokio::time::sleep(Duration::from_millis(deadline - 200)).await;
+    let inside = sensible(first.observation.as_ref().unwrap());
+    c.answer(&mid, first.turn, inside).await;
+    let second = loop {
+        if let Some(Ok(pb::compete_response::Kind::Turn(t))) = c.next().await {
+            break t;
+        }
+    };
+    assert_eq!(second.turn, first.turn + 1);
+    assert!(
+        second.error.is_none(),
+        "the inside answer was taken: {second:?}"
+    );
+    // Past: 700 ms after the turn, 200 ms after the deadline.
+    let asked = Instant::now();
+    let third = loop {
+        if let Some(Ok(pb::compete_response::Kind::Turn(t))) = c.next().await {
+            break t;
+        }
+    };
+    assert!(asked.elapsed() >= Duration::from_millis(deadline - 100));
+    assert!(
+        third.error.as_deref().unwrap_or("").contains("deadline"),
+        "the deadline played the move: {third:?}"
+    );
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let late = sensible(second.observation.as_ref().unwrap());
+    c.answer(&mid, second.turn, late).await;
+    // The late answer is dropped: the agent then plays on normally.
+    let rest = compete_grpc(c, |_| None).await;
+    assert!(matches!(
+        rest.last(),
+        Some(pb::compete_response::Kind::TournamentEnded(_))
+    ));
+    good.await.unwrap();
+    let replay = server
+        .get(&format!("/v1/matches/{mid}/replay"))
+        .await
+        .ok(200);
+    let moves = replay["episodes"][0]["moves"].as_array().unwrap().clone();
+    let role = if second.observation.as_ref().unwrap().role == pb::Role::Invader as i32 {
+        "invader"
+    } else {
+        "defender"
+    };
+    assert!(
+        moves[0]["timeouts"].as_array().is_none_or(|t| t.is_empty()),
+        "{moves:?}"
+    );
+    assert_eq!(moves[1]["timeouts"], json!([role]), "{moves:?}");
+    let (t, _) = the_others_are_unharmed(alone(server), &tid).await;
+    assert!(
+        row(&t, role, "bad")["timeouts"].as_u64().unwrap() >= 1,
+        "{t}"
+    );
+}
+
+/// Row 8: the adversary connects only after the grace period.
+#[tokio::test]
+async fn an_entrant_that_connects_after_the_grace_period_forfeits_unplayed() {
+    let grace = 800;
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 1000, grace).await;
+    let good = good_agent(&server, &tid, good);
+    good.await.unwrap();
+    // Every pairing of the adversary was forfeited meanwhile; it connects after the end.
+    let t = wait_tournament(&server, &tid).await;
+    assert_eq!(t["status"], "finished", "{t}");
+    let next = server
+        .send(
+            Method::GET,
+            &format!("/v1/tournaments/{tid}/next?wait_ms=0"),
+            Some(&bad),
+            Body::None,
+        )
+        .await;
+    assert_eq!(next.status, 409, "the tournament is over: {next:?}");
+    next.error(409, "tournament_over");
+    let (t, stored) = the_others_are_unharmed(alone(server), &tid).await;
+    for (p, role) in of_bad(&stored) {
+        assert_eq!(p.result["forfeited_by"], role, "{p:?}");
+        assert_eq!(p.result["unplayed"], EPISODES, "{p:?}");
+        assert!(p.match_id.is_none(), "forfeited unplayed: {p:?}");
+    }
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "bad")["episodes"], 0, "{t}");
+    }
+}
+
+/// Row 9: the adversary holds a stream open and never answers.
+#[tokio::test]
+async fn an_entrant_that_holds_its_stream_and_sends_nothing_forfeits_every_match() {
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 200, 60_000).await;
+    let good = good_agent(&server, &tid, good);
+    let mut c = Competing::join(&server, &tid, &bad).await.expect("joins");
+    let silent = tokio::spawn(async move {
+        // Read everything, answer nothing, until the tournament ends.
+        while let Some(Ok(kind)) = c.next().await {
+            if matches!(kind, pb::compete_response::Kind::TournamentEnded(_)) {
+                return true;
+            }
+        }
+        false
+    });
+    good.await.unwrap();
+    assert!(
+        silent.await.unwrap(),
+        "the stream is told the tournament ended"
+    );
+    let (t, stored) = the_others_are_unharmed(alone(server), &tid).await;
+    for (p, role) in of_bad(&stored) {
+        assert_eq!(p.result["forfeited_by"], role, "{p:?}");
+        assert!(p.match_id.is_some(), "each match was opened: {p:?}");
+    }
+    for role in ["defender", "invader"] {
+        assert_eq!(row(&t, role, "bad")["forfeits"], 3, "{t}");
+    }
+}
+
+/// Row 10: the adversary polls `next` as fast as it can.
+#[tokio::test]
+async fn an_entrant_polling_in_a_tight_loop_does_not_slow_the_others() {
+    let server = Arc::new(spawn_server().await);
+    let (tid, good, bad) = tournament(&server, 1000, 10_000).await;
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flood = {
+        let (server, tid, bad, stop) = (server.clone(), tid.clone(), bad.clone(), stop.clone());
+        tokio::spawn(async move {
+            let mut polls = 0u32;
+            while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+                let r = server
+                    .send(
+                        Method::GET,
+                        &format!("/v1/tournaments/{tid}/next?wait_ms=0"),
+                        Some(&bad),
+                        Body::None,
+                    )
+                    .await;
+                assert!(r.status == 200 || r.status == 409, "{r:?}");
+                polls += 1;
+            }
+            polls
+        })
+    };
+    let good = good_agent(&server, &tid, good);
+    // While it floods, others are answered quickly.
+    for _ in 0..20 {
+        let asked = Instant::now();
+        server.get("/v1/presets").await.ok(200);
+        assert!(
+            asked.elapsed() < Duration::from_secs(2),
+            "a request waited {:?}",
+            asked.elapsed()
+        );
+    }
+    good.await.unwrap();
+    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+    let polls = flood.await.unwrap();
+    assert!(polls > 10, "{polls} polls");
+    let (t, _) = the_others_are_unharmed(alone(server), &tid).await;
+    assert_eq!(t["status"], "finished");
 }

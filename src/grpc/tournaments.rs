@@ -412,7 +412,14 @@ impl Agent for StreamAgent {
                     Ok(AgentMessage::Move { match_id: m.match_id, turn: m.turn, action: action(m.action) })
                 }
                 Ok(Some(_)) => Ok(AgentMessage::Other),
-                Ok(None) | Err(_) => Err(Stop::Gone),
+                Ok(None) => Err(Stop::Gone),
+                Err(s) => {
+                    // A message that does not decode (not protobuf, over the size limit):
+                    // the call ends with that status, the agent may reconnect.
+                    tracing::debug!(error = %s, "Compete: a request did not decode");
+                    let _ = self.tx.send(Err(s)).await;
+                    Err(Stop::Gone)
+                }
             },
             _ = self.stopping.wait() => Err(Stop::Shutdown),
         }

@@ -297,13 +297,20 @@ mod tests {
         let schema = standalone("PolicyDocument");
         let mut refs = Vec::new();
         collect_refs(&schema, &mut refs);
-        assert!(refs.is_empty(), "no reference into the OpenAPI document is left");
+        assert!(
+            refs.is_empty(),
+            "no reference into the OpenAPI document is left"
+        );
         let text = schema.to_string();
         for def in ["GameSpec", "Cell", "Action", "Role", "PolicyState"] {
             assert!(schema["$defs"][def].is_object(), "{def} in {text}");
         }
         assert!(text.contains("#/$defs/GameSpec"));
-        assert_eq!(schema["required"].as_array().map(Vec::len), Some(6), "{text}");
+        assert_eq!(
+            schema["required"].as_array().map(Vec::len),
+            Some(6),
+            "{text}"
+        );
     }
 
     #[test]

@@ -516,3 +516,197 @@ pub fn row<'a>(t: &'a Value, role: &str, name: &str) -> &'a Value {
         .find(|r| r["name"] == name)
         .unwrap_or_else(|| panic!("no {role} row for {name}: {t}"))
 }
+
+// ----- gRPC: a Compete stream -----
+
+use territory::grpc::pb;
+use tokio_stream::StreamExt as _;
+
+/// One `Compete` stream: requests go in through `tx`, responses come out of `rx`.
+pub struct Competing {
+    pub tx: tokio::sync::mpsc::Sender<pb::CompeteRequest>,
+    pub rx: tonic::Streaming<pb::CompeteResponse>,
+}
+
+impl Competing {
+    /// Opens a stream and joins the tournament with `token`; the status of a refused join.
+    pub async fn join(server: &Server, tid: &str, token: &str) -> Result<Competing, tonic::Status> {
+        let channel = tonic::transport::Channel::from_shared(server.grpc.clone())
+            .expect("uri")
+            .connect()
+            .await
+            .expect("connect");
+        let mut client = pb::tournaments_client::TournamentsClient::new(channel);
+        let (tx, rx) = tokio::sync::mpsc::channel(16);
+        tx.send(pb::CompeteRequest {
+            kind: Some(pb::compete_request::Kind::Join(pb::CompeteJoin {
+                tournament_id: tid.into(),
+                token: token.into(),
+            })),
+        })
+        .await
+        .expect("the request channel is open");
+        let rx = client
+            .compete(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await?
+            .into_inner();
+        Ok(Competing { tx, rx })
+    }
+
+    /// The next response (`None` when the stream ended), within 60 s.
+    pub async fn next(&mut self) -> Option<Result<pb::compete_response::Kind, tonic::Status>> {
+        let item = tokio::time::timeout(Duration::from_secs(60), self.rx.next())
+            .await
+            .expect("a response or the end within 60 s")?;
+        Some(item.map(|r| r.kind.expect("a response has a kind")))
+    }
+
+    /// Answers `turn` of `match_id` with `action` (a `pb::Action` value).
+    pub async fn answer(&self, match_id: &str, turn: u64, action: i32) {
+        let _ = self
+            .tx
+            .send(pb::CompeteRequest {
+                kind: Some(pb::compete_request::Kind::Move(pb::CompeteMove {
+                    match_id: match_id.into(),
+                    turn,
+                    action,
+                })),
+            })
+            .await;
+    }
+}
+
+/// A sensible action for the seat of `o`: the invader heads for the territory, the
+/// defender for the invader; always one of the seat's legal actions.
+pub fn sensible(o: &pb::Observation) -> i32 {
+    let cell = |c: &Option<pb::Cell>| {
+        let c = c.as_ref().expect("a cell");
+        (c.x as i64, c.y as i64)
+    };
+    let (me, target) = if o.role == pb::Role::Invader as i32 {
+        (cell(&o.invader), cell(&o.territory))
+    } else {
+        (cell(&o.defender), cell(&o.invader))
+    };
+    let after = |a: i32| match pb::Action::try_from(a) {
+        Ok(pb::Action::Up) => (me.0, me.1 - 1),
+        Ok(pb::Action::Down) => (me.0, me.1 + 1),
+        Ok(pb::Action::Left) => (me.0 - 1, me.1),
+        Ok(pb::Action::Right) => (me.0 + 1, me.1),
+        _ => me,
+    };
+    *o.legal_actions
+        .iter()
+        .min_by_key(|&&a| {
+            let (x, y) = after(a);
+            (x - target.0).abs() + (y - target.1).abs()
+        })
+        .expect("a legal action")
+}
+
+/// Plays a tournament on a `Compete` stream until it ends, answering every turn with
+/// `sensible` after `delay(turn)`; returns the stream's responses.
+pub async fn compete_grpc(
+    mut c: Competing,
+    delay: impl Fn(u64) -> Option<Duration>,
+) -> Vec<pb::compete_response::Kind> {
+    let mut seen = Vec::new();
+    while let Some(item) = c.next().await {
+        let kind = item.expect("the stream carries no error");
+        if let pb::compete_response::Kind::Turn(t) = &kind {
+            if let Some(d) = delay(t.turn) {
+                tokio::time::sleep(d).await;
+            }
+            let action = sensible(t.observation.as_ref().expect("an observation"));
+            c.answer(&t.match_id, t.turn, action).await;
+        }
+        let end = matches!(kind, pb::compete_response::Kind::TournamentEnded(_));
+        seen.push(kind);
+        if end {
+            break;
+        }
+    }
+    seen
+}
+
+/// A codec that sends and receives the bytes of a message as they are: for streams that
+/// carry what no well-behaved client would send.
+#[derive(Clone, Copy, Default)]
+pub struct RawCodec;
+
+impl tonic::codec::Codec for RawCodec {
+    type Encode = Vec<u8>;
+    type Decode = Vec<u8>;
+    type Encoder = RawCodec;
+    type Decoder = RawCodec;
+
+    fn encoder(&mut self) -> RawCodec {
+        RawCodec
+    }
+
+    fn decoder(&mut self) -> RawCodec {
+        RawCodec
+    }
+}
+
+impl tonic::codec::Encoder for RawCodec {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+
+    fn encode(
+        &mut self,
+        item: Vec<u8>,
+        dst: &mut tonic::codec::EncodeBuf<'_>,
+    ) -> Result<(), tonic::Status> {
+        bytes::BufMut::put_slice(dst, &item);
+        Ok(())
+    }
+}
+
+impl tonic::codec::Decoder for RawCodec {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+
+    fn decode(
+        &mut self,
+        src: &mut tonic::codec::DecodeBuf<'_>,
+    ) -> Result<Option<Vec<u8>>, tonic::Status> {
+        let n = bytes::Buf::remaining(src);
+        Ok(Some(bytes::Buf::copy_to_bytes(src, n).to_vec()))
+    }
+}
+
+/// Opens a `Compete` stream that sends `frames` as raw message bytes (the first must be
+/// a valid join for the server to answer); returns what the server answered.
+pub async fn compete_raw(
+    server: &Server,
+    frames: Vec<Vec<u8>>,
+) -> Vec<Result<Vec<u8>, tonic::Status>> {
+    let channel = tonic::transport::Channel::from_shared(server.grpc.clone())
+        .expect("uri")
+        .connect()
+        .await
+        .expect("connect");
+    let mut grpc = tonic::client::Grpc::new(channel);
+    grpc.ready().await.expect("ready");
+    let path =
+        tonic::codegen::http::uri::PathAndQuery::from_static("/territory.v1.Tournaments/Compete");
+    let request = tonic::Request::new(tokio_stream::iter(frames));
+    let mut out = Vec::new();
+    match grpc.streaming(request, path, RawCodec).await {
+        Ok(response) => {
+            let mut stream = response.into_inner();
+            while let Ok(Some(item)) =
+                tokio::time::timeout(Duration::from_secs(10), stream.next()).await
+            {
+                let end = item.is_err();
+                out.push(item);
+                if end {
+                    break;
+                }
+            }
+        }
+        Err(s) => out.push(Err(s)),
+    }
+    out
+}
