@@ -214,6 +214,7 @@ export async function playTournament(
     print(
       `tournament ${t.id} ${t.status}: ${summary.entrant} played ${summary.matches.length} matches, ` +
         `${summary.moves} moves in ${summary.seconds.toFixed(2)} s; ${t.progress.done}/${t.progress.total} pairings` +
+        (t.progress.failed === 0 ? "" : ` (${t.progress.failed} failed)`) +
         (t.nash_distance === null ? "" : `, Nash distance ${t.nash_distance.toFixed(2)}`),
     );
     print("defenders (farther is better):");

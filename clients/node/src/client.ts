@@ -102,7 +102,7 @@ export interface StartTrainingOptions {
   invader: LearnerArg;
   /** Iterations (joint moves), at least 1. */
   iterations: number;
-  /** Seed of the run (default 0). */
+  /** Seed of the run (drawn by the server when absent; the reply's `seed` says which). */
   seed?: number;
   /** Test every this many iterations (default: a tenth of the run). */
   evalEvery?: number;

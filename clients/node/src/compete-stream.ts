@@ -19,7 +19,17 @@
 import * as grpc from "@grpc/grpc-js";
 
 import { TerritoryError } from "./errors.js";
-import { type Wire, actionValue, grpcError, isServiceError, metadata, observation, stepResult, word } from "./grpc-wire.js";
+import {
+  type Wire,
+  actionValue,
+  grpcError,
+  isServiceError,
+  metadata,
+  observation,
+  stepResult,
+  tournamentStatus,
+  word,
+} from "./grpc-wire.js";
 import type {
   Action,
   MatchStatus,
@@ -83,7 +93,10 @@ export class CompeteStream implements AsyncIterable<CompeteMessage> {
     call.on("end", () => this.onEnd());
   }
 
-  /** Opens the stream and joins; rejects with the join's error (`wrong_token`, `tournament_over`, ...). */
+  /**
+   * Opens the stream and joins; rejects with the join's error (`invalid_token`,
+   * `wrong_token`, `tournament_over`, ...).
+   */
   static open(tournaments: grpc.Client, tournamentId: string, token: string): Promise<CompeteStream> {
     const compete = (tournaments as unknown as Record<string, Function>)["Compete"];
     if (typeof compete !== "function") {
@@ -238,7 +251,7 @@ export class CompeteStream implements AsyncIterable<CompeteMessage> {
       }
       case "tournament_ended": {
         const e = message.tournament_ended;
-        this.push({ type: "tournament_ended", tournament_id: e.tournament_id, status: e.status });
+        this.push({ type: "tournament_ended", tournament_id: e.tournament_id, status: tournamentStatus(e) });
         return;
       }
       default:

@@ -24,7 +24,11 @@ export const GRPC_STATUS_NAMES: readonly string[] = [
   "UNAUTHENTICATED",
 ];
 
-/** The HTTP status the REST API gives the same fault as a gRPC status code. */
+/**
+ * The HTTP status the REST API gives the same fault as a gRPC status code. A REST 422 (a
+ * request of the documented shape that breaks a rule its schema cannot state, such as an
+ * illegal action) and a 413 are INVALID_ARGUMENT over gRPC, so they read as 400 here.
+ */
 export const HTTP_STATUS_OF_GRPC: Readonly<Record<number, number>> = {
   3: 400, // INVALID_ARGUMENT
   16: 401, // UNAUTHENTICATED
@@ -44,6 +48,8 @@ export interface TerritoryErrorInit {
   /** The gRPC status code (a number, e.g. 3 = INVALID_ARGUMENT) of a gRPC fault. */
   grpcCode?: number;
   transport: Transport;
+  /** How long the server asks to wait before trying again, in milliseconds. */
+  retryAfterMs?: number;
   cause?: unknown;
 }
 
@@ -66,6 +72,13 @@ export class TerritoryError extends Error {
   readonly grpcCode: number | undefined;
   /** `rest`, `grpc` or `stream`. */
   readonly transport: Transport;
+  /**
+   * For a limit the server reached (429 / RESOURCE_EXHAUSTED: `too_many_matches`,
+   * `too_many_streams`, `training_queue_full`, ...): how long it asks the caller to wait
+   * before trying again, in milliseconds, from the reply's `Retry-After` header (gRPC:
+   * `retry-after` metadata). Undefined when the server gave none.
+   */
+  readonly retryAfterMs: number | undefined;
 
   constructor(code: string, message: string, init: TerritoryErrorInit) {
     super(message, init.cause === undefined ? undefined : { cause: init.cause });
@@ -74,6 +87,7 @@ export class TerritoryError extends Error {
     this.httpStatus = init.httpStatus;
     this.grpcCode = init.grpcCode;
     this.transport = init.transport;
+    this.retryAfterMs = init.retryAfterMs;
   }
 
   /** The gRPC status code's name, e.g. `INVALID_ARGUMENT` (undefined over REST). */
@@ -92,6 +106,19 @@ export class TerritoryError extends Error {
     const where = this.httpStatus ?? this.grpcStatus;
     return `TerritoryError: ${this.code}: ${this.message}${where === undefined ? "" : ` (${where})`}`;
   }
+}
+
+/**
+ * A `Retry-After` value in milliseconds: whole seconds (`"3"`) or an HTTP date, counted
+ * from `now`; undefined for a missing or unreadable value. A date in the past is 0.
+ */
+export function parseRetryAfter(value: string | null | undefined, now: number = Date.now()): number | undefined {
+  if (value === null || value === undefined) return undefined;
+  const text = value.trim();
+  if (/^\d+$/.test(text)) return Number(text) * 1000;
+  const at = Date.parse(text);
+  if (Number.isNaN(at) || !/[a-z]/i.test(text)) return undefined;
+  return Math.max(0, at - now);
 }
 
 /** Whether `e` is a {@link TerritoryError}, optionally with this code. */

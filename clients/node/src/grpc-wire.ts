@@ -8,7 +8,7 @@ import * as grpc from "@grpc/grpc-js";
 
 import { notGrpcError } from "./address.js";
 import { type EntrantArg, type GameArg, type LearnerArg, entrantKindOf } from "./client.js";
-import { TerritoryError, type Transport } from "./errors.js";
+import { TerritoryError, type Transport, parseRetryAfter } from "./errors.js";
 import type {
   Action,
   Cell,
@@ -30,6 +30,7 @@ import type {
   StepResult,
   Tournament,
   TournamentEvent,
+  TournamentStatus,
   PairingEvent,
   Training,
 } from "./types.js";
@@ -111,10 +112,13 @@ export function isServiceError(e: unknown): e is grpc.ServiceError {
  * The error of a failed call. The server's status message is `code: message` and the
  * code is also in the `x-error-code` metadata; a status without either (the transport's
  * own, e.g. UNAVAILABLE when nothing listens) gets the lowercase status name as its code.
+ * A limit's `retry-after` metadata (whole seconds) becomes `retryAfterMs`.
  */
 export function grpcError(err: grpc.ServiceError, transport: Transport): TerritoryError {
   const details = err.details ?? "";
+  const text = (v: grpc.MetadataValue | undefined) => (v === undefined ? undefined : v.toString());
   const fromMetadata = err.metadata?.get("x-error-code")?.[0];
+  const retryAfterMs = parseRetryAfter(text(err.metadata?.get("retry-after")?.[0]));
   let code = typeof fromMetadata === "string" ? fromMetadata : fromMetadata?.toString();
   if (code === undefined && err.code === grpc.status.CANCELLED && details === "Timeout expired") {
     // The call's deadline, seen first by the server (its timeout layer cancels the call):
@@ -137,7 +141,7 @@ export function grpcError(err: grpc.ServiceError, transport: Transport): Territo
       code = (grpc.status[err.code] ?? "unknown").toLowerCase();
     }
   }
-  return new TerritoryError(code, message, { grpcCode: err.code, transport, cause: err });
+  return new TerritoryError(code, message, { grpcCode: err.code, transport, retryAfterMs, cause: err });
 }
 
 /**
@@ -430,19 +434,28 @@ function standingRow(s: Wire): Standing {
   };
 }
 
+/**
+ * The status of a message that carries `status_enum` beside the deprecated `status` word
+ * (`Tournament`, `CreateTournamentResponse`, `CompeteTournamentEnded`): the enum, or the
+ * word where the enum is unset (a server older than the enum).
+ */
+export function tournamentStatus(m: Wire): TournamentStatus {
+  return (word(m.status_enum ?? 0, "TOURNAMENT_STATUS") ?? m.status) as TournamentStatus;
+}
+
 /** A `Tournament` message as the shared type. */
 export function tournament(t: Wire): Tournament {
   const rows = t.pairwise as Wire[];
   return {
     id: t.id,
-    status: t.status,
+    status: tournamentStatus(t),
     game_name: t.game_name,
     game: spec(t.game_json),
     episodes: t.episodes,
     seed: t.seed,
     move_deadline_ms: t.move_deadline_ms,
     grace_ms: t.grace_ms,
-    progress: { done: t.done, total: t.total },
+    progress: { done: t.done, total: t.total, failed: t.failed ?? 0 },
     nash_distance: opt(t.nash_distance),
     entrants: (t.entrants as Wire[]).map((e) => ({
       name: e.name,
@@ -479,6 +492,7 @@ export function pairingEvent(p: Wire, finished: boolean): PairingEvent {
           episodes: p.episodes,
           mean_distance: opt(p.mean_distance),
           forfeited_by: word(p.forfeited_by, "ROLE") as Role | null,
+          error: opt(p.error),
         }
       : null,
   };

@@ -51,6 +51,7 @@ import {
   stepResult,
   tournament,
   tournamentEvent,
+  tournamentStatus,
   training,
 } from "./grpc-wire.js";
 import { PlaySession, type PlayOptions } from "./play.js";
@@ -74,7 +75,6 @@ import type {
   StepResult,
   Tournament,
   TournamentEvent,
-  TournamentStatus,
   Training,
 } from "./types.js";
 
@@ -236,7 +236,7 @@ export class GrpcClient implements TerritoryClient {
   /**
    * Opens a `Play` stream and joins the seat of `token` in the match: every request on it
    * is answered in order, a refused one with a {@link TerritoryError} while the stream
-   * goes on. Rejects with the join's error (e.g. `wrong_token`).
+   * goes on. Rejects with the join's error (e.g. `invalid_token`, `wrong_token`).
    */
   play(matchId: string, token: string, options: PlayOptions = {}): Promise<PlaySession> {
     return PlaySession.open(this.matches, matchId, token, options).catch((e: unknown) => {
@@ -276,8 +276,8 @@ export class GrpcClient implements TerritoryClient {
       defender: learner(options.defender, "defender"),
       invader: learner(options.invader, "invader"),
       iterations: options.iterations,
-      seed: options.seed ?? 0,
     };
+    if (options.seed !== undefined) request["seed"] = options.seed;
     if (options.evalEvery !== undefined) request["eval_every"] = options.evalEvery;
     if (options.evalEpisodes !== undefined) request["eval_episodes"] = options.evalEpisodes;
     const r = await this.unary(this.trainings, "StartTraining", request, { adminToken: options.adminToken });
@@ -344,7 +344,7 @@ export class GrpcClient implements TerritoryClient {
     }));
     const tokens: Record<string, string> = {};
     for (const e of entrants) if (e.token !== null) tokens[e.name] = e.token;
-    return { id: r.id, status: r.status as TournamentStatus, entrants, tokens };
+    return { id: r.id, status: tournamentStatus(r), entrants, tokens };
   }
 
   async getTournament(tournamentId: string): Promise<Tournament> {
@@ -411,8 +411,8 @@ export class GrpcClient implements TerritoryClient {
   /**
    * Opens a `Compete` stream and joins as the remote entrant of `token`: the server's
    * messages come one by one from {@link CompeteStream.next}, each turn answered with
-   * {@link CompeteStream.move}. Rejects with the join's error (`wrong_token`,
-   * `tournament_over`, `tournament_not_found`).
+   * {@link CompeteStream.move}. Rejects with the join's error (`invalid_token`,
+   * `wrong_token`, `too_many_streams`, `tournament_over`, `tournament_not_found`).
    */
   competeStream(tournamentId: string, token: string): Promise<CompeteStream> {
     try {

@@ -98,7 +98,7 @@ export class PlaySession {
     call.on("end", () => this.onFinish());
   }
 
-  /** Opens the stream and joins the seat; rejects with the join's error (e.g. `wrong_token`). */
+  /** Opens the stream and joins the seat; rejects with the join's error (e.g. `invalid_token`, `wrong_token`). */
   static open(matches: grpc.Client, matchId: string, token: string, options: PlayOptions = {}): Promise<PlaySession> {
     const play = (matches as unknown as Record<string, Function>)["Play"] as Function;
     const call: grpc.ClientDuplexStream<Wire, Wire> = play.call(

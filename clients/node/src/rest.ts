@@ -25,7 +25,7 @@ import {
 } from "./client.js";
 import { notRestError, restUrl, speaksOnlyHttp2 } from "./address.js";
 import { competeOverRest } from "./compete.js";
-import { TerritoryError } from "./errors.js";
+import { TerritoryError, parseRetryAfter } from "./errors.js";
 import type {
   Action,
   AssignedMatch,
@@ -252,8 +252,8 @@ export class RestClient implements TerritoryClient {
       defender: learnerArg(options.defender),
       invader: learnerArg(options.invader),
       iterations: options.iterations,
-      seed: options.seed ?? 0,
     };
+    if (options.seed !== undefined) body["seed"] = options.seed;
     if (preset !== undefined) body["preset"] = preset;
     if (options.game !== undefined) body["game"] = options.game;
     if (options.evalEvery !== undefined) body["eval_every"] = options.evalEvery;
@@ -390,19 +390,21 @@ export class RestClient implements TerritoryClient {
 /** The error of a reply whose status is not a success. */
 async function errorOf(response: Response): Promise<TerritoryError> {
   const text = await response.text().catch(() => "");
+  const init = {
+    httpStatus: response.status,
+    transport: "rest" as const,
+    retryAfterMs: parseRetryAfter(response.headers.get("retry-after")),
+  };
   try {
     const body = JSON.parse(text);
     const e = body?.error;
     if (e && typeof e.code === "string" && typeof e.message === "string") {
-      return new TerritoryError(e.code, e.message, { httpStatus: response.status, transport: "rest" });
+      return new TerritoryError(e.code, e.message, init);
     }
   } catch {
     // Not JSON: fall through.
   }
-  return new TerritoryError(`http_${response.status}`, text.slice(0, 500) || response.statusText, {
-    httpStatus: response.status,
-    transport: "rest",
-  });
+  return new TerritoryError(`http_${response.status}`, text.slice(0, 500) || response.statusText, init);
 }
 
 /** The error of a request that got no reply. */
@@ -688,7 +690,7 @@ function tournament(t: Wire): Tournament {
     seed: t.seed,
     move_deadline_ms: t.move_deadline_ms,
     grace_ms: t.grace_ms,
-    progress: { done: t.progress.done, total: t.progress.total },
+    progress: { done: t.progress.done, total: t.progress.total, failed: t.progress.failed ?? 0 },
     nash_distance: t.nash_distance ?? null,
     entrants: (t.entrants as Wire[]).map((e) => ({
       name: e.name,
@@ -723,6 +725,7 @@ function pairingEvent(p: Wire): PairingEvent {
       episodes: r.episodes,
       mean_distance: r.episodes > 0 ? sum / r.episodes : null,
       forfeited_by: r.forfeited_by ?? null,
+      error: r.error ?? null,
     };
   }
   return {

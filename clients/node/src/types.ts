@@ -418,8 +418,12 @@ export interface Tournament {
   move_deadline_ms: number;
   /** How long a remote entrant may be away before its pairings are forfeited. */
   grace_ms: number;
-  /** Pairings stored and in all (every entrant meets every other one in both roles). */
-  progress: { done: number; total: number };
+  /**
+   * Pairings stored and in all (every entrant meets every other one in both roles), and
+   * of the stored ones those that failed (a fault of the server stopped them; they count
+   * for no one).
+   */
+  progress: { done: number; total: number; failed: number };
   /**
    * The mean terminal distance of exact Nash play from the start: a defender's episode
    * farther than this counts as a win in the ratings (null while pending).
@@ -493,6 +497,8 @@ export interface PairingResult {
   mean_distance: number | null;
   /** The role that forfeited the pairing (timeouts, a disconnect, never connecting). */
   forfeited_by: Role | null;
+  /** Why the pairing failed, when a fault of the server (not of an entrant) stopped it: it counts for no one. */
+  error: string | null;
 }
 
 /** A pairing that started or finished. */

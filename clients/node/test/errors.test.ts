@@ -26,6 +26,11 @@ interface Case {
   /** The HTTP status (REST) and its gRPC code (gRPC). */
   http: number;
   grpc: number;
+  /**
+   * `status` over gRPC, where it is not `http`: the REST equivalent of the gRPC code (a
+   * REST 422 is INVALID_ARGUMENT over gRPC, which reads as 400).
+   */
+  grpcStatus?: number;
 }
 
 /** Opens a match against a server policy. */
@@ -35,8 +40,43 @@ async function open(c: TerritoryClient) {
 
 const CASES: Case[] = [
   {
-    name: "a token of no seat",
+    name: "a token the server never issued",
     call: async (c) => c.step((await open(c)).id, "not-a-token", "right"),
+    code: "invalid_token",
+    http: 401,
+    grpc: 16,
+  },
+  {
+    name: "a token the server never issued, of a token's shape",
+    call: async (c) => c.reset((await open(c)).id, "0123456789abcdef0123456789abcdef"),
+    code: "invalid_token",
+    http: 401,
+    grpc: 16,
+  },
+  {
+    name: "the token of another match's seat",
+    call: async (c) => {
+      const [m, other] = [await open(c), await open(c)];
+      try {
+        return await c.step(m.id, other.token, "right");
+      } finally {
+        await c.closeMatch(other.id, other.token);
+      }
+    },
+    code: "wrong_token",
+    http: 403,
+    grpc: 7,
+  },
+  {
+    name: "closing with the token of another match's seat",
+    call: async (c) => {
+      const [m, other] = [await open(c), await open(c)];
+      try {
+        return await c.closeMatch(m.id, other.token);
+      } finally {
+        await c.closeMatch(other.id, other.token);
+      }
+    },
     code: "wrong_token",
     http: 403,
     grpc: 7,
@@ -48,8 +88,9 @@ const CASES: Case[] = [
       return c.step(m.id, m.token, "stay");
     },
     code: "illegal_action",
-    http: 400,
+    http: 422,
     grpc: 3,
+    grpcStatus: 400,
   },
   {
     name: "a word that is no action",
@@ -118,6 +159,44 @@ const CASES: Case[] = [
     grpc: 3,
   },
   {
+    name: "a game whose territory is off the grid",
+    call: (c) =>
+      c.createMatch({
+        game: { width: 3, height: 3, territory: [5, 5], invader_start: [0, 0], defender_start: [2, 2] },
+      }),
+    code: "invalid_spec",
+    http: 422,
+    grpc: 3,
+    grpcStatus: 400,
+  },
+  {
+    name: "a game that starts on the territory",
+    call: (c) =>
+      c.createMatch({
+        game: { width: 3, height: 3, territory: [1, 1], invader_start: [1, 1], defender_start: [2, 2] },
+      }),
+    code: "invalid_spec",
+    http: 422,
+    grpc: 3,
+    grpcStatus: 400,
+  },
+  {
+    name: "a match without a remote seat",
+    call: (c) => c.createMatch({ invader: "nash", defender: "nash" }),
+    code: "no_remote_seat",
+    http: 422,
+    grpc: 3,
+    grpcStatus: 400,
+  },
+  {
+    name: "a seat of another game's policy",
+    call: (c) => c.createMatch({ invader: "paper-2x2/invader/nash", defender: "remote" }),
+    code: "policy_mismatch",
+    http: 422,
+    grpc: 3,
+    grpcStatus: 400,
+  },
+  {
     name: "a match that names its game twice",
     call: (c) =>
       c.createMatch({
@@ -148,6 +227,22 @@ const CASES: Case[] = [
     code: "invalid_learner",
     http: 400,
     grpc: 3,
+  },
+  {
+    name: "a parameter the learner does not take",
+    call: (c) => c.startTraining({ defender: "wolf-phc:no_such_parameter=1", invader: "random", iterations: 10 }),
+    code: "invalid_learner",
+    http: 422,
+    grpc: 3,
+    grpcStatus: 400,
+  },
+  {
+    name: "more than 10000 tests in a run",
+    call: (c) => c.startTraining({ defender: "minimax-q", invader: "random", iterations: 100_000, evalEvery: 1 }),
+    code: "invalid_eval_every",
+    http: 422,
+    grpc: 3,
+    grpcStatus: 400,
   },
   {
     name: "an unknown training",
@@ -188,7 +283,9 @@ for (const transport of TRANSPORTS) {
             assert.equal(e.grpcCode, c.grpc);
             assert.equal(e.httpStatus, undefined);
           }
-          assert.equal(e.status, c.http, "status is the HTTP status or its REST equivalent");
+          const status = transport === "rest" ? c.http : (c.grpcStatus ?? c.http);
+          assert.equal(e.status, status, "status is the HTTP status or its REST equivalent");
+          assert.equal(e.retryAfterMs, undefined, "only a limit says when to retry");
           assert.ok(isTerritoryError(e, c.code));
           return true;
         });
@@ -198,13 +295,15 @@ for (const transport of TRANSPORTS) {
 }
 
 describe("the same fault has the same message over both transports", () => {
-  it("wrong_token and illegal_action", T, async () => {
+  it("invalid_token, wrong_token and illegal_action", T, async () => {
     const messages: string[][] = [];
     for (const c of f.clients) {
       const m = await open(c);
+      const other = await open(c);
       const got: string[] = [];
       for (const [token, action] of [
         ["not-a-token", "right"],
+        [other.token, "right"],
         [m.token, "stay"],
       ] as const) {
         try {
@@ -216,7 +315,12 @@ describe("the same fault has the same message over both transports", () => {
         }
       }
       messages.push(got);
+      await c.closeMatch(other.id, other.token);
     }
+    assert.deepEqual(
+      messages[0]?.map((m) => m.split(":")[0]),
+      ["invalid_token", "wrong_token", "illegal_action"],
+    );
     assert.deepEqual(messages[0], messages[1]);
   });
 

@@ -263,6 +263,28 @@ for (const transport of TRANSPORTS) {
       assert.equal((await c.getPolicy(last.defender_policy as string)).policy.role, "defender");
     });
 
+    it("a job without a seed runs with one the server draws; a seed given is kept, 0 too", T, async () => {
+      const c = clientOf(f, transport);
+      const start = (seed?: number) =>
+        c.startTraining({
+          preset: "paper-2x2",
+          defender: "random",
+          invader: "random",
+          iterations: 10,
+          evalEpisodes: 1,
+          seed,
+        });
+      const drawn = [await start(), await start()];
+      // Two draws of a 64-bit seed agree with a chance far below 2^-50.
+      assert.notEqual(drawn[0]?.seed, drawn[1]?.seed);
+      const given = [await start(0), await start(7)];
+      assert.deepEqual(given.map((j) => j.seed), [0, 7]);
+      for (const j of [...drawn, ...given]) {
+        const done = await c.waitTraining(j.id, { timeoutMs: 30_000 });
+        assert.equal(done.seed, j.seed);
+      }
+    });
+
     it("takes the ALGO:key=value learner form", T, async () => {
       const c = clientOf(f, transport);
       const job = await c.startTraining({

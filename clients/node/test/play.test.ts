@@ -50,10 +50,22 @@ describe("Play: join", () => {
     await s.close();
   });
 
-  it("a bad token fails the join with wrong_token", T, async () => {
+  it("a token the server never issued fails the join with invalid_token", T, async () => {
     const m = await f.grpc.createMatch({ invader: "remote", defender: "random", seed: 1 });
-    await refused(f.grpc.play(m.id, "not-a-token"), "wrong_token", 7);
-    await refused(f.grpc.play(m.id, "not-a-token", { tokenInMetadata: true }), "wrong_token", 7);
+    await refused(f.grpc.play(m.id, "not-a-token"), "invalid_token", 16);
+    await refused(f.grpc.play(m.id, "not-a-token", { tokenInMetadata: true }), "invalid_token", 16);
+    await f.grpc.closeMatch(m.id, m.token);
+  });
+
+  it("the token of another match's seat fails the join with wrong_token", T, async () => {
+    const m = await f.grpc.createMatch({ invader: "remote", defender: "random", seed: 1 });
+    const other = await f.grpc.createMatch({ invader: "remote", defender: "random", seed: 2 });
+    await refused(f.grpc.play(m.id, other.token), "wrong_token", 7);
+    await refused(f.grpc.play(m.id, other.token, { tokenInMetadata: true }), "wrong_token", 7);
+    // The token is good for its own match.
+    const s = await f.grpc.play(other.id, other.token);
+    assert.equal(s.matchId, other.id);
+    await s.close();
     await f.grpc.closeMatch(m.id, m.token);
   });
 

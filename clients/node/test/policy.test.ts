@@ -154,8 +154,17 @@ for (const transport of TRANSPORTS) {
       const game = (await c.getPreset("paper-6x6")).game;
       const doc = policyDocument({ game, role: "invader", probabilities: {} });
       (doc.states[0] as { probs: number[] }).probs = [0, 0, 0, 1];
+      // A document of the format whose hash does not fit: 422 (INVALID_ARGUMENT, 400, over gRPC).
       await assert.rejects(c.uploadPolicy(unique(`${transport}/tampered`), doc), (e: unknown) => {
         assert.ok(e instanceof TerritoryError && e.code === "invalid_policy" && /does not match/.test(e.message));
+        assert.equal(e.status, transport === "rest" ? 422 : 400);
+        return true;
+      });
+      // A malformed document: 400 over both.
+      const malformed = { format: "territory-policy/v1" } as unknown as typeof doc;
+      await assert.rejects(c.uploadPolicy(unique(`${transport}/malformed`), malformed), (e: unknown) => {
+        assert.ok(e instanceof TerritoryError && e.code === "invalid_policy", String(e));
+        assert.equal(e.status, 400);
         return true;
       });
       doc.hash = contentHash(doc);

@@ -20,9 +20,9 @@ describe("README.md", () => {
     assert.equal(blocks.length, 5);
     const { stdout } = await compileAndRun("readme", withServer(program(blocks), f.server));
     const lines = stdout.trim().split("\n");
-    // The quick start: an episode's outcome, the score, the refused wrong token.
+    // The quick start: an episode's outcome, the score, the refused token.
     assert.ok(lines.some((l) => /kind: '(capture|invasion)'/.test(l)), stdout);
-    assert.ok(lines.includes("wrong_token 403"), stdout);
+    assert.ok(lines.includes("invalid_token 401"), stdout);
     // The training's progress ends finished.
     assert.ok(lines.some((l) => l.startsWith("finished 20000 ")), stdout);
     // The uploaded table and its exact exploitability (a number, not null).

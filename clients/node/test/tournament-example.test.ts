@@ -120,15 +120,22 @@ describe("examples/tournament-agent", () => {
 
   it("reports a refusal with status 1", T, async () => {
     const t = await small();
+    const other = await small();
     try {
       const r = await run(["--url", f.server.grpc, "--tournament", t.id, "--token", "not-the-token"]);
       assert.equal(r.code, 1);
-      assert.match(r.stderr, /^error: wrong_token: /);
+      assert.match(r.stderr, /^error: invalid_token: /);
+      // A token the server issued, for another tournament's entrant.
+      const token = other.tokens["me"] as string;
+      const elsewhere = await run(["--url", f.server.http, "--tournament", t.id, "--token", token]);
+      assert.equal(elsewhere.code, 1);
+      assert.match(elsewhere.stderr, /^error: wrong_token: /);
       const missing = await run(["--url", f.server.http, "--tournament", "tr_0000000000000000", "--token", "x"]);
       assert.equal(missing.code, 1);
       assert.match(missing.stderr, /^error: tournament_not_found: /);
     } finally {
       await f.rest.cancelTournament(t.id);
+      await f.rest.cancelTournament(other.id);
     }
   });
 });

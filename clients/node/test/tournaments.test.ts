@@ -159,7 +159,8 @@ describe("a tournament played by two remote entrants at once, over gRPC and over
     // The standings: (n-1)*E episodes per role for everyone, none forfeited.
     const t = await f.grpc.getTournament(id);
     assert.equal(t.status, "finished");
-    assert.deepEqual(t.progress, { done: N * (N - 1), total: N * (N - 1) });
+    // Every pairing stored, none failed (a failure would be a fault of the server).
+    assert.deepEqual(t.progress, { done: N * (N - 1), total: N * (N - 1), failed: 0 });
     assert.equal(t.episodes, E);
     assert.equal(t.seed, 1);
     assert.equal(t.grace_ms, 30_000);
@@ -220,6 +221,7 @@ describe("a tournament played by two remote entrants at once, over gRPC and over
       assert.match(p.match_id ?? "", /^m_/);
       assert.equal(p.result?.episodes, E);
       assert.equal(p.result?.forfeited_by, null);
+      assert.equal(p.result?.error, null);
     }
     const startedEvents = restEvents.flatMap((e) => (e.type === "match_started" ? [e.pairing] : []));
     for (const p of startedEvents) {
@@ -294,7 +296,7 @@ describe("tournament errors, by code", () => {
         grpc: 3,
       });
       await refused(c.createTournament({ entrants: [...one, { name: "mq", policy: "nash" }] }), "duplicate_entrant", {
-        http: 400,
+        http: 422,
         grpc: 3,
       });
       await refused(
@@ -314,28 +316,60 @@ describe("tournament errors, by code", () => {
       await refused(
         c.createTournament({ entrants: [...one, { name: "n", learner: { algorithm: "nash" } }] }),
         "invalid_learner",
+        { http: 422, grpc: 3 },
+      );
+      await refused(
+        c.createTournament({
+          entrants: [...one, { name: "w", learner: { algorithm: "wolf-phc:no_such_parameter=1" } }],
+        }),
+        "invalid_learner",
+        { http: 422, grpc: 3 },
+      );
+      await refused(
+        c.createTournament({ entrants: [...one, { name: "z", learner: { algorithm: "no-such-algorithm" } }] }),
+        "invalid_learner",
         { http: 400, grpc: 3 },
+      );
+      await refused(
+        c.createTournament({
+          entrants: [...one, { name: "p", invader: "paper-6x6/invader/nash", defender: "paper-2x2/defender/nash" }],
+        }),
+        "policy_mismatch",
+        { http: 422, grpc: 3 },
       );
       await refused(c.createTournament({ entrants: [...one, { name: "r", remote: true }], preset: "nope" }), "unknown_preset", {
         http: 400,
+        grpc: 3,
+      });
+      // 16 entrants are 240 pairings: at 100000 episodes each, past the server's 20 million.
+      const sixteen = Array.from({ length: 16 }, (_, i) => ({ name: `r${i}`, policy: "random" }));
+      await refused(c.createTournament({ entrants: sixteen, episodes: 100_000 }), "tournament_too_large", {
+        http: 422,
         grpc: 3,
       });
       await refused(c.listTournaments({ limit: 0 }), "invalid_request", { http: 400, grpc: 3 });
     });
   }
 
-  it("a remote entrant's token: wrong_token, missing_token, over both transports", T, async () => {
-    const t = await f.rest.createTournament({
-      episodes: 2,
-      graceMs: 60_000,
-      entrants: [...one, { name: "me", remote: true }],
-    });
+  it("a remote entrant's token: invalid_token, wrong_token, missing_token, over both transports", T, async () => {
+    const remote = () =>
+      f.rest.createTournament({
+        episodes: 2,
+        graceMs: 60_000,
+        entrants: [...one, { name: "me", remote: true }],
+      });
+    const t = await remote();
+    const other = await remote();
+    const elsewhere = other.tokens["me"]!; // issued, for the other tournament's entrant
     try {
-      await refused(f.rest.nextMatch(t.id, "not-the-token", { waitMs: 10 }), "wrong_token", { http: 403 });
+      await refused(f.rest.nextMatch(t.id, "not-the-token", { waitMs: 10 }), "invalid_token", { http: 401 });
+      await refused(f.rest.nextMatch(t.id, elsewhere, { waitMs: 10 }), "wrong_token", { http: 403 });
       await refused(f.rest.nextMatch(t.id, "", { waitMs: 10 }), "missing_token", { http: 401 });
       await refused(f.rest.nextMatch("tr_0000000000000000", "x", { waitMs: 10 }), "tournament_not_found", { http: 404 });
-      await refused(f.rest.compete(t.id, "not-the-token", agent), "wrong_token", { http: 403, transport: "rest" });
-      await refused(f.grpc.compete(t.id, "not-the-token", agent), "wrong_token", { grpc: 7, transport: "stream" });
+      await refused(f.rest.compete(t.id, "not-the-token", agent), "invalid_token", { http: 401, transport: "rest" });
+      await refused(f.rest.compete(t.id, elsewhere, agent), "wrong_token", { http: 403, transport: "rest" });
+      await refused(f.grpc.compete(t.id, "not-the-token", agent), "invalid_token", { grpc: 16, transport: "stream" });
+      await refused(f.grpc.compete(t.id, elsewhere, agent), "wrong_token", { grpc: 7, transport: "stream" });
       await refused(f.grpc.competeStream(t.id, ""), "missing_token", { grpc: 16, transport: "stream" });
       // gRPC has no long-poll: its entrants play over the Compete stream.
       await refused(f.grpc.nextMatch(t.id, t.tokens["me"]!), "unsupported", { grpc: 12, transport: "grpc" });
@@ -355,6 +389,7 @@ describe("tournament errors, by code", () => {
       assert.equal(skipped.status, "running");
     } finally {
       await f.rest.cancelTournament(t.id);
+      await f.rest.cancelTournament(other.id);
     }
   });
 

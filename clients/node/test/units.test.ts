@@ -5,16 +5,20 @@ import { existsSync, readFileSync } from "node:fs";
 import { join } from "node:path";
 import { describe, it } from "node:test";
 
+import * as grpc from "@grpc/grpc-js";
+
 import { agent, moved } from "../examples/agent.js";
 import { parseFlags } from "../examples/play.js";
 import {
   type Observation,
   TerritoryError,
   findProto,
+  parseRetryAfter,
   policyName,
   protoCandidates,
   serverSentEvents,
 } from "../src/index.js";
+import { grpcError, tournamentStatus } from "../src/grpc-wire.js";
 import { PACKAGE_ROOT, REPO_ROOT } from "./helpers/server.js";
 
 /** The body as chunks of `size` bytes. */
@@ -69,6 +73,45 @@ describe("TerritoryError", () => {
     assert.equal(e.status, 403);
     assert.equal(e.grpcStatus, "PERMISSION_DENIED");
     assert.equal(new TerritoryError("x", "y", { httpStatus: 418, transport: "rest" }).status, 418);
+    const limit = new TerritoryError("too_many_streams", "later", { grpcCode: 8, transport: "grpc" });
+    assert.equal(limit.status, 429);
+    assert.equal(limit.grpcStatus, "RESOURCE_EXHAUSTED");
+    assert.equal(new TerritoryError("invalid_token", "who?", { grpcCode: 16, transport: "grpc" }).status, 401);
+  });
+
+  it("reads Retry-After as seconds or as an HTTP date", () => {
+    assert.equal(parseRetryAfter("1"), 1000);
+    assert.equal(parseRetryAfter(" 120 "), 120_000);
+    const now = Date.parse("2026-12-16T18:00:00Z");
+    assert.equal(parseRetryAfter("Wed, 16 Dec 2026 18:00:30 GMT", now), 30_000);
+    assert.equal(parseRetryAfter("Wed, 16 Dec 2026 17:59:00 GMT", now), 0, "a date passed is now");
+    for (const bad of [undefined, null, "", "soon", "-1", "1.5"]) {
+      assert.equal(parseRetryAfter(bad), undefined, String(bad));
+    }
+  });
+
+  it("takes a gRPC limit's retry-after metadata and code", () => {
+    const metadata = new grpc.Metadata();
+    metadata.set("x-error-code", "too_many_matches");
+    metadata.set("retry-after", "3");
+    const status = { code: 8, details: "too_many_matches: 2 matches are open", metadata };
+    const e = grpcError(Object.assign(new Error(status.details), status) as grpc.ServiceError, "grpc");
+    assert.equal(e.code, "too_many_matches");
+    assert.equal(e.message, "2 matches are open");
+    assert.equal(e.retryAfterMs, 3000);
+    assert.equal(e.status, 429);
+    const bare = Object.assign(new Error("x"), { ...status, metadata: new grpc.Metadata() });
+    const none = grpcError(bare as grpc.ServiceError, "grpc");
+    assert.equal(none.retryAfterMs, undefined);
+  });
+});
+
+describe("tournamentStatus", () => {
+  it("reads status_enum, and the deprecated word where the enum is unset", () => {
+    assert.equal(tournamentStatus({ status_enum: "TOURNAMENT_STATUS_CANCELLED", status: "" }), "cancelled");
+    assert.equal(tournamentStatus({ status_enum: "TOURNAMENT_STATUS_FAILED", status: "running" }), "failed");
+    assert.equal(tournamentStatus({ status_enum: "TOURNAMENT_STATUS_UNSPECIFIED", status: "pending" }), "pending");
+    assert.equal(tournamentStatus({ status: "finished" }), "finished");
   });
 });
 
