@@ -230,6 +230,26 @@ def test_training_start_follow_get(client):
     assert trained.algorithm == "minimax-q" and trained.iterations == 2000
 
 
+def test_training_seed_drawn_when_absent(client):
+    def start(seed=None):
+        return client.start_training(
+            "paper-2x2",
+            defender="random",
+            invader="random",
+            iterations=10,
+            eval_episodes=1,
+            seed=seed,
+        )
+
+    drawn = [start(), start()]
+    # Two draws of a 64-bit seed agree with a chance far below 2**-50.
+    assert drawn[0].seed != drawn[1].seed
+    given = [start(0), start(7)]
+    assert [t.seed for t in given] == [0, 7]
+    for t in drawn + given:
+        assert client.wait_training(t.id).seed == t.seed
+
+
 def _same(a, b, **ignore):
     return dataclasses.replace(a, **ignore) == dataclasses.replace(b, **ignore)
 

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import asyncio
 import pickle
 import socket
+from concurrent.futures import ThreadPoolExecutor
 
+import grpc
 import pytest
 
-from territory_client import GrpcClient, RestClient, TerritoryError
-from territory_client.errors import HTTP_STATUS_OF_GRPC
+from conftest import Server
+from territory_client import GrpcClient, Learner, RestClient, TerritoryError, aio, connect
+from territory_client.errors import HTTP_STATUS_OF_GRPC, parse_retry_after
+from territory_client.grpc_client import rpc_error
 
 # code -> (HTTP status, gRPC status)
 EXPECTED = {
@@ -21,6 +26,14 @@ EXPECTED = {
     "match_not_found": (404, "NOT_FOUND"),
     "episode_over": (409, "FAILED_PRECONDITION"),
     "match_over": (409, "FAILED_PRECONDITION"),
+    "invalid_spec": (422, "INVALID_ARGUMENT"),
+    "no_remote_seat": (422, "INVALID_ARGUMENT"),
+    "policy_mismatch": (422, "INVALID_ARGUMENT"),
+    "invalid_learner": (422, "INVALID_ARGUMENT"),
+    "invalid_eval_every": (422, "INVALID_ARGUMENT"),
+    "duplicate_entrant": (422, "INVALID_ARGUMENT"),
+    "too_many_matches": (429, "RESOURCE_EXHAUSTED"),
+    "too_many_streams": (429, "RESOURCE_EXHAUSTED"),
 }
 
 
@@ -38,6 +51,8 @@ def check(e: TerritoryError, client, code: str, *, client_side: bool = False) ->
         assert e.status == http
     elif not client_side:
         assert e.status == HTTP_STATUS_OF_GRPC[grpc]
+    if http != 429:
+        assert e.retry_after is None, "only a limit says when to retry"
 
 
 @pytest.fixture
@@ -137,6 +152,39 @@ def test_unknown_preset_and_bad_requests(client):
         assert e.value.code == "invalid_request" and e.value.status == 400
 
 
+def test_rules_no_schema_states_are_422(client):
+    """A request of the documented shape that breaks a rule between its fields."""
+    grid = {"width": 3, "height": 3, "invader_start": [0, 0], "defender_start": [2, 2]}
+    with pytest.raises(TerritoryError) as e:
+        client.create_match(None, game={**grid, "territory": [5, 5]}, defender="remote")
+    check(e.value, client, "invalid_spec")
+    with pytest.raises(TerritoryError) as e:
+        client.create_match(None, game={**grid, "territory": [0, 0]}, defender="remote")
+    check(e.value, client, "invalid_spec")  # the invader would start on the territory
+    with pytest.raises(TerritoryError) as e:
+        client.create_match("paper-6x6", invader="nash", defender="nash")
+    check(e.value, client, "no_remote_seat")
+    with pytest.raises(TerritoryError) as e:
+        client.create_match("paper-6x6", invader="paper-2x2/invader/nash")
+    check(e.value, client, "policy_mismatch")
+    with pytest.raises(TerritoryError) as e:
+        client.start_training(
+            defender=Learner("wolf-phc", {"no_such_parameter": 1}), invader="random", iterations=10
+        )
+    check(e.value, client, "invalid_learner")
+    with pytest.raises(TerritoryError) as e:
+        client.start_training(
+            defender="minimax-q", invader="random", iterations=100_000, eval_every=1
+        )
+    check(e.value, client, "invalid_eval_every")
+    with pytest.raises(TerritoryError) as e:
+        client.create_tournament(
+            "paper-6x6",
+            entrants=[{"name": "a", "policy": "nash"}, {"name": "a", "policy": "random"}],
+        )
+    check(e.value, client, "duplicate_entrant")
+
+
 def test_episode_over_then_match_over(client, match):
     token = match.tokens["invader"]
     while not client.step(match.id, token, "down").done:
@@ -195,3 +243,113 @@ def test_errors_pickle():
         "INVALID_ARGUMENT",
         400,
     )
+    limit = TerritoryError("too_many_matches", "later", http_status=429, retry_after=2.0)
+    assert pickle.loads(pickle.dumps(limit)).retry_after == 2.0
+
+
+def test_parse_retry_after():
+    assert parse_retry_after("1") == 1.0
+    assert parse_retry_after(" 120 ") == 120.0
+    now = 1797444000.0  # Wed, 16 Dec 2026 18:00:00 GMT
+    assert parse_retry_after("Wed, 16 Dec 2026 18:00:30 GMT", now) == 30.0
+    assert parse_retry_after("Wed, 16 Dec 2026 17:59:00 GMT", now) == 0.0
+    for bad in (None, "", "soon", "-1", "1.5", "\u0663"):
+        assert parse_retry_after(bad) is None, bad
+
+
+class _Status(grpc.RpcError):
+    """A failed call as grpcio raises it: a status code, details, trailing metadata."""
+
+    def __init__(self, code, details, metadata):
+        self._code, self._details, self._metadata = code, details, metadata
+
+    def code(self):
+        return self._code
+
+    def details(self):
+        return self._details
+
+    def trailing_metadata(self):
+        return self._metadata
+
+
+def test_a_grpc_limit_carries_its_retry_after():
+    metadata = (("x-error-code", "too_many_matches"), ("retry-after", "3"))
+    e = rpc_error(_Status(grpc.StatusCode.RESOURCE_EXHAUSTED, "too_many_matches: full", metadata))
+    assert (e.code, e.message, e.status, e.retry_after) == ("too_many_matches", "full", 429, 3.0)
+    e = rpc_error(_Status(grpc.StatusCode.RESOURCE_EXHAUSTED, "too_many_matches: full", ()))
+    assert e.retry_after is None
+
+
+@pytest.fixture(scope="module")
+def limited_server(tmp_path_factory):
+    """A server that allows two open matches (a token's streams: the default, four)."""
+    s = Server(tmp_path_factory.mktemp("limited"), "--max-open-matches", "2")
+    try:
+        yield s
+    finally:
+        s.stop()
+
+
+@pytest.mark.parametrize("transport", ["rest", "grpc"])
+def test_a_limit_is_429_with_retry_after(limited_server, transport):
+    url = limited_server.http_url if transport == "rest" else limited_server.grpc_target
+    with connect(url, transport=transport, timeout=30) as client:
+        opened = [client.create_match("paper-6x6", defender="nash") for _ in range(2)]
+        with pytest.raises(TerritoryError) as e:
+            client.create_match("paper-6x6", defender="nash")
+        check(e.value, client, "too_many_matches")
+        if transport == "rest":
+            # Retry-After is whole seconds, at least 1.
+            assert e.value.retry_after is not None and e.value.retry_after >= 1
+            assert e.value.retry_after == int(e.value.retry_after)
+        # Closing one makes room.
+        client.close_match(opened[0].id, opened[0].tokens["invader"])
+        opened[0] = client.create_match("paper-6x6", defender="nash")
+        for m in opened:
+            client.close_match(m.id, m.tokens["invader"])
+
+
+def test_the_asyncio_client_reads_retry_after(limited_server):
+    async def main():
+        async with aio.RestClient(limited_server.http_url, timeout=30) as client:
+            opened = [await client.create_match("paper-6x6", defender="nash") for _ in range(2)]
+            try:
+                with pytest.raises(TerritoryError) as e:
+                    await client.create_match("paper-6x6", defender="nash")
+                assert (e.value.code, e.value.http_status) == ("too_many_matches", 429)
+                assert e.value.retry_after is not None and e.value.retry_after >= 1
+            finally:
+                for m in opened:
+                    await client.close_match(m.id, m.tokens["invader"])
+
+    asyncio.run(main())
+
+
+def test_too_many_streams_of_one_token(limited_server):
+    """An entrant's token holds at most four long-polls: of five at once, one is 429."""
+    rest = RestClient(limited_server.http_url, timeout=30)
+    # Two remote entrants: no pairing starts while only one polls, so each poll waits.
+    created = rest.create_tournament(
+        "paper-2x2", entrants={"a": "remote", "b": "remote"}, episodes=1, grace_ms=60000
+    )
+    token = created.tokens["a"]
+
+    def poll():
+        with RestClient(limited_server.http_url, timeout=30) as c:
+            try:
+                return c.next_match(created.id, token, wait_ms=3000)
+            except TerritoryError as e:
+                return e
+
+    try:
+        with ThreadPoolExecutor(5) as pool:
+            answers = list(pool.map(lambda _: poll(), range(5)))
+        refused = [a for a in answers if isinstance(a, TerritoryError)]
+        assert len(refused) == 1, answers
+        check(refused[0], rest, "too_many_streams")
+        assert refused[0].retry_after is not None and refused[0].retry_after >= 1
+        assert all(a.match is None for a in answers if a not in refused)
+    finally:
+        rest.cancel_tournament(created.id)
+        rest.close()

@@ -154,6 +154,11 @@ def test_a_wrong_hash_is_refused(client):
     with pytest.raises(TerritoryError) as e:
         client.upload_policy(unique(f"{client.transport}/tampered"), doc)
     assert e.value.code == "invalid_policy" and "does not match" in e.value.message
+    # A document of the format that does not fit: 422 (INVALID_ARGUMENT, 400, over gRPC).
+    assert e.value.status == (422 if client.transport == "rest" else 400)
+    with pytest.raises(TerritoryError) as e:
+        client.upload_policy(unique(f"{client.transport}/malformed"), {"format": doc["format"]})
+    assert (e.value.code, e.value.status) == ("invalid_policy", 400)  # malformed
     doc["hash"] = content_hash(doc)
     assert client.upload_policy(unique(f"{client.transport}/fixed"), doc).hash == doc["hash"]
 

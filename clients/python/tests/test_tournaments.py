@@ -165,6 +165,7 @@ def test_standings(played, rest, grpc_client):
     n = len(t.entrants)
     assert t.status == "finished" and t.finished
     assert t.progress.done == t.progress.total == n * (n - 1)
+    assert t.progress.failed == 0  # a failed pairing would be a fault of the server
     assert (t.game_name, t.episodes, t.seed, t.move_deadline_ms, t.grace_ms) == (
         "paper-6x6",
         EPISODES,
@@ -219,6 +220,7 @@ def test_events(played):
     assert len(finished) == n * (n - 1)
     assert all(p.episodes == EPISODES and p.mean_distance is not None for p in finished)
     assert all(p.forfeited_by is None and p.match_id for p in finished)
+    assert all(p.error is None for p in finished)
     started = [e.pairing for e in rest_pairings if e.kind == "match_started"]
     # The pairings with a remote entrant are paced matches: they start, then finish.
     remote = {p.pairing for p in finished if {"g", "r"} & {p.defender, p.invader}}
@@ -269,6 +271,11 @@ def test_entrant_token_errors(rest, grpc_client):
             with pytest.raises(TerritoryError) as e:
                 rest.next_match(created.id, other.tokens["me"], wait_ms=10)
             assert (e.value.code, e.value.http_status) == ("wrong_token", 403)
+            # A token issued for another tournament's entrant, over both transports.
+            for c in (rest, grpc_client):
+                with pytest.raises(TerritoryError) as e:
+                    c.compete(created.id, other.tokens["me"], random_agent(0))
+                assert e.value.code == "wrong_token" and e.value.status == 403
         finally:
             rest.cancel_tournament(other.id)
         with pytest.raises(TerritoryError) as e:
@@ -597,3 +604,21 @@ def test_example_unknown_tournament(url):
         check=False,
     )
     assert proc.returncode == 1 and "tournament_not_found" in proc.stderr
+
+
+def test_the_status_enum_comes_before_the_deprecated_word():
+    from territory_client._pb import territory_pb2 as pb
+
+    def status(**fields):
+        return cv.tournament_status_from_pb(pb.Tournament(**fields))
+
+    assert status(status_enum=pb.TOURNAMENT_STATUS_CANCELLED) == "cancelled"
+    assert status(status_enum=pb.TOURNAMENT_STATUS_FAILED, status="running") == "failed"
+    assert status(status="pending") == "pending"  # a server older than the enum
+    ended = pb.CompeteTournamentEnded(status_enum=pb.TOURNAMENT_STATUS_FINISHED)
+    assert cv.tournament_status_from_pb(ended) == "finished"
+    running = pb.Tournament(
+        status_enum=pb.TOURNAMENT_STATUS_RUNNING, done=3, total=12, failed=1, game_json="{}"
+    )
+    t = cv.tournament_from_pb(running)
+    assert (t.status, t.progress) == ("running", (3, 12, 1))

@@ -55,6 +55,7 @@ MATCH_STATUS_NAMES = {
     6: "forfeited",
 }
 TRAINING_STATUS_NAMES = {1: "queued", 2: "running", 3: "finished", 4: "failed", 5: "interrupted"}
+TOURNAMENT_STATUS_NAMES = {1: "pending", 2: "running", 3: "finished", 4: "cancelled", 5: "failed"}
 SEAT_KIND_NAMES = {1: "remote", 2: "policy"}
 
 
@@ -311,7 +312,7 @@ def tournament_from_json(t: dict[str, Any]) -> Tournament:
         seed=t["seed"],
         move_deadline_ms=t["move_deadline_ms"],
         grace_ms=t["grace_ms"],
-        progress=Progress(pr["done"], pr["total"]),
+        progress=Progress(pr["done"], pr["total"], pr.get("failed", 0)),
         nash_distance=t.get("nash_distance"),
         entrants=tuple(_entrant_from_json(e) for e in t["entrants"]),
         standings=Standings(
@@ -377,6 +378,7 @@ def pairing_event_from_json(p: dict[str, Any]) -> PairingEvent:
         episodes=episodes,
         mean_distance=mean,
         forfeited_by=r.get("forfeited_by"),
+        error=r.get("error"),
     )
 
 
@@ -387,6 +389,13 @@ def tournament_event_from_json(event: str, data: dict[str, Any]) -> TournamentEv
 
 
 # ----- protobuf -----
+
+
+def tournament_status_from_pb(m: Any) -> str:
+    """The status of a message with ``status_enum`` beside the deprecated ``status`` word
+    (``Tournament``, ``CreateTournamentResponse``, ``CompeteTournamentEnded``): the enum,
+    or the word where the enum is unset (a server older than the enum)."""
+    return TOURNAMENT_STATUS_NAMES.get(m.status_enum) or m.status
 
 
 def _opt(msg: Any, name: str) -> Optional[Any]:
@@ -611,14 +620,14 @@ def _standing_from_pb(s: Any) -> Standing:
 def tournament_from_pb(t: Any) -> Tournament:
     return Tournament(
         id=t.id,
-        status=t.status,
+        status=tournament_status_from_pb(t),
         game_name=t.game_name,
         game=_json(t.game_json),
         episodes=t.episodes,
         seed=t.seed,
         move_deadline_ms=t.move_deadline_ms,
         grace_ms=t.grace_ms,
-        progress=Progress(t.done, t.total),
+        progress=Progress(t.done, t.total, t.failed),
         nash_distance=_opt(t, "nash_distance"),
         entrants=tuple(
             Entrant(
@@ -652,7 +661,7 @@ def tournament_from_pb(t: Any) -> Tournament:
 def created_tournament_from_pb(c: Any) -> CreatedTournament:
     return CreatedTournament(
         id=c.id,
-        status=c.status,
+        status=tournament_status_from_pb(c),
         entrants=tuple(CreatedEntrant(e.name, e.kind, _opt(e, "token")) for e in c.entrants),
     )
 
@@ -667,6 +676,7 @@ def pairing_event_from_pb(p: Any) -> PairingEvent:
         episodes=p.episodes,
         mean_distance=_opt(p, "mean_distance"),
         forfeited_by=ROLE_NAMES.get(p.forfeited_by),
+        error=_opt(p, "error"),
     )
 
 

@@ -24,7 +24,7 @@ import h2.events
 import h2.exceptions
 
 from .address import not_grpc_error
-from .errors import TerritoryError
+from .errors import TerritoryError, parse_retry_after
 
 _STATUS_NAMES = {
     0: "OK",
@@ -86,6 +86,7 @@ class H2Stream:
         self._status: Optional[int] = None
         self._message = ""
         self._code: Optional[str] = None
+        self._retry_after: Optional[str] = None
         # The HTTP status of a reply that is not gRPC (e.g. 404 from a REST port).
         self._http_status: Optional[str] = None
         self._grpc_status_seen = False
@@ -267,6 +268,8 @@ class H2Stream:
                 self._message = unquote(value)
             elif name == "x-error-code":
                 self._code = value
+            elif name == "retry-after":
+                self._retry_after = value
 
     def _raise_status(self) -> None:
         status = 0 if self._status is None else self._status
@@ -285,7 +288,13 @@ class H2Stream:
             and head.islower()
         ):
             code, message = head, rest
-        raise TerritoryError(code or name.lower(), message, grpc_status=name, transport="stream")
+        raise TerritoryError(
+            code or name.lower(),
+            message,
+            grpc_status=name,
+            transport="stream",
+            retry_after=parse_retry_after(self._retry_after),
+        )
 
     def _fail_transport(self, e: BaseException) -> None:
         self._ended = True

@@ -314,7 +314,8 @@ class _Http:
         body: Optional[bytes],
         headers: Mapping[str, str],
         timeout: Optional[float],
-    ) -> tuple[int, bytes]:
+    ) -> tuple[int, bytes, dict[str, str]]:
+        """The reply's status, body and headers (names in lowercase)."""
         what = f"{method} {self.base}{path}"
         for attempt in (0, 1):
             fresh = not self._idle
@@ -325,12 +326,12 @@ class _Http:
                 writer.write(self._head(method, path, headers, body))
                 await writer.drain()
 
-                async def reply() -> tuple[int, bytes, bool]:
+                async def reply() -> tuple[int, bytes, bool, dict[str, str]]:
                     status, hdrs = await self._status_and_headers(reader, fresh)
                     payload, keep = await self._body(reader, status, hdrs)
-                    return status, payload, keep
+                    return status, payload, keep, hdrs
 
-                status, payload, keep = await asyncio.wait_for(reply(), timeout)
+                status, payload, keep, reply_headers = await asyncio.wait_for(reply(), timeout)
             except _Stale:
                 _close(conn)
                 if attempt == 0:
@@ -368,7 +369,7 @@ class _Http:
                 self._idle.append(conn)
             else:
                 _close(conn)
-            return status, payload
+            return status, payload, reply_headers
         raise AssertionError("unreachable")
 
     async def events(self, path: str) -> AsyncIterator[tuple[str, str]]:
@@ -389,7 +390,7 @@ class _Http:
                 raise TerritoryError("connection_failed", f"{what}: {e}", transport="rest") from e
             if status >= 400:
                 payload, _ = await self._body(reader, status, headers)
-                raise _error(status, payload)
+                raise _error(status, payload, headers.get("retry-after"))
             if "chunked" in headers.get("transfer-encoding", "").lower():
                 source = self._chunks(reader)
             else:
@@ -479,11 +480,11 @@ class RestClient(_Client):
             headers["authorization"] = f"Bearer {token}"
         if admin_token is not None:
             headers["x-admin-token"] = admin_token
-        status, payload = await self._http.request(
+        status, payload, reply_headers = await self._http.request(
             method, path, data, headers, self.timeout if timeout is None else timeout
         )
         if status >= 400:
-            raise _error(status, payload)
+            raise _error(status, payload, reply_headers.get("retry-after"))
         try:
             return json.loads(payload)
         except ValueError as e:
@@ -582,7 +583,7 @@ class RestClient(_Client):
         defender: LearnerArg,
         invader: LearnerArg,
         iterations: int,
-        seed: int = 0,
+        seed: Optional[int] = None,
         eval_every: Optional[int] = None,
         eval_episodes: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
@@ -935,7 +936,7 @@ class GrpcClient(_Client):
         defender: LearnerArg,
         invader: LearnerArg,
         iterations: int,
-        seed: int = 0,
+        seed: Optional[int] = None,
         eval_every: Optional[int] = None,
         eval_episodes: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
@@ -1099,7 +1100,7 @@ class GrpcClient(_Client):
                         played.append(done)
                         await _maybe(on_match_end, done)
                 elif kind == "tournament_ended":
-                    status = resp.tournament_ended.status
+                    status = cv.tournament_status_from_pb(resp.tournament_ended)
         finally:
             call.cancel()
         return await self._summary(tournament_id, entrant, status, played)

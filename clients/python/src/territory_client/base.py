@@ -203,7 +203,7 @@ class Client(ABC):
         defender: LearnerArg,
         invader: LearnerArg,
         iterations: int,
-        seed: int = 0,
+        seed: Optional[int] = None,
         eval_every: Optional[int] = None,
         eval_episodes: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
@@ -211,7 +211,8 @@ class Client(ABC):
     ) -> Training:
         """Queues a training job: a defender and an invader learner (an algorithm name,
         a :class:`~territory_client.Learner` or ``{"algorithm": ..., "params": {...}}``)
-        learning against each other on the server."""
+        learning against each other on the server. Without ``seed`` the server draws
+        one (the job's ``seed`` says which)."""
 
     @abstractmethod
     def get_training(self, training_id: str) -> Training:

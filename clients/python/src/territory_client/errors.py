@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import email.utils
+import time
 from typing import Optional
 
-__all__ = ["TerritoryError", "HTTP_STATUS_OF_GRPC"]
+__all__ = ["TerritoryError", "HTTP_STATUS_OF_GRPC", "parse_retry_after"]
 
 #: The HTTP status the REST API gives the same fault as a gRPC status code (by name). A
 #: REST 422 (a request that breaks a rule its schema cannot state, such as an illegal
@@ -34,6 +36,11 @@ class TerritoryError(Exception):
         http_status: the HTTP status of a REST reply (None over gRPC).
         grpc_status: the gRPC status code name, e.g. ``INVALID_ARGUMENT`` (None over REST).
         transport: ``rest``, ``grpc`` or ``stream``.
+        retry_after: for a limit the server reached (429 / RESOURCE_EXHAUSTED:
+            ``too_many_matches``, ``too_many_streams``, ``training_queue_full``, ...): how
+            long it asks the caller to wait before trying again, in seconds, from the
+            reply's ``Retry-After`` header (gRPC: ``retry-after`` metadata). None when the
+            server gave none.
     """
 
     def __init__(
@@ -44,6 +51,7 @@ class TerritoryError(Exception):
         http_status: Optional[int] = None,
         grpc_status: Optional[str] = None,
         transport: str = "",
+        retry_after: Optional[float] = None,
     ) -> None:
         super().__init__(f"{code}: {message}")
         self.code = code
@@ -51,6 +59,7 @@ class TerritoryError(Exception):
         self.http_status = http_status
         self.grpc_status = grpc_status
         self.transport = transport
+        self.retry_after = retry_after
 
     @property
     def status(self) -> Optional[int]:
@@ -68,11 +77,43 @@ class TerritoryError(Exception):
     def __reduce__(self):  # picklable, keyword arguments included
         return (
             _rebuild,
-            (self.code, self.message, self.http_status, self.grpc_status, self.transport),
+            (
+                self.code,
+                self.message,
+                self.http_status,
+                self.grpc_status,
+                self.transport,
+                self.retry_after,
+            ),
         )
 
 
-def _rebuild(code, message, http_status, grpc_status, transport) -> TerritoryError:
+def _rebuild(
+    code, message, http_status, grpc_status, transport, retry_after=None
+) -> TerritoryError:
     return TerritoryError(
-        code, message, http_status=http_status, grpc_status=grpc_status, transport=transport
+        code,
+        message,
+        http_status=http_status,
+        grpc_status=grpc_status,
+        transport=transport,
+        retry_after=retry_after,
     )
+
+
+def parse_retry_after(value: Optional[str], now: Optional[float] = None) -> Optional[float]:
+    """A ``Retry-After`` value in seconds: whole seconds (``"3"``) or an HTTP date,
+    counted from ``now`` (Unix seconds; the clock when None). None for a missing or
+    unreadable value; a date in the past is 0."""
+    if value is None:
+        return None
+    text = value.strip()
+    if text.isdigit() and text.isascii():
+        return float(int(text))
+    try:
+        at = email.utils.parsedate_to_datetime(text)
+    except (TypeError, ValueError, IndexError):
+        return None
+    if at is None or at.tzinfo is None:
+        return None
+    return max(0.0, at.timestamp() - (time.time() if now is None else now))

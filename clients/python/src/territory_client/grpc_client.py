@@ -26,7 +26,7 @@ from .base import (
 )
 from ._h2stream import Ended, H2Stream, split_host_port
 from .address import DEFAULT_GRPC, grpc_address, not_grpc_error, speaks_http1
-from .errors import TerritoryError
+from .errors import TerritoryError, parse_retry_after
 from .types import (
     Assignment,
     CompeteSummary,
@@ -104,7 +104,13 @@ def rpc_error(
         code, message = m.group(1), m.group(2)
     if not code:
         code = status.name.lower()
-    return TerritoryError(code, message, grpc_status=status.name, transport=transport)
+    return TerritoryError(
+        code,
+        message,
+        grpc_status=status.name,
+        transport=transport,
+        retry_after=parse_retry_after(metadata.get("retry-after")),
+    )
 
 
 def _game(preset: Optional[str], game: Optional[Mapping[str, Any]]) -> Any:
@@ -266,19 +272,20 @@ def training_request(
     defender: LearnerArg,
     invader: LearnerArg,
     iterations: int,
-    seed: int,
+    seed: Optional[int],
     eval_every: Optional[int],
     eval_episodes: Optional[int],
     game: Optional[Mapping[str, Any]],
 ) -> Any:
-    """The ``StartTrainingRequest``."""
+    """The ``StartTrainingRequest`` (no ``seed``: the server draws one)."""
     req = pb.StartTrainingRequest(
         game=_game(preset, game),
         defender=_learner(defender),
         invader=_learner(invader),
         iterations=iterations,
-        seed=seed,
     )
+    if seed is not None:
+        req.seed = seed
     if eval_every is not None:
         req.eval_every = eval_every
     if eval_episodes is not None:
@@ -482,7 +489,7 @@ class GrpcClient(Client):
         defender: LearnerArg,
         invader: LearnerArg,
         iterations: int,
-        seed: int = 0,
+        seed: Optional[int] = None,
         eval_every: Optional[int] = None,
         eval_episodes: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
@@ -652,7 +659,7 @@ class GrpcClient(Client):
                         if on_match_end is not None:
                             on_match_end(done)
                 elif kind == "tournament_ended":
-                    status = resp.tournament_ended.status
+                    status = cv.tournament_status_from_pb(resp.tournament_ended)
         finally:
             stream.cancel()
         return compete_summary(self, tournament_id, entrant, status, played)

@@ -29,7 +29,7 @@ from .base import (
     match_played,
     policy_name,
 )
-from .errors import TerritoryError
+from .errors import TerritoryError, parse_retry_after
 from .types import (
     FINAL_TOURNAMENT_STATUSES,
     Assignment,
@@ -186,7 +186,7 @@ class RestClient(Client):
         if resp.will_close:
             self._drop()
         if resp.status >= 400:
-            raise _error(resp.status, payload)
+            raise _error(resp.status, payload, resp.getheader("retry-after"))
         try:
             return json.loads(payload)
         except ValueError as e:
@@ -283,7 +283,7 @@ class RestClient(Client):
         defender: LearnerArg,
         invader: LearnerArg,
         iterations: int,
-        seed: int = 0,
+        seed: Optional[int] = None,
         eval_every: Optional[int] = None,
         eval_episodes: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
@@ -327,7 +327,7 @@ class RestClient(Client):
                     "connection_failed", f"GET {path}: {e}", transport="rest"
                 ) from e
             if resp.status >= 400:
-                raise _error(resp.status, resp.read())
+                raise _error(resp.status, resp.read(), resp.getheader("retry-after"))
             yield from _sse(resp)
         finally:
             conn.close()
@@ -589,18 +589,19 @@ def training_body(
     defender: LearnerArg,
     invader: LearnerArg,
     iterations: int,
-    seed: int,
+    seed: Optional[int],
     eval_every: Optional[int],
     eval_episodes: Optional[int],
     game: Optional[Mapping[str, Any]],
 ) -> dict[str, Any]:
-    """The body of ``POST /v1/trainings``."""
+    """The body of ``POST /v1/trainings`` (no ``seed``: the server draws one)."""
     body: dict[str, Any] = {
         "defender": _learner(defender),
         "invader": _learner(invader),
         "iterations": iterations,
-        "seed": seed,
     }
+    if seed is not None:
+        body["seed"] = seed
     if game is not None:
         body["game"] = dict(game)
     elif preset is not None:
@@ -670,16 +671,26 @@ def _learner(v: LearnerArg) -> dict[str, Any]:
     return {"algorithm": learner.algorithm, "params": dict(learner.params)}
 
 
-def _error(status: int, payload: bytes) -> TerritoryError:
+def _error(status: int, payload: bytes, retry_after: Optional[str] = None) -> TerritoryError:
+    """The error of a reply of status >= 400; ``retry_after`` is its ``Retry-After``."""
+    after = parse_retry_after(retry_after)
     try:
         detail = json.loads(payload)["error"]
         return TerritoryError(
-            detail["code"], detail["message"], http_status=status, transport="rest"
+            detail["code"],
+            detail["message"],
+            http_status=status,
+            transport="rest",
+            retry_after=after,
         )
     except (ValueError, KeyError, TypeError):
         text = payload[:200].decode("utf-8", "replace")
         return TerritoryError(
-            f"http_{status}", text or f"HTTP {status}", http_status=status, transport="rest"
+            f"http_{status}",
+            text or f"HTTP {status}",
+            http_status=status,
+            transport="rest",
+            retry_after=after,
         )
 
 

@@ -314,10 +314,12 @@ class Training:
 
 
 class Progress(NamedTuple):
-    """Pairings stored so far and in all."""
+    """Pairings stored so far and in all, and of the stored ones those that failed (a
+    fault of the server stopped them; they count for no one)."""
 
     done: int
     total: int
+    failed: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -498,6 +500,9 @@ class PairingEvent:
     mean_distance: Optional[float]
     #: The role that forfeited the pairing, if one did.
     forfeited_by: Optional[str]
+    #: Why the pairing failed, when a fault of the server (not of an entrant) stopped it:
+    #: it counts for no one.
+    error: Optional[str] = None
 
 
 @dataclass(frozen=True, slots=True)
