@@ -354,7 +354,7 @@ describe('trainings', () => {
       await page.getByRole('button', { name: 'Start training' }).click();
       const alert = page.locator('#errors .error');
       await alert.waitFor();
-      assert.match(await alert.textContent(), /Starting the training: defender: .*\(invalid_learner, HTTP 400\)/);
+      assert.match(await alert.textContent(), /Starting the training: defender: .*\(invalid_learner, HTTP 422\)/);
       assert.match(page.url(), /#\/trainings$/, 'the page stays on the form');
     } finally {
       await close();
