@@ -297,10 +297,15 @@ impl App {
                 ),
             ));
         }
-        let solved =
-            tokio::task::spawn_blocking(move || crate::solve::shapley(&game, 1e-10, 1_000_000))
-                .await
-                .map_err(|e| AppError::internal(format!("solver panicked: {e}")))?;
+        let solved = tokio::task::spawn_blocking(move || {
+            crate::solve::shapley(
+                &game,
+                crate::solve::SHAPLEY_TOLERANCE,
+                crate::solve::SHAPLEY_MAX_SWEEPS,
+            )
+        })
+        .await
+        .map_err(|e| AppError::internal(format!("solver panicked: {e}")))?;
         let solved = Arc::new(solved);
         self.inner
             .solutions

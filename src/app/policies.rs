@@ -105,7 +105,11 @@ pub fn reference_policies(
 ) -> Vec<(String, Policy)> {
     let spec = preset(preset_name).expect("a preset");
     let game = Game::new(spec.clone());
-    let nash = crate::solve::shapley(&game, 1e-10, 100_000);
+    let nash = crate::solve::shapley(
+        &game,
+        crate::solve::SHAPLEY_TOLERANCE,
+        crate::solve::SHAPLEY_MAX_SWEEPS,
+    );
     let mut out = Vec::new();
     let named = |role: Role, algo: &str| format!("{preset_name}/{role}/{algo}");
     for role in Role::BOTH {

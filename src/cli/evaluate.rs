@@ -7,7 +7,9 @@ use super::common::{CliError, GameArgs, player};
 use crate::game::{Game, Role};
 use crate::learn::{Learner, simulate};
 use crate::rng::seeded;
-use crate::solve::{evaluate_exact, exploitability, shapley};
+use crate::solve::{
+    SHAPLEY_MAX_SWEEPS, SHAPLEY_TOLERANCE, evaluate_exact, exploitability, shapley,
+};
 
 /// Arguments of `territory evaluate`.
 #[derive(Debug, Args)]
@@ -34,7 +36,7 @@ pub struct EvaluateArgs {
 pub fn run(args: EvaluateArgs) -> Result<(), CliError> {
     let (spec, name) = args.game.spec()?;
     let game = Game::new(spec);
-    let nash = shapley(&game, 1e-10, 1_000_000);
+    let nash = shapley(&game, SHAPLEY_TOLERANCE, SHAPLEY_MAX_SWEEPS);
     let fixed = |name: &str, role| -> Result<_, CliError> {
         let p = player(name, &game, role, Some(&nash))?;
         if !matches!(p, crate::learn::AnyLearner::Fixed(_)) {

@@ -8,7 +8,7 @@ use serde_json::json;
 
 use super::common::{CliError, GameArgs};
 use crate::game::{Game, Role};
-use crate::solve::shapley;
+use crate::solve::{SHAPLEY_MAX_SWEEPS, SHAPLEY_TOLERANCE, shapley};
 
 /// Arguments of `territory solve`.
 #[derive(Debug, Args)]
@@ -16,7 +16,7 @@ pub struct SolveArgs {
     #[command(flatten)]
     pub game: GameArgs,
     /// Guaranteed bound on the error of every state value.
-    #[arg(long, default_value_t = 1e-9)]
+    #[arg(long, default_value_t = SHAPLEY_TOLERANCE)]
     pub tolerance: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
@@ -47,7 +47,7 @@ pub fn run(args: SolveArgs) -> Result<(), CliError> {
     }
     let game = Game::new(spec);
     let started = Instant::now();
-    let nash = shapley(&game, args.tolerance, 1_000_000);
+    let nash = shapley(&game, args.tolerance, SHAPLEY_MAX_SWEEPS);
     let seconds = started.elapsed().as_secs_f64();
     let value = nash.start_value(&game);
     let start = game.start_state();

@@ -149,7 +149,11 @@ pub fn run(args: TournamentArgs) -> Result<(), CliError> {
     }
     let game = Game::new(spec.clone());
     let prepared = Instant::now();
-    let nash = shapley(&game, 1e-10, 1_000_000);
+    let nash = shapley(
+        &game,
+        crate::solve::SHAPLEY_TOLERANCE,
+        crate::solve::SHAPLEY_MAX_SWEEPS,
+    );
     let mut references: Option<Vec<(String, crate::policy::Policy)>> = None;
     let mut tables: Vec<[PolicyTable; 2]> = Vec::new();
     for (name, e) in &parsed {

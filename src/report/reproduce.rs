@@ -13,7 +13,10 @@ use crate::learn::{
     Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, train,
 };
 use crate::policy::PolicyTable;
-use crate::solve::{NashSolution, best_response, evaluate_exact, exploitability, shapley};
+use crate::solve::{
+    NashSolution, SHAPLEY_MAX_SWEEPS, SHAPLEY_TOLERANCE, best_response, evaluate_exact,
+    exploitability, shapley,
+};
 
 /// Iteration budgets and test schedule of one reproduction.
 #[derive(Clone, Debug)]
@@ -202,8 +205,8 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let g2 = Game::new(preset("paper-2x2").expect("preset"));
     let g6 = Game::new(preset("paper-6x6").expect("preset"));
-    let nash2 = shapley(&g2, 1e-10, 100_000);
-    let nash6 = shapley(&g6, 1e-10, 100_000);
+    let nash2 = shapley(&g2, SHAPLEY_TOLERANCE, SHAPLEY_MAX_SWEEPS);
+    let nash6 = shapley(&g6, SHAPLEY_TOLERANCE, SHAPLEY_MAX_SWEEPS);
     let (mq, wolf) = (minimax_spec(), wolf_spec());
     let fixed = LearnerSpec::new(Algorithm::FixedRight08);
     let random = LearnerSpec::new(Algorithm::Random);

@@ -10,7 +10,7 @@ pub use model::Model;
 pub use response::{
     BestResponse, Evaluation, best_response, evaluate_exact, exploitability, policy_values,
 };
-pub use shapley::{NashSolution, shapley};
+pub use shapley::{NashSolution, SHAPLEY_MAX_SWEEPS, SHAPLEY_TOLERANCE, shapley};
 
 #[cfg(test)]
 mod tests;

@@ -6,6 +6,22 @@ use super::model::{Model, TERMINAL};
 use crate::game::{Game, Role, StateId};
 use crate::policy::PolicyTable;
 
+/// The bound on the error of every state value that the product's exact solutions
+/// guarantee. The server's solutions, the reference Nash policies, the reproduction and the
+/// command line (`evaluate`, `tournament`, and `solve` by default) all solve to it: values
+/// exact to far more digits than any report prints, for a handful of sweeps on the presets
+/// (paper-6x6 takes 9). Callers that differ, and why: `territory solve --tolerance` lets
+/// the user choose the bound, and the solver benchmarks measure a fixed 1e-9 so that their
+/// figures stay comparable over time.
+pub const SHAPLEY_TOLERANCE: f64 = 1e-10;
+
+/// The most sweeps a solve may take before it stops short of its tolerance (its
+/// `residual` then says by how much). One limit serves every caller: the presets stop
+/// after a handful of sweeps, so only a custom game with a discount close to 1 comes near
+/// it, and such a game needs the room wherever it is solved. The server bounds its work by
+/// the number of live states it accepts, not by this limit.
+pub const SHAPLEY_MAX_SWEEPS: usize = 1_000_000;
+
 /// The exact solution of a game.
 #[derive(Clone, Debug)]
 pub struct NashSolution {

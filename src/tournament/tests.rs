@@ -4,7 +4,7 @@ use super::ratings::{self, PRIOR_SD};
 use super::*;
 use crate::game::preset;
 use crate::rng::{seeded, unit_f64};
-use crate::solve::{evaluate_exact, shapley};
+use crate::solve::{SHAPLEY_MAX_SWEEPS, SHAPLEY_TOLERANCE, evaluate_exact, shapley};
 
 #[test]
 fn the_round_robin_has_every_ordered_pair_once() {
@@ -31,7 +31,7 @@ fn pairing_seeds_differ() {
 #[test]
 fn simulated_nash_play_agrees_with_the_exact_evaluation() {
     let game = Game::new(preset("paper-6x6").unwrap());
-    let nash = shapley(&game, 1e-10, 100_000);
+    let nash = shapley(&game, SHAPLEY_TOLERANCE, SHAPLEY_MAX_SWEEPS);
     // Against a random invader the terminal distance varies (Nash against Nash always
     // ends at distance 2 on this board).
     let random = PolicyTable::uniform(&game, Role::Invader);
