@@ -13,7 +13,6 @@ pub(crate) mod train;
 use clap::{Parser, Subcommand};
 
 pub use common::CliError;
-pub use train::curve_csv;
 
 /// The guarding-a-territory game: exact solutions, the paper's learners, and a server.
 #[derive(Debug, Parser)]

@@ -8,7 +8,8 @@ use clap::Args;
 
 use super::common::{CliError, GameArgs, player, write};
 use crate::game::{Game, Role};
-use crate::learn::{CurvePoint, Learner, TrainConfig, train};
+use crate::learn::{Learner, TrainConfig, train};
+use crate::report::curve_csv;
 
 /// Arguments of `territory train`.
 #[derive(Debug, Args)]
@@ -45,42 +46,6 @@ pub struct TrainArgs {
 
 /// The largest training budget the command accepts.
 pub const MAX_ITERATIONS: u64 = 100_000_000_000;
-
-/// The curve as CSV: one row per test.
-pub fn curve_csv(game: &Game, curve: &[CurvePoint]) -> String {
-    let mut head = vec![
-        "iteration".to_string(),
-        "mean_distance".into(),
-        "capture_rate".into(),
-        "invasion_rate".into(),
-        "truncation_rate".into(),
-    ];
-    if game.start_state().is_some() {
-        for role in [Role::Defender, Role::Invader] {
-            for a in game.spec().actions(role) {
-                head.push(format!("{role}_{}", a.name()));
-            }
-        }
-    }
-    let mut out = head.join(",") + "\n";
-    for p in curve {
-        let mut row = vec![
-            p.iteration.to_string(),
-            format!("{:.6}", p.mean_distance),
-            format!("{:.6}", p.capture_rate),
-            format!("{:.6}", p.invasion_rate),
-            format!("{:.6}", p.truncation_rate),
-        ];
-        row.extend(
-            p.defender_start
-                .iter()
-                .chain(&p.invader_start)
-                .map(|x| format!("{x:.6}")),
-        );
-        out += &(row.join(",") + "\n");
-    }
-    out
-}
 
 fn slug(s: &str) -> String {
     let base = s.rsplit('/').next().unwrap_or(s);

@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
+use super::curve_csv;
 use super::plot::{Chart, Series};
-use crate::cli::curve_csv;
 use crate::game::{Action, Game, Role, preset};
 use crate::learn::{
     Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, train,
