@@ -28,7 +28,7 @@ pub enum StoreError {
     Database(String),
 }
 
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
 pub struct PolicyRecord {
     pub id: String,
     pub name: String,
@@ -46,7 +46,7 @@ pub struct PolicyRecord {
     pub created_at_ms: i64,
 }
 
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
 pub struct TrainingRecord {
     pub id: String,
     /// "queued" | "running" | "finished" | "failed" | "interrupted".
@@ -66,7 +66,7 @@ pub struct TrainingRecord {
     pub updated_at_ms: i64,
 }
 
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
 pub struct MatchRecord {
     pub id: String,
     /// "open" | "finished" | "closed" | "abandoned" | "interrupted" | "forfeited".
@@ -79,7 +79,7 @@ pub struct MatchRecord {
     pub updated_at_ms: i64,
 }
 
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
 pub struct EpisodeRecord {
     pub match_id: String,
     pub number: u32,
@@ -92,7 +92,7 @@ pub struct EpisodeRecord {
     pub created_at_ms: i64,
 }
 
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
 pub struct TournamentRecord {
     pub id: String,
     /// "pending" | "running" | "finished" | "cancelled" | "failed".
@@ -106,7 +106,7 @@ pub struct TournamentRecord {
     pub updated_at_ms: i64,
 }
 
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
 pub struct PairingRecord {
     pub tournament_id: String,
     /// Position in the tournament's schedule.

@@ -2,12 +2,14 @@
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
+use std::sync::LazyLock;
 use std::time::Duration;
 
-use sqlx::Row;
 use sqlx::migrate::{MigrateError, Migrator};
+use sqlx::query::Query;
 use sqlx::sqlite::{
-    SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
+    Sqlite, SqliteArguments, SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions,
+    SqliteSynchronous,
 };
 
 use super::{
@@ -23,14 +25,246 @@ static MIGRATOR: Migrator = sqlx::migrate!("./migrations");
 const FILE_POOL_SIZE: u32 = 4;
 const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
 
-const UPSERT_MATCH: &str = "INSERT INTO matches (id, status, spec, summary, created_at_ms, updated_at_ms) \
-     VALUES (?, ?, ?, ?, ?, ?) \
-     ON CONFLICT (id) DO UPDATE SET status = excluded.status, spec = excluded.spec, \
-     summary = excluded.summary, created_at_ms = excluded.created_at_ms, \
-     updated_at_ms = excluded.updated_at_ms";
+/// A table, written down once: every statement on it is built from this column list, and
+/// its record type reads the same names through `sqlx::FromRow`.
+struct Table {
+    name: &'static str,
+    /// Every column, in the order of the record's fields; binds follow this order.
+    columns: &'static [&'static str],
+    /// The primary key: the conflict target of an upsert.
+    key: &'static [&'static str],
+}
 
-const INSERT_EPISODE: &str = "INSERT INTO episodes (match_id, number, outcome, distance, steps, moves, \
-     created_at_ms) VALUES (?, ?, ?, ?, ?, ?, ?)";
+const POLICIES: Table = Table {
+    name: "policies",
+    columns: &[
+        "id",
+        "name",
+        "game",
+        "role",
+        "algorithm",
+        "reference",
+        "exploitability",
+        "hash",
+        "body",
+        "created_at_ms",
+    ],
+    key: &["id"],
+};
+
+const TRAININGS: Table = Table {
+    name: "trainings",
+    columns: &[
+        "id",
+        "status",
+        "request",
+        "done",
+        "total",
+        "curve",
+        "defender_policy",
+        "invader_policy",
+        "error",
+        "created_at_ms",
+        "updated_at_ms",
+    ],
+    key: &["id"],
+};
+
+const MATCHES: Table = Table {
+    name: "matches",
+    columns: &[
+        "id",
+        "status",
+        "spec",
+        "summary",
+        "created_at_ms",
+        "updated_at_ms",
+    ],
+    key: &["id"],
+};
+
+const EPISODES: Table = Table {
+    name: "episodes",
+    columns: &[
+        "match_id",
+        "number",
+        "outcome",
+        "distance",
+        "steps",
+        "moves",
+        "created_at_ms",
+    ],
+    key: &["match_id", "number"],
+};
+
+const TOURNAMENTS: Table = Table {
+    name: "tournaments",
+    columns: &[
+        "id",
+        "status",
+        "spec",
+        "state",
+        "error",
+        "created_at_ms",
+        "updated_at_ms",
+    ],
+    key: &["id"],
+};
+
+const PAIRINGS: Table = Table {
+    name: "tournament_pairings",
+    columns: &[
+        "tournament_id",
+        "number",
+        "defender",
+        "invader",
+        "match_id",
+        "result",
+        "created_at_ms",
+    ],
+    key: &["tournament_id", "number"],
+};
+
+impl Table {
+    /// `SELECT <every column> FROM <table> <rest>`.
+    fn select(&self, rest: &str) -> String {
+        format!(
+            "SELECT {} FROM {} {rest}",
+            self.columns.join(", "),
+            self.name
+        )
+    }
+
+    /// `INSERT INTO <table> (<every column>) `, to which values follow.
+    fn insert_into(&self) -> String {
+        format!("INSERT INTO {} ({}) ", self.name, self.columns.join(", "))
+    }
+
+    /// An insert of one row, one placeholder a column.
+    fn insert(&self) -> String {
+        let marks = vec!["?"; self.columns.len()].join(", ");
+        format!("{}VALUES ({marks})", self.insert_into())
+    }
+
+    /// The insert, or on a key conflict an update of every other column.
+    fn upsert(&self) -> String {
+        let set: Vec<String> = self
+            .columns
+            .iter()
+            .filter(|c| !self.key.contains(c))
+            .map(|c| format!("{c} = excluded.{c}"))
+            .collect();
+        format!(
+            "{} ON CONFLICT ({}) DO UPDATE SET {}",
+            self.insert(),
+            self.key.join(", "),
+            set.join(", ")
+        )
+    }
+}
+
+/// Every statement of the store, built once from the tables above.
+struct Statements {
+    insert_policy: String,
+    policy_by_id: String,
+    policy_by_name: String,
+    policies: String,
+    upsert_training: String,
+    training_by_id: String,
+    trainings: String,
+    upsert_match: String,
+    match_by_id: String,
+    newest_matches: String,
+    insert_episodes: String,
+    episodes_of_match: String,
+    upsert_tournament: String,
+    tournament_by_id: String,
+    newest_tournaments: String,
+    tournaments_with_status: String,
+    insert_pairing: String,
+    pairings_of_tournament: String,
+}
+
+static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
+    insert_policy: POLICIES.insert(),
+    policy_by_id: POLICIES.select("WHERE id = ?"),
+    policy_by_name: POLICIES.select("WHERE name = ?"),
+    policies: POLICIES.select("ORDER BY created_at_ms, name"),
+    upsert_training: TRAININGS.upsert(),
+    training_by_id: TRAININGS.select("WHERE id = ?"),
+    trainings: TRAININGS.select("ORDER BY created_at_ms, id"),
+    upsert_match: MATCHES.upsert(),
+    match_by_id: MATCHES.select("WHERE id = ?"),
+    newest_matches: MATCHES.select("ORDER BY created_at_ms DESC, id DESC LIMIT ?"),
+    insert_episodes: EPISODES.insert_into(),
+    episodes_of_match: EPISODES.select("WHERE match_id = ? ORDER BY number"),
+    upsert_tournament: TOURNAMENTS.upsert(),
+    tournament_by_id: TOURNAMENTS.select("WHERE id = ?"),
+    newest_tournaments: TOURNAMENTS.select("ORDER BY created_at_ms DESC, id DESC LIMIT ?"),
+    tournaments_with_status: TOURNAMENTS.select("WHERE status IN ("),
+    insert_pairing: PAIRINGS.insert(),
+    pairings_of_tournament: PAIRINGS.select("WHERE tournament_id = ? ORDER BY number"),
+});
+
+type SqliteQuery<'q> = Query<'q, Sqlite, SqliteArguments>;
+
+// Each record's fields, bound in the order of its table's columns.
+
+fn bind_policy<'q>(q: SqliteQuery<'q>, p: &'q PolicyRecord) -> SqliteQuery<'q> {
+    q.bind(&p.id)
+        .bind(&p.name)
+        .bind(&p.game)
+        .bind(&p.role)
+        .bind(&p.algorithm)
+        .bind(p.reference)
+        .bind(p.exploitability)
+        .bind(&p.hash)
+        .bind(&p.body)
+        .bind(p.created_at_ms)
+}
+
+fn bind_training<'q>(q: SqliteQuery<'q>, t: &'q TrainingRecord) -> StoreResult<SqliteQuery<'q>> {
+    Ok(q.bind(&t.id)
+        .bind(&t.status)
+        .bind(&t.request)
+        .bind(to_i64("done", t.done)?)
+        .bind(to_i64("total", t.total)?)
+        .bind(&t.curve)
+        .bind(&t.defender_policy)
+        .bind(&t.invader_policy)
+        .bind(&t.error)
+        .bind(t.created_at_ms)
+        .bind(t.updated_at_ms))
+}
+
+fn bind_match<'q>(q: SqliteQuery<'q>, m: &'q MatchRecord) -> SqliteQuery<'q> {
+    q.bind(&m.id)
+        .bind(&m.status)
+        .bind(&m.spec)
+        .bind(&m.summary)
+        .bind(m.created_at_ms)
+        .bind(m.updated_at_ms)
+}
+
+fn bind_tournament<'q>(q: SqliteQuery<'q>, t: &'q TournamentRecord) -> SqliteQuery<'q> {
+    q.bind(&t.id)
+        .bind(&t.status)
+        .bind(&t.spec)
+        .bind(&t.state)
+        .bind(&t.error)
+        .bind(t.created_at_ms)
+        .bind(t.updated_at_ms)
+}
+
+fn bind_pairing<'q>(q: SqliteQuery<'q>, p: &'q PairingRecord) -> SqliteQuery<'q> {
+    q.bind(&p.tournament_id)
+        .bind(p.number)
+        .bind(&p.defender)
+        .bind(&p.invader)
+        .bind(&p.match_id)
+        .bind(&p.result)
+        .bind(p.created_at_ms)
+}
 
 /// A [`Store`] on one SQLite database.
 pub struct SqliteStore {
@@ -181,110 +415,36 @@ impl SqliteStore {
     }
 }
 
+/// `v` as SQLite's INTEGER, or an error naming the field when it does not fit.
 fn to_i64(what: &str, v: u64) -> StoreResult<i64> {
     i64::try_from(v).map_err(|_| StoreError::Database(format!("{what} = {v} is out of range")))
 }
 
-fn to_u64(what: &str, v: i64) -> StoreResult<u64> {
-    u64::try_from(v).map_err(|_| StoreError::Database(format!("stored {what} = {v} is negative")))
-}
-
-fn to_u32(what: &str, v: i64) -> StoreResult<u32> {
-    u32::try_from(v)
-        .map_err(|_| StoreError::Database(format!("stored {what} = {v} is out of range")))
-}
-
-/// `SELECT <every policy column> FROM policies`, as a literal for `concat!`.
-macro_rules! select_policies {
-    () => {
-        "SELECT id, name, game, role, algorithm, reference, exploitability, hash, body, \
-         created_at_ms FROM policies"
-    };
-}
-
-fn policy_from_row(r: &SqliteRow) -> StoreResult<PolicyRecord> {
-    Ok(PolicyRecord {
-        id: r.try_get("id")?,
-        name: r.try_get("name")?,
-        game: r.try_get("game")?,
-        role: r.try_get("role")?,
-        algorithm: r.try_get("algorithm")?,
-        reference: r.try_get("reference")?,
-        exploitability: r.try_get("exploitability")?,
-        hash: r.try_get("hash")?,
-        body: r.try_get("body")?,
-        created_at_ms: r.try_get("created_at_ms")?,
-    })
-}
-
-fn training_from_row(r: &SqliteRow) -> StoreResult<TrainingRecord> {
-    Ok(TrainingRecord {
-        id: r.try_get("id")?,
-        status: r.try_get("status")?,
-        request: r.try_get("request")?,
-        done: to_u64("trainings.done", r.try_get("done")?)?,
-        total: to_u64("trainings.total", r.try_get("total")?)?,
-        curve: r.try_get("curve")?,
-        defender_policy: r.try_get("defender_policy")?,
-        invader_policy: r.try_get("invader_policy")?,
-        error: r.try_get("error")?,
-        created_at_ms: r.try_get("created_at_ms")?,
-        updated_at_ms: r.try_get("updated_at_ms")?,
-    })
-}
-
-fn match_from_row(r: &SqliteRow) -> StoreResult<MatchRecord> {
-    Ok(MatchRecord {
-        id: r.try_get("id")?,
-        status: r.try_get("status")?,
-        spec: r.try_get("spec")?,
-        summary: r.try_get("summary")?,
-        created_at_ms: r.try_get("created_at_ms")?,
-        updated_at_ms: r.try_get("updated_at_ms")?,
-    })
-}
-
-const SELECT_TOURNAMENT: &str =
-    "SELECT id, status, spec, state, error, created_at_ms, updated_at_ms FROM tournaments";
-
-fn tournament_from_row(r: &SqliteRow) -> StoreResult<TournamentRecord> {
-    Ok(TournamentRecord {
-        id: r.try_get("id")?,
-        status: r.try_get("status")?,
-        spec: r.try_get("spec")?,
-        state: r.try_get("state")?,
-        error: r.try_get("error")?,
-        created_at_ms: r.try_get("created_at_ms")?,
-        updated_at_ms: r.try_get("updated_at_ms")?,
-    })
-}
-
-fn episode_from_row(r: &SqliteRow) -> StoreResult<EpisodeRecord> {
-    Ok(EpisodeRecord {
-        match_id: r.try_get("match_id")?,
-        number: to_u32("episodes.number", r.try_get("number")?)?,
-        outcome: r.try_get("outcome")?,
-        distance: to_u32("episodes.distance", r.try_get("distance")?)?,
-        steps: to_u32("episodes.steps", r.try_get("steps")?)?,
-        moves: r.try_get("moves")?,
-        created_at_ms: r.try_get("created_at_ms")?,
-    })
-}
-
-impl SqliteStore {
-    async fn policy_where(
-        &self,
-        sql: &'static str,
-        key: &str,
-    ) -> StoreResult<Option<PolicyRecord>> {
-        sqlx::query(sql)
-            .bind(key.to_owned())
-            .fetch_optional(&self.pool)
-            .await?
-            .as_ref()
-            .map(policy_from_row)
-            .transpose()
+/// The message of a conflict on `what`, or `e` as it is.
+fn conflict_on(e: sqlx::Error, what: impl FnOnce() -> String) -> StoreError {
+    match StoreError::from(e) {
+        StoreError::Conflict(_) => StoreError::Conflict(what()),
+        other => other,
     }
+}
+
+fn is_foreign_key_violation(e: &sqlx::Error) -> bool {
+    matches!(e, sqlx::Error::Database(db) if db.is_foreign_key_violation())
+}
+
+/// One statement inserting every episode of `chunk` (the one binding of an episode's fields).
+fn insert_episodes(chunk: &[EpisodeRecord]) -> sqlx::QueryBuilder<Sqlite> {
+    let mut insert = sqlx::QueryBuilder::<Sqlite>::new(SQL.insert_episodes.as_str());
+    insert.push_values(chunk, |mut row, e| {
+        row.push_bind(e.match_id.clone())
+            .push_bind(e.number)
+            .push_bind(e.outcome.clone())
+            .push_bind(e.distance)
+            .push_bind(e.steps)
+            .push_bind(e.moves.clone())
+            .push_bind(e.created_at_ms);
+    });
+    insert
 }
 
 #[async_trait::async_trait]
@@ -296,22 +456,9 @@ impl Store for SqliteStore {
     }
 
     async fn insert_policy(&self, p: &PolicyRecord) -> StoreResult<()> {
-        let result = sqlx::query(
-            "INSERT INTO policies (id, name, game, role, algorithm, reference, exploitability, \
-             hash, body, created_at_ms) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-        )
-        .bind(p.id.clone())
-        .bind(p.name.clone())
-        .bind(p.game.clone())
-        .bind(p.role.clone())
-        .bind(p.algorithm.clone())
-        .bind(p.reference)
-        .bind(p.exploitability)
-        .bind(p.hash.clone())
-        .bind(p.body.clone())
-        .bind(p.created_at_ms)
-        .execute(&self.pool)
-        .await;
+        let result = bind_policy(sqlx::query(SQL.insert_policy.as_str()), p)
+            .execute(&self.pool)
+            .await;
         match result {
             Ok(_) => Ok(()),
             Err(e) => Err(match StoreError::from(e) {
@@ -325,119 +472,74 @@ impl Store for SqliteStore {
     }
 
     async fn get_policy(&self, id: &str) -> StoreResult<PolicyRecord> {
-        const SQL: &str = concat!(select_policies!(), " WHERE id = ?");
-        self.policy_where(SQL, id)
+        sqlx::query_as(SQL.policy_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
             .await?
             .ok_or_else(|| StoreError::NotFound(format!("policy {id:?}")))
     }
 
     async fn get_policy_by_name(&self, name: &str) -> StoreResult<PolicyRecord> {
-        const SQL: &str = concat!(select_policies!(), " WHERE name = ?");
-        self.policy_where(SQL, name)
+        sqlx::query_as(SQL.policy_by_name.as_str())
+            .bind(name)
+            .fetch_optional(&self.pool)
             .await?
             .ok_or_else(|| StoreError::NotFound(format!("policy named {name:?}")))
     }
 
     async fn list_policies(&self) -> StoreResult<Vec<PolicyRecord>> {
-        let rows = sqlx::query(concat!(select_policies!(), " ORDER BY created_at_ms, name"))
+        Ok(sqlx::query_as(SQL.policies.as_str())
             .fetch_all(&self.pool)
-            .await?;
-        rows.iter().map(policy_from_row).collect()
+            .await?)
     }
 
     async fn upsert_training(&self, t: &TrainingRecord) -> StoreResult<()> {
-        sqlx::query(
-            "INSERT INTO trainings (id, status, request, done, total, curve, defender_policy, \
-             invader_policy, error, created_at_ms, updated_at_ms) \
-             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \
-             ON CONFLICT (id) DO UPDATE SET status = excluded.status, \
-             request = excluded.request, done = excluded.done, total = excluded.total, \
-             curve = excluded.curve, defender_policy = excluded.defender_policy, \
-             invader_policy = excluded.invader_policy, error = excluded.error, \
-             created_at_ms = excluded.created_at_ms, updated_at_ms = excluded.updated_at_ms",
-        )
-        .bind(t.id.clone())
-        .bind(t.status.clone())
-        .bind(t.request.clone())
-        .bind(to_i64("done", t.done)?)
-        .bind(to_i64("total", t.total)?)
-        .bind(t.curve.clone())
-        .bind(t.defender_policy.clone())
-        .bind(t.invader_policy.clone())
-        .bind(t.error.clone())
-        .bind(t.created_at_ms)
-        .bind(t.updated_at_ms)
-        .execute(&self.pool)
-        .await?;
+        bind_training(sqlx::query(SQL.upsert_training.as_str()), t)?
+            .execute(&self.pool)
+            .await?;
         Ok(())
     }
 
     async fn get_training(&self, id: &str) -> StoreResult<TrainingRecord> {
-        sqlx::query(
-            "SELECT id, status, request, done, total, curve, defender_policy, invader_policy, \
-             error, created_at_ms, updated_at_ms FROM trainings WHERE id = ?",
-        )
-        .bind(id.to_owned())
-        .fetch_optional(&self.pool)
-        .await?
-        .as_ref()
-        .map(training_from_row)
-        .transpose()?
-        .ok_or_else(|| StoreError::NotFound(format!("training {id:?}")))
+        sqlx::query_as(SQL.training_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("training {id:?}")))
     }
 
     async fn list_trainings(&self) -> StoreResult<Vec<TrainingRecord>> {
-        let rows = sqlx::query(
-            "SELECT id, status, request, done, total, curve, defender_policy, invader_policy, \
-             error, created_at_ms, updated_at_ms FROM trainings ORDER BY created_at_ms, id",
-        )
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(training_from_row).collect()
+        Ok(sqlx::query_as(SQL.trainings.as_str())
+            .fetch_all(&self.pool)
+            .await?)
     }
 
     async fn upsert_match(&self, m: &MatchRecord) -> StoreResult<()> {
-        sqlx::query(UPSERT_MATCH)
-            .bind(m.id.clone())
-            .bind(m.status.clone())
-            .bind(m.spec.clone())
-            .bind(m.summary.clone())
-            .bind(m.created_at_ms)
-            .bind(m.updated_at_ms)
+        bind_match(sqlx::query(SQL.upsert_match.as_str()), m)
             .execute(&self.pool)
             .await?;
         Ok(())
     }
 
     async fn get_match(&self, id: &str) -> StoreResult<MatchRecord> {
-        sqlx::query(
-            "SELECT id, status, spec, summary, created_at_ms, updated_at_ms \
-             FROM matches WHERE id = ?",
-        )
-        .bind(id.to_owned())
-        .fetch_optional(&self.pool)
-        .await?
-        .as_ref()
-        .map(match_from_row)
-        .transpose()?
-        .ok_or_else(|| StoreError::NotFound(format!("match {id:?}")))
+        sqlx::query_as(SQL.match_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("match {id:?}")))
     }
 
     async fn list_matches(&self, limit: u32) -> StoreResult<Vec<MatchRecord>> {
-        let rows = sqlx::query(
-            "SELECT id, status, spec, summary, created_at_ms, updated_at_ms FROM matches \
-             ORDER BY created_at_ms DESC, id DESC LIMIT ?",
-        )
-        .bind(i64::from(limit))
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(match_from_row).collect()
+        Ok(sqlx::query_as(SQL.newest_matches.as_str())
+            .bind(limit)
+            .fetch_all(&self.pool)
+            .await?)
     }
 
     async fn close_open_matches(&self, status: &str, now_ms: i64) -> StoreResult<u64> {
         let done =
             sqlx::query("UPDATE matches SET status = ?, updated_at_ms = ? WHERE status = 'open'")
-                .bind(status.to_owned())
+                .bind(status)
                 .bind(now_ms)
                 .execute(&self.pool)
                 .await?;
@@ -467,74 +569,43 @@ impl Store for SqliteStore {
     ) -> StoreResult<()> {
         let mut tx = self.pool.begin().await?;
         for m in matches {
-            sqlx::query(UPSERT_MATCH)
-                .bind(m.id.clone())
-                .bind(m.status.clone())
-                .bind(m.spec.clone())
-                .bind(m.summary.clone())
-                .bind(m.created_at_ms)
-                .bind(m.updated_at_ms)
+            bind_match(sqlx::query(SQL.upsert_match.as_str()), m)
                 .execute(&mut *tx)
                 .await?;
         }
         // Many rows a statement: each statement is a round trip to the database thread.
         for chunk in episodes.chunks(256) {
-            let mut insert = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
-                "INSERT INTO episodes (match_id, number, outcome, distance, steps, moves, created_at_ms) ",
-            );
-            insert.push_values(chunk, |mut row, e| {
-                row.push_bind(e.match_id.clone())
-                    .push_bind(i64::from(e.number))
-                    .push_bind(e.outcome.clone())
-                    .push_bind(i64::from(e.distance))
-                    .push_bind(i64::from(e.steps))
-                    .push_bind(e.moves.clone())
-                    .push_bind(e.created_at_ms);
-            });
-            insert
+            insert_episodes(chunk)
                 .build()
                 .execute(&mut *tx)
                 .await
-                .map_err(|err| match StoreError::from(err) {
-                    StoreError::Conflict(_) => StoreError::Conflict(format!(
-                        "an episode among {} (first: episode {} of match {:?})",
-                        chunk.len(),
-                        chunk[0].number,
-                        chunk[0].match_id
-                    )),
-                    other => other,
+                .map_err(|e| {
+                    conflict_on(e, || {
+                        format!(
+                            "an episode among {} (first: episode {} of match {:?})",
+                            chunk.len(),
+                            chunk[0].number,
+                            chunk[0].match_id
+                        )
+                    })
                 })?;
         }
         for p in pairings {
-            let result = sqlx::query(
-                "INSERT INTO tournament_pairings (tournament_id, number, defender, invader, \
-                 match_id, result, created_at_ms) VALUES (?, ?, ?, ?, ?, ?, ?)",
-            )
-            .bind(p.tournament_id.clone())
-            .bind(i64::from(p.number))
-            .bind(p.defender.clone())
-            .bind(p.invader.clone())
-            .bind(p.match_id.clone())
-            .bind(p.result.clone())
-            .bind(p.created_at_ms)
-            .execute(&mut *tx)
-            .await;
+            let result = bind_pairing(sqlx::query(SQL.insert_pairing.as_str()), p)
+                .execute(&mut *tx)
+                .await;
             match result {
                 Ok(_) => {}
-                Err(sqlx::Error::Database(db)) if db.is_foreign_key_violation() => {
+                Err(e) if is_foreign_key_violation(&e) => {
                     return Err(StoreError::NotFound(format!(
                         "tournament {:?} (pairing {})",
                         p.tournament_id, p.number
                     )));
                 }
                 Err(e) => {
-                    return Err(match StoreError::from(e) {
-                        StoreError::Conflict(_) => StoreError::Conflict(format!(
-                            "pairing {} of tournament {:?}",
-                            p.number, p.tournament_id
-                        )),
-                        other => other,
-                    });
+                    return Err(conflict_on(e, || {
+                        format!("pairing {} of tournament {:?}", p.number, p.tournament_id)
+                    }));
                 }
             }
         }
@@ -543,48 +614,25 @@ impl Store for SqliteStore {
     }
 
     async fn upsert_tournament(&self, t: &TournamentRecord) -> StoreResult<()> {
-        sqlx::query(
-            "INSERT INTO tournaments (id, status, spec, state, error, created_at_ms, updated_at_ms) \
-             VALUES (?, ?, ?, ?, ?, ?, ?) \
-             ON CONFLICT (id) DO UPDATE SET status = excluded.status, spec = excluded.spec, \
-             state = excluded.state, error = excluded.error, \
-             created_at_ms = excluded.created_at_ms, updated_at_ms = excluded.updated_at_ms",
-        )
-        .bind(t.id.clone())
-        .bind(t.status.clone())
-        .bind(t.spec.clone())
-        .bind(t.state.clone())
-        .bind(t.error.clone())
-        .bind(t.created_at_ms)
-        .bind(t.updated_at_ms)
-        .execute(&self.pool)
-        .await?;
+        bind_tournament(sqlx::query(SQL.upsert_tournament.as_str()), t)
+            .execute(&self.pool)
+            .await?;
         Ok(())
     }
 
     async fn get_tournament(&self, id: &str) -> StoreResult<TournamentRecord> {
-        sqlx::query(
-            "SELECT id, status, spec, state, error, created_at_ms, updated_at_ms \
-             FROM tournaments WHERE id = ?",
-        )
-        .bind(id.to_owned())
-        .fetch_optional(&self.pool)
-        .await?
-        .as_ref()
-        .map(tournament_from_row)
-        .transpose()?
-        .ok_or_else(|| StoreError::NotFound(format!("tournament {id:?}")))
+        sqlx::query_as(SQL.tournament_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("tournament {id:?}")))
     }
 
     async fn list_tournaments(&self, limit: u32) -> StoreResult<Vec<TournamentRecord>> {
-        let rows = sqlx::query(
-            "SELECT id, status, spec, state, error, created_at_ms, updated_at_ms \
-             FROM tournaments ORDER BY created_at_ms DESC, id DESC LIMIT ?",
-        )
-        .bind(i64::from(limit))
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(tournament_from_row).collect()
+        Ok(sqlx::query_as(SQL.newest_tournaments.as_str())
+            .bind(limit)
+            .fetch_all(&self.pool)
+            .await?)
     }
 
     async fn tournaments_with_status(
@@ -594,76 +642,45 @@ impl Store for SqliteStore {
         if statuses.is_empty() {
             return Ok(Vec::new());
         }
-        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(format!(
-            "{SELECT_TOURNAMENT} WHERE status IN ("
-        ));
+        let mut q = sqlx::QueryBuilder::<Sqlite>::new(SQL.tournaments_with_status.as_str());
         let mut list = q.separated(", ");
         for s in statuses {
             list.push_bind(s.to_string());
         }
         q.push(") ORDER BY created_at_ms, id");
-        let rows = q.build().fetch_all(&self.pool).await?;
-        rows.iter().map(tournament_from_row).collect()
+        Ok(q.build_query_as().fetch_all(&self.pool).await?)
     }
 
     async fn list_pairings(&self, tournament_id: &str) -> StoreResult<Vec<PairingRecord>> {
-        let rows = sqlx::query(
-            "SELECT tournament_id, number, defender, invader, match_id, result, created_at_ms \
-             FROM tournament_pairings WHERE tournament_id = ? ORDER BY number",
-        )
-        .bind(tournament_id.to_owned())
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter()
-            .map(|r| {
-                Ok(PairingRecord {
-                    tournament_id: r.try_get("tournament_id")?,
-                    number: to_u32("tournament_pairings.number", r.try_get("number")?)?,
-                    defender: r.try_get("defender")?,
-                    invader: r.try_get("invader")?,
-                    match_id: r.try_get("match_id")?,
-                    result: r.try_get("result")?,
-                    created_at_ms: r.try_get("created_at_ms")?,
-                })
-            })
-            .collect()
+        Ok(sqlx::query_as(SQL.pairings_of_tournament.as_str())
+            .bind(tournament_id)
+            .fetch_all(&self.pool)
+            .await?)
     }
 
     async fn insert_episode(&self, e: &EpisodeRecord) -> StoreResult<()> {
         // One statement in autocommit mode: committed (in the WAL) when it returns.
-        let result = sqlx::query(INSERT_EPISODE)
-            .bind(e.match_id.clone())
-            .bind(i64::from(e.number))
-            .bind(e.outcome.clone())
-            .bind(i64::from(e.distance))
-            .bind(i64::from(e.steps))
-            .bind(e.moves.clone())
-            .bind(e.created_at_ms)
+        let result = insert_episodes(std::slice::from_ref(e))
+            .build()
             .execute(&self.pool)
             .await;
         match result {
             Ok(_) => Ok(()),
-            Err(sqlx::Error::Database(db)) if db.is_foreign_key_violation() => Err(
-                StoreError::NotFound(format!("match {:?} (episode {})", e.match_id, e.number)),
-            ),
-            Err(err) => Err(match StoreError::from(err) {
-                StoreError::Conflict(_) => {
-                    StoreError::Conflict(format!("episode {} of match {:?}", e.number, e.match_id))
-                }
-                other => other,
-            }),
+            Err(err) if is_foreign_key_violation(&err) => Err(StoreError::NotFound(format!(
+                "match {:?} (episode {})",
+                e.match_id, e.number
+            ))),
+            Err(err) => Err(conflict_on(err, || {
+                format!("episode {} of match {:?}", e.number, e.match_id)
+            })),
         }
     }
 
     async fn list_episodes(&self, match_id: &str) -> StoreResult<Vec<EpisodeRecord>> {
-        let rows = sqlx::query(
-            "SELECT match_id, number, outcome, distance, steps, moves, created_at_ms \
-             FROM episodes WHERE match_id = ? ORDER BY number",
-        )
-        .bind(match_id.to_owned())
-        .fetch_all(&self.pool)
-        .await?;
-        rows.iter().map(episode_from_row).collect()
+        Ok(sqlx::query_as(SQL.episodes_of_match.as_str())
+            .bind(match_id)
+            .fetch_all(&self.pool)
+            .await?)
     }
 
     async fn close(&self) {
