@@ -1,11 +1,13 @@
 //! `territory loadgen`: C concurrent remote agents, each in its own match against a server
 //! policy, over REST (keep-alive), gRPC unary or the gRPC `Play` stream; prints steps/s
-//! and the step latency percentiles. `--idle-matches N` instead opens N matches and reports
-//! the server's resident memory.
+//! and the step latency's p50, p90, p99, p99.9 and maximum (an HDR histogram per agent,
+//! three significant digits, merged at the end). `--idle-matches N` instead opens N matches
+//! and reports the server's resident memory.
 
 use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
+use hdrhistogram::Histogram;
 use serde_json::{Value, json};
 use tokio::sync::mpsc;
 use tokio_stream::StreamExt;
@@ -65,11 +67,63 @@ pub struct LoadgenArgs {
 }
 
 /// What one agent measured.
-#[derive(Default)]
 struct Tally {
-    latencies_ns: Vec<u64>,
+    /// Step latencies in nanoseconds.
+    latencies: Histogram<u64>,
     errors: u64,
     episodes: u64,
+}
+
+impl Default for Tally {
+    fn default() -> Self {
+        Tally {
+            // Three significant digits, growing to whatever the slowest step took.
+            latencies: Histogram::new(3).expect("3 significant digits is a valid precision"),
+            errors: 0,
+            episodes: 0,
+        }
+    }
+}
+
+impl Tally {
+    /// Records the latency of one step that started at `t`.
+    fn step(&mut self, t: Instant) {
+        let ns = u64::try_from(t.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        // The histogram grows to fit; only a value past its largest possible range is
+        // clamped.
+        if self.latencies.record(ns).is_err() {
+            self.latencies.saturating_record(ns);
+        }
+    }
+}
+
+/// The latency percentiles of a run, in microseconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Latency {
+    p50: f64,
+    p90: f64,
+    p99: f64,
+    p999: f64,
+    max: f64,
+}
+
+impl Latency {
+    /// The percentiles of `h` (nanoseconds), or None when it holds no step. Each is the
+    /// value of the step at that rank (the ceil(q * n)-th fastest), to three significant
+    /// digits.
+    fn of(h: &Histogram<u64>) -> Option<Latency> {
+        if h.is_empty() {
+            return None;
+        }
+        let us = |ns: u64| ns as f64 / 1e3;
+        Some(Latency {
+            p50: us(h.value_at_quantile(0.5)),
+            p90: us(h.value_at_quantile(0.9)),
+            p99: us(h.value_at_quantile(0.99)),
+            p999: us(h.value_at_quantile(0.999)),
+            max: us(h.max()),
+        })
+    }
 }
 
 const ACTIONS: [&str; 4] = ["up", "down", "left", "right"];
@@ -200,7 +254,7 @@ async fn agent(
                     Ok(resp) if resp.status().is_success() => resp.json().await.ok(),
                     _ => None,
                 };
-                tally.latencies_ns.push(t.elapsed().as_nanos() as u64);
+                tally.step(t);
                 match v {
                     None => tally.errors += 1,
                     Some(v) if v["done"] == true => {
@@ -254,7 +308,7 @@ async fn agent(
                         expected_step: None,
                     };
                     let r = client.step(auth(req, &token)).await;
-                    tally.latencies_ns.push(t.elapsed().as_nanos() as u64);
+                    tally.step(t);
                     match r {
                         Err(_) => tally.errors += 1,
                         Ok(resp) if resp.get_ref().result.as_ref().is_some_and(|r| r.done) => {
@@ -310,7 +364,7 @@ async fn agent(
                     }
                     seq += 1;
                     let reply = replies.next().await;
-                    tally.latencies_ns.push(t.elapsed().as_nanos() as u64);
+                    tally.step(t);
                     match reply.and_then(Result::ok).and_then(|r| r.response) {
                         Some(pb::play_response::Response::Step(r)) if r.done => {
                             tally.episodes += 1;
@@ -345,14 +399,6 @@ async fn open_gate(
     }
     let _ = go.wait_for(|v| v.is_some()).await;
     go.borrow().unwrap_or_else(Instant::now)
-}
-
-fn percentile(sorted: &[u64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let k = ((sorted.len() as f64 - 1.0) * q).round() as usize;
-    sorted[k] as f64 / 1e3
 }
 
 /// `--transport compete`: one tournament, every agent a remote entrant on its own Compete
@@ -418,7 +464,7 @@ async fn compete_load(args: &LoadgenArgs) -> Result<(), CliError> {
             let mut sent: Option<Instant> = None;
             while let Some(Ok(m)) = inbound.next().await {
                 if let Some(t) = sent.take() {
-                    tally.latencies_ns.push(t.elapsed().as_nanos() as u64);
+                    tally.step(t);
                 }
                 if Instant::now() >= until {
                     break;
@@ -506,7 +552,9 @@ async fn collect(
         let tally = t
             .await
             .map_err(|e| CliError::new(format!("agent panicked: {e}")))??;
-        all.latencies_ns.extend(tally.latencies_ns);
+        all.latencies
+            .add(&tally.latencies)
+            .map_err(|e| CliError::new(format!("cannot merge the agents' latencies: {e}")))?;
         all.errors += tally.errors;
         all.episodes += tally.episodes;
     }
@@ -514,30 +562,43 @@ async fn collect(
 }
 
 /// Prints steps/s and the latency percentiles of a run (and the tournament it drove).
-fn report(args: &LoadgenArgs, mut all: Tally, elapsed: f64, tournament: Option<&str>) {
-    all.latencies_ns.sort_unstable();
-    let steps = all.latencies_ns.len() as u64;
+fn report(args: &LoadgenArgs, all: Tally, elapsed: f64, tournament: Option<&str>) {
+    println!("{}", render(args, &all, elapsed, tournament));
+}
+
+/// The report of a run: one JSON object with `--json`, else one line of `key=value`.
+fn render(args: &LoadgenArgs, all: &Tally, elapsed: f64, tournament: Option<&str>) -> String {
+    let steps = all.latencies.len();
     let rate = steps as f64 / elapsed;
-    let (p50, p99) = (
-        percentile(&all.latencies_ns, 0.5),
-        percentile(&all.latencies_ns, 0.99),
-    );
+    let latency = Latency::of(&all.latencies);
     let transport = format!("{:?}", args.transport).to_lowercase();
     if args.json {
+        // No step, no latency: the percentiles are null.
+        let field = |f: fn(&Latency) -> f64| json!(latency.as_ref().map(f));
         let mut v = json!({"transport": transport, "agents": args.agents, "seconds": elapsed, "steps": steps, "steps_per_second": rate,
-                           "p50_us": p50, "p99_us": p99, "errors": all.errors, "episodes": all.episodes});
+                           "p50_us": field(|l| l.p50), "p90_us": field(|l| l.p90), "p99_us": field(|l| l.p99),
+                           "p999_us": field(|l| l.p999), "max_us": field(|l| l.max),
+                           "errors": all.errors, "episodes": all.episodes});
         if let Some(t) = tournament {
             v["tournament"] = json!(t);
         }
-        println!("{v}");
+        v.to_string()
     } else {
         let t = tournament
             .map(|t| format!(" tournament={t}"))
             .unwrap_or_default();
-        println!(
-            "transport={transport} agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0} p50={p50:.0}us p99={p99:.0}us episodes={} errors={}{t}",
+        let l = latency
+            .map(|l| {
+                format!(
+                    "p50={:.0}us p90={:.0}us p99={:.0}us p99.9={:.0}us max={:.0}us",
+                    l.p50, l.p90, l.p99, l.p999, l.max
+                )
+            })
+            .unwrap_or_else(|| "p50=- p90=- p99=- p99.9=- max=-".into());
+        format!(
+            "transport={transport} agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0} {l} episodes={} errors={}{t}",
             args.agents, all.episodes, all.errors
-        );
+        )
     }
 }
 
@@ -608,4 +669,117 @@ async fn idle(args: &LoadgenArgs, n: usize) -> Result<(), CliError> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(json: bool) -> LoadgenArgs {
+        LoadgenArgs {
+            http: "http://127.0.0.1:8080".into(),
+            grpc: "http://127.0.0.1:50051".into(),
+            agents: 2,
+            transport: Transport::Rest,
+            seconds: 1.0,
+            preset: "paper-6x6".into(),
+            opponent: "paper-6x6/defender/minimax-q".into(),
+            idle_matches: None,
+            threads: 1,
+            json,
+        }
+    }
+
+    fn tally(latencies_us: impl IntoIterator<Item = u64>) -> Tally {
+        let mut t = Tally::default();
+        for us in latencies_us {
+            t.latencies.record(us * 1000).unwrap();
+        }
+        t
+    }
+
+    /// `got` is `want` to three significant digits, rounded up to its bucket's top.
+    fn close(got: f64, want: f64, what: &str) {
+        assert!(
+            got >= want && got - want <= want * 1e-3,
+            "{what}: {got} us, want {want} us"
+        );
+    }
+
+    #[test]
+    fn percentiles_are_the_steps_at_their_ranks() {
+        // 1, 2, ..., 10000 us once each: the q-th quantile is the ceil(q * 10000)-th step.
+        let l = Latency::of(&tally(1..=10_000).latencies).unwrap();
+        close(l.p50, 5000.0, "p50");
+        close(l.p90, 9000.0, "p90");
+        close(l.p99, 9900.0, "p99");
+        close(l.p999, 9990.0, "p99.9");
+        close(l.max, 10_000.0, "max");
+
+        // One slow step in a thousand: below p99.9 nothing shows it, the maximum does.
+        let l = Latency::of(&tally((0..999).map(|_| 100).chain([50_000])).latencies).unwrap();
+        for (got, what) in [
+            (l.p50, "p50"),
+            (l.p90, "p90"),
+            (l.p99, "p99"),
+            (l.p999, "p99.9"),
+        ] {
+            close(got, 100.0, what);
+        }
+        close(l.max, 50_000.0, "max");
+
+        assert_eq!(Latency::of(&Tally::default().latencies), None);
+    }
+
+    #[test]
+    fn a_step_records_its_elapsed_time() {
+        let mut t = Tally::default();
+        t.step(Instant::now() - Duration::from_millis(5));
+        t.step(Instant::now() - Duration::from_secs(2));
+        let l = Latency::of(&t.latencies).unwrap();
+        assert!(l.p50 >= 5000.0 && l.p50 < 2e6, "{l:?}");
+        assert!(l.max >= 2e6 && l.max < 3e6, "{l:?}");
+    }
+
+    #[test]
+    fn agents_merge_into_one_distribution() {
+        let mut all = tally(1..=5000);
+        all.latencies.add(&tally(5001..=10_000).latencies).unwrap();
+        assert_eq!(all.latencies.len(), 10_000);
+        close(Latency::of(&all.latencies).unwrap().p90, 9000.0, "p90");
+    }
+
+    #[test]
+    fn the_report_names_every_percentile() {
+        let t = tally(1..=10_000);
+        let line = render(&args(false), &t, 2.0, None);
+        for key in [
+            "transport=rest",
+            "steps=10000",
+            "steps/s=5000",
+            "p50=5",
+            "p90=9",
+            "p99=99",
+            "p99.9=99",
+            "max=10",
+        ] {
+            assert!(line.contains(key), "{key} missing from {line}");
+        }
+        let v: Value = serde_json::from_str(&render(&args(true), &t, 2.0, Some("t_1"))).unwrap();
+        assert_eq!(v["steps"], 10_000);
+        assert_eq!(v["steps_per_second"], 5000.0);
+        assert_eq!(v["tournament"], "t_1");
+        let keys = ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"];
+        let values: Vec<f64> = keys.iter().map(|k| v[k].as_f64().unwrap()).collect();
+        for (k, want) in keys.iter().zip([5000.0, 9000.0, 9900.0, 9990.0, 10_000.0]) {
+            close(v[k].as_f64().unwrap(), want, k);
+        }
+        assert!(values.windows(2).all(|w| w[0] <= w[1]), "{values:?}");
+
+        // A run without a step says so instead of printing numbers.
+        let empty = Tally::default();
+        assert!(render(&args(false), &empty, 1.0, None).contains("p50=- "));
+        let v: Value = serde_json::from_str(&render(&args(true), &empty, 1.0, None)).unwrap();
+        assert!(keys.iter().all(|k| v[k].is_null()), "{v}");
+    }
 }
