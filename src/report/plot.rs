@@ -1,17 +1,32 @@
-//! Line charts rendered to SVG and PNG with no system dependencies.
+//! Line charts to SVG and PNG, drawn by `plotters`.
 //!
-//! A [`Chart`] is first laid out into a small display list (rectangles, 2 px polylines, dots
-//! and text), and both back ends draw that same list: [`Chart::to_svg`] writes it as a
-//! hand-written SVG document (text as `<text>` elements), and [`Chart::to_png`] rasterises it
-//! in software with an embedded 5x7 bitmap font drawn at scale 2, so the figures come out the
-//! same on a machine with no fonts installed.
+//! A [`Chart`] says what a figure shows: a title, axis labels, series (solid or dashed) and
+//! dashed horizontal reference lines such as an exact Nash value. This module lays the
+//! figure out and lets plotters draw it: its SVG backend for [`Chart::to_svg`], its bitmap
+//! backend for [`Chart::to_png`] (encoded by the `png` crate). Text is measured, and drawn
+//! in the PNG, with DejaVu Sans embedded in the binary (`assets/fonts/`, with its licence),
+//! so a figure comes out the same on a machine with no fonts installed; the SVG names the
+//! family `sans-serif` and leaves the glyphs to its viewer.
 //!
-//! Layout: the title (wrapped if long) on top, the plot frame with "nice" 1-2-5 ticks and
-//! light grid lines, the x label below and the y label rotated on the left, and the legend to
-//! the right of the frame. Series lines and reference lines are clipped to the frame; NaN and
-//! infinite points break a line; isolated points are drawn as dots.
+//! Layout: the title on top (wrapped to the width), the frame with plotters' ticks and
+//! light grid lines, the x label below it and the y label turned on its left, the legend to
+//! its right ("+N more" when it does not fit). A NaN or infinite point breaks a line; an
+//! isolated point is drawn as a dot; plotters draws points beyond a fixed y range at the
+//! frame's edge.
+//!
+//! One thing plotters 0.3.7 gets wrong is drawn here instead: its `ab_glyph` text places each
+//! glyph without the glyph's left side bearing, so letters crowd and gap ("minim ax"). The
+//! PNG goes through `Raster`, plotters' bitmap backend with text drawn by `ab_glyph` at
+//! each glyph's own offset, and wide lines drawn as parallel one-pixel lines so that they
+//! keep their width at every angle; everything else passes straight through.
 
-use std::fmt::Write as _;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// Width of the rendered image in pixels.
 pub const WIDTH: u32 = 720;
@@ -53,9 +68,13 @@ impl Series {
 /// A line chart.
 #[derive(Clone, Debug, Default)]
 pub struct Chart {
+    /// The title above the frame (wrapped when it is long).
     pub title: String,
+    /// The label under the x axis.
     pub x_label: String,
+    /// The label beside the y axis.
     pub y_label: String,
+    /// The lines, coloured in turn from a colour-blind-friendly palette.
     pub series: Vec<Series>,
     /// Fixed y range, or None to fit the data (with a little margin).
     pub y_range: Option<(f64, f64)>,
@@ -80,102 +99,317 @@ impl Chart {
 
     /// The chart as a standalone SVG document (720 x 440 px).
     pub fn to_svg(&self) -> String {
-        render_svg(&self.scene())
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+            self.draw(&root)
+                .and_then(|()| root.present())
+                .unwrap_or_else(|e| panic!("drawing a chart into memory failed: {e}"));
+        }
+        svg
     }
 
-    /// The chart as PNG bytes (same layout as the SVG, 720 x 440 px, 8-bit RGB).
+    /// The chart as PNG bytes (the layout of the SVG, 720 x 440 px, 8-bit RGB).
     pub fn to_png(&self) -> Vec<u8> {
-        render_png(&self.scene())
+        let mut rgb = vec![0u8; (WIDTH * HEIGHT * 3) as usize];
+        {
+            let root =
+                Raster(BitMapBackend::with_buffer(&mut rgb, (WIDTH, HEIGHT))).into_drawing_area();
+            self.draw(&root)
+                .and_then(|()| root.present())
+                .unwrap_or_else(|e| panic!("drawing a chart into memory failed: {e}"));
+        }
+        encode_png(WIDTH, HEIGHT, &rgb)
     }
 
-    fn scene(&self) -> Scene {
-        build_scene(self, WIDTH as i32, HEIGHT as i32)
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Drawn<DB> {
+        register_font();
+        root.fill(&BACKGROUND)?;
+        let (xr, yr) = self.ranges();
+
+        // Title, wrapped to the width of the image.
+        let title_font = text_style(TITLE_SIZE);
+        let title = wrap(root, &self.title, &title_font, WIDTH as i32 - 24, 3);
+        let line_h = TITLE_SIZE as i32 + 4;
+        for (k, line) in title.iter().enumerate() {
+            root.draw(&Text::new(
+                line.clone(),
+                (WIDTH as i32 / 2, 10 + k as i32 * line_h),
+                title_font.pos(Pos::new(HPos::Center, VPos::Top)),
+            ))?;
+        }
+        let title_h = if title.is_empty() {
+            12
+        } else {
+            18 + title.len() as i32 * line_h
+        };
+        let (_, body) = root.split_vertically(title_h);
+
+        // The legend's column on the right, as wide as its widest label.
+        let legend = self.legend(root);
+        let legend_w = legend
+            .iter()
+            .flat_map(|e| e.lines.iter())
+            .map(|l| text_width(root, l, &text_style(LEGEND_SIZE)))
+            .max()
+            .map_or(16, |w| 14 + SWATCH + 8 + w.max(60) + 10);
+        let (plot, legend_area) = body.split_horizontally(WIDTH as i32 - legend_w);
+
+        // The y tick labels decide the room left of the frame.
+        let y_keys = RangedCoordf64::from(yr.0..yr.1).key_points(Y_TICKS);
+        let y_tick_w = y_keys
+            .iter()
+            .map(|v| text_width(root, &tick_label(*v), &text_style(TICK_SIZE)))
+            .max()
+            .unwrap_or(0);
+        let y_desc_w = if self.y_label.trim().is_empty() {
+            0
+        } else {
+            26
+        };
+        let mut chart = ChartBuilder::on(&plot)
+            .margin_top(4)
+            .margin_right(if legend.is_empty() { 24 } else { 8 })
+            .margin_bottom(8)
+            .margin_left(4)
+            .x_label_area_size(if self.x_label.trim().is_empty() {
+                26
+            } else {
+                48
+            })
+            .y_label_area_size(y_tick_w + 12 + y_desc_w)
+            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?;
+        chart
+            .configure_mesh()
+            .x_labels(X_TICKS)
+            .y_labels(Y_TICKS)
+            .x_label_formatter(&|v| tick_label(*v))
+            .y_label_formatter(&|v| tick_label(*v))
+            .x_desc(self.x_label.trim())
+            .y_desc(self.y_label.trim())
+            .label_style(text_style(TICK_SIZE))
+            .axis_desc_style(text_style(LABEL_SIZE))
+            .axis_style(INK)
+            .bold_line_style(GRID)
+            .max_light_lines(0)
+            .draw()?;
+        // Close the frame on the top and the right.
+        chart.plotting_area().draw(&PathElement::new(
+            vec![(xr.0, yr.1), (xr.1, yr.1), (xr.1, yr.0)],
+            INK,
+        ))?;
+
+        for (i, s) in self.series.iter().enumerate() {
+            let style = series_color(i).stroke_width(2);
+            for run in s.points.split(|p| !(p.0.is_finite() && p.1.is_finite())) {
+                // Consecutive points on the same pixel draw nothing new.
+                let mut run = run.to_vec();
+                run.dedup_by_key(|p| chart.backend_coord(p));
+                match run.as_slice() {
+                    [] => {}
+                    [p] => {
+                        chart.draw_series([Circle::new(*p, 3, style.filled())])?;
+                    }
+                    _ if s.dashed => {
+                        chart.draw_series(DashedLineSeries::new(run, DASH.0, DASH.1, style))?;
+                    }
+                    _ => {
+                        chart.draw_series(LineSeries::new(run, style))?;
+                    }
+                }
+            }
+        }
+        // The reference lines over the series, so that a series on its value leaves it seen.
+        for (k, &(v, _)) in self.references(yr).iter().enumerate() {
+            let (on, off) = REFERENCE_DASHES[k % REFERENCE_DASHES.len()];
+            chart.draw_series(DashedLineSeries::new(
+                [(xr.0, v), (xr.1, v)],
+                on,
+                off,
+                REFERENCE.stroke_width(2),
+            ))?;
+        }
+        draw_legend(&legend_area, &legend)
+    }
+
+    /// The x range (the data's, exactly) and the y range (fixed, or the data's and the
+    /// reference lines' with a margin of 5%).
+    fn ranges(&self) -> ((f64, f64), (f64, f64)) {
+        let finite = || {
+            self.series
+                .iter()
+                .flat_map(|s| s.points.iter())
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+        };
+        let bounds = |values: &mut dyn Iterator<Item = f64>| {
+            values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            })
+        };
+        let (xlo, xhi) = bounds(&mut finite().map(|p| p.0));
+        let references = self
+            .reference_lines
+            .iter()
+            .map(|r| r.0)
+            .filter(|v| v.is_finite());
+        let (ylo, yhi) = bounds(&mut finite().map(|p| p.1).chain(references));
+        let y = match self.y_range {
+            Some((a, b)) if a.is_finite() && b.is_finite() && a != b => (a.min(b), a.max(b)),
+            _ => usable_range(ylo, yhi, 0.05),
+        };
+        (usable_range(xlo, xhi, 0.0), y)
+    }
+
+    /// The reference lines inside the y range (value, label).
+    fn references(&self, (ymin, ymax): (f64, f64)) -> Vec<(f64, &str)> {
+        self.reference_lines
+            .iter()
+            .filter(|(v, _)| v.is_finite() && *v >= ymin && *v <= ymax)
+            .map(|(v, label)| (*v, label.trim()))
+            .collect()
+    }
+
+    /// The legend: every labelled series, then every labelled reference line in range.
+    fn legend<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Vec<LegendEntry> {
+        let font = text_style(LEGEND_SIZE);
+        let lines = |label: &str| wrap(root, label, &font, LEGEND_TEXT_W, 3);
+        let series = self
+            .series
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !s.label.trim().is_empty())
+            .map(|(i, s)| LegendEntry {
+                lines: lines(&s.label),
+                color: series_color(i),
+                dash: s.dashed.then_some(DASH),
+            });
+        let (_, yr) = self.ranges();
+        let references = self
+            .references(yr)
+            .into_iter()
+            .enumerate()
+            .filter(|(_, (_, label))| !label.is_empty())
+            .map(|(k, (_, label))| LegendEntry {
+                lines: lines(label),
+                color: REFERENCE,
+                dash: Some(REFERENCE_DASHES[k % REFERENCE_DASHES.len()]),
+            });
+        series.chain(references).collect()
     }
 }
 
-// ---------------------------------------------------------------------------------------------
-// Colours
+type Drawn<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct Rgb(u8, u8, u8);
+// ---------------------------------------------------------------------------------------
+// Style
 
-impl Rgb {
-    fn hex(self) -> String {
-        format!("#{:02x}{:02x}{:02x}", self.0, self.1, self.2)
-    }
-}
-
-const BACKGROUND: Rgb = Rgb(255, 255, 255);
-const INK: Rgb = Rgb(0, 0, 0);
-const GRID: Rgb = Rgb(232, 232, 232);
-const REFERENCE: Rgb = Rgb(90, 90, 90);
+const BACKGROUND: RGBColor = RGBColor(255, 255, 255);
+const INK: RGBColor = RGBColor(0, 0, 0);
+const GRID: RGBColor = RGBColor(232, 232, 232);
+const REFERENCE: RGBColor = RGBColor(90, 90, 90);
 
 /// The Okabe-Ito colour-blind-friendly palette, ordered so that the first colours contrast
 /// best on white (yellow last).
-const PALETTE: [Rgb; 8] = [
-    Rgb(0x00, 0x72, 0xB2), // blue
-    Rgb(0xD5, 0x5E, 0x00), // vermillion
-    Rgb(0x00, 0x9E, 0x73), // bluish green
-    Rgb(0xCC, 0x79, 0xA7), // reddish purple
-    Rgb(0xE6, 0x9F, 0x00), // orange
-    Rgb(0x56, 0xB4, 0xE9), // sky blue
-    Rgb(0x00, 0x00, 0x00), // black
-    Rgb(0xF0, 0xE4, 0x42), // yellow
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(0x00, 0x72, 0xB2), // blue
+    RGBColor(0xD5, 0x5E, 0x00), // vermillion
+    RGBColor(0x00, 0x9E, 0x73), // bluish green
+    RGBColor(0xCC, 0x79, 0xA7), // reddish purple
+    RGBColor(0xE6, 0x9F, 0x00), // orange
+    RGBColor(0x56, 0xB4, 0xE9), // sky blue
+    RGBColor(0x00, 0x00, 0x00), // black
+    RGBColor(0xF0, 0xE4, 0x42), // yellow
 ];
 
-fn series_color(i: usize) -> Rgb {
+fn series_color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
-// ---------------------------------------------------------------------------------------------
-// Text metrics (shared by both back ends)
+/// Dash pattern (on, off) in pixels of dashed series.
+const DASH: (i32, i32) = (7, 5);
+/// Dash patterns of successive reference lines (all grey).
+const REFERENCE_DASHES: [(i32, i32); 4] = [(7, 5), (2, 4), (14, 4), (4, 2)];
 
-/// Integer scale of the 5x7 bitmap font.
-const SCALE: i32 = 2;
-/// Horizontal advance of one character in pixels (glyph 5 columns + 1 gap, scaled).
-const ADVANCE: i32 = 6 * SCALE;
-/// Height of a glyph in pixels.
-const TEXT_H: i32 = 7 * SCALE;
-/// SVG font size matching the bitmap font: a monospace font advances about 0.6 em.
-const SVG_FONT_SIZE: i32 = 10 * SCALE;
+/// Text sizes in pixels (plotters' size: the height of a line of text).
+const TITLE_SIZE: u32 = 19;
+const LABEL_SIZE: u32 = 17;
+const TICK_SIZE: u32 = 16;
+const LEGEND_SIZE: u32 = 16;
 
-fn text_width(s: &str) -> i32 {
-    let n = s.chars().count() as i32;
-    if n == 0 { 0 } else { n * ADVANCE - SCALE }
+/// At most this many ticks on each axis (plotters picks round values).
+const X_TICKS: usize = 6;
+const Y_TICKS: usize = 8;
+
+/// Length of a legend entry's line sample, and the widest a legend label may be.
+const SWATCH: i32 = 24;
+const LEGEND_TEXT_W: i32 = 150;
+/// Height of one line of legend text.
+const LEGEND_LINE_H: i32 = 19;
+
+/// The family name of the embedded font. Registering it as `sans-serif` makes plotters
+/// measure and draw with it, and lets the SVG ask its viewer for a sans-serif font.
+const FAMILY: &str = "sans-serif";
+
+/// DejaVu Sans 2.37 (`assets/fonts/LICENSE`).
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static REGISTERED: Once = Once::new();
+    REGISTERED.call_once(|| {
+        if plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_err() {
+            panic!("the embedded font is not a TrueType font");
+        }
+    });
 }
 
-/// Greedy word wrap to at most `max_chars` characters a line and `max_lines` lines (the last
-/// line is cut with ".." when the text does not fit).
-fn wrap(text: &str, max_chars: usize, max_lines: usize) -> Vec<String> {
-    let max_chars = max_chars.max(3);
+fn text_style(size: u32) -> TextStyle<'static> {
+    (FAMILY, size).into_font().color(&INK)
+}
+
+// ---------------------------------------------------------------------------------------
+// Text
+
+fn text_width<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    style: &TextStyle,
+) -> i32 {
+    area.estimate_text_size(text, style)
+        .map_or(0, |(w, _)| w as i32)
+}
+
+/// Greedy word wrap of `text` to lines at most `max_w` pixels wide and at most `max_lines`
+/// lines (the last one cut with "..." when the text does not fit); a word wider than a line
+/// is broken.
+fn wrap<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    style: &TextStyle,
+    max_w: i32,
+    max_lines: usize,
+) -> Vec<String> {
+    let fits = |s: &str| text_width(area, s, style) <= max_w;
     let mut lines: Vec<String> = Vec::new();
     let mut cur = String::new();
     for word in text.split_whitespace() {
-        let mut word: Vec<char> = word.chars().collect();
-        loop {
-            let cur_len = cur.chars().count();
-            let need = if cur_len == 0 {
-                word.len()
-            } else {
-                cur_len + 1 + word.len()
-            };
-            if need <= max_chars {
-                if cur_len > 0 {
-                    cur.push(' ');
-                }
-                cur.extend(word.iter());
-                break;
-            }
-            if cur_len > 0 {
-                lines.push(std::mem::take(&mut cur));
-                continue;
-            }
-            // A single word longer than a line: hard break.
-            let rest = word.split_off(max_chars);
-            lines.push(word.iter().collect());
-            word = rest;
-            if word.is_empty() {
-                break;
+        let joined = if cur.is_empty() {
+            word.to_string()
+        } else {
+            format!("{cur} {word}")
+        };
+        if fits(&joined) {
+            cur = joined;
+            continue;
+        }
+        if !cur.is_empty() {
+            lines.push(std::mem::take(&mut cur));
+        }
+        // The word alone; broken where it is wider than a line.
+        for c in word.chars() {
+            cur.push(c);
+            if !fits(&cur) && cur.chars().count() > 1 {
+                let last = cur.pop().expect("two characters");
+                lines.push(std::mem::replace(&mut cur, last.to_string()));
             }
         }
     }
@@ -185,149 +419,32 @@ fn wrap(text: &str, max_chars: usize, max_lines: usize) -> Vec<String> {
     if lines.len() > max_lines {
         lines.truncate(max_lines);
         let last = lines.last_mut().expect("max_lines >= 1");
-        let mut chars: Vec<char> = last.chars().collect();
-        chars.truncate(max_chars - 2);
-        *last = chars.into_iter().collect::<String>() + "..";
+        while !last.is_empty() && !fits(&format!("{last}...")) {
+            last.pop();
+        }
+        last.push_str("...");
     }
     lines
 }
 
-// ---------------------------------------------------------------------------------------------
-// Ticks
-
-/// The smallest 1-2-5 step that is at least `raw`.
-fn nice_step_at_least(raw: f64) -> f64 {
-    if !(raw.is_finite() && raw > 0.0) {
-        return 1.0;
-    }
-    let mag = 10f64.powf(raw.log10().floor());
-    for m in [1.0, 2.0, 5.0, 10.0] {
-        if m * mag >= raw * (1.0 - 1e-9) {
-            return m * mag;
-        }
-    }
-    10.0 * mag
-}
-
-/// The 1-2-5 step nearest to `raw` (by ratio).
-fn nice_step_near(raw: f64) -> f64 {
-    if !(raw.is_finite() && raw > 0.0) {
-        return 1.0;
-    }
-    let mag = 10f64.powf(raw.log10().floor());
-    [1.0, 2.0, 5.0, 10.0]
-        .into_iter()
-        .map(|m| m * mag)
-        .min_by(|a, b| (a / raw).ln().abs().total_cmp(&(b / raw).ln().abs()))
-        .expect("non-empty")
-}
-
-/// The next step in the 1-2-5 sequence after `step`.
-fn next_step(step: f64) -> f64 {
-    nice_step_at_least(step * 1.5)
-}
-
-/// Multiples of `step` within [min, max].
-fn ticks_in(min: f64, max: f64, step: f64) -> Vec<f64> {
-    let k0 = (min / step - 1e-9).ceil();
-    let k1 = (max / step + 1e-9).floor();
-    if !(k0.is_finite() && k1.is_finite()) || k1 < k0 || k1 - k0 > 1000.0 {
-        return Vec::new();
-    }
-    (k0 as i64..=k1 as i64)
-        .map(|k| {
-            let v = k as f64 * step;
-            if v.abs() < step * 1e-9 { 0.0 } else { v }
-        })
-        .collect()
-}
-
-/// Number of decimals needed to show multiples of `step` (a 1-2-5 step).
-fn decimals_for(step: f64) -> usize {
-    let e = (step.log10() + 1e-9).floor();
-    if !e.is_finite() || e >= 0.0 {
-        0
+/// A tick label with the digits its value needs: "0", "0.25", "-4", "6.5", and "k" or "M"
+/// for large values ("200k", "1.5M").
+fn tick_label(v: f64) -> String {
+    let (scaled, suffix) = if v.abs() >= 1e6 {
+        (v / 1e6, "M")
+    } else if v.abs() >= 1e4 {
+        (v / 1e3, "k")
     } else {
-        (-e as usize).min(15)
+        (v, "")
+    };
+    let mut s = format!("{scaled:.4}");
+    while s.contains('.') && (s.ends_with('0') || s.ends_with('.')) {
+        s.pop();
     }
-}
-
-/// `v` with `dec` decimals, trailing zeros dropped, and no "-0".
-fn fixed(v: f64, dec: usize) -> String {
-    let mut s = format!("{v:.dec$}");
-    if s.contains('.') {
-        while s.ends_with('0') {
-            s.pop();
-        }
-        if s.ends_with('.') {
-            s.pop();
-        }
+    if s == "-0" {
+        s = "0".into();
     }
-    if s.chars().all(|c| c == '-' || c == '0') {
-        s = "0".to_string();
-    }
-    s
-}
-
-/// A tick label for value `v` on an axis with tick spacing `step`: plain decimals
-/// ("0.25", "-4", "6.5"), "k"/"M" suffixes for large round values ("200k", "1.5M"), and
-/// scientific notation ("2e9", "5e-7") for the extremes.
-fn format_tick(v: f64, step: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 || !v.is_finite() {
-        return if v.is_finite() {
-            "0".to_string()
-        } else {
-            format!("{v}")
-        };
-    }
-    if a >= 1e9 || step < 1e-5 {
-        let e = a.log10().floor();
-        let p = 10f64.powf(e);
-        return format!(
-            "{}e{}",
-            fixed(v / p, decimals_for(step / p).min(6)),
-            e as i64
-        );
-    }
-    if step >= 100.0 && a >= 1e3 {
-        let (d, suffix) = if a >= 1e6 { (1e6, "M") } else { (1e3, "k") };
-        return fixed(v / d, decimals_for(step / d)) + suffix;
-    }
-    fixed(v, decimals_for(step))
-}
-
-struct Axis {
-    min: f64,
-    max: f64,
-    ticks: Vec<(f64, String)>,
-}
-
-/// Ticks for [min, max] over `length_px` pixels, starting near `target_px` pixels apart and
-/// widening the step until `fits(spacing_px, labels)` holds.
-fn plan_axis(
-    min: f64,
-    max: f64,
-    length_px: f64,
-    target_px: f64,
-    fits: impl Fn(f64, &[(f64, String)]) -> bool,
-) -> Axis {
-    let span = max - min;
-    let target = (length_px / target_px).floor().max(2.0);
-    let mut step = nice_step_near(span / target);
-    let mut ticks = Vec::new();
-    for _ in 0..30 {
-        ticks = ticks_in(min, max, step)
-            .into_iter()
-            .map(|v| (v, format_tick(v, step)))
-            .collect();
-        let spacing = step / span * length_px;
-        if ticks.len() <= 2 || fits(spacing, &ticks) {
-            break;
-        }
-        step = next_step(step);
-    }
-    Axis { min, max, ticks }
+    s + suffix
 }
 
 /// A usable (min, max) from data bounds: widened when degenerate, (0, 1) when there is no
@@ -340,197 +457,32 @@ fn usable_range(lo: f64, hi: f64, margin: f64) -> (f64, f64) {
     if !span.is_finite() {
         return (lo.max(-f64::MAX / 4.0), hi.min(f64::MAX / 4.0));
     }
-    if span <= hi.abs().max(lo.abs()) * 1e-12 || span == 0.0 {
+    if span <= hi.abs().max(lo.abs()) * 1e-12 {
         let pad = if lo == 0.0 { 1.0 } else { lo.abs() * 0.1 };
         return (lo - pad, hi + pad);
     }
     (lo - span * margin, hi + span * margin)
 }
 
-// ---------------------------------------------------------------------------------------------
-// Display list
+// ---------------------------------------------------------------------------------------
+// Legend
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Anchor {
-    Start,
-    Middle,
-    End,
-}
-
-#[derive(Clone, Debug)]
-enum Prim {
-    /// A filled axis-aligned rectangle of whole pixels.
-    Rect {
-        x: i32,
-        y: i32,
-        w: i32,
-        h: i32,
-        color: Rgb,
-    },
-    /// A 2 px polyline, solid or dashed (on, off) in pixels; `clip` restricts it to the plot
-    /// frame.
-    Line {
-        pts: Vec<(f64, f64)>,
-        color: Rgb,
-        dash: Option<(f64, f64)>,
-        clip: bool,
-    },
-    /// A filled dot of radius 3 px (an isolated data point).
-    Dot {
-        x: f64,
-        y: f64,
-        color: Rgb,
-        clip: bool,
-    },
-    /// Text whose glyph box has its top at `y` (horizontal) or its left at `x` (vertical,
-    /// reading bottom to top, anchored along y).
-    Text {
-        x: i32,
-        y: i32,
-        text: String,
-        anchor: Anchor,
-        color: Rgb,
-        vertical: bool,
-    },
-}
-
-/// The plot area: data maps onto [x0, x1] x [y0, y1]; the frame is the 1 px border just
-/// outside it, and clipped lines may cover the frame but nothing beyond.
-#[derive(Clone, Copy, Debug)]
-struct Frame {
-    x0: i32,
-    y0: i32,
-    x1: i32,
-    y1: i32,
-}
-
-impl Frame {
-    /// Pixels lines may touch: [x0 - 1, x1 + 1) x [y0 - 1, y1 + 1).
-    fn clip_pixels(&self) -> (i32, i32, i32, i32) {
-        (self.x0 - 1, self.y0 - 1, self.x1 + 1, self.y1 + 1)
-    }
-}
-
-struct Scene {
-    width: i32,
-    height: i32,
-    frame: Frame,
-    prims: Vec<Prim>,
-}
-
-/// Dash pattern (on, off) in pixels of dashed series.
-const DASH: (f64, f64) = (7.0, 5.0);
-/// Dash patterns of successive reference lines (all grey).
-const REFERENCE_DASHES: [(f64, f64); 4] = [(7.0, 5.0), (2.0, 4.0), (14.0, 4.0), (4.0, 2.0)];
-
-/// One legend row: the (wrapped) label in the line's colour and a swatch of the line.
+/// One legend row: the (wrapped) label and a sample of the line.
 struct LegendEntry {
     lines: Vec<String>,
-    color: Rgb,
-    dash: Option<(f64, f64)>,
-}
-const TICK_LEN: i32 = 5;
-const LEGEND_SWATCH: i32 = 24;
-const LEGEND_MAX_CHARS: usize = 16;
-const LEGEND_LINE_H: i32 = 18;
-
-fn finite_point(p: &(f64, f64)) -> bool {
-    p.0.is_finite() && p.1.is_finite()
+    color: RGBColor,
+    dash: Option<(i32, i32)>,
 }
 
-fn build_scene(chart: &Chart, width: i32, height: i32) -> Scene {
-    let mut prims = Vec::new();
-    prims.push(Prim::Rect {
-        x: 0,
-        y: 0,
-        w: width,
-        h: height,
-        color: BACKGROUND,
-    });
-
-    // --- data ranges
-    let (mut xlo, mut xhi, mut ylo, mut yhi) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for s in &chart.series {
-        for p in s.points.iter().filter(|p| finite_point(p)) {
-            xlo = xlo.min(p.0);
-            xhi = xhi.max(p.0);
-            ylo = ylo.min(p.1);
-            yhi = yhi.max(p.1);
-        }
-    }
-    for (v, _) in &chart.reference_lines {
-        if v.is_finite() {
-            ylo = ylo.min(*v);
-            yhi = yhi.max(*v);
-        }
-    }
-    let (xmin, xmax) = usable_range(xlo, xhi, 0.0);
-    let (ymin, ymax) = match chart.y_range {
-        Some((a, b)) if a.is_finite() && b.is_finite() && a != b => (a.min(b), a.max(b)),
-        _ => usable_range(ylo, yhi, 0.05),
-    };
-
-    // --- title
-    let title_lines = wrap(&chart.title, ((width - 20) / ADVANCE) as usize, 3);
-    let mut y = 10;
-    for line in &title_lines {
-        prims.push(Prim::Text {
-            x: width / 2,
-            y,
-            text: line.clone(),
-            anchor: Anchor::Middle,
-            color: INK,
-            vertical: false,
-        });
-        y += TEXT_H + 6;
-    }
-    let top = if title_lines.is_empty() { 16 } else { y + 12 };
-
-    // --- legend (to the right of the frame)
-    // Reference lines that fall inside the y range, each with its own dash pattern.
-    let references: Vec<(f64, &str, (f64, f64))> = chart
-        .reference_lines
-        .iter()
-        .filter(|(v, _)| v.is_finite() && *v >= ymin && *v <= ymax)
-        .enumerate()
-        .map(|(k, (v, label))| {
-            (
-                *v,
-                label.trim(),
-                REFERENCE_DASHES[k % REFERENCE_DASHES.len()],
-            )
-        })
-        .collect();
-    let mut legend: Vec<LegendEntry> = chart
-        .series
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| !s.label.trim().is_empty())
-        .map(|(i, s)| LegendEntry {
-            lines: wrap(&s.label, LEGEND_MAX_CHARS, 3),
-            color: series_color(i),
-            dash: s.dashed.then_some(DASH),
-        })
-        .collect();
-    legend.extend(
-        references
-            .iter()
-            .filter(|r| !r.1.is_empty())
-            .map(|&(_, label, dash)| LegendEntry {
-                lines: wrap(label, LEGEND_MAX_CHARS, 3),
-                color: REFERENCE,
-                dash: Some(dash),
-            }),
-    );
-    // How many entries fit above the bottom of the image; the rest become "+N more".
-    let legend_top = top + 2;
-    let mut legend_shown = 0;
-    let mut ly = legend_top;
+/// The legend, top down in `area`; what does not fit becomes "+N more".
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    legend: &[LegendEntry],
+) -> Drawn<DB> {
+    let font = text_style(LEGEND_SIZE);
+    let (_, height) = area.dim_in_pixel();
+    let (x, text_x) = (14, 14 + SWATCH + 8);
+    let mut y = 4;
     for (k, entry) in legend.iter().enumerate() {
         let need = entry.lines.len() as i32 * LEGEND_LINE_H;
         let more_after = if k + 1 < legend.len() {
@@ -538,674 +490,230 @@ fn build_scene(chart: &Chart, width: i32, height: i32) -> Scene {
         } else {
             0
         };
-        if ly + need + more_after > height - 4 {
+        if y + need + more_after > height as i32 - 4 {
+            area.draw(&Text::new(
+                format!("+{} more", legend.len() - k),
+                (text_x, y),
+                font.clone(),
+            ))?;
             break;
         }
-        ly += need + 8;
-        legend_shown += 1;
+        let mid = y + LEGEND_LINE_H / 2 - 1;
+        let style = entry.color.stroke_width(2);
+        match entry.dash {
+            Some((on, off)) => area.draw(&DashedPathElement::new(
+                [(x, mid), (x + SWATCH, mid)],
+                on,
+                off,
+                style,
+            ))?,
+            None => area.draw(&PathElement::new(vec![(x, mid), (x + SWATCH, mid)], style))?,
+        }
+        for line in &entry.lines {
+            area.draw(&Text::new(line.clone(), (text_x, y), font.clone()))?;
+            y += LEGEND_LINE_H;
+        }
+        y += 6;
     }
-    let legend_more =
-        (legend_shown < legend.len()).then(|| format!("+{} more", legend.len() - legend_shown));
-    let legend_text_w = legend[..legend_shown]
-        .iter()
-        .flat_map(|e| e.lines.iter().map(|l| text_width(l)))
-        .chain(legend_more.iter().map(|t| text_width(t)))
-        .max()
-        .unwrap_or(0);
-    let legend_w = if legend.is_empty() {
-        0
-    } else {
-        14 + LEGEND_SWATCH + 8 + legend_text_w + 10
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------
+// PNG backend
+
+use raster::Raster;
+
+mod raster {
+    use std::sync::LazyLock;
+
+    use ab_glyph::{Font as _, FontRef, PxScale, ScaleFont as _, point};
+    use plotters::prelude::*;
+    use plotters::style::text_anchor::{HPos, VPos};
+    use plotters_backend::{
+        BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
     };
 
-    // --- vertical layout
-    let tick_label_top = TICK_LEN + 5;
-    let x_label_h = if chart.x_label.trim().is_empty() {
-        0
-    } else {
-        10 + TEXT_H
-    };
-    let bottom = 1 + tick_label_top + TEXT_H + x_label_h + 10;
-    let y0 = top;
-    let y1 = (height - bottom).max(y0 + 20);
-
-    // --- y axis
-    let yaxis = plan_axis(ymin, ymax, (y1 - y0) as f64, 45.0, |spacing, _| {
-        spacing >= (TEXT_H + 10) as f64
+    /// The embedded font, parsed once.
+    static GLYPHS: LazyLock<FontRef<'static>> = LazyLock::new(|| {
+        FontRef::try_from_slice(super::FONT).expect("the embedded font is a TrueType font")
     });
-    let y_label_w = if chart.y_label.trim().is_empty() {
-        0
-    } else {
-        TEXT_H + 10
-    };
-    let y_tick_w = yaxis
-        .ticks
-        .iter()
-        .map(|(_, s)| text_width(s))
-        .max()
-        .unwrap_or(0);
-    let x0 = 8 + y_label_w + y_tick_w + 5 + TICK_LEN + 1;
 
-    // --- x axis (the right margin must also hold half of the last tick label)
-    let mut right = legend_w.max(24);
-    let mut attempt = 0;
-    let xaxis = loop {
-        let x1 = (width - right).max(x0 + 20);
-        let len = (x1 - x0) as f64;
-        let axis = plan_axis(xmin, xmax, len, 100.0, |spacing, ticks| {
-            let widest = ticks.iter().map(|(_, s)| text_width(s)).max().unwrap_or(0);
-            spacing >= (widest + 16) as f64
-        });
-        let overhang = axis
-            .ticks
-            .last()
-            .map(|(v, s)| {
-                let px = x0 as f64 + (v - xmin) / (xmax - xmin) * len;
-                px as i32 + text_width(s) / 2 + 6 - x1
-            })
-            .unwrap_or(0);
-        attempt += 1;
-        if overhang <= 0 || legend_w > 0 || attempt == 3 {
-            break axis;
+    /// plotters' bitmap backend with text drawn by `ab_glyph`, each glyph at its pen position
+    /// plus its own bearing (see the module documentation). Text keeps plotters' layout: the
+    /// box it measures (advances and kerning), its anchors and its quarter turns.
+    pub(super) struct Raster<'a>(pub(super) BitMapBackend<'a>);
+
+    type RasterResult =
+        Result<(), DrawingErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>>;
+
+    impl DrawingBackend for Raster<'_> {
+        type ErrorType = <BitMapBackend<'static> as DrawingBackend>::ErrorType;
+
+        fn get_size(&self) -> (u32, u32) {
+            self.0.get_size()
         }
-        right += overhang;
-    };
-    let x1 = (width - right).max(x0 + 20);
-    let frame = Frame { x0, y0, x1, y1 };
 
-    let map_x = |v: f64| x0 as f64 + (v - xaxis.min) / (xaxis.max - xaxis.min) * (x1 - x0) as f64;
-    let map_y = |v: f64| y1 as f64 - (v - yaxis.min) / (yaxis.max - yaxis.min) * (y1 - y0) as f64;
-
-    // --- grid lines
-    for (v, _) in &xaxis.ticks {
-        let col = map_x(*v).floor() as i32;
-        if col > x0 && col < x1 - 1 {
-            prims.push(Prim::Rect {
-                x: col,
-                y: y0,
-                w: 1,
-                h: y1 - y0,
-                color: GRID,
-            });
+        fn ensure_prepared(&mut self) -> RasterResult {
+            self.0.ensure_prepared()
         }
-    }
-    for (v, _) in &yaxis.ticks {
-        let row = map_y(*v).floor() as i32;
-        if row > y0 && row < y1 - 1 {
-            prims.push(Prim::Rect {
-                x: x0,
-                y: row,
-                w: x1 - x0,
-                h: 1,
-                color: GRID,
-            });
+
+        fn present(&mut self) -> RasterResult {
+            self.0.present()
         }
-    }
 
-    // --- frame
-    let (fw, fh) = (x1 - x0 + 2, y1 - y0 + 2);
-    for (x, y, w, h) in [
-        (x0 - 1, y0 - 1, fw, 1),
-        (x0 - 1, y1, fw, 1),
-        (x0 - 1, y0 - 1, 1, fh),
-        (x1, y0 - 1, 1, fh),
-    ] {
-        prims.push(Prim::Rect {
-            x,
-            y,
-            w,
-            h,
-            color: INK,
-        });
-    }
+        fn draw_pixel(&mut self, point: BackendCoord, color: BackendColor) -> RasterResult {
+            self.0.draw_pixel(point, color)
+        }
 
-    // --- ticks and tick labels
-    for (v, label) in &xaxis.ticks {
-        let col = (map_x(*v).floor() as i32).clamp(x0 - 1, x1);
-        prims.push(Prim::Rect {
-            x: col,
-            y: y1 + 1,
-            w: 1,
-            h: TICK_LEN,
-            color: INK,
-        });
-        prims.push(Prim::Text {
-            x: col,
-            y: y1 + 1 + tick_label_top,
-            text: label.clone(),
-            anchor: Anchor::Middle,
-            color: INK,
-            vertical: false,
-        });
-    }
-    for (v, label) in &yaxis.ticks {
-        let row = (map_y(*v).floor() as i32).clamp(y0 - 1, y1);
-        prims.push(Prim::Rect {
-            x: x0 - 1 - TICK_LEN,
-            y: row,
-            w: TICK_LEN,
-            h: 1,
-            color: INK,
-        });
-        prims.push(Prim::Text {
-            x: x0 - 1 - TICK_LEN - 5,
-            y: row - TEXT_H / 2,
-            text: label.clone(),
-            anchor: Anchor::End,
-            color: INK,
-            vertical: false,
-        });
-    }
+        fn draw_line<S: BackendStyle>(
+            &mut self,
+            from: BackendCoord,
+            to: BackendCoord,
+            style: &S,
+        ) -> RasterResult {
+            self.0.draw_line(from, to, style)
+        }
 
-    // --- axis labels
-    if !chart.x_label.trim().is_empty() {
-        prims.push(Prim::Text {
-            x: (x0 + x1) / 2,
-            y: y1 + 1 + tick_label_top + TEXT_H + 10,
-            text: chart.x_label.trim().to_string(),
-            anchor: Anchor::Middle,
-            color: INK,
-            vertical: false,
-        });
-    }
-    if !chart.y_label.trim().is_empty() {
-        prims.push(Prim::Text {
-            x: 8,
-            y: (y0 + y1) / 2,
-            text: chart.y_label.trim().to_string(),
-            anchor: Anchor::Middle,
-            color: INK,
-            vertical: true,
-        });
-    }
+        fn draw_rect<S: BackendStyle>(
+            &mut self,
+            upper_left: BackendCoord,
+            bottom_right: BackendCoord,
+            style: &S,
+            fill: bool,
+        ) -> RasterResult {
+            self.0.draw_rect(upper_left, bottom_right, style, fill)
+        }
 
-    // --- reference lines (dashed, named in the legend)
-    let (cx0, cy0, cx1, cy1) = (x0 as f64, y0 as f64, x1 as f64, y1 as f64);
-    for &(v, _, dash) in &references {
-        let py = map_y(v).round().clamp(cy0, cy1);
-        prims.push(Prim::Line {
-            pts: vec![(cx0, py), (cx1, py)],
-            color: REFERENCE,
-            dash: Some(dash),
-            clip: true,
-        });
-    }
-
-    // --- series
-    let clip = (cx0, cy0, cx1, cy1);
-    for (i, s) in chart.series.iter().enumerate() {
-        let color = series_color(i);
-        let mut run: Vec<(f64, f64)> = Vec::new();
-        let flush = |run: &mut Vec<(f64, f64)>, prims: &mut Vec<Prim>| {
-            emit_run(run, clip, color, s.dashed.then_some(DASH), prims);
-            run.clear();
-        };
-        for p in &s.points {
-            let q = (map_x(p.0), map_y(p.1));
-            if finite_point(p) && finite_point(&q) {
-                // Far-away points only matter for direction; keep coordinates tame.
-                let q = (q.0.clamp(-1e9, 1e9), q.1.clamp(-1e9, 1e9));
-                run.push(q);
-            } else {
-                flush(&mut run, &mut prims);
+        /// A wide line as parallel one-pixel lines, side by side across the segment's
+        /// minor axis, and a square at each joint: the same width at every angle (plotters
+        /// fills a polygon whose corners it rounds to whole pixels, so a 2 px line comes
+        /// out 1 to 4 px wide along its length).
+        fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+            &mut self,
+            path: I,
+            style: &S,
+        ) -> RasterResult {
+            let width = style.stroke_width() as i32;
+            if width <= 1 {
+                return self.0.draw_path(path, style);
             }
-        }
-        flush(&mut run, &mut prims);
-    }
-
-    // --- legend
-    if !legend.is_empty() {
-        let lx = x1 + 1 + 14;
-        let mut ly = legend_top;
-        for entry in &legend[..legend_shown] {
-            let mid = (ly + TEXT_H / 2) as f64;
-            prims.push(Prim::Line {
-                pts: vec![(lx as f64, mid), ((lx + LEGEND_SWATCH) as f64, mid)],
-                color: entry.color,
-                dash: entry.dash,
-                clip: false,
-            });
-            for line in &entry.lines {
-                prims.push(Prim::Text {
-                    x: lx + LEGEND_SWATCH + 8,
-                    y: ly,
-                    text: line.clone(),
-                    anchor: Anchor::Start,
-                    color: INK,
-                    vertical: false,
-                });
-                ly += LEGEND_LINE_H;
-            }
-            ly += 8;
-        }
-        if let Some(text) = legend_more {
-            prims.push(Prim::Text {
-                x: lx + LEGEND_SWATCH + 8,
-                y: ly,
-                text,
-                anchor: Anchor::Start,
-                color: INK,
-                vertical: false,
-            });
-        }
-    }
-
-    Scene {
-        width,
-        height,
-        frame,
-        prims,
-    }
-}
-
-/// Emits one unbroken run of pixel-space points, clipped to `clip`: polylines for the
-/// visible pieces, or a dot for an isolated point inside the frame. Points closer than half a
-/// pixel to the previous kept point are dropped (invisible at this resolution).
-fn emit_run(
-    run: &[(f64, f64)],
-    clip: (f64, f64, f64, f64),
-    color: Rgb,
-    dash: Option<(f64, f64)>,
-    prims: &mut Vec<Prim>,
-) {
-    let inside = |p: (f64, f64)| p.0 >= clip.0 && p.0 <= clip.2 && p.1 >= clip.1 && p.1 <= clip.3;
-    if run.is_empty() {
-        return;
-    }
-    if run.len() == 1 || run.iter().all(|p| *p == run[0]) {
-        if inside(run[0]) {
-            prims.push(Prim::Dot {
-                x: run[0].0,
-                y: run[0].1,
-                color,
-                clip: true,
-            });
-        }
-        return;
-    }
-    let mut cur: Vec<(f64, f64)> = Vec::new();
-    let push = |cur: &mut Vec<(f64, f64)>, p: (f64, f64)| match cur.last() {
-        Some(l) if (l.0 - p.0).hypot(l.1 - p.1) < 0.5 => {}
-        _ => cur.push(p),
-    };
-    for w in run.windows(2) {
-        match clip_segment(w[0], w[1], clip) {
-            Some((a, b, b_clipped)) => {
-                if cur.is_empty() {
-                    cur.push(a);
+            let color = style.color();
+            let points: Vec<BackendCoord> = path.into_iter().collect();
+            for (k, pair) in points.windows(2).enumerate() {
+                let (a, b) = (pair[0], pair[1]);
+                let across = if (b.0 - a.0).abs() >= (b.1 - a.1).abs() {
+                    (0, 1)
                 } else {
-                    push(&mut cur, a);
-                }
-                push(&mut cur, b);
-                if b_clipped {
-                    // Keep the exact exit point so the line reaches the frame.
-                    if cur.last() != Some(&b) {
-                        cur.push(b);
-                    }
-                    finish_line(&mut cur, color, dash, prims);
-                }
-            }
-            None => finish_line(&mut cur, color, dash, prims),
-        }
-    }
-    // The last point is kept exactly.
-    if let (Some(&last), Some(end)) = (run.last(), cur.last().copied())
-        && inside(last)
-        && end != last
-    {
-        cur.push(last);
-    }
-    finish_line(&mut cur, color, dash, prims);
-}
-
-fn finish_line(
-    cur: &mut Vec<(f64, f64)>,
-    color: Rgb,
-    dash: Option<(f64, f64)>,
-    prims: &mut Vec<Prim>,
-) {
-    if cur.len() >= 2 {
-        prims.push(Prim::Line {
-            pts: std::mem::take(cur),
-            color,
-            dash,
-            clip: true,
-        });
-    }
-    cur.clear();
-}
-
-type Point = (f64, f64);
-
-/// Liang-Barsky clipping of segment a-b to the rectangle (x0, y0, x1, y1). Returns the
-/// visible part and whether its end was cut.
-fn clip_segment(
-    a: (f64, f64),
-    b: (f64, f64),
-    (x0, y0, x1, y1): (f64, f64, f64, f64),
-) -> Option<(Point, Point, bool)> {
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let mut t0: f64 = 0.0;
-    let mut t1: f64 = 1.0;
-    for (p, q) in [
-        (-dx, a.0 - x0),
-        (dx, x1 - a.0),
-        (-dy, a.1 - y0),
-        (dy, y1 - a.1),
-    ] {
-        if p == 0.0 {
-            if q < 0.0 {
-                return None;
-            }
-        } else {
-            let r = q / p;
-            if p < 0.0 {
-                t0 = t0.max(r);
-            } else {
-                t1 = t1.min(r);
-            }
-        }
-    }
-    if t0 > t1 {
-        return None;
-    }
-    let at = |t: f64| {
-        if t == 0.0 {
-            a
-        } else if t == 1.0 {
-            b
-        } else {
-            (a.0 + t * dx, a.1 + t * dy)
-        }
-    };
-    Some((at(t0), at(t1), t1 < 1.0))
-}
-
-// ---------------------------------------------------------------------------------------------
-// SVG back end
-
-/// `s` escaped for XML text and attributes; characters XML 1.0 forbids are dropped.
-fn xml_escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            '\t' | '\n' | '\r' => out.push(' '),
-            c if (c as u32) < 0x20 || c == '\u{FFFE}' || c == '\u{FFFF}' => {}
-            c => out.push(c),
-        }
-    }
-    out
-}
-
-/// A coordinate with at most two decimals.
-fn num(v: f64) -> String {
-    fixed(v, 2)
-}
-
-fn render_svg(scene: &Scene) -> String {
-    let mut out = String::new();
-    let (w, h) = (scene.width, scene.height);
-    let f = scene.frame;
-    let (cx, cy, cx1, cy1) = f.clip_pixels();
-    let _ = writeln!(
-        out,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="DejaVu Sans Mono, Menlo, Consolas, monospace" font-size="{SVG_FONT_SIZE}">"#
-    );
-    let _ = writeln!(
-        out,
-        r#"<defs><clipPath id="plot-area"><rect x="{cx}" y="{cy}" width="{}" height="{}"/></clipPath></defs>"#,
-        cx1 - cx,
-        cy1 - cy
-    );
-    for prim in &scene.prims {
-        match prim {
-            Prim::Rect { x, y, w, h, color } => {
-                let _ = writeln!(
-                    out,
-                    r#"<rect x="{x}" y="{y}" width="{w}" height="{h}" fill="{}"/>"#,
-                    color.hex()
-                );
-            }
-            Prim::Line {
-                pts,
-                color,
-                dash,
-                clip,
-            } => {
-                let points: Vec<String> = pts
-                    .iter()
-                    .map(|p| format!("{},{}", num(p.0), num(p.1)))
-                    .collect();
-                let _ = write!(
-                    out,
-                    r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="2" stroke-linejoin="round""#,
-                    points.join(" "),
-                    color.hex()
-                );
-                if let Some((on, off)) = dash {
-                    let _ = write!(out, r#" stroke-dasharray="{on} {off}""#);
-                } else {
-                    out.push_str(r#" stroke-linecap="round""#);
-                }
-                if *clip {
-                    out.push_str(r#" clip-path="url(#plot-area)""#);
-                }
-                out.push_str("/>\n");
-            }
-            Prim::Dot { x, y, color, clip } => {
-                let _ = write!(
-                    out,
-                    r#"<circle cx="{}" cy="{}" r="3" fill="{}""#,
-                    num(*x),
-                    num(*y),
-                    color.hex()
-                );
-                if *clip {
-                    out.push_str(r#" clip-path="url(#plot-area)""#);
-                }
-                out.push_str("/>\n");
-            }
-            Prim::Text {
-                x,
-                y,
-                text,
-                anchor,
-                color,
-                vertical,
-            } => {
-                let anchor = match anchor {
-                    Anchor::Start => "start",
-                    Anchor::Middle => "middle",
-                    Anchor::End => "end",
+                    (1, 0)
                 };
-                // The bitmap glyph box is TEXT_H tall; put the SVG baseline at its bottom.
-                let fill = color.hex();
-                let text = xml_escape(text);
-                if *vertical {
-                    let bx = x + TEXT_H;
-                    let _ = writeln!(
-                        out,
-                        r#"<text x="{bx}" y="{y}" text-anchor="{anchor}" fill="{fill}" transform="rotate(-90 {bx} {y})">{text}</text>"#
+                for i in 0..width {
+                    let o = i - (width - 1) / 2;
+                    let shift = |p: BackendCoord| (p.0 + o * across.0, p.1 + o * across.1);
+                    self.0.draw_line(shift(a), shift(b), &color)?;
+                }
+                if k > 0 {
+                    let lo = -(width - 1) / 2;
+                    let corner = |d: i32| (a.0 + d, a.1 + d);
+                    self.0
+                        .draw_rect(corner(lo), corner(lo + width - 1), &color, true)?;
+                }
+            }
+            Ok(())
+        }
+
+        fn draw_circle<S: BackendStyle>(
+            &mut self,
+            center: BackendCoord,
+            radius: u32,
+            style: &S,
+            fill: bool,
+        ) -> RasterResult {
+            self.0.draw_circle(center, radius, style, fill)
+        }
+
+        fn fill_polygon<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+            &mut self,
+            vert: I,
+            style: &S,
+        ) -> RasterResult {
+            self.0.fill_polygon(vert, style)
+        }
+
+        fn blit_bitmap(&mut self, pos: BackendCoord, size: (u32, u32), src: &[u8]) -> RasterResult {
+            self.0.blit_bitmap(pos, size, src)
+        }
+
+        fn draw_text<T: BackendTextStyle>(
+            &mut self,
+            text: &str,
+            style: &T,
+            pos: BackendCoord,
+        ) -> RasterResult {
+            let color = style.color();
+            if color.alpha == 0.0 {
+                return Ok(());
+            }
+            let ((x0, y0), (x1, y1)) = style
+                .layout_box(text)
+                .map_err(|e| DrawingErrorKind::FontError(Box::new(e)))?;
+            let (w, h) = (x1 - x0, y1 - y0);
+            let dx = match style.anchor().h_pos {
+                HPos::Left => 0,
+                HPos::Center => -w / 2,
+                HPos::Right => -w,
+            };
+            let dy = match style.anchor().v_pos {
+                VPos::Top => 0,
+                VPos::Center => -h / 2,
+                VPos::Bottom => -h,
+            };
+            let scale = PxScale::from(style.size() as f32);
+            let font = GLYPHS.as_scaled(scale);
+            // Capitals centred in the box that plotters measured.
+            let cap = font
+                .outline_glyph(font.scaled_glyph('H'))
+                .map_or(0.0, |g| g.px_bounds().height());
+            let baseline = (h as f32 + cap) / 2.0;
+            let turn = style.transform();
+            let (width, height) = self.get_size();
+            let mut pixels = Vec::new();
+            let (mut pen, mut previous) = (0.0f32, None);
+            for c in text.chars() {
+                let id = font.glyph_id(c);
+                if let Some(p) = previous {
+                    pen += font.kern(p, id);
+                }
+                previous = Some(id);
+                let glyph = id.with_scale_and_position(scale, point(pen, baseline));
+                pen += font.h_advance(id);
+                let Some(outline) = font.outline_glyph(glyph) else {
+                    continue; // a space
+                };
+                let b = outline.px_bounds();
+                outline.draw(|gx, gy, coverage| {
+                    let (x, y) = (
+                        b.min.x as i32 + gx as i32 + dx,
+                        b.min.y as i32 + gy as i32 + dy,
                     );
-                } else {
-                    let by = y + TEXT_H;
-                    let _ = writeln!(
-                        out,
-                        r#"<text x="{x}" y="{by}" text-anchor="{anchor}" fill="{fill}">{text}</text>"#
-                    );
+                    let (x, y) = turn.transform(x, y);
+                    pixels.push(((pos.0 + x, pos.1 + y), coverage));
+                });
+            }
+            for ((x, y), coverage) in pixels {
+                if x >= 0 && y >= 0 && x < width as i32 && y < height as i32 {
+                    let alpha = color.alpha * f64::from(coverage);
+                    self.draw_pixel(
+                        (x, y),
+                        BackendColor {
+                            alpha,
+                            rgb: color.rgb,
+                        },
+                    )?;
                 }
             }
+            Ok(())
         }
     }
-    out.push_str("</svg>\n");
-    out
-}
-
-// ---------------------------------------------------------------------------------------------
-// PNG back end
-
-struct Canvas {
-    w: i32,
-    h: i32,
-    rgb: Vec<u8>,
-}
-
-/// Pixel bounds [x0, x1) x [y0, y1).
-type PixelClip = (i32, i32, i32, i32);
-
-impl Canvas {
-    fn new(w: i32, h: i32) -> Self {
-        Canvas {
-            w,
-            h,
-            rgb: vec![255; (w * h * 3) as usize],
-        }
-    }
-
-    fn full(&self) -> PixelClip {
-        (0, 0, self.w, self.h)
-    }
-
-    fn set(&mut self, x: i32, y: i32, c: Rgb) {
-        if x >= 0 && y >= 0 && x < self.w && y < self.h {
-            let i = ((y * self.w + x) * 3) as usize;
-            self.rgb[i..i + 3].copy_from_slice(&[c.0, c.1, c.2]);
-        }
-    }
-
-    fn fill_rect(&mut self, x: i32, y: i32, w: i32, h: i32, c: Rgb) {
-        for yy in y.max(0)..(y + h).min(self.h) {
-            for xx in x.max(0)..(x + w).min(self.w) {
-                self.set(xx, yy, c);
-            }
-        }
-    }
-
-    /// A 2 px wide polyline: every pixel whose centre lies within 1 px of a segment (points
-    /// snapped to pixel corners so horizontal and vertical lines are exactly 2 px wide).
-    fn polyline(&mut self, pts: &[(f64, f64)], c: Rgb, dash: Option<(f64, f64)>, clip: PixelClip) {
-        let clip = intersect(clip, self.full());
-        let pts: Vec<(f64, f64)> = pts.iter().map(|p| (p.0.round(), p.1.round())).collect();
-        let r = 1.0;
-        let mut travelled = 0.0;
-        for w in pts.windows(2) {
-            let (a, b) = (w[0], w[1]);
-            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-            let len2 = dx * dx + dy * dy;
-            let len = len2.sqrt();
-            let bx0 = ((a.0.min(b.0) - r).floor() as i32).max(clip.0);
-            let bx1 = ((a.0.max(b.0) + r).ceil() as i32).min(clip.2);
-            let by0 = ((a.1.min(b.1) - r).floor() as i32).max(clip.1);
-            let by1 = ((a.1.max(b.1) + r).ceil() as i32).min(clip.3);
-            for y in by0..by1 {
-                for x in bx0..bx1 {
-                    let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
-                    let t = if len2 > 0.0 {
-                        (((px - a.0) * dx + (py - a.1) * dy) / len2).clamp(0.0, 1.0)
-                    } else {
-                        0.0
-                    };
-                    let (qx, qy) = (a.0 + t * dx - px, a.1 + t * dy - py);
-                    if qx * qx + qy * qy > r * r {
-                        continue;
-                    }
-                    if let Some((on, off)) = dash
-                        && (travelled + t * len) % (on + off) >= on
-                    {
-                        continue;
-                    }
-                    self.set(x, y, c);
-                }
-            }
-            travelled += len;
-        }
-    }
-
-    fn dot(&mut self, cx: f64, cy: f64, radius: f64, c: Rgb, clip: PixelClip) {
-        let clip = intersect(clip, self.full());
-        let x0 = ((cx - radius).floor() as i32).max(clip.0);
-        let x1 = ((cx + radius).ceil() as i32).min(clip.2);
-        let y0 = ((cy - radius).floor() as i32).max(clip.1);
-        let y1 = ((cy + radius).ceil() as i32).min(clip.3);
-        for y in y0..y1 {
-            for x in x0..x1 {
-                let (dx, dy) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
-                if dx * dx + dy * dy <= radius * radius {
-                    self.set(x, y, c);
-                }
-            }
-        }
-    }
-
-    fn text(&mut self, x: i32, y: i32, text: &str, anchor: Anchor, c: Rgb, vertical: bool) {
-        let w = text_width(text);
-        let start = match anchor {
-            Anchor::Start => 0,
-            Anchor::Middle => -w / 2,
-            Anchor::End => -w,
-        };
-        for (k, ch) in text.chars().enumerate() {
-            let glyph = glyph(ch);
-            let u0 = start + k as i32 * ADVANCE;
-            for (col, bits) in glyph.iter().enumerate() {
-                for row in 0..8 {
-                    if bits >> row & 1 == 0 {
-                        continue;
-                    }
-                    for sy in 0..SCALE {
-                        for sx in 0..SCALE {
-                            // (u, v): position along and across the text.
-                            let u = u0 + col as i32 * SCALE + sx;
-                            let v = row * SCALE + sy;
-                            if vertical {
-                                self.set(x + v, y - u - 1, c);
-                            } else {
-                                self.set(x + u, y + v, c);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
-}
-
-fn intersect(a: PixelClip, b: PixelClip) -> PixelClip {
-    (a.0.max(b.0), a.1.max(b.1), a.2.min(b.2), a.3.min(b.3))
-}
-
-fn render_png(scene: &Scene) -> Vec<u8> {
-    let mut canvas = Canvas::new(scene.width, scene.height);
-    let plot_clip = scene.frame.clip_pixels();
-    let full = canvas.full();
-    for prim in &scene.prims {
-        match prim {
-            Prim::Rect { x, y, w, h, color } => canvas.fill_rect(*x, *y, *w, *h, *color),
-            Prim::Line {
-                pts,
-                color,
-                dash,
-                clip,
-            } => canvas.polyline(pts, *color, *dash, if *clip { plot_clip } else { full }),
-            Prim::Dot { x, y, color, clip } => {
-                canvas.dot(*x, *y, 3.0, *color, if *clip { plot_clip } else { full })
-            }
-            Prim::Text {
-                x,
-                y,
-                text,
-                anchor,
-                color,
-                vertical,
-            } => canvas.text(*x, *y, text, *anchor, *color, *vertical),
-        }
-    }
-    encode_png(canvas.w as u32, canvas.h as u32, &canvas.rgb)
 }
 
 fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Vec<u8> {
@@ -1227,246 +735,102 @@ fn encode_png(w: u32, h: u32, rgb: &[u8]) -> Vec<u8> {
     bytes
 }
 
-// ---------------------------------------------------------------------------------------------
-// 5x7 bitmap font for ASCII 0x20..=0x7E: five columns per glyph, bit 0 is the top row, and
-// bit 7 an extra row below the baseline for the descenders of g, j, p, q and y.
-
-fn glyph(c: char) -> &'static [u8; 5] {
-    let i = c as u32;
-    if (0x20..=0x7E).contains(&i) {
-        &FONT[(i - 0x20) as usize]
-    } else {
-        &FONT[('?' as u32 - 0x20) as usize]
-    }
-}
-
-#[rustfmt::skip]
-const FONT: [[u8; 5]; 95] = [
-    [0x00, 0x00, 0x00, 0x00, 0x00], // ' '
-    [0x00, 0x00, 0x5F, 0x00, 0x00], // !
-    [0x00, 0x07, 0x00, 0x07, 0x00], // "
-    [0x14, 0x7F, 0x14, 0x7F, 0x14], // #
-    [0x24, 0x2A, 0x7F, 0x2A, 0x12], // $
-    [0x23, 0x13, 0x08, 0x64, 0x62], // %
-    [0x36, 0x49, 0x55, 0x22, 0x50], // &
-    [0x00, 0x05, 0x03, 0x00, 0x00], // '
-    [0x00, 0x1C, 0x22, 0x41, 0x00], // (
-    [0x00, 0x41, 0x22, 0x1C, 0x00], // )
-    [0x14, 0x08, 0x3E, 0x08, 0x14], // *
-    [0x08, 0x08, 0x3E, 0x08, 0x08], // +
-    [0x00, 0x50, 0x30, 0x00, 0x00], // ,
-    [0x08, 0x08, 0x08, 0x08, 0x08], // -
-    [0x00, 0x60, 0x60, 0x00, 0x00], // .
-    [0x20, 0x10, 0x08, 0x04, 0x02], // /
-    [0x3E, 0x51, 0x49, 0x45, 0x3E], // 0
-    [0x00, 0x42, 0x7F, 0x40, 0x00], // 1
-    [0x42, 0x61, 0x51, 0x49, 0x46], // 2
-    [0x21, 0x41, 0x45, 0x4B, 0x31], // 3
-    [0x18, 0x14, 0x12, 0x7F, 0x10], // 4
-    [0x27, 0x45, 0x45, 0x45, 0x39], // 5
-    [0x3C, 0x4A, 0x49, 0x49, 0x30], // 6
-    [0x01, 0x71, 0x09, 0x05, 0x03], // 7
-    [0x36, 0x49, 0x49, 0x49, 0x36], // 8
-    [0x06, 0x49, 0x49, 0x29, 0x1E], // 9
-    [0x00, 0x36, 0x36, 0x00, 0x00], // :
-    [0x00, 0x56, 0x36, 0x00, 0x00], // ;
-    [0x08, 0x14, 0x22, 0x41, 0x00], // <
-    [0x14, 0x14, 0x14, 0x14, 0x14], // =
-    [0x00, 0x41, 0x22, 0x14, 0x08], // >
-    [0x02, 0x01, 0x51, 0x09, 0x06], // ?
-    [0x32, 0x49, 0x79, 0x41, 0x3E], // @
-    [0x7E, 0x11, 0x11, 0x11, 0x7E], // A
-    [0x7F, 0x49, 0x49, 0x49, 0x36], // B
-    [0x3E, 0x41, 0x41, 0x41, 0x22], // C
-    [0x7F, 0x41, 0x41, 0x22, 0x1C], // D
-    [0x7F, 0x49, 0x49, 0x49, 0x41], // E
-    [0x7F, 0x09, 0x09, 0x09, 0x01], // F
-    [0x3E, 0x41, 0x49, 0x49, 0x7A], // G
-    [0x7F, 0x08, 0x08, 0x08, 0x7F], // H
-    [0x00, 0x41, 0x7F, 0x41, 0x00], // I
-    [0x20, 0x40, 0x41, 0x3F, 0x01], // J
-    [0x7F, 0x08, 0x14, 0x22, 0x41], // K
-    [0x7F, 0x40, 0x40, 0x40, 0x40], // L
-    [0x7F, 0x02, 0x0C, 0x02, 0x7F], // M
-    [0x7F, 0x04, 0x08, 0x10, 0x7F], // N
-    [0x3E, 0x41, 0x41, 0x41, 0x3E], // O
-    [0x7F, 0x09, 0x09, 0x09, 0x06], // P
-    [0x3E, 0x41, 0x51, 0x21, 0x5E], // Q
-    [0x7F, 0x09, 0x19, 0x29, 0x46], // R
-    [0x46, 0x49, 0x49, 0x49, 0x31], // S
-    [0x01, 0x01, 0x7F, 0x01, 0x01], // T
-    [0x3F, 0x40, 0x40, 0x40, 0x3F], // U
-    [0x1F, 0x20, 0x40, 0x20, 0x1F], // V
-    [0x3F, 0x40, 0x38, 0x40, 0x3F], // W
-    [0x63, 0x14, 0x08, 0x14, 0x63], // X
-    [0x07, 0x08, 0x70, 0x08, 0x07], // Y
-    [0x61, 0x51, 0x49, 0x45, 0x43], // Z
-    [0x00, 0x7F, 0x41, 0x41, 0x00], // [
-    [0x02, 0x04, 0x08, 0x10, 0x20], // backslash
-    [0x00, 0x41, 0x41, 0x7F, 0x00], // ]
-    [0x04, 0x02, 0x01, 0x02, 0x04], // ^
-    [0x40, 0x40, 0x40, 0x40, 0x40], // _
-    [0x00, 0x01, 0x02, 0x04, 0x00], // `
-    [0x20, 0x54, 0x54, 0x54, 0x78], // a
-    [0x7F, 0x48, 0x44, 0x44, 0x38], // b
-    [0x38, 0x44, 0x44, 0x44, 0x20], // c
-    [0x38, 0x44, 0x44, 0x48, 0x7F], // d
-    [0x38, 0x54, 0x54, 0x54, 0x18], // e
-    [0x08, 0x7E, 0x09, 0x01, 0x02], // f
-    [0x18, 0xA4, 0xA4, 0xA4, 0x7C], // g
-    [0x7F, 0x08, 0x04, 0x04, 0x78], // h
-    [0x00, 0x44, 0x7D, 0x40, 0x00], // i
-    [0x40, 0x80, 0x84, 0x7D, 0x00], // j
-    [0x7F, 0x10, 0x28, 0x44, 0x00], // k
-    [0x00, 0x41, 0x7F, 0x40, 0x00], // l
-    [0x7C, 0x04, 0x18, 0x04, 0x78], // m
-    [0x7C, 0x08, 0x04, 0x04, 0x78], // n
-    [0x38, 0x44, 0x44, 0x44, 0x38], // o
-    [0xFC, 0x24, 0x24, 0x24, 0x18], // p
-    [0x18, 0x24, 0x24, 0x24, 0xFC], // q
-    [0x7C, 0x08, 0x04, 0x04, 0x08], // r
-    [0x48, 0x54, 0x54, 0x54, 0x20], // s
-    [0x04, 0x3F, 0x44, 0x40, 0x20], // t
-    [0x3C, 0x40, 0x40, 0x20, 0x7C], // u
-    [0x1C, 0x20, 0x40, 0x20, 0x1C], // v
-    [0x3C, 0x40, 0x30, 0x40, 0x3C], // w
-    [0x44, 0x28, 0x10, 0x28, 0x44], // x
-    [0x1C, 0xA0, 0xA0, 0xA0, 0x7C], // y
-    [0x44, 0x64, 0x54, 0x4C, 0x44], // z
-    [0x00, 0x08, 0x36, 0x41, 0x00], // {
-    [0x00, 0x00, 0x7F, 0x00, 0x00], // |
-    [0x00, 0x41, 0x36, 0x08, 0x00], // }
-    [0x08, 0x04, 0x08, 0x10, 0x08], // ~
-];
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn sample() -> Chart {
-        let n = 200;
-        let a: Vec<(f64, f64)> = (0..=n)
-            .map(|i| {
-                let x = i as f64 * 5000.0;
-                (x, 0.5 + 0.4 * (-(x / 2e5)).exp() * (x / 3e4).cos())
-            })
-            .collect();
-        let b: Vec<(f64, f64)> = a.iter().map(|&(x, y)| (x, 1.0 - y)).collect();
         Chart {
-            title: "Probability of each action at state s1 against iterations".into(),
+            title: "A1: <self-play> & \"quotes\"".into(),
             x_label: "iterations".into(),
             y_label: "probability".into(),
-            series: vec![Series::new("up", a), Series::new("down & left", b)],
+            series: vec![
+                Series::new("defender up", vec![(0.0, 0.9), (5e5, 0.6), (1e6, 0.5)]),
+                Series::dashed("invader right", vec![(0.0, 0.1), (1e6, 0.5)]),
+            ],
             y_range: Some((0.0, 1.0)),
-            reference_lines: vec![(0.5, "Nash: 0.5".into())],
+            reference_lines: vec![(0.25, "quarter".into())],
         }
     }
 
-    /// A small well-formedness check: one root `<svg>` element, balanced tags, quoted
-    /// attributes, and only the five predefined entities or character references.
-    fn check_well_formed(svg: &str) -> Result<(), String> {
-        if !svg.starts_with("<svg") {
-            return Err("does not start with <svg".into());
-        }
-        let check_entities = |s: &str| -> Result<(), String> {
-            let mut rest = s;
-            while let Some(i) = rest.find('&') {
-                rest = &rest[i + 1..];
-                let end = rest.find(';').ok_or("unterminated entity")?;
-                let name = &rest[..end];
-                let ok = matches!(name, "amp" | "lt" | "gt" | "quot" | "apos")
-                    || (name.starts_with('#') && name.len() > 1);
-                if !ok {
-                    return Err(format!("bad entity &{name};"));
-                }
-            }
-            Ok(())
-        };
-        let mut stack: Vec<String> = Vec::new();
-        let mut roots = 0;
-        let mut rest = svg;
-        loop {
-            let Some(lt) = rest.find('<') else {
-                if !rest.trim().is_empty() {
-                    return Err("text after the root element".into());
-                }
-                break;
-            };
-            let text = &rest[..lt];
-            if text.contains('>') {
-                return Err("stray '>' in text".into());
-            }
-            if stack.is_empty() && !text.trim().is_empty() {
-                return Err("text outside the root element".into());
-            }
-            check_entities(text)?;
-            rest = &rest[lt..];
-            let gt = rest.find('>').ok_or("unterminated tag")?;
-            let tag = &rest[1..gt];
-            rest = &rest[gt + 1..];
-            if tag.contains('<') {
-                return Err(format!("'<' inside tag {tag}"));
-            }
-            if !tag.matches('"').count().is_multiple_of(2) {
-                return Err(format!("unbalanced quotes in {tag}"));
-            }
-            check_entities(tag)?;
-            if let Some(name) = tag.strip_prefix('/') {
-                let open = stack.pop().ok_or(format!("unexpected </{name}>"))?;
-                if open != name.trim() {
-                    return Err(format!("<{open}> closed by </{name}>"));
-                }
+    fn svg_doc(svg: &str) -> roxmltree::Document<'_> {
+        roxmltree::Document::parse(svg).expect("well-formed SVG")
+    }
+
+    /// The texts of the chart's SVG, trimmed.
+    fn texts(chart: &Chart) -> Vec<String> {
+        let svg = chart.to_svg();
+        svg_doc(&svg)
+            .descendants()
+            .filter(|n| n.has_tag_name("text"))
+            .map(|n| n.text().unwrap_or_default().trim().to_string())
+            .collect()
+    }
+
+    /// The frame (x0, y0, x1, y1) in pixels: the box of the SVG's long black lines.
+    fn frame(chart: &Chart) -> (i32, i32, i32, i32) {
+        let svg = chart.to_svg();
+        let doc = svg_doc(&svg);
+        let mut f = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
+        for n in doc.descendants().filter(|n| n.has_tag_name("polyline")) {
+            if n.attribute("stroke") != Some("#000000") {
                 continue;
             }
-            let name: String = tag
-                .chars()
-                .take_while(|c| !c.is_whitespace() && *c != '/')
+            let pts: Vec<(i32, i32)> = n
+                .attribute("points")
+                .unwrap()
+                .split_whitespace()
+                .map(|p| {
+                    let (x, y) = p.split_once(',').unwrap();
+                    (x.parse().unwrap(), y.parse().unwrap())
+                })
                 .collect();
-            if name.is_empty() {
-                return Err("empty tag name".into());
-            }
-            if stack.is_empty() {
-                roots += 1;
-            }
-            if !tag.ends_with('/') {
-                stack.push(name);
+            let (xs, ys): (Vec<i32>, Vec<i32>) = pts.iter().copied().unzip();
+            let span = (xs.iter().max().unwrap() - xs.iter().min().unwrap())
+                .max(ys.iter().max().unwrap() - ys.iter().min().unwrap());
+            if span > 100 {
+                f = (
+                    f.0.min(*xs.iter().min().unwrap()),
+                    f.1.min(*ys.iter().min().unwrap()),
+                    f.2.max(*xs.iter().max().unwrap()),
+                    f.3.max(*ys.iter().max().unwrap()),
+                );
             }
         }
-        if !stack.is_empty() {
-            return Err(format!("unclosed elements {stack:?}"));
-        }
-        if roots != 1 {
-            return Err(format!("{roots} root elements"));
-        }
-        Ok(())
+        assert!(f.2 - f.0 > 200 && f.3 - f.1 > 150, "frame {f:?}");
+        f
     }
 
     fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
         let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
-        let mut reader = decoder.read_info().expect("PNG header decodes");
-        let mut buf = vec![0; reader.output_buffer_size().expect("size fits")];
-        let info = reader.next_frame(&mut buf).expect("PNG frame decodes");
+        let mut reader = decoder.read_info().expect("a PNG");
+        let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
+        let info = reader.next_frame(&mut buf).expect("one frame");
         assert_eq!(info.color_type, png::ColorType::Rgb);
-        assert_eq!(info.bit_depth, png::BitDepth::Eight);
         buf.truncate(info.buffer_size());
         (info.width, info.height, buf)
     }
 
-    fn pixel(buf: &[u8], w: u32, x: i32, y: i32) -> Rgb {
+    fn pixel(buf: &[u8], w: u32, x: i32, y: i32) -> RGBColor {
         let i = ((y as u32 * w + x as u32) * 3) as usize;
-        Rgb(buf[i], buf[i + 1], buf[i + 2])
+        RGBColor(buf[i], buf[i + 1], buf[i + 2])
     }
 
-    /// Counts pixels of colour `c` inside and outside the pixels lines may touch.
-    fn count_color(chart: &Chart, c: Rgb) -> (usize, usize) {
-        let frame = chart.scene().frame;
-        let (cx0, cy0, cx1, cy1) = frame.clip_pixels();
+    /// Whether `p` is colour `c`, or nearly (an antialiased line's core).
+    fn near(p: RGBColor, c: RGBColor) -> bool {
+        let d = |a: u8, b: u8| (i32::from(a) - i32::from(b)).abs();
+        d(p.0, c.0) + d(p.1, c.1) + d(p.2, c.2) <= 40
+    }
+
+    /// Pixels of colour `c` (or nearly) inside the frame (its border included) and outside.
+    fn count_color(chart: &Chart, c: RGBColor) -> (usize, usize) {
         let (w, h, buf) = decode(&chart.to_png());
+        let (x0, y0, x1, y1) = frame(chart);
         let (mut inside, mut outside) = (0, 0);
         for y in 0..h as i32 {
             for x in 0..w as i32 {
-                if pixel(&buf, w, x, y) == c {
-                    if x >= cx0 && x < cx1 && y >= cy0 && y < cy1 {
+                if near(pixel(&buf, w, x, y), c) {
+                    if x >= x0 - 1 && x <= x1 + 1 && y >= y0 - 1 && y <= y1 + 1 {
                         inside += 1;
                     } else {
                         outside += 1;
@@ -1477,111 +841,91 @@ mod tests {
         (inside, outside)
     }
 
-    /// Renders the chart both ways and checks the basics every chart must satisfy.
     fn render_ok(chart: &Chart) {
-        let svg = chart.to_svg();
-        check_well_formed(&svg).unwrap_or_else(|e| panic!("{e}\n{svg}"));
-        let png = chart.to_png();
-        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-        let (w, h, buf) = decode(&png);
+        svg_doc(&chart.to_svg());
+        let (w, h, _) = decode(&chart.to_png());
         assert_eq!((w, h), (WIDTH, HEIGHT));
-        // The frame is drawn.
-        let f = chart.scene().frame;
-        let left = (f.y0..f.y1)
-            .filter(|&y| pixel(&buf, w, f.x0 - 1, y) == INK)
-            .count();
-        let bottom = (f.x0..f.x1)
-            .filter(|&x| pixel(&buf, w, x, f.y1) == INK)
-            .count();
-        assert!(left * 2 > (f.y1 - f.y0) as usize && bottom * 2 > (f.x1 - f.x0) as usize);
     }
 
     #[test]
-    fn svg_is_well_formed_with_title_legend_and_escaping() {
-        let mut chart = sample();
-        chart.title = "Q & A <test> \"quoted\"".into();
-        let svg = chart.to_svg();
-        check_well_formed(&svg).unwrap();
-        assert!(svg.starts_with("<svg"));
-        assert!(svg.trim_end().ends_with("</svg>"));
-        assert!(svg.contains(r#"width="720" height="440""#));
-        assert!(svg.contains("Q &amp; A &lt;test&gt; &quot;quoted&quot;"));
-        assert!(svg.contains(">up</text>"));
-        assert!(svg.contains(">down &amp; left</text>"));
-        assert!(svg.contains(">Nash: 0.5</text>"));
-        assert!(svg.contains(">iterations</text>"));
-        assert!(svg.contains(">probability</text>"));
-        assert!(!svg.contains("down & left"));
-        // Series colours, dashed reference line, clipping.
-        assert!(svg.contains(&PALETTE[0].hex()) && svg.contains(&PALETTE[1].hex()));
-        assert!(svg.contains("stroke-dasharray"));
-        assert!(svg.contains(r#"clip-path="url(#plot-area)""#));
+    fn svg_is_well_formed_with_title_axes_legend_and_escaping() {
+        let chart = sample();
+        let t = texts(&chart);
+        for want in [
+            "A1: <self-play> & \"quotes\"",
+            "iterations",
+            "probability",
+            "defender up",
+            "invader right",
+            "quarter",
+            "0",
+            "1",
+            "200k",
+            "1M",
+        ] {
+            assert!(t.iter().any(|s| s == want), "{want:?} not in {t:?}");
+        }
+        assert!(chart.to_svg().contains("&lt;self-play&gt; &amp;"));
     }
 
     #[test]
-    fn svg_checker_rejects_malformed_documents() {
-        assert!(check_well_formed("<svg><g></svg>").is_err());
-        assert!(check_well_formed("<svg>a & b</svg>").is_err());
-        assert!(check_well_formed("<svg></svg><svg></svg>").is_err());
-        assert!(check_well_formed("<svg><text>x</g></svg>").is_err());
-        assert!(check_well_formed("<svg><rect x=\"1/></svg>").is_err());
-        assert!(check_well_formed("<svg><rect x=\"1\"/>&amp;</svg>").is_ok());
-    }
-
-    #[test]
-    fn png_has_signature_size_and_series_pixels_inside_frame() {
+    fn png_shows_every_series_inside_the_frame_and_in_the_legend() {
         let chart = sample();
         let png = chart.to_png();
-        assert_eq!(&png[..8], &[0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A]);
-        let (w, h, _) = decode(&png);
-        assert_eq!((w, h), (720, 440));
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"));
         for (i, _) in chart.series.iter().enumerate() {
-            let (inside, _) = count_color(&chart, series_color(i));
-            assert!(
-                inside > 200,
-                "series {i}: only {inside} pixels in the frame"
-            );
+            let (inside, outside) = count_color(&chart, series_color(i));
+            assert!(inside > 100, "series {i}: {inside} pixels in the frame");
+            assert!(outside > 10, "series {i}: legend sample");
         }
-        // The reference line is drawn in its grey.
-        let (inside, _) = count_color(&chart, REFERENCE);
-        assert!(inside > 100);
-        render_ok(&chart);
+        // Text is drawn with the embedded font: dark pixels in the title band.
+        let (w, _, buf) = decode(&png);
+        let dark = (0..36)
+            .flat_map(|y| (0..w as i32).map(move |x| (x, y)))
+            .filter(|&(x, y)| pixel(&buf, w, x, y).0 < 100)
+            .count();
+        assert!(dark > 200, "{dark} dark pixels in the title");
     }
 
     #[test]
-    fn lines_are_two_pixels_wide() {
+    fn lines_keep_their_width_at_every_angle() {
+        // A horizontal and a vertical line: exactly two pixels across, all along.
         let chart = Chart {
-            series: vec![Series::new("flat", vec![(0.0, 0.5), (1.0, 0.5)])],
+            series: vec![
+                Series::new("", vec![(0.0, 0.5), (10.0, 0.5)]),
+                Series::new("", vec![(5.0, 0.0), (5.0, 1.0)]),
+            ],
             y_range: Some((0.0, 1.0)),
             ..Chart::default()
         };
-        let f = chart.scene().frame;
         let (w, _, buf) = decode(&chart.to_png());
-        let x = (f.x0 + f.x1) / 2;
-        let rows = (f.y0..f.y1)
-            .filter(|&y| pixel(&buf, w, x, y) == PALETTE[0])
-            .count();
-        assert_eq!(rows, 2);
+        let (x0, y0, x1, y1) = frame(&chart);
+        let blue = series_color(0);
+        let vermillion = series_color(1);
+        for x in (x0 + 5..x1 / 2 - 10).step_by(7) {
+            let rows = (y0..=y1).filter(|&y| pixel(&buf, w, x, y) == blue).count();
+            assert_eq!(rows, 2, "column {x}");
+        }
+        for y in (y0 + 5..y1 - 5).step_by(7) {
+            let cols = (x0..=x1)
+                .filter(|&x| pixel(&buf, w, x, y) == vermillion)
+                .count();
+            assert_eq!(cols, 2, "row {y}");
+        }
     }
 
     #[test]
     fn empty_chart_renders_empty_axes() {
         let chart = Chart::default();
         render_ok(&chart);
-        let scene = chart.scene();
-        // Default range (0, 1) still gets tick labels.
-        let labels: Vec<&str> = scene
-            .prims
-            .iter()
-            .filter_map(|p| match p {
-                Prim::Text { text, .. } => Some(text.as_str()),
-                _ => None,
-            })
-            .collect();
-        assert!(labels.contains(&"0") && labels.contains(&"1"), "{labels:?}");
+        let t = texts(&chart);
+        assert!(
+            t.iter().any(|s| s == "0") && t.iter().any(|s| s == "1"),
+            "{t:?}"
+        );
         let titled = Chart::new("Nothing yet", "x", "y");
         render_ok(&titled);
-        assert!(titled.to_svg().contains(">Nothing yet</text>"));
+        assert!(texts(&titled).iter().any(|s| s == "Nothing yet"));
     }
 
     #[test]
@@ -1608,10 +952,10 @@ mod tests {
             ..Chart::default()
         };
         render_ok(&chart);
-        // The single point shows as a dot in its colour.
+        // The single point, and the isolated first point of "gaps", show as dots.
+        assert_eq!(chart.to_svg().matches("<circle").count(), 2);
         let (inside, _) = count_color(&chart, series_color(1));
         assert!(inside >= 9, "single point drawn with {inside} pixels");
-        assert!(chart.to_svg().contains("<circle"));
 
         // Only one point in the whole chart, and a constant series.
         for points in [
@@ -1624,13 +968,11 @@ mod tests {
                 ..Chart::default()
             };
             render_ok(&chart);
-            let (inside, outside) = count_color(&chart, PALETTE[0]);
+            let (inside, _) = count_color(&chart, PALETTE[0]);
             assert!(inside > 0);
-            // Only the legend swatch lies outside the frame.
-            assert!(outside <= 2 * (LEGEND_SWATCH as usize + 2));
         }
 
-        // Only NaN points: same as an empty chart.
+        // Only NaN: the same as an empty chart.
         let chart = Chart {
             series: vec![Series::new("nan", vec![(nan, nan)])],
             reference_lines: vec![(nan, "nan".into())],
@@ -1641,7 +983,7 @@ mod tests {
     }
 
     #[test]
-    fn lines_outside_a_fixed_range_are_clipped_to_the_frame() {
+    fn lines_outside_a_fixed_range_stay_in_the_frame() {
         let chart = Chart {
             series: vec![Series::new(
                 "",
@@ -1662,10 +1004,10 @@ mod tests {
         assert!(inside > 100);
         assert_eq!(
             outside, 0,
-            "no legend (empty label), so nothing outside the frame"
+            "no legend (empty label): nothing outside the frame"
         );
-        // Huge values do not break the SVG.
-        assert!(!chart.to_svg().contains("NaN") && !chart.to_svg().contains("inf"));
+        let svg = chart.to_svg();
+        assert!(!svg.contains("NaN") && !svg.contains("inf"));
     }
 
     #[test]
@@ -1677,23 +1019,15 @@ mod tests {
             ..Chart::default()
         };
         render_ok(&reversed);
-        let scene = reversed.scene();
-        let f = scene.frame;
-        // y = 0.8 is in the upper half of the frame.
-        let line = scene.prims.iter().find_map(|p| match p {
-            Prim::Line {
-                pts, clip: true, ..
-            } => Some(pts.clone()),
-            _ => None,
-        });
-        let pts = line.expect("series line");
-        assert!(pts.last().unwrap().1 < ((f.y0 + f.y1) / 2) as f64);
+        assert_eq!(reversed.ranges().1, (0.0, 1.0));
         let flat = Chart {
             series: s,
             y_range: Some((0.5, 0.5)),
             ..Chart::default()
         };
         render_ok(&flat);
+        let (lo, hi) = flat.ranges().1;
+        assert!(lo < 0.2 && hi > 0.8, "fitted to the data: {lo}..{hi}");
     }
 
     #[test]
@@ -1704,136 +1038,44 @@ mod tests {
             reference_lines: vec![(0.25, "quarter".into()), (7.0, "off the chart".into())],
             ..Chart::default()
         };
-        let svg = chart.to_svg();
-        assert!(svg.contains(">quarter</text>"));
-        assert!(!svg.contains("off the chart"));
-        let scene = chart.scene();
-        let f = scene.frame;
-        let row = scene
-            .prims
-            .iter()
-            .find_map(|p| match p {
-                Prim::Line {
-                    pts, dash: Some(_), ..
-                } => Some(pts[0].1 as i32),
-                _ => None,
-            })
-            .expect("dashed reference line");
+        let t = texts(&chart);
+        assert!(t.iter().any(|s| s == "quarter"));
+        assert!(!t.iter().any(|s| s == "off the chart"));
+        // In the PNG the row of 0.25 is grey for some of the frame's width, not all of it.
         let (w, _, buf) = decode(&chart.to_png());
-        let run: Vec<bool> = (f.x0..f.x1)
-            .map(|x| pixel(&buf, w, x, row) == REFERENCE)
-            .collect();
-        let on = run.iter().filter(|b| **b).count();
-        assert!(
-            on > run.len() / 3 && on < run.len() * 3 / 4,
-            "{on} of {}",
-            run.len()
-        );
-        render_ok(&chart);
-    }
-
-    #[test]
-    fn nice_ticks_use_1_2_5_steps() {
-        let labels = |min: f64, max: f64, len: f64| -> Vec<String> {
-            plan_axis(min, max, len, 100.0, |_, _| true)
-                .ticks
-                .into_iter()
-                .map(|t| t.1)
-                .collect()
-        };
-        assert_eq!(
-            labels(0.0, 1e6, 500.0),
-            ["0", "200k", "400k", "600k", "800k", "1M"]
-        );
-        assert_eq!(
-            labels(0.0, 1.0, 500.0),
-            ["0", "0.2", "0.4", "0.6", "0.8", "1"]
-        );
-        assert_eq!(labels(-4.0, 6.5, 500.0), ["-4", "-2", "0", "2", "4", "6"]);
-        assert_eq!(
-            labels(0.0, 3e6, 600.0),
-            ["0", "500k", "1M", "1.5M", "2M", "2.5M", "3M"]
-        );
-        assert_eq!(
-            labels(1.0, 1.0005, 500.0),
-            ["1", "1.0001", "1.0002", "1.0003", "1.0004", "1.0005"]
-        );
-        for step in [1e-3, 0.02, 0.5, 1.0, 2.0, 50.0, 2e5] {
-            assert_eq!(nice_step_at_least(step), step);
-        }
-        assert_eq!(nice_step_at_least(0.3), 0.5);
-        assert_eq!(nice_step_at_least(7.0), 10.0);
-        assert_eq!(next_step(1.0), 2.0);
-        assert_eq!(next_step(2.0), 5.0);
-        assert_eq!(next_step(5.0), 10.0);
+        let (x0, y0, x1, y1) = frame(&chart);
+        let row = y1 - ((y1 - y0) as f64 * 0.25).round() as i32;
+        let best = (row - 2..=row + 2)
+            .map(|y| {
+                (x0..x1)
+                    .filter(|&x| pixel(&buf, w, x, y) == REFERENCE)
+                    .count()
+            })
+            .max()
+            .unwrap();
+        let len = (x1 - x0) as usize;
+        assert!(best > len / 3 && best < len * 3 / 4, "{best} of {len}");
     }
 
     #[test]
     fn tick_labels_are_short_and_exact() {
-        assert_eq!(format_tick(0.25, 0.05), "0.25");
-        assert_eq!(format_tick(-4.0, 1.0), "-4");
-        assert_eq!(format_tick(6.5, 0.5), "6.5");
-        assert_eq!(format_tick(0.1 + 0.2, 0.1), "0.3");
-        assert_eq!(format_tick(-0.0, 0.1), "0");
-        assert_eq!(format_tick(200_000.0, 100_000.0), "200k");
-        assert_eq!(format_tick(1e6, 200_000.0), "1M");
-        assert_eq!(format_tick(1_050_000.0, 50_000.0), "1.05M");
-        assert_eq!(format_tick(1500.0, 500.0), "1.5k");
-        assert_eq!(format_tick(1050.0, 50.0), "1050");
-        assert_eq!(format_tick(2e9, 1e9), "2e9");
-        assert_eq!(format_tick(5e-7, 1e-7), "5e-7");
-        assert_eq!(format_tick(2.5e-6, 5e-7), "2.5e-6");
-    }
-
-    #[test]
-    fn x_tick_labels_do_not_overlap() {
-        for (max, n) in [
-            (1e6, 1),
-            (1_234_567.0, 1),
-            (1e6 + 123.0, 1),
-            (0.001, 1),
-            (10.0, 9),
-        ] {
-            let chart = Chart {
-                series: (0..n)
-                    .map(|i| {
-                        Series::new(format!("series number {i}"), vec![(0.0, 0.0), (max, 1.0)])
-                    })
-                    .collect(),
-                ..Chart::default()
-            };
-            let scene = chart.scene();
-            let f = scene.frame;
-            let mut boxes: Vec<(i32, i32)> = scene
-                .prims
-                .iter()
-                .filter_map(|p| match p {
-                    Prim::Text {
-                        x,
-                        y,
-                        text,
-                        anchor: Anchor::Middle,
-                        ..
-                    } if *y > f.y1 && *y < f.y1 + 20 => {
-                        let w = text_width(text);
-                        Some((x - w / 2, x + w - w / 2))
-                    }
-                    _ => None,
-                })
-                .collect();
-            boxes.sort();
-            assert!(boxes.len() >= 2, "max {max}: {boxes:?}");
-            for pair in boxes.windows(2) {
-                assert!(pair[0].1 + 8 <= pair[1].0, "max {max}: {boxes:?}");
-            }
-        }
+        assert_eq!(tick_label(0.25), "0.25");
+        assert_eq!(tick_label(-4.0), "-4");
+        assert_eq!(tick_label(6.5), "6.5");
+        assert_eq!(tick_label(0.1 + 0.2), "0.3");
+        assert_eq!(tick_label(-0.0), "0");
+        assert_eq!(tick_label(1500.0), "1500");
+        assert_eq!(tick_label(200_000.0), "200k");
+        assert_eq!(tick_label(1e6), "1M");
+        assert_eq!(tick_label(1_500_000.0), "1.5M");
+        assert_eq!(tick_label(5e6), "5M");
     }
 
     #[test]
     fn all_text_lies_inside_the_image() {
         let mut long = sample();
         long.title = "A rather long title that certainly needs more than one line to fit across \
-                      the width of the image"
+                      the width of the image, and then some more words"
             .into();
         long.series.push(Series::dashed(
             "a legend label that is far too long for the legend column",
@@ -1843,30 +1085,32 @@ mod tests {
             .push(Series::new("naïve ünïcode → ok", vec![(0.0, 0.3)]));
         for chart in [sample(), long] {
             render_ok(&chart);
-            assert_text_inside(&chart.scene());
-        }
-    }
-
-    /// Every horizontal text box lies inside the image.
-    fn assert_text_inside(scene: &Scene) {
-        for p in &scene.prims {
-            if let Prim::Text {
-                x,
-                y,
-                text,
-                anchor,
-                vertical: false,
-                ..
-            } = p
+            let mut svg = String::new();
+            let area = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+            register_font();
+            let text = chart.to_svg();
+            for n in svg_doc(&text)
+                .descendants()
+                .filter(|n| n.has_tag_name("text"))
             {
-                let w = text_width(text);
-                let left = match anchor {
-                    Anchor::Start => *x,
-                    Anchor::Middle => x - w / 2,
-                    Anchor::End => x - w,
+                if n.attribute("transform").is_some() {
+                    continue;
+                }
+                let s = n.text().unwrap_or_default().trim();
+                let x: i32 = n.attribute("x").unwrap().parse().unwrap();
+                let y: i32 = n.attribute("y").unwrap().parse().unwrap();
+                let size = n.attribute("font-size").unwrap().parse::<f64>().unwrap() * 1.24;
+                let w = text_width(&area, s, &text_style(size.round() as u32));
+                let left = match n.attribute("text-anchor").unwrap() {
+                    "start" => x,
+                    "middle" => x - w / 2,
+                    _ => x - w,
                 };
-                assert!(left >= 0 && left + w <= scene.width, "{text:?} at {x}");
-                assert!(*y >= 0 && y + TEXT_H <= scene.height, "{text:?} at y {y}");
+                assert!(
+                    left >= 0 && left + w <= WIDTH as i32,
+                    "{s:?} at {x} ({w} px)"
+                );
+                assert!(y >= 0 && y <= HEIGHT as i32, "{s:?} at y {y}");
             }
         }
     }
@@ -1882,7 +1126,7 @@ mod tests {
                 .collect(),
             ..Chart::default()
         };
-        let mut colours: Vec<Rgb> = (0..8).map(series_color).collect();
+        let mut colours: Vec<RGBColor> = (0..8).map(series_color).collect();
         colours.dedup();
         assert_eq!(colours.len(), 8);
         assert!(!colours.contains(&BACKGROUND) && !colours.contains(&GRID));
@@ -1890,10 +1134,10 @@ mod tests {
             let (inside, outside) = count_color(&chart, *c);
             assert!(inside > 50, "series {i}");
             if *c != INK {
-                assert!(outside > 0, "legend swatch of series {i}");
+                assert!(outside > 0, "legend sample of series {i}");
             }
         }
-        // More series than colours wrap around without panicking.
+        // More series than colours wrap around.
         let mut many = chart.clone();
         many.series.extend(chart.series.iter().cloned());
         render_ok(&many);
@@ -1908,26 +1152,17 @@ mod tests {
             ..Chart::default()
         };
         render_ok(&chart);
-        let scene = chart.scene();
-        let texts: Vec<(i32, &str)> = scene
-            .prims
-            .iter()
-            .filter_map(|p| match p {
-                Prim::Text { y, text, .. } => Some((*y, text.as_str())),
-                _ => None,
-            })
-            .collect();
-        assert_text_inside(&scene);
+        let t = texts(&chart);
+        assert!(t.iter().any(|s| s == "s0"));
+        assert!(!t.iter().any(|s| s == "s39"));
         assert!(
-            texts
-                .iter()
-                .any(|(_, t)| t.starts_with('+') && t.ends_with(" more"))
+            t.iter().any(|s| s.starts_with('+') && s.ends_with(" more")),
+            "{t:?}"
         );
-        assert!(texts.iter().any(|(_, t)| *t == "s0"));
     }
 
     #[test]
-    fn many_points_stay_fast_and_small() {
+    fn many_points_stay_small() {
         let points: Vec<(f64, f64)> = (0..1_000_000)
             .map(|i| (i as f64, ((i as f64) / 5e4).sin()))
             .collect();
@@ -1941,25 +1176,28 @@ mod tests {
     }
 
     #[test]
-    fn font_covers_printable_ascii() {
-        for c in '!'..='~' {
-            assert!(glyph(c).iter().any(|col| *col != 0), "{c:?} is blank");
-            let descends = glyph(c).iter().any(|col| *col >= 0x80);
-            assert_eq!(descends, "gjpqy".contains(c), "{c:?} descender");
-        }
-        assert_eq!(glyph(' '), &[0; 5]);
-        assert_eq!(glyph('é'), glyph('?'));
-        let mut seen = std::collections::HashSet::new();
-        for c in ' '..='~' {
-            assert!(seen.insert(*glyph(c)), "{c:?} duplicates another glyph");
-        }
-    }
-
-    #[test]
     fn wrap_breaks_words_and_truncates() {
-        assert_eq!(wrap("a bb ccc", 4, 3), ["a bb", "ccc"]);
-        assert_eq!(wrap("abcdefghij", 4, 3), ["abcd", "efgh", "ij"]);
-        assert_eq!(wrap("one two three four", 5, 2), ["one", "two.."]);
-        assert!(wrap("   ", 10, 2).is_empty());
+        let mut svg = String::new();
+        let area = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+        register_font();
+        let style = text_style(16);
+        let width = |s: &str| text_width(&area, s, &style);
+        let w = width("abcd");
+        assert_eq!(
+            wrap(&area, "ab cd efgh", &style, w, 3),
+            ["ab", "cd", "efgh"]
+        );
+        assert_eq!(
+            wrap(&area, "abcdefghij", &style, w, 3),
+            ["abcd", "efgh", "ij"]
+        );
+        let cut = wrap(&area, "one two three four", &style, width("three"), 2);
+        assert_eq!(cut.len(), 2);
+        assert_eq!(cut[0], "one");
+        assert!(cut[1].ends_with("..."), "{cut:?}");
+        assert!(wrap(&area, "   ", &style, w, 2).is_empty());
+        for line in wrap(&area, "a few words of text to wrap", &style, 60, 9) {
+            assert!(width(&line) <= 60, "{line:?}");
+        }
     }
 }
