@@ -8,12 +8,9 @@
 use crate::game::{Game, Role};
 use crate::learn::LearnerSpec;
 use crate::policy::{Policy, PolicyTable};
-use crate::solve::{NashSolution, evaluate_exact, exploitability};
+use crate::solve::{NashSolution, SHAPLEY_TOLERANCE, evaluate_exact, exploitability};
 
 use super::{pairing_seed, train_entrant};
-
-/// The precision of an exact exploitability (the policy listing computes it the same way).
-const EXACT_TOLERANCE: f64 = 1e-10;
 
 /// What one entrant brings to the tournament.
 #[derive(Clone, Debug)]
@@ -60,7 +57,7 @@ pub fn entrant_seed(tournament_seed: u64, k: usize) -> u64 {
 
 /// The exact exploitability of a `[defender, invader]` pair of tables.
 pub fn exploitability_of(game: &Game, nash: &NashSolution, tables: [&PolicyTable; 2]) -> [f64; 2] {
-    tables.map(|t| exploitability(game, nash, t, EXACT_TOLERANCE))
+    tables.map(|t| exploitability(game, nash, t, SHAPLEY_TOLERANCE))
 }
 
 /// The mean terminal distance of exact Nash play from the start: the line a defender's
