@@ -1079,6 +1079,13 @@ async fn bad_requests_get_the_right_codes_and_the_server_goes_on() {
         .await
         .unwrap_err();
     check_error(&e, Code::Unauthenticated, "invalid_token");
+    // A token this server issued, for another match.
+    let (_, other_token, _) = create(&mut matches, against_minimax_q(99)).await;
+    let e = matches
+        .step(authed(step(pb::Action::Right), &other_token))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::PermissionDenied, "wrong_token");
     // A stale step.
     let mut stale = step(pb::Action::Right);
     stale.expected_step = Some(5);

@@ -933,6 +933,22 @@ async fn too_many_open_matches_are_refused_until_one_closes() {
     server.stop().await;
 }
 
+/// Whether two JSON values are equal, numbers compared by value.
+fn same_json(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => x.as_f64() == y.as_f64(),
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(x, y)| same_json(x, y))
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len()
+                && x.iter()
+                    .all(|(k, v)| y.get(k).is_some_and(|w| same_json(v, w)))
+        }
+        _ => a == b,
+    }
+}
+
 #[tokio::test]
 async fn policies_round_trip_and_are_refused_when_taken_or_tampered() {
     let server = spawn_server().await;
@@ -955,7 +971,12 @@ async fn policies_round_trip_and_are_refused_when_taken_or_tampered() {
     assert_eq!(uploaded["reference"], false);
     assert_ne!(uploaded["id"], original["policy"]["id"]);
     let fetched = server.get("/v1/policies/copies%2Fdefender").await.ok(200);
-    assert_eq!(fetched["document"], document);
+    // The same document, up to the spelling of numbers (`1` and `1.0` are one number).
+    assert!(
+        same_json(&fetched["document"], &document),
+        "{}",
+        fetched["document"]
+    );
     assert_eq!(fetched["policy"], uploaded);
     let listed = server.get("/v1/policies").await.ok(200);
     assert!(listed["policies"].as_array().unwrap().contains(&uploaded));

@@ -6,7 +6,7 @@ use std::time::Duration;
 use clap::Args;
 
 use super::common::CliError;
-use crate::app::AppConfig;
+use crate::app::{AppConfig, Limits};
 
 /// Arguments of `territory serve`; each flag can also come from its environment variable.
 #[derive(Debug, Args)]
@@ -32,6 +32,32 @@ pub struct ServeArgs {
     /// Log format: text or json.
     #[arg(long, env = "TERRITORY_LOG_FORMAT", default_value = "text")]
     pub log_format: String,
+    /// When set, uploads, trainings and tournaments need this token (`x-admin-token`).
+    #[arg(long, env = "TERRITORY_ADMIN_TOKEN", hide_env_values = true)]
+    pub admin_token: Option<String>,
+    /// Open matches one client address may hold at once (default: no limit).
+    #[arg(long, env = "TERRITORY_MAX_MATCHES_PER_ADDRESS")]
+    pub max_matches_per_address: Option<usize>,
+    /// Queued or running trainings one client address may hold (default: no limit).
+    #[arg(long, env = "TERRITORY_MAX_TRAININGS_PER_ADDRESS")]
+    pub max_trainings_per_address: Option<usize>,
+    /// Running tournaments one client address may hold (default: no limit).
+    #[arg(long, env = "TERRITORY_MAX_TOURNAMENTS_PER_ADDRESS")]
+    pub max_tournaments_per_address: Option<usize>,
+    /// Streams and long-polls one client address may hold open (default: no limit).
+    #[arg(long, env = "TERRITORY_MAX_STREAMS_PER_ADDRESS")]
+    pub max_streams_per_address: Option<usize>,
+    /// Streams and long-polls one seat or entrant token may hold open (0: no limit).
+    #[arg(long, env = "TERRITORY_MAX_STREAMS_PER_TOKEN", default_value_t = 4)]
+    pub max_streams_per_token: usize,
+    /// A proxy whose `X-Forwarded-For` names the client, for the per-address limits
+    /// (repeat, or comma-separated in the variable); without one, the peer is the client.
+    #[arg(
+        long = "trusted-proxy",
+        env = "TERRITORY_TRUSTED_PROXIES",
+        value_delimiter = ','
+    )]
+    pub trusted_proxies: Vec<std::net::IpAddr>,
 }
 
 pub fn run(args: ServeArgs) -> Result<(), CliError> {
@@ -41,14 +67,37 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
             "--max-open-matches, --match-ttl-secs and --training-workers must be at least 1",
         ));
     }
-    let admin_token = std::env::var("TERRITORY_ADMIN_TOKEN")
-        .ok()
-        .filter(|t| !t.is_empty());
+    let per_address = [
+        ("--max-matches-per-address", args.max_matches_per_address),
+        (
+            "--max-trainings-per-address",
+            args.max_trainings_per_address,
+        ),
+        (
+            "--max-tournaments-per-address",
+            args.max_tournaments_per_address,
+        ),
+        ("--max-streams-per-address", args.max_streams_per_address),
+    ];
+    if let Some((flag, _)) = per_address.iter().find(|(_, v)| *v == Some(0)) {
+        return Err(CliError::new(format!(
+            "{flag} must be at least 1 (leave it out for no limit)"
+        )));
+    }
     let config = AppConfig {
         max_open_matches: args.max_open_matches,
         match_ttl: Duration::from_secs(args.match_ttl_secs),
         training_workers: args.training_workers,
-        admin_token,
+        admin_token: args.admin_token.filter(|t| !t.is_empty()),
+        limits: Limits {
+            matches_per_address: args.max_matches_per_address,
+            trainings_per_address: args.max_trainings_per_address,
+            tournaments_per_address: args.max_tournaments_per_address,
+            streams_per_address: args.max_streams_per_address,
+            streams_per_token: (args.max_streams_per_token > 0)
+                .then_some(args.max_streams_per_token),
+        },
+        trusted_proxies: args.trusted_proxies,
         ..AppConfig::default()
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()

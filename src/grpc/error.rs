@@ -10,6 +10,9 @@ use crate::app::{App, AppError, Caller, ErrorCode, ErrorKind};
 /// The metadata key that carries the stable error code of a failed call.
 pub(crate) const ERROR_CODE_KEY: &str = "x-error-code";
 
+/// The metadata key that says, for a limit that is reached, after how many seconds to retry.
+pub(crate) const RETRY_AFTER_KEY: &str = "retry-after";
+
 /// The gRPC code of an error class.
 pub(crate) fn code_of(kind: ErrorKind) -> Code {
     match kind {
@@ -40,6 +43,12 @@ pub(crate) fn status(e: &AppError) -> Status {
     let mut s = Status::new(code_of(e.kind), format!("{}: {}", e.code, public(e)));
     if let Ok(v) = MetadataValue::try_from(e.code.name()) {
         s.metadata_mut().insert(ERROR_CODE_KEY, v);
+    }
+    if let Some(after) = e.retry_after {
+        // Whole seconds, as REST's Retry-After.
+        let seconds = after.as_secs_f64().ceil().max(1.0) as u64;
+        s.metadata_mut()
+            .insert(RETRY_AFTER_KEY, MetadataValue::from(seconds));
     }
     s
 }
@@ -184,6 +193,18 @@ mod tests {
             assert_eq!(s.message(), "illegal_action: what to fix");
             assert_eq!(s.metadata().get(ERROR_CODE_KEY).unwrap(), "illegal_action");
         }
+    }
+
+    #[test]
+    fn a_limit_says_when_to_retry() {
+        let e = AppError::exhausted(
+            ErrorCode::TooManyStreams,
+            "full",
+            std::time::Duration::from_millis(1500),
+        );
+        let s = status(&e);
+        assert_eq!(s.code(), Code::ResourceExhausted);
+        assert_eq!(s.metadata().get(RETRY_AFTER_KEY).unwrap(), "2");
     }
 
     #[test]

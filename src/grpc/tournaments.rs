@@ -292,7 +292,12 @@ impl Tournaments for TournamentsService {
         &self,
         request: Request<pb::WatchTournamentRequest>,
     ) -> Result<Response<Self::WatchTournamentStream>, Status> {
-        let mut follower = match self.app.follow_tournament(&request.into_inner().id).await {
+        let caller = caller(&self.app, &request);
+        let opened = async {
+            let follower = self.app.follow_tournament(&request.into_inner().id).await?;
+            Ok::<_, AppError>((follower, self.app.hold_stream(&caller, None)?))
+        };
+        let (mut follower, permit) = match opened.await {
             Ok(f) => f,
             Err(e) => {
                 let s = status(&e);
@@ -303,6 +308,7 @@ impl Tournaments for TournamentsService {
         let (tx, rx) = mpsc::channel(64);
         let (app, mut stopping) = (self.app.clone(), self.stopping.clone());
         tokio::spawn(async move {
+            let _permit = permit;
             let code = loop {
                 let event = tokio::select! {
                     e = follower.next() => e,

@@ -87,7 +87,12 @@ impl Trainings for TrainingsService {
         &self,
         request: Request<pb::WatchTrainingRequest>,
     ) -> Result<Response<Self::WatchTrainingStream>, Status> {
-        let updates = match self.app.watch_training(&request.into_inner().id).await {
+        let caller = caller(&self.app, &request);
+        let opened = async {
+            let updates = self.app.watch_training(&request.into_inner().id).await?;
+            Ok::<_, AppError>((updates, self.app.hold_stream(&caller, None)?))
+        };
+        let (updates, permit) = match opened.await {
             Ok(rx) => rx,
             Err(e) => {
                 let s = status(&e);
@@ -98,6 +103,7 @@ impl Trainings for TrainingsService {
         let (tx, rx) = mpsc::channel(WATCH_BUFFER);
         let (app, stopping) = (self.app.clone(), self.stopping.clone());
         tokio::spawn(async move {
+            let _permit = permit;
             let code = follow(updates, tx, stopping).await;
             record(&app, WATCH, code);
         });

@@ -27,6 +27,7 @@ pub fn document() -> &'static Value {
         bound_integers(&mut doc);
         exclusive_fields(&mut doc);
         event_streams(&mut doc);
+        error_responses(&mut doc);
         doc
     })
 }
@@ -92,6 +93,73 @@ fn rewrite_refs(v: &mut Value) {
         }
         Value::Array(a) => a.iter_mut().for_each(rewrite_refs),
         _ => {}
+    }
+}
+
+/// A place where a value breaks a schema.
+pub struct Violation {
+    /// The JSON pointer of the place, e.g. `/game/width`.
+    pub path: String,
+    /// The schema keyword broken there, e.g. `minimum`.
+    pub keyword: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// The first place where `value` breaks the component `schema` of the document, if any.
+pub fn violation(schema: &'static str, value: &Value) -> Option<Violation> {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex};
+    static VALIDATORS: OnceLock<Mutex<HashMap<&'static str, Arc<jsonschema::Validator>>>> =
+        OnceLock::new();
+    let validator = {
+        let mut cache = VALIDATORS
+            .get_or_init(Default::default)
+            .lock()
+            .expect("lock");
+        cache
+            .entry(schema)
+            .or_insert_with(|| {
+                let standalone = standalone(schema);
+                Arc::new(
+                    jsonschema::validator_for(&standalone)
+                        .unwrap_or_else(|e| panic!("the schema of {schema} compiles: {e}")),
+                )
+            })
+            .clone()
+    };
+    let error = validator.iter_errors(value).next()?;
+    Some(explain(&error))
+}
+
+/// A violation as a person would state it: for "none of the alternatives fits", the
+/// reason of the alternative that came closest (the one whose fault lies deepest in the
+/// value, leaving out those refused for their type alone, such as `null`).
+fn explain(error: &jsonschema::ValidationError<'_>) -> Violation {
+    use jsonschema::error::ValidationErrorKind as Kind;
+    if let Kind::OneOfNotValid { context } | Kind::AnyOf { context } = error.kind() {
+        let here = error.instance_path().as_str();
+        let closest = context
+            .iter()
+            .filter(|branch| {
+                !branch.iter().all(|e| {
+                    e.instance_path().as_str() == here && matches!(e.kind(), Kind::Type { .. })
+                })
+            })
+            .filter_map(|branch| {
+                branch
+                    .iter()
+                    .max_by_key(|e| e.instance_path().as_str().len())
+            })
+            .max_by_key(|e| e.instance_path().as_str().len());
+        if let Some(inner) = closest {
+            return explain(inner);
+        }
+    }
+    Violation {
+        path: error.instance_path().as_str().to_string(),
+        keyword: error.kind().keyword().to_string(),
+        message: error.to_string(),
     }
 }
 
@@ -229,6 +297,331 @@ fn exclusive_fields(doc: &mut Value) {
     );
 }
 
+use crate::app::ErrorCode as C;
+
+/// Codes any body can be refused with (its JSON, its size, its shape).
+const BODY: &[C] = &[C::MalformedJson, C::InvalidRequest];
+
+/// The errors each route may answer, by status: the one list the document's error
+/// responses come from. 503 `not_ready`, `shutting_down` and `request_timeout` can come
+/// from any route but `/healthz`, `/metrics` and this document, and are added to all.
+const ERRORS: &[RouteErrors] = &[
+    ("get", "/readyz", &[]),
+    ("get", "/v1/presets", &[]),
+    ("get", "/v1/presets/{name}", &[(404, &[C::UnknownPreset])]),
+    (
+        "get",
+        "/v1/presets/{name}/solution",
+        &[(404, &[C::UnknownPreset])],
+    ),
+    (
+        "post",
+        "/v1/solutions",
+        &[
+            (
+                400,
+                &[
+                    C::MalformedJson,
+                    C::InvalidRequest,
+                    C::InvalidSpec,
+                    C::UnknownPreset,
+                ],
+            ),
+            (413, &[C::BodyTooLarge, C::GameTooLarge]),
+            (422, &[C::InvalidSpec]),
+        ],
+    ),
+    (
+        "post",
+        "/v1/matches",
+        &[
+            (
+                400,
+                &[
+                    C::MalformedJson,
+                    C::InvalidRequest,
+                    C::InvalidSpec,
+                    C::UnknownPreset,
+                    C::InvalidDeadline,
+                ],
+            ),
+            (404, &[C::PolicyNotFound]),
+            (413, &[C::BodyTooLarge, C::GameTooLarge]),
+            (422, &[C::InvalidSpec, C::PolicyMismatch, C::NoRemoteSeat]),
+            (429, &[C::TooManyMatches]),
+        ],
+    ),
+    ("get", "/v1/matches", &[(400, &[C::InvalidRequest])]),
+    ("get", "/v1/matches/{id}", &[(404, &[C::MatchNotFound])]),
+    (
+        "delete",
+        "/v1/matches/{id}",
+        &[
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::WrongToken]),
+            (404, &[C::MatchNotFound]),
+            (409, &[C::MatchOver]),
+        ],
+    ),
+    (
+        "post",
+        "/v1/matches/{id}/step",
+        &[
+            (
+                400,
+                &[C::MalformedJson, C::InvalidRequest, C::UnknownAction],
+            ),
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::WrongToken]),
+            (404, &[C::MatchNotFound]),
+            (
+                409,
+                &[C::EpisodeOver, C::StaleStep, C::ActionPending, C::MatchOver],
+            ),
+            (413, &[C::BodyTooLarge]),
+            (422, &[C::IllegalAction]),
+        ],
+    ),
+    (
+        "post",
+        "/v1/matches/{id}/reset",
+        &[
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::WrongToken]),
+            (404, &[C::MatchNotFound]),
+            (409, &[C::MovePending, C::MatchOver]),
+        ],
+    ),
+    (
+        "get",
+        "/v1/matches/{id}/replay",
+        &[(404, &[C::MatchNotFound])],
+    ),
+    (
+        "get",
+        "/v1/matches/{id}/events",
+        &[(404, &[C::MatchNotFound]), (429, &[C::TooManyStreams])],
+    ),
+    ("get", "/v1/policies", &[]),
+    (
+        "post",
+        "/v1/policies",
+        &[
+            (
+                400,
+                &[
+                    C::MalformedJson,
+                    C::InvalidRequest,
+                    C::InvalidPolicy,
+                    C::InvalidName,
+                ],
+            ),
+            (401, &[C::AdminTokenRequired]),
+            (403, &[C::BadAdminToken]),
+            (409, &[C::PolicyExists]),
+            (413, &[C::BodyTooLarge, C::GameTooLarge]),
+            (422, &[C::InvalidPolicy]),
+        ],
+    ),
+    ("get", "/v1/policies/{name}", &[(404, &[C::PolicyNotFound])]),
+    ("get", "/v1/schemas/policy.json", &[]),
+    (
+        "post",
+        "/v1/trainings",
+        &[
+            (
+                400,
+                &[
+                    C::MalformedJson,
+                    C::InvalidRequest,
+                    C::InvalidSpec,
+                    C::UnknownPreset,
+                    C::InvalidLearner,
+                    C::InvalidIterations,
+                    C::InvalidEvalEvery,
+                    C::InvalidEvalEpisodes,
+                ],
+            ),
+            (401, &[C::AdminTokenRequired]),
+            (403, &[C::BadAdminToken]),
+            (413, &[C::BodyTooLarge, C::GameTooLarge]),
+            (
+                422,
+                &[C::InvalidSpec, C::InvalidLearner, C::InvalidEvalEvery],
+            ),
+            (429, &[C::TrainingQueueFull, C::TooManyTrainings]),
+        ],
+    ),
+    ("get", "/v1/trainings", &[]),
+    (
+        "get",
+        "/v1/trainings/{id}",
+        &[(404, &[C::TrainingNotFound])],
+    ),
+    (
+        "get",
+        "/v1/trainings/{id}/events",
+        &[(404, &[C::TrainingNotFound]), (429, &[C::TooManyStreams])],
+    ),
+    (
+        "post",
+        "/v1/tournaments",
+        &[
+            (
+                400,
+                &[
+                    C::MalformedJson,
+                    C::InvalidRequest,
+                    C::InvalidSpec,
+                    C::UnknownPreset,
+                    C::TooFewEntrants,
+                    C::TooManyEntrants,
+                    C::InvalidEntrant,
+                    C::InvalidLearner,
+                    C::InvalidIterations,
+                    C::InvalidEpisodes,
+                    C::InvalidDeadline,
+                    C::InvalidGrace,
+                ],
+            ),
+            (401, &[C::AdminTokenRequired]),
+            (403, &[C::BadAdminToken]),
+            (404, &[C::PolicyNotFound]),
+            (413, &[C::BodyTooLarge, C::GameTooLarge]),
+            (
+                422,
+                &[
+                    C::InvalidSpec,
+                    C::DuplicateEntrant,
+                    C::TournamentTooLarge,
+                    C::PolicyMismatch,
+                    C::InvalidLearner,
+                ],
+            ),
+            (429, &[C::TooManyTournaments]),
+        ],
+    ),
+    ("get", "/v1/tournaments", &[(400, &[C::InvalidRequest])]),
+    (
+        "get",
+        "/v1/tournaments/{id}",
+        &[(404, &[C::TournamentNotFound])],
+    ),
+    (
+        "post",
+        "/v1/tournaments/{id}/cancel",
+        &[
+            (401, &[C::AdminTokenRequired]),
+            (403, &[C::BadAdminToken]),
+            (404, &[C::TournamentNotFound]),
+            (409, &[C::TournamentOver]),
+        ],
+    ),
+    (
+        "get",
+        "/v1/tournaments/{id}/events",
+        &[(404, &[C::TournamentNotFound]), (429, &[C::TooManyStreams])],
+    ),
+    (
+        "get",
+        "/v1/tournaments/{id}/next",
+        &[
+            (400, &[C::InvalidRequest]),
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::WrongToken]),
+            (404, &[C::TournamentNotFound]),
+            (409, &[C::TournamentOver]),
+            (429, &[C::TooManyStreams]),
+        ],
+    ),
+];
+
+/// A route (method, path template) and its error answers by status.
+type RouteErrors = (&'static str, &'static str, &'static [(u16, &'static [C])]);
+
+/// What a status means, as the document says it.
+fn meaning(status: u16) -> &'static str {
+    match status {
+        400 => "The request does not fit its schema",
+        401 => "No credential, or one this server never issued",
+        403 => "A credential issued for something else",
+        404 => "Not found",
+        409 => "The request does not fit the state of what it names",
+        413 => "Larger than this server takes",
+        422 => "Well-formed, but against a rule between fields that no schema states",
+        429 => "A limit is reached: retry after `Retry-After` seconds",
+        503 => "The server is starting, stopping, or did not answer in time",
+        _ => "An error",
+    }
+}
+
+/// Every route's error responses, from [`ERRORS`]: the error body, its codes, and for 429
+/// the `Retry-After` header. Every path parameter may also be malformed (400).
+fn error_responses(doc: &mut Value) {
+    let never_busy = ["/healthz", "/metrics", "/openapi.json"];
+    for (path, item) in doc["paths"].as_object_mut().expect("paths").iter_mut() {
+        for (method, op) in item.as_object_mut().expect("a path item").iter_mut() {
+            let listed = ERRORS
+                .iter()
+                .find(|(m, p, _)| m == method && p == path)
+                .map(|(_, _, e)| e.to_vec());
+            let mut errors: Vec<(u16, Vec<C>)> = listed
+                .unwrap_or_default()
+                .into_iter()
+                .map(|(s, c)| (s, c.to_vec()))
+                .collect();
+            let mut add =
+                |status: u16, codes: &[C]| match errors.iter_mut().find(|(s, _)| *s == status) {
+                    Some((_, have)) => {
+                        for c in codes {
+                            if !have.contains(c) {
+                                have.push(*c);
+                            }
+                        }
+                    }
+                    None => errors.push((status, codes.to_vec())),
+                };
+            if op.get("requestBody").is_some() {
+                add(400, BODY);
+                add(413, &[C::BodyTooLarge]);
+            }
+            if path.contains('{') {
+                add(400, &[C::InvalidRequest]);
+            }
+            if !never_busy.contains(&path.as_str()) && path != "/readyz" {
+                add(503, &[C::NotReady, C::ShuttingDown, C::RequestTimeout]);
+            }
+            let responses = op["responses"].as_object_mut().expect("responses");
+            for (status, codes) in errors {
+                let names: Vec<&str> = codes.iter().map(|c| c.name()).collect();
+                let mut response = json!({
+                    "description": format!("{}: {}", meaning(status), names.join(", ")),
+                    "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}},
+                });
+                if status == 429 {
+                    response["headers"] = json!({"Retry-After": {
+                        "description": "Seconds to wait before retrying",
+                        "schema": {"type": "integer", "minimum": 1},
+                    }});
+                }
+                responses.insert(status.to_string(), response);
+            }
+        }
+    }
+}
+
 /// One Server-Sent Event: its name and, as `data`, the JSON of `schema`.
 fn sse_event(name: &str, schema: &str) -> Value {
     json!({
@@ -311,6 +704,45 @@ mod tests {
             Some(6),
             "{text}"
         );
+    }
+
+    #[test]
+    fn every_listed_route_is_served_and_every_code_is_in_the_table_of_some_route() {
+        let doc = document();
+        for (method, path, _) in ERRORS {
+            assert!(
+                doc["paths"][path][method].is_object(),
+                "{method} {path} is served"
+            );
+        }
+        let listed: std::collections::BTreeSet<&str> = ERRORS
+            .iter()
+            .flat_map(|(_, _, e)| e.iter().flat_map(|(_, c)| c.iter().map(|c| c.name())))
+            .collect();
+        // Codes that are not HTTP answers of a route: the gRPC streams' own, internal ones
+        // and those added to every route.
+        let elsewhere = [
+            "already_exists",
+            "already_joined",
+            "cancelled",
+            "empty_request",
+            "internal",
+            "interrupted",
+            "join_first",
+            "match_closed",
+            "method_not_allowed",
+            "not_found",
+            "not_ready",
+            "shutting_down",
+            "request_timeout",
+        ];
+        for code in crate::app::ErrorCode::ALL {
+            assert!(
+                listed.contains(code.name()) || elsewhere.contains(&code.name()),
+                "{} is answered by no route of the table",
+                code.name()
+            );
+        }
     }
 
     #[test]

@@ -14,6 +14,7 @@ use utoipa::openapi::{Ref, RefOr};
 use utoipa::{IntoParams, ToSchema};
 
 use super::error::ApiError;
+use super::extract::Contract;
 use crate::app::views::{
     MatchView, Observation, PerRole, PolicyView, PresetView, TournamentView, TrainingView,
 };
@@ -130,16 +131,19 @@ pub struct StepRequest {
     pub step: Option<u32>,
 }
 
-impl StepRequest {
-    /// The action.
-    pub fn action(&self) -> Result<Action, ApiError> {
-        self.action.parse().map_err(|m: String| {
+/// A step: the action and the step it answers.
+impl TryFrom<StepRequest> for (Action, Option<u32>) {
+    type Error = ApiError;
+
+    fn try_from(r: StepRequest) -> Result<(Action, Option<u32>), ApiError> {
+        let action = r.action.parse().map_err(|m: String| {
             ApiError::new(
                 axum::http::StatusCode::BAD_REQUEST,
                 ErrorCode::UnknownAction,
                 m,
             )
-        })
+        })?;
+        Ok((action, r.step))
     }
 }
 
@@ -210,6 +214,15 @@ pub struct UploadPolicyRequest {
     pub document: Value,
 }
 
+/// An upload: the name and the document's text.
+impl TryFrom<UploadPolicyRequest> for (String, String) {
+    type Error = ApiError;
+
+    fn try_from(r: UploadPolicyRequest) -> Result<(String, String), ApiError> {
+        Ok((r.name, r.document.to_string()))
+    }
+}
+
 /// `POST /v1/trainings`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -260,7 +273,7 @@ pub fn learner_schema() -> Schema {
                 ObjectBuilder::new()
                     .schema_type(Type::String)
                     .pattern(Some(pattern))
-                    .examples(["minimax-q", "wolf-phc:delta_win=0.05"]),
+                    .examples(["minimax-q", "wolf-phc:exploration=0.05"]),
             )
             .item(RefOr::Ref(Ref::from_schema_name("LearnerSpec")))
             .description(Some(
@@ -607,6 +620,101 @@ impl NextMatchQuery {
             Some(ms) => Err(ApiError::invalid_request(format!(
                 "wait_ms must be at most {max}, got {ms}"
             ))),
+        }
+    }
+}
+
+// ----- what each body's schema violations are called -----
+
+/// The code of a fault in a game spec (`/game/...`) or its preset, else `invalid_request`.
+fn game_or_request(path: &str) -> ErrorCode {
+    if path.starts_with("/game") {
+        ErrorCode::InvalidSpec
+    } else if path.starts_with("/preset") {
+        ErrorCode::UnknownPreset
+    } else {
+        ErrorCode::InvalidRequest
+    }
+}
+
+impl Contract for CreateMatchRequest {
+    const SCHEMA: &'static str = "CreateMatchRequest";
+    fn code_at(path: &str, _keyword: &str) -> ErrorCode {
+        if path.starts_with("/move_deadline_ms") {
+            ErrorCode::InvalidDeadline
+        } else {
+            game_or_request(path)
+        }
+    }
+}
+
+impl Contract for StepRequest {
+    const SCHEMA: &'static str = "StepRequest";
+    fn code_at(path: &str, _keyword: &str) -> ErrorCode {
+        if path.starts_with("/action") {
+            ErrorCode::UnknownAction
+        } else {
+            ErrorCode::InvalidRequest
+        }
+    }
+}
+
+impl Contract for SolutionRequest {
+    const SCHEMA: &'static str = "SolutionRequest";
+    fn code_at(path: &str, _keyword: &str) -> ErrorCode {
+        game_or_request(path)
+    }
+}
+
+impl Contract for UploadPolicyRequest {
+    const SCHEMA: &'static str = "UploadPolicyRequest";
+    fn code_at(path: &str, _keyword: &str) -> ErrorCode {
+        if path.starts_with("/document") {
+            ErrorCode::InvalidPolicy
+        } else if path.starts_with("/name") {
+            ErrorCode::InvalidName
+        } else {
+            ErrorCode::InvalidRequest
+        }
+    }
+}
+
+impl Contract for StartTrainingRequest {
+    const SCHEMA: &'static str = "StartTrainingRequest";
+    fn code_at(path: &str, _keyword: &str) -> ErrorCode {
+        if path.starts_with("/defender") || path.starts_with("/invader") {
+            ErrorCode::InvalidLearner
+        } else if path.starts_with("/iterations") {
+            ErrorCode::InvalidIterations
+        } else if path.starts_with("/eval_every") {
+            ErrorCode::InvalidEvalEvery
+        } else if path.starts_with("/eval_episodes") {
+            ErrorCode::InvalidEvalEpisodes
+        } else {
+            game_or_request(path)
+        }
+    }
+}
+
+impl Contract for CreateTournamentRequest {
+    const SCHEMA: &'static str = "CreateTournamentRequest";
+    fn code_at(path: &str, keyword: &str) -> ErrorCode {
+        let mut parts = path.split('/').skip(1);
+        match (parts.next(), parts.next(), parts.next()) {
+            (Some("entrants"), None, None) if keyword == "maxItems" => ErrorCode::TooManyEntrants,
+            (Some("entrants"), None, None) if keyword == "minItems" => ErrorCode::TooFewEntrants,
+            (Some("entrants"), Some(_), Some("learner")) => {
+                if path.ends_with("/iterations") {
+                    ErrorCode::InvalidIterations
+                } else {
+                    ErrorCode::InvalidLearner
+                }
+            }
+            (Some("entrants"), _, _) => ErrorCode::InvalidEntrant,
+            (Some("episodes"), _, _) => ErrorCode::InvalidEpisodes,
+            (Some("move_deadline_ms"), _, _) => ErrorCode::InvalidDeadline,
+            (Some("grace_ms"), _, _) => ErrorCode::InvalidGrace,
+            _ => game_or_request(path),
         }
     }
 }

@@ -6,25 +6,101 @@ use std::net::SocketAddr;
 
 use axum::extract::{ConnectInfo, FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
-use axum::http::{HeaderMap, header};
+use axum::http::{HeaderMap, StatusCode, header};
 use serde::de::DeserializeOwned;
+use serde_json::Value;
 
 use super::error::ApiError;
-use crate::app::{App, Caller};
+use crate::app::{App, Caller, ErrorCode};
 
-/// A JSON body; rejections are 400 `malformed_json` / `invalid_request`, 413 `body_too_large`.
-pub struct Json<T>(pub T);
+/// A request body the server holds to its documented schema.
+pub trait Contract {
+    /// The name of the component that describes it in `/openapi.json`.
+    const SCHEMA: &'static str;
+
+    /// The error code of a violation of `keyword` at `path` (a JSON pointer such as
+    /// `/game/width`); `invalid_request` unless the body type says otherwise.
+    fn code_at(path: &str, keyword: &str) -> ErrorCode {
+        let _ = (path, keyword);
+        ErrorCode::InvalidRequest
+    }
+}
+
+/// A JSON body: parsed (400 `malformed_json`; 413 `body_too_large`), its numbers with no
+/// fractional part read as integers (JSON Schema counts `2.0` as one), and turned into `T`
+/// (400 `invalid_request` naming the field). [`Json::convert`] then turns it into what the
+/// use case takes and holds the body to its schema in the OpenAPI document, so that the
+/// server takes exactly what the document describes.
+pub struct Json<T> {
+    body: T,
+    value: Value,
+}
+
+impl<T: Contract> Json<T> {
+    /// The body as `R`: `R`'s own checks first (their messages say the most), then the
+    /// body's schema (400, with the code of the place at fault: [`Contract::code_at`]).
+    pub fn convert<R>(self) -> Result<R, ApiError>
+    where
+        R: TryFrom<T, Error = ApiError>,
+    {
+        let converted = R::try_from(self.body)?;
+        if let Some(v) = super::contract::violation(T::SCHEMA, &self.value) {
+            let at = if v.path.is_empty() {
+                "the body".into()
+            } else {
+                format!("`{}`", v.path)
+            };
+            return Err(ApiError::new(
+                StatusCode::BAD_REQUEST,
+                T::code_at(&v.path, &v.keyword),
+                format!("{at}: {}", v.message),
+            ));
+        }
+        Ok(converted)
+    }
+}
 
 impl<T, S> FromRequest<S> for Json<T>
 where
-    T: DeserializeOwned,
+    T: DeserializeOwned + Contract,
     S: Send + Sync,
 {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
-        let axum::Json(value) = axum::Json::<T>::from_request(req, state).await?;
-        Ok(Json(value))
+        let axum::Json(mut value) = axum::Json::<Value>::from_request(req, state).await?;
+        integral_numbers(&mut value);
+        let body: T = serde_path_to_error::deserialize(&value).map_err(|e| {
+            let at = e.path().to_string();
+            let e = e.into_inner();
+            if at == "." {
+                ApiError::invalid_request(format!("the body: {e}"))
+            } else {
+                ApiError::invalid_request(format!("`{at}`: {e}"))
+            }
+        })?;
+        Ok(Json { body, value })
+    }
+}
+
+/// Numbers with no fractional part become integers, where one holds them exactly: JSON
+/// Schema counts `2.0` as an integer, and so does this server.
+fn integral_numbers(v: &mut Value) {
+    match v {
+        Value::Number(n) if !n.is_i64() && !n.is_u64() => {
+            if let Some(f) = n.as_f64()
+                && f.fract() == 0.0
+            {
+                if f >= 0.0 && f <= u64::MAX as f64 && f < 18_446_744_073_709_551_616.0 {
+                    *v = Value::from(f as u64);
+                } else if f < 0.0 && f >= i64::MIN as f64 {
+                    *v = Value::from(f as i64);
+                }
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(integral_numbers),
+        Value::Object(o) => o.values_mut().for_each(integral_numbers),
+        _ => {}
     }
 }
 
@@ -135,6 +211,17 @@ mod tests {
         let mut h = HeaderMap::new();
         h.insert(header::AUTHORIZATION, HeaderValue::from_str(v).unwrap());
         bearer(&h)
+    }
+
+    #[test]
+    fn integral_numbers_become_integers_and_others_stay() {
+        let mut v = serde_json::json!({"a": 2.0, "b": [3.5, -4.0, 1e300], "c": 7, "d": "8.0"});
+        integral_numbers(&mut v);
+        assert_eq!(
+            v,
+            serde_json::json!({"a": 2, "b": [3.5, -4, 1e300], "c": 7, "d": "8.0"})
+        );
+        assert!(v["a"].is_u64() && v["b"][1].is_i64());
     }
 
     #[test]

@@ -4,7 +4,7 @@ use axum::extract::State;
 use axum::http::StatusCode;
 
 use super::dto::{PresetList, SolutionRequest};
-use super::error::{ApiError, ErrorBody};
+use super::error::ApiError;
 use super::extract::{Json, Path};
 use crate::app::views::{PresetView, SolutionView};
 use crate::app::{App, ErrorCode, GameInput};
@@ -39,7 +39,6 @@ pub async fn list(State(app): State<App>) -> axum::Json<PresetList> {
     params(("name" = String, Path, description = "Preset name, e.g. paper-6x6")),
     responses(
         (status = 200, description = "The preset", body = PresetView),
-        (status = 404, description = "unknown_preset", body = ErrorBody),
     )
 )]
 pub async fn get(
@@ -55,7 +54,6 @@ pub async fn get(
     params(("name" = String, Path, description = "Preset name, e.g. paper-6x6")),
     responses(
         (status = 200, description = "The solution", body = SolutionView),
-        (status = 404, description = "unknown_preset", body = ErrorBody),
     )
 )]
 pub async fn preset_solution(
@@ -74,14 +72,12 @@ pub async fn preset_solution(
     request_body = SolutionRequest,
     responses(
         (status = 200, description = "The solution", body = SolutionView),
-        (status = 400, description = "unknown_preset, invalid_spec, malformed body", body = ErrorBody),
-        (status = 413, description = "game_too_large", body = ErrorBody),
     )
 )]
 pub async fn solve(
     State(app): State<App>,
-    Json(body): Json<SolutionRequest>,
+    body: Json<SolutionRequest>,
 ) -> Result<axum::Json<SolutionView>, ApiError> {
-    let game = GameInput::try_from(body)?;
+    let game: GameInput = body.convert()?;
     Ok(axum::Json(app.solution(&game).await?))
 }

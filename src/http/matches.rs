@@ -6,7 +6,7 @@ use axum::response::IntoResponse;
 
 use super::detached;
 use super::dto::{CreateMatchRequest, ListMatchesQuery, MatchList, ResetReply, StepRequest};
-use super::error::{ApiError, ErrorBody};
+use super::error::ApiError;
 use super::extract::{ClientCaller, Json, Path, Query, SeatToken};
 use crate::app::views::{CreatedMatch, MatchView, ReplayView, StepResult};
 use crate::app::{App, CreateMatch};
@@ -17,18 +17,14 @@ use crate::app::{App, CreateMatch};
     request_body = CreateMatchRequest,
     responses(
         (status = 201, description = "The match is open", body = CreatedMatch),
-        (status = 400, description = "unknown_preset, invalid_spec, invalid_deadline, policy_mismatch, no_remote_seat, malformed body", body = ErrorBody),
-        (status = 404, description = "A seat's policy does not exist", body = ErrorBody),
-        (status = 413, description = "Body or game too large", body = ErrorBody),
-        (status = 503, description = "too_many_matches, or the server is not ready", body = ErrorBody),
     )
 )]
 pub async fn create(
     State(app): State<App>,
     ClientCaller(caller): ClientCaller,
-    Json(body): Json<CreateMatchRequest>,
+    body: Json<CreateMatchRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
-    let req = CreateMatch::try_from(body)?;
+    let req: CreateMatch = body.convert()?;
     let created = detached(async move { app.create_match(req, &caller).await }).await?;
     Ok((StatusCode::CREATED, axum::Json(created)))
 }
@@ -43,23 +39,20 @@ pub async fn create(
     security(("seat_token" = [])),
     responses(
         (status = 200, description = "The move is resolved", body = StepResult),
-        (status = 400, description = "unknown_action, illegal_action, malformed body", body = ErrorBody),
-        (status = 401, description = "missing_token", body = ErrorBody),
-        (status = 403, description = "wrong_token", body = ErrorBody),
-        (status = 404, description = "match_not_found", body = ErrorBody),
-        (status = 409, description = "episode_over, stale_step, action_pending, match_over", body = ErrorBody),
     )
 )]
 pub async fn step(
     State(app): State<App>,
     Path(id): Path<String>,
     SeatToken(token): SeatToken,
-    Json(body): Json<StepRequest>,
+    body: Json<StepRequest>,
 ) -> Result<axum::Json<StepResult>, ApiError> {
     // Not detached: a move that a dropped request resolves is still committed and
     // published by the use case itself (see `App::step`).
-    let action = body.action()?;
-    let result = app.step(&id, token.as_deref(), action, body.step).await?;
+    let (action, expected_step) = body.convert()?;
+    let result = app
+        .step(&id, token.as_deref(), action, expected_step)
+        .await?;
     Ok(axum::Json(result))
 }
 
@@ -70,10 +63,6 @@ pub async fn step(
     security(("seat_token" = [])),
     responses(
         (status = 200, description = "The new episode's first observation", body = ResetReply),
-        (status = 401, description = "missing_token", body = ErrorBody),
-        (status = 403, description = "wrong_token", body = ErrorBody),
-        (status = 404, description = "match_not_found", body = ErrorBody),
-        (status = 409, description = "move_pending, match_over", body = ErrorBody),
     )
 )]
 pub async fn reset(
@@ -91,7 +80,6 @@ pub async fn reset(
     params(ListMatchesQuery),
     responses(
         (status = 200, description = "Matches", body = MatchList),
-        (status = 400, description = "Bad limit", body = ErrorBody),
     )
 )]
 pub async fn list(
@@ -108,7 +96,6 @@ pub async fn list(
     params(("id" = String, Path, description = "Match id")),
     responses(
         (status = 200, description = "The match", body = MatchView),
-        (status = 404, description = "match_not_found", body = ErrorBody),
     )
 )]
 pub async fn get(
@@ -124,7 +111,6 @@ pub async fn get(
     params(("id" = String, Path, description = "Match id")),
     responses(
         (status = 200, description = "The replay", body = ReplayView),
-        (status = 404, description = "match_not_found", body = ErrorBody),
     )
 )]
 pub async fn replay(
@@ -141,10 +127,6 @@ pub async fn replay(
     security(("seat_token" = [])),
     responses(
         (status = 200, description = "The closed match", body = MatchView),
-        (status = 401, description = "missing_token", body = ErrorBody),
-        (status = 403, description = "wrong_token", body = ErrorBody),
-        (status = 404, description = "match_not_found", body = ErrorBody),
-        (status = 409, description = "match_over", body = ErrorBody),
     )
 )]
 pub async fn close(
@@ -165,12 +147,14 @@ pub async fn close(
     responses(
         (status = 200, description = "`text/event-stream` of `match` events whose data is a MatchView with `trail` and `last_move`",
          content_type = "text/event-stream", body = MatchView),
-        (status = 404, description = "match_not_found", body = ErrorBody),
     )
 )]
 pub async fn events(
     State(app): State<App>,
     Path(id): Path<String>,
+    ClientCaller(caller): ClientCaller,
 ) -> Result<impl IntoResponse, ApiError> {
-    Ok(super::sse::feed(app.follow_match(&id).await?))
+    let follower = app.follow_match(&id).await?;
+    let permit = app.hold_stream(&caller, None)?;
+    Ok(super::sse::feed(follower, permit))
 }

@@ -10,7 +10,7 @@ use axum::response::IntoResponse;
 
 use super::detached;
 use super::dto::{PolicyList, PolicyReply, UploadPolicyRequest};
-use super::error::{ApiError, ErrorBody};
+use super::error::ApiError;
 use super::extract::{AdminToken, Json, Path};
 use crate::app::views::PolicyView;
 use crate::app::{App, AppError};
@@ -32,7 +32,6 @@ pub async fn list(State(app): State<App>) -> axum::Json<PolicyList> {
     params(("name" = String, Path, description = "Policy id or name; the `/` of a name may be sent as is or as `%2F`")),
     responses(
         (status = 200, description = "The policy and its document", body = PolicyReply),
-        (status = 404, description = "policy_not_found", body = ErrorBody),
     )
 )]
 pub async fn get(
@@ -67,23 +66,15 @@ pub async fn schema() -> impl IntoResponse {
     security((), ("admin_token" = [])),
     responses(
         (status = 201, description = "Stored", body = PolicyView),
-        (status = 400, description = "invalid_policy, invalid_name, malformed body", body = ErrorBody),
-        (status = 401, description = "admin_token_required", body = ErrorBody),
-        (status = 403, description = "bad_admin_token", body = ErrorBody),
-        (status = 409, description = "policy_exists", body = ErrorBody),
-        (status = 413, description = "Body or game too large", body = ErrorBody),
     )
 )]
 pub async fn upload(
     State(app): State<App>,
     AdminToken(admin): AdminToken,
-    Json(body): Json<UploadPolicyRequest>,
+    body: Json<UploadPolicyRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
-    let document = body.document.to_string();
-    let view = detached(async move {
-        app.upload_policy(&body.name, &document, admin.as_deref())
-            .await
-    })
-    .await?;
+    let (name, document): (String, String) = body.convert()?;
+    let view = detached(async move { app.upload_policy(&name, &document, admin.as_deref()).await })
+        .await?;
     Ok((StatusCode::CREATED, axum::Json(view)))
 }

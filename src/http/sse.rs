@@ -17,12 +17,13 @@ pub trait Source: Send + 'static {
     fn next_event(&mut self) -> impl Future<Output = Option<(&'static str, Self::Data)>> + Send;
 }
 
-/// An event stream fed by `source` until it ends. A task feeds the stream, so that a
-/// client that goes away is noticed (the channel closes) and the task ends instead of
-/// waiting forever.
-pub fn feed<S: Source>(mut source: S) -> impl IntoResponse {
+/// An event stream fed by `source` until it ends, holding `permit` (the client's share of
+/// the stream limits) as long. A task feeds the stream, so that a client that goes away
+/// is noticed (the channel closes) and the task ends instead of waiting forever.
+pub fn feed<S: Source>(mut source: S, permit: crate::app::Permit) -> impl IntoResponse {
     let (tx, rx) = mpsc::channel::<Result<Event, Infallible>>(16);
     tokio::spawn(async move {
+        let _permit = permit;
         loop {
             let item = tokio::select! {
                 item = source.next_event() => item,

@@ -7,7 +7,7 @@ use axum::response::IntoResponse;
 
 use super::detached;
 use super::dto::{CreateTournamentRequest, ListTournamentsQuery, NextMatchQuery, TournamentList};
-use super::error::{ApiError, ErrorBody};
+use super::error::ApiError;
 use super::extract::{AdminToken, ClientCaller, Json, Path, Query, SeatToken};
 use crate::app::views::{CreatedTournament, NextMatch, TournamentView};
 use crate::app::{App, TournamentRequest};
@@ -20,20 +20,15 @@ use crate::app::{App, TournamentRequest};
     security((), ("admin_token" = [])),
     responses(
         (status = 201, description = "Created; it runs in the background", body = CreatedTournament),
-        (status = 400, description = "too_few_entrants, too_many_entrants, invalid_entrant, duplicate_entrant, invalid_learner, invalid_iterations, invalid_episodes, tournament_too_large, policy_mismatch, invalid_deadline, invalid_grace, unknown_preset, invalid_spec", body = ErrorBody),
-        (status = 401, description = "admin_token_required", body = ErrorBody),
-        (status = 403, description = "bad_admin_token", body = ErrorBody),
-        (status = 404, description = "An entrant's policy does not exist", body = ErrorBody),
-        (status = 503, description = "too_many_tournaments, or the server is not ready", body = ErrorBody),
     )
 )]
 pub async fn create(
     State(app): State<App>,
     AdminToken(admin): AdminToken,
     ClientCaller(caller): ClientCaller,
-    Json(body): Json<CreateTournamentRequest>,
+    body: Json<CreateTournamentRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
-    let req = TournamentRequest::try_from(body)?;
+    let req: TournamentRequest = body.convert()?;
     let created =
         detached(async move { app.create_tournament(req, admin.as_deref(), &caller).await })
             .await?;
@@ -46,7 +41,6 @@ pub async fn create(
     params(ListTournamentsQuery),
     responses(
         (status = 200, description = "Tournaments", body = TournamentList),
-        (status = 400, description = "invalid_request", body = ErrorBody),
     )
 )]
 pub async fn list(
@@ -66,7 +60,6 @@ pub async fn list(
     params(("id" = String, Path, description = "Tournament id")),
     responses(
         (status = 200, description = "The tournament", body = TournamentView),
-        (status = 404, description = "tournament_not_found", body = ErrorBody),
     )
 )]
 pub async fn get(
@@ -83,10 +76,6 @@ pub async fn get(
     security((), ("admin_token" = [])),
     responses(
         (status = 200, description = "The cancelled tournament", body = TournamentView),
-        (status = 401, description = "admin_token_required", body = ErrorBody),
-        (status = 403, description = "bad_admin_token", body = ErrorBody),
-        (status = 404, description = "tournament_not_found", body = ErrorBody),
-        (status = 409, description = "tournament_over", body = ErrorBody),
     )
 )]
 pub async fn cancel(
@@ -108,14 +97,16 @@ pub async fn cancel(
     responses(
         (status = 200, description = "`text/event-stream` of `tournament`, `match_started` and `match_finished` events",
          content_type = "text/event-stream", body = TournamentView),
-        (status = 404, description = "tournament_not_found", body = ErrorBody),
     )
 )]
 pub async fn events(
     State(app): State<App>,
     Path(id): Path<String>,
+    ClientCaller(caller): ClientCaller,
 ) -> Result<impl IntoResponse, ApiError> {
-    Ok(super::sse::feed(app.follow_tournament(&id).await?))
+    let follower = app.follow_tournament(&id).await?;
+    let permit = app.hold_stream(&caller, None)?;
+    Ok(super::sse::feed(follower, permit))
 }
 
 /// A remote entrant's next match (the entrant's token as `authorization: Bearer`): the
@@ -129,10 +120,6 @@ pub async fn events(
     security(("seat_token" = [])),
     responses(
         (status = 200, description = "The next match, or none yet", body = NextMatch),
-        (status = 401, description = "missing_token", body = ErrorBody),
-        (status = 403, description = "wrong_token", body = ErrorBody),
-        (status = 404, description = "tournament_not_found", body = ErrorBody),
-        (status = 409, description = "tournament_over", body = ErrorBody),
     )
 )]
 pub async fn next(

@@ -11,7 +11,7 @@ use tokio_stream::wrappers::ReceiverStream;
 
 use super::detached;
 use super::dto::{StartTrainingRequest, TrainingList};
-use super::error::{ApiError, ErrorBody};
+use super::error::ApiError;
 use super::extract::{AdminToken, ClientCaller, Json, Path};
 use crate::app::views::TrainingView;
 use crate::app::{App, TrainingRequest};
@@ -23,20 +23,15 @@ use crate::app::{App, TrainingRequest};
     security((), ("admin_token" = [])),
     responses(
         (status = 202, description = "Queued", body = TrainingView),
-        (status = 400, description = "invalid_learner, invalid_iterations, invalid_spec, unknown_preset, malformed body", body = ErrorBody),
-        (status = 401, description = "admin_token_required", body = ErrorBody),
-        (status = 403, description = "bad_admin_token", body = ErrorBody),
-        (status = 413, description = "Body or game too large", body = ErrorBody),
-        (status = 503, description = "training_queue_full", body = ErrorBody),
     )
 )]
 pub async fn start(
     State(app): State<App>,
     AdminToken(admin): AdminToken,
     ClientCaller(caller): ClientCaller,
-    Json(body): Json<StartTrainingRequest>,
+    body: Json<StartTrainingRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
-    let req = TrainingRequest::try_from(body)?;
+    let req: TrainingRequest = body.convert()?;
     let view =
         detached(async move { app.start_training(req, admin.as_deref(), &caller).await }).await?;
     Ok((StatusCode::ACCEPTED, axum::Json(view)))
@@ -59,7 +54,6 @@ pub async fn list(State(app): State<App>) -> Result<axum::Json<TrainingList>, Ap
     params(("id" = String, Path, description = "Job id")),
     responses(
         (status = 200, description = "The job", body = TrainingView),
-        (status = 404, description = "training_not_found", body = ErrorBody),
     )
 )]
 pub async fn get(
@@ -77,18 +71,20 @@ pub async fn get(
     responses(
         (status = 200, description = "`text/event-stream` of `progress` events whose data is a TrainingView",
          content_type = "text/event-stream", body = TrainingView),
-        (status = 404, description = "training_not_found", body = ErrorBody),
     )
 )]
 pub async fn events(
     State(app): State<App>,
     Path(id): Path<String>,
+    ClientCaller(caller): ClientCaller,
 ) -> Result<impl IntoResponse, ApiError> {
     let mut jobs = app.watch_training(&id).await?;
+    let permit = app.hold_stream(&caller, None)?;
     // A task feeds the stream, so that a client that goes away is noticed (the send
     // fails or the channel closes) and the task ends instead of watching forever.
     let (tx, rx) = mpsc::channel::<Result<Event, Infallible>>(16);
     tokio::spawn(async move {
+        let _permit = permit;
         loop {
             let view = jobs.borrow_and_update().clone();
             let last = view.status.is_final();
