@@ -39,27 +39,46 @@ fn random_play(c: &mut Criterion) {
     g.finish();
 }
 
+/// Self-play of every learner with its defaults, from the preset's start
+/// (`self_play_6x6`) and from random starts (`self_play_6x6_random_starts`, the setting of
+/// the learning-efficiency experiment). The model-based baseline's planning is part of
+/// its time.
 fn self_play(c: &mut Criterion) {
     let game = Game::new(preset("paper-6x6").unwrap());
     let mut g = c.benchmark_group("train");
     g.sample_size(10);
-    for (algo, iterations) in [("minimax-q", 1_000_000u64), ("wolf-phc", 4_000_000)] {
-        g.throughput(Throughput::Elements(iterations));
-        g.bench_with_input(BenchmarkId::new("self_play_6x6", algo), &algo, |b, algo| {
-            let spec: LearnerSpec = algo.parse().unwrap();
-            b.iter(|| {
-                let mut d = build_learner(&game, Role::Defender, &spec, None).unwrap();
-                let mut i = build_learner(&game, Role::Invader, &spec, None).unwrap();
-                let config = TrainConfig {
-                    iterations,
-                    seed: 1,
-                    eval_every: 0,
-                    eval_episodes: 0,
-                    ..TrainConfig::default()
-                };
-                black_box(train(&game, &mut d, &mut i, &config, &mut |_, _| {}))
-            })
-        });
+    let learners = [
+        ("minimax-q", 1_000_000u64),
+        ("minimax-q:constants=paper", 1_000_000),
+        ("wolf-phc", 4_000_000),
+        ("q-learning", 4_000_000),
+        ("nash-q", 1_000_000),
+        ("smooth-fp", 1_000_000),
+        ("model-based", 1_000_000),
+    ];
+    for (group, random_starts) in [
+        ("self_play_6x6", false),
+        ("self_play_6x6_random_starts", true),
+    ] {
+        for (algo, iterations) in learners {
+            g.throughput(Throughput::Elements(iterations));
+            g.bench_with_input(BenchmarkId::new(group, algo), &algo, |b, algo| {
+                let spec: LearnerSpec = algo.parse().unwrap();
+                b.iter(|| {
+                    let mut d = build_learner(&game, Role::Defender, &spec, None).unwrap();
+                    let mut i = build_learner(&game, Role::Invader, &spec, None).unwrap();
+                    let config = TrainConfig {
+                        iterations,
+                        seed: 1,
+                        random_starts,
+                        eval_every: 0,
+                        eval_episodes: 0,
+                        ..TrainConfig::default()
+                    };
+                    black_box(train(&game, &mut d, &mut i, &config, &mut |_, _| {}))
+                })
+            });
+        }
     }
     g.finish();
 }

@@ -130,8 +130,8 @@ fn paper_6x6_value() -> f64 {
     2.0 * 0.9_f64.powi(5)
 }
 
-const HEADER_2X2: &str = "iteration,mean_distance,capture_rate,invasion_rate,truncation_rate,defender_up,defender_left,invader_down,invader_right";
-const HEADER_6X6: &str = "iteration,mean_distance,capture_rate,invasion_rate,truncation_rate,defender_up,defender_down,defender_left,defender_right,invader_up,invader_down,invader_left,invader_right";
+const HEADER_2X2: &str = "iteration,mean_distance,capture_rate,invasion_rate,truncation_rate,defender_up,defender_left,invader_down,invader_right,nash_conv,nash_conv_all_starts";
+const HEADER_6X6: &str = "iteration,mean_distance,capture_rate,invasion_rate,truncation_rate,defender_up,defender_down,defender_left,defender_right,invader_up,invader_down,invader_left,invader_right,nash_conv,nash_conv_all_starts";
 
 /// Trains WoLF-PHC against the fixed invader on paper-2x2 into `dir/name`.
 fn train_2x2(dir: &Path, name: &str, seed: u64) -> (Output, PathBuf) {

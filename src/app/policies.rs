@@ -1,19 +1,28 @@
-//! The policy registry: reference policies built at first start, uploads, look-ups by id
-//! or name, and their exact exploitability.
+//! The policy registry: reference policies (the learned ones shipped as policy documents
+//! in `references/`, embedded in the binary; `nash` and `random` built at start),
+//! uploads, look-ups by id or name, and their exact exploitability from the start and
+//! over every start.
+//!
+//! References carry a version (`learn::references::REFERENCE_VERSION`, in each document's
+//! metadata). At start, a stored reference whose content differs from the shipped one of
+//! its name is an older version: it is renamed `NAME@vN` (its id, content and matches
+//! stay) and the shipped one is stored under the name.
 
 use std::collections::HashMap;
 use std::sync::{Arc, RwLock};
 
+use rust_embed::RustEmbed;
 use sha2::{Digest, Sha256};
 
 use super::error::AppError;
 use super::views::PolicyView;
 use super::{App, game_name, now_ms};
 use crate::game::{Game, GameSpec, PRESET_NAMES, Role, preset};
-use crate::learn::{AnyLearner, Learner, LearnerSpec, TrainConfig, build_learner, train};
+use crate::learn::references::{Manifest, plans};
 use crate::policy::{Policy, PolicyMeta, PolicyTable};
-use crate::report::reproduce::wolf_spec;
 use crate::store::PolicyRecord;
+
+pub use crate::learn::references::REFERENCE_SEED;
 
 /// A policy the server can seat.
 #[derive(Debug)]
@@ -43,6 +52,20 @@ impl Registry {
             .expect("lock")
             .insert(p.view.id.clone(), p.clone());
         p
+    }
+
+    /// Gives a registered policy a new name; its old name no longer finds it.
+    fn rename(&self, id: &str, name: &str) {
+        let old = self.by_id.read().expect("lock").get(id).cloned();
+        if let Some(old) = old {
+            self.by_name.write().expect("lock").remove(&old.view.name);
+            let mut view = old.view.clone();
+            view.name = name.to_string();
+            self.insert(StoredPolicy {
+                view,
+                policy: old.policy.clone(),
+            });
+        }
     }
 
     pub(crate) fn get(&self, id_or_name: &str) -> Option<Arc<StoredPolicy>> {
@@ -85,26 +108,58 @@ pub fn policy_id(name: &str, hash: &str) -> String {
     format!("pol_{}", &hex::encode(h.finalize())[..16])
 }
 
-/// How each reference learner is trained: self-play, seed 1, these budgets.
+/// How many self-play iterations (from random starts) each learned reference had.
 pub fn reference_budget(game: &str, algorithm: &str) -> u64 {
-    match (game, algorithm) {
-        ("paper-2x2", _) => 200_000,
-        (_, "wolf-phc") => 5_000_000,
-        _ => 2_000_000,
-    }
+    plans()
+        .into_iter()
+        .find(|p| p.preset == game && p.label == algorithm)
+        .map_or(0, |p| p.iterations)
 }
 
-/// The seed of every reference training run.
-pub const REFERENCE_SEED: u64 = 1;
+/// The reference documents built by `territory references build`, embedded.
+#[derive(RustEmbed)]
+#[folder = "references/"]
+struct ReferenceFiles;
 
-/// Builds the reference policies of one preset: `nash`, `random`, and self-play-trained
-/// `minimax-q`, `wolf-phc` (the reproduction's parameters) and `q-learning`, for both roles.
+/// The shipped reference set: its manifest and every policy it lists (names with their
+/// policies), each checked against the manifest's content hash.
+pub fn shipped_references() -> Result<(Manifest, Vec<(String, Policy)>), String> {
+    let read = |path: &str| {
+        ReferenceFiles::get(path)
+            .ok_or_else(|| format!("references/{path} is missing from the build"))
+            .and_then(|f| {
+                String::from_utf8(f.data.into_owned())
+                    .map_err(|e| format!("references/{path} is not UTF-8: {e}"))
+            })
+    };
+    let manifest: Manifest = serde_json::from_str(&read("manifest.json")?)
+        .map_err(|e| format!("references/manifest.json: {e}"))?;
+    let mut out = Vec::new();
+    for e in &manifest.policies {
+        let policy = Policy::from_json(&read(&e.file)?)
+            .map_err(|err| format!("references/{}: {err}", e.file))?;
+        if policy.content_hash() != e.hash {
+            return Err(format!(
+                "references/{}: content hash {} differs from the manifest's {}",
+                e.file,
+                policy.content_hash(),
+                e.hash
+            ));
+        }
+        out.push((e.name.clone(), policy));
+    }
+    Ok((manifest, out))
+}
+
+/// The reference policies of one preset, both roles: `nash` and `random`, built here,
+/// and every learned one of the shipped set. `progress` hears what is being done.
 pub fn reference_policies(
     preset_name: &str,
     mut progress: impl FnMut(&str),
 ) -> Vec<(String, Policy)> {
     let spec = preset(preset_name).expect("a preset");
     let game = Game::new(spec.clone());
+    progress(&format!("solving {preset_name}"));
     let nash = crate::solve::shapley(&game, 1e-10, 100_000);
     let mut out = Vec::new();
     let named = |role: Role, algo: &str| format!("{preset_name}/{role}/{algo}");
@@ -126,82 +181,101 @@ pub fn reference_policies(
             out.push((named(role, algo), policy));
         }
     }
-    for (algo, learner) in [
-        (
-            "minimax-q",
-            LearnerSpec::new(crate::learn::Algorithm::MinimaxQ),
-        ),
-        ("wolf-phc", wolf_spec()),
-        (
-            "q-learning",
-            LearnerSpec::new(crate::learn::Algorithm::QLearning),
-        ),
-    ] {
-        let iterations = reference_budget(preset_name, algo);
-        progress(&format!(
-            "training {preset_name} {algo} self-play, {iterations} iterations, seed {REFERENCE_SEED}"
-        ));
-        let mut d =
-            build_learner(&game, Role::Defender, &learner, None).expect("valid reference learner");
-        let mut i =
-            build_learner(&game, Role::Invader, &learner, None).expect("valid reference learner");
-        let config = TrainConfig {
-            iterations,
-            seed: REFERENCE_SEED,
-            eval_episodes: 0,
-            ..TrainConfig::default()
-        };
-        train(&game, &mut d, &mut i, &config, &mut |_, _| {});
-        for (role, l) in [(Role::Defender, &d), (Role::Invader, &i)] {
-            out.push((
-                named(role, algo),
-                AnyLearner::to_policy(l, &game, iterations, REFERENCE_SEED),
-            ));
-        }
-    }
+    progress(&format!("loading the shipped references of {preset_name}"));
+    let (_, shipped) = shipped_references().expect("the shipped reference set is valid");
+    let prefix = format!("{preset_name}/");
+    out.extend(shipped.into_iter().filter(|(n, _)| n.starts_with(&prefix)));
     out
 }
 
+/// The version of a reference document (its metadata), when it has one.
+fn version_of(meta: &PolicyMeta) -> Option<u32> {
+    meta.parameters["reference"]["version"]
+        .as_u64()
+        .map(|v| v as u32)
+}
+
 impl App {
-    /// Loads stored policies; builds and stores the reference policies that are missing.
+    /// Loads stored policies; stores the reference policies that are missing, and the
+    /// shipped version of each learned reference whose stored content is older (renaming
+    /// the old one `NAME@vN`).
     pub(crate) async fn load_policies(&self) -> Result<(), AppError> {
-        for rec in self.inner.store.list_policies().await? {
+        let records = self.inner.store.list_policies().await?;
+        let mut loaded = Vec::with_capacity(records.len());
+        for rec in records {
             let policy = Policy::from_json(&rec.body).map_err(|e| {
                 AppError::internal(format!("stored policy {} is unreadable: {e}", rec.id))
             })?;
+            loaded.push((rec, policy));
+        }
+        // The exploitability over every start is not stored: it is computed here, once per
+        // policy, on the blocking pool (a few milliseconds each on the presets).
+        let all_starts = self
+            .all_starts_exploitability(loaded.iter().map(|(_, p)| p.clone()).collect())
+            .await;
+        for ((rec, policy), all) in loaded.into_iter().zip(all_starts) {
             self.inner.policies.insert(StoredPolicy {
-                view: view_of(&rec, &policy.meta),
+                view: view_of(&rec, &policy.meta, all),
                 policy,
             });
         }
         for name in PRESET_NAMES {
-            let missing = Role::BOTH.iter().any(|r| {
-                ["nash", "random", "minimax-q", "wolf-phc", "q-learning"]
-                    .iter()
-                    .any(|a| {
-                        self.inner
-                            .policies
-                            .get(&format!("{name}/{r}/{a}"))
-                            .is_none()
-                    })
-            });
-            if !missing {
-                continue;
-            }
-            tracing::info!(preset = name, "building reference policies (first start)");
             let built = tokio::task::spawn_blocking(move || {
-                reference_policies(name, |line| tracing::info!(preset = name, "{line}"))
+                reference_policies(name, |line| tracing::debug!(preset = name, "{line}"))
             })
             .await
             .map_err(|e| AppError::internal(format!("reference build panicked: {e}")))?;
             for (pname, policy) in built {
-                if self.inner.policies.get(&pname).is_none() {
-                    self.store_policy(pname, policy, true).await?;
+                match self.inner.policies.get(&pname) {
+                    Some(old) if old.view.hash == policy.content_hash() => continue,
+                    Some(old) => self.retire(&old).await?,
+                    None => {}
                 }
+                tracing::info!(policy = %pname, "storing reference policy");
+                self.store_policy(pname, policy, true).await?;
             }
         }
         tracing::info!(policies = self.inner.policies.len(), "policies ready");
         Ok(())
+    }
+
+    /// Renames an older stored reference `NAME@vN` (N: its version, 1 before versions),
+    /// with a further `-K` when that name is taken.
+    async fn retire(&self, old: &StoredPolicy) -> Result<(), AppError> {
+        let version = version_of(&old.policy.meta).unwrap_or(1);
+        let base = format!("{}@v{version}", old.view.name);
+        let mut name = base.clone();
+        let mut k = 2;
+        while self.inner.policies.get(&name).is_some() {
+            name = format!("{base}-{k}");
+            k += 1;
+        }
+        tracing::info!(policy = %old.view.name, renamed = %name, "keeping an older reference under a new name");
+        self.inner.store.rename_policy(&old.view.id, &name).await?;
+        self.inner.policies.rename(&old.view.id, &name);
+        Ok(())
+    }
+
+    /// Exploitability over every start of each policy (`None` where the game is too large
+    /// to solve), in order.
+    async fn all_starts_exploitability(&self, policies: Vec<Policy>) -> Vec<Option<f64>> {
+        let mut solutions = Vec::with_capacity(policies.len());
+        for p in &policies {
+            solutions.push(self.nash(&p.game).await.ok());
+        }
+        tokio::task::spawn_blocking(move || {
+            policies
+                .iter()
+                .zip(solutions)
+                .map(|(p, nash)| {
+                    let nash = nash?;
+                    let game = Game::new(p.game.clone());
+                    Some(crate::solve::exploitability_both(&game, &nash, &p.table, 1e-10).1)
+                })
+                .collect()
+        })
+        .await
+        .unwrap_or_default()
     }
 
     /// Stores a new policy under `name` and registers it.
@@ -213,7 +287,10 @@ impl App {
     ) -> Result<PolicyView, AppError> {
         let hash = policy.content_hash();
         let id = policy_id(&name, &hash);
-        let exploitability = self.exploitability(&policy).await;
+        let (exploitability, all_starts) = match self.exploitability(&policy).await {
+            Some((start, all)) => (Some(start), Some(all)),
+            None => (None, None),
+        };
         let rec = PolicyRecord {
             id,
             name,
@@ -227,7 +304,7 @@ impl App {
             created_at_ms: now_ms(),
         };
         self.inner.store.insert_policy(&rec).await?;
-        let view = view_of(&rec, &policy.meta);
+        let view = view_of(&rec, &policy.meta, all_starts);
         self.inner.policies.insert(StoredPolicy {
             view: view.clone(),
             policy,
@@ -235,11 +312,12 @@ impl App {
         Ok(view)
     }
 
-    async fn exploitability(&self, policy: &Policy) -> Option<f64> {
+    /// Exploitability from the start and over every start, when the game can be solved.
+    async fn exploitability(&self, policy: &Policy) -> Option<(f64, f64)> {
         let nash = self.nash(&policy.game).await.ok()?;
         let (game, table) = (Game::new(policy.game.clone()), policy.table.clone());
         tokio::task::spawn_blocking(move || {
-            crate::solve::exploitability(&game, &nash, &table, 1e-10)
+            crate::solve::exploitability_both(&game, &nash, &table, 1e-10)
         })
         .await
         .ok()
@@ -333,7 +411,8 @@ impl App {
     }
 }
 
-fn view_of(rec: &PolicyRecord, meta: &PolicyMeta) -> PolicyView {
+fn view_of(rec: &PolicyRecord, meta: &PolicyMeta, all_starts: Option<f64>) -> PolicyView {
+    let text = |v: &serde_json::Value| v.as_str().map(str::to_string);
     PolicyView {
         id: rec.id.clone(),
         name: rec.name.clone(),
@@ -342,6 +421,10 @@ fn view_of(rec: &PolicyRecord, meta: &PolicyMeta) -> PolicyView {
         algorithm: rec.algorithm.clone(),
         reference: rec.reference,
         exploitability: rec.exploitability,
+        exploitability_all_starts: all_starts,
+        starts: text(&meta.parameters["training"]["starts"]),
+        reference_version: version_of(meta),
+        note: text(&meta.parameters["reference"]["note"]),
         hash: rec.hash.clone(),
         iterations: meta.iterations,
         seed: meta.seed,

@@ -1,6 +1,7 @@
 //! Training jobs: validated on submission, queued behind a bounded pool of workers, run on
-//! the blocking pool, followed live through a `watch` channel, stored with their curve and
-//! both trained policies.
+//! the blocking pool, followed live through a `watch` channel, stored with their curve
+//! (each test with its exact NashConv, from the start and over every start, when the game
+//! is small enough to solve) and both trained policies.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -12,7 +13,7 @@ use super::error::{AppError, ErrorKind};
 use super::views::TrainingView;
 use super::{App, AppConfig, GameInput, game_name, now_ms, random_hex};
 use crate::game::{Game, Role};
-use crate::learn::{Learner, LearnerSpec, TrainConfig, build_learner, train};
+use crate::learn::{LearnerSpec, TrainConfig, build_learner, train, trained_policy};
 use crate::store::TrainingRecord;
 
 /// A request to train a defender and an invader against each other.
@@ -181,13 +182,18 @@ impl App {
         }
         let (tx, _) = watch::channel(view.clone());
         t.jobs.write().expect("lock").insert(id.clone(), tx.clone());
+        // Tests are exact (NashConv from best responses) whenever the server would solve
+        // the game on request.
+        let exact = game.live_states().count() <= cfg.max_solve_states;
         let config = TrainConfig {
             iterations: req.iterations,
             seed: req.seed,
             random_starts: false,
             eval_every,
+            eval_at: Vec::new(),
             eval_episodes,
             learn_max_steps: None,
+            exact,
         };
         let app = self.clone();
         tokio::spawn(async move {
@@ -210,8 +216,8 @@ impl App {
                     });
                 });
                 let policies = [
-                    d.to_policy(&game, config.iterations, config.seed),
-                    i.to_policy(&game, config.iterations, config.seed),
+                    trained_policy(&d, &game, &config),
+                    trained_policy(&i, &game, &config),
                 ];
                 (run, policies)
             })

@@ -240,6 +240,18 @@ pub struct PolicyView {
     pub reference: bool,
     /// How much a best responder gains against it over the game value (exact).
     pub exploitability: Option<f64>,
+    /// How much a best responder gains against it over the game value, averaged over
+    /// every valid start of the grid, each equally likely (exact; absent when the game is
+    /// too large to solve).
+    pub exploitability_all_starts: Option<f64>,
+    /// The starts it was trained from: `random` (every valid start) or `game` (the game's
+    /// own); absent for policies that were not trained here.
+    pub starts: Option<String>,
+    /// The version of the reference set it belongs to (references built from version 2
+    /// on; older ones were renamed `NAME@vN`).
+    pub reference_version: Option<u32>,
+    /// Why a reference stops short of its targets, with the figure.
+    pub note: Option<String>,
     /// Content hash.
     pub hash: String,
     /// Training iterations.

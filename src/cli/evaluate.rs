@@ -7,9 +7,10 @@ use super::common::{CliError, GameArgs, player};
 use crate::game::{Game, Role};
 use crate::learn::{Learner, simulate};
 use crate::rng::seeded;
-use crate::solve::{evaluate_exact, exploitability, shapley};
+use crate::solve::{evaluate_exact, exploitability_both, shapley};
 
-/// Arguments of `territory evaluate`.
+/// Arguments of `territory evaluate`. Exploitability is given twice: from the game's start
+/// and over every valid start of its grid (the distribution random starts draw from).
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
     #[command(flatten)]
@@ -48,8 +49,9 @@ pub fn run(args: EvaluateArgs) -> Result<(), CliError> {
     let i = fixed(&args.invader, Role::Invader)?;
     let exact = evaluate_exact(&game, &d, &i);
     let tol = 1e-10;
-    let ex_d = exploitability(&game, &nash, &d, tol);
-    let ex_i = exploitability(&game, &nash, &i, tol);
+    // From the game's start, and over every valid start of its grid (each equally likely).
+    let (ex_d, all_d) = exploitability_both(&game, &nash, &d, tol);
+    let (ex_i, all_i) = exploitability_both(&game, &nash, &i, tol);
     if args.episodes == Some(0) {
         return Err(CliError::new("--episodes must be at least 1"));
     }
@@ -66,6 +68,10 @@ pub fn run(args: EvaluateArgs) -> Result<(), CliError> {
                 "simulated": simulated.map(|s| json!({"episodes": args.episodes, "seed": args.seed, "result": s})),
                 "defender_exploitability": ex_d,
                 "invader_exploitability": ex_i,
+                "defender_exploitability_all_starts": all_d,
+                "invader_exploitability_all_starts": all_i,
+                "nash_conv": ex_d + ex_i,
+                "nash_conv_all_starts": all_d + all_i,
             })
         );
     } else {
@@ -94,7 +100,7 @@ pub fn run(args: EvaluateArgs) -> Result<(), CliError> {
             );
         }
         println!(
-            "game value {:.6}; exploitability: defender {ex_d:.6}, invader {ex_i:.6}",
+            "game value {:.6}; exploitability: defender {ex_d:.6}, invader {ex_i:.6}; over all starts: defender {all_d:.6}, invader {all_i:.6}",
             nash.start_value(&game)
         );
     }

@@ -4,6 +4,7 @@
 mod common;
 mod evaluate;
 mod loadgen;
+mod references;
 mod reproduce;
 mod serve;
 mod solve;
@@ -41,6 +42,8 @@ pub enum Command {
     Reproduce(reproduce::ReproduceArgs),
     /// Run a round-robin tournament of policies and learners in process and print the standings.
     Tournament(tournament::TournamentArgs),
+    /// Build (or check) the reference policies the server serves, as policy documents.
+    References(references::ReferencesArgs),
 }
 
 /// Runs a parsed command line.
@@ -53,5 +56,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Evaluate(a) => evaluate::run(a),
         Command::Reproduce(a) => reproduce::run(a),
         Command::Tournament(a) => tournament::run(a),
+        Command::References(a) => references::run(a),
     }
 }

@@ -8,15 +8,44 @@ use clap::Args;
 
 use super::common::{CliError, GameArgs, player, write};
 use crate::game::{Game, Role};
-use crate::learn::{CurvePoint, Learner, TrainConfig, train};
+use crate::learn::{CurvePoint, Learner, TrainConfig, train, trained_policy};
+
+/// The learners, as `train --help` lists them.
+pub const LEARNERS_HELP: &str = "\
+Learners (ALGO, or ALGO:key=value,... to change parameters; ALGO:constants=NAME starts from a named set):
+  minimax-q    Minimax-Q (Littman 1994). Defaults: exploration 0.2, per-visit rate (H+1)/(H+n) per
+               (state, action, opponent action), H = 1/(1-discount). constants=paper: one rate, 1.0
+               decaying geometrically to 0.01 over 10^6 updates (the paper's).
+  wolf-phc     WoLF-PHC (Bowling & Veloso 2002). Defaults: exploration 0.05, alpha = 1/(10 + t/10000),
+               delta_win = 1/(100 + t), delta_lose = 2 delta_win, t = visits of the state.
+               constants=openspiel (OpenSpiel's), constants=reproduction (what `reproduce` runs).
+  phc          Policy hill-climbing (Bowling & Veloso 2002), WoLF-PHC's defaults with one step.
+               constants=openspiel.
+  q-learning   Independent Q-learning (Watkins 1989): greedy, pure policies. Defaults as minimax-q's.
+               constants=paper.
+  nash-q       Optimistic Nash Q-learning (Bai, Jin & Yu 2020): upper and lower joint-action tables with
+               visit-count bonuses; acts optimistically, shows the pessimistic policy. Defaults:
+               exploration 0.1, bonus 0.01 (of the return range), per-visit rate as minimax-q's.
+  smooth-fp    Smooth fictitious play over per-state matrix games (Sayin, Parise & Ozdaglar 2022;
+               Baudin & Laraki 2022): a softmax response to a belief about the opponent; shows its
+               average play. Defaults: temperature 0.1 (of the return range, / sqrt(visits)),
+               exploration 0.1 fading over 100 visits.
+  model-based  The model-based baseline: the transition table estimated from its samples, solved by
+               value iteration, unseen joint actions optimistic (R-max, Brafman & Tennenholtz 2002).
+               Defaults: exploration 0.2, a full plan whenever the samples double.
+Fixed players: random, nash (the exact solution), fixed-0.8-right (the paper's invader), or a policy file.
+Defaults are the parameters that converge in self-play with random starts on both presets and on other
+grids of the family (README: the learner table, with each learner's iterations to NashConv 0.05).";
 
 /// Arguments of `territory train`.
 #[derive(Debug, Args)]
+#[command(after_long_help = LEARNERS_HELP)]
 pub struct TrainArgs {
     #[command(flatten)]
     pub game: GameArgs,
-    /// The defender: minimax-q, wolf-phc, phc, q-learning, random, nash, or a policy file;
-    /// parameters as ALGO:key=value,key=value (e.g. wolf-phc:exploration=0.05).
+    /// The defender: minimax-q, wolf-phc, phc, q-learning, nash-q, smooth-fp, model-based,
+    /// random, nash, or a policy file; parameters as ALGO:key=value,key=value (e.g.
+    /// wolf-phc:exploration=0.1, wolf-phc:constants=openspiel). `--help` describes each.
     #[arg(long, value_name = "ALGO")]
     pub defender: String,
     /// The invader: as --defender, plus fixed-0.8-right (the paper's fixed invader).
@@ -37,6 +66,10 @@ pub struct TrainArgs {
     /// Start learning episodes at random valid positions instead of the game's start.
     #[arg(long)]
     pub random_starts: bool,
+    /// Leave out the exact NashConv of each test (best responses against the solver's
+    /// values, from the start and over every start): for grids too large to solve quickly.
+    #[arg(long)]
+    pub no_exact: bool,
     /// Where to write defender.json, invader.json and curve.csv
     /// (default: runs/<game>-<defender>-<invader>-seed<S>).
     #[arg(long, value_name = "DIR")]
@@ -46,7 +79,8 @@ pub struct TrainArgs {
 /// The largest training budget the command accepts.
 pub const MAX_ITERATIONS: u64 = 100_000_000_000;
 
-/// The curve as CSV: one row per test.
+/// The curve as CSV: one row per test; when the tests were exact, the last two columns
+/// are NashConv from the start and over every start.
 pub fn curve_csv(game: &Game, curve: &[CurvePoint]) -> String {
     let mut head = vec![
         "iteration".to_string(),
@@ -55,12 +89,17 @@ pub fn curve_csv(game: &Game, curve: &[CurvePoint]) -> String {
         "invasion_rate".into(),
         "truncation_rate".into(),
     ];
+    let exact = curve.iter().any(|p| p.nash_conv.is_some());
     if game.start_state().is_some() {
         for role in [Role::Defender, Role::Invader] {
             for a in game.spec().actions(role) {
                 head.push(format!("{role}_{}", a.name()));
             }
         }
+    }
+    if exact {
+        head.push("nash_conv".into());
+        head.push("nash_conv_all_starts".into());
     }
     let mut out = head.join(",") + "\n";
     for p in curve {
@@ -71,12 +110,18 @@ pub fn curve_csv(game: &Game, curve: &[CurvePoint]) -> String {
             format!("{:.6}", p.invasion_rate),
             format!("{:.6}", p.truncation_rate),
         ];
+
         row.extend(
             p.defender_start
                 .iter()
                 .chain(&p.invader_start)
                 .map(|x| format!("{x:.6}")),
         );
+        if exact {
+            for x in [p.nash_conv, p.nash_conv_all_starts] {
+                row.push(x.map(|x| format!("{x:.6}")).unwrap_or_default());
+            }
+        }
         out += &(row.join(",") + "\n");
     }
     out
@@ -132,8 +177,10 @@ pub fn run(args: TrainArgs) -> Result<(), CliError> {
         seed: args.seed,
         random_starts: args.random_starts,
         eval_every: args.eval_every,
+        eval_at: Vec::new(),
         eval_episodes: args.eval_episodes,
         learn_max_steps: None,
+        exact: !args.no_exact,
     };
     let bar = if std::io::stderr().is_terminal() {
         let bar = indicatif::ProgressBar::new(args.iterations);
@@ -167,14 +214,18 @@ pub fn run(args: TrainArgs) -> Result<(), CliError> {
         ("defender", &defender as &dyn Learner),
         ("invader", &invader),
     ] {
-        let policy = learner.to_policy(&game, args.iterations, args.seed);
+        let policy = trained_policy(learner, &game, &config);
         let text = serde_json::to_string_pretty(&policy.to_json()).expect("JSON");
         write(&out.join(format!("{role}.json")), text + "\n")?;
     }
     write(&out.join("curve.csv"), curve_csv(&game, &run.curve))?;
     let last = run.curve.last().expect("the curve has a last point");
+    let nash_conv = match (last.nash_conv, last.nash_conv_all_starts) {
+        (Some(a), Some(b)) => format!(", NashConv {a:.4} from the start, {b:.4} over all starts"),
+        _ => String::new(),
+    };
     println!(
-        "trained {} (defender) vs {} (invader) on {name}: {} iterations in {:.2} s ({:.0} iterations/s), {} episodes; last test: mean distance {:.3}, capture {:.3}, invasion {:.3}; wrote {}",
+        "trained {} (defender) vs {} (invader) on {name}: {} iterations in {:.2} s ({:.0} iterations/s), {} episodes; last test: mean distance {:.3}, capture {:.3}, invasion {:.3}{nash_conv}; wrote {}",
         defender.algorithm(),
         invader.algorithm(),
         args.iterations,

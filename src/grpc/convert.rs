@@ -272,6 +272,10 @@ impl From<PolicyView> for pb::Policy {
             seed: p.seed,
             params_json: p.parameters.to_string(),
             created_at_ms: p.created_at_ms,
+            exploitability_all_starts: p.exploitability_all_starts,
+            starts: p.starts,
+            reference_version: p.reference_version,
+            note: p.note,
         }
     }
 }
@@ -295,6 +299,8 @@ impl From<CurvePoint> for pb::CurvePoint {
             truncation_rate: c.truncation_rate,
             defender_start: c.defender_start,
             invader_start: c.invader_start,
+            nash_conv: c.nash_conv,
+            nash_conv_all_starts: c.nash_conv_all_starts,
         }
     }
 }

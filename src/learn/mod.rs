@@ -1,24 +1,35 @@
-//! The learners of the paper and its baselines, behind one [`Learner`] trait, and the
-//! training loop. Pure: randomness comes in as a seeded [`TerritoryRng`], progress goes
-//! out through a callback, and nothing here reads a clock or a file.
+//! The learners of the paper, learners from the later literature on zero-sum stochastic
+//! games, a model-based baseline and fixed players, behind one [`Learner`] trait; their
+//! named parameter sets ([`constants`]); and the training loop. Pure: randomness comes in
+//! as a seeded [`TerritoryRng`], progress goes out through a callback, and nothing here
+//! reads a clock or a file.
 
+pub mod constants;
 mod fixed;
 mod minimax_q;
+mod model_based;
+mod nash_q;
 mod phc;
 mod q_learning;
+pub mod references;
+mod smooth_fp;
 mod spec;
 mod train;
 
 pub use fixed::{Fixed, fixed_right_08, random_policy};
-pub use minimax_q::{MinimaxQ, MinimaxQParams};
+pub use minimax_q::{MinimaxQ, MinimaxQParams, Schedule};
+pub use model_based::{ModelBased, ModelBasedParams};
+pub use nash_q::{NashQ, NashQParams};
 pub use phc::{Clock, Phc, PhcParams};
 pub use q_learning::{QLearning, QLearningParams};
+pub use smooth_fp::{SmoothFp, SmoothFpParams};
 pub use spec::{ALGORITHMS, Algorithm, LearnError, LearnerSpec, build_learner};
-pub use train::{CurvePoint, TrainConfig, TrainRun, simulate, train};
+pub use train::{CurvePoint, TrainConfig, TrainRun, log_grid, simulate, train, trained_policy};
 
 use crate::game::{Game, Role, StateId};
 use crate::policy::{Policy, PolicyMeta, PolicyTable};
 use crate::rng::TerritoryRng;
+use crate::solve::matrix::{MAX_ACTIONS, SmallSolution};
 
 /// One joint move as one player saw it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,6 +97,12 @@ pub enum AnyLearner {
     QLearning(QLearning),
     /// A fixed policy (table, random, nash).
     Fixed(Fixed),
+    /// Optimistic Nash Q-learning.
+    NashQ(NashQ),
+    /// Smooth fictitious play over per-state matrix games.
+    SmoothFp(SmoothFp),
+    /// The model-based baseline.
+    ModelBased(ModelBased),
 }
 
 macro_rules! dispatch {
@@ -95,6 +112,9 @@ macro_rules! dispatch {
             AnyLearner::Phc($l) => $e,
             AnyLearner::QLearning($l) => $e,
             AnyLearner::Fixed($l) => $e,
+            AnyLearner::NashQ($l) => $e,
+            AnyLearner::SmoothFp($l) => $e,
+            AnyLearner::ModelBased($l) => $e,
         }
     };
 }
@@ -167,6 +187,53 @@ fn greedy(q: &[f64], out: &mut [f64]) {
     for (o, &v) in out.iter_mut().zip(q) {
         *o = if v == best { 1.0 / ties } else { 0.0 };
     }
+}
+
+/// The solution a state's matrix game starts from before its first update: the value
+/// `value` and both players' uniform strategies.
+fn initial_solution(value: f64, own: usize, opp: usize) -> SmallSolution {
+    let mut row = [0.0; MAX_ACTIONS];
+    let mut col = [0.0; MAX_ACTIONS];
+    row[..own].fill(1.0 / own as f64);
+    col[..opp].fill(1.0 / opp as f64);
+    SmallSolution { value, row, col }
+}
+
+/// The horizon `H` of the per-visit rates `(H + 1) / (H + n)`: `horizon` when it is
+/// positive, else the game's effective horizon `1 / (1 - gamma)` (capped at 10^4 for a
+/// discount of 1).
+fn effective_horizon(horizon: f64, gamma: f64) -> f64 {
+    if horizon > 0.0 {
+        horizon
+    } else {
+        1.0 / (1.0 - gamma).max(1e-4)
+    }
+}
+
+/// The step size of the `n`-th visit (`n >= 1`) under the rate `(H + 1) / (H + n)`
+/// (Jin et al. 2018; Bai & Jin 2020): 1 at the first visit, then about `H / n`, which
+/// satisfies the usual conditions (the sum diverges, the sum of squares converges) and
+/// forgets early, badly bootstrapped targets faster than `1 / n`.
+#[inline]
+fn visit_rate(h: f64, n: u32) -> f64 {
+    (h + 1.0) / (h + n as f64)
+}
+
+/// The range of `role`'s discounted return in `game`: rewards come once, at the end, so
+/// every value lies between the role's worst and best terminal reward (and 0, the value
+/// of a game that never ends).
+fn value_bounds(game: &Game, role: Role) -> (f64, f64) {
+    let spec = game.spec();
+    let far = spec
+        .cells()
+        .map(|c| c.manhattan(spec.territory()) as f64)
+        .fold(0.0, f64::max);
+    let (lo, hi) = (-spec.invasion_reward(), far);
+    let (lo, hi) = match role {
+        Role::Defender => (lo, hi),
+        Role::Invader => (-hi, -lo),
+    };
+    (lo.min(0.0), hi.max(0.0))
 }
 
 #[cfg(test)]

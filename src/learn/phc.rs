@@ -15,9 +15,11 @@ use super::{Learner, Mix, Transition, explore_or_sample};
 use crate::game::{Game, Role, StateId};
 use crate::rng::TerritoryRng;
 
-/// PHC's and WoLF-PHC's parameters. Defaults: alpha = 1/(100 + t/10000),
-/// delta_win = 1/(20000 + t), delta_lose = 2 delta_win = 1/(10000 + t/2) (Bowling &
-/// Veloso's form, with OpenSpiel's constants), exploration 0.2 as for Minimax-Q.
+/// PHC's and WoLF-PHC's parameters. Defaults (Bowling & Veloso's form, chosen so that
+/// self-play converges on both presets and on other grids of the family, see
+/// `constants`): alpha = 1/(10 + t/10000), delta_win = 1/(100 + t), delta_lose =
+/// 2 delta_win = 1/(50 + t/2), exploration 0.05. OpenSpiel's constants are the named set
+/// `openspiel`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PhcParams {
@@ -54,12 +56,12 @@ pub enum Clock {
 impl Default for PhcParams {
     fn default() -> Self {
         PhcParams {
-            exploration: 0.2,
-            alpha_c: 100.0,
+            exploration: 0.05,
+            alpha_c: 10.0,
             alpha_d: 10_000.0,
-            delta_win_c: 20_000.0,
+            delta_win_c: 100.0,
             delta_win_d: 1.0,
-            delta_lose_c: 10_000.0,
+            delta_lose_c: 50.0,
             delta_lose_d: 2.0,
             initial_q: 0.0,
             clock: Clock::State,

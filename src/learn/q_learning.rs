@@ -1,23 +1,30 @@
 //! Independent Q-learning: Q(s, a) over the player's own actions, epsilon-greedy play,
-//! the opponent treated as part of the environment.
+//! the opponent treated as part of the environment. Its policy is greedy, hence pure: in
+//! a state whose equilibrium is mixed it cannot be at Nash, whatever the budget.
 
 use serde::{Deserialize, Serialize};
 
-use super::{Learner, Transition, greedy};
+use super::{Learner, Schedule, Transition, effective_horizon, greedy, visit_rate};
 use crate::game::{Game, Role, StateId};
 use crate::rng::{TerritoryRng, below, unit_f64};
 
-/// Q-learning's parameters: the same exploration and learning-rate schedule as Minimax-Q.
+/// Q-learning's parameters: the same exploration and learning-rate schedules as
+/// Minimax-Q (per visited (state, action) by default; the paper's global decay as
+/// `schedule = "global"`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct QLearningParams {
     /// Probability of a uniformly random action instead of the greedy one.
     pub exploration: f64,
-    /// The first learning rate.
+    /// How the learning rate changes.
+    pub schedule: Schedule,
+    /// `H` of the per-visit rate (0: the game's `1 / (1 - gamma)`).
+    pub horizon: f64,
+    /// The first learning rate (`global` schedule).
     pub alpha: f64,
-    /// The learning rate reached after `decay_updates` updates (geometric decay).
+    /// The learning rate reached after `decay_updates` updates (`global` schedule).
     pub alpha_final: f64,
-    /// Updates over which alpha decays from `alpha` to `alpha_final`.
+    /// Updates over which alpha decays from `alpha` to `alpha_final` (`global` schedule).
     pub decay_updates: u64,
     /// Initial Q(s, a).
     pub initial_q: f64,
@@ -25,12 +32,15 @@ pub struct QLearningParams {
 
 impl Default for QLearningParams {
     fn default() -> Self {
+        let m = super::MinimaxQParams::default();
         QLearningParams {
-            exploration: 0.2,
-            alpha: 1.0,
-            alpha_final: 0.01,
-            decay_updates: 1_000_000,
-            initial_q: 0.0,
+            exploration: m.exploration,
+            schedule: m.schedule,
+            horizon: m.horizon,
+            alpha: m.alpha,
+            alpha_final: m.alpha_final,
+            decay_updates: m.decay_updates,
+            initial_q: m.initial_q,
         }
     }
 }
@@ -39,6 +49,8 @@ impl QLearningParams {
     fn as_minimax(&self) -> super::MinimaxQParams {
         super::MinimaxQParams {
             exploration: self.exploration,
+            schedule: self.schedule,
+            horizon: self.horizon,
             alpha: self.alpha,
             alpha_final: self.alpha_final,
             decay_updates: self.decay_updates,
@@ -59,6 +71,9 @@ pub struct QLearning {
     gamma: f64,
     own: usize,
     q: Vec<f64>,
+    /// Updates of each entry of `q` (per-visit schedule only; empty otherwise).
+    visits: Vec<u32>,
+    horizon: f64,
     alpha: f64,
     decay: f64,
     updates: u64,
@@ -68,11 +83,17 @@ impl QLearning {
     /// A fresh learner for `role` in `game`.
     pub fn new(game: &Game, role: Role, params: QLearningParams) -> QLearning {
         let own = game.num_actions(role);
+        let gamma = game.spec().discount();
         QLearning {
             role,
-            gamma: game.spec().discount(),
+            gamma,
             own,
             q: vec![params.initial_q; game.num_states() * own],
+            visits: match params.schedule {
+                Schedule::Visits => vec![0; game.num_states() * own],
+                Schedule::Global => Vec::new(),
+            },
+            horizon: effective_horizon(params.horizon, gamma),
             alpha: params.alpha,
             decay: params.as_minimax().decay(),
             updates: 0,
@@ -94,7 +115,10 @@ impl Learner for QLearning {
     }
     fn parameters(&self) -> serde_json::Value {
         let mut v = serde_json::to_value(&self.params).expect("params serialise");
-        v["decay"] = self.decay.into();
+        match self.params.schedule {
+            Schedule::Global => v["decay"] = self.decay.into(),
+            Schedule::Visits => v["horizon"] = self.horizon.into(),
+        }
         v
     }
     #[inline]
@@ -130,9 +154,21 @@ impl Learner for QLearning {
                         .copied()
                         .fold(f64::NEG_INFINITY, f64::max)
             };
-        let q = &mut self.q[t.state as usize * self.own + t.action];
-        *q += self.alpha * (target - *q);
-        self.alpha *= self.decay;
+        let entry = t.state as usize * self.own + t.action;
+        let alpha = match self.params.schedule {
+            Schedule::Visits => {
+                let n = &mut self.visits[entry];
+                *n = n.saturating_add(1);
+                visit_rate(self.horizon, *n)
+            }
+            Schedule::Global => {
+                let a = self.alpha;
+                self.alpha *= self.decay;
+                a
+            }
+        };
+        let q = &mut self.q[entry];
+        *q += alpha * (target - *q);
         self.updates += 1;
     }
     fn policy_probs(&self, s: StateId, out: &mut [f64]) {

@@ -1,4 +1,5 @@
-//! Naming a learner: `ALGO` or `ALGO:key=value,key=value`, and building it.
+//! Naming a learner: `ALGO` or `ALGO:key=value,key=value` (`constants=NAME` starts from
+//! a named parameter set), and building it.
 
 use std::fmt;
 use std::str::FromStr;
@@ -6,25 +7,37 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    AnyLearner, Fixed, MinimaxQ, MinimaxQParams, Phc, PhcParams, QLearning, QLearningParams,
+    AnyLearner, Fixed, MinimaxQ, MinimaxQParams, ModelBased, ModelBasedParams, NashQ, NashQParams,
+    Phc, PhcParams, QLearning, QLearningParams, SmoothFp, SmoothFpParams,
 };
 use crate::game::{Game, Role};
 
 /// The algorithms a player can run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Algorithm {
-    /// Minimax-Q (learns).
+    /// Minimax-Q, Littman 1994 (learns).
     #[serde(rename = "minimax-q")]
     MinimaxQ,
-    /// WoLF-PHC (learns).
+    /// WoLF-PHC, Bowling & Veloso 2002 (learns).
     #[serde(rename = "wolf-phc")]
     WolfPhc,
-    /// Policy hill-climbing (learns).
+    /// Policy hill-climbing, Bowling & Veloso 2002 (learns).
     #[serde(rename = "phc")]
     Phc,
-    /// Independent Q-learning (learns).
+    /// Independent Q-learning, Watkins 1989 (learns).
     #[serde(rename = "q-learning")]
     QLearning,
+    /// Optimistic Nash Q-learning, Bai, Jin & Yu 2020 (learns).
+    #[serde(rename = "nash-q")]
+    NashQ,
+    /// Smooth fictitious play over per-state matrix games, after Sayin, Parise &
+    /// Ozdaglar 2022 and Baudin & Laraki 2022 (learns).
+    #[serde(rename = "smooth-fp")]
+    SmoothFp,
+    /// The model-based baseline: the estimated model solved, with R-max's optimism,
+    /// Brafman & Tennenholtz 2002 (learns).
+    #[serde(rename = "model-based")]
+    ModelBased,
     /// Uniform random (fixed).
     #[serde(rename = "random")]
     Random,
@@ -37,11 +50,14 @@ pub enum Algorithm {
 }
 
 /// Every algorithm with its name.
-pub const ALGORITHMS: [(Algorithm, &str); 7] = [
+pub const ALGORITHMS: [(Algorithm, &str); 10] = [
     (Algorithm::MinimaxQ, "minimax-q"),
     (Algorithm::WolfPhc, "wolf-phc"),
     (Algorithm::Phc, "phc"),
     (Algorithm::QLearning, "q-learning"),
+    (Algorithm::NashQ, "nash-q"),
+    (Algorithm::SmoothFp, "smooth-fp"),
+    (Algorithm::ModelBased, "model-based"),
     (Algorithm::Random, "random"),
     (Algorithm::Nash, "nash"),
     (Algorithm::FixedRight08, "fixed-0.8-right"),
@@ -61,7 +77,13 @@ impl Algorithm {
     pub fn learns(self) -> bool {
         matches!(
             self,
-            Algorithm::MinimaxQ | Algorithm::WolfPhc | Algorithm::Phc | Algorithm::QLearning
+            Algorithm::MinimaxQ
+                | Algorithm::WolfPhc
+                | Algorithm::Phc
+                | Algorithm::QLearning
+                | Algorithm::NashQ
+                | Algorithm::SmoothFp
+                | Algorithm::ModelBased
         )
     }
 }
@@ -88,7 +110,7 @@ impl FromStr for Algorithm {
 pub enum LearnError {
     /// No such algorithm.
     #[error(
-        "unknown algorithm {0:?} (known: minimax-q, wolf-phc, phc, q-learning, random, nash, fixed-0.8-right)"
+        "unknown algorithm {0:?} (known: minimax-q, wolf-phc, phc, q-learning, nash-q, smooth-fp, model-based, random, nash, fixed-0.8-right)"
     )]
     UnknownAlgorithm(String),
     /// A parameter is unknown or out of range.
@@ -159,13 +181,29 @@ impl FromStr for LearnerSpec {
     }
 }
 
+/// The parameters of `spec` as given, over its named set when it names one.
 fn params<T: serde::de::DeserializeOwned>(spec: &LearnerSpec) -> Result<T, LearnError> {
-    serde_json::from_value(serde_json::Value::Object(spec.params.clone())).map_err(|e| {
-        LearnError::Params {
-            algorithm: spec.algorithm,
-            message: e.to_string(),
-        }
-    })
+    let bad = |message: String| LearnError::Params {
+        algorithm: spec.algorithm,
+        message,
+    };
+    let mut map = spec.params.clone();
+    if let Some(name) = map.remove("constants") {
+        let name = name
+            .as_str()
+            .ok_or_else(|| bad(format!("constants must be a name, got {name}")))?;
+        let mut base = super::constants::named(spec.algorithm, name).ok_or_else(|| {
+            let known = super::constants::names(spec.algorithm);
+            bad(if known.is_empty() {
+                format!("it has no named constants (asked for {name:?})")
+            } else {
+                format!("no constants named {name:?} (known: {})", known.join(", "))
+            })
+        })?;
+        base.extend(map);
+        map = base;
+    }
+    serde_json::from_value(serde_json::Value::Object(map)).map_err(|e| bad(e.to_string()))
 }
 
 /// Builds a fresh player of `role` in `game`. `nash` supplies the exact solution for the
@@ -195,6 +233,21 @@ pub fn build_learner(
             let p: MinimaxQParams = params(spec)?;
             p.validate().map_err(bad)?;
             AnyLearner::MinimaxQ(MinimaxQ::new(game, role, p))
+        }
+        Algorithm::NashQ => {
+            let p: NashQParams = params(spec)?;
+            p.validate().map_err(bad)?;
+            AnyLearner::NashQ(NashQ::new(game, role, p))
+        }
+        Algorithm::SmoothFp => {
+            let p: SmoothFpParams = params(spec)?;
+            p.validate().map_err(bad)?;
+            AnyLearner::SmoothFp(SmoothFp::new(game, role, p))
+        }
+        Algorithm::ModelBased => {
+            let p: ModelBasedParams = params(spec)?;
+            p.validate().map_err(bad)?;
+            AnyLearner::ModelBased(ModelBased::new(game, role, p))
         }
         Algorithm::QLearning => {
             let p: QLearningParams = params(spec)?;

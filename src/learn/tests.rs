@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::game::{Action, GameSpec, Start, preset};
-use crate::report::reproduce::wolf_spec;
+use crate::learn::constants::wolf_reproduction as wolf_spec;
 use crate::solve::evaluate_exact;
 use proptest::prelude::*;
 
@@ -108,7 +108,15 @@ fn six_by_six_self_play_ends_near_distance_two() {
 #[test]
 fn same_seed_same_numbers() {
     let g = game("paper-6x6");
-    for s in ["minimax-q", "wolf-phc", "phc", "q-learning"] {
+    for s in [
+        "minimax-q",
+        "wolf-phc",
+        "phc",
+        "q-learning",
+        "nash-q",
+        "smooth-fp",
+        "model-based",
+    ] {
         let (d1, i1, r1) = run(&g, &spec(s), &spec("random"), 30_000, 7);
         let (d2, i2, r2) = run(&g, &spec(s), &spec("random"), 30_000, 7);
         assert_eq!(r1, r2, "{s}");
@@ -125,7 +133,9 @@ fn same_seed_same_numbers() {
 
 #[test]
 fn minimax_q_learning_rate_follows_the_paper() {
-    let p = MinimaxQParams::default();
+    let named = constants::named(Algorithm::MinimaxQ, "paper").unwrap();
+    let p: MinimaxQParams = serde_json::from_value(serde_json::Value::Object(named)).unwrap();
+    assert_eq!(p.schedule, Schedule::Global);
     assert!((p.decay() - 0.9999954).abs() < 1e-7, "{}", p.decay());
     let g = game("paper-2x2");
     let mut l = MinimaxQ::new(&g, Role::Defender, p);
@@ -208,7 +218,7 @@ proptest! {
     #[test]
     fn policies_stay_distributions(spec in arb_spec(), seed in any::<u64>()) {
         let g = Game::new(spec);
-        for algo in ["minimax-q", "wolf-phc", "phc", "q-learning", "random", "nash"] {
+        for algo in ["minimax-q", "wolf-phc", "phc", "q-learning", "nash-q", "smooth-fp", "model-based", "random", "nash"] {
             let s: LearnerSpec = algo.parse().unwrap();
             let mut d = build_learner(&g, Role::Defender, &s, None).unwrap();
             let mut i = build_learner(&g, Role::Invader, &s, None).unwrap();
@@ -228,3 +238,5 @@ proptest! {
         }
     }
 }
+
+mod newer;

@@ -4,10 +4,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Learner, Transition};
-use crate::game::{Game, OutcomeKind, Role, Start};
-use crate::policy::PolicyTable;
+use crate::game::{Game, OutcomeKind, Role, Start, StateId};
+use crate::policy::{Policy, PolicyTable};
 use crate::rng::{TerritoryRng, sample, seeded};
-use crate::solve::Evaluation;
+use crate::solve::{Evaluation, NashSolution, all_starts, pair_gaps_at, shapley};
 
 /// How a training run goes.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -20,12 +20,18 @@ pub struct TrainConfig {
     pub random_starts: bool,
     /// Test every this many iterations (0: only at the start and the end).
     pub eval_every: u64,
+    /// Further iterations to test at, besides every `eval_every` (for example a
+    /// logarithmic grid that resolves the early part of a long run).
+    pub eval_at: Vec<u64>,
     /// Test episodes per test, played from the game's start with frozen policies and
     /// capped at the game's `max_steps` (0: no tests, the curve stays empty).
     pub eval_episodes: u32,
     /// Cap on learning episodes (restart after this many moves); `None`: learning
     /// ignores the cap, as in the paper.
     pub learn_max_steps: Option<u32>,
+    /// Whether every test also computes both policies' exploitability exactly (best
+    /// responses against the solver's value), from the start and over every start.
+    pub exact: bool,
 }
 
 impl Default for TrainConfig {
@@ -35,8 +41,10 @@ impl Default for TrainConfig {
             seed: 1,
             random_starts: false,
             eval_every: 0,
+            eval_at: Vec::new(),
             eval_episodes: 100,
             learn_max_steps: None,
+            exact: false,
         }
     }
 }
@@ -58,6 +66,15 @@ pub struct CurvePoint {
     pub defender_start: Vec<f64>,
     /// The invader's policy at the start state (empty when the start is random).
     pub invader_start: Vec<f64>,
+    /// NashConv of the frozen pair from the game's start: the sum of both policies'
+    /// exploitability in discounted defender reward, computed exactly (absent when the
+    /// run did not ask for exact tests).
+    #[serde(default)]
+    pub nash_conv: Option<f64>,
+    /// NashConv averaged over every valid start of the grid (the distribution random
+    /// starts draw from), computed exactly (absent when the run did not ask for it).
+    #[serde(default)]
+    pub nash_conv_all_starts: Option<f64>,
 }
 
 /// What a training run produced besides the trained players.
@@ -70,6 +87,46 @@ pub struct TrainRun {
     pub episodes: u64,
 }
 
+/// The policy of a trained player with its provenance: the learner's parameters and,
+/// under their key `training`, what it learned from: `starts` (`random`: every valid
+/// start, each equally likely; `game`: the game's own starts), `iterations` and `seed`.
+/// A player that did not learn (a fixed policy) keeps its own provenance.
+pub fn trained_policy(learner: &dyn Learner, game: &Game, config: &TrainConfig) -> Policy {
+    let mut policy = learner.to_policy(game, config.iterations, config.seed);
+    if learner.updates() > 0
+        && let serde_json::Value::Object(map) = &mut policy.meta.parameters
+    {
+        map.insert(
+            "training".into(),
+            serde_json::json!({
+                "starts": if config.random_starts { "random" } else { "game" },
+                "iterations": config.iterations,
+                "seed": config.seed,
+            }),
+        );
+    }
+    policy
+}
+
+/// A logarithmic grid of test iterations: `per_decade` points in every factor of ten,
+/// from `from` up to (not including) `iterations`, rounded to whole iterations.
+pub fn log_grid(from: u64, iterations: u64, per_decade: u32) -> Vec<u64> {
+    let mut out = Vec::new();
+    if from == 0 || per_decade == 0 {
+        return out;
+    }
+    let step = 10f64.powf(1.0 / per_decade as f64);
+    let mut x = from as f64;
+    while x < iterations as f64 {
+        let t = x.round() as u64;
+        if out.last() != Some(&t) {
+            out.push(t);
+        }
+        x *= step;
+    }
+    out
+}
+
 /// Iterations between two progress reports.
 const PROGRESS_CHUNK: u64 = 1 << 16;
 
@@ -77,6 +134,26 @@ const PROGRESS_CHUNK: u64 = 1 << 16;
 fn eval_seed(seed: u64) -> u64 {
     seed ^ 0x9E37_79B9_7F4A_7C15
 }
+
+/// What exact tests need, prepared once per run.
+struct Exact {
+    nash: NashSolution,
+    starts: Vec<StateId>,
+    every: Vec<StateId>,
+}
+
+impl Exact {
+    fn new(game: &Game) -> Exact {
+        Exact {
+            nash: shapley(game, EXACT_TOLERANCE, 1_000_000),
+            starts: game.start_states(),
+            every: all_starts(game),
+        }
+    }
+}
+
+/// Tolerance of the values behind the exact tests (far below any reported digit).
+const EXACT_TOLERANCE: f64 = 1e-10;
 
 /// Trains `defender` and `invader` against each other on `game`. `progress` is called
 /// now and then with the iterations done so far and the curve so far.
@@ -106,10 +183,29 @@ pub fn train<D: Learner, I: Learner>(
         game.clone()
     };
     let testing = config.eval_episodes > 0;
+    let exact = (testing && config.exact).then(|| Exact::new(game));
+    let exact = exact.as_ref();
     let mut curve = Vec::new();
     if testing {
-        curve.push(test(game, defender, invader, config, 0, &mut eval_rng));
+        curve.push(test(
+            game,
+            defender,
+            invader,
+            config,
+            0,
+            &mut eval_rng,
+            exact,
+        ));
     }
+    let mut extra: Vec<u64> = config
+        .eval_at
+        .iter()
+        .copied()
+        .filter(|&t| t > 0 && t < config.iterations)
+        .collect();
+    extra.sort_unstable();
+    extra.dedup();
+    let mut extra = extra.into_iter().peekable();
     let mut state = starts.sample_start(&mut rng);
     let mut steps = 0u32;
     let mut episodes = 0u64;
@@ -118,6 +214,10 @@ pub fn train<D: Learner, I: Learner>(
         let mut stop = (done + PROGRESS_CHUNK).min(config.iterations);
         if let Some(tests) = done.checked_div(config.eval_every) {
             stop = stop.min((tests + 1) * config.eval_every);
+        }
+        while extra.next_if(|&t| t <= done).is_some() {}
+        if let Some(&t) = extra.peek() {
+            stop = stop.min(t);
         }
         for _ in done..stop {
             let a_d = defender.act(state, &mut rng);
@@ -150,9 +250,18 @@ pub fn train<D: Learner, I: Learner>(
             }
         }
         done = stop;
-        let at_eval = config.eval_every > 0 && done.is_multiple_of(config.eval_every);
+        let at_eval = (config.eval_every > 0 && done.is_multiple_of(config.eval_every))
+            || extra.peek() == Some(&done);
         if testing && (at_eval || done == config.iterations) {
-            curve.push(test(game, defender, invader, config, done, &mut eval_rng));
+            curve.push(test(
+                game,
+                defender,
+                invader,
+                config,
+                done,
+                &mut eval_rng,
+                exact,
+            ));
         }
         progress(done, &curve);
     }
@@ -166,9 +275,12 @@ fn test<D: Learner, I: Learner>(
     config: &TrainConfig,
     iteration: u64,
     rng: &mut TerritoryRng,
+    exact: Option<&Exact>,
 ) -> CurvePoint {
     let (d, i) = (defender.policy_table(game), invader.policy_table(game));
     let eval = simulate(game, &d, &i, config.eval_episodes, rng);
+    let gaps =
+        exact.map(|x| pair_gaps_at(game, &x.nash, &d, &i, &x.starts, &x.every, EXACT_TOLERANCE));
     let at_start = |t: &PolicyTable| {
         game.start_state()
             .map(|s| t.probs(s).to_vec())
@@ -182,6 +294,8 @@ fn test<D: Learner, I: Learner>(
         truncation_rate: eval.truncation_rate,
         defender_start: at_start(&d),
         invader_start: at_start(&i),
+        nash_conv: gaps.map(|g| g.from_start.nash_conv()),
+        nash_conv_all_starts: gaps.map(|g| g.all_starts.nash_conv()),
     }
 }
 

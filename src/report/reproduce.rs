@@ -6,11 +6,13 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
+mod efficiency;
+
 use super::plot::{Chart, Series};
 use crate::cli::curve_csv;
 use crate::game::{Action, Game, Role, preset};
 use crate::learn::{
-    Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, train,
+    Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, constants, train,
 };
 use crate::policy::PolicyTable;
 use crate::solve::{NashSolution, best_response, evaluate_exact, exploitability, shapley};
@@ -30,6 +32,11 @@ pub struct Budgets {
     pub tests: u64,
     /// Episodes per test.
     pub episodes: u32,
+    /// Iterations of each run of the learning-efficiency experiment (every learner,
+    /// self-play from random starts).
+    pub efficiency: u64,
+    /// Seeds of the learning-efficiency experiment.
+    pub efficiency_seeds: Vec<u64>,
 }
 
 impl Budgets {
@@ -42,6 +49,8 @@ impl Budgets {
             seeds: vec![1, 2, 3],
             tests: 40,
             episodes: 500,
+            efficiency: 500_000,
+            efficiency_seeds: vec![1, 2, 3],
         }
     }
     /// The default: every curve has flattened.
@@ -53,22 +62,22 @@ impl Budgets {
             seeds: vec![1, 2, 3, 4, 5],
             tests: 100,
             episodes: 1000,
+            efficiency: 50_000_000,
+            efficiency_seeds: vec![1, 2, 3, 4, 5],
         }
     }
 }
 
-/// The WoLF-PHC parameters the reproduction uses: larger steps than the library's
-/// defaults (OpenSpiel's constants), so that the 6x6 policies settle within the budget,
-/// and less exploration. Minimax-Q runs with the paper's parameters (the defaults).
-pub fn wolf_spec() -> LearnerSpec {
-    LearnerSpec::new(Algorithm::WolfPhc)
-        .with("exploration", 0.05)
-        .with("delta_win_c", 500.0)
-        .with("delta_lose_c", 125.0)
+/// The paper's experiments run the paper's learners with the paper's schedules: Minimax-Q
+/// with Littman's global decay (`minimax-q:constants=paper`), WoLF-PHC with the named set
+/// `reproduction` (OpenSpiel's form with larger steps and less exploration, so that the
+/// 6x6 policies settle within the budget). Both live in `learn::constants`.
+fn minimax_spec() -> LearnerSpec {
+    constants::minimax_q_paper()
 }
 
-fn minimax_spec() -> LearnerSpec {
-    LearnerSpec::new(Algorithm::MinimaxQ)
+fn wolf_spec() -> LearnerSpec {
+    constants::wolf_reproduction()
 }
 
 /// One finished training run.
@@ -111,8 +120,10 @@ fn run_experiment(
             seed,
             random_starts: false,
             eval_every: (iterations / budgets.tests).max(1),
+            eval_at: Vec::new(),
             eval_episodes: budgets.episodes,
             learn_max_steps: None,
+            exact: false,
         };
         let started = Instant::now();
         let run = train(&game, &mut d, &mut i, &config, &mut |_, _| {});
@@ -447,6 +458,8 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
         .collect::<Vec<_>>()
         .join("; ");
 
+    let efficiency_md = efficiency::run(&g6, &nash6, b.efficiency, &b.efficiency_seeds, out)?;
+
     let mut md = String::new();
     let _ = writeln!(
         md,
@@ -520,6 +533,7 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    md += &efficiency_md;
     let _ = writeln!(md, "\n## Figures\n");
     for f in ["A1", "A2", "A3-minimax-q", "A3-wolf-phc"] {
         let _ = writeln!(
@@ -533,6 +547,10 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
             "- `{f}-distance.svg` / `.png`: average terminal distance in tests against iterations, every seed"
         );
     }
+    let _ = writeln!(
+        md,
+        "- `efficiency.svg` / `.png`: NashConv over every start against iterations, every learner (median of the seeds; both axes log10)"
+    );
     let path = out.join("report.md");
     std::fs::write(&path, &md).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     let failed: Vec<&str> = rows
@@ -554,7 +572,7 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn save(out: &Path, name: &str, chart: &Chart) -> Result<(), String> {
+pub(super) fn save(out: &Path, name: &str, chart: &Chart) -> Result<(), String> {
     let svg = out.join(format!("{name}.svg"));
     std::fs::write(&svg, chart.to_svg())
         .map_err(|e| format!("cannot write {}: {e}", svg.display()))?;

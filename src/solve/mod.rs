@@ -3,10 +3,13 @@
 
 pub mod matrix;
 pub mod model;
+pub mod nash_conv;
 pub mod response;
 pub mod shapley;
+pub mod warm;
 
 pub use model::Model;
+pub use nash_conv::{PairGaps, RoleGaps, all_starts, exploitability_both, pair_gaps, pair_gaps_at};
 pub use response::{
     BestResponse, Evaluation, best_response, evaluate_exact, exploitability, policy_values,
 };

@@ -324,6 +324,22 @@ impl Store for SqliteStore {
         }
     }
 
+    async fn rename_policy(&self, id: &str, name: &str) -> StoreResult<()> {
+        let done = sqlx::query("UPDATE policies SET name = ? WHERE id = ?")
+            .bind(name)
+            .bind(id)
+            .execute(&self.pool)
+            .await
+            .map_err(|e| match StoreError::from(e) {
+                StoreError::Conflict(_) => StoreError::Conflict(format!("policy named {name:?}")),
+                other => other,
+            })?;
+        if done.rows_affected() == 0 {
+            return Err(StoreError::NotFound(format!("policy {id:?}")));
+        }
+        Ok(())
+    }
+
     async fn get_policy(&self, id: &str) -> StoreResult<PolicyRecord> {
         const SQL: &str = concat!(select_policies!(), " WHERE id = ?");
         self.policy_where(SQL, id)

@@ -107,6 +107,30 @@ async fn policies_round_trip_and_list_in_order() {
 }
 
 #[tokio::test]
+async fn renaming_a_policy_keeps_its_id_and_frees_its_name() {
+    let (_dir, store) = fresh().await;
+    store.insert_policy(&policy("p1", "one", 1)).await.unwrap();
+    store.insert_policy(&policy("p2", "two", 2)).await.unwrap();
+    store.rename_policy("p1", "one@v1").await.unwrap();
+    assert_eq!(store.get_policy("p1").await.unwrap().name, "one@v1");
+    assert!(matches!(
+        store.get_policy_by_name("one").await,
+        Err(StoreError::NotFound(_))
+    ));
+    // The old name is free again; a taken one is a conflict; an unknown id is not found.
+    store.insert_policy(&policy("p3", "one", 3)).await.unwrap();
+    assert!(matches!(
+        store.rename_policy("p2", "one").await,
+        Err(StoreError::Conflict(_))
+    ));
+    assert!(matches!(
+        store.rename_policy("nope", "x").await,
+        Err(StoreError::NotFound(_))
+    ));
+    store.close().await;
+}
+
+#[tokio::test]
 async fn policy_conflicts_on_duplicate_id_or_name() {
     let (_dir, store) = fresh().await;
     store.insert_policy(&policy("p1", "one", 1)).await.unwrap();
