@@ -49,6 +49,9 @@ pub enum ReferencesCommand {
     },
 }
 
+/// One plan's outcome: both roles' references, or why it failed.
+type Outcome = Result<[BuiltReference; 2], String>;
+
 /// Builds every plan, `jobs` at a time; the results come back in plan order.
 fn build_all(jobs: Option<usize>) -> Result<Vec<(ReferencePlan, [BuiltReference; 2])>, CliError> {
     let plans = plans();
@@ -56,8 +59,7 @@ fn build_all(jobs: Option<usize>) -> Result<Vec<(ReferencePlan, [BuiltReference;
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .clamp(1, plans.len().max(1));
     let next = Mutex::new(0usize);
-    let results: Mutex<Vec<Option<Result<[BuiltReference; 2], String>>>> =
-        Mutex::new(plans.iter().map(|_| None).collect());
+    let results: Mutex<Vec<Option<Outcome>>> = Mutex::new(plans.iter().map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             scope.spawn(|| {

@@ -172,10 +172,10 @@ impl ModelBased {
             }
         };
         let mut next = self.first_count[entry] as f64 * value(self.first[entry]);
-        if self.branching[entry] {
-            if let Some(list) = self.others.get(&entry) {
-                next += list.iter().map(|&(s, c)| c as f64 * value(s)).sum::<f64>();
-            }
+        if self.branching[entry]
+            && let Some(list) = self.others.get(&entry)
+        {
+            next += list.iter().map(|&(s, c)| c as f64 * value(s)).sum::<f64>();
         }
         (self.reward[entry] + self.gamma * next) / n as f64
     }
