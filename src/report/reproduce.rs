@@ -15,7 +15,9 @@ use crate::learn::{
     Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, constants, train,
 };
 use crate::policy::PolicyTable;
-use crate::solve::{NashSolution, best_response, evaluate_exact, exploitability, shapley};
+use crate::solve::{
+    NashSolution, best_response, evaluate_exact, exploitability, exploitability_both, shapley,
+};
 
 /// Iteration budgets and test schedule of one reproduction.
 #[derive(Clone, Debug)]
@@ -123,7 +125,7 @@ fn run_experiment(
             eval_at: Vec::new(),
             eval_episodes: budgets.episodes,
             learn_max_steps: None,
-            exact: false,
+            exact: true,
         };
         let started = Instant::now();
         let run = train(&game, &mut d, &mut i, &config, &mut |_, _| {});
@@ -419,11 +421,11 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
             if !alg.parse::<Algorithm>().is_ok_and(|a| a.learns()) {
                 continue;
             }
-            let xs: Vec<f64> = e
+            let (xs, all): (Vec<f64>, Vec<f64>) = e
                 .runs
                 .iter()
                 .map(|r| {
-                    exploitability(
+                    exploitability_both(
                         game,
                         nash,
                         if role == Role::Defender {
@@ -434,15 +436,17 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
                         1e-10,
                     )
                 })
-                .collect();
+                .unzip();
             let _ = writeln!(
                 expl,
-                "| {} | {} | {} | {:.4} | {} |",
+                "| {} | {} | {} | {:.4} | {} | {:.4} | {} |",
                 e.id,
                 role,
                 alg,
                 xs[0],
-                spread(&xs)
+                spread(&xs),
+                all[0],
+                spread(&all)
             );
         }
     }
@@ -498,11 +502,11 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
     let _ = writeln!(md, "## Exploitability of the learned policies\n");
     let _ = writeln!(
         md,
-        "How much a best responder gains over the game value at the start (discounted defender reward; 0 = Nash). Nash policies from the solver: {nash_expl}.\n"
+        "How much a best responder gains over the game value at the start, and averaged over every valid start of the grid (discounted defender reward; 0 = Nash). These runs learn from the preset's start, as the paper's do: states off their path stay untrained, which the figure over every start shows. Nash policies from the solver: {nash_expl}.\n"
     );
     let _ = writeln!(
         md,
-        "| experiment | role | algorithm | seed {} | all seeds |\n|---|---|---|---|---|",
+        "| experiment | role | algorithm | seed {0} | all seeds | seed {0}, over every start | all seeds, over every start |\n|---|---|---|---|---|---|---|",
         budgets.seeds[0]
     );
     md += &expl;

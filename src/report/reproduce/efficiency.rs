@@ -58,7 +58,7 @@ fn show(x: Option<u64>, budget: u64) -> String {
     match x {
         Some(n) if n >= 1_000_000 => format!("{:.2}M", n as f64 / 1e6),
         Some(n) => format!("{:.0}k", n as f64 / 1e3),
-        None => format!("> {}M", budget / 1_000_000),
+        None => format!("> {}", show(Some(budget), budget)),
     }
 }
 
@@ -146,9 +146,9 @@ pub fn run(
     let _ = writeln!(md, "\n## Learning efficiency\n");
     let _ = writeln!(
         md,
-        "Every learner with its default parameters, self-play with random starts on paper-6x6, seeds {seeds:?}, {} iterations a run. NashConv (the sum of both players' exploitability, discounted defender reward) over every start, computed exactly at each test; \"reaches\" = the first test after which it stays at or below the threshold to the end of the run (tests every 1/20 of the run and 20 a decade from 1,000 iterations). Median over the seeds, the spread (min to max) in brackets; \"> {}M\" = not there by the end. Iterations per second: training alone, random starts, measured on a separate run of this machine; time to 0.05 = iterations / rate. Ratios: the median iterations of Minimax-Q (per-visit schedule) over the learner's.\n",
+        "Every learner with its default parameters, self-play with random starts on paper-6x6, seeds {seeds:?}, {} iterations a run. NashConv (the sum of both players' exploitability, discounted defender reward) over every start, computed exactly at each test; \"reaches\" = the first test after which it stays at or below the threshold to the end of the run (tests every 1/20 of the run and 20 a decade from 1,000 iterations). Median over the seeds, the spread (min to max) in brackets; \"> {}\" = not there by the end. Iterations per second: training alone, random starts, measured on a separate run of this machine; time to 0.05 = iterations / rate. Ratios: the median iterations of Minimax-Q (per-visit schedule) over the learner's.\n",
         budget,
-        budget / 1_000_000,
+        show(Some(budget), budget),
     );
     let _ = writeln!(
         md,
@@ -265,7 +265,8 @@ mod tests {
         assert_eq!(reaches(&c, 0.001), None);
         assert_eq!(median_reach(&[Some(3), None, Some(1)]), Some(3));
         assert_eq!(median_reach(&[None, None, Some(1)]), None);
-        assert_eq!(show(None, 50_000_000), "> 50M");
+        assert_eq!(show(None, 50_000_000), "> 50.00M");
+        assert_eq!(show(None, 500_000), "> 500k");
         assert_eq!(show(Some(125_893), 1), "126k");
     }
 }

@@ -1,7 +1,8 @@
 // One training job: its learning curves as in the paper's figures (the average terminal
 // distance of the tests against iterations; the start-state probabilities of each player
-// against iterations, with the exact Nash probabilities for comparison), live while it
-// runs.
+// against iterations, with the exact Nash probabilities for comparison; NashConv, both
+// policies' exploitability summed, computed exactly by the solver at each test, from the
+// start and over every start), live while it runs.
 
 import { api, follow, seg } from '../api.js';
 import { lineChart } from '../chart.js';
@@ -105,6 +106,9 @@ export async function render(root, [id], _query, ctx) {
     last.textContent = lastPoint
       ? `at ${lastPoint.iteration.toLocaleString()}: mean distance ${num(lastPoint.mean_distance)}, captures ${pct(lastPoint.capture_rate)}, invasions ${pct(lastPoint.invasion_rate)}`
       : 'none yet';
+    if (lastPoint && lastPoint.nash_conv != null) {
+      last.textContent += `, NashConv ${num(lastPoint.nash_conv, 4)} from the start, ${num(lastPoint.nash_conv_all_starts, 4)} over every start`;
+    }
     if (j.error) last.textContent += ` — failed: ${j.error}`;
     if (!policiesShown) results.textContent = j.status === 'finished' ? '…' : 'when it finishes';
     const distance = lineChart({
@@ -128,7 +132,26 @@ export async function render(root, [id], _query, ctx) {
       yMax: 1,
     });
     outcomes.id = 'outcome-chart';
-    charts.replaceChildren(h('section', { class: 'panel' }, distance), h('section', { class: 'panel' }, outcomes));
+    const panels = [h('section', { class: 'panel' }, distance), h('section', { class: 'panel' }, outcomes)];
+    // NashConv, computed exactly by the server's solver at each test: the sum of both
+    // policies' exploitability (0 at Nash), from the game's start and over every start.
+    const exact = c.filter((p) => p.nash_conv != null);
+    if (exact.length) {
+      const nashConv = lineChart({
+        title: 'NashConv of the frozen policies (exact)',
+        xLabel: 'iterations',
+        yLabel: 'NashConv (discounted reward)',
+        series: [
+          { name: 'from the start', points: exact.map((p) => [p.iteration, p.nash_conv]) },
+          { name: 'over every start', points: exact.map((p) => [p.iteration, p.nash_conv_all_starts]) },
+        ],
+        yMin: 0,
+        refs: [{ y: 0, label: 'Nash' }],
+      });
+      nashConv.id = 'nashconv-chart';
+      panels.push(h('section', { class: 'panel' }, nashConv));
+    }
+    charts.replaceChildren(...panels);
     const startCharts = [];
     for (const role of ['defender', 'invader']) {
       const key = `${role}_start`;
