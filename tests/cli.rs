@@ -829,6 +829,36 @@ fn reproduce_quick_writes_report_figures_and_curves() {
     // B1 (Minimax-Q self-play on 6x6) ends at the worst case, distance 2.
     let (_, rows) = read_curve(&out_dir.join("B1-seed1.csv"));
     close(rows.last().unwrap()[1], 2.0, 0.3, "B1 last test distance");
+
+    // The learning-efficiency experiment: a table row per learner, a figure, and curves
+    // whose last column (NashConv over every start) starts high and ends near 0 for the
+    // learners that converge.
+    assert!(report.contains("## Learning efficiency"), "{report}");
+    for learner in [
+        "minimax-q",
+        "wolf-phc",
+        "nash-q",
+        "smooth-fp",
+        "model-based",
+    ] {
+        assert!(report.contains(&format!("| {learner} |")), "{report}");
+    }
+    let png = std::fs::read(out_dir.join("efficiency.png")).expect("efficiency.png");
+    assert!(png.starts_with(PNG), "efficiency.png is not a PNG");
+    for learner in ["minimax-q", "nash-q", "model-based"] {
+        let (header, rows) = read_curve(&out_dir.join(format!("efficiency-{learner}-seed1.csv")));
+        assert!(
+            header.ends_with(",nash_conv,nash_conv_all_starts"),
+            "{header}"
+        );
+        let last = |r: &Vec<f64>| *r.last().unwrap();
+        assert!(last(&rows[0]) > 1.0, "{learner}: {:?}", rows[0]);
+        assert!(
+            last(rows.last().unwrap()) < 0.05,
+            "{learner}: {:?}",
+            rows.last()
+        );
+    }
 }
 
 // ---------------------------------------------------------------------------------------

@@ -239,3 +239,24 @@ pub fn run(args: TrainArgs) -> Result<(), CliError> {
     );
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::LEARNERS_HELP;
+    use crate::learn::{ALGORITHMS, constants};
+
+    /// `train --help` names every algorithm and every named set of constants.
+    #[test]
+    fn the_help_lists_every_learner_and_named_set() {
+        for (_, name) in ALGORITHMS {
+            assert!(
+                LEARNERS_HELP.contains(name),
+                "{name} is missing from the help"
+            );
+        }
+        for c in constants::NAMED {
+            let named = format!("constants={}", c.name);
+            assert!(LEARNERS_HELP.contains(&named), "{named} is missing");
+        }
+    }
+}

@@ -1,8 +1,8 @@
 //! Optimistic Nash Q-learning (Bai, Jin & Yu, "Near-optimal reinforcement learning with
 //! self-play", NeurIPS 2020), adapted to the discounted game and to two players that learn
 //! apart (each from its own side, where the paper's single learner computes one
-//! equilibrium of both bounds): two joint-action tables per player, an upper bound `Q_up` and a lower
-//! bound `Q_low` of its own minimax Q, both updated with the per-visit rate
+//! equilibrium of both bounds): two joint-action tables per player, an upper bound `Q_up`
+//! and a lower bound `Q_low` of its own minimax Q, both updated with the per-visit rate
 //! `(H + 1) / (H + n)` towards `r + gamma V(s') +- beta_n`, where `V` is the value of the
 //! bound's matrix game and `beta_n = bonus * range / sqrt(n)` is the visit-count bonus
 //! (`range`: the spread of the player's possible returns). The bounds start at the
