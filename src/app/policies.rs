@@ -18,7 +18,7 @@ use super::error::AppError;
 use super::views::PolicyView;
 use super::{App, game_name, now_ms};
 use crate::game::{Game, GameSpec, PRESET_NAMES, Role, preset};
-use crate::learn::references::{Manifest, plans};
+use crate::learn::references::{Manifest, plans, read_set};
 use crate::policy::{Policy, PolicyMeta, PolicyTable};
 use crate::store::PolicyRecord;
 
@@ -124,31 +124,15 @@ struct ReferenceFiles;
 /// The shipped reference set: its manifest and every policy it lists (names with their
 /// policies), each checked against the manifest's content hash.
 pub fn shipped_references() -> Result<(Manifest, Vec<(String, Policy)>), String> {
-    let read = |path: &str| {
+    read_set(|path| {
         ReferenceFiles::get(path)
             .ok_or_else(|| format!("references/{path} is missing from the build"))
             .and_then(|f| {
                 String::from_utf8(f.data.into_owned())
                     .map_err(|e| format!("references/{path} is not UTF-8: {e}"))
             })
-    };
-    let manifest: Manifest = serde_json::from_str(&read("manifest.json")?)
-        .map_err(|e| format!("references/manifest.json: {e}"))?;
-    let mut out = Vec::new();
-    for e in &manifest.policies {
-        let policy = Policy::from_json(&read(&e.file)?)
-            .map_err(|err| format!("references/{}: {err}", e.file))?;
-        if policy.content_hash() != e.hash {
-            return Err(format!(
-                "references/{}: content hash {} differs from the manifest's {}",
-                e.file,
-                policy.content_hash(),
-                e.hash
-            ));
-        }
-        out.push((e.name.clone(), policy));
-    }
-    Ok((manifest, out))
+    })
+    .map_err(|e| format!("the shipped reference set: {e}"))
 }
 
 /// The reference policies of one preset, both roles: `nash` and `random`, built here,

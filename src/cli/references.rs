@@ -10,12 +10,11 @@ use std::time::Instant;
 
 use clap::{Args, Subcommand};
 
-use super::common::{CliError, read, write};
+use super::common::{CliError, write};
 use crate::learn::references::{
     BuiltReference, Manifest, ManifestEntry, REFERENCE_VERSION, ReferencePlan, annotate, build,
-    file_of, plans, solve_preset,
+    file_of, plans, read_set, solve_preset,
 };
-use crate::policy::Policy;
 
 /// Arguments of `territory references`.
 #[derive(Debug, Args)]
@@ -131,26 +130,13 @@ fn manifest_of(built: &[(ReferencePlan, [BuiltReference; 2])]) -> Manifest {
 
 /// Reads a reference folder: its manifest and every document it lists, each checked
 /// against its hash.
-pub fn read_set(dir: &Path) -> Result<(Manifest, Vec<Policy>), CliError> {
-    let path = dir.join("manifest.json");
-    let manifest: Manifest = serde_json::from_str(&read(&path)?)
-        .map_err(|e| CliError::new(format!("{}: {e}", path.display())))?;
-    let mut policies = Vec::new();
-    for e in &manifest.policies {
-        let path = dir.join(&e.file);
-        let policy = Policy::from_json(&read(&path)?)
-            .map_err(|err| CliError::new(format!("{}: {err}", path.display())))?;
-        if policy.content_hash() != e.hash {
-            return Err(CliError::new(format!(
-                "{}: content hash {} differs from the manifest's {}",
-                path.display(),
-                policy.content_hash(),
-                e.hash
-            )));
-        }
-        policies.push(policy);
-    }
-    Ok((manifest, policies))
+pub fn read_dir_set(dir: &Path) -> Result<Manifest, CliError> {
+    let (manifest, _) = read_set(|path| {
+        let file = dir.join(path);
+        std::fs::read_to_string(&file).map_err(|e| format!("cannot read {}: {e}", file.display()))
+    })
+    .map_err(|e| CliError::new(format!("{}: {e}", dir.display())))?;
+    Ok(manifest)
 }
 
 pub fn run(args: ReferencesArgs) -> Result<(), CliError> {
@@ -188,7 +174,7 @@ pub fn run(args: ReferencesArgs) -> Result<(), CliError> {
             Ok(())
         }
         ReferencesCommand::Check { dir, jobs } => {
-            let (stored, _) = read_set(&dir)?;
+            let stored = read_dir_set(&dir)?;
             let rebuilt = manifest_of(&build_all(jobs)?);
             let key = |m: &Manifest| {
                 m.policies

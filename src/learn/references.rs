@@ -242,3 +242,27 @@ pub fn annotate(built: &mut BuiltReference, preset: &str) {
         );
     }
 }
+
+/// Reads a reference set through `read` (a document's text by its path relative to the
+/// manifest): the manifest and every policy it lists, with its name, each checked against
+/// the manifest's content hash.
+pub fn read_set(
+    read: impl Fn(&str) -> Result<String, String>,
+) -> Result<(Manifest, Vec<(String, Policy)>), String> {
+    let manifest: Manifest =
+        serde_json::from_str(&read("manifest.json")?).map_err(|e| format!("manifest.json: {e}"))?;
+    let mut out = Vec::new();
+    for e in &manifest.policies {
+        let policy =
+            Policy::from_json(&read(&e.file)?).map_err(|err| format!("{}: {err}", e.file))?;
+        let hash = policy.content_hash();
+        if hash != e.hash {
+            return Err(format!(
+                "{}: content hash {hash} differs from the manifest's {}",
+                e.file, e.hash
+            ));
+        }
+        out.push((e.name.clone(), policy));
+    }
+    Ok((manifest, out))
+}
