@@ -180,18 +180,31 @@ impl Figure {
             self.name
         );
         let (left, _, right, _) = self.frame();
+        // The dashes of this line: those on the row of `value` (a chart may have several
+        // reference lines, one row each).
+        let want = self.row_of(value);
         let dashes: Vec<&Line> = self
             .lines
             .iter()
             .filter(|l| l.stroke == REFERENCE && l.points.iter().all(|p| p.0 <= right))
+            .filter(|l| {
+                let (_, t, _, b) = bounds(l.points.iter().copied());
+                ((t + b) / 2.0 - want).abs() <= 1.5
+            })
             .collect();
         // Many short pieces on one row, spanning the frame.
-        assert!(dashes.len() >= 10, "{}: {} dashes", self.name, dashes.len());
+        assert!(
+            dashes.len() >= 10,
+            "{}: {} dashes of {label} at row {want}",
+            self.name,
+            dashes.len()
+        );
         let (l0, t, r, b) = bounds(dashes.iter().flat_map(|l| l.points.iter().copied()));
         assert!(b - t < 1.0, "{}: the dashes are not on one row", self.name);
+        // From edge to edge, give or take one dash and its gap.
         assert!(
-            l0 <= left + 1.0 && r >= right - 1.0,
-            "{}: dashes {l0}..{r}",
+            l0 <= left + 12.0 && r >= right - 12.0,
+            "{}: dashes {l0}..{r} in a frame {left}..{right}",
             self.name
         );
         let longest = dashes
@@ -202,12 +215,6 @@ impl Figure {
         assert!(
             longest < 20.0,
             "{}: a dash {longest} px long is a line",
-            self.name
-        );
-        let want = self.row_of(value);
-        assert!(
-            (t - want).abs() <= 1.5,
-            "{}: {label} drawn at row {t}, value {value} is at row {want}",
             self.name
         );
     }
@@ -249,6 +256,7 @@ fn every_figure_shows_its_series_axes_and_exact_value() {
         "B2-distance",
         "B3-minimax-q-distance",
         "B3-wolf-phc-distance",
+        "efficiency",
     ]
     .map(String::from)
     .into();
@@ -259,6 +267,30 @@ fn every_figure_shows_its_series_axes_and_exact_value() {
         let png = std::fs::read(dir.path().join(format!("{name}.png"))).unwrap();
         assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{name}.png");
         let fig = parse(name, &svg);
+        if name == "efficiency" {
+            // NashConv of every learner against iterations, both on log scales, with the
+            // thresholds of the efficiency table dashed at their heights.
+            assert!(fig.has_text("log10 iterations"), "{name}: x label");
+            assert!(
+                fig.texts
+                    .iter()
+                    .any(|t| t.text == "log10 NashConv over every start" && t.rotated),
+                "{name}: y label"
+            );
+            let learners = [
+                "minimax-q",
+                "wolf-phc",
+                "nash-q",
+                "smooth-fp",
+                "model-based",
+            ];
+            let colors: BTreeSet<String> = learners.iter().map(|l| fig.check_series(l)).collect();
+            assert_eq!(colors.len(), learners.len(), "{name}: {colors:?}");
+            for t in [0.1f64, 0.05, 0.01] {
+                fig.check_reference(&format!("NashConv {t}"), t.log10());
+            }
+            continue;
+        }
         let id = name
             .trim_end_matches("-policy")
             .trim_end_matches("-distance");

@@ -952,12 +952,13 @@ fn same_json(a: &Value, b: &Value) -> bool {
 #[tokio::test]
 async fn policies_round_trip_and_are_refused_when_taken_or_tampered() {
     let server = spawn_server().await;
+    // A mixed 6x6 policy (smooth fictitious play keeps mixing) is larger than the ordinary
+    // body limit: uploads have their own.
     let original = server
-        .get(&format!("/v1/policies/{DEFENDER}"))
+        .get("/v1/policies/paper-6x6/defender/smooth-fp")
         .await
         .ok(200);
     let document = original["document"].clone();
-    // A 6x6 policy is larger than the ordinary body limit: uploads have their own.
     assert!(document.to_string().len() > territory::http::BODY_LIMIT);
     let uploaded = server
         .post(

@@ -6,16 +6,18 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
+mod efficiency;
+
 use super::curve_csv;
 use super::plot::{Chart, Series};
 use crate::game::{Action, Game, Role, preset};
 use crate::learn::{
-    Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, train,
+    Algorithm, CurvePoint, Learner, LearnerSpec, TrainConfig, build_learner, constants, train,
 };
 use crate::policy::PolicyTable;
 use crate::solve::{
     NashSolution, SHAPLEY_MAX_SWEEPS, SHAPLEY_TOLERANCE, best_response, evaluate_exact,
-    exploitability, shapley,
+    exploitability, exploitability_both, shapley,
 };
 
 /// Iteration budgets and test schedule of one reproduction.
@@ -33,6 +35,11 @@ pub struct Budgets {
     pub tests: u64,
     /// Episodes per test.
     pub episodes: u32,
+    /// Iterations of each run of the learning-efficiency experiment (every learner,
+    /// self-play from random starts).
+    pub efficiency: u64,
+    /// Seeds of the learning-efficiency experiment.
+    pub efficiency_seeds: Vec<u64>,
 }
 
 impl Budgets {
@@ -45,6 +52,8 @@ impl Budgets {
             seeds: vec![1, 2, 3],
             tests: 40,
             episodes: 500,
+            efficiency: 500_000,
+            efficiency_seeds: vec![1, 2, 3],
         }
     }
     /// The default: every curve has flattened.
@@ -56,22 +65,22 @@ impl Budgets {
             seeds: vec![1, 2, 3, 4, 5],
             tests: 100,
             episodes: 1000,
+            efficiency: 50_000_000,
+            efficiency_seeds: vec![1, 2, 3, 4, 5],
         }
     }
 }
 
-/// The WoLF-PHC parameters the reproduction uses: larger steps than the library's
-/// defaults (OpenSpiel's constants), so that the 6x6 policies settle within the budget,
-/// and less exploration. Minimax-Q runs with the paper's parameters (the defaults).
-pub fn wolf_spec() -> LearnerSpec {
-    LearnerSpec::new(Algorithm::WolfPhc)
-        .with("exploration", 0.05)
-        .with("delta_win_c", 500.0)
-        .with("delta_lose_c", 125.0)
+/// The paper's experiments run the paper's learners with the paper's schedules: Minimax-Q
+/// with Littman's global decay (`minimax-q:constants=paper`), WoLF-PHC with the named set
+/// `reproduction` (OpenSpiel's form with larger steps and less exploration, so that the
+/// 6x6 policies settle within the budget). Both live in `learn::constants`.
+fn minimax_spec() -> LearnerSpec {
+    constants::minimax_q_paper()
 }
 
-fn minimax_spec() -> LearnerSpec {
-    LearnerSpec::new(Algorithm::MinimaxQ)
+fn wolf_spec() -> LearnerSpec {
+    constants::wolf_reproduction()
 }
 
 /// One finished training run.
@@ -114,8 +123,10 @@ fn run_experiment(
             seed,
             random_starts: false,
             eval_every: (iterations / budgets.tests).max(1),
+            eval_at: Vec::new(),
             eval_episodes: budgets.episodes,
             learn_max_steps: None,
+            exact: true,
         };
         let started = Instant::now();
         let run = train(&game, &mut d, &mut i, &config, &mut |_, _| {});
@@ -411,11 +422,11 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
             if !alg.parse::<Algorithm>().is_ok_and(|a| a.learns()) {
                 continue;
             }
-            let xs: Vec<f64> = e
+            let (xs, all): (Vec<f64>, Vec<f64>) = e
                 .runs
                 .iter()
                 .map(|r| {
-                    exploitability(
+                    exploitability_both(
                         game,
                         nash,
                         if role == Role::Defender {
@@ -426,15 +437,17 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
                         1e-10,
                     )
                 })
-                .collect();
+                .unzip();
             let _ = writeln!(
                 expl,
-                "| {} | {} | {} | {:.4} | {} |",
+                "| {} | {} | {} | {:.4} | {} | {:.4} | {} |",
                 e.id,
                 role,
                 alg,
                 xs[0],
-                spread(&xs)
+                spread(&xs),
+                all[0],
+                spread(&all)
             );
         }
     }
@@ -449,6 +462,8 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
         })
         .collect::<Vec<_>>()
         .join("; ");
+
+    let efficiency_md = efficiency::run(&g6, &nash6, b.efficiency, &b.efficiency_seeds, out)?;
 
     let mut md = String::new();
     let _ = writeln!(
@@ -488,11 +503,11 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
     let _ = writeln!(md, "## Exploitability of the learned policies\n");
     let _ = writeln!(
         md,
-        "How much a best responder gains over the game value at the start (discounted defender reward; 0 = Nash). Nash policies from the solver: {nash_expl}.\n"
+        "How much a best responder gains over the game value at the start, and averaged over every valid start of the grid (discounted defender reward; 0 = Nash). These runs learn from the preset's start, as the paper's do: states off their path stay untrained, which the figure over every start shows. Nash policies from the solver: {nash_expl}.\n"
     );
     let _ = writeln!(
         md,
-        "| experiment | role | algorithm | seed {} | all seeds |\n|---|---|---|---|---|",
+        "| experiment | role | algorithm | seed {0} | all seeds | seed {0}, over every start | all seeds, over every start |\n|---|---|---|---|---|---|---|",
         budgets.seeds[0]
     );
     md += &expl;
@@ -523,6 +538,7 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    md += &efficiency_md;
     let _ = writeln!(md, "\n## Figures\n");
     for f in ["A1", "A2", "A3-minimax-q", "A3-wolf-phc"] {
         let _ = writeln!(
@@ -536,6 +552,10 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
             "- `{f}-distance.svg` / `.png`: average terminal distance in tests against iterations, every seed"
         );
     }
+    let _ = writeln!(
+        md,
+        "- `efficiency.svg` / `.png`: NashConv over every start against iterations, every learner (median of the seeds; both axes log10)"
+    );
     let path = out.join("report.md");
     std::fs::write(&path, &md).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     let failed: Vec<&str> = rows
@@ -557,7 +577,7 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn save(out: &Path, name: &str, chart: &Chart) -> Result<(), String> {
+pub(super) fn save(out: &Path, name: &str, chart: &Chart) -> Result<(), String> {
     let svg = out.join(format!("{name}.svg"));
     std::fs::write(&svg, chart.to_svg())
         .map_err(|e| format!("cannot write {}: {e}", svg.display()))?;

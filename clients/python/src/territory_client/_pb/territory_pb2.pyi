@@ -186,7 +186,7 @@ class GetSolutionResponse(_message.Message):
     def __init__(self, solution: _Optional[_Union[Solution, _Mapping]] = ...) -> None: ...
 
 class Policy(_message.Message):
-    __slots__ = ("id", "name", "game", "role", "algorithm", "reference", "exploitability", "hash", "iterations", "seed", "params_json", "created_at_ms")
+    __slots__ = ("id", "name", "game", "role", "algorithm", "reference", "exploitability", "hash", "iterations", "seed", "params_json", "created_at_ms", "exploitability_all_starts", "starts", "reference_version", "note")
     ID_FIELD_NUMBER: _ClassVar[int]
     NAME_FIELD_NUMBER: _ClassVar[int]
     GAME_FIELD_NUMBER: _ClassVar[int]
@@ -199,6 +199,10 @@ class Policy(_message.Message):
     SEED_FIELD_NUMBER: _ClassVar[int]
     PARAMS_JSON_FIELD_NUMBER: _ClassVar[int]
     CREATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
+    EXPLOITABILITY_ALL_STARTS_FIELD_NUMBER: _ClassVar[int]
+    STARTS_FIELD_NUMBER: _ClassVar[int]
+    REFERENCE_VERSION_FIELD_NUMBER: _ClassVar[int]
+    NOTE_FIELD_NUMBER: _ClassVar[int]
     id: str
     name: str
     game: str
@@ -211,7 +215,11 @@ class Policy(_message.Message):
     seed: int
     params_json: str
     created_at_ms: int
-    def __init__(self, id: _Optional[str] = ..., name: _Optional[str] = ..., game: _Optional[str] = ..., role: _Optional[_Union[Role, str]] = ..., algorithm: _Optional[str] = ..., reference: _Optional[bool] = ..., exploitability: _Optional[float] = ..., hash: _Optional[str] = ..., iterations: _Optional[int] = ..., seed: _Optional[int] = ..., params_json: _Optional[str] = ..., created_at_ms: _Optional[int] = ...) -> None: ...
+    exploitability_all_starts: float
+    starts: str
+    reference_version: int
+    note: str
+    def __init__(self, id: _Optional[str] = ..., name: _Optional[str] = ..., game: _Optional[str] = ..., role: _Optional[_Union[Role, str]] = ..., algorithm: _Optional[str] = ..., reference: _Optional[bool] = ..., exploitability: _Optional[float] = ..., hash: _Optional[str] = ..., iterations: _Optional[int] = ..., seed: _Optional[int] = ..., params_json: _Optional[str] = ..., created_at_ms: _Optional[int] = ..., exploitability_all_starts: _Optional[float] = ..., starts: _Optional[str] = ..., reference_version: _Optional[int] = ..., note: _Optional[str] = ...) -> None: ...
 
 class ListPoliciesRequest(_message.Message):
     __slots__ = ()
@@ -260,7 +268,7 @@ class Learner(_message.Message):
     def __init__(self, algorithm: _Optional[str] = ..., params_json: _Optional[str] = ...) -> None: ...
 
 class CurvePoint(_message.Message):
-    __slots__ = ("iteration", "mean_distance", "capture_rate", "invasion_rate", "truncation_rate", "defender_start", "invader_start")
+    __slots__ = ("iteration", "mean_distance", "capture_rate", "invasion_rate", "truncation_rate", "defender_start", "invader_start", "nash_conv", "nash_conv_all_starts")
     ITERATION_FIELD_NUMBER: _ClassVar[int]
     MEAN_DISTANCE_FIELD_NUMBER: _ClassVar[int]
     CAPTURE_RATE_FIELD_NUMBER: _ClassVar[int]
@@ -268,6 +276,8 @@ class CurvePoint(_message.Message):
     TRUNCATION_RATE_FIELD_NUMBER: _ClassVar[int]
     DEFENDER_START_FIELD_NUMBER: _ClassVar[int]
     INVADER_START_FIELD_NUMBER: _ClassVar[int]
+    NASH_CONV_FIELD_NUMBER: _ClassVar[int]
+    NASH_CONV_ALL_STARTS_FIELD_NUMBER: _ClassVar[int]
     iteration: int
     mean_distance: float
     capture_rate: float
@@ -275,7 +285,9 @@ class CurvePoint(_message.Message):
     truncation_rate: float
     defender_start: _containers.RepeatedScalarFieldContainer[float]
     invader_start: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, iteration: _Optional[int] = ..., mean_distance: _Optional[float] = ..., capture_rate: _Optional[float] = ..., invasion_rate: _Optional[float] = ..., truncation_rate: _Optional[float] = ..., defender_start: _Optional[_Iterable[float]] = ..., invader_start: _Optional[_Iterable[float]] = ...) -> None: ...
+    nash_conv: float
+    nash_conv_all_starts: float
+    def __init__(self, iteration: _Optional[int] = ..., mean_distance: _Optional[float] = ..., capture_rate: _Optional[float] = ..., invasion_rate: _Optional[float] = ..., truncation_rate: _Optional[float] = ..., defender_start: _Optional[_Iterable[float]] = ..., invader_start: _Optional[_Iterable[float]] = ..., nash_conv: _Optional[float] = ..., nash_conv_all_starts: _Optional[float] = ...) -> None: ...
 
 class Training(_message.Message):
     __slots__ = ("id", "status", "game", "defender", "invader", "iterations", "seed", "done", "curve", "defender_policy", "invader_policy", "error", "created_at_ms", "updated_at_ms")
