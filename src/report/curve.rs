@@ -73,7 +73,7 @@ mod tests {
             nash_conv_all_starts: None,
         };
         assert_eq!(
-            curve_csv(&game, &[point.clone()]),
+            curve_csv(&game, std::slice::from_ref(&point)),
             "iteration,mean_distance,capture_rate,invasion_rate,truncation_rate,\
              defender_up,defender_left,invader_down,invader_right\n\
              500,0.250000,0.750000,0.250000,0.000000,0.500000,0.500000,0.333333,0.666667\n"
