@@ -34,11 +34,21 @@ const EPISODES: u64 = 2;
 /// A tournament with the four entrants of this file; returns its id and the tokens of
 /// `good` and `bad`.
 async fn tournament(server: &Server, deadline_ms: u64, grace_ms: u64) -> (String, String, String) {
+    tournament_of(server, deadline_ms, grace_ms, EPISODES).await
+}
+
+/// [`tournament`] with `episodes` episodes a pairing.
+async fn tournament_of(
+    server: &Server,
+    deadline_ms: u64,
+    grace_ms: u64,
+    episodes: u64,
+) -> (String, String, String) {
     let created = server
         .post(
             "/v1/tournaments",
             json!({
-                "preset": "paper-6x6", "episodes": EPISODES, "seed": 5,
+                "preset": "paper-6x6", "episodes": episodes, "seed": 5,
                 "move_deadline_ms": deadline_ms, "grace_ms": grace_ms,
                 "entrants": [
                     {"name": "nash", "policy": "nash"},
@@ -677,4 +687,214 @@ async fn an_entrant_polling_in_a_tight_loop_does_not_slow_the_others() {
     assert!(polls > 10, "{polls} polls");
     let (t, _) = the_others_are_unharmed(alone(server), &tid).await;
     assert_eq!(t["status"], "finished");
+}
+
+/// A remote entrant that plays whatever it is given until its tournament is over, and
+/// takes any refusal (a match or tournament ended under it) as the end of that match.
+async fn play_until_over(server: &Server, tid: &str, token: &str) -> usize {
+    let mut after: Option<String> = None;
+    let mut moves = 0;
+    loop {
+        let query = after
+            .as_ref()
+            .map(|m| format!("&after={m}"))
+            .unwrap_or_default();
+        let r = server
+            .send(
+                Method::GET,
+                &format!("/v1/tournaments/{tid}/next?wait_ms=500{query}"),
+                Some(token),
+                Body::None,
+            )
+            .await;
+        if r.status != 200 {
+            assert_eq!(r.body["error"]["code"], "tournament_over", "{r:?}");
+            return moves;
+        }
+        let a = &r.body["match"];
+        if a.is_null() {
+            if ["finished", "cancelled", "failed"].contains(&r.body["status"].as_str().unwrap()) {
+                return moves;
+            }
+            continue;
+        }
+        let (mid, seat) = (
+            a["match_id"].as_str().unwrap(),
+            a["token"].as_str().unwrap(),
+        );
+        let invader = a["role"] == "invader";
+        let path = format!("/v1/matches/{mid}/reset");
+        let mut reply = server
+            .send(Method::POST, &path, Some(seat), Body::None)
+            .await;
+        while reply.status == 200 {
+            let obs = reply.body["observation"].clone();
+            let action = if invader {
+                invader_action(&obs).to_string()
+            } else {
+                defender_action(&obs)
+            };
+            let step = format!("/v1/matches/{mid}/step");
+            reply = server.post_as(seat, &step, json!({"action": action})).await;
+            moves += 1;
+            if reply.status == 200 && reply.body["done"] == true {
+                reply = server
+                    .send(Method::POST, &path, Some(seat), Body::None)
+                    .await;
+            }
+        }
+        assert_eq!(reply.status, 409, "{reply:?}");
+        after = Some(mid.to_string());
+    }
+}
+
+/// Both seats of a two-remote match stepped at once from two tasks; the invader closes
+/// the match after `close_after` moves. Returns the moves each seat had answered.
+async fn two_seats(server: &Server, close_after: usize) -> (usize, usize) {
+    let created = server.create(two_remote("paper-2x2", 2000)).await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let seat = |role: &'static str| {
+        let (id, token) = (id.clone(), token(&created, role));
+        async move {
+            let mut moves = 0;
+            let reset = format!("/v1/matches/{id}/reset");
+            let mut reply = server
+                .send(Method::POST, &reset, Some(&token), Body::None)
+                .await;
+            while reply.status == 200 {
+                if role == "invader" && moves == close_after {
+                    let path = format!("/v1/matches/{id}");
+                    let closed = server
+                        .send(Method::DELETE, &path, Some(&token), Body::None)
+                        .await;
+                    assert_eq!(closed.status, 200, "{closed:?}");
+                    break;
+                }
+                let obs = reply.body["observation"].clone();
+                let action = if role == "invader" {
+                    invader_action(&obs).to_string()
+                } else {
+                    defender_action(&obs)
+                };
+                let step = format!("/v1/matches/{id}/step");
+                reply = server
+                    .post_as(&token, &step, json!({"action": action}))
+                    .await;
+                moves += 1;
+                // A reset's answer has no `done`: this ends once a new episode is begun.
+                while reply.status == 200 && reply.body["done"] == true {
+                    let last = reply.body["observation"].clone();
+                    reply = server
+                        .send(Method::POST, &reset, Some(&token), Body::None)
+                        .await;
+                    if reply.status == 409 && reply.body["error"]["code"] == "move_pending" {
+                        // The other seat began the next episode and moved: move too.
+                        let action = last["legal_actions"][0].as_str().unwrap().to_string();
+                        reply = server
+                            .post_as(&token, &step, json!({"action": action}))
+                            .await;
+                        moves += 1;
+                    }
+                }
+            }
+            if reply.status != 200 {
+                assert_eq!(reply.body["error"]["code"], "match_over", "{reply:?}");
+            }
+            moves
+        }
+    };
+    tokio::join!(seat("invader"), seat("defender"))
+}
+
+/// The locks under load, on a multi-threaded runtime: two tournaments (the second
+/// cancelled while it plays) whose remote entrants play while pollers hammer their
+/// presence (`next`, no wait) and watchers follow the standings (every publish), and at
+/// the same time two-remote matches stepped from both seats at once and closed midway.
+/// Everything finishes, each tournament ends as it should, and the server still answers.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn presence_publish_step_and_cancel_at_once_all_finish() {
+    let server = Arc::new(spawn_server().await);
+    let (t1, good1, bad1) = tournament(&server, 2000, 10_000).await;
+    // Long enough to be cancelled while it plays.
+    let (t2, good2, bad2) = tournament_of(&server, 2000, 10_000, 1000).await;
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let mut players = tokio::task::JoinSet::new();
+    let mut others = tokio::task::JoinSet::new();
+    for (tid, tok) in [(&t1, &good1), (&t1, &bad1), (&t2, &good2), (&t2, &bad2)] {
+        {
+            let (server, tid, tok) = (server.clone(), tid.clone(), tok.clone());
+            players.spawn(async move { play_until_over(&server, &tid, &tok).await });
+        }
+        for _ in 0..3 {
+            let (server, tid, tok, stop) = (server.clone(), tid.clone(), tok.clone(), stop.clone());
+            others.spawn(async move {
+                while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+                    let path = format!("/v1/tournaments/{tid}/next?wait_ms=0");
+                    let r = server
+                        .send(Method::GET, &path, Some(&tok), Body::None)
+                        .await;
+                    assert!(r.status == 200 || r.status == 409, "{r:?}");
+                }
+            });
+        }
+    }
+    for tid in [&t1, &t2, &t1, &t2] {
+        let (server, tid) = (server.clone(), tid.clone());
+        others.spawn(async move {
+            let url = format!("{}/v1/tournaments/{tid}/events", server.base);
+            let resp = server
+                .client
+                .get(url)
+                .send()
+                .await
+                .expect("the stream opens");
+            assert_eq!(resp.status(), 200);
+            let events = read_events(resp).await;
+            assert!(!events.is_empty());
+        });
+    }
+    for k in 0..8 {
+        let server = server.clone();
+        others.spawn(async move {
+            let (invader, defender) = two_seats(&server, 5 + 3 * k).await;
+            assert!(
+                invader >= 5 + 3 * k && defender >= invader,
+                "{invader} {defender}"
+            );
+        });
+    }
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let cancelled = server
+        .post(&format!("/v1/tournaments/{t2}/cancel"), json!({}))
+        .await
+        .ok(200);
+    assert_eq!(cancelled["status"], "cancelled", "{cancelled}");
+
+    let finished = tokio::time::timeout(Duration::from_secs(240), async {
+        while let Some(r) = players.join_next().await {
+            r.expect("a player finished without a fault");
+        }
+        stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        while let Some(r) = others.join_next().await {
+            r.expect("a poller, watcher or match finished without a fault");
+        }
+    })
+    .await;
+    assert!(
+        finished.is_ok(),
+        "the tasks did not finish: a lock is stuck"
+    );
+    server.get("/readyz").await.ok(200);
+    let server = alone(server);
+    let t = wait_tournament(&server, &t1).await;
+    assert_eq!(t["status"], "finished", "{t}");
+    let t = wait_tournament(&server, &t2).await;
+    assert_eq!(t["status"], "cancelled", "{t}");
+    let stored = stored_pairings(&server.db, &t1).await;
+    assert_eq!(
+        stored.len(),
+        12,
+        "every pairing of the finished tournament is stored once"
+    );
+    server.stop().await;
 }

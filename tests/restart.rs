@@ -703,3 +703,67 @@ fn the_load_tool_drives_matches_and_a_hosted_tournament() {
     assert!(t["progress"]["done"].as_u64().unwrap() < t["progress"]["total"].as_u64().unwrap());
     server.terminate();
 }
+
+#[test]
+fn a_second_server_on_the_same_database_refuses_in_one_line_and_leaves_the_first_alone() {
+    let (_dir, db) = temp_db();
+    let first = Server::start(&db);
+    let base = first.http.clone();
+    let created = ok(
+        "POST",
+        &format!("{base}/v1/matches"),
+        None,
+        Some(
+            json!({ "preset": "paper-2x2", "invader": {"remote": true}, "defender": {"remote": true} }),
+        ),
+    );
+    let id = created["id"].as_str().unwrap().to_string();
+
+    let mut second = Command::new(env!("CARGO_BIN_EXE_territory"))
+        .args([
+            "serve",
+            "--http",
+            "127.0.0.1:0",
+            "--grpc",
+            "127.0.0.1:0",
+            "--db",
+        ])
+        .arg(format!("sqlite://{}", db.display()))
+        .env_remove("TERRITORY_ADMIN_TOKEN")
+        .env_remove("RUST_LOG")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    let started = Instant::now();
+    while second.try_wait().expect("try_wait").is_none() {
+        if started.elapsed() > Duration::from_secs(30) {
+            second.kill().expect("SIGKILL");
+            let _ = second.wait();
+            panic!("a second server started on a database another server serves");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = second.wait_with_output().expect("its output");
+    assert!(!out.status.success(), "the second server started");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // Besides its INFO log, the refusal is one line, the last.
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.contains(" INFO "))
+        .collect();
+    assert_eq!(lines.len(), 1, "one line, got: {stderr}");
+    assert!(lines[0].starts_with("error: "), "{stderr}");
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let pid = first.child.id().to_string();
+    assert!(
+        lines[0].contains(&format!("process {pid}")) && lines[0].contains("--db"),
+        "the line names the serving process and what to change: {}",
+        lines[0]
+    );
+
+    // The first server still serves, and its open match is still open.
+    let m = ok("GET", &format!("{base}/v1/matches/{id}"), None, None);
+    assert_eq!(m["status"], "open", "{m}");
+    first.kill();
+}

@@ -5,12 +5,12 @@
 # package-lock.json, builds, and runs the tests against real servers (one of them packs
 # a copy of this folder and installs it into a fresh project: it needs the npm registry,
 # or npm's cache). Needs only Node 20. The server binary is $TERRITORY_BIN, else
-# target/debug/territory, else target/release/territory.
+# target/release/territory, else target/debug/territory.
 set -euo pipefail
 cd "$(dirname "$0")"
 
 if [[ -z "${TERRITORY_BIN:-}" ]]; then
-  for profile in debug release; do
+  for profile in release debug; do
     if [[ -x "../../target/$profile/territory" ]]; then
       TERRITORY_BIN="$(cd ../../target/$profile && pwd)/territory"
       break

@@ -4,7 +4,7 @@
 # Makes a virtual environment (clients/python/.venv, kept between runs), installs the
 # package with its test extra, checks that the committed gRPC stubs are what
 # proto/territory/v1/territory.proto generates, and runs the tests against a server
-# started from $TERRITORY_BIN (else target/debug/territory, else target/release/territory).
+# started from $TERRITORY_BIN (else target/release/territory, else target/debug/territory).
 # Needs only python3 (3.10 or newer) and the package index.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"

@@ -202,8 +202,15 @@ impl Chart {
         for (i, s) in self.series.iter().enumerate() {
             let style = series_color(i).stroke_width(2);
             for run in s.points.split(|p| !(p.0.is_finite() && p.1.is_finite())) {
+                // Values far outside a fixed range are pulled in to a few hundred frame
+                // heights: the frame clips them the same, and their pixel coordinates
+                // stay within the backend's integers.
+                let reach = 512.0 * (yr.1 - yr.0).abs().max(f64::MIN_POSITIVE);
+                let mut run: Vec<(f64, f64)> = run
+                    .iter()
+                    .map(|&(x, y)| (x, y.max(yr.0 - reach).min(yr.1 + reach)))
+                    .collect();
                 // Consecutive points on the same pixel draw nothing new.
-                let mut run = run.to_vec();
                 run.dedup_by_key(|p| chart.backend_coord(p));
                 match run.as_slice() {
                     [] => {}

@@ -3,7 +3,7 @@
 #   bash web/e2e/ci.sh
 # Installs Debian's Chromium when it is missing (CI runs as root), the test's npm
 # packages from the lock file, then runs the tests against the server binary in
-# TERRITORY_BIN (default: target/debug/territory). Screenshots and the server's log
+# TERRITORY_BIN (default: target/release/territory). Screenshots and the server's log
 # land in web/e2e/artifacts/.
 set -euo pipefail
 cd "$(dirname "$0")"

@@ -22,19 +22,19 @@ _LISTENING = re.compile(r"listening http=(\S+) grpc=(\S+)")
 
 
 def territory_binary() -> str:
-    """``$TERRITORY_BIN``, else ``target/debug/territory``, else ``target/release/territory``."""
+    """``$TERRITORY_BIN``, else ``target/release/territory``, else ``target/debug/territory``."""
     env = os.environ.get("TERRITORY_BIN")
     if env:
         if not Path(env).is_file():
             raise RuntimeError(f"TERRITORY_BIN={env} is not a file")
         return env
-    for build in ("debug", "release"):
+    for build in ("release", "debug"):
         path = REPO / "target" / build / "territory"
         if path.is_file():
             return str(path)
     raise RuntimeError(
         "no territory binary: set TERRITORY_BIN or build it (cargo build) so that "
-        f"{REPO / 'target/debug/territory'} exists"
+        f"{REPO / 'target/release/territory'} exists"
     )
 
 

@@ -11,20 +11,23 @@
 //! before the episode is in the database.
 
 mod records;
+mod registry;
 mod state;
 
-use std::collections::{BTreeMap, HashMap};
-use std::sync::{Arc, Mutex, RwLock};
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use tokio::sync::{mpsc, oneshot, watch};
+use tokio::sync::watch;
 
 pub(crate) use records::played_match_records;
+use registry::Entry;
+pub(crate) use registry::Matches;
 pub use state::{FORFEIT_AFTER, Paced};
 use state::{MatchInit, MatchState, Moved, Pace, Seat, SeatKind, Submitted};
 
 use super::error::{AppError, ErrorCode, ErrorKind};
-use super::limits::{Caller, Held, Permit};
+use super::limits::{Caller, Held};
 use super::states::MatchStatus;
 use super::views::{
     CreatedMatch, LiveMatchView, MatchView, Observation, ReplayView, SeatToken, StepResult,
@@ -32,7 +35,7 @@ use super::views::{
 use super::{App, GameInput, Now, game_name, random_seed, tokens};
 use crate::game::{Action, Game, Role};
 use crate::rng::seeded;
-use crate::store::{EpisodeRecord, MatchRecord, Store, StoreError};
+use crate::store::StoreError;
 
 /// Who sits in a seat.
 #[derive(Clone, Debug, PartialEq)]
@@ -58,32 +61,6 @@ pub struct CreateMatch {
     pub move_deadline_ms: Option<u64>,
     /// A match the server paces (tournament matches); `None`: the seats pace it.
     pub paced: Option<Paced>,
-}
-
-/// One match's lock and its move channel.
-struct Entry {
-    state: Mutex<MatchState>,
-    committed: watch::Sender<u64>,
-    /// The creator's share of the open-match limit, released when the match leaves memory.
-    _permit: Option<Permit>,
-}
-
-impl Entry {
-    fn lock(&self) -> std::sync::MutexGuard<'_, MatchState> {
-        self.state.lock().expect("a match lock is never poisoned")
-    }
-
-    /// Tells waiting seats and watchers that move `seq` is committed.
-    fn notify(&self, seq: u64) {
-        self.committed.send_if_modified(|v| {
-            if seq > *v {
-                *v = seq;
-                true
-            } else {
-                false
-            }
-        });
-    }
 }
 
 /// A watcher of one match (see [`App::follow_match`]).
@@ -121,131 +98,6 @@ impl MatchFollower {
             self.stored = None;
         }
         Some(view)
-    }
-}
-
-/// Work for the episode writer: records to commit in one transaction, then a reply.
-struct Commit {
-    matches: Vec<MatchRecord>,
-    episodes: Vec<EpisodeRecord>,
-    done: oneshot::Sender<Result<(), AppError>>,
-}
-
-/// The open matches and the writer that commits their episodes in groups.
-pub(crate) struct Matches {
-    map: RwLock<HashMap<String, Arc<Entry>>>,
-    writer: mpsc::Sender<Commit>,
-}
-
-impl Matches {
-    pub(crate) fn new(store: Arc<dyn Store>) -> Matches {
-        let (tx, rx) = mpsc::channel(4096);
-        tokio::spawn(write_loop(store, rx));
-        Matches {
-            map: RwLock::new(HashMap::new()),
-            writer: tx,
-        }
-    }
-
-    pub(crate) fn len(&self) -> usize {
-        self.map.read().expect("lock").len()
-    }
-
-    fn get(&self, id: &str) -> Option<Arc<Entry>> {
-        self.map.read().expect("lock").get(id).cloned()
-    }
-
-    fn insert(&self, id: String, entry: Arc<Entry>) {
-        self.map.write().expect("lock").insert(id, entry);
-    }
-
-    fn remove(&self, id: &str) {
-        self.map.write().expect("lock").remove(id);
-    }
-
-    /// Every open match (the registry's lock is released before any match is locked).
-    fn entries(&self) -> Vec<Arc<Entry>> {
-        self.map.read().expect("lock").values().cloned().collect()
-    }
-
-    /// Commits records in one transaction (grouped with whatever else is waiting).
-    async fn commit(
-        &self,
-        matches: Vec<MatchRecord>,
-        episodes: Vec<EpisodeRecord>,
-    ) -> Result<(), AppError> {
-        let (done, wait) = oneshot::channel();
-        self.writer
-            .send(Commit {
-                matches,
-                episodes,
-                done,
-            })
-            .await
-            .map_err(|_| {
-                AppError::new(
-                    ErrorKind::Unavailable,
-                    ErrorCode::ShuttingDown,
-                    "the server is stopping",
-                )
-            })?;
-        wait.await
-            .map_err(|_| AppError::internal("the episode writer stopped"))?
-    }
-
-    /// Marks every open match interrupted (shutdown).
-    pub(crate) async fn interrupt_all(&self) -> usize {
-        let entries: Vec<Arc<Entry>> = self
-            .map
-            .write()
-            .expect("lock")
-            .drain()
-            .map(|(_, e)| e)
-            .collect();
-        let unix_ms = Now::read().unix_ms;
-        let mut records = Vec::new();
-        let mut episodes = Vec::new();
-        for e in &entries {
-            let (_, rec, ep) = e.lock().end(MatchStatus::Interrupted, None, unix_ms);
-            records.push(rec);
-            episodes.extend(ep);
-        }
-        let n = records.len();
-        if let Err(e) = self.commit(records, episodes).await {
-            tracing::error!(error = %e, "could not record interrupted matches");
-        }
-        n
-    }
-}
-
-/// Commits what arrives, grouping everything waiting into one transaction.
-async fn write_loop(store: Arc<dyn Store>, mut rx: mpsc::Receiver<Commit>) {
-    while let Some(first) = rx.recv().await {
-        let mut batch = vec![first];
-        while batch.len() < 512 {
-            match rx.try_recv() {
-                Ok(c) => batch.push(c),
-                Err(_) => break,
-            }
-        }
-        let matches: Vec<MatchRecord> = batch
-            .iter()
-            .flat_map(|c| c.matches.iter().cloned())
-            .collect();
-        let episodes: Vec<EpisodeRecord> = batch
-            .iter()
-            .flat_map(|c| c.episodes.iter().cloned())
-            .collect();
-        let result = store
-            .commit(&matches, &episodes)
-            .await
-            .map_err(AppError::from);
-        if let Err(e) = &result {
-            tracing::error!(error = %e, "episode commit failed");
-        }
-        for c in batch {
-            let _ = c.done.send(result.clone());
-        }
     }
 }
 

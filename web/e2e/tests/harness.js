@@ -12,11 +12,11 @@ const here = dirname(fileURLToPath(import.meta.url));
 export const REPO = resolve(here, '..', '..', '..');
 export const ARTIFACTS = resolve(here, '..', 'artifacts');
 
-/** The server binary: TERRITORY_BIN, else the repository's debug build. */
+/** The server binary: TERRITORY_BIN, else the repository's release build. */
 export function serverBinary() {
-  const bin = process.env.TERRITORY_BIN || join(REPO, 'target', 'debug', 'territory');
+  const bin = process.env.TERRITORY_BIN || join(REPO, 'target', 'release', 'territory');
   if (!existsSync(bin)) {
-    throw new Error(`no server binary at ${bin}: build it (cargo build) or set TERRITORY_BIN`);
+    throw new Error(`no server binary at ${bin}: build it (cargo build --release) or set TERRITORY_BIN`);
   }
   return bin;
 }

@@ -2,8 +2,8 @@
  * Starts a real territory server for a test file: ephemeral ports, a database in a fresh
  * temporary folder, stopped with SIGTERM at the end.
  *
- * The binary is `TERRITORY_BIN`, else the repository's `target/debug/territory`, else
- * `target/release/territory`. A first start on an empty database trains the reference
+ * The binary is `TERRITORY_BIN`, else the repository's `target/release/territory`, else
+ * `target/debug/territory`. A first start on an empty database trains the reference
  * policies (seconds in a debug build); when `TERRITORY_TEST_SEED_DB` names a database a
  * server has already filled (`ci.sh` makes one with `warm.js`), each test server starts
  * on a copy of it instead and is ready at once.
@@ -47,12 +47,12 @@ export function serverBinary(): string {
     if (!existsSync(env)) throw new Error(`TERRITORY_BIN=${env} does not exist`);
     return env;
   }
-  for (const profile of ["debug", "release"]) {
+  for (const profile of ["release", "debug"]) {
     const p = join(REPO_ROOT, "target", profile, "territory");
     if (existsSync(p)) return p;
   }
   throw new Error(
-    `no territory binary: set TERRITORY_BIN or build ${join(REPO_ROOT, "target", "debug", "territory")} (cargo build)`,
+    `no territory binary: set TERRITORY_BIN or build ${join(REPO_ROOT, "target", "release", "territory")} (cargo build --release)`,
   );
 }
 
