@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # The REST contract in CI: schemathesis (pinned, from PyPI) against the real server built
 # by `cargo test --release`: every check (`--checks all`), all four phases, a fixed seed and
-# a bounded budget (CONTRACT_SECONDS, default 120). Any failure fails the run. What the
+# a bounded budget (CONTRACT_SECONDS, default 90, and STATEFUL_SECONDS, default 45). Any failure fails the run. What the
 # checks expect beyond their defaults is in .ci/schemathesis.toml, with the reasons.
+# Fuzzing repeats until its budget is spent, so the stateful phase (sequences of calls
+# along the document's links) runs second with a budget of its own (STATEFUL_SECONDS).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin="${TERRITORY_BIN:-$PWD/target/release/territory}"
-seconds="${CONTRACT_SECONDS:-120}"
+seconds="${CONTRACT_SECONDS:-90}"
+stateful_seconds="${STATEFUL_SECONDS:-45}"
 venv="$PWD/target/contract-venv"
 python="${PYTHON:-python3}"
 
@@ -32,8 +35,11 @@ curl -fs "$base/readyz" > /dev/null || { cat "$work/server.log"; echo "the serve
 
 status=0
 "$venv/bin/schemathesis" --config-file .ci/schemathesis.toml run "$base/openapi.json" \
-  --checks all --phases examples,coverage,fuzzing,stateful \
+  --checks all --phases examples,coverage,fuzzing \
   --seed 1 --max-time "$seconds" --no-color --workers 2 || status=$?
+"$venv/bin/schemathesis" --config-file .ci/schemathesis.toml run "$base/openapi.json" \
+  --checks all --phases stateful \
+  --seed 1 --max-time "$stateful_seconds" --no-color --workers 2 || status=$?
 if ! kill -0 "$server" 2>/dev/null; then
   echo "the server died during the contract test:" >&2
   tail -50 "$work/server.log" >&2

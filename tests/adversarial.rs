@@ -748,6 +748,29 @@ async fn play_until_over(server: &Server, tid: &str, token: &str) -> usize {
     }
 }
 
+/// Begins an episode for one seat of a two-remote match: a reset, and when the other seat
+/// has moved in the new episode already (409 `move_pending`), a move too, again while
+/// such moves end episodes. Counts the moves it sends.
+async fn begin(server: &Server, id: &str, token: &str, action: &str, moves: &mut usize) -> Reply {
+    loop {
+        let reset = format!("/v1/matches/{id}/reset");
+        let reply = server
+            .send(Method::POST, &reset, Some(token), Body::None)
+            .await;
+        if reply.status != 409 || reply.body["error"]["code"] != "move_pending" {
+            return reply;
+        }
+        let step = format!("/v1/matches/{id}/step");
+        let reply = server
+            .post_as(token, &step, json!({"action": action}))
+            .await;
+        *moves += 1;
+        if reply.status != 200 || reply.body["done"] != true {
+            return reply;
+        }
+    }
+}
+
 /// Both seats of a two-remote match stepped at once from two tasks; the invader closes
 /// the match after `close_after` moves. Returns the moves each seat had answered.
 async fn two_seats(server: &Server, close_after: usize) -> (usize, usize) {
@@ -755,14 +778,15 @@ async fn two_seats(server: &Server, close_after: usize) -> (usize, usize) {
     let id = created["id"].as_str().unwrap().to_string();
     let seat = |role: &'static str| {
         let (id, token) = (id.clone(), token(&created, role));
+        let any = created["observations"][role]["legal_actions"][0]
+            .as_str()
+            .expect("the seat's first observation lists its actions")
+            .to_string();
         async move {
             let mut moves = 0;
-            let reset = format!("/v1/matches/{id}/reset");
-            let mut reply = server
-                .send(Method::POST, &reset, Some(&token), Body::None)
-                .await;
+            let mut reply = begin(server, &id, &token, &any, &mut moves).await;
             while reply.status == 200 {
-                if role == "invader" && moves == close_after {
+                if role == "invader" && moves >= close_after {
                     let path = format!("/v1/matches/{id}");
                     let closed = server
                         .send(Method::DELETE, &path, Some(&token), Body::None)
@@ -781,20 +805,8 @@ async fn two_seats(server: &Server, close_after: usize) -> (usize, usize) {
                     .post_as(&token, &step, json!({"action": action}))
                     .await;
                 moves += 1;
-                // A reset's answer has no `done`: this ends once a new episode is begun.
-                while reply.status == 200 && reply.body["done"] == true {
-                    let last = reply.body["observation"].clone();
-                    reply = server
-                        .send(Method::POST, &reset, Some(&token), Body::None)
-                        .await;
-                    if reply.status == 409 && reply.body["error"]["code"] == "move_pending" {
-                        // The other seat began the next episode and moved: move too.
-                        let action = last["legal_actions"][0].as_str().unwrap().to_string();
-                        reply = server
-                            .post_as(&token, &step, json!({"action": action}))
-                            .await;
-                        moves += 1;
-                    }
+                if reply.status == 200 && reply.body["done"] == true {
+                    reply = begin(server, &id, &token, &any, &mut moves).await;
                 }
             }
             if reply.status != 200 {

@@ -10,14 +10,24 @@ use super::common::{CliError, GameArgs, load_policy};
 use crate::game::{Game, Role};
 use crate::learn::LearnerSpec;
 use crate::policy::PolicyTable;
-use crate::solve::{NashSolution, evaluate_exact, exploitability, shapley};
+use crate::solve::{NashSolution, shapley};
+use crate::tournament::prepare::{Plan, PrepareError, nash_threshold, prepare};
 use crate::tournament::{
     EntrantInfo, PairingResult, Standing, Standings, pairing_seed, play_pairing, round_robin,
-    standings, train_entrant,
+    standings,
 };
 
 /// The reference policies an entrant may name.
-pub const REFERENCE_LABELS: [&str; 5] = ["nash", "random", "minimax-q", "wolf-phc", "q-learning"];
+pub const REFERENCE_LABELS: [&str; 8] = [
+    "nash",
+    "random",
+    "minimax-q",
+    "wolf-phc",
+    "q-learning",
+    "nash-q",
+    "smooth-fp",
+    "model-based",
+];
 
 /// Arguments of `territory tournament`.
 #[derive(Debug, Args)]
@@ -154,13 +164,19 @@ pub fn run(args: TournamentArgs) -> Result<(), CliError> {
         crate::solve::SHAPLEY_TOLERANCE,
         crate::solve::SHAPLEY_MAX_SWEEPS,
     );
+    // One preparation for the command line and the server: the same entrants and seed
+    // train the same policies and give the same figures and standings.
     let mut references: Option<Vec<(String, crate::policy::Policy)>> = None;
-    let mut tables: Vec<[PolicyTable; 2]> = Vec::new();
+    let mut plans: Vec<Plan> = Vec::new();
     for (name, e) in &parsed {
-        let pair = match e {
-            EntrantArg::Reference(label) => {
-                reference_pair(&game, &nash, label, preset_name.as_deref(), &mut references)?
-            }
+        plans.push(match e {
+            EntrantArg::Reference(label) => Plan::Fixed(reference_pair(
+                &game,
+                &nash,
+                label,
+                preset_name.as_deref(),
+                &mut references,
+            )?),
             EntrantArg::Train(learner, iterations) => {
                 let n = iterations.unwrap_or(args.train_iterations);
                 if n == 0 || n > crate::app::AppConfig::default().max_training_iterations {
@@ -169,35 +185,39 @@ pub fn run(args: TournamentArgs) -> Result<(), CliError> {
                         crate::app::AppConfig::default().max_training_iterations
                     )));
                 }
-                let [d, i] = train_entrant(&game, learner, n, args.seed, None, Some(&nash))
-                    .map_err(|e| CliError::new(format!("entrant {name}: {e}")))?;
-                [d.table, i.table]
+                Plan::Learner {
+                    learner: learner.clone(),
+                    iterations: n,
+                    opponent: None,
+                }
             }
-            EntrantArg::Files(d, i) => [
+            EntrantArg::Files(d, i) => Plan::Fixed([
                 load_policy(Path::new(d), &spec, Role::Defender)?.table,
                 load_policy(Path::new(i), &spec, Role::Invader)?.table,
-            ],
-        };
-        tables.push(pair);
+            ]),
+        });
     }
-    let tol = 1e-10;
-    let infos: Vec<EntrantInfo> = parsed
-        .iter()
-        .zip(&tables)
-        .map(|((name, _), [d, i])| EntrantInfo {
+    let ready = prepare(&game, &nash, &plans, args.seed, &|| false).map_err(|e| match e {
+        PrepareError::Learner(k, why) => CliError::new(format!("entrant {}: {why}", parsed[k].0)),
+        PrepareError::Cancelled => CliError::new("the preparation was cancelled"),
+    })?;
+    let mut tables: Vec<[PolicyTable; 2]> = Vec::new();
+    let mut infos: Vec<EntrantInfo> = Vec::new();
+    for (((name, _), plan), ready) in parsed.iter().zip(plans).zip(ready) {
+        tables.push(match (plan, ready.trained) {
+            (Plan::Fixed(pair), _) => pair,
+            (_, Some([d, i])) => [d.table, i.table],
+            (_, None) => unreachable!("a learner entrant is trained"),
+        });
+        infos.push(EntrantInfo {
             name: name.clone(),
-            exploitability: [
-                Some(exploitability(&game, &nash, d, tol)),
-                Some(exploitability(&game, &nash, i, tol)),
-            ],
-        })
-        .collect();
-    let threshold = evaluate_exact(
-        &game,
-        nash.policy(Role::Defender),
-        nash.policy(Role::Invader),
-    )
-    .mean_distance;
+            exploitability: ready
+                .exploitability
+                .map(|[d, i]| [Some(d), Some(i)])
+                .unwrap_or([None, None]),
+        });
+    }
+    let threshold = nash_threshold(&game, &nash);
     let preparation = prepared.elapsed();
 
     let started = Instant::now();

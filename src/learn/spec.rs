@@ -135,6 +135,7 @@ pub enum LearnError {
 
 /// An algorithm and the parameters that differ from its defaults.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct LearnerSpec {
     /// The algorithm.
     pub algorithm: Algorithm,
