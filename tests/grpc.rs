@@ -1149,8 +1149,40 @@ async fn bad_requests_get_the_right_codes_and_the_server_goes_on() {
         .await
         .unwrap();
 
+    // A method no service has is counted under one label, whatever its path.
+    for path in ["/territory.v1.Matches/NoSuchMethod", "/made.up.Service/X"] {
+        let channel = Channel::from_shared(format!("http://{}", server.addr))
+            .expect("uri")
+            .connect()
+            .await
+            .expect("connect");
+        let mut grpc = tonic::client::Grpc::new(channel);
+        grpc.ready().await.expect("ready");
+        let path = tonic::codegen::http::uri::PathAndQuery::from_static(path);
+        let e = grpc
+            .unary(
+                Request::new(pb::ListPresetsRequest {}),
+                path,
+                tonic_prost::ProstCodec::<pb::ListPresetsRequest, pb::ListPresetsResponse>::default(
+                ),
+            )
+            .await
+            .unwrap_err();
+        assert_eq!(e.code(), Code::Unimplemented);
+    }
+
     // Every call was counted by its method and code.
     let metrics = server.app.metrics().render(0, 0, 0);
+    assert!(
+        metrics.contains(
+            r#"territory_requests_total{transport="grpc",route="unknown",status="UNIMPLEMENTED"} 2"#
+        ),
+        "{metrics}"
+    );
+    assert!(
+        !metrics.contains("NoSuchMethod") && !metrics.contains("made.up"),
+        "{metrics}"
+    );
     for line in [
         r#"route="/territory.v1.Matches/Step",status="OK""#,
         r#"route="/territory.v1.Matches/Step",status="INVALID_ARGUMENT""#,

@@ -1174,8 +1174,69 @@ async fn health_readiness_and_metrics() {
     server.get("/v2/nothing").await.error(404, "not_found");
     let metrics = server.get("/metrics").await;
     assert_eq!(metrics.status, 200);
-    assert_eq!(metrics.headers["content-type"], "text/plain; version=0.0.4");
+    assert_eq!(
+        metrics.headers["content-type"],
+        "application/openmetrics-text; version=1.0.0; charset=utf-8"
+    );
     let text = &metrics.text;
+    // A Prometheus text-format parser reads it, and finds every family with its help.
+    let scrape = prometheus_parse::Scrape::parse(text.lines().map(|l| Ok(l.to_string())))
+        .expect("the exposition parses");
+    for family in [
+        "territory_requests",
+        "territory_step_seconds",
+        "territory_move_timeouts",
+        "territory_episodes",
+        "territory_open_matches",
+        "territory_training_jobs",
+        "territory_policies",
+        "process_resident_memory_bytes",
+    ] {
+        assert!(
+            scrape.docs.contains_key(family),
+            "no family {family} in\n{text}"
+        );
+    }
+    let sample = |name: &str, labels: &[(&str, &str)]| {
+        scrape
+            .samples
+            .iter()
+            .find(|s| s.metric == name && labels.iter().all(|(k, v)| s.labels.get(k) == Some(*v)))
+    };
+    let counter = |name: &str, labels: &[(&str, &str)]| match sample(name, labels) {
+        Some(s) => match s.value {
+            prometheus_parse::Value::Counter(v) | prometheus_parse::Value::Untyped(v) => v,
+            ref other => panic!("{name}: {other:?}"),
+        },
+        None => panic!("no sample {name} {labels:?} in\n{text}"),
+    };
+    // (This parser reads no `}` inside a label value, so route templates with `{id}` are
+    // checked by their exact lines below.)
+    let opened = [
+        ("transport", "http"),
+        ("route", "/v1/matches"),
+        ("status", "201"),
+    ];
+    assert_eq!(counter("territory_requests_total", &opened), 1.0);
+    let unmatched = [
+        ("transport", "http"),
+        ("route", "unmatched"),
+        ("status", "404"),
+    ];
+    assert_eq!(counter("territory_requests_total", &unmatched), 1.0);
+    match &sample("territory_step_seconds", &[])
+        .expect("the step histogram")
+        .value
+    {
+        prometheus_parse::Value::Histogram(buckets) => {
+            let inf = buckets
+                .iter()
+                .find(|b| b.less_than == f64::INFINITY)
+                .expect("+Inf");
+            assert_eq!(inf.count, 1.0);
+        }
+        other => panic!("territory_step_seconds: {other:?}"),
+    }
     for line in [
         "territory_requests_total{transport=\"http\",route=\"/v1/matches/{id}/step\",status=\"200\"} 1",
         "territory_requests_total{transport=\"http\",route=\"/v1/matches\",status=\"201\"} 1",

@@ -1,141 +1,161 @@
-//! Counters for `/metrics` (Prometheus text format): requests by route and status, the
-//! step latency histogram, open matches and training jobs.
+//! The server's metrics for `/metrics`, kept and written by `prometheus-client` in the
+//! OpenMetrics text format (which Prometheus scrapes): requests by transport, route
+//! template or gRPC method, and status (counted by one layer per front end), the step
+//! latency histogram, open matches, training jobs, policies, move timeouts, episodes and
+//! the process's resident memory.
 
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
+
+use prometheus_client::encoding::EncodeLabelSet;
+use prometheus_client::encoding::text::encode;
+use prometheus_client::metrics::counter::Counter;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::Histogram;
+use prometheus_client::registry::Registry;
+
+/// The content type of [`Metrics::render`]'s text.
+pub const CONTENT_TYPE: &str = "application/openmetrics-text; version=1.0.0; charset=utf-8";
 
 /// Upper bounds of the step latency buckets, in seconds.
 const BUCKETS: [f64; 12] = [
     0.00005, 0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.05, 0.25, 1.0, 5.0,
 ];
 
-/// The server's counters.
-#[derive(Default)]
+/// The labels of one request count.
+#[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct RequestLabels {
+    /// `http` or `grpc`.
+    transport: &'static str,
+    /// The route template (`/v1/matches/{id}/step`) or the gRPC method
+    /// (`/territory.v1.Matches/Step`).
+    route: String,
+    /// The HTTP status code or the gRPC status name.
+    status: String,
+}
+
+/// The server's metrics.
 pub struct Metrics {
-    /// (transport, route, status) -> count.
-    requests: Mutex<BTreeMap<(&'static str, String, String), u64>>,
-    step_buckets: [AtomicU64; BUCKETS.len()],
-    step_count: AtomicU64,
-    step_sum_ns: AtomicU64,
-    timeouts: AtomicU64,
-    episodes: AtomicU64,
+    registry: Registry,
+    requests: Family<RequestLabels, Counter>,
+    step_seconds: Histogram,
+    steps: Counter,
+    timeouts: Counter,
+    episodes: Counter,
+    open_matches: Gauge,
+    training_jobs: Gauge,
+    policies: Gauge,
+    resident_bytes: Gauge,
+}
+
+impl Default for Metrics {
+    fn default() -> Metrics {
+        let requests = Family::<RequestLabels, Counter>::default();
+        let step_seconds = Histogram::new(BUCKETS);
+        let (steps, timeouts, episodes) = Default::default();
+        let (open_matches, training_jobs, policies, resident_bytes) = Default::default();
+        let mut registry = Registry::default();
+        registry.register(
+            "territory_requests",
+            "Requests by transport, route and status",
+            requests.clone(),
+        );
+        registry.register(
+            "territory_step_seconds",
+            "Latency of a seat's step, from request to reply",
+            step_seconds.clone(),
+        );
+        registry.register(
+            "territory_move_timeouts",
+            "Moves where a seat's default action was played",
+            Counter::clone(&timeouts),
+        );
+        registry.register(
+            "territory_episodes",
+            "Episodes finished and stored",
+            Counter::clone(&episodes),
+        );
+        registry.register(
+            "territory_open_matches",
+            "Matches open now",
+            Gauge::clone(&open_matches),
+        );
+        registry.register(
+            "territory_training_jobs",
+            "Training jobs queued or running",
+            Gauge::clone(&training_jobs),
+        );
+        registry.register(
+            "territory_policies",
+            "Policies the server can seat",
+            Gauge::clone(&policies),
+        );
+        registry.register(
+            "process_resident_memory_bytes",
+            "Resident memory of the server process",
+            Gauge::clone(&resident_bytes),
+        );
+        Metrics {
+            registry,
+            requests,
+            step_seconds,
+            steps,
+            timeouts,
+            episodes,
+            open_matches,
+            training_jobs,
+            policies,
+            resident_bytes,
+        }
+    }
 }
 
 impl Metrics {
-    /// Counts one request.
+    /// Counts one request: `route` is a route template or a gRPC method the server serves
+    /// (never a path a client made up), `status` its HTTP status or gRPC status name.
     pub fn record_request(&self, transport: &'static str, route: &str, status: &str) {
-        *self
-            .requests
-            .lock()
-            .expect("lock")
-            .entry((transport, route.to_string(), status.to_string()))
-            .or_insert(0) += 1;
+        self.requests
+            .get_or_create(&RequestLabels {
+                transport,
+                route: route.to_string(),
+                status: status.to_string(),
+            })
+            .inc();
     }
 
     /// Counts one step and its latency.
     pub fn record_step(&self, elapsed: Duration) {
-        let s = elapsed.as_secs_f64();
-        for (b, bound) in self.step_buckets.iter().zip(BUCKETS) {
-            if s <= bound {
-                b.fetch_add(1, Ordering::Relaxed);
-            }
-        }
-        self.step_count.fetch_add(1, Ordering::Relaxed);
-        self.step_sum_ns
-            .fetch_add(elapsed.as_nanos() as u64, Ordering::Relaxed);
+        self.step_seconds.observe(elapsed.as_secs_f64());
+        self.steps.inc();
     }
 
     /// Counts a move whose default action was played for a seat.
     pub fn record_timeout(&self) {
-        self.timeouts.fetch_add(1, Ordering::Relaxed);
+        self.timeouts.inc();
     }
 
     /// Counts a finished episode.
     pub fn record_episode(&self) {
-        self.episodes.fetch_add(1, Ordering::Relaxed);
+        self.episodes.inc();
     }
 
     /// Steps served so far.
     pub fn steps(&self) -> u64 {
-        self.step_count.load(Ordering::Relaxed)
+        self.steps.get()
     }
 
-    /// The Prometheus text exposition.
+    /// The text exposition (OpenMetrics, [`CONTENT_TYPE`]), with the gauges read now.
     pub fn render(&self, open_matches: usize, trainings: usize, policies: usize) -> String {
+        let gauge = |n: usize| i64::try_from(n).unwrap_or(i64::MAX);
+        self.open_matches.set(gauge(open_matches));
+        self.training_jobs.set(gauge(trainings));
+        self.policies.set(gauge(policies));
+        if let Some(b) = resident_bytes() {
+            self.resident_bytes
+                .set(i64::try_from(b).unwrap_or(i64::MAX));
+        }
         let mut out = String::new();
-        out += "# HELP territory_requests_total Requests by transport, route and status.\n# TYPE territory_requests_total counter\n";
-        for ((t, route, status), n) in self.requests.lock().expect("lock").iter() {
-            let _ = writeln!(
-                out,
-                "territory_requests_total{{transport=\"{t}\",route=\"{route}\",status=\"{status}\"}} {n}"
-            );
-        }
-        out += "# HELP territory_step_seconds Latency of a seat's step, from request to reply.\n# TYPE territory_step_seconds histogram\n";
-        for (b, bound) in self.step_buckets.iter().zip(BUCKETS) {
-            let _ = writeln!(
-                out,
-                "territory_step_seconds_bucket{{le=\"{bound}\"}} {}",
-                b.load(Ordering::Relaxed)
-            );
-        }
-        let count = self.step_count.load(Ordering::Relaxed);
-        let _ = writeln!(out, "territory_step_seconds_bucket{{le=\"+Inf\"}} {count}");
-        let _ = writeln!(
-            out,
-            "territory_step_seconds_sum {}",
-            self.step_sum_ns.load(Ordering::Relaxed) as f64 / 1e9
-        );
-        let _ = writeln!(out, "territory_step_seconds_count {count}");
-        let gauges = [
-            (
-                "territory_open_matches",
-                "Matches open now.",
-                "gauge",
-                open_matches as u64,
-            ),
-            (
-                "territory_training_jobs",
-                "Training jobs queued or running.",
-                "gauge",
-                trainings as u64,
-            ),
-            (
-                "territory_policies",
-                "Policies the server can seat.",
-                "gauge",
-                policies as u64,
-            ),
-            (
-                "territory_move_timeouts_total",
-                "Moves where a seat's default action was played.",
-                "counter",
-                self.timeouts.load(Ordering::Relaxed),
-            ),
-            (
-                "territory_episodes_total",
-                "Episodes finished and stored.",
-                "counter",
-                self.episodes.load(Ordering::Relaxed),
-            ),
-        ];
-        let rss = resident_bytes();
-        let gauges = gauges.into_iter().chain(rss.map(|b| {
-            (
-                "process_resident_memory_bytes",
-                "Resident memory of the server process.",
-                "gauge",
-                b,
-            )
-        }));
-        for (name, help, kind, v) in gauges {
-            let _ = writeln!(
-                out,
-                "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {v}"
-            );
-        }
+        encode(&mut out, &self.registry).expect("writing to a String does not fail");
         out
     }
 }

@@ -25,7 +25,7 @@ use std::time::Duration;
 pub use error::{AppError, ErrorCode, ErrorKind};
 pub use limits::{Caller, Limits, Permit};
 pub use matches::{CreateMatch, FORFEIT_AFTER, MatchFollower, Paced, SeatRequest};
-pub use metrics::Metrics;
+pub use metrics::{CONTENT_TYPE as METRICS_CONTENT_TYPE, Metrics};
 pub use policies::{REFERENCE_SEED, StoredPolicy, policy_id, reference_budget, reference_policies};
 pub use states::{
     EntrantKindName, EpisodeOutcome, MatchStatus, SeatKind, TournamentStatus, TrainingStatus,

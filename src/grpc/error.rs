@@ -1,6 +1,6 @@
 //! The gRPC edge of errors and credentials: [`AppError`] to [`Status`] (the one mapping of
 //! [`ErrorKind`] to a gRPC code), the seat and admin tokens from metadata, and the request
-//! counter every method reports to.
+//! request counter's names of the gRPC codes.
 
 use tonic::metadata::{MetadataMap, MetadataValue};
 use tonic::{Code, Response, Status};
@@ -94,22 +94,9 @@ pub(crate) fn code_name(code: Code) -> &'static str {
     }
 }
 
-/// Counts a call of `method` (e.g. `/territory.v1.Matches/Step`) that ended with `code`.
-pub(crate) fn record(app: &App, method: &str, code: Code) {
-    app.metrics()
-        .record_request("grpc", method, code_name(code));
-}
-
-/// Counts a unary call and turns its result into tonic's.
-pub(crate) fn reply<T>(
-    app: &App,
-    method: &str,
-    result: Result<T, AppError>,
-) -> Result<Response<T>, Status> {
-    let result = result.map_err(|e| status(&e));
-    let code = result.as_ref().map_or_else(Status::code, |_| Code::Ok);
-    record(app, method, code);
-    result.map(Response::new)
+/// A unary call's result as tonic's (the call is counted by [`super::count`]).
+pub(crate) fn reply<T>(result: Result<T, AppError>) -> Result<Response<T>, Status> {
+    result.map(Response::new).map_err(|e| status(&e))
 }
 
 /// Who sends a call, for the per-address limits: the peer, or behind a trusted proxy the

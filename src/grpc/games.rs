@@ -27,11 +27,7 @@ impl Games for GamesService {
         _request: Request<pb::ListPresetsRequest>,
     ) -> Result<Response<pb::ListPresetsResponse>, Status> {
         let presets = self.app.presets().into_iter().map(Into::into).collect();
-        reply(
-            &self.app,
-            "/territory.v1.Games/ListPresets",
-            Ok(pb::ListPresetsResponse { presets }),
-        )
+        reply(Ok(pb::ListPresetsResponse { presets }))
     }
 
     async fn get_preset(
@@ -54,7 +50,7 @@ impl Games for GamesService {
                     .unwrap_or_else(|| format!("unknown preset {name:?}"));
                 AppError::not_found(ErrorCode::UnknownPreset, message)
             });
-        reply(&self.app, "/territory.v1.Games/GetPreset", result)
+        reply(result)
     }
 
     async fn get_solution(
@@ -69,6 +65,6 @@ impl Games for GamesService {
             })
         }
         .await;
-        reply(&self.app, "/territory.v1.Games/GetSolution", result)
+        reply(result)
     }
 }

@@ -38,7 +38,7 @@ impl Matches for MatchesService {
             Ok::<_, AppError>(created.into())
         }
         .await;
-        reply(&self.app, "/territory.v1.Matches/CreateMatch", result)
+        reply(result)
     }
 
     async fn get_match(
@@ -52,7 +52,7 @@ impl Matches for MatchesService {
                 .map(|m| pb::GetMatchResponse {
                     r#match: Some(m.into()),
                 });
-        reply(&self.app, "/territory.v1.Matches/GetMatch", result)
+        reply(result)
     }
 
     async fn list_matches(
@@ -67,7 +67,7 @@ impl Matches for MatchesService {
             })
         }
         .await;
-        reply(&self.app, "/territory.v1.Matches/ListMatches", result)
+        reply(result)
     }
 
     async fn step(
@@ -89,7 +89,7 @@ impl Matches for MatchesService {
             })
         }
         .await;
-        reply(&self.app, "/territory.v1.Matches/Step", result)
+        reply(result)
     }
 
     async fn reset(
@@ -107,7 +107,7 @@ impl Matches for MatchesService {
             })
         }
         .await;
-        reply(&self.app, "/territory.v1.Matches/Reset", result)
+        reply(result)
     }
 
     async fn replay(
@@ -119,7 +119,7 @@ impl Matches for MatchesService {
             .replay(&request.into_inner().id)
             .await
             .map(Into::into);
-        reply(&self.app, "/territory.v1.Matches/Replay", result)
+        reply(result)
     }
 
     async fn close_match(
@@ -137,7 +137,7 @@ impl Matches for MatchesService {
             })
         }
         .await;
-        reply(&self.app, "/territory.v1.Matches/CloseMatch", result)
+        reply(result)
     }
 
     type PlayStream = ReceiverStream<Result<pb::PlayResponse, Status>>;

@@ -10,6 +10,7 @@
 //! agent that keeps its stream open.
 
 mod convert;
+mod count;
 mod error;
 mod games;
 mod matches;
@@ -38,6 +39,40 @@ pub mod pb {
     /// The encoded descriptor set of `territory.v1`, as server reflection serves it.
     pub const FILE_DESCRIPTOR_SET: &[u8] =
         tonic::include_file_descriptor_set!("territory_descriptor");
+}
+
+/// What the server reads from the bytes of one `Play` or `Compete` request message: the
+/// protobuf decoding the streams do and the reading of its action the handlers do. The
+/// fuzz targets in `fuzz/` drive these; the handlers call the same functions.
+#[doc(hidden)]
+pub mod inbound {
+    use prost::Message as _;
+
+    use super::convert;
+    use super::pb::{self, compete_request, play_request};
+    use crate::game::Action;
+
+    /// One `Play` request: its action when it is an `act`.
+    pub fn play(bytes: &[u8]) -> Result<Option<Action>, String> {
+        let request = pb::PlayRequest::decode(bytes).map_err(|e| e.to_string())?;
+        match request.request {
+            Some(play_request::Request::Act(act)) => convert::action(act.action)
+                .map(Some)
+                .map_err(|e| e.to_string()),
+            _ => Ok(None),
+        }
+    }
+
+    /// One `Compete` request: its action when it is a `move`.
+    pub fn compete(bytes: &[u8]) -> Result<Option<Action>, String> {
+        let request = pb::CompeteRequest::decode(bytes).map_err(|e| e.to_string())?;
+        match request.kind {
+            Some(compete_request::Kind::Move(m)) => convert::action(m.action)
+                .map(Some)
+                .map_err(|e| e.to_string()),
+            _ => Ok(None),
+        }
+    }
 }
 
 use pb::games_server::GamesServer;
@@ -118,6 +153,7 @@ pub async fn serve(
     });
 
     Server::builder()
+        .layer(count::CountLayer::new(app.clone(), served_methods()))
         // Notice agents whose connection died without a reset.
         .http2_keepalive_interval(Some(Duration::from_secs(30)))
         .http2_keepalive_timeout(Some(Duration::from_secs(10)))
@@ -141,4 +177,33 @@ pub async fn serve(
         )))
         .serve_with_incoming_shutdown(incoming, signal)
         .await
+}
+
+/// Every `/package.Service/Method` path this server answers: the methods of the compiled
+/// descriptor sets (ours, health, reflection).
+fn served_methods() -> Vec<String> {
+    use prost::Message as _;
+    [
+        pb::FILE_DESCRIPTOR_SET,
+        tonic_health::pb::FILE_DESCRIPTOR_SET,
+        tonic_reflection::pb::v1::FILE_DESCRIPTOR_SET,
+        tonic_reflection::pb::v1alpha::FILE_DESCRIPTOR_SET,
+    ]
+    .into_iter()
+    .flat_map(|bytes| {
+        prost_types::FileDescriptorSet::decode(bytes)
+            .expect("the compiled descriptor sets decode")
+            .file
+    })
+    .flat_map(|file| {
+        let package = file.package().to_string();
+        file.service.into_iter().flat_map(move |service| {
+            let prefix = format!("/{package}.{}/", service.name());
+            service
+                .method
+                .into_iter()
+                .map(move |m| format!("{prefix}{}", m.name()))
+        })
+    })
+    .collect()
 }

@@ -21,11 +21,9 @@ use tonic::{Code, Request, Status, Streaming};
 use crate::app::{App, AppError, Caller, ErrorCode, Permit};
 
 use super::convert::action;
-use super::error::{caller, play_error, record, seat_token, shutting_down, status};
+use super::error::{caller, play_error, seat_token, shutting_down, status};
 use super::pb::{self, play_request, play_response};
 use super::{Stopping, detached};
-
-const PLAY: &str = "/territory.v1.Matches/Play";
 
 /// Responses that may wait for a slow reader before the session stops reading requests.
 const PLAY_BUFFER: usize = 32;
@@ -50,7 +48,7 @@ pub(crate) fn start(
     };
     tokio::spawn(async move {
         let code = session.run(metadata_token).await;
-        record(&session.app, PLAY, code);
+        tracing::debug!(?code, "Play: the stream ended");
     });
     ReceiverStream::new(rx)
 }

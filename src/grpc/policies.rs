@@ -32,11 +32,7 @@ impl Policies for PoliciesService {
             .into_iter()
             .map(Into::into)
             .collect();
-        reply(
-            &self.app,
-            "/territory.v1.Policies/ListPolicies",
-            Ok(pb::ListPoliciesResponse { policies }),
-        )
+        reply(Ok(pb::ListPoliciesResponse { policies }))
     }
 
     async fn get_policy(
@@ -52,7 +48,7 @@ impl Policies for PoliciesService {
                     policy: Some(view.into()),
                     document_json: document,
                 });
-        reply(&self.app, "/territory.v1.Policies/GetPolicy", result)
+        reply(result)
     }
 
     async fn upload_policy(
@@ -73,6 +69,6 @@ impl Policies for PoliciesService {
             })
         }
         .await;
-        reply(&self.app, "/territory.v1.Policies/UploadPolicy", result)
+        reply(result)
     }
 }

@@ -19,12 +19,9 @@ use crate::app::{
 use crate::learn::LearnerSpec;
 
 use super::convert::{action, game, learner, match_status, role, tournament_status};
-use super::error::{admin_token, caller, record, reply, shutting_down, status};
+use super::error::{admin_token, caller, reply, shutting_down, status};
 use super::pb::{self, compete_request, compete_response, tournaments_server::Tournaments};
 use super::{Stopping, detached};
-
-const WATCH: &str = "/territory.v1.Tournaments/WatchTournament";
-const COMPETE: &str = "/territory.v1.Tournaments/Compete";
 
 type CompeteTx = mpsc::Sender<Result<pb::CompeteResponse, Status>>;
 
@@ -214,11 +211,7 @@ impl Tournaments for TournamentsService {
             })
         }
         .await;
-        reply(
-            &self.app,
-            "/territory.v1.Tournaments/CreateTournament",
-            result,
-        )
+        reply(result)
     }
 
     async fn get_tournament(
@@ -232,7 +225,7 @@ impl Tournaments for TournamentsService {
             .map(|v| pb::GetTournamentResponse {
                 tournament: Some(v.into()),
             });
-        reply(&self.app, "/territory.v1.Tournaments/GetTournament", result)
+        reply(result)
     }
 
     async fn list_tournaments(
@@ -257,11 +250,7 @@ impl Tournaments for TournamentsService {
             })
         }
         .await;
-        reply(
-            &self.app,
-            "/territory.v1.Tournaments/ListTournaments",
-            result,
-        )
+        reply(result)
     }
 
     async fn cancel_tournament(
@@ -279,11 +268,7 @@ impl Tournaments for TournamentsService {
             })
         }
         .await;
-        reply(
-            &self.app,
-            "/territory.v1.Tournaments/CancelTournament",
-            result,
-        )
+        reply(result)
     }
 
     type WatchTournamentStream = ReceiverStream<Result<pb::WatchTournamentResponse, Status>>;
@@ -299,14 +284,10 @@ impl Tournaments for TournamentsService {
         };
         let (mut follower, permit) = match opened.await {
             Ok(f) => f,
-            Err(e) => {
-                let s = status(&e);
-                record(&self.app, WATCH, s.code());
-                return Err(s);
-            }
+            Err(e) => return Err(status(&e)),
         };
         let (tx, rx) = mpsc::channel(64);
-        let (app, mut stopping) = (self.app.clone(), self.stopping.clone());
+        let mut stopping = self.stopping.clone();
         tokio::spawn(async move {
             let _permit = permit;
             let code = loop {
@@ -335,7 +316,7 @@ impl Tournaments for TournamentsService {
                     break Code::Cancelled;
                 }
             };
-            record(&app, WATCH, code);
+            tracing::debug!(?code, "WatchTournament: the stream ended");
         });
         Ok(Response::new(ReceiverStream::new(rx)))
     }
@@ -348,23 +329,15 @@ impl Tournaments for TournamentsService {
     ) -> Result<Response<Self::CompeteStream>, Status> {
         let caller = caller(&self.app, &request);
         let mut inbound = request.into_inner();
-        let fail = |app: &App, e: AppError| {
-            let s = status(&e);
-            record(app, COMPETE, s.code());
-            s
-        };
         let join = match inbound.message().await {
             Ok(Some(pb::CompeteRequest {
                 kind: Some(compete_request::Kind::Join(j)),
             })) => j,
             Ok(_) => {
-                return Err(fail(
-                    &self.app,
-                    AppError::invalid(
-                        ErrorCode::JoinFirst,
-                        "the first request of a Compete stream is `join` (tournament id and token)",
-                    ),
-                ));
+                return Err(status(&AppError::invalid(
+                    ErrorCode::JoinFirst,
+                    "the first request of a Compete stream is `join` (tournament id and token)",
+                )));
             }
             Err(s) => return Err(s),
         };
@@ -372,7 +345,7 @@ impl Tournaments for TournamentsService {
             .app
             .join_tournament(&join.tournament_id, Some(&join.token), &caller)
             .await
-            .map_err(|e| fail(&self.app, e))?;
+            .map_err(|e| status(&e))?;
         let (tx, rx) = mpsc::channel(32);
         let (app, stopping) = (self.app.clone(), self.stopping.clone());
         tokio::spawn(async move {
@@ -389,7 +362,7 @@ impl Tournaments for TournamentsService {
                     Code::Unavailable
                 }
             };
-            record(&app, COMPETE, code);
+            tracing::debug!(?code, "Compete: the stream ended");
         });
         Ok(Response::new(ReceiverStream::new(rx)))
     }

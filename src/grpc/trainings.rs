@@ -8,11 +8,9 @@ use tonic::{Code, Request, Response, Status};
 use crate::app::views::TrainingView;
 use crate::app::{App, AppError, TrainingRequest};
 
-use super::error::{admin_token, caller, record, reply, shutting_down, status};
+use super::error::{admin_token, caller, reply, shutting_down, status};
 use super::pb::{self, trainings_server::Trainings};
 use super::{Stopping, detached};
-
-const WATCH: &str = "/territory.v1.Trainings/WatchTraining";
 
 /// Messages a watcher may fall behind by before the sender waits for it.
 const WATCH_BUFFER: usize = 8;
@@ -50,7 +48,7 @@ impl Trainings for TrainingsService {
             })
         }
         .await;
-        reply(&self.app, "/territory.v1.Trainings/StartTraining", result)
+        reply(result)
     }
 
     async fn get_training(
@@ -64,7 +62,7 @@ impl Trainings for TrainingsService {
             .map(|v| pb::GetTrainingResponse {
                 training: Some(v.into()),
             });
-        reply(&self.app, "/territory.v1.Trainings/GetTraining", result)
+        reply(result)
     }
 
     async fn list_trainings(
@@ -78,7 +76,7 @@ impl Trainings for TrainingsService {
             .map(|v| pb::ListTrainingsResponse {
                 trainings: v.into_iter().map(Into::into).collect(),
             });
-        reply(&self.app, "/territory.v1.Trainings/ListTrainings", result)
+        reply(result)
     }
 
     type WatchTrainingStream = ReceiverStream<Result<pb::WatchTrainingResponse, Status>>;
@@ -94,18 +92,14 @@ impl Trainings for TrainingsService {
         };
         let (updates, permit) = match opened.await {
             Ok(rx) => rx,
-            Err(e) => {
-                let s = status(&e);
-                record(&self.app, WATCH, s.code());
-                return Err(s);
-            }
+            Err(e) => return Err(status(&e)),
         };
         let (tx, rx) = mpsc::channel(WATCH_BUFFER);
-        let (app, stopping) = (self.app.clone(), self.stopping.clone());
+        let stopping = self.stopping.clone();
         tokio::spawn(async move {
             let _permit = permit;
             let code = follow(updates, tx, stopping).await;
-            record(&app, WATCH, code);
+            tracing::debug!(?code, "WatchTraining: the stream ended");
         });
         Ok(Response::new(ReceiverStream::new(rx)))
     }

@@ -10,7 +10,7 @@ use super::error::ErrorDetail;
 use crate::app::{App, ErrorCode};
 
 /// The content type of the Prometheus text exposition format.
-pub const PROMETHEUS_CONTENT_TYPE: &str = "text/plain; version=0.0.4";
+pub const PROMETHEUS_CONTENT_TYPE: &str = crate::app::METRICS_CONTENT_TYPE;
 
 /// `GET /healthz`.
 #[derive(Debug, Serialize, ToSchema)]
@@ -92,10 +92,10 @@ pub async fn readyz(State(app): State<App>) -> Response {
     (StatusCode::SERVICE_UNAVAILABLE, axum::Json(body)).into_response()
 }
 
-/// Prometheus metrics (text exposition format 0.0.4).
+/// Prometheus metrics (the OpenMetrics text format, which Prometheus scrapes).
 #[utoipa::path(
     get, path = "/metrics", tag = "operations", operation_id = "metrics",
-    responses((status = 200, description = "Prometheus text", content_type = "text/plain; version=0.0.4", body = String))
+    responses((status = 200, description = "OpenMetrics text", content_type = "application/openmetrics-text", body = String))
 )]
 pub async fn metrics(State(app): State<App>) -> impl IntoResponse {
     let text = app.metrics().render(
