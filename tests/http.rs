@@ -111,6 +111,19 @@ async fn every_read_route_answers() {
         .get("/v1/policies/no/such/policy")
         .await
         .error(404, "policy_not_found");
+    // A bare label, which a match seat expands, is not a policy name here: the error says
+    // which full names it stands for.
+    let label = server
+        .get("/v1/policies/minimax-q")
+        .await
+        .error(404, "policy_not_found");
+    for full in [
+        "paper-6x6/defender/minimax-q",
+        "paper-6x6/invader/minimax-q",
+        "paper-2x2/defender/minimax-q",
+    ] {
+        assert!(label.contains(full), "{label}");
+    }
 
     assert!(server.get("/v1/matches").await.ok(200)["matches"].is_array());
     assert!(server.get("/v1/trainings").await.ok(200)["trainings"].is_array());

@@ -68,9 +68,9 @@ impl Registry {
         }
     }
 
+    /// A policy by id or name (one of the two locks at a time, never both).
     pub(crate) fn get(&self, id_or_name: &str) -> Option<Arc<StoredPolicy>> {
-        let by_id = self.by_id.read().expect("lock");
-        if let Some(p) = by_id.get(id_or_name) {
+        if let Some(p) = self.by_id.read().expect("lock").get(id_or_name) {
             return Some(p.clone());
         }
         let id = self
@@ -79,7 +79,7 @@ impl Registry {
             .expect("lock")
             .get(id_or_name)
             .cloned()?;
-        by_id.get(&id).cloned()
+        self.by_id.read().expect("lock").get(&id).cloned()
     }
 
     pub(crate) fn list(&self) -> Vec<PolicyView> {
@@ -258,7 +258,15 @@ impl App {
                 .map(|(p, nash)| {
                     let nash = nash?;
                     let game = Game::new(p.game.clone());
-                    Some(crate::solve::exploitability_both(&game, &nash, &p.table, 1e-10).1)
+                    Some(
+                        crate::solve::exploitability_both(
+                            &game,
+                            &nash,
+                            &p.table,
+                            crate::solve::SHAPLEY_TOLERANCE,
+                        )
+                        .1,
+                    )
                 })
                 .collect()
         })
@@ -305,7 +313,7 @@ impl App {
         let nash = self.nash(&policy.game).await.ok()?;
         let (game, table) = (Game::new(policy.game.clone()), policy.table.clone());
         tokio::task::spawn_blocking(move || {
-            crate::solve::exploitability_both(&game, &nash, &table, 1e-10)
+            crate::solve::exploitability_both(&game, &nash, &table, crate::solve::SHAPLEY_TOLERANCE)
         })
         .await
         .ok()
@@ -317,12 +325,35 @@ impl App {
     }
 
     /// A policy by id or name.
+    ///
+    /// A bare label (`minimax-q`) names a reference policy only where the game and the
+    /// seat are known (a match's seat, a tournament entrant); here it is not found, and
+    /// the error lists the full names it stands for.
     pub fn policy(&self, id_or_name: &str) -> Result<Arc<StoredPolicy>, AppError> {
         self.inner.policies.get(id_or_name).ok_or_else(|| {
-            AppError::not_found(
-                ErrorCode::PolicyNotFound,
-                format!("no policy with id or name {id_or_name:?} (GET /v1/policies lists them)"),
-            )
+            let suffix = format!("/{id_or_name}");
+            let full: Vec<String> = if id_or_name.contains('/') {
+                Vec::new()
+            } else {
+                self.inner
+                    .policies
+                    .list()
+                    .into_iter()
+                    .filter(|p| p.reference && p.name.ends_with(&suffix))
+                    .map(|p| p.name)
+                    .collect()
+            };
+            let message = if full.is_empty() {
+                format!("no policy with id or name {id_or_name:?} (GET /v1/policies lists them)")
+            } else {
+                format!(
+                    "no policy with id or name {id_or_name:?}: a bare label names a reference \
+                     policy only where the game and seat are known (a match seat, a tournament \
+                     entrant); here give its full name, one of {}",
+                    full.join(", ")
+                )
+            };
+            AppError::not_found(ErrorCode::PolicyNotFound, message)
         })
     }
 

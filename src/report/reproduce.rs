@@ -297,7 +297,7 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
 
     // A3: against the fixed invader, WoLF-PHC reaches the best response and Minimax-Q does not.
     let fixed_table = crate::learn::fixed_right_08(&g2)?;
-    let br2 = best_response(&g2, &nash2.model, &fixed_table, 1e-10);
+    let br2 = best_response(&g2, &nash2.model, &fixed_table, SHAPLEY_TOLERANCE);
     let ups_m: Vec<f64> = a3m.runs.iter().map(|r| r.defender.probs(s1)[up]).collect();
     let ups_w: Vec<f64> = a3w.runs.iter().map(|r| r.defender.probs(s1)[up]).collect();
     let value_vs_fixed = |t: &PolicyTable| evaluate_exact(&g2, t, &fixed_table).defender_return;
@@ -356,7 +356,7 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
 
     // B3: against a uniformly random invader, WoLF-PHC captures further out than Minimax-Q.
     let random6 = PolicyTable::uniform(&g6, Role::Invader);
-    let br6 = best_response(&g6, &nash6.model, &random6, 1e-10);
+    let br6 = best_response(&g6, &nash6.model, &random6, SHAPLEY_TOLERANCE);
     let br6_distance = evaluate_exact(&g6, &br6.policy, &random6).mean_distance;
     let nash_vs_random = evaluate_exact(&g6, &nash6.defender, &random6).mean_distance;
     let vs_random = |r: &Run| evaluate_exact(&g6, &r.defender, &random6).mean_distance;
@@ -434,7 +434,7 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
                         } else {
                             &r.invader
                         },
-                        1e-10,
+                        SHAPLEY_TOLERANCE,
                     )
                 })
                 .unzip();
@@ -456,8 +456,8 @@ pub fn run(quick: bool, out: &Path) -> Result<(), String> {
         .map(|(g, n, name)| {
             format!(
                 "{name}: defender {:.1e}, invader {:.1e}",
-                exploitability(g, n, &n.defender, 1e-10),
-                exploitability(g, n, &n.invader, 1e-10)
+                exploitability(g, n, &n.defender, SHAPLEY_TOLERANCE),
+                exploitability(g, n, &n.invader, SHAPLEY_TOLERANCE)
             )
         })
         .collect::<Vec<_>>()

@@ -230,6 +230,22 @@ def test_training_start_follow_get(client):
     assert trained.algorithm == "minimax-q" and trained.iterations == 2000
 
 
+def test_training_takes_the_learner_string_form(client):
+    started = client.start_training(
+        "paper-2x2",
+        defender="minimax-q:exploration=0.3",
+        invader="wolf-phc:exploration=0.05,initial_q=1",
+        iterations=10,
+        seed=1,
+        eval_episodes=1,
+    )
+    assert started.defender == Learner("minimax-q", {"exploration": 0.3})
+    assert started.invader == Learner("wolf-phc", {"exploration": 0.05, "initial_q": 1})
+    with pytest.raises(ValueError):
+        client.start_training("paper-2x2", defender="minimax-q:alpha", invader="random",
+                              iterations=10)
+
+
 def test_training_seed_drawn_when_absent(client):
     def start(seed=None):
         return client.start_training(

@@ -706,12 +706,29 @@ def assignment_from_pb(tournament_id: str, m: Any) -> Assignment:
 # ----- request arguments -----
 
 
+def parse_learner(text: str) -> Learner:
+    """``"ALGO"`` or ``"ALGO:key=value,..."``, read as the server reads it: each value as
+    JSON (a number, a boolean) when it parses, else as a string."""
+    name, _, rest = text.partition(":")
+    params: dict[str, Any] = {}
+    for pair in filter(None, rest.split(",")):
+        key, sep, value = pair.partition("=")
+        if not sep:
+            raise ValueError(f"{text!r}: expected key=value, got {pair!r}")
+        try:
+            params[key.strip()] = json.loads(value)
+        except ValueError:
+            params[key.strip()] = value
+    return Learner(name, params)
+
+
 def learner_arg(v: Any) -> Learner:
-    """A learner argument: ``"minimax-q"``, a :class:`Learner`, or ``{"algorithm", "params"}``."""
+    """A learner argument: ``"minimax-q"``, ``"wolf-phc:exploration=0.05"``, a
+    :class:`Learner`, or ``{"algorithm", "params"}``."""
     if isinstance(v, Learner):
         return v
     if isinstance(v, str):
-        return Learner(v, {})
+        return parse_learner(v)
     if isinstance(v, dict) and "algorithm" in v:
         return Learner(v["algorithm"], dict(v.get("params") or {}))
     raise TypeError(f"a learner is an algorithm name, a Learner or a dict, got {v!r}")
@@ -726,7 +743,8 @@ def _learner_entrant(v: Any) -> Any:
     if isinstance(v, Learner):
         return {"algorithm": v.algorithm, "params": dict(v.params)}
     if isinstance(v, str):
-        return {"algorithm": v}
+        learner = parse_learner(v)
+        return {"algorithm": learner.algorithm, "params": dict(learner.params)}
     if isinstance(v, Mapping):
         return dict(v)
     return v  # left for the server to refuse
