@@ -744,6 +744,8 @@ def _learner_entrant(v: Any) -> Any:
         return {"algorithm": v.algorithm, "params": dict(v.params)}
     if isinstance(v, str):
         learner = parse_learner(v)
+        if not learner.params:
+            return {"algorithm": learner.algorithm}
         return {"algorithm": learner.algorithm, "params": dict(learner.params)}
     if isinstance(v, Mapping):
         return dict(v)
