@@ -1,6 +1,7 @@
 //! Compiles `proto/` with protox (a pure-Rust protobuf compiler, so `cargo build` needs no
 //! `protoc` on the machine) into the gRPC stubs of `src/grpc`, and writes the encoded
-//! descriptor set that server reflection serves.
+//! descriptor sets that server reflection serves: ours (`territory.v1`) and DeepMind's
+//! environment protocol (`dm_env_rpc.v1`, vendored with `google.rpc.Status`).
 
 use std::path::PathBuf;
 
@@ -11,11 +12,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // sqlx's `migrate!` embeds the files of `migrations/`; a changed migration must rebuild.
     println!("cargo:rerun-if-changed=migrations");
 
-    let fds = protox::compile(["territory/v1/territory.proto"], ["proto"])?;
     let out = PathBuf::from(std::env::var("OUT_DIR")?);
-    std::fs::write(out.join("territory_descriptor.bin"), fds.encode_to_vec())?;
-    tonic_prost_build::configure()
-        .emit_rerun_if_changed(false)
-        .compile_fds(fds)?;
+    for (root, descriptor) in [
+        ("territory/v1/territory.proto", "territory_descriptor.bin"),
+        ("dm_env_rpc/v1/dm_env_rpc.proto", "dm_env_rpc_descriptor.bin"),
+    ] {
+        let fds = protox::compile([root], ["proto"])?;
+        std::fs::write(out.join(descriptor), fds.encode_to_vec())?;
+        tonic_prost_build::configure()
+            .emit_rerun_if_changed(false)
+            .compile_fds(fds)?;
+    }
     Ok(())
 }

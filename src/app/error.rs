@@ -116,6 +116,10 @@ error_codes! {
     InvalidPolicy = "invalid_policy",
     /// The request does not have the shape the route takes.
     InvalidRequest = "invalid_request",
+    /// A dm_env_rpc setting is unknown or its value is wrong.
+    InvalidSetting = "invalid_setting",
+    /// A dm_env_rpc tensor (an action, a requested observation) does not fit its spec.
+    InvalidTensor = "invalid_tensor",
     /// A game spec is invalid; the message names the field.
     InvalidSpec = "invalid_spec",
     /// A token this server never issued (RFC 6750 `invalid_token`).
@@ -150,10 +154,16 @@ error_codes! {
     PolicyNotFound = "policy_not_found",
     /// No reply within the server's request time limit.
     RequestTimeout = "request_timeout",
+    /// The seat a dm_env_rpc join asked for is taken, or is a server policy's.
+    SeatTaken = "seat_taken",
     /// The server is stopping.
     ShuttingDown = "shutting_down",
     /// The action answers an earlier step.
     StaleStep = "stale_step",
+    /// A dm_env_rpc connection asked for something that needs a joined world.
+    NotJoined = "not_joined",
+    /// Only the connection that created a dm_env_rpc world, or one joined to it, may do this.
+    NotWorldMember = "not_world_member",
     /// A tournament needs at least two entrants.
     TooFewEntrants = "too_few_entrants",
     /// More tournament entrants than this server takes.
@@ -180,6 +190,10 @@ error_codes! {
     UnknownAction = "unknown_action",
     /// No preset has this name.
     UnknownPreset = "unknown_preset",
+    /// A dm_env_rpc world is in use (a connection is joined to it).
+    WorldInUse = "world_in_use",
+    /// No dm_env_rpc world has this name.
+    WorldNotFound = "world_not_found",
     /// A token this server issued, for another match, seat or tournament.
     WrongToken = "wrong_token",
 }

@@ -16,6 +16,7 @@ mod tokens;
 mod tournaments;
 mod trainings;
 pub mod views;
+mod worlds;
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -35,6 +36,7 @@ pub use tournaments::{
     TournamentEvent, TournamentFollower, TournamentRequest, Turn,
 };
 pub use trainings::TrainingRequest;
+pub use worlds::{ConnectionId, CreateWorld, JoinedWorld, Opponent};
 use views::{PresetView, SolutionView};
 
 use crate::game::{Game, GameSpec, PRESET_NAMES, preset};
@@ -123,6 +125,8 @@ struct Inner {
     matches: matches::Matches,
     trainings: trainings::Trainings,
     tournaments: tournaments::Tournaments,
+    /// dm_env_rpc worlds: which match each is, and who sits in it.
+    worlds: worlds::Worlds,
     limiter: limits::Limiter,
     metrics: Metrics,
     ready: AtomicBool,
@@ -220,6 +224,7 @@ impl App {
                 matches: matches::Matches::new(store.clone()),
                 trainings: trainings::Trainings::new(&config),
                 tournaments: Default::default(),
+                worlds: Default::default(),
                 limiter: Default::default(),
                 config,
                 store,

@@ -1,5 +1,6 @@
-//! The gRPC front end (tonic): the `territory.v1` services of `proto/territory/v1`, plus
-//! `grpc.health.v1` and server reflection. A thin adapter over [`crate::app`]: each method
+//! The gRPC front end (tonic): the `territory.v1` services of `proto/territory/v1`,
+//! DeepMind's `dm_env_rpc.v1.Environment` ([`dm_env`]), `grpc.health.v1` and server
+//! reflection. A thin adapter over [`crate::app`]: each method
 //! converts its prost message to the use case's types ([`convert`]), calls the same
 //! [`App`] method the REST front end calls, and converts the answer back; errors map to a
 //! `Status` in one place ([`error`]). No game logic lives here.
@@ -10,6 +11,7 @@
 //! agent that keeps its stream open.
 
 mod convert;
+mod dm_env;
 mod error;
 mod games;
 mod matches;
@@ -40,6 +42,32 @@ pub mod pb {
         tonic::include_file_descriptor_set!("territory_descriptor");
 }
 
+/// The generated messages and server of DeepMind's `dm_env_rpc.v1` (vendored from its
+/// release 1.1.6) and the `google.rpc.Status` it carries errors in.
+#[allow(missing_docs, clippy::all, clippy::pedantic)]
+pub mod dm_pb {
+    /// `dm_env_rpc.v1`.
+    pub mod dm_env_rpc {
+        /// `dm_env_rpc.v1`.
+        pub mod v1 {
+            tonic::include_proto!("dm_env_rpc.v1");
+        }
+    }
+    /// `google.rpc`.
+    pub mod google {
+        /// `google.rpc`.
+        pub mod rpc {
+            tonic::include_proto!("google.rpc");
+        }
+    }
+    pub use dm_env_rpc::v1::*;
+
+    /// The encoded descriptor set of `dm_env_rpc.v1`, as server reflection serves it.
+    pub const FILE_DESCRIPTOR_SET: &[u8] =
+        tonic::include_file_descriptor_set!("dm_env_rpc_descriptor");
+}
+
+use dm_pb::environment_server::EnvironmentServer;
 use pb::games_server::GamesServer;
 use pb::matches_server::MatchesServer;
 use pb::policies_server::PoliciesServer;
@@ -77,6 +105,7 @@ pub async fn serve(
         <TrainingsServer<trainings::TrainingsService> as tonic::server::NamedService>::NAME,
         <MatchesServer<matches::MatchesService> as tonic::server::NamedService>::NAME,
         <TournamentsServer<tournaments::TournamentsService> as tonic::server::NamedService>::NAME,
+        <EnvironmentServer<dm_env::EnvironmentService> as tonic::server::NamedService>::NAME,
     ];
     for name in names {
         health
@@ -86,6 +115,7 @@ pub async fn serve(
     let reflection = || {
         tonic_reflection::server::Builder::configure()
             .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+            .register_encoded_file_descriptor_set(dm_pb::FILE_DESCRIPTOR_SET)
             .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
     };
     // The descriptor sets are compiled into the binary; a failure here is a build bug.
@@ -136,6 +166,10 @@ pub async fn serve(
         .add_service(TournamentsServer::new(
             tournaments::TournamentsService::new(app.clone(), stopping.clone()),
         ))
+        .add_service(EnvironmentServer::new(dm_env::EnvironmentService::new(
+            app.clone(),
+            stopping.clone(),
+        )))
         .add_service(MatchesServer::new(matches::MatchesService::new(
             app, stopping,
         )))

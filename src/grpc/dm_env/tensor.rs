@@ -1,0 +1,303 @@
+//! dm_env_rpc's typed tensors and our game: world and join settings read into the use
+//! case's types, the specs of a seat, the action a step carries, and the observations it
+//! answers with. Every check the protocol asks of a server (dtype, shape, bounds, unknown
+//! UIDs and setting names) is made here, with `invalid_setting` / `invalid_tensor`.
+
+use std::collections::HashMap;
+
+use crate::app::views::Observation;
+use crate::app::{AppError, CreateWorld, ErrorCode, GameInput, Opponent};
+use crate::game::{Action, GameSpec, Role};
+
+use super::super::dm_pb::{self as dm, tensor::Payload, tensor_spec};
+
+/// The UID of the one action, `action`.
+pub(crate) const ACTION: u64 = 1;
+
+/// The observations, by UID: name, shape, dtype.
+const OBSERVATIONS: [(u64, &str); 7] = [
+    (1, "invader"),
+    (2, "defender"),
+    (3, "territory"),
+    (4, "state_id"),
+    (5, "legal_actions"),
+    (6, "reward"),
+    (7, "discount"),
+];
+
+fn bad_setting(message: impl Into<String>) -> AppError {
+    AppError::invalid(ErrorCode::InvalidSetting, message)
+}
+
+fn bad_tensor(message: impl Into<String>) -> AppError {
+    AppError::invalid(ErrorCode::InvalidTensor, message)
+}
+
+/// The one string of a scalar string setting.
+fn text(name: &str, t: &dm::Tensor) -> Result<String, AppError> {
+    match &t.payload {
+        Some(Payload::Strings(s)) if s.array.len() == 1 => Ok(s.array[0].clone()),
+        _ => Err(bad_setting(format!("setting `{name}` must be one string"))),
+    }
+}
+
+/// The one integer of a scalar integer setting (any integer dtype).
+fn integer(name: &str, t: &dm::Tensor) -> Result<i128, AppError> {
+    let one = |v: Vec<i128>| match v.as_slice() {
+        [x] => Ok(*x),
+        _ => Err(bad_setting(format!("setting `{name}` must be one integer"))),
+    };
+    match &t.payload {
+        Some(Payload::Int32s(a)) => one(a.array.iter().map(|&x| x.into()).collect()),
+        Some(Payload::Int64s(a)) => one(a.array.iter().map(|&x| x.into()).collect()),
+        Some(Payload::Uint32s(a)) => one(a.array.iter().map(|&x| x.into()).collect()),
+        Some(Payload::Uint64s(a)) => one(a.array.iter().map(|&x| x.into()).collect()),
+        _ => Err(bad_setting(format!("setting `{name}` must be one integer"))),
+    }
+}
+
+fn non_negative(name: &str, t: &dm::Tensor) -> Result<u64, AppError> {
+    u64::try_from(integer(name, t)?)
+        .map_err(|_| bad_setting(format!("setting `{name}` must be a non-negative integer")))
+}
+
+/// A `CreateWorld`'s settings: `preset`, `game`, `opponent`, `seed`, `move_deadline_ms`.
+pub(crate) fn create_settings(
+    settings: &HashMap<String, dm::Tensor>,
+) -> Result<CreateWorld, AppError> {
+    let mut req = CreateWorld::default();
+    let mut names: Vec<&String> = settings.keys().collect();
+    names.sort();
+    if settings.contains_key("preset") && settings.contains_key("game") {
+        return Err(bad_setting("set `preset` or `game`, not both"));
+    }
+    for name in names {
+        let t = &settings[name];
+        match name.as_str() {
+            "preset" => req.game = GameInput::Preset(text(name, t)?),
+            "game" => {
+                let spec = GameSpec::from_json(&text(name, t)?)
+                    .map_err(|e| AppError::invalid(ErrorCode::InvalidSpec, format!("`game`: {e}")))?;
+                req.game = GameInput::Spec(spec);
+            }
+            "opponent" => {
+                let o = text(name, t)?;
+                req.opponent = match o.as_str() {
+                    "remote" => Opponent::Remote,
+                    "" => return Err(bad_setting("setting `opponent` is empty")),
+                    _ => Opponent::Policy(o),
+                };
+            }
+            "seed" => req.seed = Some(non_negative(name, t)?),
+            "move_deadline_ms" => req.move_deadline_ms = Some(non_negative(name, t)?),
+            other => {
+                return Err(bad_setting(format!(
+                    "unknown setting {other:?}; CreateWorld takes preset, game, opponent, seed and move_deadline_ms"
+                )));
+            }
+        }
+    }
+    Ok(req)
+}
+
+/// A `JoinWorld`'s settings: `role` (`invader` or `defender`).
+pub(crate) fn join_settings(
+    settings: &HashMap<String, dm::Tensor>,
+) -> Result<Option<Role>, AppError> {
+    let mut role = None;
+    for (name, t) in settings {
+        match name.as_str() {
+            "role" => {
+                role = Some(match text(name, t)?.as_str() {
+                    "invader" => Role::Invader,
+                    "defender" => Role::Defender,
+                    other => {
+                        return Err(bad_setting(format!(
+                            "setting `role` must be \"invader\" or \"defender\", got {other:?}"
+                        )));
+                    }
+                })
+            }
+            other => {
+                return Err(bad_setting(format!(
+                    "unknown setting {other:?}; JoinWorld takes role"
+                )));
+            }
+        }
+    }
+    Ok(role)
+}
+
+/// Refuses any setting (`Reset`, `ResetWorld` take none).
+pub(crate) fn no_settings(
+    call: &str,
+    settings: &HashMap<String, dm::Tensor>,
+) -> Result<(), AppError> {
+    match settings.keys().min() {
+        Some(name) => Err(bad_setting(format!(
+            "unknown setting {name:?}; {call} takes no settings"
+        ))),
+        None => Ok(()),
+    }
+}
+
+fn int32s(v: Vec<i32>) -> tensor_spec::Value {
+    tensor_spec::Value {
+        payload: Some(tensor_spec::value::Payload::Int32s(dm::tensor::Int32Array {
+            array: v,
+        })),
+    }
+}
+
+fn spec(name: &str, shape: Vec<i32>, dtype: dm::DataType, bounds: Option<(i32, i32)>) -> dm::TensorSpec {
+    dm::TensorSpec {
+        name: name.into(),
+        shape,
+        dtype: dtype.into(),
+        min: bounds.map(|(lo, _)| int32s(vec![lo])),
+        max: bounds.map(|(_, hi)| int32s(vec![hi])),
+    }
+}
+
+/// The specs of `role`'s seat in `game`.
+pub(crate) fn specs(game: &GameSpec, role: Role) -> dm::ActionObservationSpecs {
+    let n = game.actions(role).len() as i32;
+    let cell_max = i32::from(game.width().max(game.height())) - 1;
+    // State ids are dense over both players' cells (see the game core).
+    let cells = i64::from(game.width()) * i64::from(game.height());
+    let state_max = i32::try_from(cells * cells - 1).unwrap_or(i32::MAX);
+    let actions = HashMap::from([(
+        ACTION,
+        spec("action", vec![], dm::DataType::Int32, Some((0, n - 1))),
+    )]);
+    let observations = OBSERVATIONS
+        .iter()
+        .map(|&(uid, name)| {
+            let s = match name {
+                "invader" | "defender" | "territory" => {
+                    spec(name, vec![2], dm::DataType::Int32, Some((0, cell_max)))
+                }
+                "state_id" => spec(name, vec![], dm::DataType::Int32, Some((0, state_max))),
+                "legal_actions" => spec(name, vec![n], dm::DataType::Bool, None),
+                _ => spec(name, vec![], dm::DataType::Double, None),
+            };
+            (uid, s)
+        })
+        .collect();
+    dm::ActionObservationSpecs {
+        actions,
+        observations,
+    }
+}
+
+/// The action index a step's `actions` carry for a seat with `n` actions; `None` when the
+/// step carries none.
+pub(crate) fn action_index(
+    actions: &HashMap<u64, dm::Tensor>,
+    n: usize,
+) -> Result<Option<usize>, AppError> {
+    if let Some(uid) = actions.keys().copied().filter(|&u| u != ACTION).min() {
+        return Err(bad_tensor(format!(
+            "no action has UID {uid}; the one action, `action`, has UID {ACTION}"
+        )));
+    }
+    let Some(t) = actions.get(&ACTION) else {
+        return Ok(None);
+    };
+    if !t.shape.is_empty() {
+        return Err(bad_tensor(format!(
+            "`action` is a scalar (shape []); got shape {:?}",
+            t.shape
+        )));
+    }
+    let value = match &t.payload {
+        Some(Payload::Int32s(a)) if a.array.len() == 1 => a.array[0],
+        Some(Payload::Int32s(_)) => {
+            return Err(bad_tensor("`action` must hold exactly one int32"));
+        }
+        _ => {
+            return Err(bad_tensor(
+                "`action` must be an int32 tensor (dtype INT32)",
+            ));
+        }
+    };
+    usize::try_from(value)
+        .ok()
+        .filter(|&i| i < n)
+        .map(Some)
+        .ok_or_else(|| {
+            bad_tensor(format!(
+                "`action` must be between 0 and {}, got {value}",
+                n - 1
+            ))
+        })
+}
+
+/// What a step answers with, before it is cut to the requested UIDs.
+pub(crate) struct Seen<'a> {
+    /// The seat's observation.
+    pub observation: &'a Observation,
+    /// The seat's reward for the step.
+    pub reward: f64,
+    /// 0 at a terminal step, else 1.
+    pub discount: f64,
+}
+
+fn int32_tensor(v: Vec<i32>, shape: Vec<i32>) -> dm::Tensor {
+    dm::Tensor {
+        payload: Some(Payload::Int32s(dm::tensor::Int32Array { array: v })),
+        shape,
+    }
+}
+
+fn double(v: f64) -> dm::Tensor {
+    dm::Tensor {
+        payload: Some(Payload::Doubles(dm::tensor::DoubleArray { array: vec![v] })),
+        shape: vec![],
+    }
+}
+
+/// Checks the requested UIDs (before anything is played).
+pub(crate) fn check_requested(requested: &[u64]) -> Result<(), AppError> {
+    match requested
+        .iter()
+        .find(|u| !OBSERVATIONS.iter().any(|(uid, _)| uid == *u))
+    {
+        Some(uid) => Err(bad_tensor(format!(
+            "no observation has UID {uid}; the observations' UIDs are 1 to {}",
+            OBSERVATIONS.len()
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The requested observations.
+pub(crate) fn observations(
+    requested: &[u64],
+    seen: &Seen<'_>,
+    actions: &[Action],
+) -> HashMap<u64, dm::Tensor> {
+    let o = seen.observation;
+    let cell = |c: crate::game::Cell| int32_tensor(vec![c.x.into(), c.y.into()], vec![2]);
+    requested
+        .iter()
+        .filter_map(|&uid| {
+            let t = match uid {
+                1 => cell(o.invader),
+                2 => cell(o.defender),
+                3 => cell(o.territory),
+                4 => int32_tensor(vec![i32::try_from(o.state_id).unwrap_or(i32::MAX)], vec![]),
+                5 => dm::Tensor {
+                    payload: Some(Payload::Bools(dm::tensor::BoolArray {
+                        array: actions.iter().map(|a| o.legal_actions.contains(a)).collect(),
+                    })),
+                    shape: vec![actions.len() as i32],
+                },
+                6 => double(seen.reward),
+                7 => double(seen.discount),
+                _ => return None,
+            };
+            Some((uid, t))
+        })
+        .collect()
+}
