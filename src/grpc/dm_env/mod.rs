@@ -278,7 +278,14 @@ impl Session {
         if j.first {
             let mut o = app.observe(&id, Some(&token)).await?;
             if o.done {
-                o = app.reset(&id, Some(&token)).await?;
+                o = match app.reset(&id, Some(&token)).await {
+                    Ok(o) => o,
+                    // The other seat started the episode and acted already.
+                    Err(e) if e.code == ErrorCode::MovePending => {
+                        app.observe(&id, Some(&token)).await?
+                    }
+                    Err(e) => return Err(e),
+                };
             }
             j.first = false;
             j.step = o.step;
