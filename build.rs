@@ -15,7 +15,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = PathBuf::from(std::env::var("OUT_DIR")?);
     for (root, descriptor) in [
         ("territory/v1/territory.proto", "territory_descriptor.bin"),
-        ("dm_env_rpc/v1/dm_env_rpc.proto", "dm_env_rpc_descriptor.bin"),
+        (
+            "dm_env_rpc/v1/dm_env_rpc.proto",
+            "dm_env_rpc_descriptor.bin",
+        ),
     ] {
         let fds = protox::compile([root], ["proto"])?;
         std::fs::write(out.join(descriptor), fds.encode_to_vec())?;

@@ -63,7 +63,10 @@ impl Conn {
     }
 
     async fn create(&mut self, settings: HashMap<String, dm::Tensor>) -> String {
-        match self.send(Req::CreateWorld(dm::CreateWorldRequest { settings })).await {
+        match self
+            .send(Req::CreateWorld(dm::CreateWorldRequest { settings }))
+            .await
+        {
             Res::CreateWorld(r) => r.world_name,
             other => panic!("CreateWorld: {other:?}"),
         }
@@ -171,10 +174,18 @@ async fn match_of_seed(server: &Server, seed: i64) -> serde_json::Value {
 }
 
 /// Plays until `episodes` episodes ended; returns each episode's actions and last state.
-async fn play(conn: &mut Conn, episodes: usize, action_of: impl Fn(usize) -> i32) -> Vec<(Vec<i32>, i32, f64)> {
+async fn play(
+    conn: &mut Conn,
+    episodes: usize,
+    action_of: impl Fn(usize) -> i32,
+) -> Vec<(Vec<i32>, i32, f64)> {
     let mut out = Vec::new();
     let first = conn.step(Some(99)).await;
-    assert_eq!(first.state, State::Running as i32, "the first step ignores its actions");
+    assert_eq!(
+        first.state,
+        State::Running as i32,
+        "the first step ignores its actions"
+    );
     let mut actions = Vec::new();
     let mut k = 0;
     while out.len() < episodes {
@@ -183,7 +194,11 @@ async fn play(conn: &mut Conn, episodes: usize, action_of: impl Fn(usize) -> i32
         let r = conn.step(Some(a)).await;
         actions.push(a);
         if r.state != State::Running as i32 {
-            out.push((std::mem::take(&mut actions), r.state, double(&r.observations[&6])));
+            out.push((
+                std::mem::take(&mut actions),
+                r.state,
+                double(&r.observations[&6]),
+            ));
             let again = conn.step(None).await;
             assert_eq!(again.state, State::Running as i32);
         }
@@ -201,11 +216,24 @@ async fn a_world_is_an_ordinary_match_against_the_reference_defender() {
     assert_eq!(world.len(), 32, "128 random bits, in hex");
     let specs = conn.join(&world, None).await;
     let action = &specs.actions[&1];
-    assert_eq!((action.name.as_str(), action.dtype), ("action", dm::DataType::Int32 as i32));
-    let names: Vec<_> = (1..=7).map(|u| specs.observations[&u].name.clone()).collect();
+    assert_eq!(
+        (action.name.as_str(), action.dtype),
+        ("action", dm::DataType::Int32 as i32)
+    );
+    let names: Vec<_> = (1..=7)
+        .map(|u| specs.observations[&u].name.clone())
+        .collect();
     assert_eq!(
         names,
-        ["invader", "defender", "territory", "state_id", "legal_actions", "reward", "discount"]
+        [
+            "invader",
+            "defender",
+            "territory",
+            "state_id",
+            "legal_actions",
+            "reward",
+            "discount"
+        ]
     );
     // Steps without observations requested answer none.
     let r = match conn
@@ -236,9 +264,15 @@ async fn a_world_is_an_ordinary_match_against_the_reference_defender() {
     let m = match_of_seed(&server, 11).await;
     assert_eq!(m["status"], "closed");
     assert_eq!(m["seats"]["defender"]["policy"], DEFENDER);
-    assert!(!m.to_string().contains(&world), "the world name is in no listing");
+    assert!(
+        !m.to_string().contains(&world),
+        "the world name is in no listing"
+    );
     let id = m["id"].as_str().unwrap().to_string();
-    let replay = server.get(&format!("/v1/matches/{id}/replay")).await.ok(200);
+    let replay = server
+        .get(&format!("/v1/matches/{id}/replay"))
+        .await
+        .ok(200);
     let finished: Vec<_> = replay["episodes"]
         .as_array()
         .unwrap()
@@ -284,7 +318,10 @@ async fn refusals_come_in_the_reply_and_the_stream_goes_on() {
     ];
     let mut codes = Vec::new();
     for s in bad {
-        codes.push(conn.refused(Req::CreateWorld(dm::CreateWorldRequest { settings: s })).await);
+        codes.push(
+            conn.refused(Req::CreateWorld(dm::CreateWorldRequest { settings: s }))
+                .await,
+        );
     }
     assert_eq!(
         codes,
@@ -297,20 +334,28 @@ async fn refusals_come_in_the_reply_and_the_stream_goes_on() {
             "invalid_deadline"
         ]
     );
-    assert_eq!(conn.refused(join("no-such-world", HashMap::new())).await, "world_not_found");
+    assert_eq!(
+        conn.refused(join("no-such-world", HashMap::new())).await,
+        "world_not_found"
+    );
     assert_eq!(conn.refused(step(HashMap::new())).await, "not_joined");
     let world = conn.create(HashMap::new()).await;
     assert_eq!(
-        conn.refused(join(&world, settings(&[("role", text("defender"))]))).await,
+        conn.refused(join(&world, settings(&[("role", text("defender"))])))
+            .await,
         "seat_taken",
         "the defender's seat is the server policy's"
     );
     assert_eq!(
-        conn.refused(join(&world, settings(&[("colour", text("red"))]))).await,
+        conn.refused(join(&world, settings(&[("colour", text("red"))])))
+            .await,
         "invalid_setting"
     );
     conn.join(&world, Some("invader")).await;
-    assert_eq!(conn.refused(join(&world, HashMap::new())).await, "already_joined");
+    assert_eq!(
+        conn.refused(join(&world, HashMap::new())).await,
+        "already_joined"
+    );
     assert_eq!(conn.refused(conn_destroy(&world)).await, "world_in_use");
     assert_eq!(
         stranger
@@ -321,7 +366,10 @@ async fn refusals_come_in_the_reply_and_the_stream_goes_on() {
             .await,
         "not_world_member"
     );
-    assert_eq!(stranger.refused(conn_destroy(&world)).await, "not_world_member");
+    assert_eq!(
+        stranger.refused(conn_destroy(&world)).await,
+        "not_world_member"
+    );
     // Bad actions, after the first step.
     conn.step(None).await;
     for (actions, code) in [
@@ -355,7 +403,9 @@ fn conn_destroy(world: &str) -> Req {
 async fn a_dropped_stream_leaves_and_reset_world_interrupts_the_others() {
     let server = spawn_server().await;
     let mut creator = Conn::open(&server).await;
-    let world = creator.create(settings(&[("opponent", text("remote"))])).await;
+    let world = creator
+        .create(settings(&[("opponent", text("remote"))]))
+        .await;
     {
         let mut a = Conn::open(&server).await;
         a.join(&world, Some("defender")).await;
@@ -365,7 +415,10 @@ async fn a_dropped_stream_leaves_and_reset_world_interrupts_the_others() {
     let mut b = Conn::open(&server).await;
     let mut joined = false;
     for _ in 0..200 {
-        match b.send(join(&world, settings(&[("role", text("defender"))]))).await {
+        match b
+            .send(join(&world, settings(&[("role", text("defender"))])))
+            .await
+        {
             Res::JoinWorld(_) => {
                 joined = true;
                 break;
@@ -390,7 +443,10 @@ async fn a_dropped_stream_leaves_and_reset_world_interrupts_the_others() {
     assert_eq!(b.step(Some(0)).await.state, State::Interrupted as i32);
     assert_eq!(b.step(Some(0)).await.state, State::Running as i32);
     b.leave().await;
-    assert!(matches!(creator.destroy(&world).await, Res::DestroyWorld(_)));
+    assert!(matches!(
+        creator.destroy(&world).await,
+        Res::DestroyWorld(_)
+    ));
 }
 
 #[tokio::test]
@@ -422,7 +478,10 @@ async fn two_remote_agents_play_each_other_in_one_world() {
         }
     };
     let (inv, def) = tokio::join!(agent("invader", [1, 3]), agent("defender", [0, 3]));
-    assert!(matches!(creator.destroy(&world).await, Res::DestroyWorld(_)));
+    assert!(matches!(
+        creator.destroy(&world).await,
+        Res::DestroyWorld(_)
+    ));
     for ((ia, is, ir), (da, ds, dr)) in inv.iter().zip(&def) {
         assert_eq!(ia.len(), da.len(), "both saw the same moves");
         assert_eq!(is, ds);
@@ -435,7 +494,10 @@ async fn two_remote_agents_play_each_other_in_one_world() {
     assert_eq!(m["seats"]["defender"]["kind"], "remote");
     assert_eq!(m["seats"]["invader"]["timeouts"], 0);
     let id = m["id"].as_str().unwrap().to_string();
-    let replay = server.get(&format!("/v1/matches/{id}/replay")).await.ok(200);
+    let replay = server
+        .get(&format!("/v1/matches/{id}/replay"))
+        .await
+        .ok(200);
     let finished: Vec<_> = replay["episodes"]
         .as_array()
         .unwrap()
@@ -476,5 +538,8 @@ async fn reflection_and_health_list_the_environment_service() {
         .await
         .expect("health knows the service")
         .into_inner();
-    assert_eq!(r.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
+    assert_eq!(
+        r.status,
+        tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+    );
 }

@@ -36,8 +36,8 @@ pub use tournaments::{
     TournamentEvent, TournamentFollower, TournamentRequest, Turn,
 };
 pub use trainings::TrainingRequest;
-pub use worlds::{ConnectionId, CreateWorld, JoinedWorld, Opponent};
 use views::{PresetView, SolutionView};
+pub use worlds::{ConnectionId, CreateWorld, JoinedWorld, Opponent};
 
 use crate::game::{Game, GameSpec, PRESET_NAMES, preset};
 use crate::solve::NashSolution;

@@ -185,7 +185,10 @@ impl App {
         }
         match self.seat_policy(name, spec, Role::Defender) {
             Ok(_) => Ok(Role::Defender),
-            Err(e) => self.seat_policy(name, spec, Role::Invader).map(|_| Role::Invader).map_err(|_| e),
+            Err(e) => self
+                .seat_policy(name, spec, Role::Invader)
+                .map(|_| Role::Invader)
+                .map_err(|_| e),
         }
     }
 
@@ -252,11 +255,7 @@ impl App {
 
     /// How many `ResetWorld`s world `name` has had (0 for a world that is gone).
     pub fn world_resets(&self, name: &str) -> u64 {
-        self.inner
-            .worlds
-            .lock()
-            .get(name)
-            .map_or(0, |w| w.resets)
+        self.inner.worlds.lock().get(name).map_or(0, |w| w.resets)
     }
 
     /// Starts a new episode of world `name` (the current one is recorded as abandoned);
@@ -303,11 +302,7 @@ fn member(
     conn: ConnectionId,
 ) -> Result<(String, String, bool), AppError> {
     let world = worlds.get(name).ok_or_else(|| world_not_found(name))?;
-    let joined = world
-        .seats
-        .iter()
-        .flatten()
-        .any(|s| s.joined == Some(conn));
+    let joined = world.seats.iter().flatten().any(|s| s.joined == Some(conn));
     if world.creator != conn && !joined {
         return Err(AppError::new(
             super::ErrorKind::PermissionDenied,

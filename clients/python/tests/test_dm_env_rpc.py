@@ -137,7 +137,7 @@ def test_the_stock_adaptor_plays_episodes_against_a_server_policy(server):
     assert set(step.observation) == {
         "invader", "defender", "territory", "state_id", "legal_actions"
     }
-    assert env.action_spec().num_values == 4
+    assert env.action_spec()["action"].num_values == 4
     while len(episodes) < 3:
         a = int(rng.integers(4))
         step = env.step({"action": np.int32(a)})

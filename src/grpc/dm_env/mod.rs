@@ -202,7 +202,11 @@ impl Session {
             Some(Req::ResetWorld(r)) => {
                 tensor::no_settings("ResetWorld", &r.settings)?;
                 let resets = self.app.reset_world(&r.world_name, self.conn).await?;
-                if let Some(j) = self.joined.as_mut().filter(|j| j.seat.world == r.world_name) {
+                if let Some(j) = self
+                    .joined
+                    .as_mut()
+                    .filter(|j| j.seat.world == r.world_name)
+                {
                     // This agent asked for it: its next step simply starts the episode.
                     j.resets = resets;
                     j.first = true;
@@ -273,7 +277,13 @@ impl Session {
             j.resets = resets;
             j.first = true;
             let o = app.observe(&id, Some(&token)).await?;
-            return Ok(reply(j, dm::EnvironmentStateType::Interrupted, &o, 0.0, 1.0));
+            return Ok(reply(
+                j,
+                dm::EnvironmentStateType::Interrupted,
+                &o,
+                0.0,
+                1.0,
+            ));
         }
         if j.first {
             let mut o = app.observe(&id, Some(&token)).await?;
@@ -314,7 +324,13 @@ impl Session {
         };
         j.first = state != dm::EnvironmentStateType::Running;
         j.step = result.observation.step;
-        Ok(reply(j, state, &result.observation, result.reward, discount))
+        Ok(reply(
+            j,
+            state,
+            &result.observation,
+            result.reward,
+            discount,
+        ))
     }
 }
 

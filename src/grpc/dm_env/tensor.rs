@@ -76,8 +76,9 @@ pub(crate) fn create_settings(
         match name.as_str() {
             "preset" => req.game = GameInput::Preset(text(name, t)?),
             "game" => {
-                let spec = GameSpec::from_json(&text(name, t)?)
-                    .map_err(|e| AppError::invalid(ErrorCode::InvalidSpec, format!("`game`: {e}")))?;
+                let spec = GameSpec::from_json(&text(name, t)?).map_err(|e| {
+                    AppError::invalid(ErrorCode::InvalidSpec, format!("`game`: {e}"))
+                })?;
                 req.game = GameInput::Spec(spec);
             }
             "opponent" => {
@@ -143,13 +144,18 @@ pub(crate) fn no_settings(
 
 fn int32s(v: Vec<i32>) -> tensor_spec::Value {
     tensor_spec::Value {
-        payload: Some(tensor_spec::value::Payload::Int32s(dm::tensor::Int32Array {
-            array: v,
-        })),
+        payload: Some(tensor_spec::value::Payload::Int32s(
+            dm::tensor::Int32Array { array: v },
+        )),
     }
 }
 
-fn spec(name: &str, shape: Vec<i32>, dtype: dm::DataType, bounds: Option<(i32, i32)>) -> dm::TensorSpec {
+fn spec(
+    name: &str,
+    shape: Vec<i32>,
+    dtype: dm::DataType,
+    bounds: Option<(i32, i32)>,
+) -> dm::TensorSpec {
     dm::TensorSpec {
         name: name.into(),
         shape,
@@ -216,9 +222,7 @@ pub(crate) fn action_index(
             return Err(bad_tensor("`action` must hold exactly one int32"));
         }
         _ => {
-            return Err(bad_tensor(
-                "`action` must be an int32 tensor (dtype INT32)",
-            ));
+            return Err(bad_tensor("`action` must be an int32 tensor (dtype INT32)"));
         }
     };
     usize::try_from(value)
@@ -289,7 +293,10 @@ pub(crate) fn observations(
                 4 => int32_tensor(vec![i32::try_from(o.state_id).unwrap_or(i32::MAX)], vec![]),
                 5 => dm::Tensor {
                     payload: Some(Payload::Bools(dm::tensor::BoolArray {
-                        array: actions.iter().map(|a| o.legal_actions.contains(a)).collect(),
+                        array: actions
+                            .iter()
+                            .map(|a| o.legal_actions.contains(a))
+                            .collect(),
                     })),
                     shape: vec![actions.len() as i32],
                 },
