@@ -164,7 +164,25 @@ impl App {
             });
         }
         let name = random_hex(16);
-        self.inner.worlds.lock().insert(
+        // Worlds whose match ended by itself (expired, say) and were never destroyed go;
+        // their match ids are copied out first, so that no two locks are held at once.
+        let known: Vec<(String, String)> = self
+            .inner
+            .worlds
+            .lock()
+            .iter()
+            .map(|(n, w)| (n.clone(), w.match_id.clone()))
+            .collect();
+        let gone: Vec<String> = known
+            .into_iter()
+            .filter(|(_, m)| !self.inner.matches.contains(m))
+            .map(|(n, _)| n)
+            .collect();
+        let mut worlds = self.inner.worlds.lock();
+        for n in gone {
+            worlds.remove(&n);
+        }
+        worlds.insert(
             name.clone(),
             World {
                 match_id: created.id,

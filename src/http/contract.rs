@@ -735,6 +735,14 @@ mod tests {
             "not_ready",
             "shutting_down",
             "request_timeout",
+            // dm_env_rpc's (gRPC only).
+            "invalid_setting",
+            "invalid_tensor",
+            "not_joined",
+            "not_world_member",
+            "seat_taken",
+            "world_in_use",
+            "world_not_found",
         ];
         for code in crate::app::ErrorCode::ALL {
             assert!(

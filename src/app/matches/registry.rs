@@ -67,6 +67,11 @@ impl Matches {
         self.map.read().expect("lock").len()
     }
 
+    /// Whether match `id` is open (in memory).
+    pub(crate) fn contains(&self, id: &str) -> bool {
+        self.get(id).is_some()
+    }
+
     pub(super) fn get(&self, id: &str) -> Option<Arc<Entry>> {
         self.map.read().expect("lock").get(id).cloned()
     }
