@@ -16,6 +16,7 @@ mod tokens;
 mod tournaments;
 mod trainings;
 pub mod views;
+mod worlds;
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -36,6 +37,7 @@ pub use tournaments::{
 };
 pub use trainings::TrainingRequest;
 use views::{PresetView, SolutionView};
+pub use worlds::{ConnectionId, CreateWorld, JoinedWorld, Opponent};
 
 use crate::game::{Game, GameSpec, PRESET_NAMES, preset};
 use crate::solve::NashSolution;
@@ -123,6 +125,8 @@ struct Inner {
     matches: matches::Matches,
     trainings: trainings::Trainings,
     tournaments: tournaments::Tournaments,
+    /// dm_env_rpc worlds: which match each is, and who sits in it.
+    worlds: worlds::Worlds,
     limiter: limits::Limiter,
     metrics: Metrics,
     ready: AtomicBool,
@@ -220,6 +224,7 @@ impl App {
                 matches: matches::Matches::new(store.clone()),
                 trainings: trainings::Trainings::new(&config),
                 tournaments: Default::default(),
+                worlds: Default::default(),
                 limiter: Default::default(),
                 config,
                 store,
