@@ -9,6 +9,23 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 
+/// `territory serve` on ephemeral ports over `db`, without an admin token.
+fn serve_command(db: &Path) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_territory"));
+    command
+        .args([
+            "serve",
+            "--http",
+            "127.0.0.1:0",
+            "--grpc",
+            "127.0.0.1:0",
+            "--db",
+        ])
+        .arg(format!("sqlite://{}", db.display()))
+        .env_remove("TERRITORY_ADMIN_TOKEN");
+    command
+}
+
 /// A running `territory serve` and the address of its REST API.
 struct Server {
     child: Child,
@@ -19,18 +36,8 @@ struct Server {
 
 impl Server {
     fn start(db: &Path) -> Server {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_territory"))
-            .args([
-                "serve",
-                "--http",
-                "127.0.0.1:0",
-                "--grpc",
-                "127.0.0.1:0",
-                "--db",
-            ])
-            .arg(format!("sqlite://{}", db.display()))
+        let mut child = serve_command(db)
             .env("RUST_LOG", "info")
-            .env_remove("TERRITORY_ADMIN_TOKEN")
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
@@ -719,17 +726,7 @@ fn a_second_server_on_the_same_database_refuses_in_one_line_and_leaves_the_first
     );
     let id = created["id"].as_str().unwrap().to_string();
 
-    let mut second = Command::new(env!("CARGO_BIN_EXE_territory"))
-        .args([
-            "serve",
-            "--http",
-            "127.0.0.1:0",
-            "--grpc",
-            "127.0.0.1:0",
-            "--db",
-        ])
-        .arg(format!("sqlite://{}", db.display()))
-        .env_remove("TERRITORY_ADMIN_TOKEN")
+    let mut second = serve_command(&db)
         .env_remove("RUST_LOG")
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
