@@ -460,6 +460,31 @@ async fn seat_tokens_belong_to_their_match() {
         )
         .await
         .error(409, "match_over");
+    // On the closed match, no token and a token never issued are refused as on an open
+    // one: a caller without its seat's token learns nothing about the match.
+    let b_step = format!("/v1/matches/{b_id}/step");
+    server
+        .send(
+            Method::POST,
+            &b_step,
+            None,
+            Body::Json(json!({"action": "right"})),
+        )
+        .await
+        .error(401, "missing_token");
+    server
+        .post_as(never, &b_step, json!({"action": "right"}))
+        .await
+        .error(401, "invalid_token");
+    server
+        .send(
+            Method::POST,
+            &format!("/v1/matches/{b_id}/reset"),
+            None,
+            Body::None,
+        )
+        .await
+        .error(401, "missing_token");
     server.stop().await;
 }
 

@@ -103,15 +103,32 @@ impl MatchFollower {
 
 impl App {
     /// An open match; for one that is over, an error that says how it ended.
-    async fn entry(&self, id: &str) -> Result<Arc<Entry>, AppError> {
+    ///
+    /// The seat's `token` comes first for a match that is over: no token, or one this
+    /// server never issued, is refused as it would be for an open match (401); an issued
+    /// token learns that the match is over (409).
+    async fn entry(&self, id: &str, token: Option<&str>) -> Result<Arc<Entry>, AppError> {
         if let Some(e) = self.inner.matches.get(id) {
             return Ok(e);
         }
         match self.inner.store.get_match(id).await {
-            Ok(rec) => Err(AppError::precondition(
-                ErrorCode::MatchOver,
-                format!("match {id:?} is {}; open a new one", rec.status),
-            )),
+            Ok(rec) => {
+                let refused = match token {
+                    None => Some(tokens::Refused::Missing),
+                    Some(t) => {
+                        let hash = tokens::hash(t);
+                        let known = self.inner.store.token_known(&hex::encode(hash)).await?;
+                        (!known).then_some(tokens::Refused::NotHere(hash))
+                    }
+                };
+                if let Some(r) = refused {
+                    return Err(self.refused(r, "this match").await);
+                }
+                Err(AppError::precondition(
+                    ErrorCode::MatchOver,
+                    format!("match {id:?} is {}; open a new one", rec.status),
+                ))
+            }
             Err(StoreError::NotFound(_)) => Err(match_not_found(id)),
             Err(e) => Err(e.into()),
         }
@@ -278,7 +295,7 @@ impl App {
 
     /// A seat's observation now (e.g. when an agent joins a stream).
     pub async fn observe(&self, id: &str, token: Option<&str>) -> Result<Observation, AppError> {
-        let entry = self.entry(id).await?;
+        let entry = self.entry(id, token).await?;
         let role = self.seat_of(&entry, token).await?;
         Ok(entry.lock().observation(role))
     }
@@ -308,7 +325,7 @@ impl App {
         action: Action,
         expected_step: Option<u32>,
     ) -> Result<StepResult, AppError> {
-        let entry = self.entry(id).await?;
+        let entry = self.entry(id, token).await?;
         let role = self.seat_of(&entry, token).await?;
         let mut rx = entry.committed.subscribe();
         let submitted = entry.lock().act(role, action, expected_step, Now::read())?;
@@ -442,7 +459,7 @@ impl App {
     /// Starts the next episode. A reset during an episode records it as abandoned; a reset
     /// of an episode with no moves yet changes nothing (so both seats may send one).
     pub async fn reset(&self, id: &str, token: Option<&str>) -> Result<Observation, AppError> {
-        let entry = self.entry(id).await?;
+        let entry = self.entry(id, token).await?;
         let role = self.seat_of(&entry, token).await?;
         let (obs, commit) = entry.lock().reset(role, Now::read())?;
         if let Some((episode, record)) = commit {
@@ -526,7 +543,7 @@ impl App {
     /// Closes a match (a seat's token is needed); an unfinished episode is recorded as
     /// abandoned. A seat that closes a tournament's match forfeits it.
     pub async fn close_match(&self, id: &str, token: Option<&str>) -> Result<MatchView, AppError> {
-        let entry = self.entry(id).await?;
+        let entry = self.entry(id, token).await?;
         let role = self.seat_of(&entry, token).await?;
         self.finish(&entry, MatchStatus::Closed, Some(role)).await
     }
