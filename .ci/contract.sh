@@ -33,12 +33,18 @@ for _ in $(seq 1 300); do
 done
 curl -fs "$base/readyz" > /dev/null || { cat "$work/server.log"; echo "the server did not get ready" >&2; exit 1; }
 
+# Generator health checks are hypothesis's limits, not answers of the server: on a busy
+# machine `filter_too_much` (a path parameter whose pattern few random strings match, as
+# policy names with `/`) and `too_slow` stop an operation's fuzzing without one request
+# failing. They are switched off; every check of the server's answers stays on.
 status=0
 "$venv/bin/schemathesis" --config-file .ci/schemathesis.toml run "$base/openapi.json" \
   --checks all --phases examples,coverage,fuzzing \
+  --suppress-health-check=filter_too_much,too_slow \
   --seed 1 --max-time "$seconds" --no-color --workers 2 || status=$?
 "$venv/bin/schemathesis" --config-file .ci/schemathesis.toml run "$base/openapi.json" \
   --checks all --phases stateful \
+  --suppress-health-check=filter_too_much,too_slow \
   --seed 1 --max-time "$stateful_seconds" --no-color --workers 2 || status=$?
 if ! kill -0 "$server" 2>/dev/null; then
   echo "the server died during the contract test:" >&2
