@@ -76,6 +76,10 @@ error_codes! {
     BadAdminToken = "bad_admin_token",
     /// The authorization header or metadata is not `Bearer <token>`.
     BadAuthorization = "bad_authorization",
+    /// No open batch has this id.
+    BatchNotFound = "batch_not_found",
+    /// A batch step's actions are not one per match.
+    BatchSizeMismatch = "batch_size_mismatch",
     /// The request body is larger than the route takes.
     BodyTooLarge = "body_too_large",
     /// The tournament was cancelled.
@@ -94,6 +98,8 @@ error_codes! {
     Internal = "internal",
     /// The server stopped while the request ran.
     Interrupted = "interrupted",
+    /// A batch's number of matches out of range.
+    InvalidBatchSize = "invalid_batch_size",
     /// A move deadline out of range.
     InvalidDeadline = "invalid_deadline",
     /// A tournament entrant is malformed.
@@ -112,6 +118,8 @@ error_codes! {
     InvalidLearner = "invalid_learner",
     /// A policy name is malformed.
     InvalidName = "invalid_name",
+    /// A batch names neither one opponent nor one per match.
+    InvalidOpponents = "invalid_opponents",
     /// A policy document is malformed or its hash does not match.
     InvalidPolicy = "invalid_policy",
     /// The request does not have the shape the route takes.

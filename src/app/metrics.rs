@@ -129,6 +129,13 @@ impl Metrics {
         self.steps.inc();
     }
 
+    /// Counts the match steps of one batch step and the episodes they ended (no latency:
+    /// a batch's step is not one move).
+    pub fn record_batch_step(&self, steps: u64, episodes: u64) {
+        self.steps.inc_by(steps);
+        self.episodes.inc_by(episodes);
+    }
+
     /// Counts a move whose default action was played for a seat.
     pub fn record_timeout(&self) {
         self.timeouts.inc();

@@ -25,11 +25,14 @@ use std::time::Duration;
 
 pub use error::{AppError, ErrorCode, ErrorKind};
 pub use limits::{Caller, Limits, Permit};
-pub use matches::{CreateMatch, FORFEIT_AFTER, MatchFollower, Paced, SeatRequest};
+pub use matches::{
+    CreateBatch, CreateMatch, FORFEIT_AFTER, MAX_BATCH, MatchFollower, Paced, SeatRequest,
+};
 pub use metrics::{CONTENT_TYPE as METRICS_CONTENT_TYPE, Metrics};
 pub use policies::{REFERENCE_SEED, StoredPolicy, policy_id, reference_budget, reference_policies};
 pub use states::{
-    EntrantKindName, EpisodeOutcome, MatchStatus, SeatKind, TournamentStatus, TrainingStatus,
+    BatchEntry, EntrantKindName, EpisodeOutcome, MatchStatus, RecordMode, SeatKind,
+    TournamentStatus, TrainingStatus,
 };
 pub use tournaments::{
     Agent, AgentMessage, CompeteEvent, EntrantKind, EntrantSession, MAX_POLL_WAIT, Stop,
@@ -393,6 +396,7 @@ impl App {
     /// Graceful stop: refuse new work, mark open matches interrupted, close the store.
     pub async fn shutdown(&self) {
         self.inner.ready.store(false, Ordering::SeqCst);
+        self.flush_batches().await;
         let n = self.inner.matches.interrupt_all().await;
         tracing::info!(matches = n, "open matches marked interrupted");
         self.inner.store.close().await;

@@ -186,6 +186,34 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// What a batch keeps of each finished episode of its matches ([`RecordMode::Summary`]
+    /// by default: the outcome of every episode, at a fraction of the cost of its moves).
+    #[derive(Default)]
+    RecordMode {
+        /// Every move: a replay shows the episode move by move.
+        Full = "full",
+        /// The outcome, the terminal distance, the number of moves and the starts.
+        #[default]
+        Summary = "summary",
+        /// No episode rows; the match's score still counts them.
+        None = "none",
+    }
+}
+
+named_enum! {
+    /// What happened to one match of a batch in one reply.
+    BatchEntry {
+        /// Its action was played.
+        Moved = "moved",
+        /// A new episode began (the last one had ended, or the batch was reset or just
+        /// opened); its action, if any, was ignored.
+        Reset = "reset",
+        /// The match is no longer open (closed elsewhere, expired): nothing moved.
+        Over = "over",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,7 +7,8 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use super::states::{
-    EntrantKindName, EpisodeOutcome, MatchStatus, SeatKind, TournamentStatus, TrainingStatus,
+    BatchEntry, EntrantKindName, EpisodeOutcome, MatchStatus, RecordMode, SeatKind,
+    TournamentStatus, TrainingStatus,
 };
 use crate::game::{Action, Cell, GameSpec, OutcomeKind, Role};
 use crate::learn::{CurvePoint, LearnerSpec};
@@ -91,6 +92,94 @@ pub struct CreatedMatch {
     pub observation: Observation,
     /// The first observation of every remote seat.
     pub observations: BTreeMap<Role, Observation>,
+}
+
+/// A batch of matches as anyone may see it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct BatchView {
+    /// The batch id.
+    pub id: String,
+    /// The agent's seat in every match.
+    pub role: Role,
+    /// The preset name, or `custom`.
+    pub game_name: String,
+    /// The game spec in full.
+    #[schema(value_type = GameSpec)]
+    pub game: serde_json::Value,
+    /// Its matches, in column order.
+    pub match_ids: Vec<String>,
+    /// The opponent's policy id in each match.
+    pub opponents: Vec<String>,
+    /// What is kept of each finished episode.
+    pub record: RecordMode,
+    /// The seed of match 0 (match i draws from `seed + i`).
+    pub seed: u64,
+    /// The agent's actions: action index k in a step means `actions[k]`.
+    pub actions: Vec<Action>,
+    /// The opponent's actions, which `opponent_action` indexes.
+    pub opponent_actions: Vec<Action>,
+    /// Matches still open.
+    pub open_matches: u32,
+    /// Steps played (messages, not match steps).
+    pub steps: u64,
+    /// Unix milliseconds.
+    pub created_at_ms: i64,
+}
+
+/// Why one match of a batch did not move.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct BatchMatchError {
+    /// Its column.
+    pub index: u32,
+    /// The stable error code, e.g. `match_over`.
+    pub code: String,
+    /// What happened.
+    pub message: String,
+}
+
+/// One batch reply's columns: entry i of every list is match i.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct BatchObservations {
+    /// What happened to each match.
+    pub entry: Vec<BatchEntry>,
+    /// Dense id of the position: invader_cell * cells + defender_cell, a cell being
+    /// y * width + x.
+    pub state_id: Vec<u32>,
+    /// Episode number, from 1.
+    pub episode: Vec<u32>,
+    /// Moves played in the episode.
+    pub step: Vec<u32>,
+    /// The agent's reward for the move (0 unless `moved`).
+    pub reward: Vec<f64>,
+    /// The move ended the episode by capture or invasion.
+    pub terminated: Vec<bool>,
+    /// The move ended the episode at the game's `max_steps`.
+    pub truncated: Vec<bool>,
+    /// How the episode ended (null unless terminated or truncated).
+    pub outcome: Vec<Option<OutcomeKind>>,
+    /// The invader's distance to the territory at the end (0 unless terminated or
+    /// truncated).
+    pub distance: Vec<u32>,
+    /// The opponent's action index for the move (0 unless `moved`).
+    pub opponent_action: Vec<u32>,
+    /// The invader's cell.
+    pub invader: Vec<Cell>,
+    /// The defender's cell.
+    pub defender: Vec<Cell>,
+    /// Why the `over` entries did not move.
+    pub errors: Vec<BatchMatchError>,
+}
+
+/// A new batch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct CreatedBatch {
+    /// The batch.
+    pub batch: BatchView,
+    /// The batch's token, returned only here: send it as `Authorization: Bearer <token>`.
+    /// It is also the seat token of each of its matches.
+    pub token: String,
+    /// Every match's first observation.
+    pub observations: BatchObservations,
 }
 
 /// A seat as others see it.

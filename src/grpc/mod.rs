@@ -5,11 +5,12 @@
 //! [`App`] method the REST front end calls, and converts the answer back; errors map to a
 //! `Status` in one place ([`error`]). No game logic lives here.
 //!
-//! Streams (`WatchTraining`, `Play`, `WatchTournament`, `Compete`) are answered by a spawned task feeding an mpsc
+//! Streams (`WatchTraining`, `Play`, `PlayBatch`, `WatchTournament`, `Compete`) are answered by a spawned task feeding an mpsc
 //! channel, so a client that goes away is noticed when a send fails; every such task also
 //! ends when the server starts to shut down, so graceful shutdown never waits on an
 //! agent that keeps its stream open.
 
+mod batches;
 mod convert;
 mod count;
 mod dm_env;
@@ -103,6 +104,7 @@ pub mod dm_pb {
 }
 
 use dm_pb::environment_server::EnvironmentServer;
+use pb::batches_server::BatchesServer;
 use pb::games_server::GamesServer;
 use pb::matches_server::MatchesServer;
 use pb::policies_server::PoliciesServer;
@@ -139,6 +141,7 @@ pub async fn serve(
         <PoliciesServer<policies::PoliciesService> as tonic::server::NamedService>::NAME,
         <TrainingsServer<trainings::TrainingsService> as tonic::server::NamedService>::NAME,
         <MatchesServer<matches::MatchesService> as tonic::server::NamedService>::NAME,
+        <BatchesServer<batches::BatchesService> as tonic::server::NamedService>::NAME,
         <TournamentsServer<tournaments::TournamentsService> as tonic::server::NamedService>::NAME,
         <EnvironmentServer<dm_env::EnvironmentService> as tonic::server::NamedService>::NAME,
     ];
@@ -203,6 +206,10 @@ pub async fn serve(
             tournaments::TournamentsService::new(app.clone(), stopping.clone()),
         ))
         .add_service(EnvironmentServer::new(dm_env::EnvironmentService::new(
+            app.clone(),
+            stopping.clone(),
+        )))
+        .add_service(BatchesServer::new(batches::BatchesService::new(
             app.clone(),
             stopping.clone(),
         )))

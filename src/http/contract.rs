@@ -245,6 +245,7 @@ fn exclusive_fields(doc: &mut Value) {
     // A request names its game at most once (neither: the default preset).
     for request in [
         "CreateMatchRequest",
+        "CreateBatchRequest",
         "SolutionRequest",
         "StartTrainingRequest",
         "CreateTournamentRequest",
@@ -255,6 +256,12 @@ fn exclusive_fields(doc: &mut Value) {
             json!({"not": {"allOf": [given("preset"), given("game")]}}),
         );
     }
+    // A batch names one opponent for all its matches, or one per match.
+    add_rule(
+        doc,
+        "CreateBatchRequest",
+        json!({"oneOf": [branch(&["opponent"], &["opponents"]), branch(&["opponents"], &["opponent"])]}),
+    );
     // A seat is `{"remote": true}` or `{"policy": ...}` (with `remote` false or null).
     add_rule(
         doc,
@@ -410,6 +417,68 @@ const ERRORS: &[RouteErrors] = &[
         "get",
         "/v1/matches/{id}/events",
         &[(404, &[C::MatchNotFound]), (429, &[C::TooManyStreams])],
+    ),
+    (
+        "post",
+        "/v1/batches",
+        &[
+            (
+                400,
+                &[
+                    C::MalformedJson,
+                    C::InvalidRequest,
+                    C::InvalidSpec,
+                    C::UnknownPreset,
+                    C::InvalidBatchSize,
+                    C::InvalidOpponents,
+                ],
+            ),
+            (404, &[C::PolicyNotFound]),
+            (413, &[C::BodyTooLarge, C::GameTooLarge]),
+            (422, &[C::InvalidSpec, C::PolicyMismatch]),
+            (429, &[C::TooManyMatches]),
+        ],
+    ),
+    ("get", "/v1/batches/{id}", &[(404, &[C::BatchNotFound])]),
+    (
+        "delete",
+        "/v1/batches/{id}",
+        &[
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::WrongToken]),
+            (404, &[C::BatchNotFound]),
+        ],
+    ),
+    (
+        "post",
+        "/v1/batches/{id}/step",
+        &[
+            (400, &[C::MalformedJson, C::InvalidRequest]),
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::WrongToken]),
+            (404, &[C::BatchNotFound]),
+            (413, &[C::BodyTooLarge]),
+            (422, &[C::BatchSizeMismatch, C::IllegalAction]),
+        ],
+    ),
+    (
+        "post",
+        "/v1/batches/{id}/reset",
+        &[
+            (400, &[C::MalformedJson, C::InvalidRequest]),
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::WrongToken]),
+            (404, &[C::BatchNotFound]),
+        ],
     ),
     ("get", "/v1/policies", &[]),
     (

@@ -19,9 +19,10 @@ use crate::app::views::{
     MatchView, Observation, PerRole, PolicyView, PresetView, TournamentView, TrainingView,
 };
 use crate::app::{
-    CreateMatch, EntrantKind, ErrorCode, GameInput, SeatRequest, TournamentRequest, TrainingRequest,
+    CreateBatch, CreateMatch, EntrantKind, ErrorCode, GameInput, RecordMode, SeatRequest,
+    TournamentRequest, TrainingRequest,
 };
-use crate::game::{Action, GameSpec};
+use crate::game::{Action, GameSpec, Role};
 use crate::learn::LearnerSpec;
 
 /// The preset a request plays when it names no game.
@@ -116,6 +117,80 @@ impl TryFrom<CreateMatchRequest> for CreateMatch {
             paced: None,
         })
     }
+}
+
+/// `POST /v1/batches`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({
+    "preset": "paper-6x6", "role": "invader", "opponent": "minimax-q", "num_matches": 64,
+    "seed": 7, "record": "summary"
+}))]
+pub struct CreateBatchRequest {
+    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    #[schema(value_type = Option<Preset>)]
+    pub preset: Option<String>,
+    /// A full game spec instead of a preset.
+    #[schema(value_type = Option<GameSpec>)]
+    pub game: Option<Value>,
+    /// The agent's seat in every match.
+    pub role: Role,
+    /// The server policy in the other seat of every match (id, name or a label such as
+    /// `minimax-q`). Give this or `opponents`.
+    pub opponent: Option<String>,
+    /// One server policy per match, in column order. Give this or `opponent`.
+    #[schema(min_items = 1, max_items = 1024)]
+    pub opponents: Option<Vec<String>>,
+    /// How many matches.
+    #[schema(minimum = 1, maximum = 1024)]
+    pub num_matches: u32,
+    /// Match i draws from seed `seed + i`; drawn when absent.
+    pub seed: Option<u64>,
+    /// What is kept of each finished episode (`summary` when absent).
+    pub record: Option<RecordMode>,
+}
+
+impl TryFrom<CreateBatchRequest> for CreateBatch {
+    type Error = ApiError;
+
+    fn try_from(r: CreateBatchRequest) -> Result<CreateBatch, ApiError> {
+        let opponents = match (r.opponent, r.opponents) {
+            (Some(one), None) => vec![one],
+            (None, Some(each)) => each,
+            _ => {
+                return Err(ApiError::invalid_request(
+                    "give either \"opponent\" (one policy for every match) or \"opponents\" (one per match)",
+                ));
+            }
+        };
+        Ok(CreateBatch {
+            game: game_input(r.preset, r.game)?,
+            role: r.role,
+            opponents,
+            num_matches: r.num_matches,
+            seed: r.seed,
+            record: r.record.unwrap_or_default(),
+        })
+    }
+}
+
+/// `POST /v1/batches/{id}/step`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"actions": [0, 3, 4, 1]}))]
+pub struct StepBatchRequest {
+    /// One action index per match, in column order: index k is the batch's `actions[k]`.
+    #[schema(max_items = 1024)]
+    pub actions: Vec<u32>,
+}
+
+/// `POST /v1/batches/{id}/reset`.
+#[derive(Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"seed": 7}))]
+pub struct ResetBatchRequest {
+    /// When given, match i first draws anew from seed `seed + i`.
+    pub seed: Option<u64>,
 }
 
 /// `POST /v1/matches/{id}/step`.
@@ -648,6 +723,33 @@ impl Contract for CreateMatchRequest {
     }
 }
 
+impl Contract for CreateBatchRequest {
+    const SCHEMA: &'static str = "CreateBatchRequest";
+    fn code_at(path: &str, _keyword: &str) -> ErrorCode {
+        if path.starts_with("/num_matches") {
+            ErrorCode::InvalidBatchSize
+        } else if path.starts_with("/opponent") {
+            ErrorCode::InvalidOpponents
+        } else {
+            game_or_request(path)
+        }
+    }
+}
+
+impl Contract for StepBatchRequest {
+    const SCHEMA: &'static str = "StepBatchRequest";
+    fn code_at(_path: &str, _keyword: &str) -> ErrorCode {
+        ErrorCode::InvalidRequest
+    }
+}
+
+impl Contract for ResetBatchRequest {
+    const SCHEMA: &'static str = "ResetBatchRequest";
+    fn code_at(_path: &str, _keyword: &str) -> ErrorCode {
+        ErrorCode::InvalidRequest
+    }
+}
+
 impl Contract for StepRequest {
     const SCHEMA: &'static str = "StepRequest";
     fn code_at(path: &str, _keyword: &str) -> ErrorCode {
@@ -796,5 +898,21 @@ mod tests {
             assert!(pattern.contains(&regex_escape(name)), "{pattern}");
             assert!(name.parse::<LearnerSpec>().is_ok(), "{name}");
         }
+    }
+}
+
+impl TryFrom<StepBatchRequest> for Vec<u32> {
+    type Error = ApiError;
+
+    fn try_from(r: StepBatchRequest) -> Result<Vec<u32>, ApiError> {
+        Ok(r.actions)
+    }
+}
+
+impl TryFrom<ResetBatchRequest> for Option<u64> {
+    type Error = ApiError;
+
+    fn try_from(r: ResetBatchRequest) -> Result<Option<u64>, ApiError> {
+        Ok(r.seed)
     }
 }

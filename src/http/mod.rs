@@ -5,6 +5,7 @@
 //! The router is built from one table ([`routes`]), so the set of served routes can be
 //! compared with `/openapi.json` by a test and the two cannot drift apart unnoticed.
 
+mod batches;
 pub mod contract;
 mod dto;
 mod error;
@@ -153,6 +154,11 @@ fn table() -> Table {
         .add(Post, "/v1/matches/{id}/reset", matches::reset)
         .add(Get, "/v1/matches/{id}/replay", matches::replay)
         .add(Get, "/v1/matches/{id}/events", matches::events)
+        .add(Post, "/v1/batches", batches::create)
+        .add(Get, "/v1/batches/{id}", batches::get)
+        .add(Delete, "/v1/batches/{id}", batches::close)
+        .add(Post, "/v1/batches/{id}/step", batches::step)
+        .add(Post, "/v1/batches/{id}/reset", batches::reset)
         .add(Get, "/v1/policies", policies::list)
         .add_with_limit(Post, "/v1/policies", policies::upload, POLICY_BODY_LIMIT)
         .add(Get, "/v1/policies/{*name}", policies::get)
@@ -259,6 +265,11 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         matches::reset,
         matches::replay,
         matches::events,
+        batches::create,
+        batches::get,
+        batches::close,
+        batches::step,
+        batches::reset,
         policies::list,
         policies::upload,
         policies::get,
@@ -285,6 +296,7 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
     modifiers(&SecuritySchemes),
     tags(
         (name = "matches", description = "Play: open a match, step, reset, replay"),
+        (name = "batches", description = "Many matches a request, for learners: open, step, reset, close"),
         (name = "policies", description = "Stored policies"),
         (name = "trainings", description = "Training jobs"),
         (name = "tournaments", description = "Round-robin tournaments of policies, learners and remote agents"),

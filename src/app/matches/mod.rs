@@ -10,6 +10,7 @@
 //! the number of the last *committed* move, so no one sees a move that ends an episode
 //! before the episode is in the database.
 
+mod batch;
 mod records;
 mod registry;
 mod state;
@@ -20,6 +21,7 @@ use std::time::Duration;
 
 use tokio::sync::watch;
 
+pub use batch::{CreateBatch, MAX_BATCH};
 pub(crate) use records::played_match_records;
 use registry::Entry;
 pub(crate) use registry::Matches;
@@ -179,17 +181,7 @@ impl App {
         let cfg = &self.inner.config;
         let spec = req.game.resolve()?;
         let game = Game::new(spec.clone());
-        if game.num_states() > cfg.max_policy_states {
-            return Err(AppError::new(
-                ErrorKind::TooLarge,
-                ErrorCode::GameTooLarge,
-                format!(
-                    "the grid has {} positions; this server plays at most {}",
-                    game.num_states(),
-                    cfg.max_policy_states
-                ),
-            ));
-        }
+        self.check_playable(&game)?;
         let open = self.inner.matches.len();
         if open >= cfg.max_open_matches {
             return Err(AppError::exhausted(
@@ -256,6 +248,7 @@ impl App {
                 deadline,
                 rng: seeded(seed),
                 paced: req.paced,
+                batch: None,
             },
             now,
         );
@@ -291,6 +284,22 @@ impl App {
             observation,
             observations,
         })
+    }
+
+    /// `game_too_large` for a game larger than this server plays.
+    fn check_playable(&self, game: &Game) -> Result<(), AppError> {
+        let max = self.inner.config.max_policy_states;
+        if game.num_states() > max {
+            return Err(AppError::new(
+                ErrorKind::TooLarge,
+                ErrorCode::GameTooLarge,
+                format!(
+                    "the grid has {} positions; this server plays at most {max}",
+                    game.num_states(),
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// A seat's observation now (e.g. when an agent joins a stream).
@@ -594,6 +603,7 @@ impl App {
                         tracing::debug!(match_id = %id, "match expired");
                     }
                 }
+                app.sweep_batches().await;
             }
         });
     }

@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex, RwLock};
 
 use tokio::sync::{mpsc, oneshot, watch};
 
+use super::batch::Batch;
 use super::state::MatchState;
 use crate::app::Now;
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
@@ -50,6 +51,8 @@ struct Commit {
 /// The open matches and the writer that commits their episodes in groups.
 pub(crate) struct Matches {
     map: RwLock<HashMap<String, Arc<Entry>>>,
+    /// Open batches by id (their matches are in `map` too).
+    batches: RwLock<HashMap<String, Arc<Batch>>>,
     writer: mpsc::Sender<Commit>,
 }
 
@@ -59,6 +62,7 @@ impl Matches {
         tokio::spawn(write_loop(store, rx));
         Matches {
             map: RwLock::new(HashMap::new()),
+            batches: RwLock::new(HashMap::new()),
             writer: tx,
         }
     }
@@ -89,12 +93,45 @@ impl Matches {
         self.map.read().expect("lock").values().cloned().collect()
     }
 
+    pub(super) fn get_batch(&self, id: &str) -> Option<Arc<Batch>> {
+        self.batches.read().expect("lock").get(id).cloned()
+    }
+
+    pub(super) fn insert_batch(&self, id: String, batch: Arc<Batch>) {
+        self.batches.write().expect("lock").insert(id, batch);
+    }
+
+    pub(super) fn remove_batch(&self, id: &str) {
+        self.batches.write().expect("lock").remove(id);
+    }
+
+    /// Every open batch.
+    pub(super) fn batches(&self) -> Vec<Arc<Batch>> {
+        self.batches
+            .read()
+            .expect("lock")
+            .values()
+            .cloned()
+            .collect()
+    }
+
     /// Commits records in one transaction (grouped with whatever else is waiting).
     pub(super) async fn commit(
         &self,
         matches: Vec<MatchRecord>,
         episodes: Vec<EpisodeRecord>,
     ) -> Result<(), AppError> {
+        let wait = self.commit_later(matches, episodes).await?;
+        wait.await
+            .map_err(|_| AppError::internal("the episode writer stopped"))?
+    }
+
+    /// Hands records to the writer; the receiver tells when they are committed.
+    pub(super) async fn commit_later(
+        &self,
+        matches: Vec<MatchRecord>,
+        episodes: Vec<EpisodeRecord>,
+    ) -> Result<oneshot::Receiver<Result<(), AppError>>, AppError> {
         let (done, wait) = oneshot::channel();
         self.writer
             .send(Commit {
@@ -110,8 +147,7 @@ impl Matches {
                     "the server is stopping",
                 )
             })?;
-        wait.await
-            .map_err(|_| AppError::internal("the episode writer stopped"))?
+        Ok(wait)
     }
 
     /// Marks every open match interrupted (shutdown).

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use super::records::{MoveRec, episode_record};
 use crate::app::error::{AppError, ErrorCode};
-use crate::app::states::{EpisodeOutcome, MatchStatus};
+use crate::app::states::{BatchEntry, EpisodeOutcome, MatchStatus, RecordMode};
 use crate::app::tokens::{self, Refused};
 use crate::app::views::{MatchView, Observation, Score};
 use crate::app::{Now, StoredPolicy};
@@ -93,6 +93,13 @@ pub(super) struct Resolved {
     status: MatchStatus,
 }
 
+impl Resolved {
+    /// How the move left the episode.
+    pub fn kind(&self) -> OutcomeKind {
+        self.kind
+    }
+}
+
 /// What a resolved move leaves to do: commit the episode it ended and the match record
 /// (when due), then wake the waiting seats.
 #[derive(Debug)]
@@ -132,6 +139,9 @@ pub(super) struct MatchInit {
     pub deadline: Duration,
     pub rng: TerritoryRng,
     pub paced: Option<Paced>,
+    /// A match of a batch, and what the batch keeps of its episodes; `None`: an ordinary
+    /// match (every move kept, the record rewritten as it goes).
+    pub batch: Option<RecordMode>,
 }
 
 /// One match.
@@ -164,6 +174,7 @@ pub(super) struct MatchState {
     /// When the match record (status and score) was last written.
     recorded_at: Instant,
     paced: Option<Paced>,
+    batch: Option<RecordMode>,
 }
 
 impl MatchState {
@@ -194,6 +205,7 @@ impl MatchState {
             created_at_ms: now.unix_ms,
             recorded_at: now.at,
             paced: init.paced,
+            batch: init.batch,
         };
         st.begin_episode(now.at);
         st
@@ -432,6 +444,7 @@ impl MatchState {
             }
         }
         let mut episode = None;
+        let ended = step.outcome.kind.is_done();
         if let Some(outcome) = EpisodeOutcome::of(step.outcome.kind) {
             self.done = true;
             let o = &mut self.score;
@@ -443,14 +456,14 @@ impl MatchState {
             }
             o.total_distance += u64::from(step.outcome.distance);
             o.mean_distance = Some(o.total_distance as f64 / f64::from(o.episodes));
-            episode = Some(self.episode_record(outcome, step.outcome.distance, now.unix_ms));
+            episode = self.kept_episode(outcome, step.outcome.distance, now.unix_ms);
         }
         if let Some(k) = (0..2).find(|&k| self.seats[k].consecutive >= FORFEIT_AFTER) {
             self.status = MatchStatus::Forfeited;
             self.forfeited_by = Some(ROLES[k]);
         }
         if let Some(p) = self.paced
-            && episode.is_some()
+            && ended
             && self.status.is_open()
             && self.score.episodes >= p.episodes
         {
@@ -472,14 +485,41 @@ impl MatchState {
         if self.recent.len() > RECENT_MOVES {
             self.recent.pop_front();
         }
-        if self.paced.is_some() && episode.is_some() && self.status.is_open() {
+        if self.paced.is_some() && ended && self.status.is_open() {
             self.begin_episode(now.at);
         }
-        let record = self.record_due(episode.is_some(), now);
+        let record = self.record_due(ended, now);
         Moved {
             resolved,
             episode,
             record,
+        }
+    }
+
+    /// The record of an episode that ended, as far as the match keeps it.
+    fn kept_episode(
+        &self,
+        outcome: EpisodeOutcome,
+        distance: u32,
+        unix_ms: i64,
+    ) -> Option<EpisodeRecord> {
+        match self.batch {
+            None | Some(RecordMode::Full) => Some(self.episode_record(outcome, distance, unix_ms)),
+            Some(RecordMode::Summary) => {
+                let (invader, defender) = self.game.position(self.start);
+                let mut rec = episode_record(
+                    &self.id,
+                    self.episode,
+                    Some(outcome),
+                    distance,
+                    [invader, defender],
+                    &[],
+                    unix_ms,
+                );
+                rec.steps = self.moves.len() as u32;
+                Some(rec)
+            }
+            Some(RecordMode::None) => None,
         }
     }
 
@@ -527,7 +567,7 @@ impl MatchState {
         self.score.abandoned += 1;
         self.done = true;
         let distance = inv.manhattan(self.game.spec().territory());
-        Some(self.episode_record(EpisodeOutcome::Abandoned, distance, unix_ms))
+        self.kept_episode(EpisodeOutcome::Abandoned, distance, unix_ms)
     }
 
     fn begin_episode(&mut self, now: Instant) {
@@ -596,15 +636,83 @@ impl MatchState {
     /// The match record to write with a resolved move: always when the match ended, and
     /// with a finished episode at most once a second (the episodes are the durable
     /// truth; the record's score is a summary).
+    /// Whether the current episode is over (a batch starts the next one on its next step).
+    pub fn done(&self) -> bool {
+        self.done
+    }
+
+    /// A batch's reset with a seed: the match draws anew from `seed` (as a match created
+    /// with it would), and its next episode starts. Returns the abandoned episode, if the
+    /// match keeps it.
+    pub fn reseed(&mut self, seed: u64, now: Now) -> Result<Option<EpisodeRecord>, AppError> {
+        self.check_open()?;
+        self.touch(now.at);
+        let abandoned = self.abandon_episode(now.unix_ms);
+        self.seed = seed;
+        self.rng = crate::rng::seeded(seed);
+        self.begin_episode(now.at);
+        Ok(abandoned)
+    }
+
+    /// One match's column of a batch reply for a move it just played.
+    pub fn column_moved(&self, r: &Resolved, role: Role) -> Column {
+        let reward = match role {
+            Role::Defender => r.defender_reward,
+            Role::Invader => -r.defender_reward + 0.0,
+        };
+        Column {
+            entry: BatchEntry::Moved,
+            state_id: r.state,
+            episode: r.episode,
+            step: r.step,
+            reward,
+            outcome: r.kind,
+            distance: if r.kind.is_done() { r.distance } else { 0 },
+            opponent_action: r.actions[1 - slot(role)] as u32,
+        }
+    }
+
+    /// One match's column of a batch reply that shows it as it stands (`entry` says why
+    /// it did not move).
+    pub fn column_now(&self, entry: BatchEntry) -> Column {
+        Column {
+            entry,
+            state_id: self.state,
+            episode: self.episode,
+            step: self.step,
+            reward: 0.0,
+            outcome: OutcomeKind::Ongoing,
+            distance: 0,
+            opponent_action: 0,
+        }
+    }
+
+    /// A batch's match writes its record only when it opens and ends (its steps come too
+    /// fast for a record a second each; its kept episodes are the durable truth).
     fn record_due(&mut self, episode_ended: bool, now: Now) -> Option<MatchRecord> {
         let due = !self.status.is_open()
-            || (episode_ended
+            || (self.batch.is_none()
+                && episode_ended
                 && now.at.saturating_duration_since(self.recorded_at) >= RECORD_EVERY);
         due.then(|| {
             self.recorded_at = now.at;
             self.record(now.unix_ms)
         })
     }
+}
+
+/// One match's entry in every column of a batch reply.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Column {
+    pub entry: BatchEntry,
+    pub state_id: StateId,
+    pub episode: u32,
+    pub step: u32,
+    pub reward: f64,
+    /// `Ongoing` unless the move ended the episode.
+    pub outcome: OutcomeKind,
+    pub distance: u32,
+    pub opponent_action: u32,
 }
 
 /// The roles whose flag is set, invader first.

@@ -39,6 +39,7 @@ fn two_remote(paced: Option<Paced>, now: Now) -> MatchState {
             deadline: Duration::from_millis(100),
             rng: seeded(1),
             paced,
+            batch: None,
         },
         now,
     )
