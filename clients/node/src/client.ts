@@ -3,8 +3,11 @@
 import { TerritoryError, type Transport } from "./errors.js";
 import type {
   Action,
+  Batch,
+  BatchObservations,
   CompeteSummary,
   CompeteMatchResult,
+  CreatedBatch,
   CreatedMatch,
   CreatedTournament,
   GameSpec,
@@ -15,6 +18,7 @@ import type {
   Policy,
   PolicyDocument,
   Preset,
+  RecordMode,
   Replay,
   Role,
   Solution,
@@ -87,6 +91,53 @@ export interface StepOptions {
    * with a remote opponent waits for it up to the match's move deadline).
    */
   timeoutMs?: number;
+}
+
+/**
+ * Options of {@link TerritoryClient.createBatch} and of `GrpcClient.playBatch`: a batch of
+ * `numMatches` matches in which the agent plays `role` against server policies, given as
+ * exactly one of `opponent` (every match) or `opponents` (one per match).
+ */
+export interface CreateBatchOptions {
+  /** A preset name (default `paper-6x6` unless `game` is given). */
+  preset?: string;
+  /** A full game spec instead of a preset. */
+  game?: GameSpec;
+  /** The agent's seat in every match. */
+  role: Role;
+  /**
+   * The server policy in the other seat of every match: an id, a name or a reference
+   * label such as `"minimax-q"` (expanded to `{preset}/{other role}/minimax-q`).
+   */
+  opponent?: string;
+  /** One server policy per match instead (as many as `numMatches`). */
+  opponents?: string[];
+  /** 1 to 1024. */
+  numMatches: number;
+  /**
+   * Match i draws from seed `seed + i` (wrapping): it plays exactly as a single match
+   * created with that seed and the same opponent. Drawn by the server when absent.
+   */
+  seed?: number;
+  /** What the batch keeps of each finished episode (the server's default: `summary`). */
+  record?: RecordMode;
+}
+
+/** The other seat. */
+export function otherRole(role: Role): Role {
+  return role === "invader" ? "defender" : "invader";
+}
+
+/**
+ * The opponents of a batch request, labels expanded, or the reason there are none (the
+ * REST API's wording): exactly one of `opponent` and `opponents`.
+ */
+export function batchOpponents(options: CreateBatchOptions, preset: string | undefined): string[] | string {
+  const has = (options.opponent !== undefined ? 1 : 0) + (options.opponents !== undefined ? 1 : 0);
+  if (has !== 1) return 'give either "opponent" (one policy for every match) or "opponents" (one per match)';
+  const other = otherRole(options.role);
+  const list = options.opponents ?? [options.opponent as string];
+  return list.map((o) => policyName(o, preset, other));
 }
 
 /** A learner argument: `"ALGO"`, `"ALGO:key=value,..."` or `{algorithm, params}`. */
@@ -251,6 +302,32 @@ export interface TerritoryClient {
   replay(matchId: string): Promise<Replay>;
   /** Closes a match (any of its seat tokens). */
   closeMatch(matchId: string, token: string): Promise<Match>;
+
+  // ----- batches -----
+  /**
+   * Opens a batch: `numMatches` matches in which the agent plays `role` against server
+   * policies, stepped together. The reply holds the batch, its token and every match's
+   * first observation. Over gRPC (which has no unary create) the client holds the batch's
+   * `PlayBatch` stream until `closeBatch` or `close()`: the batch lives while the client
+   * does.
+   */
+  createBatch(options: CreateBatchOptions): Promise<CreatedBatch>;
+  /**
+   * Plays one action index (into `batch.actions`) per match, in column order. A match
+   * whose episode ended starts its next one instead (entry `reset`, reward 0). Refused
+   * as a whole, nothing moved: `batch_size_mismatch` (not one action per match),
+   * `illegal_action` (an index out of range), `invalid_request` (a value that is no index).
+   */
+  stepBatch(batchId: string, token: string, actions: number[]): Promise<BatchObservations>;
+  /**
+   * Starts a new episode in every open match (one being played is abandoned); with
+   * `seed`, match i first draws anew from `seed + i`.
+   */
+  resetBatch(batchId: string, token: string, seed?: number): Promise<BatchObservations>;
+  /** A batch (`batch_not_found` when there is none, or it was closed: a closed batch is forgotten). */
+  getBatch(batchId: string): Promise<Batch>;
+  /** Closes every open match of a batch (its token); the server then forgets the batch (its matches stay). */
+  closeBatch(batchId: string, token: string): Promise<Batch>;
 
   // ----- policies -----
   /** Every policy the server can seat. */

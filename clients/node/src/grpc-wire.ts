@@ -7,10 +7,21 @@
 import * as grpc from "@grpc/grpc-js";
 
 import { notGrpcError } from "./address.js";
-import { type EntrantArg, type GameArg, type LearnerArg, entrantKindOf } from "./client.js";
+import {
+  type CreateBatchOptions,
+  type EntrantArg,
+  type GameArg,
+  type LearnerArg,
+  batchOpponents,
+  entrantKindOf,
+} from "./client.js";
 import { TerritoryError, type Transport, parseRetryAfter } from "./errors.js";
+import { position } from "./policy.js";
 import type {
   Action,
+  Batch,
+  BatchEntry,
+  BatchObservations,
   Cell,
   CreatedMatch,
   Episode,
@@ -20,6 +31,7 @@ import type {
   MatchStatus,
   Observation,
   Outcome,
+  OutcomeKind,
   Policy,
   Preset,
   Replay,
@@ -32,6 +44,7 @@ import type {
   TournamentEvent,
   TournamentStatus,
   PairingEvent,
+  RecordMode,
   Training,
 } from "./types.js";
 
@@ -375,6 +388,86 @@ export function training(t: Wire): Training {
     error: opt(t.error),
     created_at_ms: t.created_at_ms,
     updated_at_ms: t.updated_at_ms,
+  };
+}
+
+// ----- batches -----
+
+/** The `RecordMode` enum name of a record word (unknown words are refused, as REST does). */
+function recordValue(record: RecordMode): string {
+  if (!["full", "summary", "none"].includes(record)) {
+    throw invalid("invalid_request", `record is full, summary or none, got ${JSON.stringify(record)}`);
+  }
+  return `RECORD_MODE_${record.toUpperCase()}`;
+}
+
+/**
+ * A `CreateBatchRequest` message. A request the proto cannot carry as the REST API takes
+ * it (both `opponent` and `opponents`, or neither; both `preset` and `game`) is refused
+ * here with the REST API's code.
+ */
+export function createBatchRequest(options: CreateBatchOptions): Record<string, unknown> {
+  if (options.preset !== undefined && options.game !== undefined) {
+    throw invalid("invalid_request", 'give either "preset" or "game", not both');
+  }
+  const presetName = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
+  const opponents = batchOpponents(options, presetName);
+  if (typeof opponents === "string") throw invalid("invalid_request", opponents);
+  if (options.role !== "invader" && options.role !== "defender") {
+    throw invalid("invalid_request", `role is invader or defender, got ${JSON.stringify(options.role)}`);
+  }
+  const request: Record<string, unknown> = {
+    game: options.game !== undefined ? { game_json: JSON.stringify(options.game) } : { preset: presetName },
+    role: `ROLE_${options.role.toUpperCase()}`,
+    opponents,
+    num_matches: options.numMatches,
+  };
+  if (options.seed !== undefined) request["seed"] = options.seed;
+  if (options.record !== undefined) request["record"] = recordValue(options.record);
+  return request;
+}
+
+/** A `Batch` message as the shared type. */
+export function batch(b: Wire): Batch {
+  return {
+    id: b.id,
+    role: role(b.role),
+    game_name: b.game_name,
+    game: spec(b.game_json),
+    match_ids: [...b.match_ids],
+    opponents: [...b.opponents],
+    // UNSPECIFIED is the server's default.
+    record: (word(b.record, "RECORD_MODE") ?? "summary") as RecordMode,
+    seed: b.seed,
+    actions: (b.actions as Wire[]).map(action),
+    opponent_actions: (b.opponent_actions as Wire[]).map(action),
+    open_matches: b.open_matches,
+    steps: b.steps,
+    created_at_ms: b.created_at_ms,
+  };
+}
+
+/**
+ * A `BatchObservations` message as the shared type; the cells (which the message does not
+ * carry) are computed from the state ids and the batch's grid.
+ */
+export function batchObservations(o: Wire, game: GameSpec): BatchObservations {
+  const states = [...(o.state_id as number[])];
+  const cells = states.map((s) => position(game, s));
+  return {
+    entry: (o.entry as Wire[]).map((e) => word(e, "BATCH_ENTRY") as BatchEntry),
+    state_id: states,
+    episode: [...o.episode],
+    step: [...o.step],
+    reward: (o.reward as number[]).map((r) => r + 0),
+    terminated: [...o.terminated],
+    truncated: [...o.truncated],
+    outcome: (o.outcome as Wire[]).map((k) => word(k, "OUTCOME_KIND") as OutcomeKind | null),
+    distance: [...o.distance],
+    opponent_action: [...o.opponent_action],
+    invader: cells.map(([i]) => i),
+    defender: cells.map(([, d]) => d),
+    errors: ((o.errors ?? []) as Wire[]).map((e) => ({ index: e.index, code: e.code, message: e.message })),
   };
 }
 

@@ -9,6 +9,7 @@ import * as grpc from "@grpc/grpc-js";
 import {
   type CompeteAgent,
   type CompeteOptions,
+  type CreateBatchOptions,
   type CreateMatchOptions,
   type CreateTournamentOptions,
   type GameArg,
@@ -32,6 +33,7 @@ import {
   type Auth,
   type Wire,
   actionValue,
+  batch,
   createdMatch,
   entrant,
   grpcError,
@@ -55,10 +57,14 @@ import {
   training,
 } from "./grpc-wire.js";
 import { PlaySession, type PlayOptions } from "./play.js";
+import { BatchSession, type PlayBatchOptions } from "./play-batch.js";
 import { type TerritoryServices, findProto, loadServices } from "./proto.js";
 import type {
   Action,
+  Batch,
+  BatchObservations,
   CompeteSummary,
+  CreatedBatch,
   CreatedMatch,
   CreatedTournament,
   EntrantKind,
@@ -106,6 +112,9 @@ export class GrpcClient implements TerritoryClient {
   private readonly policies: grpc.Client;
   private readonly trainings: grpc.Client;
   private readonly tournaments: grpc.Client | undefined;
+  private readonly batches: grpc.Client | undefined;
+  /** The batches {@link createBatch} made, each held open by its `PlayBatch` stream. */
+  private readonly held = new Map<string, BatchSession>();
   /** The Matches service client (also used by {@link PlaySession}). */
   readonly matches: grpc.Client;
 
@@ -123,6 +132,17 @@ export class GrpcClient implements TerritoryClient {
     this.policies = new services.Policies(this.address, credentials, shared);
     this.trainings = new services.Trainings(this.address, credentials, shared);
     this.tournaments = services.Tournaments && new services.Tournaments(this.address, credentials, shared);
+    this.batches = services.Batches && new services.Batches(this.address, credentials, shared);
+  }
+
+  /** The Batches service client (rejects when the loaded proto has none). */
+  private batchService(): grpc.Client {
+    if (this.batches === undefined) {
+      throw new TerritoryError("protocol_error", `the loaded proto (${this.protoPath}) has no Batches service`, {
+        transport: "grpc",
+      });
+    }
+    return this.batches;
   }
 
   /** The Tournaments service client (rejects when the loaded proto has none). */
@@ -242,6 +262,94 @@ export class GrpcClient implements TerritoryClient {
     return PlaySession.open(this.matches, matchId, token, options).catch((e: unknown) => {
       throw portHint(e, this.address);
     });
+  }
+
+  // ----- batches -----
+
+  /**
+   * Opens a `PlayBatch` stream for one batch: `create` (the options of
+   * {@link createBatch}: a new batch, closed when the stream ends) or `join` (`{ batchId,
+   * token }`: a batch made elsewhere, left open when the stream ends). Every request on it
+   * is answered in order, a refused one with a {@link TerritoryError} while the stream
+   * goes on. Rejects with the create's or the join's error.
+   */
+  playBatch(options: PlayBatchOptions): Promise<BatchSession> {
+    try {
+      return BatchSession.open(this.batchService(), options).catch((e: unknown) => {
+        throw portHint(e, this.address);
+      });
+    } catch (e) {
+      return Promise.reject(e);
+    }
+  }
+
+  /**
+   * Opens a batch. gRPC has no unary create: the batch is made by a `PlayBatch` stream
+   * that this client holds open (and steps it over) until {@link closeBatch} or
+   * {@link close}, when the server closes the batch. Use {@link playBatch} to hold the
+   * stream yourself.
+   */
+  async createBatch(options: CreateBatchOptions): Promise<CreatedBatch> {
+    const session = await this.playBatch(options).catch((e: unknown) => {
+      throw unaryError(e);
+    });
+    this.held.set(session.batchId, session);
+    return { batch: session.batch, token: session.token, observations: session.observations };
+  }
+
+  /**
+   * Over the stream this client holds for a batch it created; for any other batch, over
+   * a `PlayBatch` stream that joins it for this one request.
+   */
+  stepBatch(batchId: string, token: string, actions: number[]): Promise<BatchObservations> {
+    return this.onBatch(batchId, token, (s) => s.step(actions));
+  }
+
+  resetBatch(batchId: string, token: string, seed?: number): Promise<BatchObservations> {
+    return this.onBatch(batchId, token, (s) => s.reset(seed));
+  }
+
+  async getBatch(batchId: string): Promise<Batch> {
+    const r = await this.unary(this.batchService(), "GetBatch", { id: batchId });
+    return batch(r.batch);
+  }
+
+  /** A batch this client holds is closed on its stream; any other with `CloseBatch`. */
+  async closeBatch(batchId: string, token: string): Promise<Batch> {
+    const held = this.heldSession(batchId, token);
+    if (held !== undefined) {
+      this.held.delete(batchId);
+      try {
+        return await held.close();
+      } catch (e) {
+        throw unaryError(e);
+      }
+    }
+    const r = await this.unary(this.batchService(), "CloseBatch", { id: batchId }, { token });
+    return batch(r.batch);
+  }
+
+  /** The open stream this client holds for the batch, when `token` is its token. */
+  private heldSession(batchId: string, token: string): BatchSession | undefined {
+    const s = this.held.get(batchId);
+    if (s !== undefined && !s.open) this.held.delete(batchId);
+    return s !== undefined && s.open && s.token === token ? s : undefined;
+  }
+
+  /** One request on the batch's held stream, or on a stream that joins it for the request. */
+  private async onBatch<T>(batchId: string, token: string, f: (s: BatchSession) => Promise<T>): Promise<T> {
+    try {
+      const held = this.heldSession(batchId, token);
+      if (held !== undefined) return await f(held);
+      const session = await this.playBatch({ batchId, token });
+      try {
+        return await f(session);
+      } finally {
+        await session.leave();
+      }
+    } catch (e) {
+      throw unaryError(e);
+    }
   }
 
   // ----- policies -----
@@ -437,7 +545,12 @@ export class GrpcClient implements TerritoryClient {
 
   // ----- lifetime -----
 
+  /** Closes the channel; the batches {@link createBatch} made (their streams end) are closed too. */
   close(): void {
+    // The batches made by createBatch: ending their streams closes them.
+    for (const s of this.held.values()) void s.leave();
+    this.held.clear();
+    this.batches?.close();
     this.tournaments?.close();
     this.games.close();
     this.policies.close();
@@ -457,4 +570,16 @@ function oneGame(options: { preset?: string | undefined; game?: unknown }): void
       transport: "grpc",
     });
   }
+}
+
+/**
+ * An error of a stream the REST-shaped batch calls used, as a unary call's (transport
+ * `grpc`, the same code, message and status).
+ */
+function unaryError(e: unknown): unknown {
+  if (!(e instanceof TerritoryError) || e.transport !== "stream") return e;
+  const init: ConstructorParameters<typeof TerritoryError>[2] = { transport: "grpc", cause: e };
+  if (e.grpcCode !== undefined) init.grpcCode = e.grpcCode;
+  if (e.retryAfterMs !== undefined) init.retryAfterMs = e.retryAfterMs;
+  return new TerritoryError(e.code, e.message, init);
 }

@@ -5,6 +5,9 @@
  *   proto loaded at run time) share one method set ({@link TerritoryClient}), one set of
  *   result types and one error class ({@link TerritoryError}).
  * - {@link GrpcClient.play} opens the `Play` stream of a seat ({@link PlaySession}).
+ * - Batches (many matches stepped by one message, columnar replies, NEXT_STEP autoreset):
+ *   `createBatch`, `stepBatch`, `resetBatch`, `getBatch`, `closeBatch` on both clients,
+ *   and {@link GrpcClient.playBatch}, the `PlayBatch` stream ({@link BatchSession}).
  * - `compete(tournamentId, token, agent)` plays a whole tournament as a remote entrant
  *   (gRPC: the `Compete` stream, {@link CompeteStream}; REST: long-poll and match calls).
  */
@@ -15,6 +18,7 @@ export {
   type CompeteAgent,
   type CompeteContext,
   type CompeteOptions,
+  type CreateBatchOptions,
   type CreateMatchOptions,
   type CreateTournamentOptions,
   type EntrantArg,
@@ -36,6 +40,7 @@ export {
 export { RestClient, type RestClientOptions, type ServerSentEvent, serverSentEvents } from "./rest.js";
 export { GrpcClient, type GrpcClientOptions } from "./grpc.js";
 export { PlaySession, type PlayEnd, type PlayOptions } from "./play.js";
+export { BatchSession, type JoinBatchOptions, type PlayBatchOptions } from "./play-batch.js";
 export { CompeteStream, type CompeteMatchEnd, type CompeteMessage, type CompeteTurn } from "./compete-stream.js";
 export { observationOf } from "./compete.js";
 export { findProto, protoCandidates, PROTO_FILE } from "./proto.js";

@@ -71,6 +71,8 @@ export interface TerritoryServices {
   Matches: ServiceConstructor;
   /** Absent from a proto older than tournaments. */
   Tournaments?: ServiceConstructor;
+  /** Absent from a proto older than batches. */
+  Batches?: ServiceConstructor;
 }
 
 const cache = new Map<string, TerritoryServices>();

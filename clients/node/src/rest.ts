@@ -6,6 +6,7 @@
 import {
   type CompeteAgent,
   type CompeteOptions,
+  type CreateBatchOptions,
   type CreateMatchOptions,
   type CreateTournamentOptions,
   type EntrantArg,
@@ -19,6 +20,7 @@ import {
   type WatchOptions,
   REMOTE,
   learnerArg,
+  otherRole,
   policyName,
   waitTournament,
   waitTraining,
@@ -29,8 +31,11 @@ import { TerritoryError, parseRetryAfter } from "./errors.js";
 import type {
   Action,
   AssignedMatch,
+  Batch,
+  BatchObservations,
   Cell,
   CompeteSummary,
+  CreatedBatch,
   CreatedMatch,
   CreatedTournament,
   Episode,
@@ -224,6 +229,46 @@ export class RestClient implements TerritoryClient {
 
   async closeMatch(matchId: string, token: string): Promise<Match> {
     return match(await this.json("DELETE", `/v1/matches/${encodeURIComponent(matchId)}`, { token }));
+  }
+
+  // ----- batches -----
+
+  async createBatch(options: CreateBatchOptions): Promise<CreatedBatch> {
+    const preset = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
+    const other = otherRole(options.role);
+    const body: Record<string, unknown> = { role: options.role, num_matches: options.numMatches };
+    if (preset !== undefined) body["preset"] = preset;
+    if (options.game !== undefined) body["game"] = options.game;
+    // Both, or neither, go to the server as they are: it says what is wrong.
+    if (options.opponent !== undefined) body["opponent"] = policyName(options.opponent, preset, other);
+    if (options.opponents !== undefined) body["opponents"] = options.opponents.map((o) => policyName(o, preset, other));
+    if (options.seed !== undefined) body["seed"] = options.seed;
+    if (options.record !== undefined) body["record"] = options.record;
+    const c = await this.json("POST", "/v1/batches", { body });
+    const b = batch(c.batch);
+    return { batch: b, token: c.token, observations: batchObservations(c.observations) };
+  }
+
+  async stepBatch(batchId: string, token: string, actions: number[]): Promise<BatchObservations> {
+    return batchObservations(
+      await this.json("POST", `/v1/batches/${encodeURIComponent(batchId)}/step`, { body: { actions }, token }),
+    );
+  }
+
+  async resetBatch(batchId: string, token: string, seed?: number): Promise<BatchObservations> {
+    const body: Record<string, unknown> = {};
+    if (seed !== undefined) body["seed"] = seed;
+    return batchObservations(
+      await this.json("POST", `/v1/batches/${encodeURIComponent(batchId)}/reset`, { body, token }),
+    );
+  }
+
+  async getBatch(batchId: string): Promise<Batch> {
+    return batch(await this.json("GET", `/v1/batches/${encodeURIComponent(batchId)}`));
+  }
+
+  async closeBatch(batchId: string, token: string): Promise<Batch> {
+    return batch(await this.json("DELETE", `/v1/batches/${encodeURIComponent(batchId)}`, { token }));
   }
 
   // ----- policies -----
@@ -580,6 +625,43 @@ function match(m: Wire): Match {
     forfeited_by: m.forfeited_by ?? null,
     created_at_ms: m.created_at_ms,
     updated_at_ms: m.updated_at_ms,
+  };
+}
+
+function batch(b: Wire): Batch {
+  return {
+    id: b.id,
+    role: b.role,
+    game_name: b.game_name,
+    game: b.game as GameSpec,
+    match_ids: [...b.match_ids],
+    opponents: [...b.opponents],
+    record: b.record ?? "summary",
+    seed: b.seed,
+    actions: [...b.actions],
+    opponent_actions: [...b.opponent_actions],
+    open_matches: b.open_matches,
+    steps: b.steps,
+    created_at_ms: b.created_at_ms,
+  };
+}
+
+function batchObservations(o: Wire): BatchObservations {
+  return {
+    entry: [...o.entry],
+    state_id: [...o.state_id],
+    episode: [...o.episode],
+    step: [...o.step],
+    // The server writes the invader's reward of a move that ends nothing as -0.0: made 0.
+    reward: (o.reward as number[]).map((r) => r + 0),
+    terminated: [...o.terminated],
+    truncated: [...o.truncated],
+    outcome: (o.outcome as Wire[]).map((k) => k ?? null),
+    distance: [...o.distance],
+    opponent_action: [...o.opponent_action],
+    invader: (o.invader as Wire[]).map(cell),
+    defender: (o.defender as Wire[]).map(cell),
+    errors: ((o.errors ?? []) as Wire[]).map((e) => ({ index: e.index, code: e.code, message: e.message })),
   };
 }
 

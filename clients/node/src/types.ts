@@ -340,6 +340,108 @@ export function isFinal(training: Pick<Training, "status">): boolean {
   return FINAL_TRAINING_STATUSES.has(training.status);
 }
 
+// ----- batches -----
+
+/**
+ * What a batch keeps of each finished episode of its matches: `full` (every move),
+ * `summary` (the default: outcome, distance, moves, starts) or `none` (no episode rows;
+ * every match's score still counts them).
+ */
+export type RecordMode = "full" | "summary" | "none";
+
+/**
+ * What happened to one match of a batch in one reply: `moved` (its action was played),
+ * `reset` (a new episode began: after an episode that ended, on a reset, or when the batch
+ * was opened; its action, if any, was ignored), `over` (the match is no longer open, e.g.
+ * closed elsewhere: nothing moved, the reason is in `errors`).
+ */
+export type BatchEntry = "moved" | "reset" | "over";
+
+/**
+ * A batch as anyone may see it: N ordinary matches (1 to 1024) in which the agent plays
+ * the same seat against server policies, stepped together. Every list is in column order:
+ * entry i is match i.
+ */
+export interface Batch {
+  id: string;
+  /** The agent's seat in every match. */
+  role: Role;
+  /** The preset name, or `custom`. */
+  game_name: string;
+  game: GameSpec;
+  /** Its matches, in column order (each an ordinary match: `getMatch` shows it). */
+  match_ids: string[];
+  /** The opponent's policy id in each match. */
+  opponents: string[];
+  record: RecordMode;
+  /** The seed of match 0: match i draws from `seed + i` (wrapping at 2^64). */
+  seed: number;
+  /** The agent's actions: an action index k of a step means `actions[k]`. */
+  actions: Action[];
+  /** The opponent's actions: `opponent_action` of the observations indexes these. */
+  opponent_actions: Action[];
+  /** Matches still open. */
+  open_matches: number;
+  /** Step requests played. */
+  steps: number;
+  created_at_ms: number;
+}
+
+/** Why one match of a batch did not move (an `over` entry). */
+export interface BatchMatchError {
+  /** Its column. */
+  index: number;
+  /** The stable error code, e.g. `match_over`. */
+  code: string;
+  message: string;
+}
+
+/**
+ * One reply of a batch, as columns: entry i of every list is match i. After an episode
+ * ended (`terminated` or `truncated`), the next step starts the match's next episode
+ * (Gymnasium NEXT_STEP autoreset): that entry is `reset`, with reward 0, and its action is
+ * ignored.
+ */
+export interface BatchObservations {
+  entry: BatchEntry[];
+  /** Dense id of the position: invader_cell * cells + defender_cell, a cell being y * width + x. */
+  state_id: number[];
+  /** Episode number, from 1. */
+  episode: number[];
+  /** Moves played in the episode. */
+  step: number[];
+  /** The agent's reward for the move (0 unless `moved`). */
+  reward: number[];
+  /** The move ended the episode by capture or invasion. */
+  terminated: boolean[];
+  /** The move ended the episode at the game's `max_steps`. */
+  truncated: boolean[];
+  /** How the episode ended (null unless terminated or truncated). */
+  outcome: (OutcomeKind | null)[];
+  /** The invader's distance to the territory at the end (0 unless terminated or truncated). */
+  distance: number[];
+  /** The opponent's action index for the move, into `Batch.opponent_actions` (0 unless `moved`). */
+  opponent_action: number[];
+  /** The invader's cell (over gRPC computed from `state_id` and the game's grid). */
+  invader: Cell[];
+  /** The defender's cell (over gRPC computed from `state_id` and the game's grid). */
+  defender: Cell[];
+  /** Why the `over` entries did not move. */
+  errors: BatchMatchError[];
+}
+
+/** A new batch: the batch, its token and every match's first observation. */
+export interface CreatedBatch {
+  batch: Batch;
+  /**
+   * The batch's token: the seat token of each of its matches (sent as `authorization:
+   * Bearer <token>` to step, reset or close the batch, or to close one of its matches).
+   */
+  token: string;
+  /** Every match's first observation (entries `reset`). */
+  observations: BatchObservations;
+}
+
 // ----- tournaments -----
 
 /** The state of a tournament (`pending`: training learners and computing exploitability). */

@@ -1,6 +1,6 @@
 /**
  * The README's TypeScript, run: every ```ts block in order, as one program, type-checked
- * and run against a real server. The tournament block plays its remote entrant alongside
+ * and run against a real server (batches included). The tournament block plays its remote entrant alongside
  * watching, so the run ends (watching first would wait for an entrant that never joins).
  */
 
@@ -17,12 +17,17 @@ const f = useServer();
 describe("README.md", () => {
   it("runs its TypeScript blocks in order", { timeout: 180_000 }, async () => {
     const blocks = tsBlocks(readDoc(join(PACKAGE_ROOT, "README.md")));
-    assert.equal(blocks.length, 5);
+    assert.equal(blocks.length, 6);
     const { stdout } = await compileAndRun("readme", withServer(program(blocks), f.server));
     const lines = stdout.trim().split("\n");
     // The quick start: an episode's outcome, the score, the refused token.
     assert.ok(lines.some((l) => /kind: '(capture|invasion)'/.test(l)), stdout);
     assert.ok(lines.includes("invalid_token 401"), stdout);
+    // The batch: episodes ended and were reset, a refused step moved nothing, the stream.
+    assert.ok(lines.some((l) => /^batch of 8 ended [1-9]\d* episodes$/.test(l)), stdout);
+    assert.ok(lines.includes("batch_size_mismatch"), stdout);
+    assert.ok(lines.includes("20"), stdout);
+    assert.ok(lines.includes("moved 1 reset"), stdout);
     // The training's progress ends finished.
     assert.ok(lines.some((l) => l.startsWith("finished 20000 ")), stdout);
     // The uploaded table and its exact exploitability (a number, not null).

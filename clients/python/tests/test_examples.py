@@ -21,7 +21,8 @@ def run(*args: str, timeout: float = 120) -> str:
 
 
 @pytest.mark.parametrize(
-    "name", ["random_agent.py", "greedy_agent.py", "q_learning.py", "bench.py"]
+    "name",
+    ["random_agent.py", "greedy_agent.py", "q_learning.py", "bench.py", "vector_q_learning.py"],
 )
 def test_help(name):
     out = run(str(EXAMPLES / name), "--help")
@@ -141,3 +142,83 @@ def test_bench(url, transport):
         "2",
     )
     assert re.search(rf"median {transport}: [\d,]+ steps/s over 2 run\(s\)", out)
+
+
+@pytest.mark.parametrize("transport", ["grpc", "rest"])
+def test_vector_q_learning(url, rest, transport):
+    """The vector example on a small budget: its curve, then its table uploaded and the
+    server's exact exploitability of it."""
+    name = f"tests/vector-q-learning/{uuid.uuid4().hex[:8]}"
+    out = run(
+        str(EXAMPLES / "vector_q_learning.py"),
+        "--url",
+        url(transport),
+        "--envs",
+        "8",
+        "--steps",
+        "120",
+        "--chunk",
+        "40",
+        "--name",
+        name,
+    )
+    lines = [line for line in out.splitlines() if re.match(r"\s*\d+-\d+\s", line)]
+    assert [line.split()[0] for line in lines] == ["1-40", "41-80", "81-120"]
+    assert f"in 8 matches against paper-6x6/defender/minimax-q over {transport}" in out
+    assert re.search(r"^960 env-steps|\(960 env-steps\)", out, re.M), out
+    m = re.search(
+        rf"^uploaded {re.escape(name)} \((pol_\w+)\), the Q-table played greedy: "
+        r"exploitability (\d+\.\d{4})$",
+        out,
+        re.M,
+    )
+    assert m, out
+    listed = {p.name: p for p in rest.list_policies()}[name]
+    assert listed.id == m.group(1) and listed.algorithm == "q-learning"
+    assert f"{listed.exploitability:.4f}" == m.group(2)
+    assert "for scale: paper-6x6/invader/random 3.7985" in out
+
+
+def test_vector_q_learning_softmax(url):
+    out = run(
+        str(EXAMPLES / "vector_q_learning.py"),
+        "--url",
+        url("grpc"),
+        "--envs",
+        "4",
+        "--steps",
+        "50",
+        "--chunk",
+        "50",
+        "--opponent",
+        "random",
+        "--temperature",
+        "0.5",
+    )
+    assert "the Q-table played softmax(Q / 0.5): exploitability" in out
+
+
+def test_vector_bench(server):
+    out = run(
+        str(EXAMPLES.parent / "scripts" / "vector_bench.py"),
+        "--grpc",
+        server.grpc_target,
+        "--rest",
+        server.http_url,
+        "--envs",
+        "8",
+        "--single-steps",
+        "200",
+        "--vector-steps",
+        "50",
+        "--warmup",
+        "10",
+        "--runs",
+        "2",
+        "--profile",
+        "5",
+    )
+    for kind in ("single grpc", "vector grpc", "vector rest"):
+        assert re.search(rf"^run 2: {kind}: [\d,]+ env-steps/s$", out, re.M), out
+    assert re.search(r"^  vector grpc: [\d,]+ env-steps/s \(\d+\.\dx single grpc\)$", out, re.M)
+    assert "function calls" in out  # the profile

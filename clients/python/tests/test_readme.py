@@ -70,7 +70,7 @@ def test_the_python_readme_examples_run(server, capsys):
     """The ```python blocks of clients/python/README.md in turn, in one namespace, with
     the test server's addresses."""
     blocks = PY_BLOCK.findall(PY_README.read_text(encoding="utf-8"))
-    assert len(blocks) == 6
+    assert len(blocks) == 7
     namespace: dict = {}
     for index, block in enumerate(blocks):
         code = block.replace("http://127.0.0.1:8080", server.http_url).replace(
@@ -87,6 +87,11 @@ def test_the_python_readme_examples_run(server, capsys):
     uploaded = namespace["uploaded"]
     assert f"\n{uploaded.id} {uploaded.exploitability}\n" in out and uploaded.exploitability > 0
     assert uploaded.hash == namespace["doc"]["hash"]
+    # The vector env: 64 matches a step, and a batch session's first step.
+    assert "(64, 2) (64, 4) float64\n" in out
+    m = re.search(r"^episodes: (\d+) batch b_\w+ of 64 matches$", out, re.M)
+    assert m and int(m.group(1)) > 0, out
+    assert "['moved' 'moved' 'moved' 'moved'] [1 1 6 6]\n" in out
     # Eight seats in one event loop, each one episode against the random defender.
     kinds = re.search(r"^\[('(capture|invasion|truncated)'(, )?){8}\]$", out, re.M)
     assert kinds, out

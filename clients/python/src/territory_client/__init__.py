@@ -7,7 +7,11 @@
 - Tournaments: ``create_tournament``, ``watch_tournament``, ... on both clients, and
   :func:`compete` (``Client.compete``): a remote entrant's agent plays a whole tournament.
 - :class:`TerritoryParallelEnv` (PettingZoo) and :class:`TerritoryEnv` (Gymnasium):
-  environments over a live server match.
+  environments over a live server match; :class:`TerritoryVectorEnv` (a Gymnasium
+  ``VectorEnv``): many matches stepped by one message (a server batch).
+- Batches: ``play_batch``, ``get_batch``, ``close_batch`` on both clients
+  (:class:`BatchSession` on the gRPC ``PlayBatch`` stream, :class:`RestBatchSession`),
+  and ``RestClient.create_batch`` / ``step_batch`` / ``reset_batch``.
 - :mod:`territory_client.aio`: the same clients for asyncio.
 - :mod:`territory_client.policy`: a tabular agent as a ``territory-policy/v1`` document,
   for ``upload_policy``.
@@ -20,14 +24,24 @@ from typing import Optional
 from .address import AddressError, grpc_address, rest_url, transport_of
 from .base import REFERENCE_ALGORITHMS, REMOTE, Agent, Client, policy_name
 from .errors import TerritoryError
-from .grpc_client import GrpcClient, PlaySession
-from .rest import RestClient
+from .grpc_client import BatchSession, GrpcClient, PlaySession
+from .rest import RestBatchSession, RestClient
 from .types import (
     ACTIONS,
+    BATCH_ENTRIES,
+    BATCH_MOVED,
+    BATCH_OUTCOMES,
+    BATCH_OVER,
+    BATCH_RESET,
+    RECORD_MODES,
     ROLES,
     Assignment,
+    Batch,
+    BatchMatchError,
+    BatchObservations,
     Cell,
     CompeteSummary,
+    CreatedBatch,
     CreatedEntrant,
     CreatedMatch,
     CreatedTournament,
@@ -99,12 +113,28 @@ def __getattr__(name: str):
         from . import env
 
         return getattr(env, name)
+    if name == "TerritoryVectorEnv":
+        from . import vector_env
+
+        return vector_env.TerritoryVectorEnv
     raise AttributeError(f"module 'territory_client' has no attribute {name!r}")
 
 
 __all__ = [
     "ACTIONS",
     "AddressError",
+    "BATCH_ENTRIES",
+    "BATCH_MOVED",
+    "BATCH_OUTCOMES",
+    "BATCH_OVER",
+    "BATCH_RESET",
+    "Batch",
+    "BatchMatchError",
+    "BatchObservations",
+    "BatchSession",
+    "CreatedBatch",
+    "RECORD_MODES",
+    "RestBatchSession",
     "ROLES",
     "REFERENCE_ALGORITHMS",
     "REMOTE",
@@ -146,6 +176,7 @@ __all__ = [
     "TerritoryEnv",
     "TerritoryError",
     "TerritoryParallelEnv",
+    "TerritoryVectorEnv",
     "Tournament",
     "TournamentEvent",
     "Training",

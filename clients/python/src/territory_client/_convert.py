@@ -5,8 +5,17 @@ from __future__ import annotations
 import json
 from typing import Any, Mapping, Optional
 
+import numpy as np
+
+from .errors import TerritoryError
 from .types import (
+    BATCH_ENTRIES,
+    BATCH_OUTCOMES,
     Assignment,
+    Batch,
+    BatchMatchError,
+    BatchObservations,
+    CreatedBatch,
     Cell,
     CreatedEntrant,
     CreatedMatch,
@@ -701,6 +710,155 @@ def assignment_from_pb(tournament_id: str, m: Any) -> Assignment:
         move_deadline_ms=m.move_deadline_ms,
         pairing=m.pairing,
     )
+
+
+# ----- batches -----
+
+RECORD_NAMES = {1: "full", 2: "summary", 3: "none"}
+RECORD_VALUES = {v: k for k, v in RECORD_NAMES.items()}
+_ENTRY_CODES = {w: k for k, w in enumerate(BATCH_ENTRIES)}
+_OUTCOME_CODES = {w: k for k, w in enumerate(BATCH_OUTCOMES) if w}
+
+
+def _codes(words: Any, table: dict[str, int]) -> np.ndarray:
+    return np.fromiter((table.get(w, 0) if w else 0 for w in words), np.int64, len(words))
+
+
+def batch_from_json(b: dict[str, Any]) -> Batch:
+    return Batch(
+        id=b["id"],
+        role=b["role"],
+        game_name=b["game_name"],
+        game=b["game"],
+        match_ids=tuple(b["match_ids"]),
+        opponents=tuple(b["opponents"]),
+        record=b.get("record") or "summary",
+        seed=b["seed"],
+        actions=tuple(b["actions"]),
+        opponent_actions=tuple(b["opponent_actions"]),
+        open_matches=b["open_matches"],
+        steps=b["steps"],
+        created_at_ms=b["created_at_ms"],
+    )
+
+
+def batch_observations_from_json(o: dict[str, Any]) -> BatchObservations:
+    """The REST columns (``invader`` and ``defender`` are left out: they follow from
+    ``state_id``)."""
+    return check_batch_observations(
+        BatchObservations(
+            entry=_codes(o["entry"], _ENTRY_CODES),
+            state_id=np.array(o["state_id"], dtype=np.int64),
+            episode=np.array(o["episode"], dtype=np.int64),
+            step=np.array(o["step"], dtype=np.int64),
+            reward=np.array(o["reward"], dtype=np.float64),
+            terminated=np.array(o["terminated"], dtype=bool),
+            truncated=np.array(o["truncated"], dtype=bool),
+            outcome=_codes(o["outcome"], _OUTCOME_CODES),
+            distance=np.array(o["distance"], dtype=np.int64),
+            opponent_action=np.array(o["opponent_action"], dtype=np.int64),
+            errors=tuple(
+                BatchMatchError(e["index"], e["code"], e["message"]) for e in o.get("errors") or ()
+            ),
+        ),
+        "rest",
+    )
+
+
+def created_batch_from_json(c: dict[str, Any]) -> CreatedBatch:
+    return CreatedBatch(
+        batch=batch_from_json(c["batch"]),
+        token=c["token"],
+        observations=batch_observations_from_json(c["observations"]),
+    )
+
+
+def batch_from_pb(b: Any) -> Batch:
+    return Batch(
+        id=b.id,
+        role=_name(ROLE_NAMES, b.role),
+        game_name=b.game_name,
+        game=_json(b.game_json),
+        match_ids=tuple(b.match_ids),
+        opponents=tuple(b.opponents),
+        record=RECORD_NAMES.get(b.record, "summary"),
+        seed=b.seed,
+        actions=tuple([_name(ACTION_NAMES, a) for a in b.actions]),
+        opponent_actions=tuple([_name(ACTION_NAMES, a) for a in b.opponent_actions]),
+        open_matches=b.open_matches,
+        steps=b.steps,
+        created_at_ms=b.created_at_ms,
+    )
+
+
+def _column(values: Any, dtype: Any) -> np.ndarray:
+    return np.fromiter(values, dtype, len(values))
+
+
+def batch_observations_from_pb(o: Any) -> BatchObservations:
+    return check_batch_observations(
+        BatchObservations(
+            entry=_column(o.entry, np.int64),
+            state_id=_column(o.state_id, np.int64),
+            episode=_column(o.episode, np.int64),
+            step=_column(o.step, np.int64),
+            reward=_column(o.reward, np.float64),
+            terminated=_column(o.terminated, bool),
+            truncated=_column(o.truncated, bool),
+            outcome=_column(o.outcome, np.int64),
+            distance=_column(o.distance, np.int64),
+            opponent_action=_column(o.opponent_action, np.int64),
+            errors=tuple(BatchMatchError(e.index, e.code, e.message) for e in o.errors),
+        ),
+        "stream",
+    )
+
+
+def check_batch_observations(o: BatchObservations, transport: str) -> BatchObservations:
+    """The reply, once its columns are seen to have one length."""
+    n = len(o.entry)
+    for name in BatchObservations.__slots__:
+        if name != "errors" and len(getattr(o, name)) != n:
+            raise TerritoryError(
+                "protocol_error",
+                f"a batch reply's columns differ in length: {n} entries, "
+                f"{len(getattr(o, name))} of {name}",
+                transport=transport,
+            )
+    return o
+
+
+def batch_actions(actions: Any) -> np.ndarray:
+    """A step's actions as a 1-D int64 array of action indices (one per match, in column
+    order). Integers only; a negative one is refused as ``illegal_action`` here (no
+    transport carries it); the count and the upper bound are the server's to check."""
+    a = np.asarray(actions)
+    if a.ndim != 1:
+        if a.ndim == 0:
+            raise TypeError(
+                f"a batch step takes one action index per match (a sequence), got {actions!r}"
+            )
+        raise ValueError(
+            f"a batch step takes a 1-D sequence of action indices, got shape {a.shape}"
+        )
+    if a.dtype.kind not in "iu":
+        whole = a.dtype.kind == "f" and bool(np.all(np.isfinite(a)) and np.all(a == np.round(a)))
+        if a.size == 0 or whole:
+            a = a.astype(np.int64)
+        else:
+            raise TypeError(
+                f"batch actions are integer action indices, got {a.dtype} values {actions!r}"
+            )
+    a = a.astype(np.int64, copy=False)
+    if a.size and (a.min() < 0 or a.max() > 0xFFFFFFFF):
+        bad = int(np.flatnonzero((a < 0) | (a > 0xFFFFFFFF))[0])
+        raise TerritoryError(
+            "illegal_action",
+            f"action {int(a[bad])} of match {bad} is not an action index (0 or more); "
+            "nothing moved",
+            grpc_status="INVALID_ARGUMENT",
+        )
+    return a
 
 
 # ----- request arguments -----

@@ -9,6 +9,7 @@ from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
 from .errors import TerritoryError
 from .types import (
     Assignment,
+    Batch,
     CompeteSummary,
     CreatedMatch,
     CreatedTournament,
@@ -91,6 +92,14 @@ def choose(agent: Agent, observation: Observation) -> str:
     if isinstance(action, int) and not isinstance(action, bool):
         return observation.legal_actions[action]
     raise TypeError(f"an agent returns an action name or an index, got {action!r}")
+
+
+def check_batch_args(role: str, record: Optional[str]) -> None:
+    """A batch's ``role`` and ``record`` arguments, checked before a request is made."""
+    if role not in ("invader", "defender"):
+        raise ValueError(f"role is 'invader' or 'defender', got {role!r}")
+    if record is not None and record not in ("full", "summary", "none"):
+        raise ValueError(f"record is 'full', 'summary' or 'none', got {record!r}")
 
 
 def policy_name(policy: str, preset: Optional[str], role: str) -> str:
@@ -176,6 +185,34 @@ class Client(ABC):
     @abstractmethod
     def close_match(self, match_id: str, token: str) -> Match:
         """Closes a match (any of its seat tokens)."""
+
+    # ----- batches -----
+
+    @abstractmethod
+    def play_batch(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        num_matches: int,
+        role: str = "invader",
+        opponent: Union[str, Sequence[str]] = "random",
+        seed: Optional[int] = None,
+        record: Optional[str] = None,
+        game: Optional[Mapping[str, Any]] = None,
+    ) -> Any:
+        """A new batch of ``num_matches`` matches stepped together, as a session with
+        ``step(actions)``, ``reset(seed=None)`` and ``close()`` (gRPC: the ``PlayBatch``
+        stream, :class:`~territory_client.BatchSession`; REST:
+        :class:`~territory_client.RestBatchSession`)."""
+
+    @abstractmethod
+    def get_batch(self, batch_id: str) -> Batch:
+        """An open batch (a closed one is forgotten, ``batch_not_found``; its matches stay
+        in the match listing)."""
+
+    @abstractmethod
+    def close_batch(self, batch_id: str, token: str) -> Batch:
+        """Closes every open match of a batch (its token); returns the batch as it closed."""
 
     # ----- policies -----
 

@@ -5,11 +5,14 @@ from __future__ import annotations
 import json
 import queue
 import re
+import threading
 import time
-from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
+from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
 
 import grpc
+import numpy as np
 
+from . import _batchwire as wire
 from . import _convert as cv
 from ._pb import territory_pb2 as pb
 from ._pb import territory_pb2_grpc as pb_grpc
@@ -19,6 +22,7 @@ from .base import (
     Client,
     EntrantsArg,
     LearnerArg,
+    check_batch_args,
     choose,
     compete_summary,
     match_played,
@@ -29,6 +33,8 @@ from .address import DEFAULT_GRPC, grpc_address, not_grpc_error, speaks_http1
 from .errors import TerritoryError, parse_retry_after
 from .types import (
     Assignment,
+    Batch,
+    BatchObservations,
     CompeteSummary,
     CreatedMatch,
     CreatedTournament,
@@ -47,7 +53,7 @@ from .types import (
     Training,
 )
 
-__all__ = ["GrpcClient", "PlaySession", "grpc_target"]
+__all__ = ["BatchSession", "GrpcClient", "PlaySession", "grpc_target"]
 
 _CODE_PREFIX = re.compile(r"^([a-z][a-z0-9_]*): (.*)$", re.DOTALL)
 _STATUS_NAMES = {c.value[0]: c.name for c in grpc.StatusCode}
@@ -244,6 +250,32 @@ def match_request(
     return req
 
 
+def batch_request(
+    preset: Optional[str],
+    num_matches: int,
+    role: str,
+    opponent: Union[str, Sequence[str]],
+    seed: Optional[int],
+    record: Optional[str],
+    game: Optional[Mapping[str, Any]],
+) -> Any:
+    """The ``CreateBatchRequest``."""
+    check_batch_args(role, record)
+    short = preset if game is None else None
+    other = "defender" if role == "invader" else "invader"
+    opponents = [opponent] if isinstance(opponent, str) else list(opponent)
+    req = pb.CreateBatchRequest(
+        game=_game(preset, game),
+        role=cv.ROLE_VALUES[role],
+        opponents=[policy_name(o, short, other) for o in opponents],
+        num_matches=int(num_matches),
+        record=cv.RECORD_VALUES[record] if record is not None else 0,
+    )
+    if seed is not None:
+        req.seed = int(seed)
+    return req
+
+
 def step_request(match_id: str, action: str, expected_step: Optional[int]) -> Any:
     """The ``StepRequest``."""
     req = pb.StepRequest(match_id=match_id, action=_action(action))
@@ -381,6 +413,7 @@ class GrpcClient(Client):
         self._trainings = pb_grpc.TrainingsStub(self.channel)
         self._matches = pb_grpc.MatchesStub(self.channel)
         self._tournaments = pb_grpc.TournamentsStub(self.channel)
+        self._batches = pb_grpc.BatchesStub(self.channel)
         self._auth: dict[str, tuple[tuple[str, str], ...]] = {}
 
     def _md(self, token: Optional[str]) -> Optional[tuple[tuple[str, str], ...]]:
@@ -460,6 +493,44 @@ class GrpcClient(Client):
     def play(self, match_id: str, token: str, *, engine: Optional[str] = None) -> "PlaySession":
         """Joins a seat on a ``Play`` stream (see :class:`PlaySession`)."""
         return PlaySession(self, match_id, token, engine)
+
+    # ----- batches -----
+
+    def play_batch(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        num_matches: int,
+        role: str = "invader",
+        opponent: Union[str, Sequence[str]] = "random",
+        seed: Optional[int] = None,
+        record: Optional[str] = None,
+        game: Optional[Mapping[str, Any]] = None,
+        engine: Optional[str] = None,
+    ) -> "BatchSession":
+        """Creates a batch on a ``PlayBatch`` stream (see :class:`BatchSession`):
+        ``num_matches`` matches (1 to 1024) in which the agent plays ``role`` against
+        ``opponent`` (one policy for every match, or a list of one per match; a reference
+        algorithm name such as ``"minimax-q"`` is expanded as for :meth:`create_match`).
+        Match i draws from seed ``seed + i``. ``record``: ``"full"``, ``"summary"`` (the
+        default) or ``"none"``. The batch is closed when the stream ends."""
+        req = batch_request(preset, num_matches, role, opponent, seed, record, game)
+        return BatchSession(self, create=req, engine=engine)
+
+    def join_batch(
+        self, batch_id: str, token: str, *, engine: Optional[str] = None
+    ) -> "BatchSession":
+        """Plays a batch made over REST (``POST /v1/batches``) on a ``PlayBatch`` stream;
+        the batch stays open when the stream ends."""
+        return BatchSession(self, join=(batch_id, token), engine=engine)
+
+    def get_batch(self, batch_id: str) -> Batch:
+        r = self._call(self._batches.GetBatch, pb.GetBatchRequest(id=batch_id))
+        return cv.batch_from_pb(r.batch)
+
+    def close_batch(self, batch_id: str, token: str) -> Batch:
+        r = self._call(self._batches.CloseBatch, pb.CloseBatchRequest(id=batch_id), self._md(token))
+        return cv.batch_from_pb(r.batch)
 
     # ----- policies -----
 
@@ -686,6 +757,7 @@ def _action(action: str) -> int:
 
 _END = object()
 _PLAY_PATH = "/territory.v1.Matches/Play"
+_PLAY_BATCH_PATH = "/territory.v1.Batches/PlayBatch"
 _COMPETE_PATH = "/territory.v1.Tournaments/Compete"
 # A Play connection idle this long is checked before the next request.
 _IDLE_CHECK_S = 1.0
@@ -1082,6 +1154,342 @@ class PlaySession:
 
     def __del__(self) -> None:
         try:
+            if getattr(self, "_open", False):
+                self._open = False
+                self._stream.cancel()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+
+def _identity(data: bytes) -> bytes:
+    return data
+
+
+# A batch made on a PlayBatch stream lives as long as its connection, and the server drops
+# a connection whose keep-alive pings (every 30 s) go unanswered for 10 s. Nothing reads
+# the h2 engine's socket while the agent does something else (a learner's update between
+# two steps), so a thread polls an idle connection this often.
+_KEEP_ALIVE_S = 5.0
+
+
+class _Keeper:
+    """Answers the server's pings on an idle h2 PlayBatch connection, from a thread."""
+
+    def __init__(self, stream: _H2Stream, lock: threading.Lock) -> None:
+        self._stop = threading.Event()
+        threading.Thread(
+            target=self._run,
+            args=(stream._stream, lock, self._stop),
+            name="territory-batch-keepalive",
+            daemon=True,
+        ).start()
+
+    @staticmethod
+    def _run(stream: H2Stream, lock: threading.Lock, stop: threading.Event) -> None:
+        while not stop.wait(_KEEP_ALIVE_S):
+            if not lock.acquire(blocking=False):
+                continue  # a request is in flight: its reads answer the pings
+            try:
+                if time.monotonic() - stream.last_io >= _KEEP_ALIVE_S and not stream.poll():
+                    return  # the connection is gone
+            finally:
+                lock.release()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+
+class BatchSession:
+    """A batch on a ``PlayBatch`` stream: many matches, one message a step.
+
+    ``session = client.play_batch(num_matches=64, role="invader", opponent="minimax-q")``
+    creates the batch (``batch``, ``token`` and ``observations`` hold what the server
+    answered: every match's first observation); ``client.join_batch(batch_id, token)``
+    takes a batch made over REST. Then :meth:`step` plays one action index per match
+    (into ``batch.actions``) and returns the :class:`~territory_client.BatchObservations`
+    (columns as NumPy arrays), :meth:`reset` starts a new episode in every match (with
+    ``seed``: match i draws anew from ``seed + i``) and :meth:`close` closes every match.
+
+    A finished episode's match starts its next one at the next step (entry ``reset``,
+    reward 0, its action ignored: Gymnasium's ``NEXT_STEP`` autoreset). A refused step
+    (the wrong number of actions: ``batch_size_mismatch``; an index out of range:
+    ``illegal_action``) raises :class:`~territory_client.TerritoryError`, nothing moved,
+    and the stream goes on. A match closed elsewhere answers entry ``over`` from then on
+    (its reason in ``errors``); the others play on.
+
+    A batch created here is closed when the stream ends (:meth:`leave`, leaving a
+    ``with`` block, or the session being dropped); a joined one stays open. On the h2
+    engine a thread answers the server's keep-alive pings while the session idles (a
+    learner's update between two steps), so that an idle connection, and the batch with
+    it, is not dropped. One session is used by one thread at a time.
+
+    ``engine``: ``"h2"`` (the default for a ``host:port`` target) runs the stream on an
+    HTTP/2 connection of its own in the calling thread, steps written from the action
+    array's bytes and replies decoded straight into NumPy; ``"grpcio"`` uses the
+    client's grpcio channel and protobuf's messages.
+    """
+
+    def __init__(
+        self,
+        client: GrpcClient,
+        *,
+        create: Optional[Any] = None,
+        join: Optional[tuple[str, str]] = None,
+        engine: Optional[str] = None,
+    ) -> None:
+        if (create is None) == (join is None):
+            raise ValueError("give exactly one of create= and join=")
+        address = split_host_port(client.target)
+        if engine is None:
+            engine = client.stream_engine
+        if engine not in ("h2", "grpcio"):
+            raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
+        if engine == "h2" and address is None:
+            raise ValueError(
+                f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'"
+            )
+        self.engine = engine
+        self._client, self._address = client, address
+        self._create, self._join_args = create, join
+        self._open = False
+        self._lock = threading.Lock()
+        self._keeper: Optional[_Keeper] = None
+        #: The batch as it was closed, once it has been.
+        self.ended: Optional[Batch] = None
+        m = pb.PlayBatchRequest(reset=pb.PlayBatchRequest.Reset())
+        self._reset = (m, m.SerializeToString())
+        with self._lock:
+            self._open_stream()
+
+    # ----- the stream -----
+
+    def _open_stream(self) -> None:
+        if self.engine == "h2":
+            self._stream: Any = _H2Stream(
+                self._address,  # type: ignore[arg-type]
+                _PLAY_BATCH_PATH,
+                _identity,
+                self._client.timeout,
+            )
+        else:
+            self._stream = _GrpcioStream(
+                self._client._batches.PlayBatch, target=self._client.target
+            )
+        if self._create is not None:
+            first = pb.PlayBatchRequest(create=self._create)
+        else:
+            batch_id, token = self._join_args  # type: ignore[misc]
+            first = pb.PlayBatchRequest(
+                join=pb.PlayBatchRequest.Join(batch_id=batch_id, token=token)
+            )
+        try:
+            self._stream.send(first)
+            resp = self._message(self._stream.recv())
+        except Ended:
+            self._stream.cancel()
+            raise TerritoryError(
+                "stream_ended",
+                "the server ended the PlayBatch stream before `opened`",
+                transport="stream",
+            ) from None
+        except TerritoryError:
+            self._stream.cancel()
+            raise
+        if resp.WhichOneof("response") != "opened":
+            self._stream.cancel()
+            raise TerritoryError(
+                "protocol_error",
+                f"expected `opened`, got `{resp.WhichOneof('response')}`",
+                transport="stream",
+            )
+        o = resp.opened
+        self._open = True
+        if self.engine == "h2":
+            if self._keeper is not None:
+                self._keeper.stop()
+            self._keeper = _Keeper(self._stream, self._lock)
+        #: The batch when it was opened (its matches, their opponents, the actions).
+        self.batch: Batch = cv.batch_from_pb(o.batch)
+        if self._create is not None:
+            #: The batch's token (``authorization: Bearer <token>`` for ``close_batch``,
+            #: or to close one of its matches).
+            self.token: str = o.token
+        else:
+            self.token = self._join_args[1]  # type: ignore[index]
+        #: The last reply: every match's first observation, then each step's.
+        self.observations: BatchObservations = cv.batch_observations_from_pb(o.observations)
+
+    @staticmethod
+    def _message(item: Any) -> Any:
+        return pb.PlayBatchResponse.FromString(item) if isinstance(item, bytes) else item
+
+    def _recv(self) -> Any:
+        try:
+            return self._stream.recv()
+        except Ended:
+            self._open = False
+            self._stream.cancel()
+            raise TerritoryError(
+                "stream_ended", "the server ended the PlayBatch stream", transport="stream"
+            ) from None
+        except TerritoryError:
+            self._open = False
+            self._stream.cancel()
+            raise
+
+    def _send(self, message: Optional[Any], data: Optional[bytes]) -> None:
+        if not self._open:
+            if self.ended is not None:
+                raise TerritoryError(
+                    "batch_closed",
+                    f"batch {self.batch.id} is closed; open a new one",
+                    grpc_status="FAILED_PRECONDITION",
+                    transport="stream",
+                )
+            raise TerritoryError(
+                "stream_ended", "this PlayBatch session has ended", transport="stream"
+            )
+        if not self._stream.alive():
+            # The connection did not survive an idle time (nothing was in flight).
+            self._stream.cancel()
+            if self._create is not None:
+                self._open = False
+                raise TerritoryError(
+                    "stream_ended",
+                    "the PlayBatch connection closed while idle, and the batch it created "
+                    "with it; open a new one",
+                    transport="stream",
+                )
+            self._open_stream()
+        try:
+            self._stream.send(message, data)
+        except Ended:
+            # The server finished the stream: its last word is read and raised.
+            self._answer()
+            raise TerritoryError(
+                "stream_ended", "the server ended the PlayBatch stream", transport="stream"
+            ) from None
+
+    def _answer(self) -> BatchObservations:
+        item = self._recv()
+        if isinstance(item, bytes):
+            fast = wire.decode_observations(item)
+            if fast is not None:
+                return fast[1]
+        resp = self._message(item)
+        kind = resp.WhichOneof("response")
+        if kind == "observations":
+            return cv.batch_observations_from_pb(resp.observations)
+        if kind == "error":
+            e = resp.error
+            raise TerritoryError(
+                e.code,
+                e.message,
+                grpc_status=_STATUS_NAMES.get(e.status_code, "UNKNOWN"),
+                transport="stream",
+            )
+        if kind == "closed":
+            self.ended = cv.batch_from_pb(resp.closed.batch)
+            self._leave()
+            raise TerritoryError(
+                "batch_closed",
+                f"batch {self.ended.id} was closed",
+                grpc_status="FAILED_PRECONDITION",
+                transport="stream",
+            )
+        self._open = False
+        self._stream.cancel()
+        raise TerritoryError(
+            "protocol_error", f"expected `observations`, got `{kind}`", transport="stream"
+        )
+
+    def _leave(self) -> None:
+        if self._keeper is not None:
+            self._keeper.stop()
+        if self._open:
+            self._open = False
+            self._stream.finish()
+            self._stream.drain()
+
+    # ----- playing -----
+
+    @property
+    def batch_id(self) -> str:
+        return self.batch.id
+
+    def step(self, actions: Any) -> BatchObservations:
+        """Plays one action index per match (a sequence or an integer array, in column
+        order); returns every match's reply."""
+        data = None
+        if self.engine == "h2" and type(actions) is np.ndarray and actions.dtype == np.int64:
+            # The hot path (Gymnasium's samples, NumPy policies): indices 0 to 127 are
+            # written as they are; anything else takes the checks below.
+            data = wire.encode_small_step(actions)
+        message = None
+        if data is None:
+            a = cv.batch_actions(actions)
+            data = wire.encode_step(a) if self.engine == "h2" else None
+            if data is None:
+                message = pb.PlayBatchRequest(step=pb.PlayBatchRequest.Step(actions=a.tolist()))
+        with self._lock:
+            self._send(message, data)
+            self.observations = self._answer()
+        return self.observations
+
+    def reset(self, seed: Optional[int] = None) -> BatchObservations:
+        """Starts a new episode in every open match (one being played is recorded as
+        abandoned); with ``seed``, match i first draws anew from seed ``seed + i``."""
+        if seed is None:
+            message, data = self._reset
+        else:
+            message = pb.PlayBatchRequest(reset=pb.PlayBatchRequest.Reset(seed=int(seed)))
+            data = None
+        with self._lock:
+            self._send(message, data)
+            self.observations = self._answer()
+        return self.observations
+
+    def close(self) -> Batch:
+        """Closes every match of the batch and ends the stream; returns the closed batch."""
+        with self._lock:
+            if self.ended is not None:
+                self._leave()
+                return self.ended
+            self._send(pb.PlayBatchRequest(close=pb.PlayBatchRequest.Close()), None)
+            try:
+                self._answer()
+            except TerritoryError:
+                if self.ended is not None:
+                    return self.ended
+                raise
+            self._open = False
+            self._stream.cancel()
+            raise TerritoryError(
+                "protocol_error", "expected `closed`, got `observations`", transport="stream"
+            )
+
+    def leave(self) -> None:
+        """Ends the stream: a batch created on it is closed by the server, a joined one
+        stays open."""
+        with self._lock:
+            self._leave()
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the stream can still carry requests."""
+        return self._open
+
+    def __enter__(self) -> "BatchSession":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.leave()
+
+    def __del__(self) -> None:
+        try:
+            keeper = getattr(self, "_keeper", None)
+            if keeper is not None:
+                keeper.stop()
             if getattr(self, "_open", False):
                 self._open = False
                 self._stream.cancel()

@@ -13,7 +13,7 @@ import socket
 import ssl
 import threading
 import time
-from typing import Any, Callable, Iterator, Mapping, Optional
+from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
 from urllib.parse import quote, urlencode, urlsplit
 
 from . import _convert as cv
@@ -24,6 +24,7 @@ from .base import (
     Client,
     EntrantsArg,
     LearnerArg,
+    check_batch_args,
     choose,
     compete_summary,
     match_played,
@@ -33,7 +34,10 @@ from .errors import TerritoryError, parse_retry_after
 from .types import (
     FINAL_TOURNAMENT_STATUSES,
     Assignment,
+    Batch,
+    BatchObservations,
     CompeteSummary,
+    CreatedBatch,
     CreatedMatch,
     CreatedTournament,
     Match,
@@ -51,7 +55,7 @@ from .types import (
     Training,
 )
 
-__all__ = ["RestClient"]
+__all__ = ["RestClient", "RestBatchSession"]
 
 _JSON = "application/json"
 # Errors of a kept-alive connection that the server closed in the meantime: the request
@@ -257,6 +261,81 @@ class RestClient(Client):
         return cv.match_from_json(
             self._call("DELETE", f"/v1/matches/{_seg(match_id)}", token=token)
         )
+
+    # ----- batches -----
+
+    def create_batch(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        num_matches: int,
+        role: str = "invader",
+        opponent: Union[str, Sequence[str]] = "random",
+        seed: Optional[int] = None,
+        record: Optional[str] = None,
+        game: Optional[Mapping[str, Any]] = None,
+    ) -> CreatedBatch:
+        """``POST /v1/batches``: ``num_matches`` matches (1 to 1024) in which the agent
+        plays ``role`` against ``opponent`` (one policy for every match, or a list of one
+        per match; a reference algorithm name such as ``"minimax-q"`` is expanded as for
+        :meth:`create_match`). Match i draws from seed ``seed + i``. ``record``:
+        ``"full"``, ``"summary"`` (the server's default) or ``"none"``. The batch stays
+        open until :meth:`close_batch` (or its matches expire)."""
+        body = batch_body(preset, num_matches, role, opponent, seed, record, game)
+        return cv.created_batch_from_json(self._call("POST", "/v1/batches", body))
+
+    def step_batch(self, batch_id: str, token: str, actions: Any) -> BatchObservations:
+        """``POST /v1/batches/{id}/step``: one action index per match (into the batch's
+        ``actions``), in column order. A finished episode's match starts its next one
+        instead of moving (entry ``reset``). The wrong number of actions is refused as
+        ``batch_size_mismatch``, an index out of range as ``illegal_action`` (422):
+        nothing moved."""
+        a = cv.batch_actions(actions)
+        raw = b'{"actions":[' + ",".join(map(str, a.tolist())).encode() + b"]}"
+        reply = self._call("POST", f"/v1/batches/{_seg(batch_id)}/step", token=token, raw=raw)
+        return cv.batch_observations_from_json(reply)
+
+    def reset_batch(
+        self, batch_id: str, token: str, *, seed: Optional[int] = None
+    ) -> BatchObservations:
+        """``POST /v1/batches/{id}/reset``: a new episode in every open match; with
+        ``seed``, match i first draws anew from seed ``seed + i``."""
+        body = {} if seed is None else {"seed": int(seed)}
+        reply = self._call("POST", f"/v1/batches/{_seg(batch_id)}/reset", body, token=token)
+        return cv.batch_observations_from_json(reply)
+
+    def get_batch(self, batch_id: str) -> Batch:
+        return cv.batch_from_json(self._call("GET", f"/v1/batches/{_seg(batch_id)}"))
+
+    def close_batch(self, batch_id: str, token: str) -> Batch:
+        return cv.batch_from_json(
+            self._call("DELETE", f"/v1/batches/{_seg(batch_id)}", token=token)
+        )
+
+    def play_batch(
+        self,
+        preset: Optional[str] = "paper-6x6",
+        *,
+        num_matches: int,
+        role: str = "invader",
+        opponent: Union[str, Sequence[str]] = "random",
+        seed: Optional[int] = None,
+        record: Optional[str] = None,
+        game: Optional[Mapping[str, Any]] = None,
+    ) -> "RestBatchSession":
+        """A new batch as a session (:class:`RestBatchSession`: ``step``, ``reset``,
+        ``close``, as :meth:`GrpcClient.play_batch <territory_client.GrpcClient.play_batch>`
+        gives over the ``PlayBatch`` stream)."""
+        created = self.create_batch(
+            preset,
+            num_matches=num_matches,
+            role=role,
+            opponent=opponent,
+            seed=seed,
+            record=record,
+            game=game,
+        )
+        return RestBatchSession(self, created.batch, created.token, created.observations)
 
     # ----- policies -----
 
@@ -501,6 +580,60 @@ class RestClient(Client):
         return f"RestClient({self.url!r})"
 
 
+class RestBatchSession:
+    """A batch played over REST, with the methods of the gRPC
+    :class:`~territory_client.BatchSession`: :meth:`step`, :meth:`reset`,
+    :meth:`close`. ``batch``, ``token`` and ``observations`` (the last reply) are
+    attributes. :meth:`leave` (and leaving a ``with`` block) leaves the batch open."""
+
+    def __init__(
+        self,
+        client: RestClient,
+        batch: Batch,
+        token: str,
+        observations: Optional[BatchObservations] = None,
+    ) -> None:
+        self._client = client
+        #: The batch when it was opened (or joined).
+        self.batch = batch
+        #: The batch's token.
+        self.token = token
+        #: The last reply.
+        self.observations = observations
+        #: The batch as it was closed, once it has been.
+        self.ended: Optional[Batch] = None
+
+    @property
+    def batch_id(self) -> str:
+        return self.batch.id
+
+    def step(self, actions: Any) -> BatchObservations:
+        self.observations = self._client.step_batch(self.batch.id, self.token, actions)
+        return self.observations
+
+    def reset(self, seed: Optional[int] = None) -> BatchObservations:
+        self.observations = self._client.reset_batch(self.batch.id, self.token, seed=seed)
+        return self.observations
+
+    def close(self) -> Batch:
+        if self.ended is None:
+            self.ended = self._client.close_batch(self.batch.id, self.token)
+        return self.ended
+
+    def leave(self) -> None:
+        """Nothing to end over REST: the batch stays open."""
+
+    @property
+    def is_open(self) -> bool:
+        return self.ended is None
+
+    def __enter__(self) -> "RestBatchSession":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.leave()
+
+
 class _Presence:
     """A long-poll kept open in a thread while a match is played over the match
     endpoints. The server counts a remote entrant as present while it has a poll (or a
@@ -573,6 +706,35 @@ def match_body(
         body["seed"] = seed
     if move_deadline_ms is not None:
         body["move_deadline_ms"] = move_deadline_ms
+    return body
+
+
+def batch_body(
+    preset: Optional[str],
+    num_matches: int,
+    role: str,
+    opponent: Union[str, Sequence[str]],
+    seed: Optional[int],
+    record: Optional[str],
+    game: Optional[Mapping[str, Any]],
+) -> dict[str, Any]:
+    """The body of ``POST /v1/batches``."""
+    check_batch_args(role, record)
+    short = preset if game is None else None
+    other = "defender" if role == "invader" else "invader"
+    body: dict[str, Any] = {"role": role, "num_matches": int(num_matches)}
+    if game is not None:
+        body["game"] = dict(game)
+    elif preset is not None:
+        body["preset"] = preset
+    if isinstance(opponent, str):
+        body["opponent"] = policy_name(opponent, short, other)
+    else:
+        body["opponents"] = [policy_name(o, short, other) for o in opponent]
+    if seed is not None:
+        body["seed"] = int(seed)
+    if record is not None:
+        body["record"] = record
     return body
 
 

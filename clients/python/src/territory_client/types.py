@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Optional
 
+import numpy as np
+
 __all__ = [
     "ACTIONS",
     "ROLES",
@@ -51,6 +53,16 @@ __all__ = [
     "TournamentEvent",
     "MatchPlayed",
     "CompeteSummary",
+    "BATCH_ENTRIES",
+    "BATCH_MOVED",
+    "BATCH_RESET",
+    "BATCH_OVER",
+    "BATCH_OUTCOMES",
+    "RECORD_MODES",
+    "Batch",
+    "BatchMatchError",
+    "BatchObservations",
+    "CreatedBatch",
 ]
 
 #: Every action the server knows, in the order of the protobuf enum.
@@ -558,3 +570,118 @@ class CompeteSummary:
     def moves(self) -> int:
         """Actions the agent chose over every match."""
         return sum(m.moves for m in self.matches)
+
+
+# ----- batches -----
+
+#: The entries of a batch reply by code (:attr:`BatchObservations.entry`): ``moved`` (the
+#: match's action was played), ``reset`` (a new episode began; its action, if any, was
+#: ignored), ``over`` (the match is no longer open: nothing moved).
+BATCH_ENTRIES: tuple[str, ...] = ("unspecified", "moved", "reset", "over")
+BATCH_MOVED, BATCH_RESET, BATCH_OVER = 1, 2, 3
+#: The outcomes of a batch reply by code (:attr:`BatchObservations.outcome`); ``""`` (code
+#: 0) while the episode goes on.
+BATCH_OUTCOMES: tuple[str, ...] = ("", "capture", "invasion", "truncated", "abandoned")
+#: What a batch keeps of each finished episode: every move, a summary (the default), nothing.
+RECORD_MODES: tuple[str, ...] = ("full", "summary", "none")
+
+_ENTRY_WORDS = np.array(BATCH_ENTRIES)
+_OUTCOME_WORDS = np.array(BATCH_OUTCOMES)
+
+
+@dataclass(frozen=True, slots=True)
+class Batch:
+    """A batch as anyone may see it: ``num_matches`` ordinary matches in which the agent
+    plays the same seat (``role``) against server policies, stepped together."""
+
+    id: str
+    #: The agent's seat in every match.
+    role: str
+    game_name: str
+    game: dict[str, Any]
+    #: The matches, in column order (column i of every reply is ``match_ids[i]``).
+    match_ids: tuple[str, ...]
+    #: The opponent's policy id in each match.
+    opponents: tuple[str, ...]
+    #: ``full``, ``summary`` or ``none``.
+    record: str
+    #: The seed of match 0 (match i draws from ``seed + i``).
+    seed: int
+    #: The agent's actions: action index k of a step means ``actions[k]``.
+    actions: tuple[str, ...]
+    #: The opponent's actions: :attr:`BatchObservations.opponent_action` indexes these.
+    opponent_actions: tuple[str, ...]
+    #: Matches still open.
+    open_matches: int
+    #: Steps played.
+    steps: int
+    created_at_ms: int
+
+    @property
+    def num_matches(self) -> int:
+        return len(self.match_ids)
+
+
+@dataclass(frozen=True, slots=True)
+class BatchMatchError:
+    """Why one match of a batch did not move (its entry is ``over``)."""
+
+    index: int
+    code: str
+    message: str
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class BatchObservations:
+    """One reply of a batch, as columns: NumPy arrays whose entry i is match i.
+
+    ``entry`` (codes of :data:`BATCH_ENTRIES`: 1 moved, 2 reset, 3 over), ``state_id``
+    (the position: ``invader_cell * cells + defender_cell``, a cell ``y * width + x``),
+    ``episode``, ``step``, ``reward`` (the agent's, float64; 0 unless moved),
+    ``terminated`` and ``truncated`` (bool), ``outcome`` (codes of
+    :data:`BATCH_OUTCOMES`: 0 while the episode goes on, 1 capture, 2 invasion, 3
+    truncated), ``distance`` (the invader's distance to the territory at the end; 0
+    while the episode goes on) and ``opponent_action`` (an index into the batch's
+    ``opponent_actions``; 0 unless moved) are int64 unless said otherwise. ``errors``
+    say why the ``over`` entries did not move.
+    """
+
+    entry: np.ndarray
+    state_id: np.ndarray
+    episode: np.ndarray
+    step: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    outcome: np.ndarray
+    distance: np.ndarray
+    opponent_action: np.ndarray
+    errors: tuple[BatchMatchError, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.entry)
+
+    def entry_names(self) -> np.ndarray:
+        """The entries as words (``moved``, ``reset``, ``over``)."""
+        return _ENTRY_WORDS.take(self.entry, mode="clip")
+
+    def outcome_names(self) -> np.ndarray:
+        """The outcomes as words (``capture``, ``invasion``, ``truncated``; ``""`` while
+        the episode goes on)."""
+        return _OUTCOME_WORDS.take(self.outcome, mode="clip")
+
+    @property
+    def done(self) -> np.ndarray:
+        """``terminated | truncated``: the episodes that ended with this reply (their
+        matches begin the next one at the next step)."""
+        return self.terminated | self.truncated
+
+
+@dataclass(frozen=True, slots=True)
+class CreatedBatch:
+    """A new batch (``POST /v1/batches``): the batch, its token (the seat token of each
+    of its matches) and every match's first observation."""
+
+    batch: Batch
+    token: str
+    observations: BatchObservations

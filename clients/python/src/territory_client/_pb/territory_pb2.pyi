@@ -57,6 +57,20 @@ class TrainingStatus(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     TRAINING_STATUS_FINISHED: _ClassVar[TrainingStatus]
     TRAINING_STATUS_FAILED: _ClassVar[TrainingStatus]
     TRAINING_STATUS_INTERRUPTED: _ClassVar[TrainingStatus]
+
+class RecordMode(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    RECORD_MODE_UNSPECIFIED: _ClassVar[RecordMode]
+    RECORD_MODE_FULL: _ClassVar[RecordMode]
+    RECORD_MODE_SUMMARY: _ClassVar[RecordMode]
+    RECORD_MODE_NONE: _ClassVar[RecordMode]
+
+class BatchEntry(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    BATCH_ENTRY_UNSPECIFIED: _ClassVar[BatchEntry]
+    BATCH_ENTRY_MOVED: _ClassVar[BatchEntry]
+    BATCH_ENTRY_RESET: _ClassVar[BatchEntry]
+    BATCH_ENTRY_OVER: _ClassVar[BatchEntry]
 ROLE_UNSPECIFIED: Role
 ROLE_INVADER: Role
 ROLE_DEFENDER: Role
@@ -90,6 +104,14 @@ TRAINING_STATUS_RUNNING: TrainingStatus
 TRAINING_STATUS_FINISHED: TrainingStatus
 TRAINING_STATUS_FAILED: TrainingStatus
 TRAINING_STATUS_INTERRUPTED: TrainingStatus
+RECORD_MODE_UNSPECIFIED: RecordMode
+RECORD_MODE_FULL: RecordMode
+RECORD_MODE_SUMMARY: RecordMode
+RECORD_MODE_NONE: RecordMode
+BATCH_ENTRY_UNSPECIFIED: BatchEntry
+BATCH_ENTRY_MOVED: BatchEntry
+BATCH_ENTRY_RESET: BatchEntry
+BATCH_ENTRY_OVER: BatchEntry
 
 class Cell(_message.Message):
     __slots__ = ("x", "y")
@@ -741,6 +763,176 @@ class PlayResponse(_message.Message):
     error: PlayError
     end: PlayResponse.End
     def __init__(self, seq: _Optional[int] = ..., joined: _Optional[_Union[PlayResponse.Joined, _Mapping]] = ..., step: _Optional[_Union[StepResult, _Mapping]] = ..., observation: _Optional[_Union[Observation, _Mapping]] = ..., error: _Optional[_Union[PlayError, _Mapping]] = ..., end: _Optional[_Union[PlayResponse.End, _Mapping]] = ...) -> None: ...
+
+class CreateBatchRequest(_message.Message):
+    __slots__ = ("game", "role", "opponents", "num_matches", "seed", "record")
+    GAME_FIELD_NUMBER: _ClassVar[int]
+    ROLE_FIELD_NUMBER: _ClassVar[int]
+    OPPONENTS_FIELD_NUMBER: _ClassVar[int]
+    NUM_MATCHES_FIELD_NUMBER: _ClassVar[int]
+    SEED_FIELD_NUMBER: _ClassVar[int]
+    RECORD_FIELD_NUMBER: _ClassVar[int]
+    game: GameSelector
+    role: Role
+    opponents: _containers.RepeatedScalarFieldContainer[str]
+    num_matches: int
+    seed: int
+    record: RecordMode
+    def __init__(self, game: _Optional[_Union[GameSelector, _Mapping]] = ..., role: _Optional[_Union[Role, str]] = ..., opponents: _Optional[_Iterable[str]] = ..., num_matches: _Optional[int] = ..., seed: _Optional[int] = ..., record: _Optional[_Union[RecordMode, str]] = ...) -> None: ...
+
+class Batch(_message.Message):
+    __slots__ = ("id", "role", "game_name", "game_json", "match_ids", "opponents", "record", "seed", "actions", "opponent_actions", "open_matches", "steps", "created_at_ms")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    ROLE_FIELD_NUMBER: _ClassVar[int]
+    GAME_NAME_FIELD_NUMBER: _ClassVar[int]
+    GAME_JSON_FIELD_NUMBER: _ClassVar[int]
+    MATCH_IDS_FIELD_NUMBER: _ClassVar[int]
+    OPPONENTS_FIELD_NUMBER: _ClassVar[int]
+    RECORD_FIELD_NUMBER: _ClassVar[int]
+    SEED_FIELD_NUMBER: _ClassVar[int]
+    ACTIONS_FIELD_NUMBER: _ClassVar[int]
+    OPPONENT_ACTIONS_FIELD_NUMBER: _ClassVar[int]
+    OPEN_MATCHES_FIELD_NUMBER: _ClassVar[int]
+    STEPS_FIELD_NUMBER: _ClassVar[int]
+    CREATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    role: Role
+    game_name: str
+    game_json: str
+    match_ids: _containers.RepeatedScalarFieldContainer[str]
+    opponents: _containers.RepeatedScalarFieldContainer[str]
+    record: RecordMode
+    seed: int
+    actions: _containers.RepeatedScalarFieldContainer[Action]
+    opponent_actions: _containers.RepeatedScalarFieldContainer[Action]
+    open_matches: int
+    steps: int
+    created_at_ms: int
+    def __init__(self, id: _Optional[str] = ..., role: _Optional[_Union[Role, str]] = ..., game_name: _Optional[str] = ..., game_json: _Optional[str] = ..., match_ids: _Optional[_Iterable[str]] = ..., opponents: _Optional[_Iterable[str]] = ..., record: _Optional[_Union[RecordMode, str]] = ..., seed: _Optional[int] = ..., actions: _Optional[_Iterable[_Union[Action, str]]] = ..., opponent_actions: _Optional[_Iterable[_Union[Action, str]]] = ..., open_matches: _Optional[int] = ..., steps: _Optional[int] = ..., created_at_ms: _Optional[int] = ...) -> None: ...
+
+class BatchObservations(_message.Message):
+    __slots__ = ("entry", "state_id", "episode", "step", "reward", "terminated", "truncated", "outcome", "distance", "opponent_action", "errors")
+    ENTRY_FIELD_NUMBER: _ClassVar[int]
+    STATE_ID_FIELD_NUMBER: _ClassVar[int]
+    EPISODE_FIELD_NUMBER: _ClassVar[int]
+    STEP_FIELD_NUMBER: _ClassVar[int]
+    REWARD_FIELD_NUMBER: _ClassVar[int]
+    TERMINATED_FIELD_NUMBER: _ClassVar[int]
+    TRUNCATED_FIELD_NUMBER: _ClassVar[int]
+    OUTCOME_FIELD_NUMBER: _ClassVar[int]
+    DISTANCE_FIELD_NUMBER: _ClassVar[int]
+    OPPONENT_ACTION_FIELD_NUMBER: _ClassVar[int]
+    ERRORS_FIELD_NUMBER: _ClassVar[int]
+    entry: _containers.RepeatedScalarFieldContainer[BatchEntry]
+    state_id: _containers.RepeatedScalarFieldContainer[int]
+    episode: _containers.RepeatedScalarFieldContainer[int]
+    step: _containers.RepeatedScalarFieldContainer[int]
+    reward: _containers.RepeatedScalarFieldContainer[float]
+    terminated: _containers.RepeatedScalarFieldContainer[bool]
+    truncated: _containers.RepeatedScalarFieldContainer[bool]
+    outcome: _containers.RepeatedScalarFieldContainer[OutcomeKind]
+    distance: _containers.RepeatedScalarFieldContainer[int]
+    opponent_action: _containers.RepeatedScalarFieldContainer[int]
+    errors: _containers.RepeatedCompositeFieldContainer[BatchMatchError]
+    def __init__(self, entry: _Optional[_Iterable[_Union[BatchEntry, str]]] = ..., state_id: _Optional[_Iterable[int]] = ..., episode: _Optional[_Iterable[int]] = ..., step: _Optional[_Iterable[int]] = ..., reward: _Optional[_Iterable[float]] = ..., terminated: _Optional[_Iterable[bool]] = ..., truncated: _Optional[_Iterable[bool]] = ..., outcome: _Optional[_Iterable[_Union[OutcomeKind, str]]] = ..., distance: _Optional[_Iterable[int]] = ..., opponent_action: _Optional[_Iterable[int]] = ..., errors: _Optional[_Iterable[_Union[BatchMatchError, _Mapping]]] = ...) -> None: ...
+
+class BatchMatchError(_message.Message):
+    __slots__ = ("index", "code", "message")
+    INDEX_FIELD_NUMBER: _ClassVar[int]
+    CODE_FIELD_NUMBER: _ClassVar[int]
+    MESSAGE_FIELD_NUMBER: _ClassVar[int]
+    index: int
+    code: str
+    message: str
+    def __init__(self, index: _Optional[int] = ..., code: _Optional[str] = ..., message: _Optional[str] = ...) -> None: ...
+
+class PlayBatchRequest(_message.Message):
+    __slots__ = ("seq", "create", "join", "step", "reset", "close")
+    class Join(_message.Message):
+        __slots__ = ("batch_id", "token")
+        BATCH_ID_FIELD_NUMBER: _ClassVar[int]
+        TOKEN_FIELD_NUMBER: _ClassVar[int]
+        batch_id: str
+        token: str
+        def __init__(self, batch_id: _Optional[str] = ..., token: _Optional[str] = ...) -> None: ...
+    class Step(_message.Message):
+        __slots__ = ("actions",)
+        ACTIONS_FIELD_NUMBER: _ClassVar[int]
+        actions: _containers.RepeatedScalarFieldContainer[int]
+        def __init__(self, actions: _Optional[_Iterable[int]] = ...) -> None: ...
+    class Reset(_message.Message):
+        __slots__ = ("seed",)
+        SEED_FIELD_NUMBER: _ClassVar[int]
+        seed: int
+        def __init__(self, seed: _Optional[int] = ...) -> None: ...
+    class Close(_message.Message):
+        __slots__ = ()
+        def __init__(self) -> None: ...
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    CREATE_FIELD_NUMBER: _ClassVar[int]
+    JOIN_FIELD_NUMBER: _ClassVar[int]
+    STEP_FIELD_NUMBER: _ClassVar[int]
+    RESET_FIELD_NUMBER: _ClassVar[int]
+    CLOSE_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    create: CreateBatchRequest
+    join: PlayBatchRequest.Join
+    step: PlayBatchRequest.Step
+    reset: PlayBatchRequest.Reset
+    close: PlayBatchRequest.Close
+    def __init__(self, seq: _Optional[int] = ..., create: _Optional[_Union[CreateBatchRequest, _Mapping]] = ..., join: _Optional[_Union[PlayBatchRequest.Join, _Mapping]] = ..., step: _Optional[_Union[PlayBatchRequest.Step, _Mapping]] = ..., reset: _Optional[_Union[PlayBatchRequest.Reset, _Mapping]] = ..., close: _Optional[_Union[PlayBatchRequest.Close, _Mapping]] = ...) -> None: ...
+
+class PlayBatchResponse(_message.Message):
+    __slots__ = ("seq", "opened", "observations", "error", "closed")
+    class Opened(_message.Message):
+        __slots__ = ("batch", "token", "observations")
+        BATCH_FIELD_NUMBER: _ClassVar[int]
+        TOKEN_FIELD_NUMBER: _ClassVar[int]
+        OBSERVATIONS_FIELD_NUMBER: _ClassVar[int]
+        batch: Batch
+        token: str
+        observations: BatchObservations
+        def __init__(self, batch: _Optional[_Union[Batch, _Mapping]] = ..., token: _Optional[str] = ..., observations: _Optional[_Union[BatchObservations, _Mapping]] = ...) -> None: ...
+    class Closed(_message.Message):
+        __slots__ = ("batch",)
+        BATCH_FIELD_NUMBER: _ClassVar[int]
+        batch: Batch
+        def __init__(self, batch: _Optional[_Union[Batch, _Mapping]] = ...) -> None: ...
+    SEQ_FIELD_NUMBER: _ClassVar[int]
+    OPENED_FIELD_NUMBER: _ClassVar[int]
+    OBSERVATIONS_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
+    CLOSED_FIELD_NUMBER: _ClassVar[int]
+    seq: int
+    opened: PlayBatchResponse.Opened
+    observations: BatchObservations
+    error: PlayError
+    closed: PlayBatchResponse.Closed
+    def __init__(self, seq: _Optional[int] = ..., opened: _Optional[_Union[PlayBatchResponse.Opened, _Mapping]] = ..., observations: _Optional[_Union[BatchObservations, _Mapping]] = ..., error: _Optional[_Union[PlayError, _Mapping]] = ..., closed: _Optional[_Union[PlayBatchResponse.Closed, _Mapping]] = ...) -> None: ...
+
+class GetBatchRequest(_message.Message):
+    __slots__ = ("id",)
+    ID_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    def __init__(self, id: _Optional[str] = ...) -> None: ...
+
+class GetBatchResponse(_message.Message):
+    __slots__ = ("batch",)
+    BATCH_FIELD_NUMBER: _ClassVar[int]
+    batch: Batch
+    def __init__(self, batch: _Optional[_Union[Batch, _Mapping]] = ...) -> None: ...
+
+class CloseBatchRequest(_message.Message):
+    __slots__ = ("id",)
+    ID_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    def __init__(self, id: _Optional[str] = ...) -> None: ...
+
+class CloseBatchResponse(_message.Message):
+    __slots__ = ("batch",)
+    BATCH_FIELD_NUMBER: _ClassVar[int]
+    batch: Batch
+    def __init__(self, batch: _Optional[_Union[Batch, _Mapping]] = ...) -> None: ...
 
 class TournamentEntrant(_message.Message):
     __slots__ = ("name", "policy", "policies", "learner", "remote")

@@ -989,8 +989,236 @@ class Matches:
             _registered_method=True)
 
 
+class BatchesStub:
+    """---------------------------------------------------------------------------------------
+    Batches: many matches a message, for learners
+    ---------------------------------------------------------------------------------------
+
+    A batch is N ordinary matches (listed, stored and replayable like any other, counted
+    against the open-match limits) in which the agent plays the same seat against server
+    policies, stepped together: one message carries an action for every match, one reply
+    every match's observation, reward, termination and truncation, as columns (index i is
+    match i). The batch's token is the seat token of each of its matches (so that
+    `Matches/CloseMatch` or `DELETE /v1/matches/{id}` with it closes one of them).
+
+    Finished episodes reset automatically in the manner of Gymnasium 1.x's default
+    `NEXT_STEP` autoreset: the step after a match's episode ended (terminated or truncated)
+    starts its next episode, ignores that match's action and answers the new episode's
+    first observation with entry `BATCH_ENTRY_RESET`, reward 0 and neither flag set.
+
+    Match i of a batch created with seed `s` draws from seed `s + i`: it plays exactly as a
+    single match created with that seed and the same opponent would.
+    """
+
+    def __init__(self, channel):
+        """Constructor.
+
+        Args:
+            channel: A grpc.Channel.
+        """
+        self.PlayBatch = channel.stream_stream(
+                '/territory.v1.Batches/PlayBatch',
+                request_serializer=territory_dot_v1_dot_territory__pb2.PlayBatchRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.PlayBatchResponse.FromString,
+                _registered_method=True)
+        self.GetBatch = channel.unary_unary(
+                '/territory.v1.Batches/GetBatch',
+                request_serializer=territory_dot_v1_dot_territory__pb2.GetBatchRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.GetBatchResponse.FromString,
+                _registered_method=True)
+        self.CloseBatch = channel.unary_unary(
+                '/territory.v1.Batches/CloseBatch',
+                request_serializer=territory_dot_v1_dot_territory__pb2.CloseBatchRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.CloseBatchResponse.FromString,
+                _registered_method=True)
+
+
+class BatchesServicer:
+    """---------------------------------------------------------------------------------------
+    Batches: many matches a message, for learners
+    ---------------------------------------------------------------------------------------
+
+    A batch is N ordinary matches (listed, stored and replayable like any other, counted
+    against the open-match limits) in which the agent plays the same seat against server
+    policies, stepped together: one message carries an action for every match, one reply
+    every match's observation, reward, termination and truncation, as columns (index i is
+    match i). The batch's token is the seat token of each of its matches (so that
+    `Matches/CloseMatch` or `DELETE /v1/matches/{id}` with it closes one of them).
+
+    Finished episodes reset automatically in the manner of Gymnasium 1.x's default
+    `NEXT_STEP` autoreset: the step after a match's episode ended (terminated or truncated)
+    starts its next episode, ignores that match's action and answers the new episode's
+    first observation with entry `BATCH_ENTRY_RESET`, reward 0 and neither flag set.
+
+    Match i of a batch created with seed `s` draws from seed `s + i`: it plays exactly as a
+    single match created with that seed and the same opponent would.
+    """
+
+    def PlayBatch(self, request_iterator, context):
+        """One ordered stream for one batch. The first request is `create` (a new batch, closed
+        when this stream ends) or `join` (a batch made with `POST /v1/batches`, left open when
+        the stream ends); the server answers `opened`. After it every request gets exactly
+        one response, in order, echoing its `seq`: `step` and `reset` are answered with
+        `observations`, `close` with `closed` (then the call finishes with OK). A refused
+        request (the wrong number of actions, an action out of range) is answered with
+        `error`, no match of the batch moved, and the stream goes on. A match closed
+        elsewhere or expired answers `BATCH_ENTRY_OVER` in its column from then on, with its
+        reason in `errors`; the others play on. A failed `create` or `join` ends the call
+        with the error's status; so does a server shutdown (UNAVAILABLE).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def GetBatch(self, request, context):
+        """A batch as anyone may see it.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def CloseBatch(self, request, context):
+        """Closes every open match of a batch (its token in `authorization`).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+
+def add_BatchesServicer_to_server(servicer, server):
+    rpc_method_handlers = {
+            'PlayBatch': grpc.stream_stream_rpc_method_handler(
+                    servicer.PlayBatch,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.PlayBatchRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.PlayBatchResponse.SerializeToString,
+            ),
+            'GetBatch': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetBatch,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.GetBatchRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.GetBatchResponse.SerializeToString,
+            ),
+            'CloseBatch': grpc.unary_unary_rpc_method_handler(
+                    servicer.CloseBatch,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.CloseBatchRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.CloseBatchResponse.SerializeToString,
+            ),
+    }
+    generic_handler = grpc.method_handlers_generic_handler(
+            'territory.v1.Batches', rpc_method_handlers)
+    server.add_generic_rpc_handlers((generic_handler,))
+    server.add_registered_method_handlers('territory.v1.Batches', rpc_method_handlers)
+
+
+ # This class is part of an EXPERIMENTAL API.
+class Batches:
+    """---------------------------------------------------------------------------------------
+    Batches: many matches a message, for learners
+    ---------------------------------------------------------------------------------------
+
+    A batch is N ordinary matches (listed, stored and replayable like any other, counted
+    against the open-match limits) in which the agent plays the same seat against server
+    policies, stepped together: one message carries an action for every match, one reply
+    every match's observation, reward, termination and truncation, as columns (index i is
+    match i). The batch's token is the seat token of each of its matches (so that
+    `Matches/CloseMatch` or `DELETE /v1/matches/{id}` with it closes one of them).
+
+    Finished episodes reset automatically in the manner of Gymnasium 1.x's default
+    `NEXT_STEP` autoreset: the step after a match's episode ended (terminated or truncated)
+    starts its next episode, ignores that match's action and answers the new episode's
+    first observation with entry `BATCH_ENTRY_RESET`, reward 0 and neither flag set.
+
+    Match i of a batch created with seed `s` draws from seed `s + i`: it plays exactly as a
+    single match created with that seed and the same opponent would.
+    """
+
+    @staticmethod
+    def PlayBatch(request_iterator,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.stream_stream(
+            request_iterator,
+            target,
+            '/territory.v1.Batches/PlayBatch',
+            territory_dot_v1_dot_territory__pb2.PlayBatchRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.PlayBatchResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetBatch(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/territory.v1.Batches/GetBatch',
+            territory_dot_v1_dot_territory__pb2.GetBatchRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.GetBatchResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def CloseBatch(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/territory.v1.Batches/CloseBatch',
+            territory_dot_v1_dot_territory__pb2.CloseBatchRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.CloseBatchResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+
 class TournamentsStub:
-    """Round-robin tournaments between stored policies, learners trained first and remote
+    """---------------------------------------------------------------------------------------
+    Tournaments: round robins of policies, learners and remote agents
+    ---------------------------------------------------------------------------------------
+
+    Round-robin tournaments between stored policies, learners trained first and remote
     agents. Every entrant meets every other one in both roles; the standings give each
     role's mean terminal distance with its 95% interval, outcome rates, timeouts, forfeits,
     a Bradley-Terry rating and, for server-side entrants, the exact exploitability.
@@ -1035,7 +1263,11 @@ class TournamentsStub:
 
 
 class TournamentsServicer:
-    """Round-robin tournaments between stored policies, learners trained first and remote
+    """---------------------------------------------------------------------------------------
+    Tournaments: round robins of policies, learners and remote agents
+    ---------------------------------------------------------------------------------------
+
+    Round-robin tournaments between stored policies, learners trained first and remote
     agents. Every entrant meets every other one in both roles; the standings give each
     role's mean terminal distance with its 95% interval, outcome rates, timeouts, forfeits,
     a Bradley-Terry rating and, for server-side entrants, the exact exploitability.
@@ -1136,7 +1368,11 @@ def add_TournamentsServicer_to_server(servicer, server):
 
  # This class is part of an EXPERIMENTAL API.
 class Tournaments:
-    """Round-robin tournaments between stored policies, learners trained first and remote
+    """---------------------------------------------------------------------------------------
+    Tournaments: round robins of policies, learners and remote agents
+    ---------------------------------------------------------------------------------------
+
+    Round-robin tournaments between stored policies, learners trained first and remote
     agents. Every entrant meets every other one in both roles; the standings give each
     role's mean terminal distance with its 95% interval, outcome rates, timeouts, forfeits,
     a Bradley-Terry rating and, for server-side entrants, the exact exploitability.
