@@ -262,6 +262,11 @@ async fn bad_batch_input_is_refused_and_moves_nothing() {
         ),
         (
             json!({"role": "invader", "opponents": ["random", "nash"], "num_matches": 3}),
+            422,
+            "invalid_opponents",
+        ),
+        (
+            json!({"role": "invader", "opponents": [], "num_matches": 3}),
             400,
             "invalid_opponents",
         ),

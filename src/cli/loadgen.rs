@@ -1,7 +1,8 @@
 //! `territory loadgen`: C concurrent remote agents, each in its own match against a server
-//! policy, over REST (keep-alive), gRPC unary or the gRPC `Play` stream; prints steps/s
-//! and the step latency's p50, p90, p99, p99.9 and maximum (an HDR histogram per agent,
-//! three significant digits, merged at the end). `--idle-matches N` instead opens N matches
+//! policy, over REST (keep-alive), gRPC unary or the gRPC `Play` stream, or each holding a
+//! batch of B matches on a `PlayBatch` stream; prints steps/s (match steps: a batch message
+//! is B of them) and the latency's p50, p90, p99, p99.9 and maximum (of a step, or of a
+//! batch message; an HDR histogram per agent, three significant digits, merged at the end). `--idle-matches N` instead opens N matches
 //! and reports the server's resident memory.
 
 use std::time::{Duration, Instant};
@@ -29,6 +30,19 @@ pub enum Transport {
     /// A hosted tournament of `--agents` remote entrants, each on a gRPC Compete stream
     /// (remote against remote: every move waits for both agents).
     Compete,
+    /// One gRPC PlayBatch stream per agent, each a batch of `--batch` matches.
+    Batch,
+}
+
+/// What a batch keeps of its episodes (`--record`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Record {
+    /// Every move.
+    Full,
+    /// Outcome and distance (the server's default).
+    Summary,
+    /// No episode rows.
+    None,
 }
 
 /// Arguments of `territory loadgen`.
@@ -43,9 +57,16 @@ pub struct LoadgenArgs {
     /// Concurrent agents, each in its own match.
     #[arg(long, default_value_t = 64)]
     pub agents: usize,
-    /// rest, grpc (unary) or stream (the Play stream).
+    /// rest, grpc (unary), stream (the Play stream), compete or batch (PlayBatch).
     #[arg(long, value_enum, default_value_t = Transport::Stream)]
     pub transport: Transport,
+    /// Matches per agent with `--transport batch` (1 to 1024).
+    #[arg(long, default_value_t = 64)]
+    pub batch: u32,
+    /// What a batch keeps of its episodes (`--transport batch`; the server's default,
+    /// summary, when absent).
+    #[arg(long, value_enum)]
+    pub record: Option<Record>,
     /// How long to run, in seconds (after every match is open).
     #[arg(long, default_value_t = 10.0)]
     pub seconds: f64,
@@ -68,8 +89,10 @@ pub struct LoadgenArgs {
 
 /// What one agent measured.
 struct Tally {
-    /// Step latencies in nanoseconds.
+    /// Step latencies (batch transport: message latencies) in nanoseconds.
     latencies: Histogram<u64>,
+    /// Match steps of the batch transport (the others count one step a latency).
+    batch_steps: u64,
     errors: u64,
     episodes: u64,
 }
@@ -79,6 +102,7 @@ impl Default for Tally {
         Tally {
             // Three significant digits, growing to whatever the slowest step took.
             latencies: Histogram::new(3).expect("3 significant digits is a valid precision"),
+            batch_steps: 0,
             errors: 0,
             episodes: 0,
         }
@@ -133,6 +157,12 @@ pub fn run(args: LoadgenArgs) -> Result<(), CliError> {
         return Err(CliError::new(
             "--agents, --seconds and --threads must be positive",
         ));
+    }
+    if !(1..=crate::app::MAX_BATCH).contains(&args.batch) {
+        return Err(CliError::new(format!(
+            "--batch must be between 1 and {}",
+            crate::app::MAX_BATCH
+        )));
     }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(args.threads)
@@ -234,6 +264,99 @@ async fn agent(
     let mut tally = Tally::default();
     let mut pick = move || ACTIONS[below(&mut rng, 4)];
     match args.transport {
+        Transport::Batch => {
+            let channel = grpc_channel(&args.grpc).await?;
+            let mut client = pb::batches_client::BatchesClient::new(channel);
+            let (tx, rx) = mpsc::channel(4);
+            let record = match args.record {
+                None => pb::RecordMode::Unspecified,
+                Some(Record::Full) => pb::RecordMode::Full,
+                Some(Record::Summary) => pb::RecordMode::Summary,
+                Some(Record::None) => pb::RecordMode::None,
+            };
+            let create = pb::CreateBatchRequest {
+                game: Some(pb::GameSelector {
+                    game: Some(pb::game_selector::Game::Preset(args.preset.clone())),
+                }),
+                role: pb::Role::Invader.into(),
+                opponents: vec![args.opponent.clone()],
+                num_matches: args.batch,
+                seed: Some(k as u64 * u64::from(args.batch)),
+                record: record.into(),
+            };
+            tx.send(pb::PlayBatchRequest {
+                seq: Some(0),
+                request: Some(pb::play_batch_request::Request::Create(create)),
+            })
+            .await
+            .map_err(|_| CliError::new("stream closed"))?;
+            let mut replies = client
+                .play_batch(ReceiverStream::new(rx))
+                .await
+                .map_err(|s| CliError::new(format!("PlayBatch failed: {}", s.message())))?
+                .into_inner();
+            match replies.next().await {
+                Some(Ok(pb::PlayBatchResponse {
+                    response: Some(pb::play_batch_response::Response::Opened(_)),
+                    ..
+                })) => {}
+                Some(Err(s)) => {
+                    return Err(CliError::new(format!(
+                        "opening a batch failed: {}",
+                        s.message()
+                    )));
+                }
+                other => {
+                    return Err(CliError::new(format!("opening a batch failed: {other:?}")));
+                }
+            }
+            let until = open_gate(&mut ready, &mut go).await;
+            let mut seq = 1;
+            let n = args.batch as usize;
+            let mut rng = seeded(k as u64 + 1);
+            while Instant::now() < until {
+                let t = Instant::now();
+                let actions = (0..n).map(|_| below(&mut rng, 4) as u32).collect();
+                let step =
+                    pb::play_batch_request::Request::Step(pb::play_batch_request::Step { actions });
+                if tx
+                    .send(pb::PlayBatchRequest {
+                        seq: Some(seq),
+                        request: Some(step),
+                    })
+                    .await
+                    .is_err()
+                {
+                    tally.errors += 1;
+                    break;
+                }
+                seq += 1;
+                let reply = replies.next().await;
+                tally.step(t);
+                match reply.and_then(Result::ok).and_then(|r| r.response) {
+                    Some(pb::play_batch_response::Response::Observations(o)) => {
+                        let moved = o
+                            .entry
+                            .iter()
+                            .filter(|&&e| e == pb::BatchEntry::Moved as i32)
+                            .count();
+                        tally.batch_steps += n as u64;
+                        tally.errors += (n - moved) as u64
+                            - o.entry
+                                .iter()
+                                .filter(|&&e| e == pb::BatchEntry::Reset as i32)
+                                .count() as u64;
+                        tally.episodes += o
+                            .terminated
+                            .iter()
+                            .zip(&o.truncated)
+                            .filter(|(a, b)| **a || **b)
+                            .count() as u64;
+                    }
+                    _ => tally.errors += 1,
+                }
+            }
+        }
         Transport::Rest => {
             let client = rest_client();
             let (id, token) = create_rest(&client, args, k as u64).await?;
@@ -557,6 +680,7 @@ async fn collect(
             .map_err(|e| CliError::new(format!("cannot merge the agents' latencies: {e}")))?;
         all.errors += tally.errors;
         all.episodes += tally.episodes;
+        all.batch_steps += tally.batch_steps;
     }
     Ok(all)
 }
@@ -568,11 +692,24 @@ fn report(args: &LoadgenArgs, all: Tally, elapsed: f64, tournament: Option<&str>
 
 /// The report of a run: one JSON object with `--json`, else one line of `key=value`.
 fn render(args: &LoadgenArgs, all: &Tally, elapsed: f64, tournament: Option<&str>) -> String {
-    let steps = all.latencies.len();
+    let batched = args.transport == Transport::Batch;
+    let messages = all.latencies.len();
+    let steps = if batched { all.batch_steps } else { messages };
     let rate = steps as f64 / elapsed;
     let latency = Latency::of(&all.latencies);
     let transport = format!("{:?}", args.transport).to_lowercase();
-    if args.json {
+    if args.json && batched {
+        let field = |f: fn(&Latency) -> f64| json!(latency.as_ref().map(f));
+        let record = args.record.map(|r| format!("{r:?}").to_lowercase());
+        json!({"transport": transport, "agents": args.agents, "batch": args.batch, "record": record,
+               "seconds": elapsed, "steps": steps, "steps_per_second": rate,
+               "messages": messages, "messages_per_second": messages as f64 / elapsed,
+               "message_p50_us": field(|l| l.p50), "message_p90_us": field(|l| l.p90),
+               "message_p99_us": field(|l| l.p99), "message_p999_us": field(|l| l.p999),
+               "message_max_us": field(|l| l.max),
+               "errors": all.errors, "episodes": all.episodes})
+        .to_string()
+    } else if args.json {
         // No step, no latency: the percentiles are null.
         let field = |f: fn(&Latency) -> f64| json!(latency.as_ref().map(f));
         let mut v = json!({"transport": transport, "agents": args.agents, "seconds": elapsed, "steps": steps, "steps_per_second": rate,
@@ -595,8 +732,20 @@ fn render(args: &LoadgenArgs, all: &Tally, elapsed: f64, tournament: Option<&str
                 )
             })
             .unwrap_or_else(|| "p50=- p90=- p99=- p99.9=- max=-".into());
+        let b = if batched {
+            let record = args
+                .record
+                .map_or("default".into(), |r| format!("{r:?}").to_lowercase());
+            format!(
+                " batch={} record={record} messages={messages} messages/s={:.0} (latency per message)",
+                args.batch,
+                messages as f64 / elapsed
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "transport={transport} agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0} {l} episodes={} errors={}{t}",
+            "transport={transport} agents={} seconds={elapsed:.1} steps={steps} steps/s={rate:.0}{b} {l} episodes={} errors={}{t}",
             args.agents, all.episodes, all.errors
         )
     }
@@ -608,6 +757,8 @@ fn clone_args(a: &LoadgenArgs) -> LoadgenArgs {
         grpc: a.grpc.clone(),
         agents: a.agents,
         transport: a.transport,
+        batch: a.batch,
+        record: a.record,
         seconds: a.seconds,
         preset: a.preset.clone(),
         opponent: a.opponent.clone(),
@@ -681,6 +832,8 @@ mod tests {
             grpc: "http://127.0.0.1:50051".into(),
             agents: 2,
             transport: Transport::Rest,
+            batch: 64,
+            record: None,
             seconds: 1.0,
             preset: "paper-6x6".into(),
             opponent: "paper-6x6/defender/minimax-q".into(),

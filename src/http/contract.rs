@@ -435,7 +435,10 @@ const ERRORS: &[RouteErrors] = &[
             ),
             (404, &[C::PolicyNotFound]),
             (413, &[C::BodyTooLarge, C::GameTooLarge]),
-            (422, &[C::InvalidSpec, C::PolicyMismatch]),
+            (
+                422,
+                &[C::InvalidSpec, C::PolicyMismatch, C::InvalidOpponents],
+            ),
             (429, &[C::TooManyMatches]),
         ],
     ),

@@ -15,8 +15,9 @@
 //!
 //! Storage fits the rate: the kept episodes of a batch are buffered and handed to the
 //! episode writer in groups ([`FLUSH_EPISODES`] episodes or [`FLUSH_EVERY`], whichever
-//! comes first), at most one group in flight per batch; a reply does not wait for its
-//! episodes to be committed. A failed group refuses the batch's next request (before
+//! comes first, checked at each request and, for an idle batch, at the expiry tick), at
+//! most one group in flight per batch; a reply does not wait for its episodes to be
+//! committed, and a replay shows them once they are. A failed group refuses the batch's next request (before
 //! anything moves). A batch's matches write their record when they open and when they end.
 
 use std::collections::HashMap;
@@ -41,11 +42,13 @@ use crate::store::EpisodeRecord;
 /// The most matches in one batch.
 pub const MAX_BATCH: u32 = 1024;
 
-/// Kept episodes a batch buffers before it hands them to the writer.
-const FLUSH_EPISODES: usize = 256;
+/// Kept episodes a batch buffers before it hands them to the writer. Large groups are
+/// what makes the rate: the episodes of one match sit together in the store's key order,
+/// so a group with many episodes a match writes each page once for all of them.
+const FLUSH_EPISODES: usize = 4096;
 
 /// The longest a kept episode waits in a batch's buffer (checked at each request).
-const FLUSH_EVERY: Duration = Duration::from_millis(100);
+const FLUSH_EVERY: Duration = Duration::from_secs(1);
 
 /// A request to open a batch.
 #[derive(Clone, Debug)]
@@ -219,7 +222,7 @@ impl App {
         }
         let n = n as usize;
         if req.opponents.len() != 1 && req.opponents.len() != n {
-            return Err(AppError::invalid(
+            return Err(AppError::unprocessable(
                 ErrorCode::InvalidOpponents,
                 format!(
                     "name one opponent for every match, or one per match ({n}); got {}",
@@ -575,11 +578,13 @@ impl App {
                 )
             })?;
         }
-        let episodes = std::mem::take(&mut run.episodes);
+        let mut episodes = std::mem::take(&mut run.episodes);
         run.flushed_at = Instant::now();
         if episodes.is_empty() {
             return Ok(());
         }
+        // In key order: the store's pages fill one after the other.
+        episodes.sort_unstable_by(|a, b| (&a.match_id, a.number).cmp(&(&b.match_id, b.number)));
         let rx = self
             .inner
             .matches
@@ -593,8 +598,9 @@ impl App {
         Ok(())
     }
 
-    /// Drops the batches whose matches have all ended (expired, closed one by one),
-    /// writing what they still buffer.
+    /// The expiry tick's work on batches: drops those whose matches have all ended
+    /// (expired, closed one by one), writing what they still buffer, and writes the
+    /// buffer of an idle batch whose group is due (a playing batch writes its own).
     pub(crate) async fn sweep_batches(&self) {
         for b in self.inner.matches.batches() {
             if b.over() {
@@ -603,6 +609,12 @@ impl App {
                     tracing::error!(batch_id = %b.id, error = %e, "could not store a batch's last episodes");
                 }
                 self.inner.matches.remove_batch(&b.id);
+            } else if let Ok(mut run) = b.run.try_lock()
+                && !run.episodes.is_empty()
+                && run.flushed_at.elapsed() >= FLUSH_EVERY
+                && let Err(e) = self.flush_batch(&mut run, true).await
+            {
+                tracing::error!(batch_id = %b.id, error = %e, "could not store an idle batch's episodes");
             }
         }
     }
