@@ -4,9 +4,13 @@
 //! `request`, `curve`, `spec`, `summary`, `moves`) are stored verbatim as text and never
 //! parsed here; status fields are plain strings whose vocabulary belongs to the caller.
 //!
-//! [`open`] picks the backend from the URL. This build has one, [`SqliteStore`]; a
-//! PostgreSQL backend is planned behind the same [`Store`] trait.
+//! [`open`] picks the back end from the URL: [`SqliteStore`] (the embedded default) or
+//! [`PgStore`]. Both run the statements of one description of the tables (`sql.rs`);
+//! each has its migrations (`migrations/`, `migrations-postgres/`), and one conformance
+//! suite (`tests.rs`) runs against both.
 
+mod postgres;
+mod sql;
 mod sqlite;
 
 #[cfg(test)]
@@ -14,6 +18,7 @@ mod tests;
 
 use std::sync::Arc;
 
+pub use postgres::PgStore;
 pub use sqlite::SqliteStore;
 
 pub type StoreResult<T> = Result<T, StoreError>;
@@ -56,7 +61,9 @@ pub struct TrainingRecord {
     pub status: String,
     /// JSON of the request.
     pub request: String,
+    #[sqlx(try_from = "i64")]
     pub done: u64,
+    #[sqlx(try_from = "i64")]
     pub total: u64,
     /// JSON.
     pub curve: Option<String>,
@@ -85,10 +92,13 @@ pub struct MatchRecord {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
 pub struct EpisodeRecord {
     pub match_id: String,
+    #[sqlx(try_from = "i64")]
     pub number: u32,
     /// "capture" | "invasion" | "truncated" | "abandoned".
     pub outcome: String,
+    #[sqlx(try_from = "i64")]
     pub distance: u32,
+    #[sqlx(try_from = "i64")]
     pub steps: u32,
     /// JSON array of joint moves (opaque).
     pub moves: String,
@@ -113,6 +123,7 @@ pub struct TournamentRecord {
 pub struct PairingRecord {
     pub tournament_id: String,
     /// Position in the tournament's schedule.
+    #[sqlx(try_from = "i64")]
     pub number: u32,
     pub defender: String,
     pub invader: String,
@@ -215,8 +226,13 @@ pub trait Store: Send + Sync + 'static {
 }
 
 /// Opens the store named by `url`: `sqlite://PATH` (created if missing, with its parent
-/// folder), `sqlite://:memory:` (tests), or a bare path without scheme. Runs the embedded
-/// migrations. Any other scheme is refused with a clear [`StoreError::Database`].
+/// folder), `sqlite://:memory:` (tests), a bare path without scheme, or
+/// `postgres://USER@HOST:PORT/DATABASE` (`postgresql://` too; the database must exist).
+/// Runs the embedded migrations of its back end. Any other scheme is refused with a clear
+/// [`StoreError::Database`].
 pub async fn open(url: &str) -> StoreResult<Arc<dyn Store>> {
+    if postgres::is_postgres(url) {
+        return Ok(Arc::new(PgStore::open(url).await?));
+    }
     Ok(Arc::new(SqliteStore::open(url).await?))
 }

@@ -2,7 +2,6 @@
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
-use std::sync::LazyLock;
 use std::time::Duration;
 
 use sqlx::migrate::{MigrateError, Migrator};
@@ -12,6 +11,7 @@ use sqlx::sqlite::{
     SqliteSynchronous,
 };
 
+use super::sql::SQL;
 use super::{
     EpisodeRecord, MatchRecord, PairingRecord, PolicyRecord, Store, StoreError, StoreResult,
     TokenRecord, TournamentRecord, TrainingRecord,
@@ -24,187 +24,6 @@ static MIGRATOR: Migrator = sqlx::migrate!("./migrations");
 /// them under WAL).
 const FILE_POOL_SIZE: u32 = 4;
 const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
-
-/// A table, written down once: every statement on it is built from this column list, and
-/// its record type reads the same names through `sqlx::FromRow`.
-struct Table {
-    name: &'static str,
-    /// Every column, in the order of the record's fields; binds follow this order.
-    columns: &'static [&'static str],
-    /// The primary key: the conflict target of an upsert.
-    key: &'static [&'static str],
-}
-
-const POLICIES: Table = Table {
-    name: "policies",
-    columns: &[
-        "id",
-        "name",
-        "game",
-        "role",
-        "algorithm",
-        "reference",
-        "exploitability",
-        "hash",
-        "body",
-        "created_at_ms",
-    ],
-    key: &["id"],
-};
-
-const TRAININGS: Table = Table {
-    name: "trainings",
-    columns: &[
-        "id",
-        "status",
-        "request",
-        "done",
-        "total",
-        "curve",
-        "defender_policy",
-        "invader_policy",
-        "error",
-        "created_at_ms",
-        "updated_at_ms",
-    ],
-    key: &["id"],
-};
-
-const MATCHES: Table = Table {
-    name: "matches",
-    columns: &[
-        "id",
-        "status",
-        "spec",
-        "summary",
-        "created_at_ms",
-        "updated_at_ms",
-    ],
-    key: &["id"],
-};
-
-const EPISODES: Table = Table {
-    name: "episodes",
-    columns: &[
-        "match_id",
-        "number",
-        "outcome",
-        "distance",
-        "steps",
-        "moves",
-        "created_at_ms",
-    ],
-    key: &["match_id", "number"],
-};
-
-const TOURNAMENTS: Table = Table {
-    name: "tournaments",
-    columns: &[
-        "id",
-        "status",
-        "spec",
-        "state",
-        "error",
-        "created_at_ms",
-        "updated_at_ms",
-    ],
-    key: &["id"],
-};
-
-const PAIRINGS: Table = Table {
-    name: "tournament_pairings",
-    columns: &[
-        "tournament_id",
-        "number",
-        "defender",
-        "invader",
-        "match_id",
-        "result",
-        "created_at_ms",
-    ],
-    key: &["tournament_id", "number"],
-};
-
-impl Table {
-    /// `SELECT <every column> FROM <table> <rest>`.
-    fn select(&self, rest: &str) -> String {
-        format!(
-            "SELECT {} FROM {} {rest}",
-            self.columns.join(", "),
-            self.name
-        )
-    }
-
-    /// `INSERT INTO <table> (<every column>) `, to which values follow.
-    fn insert_into(&self) -> String {
-        format!("INSERT INTO {} ({}) ", self.name, self.columns.join(", "))
-    }
-
-    /// An insert of one row, one placeholder a column.
-    fn insert(&self) -> String {
-        let marks = vec!["?"; self.columns.len()].join(", ");
-        format!("{}VALUES ({marks})", self.insert_into())
-    }
-
-    /// The insert, or on a key conflict an update of every other column.
-    fn upsert(&self) -> String {
-        let set: Vec<String> = self
-            .columns
-            .iter()
-            .filter(|c| !self.key.contains(c))
-            .map(|c| format!("{c} = excluded.{c}"))
-            .collect();
-        format!(
-            "{} ON CONFLICT ({}) DO UPDATE SET {}",
-            self.insert(),
-            self.key.join(", "),
-            set.join(", ")
-        )
-    }
-}
-
-/// Every statement of the store, built once from the tables above.
-struct Statements {
-    insert_policy: String,
-    policy_by_id: String,
-    policy_by_name: String,
-    policies: String,
-    upsert_training: String,
-    training_by_id: String,
-    trainings: String,
-    upsert_match: String,
-    match_by_id: String,
-    newest_matches: String,
-    insert_episodes: String,
-    episodes_of_match: String,
-    upsert_tournament: String,
-    tournament_by_id: String,
-    newest_tournaments: String,
-    tournaments_with_status: String,
-    insert_pairing: String,
-    pairings_of_tournament: String,
-}
-
-static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
-    insert_policy: POLICIES.insert(),
-    policy_by_id: POLICIES.select("WHERE id = ?"),
-    policy_by_name: POLICIES.select("WHERE name = ?"),
-    policies: POLICIES.select("ORDER BY created_at_ms, name"),
-    upsert_training: TRAININGS.upsert(),
-    training_by_id: TRAININGS.select("WHERE id = ?"),
-    trainings: TRAININGS.select("ORDER BY created_at_ms, id"),
-    upsert_match: MATCHES.upsert(),
-    match_by_id: MATCHES.select("WHERE id = ?"),
-    newest_matches: MATCHES.select("ORDER BY created_at_ms DESC, id DESC LIMIT ?"),
-    insert_episodes: EPISODES.insert_into(),
-    episodes_of_match: EPISODES.select("WHERE match_id = ? ORDER BY number"),
-    upsert_tournament: TOURNAMENTS.upsert(),
-    tournament_by_id: TOURNAMENTS.select("WHERE id = ?"),
-    newest_tournaments: TOURNAMENTS.select("ORDER BY created_at_ms DESC, id DESC LIMIT ?"),
-    tournaments_with_status: TOURNAMENTS.select("WHERE status IN ("),
-    insert_pairing: PAIRINGS.insert(),
-    pairings_of_tournament: PAIRINGS.select("WHERE tournament_id = ? ORDER BY number"),
-});
 
 type SqliteQuery<'q> = Query<'q, Sqlite, SqliteArguments>;
 
@@ -303,8 +122,8 @@ fn unsupported(url: &str) -> StoreError {
     // Name only the scheme: the rest of a server URL may hold a password.
     let scheme = url.split_once(':').map_or(url, |(s, _)| s);
     StoreError::Database(format!(
-        "unsupported database URL (scheme {scheme}://): this build supports sqlite:// \
-         (PostgreSQL is planned behind the same Store trait)"
+        "unsupported database URL (scheme {scheme}://): use sqlite://PATH or \
+         postgres://USER@HOST:PORT/DATABASE"
     ))
 }
 

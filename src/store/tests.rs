@@ -11,11 +11,150 @@ fn url(dir: &TempDir) -> String {
     format!("sqlite://{}", dir.path().join("territory.db").display())
 }
 
-async fn fresh() -> (TempDir, Arc<dyn Store>) {
-    let dir = TempDir::new().unwrap();
-    let store = open(&url(&dir)).await.unwrap();
-    (dir, store)
+/// A fresh, empty database of one back end, removed with the fixture: a SQLite file in a
+/// temporary folder, or a PostgreSQL database of its own on the server of
+/// `TERRITORY_TEST_POSTGRES` (default `postgres://postgres@127.0.0.1:5432/postgres`).
+struct Db {
+    url: String,
+    _dir: Option<TempDir>,
+    pg: Option<(String, String)>,
 }
+
+/// The PostgreSQL server the tests use (an administrative database on it).
+fn pg_admin_url() -> String {
+    std::env::var("TERRITORY_TEST_POSTGRES")
+        .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/postgres".into())
+}
+
+impl Db {
+    fn sqlite() -> Db {
+        let dir = TempDir::new().unwrap();
+        Db {
+            url: url(&dir),
+            _dir: Some(dir),
+            pg: None,
+        }
+    }
+
+    /// A new database on the test server; `None` (after one line saying so) when no
+    /// server answers, unless `TERRITORY_REQUIRE_POSTGRES` is set (CI), which fails.
+    async fn postgres() -> Option<Db> {
+        use sqlx::Connection as _;
+        let admin = pg_admin_url();
+        let connected = tokio::time::timeout(
+            std::time::Duration::from_secs(5),
+            sqlx::PgConnection::connect(&admin),
+        )
+        .await;
+        let mut conn = match connected {
+            Ok(Ok(c)) => c,
+            Ok(Err(e)) => return skip(&admin, &e.to_string()),
+            Err(_) => return skip(&admin, "no answer in 5 s"),
+        };
+        let name = format!("territory_test_{}", crate::app::random_hex(6));
+        sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE \"{name}\"")))
+            .execute(&mut conn)
+            .await
+            .unwrap();
+        let _ = conn.close().await;
+        let (base, _) = admin.rsplit_once('/').expect("a database in the URL");
+        Some(Db {
+            url: format!("{base}/{name}"),
+            _dir: None,
+            pg: Some((admin, name)),
+        })
+    }
+
+    async fn open(&self) -> Arc<dyn Store> {
+        open(&self.url).await.unwrap()
+    }
+}
+
+fn skip(admin: &str, why: &str) -> Option<Db> {
+    if std::env::var_os("TERRITORY_REQUIRE_POSTGRES").is_some() {
+        panic!("PostgreSQL is required (TERRITORY_REQUIRE_POSTGRES) but {admin} failed: {why}");
+    }
+    static SAID: std::sync::Once = std::sync::Once::new();
+    SAID.call_once(|| {
+        // Straight to the terminal: the test harness captures `eprintln!` of a test that
+        // passes, and this line is for whoever runs `cargo test`.
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "store conformance on PostgreSQL skipped: no server at {admin} ({why}); set \
+             TERRITORY_TEST_POSTGRES to one"
+        );
+    });
+    None
+}
+
+impl Drop for Db {
+    fn drop(&mut self) {
+        let Some((admin, name)) = self.pg.take() else {
+            return;
+        };
+        // Its own thread and runtime: a test's runtime may be ending.
+        let _ = std::thread::spawn(move || {
+            use sqlx::Connection as _;
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .unwrap();
+            rt.block_on(async {
+                if let Ok(mut conn) = sqlx::PgConnection::connect(&admin).await {
+                    let _ = sqlx::query(sqlx::AssertSqlSafe(format!(
+                        "DROP DATABASE IF EXISTS \"{name}\" WITH (FORCE)"
+                    )))
+                    .execute(&mut conn)
+                    .await;
+                    let _ = conn.close().await;
+                }
+            });
+        })
+        .join();
+    }
+}
+
+/// Each conformance test, once a back end: `sqlite::NAME` and `postgres::NAME`.
+macro_rules! conformance {
+    ($($name:ident),* $(,)?) => {
+        mod sqlite {
+            $(
+                #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+                async fn $name() {
+                    let db = super::Db::sqlite();
+                    super::$name(&db).await;
+                }
+            )*
+        }
+        mod postgres {
+            $(
+                #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+                async fn $name() {
+                    let Some(db) = super::Db::postgres().await else { return };
+                    super::$name(&db).await;
+                }
+            )*
+        }
+    };
+}
+
+conformance!(
+    ping_answers,
+    policies_round_trip_and_list_in_order,
+    renaming_a_policy_keeps_its_id_and_frees_its_name,
+    policy_conflicts_on_duplicate_id_or_name,
+    missing_records_are_not_found,
+    trainings_upsert_round_trip_and_list_in_order,
+    matches_upsert_round_trip_and_list_newest_first,
+    episodes_round_trip_by_number_and_conflict_on_duplicates,
+    close_open_matches_and_interrupt_trainings,
+    concurrent_episode_inserts_all_land,
+    everything_survives_close_and_reopen,
+    tournaments_and_their_pairings_round_trip,
+    tokens_are_kept_by_hash_once,
+    a_second_server_on_one_database_is_refused,
+);
 
 fn policy(id: &str, name: &str, created_at_ms: i64) -> PolicyRecord {
     PolicyRecord {
@@ -78,16 +217,14 @@ fn episode(match_id: &str, number: u32) -> EpisodeRecord {
     }
 }
 
-#[tokio::test]
-async fn ping_answers() {
-    let (_dir, store) = fresh().await;
+async fn ping_answers(db: &Db) {
+    let store = db.open().await;
     store.ping().await.unwrap();
     store.close().await;
 }
 
-#[tokio::test]
-async fn policies_round_trip_and_list_in_order() {
-    let (_dir, store) = fresh().await;
+async fn policies_round_trip_and_list_in_order(db: &Db) {
+    let store = db.open().await;
     let mut reference = policy("p-ref", "reference-defender", 10);
     reference.reference = true;
     reference.exploitability = None;
@@ -106,9 +243,8 @@ async fn policies_round_trip_and_list_in_order() {
     store.close().await;
 }
 
-#[tokio::test]
-async fn renaming_a_policy_keeps_its_id_and_frees_its_name() {
-    let (_dir, store) = fresh().await;
+async fn renaming_a_policy_keeps_its_id_and_frees_its_name(db: &Db) {
+    let store = db.open().await;
     store.insert_policy(&policy("p1", "one", 1)).await.unwrap();
     store.insert_policy(&policy("p2", "two", 2)).await.unwrap();
     store.rename_policy("p1", "one@v1").await.unwrap();
@@ -130,9 +266,8 @@ async fn renaming_a_policy_keeps_its_id_and_frees_its_name() {
     store.close().await;
 }
 
-#[tokio::test]
-async fn policy_conflicts_on_duplicate_id_or_name() {
-    let (_dir, store) = fresh().await;
+async fn policy_conflicts_on_duplicate_id_or_name(db: &Db) {
+    let store = db.open().await;
     store.insert_policy(&policy("p1", "one", 1)).await.unwrap();
 
     let same_name = store.insert_policy(&policy("p2", "one", 2)).await;
@@ -150,9 +285,8 @@ async fn policy_conflicts_on_duplicate_id_or_name() {
     store.close().await;
 }
 
-#[tokio::test]
-async fn missing_records_are_not_found() {
-    let (_dir, store) = fresh().await;
+async fn missing_records_are_not_found(db: &Db) {
+    let store = db.open().await;
     assert!(matches!(
         store.get_policy("nope").await,
         Err(StoreError::NotFound(_))
@@ -175,9 +309,8 @@ async fn missing_records_are_not_found() {
     store.close().await;
 }
 
-#[tokio::test]
-async fn trainings_upsert_round_trip_and_list_in_order() {
-    let (_dir, store) = fresh().await;
+async fn trainings_upsert_round_trip_and_list_in_order(db: &Db) {
+    let store = db.open().await;
     let mut t = training("t2", "queued", 200);
     store.upsert_training(&t).await.unwrap();
     assert_eq!(store.get_training("t2").await.unwrap(), t);
@@ -217,9 +350,8 @@ async fn trainings_upsert_round_trip_and_list_in_order() {
     store.close().await;
 }
 
-#[tokio::test]
-async fn matches_upsert_round_trip_and_list_newest_first() {
-    let (_dir, store) = fresh().await;
+async fn matches_upsert_round_trip_and_list_newest_first(db: &Db) {
+    let store = db.open().await;
     let mut m = a_match("m1", "open", 10);
     store.upsert_match(&m).await.unwrap();
     assert_eq!(store.get_match("m1").await.unwrap(), m);
@@ -244,9 +376,8 @@ async fn matches_upsert_round_trip_and_list_newest_first() {
     store.close().await;
 }
 
-#[tokio::test]
-async fn episodes_round_trip_by_number_and_conflict_on_duplicates() {
-    let (_dir, store) = fresh().await;
+async fn episodes_round_trip_by_number_and_conflict_on_duplicates(db: &Db) {
+    let store = db.open().await;
     store.upsert_match(&a_match("m1", "open", 1)).await.unwrap();
     store.upsert_match(&a_match("m2", "open", 2)).await.unwrap();
     for n in [2, 0, 10, 1] {
@@ -291,9 +422,8 @@ async fn episodes_round_trip_by_number_and_conflict_on_duplicates() {
     store.close().await;
 }
 
-#[tokio::test]
-async fn close_open_matches_and_interrupt_trainings() {
-    let (_dir, store) = fresh().await;
+async fn close_open_matches_and_interrupt_trainings(db: &Db) {
+    let store = db.open().await;
     for (id, status) in [
         ("a", "open"),
         ("b", "finished"),
@@ -356,29 +486,41 @@ async fn close_open_matches_and_interrupt_trainings() {
     store.close().await;
 }
 
-#[tokio::test]
-async fn everything_survives_close_and_reopen() {
-    let dir = TempDir::new().unwrap();
-    let url = url(&dir);
+async fn everything_survives_close_and_reopen(db: &Db) {
     let p = policy("p1", "one", 1);
     let t = training("t1", "running", 2);
     let m = a_match("m1", "open", 3);
     let e = episode("m1", 0);
     {
-        let store = open(&url).await.unwrap();
+        let store = db.open().await;
         store.insert_policy(&p).await.unwrap();
         store.upsert_training(&t).await.unwrap();
         store.upsert_match(&m).await.unwrap();
         store.insert_episode(&e).await.unwrap();
         store.close().await;
     }
-    // Twice: migrations that already ran are recognised, not rerun.
+    // Twice: migrations that already ran are recognised, not rerun (a rerun would fail on
+    // its CREATE TABLE).
     for _ in 0..2 {
-        let store = SqliteStore::open(&url).await.unwrap();
+        let store = db.open().await;
         assert_eq!(store.get_policy("p1").await.unwrap(), p);
         assert_eq!(store.get_training("t1").await.unwrap(), t);
         assert_eq!(store.get_match("m1").await.unwrap(), m);
         assert_eq!(store.list_episodes("m1").await.unwrap(), vec![e.clone()]);
+        // Constraints still hold after a reopen.
+        assert!(matches!(
+            store.insert_episode(&e).await,
+            Err(StoreError::Conflict(_))
+        ));
+        store.close().await;
+    }
+}
+
+#[tokio::test]
+async fn every_sqlite_migration_is_applied_once() {
+    let dir = TempDir::new().unwrap();
+    for _ in 0..2 {
+        let store = SqliteStore::open(&url(&dir)).await.unwrap();
         let applied: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM _sqlx_migrations")
             .fetch_one(store.pool())
             .await
@@ -387,11 +529,6 @@ async fn everything_survives_close_and_reopen() {
             .unwrap()
             .count() as i64;
         assert_eq!(applied, embedded, "every migration applied once");
-        // Constraints still hold after a reopen.
-        assert!(matches!(
-            store.insert_episode(&e).await,
-            Err(StoreError::Conflict(_))
-        ));
         store.close().await;
     }
 }
@@ -421,9 +558,8 @@ async fn file_database_uses_wal_normal_sync_and_foreign_keys() {
 #[tokio::test]
 async fn unsupported_urls_are_refused_clearly() {
     for bad in [
-        "postgres://territory:s3cret@db.example/territory",
-        "postgresql://localhost/territory",
-        "mysql://localhost/territory",
+        "mysql://root:s3cret@localhost/territory",
+        "mariadb://localhost/territory",
     ] {
         let err = match open(bad).await {
             Err(e) => e,
@@ -433,9 +569,8 @@ async fn unsupported_urls_are_refused_clearly() {
             panic!("{bad}: expected Database, got {err:?}");
         };
         assert!(msg.starts_with("unsupported database URL"), "{msg}");
-        assert!(msg.contains("this build supports sqlite://"), "{msg}");
         assert!(
-            msg.contains("PostgreSQL is planned behind the same Store trait"),
+            msg.contains("sqlite://PATH") && msg.contains("postgres://"),
             "{msg}"
         );
         assert!(
@@ -443,6 +578,20 @@ async fn unsupported_urls_are_refused_clearly() {
             "the message leaks the password: {msg}"
         );
     }
+    // A PostgreSQL server that is not there: one line naming it, without the password.
+    let err = match open("postgres://territory:s3cret@127.0.0.1:1/territory").await {
+        Err(e) => e,
+        Ok(_) => panic!("a closed port was accepted"),
+    };
+    let msg = err.to_string();
+    assert!(
+        msg.contains("cannot connect to postgres://territory@127.0.0.1:1/territory"),
+        "{msg}"
+    );
+    assert!(
+        !msg.contains("s3cret"),
+        "the message leaks the password: {msg}"
+    );
     assert!(matches!(open("").await, Err(StoreError::Database(_))));
     assert!(matches!(
         open("sqlite://").await,
@@ -488,9 +637,8 @@ async fn in_memory_databases_keep_their_data_and_stay_apart() {
     two.close().await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn concurrent_episode_inserts_all_land() {
-    let (_dir, store) = fresh().await;
+async fn concurrent_episode_inserts_all_land(db: &Db) {
+    let store = db.open().await;
     store.upsert_match(&a_match("m1", "open", 1)).await.unwrap();
     store.upsert_match(&a_match("m2", "open", 2)).await.unwrap();
     const TASKS: u32 = 8;
@@ -553,10 +701,8 @@ fn pairing(tournament_id: &str, number: u32, match_id: Option<&str>) -> PairingR
     }
 }
 
-#[tokio::test]
-async fn tournaments_and_their_pairings_round_trip() {
-    let dir = TempDir::new().unwrap();
-    let store = open(&url(&dir)).await.unwrap();
+async fn tournaments_and_their_pairings_round_trip(db: &Db) {
+    let store = db.open().await;
     let mut t = tournament("t1", "pending", 10);
     store.upsert_tournament(&t).await.unwrap();
     store
@@ -622,8 +768,8 @@ async fn tournaments_and_their_pairings_round_trip() {
     assert!(matches!(orphan, Err(StoreError::NotFound(_))), "{orphan:?}");
     store.close().await;
 
-    // And all of it survives reopening the file.
-    let store = open(&url(&dir)).await.unwrap();
+    // And all of it survives reopening the database.
+    let store = db.open().await;
     let stored = store.list_pairings("t1").await.unwrap();
     assert_eq!(
         stored,
@@ -632,4 +778,40 @@ async fn tournaments_and_their_pairings_round_trip() {
     assert_eq!(store.list_episodes("m1").await.unwrap().len(), 2);
     assert_eq!(store.get_tournament("t1").await.unwrap(), t);
     store.close().await;
+}
+
+async fn tokens_are_kept_by_hash_once(db: &Db) {
+    let store = db.open().await;
+    let t = |hash: &str, owner: &str| TokenRecord {
+        hash: hash.into(),
+        owner: owner.into(),
+        created_at_ms: 1,
+    };
+    assert!(!store.token_known("aa").await.unwrap());
+    store
+        .insert_tokens(&[t("aa", "m1"), t("bb", "m2")])
+        .await
+        .unwrap();
+    // Again, and with another owner: kept once, no error.
+    store.insert_tokens(&[t("aa", "m9")]).await.unwrap();
+    assert!(store.token_known("aa").await.unwrap());
+    assert!(store.token_known("bb").await.unwrap());
+    assert!(!store.token_known("cc").await.unwrap());
+    store.close().await;
+}
+
+async fn a_second_server_on_one_database_is_refused(db: &Db) {
+    let one = db.open().await;
+    let two = db.open().await;
+    one.claim().await.unwrap();
+    // Claiming again in the same store is a no-op.
+    one.claim().await.unwrap();
+    match two.claim().await {
+        Err(StoreError::Busy(msg)) => assert!(msg.contains("stop"), "{msg}"),
+        other => panic!("a second claim was not refused: {other:?}"),
+    }
+    // Once the first lets go, the database is free.
+    one.close().await;
+    two.claim().await.unwrap();
+    two.close().await;
 }

@@ -1,0 +1,501 @@
+//! The PostgreSQL back end of [`Store`]: a pool, migrations of its own
+//! (`migrations-postgres/`, kept beside SQLite's `migrations/`: the same tables, columns
+//! and keys in PostgreSQL's types), the statements of [`super::sql`] with numbered
+//! placeholders.
+//!
+//! It is a second implementation rather than one generic over both drivers: the SQL is
+//! shared, but what differs (integer widths, placeholders, error messages, the claim)
+//! would take more trait bounds than the few lines of binding it saves.
+//!
+//! Integers are BIGINT; the records' unsigned fields are bound as `i64` and read back
+//! with `#[sqlx(try_from = "i64")]`, which SQLite's INTEGER reads the same way.
+//!
+//! One server a database, for now: [`Store::claim`] takes a session advisory lock held by
+//! one connection for the store's life, and a second server on the same database is
+//! refused with one line, as a second server on one SQLite file is (a start marks every
+//! open match interrupted, which would cut another live server's matches).
+
+use std::sync::LazyLock;
+use std::time::Duration;
+
+use sqlx::migrate::Migrator;
+use sqlx::postgres::{PgArguments, PgConnectOptions, PgPoolOptions, Postgres};
+use sqlx::query::Query;
+use sqlx::{ConnectOptions, Connection, PgConnection};
+
+use super::sql::{SQL, Statements};
+use super::{
+    EpisodeRecord, MatchRecord, PairingRecord, PolicyRecord, Store, StoreError, StoreResult,
+    TokenRecord, TournamentRecord, TrainingRecord,
+};
+
+/// The migrations under `migrations-postgres/`, embedded in the binary at build time.
+static MIGRATOR: Migrator = sqlx::migrate!("./migrations-postgres");
+
+/// The statements in PostgreSQL's form.
+static PG: LazyLock<Statements> = LazyLock::new(|| SQL.numbered());
+
+/// Connections of the pool.
+const POOL_SIZE: u32 = 8;
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// The advisory lock key of a serving process ("territory" in ASCII, as a number).
+const SERVER_LOCK: i64 = 0x7465_7272_6974_6f72;
+
+/// Whether `url` names a PostgreSQL database.
+pub(super) fn is_postgres(url: &str) -> bool {
+    let lower = url.trim().to_ascii_lowercase();
+    lower.starts_with("postgres://") || lower.starts_with("postgresql://")
+}
+
+type PgQuery<'q> = Query<'q, Postgres, PgArguments>;
+
+fn bind_policy<'q>(q: PgQuery<'q>, p: &'q PolicyRecord) -> PgQuery<'q> {
+    q.bind(&p.id)
+        .bind(&p.name)
+        .bind(&p.game)
+        .bind(&p.role)
+        .bind(&p.algorithm)
+        .bind(p.reference)
+        .bind(p.exploitability)
+        .bind(&p.hash)
+        .bind(&p.body)
+        .bind(p.created_at_ms)
+}
+
+fn bind_training<'q>(q: PgQuery<'q>, t: &'q TrainingRecord) -> StoreResult<PgQuery<'q>> {
+    Ok(q.bind(&t.id)
+        .bind(&t.status)
+        .bind(&t.request)
+        .bind(to_i64("done", t.done)?)
+        .bind(to_i64("total", t.total)?)
+        .bind(&t.curve)
+        .bind(&t.defender_policy)
+        .bind(&t.invader_policy)
+        .bind(&t.error)
+        .bind(t.created_at_ms)
+        .bind(t.updated_at_ms))
+}
+
+fn bind_match<'q>(q: PgQuery<'q>, m: &'q MatchRecord) -> PgQuery<'q> {
+    q.bind(&m.id)
+        .bind(&m.status)
+        .bind(&m.spec)
+        .bind(&m.summary)
+        .bind(m.created_at_ms)
+        .bind(m.updated_at_ms)
+}
+
+fn bind_tournament<'q>(q: PgQuery<'q>, t: &'q TournamentRecord) -> PgQuery<'q> {
+    q.bind(&t.id)
+        .bind(&t.status)
+        .bind(&t.spec)
+        .bind(&t.state)
+        .bind(&t.error)
+        .bind(t.created_at_ms)
+        .bind(t.updated_at_ms)
+}
+
+fn bind_pairing<'q>(q: PgQuery<'q>, p: &'q PairingRecord) -> PgQuery<'q> {
+    q.bind(&p.tournament_id)
+        .bind(i64::from(p.number))
+        .bind(&p.defender)
+        .bind(&p.invader)
+        .bind(&p.match_id)
+        .bind(&p.result)
+        .bind(p.created_at_ms)
+}
+
+/// One statement inserting every episode of `chunk`.
+fn insert_episodes(chunk: &[EpisodeRecord]) -> sqlx::QueryBuilder<Postgres> {
+    let mut insert = sqlx::QueryBuilder::<Postgres>::new(PG.insert_episodes.as_str());
+    insert.push_values(chunk, |mut row, e| {
+        row.push_bind(e.match_id.clone())
+            .push_bind(i64::from(e.number))
+            .push_bind(e.outcome.clone())
+            .push_bind(i64::from(e.distance))
+            .push_bind(i64::from(e.steps))
+            .push_bind(e.moves.clone())
+            .push_bind(e.created_at_ms);
+    });
+    insert
+}
+
+fn to_i64(what: &str, v: u64) -> StoreResult<i64> {
+    i64::try_from(v).map_err(|_| StoreError::Database(format!("{what} = {v} is out of range")))
+}
+
+fn conflict_on(e: sqlx::Error, what: impl FnOnce() -> String) -> StoreError {
+    match StoreError::from(e) {
+        StoreError::Conflict(_) => StoreError::Conflict(what()),
+        other => other,
+    }
+}
+
+fn is_foreign_key_violation(e: &sqlx::Error) -> bool {
+    matches!(e, sqlx::Error::Database(db) if db.is_foreign_key_violation())
+}
+
+/// The URL without its password, for messages.
+fn redacted(options: &PgConnectOptions) -> String {
+    format!(
+        "postgres://{}@{}:{}/{}",
+        options.get_username(),
+        options.get_host(),
+        options.get_port(),
+        options.get_database().unwrap_or("")
+    )
+}
+
+/// A [`Store`] on one PostgreSQL database.
+pub struct PgStore {
+    pool: sqlx::PgPool,
+    options: PgConnectOptions,
+    /// The connection holding the serving process's advisory lock, once claimed.
+    claim: tokio::sync::Mutex<Option<PgConnection>>,
+}
+
+impl PgStore {
+    /// Connects to the database named by `url` (which must exist) and brings its schema
+    /// up to date.
+    pub async fn open(url: &str) -> StoreResult<PgStore> {
+        let options: PgConnectOptions = url.trim().parse().map_err(|e| {
+            StoreError::Database(format!(
+                "bad PostgreSQL URL (postgres://USER@HOST:PORT/DATABASE): {e}"
+            ))
+        })?;
+        let options = options.disable_statement_logging();
+        let pool = PgPoolOptions::new()
+            .max_connections(POOL_SIZE)
+            .acquire_timeout(CONNECT_TIMEOUT)
+            .connect_with(options.clone())
+            .await
+            .map_err(|e| {
+                StoreError::Database(format!(
+                    "cannot connect to {}: {e} (is PostgreSQL running, and does the database exist?)",
+                    redacted(&options)
+                ))
+            })?;
+        if let Err(e) = MIGRATOR.run(&pool).await {
+            pool.close().await;
+            return Err(e.into());
+        }
+        Ok(PgStore {
+            pool,
+            options,
+            claim: tokio::sync::Mutex::new(None),
+        })
+    }
+
+    /// The connection pool (for diagnostics and tests).
+    pub fn pool(&self) -> &sqlx::PgPool {
+        &self.pool
+    }
+}
+
+#[async_trait::async_trait]
+impl Store for PgStore {
+    async fn ping(&self) -> StoreResult<()> {
+        let one: i32 = sqlx::query_scalar("SELECT 1").fetch_one(&self.pool).await?;
+        debug_assert_eq!(one, 1);
+        Ok(())
+    }
+
+    async fn insert_policy(&self, p: &PolicyRecord) -> StoreResult<()> {
+        let result = bind_policy(sqlx::query(PG.insert_policy.as_str()), p)
+            .execute(&self.pool)
+            .await;
+        match result {
+            Ok(_) => Ok(()),
+            Err(sqlx::Error::Database(db)) if db.is_unique_violation() => {
+                Err(if db.constraint() == Some("policies_name") {
+                    StoreError::Conflict(format!("policy named {:?}", p.name))
+                } else {
+                    StoreError::Conflict(format!("policy {:?}", p.id))
+                })
+            }
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    async fn rename_policy(&self, id: &str, name: &str) -> StoreResult<()> {
+        let done = sqlx::query("UPDATE policies SET name = $1 WHERE id = $2")
+            .bind(name)
+            .bind(id)
+            .execute(&self.pool)
+            .await
+            .map_err(|e| match StoreError::from(e) {
+                StoreError::Conflict(_) => StoreError::Conflict(format!("policy named {name:?}")),
+                other => other,
+            })?;
+        if done.rows_affected() == 0 {
+            return Err(StoreError::NotFound(format!("policy {id:?}")));
+        }
+        Ok(())
+    }
+
+    async fn get_policy(&self, id: &str) -> StoreResult<PolicyRecord> {
+        sqlx::query_as(PG.policy_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("policy {id:?}")))
+    }
+
+    async fn get_policy_by_name(&self, name: &str) -> StoreResult<PolicyRecord> {
+        sqlx::query_as(PG.policy_by_name.as_str())
+            .bind(name)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("policy named {name:?}")))
+    }
+
+    async fn list_policies(&self) -> StoreResult<Vec<PolicyRecord>> {
+        Ok(sqlx::query_as(PG.policies.as_str())
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    async fn upsert_training(&self, t: &TrainingRecord) -> StoreResult<()> {
+        bind_training(sqlx::query(PG.upsert_training.as_str()), t)?
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    async fn get_training(&self, id: &str) -> StoreResult<TrainingRecord> {
+        sqlx::query_as(PG.training_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("training {id:?}")))
+    }
+
+    async fn list_trainings(&self) -> StoreResult<Vec<TrainingRecord>> {
+        Ok(sqlx::query_as(PG.trainings.as_str())
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    async fn upsert_match(&self, m: &MatchRecord) -> StoreResult<()> {
+        bind_match(sqlx::query(PG.upsert_match.as_str()), m)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    async fn get_match(&self, id: &str) -> StoreResult<MatchRecord> {
+        sqlx::query_as(PG.match_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("match {id:?}")))
+    }
+
+    async fn list_matches(&self, limit: u32) -> StoreResult<Vec<MatchRecord>> {
+        Ok(sqlx::query_as(PG.newest_matches.as_str())
+            .bind(i64::from(limit))
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    async fn close_open_matches(&self, status: &str, now_ms: i64) -> StoreResult<u64> {
+        let done =
+            sqlx::query("UPDATE matches SET status = $1, updated_at_ms = $2 WHERE status = 'open'")
+                .bind(status)
+                .bind(now_ms)
+                .execute(&self.pool)
+                .await?;
+        Ok(done.rows_affected())
+    }
+
+    async fn interrupt_trainings(&self, now_ms: i64) -> StoreResult<u64> {
+        let done = sqlx::query(
+            "UPDATE trainings SET status = 'interrupted', updated_at_ms = $1 \
+             WHERE status IN ('queued', 'running')",
+        )
+        .bind(now_ms)
+        .execute(&self.pool)
+        .await?;
+        Ok(done.rows_affected())
+    }
+
+    async fn commit(&self, matches: &[MatchRecord], episodes: &[EpisodeRecord]) -> StoreResult<()> {
+        self.commit_pairings(&[], matches, episodes).await
+    }
+
+    async fn commit_pairings(
+        &self,
+        pairings: &[PairingRecord],
+        matches: &[MatchRecord],
+        episodes: &[EpisodeRecord],
+    ) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        for m in matches {
+            bind_match(sqlx::query(PG.upsert_match.as_str()), m)
+                .execute(&mut *tx)
+                .await?;
+        }
+        // 7 parameters a row; PostgreSQL takes at most 65535 a statement.
+        for chunk in episodes.chunks(1024) {
+            insert_episodes(chunk)
+                .build()
+                .execute(&mut *tx)
+                .await
+                .map_err(|e| {
+                    conflict_on(e, || {
+                        format!(
+                            "an episode among {} (first: episode {} of match {:?})",
+                            chunk.len(),
+                            chunk[0].number,
+                            chunk[0].match_id
+                        )
+                    })
+                })?;
+        }
+        for p in pairings {
+            let result = bind_pairing(sqlx::query(PG.insert_pairing.as_str()), p)
+                .execute(&mut *tx)
+                .await;
+            match result {
+                Ok(_) => {}
+                Err(e) if is_foreign_key_violation(&e) => {
+                    return Err(StoreError::NotFound(format!(
+                        "tournament {:?} (pairing {})",
+                        p.tournament_id, p.number
+                    )));
+                }
+                Err(e) => {
+                    return Err(conflict_on(e, || {
+                        format!("pairing {} of tournament {:?}", p.number, p.tournament_id)
+                    }));
+                }
+            }
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn insert_episode(&self, e: &EpisodeRecord) -> StoreResult<()> {
+        let result = insert_episodes(std::slice::from_ref(e))
+            .build()
+            .execute(&self.pool)
+            .await;
+        match result {
+            Ok(_) => Ok(()),
+            Err(err) if is_foreign_key_violation(&err) => Err(StoreError::NotFound(format!(
+                "match {:?} (episode {})",
+                e.match_id, e.number
+            ))),
+            Err(err) => Err(conflict_on(err, || {
+                format!("episode {} of match {:?}", e.number, e.match_id)
+            })),
+        }
+    }
+
+    async fn list_episodes(&self, match_id: &str) -> StoreResult<Vec<EpisodeRecord>> {
+        Ok(sqlx::query_as(PG.episodes_of_match.as_str())
+            .bind(match_id)
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    async fn upsert_tournament(&self, t: &TournamentRecord) -> StoreResult<()> {
+        bind_tournament(sqlx::query(PG.upsert_tournament.as_str()), t)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    async fn get_tournament(&self, id: &str) -> StoreResult<TournamentRecord> {
+        sqlx::query_as(PG.tournament_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("tournament {id:?}")))
+    }
+
+    async fn list_tournaments(&self, limit: u32) -> StoreResult<Vec<TournamentRecord>> {
+        Ok(sqlx::query_as(PG.newest_tournaments.as_str())
+            .bind(i64::from(limit))
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    async fn tournaments_with_status(
+        &self,
+        statuses: &[&str],
+    ) -> StoreResult<Vec<TournamentRecord>> {
+        if statuses.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut q = sqlx::QueryBuilder::<Postgres>::new(PG.tournaments_with_status.as_str());
+        let mut list = q.separated(", ");
+        for s in statuses {
+            list.push_bind(s.to_string());
+        }
+        q.push(") ORDER BY created_at_ms, id");
+        Ok(q.build_query_as().fetch_all(&self.pool).await?)
+    }
+
+    async fn list_pairings(&self, tournament_id: &str) -> StoreResult<Vec<PairingRecord>> {
+        Ok(sqlx::query_as(PG.pairings_of_tournament.as_str())
+            .bind(tournament_id)
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    async fn insert_tokens(&self, tokens: &[TokenRecord]) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        for t in tokens {
+            sqlx::query(
+                "INSERT INTO tokens (hash, owner, created_at_ms) VALUES ($1, $2, $3) \
+                 ON CONFLICT (hash) DO NOTHING",
+            )
+            .bind(&t.hash)
+            .bind(&t.owner)
+            .bind(t.created_at_ms)
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn token_known(&self, hash: &str) -> StoreResult<bool> {
+        let row = sqlx::query("SELECT 1 FROM tokens WHERE hash = $1")
+            .bind(hash)
+            .fetch_optional(&self.pool)
+            .await?;
+        Ok(row.is_some())
+    }
+
+    async fn claim(&self) -> StoreResult<()> {
+        let mut held = self.claim.lock().await;
+        if held.is_some() {
+            return Ok(());
+        }
+        let mut conn = self.options.connect().await?;
+        let got: bool = sqlx::query_scalar("SELECT pg_try_advisory_lock($1)")
+            .bind(SERVER_LOCK)
+            .fetch_one(&mut conn)
+            .await?;
+        if !got {
+            let _ = conn.close().await;
+            return Err(StoreError::Busy(format!(
+                "another territory server is serving {}; stop it first (several servers on one \
+                 database are not supported yet)",
+                redacted(&self.options)
+            )));
+        }
+        *held = Some(conn);
+        Ok(())
+    }
+
+    async fn close(&self) {
+        if let Some(conn) = self.claim.lock().await.take() {
+            let _ = conn.close().await;
+        }
+        self.pool.close().await;
+    }
+}
