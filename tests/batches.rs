@@ -522,6 +522,22 @@ async fn batch_matches_count_against_the_open_match_limits() {
         .post("/v1/batches", body(1))
         .await
         .error(429, "too_many_matches");
+    // A match of a batch closed on its own gives its share of the limits back at once.
+    let first = ids(&created)[0].clone();
+    server
+        .send(
+            Method::DELETE,
+            &format!("/v1/matches/{first}"),
+            Some(&token),
+            Body::None,
+        )
+        .await
+        .ok(200);
+    create_batch(&server, body(1)).await;
+    server
+        .post("/v1/batches", body(1))
+        .await
+        .error(429, "too_many_matches");
     let id = created["batch"]["id"].as_str().unwrap();
     server
         .send(
@@ -532,7 +548,12 @@ async fn batch_matches_count_against_the_open_match_limits() {
         )
         .await
         .ok(200);
-    create_batch(&server, body(6)).await;
+    // Its five open matches are given back; the one closed before was already.
+    create_batch(&server, body(5)).await;
+    server
+        .post("/v1/batches", body(1))
+        .await
+        .error(429, "too_many_matches");
     server.stop().await;
 }
 

@@ -120,7 +120,9 @@ impl Session {
             Err(code) => return code,
         };
         let code = self.serve(&held).await;
-        if held.owned {
+        // At a server stop (UNAVAILABLE) the batch's matches are marked interrupted with
+        // every other open match; otherwise the stream that made the batch closes it.
+        if held.owned && code != Code::Unavailable {
             let (app, id) = (self.app.clone(), held.id.clone());
             // Detached: a client that goes away mid-close cannot leave matches open.
             let _ = tokio::spawn(async move { app.drop_batch(&id).await }).await;
@@ -266,7 +268,7 @@ impl Session {
                 })
             }
             Some(play_batch_request::Request::Join(j)) => {
-                let joined = async {
+                async {
                     let token = if j.token.is_empty() {
                         metadata_token?.unwrap_or_default()
                     } else {
@@ -280,8 +282,7 @@ impl Session {
                     };
                     Ok::<_, AppError>((held, batch, String::new(), obs))
                 }
-                .await;
-                joined
+                .await
             }
             _ => Err(AppError::invalid(
                 ErrorCode::JoinFirst,

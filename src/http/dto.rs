@@ -821,6 +821,22 @@ impl Contract for CreateTournamentRequest {
     }
 }
 
+impl TryFrom<StepBatchRequest> for Vec<u32> {
+    type Error = ApiError;
+
+    fn try_from(r: StepBatchRequest) -> Result<Vec<u32>, ApiError> {
+        Ok(r.actions)
+    }
+}
+
+impl TryFrom<ResetBatchRequest> for Option<u64> {
+    type Error = ApiError;
+
+    fn try_from(r: ResetBatchRequest) -> Result<Option<u64>, ApiError> {
+        Ok(r.seed)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -898,21 +914,5 @@ mod tests {
             assert!(pattern.contains(&regex_escape(name)), "{pattern}");
             assert!(name.parse::<LearnerSpec>().is_ok(), "{name}");
         }
-    }
-}
-
-impl TryFrom<StepBatchRequest> for Vec<u32> {
-    type Error = ApiError;
-
-    fn try_from(r: StepBatchRequest) -> Result<Vec<u32>, ApiError> {
-        Ok(r.actions)
-    }
-}
-
-impl TryFrom<ResetBatchRequest> for Option<u64> {
-    type Error = ApiError;
-
-    fn try_from(r: ResetBatchRequest) -> Result<Option<u64>, ApiError> {
-        Ok(r.seed)
     }
 }

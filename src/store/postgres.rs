@@ -493,9 +493,10 @@ impl Store for PgStore {
     }
 
     async fn close(&self) {
+        // The pool's last writes first, then the claim: the next server starts after them.
+        self.pool.close().await;
         if let Some(conn) = self.claim.lock().await.take() {
             let _ = conn.close().await;
         }
-        self.pool.close().await;
     }
 }

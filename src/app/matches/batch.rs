@@ -15,9 +15,11 @@
 //!
 //! Storage fits the rate: the kept episodes of a batch are buffered and handed to the
 //! episode writer in groups ([`FLUSH_EPISODES`] episodes or [`FLUSH_EVERY`], whichever
-//! comes first, checked at each request and, for an idle batch, at the expiry tick), at
-//! most one group in flight per batch; a reply does not wait for its episodes to be
-//! committed, and a replay shows them once they are. A failed group refuses the batch's next request (before
+//! comes first, checked at each request and, for an idle batch, at the expiry tick: at
+//! most 10 s), at most one group in flight per batch; a reply does not wait for its
+//! episodes to be committed, and a replay shows them once they are. A batch whose matches
+//! have all ended (closed one by one, expired) is forgotten at the expiry tick: then its
+//! requests answer `batch_not_found`. A failed group refuses the batch's next request (before
 //! anything moves). A batch's matches write their record when they open and when they end.
 
 use std::collections::HashMap;
@@ -307,7 +309,7 @@ impl App {
             entries.push(Arc::new(Entry {
                 state: StdMutex::new(st),
                 committed: watch::channel(0).0,
-                _permit: Some(permit),
+                permit: StdMutex::new(Some(permit)),
             }));
         }
         self.inner
@@ -548,7 +550,10 @@ impl App {
         }
         let stored = self.inner.matches.commit(records, episodes).await;
         for e in &ended {
-            self.inner.matches.remove(e.lock().id());
+            // The id first: the registry's lock is never taken while a match is locked.
+            let id = e.lock().id().to_string();
+            self.inner.matches.remove(&id);
+            e.release();
             e.committed.send_replace(u64::MAX);
         }
         self.inner.matches.remove_batch(&batch.id);
@@ -566,17 +571,18 @@ impl App {
             return Ok(());
         }
         if let Some(prev) = run.in_flight.take() {
-            prev.await.map_err(|_| writer_stopped())?.map_err(|e| {
-                AppError::new(
-                    ErrorKind::Unavailable,
-                    e.code,
-                    format!(
-                        "the batch's last group of episodes could not be stored ({}); this \
-                         request was not played, retry it",
-                        e.message
-                    ),
-                )
-            })?;
+            let stored = prev.await.map_err(|_| writer_stopped())?;
+            if let Err(e) = stored {
+                // The writer logged what failed. A final write (`now`: close, expiry,
+                // shutdown) still writes what is buffered; a request is refused first.
+                tracing::error!(error = %e, "a batch's group of episodes was not stored");
+                if !now {
+                    return Err(AppError::internal(
+                        "the batch's last group of episodes could not be stored; this request \
+                         was not played, retry it",
+                    ));
+                }
+            }
         }
         let mut episodes = std::mem::take(&mut run.episodes);
         run.flushed_at = Instant::now();

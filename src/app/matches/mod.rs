@@ -271,7 +271,7 @@ impl App {
         let entry = Arc::new(Entry {
             state: Mutex::new(st),
             committed: watch::channel(0).0,
-            _permit: Some(permit),
+            permit: Mutex::new(Some(permit)),
         });
         self.inner.matches.insert(id.clone(), entry.clone());
         if req.paced.is_some() {
@@ -572,6 +572,7 @@ impl App {
             .commit(vec![rec], ep.into_iter().collect())
             .await;
         self.inner.matches.remove(&view.id);
+        entry.release();
         // Wake seats waiting on a move that will not come.
         entry.committed.send_replace(u64::MAX);
         stored?;

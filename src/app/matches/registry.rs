@@ -19,13 +19,22 @@ use crate::store::{EpisodeRecord, MatchRecord, Store};
 pub(super) struct Entry {
     pub(super) state: Mutex<MatchState>,
     pub(super) committed: watch::Sender<u64>,
-    /// The creator's share of the open-match limit, released when the match leaves memory.
-    pub(super) _permit: Option<Permit>,
+    /// The creator's share of the open-match limit, released when the match ends (taken
+    /// out by [`Entry::release`]; a batch keeps its ended matches' entries).
+    pub(super) permit: Mutex<Option<Permit>>,
 }
 
 impl Entry {
     pub(super) fn lock(&self) -> std::sync::MutexGuard<'_, MatchState> {
         self.state.lock().expect("a match lock is never poisoned")
+    }
+
+    /// Gives the creator's share of the open-match limit back (the match has ended).
+    pub(super) fn release(&self) {
+        self.permit
+            .lock()
+            .expect("a permit lock is never poisoned")
+            .take();
     }
 
     /// Tells waiting seats and watchers that move `seq` is committed.
@@ -166,6 +175,7 @@ impl Matches {
             let (_, rec, ep) = e.lock().end(MatchStatus::Interrupted, None, unix_ms);
             records.push(rec);
             episodes.extend(ep);
+            e.release();
         }
         let n = records.len();
         if let Err(e) = self.commit(records, episodes).await {
