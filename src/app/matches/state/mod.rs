@@ -98,6 +98,15 @@ impl Resolved {
     pub fn kind(&self) -> OutcomeKind {
         self.kind
     }
+
+    /// The move's reward for `role` (zero-sum: the invader's is the defender's negated).
+    fn reward(&self, role: Role) -> f64 {
+        match role {
+            Role::Defender => self.defender_reward,
+            // `+ 0.0` turns the negation of a zero into +0 (JSON would carry `-0.0`).
+            Role::Invader => -self.defender_reward + 0.0,
+        }
+    }
 }
 
 /// What a resolved move leaves to do: commit the episode it ended and the match record
@@ -503,42 +512,24 @@ impl MatchState {
         distance: u32,
         unix_ms: i64,
     ) -> Option<EpisodeRecord> {
-        match self.batch {
-            None | Some(RecordMode::Full) => Some(self.episode_record(outcome, distance, unix_ms)),
-            Some(RecordMode::Summary) => {
-                let (invader, defender) = self.game.position(self.start);
-                let mut rec = episode_record(
-                    &self.id,
-                    self.episode,
-                    Some(outcome),
-                    distance,
-                    [invader, defender],
-                    &[],
-                    unix_ms,
-                );
-                rec.steps = self.moves.len() as u32;
-                Some(rec)
-            }
-            Some(RecordMode::None) => None,
-        }
-    }
-
-    fn episode_record(
-        &self,
-        outcome: EpisodeOutcome,
-        distance: u32,
-        unix_ms: i64,
-    ) -> EpisodeRecord {
+        let moves: &[MoveRec] = match self.batch {
+            None | Some(RecordMode::Full) => &self.moves,
+            Some(RecordMode::Summary) => &[],
+            Some(RecordMode::None) => return None,
+        };
         let (invader, defender) = self.game.position(self.start);
-        episode_record(
+        let mut rec = episode_record(
             &self.id,
             self.episode,
             Some(outcome),
             distance,
             [invader, defender],
-            &self.moves,
+            moves,
             unix_ms,
-        )
+        );
+        // The length of the episode played, whether its moves are kept or not.
+        rec.steps = self.moves.len() as u32;
+        Some(rec)
     }
 
     /// The current episode as far as it went, when it has moves and is not over (a replay
@@ -633,9 +624,6 @@ impl MatchState {
         (self.view(unix_ms), self.record(unix_ms), episode)
     }
 
-    /// The match record to write with a resolved move: always when the match ended, and
-    /// with a finished episode at most once a second (the episodes are the durable
-    /// truth; the record's score is a summary).
     /// Whether the current episode is over (a batch starts the next one on its next step).
     pub fn done(&self) -> bool {
         self.done
@@ -656,16 +644,12 @@ impl MatchState {
 
     /// One match's column of a batch reply for a move it just played.
     pub fn column_moved(&self, r: &Resolved, role: Role) -> Column {
-        let reward = match role {
-            Role::Defender => r.defender_reward,
-            Role::Invader => -r.defender_reward + 0.0,
-        };
         Column {
             entry: BatchEntry::Moved,
             state_id: r.state,
             episode: r.episode,
             step: r.step,
-            reward,
+            reward: r.reward(role),
             outcome: r.kind,
             distance: if r.kind.is_done() { r.distance } else { 0 },
             opponent_action: r.actions[1 - slot(role)] as u32,
@@ -687,8 +671,10 @@ impl MatchState {
         }
     }
 
-    /// A batch's match writes its record only when it opens and ends (its steps come too
-    /// fast for a record a second each; its kept episodes are the durable truth).
+    /// The match record to write with a resolved move: always when the match ended, and
+    /// with a finished episode at most once a second (the episodes are the durable
+    /// truth; the record's score is a summary). A batch's match writes its record only
+    /// when it opens and ends (its steps come too fast for a record a second each).
     fn record_due(&mut self, episode_ended: bool, now: Now) -> Option<MatchRecord> {
         let due = !self.status.is_open()
             || (self.batch.is_none()

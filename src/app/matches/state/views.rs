@@ -122,11 +122,7 @@ impl MatchState {
     fn step_result(&self, r: &Resolved, role: Role) -> StepResult {
         let (invader, defender) = self.game.position(r.state);
         let done = r.kind.is_done();
-        let reward = match role {
-            Role::Defender => r.defender_reward,
-            // `+ 0.0` turns the negation of a zero into +0 (JSON would carry `-0.0`).
-            Role::Invader => -r.defender_reward + 0.0,
-        };
+        let reward = r.reward(role);
         StepResult {
             observation: Observation {
                 role,
