@@ -35,6 +35,9 @@ pub enum ErrorKind {
     Unprocessable,
     /// The server is starting or stopping (503 / UNAVAILABLE).
     Unavailable,
+    /// Another replica holds the resource in memory ([`AppError::owner`] names it): REST
+    /// answers `307` to the same path there, gRPC `UNAVAILABLE` with the owner in metadata.
+    Elsewhere,
     /// A fault of the server (500 / INTERNAL); the detail is logged, not sent.
     Internal,
 }
@@ -166,6 +169,8 @@ error_codes! {
     SeatTaken = "seat_taken",
     /// The server is stopping.
     ShuttingDown = "shutting_down",
+    /// Another replica of this deployment holds the match, batch or tournament: ask it.
+    Elsewhere = "elsewhere",
     /// The action answers an earlier step.
     StaleStep = "stale_step",
     /// A dm_env_rpc connection asked for something that needs a joined world.
@@ -223,6 +228,19 @@ pub struct AppError {
     pub message: String,
     /// For a limit that is reached: when to try again.
     pub retry_after: Option<Duration>,
+    /// For [`ErrorKind::Elsewhere`]: the replica to ask.
+    pub owner: Option<Box<Owner>>,
+}
+
+/// A replica of the deployment, as it advertises itself.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Owner {
+    /// Its id.
+    pub replica: String,
+    /// Its REST base URL (`http://host:port`).
+    pub http: Option<String>,
+    /// Its gRPC address (`host:port`).
+    pub grpc: Option<String>,
 }
 
 impl AppError {
@@ -233,6 +251,23 @@ impl AppError {
             code,
             message: message.into(),
             retry_after: None,
+            owner: None,
+        }
+    }
+    /// `elsewhere`: `what` is held by replica `owner`.
+    pub fn elsewhere(what: &str, owner: Owner) -> AppError {
+        let at = owner
+            .http
+            .as_deref()
+            .or(owner.grpc.as_deref())
+            .unwrap_or("an address it does not advertise");
+        AppError {
+            owner: Some(Box::new(owner.clone())),
+            ..AppError::new(
+                ErrorKind::Elsewhere,
+                ErrorCode::Elsewhere,
+                format!("{what} is served by replica {} at {at}; ask it", owner.replica),
+            )
         }
     }
     /// 400 `code`.

@@ -11,6 +11,7 @@ mod limits;
 mod matches;
 mod metrics;
 mod policies;
+mod replicas;
 pub mod states;
 mod tokens;
 mod tournaments;
@@ -23,7 +24,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-pub use error::{AppError, ErrorCode, ErrorKind};
+pub use error::{AppError, ErrorCode, ErrorKind, Owner};
 pub use limits::{Caller, Limits, Permit};
 pub use matches::{
     CreateBatch, CreateMatch, FORFEIT_AFTER, MAX_BATCH, MatchFollower, Paced, SeatRequest,
@@ -38,6 +39,7 @@ pub use tournaments::{
     Agent, AgentMessage, CompeteEvent, EntrantKind, EntrantSession, MAX_POLL_WAIT, Stop,
     TournamentEvent, TournamentFollower, TournamentRequest, Turn,
 };
+pub use replicas::ReplicaConfig;
 pub use trainings::TrainingRequest;
 use views::{PresetView, SolutionView};
 pub use worlds::{ConnectionId, CreateWorld, JoinedWorld, Opponent};
@@ -86,6 +88,8 @@ pub struct AppConfig {
     pub limits: Limits,
     /// Proxies whose `X-Forwarded-For` names the client (none: the peer is the client).
     pub trusted_proxies: Vec<std::net::IpAddr>,
+    /// Leases and advertised addresses, for several servers on one database.
+    pub replica: ReplicaConfig,
 }
 
 impl Default for AppConfig {
@@ -109,6 +113,7 @@ impl Default for AppConfig {
             tournament_grace: Duration::from_secs(30),
             limits: Limits::default(),
             trusted_proxies: Vec::new(),
+            replica: ReplicaConfig::default(),
         }
     }
 }
@@ -133,7 +138,16 @@ struct Inner {
     limiter: limits::Limiter,
     metrics: Metrics,
     ready: AtomicBool,
+    /// This process among the servers of the database.
+    replica: replicas::Replica,
+    /// Set when the server starts to stop: the replica loop ends.
+    stopping: AtomicBool,
 }
+
+/// The advisory lock key of the reference build ("territory" in ASCII, as a number): the
+/// first start of a fresh database builds and stores the reference policies once, however
+/// many replicas start together; the others wait, then find them stored.
+const REFERENCES_LOCK: i64 = 0x7465_7272_6974_6f72;
 
 /// Milliseconds since the Unix epoch.
 pub fn now_ms() -> i64 {
@@ -222,9 +236,10 @@ impl App {
     /// on first start), marks what a previous process left open as interrupted, and starts
     /// the background tasks (match expiry, the episode writer). Needs a tokio runtime.
     pub async fn start(config: AppConfig, store: Arc<dyn Store>) -> Result<App, AppError> {
+        let replica = replicas::Replica::new(&config.replica);
         let app = App {
             inner: Arc::new(Inner {
-                matches: matches::Matches::new(store.clone()),
+                matches: matches::Matches::new(store.clone(), replica.id.clone()),
                 trainings: trainings::Trainings::new(&config),
                 tournaments: Default::default(),
                 worlds: Default::default(),
@@ -235,30 +250,40 @@ impl App {
                 solutions: Mutex::new(HashMap::new()),
                 metrics: Metrics::default(),
                 ready: AtomicBool::new(false),
+                replica,
+                stopping: AtomicBool::new(false),
             }),
         };
-        app.inner.store.claim().await?;
+        let store = &app.inner.store;
+        store.claim().await?;
+        app.register_replica().await?;
         let now = now_ms();
-        let stale = app
-            .inner
-            .store
-            .close_open_matches(MatchStatus::Interrupted.name(), now)
-            .await?;
-        let jobs = app.inner.store.interrupt_trainings(now).await?;
-        if stale + jobs > 0 {
+        // Alone on the database, every open match is a previous process's; shared, only
+        // those of replicas whose lease has expired are.
+        let stale = if store.shared() {
+            store
+                .interrupt_orphaned_matches(app.replica_id(), MatchStatus::Interrupted.name(), now)
+                .await?
+        } else {
+            store
+                .close_open_matches(MatchStatus::Interrupted.name(), now)
+                .await?
+        };
+        if stale > 0 {
             tracing::warn!(
                 matches = stale,
-                trainings = jobs,
-                "marked work left open by a previous run as interrupted"
+                "marked matches left open by a previous run as interrupted"
             );
         }
-        app.load_policies().await?;
+        {
+            let _alone = store.exclusive(REFERENCES_LOCK).await?;
+            app.load_policies().await?;
+        }
         app.spawn_expiry();
         app.inner.ready.store(true, Ordering::SeqCst);
-        let resumed = app.resume_tournaments().await?;
-        if resumed > 0 {
-            tracing::info!(tournaments = resumed, "resumed tournaments left running");
-        }
+        tracing::info!(replica = %app.replica_id(), shared = store.shared(), "replica registered");
+        // Its first round claims at once the trainings and tournaments left unfinished.
+        app.spawn_replica_loop();
         Ok(app)
     }
 
@@ -396,9 +421,11 @@ impl App {
     /// Graceful stop: refuse new work, mark open matches interrupted, close the store.
     pub async fn shutdown(&self) {
         self.inner.ready.store(false, Ordering::SeqCst);
+        self.inner.stopping.store(true, Ordering::SeqCst);
         self.flush_batches().await;
         let n = self.inner.matches.interrupt_all().await;
         tracing::info!(matches = n, "open matches marked interrupted");
+        self.leave().await;
         self.inner.store.close().await;
     }
 }

@@ -14,7 +14,7 @@ use std::sync::{Arc, RwLock};
 use rust_embed::RustEmbed;
 use sha2::{Digest, Sha256};
 
-use super::error::{AppError, ErrorCode};
+use super::error::{AppError, ErrorCode, ErrorKind};
 use super::views::PolicyView;
 use super::{App, game_name, now_ms};
 use crate::game::{Game, GameSpec, PRESET_NAMES, Role, preset};
@@ -189,24 +189,7 @@ impl App {
     /// the old one `NAME@vN`).
     pub(crate) async fn load_policies(&self) -> Result<(), AppError> {
         let records = self.inner.store.list_policies().await?;
-        let mut loaded = Vec::with_capacity(records.len());
-        for rec in records {
-            let policy = Policy::from_json(&rec.body).map_err(|e| {
-                AppError::internal(format!("stored policy {} is unreadable: {e}", rec.id))
-            })?;
-            loaded.push((rec, policy));
-        }
-        // The exploitability over every start is not stored: it is computed here, once per
-        // policy, on the blocking pool (a few milliseconds each on the presets).
-        let all_starts = self
-            .all_starts_exploitability(loaded.iter().map(|(_, p)| p.clone()).collect())
-            .await;
-        for ((rec, policy), all) in loaded.into_iter().zip(all_starts) {
-            self.inner.policies.insert(StoredPolicy {
-                view: view_of(&rec, &policy.meta, all),
-                policy,
-            });
-        }
+        self.load_records(records).await?;
         for name in PRESET_NAMES {
             let built = tokio::task::spawn_blocking(move || {
                 reference_policies(name, |line| tracing::debug!(preset = name, "{line}"))
@@ -306,6 +289,70 @@ impl App {
             policy,
         });
         Ok(view)
+    }
+
+    /// Stores a policy whose name is its unique key (a training's or a tournament entrant's
+    /// result): when a policy of that name is stored already (by a runner of the same work
+    /// that lost its lease, which computed the same policy from the same seed), that one is
+    /// kept; its id either way. A stored one of other content is a conflict.
+    pub(crate) async fn store_policy_once(
+        &self,
+        name: String,
+        policy: Policy,
+    ) -> Result<String, AppError> {
+        let hash = policy.content_hash();
+        match self.store_policy(name.clone(), policy, false).await {
+            Ok(view) => Ok(view.id),
+            Err(e) if e.kind == ErrorKind::Conflict => {
+                let rec = self.inner.store.get_policy_by_name(&name).await?;
+                if rec.hash != hash {
+                    return Err(AppError::internal(format!(
+                        "policy {name:?} is stored with other content than this run's"
+                    )));
+                }
+                self.load_records(vec![rec.clone()]).await?;
+                Ok(rec.id)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Loads the stored policies this process does not know yet (stored by another replica).
+    pub(crate) async fn refresh_policies(&self) -> Result<usize, AppError> {
+        let records: Vec<PolicyRecord> = self
+            .inner
+            .store
+            .list_policies()
+            .await?
+            .into_iter()
+            .filter(|r| self.inner.policies.get(&r.id).is_none())
+            .collect();
+        let n = records.len();
+        self.load_records(records).await?;
+        Ok(n)
+    }
+
+    /// Puts stored policies in the registry.
+    async fn load_records(&self, records: Vec<PolicyRecord>) -> Result<(), AppError> {
+        let mut loaded = Vec::with_capacity(records.len());
+        for rec in records {
+            let policy = Policy::from_json(&rec.body).map_err(|e| {
+                AppError::internal(format!("stored policy {} is unreadable: {e}", rec.id))
+            })?;
+            loaded.push((rec, policy));
+        }
+        // The exploitability over every start is not stored: it is computed here, once per
+        // policy, on the blocking pool (a few milliseconds each on the presets).
+        let all_starts = self
+            .all_starts_exploitability(loaded.iter().map(|(_, p)| p.clone()).collect())
+            .await;
+        for ((rec, policy), all) in loaded.into_iter().zip(all_starts) {
+            self.inner.policies.insert(StoredPolicy {
+                view: view_of(&rec, &policy.meta, all),
+                policy,
+            });
+        }
+        Ok(())
     }
 
     /// Exploitability from the start and over every start, when the game can be solved.

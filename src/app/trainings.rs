@@ -15,7 +15,7 @@ use super::states::TrainingStatus;
 use super::views::TrainingView;
 use super::{App, AppConfig, GameInput, game_name, now_ms, random_hex};
 use crate::game::{Game, Role};
-use crate::learn::{LearnerSpec, TrainConfig, build_learner, train, trained_policy};
+use crate::learn::{AnyLearner, LearnerSpec, TrainConfig, build_learner, train, trained_policy};
 use crate::store::TrainingRecord;
 
 /// A request to train a defender and an invader against each other.
@@ -37,6 +37,9 @@ pub struct TrainingRequest {
     pub eval_episodes: Option<u32>,
 }
 
+/// How often a running training's progress is written to the store.
+const PROGRESS_EVERY: std::time::Duration = std::time::Duration::from_secs(1);
+
 pub(crate) struct Trainings {
     jobs: RwLock<HashMap<String, watch::Sender<TrainingView>>>,
     workers: Arc<Semaphore>,
@@ -57,6 +60,11 @@ impl Trainings {
     /// A worker slot (tournaments train their learner entrants on the same workers).
     pub(crate) async fn permit(&self) -> Option<tokio::sync::OwnedSemaphorePermit> {
         self.workers.clone().acquire_owned().await.ok()
+    }
+
+    /// A worker slot, when one is free now.
+    pub(crate) fn try_permit(&self) -> Option<tokio::sync::OwnedSemaphorePermit> {
+        self.workers.clone().try_acquire_owned().ok()
     }
 
     pub(crate) fn active(&self) -> usize {
@@ -140,15 +148,14 @@ impl App {
         } else {
             None
         };
-        // Build both players now so that bad parameters are refused before queueing.
-        let defender = build_learner(&game, Role::Defender, &req.defender, nash.as_deref())
-            .map_err(|e| {
-                AppError::unprocessable(ErrorCode::InvalidLearner, format!("defender: {e}"))
-            })?;
-        let invader =
-            build_learner(&game, Role::Invader, &req.invader, nash.as_deref()).map_err(|e| {
-                AppError::unprocessable(ErrorCode::InvalidLearner, format!("invader: {e}"))
-            })?;
+        // Build both players now so that bad parameters are refused before queueing (the
+        // runner builds them again from the stored request).
+        build_learner(&game, Role::Defender, &req.defender, nash.as_deref()).map_err(|e| {
+            AppError::unprocessable(ErrorCode::InvalidLearner, format!("defender: {e}"))
+        })?;
+        build_learner(&game, Role::Invader, &req.invader, nash.as_deref()).map_err(|e| {
+            AppError::unprocessable(ErrorCode::InvalidLearner, format!("invader: {e}"))
+        })?;
         let held = self.inner.limiter.acquire(
             Held::Training,
             caller,
@@ -200,105 +207,234 @@ impl App {
             t.active.fetch_sub(1, Ordering::SeqCst);
             return Err(e.into());
         }
-        let (tx, _) = watch::channel(view.clone());
-        t.jobs.write().expect("lock").insert(id.clone(), tx.clone());
-        // Tests are exact (NashConv from best responses) whenever the server would solve
-        // the game on request.
-        let exact = game.live_states().count() <= cfg.max_solve_states;
-        let config = TrainConfig {
-            iterations: req.iterations,
-            seed,
-            random_starts: false,
-            eval_every,
-            eval_at: Vec::new(),
-            eval_episodes,
-            learn_max_steps: None,
-            exact,
-        };
+        // Queued in the store: this replica's loop claims it at once when a worker is free
+        // here, another replica's otherwise.
+        self.inner.replica.wake.notify_one();
         let app = self.clone();
         tokio::spawn(async move {
+            // This server's share of the limits lasts until the job ends, wherever it runs.
             let _held = held;
-            let permit = app.inner.trainings.workers.clone().acquire_owned().await;
-            tx.send_modify(|v| {
-                v.status = TrainingStatus::Running;
-                v.updated_at_ms = now_ms();
-            });
-            let rec = record(&tx.borrow(), &request);
-            let _ = app.inner.store.upsert_training(&rec).await;
-            let progress_tx = tx.clone();
-            let joined = tokio::task::spawn_blocking(move || {
-                let (mut d, mut i) = (defender, invader);
-                let run = train(&game, &mut d, &mut i, &config, &mut |done, curve| {
-                    progress_tx.send_modify(|v| {
-                        v.done = done;
-                        if curve.len() > v.curve.len() {
-                            v.curve.extend_from_slice(&curve[v.curve.len()..]);
-                        }
-                    });
-                });
-                let policies = [
-                    trained_policy(&d, &game, &config),
-                    trained_policy(&i, &game, &config),
-                ];
-                (run, policies)
-            })
-            .await;
-            drop(permit);
-            let outcome = match joined {
-                Ok((run, [dp, ip])) => {
-                    let stored = async {
-                        let d = app
-                            .store_policy(
-                                format!("trainings/{id}/defender/{}", dp.meta.algorithm),
-                                dp,
-                                false,
-                            )
-                            .await?;
-                        let i = app
-                            .store_policy(
-                                format!("trainings/{id}/invader/{}", ip.meta.algorithm),
-                                ip,
-                                false,
-                            )
-                            .await?;
-                        Ok::<_, AppError>((d.id, i.id))
-                    }
-                    .await;
-                    stored.map(|ids| (run, ids))
-                }
-                Err(e) => Err(AppError::internal(format!("training panicked: {e}"))),
-            };
-            tx.send_modify(|v| {
-                v.updated_at_ms = now_ms();
-                match &outcome {
-                    Ok((run, (d, i))) => {
-                        v.status = TrainingStatus::Finished;
-                        v.done = v.iterations;
-                        v.curve = run.curve.clone();
-                        v.defender_policy = Some(d.clone());
-                        v.invader_policy = Some(i.clone());
-                    }
-                    Err(e) => {
-                        tracing::error!(training = %v.id, error = %e, "training failed");
-                        v.status = TrainingStatus::Failed;
-                        v.error = Some(e.public_message());
-                    }
-                }
-            });
-            let rec = record(&tx.borrow(), &request);
-            if let Err(e) = app.inner.store.upsert_training(&rec).await {
-                tracing::error!(error = %e, "could not store a finished training");
-            }
-            // The store has the final state now; followers keep their receivers.
-            app.inner
-                .trainings
-                .jobs
-                .write()
-                .expect("lock")
-                .remove(&rec.id);
+            app.until_training_ends(&id).await;
             app.inner.trainings.active.fetch_sub(1, Ordering::SeqCst);
         });
         Ok(view)
+    }
+
+    /// Returns once the training `id` is no longer queued or running.
+    async fn until_training_ends(&self, id: &str) {
+        loop {
+            let rx = self.inner.trainings.jobs.read().expect("lock").get(id).map(|tx| tx.subscribe());
+            if let Some(mut rx) = rx {
+                let _ = rx.wait_for(|v| v.status.is_final()).await;
+                return;
+            }
+            match self.inner.store.get_training(id).await {
+                Ok(rec) if !matches!(rec.status.as_str(), "queued" | "running") => return,
+                Err(crate::store::StoreError::NotFound(_)) => return,
+                _ => {}
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(250)).await;
+        }
+    }
+
+    /// This replica's training jobs whose lease another replica has taken: they run on to
+    /// their end here, but write nothing more.
+    pub(crate) fn mark_lost_trainings(&self, holds: impl Fn(&str) -> bool) {
+        let jobs = self.inner.trainings.jobs.read().expect("lock");
+        for (id, tx) in jobs.iter() {
+            if !holds(id) && !tx.borrow().status.is_final() {
+                tracing::warn!(training = %id, "lost the lease of a training to another replica");
+            }
+        }
+    }
+
+    /// Runs the stored training `id` (claimed by this replica) on a worker slot, from its
+    /// stored request: its seed, so that a training run again after its runner died gives
+    /// the result an uninterrupted run gives. Progress and the result are written only
+    /// while this replica holds the training's lease.
+    pub(crate) fn run_training(&self, id: String, permit: tokio::sync::OwnedSemaphorePermit) {
+        let app = self.clone();
+        tokio::spawn(async move {
+            if let Err(e) = app.run_claimed(&id, permit).await {
+                tracing::error!(training = %id, error = %e, "training failed");
+            }
+            app.inner.trainings.jobs.write().expect("lock").remove(&id);
+            app.release_lease(crate::store::LeaseKind::Training, &id).await;
+        });
+    }
+
+    async fn run_claimed(
+        &self,
+        id: &str,
+        permit: tokio::sync::OwnedSemaphorePermit,
+    ) -> Result<(), AppError> {
+        let me = self.inner.replica.id.clone();
+        let rec = self.inner.store.get_training(id).await?;
+        let request = rec.request.clone();
+        let mut view = view_of_record(&rec)?;
+        let planned = self.plan(&rec).await;
+        let (game, defender, invader, config) = match planned {
+            Ok(p) => p,
+            Err(e) => {
+                view.status = TrainingStatus::Failed;
+                view.error = Some(e.public_message());
+                view.updated_at_ms = now_ms();
+                self.inner
+                    .store
+                    .upsert_training_leased(&record(&view, &request), &me)
+                    .await?;
+                return Err(e);
+            }
+        };
+        // A run again from the start: what a dead runner had done is redone.
+        view.status = TrainingStatus::Running;
+        view.done = 0;
+        view.curve.clear();
+        view.updated_at_ms = now_ms();
+        let (tx, _) = watch::channel(view);
+        self.inner
+            .trainings
+            .jobs
+            .write()
+            .expect("lock")
+            .insert(id.to_string(), tx.clone());
+        let store = self.inner.store.clone();
+        let write = |tx: &watch::Sender<TrainingView>| {
+            let rec = record(&tx.borrow(), &request);
+            let (store, me) = (store.clone(), me.clone());
+            async move { store.upsert_training_leased(&rec, &me).await }
+        };
+        if !write(&tx).await? {
+            return Err(AppError::internal(format!("training {id}: lease lost before it started")));
+        }
+        let progress_tx = tx.clone();
+        let mut work = tokio::task::spawn_blocking(move || {
+            let (mut d, mut i) = (defender, invader);
+            let run = train(&game, &mut d, &mut i, &config, &mut |done, curve| {
+                progress_tx.send_modify(|v| {
+                    v.done = done;
+                    if curve.len() > v.curve.len() {
+                        v.curve.extend_from_slice(&curve[v.curve.len()..]);
+                    }
+                });
+            });
+            let policies = [
+                trained_policy(&d, &game, &config),
+                trained_policy(&i, &game, &config),
+            ];
+            (run, policies)
+        });
+        // Progress reaches the store (and the other replicas) every second.
+        let joined = loop {
+            tokio::select! {
+                joined = &mut work => break joined,
+                _ = tokio::time::sleep(PROGRESS_EVERY) => {
+                    tx.send_modify(|v| v.updated_at_ms = now_ms());
+                    if let Err(e) = write(&tx).await {
+                        tracing::warn!(training = %id, error = %e, "could not store a training's progress");
+                    }
+                }
+            }
+        };
+        drop(permit);
+        let outcome = match joined {
+            Ok((run, [dp, ip])) => {
+                let stored = async {
+                    let d = self
+                        .store_policy_once(
+                            format!("trainings/{id}/defender/{}", dp.meta.algorithm),
+                            dp,
+                        )
+                        .await?;
+                    let i = self
+                        .store_policy_once(
+                            format!("trainings/{id}/invader/{}", ip.meta.algorithm),
+                            ip,
+                        )
+                        .await?;
+                    Ok::<_, AppError>((d, i))
+                }
+                .await;
+                stored.map(|ids| (run, ids))
+            }
+            Err(e) => Err(AppError::internal(format!("training panicked: {e}"))),
+        };
+        tx.send_modify(|v| {
+            v.updated_at_ms = now_ms();
+            match &outcome {
+                Ok((run, (d, i))) => {
+                    v.status = TrainingStatus::Finished;
+                    v.done = v.iterations;
+                    v.curve = run.curve.clone();
+                    v.defender_policy = Some(d.clone());
+                    v.invader_policy = Some(i.clone());
+                }
+                Err(e) => {
+                    tracing::error!(training = %v.id, error = %e, "training failed");
+                    v.status = TrainingStatus::Failed;
+                    v.error = Some(e.public_message());
+                }
+            }
+        });
+        match write(&tx).await {
+            Ok(true) => {}
+            Ok(false) => {
+                tracing::warn!(training = %id, "another replica holds this training now; its result is that one's to store");
+            }
+            Err(e) => tracing::error!(training = %id, error = %e, "could not store a finished training"),
+        }
+        Ok(())
+    }
+
+    /// The game, both learners and the loop's configuration of a stored training request.
+    async fn plan(
+        &self,
+        rec: &TrainingRecord,
+    ) -> Result<(Game, AnyLearner, AnyLearner, TrainConfig), AppError>
+    {
+        let req: serde_json::Value = serde_json::from_str(&rec.request)
+            .map_err(|e| AppError::internal(format!("stored training {}: {e}", rec.id)))?;
+        let field = |k: &str| {
+            req[k]
+                .as_u64()
+                .ok_or_else(|| AppError::internal(format!("stored training {}: no {k}", rec.id)))
+        };
+        let spec: crate::game::GameSpec = serde_json::from_value(req["game"].clone())
+            .map_err(|e| AppError::internal(format!("stored training {}: {e}", rec.id)))?;
+        let learner = |k: &str| {
+            serde_json::from_value::<LearnerSpec>(req[k].clone())
+                .map_err(|e| AppError::internal(format!("stored training {}: {e}", rec.id)))
+        };
+        let (ds, is) = (learner("defender")?, learner("invader")?);
+        let game = Game::new(spec.clone());
+        let nash = if [&ds, &is]
+            .iter()
+            .any(|s| s.algorithm == crate::learn::Algorithm::Nash)
+        {
+            Some(self.nash(&spec).await?)
+        } else {
+            None
+        };
+        let defender = build_learner(&game, Role::Defender, &ds, nash.as_deref()).map_err(|e| {
+            AppError::unprocessable(ErrorCode::InvalidLearner, format!("defender: {e}"))
+        })?;
+        let invader = build_learner(&game, Role::Invader, &is, nash.as_deref()).map_err(|e| {
+            AppError::unprocessable(ErrorCode::InvalidLearner, format!("invader: {e}"))
+        })?;
+        // Tests are exact (NashConv from best responses) whenever the server would solve
+        // the game on request.
+        let exact = game.live_states().count() <= self.inner.config.max_solve_states;
+        let config = TrainConfig {
+            iterations: field("iterations")?,
+            seed: field("seed")?,
+            random_starts: false,
+            eval_every: field("eval_every")?,
+            eval_at: Vec::new(),
+            eval_episodes: field("eval_episodes")? as u32,
+            learn_max_steps: None,
+            exact,
+        };
+        Ok((game, defender, invader, config))
     }
 
     /// A training job: live from memory, or from the store after a restart.

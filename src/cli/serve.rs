@@ -17,7 +17,8 @@ pub struct ServeArgs {
     /// Address of the gRPC API (port 0: any free port).
     #[arg(long, env = "TERRITORY_GRPC", default_value = "127.0.0.1:50051")]
     pub grpc: SocketAddr,
-    /// Database URL: sqlite://PATH (created if missing).
+    /// Database URL: sqlite://PATH (created if missing), or postgres://USER@HOST:PORT/DB
+    /// (several servers may share one: each is a replica).
     #[arg(long, env = "TERRITORY_DB", default_value = "sqlite://territory.db")]
     pub db: String,
     /// Open matches at most.
@@ -58,10 +59,34 @@ pub struct ServeArgs {
         value_delimiter = ','
     )]
     pub trusted_proxies: Vec<std::net::IpAddr>,
+    /// The REST base URL other replicas send clients to, e.g. http://10.0.0.5:8080
+    /// (default: the bound address; a wildcard one as 127.0.0.1).
+    #[arg(long, env = "TERRITORY_ADVERTISE_HTTP")]
+    pub advertise_http: Option<String>,
+    /// The gRPC address (host:port) other replicas send clients to (default: the bound
+    /// address; a wildcard one as 127.0.0.1).
+    #[arg(long, env = "TERRITORY_ADVERTISE_GRPC")]
+    pub advertise_grpc: Option<String>,
+    /// Milliseconds a replica's lease lasts unrenewed: a dead replica's trainings and
+    /// tournaments move to another after at most this long (renewed every third of it).
+    #[arg(long, env = "TERRITORY_LEASE_MS", default_value_t = 10_000)]
+    pub lease_ms: u64,
 }
 
 pub fn run(args: ServeArgs) -> Result<(), CliError> {
     init_tracing(&args.log_format)?;
+    if args.lease_ms < 300 {
+        return Err(CliError::new(
+            "--lease-ms must be at least 300 (renewals come every third of it)",
+        ));
+    }
+    if let Some(u) = &args.advertise_http
+        && !(u.starts_with("http://") || u.starts_with("https://"))
+    {
+        return Err(CliError::new(format!(
+            "--advertise-http must be a base URL such as http://10.0.0.5:8080, got {u:?}"
+        )));
+    }
     if args.max_open_matches == 0 || args.match_ttl_secs == 0 || args.training_workers == 0 {
         return Err(CliError::new(
             "--max-open-matches, --match-ttl-secs and --training-workers must be at least 1",
@@ -98,6 +123,11 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
                 .then_some(args.max_streams_per_token),
         },
         trusted_proxies: args.trusted_proxies,
+        replica: crate::app::ReplicaConfig {
+            lease: Duration::from_millis(args.lease_ms),
+            advertise_http: args.advertise_http.map(|u| u.trim_end_matches('/').to_string()),
+            advertise_grpc: args.advertise_grpc,
+        },
         ..AppConfig::default()
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()

@@ -71,6 +71,7 @@ impl Batches for BatchesService {
         let result = self
             .app
             .get_batch(&request.into_inner().id)
+            .await
             .map(|b| pb::GetBatchResponse {
                 batch: Some(b.into()),
             });

@@ -10,6 +10,12 @@ use crate::app::{App, AppError, Caller, ErrorCode, ErrorKind};
 /// The metadata key that carries the stable error code of a failed call.
 pub(crate) const ERROR_CODE_KEY: &str = "x-error-code";
 
+/// The metadata keys that name, for `elsewhere`, the replica holding the resource: its id,
+/// its REST base URL and its gRPC address (`host:port`).
+pub(crate) const OWNER_KEY: &str = "x-territory-owner";
+pub(crate) const OWNER_HTTP_KEY: &str = "x-territory-owner-http";
+pub(crate) const OWNER_GRPC_KEY: &str = "x-territory-owner-grpc";
+
 /// The metadata key that says, for a limit that is reached, after how many seconds to retry.
 pub(crate) const RETRY_AFTER_KEY: &str = "retry-after";
 
@@ -27,6 +33,7 @@ pub(crate) fn code_of(kind: ErrorKind) -> Code {
         ErrorKind::Unprocessable => Code::InvalidArgument,
         ErrorKind::Unavailable => Code::Unavailable,
         ErrorKind::Internal => Code::Internal,
+        ErrorKind::Elsewhere => Code::Unavailable,
     }
 }
 
@@ -49,6 +56,17 @@ pub(crate) fn status(e: &AppError) -> Status {
         let seconds = after.as_secs_f64().ceil().max(1.0) as u64;
         s.metadata_mut()
             .insert(RETRY_AFTER_KEY, MetadataValue::from(seconds));
+    }
+    if let Some(owner) = &e.owner {
+        for (key, value) in [
+            (OWNER_KEY, Some(&owner.replica)),
+            (OWNER_HTTP_KEY, owner.http.as_ref()),
+            (OWNER_GRPC_KEY, owner.grpc.as_ref()),
+        ] {
+            if let Some(v) = value.and_then(|v| MetadataValue::try_from(v.as_str()).ok()) {
+                s.metadata_mut().insert(key, v);
+            }
+        }
     }
     s
 }

@@ -92,7 +92,7 @@ pub async fn get(
     State(app): State<App>,
     Path(id): Path<String>,
 ) -> Result<axum::Json<BatchView>, ApiError> {
-    Ok(axum::Json(app.get_batch(&id)?))
+    Ok(axum::Json(app.get_batch(&id).await?))
 }
 
 /// Closes every open match of a batch (the batch's token is needed) and forgets the

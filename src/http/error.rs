@@ -25,6 +25,37 @@ pub struct ApiError {
     message: String,
     /// Sent as `Retry-After` (whole seconds, at least 1).
     retry_after: Option<Duration>,
+    /// For `elsewhere`: the replica that holds the resource (see [`redirect_elsewhere`]).
+    owner: Option<Box<crate::app::Owner>>,
+}
+
+/// The response header naming the replica that holds a resource.
+pub const OWNER_HEADER: &str = "x-territory-owner";
+/// The response header with that replica's REST base URL.
+pub const OWNER_HTTP_HEADER: &str = "x-territory-owner-http";
+/// The response header with that replica's gRPC address.
+pub const OWNER_GRPC_HEADER: &str = "x-territory-owner-grpc";
+
+/// Middleware: an `elsewhere` answer (307, with the owner's base URL in a header) gets its
+/// `Location`: the same path and query on the owner.
+pub async fn redirect_elsewhere(
+    request: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let target = request
+        .uri()
+        .path_and_query()
+        .map(|p| p.as_str().to_string())
+        .unwrap_or_else(|| request.uri().path().to_string());
+    let mut response = next.run(request).await;
+    if response.status() == StatusCode::TEMPORARY_REDIRECT
+        && let Some(base) = response.headers().get(OWNER_HTTP_HEADER).cloned()
+        && let Ok(base) = base.to_str()
+        && let Ok(location) = HeaderValue::try_from(format!("{}{target}", base.trim_end_matches('/')))
+    {
+        response.headers_mut().insert(header::LOCATION, location);
+    }
+    response
 }
 
 /// The body of every error response.
@@ -51,6 +82,7 @@ impl ApiError {
             code,
             message: message.into(),
             retry_after: None,
+            owner: None,
         }
     }
 
@@ -121,6 +153,7 @@ pub fn status_of(kind: ErrorKind) -> StatusCode {
         ErrorKind::TooLarge => StatusCode::PAYLOAD_TOO_LARGE,
         ErrorKind::Unprocessable => StatusCode::UNPROCESSABLE_ENTITY,
         ErrorKind::Internal => StatusCode::INTERNAL_SERVER_ERROR,
+        ErrorKind::Elsewhere => StatusCode::TEMPORARY_REDIRECT,
     }
 }
 
@@ -132,6 +165,7 @@ impl From<AppError> for ApiError {
         }
         ApiError {
             retry_after: e.retry_after,
+            owner: e.owner.clone(),
             ..ApiError::new(status_of(e.kind), e.code, e.public_message())
         }
     }
@@ -195,6 +229,18 @@ impl IntoResponse for ApiError {
                 .headers_mut()
                 .insert(header::RETRY_AFTER, HeaderValue::from(seconds));
         }
+        if let Some(owner) = &self.owner {
+            let headers = response.headers_mut();
+            for (name, value) in [
+                (OWNER_HEADER, Some(&owner.replica)),
+                (OWNER_HTTP_HEADER, owner.http.as_ref()),
+                (OWNER_GRPC_HEADER, owner.grpc.as_ref()),
+            ] {
+                if let Some(v) = value.and_then(|v| HeaderValue::try_from(v.as_str()).ok()) {
+                    headers.insert(name, v);
+                }
+            }
+        }
         response
     }
 }
@@ -217,6 +263,7 @@ mod tests {
             (ErrorKind::Unprocessable, 422),
             (ErrorKind::Unavailable, 503),
             (ErrorKind::Internal, 500),
+            (ErrorKind::Elsewhere, 307),
         ];
         for (kind, status) in table {
             assert_eq!(status_of(kind).as_u16(), status, "{kind:?}");

@@ -193,6 +193,7 @@ pub fn router(app: App) -> Router {
         .method_not_allowed_fallback(method_not_allowed)
         .fallback(not_found)
         .layer(middleware::from_fn_with_state(time_limit, limit_time))
+        .layer(middleware::from_fn(error::redirect_elsewhere))
         .layer(middleware::from_fn_with_state(app.clone(), count_requests))
         .layer(
             TraceLayer::new_for_http()

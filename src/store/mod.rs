@@ -87,6 +87,8 @@ pub struct MatchRecord {
     pub summary: String,
     pub created_at_ms: i64,
     pub updated_at_ms: i64,
+    /// The replica that wrote it: for an open match, the one that holds it in memory.
+    pub owner: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
@@ -142,6 +144,84 @@ pub struct TokenRecord {
     pub owner: String,
     pub created_at_ms: i64,
 }
+
+/// One server process on the database, as it advertises itself to the others.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, sqlx::FromRow)]
+pub struct ReplicaRecord {
+    pub id: String,
+    /// Its REST base URL (`http://host:port`), when it advertises one.
+    pub http: Option<String>,
+    /// Its gRPC address (`host:port`), when it advertises one.
+    pub grpc: Option<String>,
+    pub started_at_ms: i64,
+}
+
+/// What a lease holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum LeaseKind {
+    /// A replica's own liveness.
+    Replica,
+    /// A training it runs.
+    Training,
+    /// A tournament it coordinates.
+    Tournament,
+    /// A batch it keeps in memory.
+    Batch,
+}
+
+impl LeaseKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            LeaseKind::Replica => "replica",
+            LeaseKind::Training => "training",
+            LeaseKind::Tournament => "tournament",
+            LeaseKind::Batch => "batch",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<LeaseKind> {
+        [
+            LeaseKind::Replica,
+            LeaseKind::Training,
+            LeaseKind::Tournament,
+            LeaseKind::Batch,
+        ]
+        .into_iter()
+        .find(|k| k.name() == name)
+    }
+}
+
+/// Work that any replica may claim: the rows of a table in a status that still needs a
+/// runner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Work {
+    /// Trainings `queued` or `running`.
+    Training,
+    /// Tournaments `pending` or `running`.
+    Tournament,
+}
+
+impl Work {
+    pub fn lease(self) -> LeaseKind {
+        match self {
+            Work::Training => LeaseKind::Training,
+            Work::Tournament => LeaseKind::Tournament,
+        }
+    }
+}
+
+/// One process's hold on one thing until `until_ms`.
+#[derive(Clone, Debug, PartialEq, Eq, sqlx::FromRow)]
+pub struct Lease {
+    pub kind: String,
+    pub id: String,
+    pub owner: String,
+    pub until_ms: i64,
+}
+
+/// Held while a section runs alone across every server on the database (see
+/// [`Store::exclusive`]); dropping it ends the section.
+pub struct Exclusive(#[allow(dead_code)] Option<Box<dyn Send + Sync>>);
 
 #[async_trait::async_trait]
 pub trait Store: Send + Sync + 'static {
@@ -220,6 +300,70 @@ pub trait Store: Send + Sync + 'static {
     /// SQLite file): a second claim, by another process, is refused with one line saying
     /// who holds it. The claim lasts as long as the store.
     async fn claim(&self) -> StoreResult<()>;
+
+    /// Whether several server processes may share this database (PostgreSQL); a SQLite
+    /// file has one ([`Store::claim`]).
+    fn shared(&self) -> bool;
+
+    /// Runs one section at a time across every server on the database: waits until no
+    /// other holds `key`'s section, and holds it until the guard is dropped (or the
+    /// process dies). Within one process, sections of one key do not exclude each other.
+    async fn exclusive(&self, key: i64) -> StoreResult<Exclusive>;
+
+    /// Records (or updates) a replica and takes its liveness lease until `until_ms`.
+    async fn register_replica(&self, r: &ReplicaRecord, until_ms: i64) -> StoreResult<()>;
+    /// NotFound when no replica has this id.
+    async fn get_replica(&self, id: &str) -> StoreResult<ReplicaRecord>;
+    /// Takes the lease on (`kind`, `id`) for `owner` until `until_ms` when nobody holds it,
+    /// when its holder's has expired (`until_ms < now_ms`), or when `owner` holds it
+    /// already; whether `owner` holds it now.
+    async fn take_lease(
+        &self,
+        kind: LeaseKind,
+        id: &str,
+        owner: &str,
+        now_ms: i64,
+        until_ms: i64,
+    ) -> StoreResult<bool>;
+    /// Extends every lease `owner` holds to `until_ms`; the (kind, id) of each, by kind
+    /// then id. A lease another has taken since is not among them.
+    async fn renew_leases(&self, owner: &str, until_ms: i64) -> StoreResult<Vec<(String, String)>>;
+    /// Gives up `owner`'s lease on (`kind`, `id`); nothing when another holds it.
+    async fn release_lease(&self, kind: LeaseKind, id: &str, owner: &str) -> StoreResult<()>;
+    /// The lease on (`kind`, `id`), live or expired, if any.
+    async fn lease(&self, kind: LeaseKind, id: &str) -> StoreResult<Option<Lease>>;
+    /// Claims the oldest item of `work` that nobody holds a live lease on: its lease for
+    /// `owner` until `until_ms`, and its id. Two claimers at once never get the same item.
+    async fn claim_work(
+        &self,
+        work: Work,
+        owner: &str,
+        now_ms: i64,
+        until_ms: i64,
+    ) -> StoreResult<Option<String>>;
+    /// Marks `status` every open match owned by a replica other than `me` whose liveness
+    /// lease has expired (or that never had one); returns how many.
+    async fn interrupt_orphaned_matches(
+        &self,
+        me: &str,
+        status: &str,
+        now_ms: i64,
+    ) -> StoreResult<u64>;
+    /// Drops every lease (a server that holds the database alone, at its start).
+    async fn clear_leases(&self) -> StoreResult<()>;
+    /// `upsert_training` that changes an existing record only while `owner` holds its
+    /// training lease; whether it wrote.
+    async fn upsert_training_leased(&self, t: &TrainingRecord, owner: &str) -> StoreResult<bool>;
+    /// `upsert_tournament` that changes an existing record only while `owner` holds its
+    /// tournament lease; whether it wrote.
+    async fn upsert_tournament_leased(
+        &self,
+        t: &TournamentRecord,
+        owner: &str,
+    ) -> StoreResult<bool>;
+    /// The ids of tournaments whose stored state changed (a record or a pairing written),
+    /// by any server on the database, from now on.
+    fn tournament_changes(&self) -> tokio::sync::broadcast::Receiver<String>;
 
     /// Closes the pool; waits for checked-out connections to come back.
     async fn close(&self);

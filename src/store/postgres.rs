@@ -10,10 +10,11 @@
 //! Integers are BIGINT; the records' unsigned fields are bound as `i64` and read back
 //! with `#[sqlx(try_from = "i64")]`, which SQLite's INTEGER reads the same way.
 //!
-//! One server a database, for now: [`Store::claim`] takes a session advisory lock held by
-//! one connection for the store's life, and a second server on the same database is
-//! refused with one line, as a second server on one SQLite file is (a start marks every
-//! open match interrupted, which would cut another live server's matches).
+//! Several servers share one database, each a replica with leases (see [`Store`]'s
+//! coordination methods): work items are claimed with `FOR UPDATE SKIP LOCKED`, sections
+//! that must run once (the reference build) take a session advisory lock, and every
+//! tournament written is announced with `NOTIFY territory_tournaments`, which each
+//! server's `LISTEN` connection hears.
 
 use std::sync::LazyLock;
 use std::time::Duration;
@@ -21,12 +22,13 @@ use std::time::Duration;
 use sqlx::migrate::Migrator;
 use sqlx::postgres::{PgArguments, PgConnectOptions, PgPoolOptions, Postgres};
 use sqlx::query::Query;
-use sqlx::{ConnectOptions, Connection, PgConnection};
+use sqlx::{ConnectOptions, PgConnection};
 
-use super::sql::{SQL, Statements};
+use super::sql::{SQL, Statements, claim_work};
 use super::{
-    EpisodeRecord, MatchRecord, PairingRecord, PolicyRecord, Store, StoreError, StoreResult,
-    TokenRecord, TournamentRecord, TrainingRecord,
+    EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PolicyRecord,
+    ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
+    TrainingRecord, Work,
 };
 
 /// The migrations under `migrations-postgres/`, embedded in the binary at build time.
@@ -35,12 +37,32 @@ static MIGRATOR: Migrator = sqlx::migrate!("./migrations-postgres");
 /// The statements in PostgreSQL's form.
 static PG: LazyLock<Statements> = LazyLock::new(|| SQL.numbered());
 
+/// The claim of each kind of work: the candidate row locked, and skipped by a concurrent
+/// claimer, so that two replicas claiming at once take two different items.
+static CLAIM_TRAINING: LazyLock<String> = LazyLock::new(|| {
+    super::sql::numbered(&claim_work(
+        "trainings",
+        "training",
+        "'queued', 'running'",
+        "FOR UPDATE OF w SKIP LOCKED",
+    ))
+});
+static CLAIM_TOURNAMENT: LazyLock<String> = LazyLock::new(|| {
+    super::sql::numbered(&claim_work(
+        "tournaments",
+        "tournament",
+        "'pending', 'running'",
+        "FOR UPDATE OF w SKIP LOCKED",
+    ))
+});
+
+/// The channel on which every server of the database hears of a tournament written.
+const TOURNAMENTS_CHANNEL: &str = "territory_tournaments";
+
 /// Connections of the pool.
 const POOL_SIZE: u32 = 8;
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// The advisory lock key of a serving process ("territory" in ASCII, as a number).
-const SERVER_LOCK: i64 = 0x7465_7272_6974_6f72;
 
 /// Whether `url` names a PostgreSQL database.
 pub(super) fn is_postgres(url: &str) -> bool {
@@ -84,6 +106,7 @@ fn bind_match<'q>(q: PgQuery<'q>, m: &'q MatchRecord) -> PgQuery<'q> {
         .bind(&m.summary)
         .bind(m.created_at_ms)
         .bind(m.updated_at_ms)
+        .bind(&m.owner)
 }
 
 fn bind_tournament<'q>(q: PgQuery<'q>, t: &'q TournamentRecord) -> PgQuery<'q> {
@@ -151,9 +174,15 @@ fn redacted(options: &PgConnectOptions) -> String {
 pub struct PgStore {
     pool: sqlx::PgPool,
     options: PgConnectOptions,
-    /// The connection holding the serving process's advisory lock, once claimed.
-    claim: tokio::sync::Mutex<Option<PgConnection>>,
+    /// What `LISTEN` hears, for [`Store::tournament_changes`].
+    changes: tokio::sync::broadcast::Sender<String>,
+    /// The task that listens, started with the first subscriber.
+    listener: std::sync::Mutex<Option<tokio::task::JoinHandle<()>>>,
 }
+
+/// A connection that holds a session advisory lock: closing it (or the process dying)
+/// releases the lock.
+struct AdvisoryLock(#[allow(dead_code)] PgConnection);
 
 impl PgStore {
     /// Connects to the database named by `url` (which must exist) and brings its schema
@@ -183,7 +212,8 @@ impl PgStore {
         Ok(PgStore {
             pool,
             options,
-            claim: tokio::sync::Mutex::new(None),
+            changes: tokio::sync::broadcast::channel(256).0,
+            listener: std::sync::Mutex::new(None),
         })
     }
 
@@ -372,6 +402,12 @@ impl Store for PgStore {
                 }
             }
         }
+        let mut told = std::collections::BTreeSet::new();
+        for p in pairings {
+            if told.insert(&p.tournament_id) {
+                notify(&mut tx, &p.tournament_id).await?;
+            }
+        }
         tx.commit().await?;
         Ok(())
     }
@@ -401,9 +437,12 @@ impl Store for PgStore {
     }
 
     async fn upsert_tournament(&self, t: &TournamentRecord) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
         bind_tournament(sqlx::query(PG.upsert_tournament.as_str()), t)
-            .execute(&self.pool)
+            .execute(&mut *tx)
             .await?;
+        notify(&mut tx, &t.id).await?;
+        tx.commit().await?;
         Ok(())
     }
 
@@ -471,32 +510,230 @@ impl Store for PgStore {
     }
 
     async fn claim(&self) -> StoreResult<()> {
-        let mut held = self.claim.lock().await;
-        if held.is_some() {
-            return Ok(());
-        }
-        let mut conn = self.options.connect().await?;
-        let got: bool = sqlx::query_scalar("SELECT pg_try_advisory_lock($1)")
-            .bind(SERVER_LOCK)
-            .fetch_one(&mut conn)
-            .await?;
-        if !got {
-            let _ = conn.close().await;
-            return Err(StoreError::Busy(format!(
-                "another territory server is serving {}; stop it first (several servers on one \
-                 database are not supported yet)",
-                redacted(&self.options)
-            )));
-        }
-        *held = Some(conn);
+        // Several servers share a PostgreSQL database: each is a replica with a lease.
         Ok(())
     }
 
+    fn shared(&self) -> bool {
+        true
+    }
+
+    async fn exclusive(&self, key: i64) -> StoreResult<Exclusive> {
+        let mut conn = self.options.connect().await?;
+        sqlx::query("SELECT pg_advisory_lock($1)")
+            .bind(key)
+            .execute(&mut conn)
+            .await?;
+        Ok(Exclusive(Some(Box::new(AdvisoryLock(conn)))))
+    }
+
+    async fn register_replica(&self, r: &ReplicaRecord, until_ms: i64) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        sqlx::query(PG.upsert_replica.as_str())
+            .bind(&r.id)
+            .bind(&r.http)
+            .bind(&r.grpc)
+            .bind(r.started_at_ms)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query(PG.take_lease.as_str())
+            .bind(LeaseKind::Replica.name())
+            .bind(&r.id)
+            .bind(&r.id)
+            .bind(until_ms)
+            .bind(i64::MAX)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn get_replica(&self, id: &str) -> StoreResult<ReplicaRecord> {
+        sqlx::query_as(PG.replica_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("replica {id:?}")))
+    }
+
+    async fn take_lease(
+        &self,
+        kind: LeaseKind,
+        id: &str,
+        owner: &str,
+        now_ms: i64,
+        until_ms: i64,
+    ) -> StoreResult<bool> {
+        let done = sqlx::query(PG.take_lease.as_str())
+            .bind(kind.name())
+            .bind(id)
+            .bind(owner)
+            .bind(until_ms)
+            .bind(now_ms)
+            .execute(&self.pool)
+            .await?;
+        Ok(done.rows_affected() > 0)
+    }
+
+    async fn renew_leases(&self, owner: &str, until_ms: i64) -> StoreResult<Vec<(String, String)>> {
+        sqlx::query(PG.renew_leases.as_str())
+            .bind(until_ms)
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+        Ok(sqlx::query_as(PG.leases_of_owner.as_str())
+            .bind(owner)
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    async fn release_lease(&self, kind: LeaseKind, id: &str, owner: &str) -> StoreResult<()> {
+        sqlx::query(PG.release_lease.as_str())
+            .bind(kind.name())
+            .bind(id)
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    async fn lease(&self, kind: LeaseKind, id: &str) -> StoreResult<Option<Lease>> {
+        Ok(sqlx::query_as(PG.lease_by_id.as_str())
+            .bind(kind.name())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?)
+    }
+
+    async fn claim_work(
+        &self,
+        work: Work,
+        owner: &str,
+        now_ms: i64,
+        until_ms: i64,
+    ) -> StoreResult<Option<String>> {
+        let sql = match work {
+            Work::Training => CLAIM_TRAINING.as_str(),
+            Work::Tournament => CLAIM_TOURNAMENT.as_str(),
+        };
+        Ok(sqlx::query_scalar(sql)
+            .bind(now_ms)
+            .bind(owner)
+            .bind(until_ms)
+            .bind(now_ms)
+            .fetch_optional(&self.pool)
+            .await?)
+    }
+
+    async fn interrupt_orphaned_matches(
+        &self,
+        me: &str,
+        status: &str,
+        now_ms: i64,
+    ) -> StoreResult<u64> {
+        let done = sqlx::query(PG.interrupt_orphans.as_str())
+            .bind(status)
+            .bind(now_ms)
+            .bind(me)
+            .bind(now_ms)
+            .execute(&self.pool)
+            .await?;
+        Ok(done.rows_affected())
+    }
+
+    async fn clear_leases(&self) -> StoreResult<()> {
+        sqlx::query("DELETE FROM leases").execute(&self.pool).await?;
+        Ok(())
+    }
+
+    async fn upsert_training_leased(&self, t: &TrainingRecord, owner: &str) -> StoreResult<bool> {
+        let done = bind_training(sqlx::query(PG.upsert_training_leased.as_str()), t)?
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+        Ok(done.rows_affected() > 0)
+    }
+
+    async fn upsert_tournament_leased(
+        &self,
+        t: &TournamentRecord,
+        owner: &str,
+    ) -> StoreResult<bool> {
+        let mut tx = self.pool.begin().await?;
+        let done = bind_tournament(sqlx::query(PG.upsert_tournament_leased.as_str()), t)
+            .bind(owner)
+            .execute(&mut *tx)
+            .await?;
+        let wrote = done.rows_affected() > 0;
+        if wrote {
+            notify(&mut tx, &t.id).await?;
+        }
+        tx.commit().await?;
+        Ok(wrote)
+    }
+
+    fn tournament_changes(&self) -> tokio::sync::broadcast::Receiver<String> {
+        let rx = self.changes.subscribe();
+        let mut task = self.listener.lock().expect("lock");
+        if task.is_none() {
+            *task = Some(tokio::spawn(listen(self.pool.clone(), self.changes.clone())));
+        }
+        rx
+    }
+
     async fn close(&self) {
-        // The pool's last writes first, then the claim: the next server starts after them.
+        if let Some(task) = self.listener.lock().expect("lock").take() {
+            task.abort();
+        }
         self.pool.close().await;
-        if let Some(conn) = self.claim.lock().await.take() {
-            let _ = conn.close().await;
+    }
+}
+
+/// Tells every server listening that tournament `id` was written (delivered on commit).
+async fn notify(tx: &mut sqlx::PgTransaction<'_>, id: &str) -> StoreResult<()> {
+    sqlx::query("SELECT pg_notify($1, $2)")
+        .bind(TOURNAMENTS_CHANNEL)
+        .bind(id)
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
+}
+
+/// Hands every notification of [`TOURNAMENTS_CHANNEL`] to `out`, for the store's life; a
+/// lost connection is made again (what was sent meanwhile is missed: followers read the
+/// stored state on a timer as well).
+async fn listen(pool: sqlx::PgPool, out: tokio::sync::broadcast::Sender<String>) {
+    loop {
+        let listener = async {
+            let mut l = sqlx::postgres::PgListener::connect_with(&pool).await?;
+            l.listen(TOURNAMENTS_CHANNEL).await?;
+            Ok::<_, sqlx::Error>(l)
+        };
+        let mut l = match listener.await {
+            Ok(l) => l,
+            Err(e) => {
+                if pool.is_closed() {
+                    return;
+                }
+                tracing::warn!(error = %e, "cannot LISTEN for tournament changes; retrying");
+                tokio::time::sleep(Duration::from_secs(1)).await;
+                continue;
+            }
+        };
+        loop {
+            match l.recv().await {
+                Ok(n) => {
+                    let _ = out.send(n.payload().to_string());
+                }
+                Err(e) => {
+                    if pool.is_closed() {
+                        return;
+                    }
+                    tracing::warn!(error = %e, "LISTEN connection lost; reconnecting");
+                    tokio::time::sleep(Duration::from_millis(200)).await;
+                    break;
+                }
+            }
         }
     }
 }

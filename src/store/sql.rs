@@ -60,6 +60,7 @@ pub(super) const MATCHES: Table = Table {
         "summary",
         "created_at_ms",
         "updated_at_ms",
+        "owner",
     ],
     key: &["id"],
 };
@@ -106,6 +107,12 @@ pub(super) const PAIRINGS: Table = Table {
     key: &["tournament_id", "number"],
 };
 
+pub(super) const REPLICAS: Table = Table {
+    name: "replicas",
+    columns: &["id", "http", "grpc", "started_at_ms"],
+    key: &["id"],
+};
+
 impl Table {
     /// `SELECT <every column> FROM <table> <rest>`.
     fn select(&self, rest: &str) -> String {
@@ -125,6 +132,16 @@ impl Table {
     fn insert(&self) -> String {
         let marks = vec!["?"; self.columns.len()].join(", ");
         format!("{}VALUES ({marks})", self.insert_into())
+    }
+
+    /// The upsert, whose update happens only while `owner` (the last placeholder) holds
+    /// the lease of kind `kind` on the row: a writer that lost its lease changes nothing.
+    fn upsert_leased(&self, kind: &str) -> String {
+        format!(
+            "{} WHERE EXISTS (SELECT 1 FROM leases WHERE leases.kind = '{kind}' \
+             AND leases.id = excluded.id AND leases.owner = ?)",
+            self.upsert()
+        )
     }
 
     /// The insert, or on a key conflict an update of every other column.
@@ -164,6 +181,31 @@ pub(super) struct Statements {
     pub(super) tournaments_with_status: String,
     pub(super) insert_pairing: String,
     pub(super) pairings_of_tournament: String,
+    pub(super) upsert_training_leased: String,
+    pub(super) upsert_tournament_leased: String,
+    pub(super) upsert_replica: String,
+    pub(super) replica_by_id: String,
+    pub(super) take_lease: String,
+    pub(super) renew_leases: String,
+    pub(super) leases_of_owner: String,
+    pub(super) release_lease: String,
+    pub(super) lease_by_id: String,
+    pub(super) interrupt_orphans: String,
+}
+
+/// A claim of the oldest row of `table` whose status is one of `statuses` and which nobody
+/// holds a live lease of kind `kind` on. Binds: now, owner, until, now. `lock` is appended
+/// to the candidate's query (PostgreSQL's `FOR UPDATE SKIP LOCKED`: two claimers at once
+/// pick different rows; SQLite has one writer at a time and takes none).
+pub(super) fn claim_work(table: &str, kind: &str, statuses: &str, lock: &str) -> String {
+    format!(
+        "WITH pick AS (SELECT w.id FROM {table} w WHERE w.status IN ({statuses}) \
+         AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.kind = '{kind}' AND l.id = w.id \
+         AND l.until_ms >= ?) ORDER BY w.created_at_ms, w.id LIMIT 1 {lock}) \
+         INSERT INTO leases (kind, id, owner, until_ms) SELECT '{kind}', id, ?, ? FROM pick WHERE true \
+         ON CONFLICT (kind, id) DO UPDATE SET owner = excluded.owner, until_ms = excluded.until_ms \
+         WHERE leases.until_ms < ? RETURNING id"
+    )
 }
 
 pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
@@ -185,6 +227,26 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
     tournaments_with_status: TOURNAMENTS.select("WHERE status IN ("),
     insert_pairing: PAIRINGS.insert(),
     pairings_of_tournament: PAIRINGS.select("WHERE tournament_id = ? ORDER BY number"),
+    upsert_training_leased: TRAININGS.upsert_leased("training"),
+    upsert_tournament_leased: TOURNAMENTS.upsert_leased("tournament"),
+    upsert_replica: REPLICAS.upsert(),
+    replica_by_id: REPLICAS.select("WHERE id = ?"),
+    // Binds: kind, id, owner, until, now. Taken when free, expired, or already ours.
+    take_lease: "INSERT INTO leases (kind, id, owner, until_ms) VALUES (?, ?, ?, ?) \
+                 ON CONFLICT (kind, id) DO UPDATE SET owner = excluded.owner, \
+                 until_ms = excluded.until_ms \
+                 WHERE leases.until_ms < ? OR leases.owner = excluded.owner"
+        .into(),
+    renew_leases: "UPDATE leases SET until_ms = ? WHERE owner = ?".into(),
+    leases_of_owner: "SELECT kind, id FROM leases WHERE owner = ? ORDER BY kind, id".into(),
+    release_lease: "DELETE FROM leases WHERE kind = ? AND id = ? AND owner = ?".into(),
+    lease_by_id: "SELECT kind, id, owner, until_ms FROM leases WHERE kind = ? AND id = ?".into(),
+    // Binds: status, now, me, now.
+    interrupt_orphans: "UPDATE matches SET status = ?, updated_at_ms = ? \
+                        WHERE status = 'open' AND owner IS NOT NULL AND owner <> ? \
+                        AND NOT EXISTS (SELECT 1 FROM leases WHERE leases.kind = 'replica' \
+                        AND leases.id = matches.owner AND leases.until_ms >= ?)"
+        .into(),
 });
 
 /// `sql` with each `?` placeholder numbered in order (`$1`, `$2`, ...), PostgreSQL's form.
@@ -224,6 +286,16 @@ impl Statements {
             tournaments_with_status: numbered(&self.tournaments_with_status),
             insert_pairing: numbered(&self.insert_pairing),
             pairings_of_tournament: numbered(&self.pairings_of_tournament),
+            upsert_training_leased: numbered(&self.upsert_training_leased),
+            upsert_tournament_leased: numbered(&self.upsert_tournament_leased),
+            upsert_replica: numbered(&self.upsert_replica),
+            replica_by_id: numbered(&self.replica_by_id),
+            take_lease: numbered(&self.take_lease),
+            renew_leases: numbered(&self.renew_leases),
+            leases_of_owner: numbered(&self.leases_of_owner),
+            release_lease: numbered(&self.release_lease),
+            lease_by_id: numbered(&self.lease_by_id),
+            interrupt_orphans: numbered(&self.interrupt_orphans),
         }
     }
 }

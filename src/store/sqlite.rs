@@ -11,10 +11,11 @@ use sqlx::sqlite::{
     SqliteSynchronous,
 };
 
-use super::sql::SQL;
+use super::sql::{SQL, claim_work};
 use super::{
-    EpisodeRecord, MatchRecord, PairingRecord, PolicyRecord, Store, StoreError, StoreResult,
-    TokenRecord, TournamentRecord, TrainingRecord,
+    EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PolicyRecord,
+    ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
+    TrainingRecord, Work,
 };
 
 /// The migrations under `migrations/`, embedded in the binary at build time.
@@ -63,6 +64,7 @@ fn bind_match<'q>(q: SqliteQuery<'q>, m: &'q MatchRecord) -> SqliteQuery<'q> {
         .bind(&m.summary)
         .bind(m.created_at_ms)
         .bind(m.updated_at_ms)
+        .bind(&m.owner)
 }
 
 fn bind_tournament<'q>(q: SqliteQuery<'q>, t: &'q TournamentRecord) -> SqliteQuery<'q> {
@@ -92,7 +94,18 @@ pub struct SqliteStore {
     file: Option<PathBuf>,
     /// The serving process's lock on the file, once claimed.
     claim: std::sync::Mutex<Option<ServerLock>>,
+    /// Tournaments written, for [`Store::tournament_changes`] (one process a file: its own
+    /// writes are all there are).
+    changes: tokio::sync::broadcast::Sender<String>,
 }
+
+/// The claim of each kind of work on SQLite.
+static CLAIM_TRAINING: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+    claim_work("trainings", "training", "'queued', 'running'", "")
+});
+static CLAIM_TOURNAMENT: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+    claim_work("tournaments", "tournament", "'pending', 'running'", "")
+});
 
 impl From<sqlx::Error> for StoreError {
     fn from(e: sqlx::Error) -> Self {
@@ -233,6 +246,7 @@ impl SqliteStore {
             pool,
             file,
             claim: std::sync::Mutex::new(None),
+            changes: tokio::sync::broadcast::channel(256).0,
         })
     }
 
@@ -453,6 +467,12 @@ impl Store for SqliteStore {
             }
         }
         tx.commit().await?;
+        let mut told = std::collections::BTreeSet::new();
+        for p in pairings {
+            if told.insert(&p.tournament_id) {
+                let _ = self.changes.send(p.tournament_id.clone());
+            }
+        }
         Ok(())
     }
 
@@ -460,6 +480,7 @@ impl Store for SqliteStore {
         bind_tournament(sqlx::query(SQL.upsert_tournament.as_str()), t)
             .execute(&self.pool)
             .await?;
+        let _ = self.changes.send(t.id.clone());
         Ok(())
     }
 
@@ -561,6 +582,161 @@ impl Store for SqliteStore {
         }
         *held = Some(ServerLock::take(file)?);
         Ok(())
+    }
+
+    fn shared(&self) -> bool {
+        false
+    }
+
+    async fn exclusive(&self, _key: i64) -> StoreResult<Exclusive> {
+        // One process a file (the claim): there is nobody else to exclude.
+        Ok(Exclusive(None))
+    }
+
+    async fn register_replica(&self, r: &ReplicaRecord, until_ms: i64) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        sqlx::query(SQL.upsert_replica.as_str())
+            .bind(&r.id)
+            .bind(&r.http)
+            .bind(&r.grpc)
+            .bind(r.started_at_ms)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query(SQL.take_lease.as_str())
+            .bind(LeaseKind::Replica.name())
+            .bind(&r.id)
+            .bind(&r.id)
+            .bind(until_ms)
+            .bind(i64::MAX)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn get_replica(&self, id: &str) -> StoreResult<ReplicaRecord> {
+        sqlx::query_as(SQL.replica_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("replica {id:?}")))
+    }
+
+    async fn take_lease(
+        &self,
+        kind: LeaseKind,
+        id: &str,
+        owner: &str,
+        now_ms: i64,
+        until_ms: i64,
+    ) -> StoreResult<bool> {
+        let done = sqlx::query(SQL.take_lease.as_str())
+            .bind(kind.name())
+            .bind(id)
+            .bind(owner)
+            .bind(until_ms)
+            .bind(now_ms)
+            .execute(&self.pool)
+            .await?;
+        Ok(done.rows_affected() > 0)
+    }
+
+    async fn renew_leases(&self, owner: &str, until_ms: i64) -> StoreResult<Vec<(String, String)>> {
+        sqlx::query(SQL.renew_leases.as_str())
+            .bind(until_ms)
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+        Ok(sqlx::query_as(SQL.leases_of_owner.as_str())
+            .bind(owner)
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    async fn release_lease(&self, kind: LeaseKind, id: &str, owner: &str) -> StoreResult<()> {
+        sqlx::query(SQL.release_lease.as_str())
+            .bind(kind.name())
+            .bind(id)
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    async fn lease(&self, kind: LeaseKind, id: &str) -> StoreResult<Option<Lease>> {
+        Ok(sqlx::query_as(SQL.lease_by_id.as_str())
+            .bind(kind.name())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?)
+    }
+
+    async fn claim_work(
+        &self,
+        work: Work,
+        owner: &str,
+        now_ms: i64,
+        until_ms: i64,
+    ) -> StoreResult<Option<String>> {
+        let sql = match work {
+            Work::Training => CLAIM_TRAINING.as_str(),
+            Work::Tournament => CLAIM_TOURNAMENT.as_str(),
+        };
+        Ok(sqlx::query_scalar(sql)
+            .bind(now_ms)
+            .bind(owner)
+            .bind(until_ms)
+            .bind(now_ms)
+            .fetch_optional(&self.pool)
+            .await?)
+    }
+
+    async fn interrupt_orphaned_matches(
+        &self,
+        me: &str,
+        status: &str,
+        now_ms: i64,
+    ) -> StoreResult<u64> {
+        let done = sqlx::query(SQL.interrupt_orphans.as_str())
+            .bind(status)
+            .bind(now_ms)
+            .bind(me)
+            .bind(now_ms)
+            .execute(&self.pool)
+            .await?;
+        Ok(done.rows_affected())
+    }
+
+    async fn clear_leases(&self) -> StoreResult<()> {
+        sqlx::query("DELETE FROM leases").execute(&self.pool).await?;
+        Ok(())
+    }
+
+    async fn upsert_training_leased(&self, t: &TrainingRecord, owner: &str) -> StoreResult<bool> {
+        let done = bind_training(sqlx::query(SQL.upsert_training_leased.as_str()), t)?
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+        Ok(done.rows_affected() > 0)
+    }
+
+    async fn upsert_tournament_leased(
+        &self,
+        t: &TournamentRecord,
+        owner: &str,
+    ) -> StoreResult<bool> {
+        let done = bind_tournament(sqlx::query(SQL.upsert_tournament_leased.as_str()), t)
+            .bind(owner)
+            .execute(&self.pool)
+            .await?;
+        if done.rows_affected() > 0 {
+            let _ = self.changes.send(t.id.clone());
+        }
+        Ok(done.rows_affected() > 0)
+    }
+
+    fn tournament_changes(&self) -> tokio::sync::broadcast::Receiver<String> {
+        self.changes.subscribe()
     }
 
     async fn close(&self) {

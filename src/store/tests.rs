@@ -153,7 +153,14 @@ conformance!(
     everything_survives_close_and_reopen,
     tournaments_and_their_pairings_round_trip,
     tokens_are_kept_by_hash_once,
-    a_second_server_on_one_database_is_refused,
+    a_second_server_on_a_sqlite_file_is_refused_and_shares_a_postgres_database,
+    leases_are_taken_renewed_released_and_expire,
+    work_is_claimed_by_one_claimer_and_again_after_its_lease_expires,
+    concurrent_claimers_never_take_one_item_twice,
+    open_matches_of_dead_replicas_are_interrupted_and_no_others,
+    leased_upserts_write_only_for_the_holder,
+    tournament_writes_are_announced_to_every_server,
+    exclusive_sections_run_one_at_a_time,
 );
 
 fn policy(id: &str, name: &str, created_at_ms: i64) -> PolicyRecord {
@@ -197,6 +204,7 @@ fn a_match(id: &str, status: &str, created_at_ms: i64) -> MatchRecord {
         summary: r#"{"episodes":0}"#.into(),
         created_at_ms,
         updated_at_ms: created_at_ms,
+        owner: Some("r_test".into()),
     }
 }
 
@@ -800,12 +808,19 @@ async fn tokens_are_kept_by_hash_once(db: &Db) {
     store.close().await;
 }
 
-async fn a_second_server_on_one_database_is_refused(db: &Db) {
+async fn a_second_server_on_a_sqlite_file_is_refused_and_shares_a_postgres_database(db: &Db) {
     let one = db.open().await;
     let two = db.open().await;
     one.claim().await.unwrap();
     // Claiming again in the same store is a no-op.
     one.claim().await.unwrap();
+    if one.shared() {
+        // PostgreSQL: every server is a replica of one deployment.
+        two.claim().await.unwrap();
+        one.close().await;
+        two.close().await;
+        return;
+    }
     match two.claim().await {
         Err(StoreError::Busy(msg)) => assert!(msg.contains("stop"), "{msg}"),
         other => panic!("a second claim was not refused: {other:?}"),
@@ -814,4 +829,243 @@ async fn a_second_server_on_one_database_is_refused(db: &Db) {
     one.close().await;
     two.claim().await.unwrap();
     two.close().await;
+}
+
+fn replica(id: &str) -> ReplicaRecord {
+    ReplicaRecord {
+        id: id.into(),
+        http: Some(format!("http://127.0.0.1:1/{id}")),
+        grpc: Some("127.0.0.1:2".into()),
+        started_at_ms: 5,
+    }
+}
+
+async fn leases_are_taken_renewed_released_and_expire(db: &Db) {
+    let store = db.open().await;
+    let t = LeaseKind::Training;
+    assert!(store.take_lease(t, "t1", "a", 1000, 2000).await.unwrap());
+    // Held: another cannot take it; its holder takes it again (and extends it).
+    assert!(!store.take_lease(t, "t1", "b", 1500, 2500).await.unwrap());
+    assert!(store.take_lease(t, "t1", "a", 1500, 3000).await.unwrap());
+    let held = store.lease(t, "t1").await.unwrap().unwrap();
+    assert_eq!((held.owner.as_str(), held.until_ms), ("a", 3000));
+    // The same id under another kind is another lease.
+    assert!(store.take_lease(LeaseKind::Tournament, "t1", "b", 1500, 2500).await.unwrap());
+    // Expired: anyone takes it; its old holder no longer renews it.
+    assert!(store.take_lease(t, "t1", "b", 3001, 6000).await.unwrap());
+    let a_holds = store.renew_leases("a", 9000).await.unwrap();
+    assert!(a_holds.is_empty(), "{a_holds:?}");
+    let b_holds = store.renew_leases("b", 9000).await.unwrap();
+    assert_eq!(
+        b_holds,
+        vec![
+            ("tournament".to_string(), "t1".to_string()),
+            ("training".to_string(), "t1".to_string())
+        ]
+    );
+    assert_eq!(store.lease(t, "t1").await.unwrap().unwrap().until_ms, 9000);
+    // Only the holder releases.
+    store.release_lease(t, "t1", "a").await.unwrap();
+    assert!(store.lease(t, "t1").await.unwrap().is_some());
+    store.release_lease(t, "t1", "b").await.unwrap();
+    assert!(store.lease(t, "t1").await.unwrap().is_none());
+    // A replica's record and liveness lease.
+    store.register_replica(&replica("r1"), 4000).await.unwrap();
+    assert_eq!(store.get_replica("r1").await.unwrap(), replica("r1"));
+    let live = store.lease(LeaseKind::Replica, "r1").await.unwrap().unwrap();
+    assert_eq!((live.owner.as_str(), live.until_ms), ("r1", 4000));
+    assert!(matches!(store.get_replica("r9").await, Err(StoreError::NotFound(_))));
+    // A start alone on the database drops them all.
+    store.clear_leases().await.unwrap();
+    assert!(store.lease(LeaseKind::Replica, "r1").await.unwrap().is_none());
+    store.close().await;
+}
+
+async fn work_is_claimed_by_one_claimer_and_again_after_its_lease_expires(db: &Db) {
+    let store = db.open().await;
+    for (id, status, at) in [
+        ("t3", "finished", 1),
+        ("t1", "queued", 2),
+        ("t2", "running", 3),
+        ("t4", "interrupted", 4),
+    ] {
+        store.upsert_training(&training(id, status, at)).await.unwrap();
+    }
+    let w = Work::Training;
+    // Oldest first, each once, never a final one.
+    assert_eq!(store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(), Some("t1"));
+    assert_eq!(store.claim_work(w, "b", 100, 200).await.unwrap().as_deref(), Some("t2"));
+    assert_eq!(store.claim_work(w, "b", 150, 250).await.unwrap(), None);
+    // a keeps t1 alive; b's t2 expires and goes to a.
+    store.renew_leases("a", 500).await.unwrap();
+    assert_eq!(store.claim_work(w, "a", 300, 600).await.unwrap().as_deref(), Some("t2"));
+    assert_eq!(store.lease(LeaseKind::Training, "t2").await.unwrap().unwrap().owner, "a");
+    assert_eq!(store.claim_work(w, "c", 400, 700).await.unwrap(), None);
+    // Tournaments: pending and running ones.
+    for (id, status, at) in [("u1", "finished", 1), ("u2", "pending", 2), ("u3", "running", 3)] {
+        store.upsert_tournament(&tournament(id, status, at)).await.unwrap();
+    }
+    let w = Work::Tournament;
+    assert_eq!(store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(), Some("u2"));
+    assert_eq!(store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(), Some("u3"));
+    assert_eq!(store.claim_work(w, "a", 100, 200).await.unwrap(), None);
+    // A tournament whose lease was taken before its record was written is not claimable.
+    assert!(store.take_lease(LeaseKind::Tournament, "u4", "b", 100, 1000).await.unwrap());
+    store.upsert_tournament(&tournament("u4", "pending", 4)).await.unwrap();
+    assert_eq!(store.claim_work(w, "c", 300, 400).await.unwrap().as_deref(), Some("u2"));
+    assert_eq!(store.claim_work(w, "c", 300, 400).await.unwrap().as_deref(), Some("u3"));
+    assert_eq!(store.claim_work(w, "c", 300, 400).await.unwrap(), None);
+    store.close().await;
+}
+
+async fn concurrent_claimers_never_take_one_item_twice(db: &Db) {
+    let store = db.open().await;
+    for k in 0..12 {
+        store
+            .upsert_training(&training(&format!("t{k:02}"), "queued", k))
+            .await
+            .unwrap();
+    }
+    let mut tasks = tokio::task::JoinSet::new();
+    for c in 0..6 {
+        let store = store.clone();
+        tasks.spawn(async move {
+            let me = format!("c{c}");
+            let mut got = Vec::new();
+            while let Some(id) = store.claim_work(Work::Training, &me, 100, 10_000).await.unwrap() {
+                got.push(id);
+            }
+            got
+        });
+    }
+    let mut all = Vec::new();
+    while let Some(got) = tasks.join_next().await {
+        all.extend(got.unwrap());
+    }
+    all.sort();
+    let want: Vec<String> = (0..12).map(|k| format!("t{k:02}")).collect();
+    assert_eq!(all, want, "each item claimed exactly once");
+    store.close().await;
+}
+
+async fn open_matches_of_dead_replicas_are_interrupted_and_no_others(db: &Db) {
+    let store = db.open().await;
+    store.register_replica(&replica("dead"), 1000).await.unwrap();
+    store.register_replica(&replica("alive"), 5000).await.unwrap();
+    let owned = |id: &str, status: &str, owner: Option<&str>| MatchRecord {
+        owner: owner.map(str::to_string),
+        ..a_match(id, status, 1)
+    };
+    for m in [
+        owned("m1", "open", Some("dead")),
+        owned("m2", "open", Some("alive")),
+        owned("m3", "open", Some("me")),
+        owned("m4", "finished", Some("dead")),
+        owned("m5", "open", Some("never-registered")),
+        owned("m6", "open", None),
+    ] {
+        store.upsert_match(&m).await.unwrap();
+    }
+    let n = store
+        .interrupt_orphaned_matches("me", "interrupted", 2000)
+        .await
+        .unwrap();
+    assert_eq!(n, 2);
+    let status = |id: &'static str| {
+        let store = store.clone();
+        async move { store.get_match(id).await.unwrap() }
+    };
+    let m1 = status("m1").await;
+    assert_eq!((m1.status.as_str(), m1.updated_at_ms), ("interrupted", 2000));
+    assert_eq!(status("m2").await.status, "open");
+    assert_eq!(status("m3").await.status, "open");
+    assert_eq!(status("m4").await.status, "finished");
+    assert_eq!(status("m5").await.status, "interrupted");
+    // A match of no owner is a single server's, settled at its start.
+    assert_eq!(status("m6").await.status, "open");
+    store.close().await;
+}
+
+async fn leased_upserts_write_only_for_the_holder(db: &Db) {
+    let store = db.open().await;
+    store.upsert_training(&training("t1", "queued", 1)).await.unwrap();
+    store.take_lease(LeaseKind::Training, "t1", "a", 0, 1000).await.unwrap();
+    let running = TrainingRecord {
+        status: "running".into(),
+        done: 7,
+        ..training("t1", "queued", 1)
+    };
+    assert!(!store.upsert_training_leased(&running, "b").await.unwrap());
+    assert_eq!(store.get_training("t1").await.unwrap().status, "queued");
+    assert!(store.upsert_training_leased(&running, "a").await.unwrap());
+    assert_eq!(store.get_training("t1").await.unwrap(), running);
+    store.upsert_tournament(&tournament("u1", "pending", 1)).await.unwrap();
+    store.take_lease(LeaseKind::Tournament, "u1", "a", 0, 1000).await.unwrap();
+    let done = TournamentRecord {
+        status: "finished".into(),
+        ..tournament("u1", "pending", 1)
+    };
+    assert!(!store.upsert_tournament_leased(&done, "b").await.unwrap());
+    assert_eq!(store.get_tournament("u1").await.unwrap().status, "pending");
+    assert!(store.upsert_tournament_leased(&done, "a").await.unwrap());
+    assert_eq!(store.get_tournament("u1").await.unwrap().status, "finished");
+    store.close().await;
+}
+
+async fn tournament_writes_are_announced_to_every_server(db: &Db) {
+    let one = db.open().await;
+    // Another server on a shared database; the same one on a SQLite file.
+    let two = if one.shared() { db.open().await } else { one.clone() };
+    let mut heard = two.tournament_changes();
+    // LISTEN is asynchronous: write until the listener hears, at most 5 s.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    one.upsert_tournament(&tournament("u1", "pending", 1)).await.unwrap();
+    let first = loop {
+        match tokio::time::timeout(std::time::Duration::from_millis(200), heard.recv()).await {
+            Ok(got) => break got.unwrap(),
+            Err(_) => {
+                assert!(std::time::Instant::now() < deadline, "no change was heard");
+                one.upsert_tournament(&tournament("u1", "pending", 1)).await.unwrap();
+            }
+        }
+    };
+    assert_eq!(first, "u1");
+    while heard.try_recv().is_ok() {}
+    one.commit_pairings(&[pairing("u1", 0, None)], &[], &[])
+        .await
+        .unwrap();
+    let got = tokio::time::timeout(std::time::Duration::from_secs(5), heard.recv())
+        .await
+        .expect("a stored pairing is announced")
+        .unwrap();
+    assert_eq!(got, "u1");
+    one.close().await;
+    two.close().await;
+}
+
+async fn exclusive_sections_run_one_at_a_time(db: &Db) {
+    let one = db.open().await;
+    if !one.shared() {
+        // One server a file: nothing to exclude, the section is open at once.
+        let _a = one.exclusive(7).await.unwrap();
+        let _b = one.exclusive(7).await.unwrap();
+        one.close().await;
+        return;
+    }
+    let two = db.open().await;
+    let held = one.exclusive(7).await.unwrap();
+    let waiting = tokio::spawn(async move {
+        let _got = two.exclusive(7).await.unwrap();
+        two.close().await;
+    });
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    assert!(!waiting.is_finished(), "a second holder entered the section");
+    // Another key is another section.
+    drop(one.exclusive(8).await.unwrap());
+    drop(held);
+    tokio::time::timeout(std::time::Duration::from_secs(5), waiting)
+        .await
+        .expect("the section opens once its holder leaves")
+        .unwrap();
+    one.close().await;
 }

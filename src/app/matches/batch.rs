@@ -39,7 +39,7 @@ use crate::app::views::{BatchMatchError, BatchObservations, BatchView, CreatedBa
 use crate::app::{App, GameInput, Now, game_name, random_hex, random_seed};
 use crate::game::{Game, OutcomeKind, Role};
 use crate::rng::seeded;
-use crate::store::EpisodeRecord;
+use crate::store::{EpisodeRecord, LeaseKind};
 
 /// The most matches in one batch.
 pub const MAX_BATCH: u32 = 1024;
@@ -340,6 +340,10 @@ impl App {
                 in_flight: None,
             }),
         });
+        if self.inner.store.shared() {
+            // Other replicas send its requests here while this replica lives.
+            self.take_lease(LeaseKind::Batch, &id).await?;
+        }
         self.inner.matches.insert_batch(id.clone(), batch.clone());
         tracing::debug!(batch_id = %id, matches = n, "batch opened");
         Ok(CreatedBatch {
@@ -352,7 +356,7 @@ impl App {
     /// An open batch that `token` holds.
     async fn held_batch(&self, id: &str, token: Option<&str>) -> Result<Arc<Batch>, AppError> {
         let Some(batch) = self.inner.matches.get_batch(id) else {
-            return Err(batch_not_found(id));
+            return Err(self.batch_not_here(id).await);
         };
         match batch.authenticate(token) {
             Ok(()) => Ok(batch),
@@ -361,12 +365,20 @@ impl App {
     }
 
     /// A batch as anyone may see it.
-    pub fn get_batch(&self, id: &str) -> Result<BatchView, AppError> {
-        self.inner
-            .matches
-            .get_batch(id)
-            .map(|b| b.view())
-            .ok_or_else(|| batch_not_found(id))
+    pub async fn get_batch(&self, id: &str) -> Result<BatchView, AppError> {
+        match self.inner.matches.get_batch(id) {
+            Some(b) => Ok(b.view()),
+            None => Err(self.batch_not_here(id).await),
+        }
+    }
+
+    /// `elsewhere` for a batch another live replica holds, `batch_not_found` otherwise.
+    async fn batch_not_here(&self, id: &str) -> AppError {
+        match self.holder(LeaseKind::Batch, id).await {
+            Ok(Some(owner)) => AppError::elsewhere(&format!("batch {id:?}"), owner),
+            Ok(None) => batch_not_found(id),
+            Err(e) => e,
+        }
     }
 
     /// Plays one action index per match, in column order (see [`BatchView::actions`]).
@@ -557,6 +569,9 @@ impl App {
             e.committed.send_replace(u64::MAX);
         }
         self.inner.matches.remove_batch(&batch.id);
+        if self.inner.store.shared() {
+            self.release_lease(LeaseKind::Batch, &batch.id).await;
+        }
         tracing::debug!(batch_id = %batch.id, "batch ended");
         stored
     }

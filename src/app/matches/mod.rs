@@ -37,7 +37,7 @@ use super::views::{
 use super::{App, GameInput, Now, game_name, random_seed, tokens};
 use crate::game::{Action, Game, Role};
 use crate::rng::seeded;
-use crate::store::StoreError;
+use crate::store::{MatchRecord, StoreError};
 
 /// Who sits in a seat.
 #[derive(Clone, Debug, PartialEq)]
@@ -115,6 +115,9 @@ impl App {
         }
         match self.inner.store.get_match(id).await {
             Ok(rec) => {
+                if let Some(owner) = self.match_owner(&rec).await? {
+                    return Err(AppError::elsewhere(&format!("match {id:?}"), owner));
+                }
                 let refused = match token {
                     None => Some(tokens::Refused::Missing),
                     Some(t) => {
@@ -133,6 +136,14 @@ impl App {
             }
             Err(StoreError::NotFound(_)) => Err(match_not_found(id)),
             Err(e) => Err(e.into()),
+        }
+    }
+
+    /// The other live replica that holds an open match in memory, if any.
+    async fn match_owner(&self, rec: &MatchRecord) -> Result<Option<crate::app::Owner>, AppError> {
+        match (&rec.owner, rec.status == MatchStatus::Open.name()) {
+            (Some(owner), true) => self.live_owner(owner).await,
+            _ => Ok(None),
         }
     }
 
@@ -156,6 +167,11 @@ impl App {
                 first: true,
                 stored: None,
             });
+        }
+        if let Ok(rec) = self.inner.store.get_match(id).await
+            && let Some(owner) = self.match_owner(&rec).await?
+        {
+            return Err(AppError::elsewhere(&format!("match {id:?}"), owner));
         }
         let info = self.get_match(id).await?;
         Ok(MatchFollower {
@@ -266,7 +282,7 @@ impl App {
         self.inner.store.insert_tokens(&issued).await?;
         self.inner
             .store
-            .upsert_match(&st.record(now.unix_ms))
+            .upsert_match(&self.inner.matches.owned(st.record(now.unix_ms)))
             .await?;
         let entry = Arc::new(Entry {
             state: Mutex::new(st),

@@ -221,6 +221,8 @@ pub(crate) fn played_match_records(
         summary: serde_json::to_string(&view).expect("a view serialises"),
         created_at_ms: unix_ms,
         updated_at_ms: unix_ms,
+        // Played to its end in one go: nobody holds it.
+        owner: None,
     };
     let episodes = logs
         .iter()

@@ -63,17 +63,26 @@ pub(crate) struct Matches {
     /// Open batches by id (their matches are in `map` too).
     batches: RwLock<HashMap<String, Arc<Batch>>>,
     writer: mpsc::Sender<Commit>,
+    /// This server's replica id, written as the owner of every match record it writes.
+    replica: String,
 }
 
 impl Matches {
-    pub(crate) fn new(store: Arc<dyn Store>) -> Matches {
+    pub(crate) fn new(store: Arc<dyn Store>, replica: String) -> Matches {
         let (tx, rx) = mpsc::channel(4096);
-        tokio::spawn(write_loop(store, rx));
+        tokio::spawn(write_loop(store, rx, replica.clone()));
         Matches {
             map: RwLock::new(HashMap::new()),
             batches: RwLock::new(HashMap::new()),
             writer: tx,
+            replica,
         }
+    }
+
+    /// `rec` as this replica's: the one that holds the match in memory.
+    pub(crate) fn owned(&self, mut rec: MatchRecord) -> MatchRecord {
+        rec.owner = Some(self.replica.clone());
+        rec
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -186,7 +195,7 @@ impl Matches {
 }
 
 /// Commits what arrives, grouping everything waiting into one transaction.
-async fn write_loop(store: Arc<dyn Store>, mut rx: mpsc::Receiver<Commit>) {
+async fn write_loop(store: Arc<dyn Store>, mut rx: mpsc::Receiver<Commit>, replica: String) {
     while let Some(first) = rx.recv().await {
         let mut batch = vec![first];
         while batch.len() < 512 {
@@ -198,6 +207,10 @@ async fn write_loop(store: Arc<dyn Store>, mut rx: mpsc::Receiver<Commit>) {
         let matches: Vec<MatchRecord> = batch
             .iter()
             .flat_map(|c| c.matches.iter().cloned())
+            .map(|mut m| {
+                m.owner = Some(replica.clone());
+                m
+            })
             .collect();
         let episodes: Vec<EpisodeRecord> = batch
             .iter()

@@ -13,6 +13,7 @@ use crate::app::states::TournamentStatus;
 use crate::app::views::{CreatedEntrant, CreatedTournament, PerRole};
 use crate::app::{App, Now, game_name, random_seed, tokens};
 use crate::game::{Game, Role};
+use crate::store::LeaseKind;
 
 /// Whether a name may name an entrant.
 fn valid_name(name: &str) -> bool {
@@ -233,6 +234,8 @@ impl App {
         };
         let live = self.live_tournament(id.clone(), stored, now.unix_ms, None, Some(permit))?;
         self.inner.store.insert_tokens(&issued).await?;
+        // Its lease first: no other replica claims it between its insert and its start.
+        self.take_lease(LeaseKind::Tournament, &id).await?;
         self.inner.store.upsert_tournament(&live.record()).await?;
         self.launch(live);
         Ok(CreatedTournament {

@@ -37,7 +37,7 @@ use super::tokens::TokenHash;
 use super::views::{Assignment, PairingEvent, TournamentView};
 use super::{App, GameInput, Now};
 use crate::game::Game;
-use crate::store::{StoreError, TournamentRecord};
+use crate::store::{LeaseKind, StoreError, TournamentRecord};
 use crate::tournament::{Pairing, PairingResult};
 
 /// The longest a long-poll for the next match waits.
@@ -128,6 +128,8 @@ struct Live {
     presence_changed: Notify,
     /// The creator's share of the running-tournament limit.
     _permit: Option<Permit>,
+    /// Set when another replica took its lease: it stops here without writing.
+    lost: std::sync::atomic::AtomicBool,
 }
 
 impl Live {
@@ -240,6 +242,10 @@ impl Tournaments {
     pub(crate) fn running(&self) -> usize {
         self.live.read().expect("lock").len()
     }
+
+    fn all(&self) -> Vec<Arc<Live>> {
+        self.live.read().expect("lock").values().cloned().collect()
+    }
 }
 
 impl App {
@@ -296,6 +302,7 @@ impl App {
             cancel: watch::channel(false).0,
             presence_changed: Notify::new(),
             _permit: permit,
+            lost: std::sync::atomic::AtomicBool::new(false),
         };
         Ok(Arc::new(live))
     }
@@ -306,6 +313,12 @@ impl App {
         let app = self.clone();
         tokio::spawn(async move {
             let outcome = app.run_tournament(&live).await;
+            if live.lost.load(std::sync::atomic::Ordering::SeqCst) {
+                tracing::warn!(tournament = %live.id, "another replica coordinates this tournament now; stopped here");
+                live.close_assignments();
+                app.inner.tournaments.remove(&live.id);
+                return;
+            }
             let status = match outcome {
                 Ok(status) => status,
                 Err(e) if !app.is_ready() => {
@@ -320,40 +333,52 @@ impl App {
                 }
             };
             live.lock().status = status;
-            if let Err(e) = app.inner.store.upsert_tournament(&live.record()).await {
-                tracing::error!(tournament = %live.id, error = %e, "could not store a tournament's final state");
+            let me = app.replica_id().to_string();
+            match app.inner.store.upsert_tournament_leased(&live.record(), &me).await {
+                Ok(true) => {}
+                Ok(false) => tracing::warn!(tournament = %live.id, "another replica coordinates this tournament now; its end is that one's to store"),
+                Err(e) => tracing::error!(tournament = %live.id, error = %e, "could not store a tournament's final state"),
             }
             live.close_assignments();
             live.publish(true);
             app.inner.tournaments.remove(&live.id);
+            app.release_lease(LeaseKind::Tournament, &live.id).await;
             tracing::info!(tournament = %live.id, %status, "tournament over");
         });
     }
 
-    /// Resumes the tournaments a previous process left pending or running.
-    pub(crate) async fn resume_tournaments(&self) -> Result<usize, AppError> {
-        let records = self
-            .inner
-            .store
-            .tournaments_with_status(&[
-                TournamentStatus::Pending.name(),
-                TournamentStatus::Running.name(),
-            ])
-            .await?;
-        let n = records.len();
-        for rec in records {
-            let stored = self.read_stored(&rec).await?;
-            tracing::info!(tournament = %rec.id, done = stored.results.len(), "resuming a tournament");
-            let live = self.live_tournament(
-                rec.id,
-                stored.spec,
-                rec.created_at_ms,
-                Some((stored.prepared, stored.results)),
-                None,
-            )?;
-            self.launch(live);
+    /// Resumes a tournament this replica has claimed (left pending or running by a
+    /// previous process or a replica that died) from its stored pairings.
+    pub(crate) async fn resume_tournament(&self, id: &str) -> Result<(), AppError> {
+        if self.inner.tournaments.get(id).is_some() {
+            return Ok(());
         }
-        Ok(n)
+        let rec = self.inner.store.get_tournament(id).await?;
+        let stored = self.read_stored(&rec).await?;
+        if stored.status.is_final() {
+            self.release_lease(LeaseKind::Tournament, id).await;
+            return Ok(());
+        }
+        tracing::info!(tournament = %rec.id, done = stored.results.len(), "resuming a tournament");
+        let live = self.live_tournament(
+            rec.id,
+            stored.spec,
+            rec.created_at_ms,
+            Some((stored.prepared, stored.results)),
+            None,
+        )?;
+        self.launch(live);
+        Ok(())
+    }
+
+    /// Stops, without writing, the tournaments whose lease this replica no longer holds.
+    pub(crate) fn drop_lost_tournaments(&self, holds: impl Fn(&str) -> bool) {
+        for live in self.inner.tournaments.all() {
+            if !holds(&live.id) {
+                live.lost.store(true, std::sync::atomic::Ordering::SeqCst);
+                live.cancel.send_replace(true);
+            }
+        }
     }
 
     /// A stored tournament with its stored pairings.
@@ -394,6 +419,11 @@ impl App {
     /// `tournament_over` for a tournament that is not live (`tournament_not_found` for
     /// one that never was).
     async fn not_live(&self, id: &str) -> AppError {
+        match self.holder(LeaseKind::Tournament, id).await {
+            Ok(Some(owner)) => return AppError::elsewhere(&format!("tournament {id:?}"), owner),
+            Ok(None) => {}
+            Err(e) => return e,
+        }
         match self.get_tournament(id).await {
             Ok(view) => AppError::precondition(
                 ErrorCode::TournamentOver,
@@ -437,13 +467,37 @@ impl App {
                     first: Some(first),
                     events: Some(events),
                     live: Some(live),
+                    remote: None,
                 })
             }
-            None => Ok(TournamentFollower {
-                first: Some(self.get_tournament(id).await?),
-                events: None,
-                live: None,
-            }),
+            None => {
+                // Coordinated by another replica (or over): what the store hears of it.
+                let changes = self.inner.store.tournament_changes();
+                let rec = self
+                    .inner
+                    .store
+                    .get_tournament(id)
+                    .await
+                    .map_err(|e| match e {
+                        StoreError::NotFound(_) => tournament_not_found(id),
+                        e => e.into(),
+                    })?;
+                let stored = self.read_stored(&rec).await?;
+                let first = stored.view(&rec);
+                let remote = (!first.status.is_final()).then(|| Remote {
+                    app: self.clone(),
+                    id: id.to_string(),
+                    changes,
+                    seen: stored.results.iter().map(|(p, _)| p.index).collect(),
+                    pending: Default::default(),
+                });
+                Ok(TournamentFollower {
+                    first: Some(first),
+                    events: None,
+                    live: None,
+                    remote,
+                })
+            }
         }
     }
 }
@@ -460,6 +514,79 @@ pub struct TournamentFollower {
     first: Option<TournamentView>,
     events: Option<broadcast::Receiver<TournamentEvent>>,
     live: Option<Arc<Live>>,
+    /// For a tournament another replica coordinates: its stored state, read again on each
+    /// change the store announces (`LISTEN`) and at least every [`REMOTE_POLL`].
+    remote: Option<Remote>,
+}
+
+/// How often a follower of a tournament coordinated elsewhere reads it without being told.
+const REMOTE_POLL: Duration = Duration::from_secs(2);
+
+struct Remote {
+    app: App,
+    id: String,
+    changes: broadcast::Receiver<String>,
+    /// Pairings already told.
+    seen: std::collections::HashSet<u32>,
+    pending: std::collections::VecDeque<TournamentEvent>,
+}
+
+impl Remote {
+    /// The next event: stored pairings not told yet, then the tournament's view.
+    async fn next(&mut self) -> Option<TournamentEvent> {
+        loop {
+            if let Some(e) = self.pending.pop_front() {
+                return Some(e);
+            }
+            let told = tokio::time::timeout(REMOTE_POLL, async {
+                loop {
+                    match self.changes.recv().await {
+                        Ok(id) if id == self.id => return true,
+                        Ok(_) => continue,
+                        Err(broadcast::error::RecvError::Lagged(_)) => return true,
+                        Err(broadcast::error::RecvError::Closed) => {
+                            std::future::pending::<()>().await;
+                        }
+                    }
+                }
+            })
+            .await
+            .is_ok();
+            let rec = match self.app.inner.store.get_tournament(&self.id).await {
+                Ok(rec) => rec,
+                Err(e) => {
+                    tracing::warn!(tournament = %self.id, error = %e, "cannot read a followed tournament");
+                    continue;
+                }
+            };
+            let Ok(stored) = self.app.read_stored(&rec).await else {
+                continue;
+            };
+            let view = stored.view(&rec);
+            let fresh: Vec<_> = stored
+                .results
+                .iter()
+                .filter(|(p, _)| !self.seen.contains(&p.index))
+                .cloned()
+                .collect();
+            if fresh.is_empty() && !told && !view.status.is_final() {
+                continue;
+            }
+            for (p, r) in fresh {
+                self.seen.insert(p.index);
+                self.pending.push_back(TournamentEvent::MatchFinished(PairingEvent {
+                    tournament_id: self.id.clone(),
+                    pairing: p.index,
+                    defender: stored.spec.entrants[p.defender].name.clone(),
+                    invader: stored.spec.entrants[p.invader].name.clone(),
+                    match_id: r.match_id.clone(),
+                    result: Some(r),
+                }));
+            }
+            self.pending
+                .push_back(TournamentEvent::Updated(Box::new(view)));
+        }
+    }
 }
 
 impl TournamentFollower {
@@ -469,8 +596,18 @@ impl TournamentFollower {
         if let Some(v) = self.first.take() {
             if v.status.is_final() {
                 self.events = None;
+                self.remote = None;
             }
             return Some(TournamentEvent::Updated(Box::new(v)));
+        }
+        if let Some(remote) = self.remote.as_mut() {
+            let e = remote.next().await;
+            if let Some(TournamentEvent::Updated(v)) = &e
+                && v.status.is_final()
+            {
+                self.remote = None;
+            }
+            return e;
         }
         let events = self.events.as_mut()?;
         match events.recv().await {
@@ -551,6 +688,7 @@ mod tests {
             cancel: watch::channel(false).0,
             presence_changed: Notify::new(),
             _permit: None,
+            lost: std::sync::atomic::AtomicBool::new(false),
         }
     }
 

@@ -51,7 +51,16 @@ impl App {
             st.status = TournamentStatus::Running;
             st.presence.start_play(Instant::now());
         }
-        self.inner.store.upsert_tournament(&live.record()).await?;
+        let me = self.replica_id().to_string();
+        if !self
+            .inner
+            .store
+            .upsert_tournament_leased(&live.record(), &me)
+            .await?
+        {
+            live.lost.store(true, std::sync::atomic::Ordering::SeqCst);
+            return Ok(TournamentStatus::Cancelled);
+        }
         live.publish(true);
         self.play(live).await
     }
@@ -146,15 +155,17 @@ impl App {
         for (k, p) in entrants.into_iter().enumerate() {
             if let Some([d, i]) = p.trained {
                 let name = &live.spec.entrants[k].name;
+                // Its unique name keeps one copy when a coordinator that lost its lease
+                // trained the same entrant from the same seed.
                 let d = self
-                    .store_policy(named(name, Role::Defender), d, false)
+                    .store_policy_once(named(name, Role::Defender), d)
                     .await?;
                 let i = self
-                    .store_policy(named(name, Role::Invader), i, false)
+                    .store_policy_once(named(name, Role::Invader), i)
                     .await?;
                 ids[k] = Some(PerRole {
-                    defender: d.id,
-                    invader: i.id,
+                    defender: d,
+                    invader: i,
                 });
             }
             exploitability.push(PerRole {

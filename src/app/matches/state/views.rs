@@ -116,6 +116,8 @@ impl MatchState {
             summary: serde_json::to_string(&view).expect("a view serialises"),
             created_at_ms: self.created_at_ms,
             updated_at_ms: view.updated_at_ms,
+            // The registry's writer names the replica that holds the match.
+            owner: None,
         }
     }
 

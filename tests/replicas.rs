@@ -1,0 +1,525 @@
+//! Several `territory serve` processes on one PostgreSQL database, each a replica: started
+//! together on a fresh database (the references built once), one of them killed with
+//! SIGKILL while it runs a tournament, a training or holds a match, and the others going
+//! on with that work. Each test has a database of its own, dropped after it.
+//!
+//! Without a PostgreSQL server (`TERRITORY_TEST_POSTGRES`, by default
+//! postgres://postgres@127.0.0.1:5432/postgres) they say so in one line and pass, unless
+//! `TERRITORY_REQUIRE_POSTGRES` is set (CI), which fails them.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+use sqlx::Connection as _;
+
+/// The lease of these replicas: short, so that a death is noticed within seconds.
+const LEASE_MS: u64 = 1500;
+
+/// A database of its own on the test server, dropped with this.
+struct PgDb {
+    admin: String,
+    name: String,
+    url: String,
+}
+
+impl PgDb {
+    async fn create() -> Option<PgDb> {
+        let admin = std::env::var("TERRITORY_TEST_POSTGRES")
+            .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/postgres".into());
+        let connected =
+            tokio::time::timeout(Duration::from_secs(5), sqlx::PgConnection::connect(&admin))
+                .await;
+        let mut conn = match connected {
+            Ok(Ok(c)) => c,
+            Ok(Err(e)) => return skip(&admin, &e.to_string()),
+            Err(_) => return skip(&admin, "no answer in 5 s"),
+        };
+        let name = format!("territory_replicas_{}", std::process::id())
+            + &format!("_{}", rand_suffix());
+        sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE \"{name}\"")))
+            .execute(&mut conn)
+            .await
+            .unwrap();
+        let _ = conn.close().await;
+        let (base, _) = admin.rsplit_once('/').expect("a database in the URL");
+        Some(PgDb {
+            url: format!("{base}/{name}"),
+            admin,
+            name,
+        })
+    }
+
+    async fn connect(&self) -> sqlx::PgConnection {
+        sqlx::PgConnection::connect(&self.url).await.unwrap()
+    }
+}
+
+fn rand_suffix() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    format!("{nanos:08x}")
+}
+
+fn skip(admin: &str, why: &str) -> Option<PgDb> {
+    if std::env::var_os("TERRITORY_REQUIRE_POSTGRES").is_some() {
+        panic!("PostgreSQL is required (TERRITORY_REQUIRE_POSTGRES) but {admin} failed: {why}");
+    }
+    use std::io::Write as _;
+    let _ = writeln!(
+        std::io::stderr(),
+        "replica tests skipped: no PostgreSQL at {admin} ({why}); set TERRITORY_TEST_POSTGRES to one"
+    );
+    None
+}
+
+impl Drop for PgDb {
+    fn drop(&mut self) {
+        let (admin, name) = (self.admin.clone(), self.name.clone());
+        let _ = std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .unwrap();
+            rt.block_on(async {
+                if let Ok(mut conn) = sqlx::PgConnection::connect(&admin).await {
+                    let _ = sqlx::query(sqlx::AssertSqlSafe(format!(
+                        "DROP DATABASE IF EXISTS \"{name}\" WITH (FORCE)"
+                    )))
+                    .execute(&mut conn)
+                    .await;
+                }
+            });
+        })
+        .join();
+    }
+}
+
+/// One `territory serve` process on ephemeral ports.
+struct Replica {
+    child: Child,
+    http: String,
+    grpc: String,
+    id: String,
+    log: Arc<Mutex<Vec<String>>>,
+}
+
+impl Replica {
+    fn start(db: &str) -> Replica {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_territory"))
+            .args(["serve", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--db", db])
+            .args(["--lease-ms", &LEASE_MS.to_string(), "--training-workers", "1"])
+            .env_remove("TERRITORY_ADMIN_TOKEN")
+            .env("RUST_LOG", "info")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the binary starts");
+        let (tx, rx) = mpsc::channel();
+        let log = Arc::new(Mutex::new(Vec::new()));
+        let kept = log.clone();
+        let stderr = child.stderr.take().expect("piped");
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                kept.lock().unwrap().push(line.clone());
+                let _ = tx.send(line);
+            }
+        });
+        let started = Instant::now();
+        loop {
+            let left = Duration::from_secs(180).saturating_sub(started.elapsed());
+            let line = rx.recv_timeout(left).unwrap_or_else(|_| {
+                panic!("no `listening` line; log:\n{}", log.lock().unwrap().join("\n"))
+            });
+            if line.contains("listening") {
+                let field = |name: &str| {
+                    line.split_whitespace()
+                        .find_map(|w| w.strip_prefix(&format!("{name}=")))
+                        .map(|v| v.trim_matches(|c| c == '"' || c == ',').to_string())
+                        .unwrap_or_else(|| panic!("no {name}= in {line}"))
+                };
+                return Replica {
+                    http: format!("http://{}", field("http")),
+                    grpc: field("grpc"),
+                    id: field("replica"),
+                    child,
+                    log,
+                };
+            }
+        }
+    }
+
+    fn kill(&mut self) {
+        self.child.kill().expect("SIGKILL");
+        self.child.wait().expect("reaped");
+    }
+
+    fn logged(&self, what: &str) -> bool {
+        self.log.lock().unwrap().iter().any(|l| l.contains(what))
+    }
+}
+
+impl Drop for Replica {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// `n` replicas started at once on `db` (a fresh database: they race to build the
+/// reference policies).
+fn start_replicas(db: &str, n: usize) -> Vec<Replica> {
+    let handles: Vec<_> = (0..n)
+        .map(|_| {
+            let db = db.to_string();
+            std::thread::spawn(move || Replica::start(&db))
+        })
+        .collect();
+    let replicas: Vec<Replica> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+    let client = reqwest::Client::new();
+    let rt = tokio::runtime::Handle::current();
+    for r in &replicas {
+        let url = format!("{}/readyz", r.http);
+        let started = Instant::now();
+        loop {
+            let ok = tokio::task::block_in_place(|| {
+                rt.block_on(async { client.get(&url).send().await.map(|r| r.status() == 200) })
+            });
+            if matches!(ok, Ok(true)) {
+                break;
+            }
+            assert!(started.elapsed() < Duration::from_secs(120), "replica never ready");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    replicas
+}
+
+/// A client that does not follow redirects: the tests look at them.
+fn client() -> reqwest::Client {
+    reqwest::Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .build()
+        .unwrap()
+}
+
+async fn call(
+    method: reqwest::Method,
+    url: &str,
+    token: Option<&str>,
+    body: Option<Value>,
+) -> (u16, reqwest::header::HeaderMap, Value) {
+    let mut req = client().request(method, url);
+    if let Some(t) = token {
+        req = req.bearer_auth(t);
+    }
+    if let Some(b) = body {
+        req = req.json(&b);
+    }
+    let resp = req.send().await.unwrap_or_else(|e| panic!("{url}: {e}"));
+    let status = resp.status().as_u16();
+    let headers = resp.headers().clone();
+    let text = resp.text().await.unwrap();
+    (status, headers, serde_json::from_str(&text).unwrap_or(Value::String(text)))
+}
+
+async fn get(url: &str) -> Value {
+    let (status, _, v) = call(reqwest::Method::GET, url, None, None).await;
+    assert_eq!(status, 200, "GET {url}: {v}");
+    v
+}
+
+async fn post(url: &str, body: Value) -> Value {
+    let (status, _, v) = call(reqwest::Method::POST, url, None, Some(body)).await;
+    assert!((200..300).contains(&status), "POST {url}: {status} {v}");
+    v
+}
+
+/// Polls `probe` every 100 ms until it returns `Some`, for at most `limit`.
+async fn eventually<T, F, Fut>(limit: Duration, what: &str, mut probe: F) -> T
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Option<T>>,
+{
+    let started = Instant::now();
+    loop {
+        if let Some(v) = probe().await {
+            return v;
+        }
+        assert!(started.elapsed() < limit, "{what}: not within {limit:?}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+async fn lease_owner(db: &PgDb, kind: &str, id: &str) -> Option<(String, i64)> {
+    let mut conn = db.connect().await;
+    let row: Option<(String, i64)> =
+        sqlx::query_as("SELECT owner, until_ms FROM leases WHERE kind = $1 AND id = $2")
+            .bind(kind)
+            .bind(id)
+            .fetch_optional(&mut conn)
+            .await
+            .unwrap();
+    let _ = conn.close().await;
+    row
+}
+
+const ENTRANTS: [&str; 4] = ["nash", "random", "minimax-q", "wolf-phc"];
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
+    let Some(db) = PgDb::create().await else {
+        return;
+    };
+    let mut replicas = start_replicas(&db.url, 3);
+    // The references were built once, and every replica serves the same ones.
+    let ids = |v: &Value| {
+        let mut ids: Vec<String> = v["policies"]
+            .as_array()
+            .unwrap_or_else(|| v.as_array().expect("a list"))
+            .iter()
+            .map(|p| p["id"].as_str().unwrap().to_string())
+            .collect();
+        ids.sort();
+        ids
+    };
+    let first = ids(&get(&format!("{}/v1/policies", replicas[0].http)).await);
+    assert!(!first.is_empty());
+    for r in &replicas[1..] {
+        assert_eq!(ids(&get(&format!("{}/v1/policies", r.http)).await), first);
+    }
+    let building: Vec<bool> = replicas
+        .iter()
+        .map(|r| r.logged("storing reference policy"))
+        .collect();
+    assert_eq!(
+        building.iter().filter(|b| **b).count(),
+        1,
+        "exactly one replica builds the references: {building:?}"
+    );
+
+    let episodes = 4000;
+    let body = json!({
+        "preset": "paper-6x6", "episodes": episodes, "seed": 11,
+        "entrants": ENTRANTS.iter().map(|n| json!({"name": n, "policy": n})).collect::<Vec<_>>(),
+    });
+    let created = post(&format!("{}/v1/tournaments", replicas[0].http), body).await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let total = ENTRANTS.len() * (ENTRANTS.len() - 1);
+    // The first pairings stored, the coordinator dies.
+    let at_kill = eventually(Duration::from_secs(60), "a first pairing", || async {
+        let t = get(&format!("{}/v1/tournaments/{id}", replicas[1].http)).await;
+        let done = t["progress"]["done"].as_u64().unwrap_or(0) as usize;
+        (done > 0).then_some(done)
+    })
+    .await;
+    replicas[0].kill();
+    let killed_at = Instant::now();
+    assert!(
+        at_kill < total,
+        "the tournament ended before its coordinator was killed; give it more episodes"
+    );
+    // Another replica takes it over within two leases of its lease's end, and finishes.
+    let t = eventually(Duration::from_secs(120), "the tournament finishes", || async {
+        let t = get(&format!("{}/v1/tournaments/{id}", replicas[1].http)).await;
+        (t["status"] == "finished").then_some(t)
+    })
+    .await;
+    let took_over = replicas[1..]
+        .iter()
+        .find(|r| r.logged("resuming a tournament"))
+        .expect("a live replica resumed the tournament");
+    assert!(took_over.logged(&id));
+    eprintln!(
+        "tournament {id}: {at_kill} of {total} pairings stored at the kill; finished {:.1} s after it on {}",
+        killed_at.elapsed().as_secs_f64(),
+        took_over.id
+    );
+    // Every pairing stored exactly once.
+    let mut conn = db.connect().await;
+    let numbers: Vec<i64> = sqlx::query_scalar(
+        "SELECT number FROM tournament_pairings WHERE tournament_id = $1 ORDER BY number",
+    )
+    .bind(&id)
+    .fetch_all(&mut conn)
+    .await
+    .unwrap();
+    let _ = conn.close().await;
+    assert_eq!(numbers, (0..total as i64).collect::<Vec<_>>());
+
+    // The standings are those of `territory tournament` with the same entrants and seed.
+    let mut cli = Command::new(env!("CARGO_BIN_EXE_territory"));
+    cli.args(["tournament", "--preset", "paper-6x6", "--seed", "11", "--json"])
+        .args(["--episodes", &episodes.to_string()]);
+    for n in ENTRANTS {
+        cli.args(["--entrant", n]);
+    }
+    let out = cli.output().expect("the CLI runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let local: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for role in ["defender", "invader"] {
+        let rows = |v: &Value| {
+            v["standings"][role]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|r| {
+                    (
+                        r["name"].as_str().unwrap().to_string(),
+                        r["episodes"].as_u64().unwrap(),
+                        r["mean_distance"].as_f64().unwrap(),
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(rows(&t), rows(&local), "{role} standings");
+    }
+    assert_eq!(
+        t["pairwise"]["mean_distance"],
+        local["standings"]["pairwise"]["mean_distance"]
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_training_on_a_killed_replica_finishes_on_another_with_the_same_result() {
+    let Some(db) = PgDb::create().await else {
+        return;
+    };
+    let mut replicas = start_replicas(&db.url, 2);
+    let request = json!({
+        "preset": "paper-6x6", "iterations": 300000, "seed": 5, "eval_every": 50000,
+        "eval_episodes": 50,
+        "defender": "minimax-q", "invader": "minimax-q",
+    });
+    let started = post(&format!("{}/v1/trainings", replicas[0].http), request.clone()).await;
+    let id = started["id"].as_str().unwrap().to_string();
+    // Claimed by the replica it was sent to (its worker was free), then that one dies
+    // while it runs.
+    let owner = eventually(Duration::from_secs(30), "the training is claimed", || async {
+        lease_owner(&db, "training", &id).await.map(|(o, _)| o)
+    })
+    .await;
+    assert_eq!(owner, replicas[0].id);
+    eventually(Duration::from_secs(30), "the training runs", || async {
+        let t = get(&format!("{}/v1/trainings/{id}", replicas[1].http)).await;
+        (t["status"] == "running").then_some(())
+    })
+    .await;
+    replicas[0].kill();
+    let killed_at = Instant::now();
+    let done = eventually(Duration::from_secs(240), "the training finishes", || async {
+        let t = get(&format!("{}/v1/trainings/{id}", replicas[1].http)).await;
+        assert_ne!(t["status"], "failed", "{t}");
+        (t["status"] == "finished").then_some(t)
+    })
+    .await;
+    assert!(replicas[1].logged("claimed a training"));
+    eprintln!(
+        "training {id}: finished {:.1} s after its replica was killed",
+        killed_at.elapsed().as_secs_f64()
+    );
+    // The same request run again without interruption gives the same result.
+    let again = post(&format!("{}/v1/trainings", replicas[1].http), request).await;
+    let again_id = again["id"].as_str().unwrap().to_string();
+    let clean = eventually(Duration::from_secs(240), "the second run finishes", || async {
+        let t = get(&format!("{}/v1/trainings/{again_id}", replicas[1].http)).await;
+        (t["status"] == "finished").then_some(t)
+    })
+    .await;
+    assert_eq!(done["curve"], clean["curve"]);
+    for role in ["defender_policy", "invader_policy"] {
+        let hash = |t: &Value| {
+            let url = format!("{}/v1/policies/{}", replicas[1].http, t[role].as_str().unwrap());
+            async move { get(&url).await["hash"].clone() }
+        };
+        assert_eq!(hash(&done).await, hash(&clean).await, "{role}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_match_held_by_another_replica_is_redirected_there_and_interrupted_when_it_dies() {
+    let Some(db) = PgDb::create().await else {
+        return;
+    };
+    let mut replicas = start_replicas(&db.url, 2);
+    let (a, b) = (&replicas[0], &replicas[1]);
+    let created = post(
+        &format!("{}/v1/matches", a.http),
+        json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "minimax-q"}}),
+    )
+    .await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let token = created["seats"]["invader"]["token"]
+        .as_str()
+        .or_else(|| created["token"].as_str())
+        .unwrap_or_else(|| panic!("a seat token in {created}"))
+        .to_string();
+    // REST: the other replica answers 307 to the same path on the owner.
+    let path = format!("/v1/matches/{id}/step?expected_step=0");
+    let (status, headers, body) = call(
+        reqwest::Method::POST,
+        &format!("{}{path}", b.http),
+        Some(&token),
+        Some(json!({"action": "right"})),
+    )
+    .await;
+    assert_eq!(status, 307, "{body}");
+    assert_eq!(body["error"]["code"], "elsewhere");
+    assert_eq!(headers["location"].to_str().unwrap(), format!("{}{path}", a.http));
+    assert_eq!(headers["x-territory-owner"].to_str().unwrap(), a.id);
+    // Followed by hand, with the token, it plays.
+    let (status, _, body) = call(
+        reqwest::Method::POST,
+        headers["location"].to_str().unwrap(),
+        Some(&token),
+        Some(json!({"action": "right"})),
+    )
+    .await;
+    assert_eq!(status, 200, "{body}");
+    // gRPC: UNAVAILABLE, the owner in the metadata.
+    let mut matches = territory::grpc::pb::matches_client::MatchesClient::connect(format!(
+        "http://{}",
+        b.grpc
+    ))
+    .await
+    .unwrap();
+    let mut req = tonic::Request::new(territory::grpc::pb::StepRequest {
+        match_id: id.clone(),
+        action: 1,
+        expected_step: None,
+    });
+    req.metadata_mut()
+        .insert("authorization", format!("Bearer {token}").parse().unwrap());
+    let e = matches.step(req).await.expect_err("redirected");
+    assert_eq!(e.code(), tonic::Code::Unavailable, "{e:?}");
+    assert!(e.message().starts_with("elsewhere"), "{e:?}");
+    let md = e.metadata();
+    assert_eq!(md.get("x-territory-owner").unwrap().to_str().unwrap(), a.id);
+    assert_eq!(md.get("x-territory-owner-grpc").unwrap().to_str().unwrap(), a.grpc);
+    assert_eq!(md.get("x-error-code").unwrap().to_str().unwrap(), "elsewhere");
+    // A live replica's match is never marked interrupted by another.
+    tokio::time::sleep(Duration::from_millis(3 * LEASE_MS)).await;
+    let m = get(&format!("{}/v1/matches/{id}", b.http)).await;
+    assert_eq!(m["status"], "open", "{m}");
+    // Its owner dies: once its lease has expired, the other marks the match interrupted
+    // and answers for it itself.
+    replicas[0].kill();
+    let b = &replicas[1];
+    eventually(Duration::from_secs(5 * LEASE_MS / 1000 + 10), "the match is interrupted", || async {
+        let m = get(&format!("{}/v1/matches/{id}", b.http)).await;
+        (m["status"] == "interrupted").then_some(())
+    })
+    .await;
+    let (status, _, body) = call(
+        reqwest::Method::POST,
+        &format!("{}/v1/matches/{id}/step", b.http),
+        Some(&token),
+        Some(json!({"action": "right"})),
+    )
+    .await;
+    assert_eq!((status, body["error"]["code"].as_str()), (409, Some("match_over")), "{body}");
+}
