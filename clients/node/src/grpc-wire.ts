@@ -6,7 +6,8 @@
 
 import * as grpc from "@grpc/grpc-js";
 
-import { notGrpcError } from "./address.js";
+import { grpcAddress, notGrpcError } from "./address.js";
+import { OWNER_GRPC_KEY } from "./redirect.js";
 import {
   type CreateBatchOptions,
   type EntrantArg,
@@ -155,6 +156,25 @@ export function grpcError(err: grpc.ServiceError, transport: Transport): Territo
     }
   }
   return new TerritoryError(code, message, { grpcCode: err.code, transport, retryAfterMs, cause: err });
+}
+
+/**
+ * The owner's gRPC address (`host:port`) that a redirecting status names: UNAVAILABLE
+ * with `x-territory-owner-grpc` trailing metadata (the status a replica answers for a
+ * match, batch or tournament another replica owns). Undefined for any other error, or
+ * an address that is not `host:port`. Takes the grpc-js error or the {@link TerritoryError}
+ * made of it.
+ */
+export function ownerOf(e: unknown): string | undefined {
+  const err = e instanceof TerritoryError ? e.cause : e;
+  if (!isServiceError(err) || err.code !== grpc.status.UNAVAILABLE) return undefined;
+  const value = err.metadata?.get(OWNER_GRPC_KEY)?.[0];
+  if (value === undefined || value.toString().trim() === "") return undefined;
+  try {
+    return grpcAddress(value.toString());
+  } catch {
+    return undefined;
+  }
 }
 
 /**

@@ -2,6 +2,12 @@
  * The gRPC client: `@grpc/grpc-js` with `territory.proto` loaded at run time by
  * `@grpc/proto-loader` (see {@link findProto}); seat tokens in the `authorization`
  * metadata, the admin token in `x-admin-token`; the `Play` stream as a {@link PlaySession}.
+ *
+ * A replica that does not own a match, batch or tournament fails a call about it with
+ * UNAVAILABLE and the owner's address (`x-territory-owner-grpc`, see `redirect.ts`): a
+ * unary call is then sent once more to the owner, and a stream that fails so before or
+ * at its first answer is opened there again with the same first message. A stream that
+ * fails after its first answer is not moved, and a second redirect is not followed.
  */
 
 import * as grpc from "@grpc/grpc-js";
@@ -40,6 +46,7 @@ import {
   invalid,
   isServiceError,
   learner,
+  ownerOf,
   match,
   metadata,
   observation,
@@ -57,8 +64,9 @@ import {
   training,
 } from "./grpc-wire.js";
 import { PlaySession, type PlayOptions } from "./play.js";
-import { BatchSession, type PlayBatchOptions } from "./play-batch.js";
-import { type TerritoryServices, findProto, loadServices } from "./proto.js";
+import { BatchSession, type PlayBatchOptions, isJoin } from "./play-batch.js";
+import { type ServiceConstructor, type TerritoryServices, findProto, loadServices } from "./proto.js";
+import { Owners, resourceKey } from "./redirect.js";
 import type {
   Action,
   Batch,
@@ -108,63 +116,122 @@ export class GrpcClient implements TerritoryClient {
   /** The proto file this client loaded. */
   readonly protoPath: string;
   private readonly timeoutMs: number | undefined;
-  private readonly games: grpc.Client;
-  private readonly policies: grpc.Client;
-  private readonly trainings: grpc.Client;
-  private readonly tournaments: grpc.Client | undefined;
-  private readonly batches: grpc.Client | undefined;
+  private readonly services: TerritoryServices;
+  private readonly credentials: grpc.ChannelCredentials;
+  private readonly channelOptions: grpc.ChannelOptions;
+  /** The service clients of each address: this client's own, and the owners it was sent to. */
+  private readonly stubs = new Map<string, Stubs>();
+  /** The owning replica's gRPC address of each resource a call was redirected for. */
+  private readonly owners = new Owners();
   /** The batches {@link createBatch} made, each held open by its `PlayBatch` stream. */
   private readonly held = new Map<string, BatchSession>();
-  /** The Matches service client (also used by {@link PlaySession}). */
+  /** The Matches service client of this client's address (also used by {@link PlaySession}). */
   readonly matches: grpc.Client;
 
   constructor(address: string, options: GrpcClientOptions = {}) {
     this.address = grpcAddress(address);
     this.protoPath = findProto(options.protoPath);
     this.timeoutMs = options.timeoutMs;
-    const services: TerritoryServices = loadServices(this.protoPath);
-    const credentials = options.credentials ?? grpc.credentials.createInsecure();
-    const channelOptions = options.channelOptions ?? {};
-    this.matches = new services.Matches(this.address, credentials, channelOptions);
-    // One channel for the four services.
-    const shared = { ...channelOptions, channelOverride: this.matches.getChannel() };
-    this.games = new services.Games(this.address, credentials, shared);
-    this.policies = new services.Policies(this.address, credentials, shared);
-    this.trainings = new services.Trainings(this.address, credentials, shared);
-    this.tournaments = services.Tournaments && new services.Tournaments(this.address, credentials, shared);
-    this.batches = services.Batches && new services.Batches(this.address, credentials, shared);
+    this.services = loadServices(this.protoPath);
+    this.credentials = options.credentials ?? grpc.credentials.createInsecure();
+    this.channelOptions = options.channelOptions ?? {};
+    this.matches = this.stubsAt(this.address).matches;
   }
 
-  /** The Batches service client (rejects when the loaded proto has none). */
-  private batchService(): grpc.Client {
-    if (this.batches === undefined) {
-      throw new TerritoryError("protocol_error", `the loaded proto (${this.protoPath}) has no Batches service`, {
+  /** The service clients of `address`, made on first use: one channel for all of them. */
+  private stubsAt(address: string): Stubs {
+    const known = this.stubs.get(address);
+    if (known !== undefined) return known;
+    const matches = new this.services.Matches(address, this.credentials, this.channelOptions);
+    const shared = { ...this.channelOptions, channelOverride: matches.getChannel() };
+    const make = (service: ServiceConstructor | undefined) => service && new service(address, this.credentials, shared);
+    const stubs: Stubs = {
+      matches,
+      games: make(this.services.Games) as grpc.Client,
+      policies: make(this.services.Policies) as grpc.Client,
+      trainings: make(this.services.Trainings) as grpc.Client,
+      tournaments: make(this.services.Tournaments),
+      batches: make(this.services.Batches),
+    };
+    this.stubs.set(address, stubs);
+    return stubs;
+  }
+
+  /** One service's client at `address` (throws when the loaded proto has no such service). */
+  private service(name: ServiceName, address: string = this.address): grpc.Client {
+    const client = this.stubsAt(address)[name];
+    if (client === undefined) {
+      const service = name === "batches" ? "Batches" : "Tournaments";
+      throw new TerritoryError("protocol_error", `the loaded proto (${this.protoPath}) has no ${service} service`, {
         transport: "grpc",
       });
     }
-    return this.batches;
-  }
-
-  /** The Tournaments service client (rejects when the loaded proto has none). */
-  private tournamentService(): grpc.Client {
-    if (this.tournaments === undefined) {
-      throw new TerritoryError("protocol_error", `the loaded proto (${this.protoPath}) has no Tournaments service`, {
-        transport: "grpc",
-      });
-    }
-    return this.tournaments;
+    return client;
   }
 
   // ----- transport -----
 
-  /** One unary call. */
+  /**
+   * Runs `attempt` at the address of `resource` (its owner, once a call about it was
+   * redirected; else this client's), and once more at the owner that a redirecting status
+   * names (UNAVAILABLE with `x-territory-owner-grpc` metadata, see {@link ownerOf}). The
+   * owner that answered is remembered for `resource`, or for the resource `created` names
+   * in the result (a stream that made a batch); one that cannot be reached (UNAVAILABLE)
+   * is forgotten. A second redirect is not followed: its `elsewhere` error is thrown.
+   */
+  private async redirected<T>(
+    resource: string | undefined,
+    attempt: (address: string) => Promise<T>,
+    created?: (result: T) => string,
+  ): Promise<T> {
+    const at = this.owners.get(resource) ?? this.address;
+    try {
+      return await attempt(at);
+    } catch (e) {
+      const owner = ownerOf(e);
+      if (owner === undefined || owner === at) {
+        if (at !== this.address && unreachable(e)) this.owners.forget(resource);
+        throw e;
+      }
+      let result: T;
+      try {
+        result = await attempt(owner);
+      } catch (again) {
+        if (unreachable(again)) this.owners.forget(resource);
+        else this.owners.set(resource, owner);
+        throw again;
+      }
+      this.owners.set(resource ?? created?.(result), owner);
+      return result;
+    }
+  }
+
+  /**
+   * One unary call, about `resource` when it names one (`matches/<id>`, ...): redirected
+   * once to the owning replica ({@link redirected}); the call's deadline covers both tries.
+   */
   private unary(
-    client: grpc.Client,
+    service: ServiceName,
     method: string,
     request: object,
     auth: Auth = {},
     timeoutMs: number | undefined = this.timeoutMs,
+    resource?: string,
   ): Promise<Wire> {
+    const deadline = timeoutMs === undefined ? undefined : new Date(Date.now() + timeoutMs);
+    return this.redirected(resource, (address) => this.unaryAt(address, service, method, request, auth, deadline));
+  }
+
+  /** One unary call at one address. */
+  private unaryAt(
+    address: string,
+    service: ServiceName,
+    method: string,
+    request: object,
+    auth: Auth,
+    deadline: Date | undefined,
+  ): Promise<Wire> {
+    const client = this.service(service, address);
     const call = (client as unknown as Record<string, Function>)[method];
     if (typeof call !== "function") {
       return Promise.reject(
@@ -172,29 +239,77 @@ export class GrpcClient implements TerritoryClient {
       );
     }
     const options: grpc.CallOptions = {};
-    if (timeoutMs !== undefined) options.deadline = new Date(Date.now() + timeoutMs);
+    if (deadline !== undefined) options.deadline = deadline;
     return new Promise((resolve, reject) => {
       call.call(client, request, metadata(auth), options, (err: grpc.ServiceError | null, response: Wire) => {
-        if (err) reject(portHint(grpcError(err, "grpc"), this.address));
+        if (err) reject(portHint(grpcError(err, "grpc"), address));
         else resolve(response);
       });
     });
   }
 
+  /**
+   * A server stream (`WatchTraining`, `WatchTournament`) about `resource`, each message
+   * converted. A stream that fails with a redirect before its first message is opened once
+   * more at the owner; after a message has come, a failure ends the iteration with it.
+   */
+  private async *watch<T>(
+    service: ServiceName,
+    method: string,
+    request: object,
+    resource: string,
+    what: string,
+    signal: AbortSignal | undefined,
+    convert: (message: Wire) => T,
+  ): AsyncGenerator<T> {
+    let at = this.owners.get(resource) ?? this.address;
+    for (let tries = 0; ; tries++) {
+      const client = this.service(service, at);
+      const open = (client as unknown as Record<string, Function>)[method] as Function;
+      const call: grpc.ClientReadableStream<Wire> = open.call(client, request, new grpc.Metadata());
+      const abort = () => call.cancel();
+      if (signal?.aborted) abort();
+      signal?.addEventListener("abort", abort, { once: true });
+      let received = false;
+      try {
+        for await (const message of call) {
+          received = true;
+          yield convert(message);
+        }
+        return;
+      } catch (e) {
+        if (signal?.aborted) {
+          throw new TerritoryError("aborted", `${what}: aborted`, { transport: "grpc", cause: e });
+        }
+        const error = portHint(isServiceError(e) ? grpcError(e, "grpc") : e, at);
+        const owner = received || tries > 0 ? undefined : ownerOf(error);
+        if (owner === undefined || owner === at) {
+          if (at !== this.address && unreachable(error)) this.owners.forget(resource);
+          throw error;
+        }
+        this.owners.set(resource, owner);
+        at = owner;
+      } finally {
+        signal?.removeEventListener("abort", abort);
+        call.cancel();
+      }
+    }
+  }
+
   // ----- games -----
 
   async listPresets(): Promise<Preset[]> {
-    const r = await this.unary(this.games, "ListPresets", {});
+    const r = await this.unary("games", "ListPresets", {});
     return (r.presets as Wire[]).map(preset);
   }
 
   async getPreset(name: string): Promise<Preset> {
-    const r = await this.unary(this.games, "GetPreset", { name });
+    const r = await this.unary("games", "GetPreset", { name });
     return preset(r.preset);
   }
 
   async solution(game: GameArg): Promise<Solution> {
-    const r = await this.unary(this.games, "GetSolution", { game: selector(game) });
+    const r = await this.unary("games", "GetSolution", { game: selector(game) });
     return solution(r.solution);
   }
 
@@ -212,23 +327,44 @@ export class GrpcClient implements TerritoryClient {
     };
     if (options.seed !== undefined) request["seed"] = options.seed;
     if (options.moveDeadlineMs !== undefined) request["move_deadline_ms"] = options.moveDeadlineMs;
-    return createdMatch(await this.unary(this.matches, "CreateMatch", request));
+    return createdMatch(await this.unary("matches", "CreateMatch", request));
   }
 
   async step(matchId: string, token: string, action: Action, options: StepOptions = {}): Promise<StepResult> {
     const request: Record<string, unknown> = { match_id: matchId, action: actionValue(action) };
     if (options.expectedStep !== undefined) request["expected_step"] = options.expectedStep;
-    const r = await this.unary(this.matches, "Step", request, { token }, options.timeoutMs ?? this.timeoutMs);
+    const r = await this.unary(
+      "matches",
+      "Step",
+      request,
+      { token },
+      options.timeoutMs ?? this.timeoutMs,
+      resourceKey("matches", matchId),
+    );
     return stepResult(r.result);
   }
 
   async reset(matchId: string, token: string): Promise<Observation> {
-    const r = await this.unary(this.matches, "Reset", { match_id: matchId }, { token });
+    const r = await this.unary(
+      "matches",
+      "Reset",
+      { match_id: matchId },
+      { token },
+      this.timeoutMs,
+      resourceKey("matches", matchId),
+    );
     return observation(r.observation);
   }
 
   async getMatch(matchId: string): Promise<Match> {
-    const r = await this.unary(this.matches, "GetMatch", { id: matchId });
+    const r = await this.unary(
+      "matches",
+      "GetMatch",
+      { id: matchId },
+      {},
+      this.timeoutMs,
+      resourceKey("matches", matchId),
+    );
     return match(r.match);
   }
 
@@ -240,16 +376,25 @@ export class GrpcClient implements TerritoryClient {
         transport: "grpc",
       });
     }
-    const r = await this.unary(this.matches, "ListMatches", { limit: options.limit ?? 0 });
+    const r = await this.unary("matches", "ListMatches", { limit: options.limit ?? 0 });
     return (r.matches as Wire[]).map(match);
   }
 
   async replay(matchId: string): Promise<Replay> {
-    return replay(await this.unary(this.matches, "Replay", { id: matchId }));
+    return replay(
+      await this.unary("matches", "Replay", { id: matchId }, {}, this.timeoutMs, resourceKey("matches", matchId)),
+    );
   }
 
   async closeMatch(matchId: string, token: string): Promise<Match> {
-    const r = await this.unary(this.matches, "CloseMatch", { id: matchId }, { token });
+    const r = await this.unary(
+      "matches",
+      "CloseMatch",
+      { id: matchId },
+      { token },
+      this.timeoutMs,
+      resourceKey("matches", matchId),
+    );
     return match(r.match);
   }
 
@@ -259,9 +404,11 @@ export class GrpcClient implements TerritoryClient {
    * goes on. Rejects with the join's error (e.g. `invalid_token`, `wrong_token`).
    */
   play(matchId: string, token: string, options: PlayOptions = {}): Promise<PlaySession> {
-    return PlaySession.open(this.matches, matchId, token, options).catch((e: unknown) => {
-      throw portHint(e, this.address);
-    });
+    return this.redirected(resourceKey("matches", matchId), (address) =>
+      PlaySession.open(this.service("matches", address), matchId, token, options).catch((e: unknown) => {
+        throw portHint(e, address);
+      }),
+    );
   }
 
   // ----- batches -----
@@ -274,13 +421,14 @@ export class GrpcClient implements TerritoryClient {
    * goes on. Rejects with the create's or the join's error.
    */
   playBatch(options: PlayBatchOptions): Promise<BatchSession> {
-    try {
-      return BatchSession.open(this.batchService(), options).catch((e: unknown) => {
-        throw portHint(e, this.address);
-      });
-    } catch (e) {
-      return Promise.reject(e);
-    }
+    return this.redirected(
+      isJoin(options) ? resourceKey("batches", options.batchId) : undefined,
+      (address) =>
+        BatchSession.open(this.service("batches", address), options).catch((e: unknown) => {
+          throw portHint(e, address);
+        }),
+      (session) => resourceKey("batches", session.batchId),
+    );
   }
 
   /**
@@ -310,7 +458,14 @@ export class GrpcClient implements TerritoryClient {
   }
 
   async getBatch(batchId: string): Promise<Batch> {
-    const r = await this.unary(this.batchService(), "GetBatch", { id: batchId });
+    const r = await this.unary(
+      "batches",
+      "GetBatch",
+      { id: batchId },
+      {},
+      this.timeoutMs,
+      resourceKey("batches", batchId),
+    );
     return batch(r.batch);
   }
 
@@ -325,7 +480,14 @@ export class GrpcClient implements TerritoryClient {
         throw unaryError(e);
       }
     }
-    const r = await this.unary(this.batchService(), "CloseBatch", { id: batchId }, { token });
+    const r = await this.unary(
+      "batches",
+      "CloseBatch",
+      { id: batchId },
+      { token },
+      this.timeoutMs,
+      resourceKey("batches", batchId),
+    );
     return batch(r.batch);
   }
 
@@ -355,18 +517,18 @@ export class GrpcClient implements TerritoryClient {
   // ----- policies -----
 
   async listPolicies(): Promise<Policy[]> {
-    const r = await this.unary(this.policies, "ListPolicies", {});
+    const r = await this.unary("policies", "ListPolicies", {});
     return (r.policies as Wire[]).map(policy);
   }
 
   async getPolicy(name: string): Promise<PolicyDocument> {
-    const r = await this.unary(this.policies, "GetPolicy", { policy: name });
+    const r = await this.unary("policies", "GetPolicy", { policy: name });
     return { policy: policy(r.policy), document: parseJson(r.document_json, "document_json") as JsonObject };
   }
 
   async uploadPolicy(name: string, document: JsonObject, options: { adminToken?: string } = {}): Promise<Policy> {
     const r = await this.unary(
-      this.policies,
+      "policies",
       "UploadPolicy",
       { name, document_json: JSON.stringify(document) },
       { adminToken: options.adminToken },
@@ -388,37 +550,37 @@ export class GrpcClient implements TerritoryClient {
     if (options.seed !== undefined) request["seed"] = options.seed;
     if (options.evalEvery !== undefined) request["eval_every"] = options.evalEvery;
     if (options.evalEpisodes !== undefined) request["eval_episodes"] = options.evalEpisodes;
-    const r = await this.unary(this.trainings, "StartTraining", request, { adminToken: options.adminToken });
+    const r = await this.unary("trainings", "StartTraining", request, { adminToken: options.adminToken });
     return training(r.training);
   }
 
   async getTraining(trainingId: string): Promise<Training> {
-    const r = await this.unary(this.trainings, "GetTraining", { id: trainingId });
+    const r = await this.unary(
+      "trainings",
+      "GetTraining",
+      { id: trainingId },
+      {},
+      this.timeoutMs,
+      resourceKey("trainings", trainingId),
+    );
     return training(r.training);
   }
 
   async listTrainings(): Promise<Training[]> {
-    const r = await this.unary(this.trainings, "ListTrainings", {});
+    const r = await this.unary("trainings", "ListTrainings", {});
     return (r.trainings as Wire[]).map(training);
   }
 
-  async *watchTraining(trainingId: string, options: WatchOptions = {}): AsyncGenerator<Training> {
-    const watch = (this.trainings as unknown as Record<string, Function>)["WatchTraining"] as Function;
-    const call: grpc.ClientReadableStream<Wire> = watch.call(this.trainings, { id: trainingId }, new grpc.Metadata());
-    const abort = () => call.cancel();
-    if (options.signal?.aborted) abort();
-    options.signal?.addEventListener("abort", abort, { once: true });
-    try {
-      for await (const message of call) yield training((message as Wire).training);
-    } catch (e) {
-      if (options.signal?.aborted) {
-        throw new TerritoryError("aborted", `WatchTraining ${trainingId}: aborted`, { transport: "grpc", cause: e });
-      }
-      throw portHint(isServiceError(e) ? grpcError(e, "grpc") : e, this.address);
-    } finally {
-      options.signal?.removeEventListener("abort", abort);
-      call.cancel();
-    }
+  watchTraining(trainingId: string, options: WatchOptions = {}): AsyncGenerator<Training> {
+    return this.watch(
+      "trainings",
+      "WatchTraining",
+      { id: trainingId },
+      resourceKey("trainings", trainingId),
+      `WatchTraining ${trainingId}`,
+      options.signal,
+      (message) => training(message.training),
+    );
   }
 
   waitTraining(trainingId: string, options: WaitOptions = {}): Promise<Training> {
@@ -442,7 +604,7 @@ export class GrpcClient implements TerritoryClient {
     if (options.seed !== undefined) request["seed"] = options.seed;
     if (options.moveDeadlineMs !== undefined) request["move_deadline_ms"] = options.moveDeadlineMs;
     if (options.graceMs !== undefined) request["grace_ms"] = options.graceMs;
-    const r = await this.unary(this.tournamentService(), "CreateTournament", request, {
+    const r = await this.unary("tournaments", "CreateTournament", request, {
       adminToken: options.adminToken,
     });
     const entrants = (r.entrants as Wire[]).map((e) => ({
@@ -456,44 +618,45 @@ export class GrpcClient implements TerritoryClient {
   }
 
   async getTournament(tournamentId: string): Promise<Tournament> {
-    const r = await this.unary(this.tournamentService(), "GetTournament", { id: tournamentId });
+    const r = await this.unary(
+      "tournaments",
+      "GetTournament",
+      { id: tournamentId },
+      {},
+      this.timeoutMs,
+      resourceKey("tournaments", tournamentId),
+    );
     return tournament(r.tournament);
   }
 
   async listTournaments(options: { limit?: number } = {}): Promise<Tournament[]> {
     if (options.limit === 0) throw invalid("invalid_request", "limit must be between 1 and 500, got 0");
-    const r = await this.unary(this.tournamentService(), "ListTournaments", { limit: options.limit ?? 0 });
+    const r = await this.unary("tournaments", "ListTournaments", { limit: options.limit ?? 0 });
     return (r.tournaments as Wire[]).map(tournament);
   }
 
   async cancelTournament(tournamentId: string, options: { adminToken?: string } = {}): Promise<Tournament> {
     const r = await this.unary(
-      this.tournamentService(),
+      "tournaments",
       "CancelTournament",
       { id: tournamentId },
       { adminToken: options.adminToken },
+      this.timeoutMs,
+      resourceKey("tournaments", tournamentId),
     );
     return tournament(r.tournament);
   }
 
-  async *watchTournament(tournamentId: string, options: WatchOptions = {}): AsyncGenerator<TournamentEvent> {
-    const service = this.tournamentService();
-    const watch = (service as unknown as Record<string, Function>)["WatchTournament"] as Function;
-    const call: grpc.ClientReadableStream<Wire> = watch.call(service, { id: tournamentId }, new grpc.Metadata());
-    const abort = () => call.cancel();
-    if (options.signal?.aborted) abort();
-    options.signal?.addEventListener("abort", abort, { once: true });
-    try {
-      for await (const message of call) yield tournamentEvent(message);
-    } catch (e) {
-      if (options.signal?.aborted) {
-        throw new TerritoryError("aborted", `WatchTournament ${tournamentId}: aborted`, { transport: "grpc", cause: e });
-      }
-      throw portHint(isServiceError(e) ? grpcError(e, "grpc") : e, this.address);
-    } finally {
-      options.signal?.removeEventListener("abort", abort);
-      call.cancel();
-    }
+  watchTournament(tournamentId: string, options: WatchOptions = {}): AsyncGenerator<TournamentEvent> {
+    return this.watch(
+      "tournaments",
+      "WatchTournament",
+      { id: tournamentId },
+      resourceKey("tournaments", tournamentId),
+      `WatchTournament ${tournamentId}`,
+      options.signal,
+      tournamentEvent,
+    );
   }
 
   waitTournament(tournamentId: string, options: WaitTournamentOptions = {}): Promise<Tournament> {
@@ -523,13 +686,11 @@ export class GrpcClient implements TerritoryClient {
    * `wrong_token`, `too_many_streams`, `tournament_over`, `tournament_not_found`).
    */
   competeStream(tournamentId: string, token: string): Promise<CompeteStream> {
-    try {
-      return CompeteStream.open(this.tournamentService(), tournamentId, token).catch((e: unknown) => {
-        throw portHint(e, this.address);
-      });
-    } catch (e) {
-      return Promise.reject(e);
-    }
+    return this.redirected(resourceKey("tournaments", tournamentId), (address) =>
+      CompeteStream.open(this.service("tournaments", address), tournamentId, token).catch((e: unknown) => {
+        throw portHint(e, address);
+      }),
+    );
   }
 
   async compete(
@@ -550,13 +711,34 @@ export class GrpcClient implements TerritoryClient {
     // The batches made by createBatch: ending their streams closes them.
     for (const s of this.held.values()) void s.leave();
     this.held.clear();
-    this.batches?.close();
-    this.tournaments?.close();
-    this.games.close();
-    this.policies.close();
-    this.trainings.close();
-    this.matches.close();
+    for (const stubs of this.stubs.values()) {
+      stubs.batches?.close();
+      stubs.tournaments?.close();
+      stubs.games.close();
+      stubs.policies.close();
+      stubs.trainings.close();
+      stubs.matches.close();
+    }
   }
+}
+
+/** The service clients of one server address. */
+interface Stubs {
+  matches: grpc.Client;
+  games: grpc.Client;
+  policies: grpc.Client;
+  trainings: grpc.Client;
+  /** Absent when the loaded proto has no Tournaments service. */
+  tournaments: grpc.Client | undefined;
+  /** Absent when the loaded proto has no Batches service. */
+  batches: grpc.Client | undefined;
+}
+
+type ServiceName = keyof Stubs;
+
+/** Whether a call failed with UNAVAILABLE: the server is down, unreachable, or not the owner. */
+function unreachable(e: unknown): boolean {
+  return e instanceof TerritoryError && e.grpcCode === grpc.status.UNAVAILABLE;
 }
 
 /**

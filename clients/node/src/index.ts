@@ -10,6 +10,8 @@
  *   and {@link GrpcClient.playBatch}, the `PlayBatch` stream ({@link BatchSession}).
  * - `compete(tournamentId, token, agent)` plays a whole tournament as a remote entrant
  *   (gRPC: the `Compete` stream, {@link CompeteStream}; REST: long-poll and match calls).
+ * - Both clients follow a replica's redirect to the replica that owns a match, batch or
+ *   tournament, and keep using the owner for it (`redirect.ts`).
  */
 
 export * from "./types.js";

@@ -1,6 +1,7 @@
 /**
  * The REST client: the built-in `fetch`, JSON bodies, `authorization: Bearer <token>`
- * for seat tokens, Server-Sent Events for training progress.
+ * for seat tokens, Server-Sent Events for training progress, and the redirects of a
+ * replica to the owner of a resource followed by the client itself (see `redirect.ts`).
  */
 
 import {
@@ -28,6 +29,7 @@ import {
 import { notRestError, restUrl, speaksOnlyHttp2 } from "./address.js";
 import { competeOverRest } from "./compete.js";
 import { TerritoryError, parseRetryAfter } from "./errors.js";
+import { MAX_REDIRECTS, OWNER_KEY, Owners, REDIRECT_STATUSES, resourceOfPath } from "./redirect.js";
 import type {
   Action,
   AssignedMatch,
@@ -100,6 +102,8 @@ export class RestClient implements TerritoryClient {
   readonly baseUrl: string;
   private readonly timeoutMs: number | undefined;
   private readonly headers: Record<string, string>;
+  /** The owning replica's base URL of each resource a request was redirected for. */
+  private readonly owners = new Owners();
 
   constructor(baseUrl: string, options: RestClientOptions = {}) {
     this.baseUrl = restUrl(baseUrl);
@@ -109,9 +113,20 @@ export class RestClient implements TerritoryClient {
 
   // ----- transport -----
 
-  /** Sends one request; returns the response once its status is a success. */
+  /**
+   * Sends one request; returns the response once its status is a success.
+   *
+   * A `307`/`308` with a `Location` (another replica owns the resource) is followed here,
+   * not by `fetch` (whose own redirects drop `authorization` across origins): the same
+   * method, body and headers go to the `Location`, at most {@link MAX_REDIRECTS} hops,
+   * then the request fails with `elsewhere`. The base URL that answered is remembered for
+   * the resource the path names ({@link resourceOfPath}), and later requests on it go
+   * there directly; an owner that cannot be reached is forgotten.
+   */
   private async send(method: string, path: string, call: Call = {}): Promise<Response> {
-    const url = new URL(this.baseUrl + path);
+    const resource = resourceOfPath(path);
+    const base = this.owners.get(resource) ?? this.baseUrl;
+    let url = new URL(base + path);
     for (const [k, v] of Object.entries(call.query ?? {})) {
       if (v !== undefined) url.searchParams.set(k, String(v));
     }
@@ -119,32 +134,49 @@ export class RestClient implements TerritoryClient {
     if (call.body !== undefined) headers["content-type"] = "application/json";
     if (call.token !== undefined) headers["authorization"] = `Bearer ${call.token}`;
     if (call.adminToken !== undefined) headers["x-admin-token"] = call.adminToken;
+    const body = call.body === undefined ? null : JSON.stringify(call.body);
     const signals: AbortSignal[] = [];
     if (call.signal) signals.push(call.signal);
     const limit =
       call.timeoutMs ?? (this.timeoutMs === undefined ? undefined : this.timeoutMs + (call.extraMs ?? 0));
     const timer = call.timed !== false && limit !== undefined ? AbortSignal.timeout(limit) : undefined;
     if (timer) signals.push(timer);
-    let response: Response;
-    try {
-      response = await fetch(url, {
-        method,
-        headers,
-        body: call.body === undefined ? null : JSON.stringify(call.body),
-        signal: signals.length === 0 ? null : AbortSignal.any(signals),
-      });
-    } catch (e) {
-      const error = fetchError(e, `${method} ${url.pathname}`, timer, limit);
-      // A port that does not speak HTTP/1.1 may be the gRPC port: say so.
-      if (error.code === "connection_failed" && notHttp1(e)) {
-        const port = Number(url.port || (url.protocol === "https:" ? 443 : 80));
-        const host = url.hostname.replace(/^\[|\]$/g, "");
-        if (await speaksOnlyHttp2(host, port)) throw notRestError(`${method} ${url.href}`, host, port);
+    const signal = signals.length === 0 ? null : AbortSignal.any(signals);
+    for (let hops = 0; ; hops++) {
+      let response: Response;
+      try {
+        response = await fetch(url, { method, headers, body, signal, redirect: "manual" });
+      } catch (e) {
+        // An owner this client remembered and can no longer reach: ask the base URL next time.
+        if (hops === 0 && base !== this.baseUrl) this.owners.forget(resource);
+        const error = fetchError(e, `${method} ${url.pathname}`, timer, limit);
+        // A port that does not speak HTTP/1.1 may be the gRPC port: say so.
+        if (error.code === "connection_failed" && notHttp1(e)) {
+          const port = Number(url.port || (url.protocol === "https:" ? 443 : 80));
+          const host = url.hostname.replace(/^\[|\]$/g, "");
+          if (await speaksOnlyHttp2(host, port)) throw notRestError(`${method} ${url.href}`, host, port);
+        }
+        throw error;
       }
-      throw error;
+      const redirect = REDIRECT_STATUSES.includes(response.status);
+      const location = redirect ? response.headers.get("location") : null;
+      if (location === null) {
+        if (hops > 0 && !redirect) {
+          // The base URL of the replica that answered: its URL less the path asked for.
+          const { pathname } = url;
+          if (pathname.endsWith(path)) this.owners.set(resource, url.origin + pathname.slice(0, -path.length));
+        }
+        if (!response.ok) throw await errorOf(response);
+        return response;
+      }
+      const next = redirectTarget(location, url);
+      if (hops >= MAX_REDIRECTS || next === undefined) {
+        this.owners.forget(resource);
+        throw await elsewhereError(response, `${method} ${path}`, hops, location);
+      }
+      await response.body?.cancel().catch(() => undefined);
+      url = next;
     }
-    if (!response.ok) throw await errorOf(response);
-    return response;
   }
 
   /** Sends one request and returns its JSON body. */
@@ -450,6 +482,41 @@ async function errorOf(response: Response): Promise<TerritoryError> {
     // Not JSON: fall through.
   }
   return new TerritoryError(`http_${response.status}`, text.slice(0, 500) || response.statusText, init);
+}
+
+/** The `Location` of a redirect as a URL (relative to the request's), when it is an http(s) one. */
+function redirectTarget(location: string, from: URL): URL | undefined {
+  try {
+    const url = new URL(location, from);
+    return url.protocol === "http:" || url.protocol === "https:" ? url : undefined;
+  } catch {
+    return undefined;
+  }
+}
+
+/**
+ * `elsewhere`: a request still redirected after {@link MAX_REDIRECTS} hops (a loop, or
+ * replicas that disagree about the owner), or redirected to a `Location` that is no
+ * http(s) URL. The message has the server's words when the body is its error.
+ */
+async function elsewhereError(
+  response: Response,
+  what: string,
+  hops: number,
+  location: string,
+): Promise<TerritoryError> {
+  const server = await errorOf(response);
+  const owner = response.headers.get(OWNER_KEY);
+  const why =
+    hops >= MAX_REDIRECTS
+      ? `still redirected after following ${hops} redirects (the last to ${location})`
+      : `redirected to ${JSON.stringify(location)}, which is no http(s) URL`;
+  const said = server.code === "elsewhere" ? `: ${server.message}` : "";
+  return new TerritoryError("elsewhere", `${what}: ${why}${owner ? `, owner ${owner}` : ""}${said}`, {
+    httpStatus: response.status,
+    transport: "rest",
+    ...(server.retryAfterMs === undefined ? {} : { retryAfterMs: server.retryAfterMs }),
+  });
 }
 
 /** The error of a request that got no reply. */

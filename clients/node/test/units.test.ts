@@ -18,7 +18,8 @@ import {
   protoCandidates,
   serverSentEvents,
 } from "../src/index.js";
-import { grpcError, tournamentStatus } from "../src/grpc-wire.js";
+import { grpcError, ownerOf, tournamentStatus } from "../src/grpc-wire.js";
+import { Owners, resourceKey, resourceOfPath } from "../src/redirect.js";
 import { PACKAGE_ROOT, REPO_ROOT } from "./helpers/server.js";
 
 /** The body as chunks of `size` bytes. */
@@ -103,6 +104,52 @@ describe("TerritoryError", () => {
     const bare = Object.assign(new Error("x"), { ...status, metadata: new grpc.Metadata() });
     const none = grpcError(bare as grpc.ServiceError, "grpc");
     assert.equal(none.retryAfterMs, undefined);
+  });
+});
+
+describe("redirects to the owning replica", () => {
+  it("names the resource of a REST path, as the gRPC calls name it", () => {
+    assert.equal(resourceOfPath("/v1/matches/m_ab12/step"), "matches/m_ab12");
+    assert.equal(resourceOfPath("/v1/matches/m_ab12"), "matches/m_ab12");
+    assert.equal(resourceOfPath("/v1/batches/b_1/reset"), resourceKey("batches", "b_1"));
+    assert.equal(resourceOfPath("/v1/tournaments/tr_1/next"), resourceKey("tournaments", "tr_1"));
+    assert.equal(resourceOfPath("/v1/trainings/t_1/events"), resourceKey("trainings", "t_1"));
+    assert.equal(resourceOfPath("/v1/matches"), undefined);
+    assert.equal(resourceOfPath("/v1/presets/paper-6x6"), undefined);
+  });
+
+  it("keeps the most recent owners, up to its limit", () => {
+    const owners = new Owners(2);
+    owners.set("matches/a", "http://one");
+    owners.set("matches/b", "http://two");
+    owners.set("matches/a", "http://three"); // a is now the most recent
+    owners.set("matches/c", "http://four");
+    assert.equal(owners.size, 2);
+    assert.equal(owners.get("matches/a"), "http://three");
+    assert.equal(owners.get("matches/b"), undefined);
+    owners.forget("matches/a");
+    assert.equal(owners.get("matches/a"), undefined);
+    owners.set(undefined, "x");
+    assert.equal(owners.get(undefined), undefined);
+  });
+
+  it("reads the owner's gRPC address of UNAVAILABLE with x-territory-owner-grpc, and of nothing else", () => {
+    const status = (code: number, owner?: string) => {
+      const metadata = new grpc.Metadata();
+      metadata.set("x-error-code", "elsewhere");
+      if (owner !== undefined) metadata.set("x-territory-owner-grpc", owner);
+      return Object.assign(new Error("x"), { code, details: "elsewhere: owned by r_1", metadata }) as grpc.ServiceError;
+    };
+    assert.equal(ownerOf(status(14, "127.0.0.1:5001")), "127.0.0.1:5001");
+    const e = grpcError(status(14, "127.0.0.1:5001"), "stream");
+    assert.equal(e.code, "elsewhere");
+    assert.equal(e.message, "owned by r_1");
+    assert.equal(ownerOf(e), "127.0.0.1:5001", "through the TerritoryError made of it");
+    assert.equal(ownerOf(status(14)), undefined);
+    assert.equal(ownerOf(status(14, "")), undefined);
+    assert.equal(ownerOf(status(14, "not an address")), undefined);
+    assert.equal(ownerOf(status(9, "127.0.0.1:5001")), undefined, "only UNAVAILABLE redirects");
+    assert.equal(ownerOf(new Error("x")), undefined);
   });
 });
 

@@ -87,6 +87,9 @@ class H2Stream:
         self._message = ""
         self._code: Optional[str] = None
         self._retry_after: Optional[str] = None
+        # A replica that does not own the resource names the one that does.
+        self._owner: Optional[str] = None
+        self._owner_grpc: Optional[str] = None
         # The HTTP status of a reply that is not gRPC (e.g. 404 from a REST port).
         self._http_status: Optional[str] = None
         self._grpc_status_seen = False
@@ -270,6 +273,10 @@ class H2Stream:
                 self._code = value
             elif name == "retry-after":
                 self._retry_after = value
+            elif name == "x-territory-owner":
+                self._owner = value
+            elif name == "x-territory-owner-grpc":
+                self._owner_grpc = value
 
     def _raise_status(self) -> None:
         status = 0 if self._status is None else self._status
@@ -294,6 +301,8 @@ class H2Stream:
             grpc_status=name,
             transport="stream",
             retry_after=parse_retry_after(self._retry_after),
+            owner=self._owner,
+            location=self._owner_grpc,
         )
 
     def _fail_transport(self, e: BaseException) -> None:

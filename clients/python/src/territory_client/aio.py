@@ -26,6 +26,8 @@ as coroutines, for agents that play many seats in one event loop.
 - The addresses are those of :mod:`territory_client.address`; :func:`connect` picks the
   transport by the address's form.
 - A client belongs to the event loop it is first used in.
+- A request for a resource that lives on another replica is followed to its owner as
+  the blocking clients follow it (see :mod:`territory_client._redirect`).
 """
 
 from __future__ import annotations
@@ -60,21 +62,35 @@ from .errors import TerritoryError
 from .grpc_client import (
     _OVER,
     _STATUS_NAMES,
+    _Stubs,
     _action,
     _game,
+    _match_key,
+    _tournament_key,
     admin_metadata,
     list_matches_request,
     list_tournaments_request,
     match_request,
     no_entrant_token,
     no_next_match,
+    redirect_target,
     rpc_error,
     step_request,
     tournament_request,
     training_request,
 )
+from ._redirect import (
+    MAX_HOPS,
+    OWNER_HEADER,
+    REDIRECT_STATUSES,
+    Owners,
+    follow,
+    resource_of,
+    too_many_hops,
+)
 from .rest import (
     _error,
+    _message,
     _seg,
     match_body,
     next_match_path,
@@ -223,6 +239,14 @@ class _Client(ABC):
 
 class _Stale(Exception):
     """A kept-alive connection the server closed before this request reached it."""
+
+
+class _Redirect(Exception):
+    """An event stream's request answered with a redirect (307/308 and a Location)."""
+
+    def __init__(self, status: int, location: str, owner: Optional[str], payload: bytes) -> None:
+        super().__init__(location)
+        self.status, self.location, self.owner, self.payload = status, location, owner, payload
 
 
 class _Http:
@@ -388,9 +412,18 @@ class _Http:
                 )
             except (OSError, asyncio.IncompleteReadError, asyncio.TimeoutError) as e:
                 raise TerritoryError("connection_failed", f"{what}: {e}", transport="rest") from e
-            if status >= 400:
+            if status >= 300:
                 payload, _ = await self._body(reader, status, headers)
-                raise _error(status, payload, headers.get("retry-after"))
+                location = headers.get("location") if status in REDIRECT_STATUSES else None
+                if location:
+                    raise _Redirect(status, location, headers.get(OWNER_HEADER), payload)
+                raise _error(
+                    status,
+                    payload,
+                    headers.get("retry-after"),
+                    headers.get(OWNER_HEADER),
+                    headers.get("location"),
+                )
             if "chunked" in headers.get("transfer-encoding", "").lower():
                 source = self._chunks(reader)
             else:
@@ -449,7 +482,10 @@ class RestClient(_Client):
     """The REST API, as coroutines: ``aio.RestClient("http://127.0.0.1:8080")``.
 
     Every method of :class:`territory_client.RestClient`, ``async``. Requests may run
-    concurrently (each on a kept-alive connection of its own)."""
+    concurrently (each on a kept-alive connection of its own). Redirects to the replica
+    that owns a match, batch or tournament are followed as the blocking client follows
+    them (the same method, body and headers, at most 3 hops; later requests on that
+    resource go straight to its owner)."""
 
     transport = "rest"
 
@@ -457,7 +493,78 @@ class RestClient(_Client):
         self.url = rest_url(url)
         self.timeout = timeout
         self._http = _Http(self.url, timeout)
+        # The connection pools of the servers this client has been sent to, by base URL.
+        self._pools: dict[str, _Http] = {self.url: self._http}
+        # Resource -> the base URL of the replica that owns it, once redirected there.
+        self._owners = Owners()
         self._step_bodies = {a: json.dumps({"action": a}).encode() for a in cv.ACTION_VALUES}
+
+    def _pool(self, base: str) -> _Http:
+        pool = self._pools.get(base)
+        if pool is None:
+            pool = self._pools[base] = _Http(base, self.timeout)
+        return pool
+
+    async def _request(
+        self,
+        method: str,
+        path: str,
+        body: Optional[bytes],
+        headers: Mapping[str, str],
+        timeout: Optional[float],
+    ) -> tuple[int, bytes, dict[str, str]]:
+        """The final reply of a request, redirects followed (as
+        :meth:`territory_client.RestClient._request` follows them)."""
+        owner = self._owners.get(resource_of(path)) if self._owners else None
+        http = self._http if owner is None else self._pool(owner)
+        at, hops = path, 0
+        while True:
+            try:
+                status, payload, reply = await http.request(method, at, body, headers, timeout)
+            except TerritoryError:
+                if hops == 0 and owner is not None:
+                    self._owners.forget(resource_of(path), owner)  # the owner is gone
+                raise
+            location = reply.get("location") if status in REDIRECT_STATUSES else None
+            if not location:
+                break
+            if hops == MAX_HOPS:
+                raise too_many_hops(
+                    f"{method} {self.url}{path}",
+                    status,
+                    location,
+                    reply.get(OWNER_HEADER),
+                    _message(payload),
+                )
+            base, at = follow(http.base, at, location)
+            http, hops = self._pool(base), hops + 1
+        if hops and at == path:
+            self._owners.put(resource_of(path), http.base)
+        return status, payload, reply
+
+    async def _events(self, path: str) -> AsyncIterator[tuple[str, str]]:
+        """The (event, data) pairs of a Server-Sent Events endpoint, redirects followed."""
+        owner = self._owners.get(resource_of(path)) if self._owners else None
+        http = self._http if owner is None else self._pool(owner)
+        at, hops = path, 0
+        while True:
+            try:
+                async for item in http.events(at):
+                    yield item
+                return
+            except _Redirect as r:
+                if hops == MAX_HOPS:
+                    raise too_many_hops(
+                        f"GET {self.url}{path}", r.status, r.location, r.owner, _message(r.payload)
+                    ) from None
+                base, at = follow(http.base, at, r.location)
+                http, hops = self._pool(base), hops + 1
+                if at == path:
+                    self._owners.put(resource_of(path), http.base)
+            except TerritoryError:
+                if hops == 0 and owner is not None:
+                    self._owners.forget(resource_of(path), owner)
+                raise
 
     async def _call(
         self,
@@ -480,11 +587,17 @@ class RestClient(_Client):
             headers["authorization"] = f"Bearer {token}"
         if admin_token is not None:
             headers["x-admin-token"] = admin_token
-        status, payload, reply_headers = await self._http.request(
+        status, payload, reply_headers = await self._request(
             method, path, data, headers, self.timeout if timeout is None else timeout
         )
-        if status >= 400:
-            raise _error(status, payload, reply_headers.get("retry-after"))
+        if status >= 300:
+            raise _error(
+                status,
+                payload,
+                reply_headers.get("retry-after"),
+                reply_headers.get(OWNER_HEADER),
+                reply_headers.get("location"),
+            )
         try:
             return json.loads(payload)
         except ValueError as e:
@@ -605,7 +718,7 @@ class RestClient(_Client):
 
     async def watch_training(self, training_id: str) -> AsyncIterator[Training]:
         """Server-Sent Events of ``GET /v1/trainings/{id}/events``."""
-        async for event, data in self._http.events(f"/v1/trainings/{_seg(training_id)}/events"):
+        async for event, data in self._events(f"/v1/trainings/{_seg(training_id)}/events"):
             if event in ("progress", "message"):
                 training = cv.training_from_json(json.loads(data))
                 yield training
@@ -650,7 +763,7 @@ class RestClient(_Client):
     async def watch_tournament(self, tournament_id: str) -> AsyncIterator[TournamentEvent]:
         """Server-Sent Events of ``GET /v1/tournaments/{id}/events``."""
         path = f"/v1/tournaments/{_seg(tournament_id)}/events"
-        async for event, data in self._http.events(path):
+        async for event, data in self._events(path):
             if event not in ("tournament", "match_started", "match_finished"):
                 continue
             ev = cv.tournament_event_from_json(event, json.loads(data))
@@ -775,7 +888,8 @@ class RestClient(_Client):
 
     async def close(self) -> None:
         """Closes the client's connections (not any match)."""
-        self._http.close()
+        for pool in self._pools.values():
+            pool.close()
 
     def __repr__(self) -> str:
         return f"aio.RestClient({self.url!r})"
@@ -800,7 +914,9 @@ class GrpcClient(_Client):
     """The gRPC API, as coroutines over ``grpc.aio``: ``aio.GrpcClient("127.0.0.1:50051")``.
 
     Every method of :class:`territory_client.GrpcClient`, ``async``, and :meth:`play`
-    for the ``Play`` stream (:class:`PlaySession`)."""
+    for the ``Play`` stream (:class:`PlaySession`). A call sent elsewhere (the resource
+    lives on another replica) is made once more on the owner, as the blocking client
+    does it."""
 
     transport = "grpc"
 
@@ -815,6 +931,10 @@ class GrpcClient(_Client):
         self.timeout = timeout
         self._options = list(options)
         self._channel: Optional[grpc.aio.Channel] = None
+        # The stubs of the replicas this client has been sent to, by gRPC address.
+        self._replicas: dict[str, _Stubs] = {}
+        # Resource (``matches/m_1``) -> the gRPC address of the replica that owns it.
+        self._owners = Owners()
 
     @property
     def channel(self) -> grpc.aio.Channel:
@@ -832,12 +952,77 @@ class GrpcClient(_Client):
         self.channel  # noqa: B018 - opens the channel and its stubs
         return getattr(self, name)
 
-    async def _call(self, service: str, method: str, request: Any, metadata: Any = None) -> Any:
-        call = getattr(self._stub(service), method)
+    def _on(self, target: str) -> Any:
+        """What holds the stubs of a server (``_matches``, ...): this client's target,
+        or a replica it has been sent to (its channel opened on first use)."""
+        if target == self.target:
+            self.channel  # noqa: B018 - opens the channel and its stubs
+            return self
+        stubs = self._replicas.get(target)
+        if stubs is None:
+            channel = grpc.aio.insecure_channel(target, options=self._options)
+            stubs = self._replicas[target] = _Stubs(channel)
+        return stubs
+
+    async def _call(
+        self,
+        service: str,
+        method: str,
+        request: Any,
+        metadata: Any = None,
+        key: Optional[str] = None,
+    ) -> Any:
+        """A unary call; one sent elsewhere is made once more on the owner (see
+        :meth:`territory_client.GrpcClient._call`)."""
+        sticky = self._owners.get(key)
+        target = self.target if sticky is None else sticky
         try:
-            return await call(request, timeout=self.timeout, metadata=metadata)
+            return await getattr(getattr(self._on(target), service), method)(
+                request, timeout=self.timeout, metadata=metadata
+            )
         except grpc.RpcError as e:
-            raise await _rpc_error(e, self.target) from None
+            error = await _rpc_error(e, target)
+        owner = redirect_target(error)
+        if owner is None:
+            if sticky is not None and error.grpc_status == "UNAVAILABLE":
+                self._owners.forget(key, sticky)  # the owner is gone: ask the target again
+            raise error
+        try:
+            reply = await getattr(getattr(self._on(owner), service), method)(
+                request, timeout=self.timeout, metadata=metadata
+            )
+        except grpc.RpcError as e:
+            error = await _rpc_error(e, owner)
+            if error.grpc_status != "UNAVAILABLE":
+                self._owners.put(key, owner)
+            raise error from None
+        self._owners.put(key, owner)
+        return reply
+
+    async def _watch(
+        self, service: str, method: str, request: Any, key: Optional[str] = None
+    ) -> AsyncIterator[Any]:
+        """The messages of a server stream; one sent elsewhere before its first message
+        is opened once more on the owner (a failure after it is raised)."""
+        sticky = self._owners.get(key)
+        target = self.target if sticky is None else sticky
+        for again in (False, True):
+            call = getattr(getattr(self._on(target), service), method)(request)
+            started = False
+            try:
+                async for message in call:
+                    started = True
+                    yield message
+                return
+            except grpc.RpcError as e:
+                error = await _rpc_error(e, target)
+            finally:
+                call.cancel()
+            owner = None if started or again else redirect_target(error)
+            if owner is None:
+                raise error
+            target = owner
+            self._owners.put(key, owner)
 
     # ----- games -----
 
@@ -876,15 +1061,17 @@ class GrpcClient(_Client):
         self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
     ) -> StepResult:
         req = step_request(match_id, action, expected_step)
-        r = await self._call("_matches", "Step", req, _auth(token))
+        r = await self._call("_matches", "Step", req, _auth(token), _match_key(match_id))
         return cv.step_from_pb(r.result)
 
     async def reset(self, match_id: str, token: str) -> Observation:
-        r = await self._call("_matches", "Reset", pb.ResetRequest(match_id=match_id), _auth(token))
+        req = pb.ResetRequest(match_id=match_id)
+        r = await self._call("_matches", "Reset", req, _auth(token), _match_key(match_id))
         return cv.observation_from_pb(r.observation)
 
     async def get_match(self, match_id: str) -> Match:
-        r = await self._call("_matches", "GetMatch", pb.GetMatchRequest(id=match_id))
+        req = pb.GetMatchRequest(id=match_id)
+        r = await self._call("_matches", "GetMatch", req, None, _match_key(match_id))
         return cv.match_from_pb(r.match)
 
     async def list_matches(self, limit: Optional[int] = None) -> list[Match]:
@@ -893,13 +1080,14 @@ class GrpcClient(_Client):
 
     async def replay(self, match_id: str) -> Replay:
         return cv.replay_from_pb(
-            await self._call("_matches", "Replay", pb.ReplayRequest(id=match_id))
+            await self._call(
+                "_matches", "Replay", pb.ReplayRequest(id=match_id), None, _match_key(match_id)
+            )
         )
 
     async def close_match(self, match_id: str, token: str) -> Match:
-        r = await self._call(
-            "_matches", "CloseMatch", pb.CloseMatchRequest(id=match_id), _auth(token)
-        )
+        req = pb.CloseMatchRequest(id=match_id)
+        r = await self._call("_matches", "CloseMatch", req, _auth(token), _match_key(match_id))
         return cv.match_from_pb(r.match)
 
     async def play(self, match_id: str, token: str) -> "PlaySession":
@@ -958,17 +1146,16 @@ class GrpcClient(_Client):
 
     async def watch_training(self, training_id: str) -> AsyncIterator[Training]:
         """``WatchTraining``: the job now, then one message per progress update."""
-        call = self._stub("_trainings").WatchTraining(pb.WatchTrainingRequest(id=training_id))
+        req = pb.WatchTrainingRequest(id=training_id)
+        messages = self._watch("_trainings", "WatchTraining", req)
         try:
-            async for message in call:
+            async for message in messages:
                 training = cv.training_from_pb(message.training)
                 yield training
                 if training.finished:
                     return
-        except grpc.RpcError as e:
-            raise await _rpc_error(e, self.target) from None
         finally:
-            call.cancel()
+            await messages.aclose()  # type: ignore[attr-defined]
 
     # ----- tournaments -----
 
@@ -991,7 +1178,11 @@ class GrpcClient(_Client):
     async def get_tournament(self, tournament_id: str) -> Tournament:
         req = pb.GetTournamentRequest(id=tournament_id)
         return cv.tournament_from_pb(
-            (await self._call("_tournaments", "GetTournament", req)).tournament
+            (
+                await self._call(
+                    "_tournaments", "GetTournament", req, None, _tournament_key(tournament_id)
+                )
+            ).tournament
         )
 
     async def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
@@ -1002,24 +1193,24 @@ class GrpcClient(_Client):
         self, tournament_id: str, *, admin_token: Optional[str] = None
     ) -> Tournament:
         req = pb.CancelTournamentRequest(id=tournament_id)
-        r = await self._call("_tournaments", "CancelTournament", req, admin_metadata(admin_token))
+        md = admin_metadata(admin_token)
+        key = _tournament_key(tournament_id)
+        r = await self._call("_tournaments", "CancelTournament", req, md, key)
         return cv.tournament_from_pb(r.tournament)
 
     async def watch_tournament(self, tournament_id: str) -> AsyncIterator[TournamentEvent]:
         """``WatchTournament``: the tournament now, then its events until it is over."""
-        call = self._stub("_tournaments").WatchTournament(
-            pb.WatchTournamentRequest(id=tournament_id)
-        )
+        req = pb.WatchTournamentRequest(id=tournament_id)
+        key = _tournament_key(tournament_id)
+        messages = self._watch("_tournaments", "WatchTournament", req, key)
         try:
-            async for message in call:
+            async for message in messages:
                 ev = cv.tournament_event_from_pb(message)
                 yield ev
                 if ev.tournament is not None and ev.tournament.finished:
                     return
-        except grpc.RpcError as e:
-            raise await _rpc_error(e, self.target) from None
         finally:
-            call.cancel()
+            await messages.aclose()  # type: ignore[attr-defined]
 
     async def next_match(
         self,
@@ -1046,19 +1237,14 @@ class GrpcClient(_Client):
         :meth:`territory_client.GrpcClient.compete` does."""
         if not token:
             raise no_entrant_token()
-        call = self._stub("_tournaments").Compete()
+        join = pb.CompeteRequest(join=pb.CompeteJoin(tournament_id=tournament_id, token=token))
+        key = _tournament_key(tournament_id)
+        call, first = await self._first_answer("_tournaments", "Compete", join, key)
         played: list[MatchPlayed] = []
         entrant, status = "", None
         current: Optional[Assignment] = None
         moves, errors = 0, []
         try:
-            try:
-                await call.write(
-                    pb.CompeteRequest(join=pb.CompeteJoin(tournament_id=tournament_id, token=token))
-                )
-                first = await call.read()
-            except grpc.RpcError as e:
-                raise await _rpc_error(e, self.target, "stream") from None
             if first is grpc.aio.EOF:
                 raise TerritoryError(
                     "stream_ended",
@@ -1105,8 +1291,45 @@ class GrpcClient(_Client):
             call.cancel()
         return await self._summary(tournament_id, entrant, status, played)
 
+    async def _first_answer(
+        self, service: str, method: str, first: Any, key: str
+    ) -> tuple[Any, Any]:
+        """Opens a bidirectional stream, writes its first message and reads the first
+        answer: (the call, the answer). A stream that fails with UNAVAILABLE naming the
+        owner (``x-territory-owner-grpc``) at its first answer is opened once more on the
+        owner with the same first message (see
+        :func:`territory_client.grpc_client._first_answer`)."""
+        sticky = self._owners.get(key)
+        target = self.target if sticky is None else sticky
+        for again in (False, True):
+            call = getattr(getattr(self._on(target), service), method)()
+            try:
+                with contextlib.suppress(asyncio.InvalidStateError):
+                    await call.write(first)  # a call already over says why at read()
+                answer = await call.read()
+            except grpc.RpcError as e:
+                call.cancel()
+                error = await _rpc_error(e, target, "stream")
+                owner = None if again else redirect_target(error)
+                if owner is None:
+                    if target == sticky and error.grpc_status == "UNAVAILABLE":
+                        self._owners.forget(key, sticky)  # the owner is gone
+                    raise error from None
+                target = owner
+                continue
+            except BaseException:
+                call.cancel()
+                raise
+            if target != self.target:
+                self._owners.put(key, target)
+            return call, answer
+        raise AssertionError("unreachable")
+
     async def close(self) -> None:
-        """Closes the channel (not any match)."""
+        """Closes the channels (not any match)."""
+        replicas, self._replicas = list(self._replicas.values()), {}
+        for stubs in replicas:
+            await stubs.channel.close()
         if self._channel is not None:
             await self._channel.close()
             self._channel = None
@@ -1138,16 +1361,13 @@ class PlaySession:
         self.ended: Optional[Match] = None
 
     async def _join(self) -> None:
-        self._call = self._client._stub("_matches").Play()
         join = pb.PlayRequest(
             seq=0, join=pb.PlayRequest.Join(match_id=self.match_id, token=self._token)
         )
-        try:
-            await self._call.write(join)
-            resp = await self._call.read()
-        except grpc.RpcError as e:
-            self._call.cancel()
-            raise await _rpc_error(e, self._client.target, "stream") from None
+        # Sent elsewhere (the match lives on another replica), the stream moves to the owner.
+        self._call, resp = await self._client._first_answer(
+            "_matches", "Play", join, _match_key(self.match_id)
+        )
         if resp is grpc.aio.EOF:
             self._call.cancel()
             raise TerritoryError(

@@ -41,6 +41,12 @@ class TerritoryError(Exception):
             long it asks the caller to wait before trying again, in seconds, from the
             reply's ``Retry-After`` header (gRPC: ``retry-after`` metadata). None when the
             server gave none.
+        owner: for ``elsewhere`` (the resource lives on another replica of the server):
+            the owning replica's id (``r_<hex>``), when the server named it. The clients
+            follow such an answer themselves; this error is what is left when that did
+            not settle it.
+        location: for ``elsewhere``: where the resource lives, the REST ``Location``
+            (a URL) or the owner's gRPC address (``host:port``).
     """
 
     def __init__(
@@ -52,6 +58,8 @@ class TerritoryError(Exception):
         grpc_status: Optional[str] = None,
         transport: str = "",
         retry_after: Optional[float] = None,
+        owner: Optional[str] = None,
+        location: Optional[str] = None,
     ) -> None:
         super().__init__(f"{code}: {message}")
         self.code = code
@@ -60,6 +68,8 @@ class TerritoryError(Exception):
         self.grpc_status = grpc_status
         self.transport = transport
         self.retry_after = retry_after
+        self.owner = owner
+        self.location = location
 
     @property
     def status(self) -> Optional[int]:
@@ -84,12 +94,21 @@ class TerritoryError(Exception):
                 self.grpc_status,
                 self.transport,
                 self.retry_after,
+                self.owner,
+                self.location,
             ),
         )
 
 
 def _rebuild(
-    code, message, http_status, grpc_status, transport, retry_after=None
+    code,
+    message,
+    http_status,
+    grpc_status,
+    transport,
+    retry_after=None,
+    owner=None,
+    location=None,
 ) -> TerritoryError:
     return TerritoryError(
         code,
@@ -98,6 +117,8 @@ def _rebuild(
         grpc_status=grpc_status,
         transport=transport,
         retry_after=retry_after,
+        owner=owner,
+        location=location,
     )
 
 

@@ -30,6 +30,7 @@ from .base import (
 )
 from ._h2stream import Ended, H2Stream, split_host_port
 from .address import DEFAULT_GRPC, grpc_address, not_grpc_error, speaks_http1
+from ._redirect import OWNER_GRPC, OWNER_HEADER, Owners
 from .errors import TerritoryError, parse_retry_after
 from .types import (
     Assignment,
@@ -116,6 +117,8 @@ def rpc_error(
         grpc_status=status.name,
         transport=transport,
         retry_after=parse_retry_after(metadata.get("retry-after")),
+        owner=metadata.get(OWNER_HEADER),
+        location=metadata.get(OWNER_GRPC),
     )
 
 
@@ -389,6 +392,12 @@ class GrpcClient(Client):
     :class:`~territory_client.Client`, plus :meth:`play` for the ``Play`` stream (the
     fast path). Errors are :class:`~territory_client.TerritoryError` with the server's
     ``code`` and the gRPC status name. Safe to share between threads.
+
+    A call refused by a replica that does not own its match, batch or tournament
+    (UNAVAILABLE with ``x-territory-owner-grpc``) is made once more on the owner; a
+    stream refused so at its first answer is opened again there with the same first
+    message. The resource's later calls and streams go to the owner directly (see the
+    README's "Replicas").
     """
 
     transport = "grpc"
@@ -407,13 +416,26 @@ class GrpcClient(Client):
         #: How :meth:`play` runs the Play stream: ``"h2"`` or ``"grpcio"`` (see :class:`PlaySession`).
         self.stream_engine = stream_engine
         self.timeout = timeout
-        self.channel = grpc.insecure_channel(self.target, options=list(options))
-        self._games = pb_grpc.GamesStub(self.channel)
-        self._policies = pb_grpc.PoliciesStub(self.channel)
-        self._trainings = pb_grpc.TrainingsStub(self.channel)
-        self._matches = pb_grpc.MatchesStub(self.channel)
-        self._tournaments = pb_grpc.TournamentsStub(self.channel)
-        self._batches = pb_grpc.BatchesStub(self.channel)
+        self._options = list(options)
+        self.channel = grpc.insecure_channel(self.target, options=self._options)
+        home = _Stubs(self.channel)
+        self._home = home
+        self._games, self._policies, self._trainings = (
+            home._games,
+            home._policies,
+            home._trainings,
+        )
+        self._matches, self._tournaments, self._batches = (
+            home._matches,
+            home._tournaments,
+            home._batches,
+        )
+        # The stubs of every server this client talks to: its target and the replicas
+        # it has been sent to (``x-territory-owner-grpc``), by target.
+        self._stubs: dict[str, _Stubs] = {self.target: home}
+        self._stubs_lock = threading.Lock()
+        # Resource (``matches/m_1``) -> the gRPC address of the replica that owns it.
+        self._owners = Owners()
         self._auth: dict[str, tuple[tuple[str, str], ...]] = {}
 
     def _md(self, token: Optional[str]) -> Optional[tuple[tuple[str, str], ...]]:
@@ -426,27 +448,71 @@ class GrpcClient(Client):
                 self._auth[token] = md
         return md
 
-    def _call(self, method: Any, request: Any, metadata: Any = None) -> Any:
+    def _on(self, target: str) -> "_Stubs":
+        """The stubs of a server: this client's, or a replica's (its channel opened on
+        first use, closed by :meth:`close`)."""
+        stubs = self._stubs.get(target)
+        if stubs is None:
+            with self._stubs_lock:
+                stubs = self._stubs.get(target)
+                if stubs is None:
+                    channel = grpc.insecure_channel(target, options=self._options)
+                    stubs = self._stubs[target] = _Stubs(channel)
+        return stubs
+
+    def _call(
+        self,
+        service: str,
+        name: str,
+        request: Any,
+        metadata: Any = None,
+        key: Optional[str] = None,
+    ) -> Any:
+        """A unary call. ``key`` names the match, batch or tournament it is about: a call
+        refused with UNAVAILABLE and the owner's address (``x-territory-owner-grpc``:
+        the resource lives on another replica) is made once more there, and the
+        resource's later calls go to that owner directly."""
+        sticky = self._owners.get(key)
+        target = self.target if sticky is None else sticky
+        stubs = self._home if sticky is None else self._on(sticky)
         try:
-            return method(request, timeout=self.timeout, metadata=metadata)
+            return getattr(getattr(stubs, service), name)(
+                request, timeout=self.timeout, metadata=metadata
+            )
         except grpc.RpcError as e:
-            raise rpc_error(e, target=self.target) from None
+            error = rpc_error(e, target=target)
+        owner = redirect_target(error)
+        if owner is None:
+            if sticky is not None and error.grpc_status == "UNAVAILABLE":
+                self._owners.forget(key, sticky)  # the owner is gone: ask the target again
+            raise error
+        try:
+            reply = getattr(getattr(self._on(owner), service), name)(
+                request, timeout=self.timeout, metadata=metadata
+            )
+        except grpc.RpcError as e:
+            error = rpc_error(e, target=owner)
+            if error.grpc_status != "UNAVAILABLE":
+                self._owners.put(key, owner)  # the owner answered (a refusal of its own)
+            raise error from None
+        self._owners.put(key, owner)
+        return reply
 
     # ----- games -----
 
     def list_presets(self) -> list[Preset]:
-        r = self._call(self._games.ListPresets, pb.ListPresetsRequest())
+        r = self._call("_games", "ListPresets", pb.ListPresetsRequest())
         return [cv.preset_from_pb(p) for p in r.presets]
 
     def get_preset(self, name: str) -> Preset:
         return cv.preset_from_pb(
-            self._call(self._games.GetPreset, pb.GetPresetRequest(name=name)).preset
+            self._call("_games", "GetPreset", pb.GetPresetRequest(name=name)).preset
         )
 
     def solution(
         self, preset: Optional[str] = None, *, game: Optional[Mapping[str, Any]] = None
     ) -> Solution:
-        r = self._call(self._games.GetSolution, pb.GetSolutionRequest(game=_game(preset, game)))
+        r = self._call("_games", "GetSolution", pb.GetSolutionRequest(game=_game(preset, game)))
         return cv.solution_from_pb(r.solution)
 
     # ----- matches -----
@@ -462,32 +528,36 @@ class GrpcClient(Client):
         game: Optional[Mapping[str, Any]] = None,
     ) -> CreatedMatch:
         req = match_request(preset, invader, defender, seed, move_deadline_ms, game)
-        return cv.created_from_pb(self._call(self._matches.CreateMatch, req))
+        return cv.created_from_pb(self._call("_matches", "CreateMatch", req))
 
     def step(
         self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
     ) -> StepResult:
         req = step_request(match_id, action, expected_step)
-        return cv.step_from_pb(self._call(self._matches.Step, req, self._md(token)).result)
+        r = self._call("_matches", "Step", req, self._md(token), _match_key(match_id))
+        return cv.step_from_pb(r.result)
 
     def reset(self, match_id: str, token: str) -> Observation:
-        r = self._call(self._matches.Reset, pb.ResetRequest(match_id=match_id), self._md(token))
+        req = pb.ResetRequest(match_id=match_id)
+        r = self._call("_matches", "Reset", req, self._md(token), _match_key(match_id))
         return cv.observation_from_pb(r.observation)
 
     def get_match(self, match_id: str) -> Match:
-        return cv.match_from_pb(
-            self._call(self._matches.GetMatch, pb.GetMatchRequest(id=match_id)).match
-        )
+        req = pb.GetMatchRequest(id=match_id)
+        r = self._call("_matches", "GetMatch", req, None, _match_key(match_id))
+        return cv.match_from_pb(r.match)
 
     def list_matches(self, limit: Optional[int] = None) -> list[Match]:
-        r = self._call(self._matches.ListMatches, list_matches_request(limit))
+        r = self._call("_matches", "ListMatches", list_matches_request(limit))
         return [cv.match_from_pb(m) for m in r.matches]
 
     def replay(self, match_id: str) -> Replay:
-        return cv.replay_from_pb(self._call(self._matches.Replay, pb.ReplayRequest(id=match_id)))
+        req = pb.ReplayRequest(id=match_id)
+        return cv.replay_from_pb(self._call("_matches", "Replay", req, None, _match_key(match_id)))
 
     def close_match(self, match_id: str, token: str) -> Match:
-        r = self._call(self._matches.CloseMatch, pb.CloseMatchRequest(id=match_id), self._md(token))
+        req = pb.CloseMatchRequest(id=match_id)
+        r = self._call("_matches", "CloseMatch", req, self._md(token), _match_key(match_id))
         return cv.match_from_pb(r.match)
 
     def play(self, match_id: str, token: str, *, engine: Optional[str] = None) -> "PlaySession":
@@ -525,21 +595,23 @@ class GrpcClient(Client):
         return BatchSession(self, join=(batch_id, token), engine=engine)
 
     def get_batch(self, batch_id: str) -> Batch:
-        r = self._call(self._batches.GetBatch, pb.GetBatchRequest(id=batch_id))
+        req = pb.GetBatchRequest(id=batch_id)
+        r = self._call("_batches", "GetBatch", req, None, _batch_key(batch_id))
         return cv.batch_from_pb(r.batch)
 
     def close_batch(self, batch_id: str, token: str) -> Batch:
-        r = self._call(self._batches.CloseBatch, pb.CloseBatchRequest(id=batch_id), self._md(token))
+        req = pb.CloseBatchRequest(id=batch_id)
+        r = self._call("_batches", "CloseBatch", req, self._md(token), _batch_key(batch_id))
         return cv.batch_from_pb(r.batch)
 
     # ----- policies -----
 
     def list_policies(self) -> list[Policy]:
-        r = self._call(self._policies.ListPolicies, pb.ListPoliciesRequest())
+        r = self._call("_policies", "ListPolicies", pb.ListPoliciesRequest())
         return [cv.policy_from_pb(p) for p in r.policies]
 
     def get_policy(self, policy: str) -> PolicyDocument:
-        r = self._call(self._policies.GetPolicy, pb.GetPolicyRequest(policy=policy))
+        r = self._call("_policies", "GetPolicy", pb.GetPolicyRequest(policy=policy))
         return PolicyDocument(
             policy=cv.policy_from_pb(r.policy), document=json.loads(r.document_json)
         )
@@ -549,7 +621,7 @@ class GrpcClient(Client):
     ) -> Policy:
         req = pb.UploadPolicyRequest(name=name, document_json=json.dumps(dict(document)))
         md = admin_metadata(admin_token)
-        return cv.policy_from_pb(self._call(self._policies.UploadPolicy, req, md).policy)
+        return cv.policy_from_pb(self._call("_policies", "UploadPolicy", req, md).policy)
 
     # ----- trainings -----
 
@@ -570,29 +642,54 @@ class GrpcClient(Client):
             preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
         )
         md = admin_metadata(admin_token)
-        return cv.training_from_pb(self._call(self._trainings.StartTraining, req, md).training)
+        return cv.training_from_pb(self._call("_trainings", "StartTraining", req, md).training)
 
     def get_training(self, training_id: str) -> Training:
-        r = self._call(self._trainings.GetTraining, pb.GetTrainingRequest(id=training_id))
+        r = self._call("_trainings", "GetTraining", pb.GetTrainingRequest(id=training_id))
         return cv.training_from_pb(r.training)
 
     def list_trainings(self) -> list[Training]:
-        r = self._call(self._trainings.ListTrainings, pb.ListTrainingsRequest())
+        r = self._call("_trainings", "ListTrainings", pb.ListTrainingsRequest())
         return [cv.training_from_pb(t) for t in r.trainings]
 
     def watch_training(self, training_id: str) -> Iterator[Training]:
         """``WatchTraining``: the job now, then one message per progress update."""
-        call = self._trainings.WatchTraining(pb.WatchTrainingRequest(id=training_id))
+        req = pb.WatchTrainingRequest(id=training_id)
+        messages = self._watch("_trainings", "WatchTraining", req)
         try:
-            for message in call:
+            for message in messages:
                 training = cv.training_from_pb(message.training)
                 yield training
                 if training.finished:
                     return
-        except grpc.RpcError as e:
-            raise rpc_error(e, target=self.target) from None
         finally:
-            call.cancel()
+            messages.close()
+
+    def _watch(
+        self, service: str, name: str, request: Any, key: Optional[str] = None
+    ) -> Iterator[Any]:
+        """The messages of a server stream. One refused before its first message because
+        the resource lives on another replica (as :meth:`_call` reads it) is opened once
+        more on the owner; a failure after the first message is raised."""
+        sticky = self._owners.get(key)
+        target = self.target if sticky is None else sticky
+        for again in (False, True):
+            call = getattr(getattr(self._on(target), service), name)(request)
+            started = False
+            try:
+                for message in call:
+                    started = True
+                    yield message
+                return
+            except grpc.RpcError as e:
+                error = rpc_error(e, target=target)
+            finally:
+                call.cancel()
+            owner = None if started or again else redirect_target(error)
+            if owner is None:
+                raise error
+            target = owner
+            self._owners.put(key, owner)
 
     # ----- tournaments -----
 
@@ -613,39 +710,40 @@ class GrpcClient(Client):
         )
         md = admin_metadata(admin_token)
         return cv.created_tournament_from_pb(
-            self._call(self._tournaments.CreateTournament, req, md)
+            self._call("_tournaments", "CreateTournament", req, md)
         )
 
     def get_tournament(self, tournament_id: str) -> Tournament:
-        r = self._call(self._tournaments.GetTournament, pb.GetTournamentRequest(id=tournament_id))
+        req = pb.GetTournamentRequest(id=tournament_id)
+        r = self._call("_tournaments", "GetTournament", req, None, _tournament_key(tournament_id))
         return cv.tournament_from_pb(r.tournament)
 
     def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
-        r = self._call(self._tournaments.ListTournaments, list_tournaments_request(limit))
+        r = self._call("_tournaments", "ListTournaments", list_tournaments_request(limit))
         return [cv.tournament_from_pb(t) for t in r.tournaments]
 
     def cancel_tournament(
         self, tournament_id: str, *, admin_token: Optional[str] = None
     ) -> Tournament:
         md = admin_metadata(admin_token)
-        r = self._call(
-            self._tournaments.CancelTournament, pb.CancelTournamentRequest(id=tournament_id), md
-        )
+        req = pb.CancelTournamentRequest(id=tournament_id)
+        r = self._call("_tournaments", "CancelTournament", req, md, _tournament_key(tournament_id))
         return cv.tournament_from_pb(r.tournament)
 
     def watch_tournament(self, tournament_id: str) -> Iterator[TournamentEvent]:
         """``WatchTournament``: the tournament now, then its events until it is over."""
-        call = self._tournaments.WatchTournament(pb.WatchTournamentRequest(id=tournament_id))
+        req = pb.WatchTournamentRequest(id=tournament_id)
+        messages = self._watch(
+            "_tournaments", "WatchTournament", req, _tournament_key(tournament_id)
+        )
         try:
-            for message in call:
+            for message in messages:
                 ev = cv.tournament_event_from_pb(message)
                 yield ev
                 if ev.tournament is not None and ev.tournament.finished:
                     return
-        except grpc.RpcError as e:
-            raise rpc_error(e, target=self.target) from None
         finally:
-            call.cancel()
+            messages.close()
 
     def next_match(
         self,
@@ -678,27 +776,22 @@ class GrpcClient(Client):
         stream has no deadline: it lasts as long as the tournament."""
         if not token:
             raise no_entrant_token()
-        stream = _open_stream(
+        key = _tournament_key(tournament_id)
+        join = pb.CompeteRequest(join=pb.CompeteJoin(tournament_id=tournament_id, token=token))
+        stream, first, _ = _first_answer(
             self,
             engine,
+            self._owners.get(key) or self.target,
+            key,
             _COMPETE_PATH,
-            self._tournaments.Compete,
             pb.CompeteResponse.FromString,
-            timeout=None,
+            None,
+            join,
+            "the server ended the Compete stream before `joined`",
         )
         played: list[MatchPlayed] = []
         entrant, status = "", None
         try:
-            join = pb.CompeteJoin(tournament_id=tournament_id, token=token)
-            stream.send(pb.CompeteRequest(join=join))
-            try:
-                first = stream.recv()
-            except Ended:
-                raise TerritoryError(
-                    "stream_ended",
-                    "the server ended the Compete stream before `joined`",
-                    transport="stream",
-                ) from None
             if first.WhichOneof("kind") != "joined":
                 raise TerritoryError(
                     "protocol_error", f"expected `joined`, got {first}", transport="stream"
@@ -738,10 +831,47 @@ class GrpcClient(Client):
     # ----- lifetime -----
 
     def close(self) -> None:
-        self.channel.close()
+        with self._stubs_lock:
+            stubs, self._stubs = list(self._stubs.values()), {self.target: self._home}
+        for s in stubs:
+            s.channel.close()
 
     def __repr__(self) -> str:
         return f"GrpcClient({self.target!r})"
+
+
+class _Stubs:
+    """The service stubs of one channel."""
+
+    def __init__(self, channel: grpc.Channel) -> None:
+        self.channel = channel
+        self._games = pb_grpc.GamesStub(channel)
+        self._policies = pb_grpc.PoliciesStub(channel)
+        self._trainings = pb_grpc.TrainingsStub(channel)
+        self._matches = pb_grpc.MatchesStub(channel)
+        self._tournaments = pb_grpc.TournamentsStub(channel)
+        self._batches = pb_grpc.BatchesStub(channel)
+
+
+def _match_key(match_id: str) -> str:
+    return f"matches/{match_id}"
+
+
+def _batch_key(batch_id: str) -> str:
+    return f"batches/{batch_id}"
+
+
+def _tournament_key(tournament_id: str) -> str:
+    return f"tournaments/{tournament_id}"
+
+
+def redirect_target(error: TerritoryError) -> Optional[str]:
+    """The owner's gRPC address of a call refused because the resource lives on another
+    replica (UNAVAILABLE with ``x-territory-owner-grpc``), or None."""
+    where = error.location
+    if error.grpc_status == "UNAVAILABLE" and where and split_host_port(where) is not None:
+        return where
+    return None
 
 
 def _action(action: str) -> int:
@@ -840,27 +970,82 @@ class _H2Stream:
         self._stream.cancel()
 
 
+# The grpcio method of each stream (a stub attribute of _Stubs and the method's name).
+_STREAM_METHODS = {
+    _PLAY_PATH: ("_matches", "Play"),
+    _PLAY_BATCH_PATH: ("_batches", "PlayBatch"),
+    _COMPETE_PATH: ("_tournaments", "Compete"),
+}
+
+
 def _open_stream(
     client: GrpcClient,
     engine: Optional[str],
+    target: str,
     path: str,
-    method: Any,
     parse: Callable[[bytes], Any],
     timeout: Optional[float],
 ) -> Any:
-    """A bidirectional call on the ``engine`` asked for (default: the client's)."""
+    """A bidirectional call to ``target`` (the client's, or a replica's) on the
+    ``engine`` asked for (default: the client's)."""
     if engine is None:
         engine = client.stream_engine
     if engine not in ("h2", "grpcio"):
         raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
     if engine == "grpcio":
-        return _GrpcioStream(method, timeout, client.target)
-    address = split_host_port(client.target)
+        service, name = _STREAM_METHODS[path]
+        return _GrpcioStream(getattr(getattr(client._on(target), service), name), timeout, target)
+    address = split_host_port(target)
     if address is None:
         raise ValueError(
-            f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'"
+            f"the h2 engine needs a host:port target, got {target!r}; use engine='grpcio'"
         )
     return _H2Stream(address, path, parse, timeout)
+
+
+def _first_answer(
+    client: GrpcClient,
+    engine: Optional[str],
+    target: str,
+    key: Optional[str],
+    path: str,
+    parse: Callable[[bytes], Any],
+    timeout: Optional[float],
+    first: Any,
+    ended: str,
+) -> tuple[Any, Any, str]:
+    """Opens a stream at ``target``, sends its ``first`` message and reads the first
+    answer: (the stream, the answer, the target that gave it).
+
+    A stream that fails with UNAVAILABLE naming the owner's address
+    (``x-territory-owner-grpc``: the resource lives on another replica) before or at its
+    first answer is opened once more on the owner with the same first message, and the
+    owner is remembered for ``key``. A failure after the first answer is not retried
+    (the caller raises it). ``ended``: the message of a stream ended before any answer."""
+    sticky = client._owners.get(key)
+    for again in (False, True):
+        stream = None
+        try:
+            stream = _open_stream(client, engine, target, path, parse, timeout)
+            stream.send(first)
+            answer = stream.recv()
+        except Ended:
+            stream.cancel()  # type: ignore[union-attr]
+            raise TerritoryError("stream_ended", ended, transport="stream") from None
+        except TerritoryError as e:
+            if stream is not None:
+                stream.cancel()
+            owner = None if again else redirect_target(e)
+            if owner is None:
+                if target == sticky and e.grpc_status == "UNAVAILABLE":
+                    client._owners.forget(key, sticky)  # the owner is gone
+                raise
+            target = owner
+            continue
+        if target != client.target:
+            client._owners.put(key, target)
+        return stream, answer, target
+    raise AssertionError("unreachable")
 
 
 # The turn error of the Compete stream after a deadline turn: the server played the
@@ -935,17 +1120,20 @@ class PlaySession:
         self, client: GrpcClient, match_id: str, token: str, engine: Optional[str] = None
     ) -> None:
         self.match_id = match_id
-        address = split_host_port(client.target)
+        # Where the stream goes: the client's target, or the replica that owns the match
+        # once the client knows it (a stream sent elsewhere moves there, see _join).
+        self._key = _match_key(match_id)
+        self._target = client._owners.get(self._key) or client.target
         if engine is None:
             engine = client.stream_engine
-        if engine == "h2" and address is None:
+        if engine == "h2" and split_host_port(self._target) is None:
             raise ValueError(
                 f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'"
             )
         if engine not in ("h2", "grpcio"):
             raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
         self.engine = engine
-        self._client, self._address, self._token = client, address, token
+        self._client, self._token = client, token
         self._open = True
         self._pending = 0
         #: The match as it ended (closed, forfeited, expired), once it has.
@@ -959,32 +1147,22 @@ class PlaySession:
         self._join()
 
     def _join(self) -> None:
-        """Opens the stream and takes the seat."""
-        if self.engine == "h2":
-            self._stream: Any = _H2Stream(
-                self._address,  # type: ignore[arg-type]
-                _PLAY_PATH,
-                pb.PlayResponse.FromString,
-                self._client.timeout,
-            )
-        else:
-            self._stream = _GrpcioStream(self._client._matches.Play, target=self._client.target)
+        """Opens the stream and takes the seat (on the match's owner when the replica
+        asked first says the match lives there: see :func:`_first_answer`)."""
         join = pb.PlayRequest(
             seq=0, join=pb.PlayRequest.Join(match_id=self.match_id, token=self._token)
         )
-        try:
-            self._stream.send(join)
-            resp = self._stream.recv()
-        except Ended:
-            self._stream.cancel()
-            raise TerritoryError(
-                "stream_ended",
-                "the server ended the Play stream before `joined`",
-                transport="stream",
-            ) from None
-        except TerritoryError:
-            self._stream.cancel()
-            raise
+        self._stream, resp, self._target = _first_answer(
+            self._client,
+            self.engine,
+            self._target,
+            self._key,
+            _PLAY_PATH,
+            pb.PlayResponse.FromString,
+            self._client.timeout,
+            join,
+            "the server ended the Play stream before `joined`",
+        )
         if resp.WhichOneof("response") != "joined":
             self._stream.cancel()
             raise TerritoryError(
@@ -1239,17 +1417,20 @@ class BatchSession:
     ) -> None:
         if (create is None) == (join is None):
             raise ValueError("give exactly one of create= and join=")
-        address = split_host_port(client.target)
+        # Where the stream goes: the client's target, or the replica that owns the batch
+        # once the client knows it (a stream sent elsewhere moves there).
+        self._key = _batch_key(join[0]) if join is not None else None
+        self._target = client._owners.get(self._key) or client.target
         if engine is None:
             engine = client.stream_engine
         if engine not in ("h2", "grpcio"):
             raise ValueError(f"engine is 'h2' or 'grpcio', got {engine!r}")
-        if engine == "h2" and address is None:
+        if engine == "h2" and split_host_port(self._target) is None:
             raise ValueError(
                 f"the h2 engine needs a host:port target, got {client.target!r}; use engine='grpcio'"
             )
         self.engine = engine
-        self._client, self._address = client, address
+        self._client = client
         self._create, self._join_args = create, join
         self._open = False
         self._lock = threading.Lock()
@@ -1264,17 +1445,6 @@ class BatchSession:
     # ----- the stream -----
 
     def _open_stream(self) -> None:
-        if self.engine == "h2":
-            self._stream: Any = _H2Stream(
-                self._address,  # type: ignore[arg-type]
-                _PLAY_BATCH_PATH,
-                _identity,
-                self._client.timeout,
-            )
-        else:
-            self._stream = _GrpcioStream(
-                self._client._batches.PlayBatch, target=self._client.target
-            )
         if self._create is not None:
             first = pb.PlayBatchRequest(create=self._create)
         else:
@@ -1282,17 +1452,22 @@ class BatchSession:
             first = pb.PlayBatchRequest(
                 join=pb.PlayBatchRequest.Join(batch_id=batch_id, token=token)
             )
+        # Sent elsewhere (the batch lives on another replica), the stream moves to the
+        # owner: see _first_answer.
+        self._stream, item, self._target = _first_answer(
+            self._client,
+            self.engine,
+            self._target,
+            self._key,
+            _PLAY_BATCH_PATH,
+            _identity,
+            self._client.timeout,
+            first,
+            "the server ended the PlayBatch stream before `opened`",
+        )
         try:
-            self._stream.send(first)
-            resp = self._message(self._stream.recv())
-        except Ended:
-            self._stream.cancel()
-            raise TerritoryError(
-                "stream_ended",
-                "the server ended the PlayBatch stream before `opened`",
-                transport="stream",
-            ) from None
-        except TerritoryError:
+            resp = self._message(item)
+        except Exception:
             self._stream.cancel()
             raise
         if resp.WhichOneof("response") != "opened":
@@ -1304,6 +1479,10 @@ class BatchSession:
             )
         o = resp.opened
         self._open = True
+        if self._target != self._client.target and self._key is None:
+            # A batch created on another replica: its unary calls (close_batch, get_batch)
+            # go there too.
+            self._client._owners.put(_batch_key(o.batch.id), self._target)
         if self.engine == "h2":
             if self._keeper is not None:
                 self._keeper.stop()

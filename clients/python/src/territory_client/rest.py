@@ -30,6 +30,15 @@ from .base import (
     match_played,
     policy_name,
 )
+from ._redirect import (
+    MAX_HOPS,
+    OWNER_HEADER,
+    REDIRECT_STATUSES,
+    Owners,
+    follow,
+    resource_of,
+    too_many_hops,
+)
 from .errors import TerritoryError, parse_retry_after
 from .types import (
     FINAL_TOURNAMENT_STATUSES,
@@ -71,92 +80,155 @@ class RestClient(Client):
     :class:`~territory_client.Client`; errors are
     :class:`~territory_client.TerritoryError` with the server's ``code`` and the HTTP
     status. Safe to share between threads (each thread gets its own connection).
+
+    A replica that does not own a match, batch or tournament answers ``307`` with the
+    owner's ``Location``: the client sends the same request there (method, body and
+    headers, the tokens included; at most 3 redirects, then ``elsewhere``) and sends that
+    resource's later requests to the owner directly (see the README's "Replicas").
     """
 
     transport = "rest"
 
     def __init__(self, url: str = DEFAULT_REST, *, timeout: float = 120.0) -> None:
         self.url = rest_url(url)
-        parts = urlsplit(self.url)
-        self._scheme = parts.scheme
-        self._host = parts.hostname or "127.0.0.1"
-        self._port = parts.port or (443 if parts.scheme == "https" else 80)
-        self._prefix = parts.path.rstrip("/")
+        self._home = _Origin(self.url)
+        # The servers this client has been sent to (replicas owning a resource), by base.
+        self._origins: dict[str, _Origin] = {self.url: self._home}
         self.timeout = timeout
         self._local = threading.local()
         self._all: list[http.client.HTTPConnection] = []
         self._lock = threading.Lock()
+        # Resource -> the base URL of the replica that owns it, once redirected there.
+        self._owners = Owners()
         # Encoded step bodies, one per action (a step is the hot path).
         self._step_bodies = {a: json.dumps({"action": a}).encode() for a in cv.ACTION_VALUES}
 
     # ----- transport -----
 
-    def _connection(self) -> http.client.HTTPConnection:
-        conn = getattr(self._local, "conn", None)
+    def _origin(self, base: str) -> "_Origin":
+        origin = self._origins.get(base)
+        if origin is None:
+            origin = _Origin(base)
+            if len(self._origins) < 256:
+                self._origins[base] = origin
+        return origin
+
+    def _connection(self, origin: "_Origin") -> http.client.HTTPConnection:
+        conns = getattr(self._local, "conns", None)
+        if conns is None:
+            conns = self._local.conns = {}
+        conn = conns.get(origin.base)
         if conn is None:
-            cls = (
-                http.client.HTTPSConnection
-                if self._scheme == "https"
-                else http.client.HTTPConnection
-            )
-            conn = cls(self._host, self._port, timeout=self.timeout)
+            conn = origin.connection(self.timeout)
             conn.connect()
             conn.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            self._local.conn = conn
+            conns[origin.base] = conn
             with self._lock:
                 self._all.append(conn)
         return conn
 
-    def _drop(self) -> None:
-        conn = getattr(self._local, "conn", None)
+    def _drop(self, origin: "_Origin") -> None:
+        conns = getattr(self._local, "conns", None)
+        conn = conns.pop(origin.base, None) if conns else None
         if conn is not None:
             conn.close()
-            self._local.conn = None
+            with self._lock:
+                if conn in self._all:
+                    self._all.remove(conn)
 
     def _send(
+        self,
+        method: str,
+        origin: "_Origin",
+        path: str,
+        body: Optional[bytes],
+        headers: dict[str, str],
+        timeout: Optional[float] = None,
+    ) -> http.client.HTTPResponse:
+        what = f"{method} {origin.base}{path}"
+        for attempt in (0, 1):
+            conns = getattr(self._local, "conns", None)
+            fresh = not conns or origin.base not in conns
+            try:
+                conn = self._connection(origin)
+                want = self.timeout if timeout is None else timeout
+                if getattr(conn, "_read_timeout", self.timeout) != want:
+                    conn.sock.settimeout(want)  # a long-poll waits longer than a call
+                    conn._read_timeout = want  # type: ignore[attr-defined]
+                conn.request(method, origin.prefix + path, body=body, headers=headers)
+                return conn.getresponse()
+            except _STALE as e:
+                self._drop(origin)
+                if fresh or attempt == 1:
+                    # A port that resets HTTP/1.1 requests may be the gRPC port: say so.
+                    raise not_rest_error(what, origin.host, origin.port, e) from e
+            except ssl.SSLError as e:
+                self._drop(origin)
+                raise TerritoryError(
+                    "connection_failed",
+                    f"{what}: TLS failed ({e}); `territory serve` speaks "
+                    "plain HTTP: give http://host:port",
+                    transport="rest",
+                ) from e
+            except http.client.BadStatusLine as e:
+                self._drop(origin)
+                raise not_rest_error(what, origin.host, origin.port, e) from e
+            except (OSError, http.client.HTTPException) as e:
+                self._drop(origin)
+                raise TerritoryError("connection_failed", f"{what}: {e}", transport="rest") from e
+        raise AssertionError("unreachable")
+
+    def _request(
         self,
         method: str,
         path: str,
         body: Optional[bytes],
         headers: dict[str, str],
         timeout: Optional[float] = None,
-    ) -> http.client.HTTPResponse:
-        for attempt in (0, 1):
-            fresh = getattr(self._local, "conn", None) is None
+    ) -> tuple[int, bytes, http.client.HTTPResponse]:
+        """The final reply (status, body, response) of a request, redirects followed.
+
+        A 307 or 308 with a ``Location`` (a replica that does not own the resource, see
+        :mod:`territory_client._redirect`) is answered by sending the same method, body
+        and headers, ``authorization`` and ``x-admin-token`` included, to the Location,
+        up to ``MAX_HOPS`` times; then it fails with ``elsewhere``. The owner a
+        resource's request was redirected to gets that resource's later requests
+        directly."""
+        owner = self._owners.get(resource_of(path)) if self._owners else None
+        origin = self._home if owner is None else self._origin(owner)
+        at, hops = path, 0
+        while True:
             try:
-                conn = self._connection()
-                want = self.timeout if timeout is None else timeout
-                if getattr(conn, "_read_timeout", self.timeout) != want:
-                    conn.sock.settimeout(want)  # a long-poll waits longer than a call
-                    conn._read_timeout = want  # type: ignore[attr-defined]
-                conn.request(method, self._prefix + path, body=body, headers=headers)
-                return conn.getresponse()
-            except _STALE as e:
-                self._drop()
-                if fresh or attempt == 1:
-                    # A port that resets HTTP/1.1 requests may be the gRPC port: say so.
-                    raise not_rest_error(
-                        f"{method} {self.url}{path}", self._host, self._port, e
-                    ) from e
-            except ssl.SSLError as e:
-                self._drop()
-                raise TerritoryError(
-                    "connection_failed",
-                    f"{method} {self.url}{path}: TLS failed ({e}); `territory serve` speaks "
-                    "plain HTTP: give http://host:port",
-                    transport="rest",
-                ) from e
-            except http.client.BadStatusLine as e:
-                self._drop()
-                raise not_rest_error(
-                    f"{method} {self.url}{path}", self._host, self._port, e
-                ) from e
+                resp = self._send(method, origin, at, body, headers, timeout)
+                payload = resp.read()
             except (OSError, http.client.HTTPException) as e:
-                self._drop()
+                self._drop(origin)
                 raise TerritoryError(
-                    "connection_failed", f"{method} {self.url}{path}: {e}", transport="rest"
+                    "connection_failed", f"{method} {origin.base}{at}: {e}", transport="rest"
                 ) from e
-        raise AssertionError("unreachable")
+            except TerritoryError:
+                if hops == 0 and owner is not None:
+                    # The owner is gone: the next request asks the base URL again.
+                    self._owners.forget(resource_of(path), owner)
+                raise
+            if resp.will_close:
+                self._drop(origin)
+            location = resp.getheader("location") if resp.status in REDIRECT_STATUSES else None
+            if not location:
+                break
+            if hops == MAX_HOPS:
+                raise too_many_hops(
+                    f"{method} {self.url}{path}",
+                    resp.status,
+                    location,
+                    resp.getheader(OWNER_HEADER),
+                    _message(payload),
+                )
+            base, at = follow(origin.base, at, location)
+            origin, hops = self._origin(base), hops + 1
+        if hops and at == path:
+            self._owners.put(resource_of(path), origin.base)
+        return resp.status, payload, resp
 
     def _call(
         self,
@@ -179,25 +251,22 @@ class RestClient(Client):
             headers["authorization"] = f"Bearer {token}"
         if admin_token is not None:
             headers["x-admin-token"] = admin_token
-        resp = self._send(method, path, data, headers, timeout)
-        try:
-            payload = resp.read()
-        except (OSError, http.client.HTTPException) as e:
-            self._drop()
-            raise TerritoryError(
-                "connection_failed", f"{method} {path}: {e}", transport="rest"
-            ) from e
-        if resp.will_close:
-            self._drop()
-        if resp.status >= 400:
-            raise _error(resp.status, payload, resp.getheader("retry-after"))
+        status, payload, resp = self._request(method, path, data, headers, timeout)
+        if status >= 300:
+            raise _error(
+                status,
+                payload,
+                resp.getheader("retry-after"),
+                resp.getheader(OWNER_HEADER),
+                resp.getheader("location"),
+            )
         try:
             return json.loads(payload)
         except ValueError as e:
             raise TerritoryError(
                 "protocol_error",
                 f"{method} {path}: the reply is not JSON: {payload[:200]!r}",
-                http_status=resp.status,
+                http_status=status,
                 transport="rest",
             ) from e
 
@@ -393,23 +462,57 @@ class RestClient(Client):
 
     def _events(self, path: str) -> Iterator[tuple[str, str]]:
         """The (event, data) pairs of a Server-Sent Events endpoint, on a connection of
-        their own (closed when the iteration ends or is abandoned)."""
-        cls = http.client.HTTPSConnection if self._scheme == "https" else http.client.HTTPConnection
-        conn = cls(self._host, self._port, timeout=self.timeout)
-        path = f"{self._prefix}{path}"
+        their own (closed when the iteration ends or is abandoned); redirects are
+        followed as for any request, each hop on a connection of its own."""
+        owner = self._owners.get(resource_of(path)) if self._owners else None
+        origin = self._home if owner is None else self._origin(owner)
+        at, hops = path, 0
+        conn: Optional[http.client.HTTPConnection] = None
         try:
-            try:
-                conn.request("GET", path, headers={"accept": "text/event-stream"})
-                resp = conn.getresponse()
-            except (OSError, http.client.HTTPException) as e:
-                raise TerritoryError(
-                    "connection_failed", f"GET {path}: {e}", transport="rest"
-                ) from e
-            if resp.status >= 400:
-                raise _error(resp.status, resp.read(), resp.getheader("retry-after"))
+            while True:
+                conn = origin.connection(self.timeout)
+                what = f"GET {origin.base}{at}"
+                try:
+                    conn.request("GET", origin.prefix + at, headers={"accept": "text/event-stream"})
+                    resp = conn.getresponse()
+                    location = (
+                        resp.getheader("location") if resp.status in REDIRECT_STATUSES else None
+                    )
+                    payload = resp.read() if location or resp.status >= 300 else b""
+                except (OSError, http.client.HTTPException) as e:
+                    if hops == 0 and owner is not None:
+                        self._owners.forget(resource_of(path), owner)
+                    raise TerritoryError(
+                        "connection_failed", f"{what}: {e}", transport="rest"
+                    ) from e
+                if not location:
+                    break
+                conn.close()
+                conn = None
+                if hops == MAX_HOPS:
+                    raise too_many_hops(
+                        f"GET {self.url}{path}",
+                        resp.status,
+                        location,
+                        resp.getheader(OWNER_HEADER),
+                        _message(payload),
+                    )
+                base, at = follow(origin.base, at, location)
+                origin, hops = self._origin(base), hops + 1
+            if resp.status >= 300:
+                raise _error(
+                    resp.status,
+                    payload,
+                    resp.getheader("retry-after"),
+                    resp.getheader(OWNER_HEADER),
+                    resp.getheader("location"),
+                )
+            if hops and at == path:
+                self._owners.put(resource_of(path), origin.base)
             yield from _sse(resp)
         finally:
-            conn.close()
+            if conn is not None:
+                conn.close()
 
     # ----- tournaments -----
 
@@ -833,8 +936,15 @@ def _learner(v: LearnerArg) -> dict[str, Any]:
     return {"algorithm": learner.algorithm, "params": dict(learner.params)}
 
 
-def _error(status: int, payload: bytes, retry_after: Optional[str] = None) -> TerritoryError:
-    """The error of a reply of status >= 400; ``retry_after`` is its ``Retry-After``."""
+def _error(
+    status: int,
+    payload: bytes,
+    retry_after: Optional[str] = None,
+    owner: Optional[str] = None,
+    location: Optional[str] = None,
+) -> TerritoryError:
+    """The error of a reply of status >= 300; ``retry_after`` is its ``Retry-After``,
+    ``owner`` and ``location`` its ``x-territory-owner`` and ``Location`` (a redirect's)."""
     after = parse_retry_after(retry_after)
     try:
         detail = json.loads(payload)["error"]
@@ -844,6 +954,8 @@ def _error(status: int, payload: bytes, retry_after: Optional[str] = None) -> Te
             http_status=status,
             transport="rest",
             retry_after=after,
+            owner=owner,
+            location=location,
         )
     except (ValueError, KeyError, TypeError):
         text = payload[:200].decode("utf-8", "replace")
@@ -853,7 +965,37 @@ def _error(status: int, payload: bytes, retry_after: Optional[str] = None) -> Te
             http_status=status,
             transport="rest",
             retry_after=after,
+            owner=owner,
+            location=location,
         )
+
+
+def _message(payload: bytes) -> str:
+    """The message of an error body (empty when it has none)."""
+    try:
+        return str(json.loads(payload)["error"]["message"])
+    except (ValueError, KeyError, TypeError):
+        return ""
+
+
+class _Origin:
+    """A server a client sends requests to (its base URL, parsed once): the one it was
+    made for, or a replica a redirect sent it to."""
+
+    __slots__ = ("base", "scheme", "host", "port", "prefix")
+
+    def __init__(self, base: str) -> None:
+        parts = urlsplit(base)
+        self.base = base
+        self.scheme = parts.scheme
+        self.host = parts.hostname or "127.0.0.1"
+        self.port = parts.port or (443 if parts.scheme == "https" else 80)
+        self.prefix = parts.path.rstrip("/")
+
+    def connection(self, timeout: Optional[float]) -> http.client.HTTPConnection:
+        """A new connection (not yet connected)."""
+        cls = http.client.HTTPSConnection if self.scheme == "https" else http.client.HTTPConnection
+        return cls(self.host, self.port, timeout=timeout)
 
 
 def _sse(resp: http.client.HTTPResponse) -> Iterator[tuple[str, str]]:
