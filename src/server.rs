@@ -40,7 +40,10 @@ pub async fn run(
     let stopped = |mut rx: watch::Receiver<bool>| async move {
         let _ = rx.wait_for(|s| *s).await;
     };
-    if let Err(e) = app.advertise_bound(http.local_addr()?, grpc.local_addr()?).await {
+    if let Err(e) = app
+        .advertise_bound(http.local_addr()?, grpc.local_addr()?)
+        .await
+    {
         tracing::warn!(error = %e.message, "could not advertise this replica's addresses");
     }
     tracing::info!(http = %http.local_addr()?, grpc = %grpc.local_addr()?, replica = %app.replica_id(), "listening");

@@ -30,15 +30,14 @@ impl PgDb {
         let admin = std::env::var("TERRITORY_TEST_POSTGRES")
             .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/postgres".into());
         let connected =
-            tokio::time::timeout(Duration::from_secs(5), sqlx::PgConnection::connect(&admin))
-                .await;
+            tokio::time::timeout(Duration::from_secs(5), sqlx::PgConnection::connect(&admin)).await;
         let mut conn = match connected {
             Ok(Ok(c)) => c,
             Ok(Err(e)) => return skip(&admin, &e.to_string()),
             Err(_) => return skip(&admin, "no answer in 5 s"),
         };
-        let name = format!("territory_replicas_{}", std::process::id())
-            + &format!("_{}", rand_suffix());
+        let name =
+            format!("territory_replicas_{}", std::process::id()) + &format!("_{}", rand_suffix());
         sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE \"{name}\"")))
             .execute(&mut conn)
             .await
@@ -111,8 +110,21 @@ struct Replica {
 impl Replica {
     fn start(db: &str) -> Replica {
         let mut child = Command::new(env!("CARGO_BIN_EXE_territory"))
-            .args(["serve", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--db", db])
-            .args(["--lease-ms", &LEASE_MS.to_string(), "--training-workers", "1"])
+            .args([
+                "serve",
+                "--http",
+                "127.0.0.1:0",
+                "--grpc",
+                "127.0.0.1:0",
+                "--db",
+                db,
+            ])
+            .args([
+                "--lease-ms",
+                &LEASE_MS.to_string(),
+                "--training-workers",
+                "1",
+            ])
             .env_remove("TERRITORY_ADMIN_TOKEN")
             .env("RUST_LOG", "info")
             .stdout(Stdio::null())
@@ -133,7 +145,10 @@ impl Replica {
         loop {
             let left = Duration::from_secs(180).saturating_sub(started.elapsed());
             let line = rx.recv_timeout(left).unwrap_or_else(|_| {
-                panic!("no `listening` line; log:\n{}", log.lock().unwrap().join("\n"))
+                panic!(
+                    "no `listening` line; log:\n{}",
+                    log.lock().unwrap().join("\n")
+                )
             });
             if line.contains("listening") {
                 let field = |name: &str| {
@@ -192,7 +207,10 @@ fn start_replicas(db: &str, n: usize) -> Vec<Replica> {
             if matches!(ok, Ok(true)) {
                 break;
             }
-            assert!(started.elapsed() < Duration::from_secs(120), "replica never ready");
+            assert!(
+                started.elapsed() < Duration::from_secs(120),
+                "replica never ready"
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
     }
@@ -224,7 +242,11 @@ async fn call(
     let status = resp.status().as_u16();
     let headers = resp.headers().clone();
     let text = resp.text().await.unwrap();
-    (status, headers, serde_json::from_str(&text).unwrap_or(Value::String(text)))
+    (
+        status,
+        headers,
+        serde_json::from_str(&text).unwrap_or(Value::String(text)),
+    )
 }
 
 async fn get(url: &str) -> Value {
@@ -324,10 +346,14 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
         "the tournament ended before its coordinator was killed; give it more episodes"
     );
     // Another replica takes it over within two leases of its lease's end, and finishes.
-    let t = eventually(Duration::from_secs(120), "the tournament finishes", || async {
-        let t = get(&format!("{}/v1/tournaments/{id}", replicas[1].http)).await;
-        (t["status"] == "finished").then_some(t)
-    })
+    let t = eventually(
+        Duration::from_secs(120),
+        "the tournament finishes",
+        || async {
+            let t = get(&format!("{}/v1/tournaments/{id}", replicas[1].http)).await;
+            (t["status"] == "finished").then_some(t)
+        },
+    )
     .await;
     let took_over = replicas[1..]
         .iter()
@@ -353,13 +379,24 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
 
     // The standings are those of `territory tournament` with the same entrants and seed.
     let mut cli = Command::new(env!("CARGO_BIN_EXE_territory"));
-    cli.args(["tournament", "--preset", "paper-6x6", "--seed", "11", "--json"])
-        .args(["--episodes", &episodes.to_string()]);
+    cli.args([
+        "tournament",
+        "--preset",
+        "paper-6x6",
+        "--seed",
+        "11",
+        "--json",
+    ])
+    .args(["--episodes", &episodes.to_string()]);
     for n in ENTRANTS {
         cli.args(["--entrant", n]);
     }
     let out = cli.output().expect("the CLI runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let local: Value = serde_json::from_slice(&out.stdout).unwrap();
     for role in ["defender", "invader"] {
         let rows = |v: &Value| {
@@ -395,13 +432,19 @@ async fn a_training_on_a_killed_replica_finishes_on_another_with_the_same_result
         "eval_episodes": 50,
         "defender": "minimax-q", "invader": "minimax-q",
     });
-    let started = post(&format!("{}/v1/trainings", replicas[0].http), request.clone()).await;
+    let started = post(
+        &format!("{}/v1/trainings", replicas[0].http),
+        request.clone(),
+    )
+    .await;
     let id = started["id"].as_str().unwrap().to_string();
     // Claimed by the replica it was sent to (its worker was free), then that one dies
     // while it runs.
-    let owner = eventually(Duration::from_secs(30), "the training is claimed", || async {
-        lease_owner(&db, "training", &id).await.map(|(o, _)| o)
-    })
+    let owner = eventually(
+        Duration::from_secs(30),
+        "the training is claimed",
+        || async { lease_owner(&db, "training", &id).await.map(|(o, _)| o) },
+    )
     .await;
     assert_eq!(owner, replicas[0].id);
     eventually(Duration::from_secs(30), "the training runs", || async {
@@ -411,11 +454,15 @@ async fn a_training_on_a_killed_replica_finishes_on_another_with_the_same_result
     .await;
     replicas[0].kill();
     let killed_at = Instant::now();
-    let done = eventually(Duration::from_secs(240), "the training finishes", || async {
-        let t = get(&format!("{}/v1/trainings/{id}", replicas[1].http)).await;
-        assert_ne!(t["status"], "failed", "{t}");
-        (t["status"] == "finished").then_some(t)
-    })
+    let done = eventually(
+        Duration::from_secs(240),
+        "the training finishes",
+        || async {
+            let t = get(&format!("{}/v1/trainings/{id}", replicas[1].http)).await;
+            assert_ne!(t["status"], "failed", "{t}");
+            (t["status"] == "finished").then_some(t)
+        },
+    )
     .await;
     assert!(replicas[1].logged("claimed a training"));
     eprintln!(
@@ -425,15 +472,23 @@ async fn a_training_on_a_killed_replica_finishes_on_another_with_the_same_result
     // The same request run again without interruption gives the same result.
     let again = post(&format!("{}/v1/trainings", replicas[1].http), request).await;
     let again_id = again["id"].as_str().unwrap().to_string();
-    let clean = eventually(Duration::from_secs(240), "the second run finishes", || async {
-        let t = get(&format!("{}/v1/trainings/{again_id}", replicas[1].http)).await;
-        (t["status"] == "finished").then_some(t)
-    })
+    let clean = eventually(
+        Duration::from_secs(240),
+        "the second run finishes",
+        || async {
+            let t = get(&format!("{}/v1/trainings/{again_id}", replicas[1].http)).await;
+            (t["status"] == "finished").then_some(t)
+        },
+    )
     .await;
     assert_eq!(done["curve"], clean["curve"]);
     for role in ["defender_policy", "invader_policy"] {
         let hash = |t: &Value| {
-            let url = format!("{}/v1/policies/{}", replicas[1].http, t[role].as_str().unwrap());
+            let url = format!(
+                "{}/v1/policies/{}",
+                replicas[1].http,
+                t[role].as_str().unwrap()
+            );
             async move { get(&url).await["hash"].clone() }
         };
         assert_eq!(hash(&done).await, hash(&clean).await, "{role}");
@@ -469,7 +524,10 @@ async fn a_match_held_by_another_replica_is_redirected_there_and_interrupted_whe
     .await;
     assert_eq!(status, 307, "{body}");
     assert_eq!(body["error"]["code"], "elsewhere");
-    assert_eq!(headers["location"].to_str().unwrap(), format!("{}{path}", a.http));
+    assert_eq!(
+        headers["location"].to_str().unwrap(),
+        format!("{}{path}", a.http)
+    );
     assert_eq!(headers["x-territory-owner"].to_str().unwrap(), a.id);
     // Followed by hand, with the token, it plays.
     let (status, _, body) = call(
@@ -481,12 +539,10 @@ async fn a_match_held_by_another_replica_is_redirected_there_and_interrupted_whe
     .await;
     assert_eq!(status, 200, "{body}");
     // gRPC: UNAVAILABLE, the owner in the metadata.
-    let mut matches = territory::grpc::pb::matches_client::MatchesClient::connect(format!(
-        "http://{}",
-        b.grpc
-    ))
-    .await
-    .unwrap();
+    let mut matches =
+        territory::grpc::pb::matches_client::MatchesClient::connect(format!("http://{}", b.grpc))
+            .await
+            .unwrap();
     let mut req = tonic::Request::new(territory::grpc::pb::StepRequest {
         match_id: id.clone(),
         action: 1,
@@ -499,20 +555,45 @@ async fn a_match_held_by_another_replica_is_redirected_there_and_interrupted_whe
     assert!(e.message().starts_with("elsewhere"), "{e:?}");
     let md = e.metadata();
     assert_eq!(md.get("x-territory-owner").unwrap().to_str().unwrap(), a.id);
-    assert_eq!(md.get("x-territory-owner-grpc").unwrap().to_str().unwrap(), a.grpc);
-    assert_eq!(md.get("x-error-code").unwrap().to_str().unwrap(), "elsewhere");
-    // A live replica's match is never marked interrupted by another.
+    assert_eq!(
+        md.get("x-territory-owner-grpc").unwrap().to_str().unwrap(),
+        a.grpc
+    );
+    assert_eq!(
+        md.get("x-error-code").unwrap().to_str().unwrap(),
+        "elsewhere"
+    );
+    // A live replica's match is never marked interrupted by another; its view is the
+    // owner's (the stored one lags behind).
     tokio::time::sleep(Duration::from_millis(3 * LEASE_MS)).await;
-    let m = get(&format!("{}/v1/matches/{id}", b.http)).await;
+    let (status, _, _) = call(
+        reqwest::Method::GET,
+        &format!("{}/v1/matches/{id}", b.http),
+        None,
+        None,
+    )
+    .await;
+    assert_eq!(status, 307);
+    let m = get(&format!("{}/v1/matches/{id}", a.http)).await;
     assert_eq!(m["status"], "open", "{m}");
     // Its owner dies: once its lease has expired, the other marks the match interrupted
     // and answers for it itself.
     replicas[0].kill();
     let b = &replicas[1];
-    eventually(Duration::from_secs(5 * LEASE_MS / 1000 + 10), "the match is interrupted", || async {
-        let m = get(&format!("{}/v1/matches/{id}", b.http)).await;
-        (m["status"] == "interrupted").then_some(())
-    })
+    eventually(
+        Duration::from_secs(5 * LEASE_MS / 1000 + 10),
+        "the match is interrupted",
+        || async {
+            let (status, _, m) = call(
+                reqwest::Method::GET,
+                &format!("{}/v1/matches/{id}", b.http),
+                None,
+                None,
+            )
+            .await;
+            (status == 200 && m["status"] == "interrupted").then_some(())
+        },
+    )
     .await;
     let (status, _, body) = call(
         reqwest::Method::POST,
@@ -521,5 +602,199 @@ async fn a_match_held_by_another_replica_is_redirected_there_and_interrupted_whe
         Some(json!({"action": "right"})),
     )
     .await;
-    assert_eq!((status, body["error"]["code"].as_str()), (409, Some("match_over")), "{body}");
+    assert_eq!(
+        (status, body["error"]["code"].as_str()),
+        (409, Some("match_over")),
+        "{body}"
+    );
+}
+
+/// A request that follows `elsewhere` redirects by hand, the token re-sent (as the clients
+/// do); a replica that cannot be reached (it died) is retried for a while from `base`.
+async fn follow(
+    method: reqwest::Method,
+    base: &str,
+    path: &str,
+    token: &str,
+    body: Option<Value>,
+) -> (u16, Value) {
+    let started = Instant::now();
+    let mut url = format!("{base}{path}");
+    loop {
+        let mut req = client().request(method.clone(), &url).bearer_auth(token);
+        if let Some(b) = &body {
+            req = req.json(b);
+        }
+        match req.send().await {
+            Ok(resp) if resp.status().as_u16() == 307 => {
+                url = resp.headers()["location"].to_str().unwrap().to_string();
+            }
+            Ok(resp) => {
+                let status = resp.status().as_u16();
+                let text = resp.text().await.unwrap();
+                let v: Value = serde_json::from_str(&text).unwrap_or(Value::String(text));
+                if status == 503 && v["error"]["code"] == "tournament_resuming" {
+                    // Between the coordinator's death and a takeover: as its Retry-After says.
+                    assert!(started.elapsed() < Duration::from_secs(60), "{url}: {v}");
+                    tokio::time::sleep(Duration::from_millis(500)).await;
+                    url = format!("{base}{path}");
+                    continue;
+                }
+                return (status, v);
+            }
+            Err(e) => {
+                // The owner is gone: ask our replica again until it answers for itself.
+                assert!(started.elapsed() < Duration::from_secs(60), "{url}: {e}");
+                tokio::time::sleep(Duration::from_millis(200)).await;
+                url = format!("{base}{path}");
+            }
+        }
+    }
+}
+
+/// Plays a tournament match over REST (towards the territory as the invader, towards the
+/// invader as the defender) until it is over, or `moves` moves.
+async fn play_assignment(base: &str, a: &Value, moves: Option<usize>) -> Value {
+    let (mid, seat) = (
+        a["match_id"].as_str().unwrap(),
+        a["token"].as_str().unwrap(),
+    );
+    let invader = a["role"] == "invader";
+    let mut last = Value::Null;
+    for n in 0..2000 {
+        if moves.is_some_and(|m| n >= m) {
+            return last;
+        }
+        let (status, r) = follow(
+            reqwest::Method::POST,
+            base,
+            &format!("/v1/matches/{mid}/reset"),
+            seat,
+            None,
+        )
+        .await;
+        if status != 200 {
+            assert_eq!(r["error"]["code"], "match_over", "{r}");
+            return last;
+        }
+        let obs = &r["observation"];
+        let at = |who: &str, k: usize| obs[who][k].as_i64().unwrap();
+        let (x, y, dx, dy) = (
+            at("invader", 0),
+            at("invader", 1),
+            at("defender", 0),
+            at("defender", 1),
+        );
+        let action = if invader {
+            if x < 4 {
+                "right"
+            } else if y < 4 {
+                "down"
+            } else {
+                "left"
+            }
+        } else if dx < x {
+            "right"
+        } else if dx > x {
+            "left"
+        } else if dy < y {
+            "down"
+        } else {
+            "up"
+        };
+        let (status, r) = follow(
+            reqwest::Method::POST,
+            base,
+            &format!("/v1/matches/{mid}/step"),
+            seat,
+            Some(json!({"action": action})),
+        )
+        .await;
+        if status != 200 {
+            assert_eq!(r["error"]["code"], "match_over", "{r}");
+            return last;
+        }
+        last = r;
+        if last["match_status"] != "open" {
+            return last;
+        }
+    }
+    panic!("the match never ended");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_remote_entrant_on_a_dying_replica_reconnects_to_another_and_finishes() {
+    let Some(db) = PgDb::create().await else {
+        return;
+    };
+    let mut replicas = start_replicas(&db.url, 2);
+    let created = post(
+        &format!("{}/v1/tournaments", replicas[0].http),
+        json!({
+            "preset": "paper-6x6", "episodes": 3, "seed": 4, "move_deadline_ms": 10000, "grace_ms": 120000,
+            "entrants": [{"name": "nash", "policy": "nash"}, {"name": "me", "remote": true}]
+        }),
+    )
+    .await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let token = created["entrants"][1]["token"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    // The agent talks to the second replica only; it is sent to the coordinator.
+    let b = replicas[1].http.clone();
+    let next = |after: Option<String>| {
+        let (b, id, token) = (b.clone(), id.clone(), token.clone());
+        async move {
+            let after = after.map(|a| format!("&after={a}")).unwrap_or_default();
+            let path = format!("/v1/tournaments/{id}/next?wait_ms=5000{after}");
+            let (status, v) = follow(reqwest::Method::GET, &b, &path, &token, None).await;
+            if status == 409 {
+                assert_eq!(v["error"]["code"], "tournament_over", "{v}");
+                return json!({"status": "finished", "match": null});
+            }
+            assert_eq!(status, 200, "{v}");
+            v
+        }
+    };
+    let first = next(None).await["match"].clone();
+    assert!(!first.is_null(), "a first match");
+    let cut = first["match_id"].as_str().unwrap().to_string();
+    play_assignment(&b, &first, Some(2)).await;
+    // The coordinator dies two moves into the match; the agent goes on from the same
+    // replica, which takes the tournament over and plays the cut pairing again.
+    replicas[0].kill();
+    let mut played = Vec::new();
+    loop {
+        let n = next(played.last().cloned()).await;
+        if n["match"].is_null() {
+            if n["status"] == "finished" {
+                break;
+            }
+            continue;
+        }
+        let last = play_assignment(&b, &n["match"], None).await;
+        assert_eq!(last["match_status"], "finished", "{last}");
+        played.push(n["match"]["match_id"].as_str().unwrap().to_string());
+    }
+    assert_eq!(
+        played.len(),
+        2,
+        "both pairings played after the takeover: {played:?}"
+    );
+    assert!(!played.contains(&cut));
+    let cut_match = get(&format!("{b}/v1/matches/{cut}")).await;
+    assert_eq!(cut_match["status"], "interrupted", "{cut_match}");
+    let t = get(&format!("{b}/v1/tournaments/{id}")).await;
+    assert_eq!(t["status"], "finished");
+    for role in ["defender", "invader"] {
+        let me = t["standings"][role]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == "me")
+            .unwrap();
+        assert_eq!(me["episodes"], 3, "{role}: {me}");
+        assert_eq!(me["forfeits"], 0);
+    }
 }

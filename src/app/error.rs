@@ -171,6 +171,8 @@ error_codes! {
     ShuttingDown = "shutting_down",
     /// Another replica of this deployment holds the match, batch or tournament: ask it.
     Elsewhere = "elsewhere",
+    /// The tournament's coordinator is gone and another replica is taking it over: retry.
+    TournamentResuming = "tournament_resuming",
     /// The action answers an earlier step.
     StaleStep = "stale_step",
     /// A dm_env_rpc connection asked for something that needs a joined world.
@@ -266,7 +268,10 @@ impl AppError {
             ..AppError::new(
                 ErrorKind::Elsewhere,
                 ErrorCode::Elsewhere,
-                format!("{what} is served by replica {} at {at}; ask it", owner.replica),
+                format!(
+                    "{what} is served by replica {} at {at}; ask it",
+                    owner.replica
+                ),
             )
         }
     }

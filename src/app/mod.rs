@@ -31,6 +31,7 @@ pub use matches::{
 };
 pub use metrics::{CONTENT_TYPE as METRICS_CONTENT_TYPE, Metrics};
 pub use policies::{REFERENCE_SEED, StoredPolicy, policy_id, reference_budget, reference_policies};
+pub use replicas::ReplicaConfig;
 pub use states::{
     BatchEntry, EntrantKindName, EpisodeOutcome, MatchStatus, RecordMode, SeatKind,
     TournamentStatus, TrainingStatus,
@@ -39,7 +40,6 @@ pub use tournaments::{
     Agent, AgentMessage, CompeteEvent, EntrantKind, EntrantSession, MAX_POLL_WAIT, Stop,
     TournamentEvent, TournamentFollower, TournamentRequest, Turn,
 };
-pub use replicas::ReplicaConfig;
 pub use trainings::TrainingRequest;
 use views::{PresetView, SolutionView};
 pub use worlds::{ConnectionId, CreateWorld, JoinedWorld, Opponent};
@@ -283,7 +283,7 @@ impl App {
         app.inner.ready.store(true, Ordering::SeqCst);
         tracing::info!(replica = %app.replica_id(), shared = store.shared(), "replica registered");
         // Its first round claims at once the trainings and tournaments left unfinished.
-        app.spawn_replica_loop();
+        app.start_replica_loop().await;
         Ok(app)
     }
 

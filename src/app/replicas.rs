@@ -108,7 +108,9 @@ impl App {
             store.clear_leases().await?;
         }
         let r = &self.inner.replica;
-        store.register_replica(&r.record(), r.until(now_ms())).await?;
+        store
+            .register_replica(&r.record(), r.until(now_ms()))
+            .await?;
         Ok(())
     }
 
@@ -128,7 +130,8 @@ impl App {
         };
         {
             let mut adv = self.inner.replica.advertised.lock().expect("lock");
-            adv.0.get_or_insert_with(|| format!("http://{}", reachable(http)));
+            adv.0
+                .get_or_insert_with(|| format!("http://{}", reachable(http)));
             adv.1.get_or_insert_with(|| reachable(grpc).to_string());
         }
         let r = &self.inner.replica;
@@ -206,21 +209,25 @@ impl App {
         }
     }
 
-    /// Renews, reaps and claims every third of a lease until the server stops.
-    pub(crate) fn spawn_replica_loop(&self) {
+    /// Renews, reaps and claims every third of a lease until the server stops; the first
+    /// round before it returns (a restarted server resumes its tournaments before it serves).
+    pub(crate) async fn start_replica_loop(&self) {
+        if let Err(e) = self.replica_tick().await {
+            tracing::warn!(error = %e, "replica lease renewal failed; retrying");
+        }
         let app = self.clone();
         tokio::spawn(async move {
             let period = app.inner.replica.lease / 3;
             loop {
+                tokio::select! {
+                    _ = tokio::time::sleep(period) => {}
+                    _ = app.inner.replica.wake.notified() => {}
+                }
                 if app.inner.stopping.load(std::sync::atomic::Ordering::SeqCst) {
                     return;
                 }
                 if let Err(e) = app.replica_tick().await {
                     tracing::warn!(error = %e, "replica lease renewal failed; retrying");
-                }
-                tokio::select! {
-                    _ = tokio::time::sleep(period) => {}
-                    _ = app.inner.replica.wake.notified() => {}
                 }
             }
         });
@@ -231,6 +238,9 @@ impl App {
         let store = &self.inner.store;
         let r = &self.inner.replica;
         let now = now_ms();
+        // Work that started after this snapshot took its lease after the renewal's read.
+        let tournaments = self.live_tournament_ids();
+        let trainings = self.training_job_ids();
         let held: HashSet<(String, String)> = store
             .renew_leases(&r.id, r.until(now))
             .await?
@@ -240,15 +250,21 @@ impl App {
             tracing::warn!(replica = %r.id, "this replica's lease had been lost; taking it again");
             store.register_replica(&r.record(), r.until(now)).await?;
         }
-        let holds = |kind: LeaseKind, id: &str| held.contains(&(kind.name().to_string(), id.to_string()));
-        self.drop_lost_tournaments(|id| holds(LeaseKind::Tournament, id));
-        self.mark_lost_trainings(|id| holds(LeaseKind::Training, id));
+        let holds =
+            |kind: LeaseKind, id: &str| held.contains(&(kind.name().to_string(), id.to_string()));
+        self.drop_lost_tournaments(|id| {
+            !tournaments.contains(id) || holds(LeaseKind::Tournament, id)
+        });
+        self.mark_lost_trainings(|id| !trainings.contains(id) || holds(LeaseKind::Training, id));
         if store.shared() {
             let n = store
                 .interrupt_orphaned_matches(&r.id, MatchStatus::Interrupted.name(), now)
                 .await?;
             if n > 0 {
-                tracing::warn!(matches = n, "marked the open matches of a dead replica interrupted");
+                tracing::warn!(
+                    matches = n,
+                    "marked the open matches of a dead replica interrupted"
+                );
             }
         }
         if !self.is_ready() {

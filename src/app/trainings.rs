@@ -223,7 +223,14 @@ impl App {
     /// Returns once the training `id` is no longer queued or running.
     async fn until_training_ends(&self, id: &str) {
         loop {
-            let rx = self.inner.trainings.jobs.read().expect("lock").get(id).map(|tx| tx.subscribe());
+            let rx = self
+                .inner
+                .trainings
+                .jobs
+                .read()
+                .expect("lock")
+                .get(id)
+                .map(|tx| tx.subscribe());
             if let Some(mut rx) = rx {
                 let _ = rx.wait_for(|v| v.status.is_final()).await;
                 return;
@@ -235,6 +242,18 @@ impl App {
             }
             tokio::time::sleep(std::time::Duration::from_millis(250)).await;
         }
+    }
+
+    /// The training jobs running here now.
+    pub(crate) fn training_job_ids(&self) -> std::collections::HashSet<String> {
+        self.inner
+            .trainings
+            .jobs
+            .read()
+            .expect("lock")
+            .keys()
+            .cloned()
+            .collect()
     }
 
     /// This replica's training jobs whose lease another replica has taken: they run on to
@@ -259,7 +278,8 @@ impl App {
                 tracing::error!(training = %id, error = %e, "training failed");
             }
             app.inner.trainings.jobs.write().expect("lock").remove(&id);
-            app.release_lease(crate::store::LeaseKind::Training, &id).await;
+            app.release_lease(crate::store::LeaseKind::Training, &id)
+                .await;
         });
     }
 
@@ -305,7 +325,9 @@ impl App {
             async move { store.upsert_training_leased(&rec, &me).await }
         };
         if !write(&tx).await? {
-            return Err(AppError::internal(format!("training {id}: lease lost before it started")));
+            return Err(AppError::internal(format!(
+                "training {id}: lease lost before it started"
+            )));
         }
         let progress_tx = tx.clone();
         let mut work = tokio::task::spawn_blocking(move || {
@@ -381,7 +403,9 @@ impl App {
             Ok(false) => {
                 tracing::warn!(training = %id, "another replica holds this training now; its result is that one's to store");
             }
-            Err(e) => tracing::error!(training = %id, error = %e, "could not store a finished training"),
+            Err(e) => {
+                tracing::error!(training = %id, error = %e, "could not store a finished training")
+            }
         }
         Ok(())
     }
@@ -390,8 +414,7 @@ impl App {
     async fn plan(
         &self,
         rec: &TrainingRecord,
-    ) -> Result<(Game, AnyLearner, AnyLearner, TrainConfig), AppError>
-    {
+    ) -> Result<(Game, AnyLearner, AnyLearner, TrainConfig), AppError> {
         let req: serde_json::Value = serde_json::from_str(&rec.request)
             .map_err(|e| AppError::internal(format!("stored training {}: {e}", rec.id)))?;
         let field = |k: &str| {
@@ -476,11 +499,60 @@ impl App {
         if let Some(tx) = self.inner.trainings.jobs.read().expect("lock").get(id) {
             return Ok(tx.subscribe());
         }
-        // A job of an earlier run: a channel that holds its final state.
+        // A job that is over, queued, or running on another replica: its stored state,
+        // followed (until it is over) through this replica's job once it claims it, else
+        // through the store.
         let view = self.get_training(id).await?;
+        let over = view.status.is_final();
         let (tx, rx) = watch::channel(view);
-        drop(tx);
+        if !over {
+            let (app, id) = (self.clone(), id.to_string());
+            tokio::spawn(async move { app.relay_training(&id, tx).await });
+        }
         Ok(rx)
+    }
+
+    /// Feeds `tx` with the training's state until it is over or nobody watches.
+    async fn relay_training(&self, id: &str, tx: watch::Sender<TrainingView>) {
+        while !tx.is_closed() {
+            let local = self
+                .inner
+                .trainings
+                .jobs
+                .read()
+                .expect("lock")
+                .get(id)
+                .map(|j| j.subscribe());
+            if let Some(mut job) = local {
+                loop {
+                    let v = job.borrow_and_update().clone();
+                    let over = v.status.is_final();
+                    tx.send_replace(v);
+                    if over {
+                        return;
+                    }
+                    tokio::select! {
+                        changed = job.changed() => if changed.is_err() { break },
+                        _ = tx.closed() => return,
+                    }
+                }
+            }
+            match self.get_training(id).await {
+                Ok(v) => {
+                    let over = v.status.is_final();
+                    tx.send_if_modified(|old| {
+                        let new = *old != v;
+                        *old = v;
+                        new
+                    });
+                    if over {
+                        return;
+                    }
+                }
+                Err(_) => return,
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+        }
     }
 }
 

@@ -125,7 +125,9 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
         trusted_proxies: args.trusted_proxies,
         replica: crate::app::ReplicaConfig {
             lease: Duration::from_millis(args.lease_ms),
-            advertise_http: args.advertise_http.map(|u| u.trim_end_matches('/').to_string()),
+            advertise_http: args
+                .advertise_http
+                .map(|u| u.trim_end_matches('/').to_string()),
             advertise_grpc: args.advertise_grpc,
         },
         ..AppConfig::default()

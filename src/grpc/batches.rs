@@ -68,13 +68,13 @@ impl Batches for BatchesService {
         &self,
         request: Request<pb::GetBatchRequest>,
     ) -> Result<Response<pb::GetBatchResponse>, Status> {
-        let result = self
-            .app
-            .get_batch(&request.into_inner().id)
-            .await
-            .map(|b| pb::GetBatchResponse {
-                batch: Some(b.into()),
-            });
+        let result =
+            self.app
+                .get_batch(&request.into_inner().id)
+                .await
+                .map(|b| pb::GetBatchResponse {
+                    batch: Some(b.into()),
+                });
         reply(result)
     }
 

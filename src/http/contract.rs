@@ -633,6 +633,7 @@ fn meaning(status: u16) -> &'static str {
         409 => "The request does not fit the state of what it names",
         413 => "Larger than this server takes",
         422 => "Well-formed, but against a rule between fields that no schema states",
+        307 => "Another replica holds it: the same request to `Location`, with its credentials",
         429 => "A limit is reached: retry after `Retry-After` seconds",
         503 => "The server is starting, stopping, or did not answer in time",
         _ => "An error",
@@ -675,6 +676,22 @@ fn error_responses(doc: &mut Value) {
             if !never_busy.contains(&path.as_str()) && path != "/readyz" {
                 add(503, &[C::NotReady, C::ShuttingDown, C::RequestTimeout]);
             }
+            // What lives in one replica's memory: another replica sends its requests there.
+            let held = [
+                "/v1/matches/{id}",
+                "/v1/batches/{id}",
+                "/v1/tournaments/{id}/",
+            ]
+            .iter()
+            .any(|p| path.starts_with(p));
+            let anywhere = (method == "get" && path.ends_with("/replay"))
+                || path == "/v1/tournaments/{id}/events";
+            if held && !anywhere {
+                add(307, &[C::Elsewhere]);
+            }
+            if path.starts_with("/v1/tournaments/{id}/") && !anywhere {
+                add(503, &[C::TournamentResuming]);
+            }
             let responses = op["responses"].as_object_mut().expect("responses");
             for (status, codes) in errors {
                 let names: Vec<&str> = codes.iter().map(|c| c.name()).collect();
@@ -687,6 +704,18 @@ fn error_responses(doc: &mut Value) {
                         "description": "Seconds to wait before retrying",
                         "schema": {"type": "integer", "minimum": 1},
                     }});
+                }
+                if status == 307 {
+                    response["headers"] = json!({
+                        "Location": {
+                            "description": "The same path and query on the replica that holds it",
+                            "schema": {"type": "string", "format": "uri"},
+                        },
+                        "x-territory-owner": {
+                            "description": "That replica's id",
+                            "schema": {"type": "string"},
+                        },
+                    });
                 }
                 responses.insert(status.to_string(), response);
             }
@@ -779,6 +808,27 @@ mod tests {
     }
 
     #[test]
+    fn routes_of_what_one_replica_holds_document_the_redirect_to_it() {
+        let doc = document();
+        for (method, path, redirected) in [
+            ("post", "/v1/matches/{id}/step", true),
+            ("delete", "/v1/batches/{id}", true),
+            ("get", "/v1/tournaments/{id}/next", true),
+            ("get", "/v1/matches/{id}", true),
+            ("get", "/v1/matches/{id}/replay", false),
+            ("get", "/v1/tournaments/{id}/events", false),
+            ("post", "/v1/matches", false),
+        ] {
+            let r = &doc["paths"][path][method]["responses"]["307"];
+            assert_eq!(r.is_object(), redirected, "{method} {path}: {r}");
+            if redirected {
+                assert!(r["headers"]["Location"].is_object(), "{r}");
+                assert!(r["description"].as_str().unwrap().contains("elsewhere"));
+            }
+        }
+    }
+
+    #[test]
     fn every_listed_route_is_served_and_every_code_is_in_the_table_of_some_route() {
         let doc = document();
         for (method, path, _) in ERRORS {
@@ -807,6 +857,9 @@ mod tests {
             "not_ready",
             "shutting_down",
             "request_timeout",
+            // Added by rule to the routes of what one replica holds (see error_responses).
+            "elsewhere",
+            "tournament_resuming",
             // dm_env_rpc's (gRPC only).
             "invalid_setting",
             "invalid_tensor",

@@ -51,7 +51,8 @@ pub async fn redirect_elsewhere(
     if response.status() == StatusCode::TEMPORARY_REDIRECT
         && let Some(base) = response.headers().get(OWNER_HTTP_HEADER).cloned()
         && let Ok(base) = base.to_str()
-        && let Ok(location) = HeaderValue::try_from(format!("{}{target}", base.trim_end_matches('/')))
+        && let Ok(location) =
+            HeaderValue::try_from(format!("{}{target}", base.trim_end_matches('/')))
     {
         response.headers_mut().insert(header::LOCATION, location);
     }

@@ -27,8 +27,8 @@ use sqlx::{ConnectOptions, PgConnection};
 use super::sql::{SQL, Statements, claim_work};
 use super::{
     EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PolicyRecord,
-    ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
-    TrainingRecord, Work,
+    ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord, TrainingRecord,
+    Work,
 };
 
 /// The migrations under `migrations-postgres/`, embedded in the binary at build time.
@@ -62,7 +62,6 @@ const TOURNAMENTS_CHANNEL: &str = "territory_tournaments";
 /// Connections of the pool.
 const POOL_SIZE: u32 = 8;
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
-
 
 /// Whether `url` names a PostgreSQL database.
 pub(super) fn is_postgres(url: &str) -> bool {
@@ -642,7 +641,9 @@ impl Store for PgStore {
     }
 
     async fn clear_leases(&self) -> StoreResult<()> {
-        sqlx::query("DELETE FROM leases").execute(&self.pool).await?;
+        sqlx::query("DELETE FROM leases")
+            .execute(&self.pool)
+            .await?;
         Ok(())
     }
 
@@ -676,7 +677,10 @@ impl Store for PgStore {
         let rx = self.changes.subscribe();
         let mut task = self.listener.lock().expect("lock");
         if task.is_none() {
-            *task = Some(tokio::spawn(listen(self.pool.clone(), self.changes.clone())));
+            *task = Some(tokio::spawn(listen(
+                self.pool.clone(),
+                self.changes.clone(),
+            )));
         }
         rx
     }

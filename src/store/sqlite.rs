@@ -14,8 +14,8 @@ use sqlx::sqlite::{
 use super::sql::{SQL, claim_work};
 use super::{
     EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PolicyRecord,
-    ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
-    TrainingRecord, Work,
+    ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord, TrainingRecord,
+    Work,
 };
 
 /// The migrations under `migrations/`, embedded in the binary at build time.
@@ -100,9 +100,8 @@ pub struct SqliteStore {
 }
 
 /// The claim of each kind of work on SQLite.
-static CLAIM_TRAINING: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
-    claim_work("trainings", "training", "'queued', 'running'", "")
-});
+static CLAIM_TRAINING: std::sync::LazyLock<String> =
+    std::sync::LazyLock::new(|| claim_work("trainings", "training", "'queued', 'running'", ""));
 static CLAIM_TOURNAMENT: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
     claim_work("tournaments", "tournament", "'pending', 'running'", "")
 });
@@ -708,7 +707,9 @@ impl Store for SqliteStore {
     }
 
     async fn clear_leases(&self) -> StoreResult<()> {
-        sqlx::query("DELETE FROM leases").execute(&self.pool).await?;
+        sqlx::query("DELETE FROM leases")
+            .execute(&self.pool)
+            .await?;
         Ok(())
     }
 

@@ -850,7 +850,12 @@ async fn leases_are_taken_renewed_released_and_expire(db: &Db) {
     let held = store.lease(t, "t1").await.unwrap().unwrap();
     assert_eq!((held.owner.as_str(), held.until_ms), ("a", 3000));
     // The same id under another kind is another lease.
-    assert!(store.take_lease(LeaseKind::Tournament, "t1", "b", 1500, 2500).await.unwrap());
+    assert!(
+        store
+            .take_lease(LeaseKind::Tournament, "t1", "b", 1500, 2500)
+            .await
+            .unwrap()
+    );
     // Expired: anyone takes it; its old holder no longer renews it.
     assert!(store.take_lease(t, "t1", "b", 3001, 6000).await.unwrap());
     let a_holds = store.renew_leases("a", 9000).await.unwrap();
@@ -872,12 +877,25 @@ async fn leases_are_taken_renewed_released_and_expire(db: &Db) {
     // A replica's record and liveness lease.
     store.register_replica(&replica("r1"), 4000).await.unwrap();
     assert_eq!(store.get_replica("r1").await.unwrap(), replica("r1"));
-    let live = store.lease(LeaseKind::Replica, "r1").await.unwrap().unwrap();
+    let live = store
+        .lease(LeaseKind::Replica, "r1")
+        .await
+        .unwrap()
+        .unwrap();
     assert_eq!((live.owner.as_str(), live.until_ms), ("r1", 4000));
-    assert!(matches!(store.get_replica("r9").await, Err(StoreError::NotFound(_))));
+    assert!(matches!(
+        store.get_replica("r9").await,
+        Err(StoreError::NotFound(_))
+    ));
     // A start alone on the database drops them all.
     store.clear_leases().await.unwrap();
-    assert!(store.lease(LeaseKind::Replica, "r1").await.unwrap().is_none());
+    assert!(
+        store
+            .lease(LeaseKind::Replica, "r1")
+            .await
+            .unwrap()
+            .is_none()
+    );
     store.close().await;
 }
 
@@ -889,31 +907,78 @@ async fn work_is_claimed_by_one_claimer_and_again_after_its_lease_expires(db: &D
         ("t2", "running", 3),
         ("t4", "interrupted", 4),
     ] {
-        store.upsert_training(&training(id, status, at)).await.unwrap();
+        store
+            .upsert_training(&training(id, status, at))
+            .await
+            .unwrap();
     }
     let w = Work::Training;
     // Oldest first, each once, never a final one.
-    assert_eq!(store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(), Some("t1"));
-    assert_eq!(store.claim_work(w, "b", 100, 200).await.unwrap().as_deref(), Some("t2"));
+    assert_eq!(
+        store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(),
+        Some("t1")
+    );
+    assert_eq!(
+        store.claim_work(w, "b", 100, 200).await.unwrap().as_deref(),
+        Some("t2")
+    );
     assert_eq!(store.claim_work(w, "b", 150, 250).await.unwrap(), None);
     // a keeps t1 alive; b's t2 expires and goes to a.
     store.renew_leases("a", 500).await.unwrap();
-    assert_eq!(store.claim_work(w, "a", 300, 600).await.unwrap().as_deref(), Some("t2"));
-    assert_eq!(store.lease(LeaseKind::Training, "t2").await.unwrap().unwrap().owner, "a");
+    assert_eq!(
+        store.claim_work(w, "a", 300, 600).await.unwrap().as_deref(),
+        Some("t2")
+    );
+    assert_eq!(
+        store
+            .lease(LeaseKind::Training, "t2")
+            .await
+            .unwrap()
+            .unwrap()
+            .owner,
+        "a"
+    );
     assert_eq!(store.claim_work(w, "c", 400, 700).await.unwrap(), None);
     // Tournaments: pending and running ones.
-    for (id, status, at) in [("u1", "finished", 1), ("u2", "pending", 2), ("u3", "running", 3)] {
-        store.upsert_tournament(&tournament(id, status, at)).await.unwrap();
+    for (id, status, at) in [
+        ("u1", "finished", 1),
+        ("u2", "pending", 2),
+        ("u3", "running", 3),
+    ] {
+        store
+            .upsert_tournament(&tournament(id, status, at))
+            .await
+            .unwrap();
     }
     let w = Work::Tournament;
-    assert_eq!(store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(), Some("u2"));
-    assert_eq!(store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(), Some("u3"));
+    assert_eq!(
+        store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(),
+        Some("u2")
+    );
+    assert_eq!(
+        store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(),
+        Some("u3")
+    );
     assert_eq!(store.claim_work(w, "a", 100, 200).await.unwrap(), None);
     // A tournament whose lease was taken before its record was written is not claimable.
-    assert!(store.take_lease(LeaseKind::Tournament, "u4", "b", 100, 1000).await.unwrap());
-    store.upsert_tournament(&tournament("u4", "pending", 4)).await.unwrap();
-    assert_eq!(store.claim_work(w, "c", 300, 400).await.unwrap().as_deref(), Some("u2"));
-    assert_eq!(store.claim_work(w, "c", 300, 400).await.unwrap().as_deref(), Some("u3"));
+    assert!(
+        store
+            .take_lease(LeaseKind::Tournament, "u4", "b", 100, 1000)
+            .await
+            .unwrap()
+    );
+    store
+        .upsert_tournament(&tournament("u4", "pending", 4))
+        .await
+        .unwrap();
+    assert_eq!(
+        store.claim_work(w, "c", 300, 400).await.unwrap().as_deref(),
+        Some("u2")
+    );
+    assert_eq!(
+        store.claim_work(w, "c", 300, 400).await.unwrap().as_deref(),
+        Some("u3")
+    );
     assert_eq!(store.claim_work(w, "c", 300, 400).await.unwrap(), None);
     store.close().await;
 }
@@ -932,7 +997,11 @@ async fn concurrent_claimers_never_take_one_item_twice(db: &Db) {
         tasks.spawn(async move {
             let me = format!("c{c}");
             let mut got = Vec::new();
-            while let Some(id) = store.claim_work(Work::Training, &me, 100, 10_000).await.unwrap() {
+            while let Some(id) = store
+                .claim_work(Work::Training, &me, 100, 10_000)
+                .await
+                .unwrap()
+            {
                 got.push(id);
             }
             got
@@ -950,8 +1019,14 @@ async fn concurrent_claimers_never_take_one_item_twice(db: &Db) {
 
 async fn open_matches_of_dead_replicas_are_interrupted_and_no_others(db: &Db) {
     let store = db.open().await;
-    store.register_replica(&replica("dead"), 1000).await.unwrap();
-    store.register_replica(&replica("alive"), 5000).await.unwrap();
+    store
+        .register_replica(&replica("dead"), 1000)
+        .await
+        .unwrap();
+    store
+        .register_replica(&replica("alive"), 5000)
+        .await
+        .unwrap();
     let owned = |id: &str, status: &str, owner: Option<&str>| MatchRecord {
         owner: owner.map(str::to_string),
         ..a_match(id, status, 1)
@@ -976,7 +1051,10 @@ async fn open_matches_of_dead_replicas_are_interrupted_and_no_others(db: &Db) {
         async move { store.get_match(id).await.unwrap() }
     };
     let m1 = status("m1").await;
-    assert_eq!((m1.status.as_str(), m1.updated_at_ms), ("interrupted", 2000));
+    assert_eq!(
+        (m1.status.as_str(), m1.updated_at_ms),
+        ("interrupted", 2000)
+    );
     assert_eq!(status("m2").await.status, "open");
     assert_eq!(status("m3").await.status, "open");
     assert_eq!(status("m4").await.status, "finished");
@@ -988,8 +1066,14 @@ async fn open_matches_of_dead_replicas_are_interrupted_and_no_others(db: &Db) {
 
 async fn leased_upserts_write_only_for_the_holder(db: &Db) {
     let store = db.open().await;
-    store.upsert_training(&training("t1", "queued", 1)).await.unwrap();
-    store.take_lease(LeaseKind::Training, "t1", "a", 0, 1000).await.unwrap();
+    store
+        .upsert_training(&training("t1", "queued", 1))
+        .await
+        .unwrap();
+    store
+        .take_lease(LeaseKind::Training, "t1", "a", 0, 1000)
+        .await
+        .unwrap();
     let running = TrainingRecord {
         status: "running".into(),
         done: 7,
@@ -999,8 +1083,14 @@ async fn leased_upserts_write_only_for_the_holder(db: &Db) {
     assert_eq!(store.get_training("t1").await.unwrap().status, "queued");
     assert!(store.upsert_training_leased(&running, "a").await.unwrap());
     assert_eq!(store.get_training("t1").await.unwrap(), running);
-    store.upsert_tournament(&tournament("u1", "pending", 1)).await.unwrap();
-    store.take_lease(LeaseKind::Tournament, "u1", "a", 0, 1000).await.unwrap();
+    store
+        .upsert_tournament(&tournament("u1", "pending", 1))
+        .await
+        .unwrap();
+    store
+        .take_lease(LeaseKind::Tournament, "u1", "a", 0, 1000)
+        .await
+        .unwrap();
     let done = TournamentRecord {
         status: "finished".into(),
         ..tournament("u1", "pending", 1)
@@ -1015,17 +1105,25 @@ async fn leased_upserts_write_only_for_the_holder(db: &Db) {
 async fn tournament_writes_are_announced_to_every_server(db: &Db) {
     let one = db.open().await;
     // Another server on a shared database; the same one on a SQLite file.
-    let two = if one.shared() { db.open().await } else { one.clone() };
+    let two = if one.shared() {
+        db.open().await
+    } else {
+        one.clone()
+    };
     let mut heard = two.tournament_changes();
     // LISTEN is asynchronous: write until the listener hears, at most 5 s.
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
-    one.upsert_tournament(&tournament("u1", "pending", 1)).await.unwrap();
+    one.upsert_tournament(&tournament("u1", "pending", 1))
+        .await
+        .unwrap();
     let first = loop {
         match tokio::time::timeout(std::time::Duration::from_millis(200), heard.recv()).await {
             Ok(got) => break got.unwrap(),
             Err(_) => {
                 assert!(std::time::Instant::now() < deadline, "no change was heard");
-                one.upsert_tournament(&tournament("u1", "pending", 1)).await.unwrap();
+                one.upsert_tournament(&tournament("u1", "pending", 1))
+                    .await
+                    .unwrap();
             }
         }
     };
@@ -1059,7 +1157,10 @@ async fn exclusive_sections_run_one_at_a_time(db: &Db) {
         two.close().await;
     });
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    assert!(!waiting.is_finished(), "a second holder entered the section");
+    assert!(
+        !waiting.is_finished(),
+        "a second holder entered the section"
+    );
     // Another key is another section.
     drop(one.exclusive(8).await.unwrap());
     drop(held);

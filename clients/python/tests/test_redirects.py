@@ -123,6 +123,11 @@ class GrpcFront:
         front = self
 
         def refuse(requests, context):
+            # As a replica does, read the first message (the join or create naming the
+            # resource) before refusing: a stream refused before the client's first write
+            # has landed may end, in grpc.aio, as INTERNAL "Internal error from Core"
+            # (the status and its metadata lost), which made the aio loop test flaky.
+            next(requests, None)
             context.set_trailing_metadata(metadata)
             context.abort(grpc.StatusCode.UNAVAILABLE, f"elsewhere: it lives on replica {OWNER}")
 

@@ -502,7 +502,13 @@ impl App {
             return Ok(e.lock().view(Now::read().unix_ms));
         }
         match self.inner.store.get_match(id).await {
-            Ok(rec) => records::stored_view(&rec),
+            Ok(rec) => {
+                // Open on another replica: its stored view is behind; the owner's is not.
+                if let Some(owner) = self.match_owner(&rec).await? {
+                    return Err(AppError::elsewhere(&format!("match {id:?}"), owner));
+                }
+                records::stored_view(&rec)
+            }
             Err(StoreError::NotFound(_)) => Err(match_not_found(id)),
             Err(e) => Err(e.into()),
         }

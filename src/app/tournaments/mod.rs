@@ -18,7 +18,7 @@ mod play;
 mod schedule;
 mod stored;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::{Arc, Mutex, MutexGuard, RwLock};
 use std::time::{Duration, Instant};
 
@@ -30,7 +30,7 @@ pub use stored::EntrantKind;
 use schedule::Presence;
 use stored::{Prepared, Spec, Stored, ViewParts, build_view};
 
-use super::error::{AppError, ErrorCode};
+use super::error::{AppError, ErrorCode, ErrorKind};
 use super::limits::Permit;
 use super::states::TournamentStatus;
 use super::tokens::TokenHash;
@@ -334,10 +334,19 @@ impl App {
             };
             live.lock().status = status;
             let me = app.replica_id().to_string();
-            match app.inner.store.upsert_tournament_leased(&live.record(), &me).await {
+            match app
+                .inner
+                .store
+                .upsert_tournament_leased(&live.record(), &me)
+                .await
+            {
                 Ok(true) => {}
-                Ok(false) => tracing::warn!(tournament = %live.id, "another replica coordinates this tournament now; its end is that one's to store"),
-                Err(e) => tracing::error!(tournament = %live.id, error = %e, "could not store a tournament's final state"),
+                Ok(false) => {
+                    tracing::warn!(tournament = %live.id, "another replica coordinates this tournament now; its end is that one's to store")
+                }
+                Err(e) => {
+                    tracing::error!(tournament = %live.id, error = %e, "could not store a tournament's final state")
+                }
             }
             live.close_assignments();
             live.publish(true);
@@ -369,6 +378,16 @@ impl App {
         )?;
         self.launch(live);
         Ok(())
+    }
+
+    /// The tournaments live here now.
+    pub(crate) fn live_tournament_ids(&self) -> HashSet<String> {
+        self.inner
+            .tournaments
+            .all()
+            .iter()
+            .map(|l| l.id.clone())
+            .collect()
     }
 
     /// Stops, without writing, the tournaments whose lease this replica no longer holds.
@@ -425,6 +444,18 @@ impl App {
             Err(e) => return e,
         }
         match self.get_tournament(id).await {
+            Ok(view) if !view.status.is_final() => AppError {
+                retry_after: Some(Duration::from_secs(1)),
+                ..AppError::new(
+                    ErrorKind::Unavailable,
+                    ErrorCode::TournamentResuming,
+                    format!(
+                        "tournament {id:?} is {} but nobody coordinates it this moment (its \
+                         replica stopped); another takes it over within a lease: retry",
+                        view.status
+                    ),
+                )
+            },
             Ok(view) => AppError::precondition(
                 ErrorCode::TournamentOver,
                 format!("tournament {id:?} is {}", view.status),
@@ -574,14 +605,15 @@ impl Remote {
             }
             for (p, r) in fresh {
                 self.seen.insert(p.index);
-                self.pending.push_back(TournamentEvent::MatchFinished(PairingEvent {
-                    tournament_id: self.id.clone(),
-                    pairing: p.index,
-                    defender: stored.spec.entrants[p.defender].name.clone(),
-                    invader: stored.spec.entrants[p.invader].name.clone(),
-                    match_id: r.match_id.clone(),
-                    result: Some(r),
-                }));
+                self.pending
+                    .push_back(TournamentEvent::MatchFinished(PairingEvent {
+                        tournament_id: self.id.clone(),
+                        pairing: p.index,
+                        defender: stored.spec.entrants[p.defender].name.clone(),
+                        invader: stored.spec.entrants[p.invader].name.clone(),
+                        match_id: r.match_id.clone(),
+                        result: Some(r),
+                    }));
             }
             self.pending
                 .push_back(TournamentEvent::Updated(Box::new(view)));

@@ -30,7 +30,7 @@ export interface Server {
   http: string;
   /** The gRPC address, e.g. `127.0.0.1:34568`. */
   grpc: string;
-  /** The server's database file. */
+  /** The server's database file (or its `dbUrl`). */
   db: string;
   /** The process. */
   process: ChildProcess;
@@ -64,18 +64,21 @@ function copyDb(from: string, to: string): void {
   }
 }
 
-/** Starts a server; `args` and `env` are added to its command line and environment. */
+/**
+ * Starts a server; `args` and `env` are added to its command line and environment. `dbUrl`
+ * (e.g. `postgres://USER@HOST:PORT/DB`) is used as `--db` as it is, instead of a SQLite file.
+ */
 export async function startServer(
-  options: { args?: string[]; env?: Record<string, string>; db?: string; keepDb?: boolean } = {},
+  options: { args?: string[]; env?: Record<string, string>; db?: string; keepDb?: boolean; dbUrl?: string } = {},
 ): Promise<Server> {
   const bin = serverBinary();
-  const dir = options.db ? undefined : mkdtempSync(join(tmpdir(), "territory-node-"));
-  const db = options.db ?? join(dir as string, "territory.db");
+  const dir = options.db || options.dbUrl ? undefined : mkdtempSync(join(tmpdir(), "territory-node-"));
+  const db = options.dbUrl ?? options.db ?? join(dir as string, "territory.db");
   const seed = process.env["TERRITORY_TEST_SEED_DB"];
-  if (!options.db && seed && existsSync(seed)) copyDb(seed, db);
+  if (!options.db && !options.dbUrl && seed && existsSync(seed)) copyDb(seed, db);
   const child = spawn(
     bin,
-    ["serve", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--db", `sqlite://${db}`, ...(options.args ?? [])],
+    ["serve", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--db", options.dbUrl ?? `sqlite://${db}`, ...(options.args ?? [])],
     {
       stdio: ["ignore", "ignore", "pipe"],
       env: { ...process.env, TERRITORY_LOG_FORMAT: "text", ...(options.env ?? {}) },
