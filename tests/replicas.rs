@@ -144,12 +144,14 @@ impl Replica {
         let started = Instant::now();
         loop {
             let left = Duration::from_secs(180).saturating_sub(started.elapsed());
-            let line = rx.recv_timeout(left).unwrap_or_else(|_| {
+            let Ok(line) = rx.recv_timeout(left) else {
+                let _ = child.kill();
+                let _ = child.wait();
                 panic!(
                     "no `listening` line; log:\n{}",
                     log.lock().unwrap().join("\n")
-                )
-            });
+                );
+            };
             if line.contains("listening") {
                 let field = |name: &str| {
                     line.split_whitespace()

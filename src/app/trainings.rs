@@ -280,6 +280,8 @@ impl App {
             app.inner.trainings.jobs.write().expect("lock").remove(&id);
             app.release_lease(crate::store::LeaseKind::Training, &id)
                 .await;
+            // A worker is free: claim the next queued training now, not at the next round.
+            app.inner.replica.wake.notify_one();
         });
     }
 

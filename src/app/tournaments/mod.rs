@@ -352,6 +352,7 @@ impl App {
             live.publish(true);
             app.inner.tournaments.remove(&live.id);
             app.release_lease(LeaseKind::Tournament, &live.id).await;
+            app.inner.replica.wake.notify_one();
             tracing::info!(tournament = %live.id, %status, "tournament over");
         });
     }
