@@ -316,6 +316,36 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
     for r in &replicas[1..] {
         assert_eq!(ids(&get(&format!("{}/v1/policies", r.http)).await), first);
     }
+    // A policy uploaded to one replica is served by the others within a round.
+    let nash = get(&format!(
+        "{}/v1/policies/paper-6x6/defender/nash",
+        replicas[0].http
+    ))
+    .await;
+    let (status, _, up) = call(
+        reqwest::Method::POST,
+        &format!("{}/v1/policies", replicas[0].http),
+        None,
+        Some(json!({"name": "uploaded-on-first", "document": nash["document"]})),
+    )
+    .await;
+    assert!((200..300).contains(&status), "{status} {up}");
+    let up_id = up["id"].as_str().unwrap().to_string();
+    eventually(
+        Duration::from_secs(10),
+        "the upload reaches the third replica",
+        || async {
+            let (status, _, _) = call(
+                reqwest::Method::GET,
+                &format!("{}/v1/policies/{up_id}", replicas[2].http),
+                None,
+                None,
+            )
+            .await;
+            (status == 200).then_some(())
+        },
+    )
+    .await;
     let building: Vec<bool> = replicas
         .iter()
         .map(|r| r.logged("storing reference policy"))

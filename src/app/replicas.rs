@@ -8,6 +8,8 @@
 //!   longer than the lease: it stops that work without writing);
 //! - marks `interrupted` the open matches of replicas whose liveness lease has expired
 //!   (never those of a live replica: a match lives in its owner's memory);
+//! - loads the policies other replicas stored (uploads, trained ones), when the stored
+//!   count differs from its own;
 //! - claims work nobody holds: queued trainings, and trainings and tournaments whose
 //!   runner's lease expired. A claimed training starts again from its seed, so its result
 //!   is the one an uninterrupted run gives; a claimed tournament resumes from its stored
@@ -269,6 +271,13 @@ impl App {
         }
         if !self.is_ready() {
             return Ok(());
+        }
+        if store.shared() && store.count_policies().await? as usize != self.policy_count() {
+            // Uploaded or trained on another replica: load them here too.
+            let n = self.refresh_policies().await?;
+            if n > 0 {
+                tracing::info!(policies = n, "loaded policies stored by other replicas");
+            }
         }
         self.claim_trainings().await?;
         self.claim_tournaments().await?;

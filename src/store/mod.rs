@@ -236,6 +236,8 @@ pub trait Store: Send + Sync + 'static {
     async fn get_policy_by_name(&self, name: &str) -> StoreResult<PolicyRecord>;
     /// Full records, ordered by `created_at_ms`, then name.
     async fn list_policies(&self) -> StoreResult<Vec<PolicyRecord>>;
+    /// How many policies are stored.
+    async fn count_policies(&self) -> StoreResult<u64>;
     /// Gives the policy `id` the name `name` (its id and content stay). NotFound when no
     /// policy has this id; Conflict when another has the name.
     async fn rename_policy(&self, id: &str, name: &str) -> StoreResult<()>;

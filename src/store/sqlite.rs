@@ -343,6 +343,13 @@ impl Store for SqliteStore {
             .ok_or_else(|| StoreError::NotFound(format!("policy named {name:?}")))
     }
 
+    async fn count_policies(&self) -> StoreResult<u64> {
+        let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM policies")
+            .fetch_one(&self.pool)
+            .await?;
+        Ok(n.max(0) as u64)
+    }
+
     async fn list_policies(&self) -> StoreResult<Vec<PolicyRecord>> {
         Ok(sqlx::query_as(SQL.policies.as_str())
             .fetch_all(&self.pool)

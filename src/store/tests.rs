@@ -248,6 +248,7 @@ async fn policies_round_trip_and_list_in_order(db: &Db) {
     assert_eq!(store.get_policy_by_name("bravo").await.unwrap(), b);
     let listed = store.list_policies().await.unwrap();
     assert_eq!(listed, vec![early, reference, a, b]);
+    assert_eq!(store.count_policies().await.unwrap(), 4);
     store.close().await;
 }
 
