@@ -285,7 +285,7 @@ impl App {
     }
 
     /// Claims queued or abandoned trainings while a training worker is free here.
-    async fn claim_trainings(&self) -> Result<(), AppError> {
+    pub(crate) async fn claim_trainings(&self) -> Result<(), AppError> {
         let r = &self.inner.replica;
         while let Some(permit) = self.inner.trainings.try_permit() {
             let now = now_ms();

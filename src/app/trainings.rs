@@ -45,6 +45,8 @@ pub(crate) struct Trainings {
     workers: Arc<Semaphore>,
     active: Arc<AtomicUsize>,
     capacity: usize,
+    /// Woken when a job run here ends (its submitter's share of the limits comes back).
+    ended: tokio::sync::Notify,
 }
 
 impl Trainings {
@@ -54,6 +56,7 @@ impl Trainings {
             workers: Arc::new(Semaphore::new(config.training_workers.max(1))),
             active: Arc::new(AtomicUsize::new(0)),
             capacity: config.training_workers.max(1) + config.training_queue,
+            ended: tokio::sync::Notify::new(),
         }
     }
 
@@ -198,6 +201,19 @@ impl App {
             "iterations": req.iterations, "seed": seed, "eval_every": eval_every, "eval_episodes": eval_episodes,
         })
         .to_string();
+        // A worker free here runs it at once (its lease taken before it is stored, so that
+        // no other replica claims it meanwhile); otherwise it waits in the store as queued
+        // work for the first replica with a free worker.
+        let here = match t.try_permit() {
+            Some(permit) => match self
+                .take_lease(crate::store::LeaseKind::Training, &id)
+                .await
+            {
+                Ok(true) => Some(permit),
+                _ => None,
+            },
+            None => None,
+        };
         if let Err(e) = self
             .inner
             .store
@@ -205,11 +221,16 @@ impl App {
             .await
         {
             t.active.fetch_sub(1, Ordering::SeqCst);
+            if here.is_some() {
+                self.release_lease(crate::store::LeaseKind::Training, &id)
+                    .await;
+            }
             return Err(e.into());
         }
-        // Queued in the store: this replica's loop claims it at once when a worker is free
-        // here, another replica's otherwise.
-        self.inner.replica.wake.notify_one();
+        match here {
+            Some(permit) => self.run_training(id.clone(), permit),
+            None => self.inner.replica.wake.notify_one(),
+        }
         let app = self.clone();
         tokio::spawn(async move {
             // This server's share of the limits lasts until the job ends, wherever it runs.
@@ -223,6 +244,10 @@ impl App {
     /// Returns once the training `id` is no longer queued or running.
     async fn until_training_ends(&self, id: &str) {
         loop {
+            // Armed before the look, so that a job ending meanwhile still wakes it.
+            let ended = self.inner.trainings.ended.notified();
+            tokio::pin!(ended);
+            ended.as_mut().enable();
             let rx = self
                 .inner
                 .trainings
@@ -240,7 +265,11 @@ impl App {
                 Err(crate::store::StoreError::NotFound(_)) => return,
                 _ => {}
             }
-            tokio::time::sleep(std::time::Duration::from_millis(250)).await;
+            // A job ending here, or (run by another replica) the next look at the store.
+            tokio::select! {
+                _ = ended => {}
+                _ = tokio::time::sleep(std::time::Duration::from_millis(250)) => {}
+            }
         }
     }
 
@@ -278,10 +307,15 @@ impl App {
                 tracing::error!(training = %id, error = %e, "training failed");
             }
             app.inner.trainings.jobs.write().expect("lock").remove(&id);
+            app.inner.trainings.ended.notify_waiters();
             app.release_lease(crate::store::LeaseKind::Training, &id)
                 .await;
             // A worker is free: claim the next queued training now, not at the next round.
-            app.inner.replica.wake.notify_one();
+            if app.is_ready()
+                && let Err(e) = app.claim_trainings().await
+            {
+                tracing::warn!(error = %e, "could not claim the next training");
+            }
         });
     }
 

@@ -288,7 +288,10 @@ describe("real replicas: a tournament made on A, competed through B", { skip: PO
           const polls = seen.get("/v1/tournaments/{id}/next 307") ?? 0;
           assert.ok(polls >= 1 && polls <= 2, `B redirected ${polls} long-polls`);
           assert.equal(seen.get("/v1/tournaments/{id}/next 200"), undefined);
-          assert.deepEqual(about(seen, "/step"), { "/v1/matches/{id}/step 307": 2 });
+          // Each match's first request (its view or its first step) is redirected once.
+          const aboutMatches = about(seen, "/v1/matches/{id}");
+          assert.ok(Object.keys(aboutMatches).every((k) => k.endsWith(" 307")), JSON.stringify(aboutMatches));
+          assert.equal(Object.values(aboutMatches).reduce((s: number, n) => s + (n as number), 0), 2, JSON.stringify(aboutMatches));
           const onASeen = await a.requests("http");
           assert.ok((onASeen.get("/v1/tournaments/{id}/next 200") ?? 0) >= 2);
           assert.equal(onASeen.get("/v1/matches/{id}/step 200"), summary.moves);

@@ -453,10 +453,12 @@ def test_tournament_made_on_a_is_competed_through_b(replicas, transport):
         if transport == "rest":
             seen = b.requests("http")
             # The first long-poll (and maybe the presence thread's first, sent at once)
-            # was redirected, the others went to A; each match's first step was
-            # redirected once, its later ones went to A.
+            # was redirected, the others went to A; each match's first request (its view,
+            # or its first step) was redirected once, its later ones went to A.
             assert 1 <= seen.get(("/v1/tournaments/{id}/next", "307"), 0) <= 2, seen
-            assert requests_about(seen, "/step") == {("/v1/matches/{id}/step", "307"): 2}
+            about_matches = requests_about(seen, "/v1/matches/{id}")
+            assert all(status == "307" for (_, status) in about_matches), seen
+            assert sum(about_matches.values()) == 2, seen
             assert ("/v1/tournaments/{id}/next", "200") not in seen
             on_a_seen = a.requests("http")
             assert on_a_seen[("/v1/tournaments/{id}/next", "200")] >= 2
