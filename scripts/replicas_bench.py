@@ -7,8 +7,10 @@ second with 1, 2 and 3 replicas, and the time from a replica's death to its work
 
 Each configuration gets a fresh database (dropped after). Work is sent round-robin to the
 replicas, as a proxy would: trainings are queued work items that any replica with a free
-worker claims; a tournament is coordinated (and its in-process pairings played) by the
-replica it was created on. Standard library only.
+worker claims; a tournament is coordinated by the replica it was created on, and its
+pairings of server-side entrants are queued work items that any replica with a free
+pairing worker claims. Each replica runs one training worker and one pairing worker, so
+that each replica adds one core's worth of work. Standard library only.
 """
 import argparse
 import json
@@ -31,7 +33,7 @@ class Replica:
     def __init__(self, binary, db, lease_ms):
         self.proc = subprocess.Popen(
             [binary, "serve", "--http", "127.0.0.1:0", "--grpc", "127.0.0.1:0", "--db", db,
-             "--lease-ms", str(lease_ms), "--training-workers", "1"],
+             "--lease-ms", str(lease_ms), "--training-workers", "1", "--pairing-workers", "1"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
             env={**os.environ, "RUST_LOG": "info"})
         self.lines = []
@@ -57,8 +59,8 @@ class Replica:
                 pass
             time.sleep(0.05)
 
-    def when(self, text):
-        return next((t for t, l in self.lines if text in l), None)
+    def when(self, *texts):
+        return next((t for t, l in self.lines if all(x in l for x in texts)), None)
 
     def kill(self):
         self.proc.kill()
@@ -123,6 +125,19 @@ def run(args, n):
         out["pairings"] = pairings
         out["episodes_per_pairing"] = args.episodes
         out["pairings_per_s"] = round(pairings / secs, 2)
+        # One tournament of 8 entrants (56 pairings), created on the first replica: its
+        # pairings are played wherever a pairing worker is free.
+        eight = [{"name": f"{e}-{k}", "policy": e} for k in range(2)
+                 for e in ("nash", "random", "minimax-q", "wolf-phc")]
+        t0 = time.monotonic()
+        t = call("POST", first.http + "/v1/tournaments", {
+            "preset": "paper-6x6", "episodes": args.episodes, "seed": 7, "entrants": eight})
+        wait_all([f"{first.http}/v1/tournaments/{t['id']}"],
+                 lambda t: t["status"] in ("finished", "failed", "cancelled"))
+        secs = time.monotonic() - t0
+        out["one_tournament_pairings_per_s"] = round(56 / secs, 2)
+        out["one_tournament_played_on"] = sum(
+            1 for r in replicas if r.when("played a queued pairing", t["id"]) is not None)
         # A death: the coordinator of a running tournament is killed; time until another
         # replica resumes it.
         if n > 1:
@@ -134,7 +149,7 @@ def run(args, n):
             killed = time.monotonic()
             replicas[0].kill()
             while True:
-                resumed = [r.when(t["id"]) for r in replicas[1:]]
+                resumed = [r.when("resuming a tournament", t["id"]) for r in replicas[1:]]
                 resumed = [w for w in resumed if w is not None and w > killed]
                 if resumed:
                     break

@@ -124,6 +124,8 @@ impl Replica {
                 &LEASE_MS.to_string(),
                 "--training-workers",
                 "1",
+                "--pairing-workers",
+                "1",
             ])
             .env_remove("TERRITORY_ADMIN_TOKEN")
             .env("RUST_LOG", "info")
@@ -177,6 +179,15 @@ impl Replica {
 
     fn logged(&self, what: &str) -> bool {
         self.log.lock().unwrap().iter().any(|l| l.contains(what))
+    }
+
+    /// Whether a log line holds every one of `what`.
+    fn logged_all(&self, what: &[&str]) -> bool {
+        self.log
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|l| what.iter().all(|w| l.contains(w)))
     }
 }
 
@@ -356,7 +367,7 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
         "exactly one replica builds the references: {building:?}"
     );
 
-    let episodes = 4000;
+    let episodes = 20_000;
     let body = json!({
         "preset": "paper-6x6", "episodes": episodes, "seed": 11,
         "entrants": ENTRANTS.iter().map(|n| json!({"name": n, "policy": n})).collect::<Vec<_>>(),
@@ -364,13 +375,32 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
     let created = post(&format!("{}/v1/tournaments", replicas[0].http), body).await;
     let id = created["id"].as_str().unwrap().to_string();
     let total = ENTRANTS.len() * (ENTRANTS.len() - 1);
-    // The first pairings stored, the coordinator dies.
-    let at_kill = eventually(Duration::from_secs(60), "a first pairing", || async {
-        let t = get(&format!("{}/v1/tournaments/{id}", replicas[1].http)).await;
-        let done = t["progress"]["done"].as_u64().unwrap_or(0) as usize;
-        (done > 0).then_some(done)
-    })
+    // Its pairings are work items: replicas other than the coordinator play them too.
+    let played_on = |replicas: &[Replica]| {
+        replicas
+            .iter()
+            .filter(|r| r.logged_all(&["played a queued pairing", &id]))
+            .count()
+    };
+    eventually(
+        Duration::from_secs(60),
+        "pairings played on two replicas",
+        || async { (played_on(&replicas) >= 2).then_some(()) },
+    )
     .await;
+    let at_kill =
+        get(&format!("{}/v1/tournaments/{id}", replicas[1].http)).await["progress"]["done"]
+            .as_u64()
+            .unwrap() as usize;
+    // The coordinator dies (it plays pairings too: one may be cut).
+    let mut conn = db.connect().await;
+    let cut: Vec<String> = sqlx::query_scalar(
+        "SELECT id FROM leases WHERE kind = 'pairing' AND owner = $1 ORDER BY id",
+    )
+    .bind(&replicas[0].id)
+    .fetch_all(&mut conn)
+    .await
+    .unwrap();
     replicas[0].kill();
     let killed_at = Instant::now();
     assert!(
@@ -393,12 +423,11 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
         .expect("a live replica resumed the tournament");
     assert!(took_over.logged(&id));
     eprintln!(
-        "tournament {id}: {at_kill} of {total} pairings stored at the kill; finished {:.1} s after it on {}",
+        "tournament {id}: {at_kill} of {total} pairings stored at the kill, {cut:?} being played by the killed replica; finished {:.1} s after it on {}",
         killed_at.elapsed().as_secs_f64(),
         took_over.id
     );
-    // Every pairing stored exactly once.
-    let mut conn = db.connect().await;
+    // Every pairing stored exactly once, and nothing left queued.
     let numbers: Vec<i64> = sqlx::query_scalar(
         "SELECT number FROM tournament_pairings WHERE tournament_id = $1 ORDER BY number",
     )
@@ -406,8 +435,15 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
     .fetch_all(&mut conn)
     .await
     .unwrap();
+    let queued: i64 =
+        sqlx::query_scalar("SELECT count(*) FROM pairing_work WHERE tournament_id = $1")
+            .bind(&id)
+            .fetch_one(&mut conn)
+            .await
+            .unwrap();
     let _ = conn.close().await;
     assert_eq!(numbers, (0..total as i64).collect::<Vec<_>>());
+    assert_eq!(queued, 0, "the queue of an ended tournament is empty");
 
     // The standings are those of `territory tournament` with the same entrants and seed.
     let mut cli = Command::new(env!("CARGO_BIN_EXE_territory"));
@@ -828,5 +864,121 @@ async fn a_remote_entrant_on_a_dying_replica_reconnects_to_another_and_finishes(
             .unwrap();
         assert_eq!(me["episodes"], 3, "{role}: {me}");
         assert_eq!(me["forfeits"], 0);
+    }
+}
+
+/// One dm_env_rpc connection to `grpc`: each request sent is answered by one response.
+struct World {
+    tx: tokio::sync::mpsc::Sender<territory::grpc::dm_pb::EnvironmentRequest>,
+    rx: tonic::Streaming<territory::grpc::dm_pb::EnvironmentResponse>,
+}
+
+impl World {
+    async fn open(grpc: &str) -> World {
+        use territory::grpc::dm_pb::environment_client::EnvironmentClient;
+        let mut client = EnvironmentClient::connect(format!("http://{grpc}"))
+            .await
+            .expect("connect");
+        let (tx, rx) = tokio::sync::mpsc::channel(4);
+        let rx = client
+            .process(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await
+            .expect("Process")
+            .into_inner();
+        World { tx, rx }
+    }
+
+    async fn send(
+        &mut self,
+        payload: territory::grpc::dm_pb::environment_request::Payload,
+    ) -> territory::grpc::dm_pb::environment_response::Payload {
+        self.tx
+            .send(territory::grpc::dm_pb::EnvironmentRequest {
+                payload: Some(payload),
+            })
+            .await
+            .expect("send");
+        let r = self.rx.message().await.expect("a response").expect("open");
+        r.payload.expect("a payload")
+    }
+
+    async fn join(&mut self, name: &str) -> territory::grpc::dm_pb::environment_response::Payload {
+        use territory::grpc::dm_pb::{JoinWorldRequest, environment_request::Payload};
+        self.send(Payload::JoinWorld(JoinWorldRequest {
+            world_name: name.to_string(),
+            settings: Default::default(),
+        }))
+        .await
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_world_held_by_another_replica_is_answered_with_its_owner() {
+    use territory::grpc::dm_pb::{
+        CreateWorldRequest, environment_request::Payload as Req,
+        environment_response::Payload as Res,
+    };
+    let Some(db) = PgDb::create().await else {
+        return;
+    };
+    let mut replicas = start_replicas(&db.url, 2);
+    let mut creator = World::open(&replicas[0].grpc).await;
+    let name = match creator
+        .send(Req::CreateWorld(CreateWorldRequest {
+            settings: Default::default(),
+        }))
+        .await
+    {
+        Res::CreateWorld(r) => r.world_name,
+        other => panic!("CreateWorld: {other:?}"),
+    };
+    // Asked of the other replica: UNAVAILABLE, the owner named in the message and in a
+    // google.rpc.ErrorInfo.
+    let mut other = World::open(&replicas[1].grpc).await;
+    let Res::Error(s) = other.join(&name).await else {
+        panic!("a join on the other replica is refused");
+    };
+    assert_eq!(s.code, tonic::Code::Unavailable as i32, "{s:?}");
+    assert!(s.message.starts_with("elsewhere"), "{}", s.message);
+    assert!(s.message.contains(&replicas[0].grpc), "{}", s.message);
+    assert!(
+        !s.message.contains(&name),
+        "the name is a credential: {}",
+        s.message
+    );
+    assert_eq!(s.details.len(), 1, "{s:?}");
+    assert_eq!(
+        s.details[0].type_url,
+        "type.googleapis.com/google.rpc.ErrorInfo"
+    );
+    let info: territory::grpc::ErrorInfo =
+        prost::Message::decode(s.details[0].value.as_slice()).expect("an ErrorInfo");
+    assert_eq!(info.reason, "ELSEWHERE");
+    assert_eq!(info.metadata["x-territory-owner"], replicas[0].id);
+    assert_eq!(info.metadata["x-territory-owner-grpc"], replicas[0].grpc);
+    assert_eq!(info.metadata["x-territory-owner-http"], replicas[0].http);
+    // The stream goes on: a name nobody holds is not found, with no owner.
+    let Res::Error(s) = other.join(&"0".repeat(32)).await else {
+        panic!("an unknown world is refused");
+    };
+    assert!(s.message.starts_with("world_not_found"), "{}", s.message);
+    assert!(s.details.is_empty());
+    // Its owner seats an agent in it.
+    let mut agent = World::open(&replicas[0].grpc).await;
+    assert!(matches!(agent.join(&name).await, Res::JoinWorld(_)));
+    // The owner dies and its world with it: once its lease expired, nobody holds it.
+    replicas[0].kill();
+    let started = Instant::now();
+    loop {
+        match other.join(&name).await {
+            Res::Error(s) if s.message.starts_with("world_not_found") => break,
+            Res::Error(s) if s.message.starts_with("elsewhere") => {}
+            r => panic!("{r:?}"),
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "the dead owner's world is still named"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
     }
 }

@@ -81,6 +81,8 @@ pub struct AppConfig {
     pub max_tournament_training_iterations: u64,
     /// Tournaments that run at once.
     pub max_running_tournaments: usize,
+    /// Queued tournament pairings this server plays at once (each on a blocking thread).
+    pub pairing_workers: usize,
     /// How long a remote entrant may be away before it forfeits, when a tournament does
     /// not say.
     pub tournament_grace: Duration,
@@ -110,6 +112,7 @@ impl Default for AppConfig {
             max_tournament_total_episodes: 20_000_000,
             max_tournament_training_iterations: 50_000_000,
             max_running_tournaments: 8,
+            pairing_workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
             tournament_grace: Duration::from_secs(30),
             limits: Limits::default(),
             trusted_proxies: Vec::new(),
@@ -133,6 +136,8 @@ struct Inner {
     matches: matches::Matches,
     trainings: trainings::Trainings,
     tournaments: tournaments::Tournaments,
+    /// Free pairing workers: queued tournament pairings claimed here run under these.
+    pairing_workers: Arc<tokio::sync::Semaphore>,
     /// dm_env_rpc worlds: which match each is, and who sits in it.
     worlds: worlds::Worlds,
     limiter: limits::Limiter,
@@ -242,6 +247,9 @@ impl App {
                 matches: matches::Matches::new(store.clone(), replica.id.clone()),
                 trainings: trainings::Trainings::new(&config),
                 tournaments: Default::default(),
+                pairing_workers: Arc::new(tokio::sync::Semaphore::new(
+                    config.pairing_workers.max(1),
+                )),
                 worlds: Default::default(),
                 limiter: Default::default(),
                 config,

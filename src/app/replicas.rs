@@ -10,10 +10,11 @@
 //!   (never those of a live replica: a match lives in its owner's memory);
 //! - loads the policies other replicas stored (uploads, trained ones), when the stored
 //!   count differs from its own;
-//! - claims work nobody holds: queued trainings, and trainings and tournaments whose
-//!   runner's lease expired. A claimed training starts again from its seed, so its result
-//!   is the one an uninterrupted run gives; a claimed tournament resumes from its stored
-//!   pairings, as after a restart.
+//! - claims work nobody holds: queued trainings and tournament pairings, and trainings,
+//!   pairings and tournaments whose runner's lease expired. A claimed training starts
+//!   again from its seed, so its result is the one an uninterrupted run gives; a claimed
+//!   pairing is played from its seed, stored once; a claimed tournament resumes from its
+//!   stored pairings, as after a restart.
 //!
 //! A SQLite file has one server (its file lock): the same code runs with one replica, which
 //! at its start drops the leases a previous process left, so that it resumes their work at
@@ -233,6 +234,28 @@ impl App {
                 }
             }
         });
+        // Pairings queued by any replica's tournament are heard as a change of it: a
+        // free pairing worker claims them at once.
+        let app = self.clone();
+        let mut changes = self.inner.store.tournament_changes();
+        tokio::spawn(async move {
+            loop {
+                if let Err(tokio::sync::broadcast::error::RecvError::Closed) = changes.recv().await
+                {
+                    return;
+                }
+                while changes.try_recv().is_ok() {}
+                if app.inner.stopping.load(std::sync::atomic::Ordering::SeqCst) {
+                    return;
+                }
+                if app.is_ready()
+                    && app.inner.pairing_workers.available_permits() > 0
+                    && let Err(e) = app.claim_pairings().await
+                {
+                    tracing::warn!(error = %e, "could not claim queued pairings");
+                }
+            }
+        });
     }
 
     /// One renewal: leases, lost work, orphaned matches, new claims.
@@ -281,6 +304,7 @@ impl App {
         }
         self.claim_trainings().await?;
         self.claim_tournaments().await?;
+        self.claim_pairings().await?;
         Ok(())
     }
 

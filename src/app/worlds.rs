@@ -5,6 +5,11 @@
 //!
 //! The registry is one `std::sync::Mutex` held for a few map operations, never across an
 //! `.await`; each use case copies what it needs out of it, then calls the match use cases.
+//!
+//! A world lives in the memory of the replica that created it. On a database several
+//! replicas share, that replica holds a lease on a hash of the name (never the name
+//! itself), and any other replica answers a request for the world `elsewhere`, naming the
+//! owner's gRPC address.
 
 use std::collections::HashMap;
 use std::sync::Mutex;
@@ -15,6 +20,14 @@ use super::limits::Caller;
 use super::matches::{CreateMatch, SeatRequest};
 use super::{App, GameInput, random_hex};
 use crate::game::{GameSpec, Role};
+use crate::store::LeaseKind;
+
+/// The lease id of world `name`: a hash, so that the store never holds the credential.
+fn world_key(name: &str) -> String {
+    use sha2::Digest as _;
+    let digest = sha2::Sha256::digest(name.as_bytes());
+    format!("w_{}", &hex::encode(digest)[..32])
+}
 
 /// One dm_env_rpc connection (one `Process` stream).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -178,21 +191,51 @@ impl App {
             .filter(|(_, m)| !self.inner.matches.contains(m))
             .map(|(n, _)| n)
             .collect();
-        let mut worlds = self.inner.worlds.lock();
-        for n in gone {
-            worlds.remove(&n);
+        {
+            let mut worlds = self.inner.worlds.lock();
+            for n in &gone {
+                worlds.remove(n);
+            }
+            worlds.insert(
+                name.clone(),
+                World {
+                    match_id: created.id,
+                    spec,
+                    creator: conn,
+                    seats,
+                    resets: 0,
+                },
+            );
         }
-        worlds.insert(
-            name.clone(),
-            World {
-                match_id: created.id,
-                spec,
-                creator: conn,
-                seats,
-                resets: 0,
-            },
-        );
+        if self.inner.store.shared() {
+            for n in &gone {
+                self.release_lease(LeaseKind::World, &world_key(n)).await;
+            }
+            self.take_lease(LeaseKind::World, &world_key(&name)).await?;
+        }
         Ok(name)
+    }
+
+    /// The answer for a world not here: `elsewhere` when another live replica holds it,
+    /// else not found.
+    async fn missing_world(&self, name: &str) -> AppError {
+        match self.holder(LeaseKind::World, &world_key(name)).await {
+            Ok(Some(owner)) => {
+                let at = owner
+                    .grpc
+                    .clone()
+                    .unwrap_or_else(|| "an address it does not advertise".into());
+                AppError {
+                    message: format!(
+                        "this world is served by replica {} at {at} (gRPC); connect there",
+                        owner.replica
+                    ),
+                    ..AppError::elsewhere("this world", owner)
+                }
+            }
+            Ok(None) => world_not_found(name),
+            Err(e) => e,
+        }
     }
 
     /// The role a policy opponent plays: its own for an id or a full name; for a bare
@@ -212,12 +255,15 @@ impl App {
 
     /// Seats `conn` in world `name`: in `role`, or in the free seat (the invader's when
     /// both are free).
-    pub fn join_world(
+    pub async fn join_world(
         &self,
         name: &str,
         role: Option<Role>,
         conn: ConnectionId,
     ) -> Result<(JoinedWorld, u64), AppError> {
+        if !self.inner.worlds.lock().contains_key(name) {
+            return Err(self.missing_world(name).await);
+        }
         let mut worlds = self.inner.worlds.lock();
         let world = worlds.get_mut(name).ok_or_else(|| world_not_found(name))?;
         let free = |s: &Option<WorldSeat>| matches!(s, Some(seat) if seat.joined.is_none());
@@ -279,6 +325,9 @@ impl App {
     /// Starts a new episode of world `name` (the current one is recorded as abandoned);
     /// agents joined to it see one INTERRUPTED step.
     pub async fn reset_world(&self, name: &str, conn: ConnectionId) -> Result<u64, AppError> {
+        if !self.inner.worlds.lock().contains_key(name) {
+            return Err(self.missing_world(name).await);
+        }
         let (match_id, token, _) = member(&self.inner.worlds.lock(), name, conn)?;
         self.reset(&match_id, Some(&token)).await?;
         let mut worlds = self.inner.worlds.lock();
@@ -289,6 +338,9 @@ impl App {
 
     /// Closes world `name` and its match; refused while a connection is joined to it.
     pub async fn destroy_world(&self, name: &str, conn: ConnectionId) -> Result<(), AppError> {
+        if !self.inner.worlds.lock().contains_key(name) {
+            return Err(self.missing_world(name).await);
+        }
         let (match_id, token) = {
             let mut worlds = self.inner.worlds.lock();
             let (match_id, token, in_use) = member(&worlds, name, conn)?;
@@ -301,6 +353,9 @@ impl App {
             worlds.remove(name);
             (match_id, token)
         };
+        if self.inner.store.shared() {
+            self.release_lease(LeaseKind::World, &world_key(name)).await;
+        }
         match self.close_match(&match_id, Some(&token)).await {
             Ok(_) => Ok(()),
             // A match that ended by itself (expired) leaves nothing to close.

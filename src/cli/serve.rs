@@ -30,6 +30,9 @@ pub struct ServeArgs {
     /// Training jobs that run at once.
     #[arg(long, env = "TERRITORY_TRAINING_WORKERS", default_value_t = 1)]
     pub training_workers: usize,
+    /// Queued tournament pairings played at once (default: one per core).
+    #[arg(long, env = "TERRITORY_PAIRING_WORKERS")]
+    pub pairing_workers: Option<usize>,
     /// Log format: text or json.
     #[arg(long, env = "TERRITORY_LOG_FORMAT", default_value = "text")]
     pub log_format: String,
@@ -87,9 +90,13 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
             "--advertise-http must be a base URL such as http://10.0.0.5:8080, got {u:?}"
         )));
     }
-    if args.max_open_matches == 0 || args.match_ttl_secs == 0 || args.training_workers == 0 {
+    if args.max_open_matches == 0
+        || args.match_ttl_secs == 0
+        || args.training_workers == 0
+        || args.pairing_workers == Some(0)
+    {
         return Err(CliError::new(
-            "--max-open-matches, --match-ttl-secs and --training-workers must be at least 1",
+            "--max-open-matches, --match-ttl-secs, --training-workers and --pairing-workers must be at least 1",
         ));
     }
     let per_address = [
@@ -113,6 +120,9 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
         max_open_matches: args.max_open_matches,
         match_ttl: Duration::from_secs(args.match_ttl_secs),
         training_workers: args.training_workers,
+        pairing_workers: args
+            .pairing_workers
+            .unwrap_or(AppConfig::default().pairing_workers),
         admin_token: args.admin_token.filter(|t| !t.is_empty()),
         limits: Limits {
             matches_per_address: args.max_matches_per_address,

@@ -14,6 +14,7 @@ mod batches;
 mod convert;
 mod count;
 mod dm_env;
+pub use dm_env::ErrorInfo;
 mod error;
 mod games;
 mod matches;

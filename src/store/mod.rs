@@ -135,6 +135,32 @@ pub struct PairingRecord {
     pub created_at_ms: i64,
 }
 
+/// A pairing of two server-side entrants queued for any replica to play.
+#[derive(Clone, Debug, PartialEq, sqlx::FromRow)]
+pub struct PairingWorkRecord {
+    /// `<tournament id>/<number, 5 digits>`: see [`PairingWorkRecord::id_of`].
+    pub id: String,
+    pub tournament_id: String,
+    #[sqlx(try_from = "i64")]
+    pub number: u32,
+    /// Entrant indexes.
+    #[sqlx(try_from = "i64")]
+    pub defender: u32,
+    #[sqlx(try_from = "i64")]
+    pub invader: u32,
+    /// The policy ids they play.
+    pub defender_policy: String,
+    pub invader_policy: String,
+    pub created_at_ms: i64,
+}
+
+impl PairingWorkRecord {
+    /// The work id of pairing `number` of a tournament (ordered by number within it).
+    pub fn id_of(tournament_id: &str, number: u32) -> String {
+        format!("{tournament_id}/{number:05}")
+    }
+}
+
 /// A credential the server issued, by hash (the token itself is never stored).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TokenRecord {
@@ -167,6 +193,11 @@ pub enum LeaseKind {
     Tournament,
     /// A batch it keeps in memory.
     Batch,
+    /// A tournament pairing it plays.
+    Pairing,
+    /// A dm_env_rpc world it keeps in memory (by a hash of its name: the name is a
+    /// credential).
+    World,
 }
 
 impl LeaseKind {
@@ -176,6 +207,8 @@ impl LeaseKind {
             LeaseKind::Training => "training",
             LeaseKind::Tournament => "tournament",
             LeaseKind::Batch => "batch",
+            LeaseKind::Pairing => "pairing",
+            LeaseKind::World => "world",
         }
     }
 
@@ -185,20 +218,23 @@ impl LeaseKind {
             LeaseKind::Training,
             LeaseKind::Tournament,
             LeaseKind::Batch,
+            LeaseKind::Pairing,
+            LeaseKind::World,
         ]
         .into_iter()
         .find(|k| k.name() == name)
     }
 }
 
-/// Work that any replica may claim: the rows of a table in a status that still needs a
-/// runner.
+/// Work that any replica may claim: the rows of a table that still need a runner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Work {
     /// Trainings `queued` or `running`.
     Training,
     /// Tournaments `pending` or `running`.
     Tournament,
+    /// Queued pairings of server-side entrants ([`PairingWorkRecord`]).
+    Pairing,
 }
 
 impl Work {
@@ -206,6 +242,7 @@ impl Work {
         match self {
             Work::Training => LeaseKind::Training,
             Work::Tournament => LeaseKind::Tournament,
+            Work::Pairing => LeaseKind::Pairing,
         }
     }
 }
@@ -282,7 +319,8 @@ pub trait Store: Send + Sync + 'static {
         &self,
         statuses: &[&str],
     ) -> StoreResult<Vec<TournamentRecord>>;
-    /// Upserts `matches`, inserts `episodes` and then `pairings`, in one transaction.
+    /// Upserts `matches`, inserts `episodes` and then `pairings` (dropping them from the
+    /// queued pairings), in one transaction.
     /// Conflict on a pairing stored twice; NotFound when its tournament does not exist.
     async fn commit_pairings(
         &self,
@@ -363,6 +401,25 @@ pub trait Store: Send + Sync + 'static {
         t: &TournamentRecord,
         owner: &str,
     ) -> StoreResult<bool>;
+    /// Queues pairings for any replica to play; one queued already is kept as it is. Heard
+    /// as a change of their tournament.
+    async fn queue_pairings(&self, work: &[PairingWorkRecord]) -> StoreResult<()>;
+    /// A queued pairing; NotFound once it is stored or withdrawn.
+    async fn pairing_work(&self, id: &str) -> StoreResult<PairingWorkRecord>;
+    /// Stores a queued pairing that `owner` played, in one transaction: the queued row is
+    /// deleted (only while `owner` holds its lease), then `pairing`, `matches` and
+    /// `episodes` are written. `false`, and nothing of this play written, when the row is
+    /// gone, another holds it, or the pairing is stored already (the row is dropped then).
+    async fn commit_pairing_work(
+        &self,
+        id: &str,
+        owner: &str,
+        pairing: &PairingRecord,
+        matches: &[MatchRecord],
+        episodes: &[EpisodeRecord],
+    ) -> StoreResult<bool>;
+    /// Drops every queued pairing of a tournament (it ended); how many.
+    async fn withdraw_pairing_work(&self, tournament_id: &str) -> StoreResult<u64>;
     /// The ids of tournaments whose stored state changed (a record or a pairing written),
     /// by any server on the database, from now on.
     fn tournament_changes(&self) -> tokio::sync::broadcast::Receiver<String>;

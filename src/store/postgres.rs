@@ -26,9 +26,9 @@ use sqlx::{ConnectOptions, PgConnection};
 
 use super::sql::{SQL, Statements, claim_work};
 use super::{
-    EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PolicyRecord,
-    ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord, TrainingRecord,
-    Work,
+    EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PairingWorkRecord,
+    PolicyRecord, ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
+    TrainingRecord, Work,
 };
 
 /// The migrations under `migrations-postgres/`, embedded in the binary at build time.
@@ -43,7 +43,7 @@ static CLAIM_TRAINING: LazyLock<String> = LazyLock::new(|| {
     super::sql::numbered(&claim_work(
         "trainings",
         "training",
-        "'queued', 'running'",
+        "w.status IN ('queued', 'running')",
         "FOR UPDATE OF w SKIP LOCKED",
     ))
 });
@@ -51,7 +51,16 @@ static CLAIM_TOURNAMENT: LazyLock<String> = LazyLock::new(|| {
     super::sql::numbered(&claim_work(
         "tournaments",
         "tournament",
-        "'pending', 'running'",
+        "w.status IN ('pending', 'running')",
+        "FOR UPDATE OF w SKIP LOCKED",
+    ))
+});
+
+static CLAIM_PAIRING: LazyLock<String> = LazyLock::new(|| {
+    super::sql::numbered(&claim_work(
+        "pairing_work",
+        "pairing",
+        "TRUE",
         "FOR UPDATE OF w SKIP LOCKED",
     ))
 });
@@ -116,6 +125,17 @@ fn bind_tournament<'q>(q: PgQuery<'q>, t: &'q TournamentRecord) -> PgQuery<'q> {
         .bind(&t.error)
         .bind(t.created_at_ms)
         .bind(t.updated_at_ms)
+}
+
+fn bind_pairing_work<'q>(q: PgQuery<'q>, w: &'q PairingWorkRecord) -> PgQuery<'q> {
+    q.bind(&w.id)
+        .bind(&w.tournament_id)
+        .bind(i64::from(w.number))
+        .bind(i64::from(w.defender))
+        .bind(i64::from(w.invader))
+        .bind(&w.defender_policy)
+        .bind(&w.invader_policy)
+        .bind(w.created_at_ms)
 }
 
 fn bind_pairing<'q>(q: PgQuery<'q>, p: &'q PairingRecord) -> PgQuery<'q> {
@@ -367,53 +387,7 @@ impl Store for PgStore {
         episodes: &[EpisodeRecord],
     ) -> StoreResult<()> {
         let mut tx = self.pool.begin().await?;
-        for m in matches {
-            bind_match(sqlx::query(PG.upsert_match.as_str()), m)
-                .execute(&mut *tx)
-                .await?;
-        }
-        // 7 parameters a row; PostgreSQL takes at most 65535 a statement.
-        for chunk in episodes.chunks(1024) {
-            insert_episodes(chunk)
-                .build()
-                .execute(&mut *tx)
-                .await
-                .map_err(|e| {
-                    conflict_on(e, || {
-                        format!(
-                            "an episode among {} (first: episode {} of match {:?})",
-                            chunk.len(),
-                            chunk[0].number,
-                            chunk[0].match_id
-                        )
-                    })
-                })?;
-        }
-        for p in pairings {
-            let result = bind_pairing(sqlx::query(PG.insert_pairing.as_str()), p)
-                .execute(&mut *tx)
-                .await;
-            match result {
-                Ok(_) => {}
-                Err(e) if is_foreign_key_violation(&e) => {
-                    return Err(StoreError::NotFound(format!(
-                        "tournament {:?} (pairing {})",
-                        p.tournament_id, p.number
-                    )));
-                }
-                Err(e) => {
-                    return Err(conflict_on(e, || {
-                        format!("pairing {} of tournament {:?}", p.number, p.tournament_id)
-                    }));
-                }
-            }
-        }
-        let mut told = std::collections::BTreeSet::new();
-        for p in pairings {
-            if told.insert(&p.tournament_id) {
-                notify(&mut tx, &p.tournament_id).await?;
-            }
-        }
+        write_pairings(&mut tx, pairings, matches, episodes).await?;
         tx.commit().await?;
         Ok(())
     }
@@ -621,6 +595,7 @@ impl Store for PgStore {
         let sql = match work {
             Work::Training => CLAIM_TRAINING.as_str(),
             Work::Tournament => CLAIM_TOURNAMENT.as_str(),
+            Work::Pairing => CLAIM_PAIRING.as_str(),
         };
         Ok(sqlx::query_scalar(sql)
             .bind(now_ms)
@@ -680,6 +655,79 @@ impl Store for PgStore {
         Ok(wrote)
     }
 
+    async fn queue_pairings(&self, work: &[PairingWorkRecord]) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        for w in work {
+            bind_pairing_work(sqlx::query(PG.queue_pairing.as_str()), w)
+                .execute(&mut *tx)
+                .await
+                .map_err(|e| {
+                    if is_foreign_key_violation(&e) {
+                        StoreError::NotFound(format!("tournament {:?}", w.tournament_id))
+                    } else {
+                        e.into()
+                    }
+                })?;
+        }
+        let mut told = std::collections::BTreeSet::new();
+        for w in work {
+            if told.insert(&w.tournament_id) {
+                notify(&mut tx, &w.tournament_id).await?;
+            }
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    async fn pairing_work(&self, id: &str) -> StoreResult<PairingWorkRecord> {
+        sqlx::query_as(PG.pairing_work_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("queued pairing {id:?}")))
+    }
+
+    async fn commit_pairing_work(
+        &self,
+        id: &str,
+        owner: &str,
+        pairing: &PairingRecord,
+        matches: &[MatchRecord],
+        episodes: &[EpisodeRecord],
+    ) -> StoreResult<bool> {
+        let mut tx = self.pool.begin().await?;
+        let taken = sqlx::query(PG.take_pairing_work.as_str())
+            .bind(id)
+            .bind(owner)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        if taken == 0 {
+            return Ok(false);
+        }
+        let inserted = bind_pairing(sqlx::query(PG.insert_pairing_once.as_str()), pairing)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        if inserted == 0 {
+            // Stored already: the queued row goes, and nothing of this play is written.
+            tx.commit().await?;
+            return Ok(false);
+        }
+        write_pairings(&mut tx, &[], matches, episodes).await?;
+        notify(&mut tx, &pairing.tournament_id).await?;
+        tx.commit().await?;
+        Ok(true)
+    }
+
+    async fn withdraw_pairing_work(&self, tournament_id: &str) -> StoreResult<u64> {
+        Ok(sqlx::query(PG.withdraw_pairing_work.as_str())
+            .bind(tournament_id)
+            .execute(&self.pool)
+            .await?
+            .rows_affected())
+    }
+
     fn tournament_changes(&self) -> tokio::sync::broadcast::Receiver<String> {
         let rx = self.changes.subscribe();
         let mut task = self.listener.lock().expect("lock");
@@ -698,6 +746,70 @@ impl Store for PgStore {
         }
         self.pool.close().await;
     }
+}
+
+/// What [`Store::commit_pairings`] writes, in `tx`: `matches` upserted, then `episodes`
+/// and `pairings` inserted, each pairing dropped from the queued pairings; every server
+/// listening hears of their tournaments on commit.
+async fn write_pairings(
+    tx: &mut sqlx::PgTransaction<'_>,
+    pairings: &[PairingRecord],
+    matches: &[MatchRecord],
+    episodes: &[EpisodeRecord],
+) -> StoreResult<()> {
+    for m in matches {
+        bind_match(sqlx::query(PG.upsert_match.as_str()), m)
+            .execute(&mut **tx)
+            .await?;
+    }
+    // 7 parameters a row; PostgreSQL takes at most 65535 a statement.
+    for chunk in episodes.chunks(1024) {
+        insert_episodes(chunk)
+            .build()
+            .execute(&mut **tx)
+            .await
+            .map_err(|e| {
+                conflict_on(e, || {
+                    format!(
+                        "an episode among {} (first: episode {} of match {:?})",
+                        chunk.len(),
+                        chunk[0].number,
+                        chunk[0].match_id
+                    )
+                })
+            })?;
+    }
+    for p in pairings {
+        let result = bind_pairing(sqlx::query(PG.insert_pairing.as_str()), p)
+            .execute(&mut **tx)
+            .await;
+        match result {
+            Ok(_) => {}
+            Err(e) if is_foreign_key_violation(&e) => {
+                return Err(StoreError::NotFound(format!(
+                    "tournament {:?} (pairing {})",
+                    p.tournament_id, p.number
+                )));
+            }
+            Err(e) => {
+                return Err(conflict_on(e, || {
+                    format!("pairing {} of tournament {:?}", p.number, p.tournament_id)
+                }));
+            }
+        }
+        sqlx::query(PG.drop_pairing_work.as_str())
+            .bind(&p.tournament_id)
+            .bind(i64::from(p.number))
+            .execute(&mut **tx)
+            .await?;
+    }
+    let mut told = std::collections::BTreeSet::new();
+    for p in pairings {
+        if told.insert(&p.tournament_id) {
+            notify(tx, &p.tournament_id).await?;
+        }
+    }
+    Ok(())
 }
 
 /// Tells every server listening that tournament `id` was written (delivered on commit).

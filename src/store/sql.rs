@@ -107,6 +107,21 @@ pub(super) const PAIRINGS: Table = Table {
     key: &["tournament_id", "number"],
 };
 
+pub(super) const PAIRING_WORK: Table = Table {
+    name: "pairing_work",
+    columns: &[
+        "id",
+        "tournament_id",
+        "number",
+        "defender",
+        "invader",
+        "defender_policy",
+        "invader_policy",
+        "created_at_ms",
+    ],
+    key: &["id"],
+};
+
 pub(super) const REPLICAS: Table = Table {
     name: "replicas",
     columns: &["id", "http", "grpc", "started_at_ms"],
@@ -191,15 +206,21 @@ pub(super) struct Statements {
     pub(super) release_lease: String,
     pub(super) lease_by_id: String,
     pub(super) interrupt_orphans: String,
+    pub(super) insert_pairing_once: String,
+    pub(super) queue_pairing: String,
+    pub(super) pairing_work_by_id: String,
+    pub(super) take_pairing_work: String,
+    pub(super) drop_pairing_work: String,
+    pub(super) withdraw_pairing_work: String,
 }
 
-/// A claim of the oldest row of `table` whose status is one of `statuses` and which nobody
-/// holds a live lease of kind `kind` on. Binds: now, owner, until, now. `lock` is appended
-/// to the candidate's query (PostgreSQL's `FOR UPDATE SKIP LOCKED`: two claimers at once
-/// pick different rows; SQLite has one writer at a time and takes none).
-pub(super) fn claim_work(table: &str, kind: &str, statuses: &str, lock: &str) -> String {
+/// A claim of the oldest row `w` of `table` that passes `filter` and which nobody holds a
+/// live lease of kind `kind` on. Binds: now, owner, until, now. `lock` is appended to the
+/// candidate's query (PostgreSQL's `FOR UPDATE SKIP LOCKED`: two claimers at once pick
+/// different rows; SQLite has one writer at a time and takes none).
+pub(super) fn claim_work(table: &str, kind: &str, filter: &str, lock: &str) -> String {
     format!(
-        "WITH pick AS (SELECT w.id FROM {table} w WHERE w.status IN ({statuses}) \
+        "WITH pick AS (SELECT w.id FROM {table} w WHERE {filter} \
          AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.kind = '{kind}' AND l.id = w.id \
          AND l.until_ms >= ?) ORDER BY w.created_at_ms, w.id LIMIT 1 {lock}) \
          INSERT INTO leases (kind, id, owner, until_ms) SELECT '{kind}', id, ?, ? FROM pick WHERE true \
@@ -247,6 +268,19 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
                         AND NOT EXISTS (SELECT 1 FROM leases WHERE leases.kind = 'replica' \
                         AND leases.id = matches.owner AND leases.until_ms >= ?)"
         .into(),
+    insert_pairing_once: format!(
+        "{} ON CONFLICT (tournament_id, number) DO NOTHING",
+        PAIRINGS.insert()
+    ),
+    queue_pairing: format!("{} ON CONFLICT (id) DO NOTHING", PAIRING_WORK.insert()),
+    pairing_work_by_id: PAIRING_WORK.select("WHERE id = ?"),
+    // Binds: id, owner. The row goes only with its claimer's lease.
+    take_pairing_work: "DELETE FROM pairing_work WHERE id = ? AND EXISTS (SELECT 1 FROM leases \
+                        WHERE leases.kind = 'pairing' AND leases.id = pairing_work.id \
+                        AND leases.owner = ?)"
+        .into(),
+    drop_pairing_work: "DELETE FROM pairing_work WHERE tournament_id = ? AND number = ?".into(),
+    withdraw_pairing_work: "DELETE FROM pairing_work WHERE tournament_id = ?".into(),
 });
 
 /// `sql` with each `?` placeholder numbered in order (`$1`, `$2`, ...), PostgreSQL's form.
@@ -296,6 +330,12 @@ impl Statements {
             release_lease: numbered(&self.release_lease),
             lease_by_id: numbered(&self.lease_by_id),
             interrupt_orphans: numbered(&self.interrupt_orphans),
+            insert_pairing_once: numbered(&self.insert_pairing_once),
+            queue_pairing: numbered(&self.queue_pairing),
+            pairing_work_by_id: numbered(&self.pairing_work_by_id),
+            take_pairing_work: numbered(&self.take_pairing_work),
+            drop_pairing_work: numbered(&self.drop_pairing_work),
+            withdraw_pairing_work: numbered(&self.withdraw_pairing_work),
         }
     }
 }

@@ -13,9 +13,9 @@ use sqlx::sqlite::{
 
 use super::sql::{SQL, claim_work};
 use super::{
-    EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PolicyRecord,
-    ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord, TrainingRecord,
-    Work,
+    EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PairingWorkRecord,
+    PolicyRecord, ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
+    TrainingRecord, Work,
 };
 
 /// The migrations under `migrations/`, embedded in the binary at build time.
@@ -55,6 +55,17 @@ fn bind_training<'q>(q: SqliteQuery<'q>, t: &'q TrainingRecord) -> StoreResult<S
         .bind(&t.error)
         .bind(t.created_at_ms)
         .bind(t.updated_at_ms))
+}
+
+fn bind_pairing_work<'q>(q: SqliteQuery<'q>, w: &'q PairingWorkRecord) -> SqliteQuery<'q> {
+    q.bind(&w.id)
+        .bind(&w.tournament_id)
+        .bind(w.number)
+        .bind(w.defender)
+        .bind(w.invader)
+        .bind(&w.defender_policy)
+        .bind(&w.invader_policy)
+        .bind(w.created_at_ms)
 }
 
 fn bind_match<'q>(q: SqliteQuery<'q>, m: &'q MatchRecord) -> SqliteQuery<'q> {
@@ -100,11 +111,24 @@ pub struct SqliteStore {
 }
 
 /// The claim of each kind of work on SQLite.
-static CLAIM_TRAINING: std::sync::LazyLock<String> =
-    std::sync::LazyLock::new(|| claim_work("trainings", "training", "'queued', 'running'", ""));
-static CLAIM_TOURNAMENT: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
-    claim_work("tournaments", "tournament", "'pending', 'running'", "")
+static CLAIM_TRAINING: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+    claim_work(
+        "trainings",
+        "training",
+        "w.status IN ('queued', 'running')",
+        "",
+    )
 });
+static CLAIM_TOURNAMENT: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+    claim_work(
+        "tournaments",
+        "tournament",
+        "w.status IN ('pending', 'running')",
+        "",
+    )
+});
+static CLAIM_PAIRING: std::sync::LazyLock<String> =
+    std::sync::LazyLock::new(|| claim_work("pairing_work", "pairing", "1 = 1", ""));
 
 impl From<sqlx::Error> for StoreError {
     fn from(e: sqlx::Error) -> Self {
@@ -208,6 +232,16 @@ async fn create_parent(file: &Path) -> StoreResult<()> {
 }
 
 impl SqliteStore {
+    /// Tells this process's listeners that these tournaments were written (once each).
+    fn told<'a>(&self, ids: impl IntoIterator<Item = &'a String>) {
+        let mut told = std::collections::BTreeSet::new();
+        for id in ids {
+            if told.insert(id) {
+                let _ = self.changes.send(id.clone());
+            }
+        }
+    }
+
     /// Opens (creating if missing) the database named by `url` and brings its schema up to
     /// date. See [`super::open`] for the accepted URLs.
     pub async fn open(url: &str) -> StoreResult<SqliteStore> {
@@ -273,6 +307,63 @@ fn is_foreign_key_violation(e: &sqlx::Error) -> bool {
 }
 
 /// One statement inserting every episode of `chunk` (the one binding of an episode's fields).
+/// What [`Store::commit_pairings`] writes, in `tx`: `matches` upserted, then `episodes`
+/// and `pairings` inserted, each pairing dropped from the queued pairings.
+async fn write_pairings(
+    tx: &mut sqlx::Transaction<'_, Sqlite>,
+    pairings: &[PairingRecord],
+    matches: &[MatchRecord],
+    episodes: &[EpisodeRecord],
+) -> StoreResult<()> {
+    for m in matches {
+        bind_match(sqlx::query(SQL.upsert_match.as_str()), m)
+            .execute(&mut **tx)
+            .await?;
+    }
+    // Many rows a statement: each statement is a round trip to the database thread.
+    for chunk in episodes.chunks(256) {
+        insert_episodes(chunk)
+            .build()
+            .execute(&mut **tx)
+            .await
+            .map_err(|e| {
+                conflict_on(e, || {
+                    format!(
+                        "an episode among {} (first: episode {} of match {:?})",
+                        chunk.len(),
+                        chunk[0].number,
+                        chunk[0].match_id
+                    )
+                })
+            })?;
+    }
+    for p in pairings {
+        let result = bind_pairing(sqlx::query(SQL.insert_pairing.as_str()), p)
+            .execute(&mut **tx)
+            .await;
+        match result {
+            Ok(_) => {}
+            Err(e) if is_foreign_key_violation(&e) => {
+                return Err(StoreError::NotFound(format!(
+                    "tournament {:?} (pairing {})",
+                    p.tournament_id, p.number
+                )));
+            }
+            Err(e) => {
+                return Err(conflict_on(e, || {
+                    format!("pairing {} of tournament {:?}", p.number, p.tournament_id)
+                }));
+            }
+        }
+        sqlx::query(SQL.drop_pairing_work.as_str())
+            .bind(&p.tournament_id)
+            .bind(p.number)
+            .execute(&mut **tx)
+            .await?;
+    }
+    Ok(())
+}
+
 fn insert_episodes(chunk: &[EpisodeRecord]) -> sqlx::QueryBuilder<Sqlite> {
     let mut insert = sqlx::QueryBuilder::<Sqlite>::new(SQL.insert_episodes.as_str());
     insert.push_values(chunk, |mut row, e| {
@@ -431,54 +522,9 @@ impl Store for SqliteStore {
         episodes: &[EpisodeRecord],
     ) -> StoreResult<()> {
         let mut tx = self.pool.begin().await?;
-        for m in matches {
-            bind_match(sqlx::query(SQL.upsert_match.as_str()), m)
-                .execute(&mut *tx)
-                .await?;
-        }
-        // Many rows a statement: each statement is a round trip to the database thread.
-        for chunk in episodes.chunks(256) {
-            insert_episodes(chunk)
-                .build()
-                .execute(&mut *tx)
-                .await
-                .map_err(|e| {
-                    conflict_on(e, || {
-                        format!(
-                            "an episode among {} (first: episode {} of match {:?})",
-                            chunk.len(),
-                            chunk[0].number,
-                            chunk[0].match_id
-                        )
-                    })
-                })?;
-        }
-        for p in pairings {
-            let result = bind_pairing(sqlx::query(SQL.insert_pairing.as_str()), p)
-                .execute(&mut *tx)
-                .await;
-            match result {
-                Ok(_) => {}
-                Err(e) if is_foreign_key_violation(&e) => {
-                    return Err(StoreError::NotFound(format!(
-                        "tournament {:?} (pairing {})",
-                        p.tournament_id, p.number
-                    )));
-                }
-                Err(e) => {
-                    return Err(conflict_on(e, || {
-                        format!("pairing {} of tournament {:?}", p.number, p.tournament_id)
-                    }));
-                }
-            }
-        }
+        write_pairings(&mut tx, pairings, matches, episodes).await?;
         tx.commit().await?;
-        let mut told = std::collections::BTreeSet::new();
-        for p in pairings {
-            if told.insert(&p.tournament_id) {
-                let _ = self.changes.send(p.tournament_id.clone());
-            }
-        }
+        self.told(pairings.iter().map(|p| &p.tournament_id));
         Ok(())
     }
 
@@ -687,6 +733,7 @@ impl Store for SqliteStore {
         let sql = match work {
             Work::Training => CLAIM_TRAINING.as_str(),
             Work::Tournament => CLAIM_TOURNAMENT.as_str(),
+            Work::Pairing => CLAIM_PAIRING.as_str(),
         };
         Ok(sqlx::query_scalar(sql)
             .bind(now_ms)
@@ -741,6 +788,74 @@ impl Store for SqliteStore {
             let _ = self.changes.send(t.id.clone());
         }
         Ok(done.rows_affected() > 0)
+    }
+
+    async fn queue_pairings(&self, work: &[PairingWorkRecord]) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        for w in work {
+            bind_pairing_work(sqlx::query(SQL.queue_pairing.as_str()), w)
+                .execute(&mut *tx)
+                .await
+                .map_err(|e| {
+                    if is_foreign_key_violation(&e) {
+                        StoreError::NotFound(format!("tournament {:?}", w.tournament_id))
+                    } else {
+                        e.into()
+                    }
+                })?;
+        }
+        tx.commit().await?;
+        self.told(work.iter().map(|w| &w.tournament_id));
+        Ok(())
+    }
+
+    async fn pairing_work(&self, id: &str) -> StoreResult<PairingWorkRecord> {
+        sqlx::query_as(SQL.pairing_work_by_id.as_str())
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("queued pairing {id:?}")))
+    }
+
+    async fn commit_pairing_work(
+        &self,
+        id: &str,
+        owner: &str,
+        pairing: &PairingRecord,
+        matches: &[MatchRecord],
+        episodes: &[EpisodeRecord],
+    ) -> StoreResult<bool> {
+        let mut tx = self.pool.begin().await?;
+        let taken = sqlx::query(SQL.take_pairing_work.as_str())
+            .bind(id)
+            .bind(owner)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        if taken == 0 {
+            return Ok(false);
+        }
+        let inserted = bind_pairing(sqlx::query(SQL.insert_pairing_once.as_str()), pairing)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        if inserted == 0 {
+            // Stored already: the queued row goes, and nothing of this play is written.
+            tx.commit().await?;
+            return Ok(false);
+        }
+        write_pairings(&mut tx, &[], matches, episodes).await?;
+        tx.commit().await?;
+        self.told([&pairing.tournament_id]);
+        Ok(true)
+    }
+
+    async fn withdraw_pairing_work(&self, tournament_id: &str) -> StoreResult<u64> {
+        Ok(sqlx::query(SQL.withdraw_pairing_work.as_str())
+            .bind(tournament_id)
+            .execute(&self.pool)
+            .await?
+            .rows_affected())
     }
 
     fn tournament_changes(&self) -> tokio::sync::broadcast::Receiver<String> {

@@ -161,6 +161,9 @@ conformance!(
     leased_upserts_write_only_for_the_holder,
     tournament_writes_are_announced_to_every_server,
     exclusive_sections_run_one_at_a_time,
+    queued_pairings_are_claimed_once_and_stored_once_by_their_holder,
+    concurrent_pairing_workers_store_every_queued_pairing_once,
+    queued_pairings_are_announced_and_withdrawn_with_their_tournament,
 );
 
 fn policy(id: &str, name: &str, created_at_ms: i64) -> PolicyRecord {
@@ -1170,4 +1173,251 @@ async fn exclusive_sections_run_one_at_a_time(db: &Db) {
         .expect("the section opens once its holder leaves")
         .unwrap();
     one.close().await;
+}
+
+fn queued(tournament_id: &str, number: u32, created_at_ms: i64) -> PairingWorkRecord {
+    PairingWorkRecord {
+        id: PairingWorkRecord::id_of(tournament_id, number),
+        tournament_id: tournament_id.into(),
+        number,
+        defender: 0,
+        invader: 1,
+        defender_policy: "pol_d".into(),
+        invader_policy: "pol_i".into(),
+        created_at_ms,
+    }
+}
+
+async fn queued_pairings_are_claimed_once_and_stored_once_by_their_holder(db: &Db) {
+    let store = db.open().await;
+    store
+        .upsert_tournament(&tournament("u1", "running", 1))
+        .await
+        .unwrap();
+    let work = [
+        queued("u1", 0, 10),
+        queued("u1", 1, 10),
+        queued("u1", 2, 11),
+    ];
+    store.queue_pairings(&work).await.unwrap();
+    // Queued twice: kept as it was.
+    let mut again = queued("u1", 0, 99);
+    again.defender_policy = "other".into();
+    store.queue_pairings(&[again]).await.unwrap();
+    assert_eq!(store.pairing_work("u1/00000").await.unwrap(), work[0]);
+    // A pairing of a tournament that does not exist is not queued.
+    assert!(matches!(
+        store.queue_pairings(&[queued("nope", 0, 1)]).await,
+        Err(StoreError::NotFound(_))
+    ));
+    let w = Work::Pairing;
+    assert_eq!(
+        store.claim_work(w, "a", 100, 200).await.unwrap().as_deref(),
+        Some("u1/00000")
+    );
+    assert_eq!(
+        store.claim_work(w, "b", 100, 200).await.unwrap().as_deref(),
+        Some("u1/00001")
+    );
+    // A non-holder stores nothing; the holder stores the pairing, its match and episodes,
+    // and the row goes.
+    let m = a_match("m0", "finished", 5);
+    let eps = [episode("m0", 0), episode("m0", 1)];
+    let p0 = pairing("u1", 0, Some("m0"));
+    assert!(
+        !store
+            .commit_pairing_work("u1/00000", "b", &p0, std::slice::from_ref(&m), &eps)
+            .await
+            .unwrap()
+    );
+    assert!(matches!(
+        store.get_match("m0").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert!(
+        store
+            .commit_pairing_work("u1/00000", "a", &p0, std::slice::from_ref(&m), &eps)
+            .await
+            .unwrap()
+    );
+    assert_eq!(store.list_pairings("u1").await.unwrap(), vec![p0.clone()]);
+    assert_eq!(store.list_episodes("m0").await.unwrap().len(), 2);
+    assert!(matches!(
+        store.pairing_work("u1/00000").await,
+        Err(StoreError::NotFound(_))
+    ));
+    // b's lease on pairing 1 expires; c plays it again. b, late, stores nothing.
+    assert_eq!(
+        store.claim_work(w, "c", 300, 600).await.unwrap().as_deref(),
+        Some("u1/00001")
+    );
+    let late = a_match("m1b", "finished", 6);
+    assert!(
+        !store
+            .commit_pairing_work(
+                "u1/00001",
+                "b",
+                &pairing("u1", 1, Some("m1b")),
+                &[late],
+                &[]
+            )
+            .await
+            .unwrap()
+    );
+    assert!(matches!(
+        store.get_match("m1b").await,
+        Err(StoreError::NotFound(_))
+    ));
+    // A pairing stored meanwhile by other means (the coordinator's commit): the holder's
+    // play is dropped with its row, and the stored result stays.
+    store
+        .commit_pairings(&[pairing("u1", 1, None)], &[], &[])
+        .await
+        .unwrap();
+    assert!(matches!(
+        store.pairing_work("u1/00001").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert_eq!(
+        store.claim_work(w, "c", 300, 600).await.unwrap().as_deref(),
+        Some("u1/00002")
+    );
+    store
+        .commit_pairings(&[pairing("u1", 2, None)], &[], &[])
+        .await
+        .unwrap();
+    store.queue_pairings(&[queued("u1", 2, 12)]).await.unwrap();
+    assert!(
+        !store
+            .commit_pairing_work(
+                "u1/00002",
+                "c",
+                &pairing("u1", 2, Some("m2")),
+                &[a_match("m2", "finished", 7)],
+                &[]
+            )
+            .await
+            .unwrap()
+    );
+    assert!(matches!(
+        store.get_match("m2").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert!(matches!(
+        store.pairing_work("u1/00002").await,
+        Err(StoreError::NotFound(_))
+    ));
+    let stored = store.list_pairings("u1").await.unwrap();
+    assert_eq!(
+        stored
+            .iter()
+            .map(|p| p.match_id.clone())
+            .collect::<Vec<_>>(),
+        vec![Some("m0".to_string()), None, None]
+    );
+    assert_eq!(
+        store.claim_work(w, "d", 10_000, 20_000).await.unwrap(),
+        None
+    );
+    store.close().await;
+}
+
+async fn concurrent_pairing_workers_store_every_queued_pairing_once(db: &Db) {
+    let store = db.open().await;
+    store
+        .upsert_tournament(&tournament("u1", "running", 1))
+        .await
+        .unwrap();
+    let work: Vec<PairingWorkRecord> = (0..16).map(|k| queued("u1", k, 10)).collect();
+    store.queue_pairings(&work).await.unwrap();
+    let mut tasks = tokio::task::JoinSet::new();
+    for c in 0..4 {
+        let store = store.clone();
+        tasks.spawn(async move {
+            let me = format!("w{c}");
+            let mut stored = 0;
+            while let Some(id) = store
+                .claim_work(Work::Pairing, &me, 100, 10_000)
+                .await
+                .unwrap()
+            {
+                let w = store.pairing_work(&id).await.unwrap();
+                let m = format!("m{}", w.number);
+                let ok = store
+                    .commit_pairing_work(
+                        &id,
+                        &me,
+                        &pairing("u1", w.number, Some(&m)),
+                        &[a_match(&m, "finished", 5)],
+                        &[episode(&m, 0)],
+                    )
+                    .await
+                    .unwrap();
+                assert!(ok, "{id}: its holder stores it");
+                stored += 1;
+            }
+            stored
+        });
+    }
+    let mut total = 0;
+    while let Some(n) = tasks.join_next().await {
+        total += n.unwrap();
+    }
+    assert_eq!(total, 16);
+    let numbers: Vec<u32> = store
+        .list_pairings("u1")
+        .await
+        .unwrap()
+        .iter()
+        .map(|p| p.number)
+        .collect();
+    assert_eq!(numbers, (0..16).collect::<Vec<_>>());
+    store.close().await;
+}
+
+async fn queued_pairings_are_announced_and_withdrawn_with_their_tournament(db: &Db) {
+    let one = db.open().await;
+    let two = if one.shared() {
+        db.open().await
+    } else {
+        one.clone()
+    };
+    for id in ["u1", "u2"] {
+        one.upsert_tournament(&tournament(id, "running", 1))
+            .await
+            .unwrap();
+    }
+    let mut heard = two.tournament_changes();
+    // LISTEN is asynchronous: queue until the listener hears, at most 5 s.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    let mut n = 0;
+    loop {
+        one.queue_pairings(&[queued("u1", n, 1)]).await.unwrap();
+        n += 1;
+        match tokio::time::timeout(std::time::Duration::from_millis(200), heard.recv()).await {
+            Ok(got) => {
+                assert_eq!(got.unwrap(), "u1");
+                break;
+            }
+            Err(_) => assert!(
+                std::time::Instant::now() < deadline,
+                "no queueing was heard"
+            ),
+        }
+    }
+    one.queue_pairings(&[queued("u2", 0, 1)]).await.unwrap();
+    assert_eq!(one.withdraw_pairing_work("u1").await.unwrap(), u64::from(n));
+    assert!(matches!(
+        one.pairing_work("u1/00000").await,
+        Err(StoreError::NotFound(_))
+    ));
+    assert_eq!(
+        one.claim_work(Work::Pairing, "a", 100, 200)
+            .await
+            .unwrap()
+            .as_deref(),
+        Some("u2/00000")
+    );
+    one.close().await;
+    two.close().await;
 }

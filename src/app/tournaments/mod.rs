@@ -17,6 +17,7 @@ mod create;
 mod play;
 mod schedule;
 mod stored;
+mod work;
 
 use std::collections::{HashMap, HashSet};
 use std::sync::{Arc, Mutex, MutexGuard, RwLock};
@@ -126,6 +127,8 @@ struct Live {
     cancel: watch::Sender<bool>,
     /// Woken when an entrant connects or disconnects, so the schedule looks again.
     presence_changed: Notify,
+    /// Woken when a worker here stored one of its queued pairings.
+    results_changed: Notify,
     /// The creator's share of the running-tournament limit.
     _permit: Option<Permit>,
     /// Set when another replica took its lease: it stops here without writing.
@@ -301,6 +304,7 @@ impl App {
             events: broadcast::channel(1024).0,
             cancel: watch::channel(false).0,
             presence_changed: Notify::new(),
+            results_changed: Notify::new(),
             _permit: permit,
             lost: std::sync::atomic::AtomicBool::new(false),
         };
@@ -340,7 +344,12 @@ impl App {
                 .upsert_tournament_leased(&live.record(), &me)
                 .await
             {
-                Ok(true) => {}
+                Ok(true) => {
+                    // Queued pairings of an ended tournament are played by no one.
+                    if let Err(e) = app.inner.store.withdraw_pairing_work(&live.id).await {
+                        tracing::warn!(tournament = %live.id, error = %e, "could not withdraw the queued pairings of an ended tournament");
+                    }
+                }
                 Ok(false) => {
                     tracing::warn!(tournament = %live.id, "another replica coordinates this tournament now; its end is that one's to store")
                 }
@@ -720,6 +729,7 @@ mod tests {
             token_hashes: vec![None, Some(tokens::hash("t"))],
             cancel: watch::channel(false).0,
             presence_changed: Notify::new(),
+            results_changed: Notify::new(),
             _permit: None,
             lost: std::sync::atomic::AtomicBool::new(false),
         }

@@ -1,10 +1,10 @@
 //! Playing a tournament: its preparation on the blocking pool, then a loop that runs what
-//! the [`Schedule`] decides (a batch of in-process pairings, a remote entrant's match, a
+//! the [`Schedule`] decides (queued server-side pairings, a remote entrant's match, a
 //! forfeit) and wakes when a pairing ends, an entrant connects or leaves, a grace period
 //! runs out, or the tournament is cancelled.
 //!
-//! A pairing of two server-side entrants is played in process and stored with its match
-//! and episodes in one transaction. A pairing with a remote entrant is a paced match
+//! A pairing of two server-side entrants is queued for any replica to play
+//! ([`super::work`]), which stores it with its match and episodes in one transaction. A pairing with a remote entrant is a paced match
 //! ([`crate::app::Paced`]): the server enforces every deadline, starts each episode, and
 //! ends the match after the tournament's episodes. A pairing whose task fails is stored as
 //! failed and counts for no one; only a server stop ends the loop early (the tournament
@@ -22,14 +22,14 @@ use super::stored::Prepared;
 use super::{EntrantKind, Live, TournamentEvent};
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
 use crate::app::limits::Caller;
-use crate::app::matches::{CreateMatch, Paced, SeatRequest, played_match_records};
+use crate::app::matches::{CreateMatch, Paced, SeatRequest};
 use crate::app::states::{EpisodeOutcome, MatchStatus, TournamentStatus};
 use crate::app::views::{Assignment, PerRole};
-use crate::app::{App, GameInput, Now, StoredPolicy, random_hex};
+use crate::app::{App, GameInput, Now, StoredPolicy};
 use crate::game::Role;
-use crate::store::{EpisodeRecord, MatchRecord, PairingRecord};
+use crate::store::PairingRecord;
 use crate::tournament::prepare::{Plan, PrepareError, nash_threshold, prepare};
-use crate::tournament::{Pairing, PairingResult, pairing_seed, play_pairing};
+use crate::tournament::{Pairing, PairingResult, pairing_seed};
 
 impl App {
     /// Prepares (once) and plays a tournament to its end; returns its final status.
@@ -187,7 +187,7 @@ impl App {
             let done: HashSet<u32> = st.results.iter().map(|(p, _)| p.index).collect();
             (st.prepared.clone().expect("prepared"), done)
         };
-        let mut schedule = Schedule::new(live.spec.remote(), live.spec.episodes, &done);
+        let mut schedule = Schedule::new(live.spec.remote(), &done);
         let mut tasks: JoinSet<Result<(), AppError>> = JoinSet::new();
         let mut running: HashMap<tokio::task::Id, Decision> = HashMap::new();
         let mut in_flight: HashMap<u32, String> = HashMap::new();
@@ -217,7 +217,7 @@ impl App {
                         self.store_or_keep(live, vec![(*p, result)]).await;
                         continue;
                     }
-                    Decision::Batch(pairings) => {
+                    Decision::Queue(pairings) => {
                         let batch = pairings
                             .iter()
                             .map(|&p| {
@@ -230,7 +230,7 @@ impl App {
                             .collect::<Result<Vec<_>, AppError>>();
                         let (app, live) = (self.clone(), live.clone());
                         tasks
-                            .spawn(async move { app.play_in_process(&live, batch?).await })
+                            .spawn(async move { app.play_queued(&live, batch?).await })
                             .id()
                     }
                     Decision::Remote(p) => {
@@ -302,11 +302,14 @@ impl App {
     async fn fail_pairings(&self, live: &Arc<Live>, decision: &Decision, e: &AppError) {
         tracing::error!(tournament = %live.id, error = %e, "a pairing failed");
         let pairings = match decision {
-            Decision::Batch(ps) => ps.clone(),
+            Decision::Queue(ps) => ps.clone(),
             Decision::Remote(p) | Decision::Forfeit(p, _) => vec![*p],
         };
+        // A queued pairing a worker stored meanwhile keeps its result.
+        let done: HashSet<u32> = live.lock().results.iter().map(|(p, _)| p.index).collect();
         let failed = pairings
             .into_iter()
+            .filter(|p| !done.contains(&p.index))
             .map(|p| {
                 let result = PairingResult {
                     error: Some(e.public_message()),
@@ -321,62 +324,19 @@ impl App {
     /// Stores results; if even that fails, keeps them in memory so that the tournament can
     /// finish (a restart would play those pairings again).
     async fn store_or_keep(&self, live: &Arc<Live>, results: Vec<(Pairing, PairingResult)>) {
-        if let Err(e) = self
-            .store_pairings(live, results.clone(), Vec::new(), Vec::new())
-            .await
-        {
+        if let Err(e) = self.store_pairings(live, results.clone()).await {
             tracing::error!(tournament = %live.id, error = %e, "could not store pairings; kept in memory");
             live.lock().results.extend(results);
             live.publish(true);
         }
     }
 
-    /// Plays in-process pairings on the blocking pool and stores them.
-    async fn play_in_process(
-        &self,
-        live: &Arc<Live>,
-        batch: Vec<(Pairing, Arc<StoredPolicy>, Arc<StoredPolicy>)>,
-    ) -> Result<(), AppError> {
-        let (game, episodes, seed) = (live.game.clone(), live.spec.episodes, live.spec.seed);
-        let played = tokio::task::spawn_blocking(move || {
-            let unix_ms = Now::read().unix_ms;
-            let mut out = Vec::with_capacity(batch.len());
-            let (mut matches, mut eps) = (Vec::new(), Vec::new());
-            for (p, d, i) in batch {
-                let mut logs = Vec::with_capacity(episodes as usize);
-                let s = pairing_seed(seed, p.index);
-                let mut r = play_pairing(
-                    &game,
-                    &d.policy.table,
-                    &i.policy.table,
-                    episodes,
-                    s,
-                    Some(&mut |l| logs.push(l)),
-                );
-                let match_id = format!("m_{}", random_hex(8));
-                let (m, e) =
-                    played_match_records(&match_id, &game, s, [&i, &d], &r, &logs, unix_ms);
-                r.match_id = Some(match_id);
-                matches.push(m);
-                eps.extend(e);
-                out.push((p, r));
-            }
-            (out, matches, eps)
-        })
-        .await
-        .map_err(|e| AppError::internal(format!("pairing play panicked: {e}")))?;
-        let (results, matches, episodes) = played;
-        self.store_pairings(live, results, matches, episodes).await
-    }
-
-    /// Stores finished pairings (with the matches and episodes they produced, when played
-    /// in process) and publishes them.
+    /// Stores pairings the coordinator ended (a remote entrant's match, a forfeit, a
+    /// failure) and publishes them.
     async fn store_pairings(
         &self,
         live: &Arc<Live>,
         results: Vec<(Pairing, PairingResult)>,
-        matches: Vec<MatchRecord>,
-        episodes: Vec<EpisodeRecord>,
     ) -> Result<(), AppError> {
         let unix_ms = Now::read().unix_ms;
         let records: Vec<PairingRecord> = results
@@ -391,20 +351,8 @@ impl App {
                 created_at_ms: unix_ms,
             })
             .collect();
-        self.inner
-            .store
-            .commit_pairings(&records, &matches, &episodes)
-            .await?;
-        let last = {
-            let mut st = live.lock();
-            st.results.extend(results.iter().cloned());
-            st.results.len() == live.spec.pairings()
-        };
-        for (p, r) in results {
-            let event = live.pairing_event(&p, r.match_id.clone(), Some(r));
-            let _ = live.events.send(TournamentEvent::MatchFinished(event));
-        }
-        live.publish(last);
+        self.inner.store.commit_pairings(&records, &[], &[]).await?;
+        live.absorb(results);
         Ok(())
     }
 
@@ -508,8 +456,7 @@ impl App {
             }
         }
         result.match_id = Some(created.id.clone());
-        self.store_pairings(live, vec![(p, result)], Vec::new(), Vec::new())
-            .await
+        self.store_pairings(live, vec![(p, result)]).await
     }
 }
 

@@ -3,22 +3,18 @@
 //! reads no clock (time is passed in), so the scheduling rules are unit-tested without a
 //! runtime; the async shell ([`super::play`]) runs what it decides.
 //!
-//! Pairings of two server-side entrants are played in process, in batches of at most
-//! [`BATCH_EPISODES`] episodes, one batch at a time. A pairing with a remote entrant is a
-//! match, one at a time per remote entrant. A remote entrant is *ready* while it holds a
+//! Pairings of two server-side entrants are queued all at once, as work items that any
+//! replica plays ([`super::work`]). A pairing with a remote entrant is a match, one at a time per remote entrant. A remote entrant is *ready* while it holds a
 //! connection (a `Compete` stream or a long-poll) or was seen within the grace period (a
 //! REST agent between two polls); one never seen *waits* for the grace period from the
 //! start of play; one away for longer is *absent*, and the pairings it is scheduled for are
 //! forfeited by it, unplayed.
 
-use std::collections::{HashSet, VecDeque};
+use std::collections::HashSet;
 use std::time::{Duration, Instant};
 
 use crate::game::Role;
 use crate::tournament::{Pairing, round_robin};
-
-/// Episodes of in-process pairings played per batch on the blocking pool.
-pub(super) const BATCH_EPISODES: u64 = 20_000;
 
 /// How long after its last connection ended an entrant still shows as connected.
 const SHOWN_CONNECTED: Duration = Duration::from_secs(1);
@@ -135,8 +131,8 @@ impl Presence {
 /// What to do now.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(super) enum Decision {
-    /// Play these server-side pairings in process, as one batch.
-    Batch(Vec<Pairing>),
+    /// Queue these server-side pairings (every one not stored yet) for the pairing workers.
+    Queue(Vec<Pairing>),
     /// Open the match of this pairing with a remote entrant.
     Remote(Pairing),
     /// Store this pairing as forfeited, unplayed, by the absent entrant of this role.
@@ -147,19 +143,18 @@ pub(super) enum Decision {
 #[derive(Clone, Debug)]
 pub(super) struct Schedule {
     remote_entrant: Vec<bool>,
-    episodes: u32,
-    server_side: VecDeque<Pairing>,
+    server_side: Vec<Pairing>,
     remote: Vec<Pairing>,
     /// Remote entrants in a match now.
     busy: HashSet<usize>,
-    /// Whether a batch of in-process pairings is being played.
-    batch_running: bool,
+    /// Whether the server-side pairings are queued and not all stored yet.
+    queued: bool,
 }
 
 impl Schedule {
     /// The round robin of `remote_entrant.len()` entrants, less the pairings in `done`.
-    pub fn new(remote_entrant: Vec<bool>, episodes: u32, done: &HashSet<u32>) -> Schedule {
-        let mut server_side = VecDeque::new();
+    pub fn new(remote_entrant: Vec<bool>, done: &HashSet<u32>) -> Schedule {
+        let mut server_side = Vec::new();
         let mut remote = Vec::new();
         for p in round_robin(remote_entrant.len()) {
             if done.contains(&p.index) {
@@ -168,16 +163,15 @@ impl Schedule {
             if remote_entrant[p.defender] || remote_entrant[p.invader] {
                 remote.push(p);
             } else {
-                server_side.push_back(p);
+                server_side.push(p);
             }
         }
         Schedule {
             remote_entrant,
-            episodes,
             server_side,
             remote,
             busy: HashSet::new(),
-            batch_running: false,
+            queued: false,
         }
     }
 
@@ -189,19 +183,9 @@ impl Schedule {
     /// What to start or forfeit now, given who is present.
     pub fn decide(&mut self, presence: &Presence, now: Instant) -> Vec<Decision> {
         let mut out = Vec::new();
-        if !self.batch_running && !self.server_side.is_empty() {
-            let mut batch = Vec::new();
-            let mut episodes = 0u64;
-            while let Some(&p) = self.server_side.front() {
-                if !batch.is_empty() && episodes + u64::from(self.episodes) > BATCH_EPISODES {
-                    break;
-                }
-                self.server_side.pop_front();
-                episodes += u64::from(self.episodes);
-                batch.push(p);
-            }
-            self.batch_running = true;
-            out.push(Decision::Batch(batch));
+        if !self.queued && !self.server_side.is_empty() {
+            self.queued = true;
+            out.push(Decision::Queue(std::mem::take(&mut self.server_side)));
         }
         let mut k = 0;
         while k < self.remote.len() {
@@ -244,7 +228,7 @@ impl Schedule {
     /// The pairings of a started decision ended (played, forfeited or failed).
     pub fn ended(&mut self, decision: &Decision) {
         match decision {
-            Decision::Batch(_) => self.batch_running = false,
+            Decision::Queue(_) => self.queued = false,
             Decision::Remote(p) => {
                 self.busy.remove(&p.defender);
                 self.busy.remove(&p.invader);
@@ -277,7 +261,7 @@ mod tests {
         let now = Instant::now();
         let mut presence = Presence::new(&remote, GRACE);
         presence.start_play(now);
-        (Schedule::new(remote, 5, &HashSet::new()), presence, now)
+        (Schedule::new(remote, &HashSet::new()), presence, now)
     }
 
     fn at(now: Instant, s: u64) -> Instant {
@@ -285,12 +269,12 @@ mod tests {
     }
 
     #[test]
-    fn server_side_pairings_go_in_one_batch_and_remote_ones_wait_for_their_entrants() {
+    fn server_side_pairings_are_queued_together_and_remote_ones_wait_for_their_entrants() {
         let (mut schedule, presence, now) = setup();
         let first = schedule.decide(&presence, now);
         assert_eq!(first.len(), 1, "{first:?}");
-        let Decision::Batch(batch) = &first[0] else {
-            panic!("a batch first: {first:?}");
+        let Decision::Queue(batch) = &first[0] else {
+            panic!("the queue first: {first:?}");
         };
         assert_eq!(batch.len(), 2, "0 against 1 in both roles");
         // Nobody connected, within the grace period: the remote pairings wait.
@@ -365,7 +349,7 @@ mod tests {
         let remote = vec![false, false, true];
         let all = round_robin(3).len();
         let done: HashSet<u32> = (0..all as u32).filter(|i| i % 2 == 0).collect();
-        let schedule = Schedule::new(remote, 5, &done);
+        let schedule = Schedule::new(remote, &done);
         let left = schedule.server_side.len() + schedule.remote.len();
         assert_eq!(left, all - done.len());
         assert!(
@@ -378,26 +362,21 @@ mod tests {
     }
 
     #[test]
-    fn batches_hold_at_most_the_batch_episodes() {
+    fn every_server_side_pairing_is_queued_at_once_and_only_once() {
         let remote = vec![false; 5];
-        let episodes = (BATCH_EPISODES / 3) as u32;
-        let mut schedule = Schedule::new(remote, episodes, &HashSet::new());
+        let mut schedule = Schedule::new(remote, &HashSet::new());
         let presence = Presence::new(&[false; 5], GRACE);
         let now = Instant::now();
-        let mut sizes = Vec::new();
-        while !schedule.all_started() {
-            let d = schedule.decide(&presence, now);
-            let [Decision::Batch(b)] = d.as_slice() else {
-                panic!("{d:?}")
-            };
-            sizes.push(b.len());
-            assert!(
-                schedule.decide(&presence, now).is_empty(),
-                "one batch at a time"
-            );
-            schedule.ended(&d[0]);
-        }
-        assert_eq!(sizes.iter().sum::<usize>(), 20);
-        assert!(sizes.iter().all(|&n| n <= 3), "{sizes:?}");
+        let d = schedule.decide(&presence, now);
+        let [Decision::Queue(q)] = d.as_slice() else {
+            panic!("{d:?}")
+        };
+        assert_eq!(q.len(), 20, "5 entrants, both roles");
+        let numbers: HashSet<u32> = q.iter().map(|p| p.index).collect();
+        assert_eq!(numbers.len(), 20);
+        assert!(schedule.all_started());
+        assert!(schedule.decide(&presence, now).is_empty(), "queued once");
+        schedule.ended(&d[0]);
+        assert!(schedule.decide(&presence, now).is_empty(), "nothing left");
     }
 }

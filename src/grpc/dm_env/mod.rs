@@ -27,7 +27,7 @@ use super::dm_pb::{
     self as dm, environment_request::Payload as Req, environment_response::Payload as Res,
     environment_server::Environment,
 };
-use super::error::{caller, shutting_down, status};
+use super::error::{OWNER_GRPC_KEY, OWNER_HTTP_KEY, OWNER_KEY, caller, shutting_down, status};
 use super::{Stopping, detached};
 
 /// Responses that may wait for a slow reader before the session stops reading requests.
@@ -230,7 +230,7 @@ impl Session {
             ));
         }
         let role = tensor::join_settings(&r.settings)?;
-        let (seat, resets) = self.app.join_world(&r.world_name, role, self.conn)?;
+        let (seat, resets) = self.app.join_world(&r.world_name, role, self.conn).await?;
         // A world whose match is over (expired, say) cannot be played.
         if let Err(e) = self.app.observe(&seat.match_id, Some(&seat.token)).await {
             self.app.leave_world(&seat.world, self.conn);
@@ -333,12 +333,49 @@ impl Session {
 }
 
 /// A refused request, as the protocol carries it: the gRPC code of the unary call it
-/// would have been, and our stable code at the start of the message.
+/// would have been, and our stable code at the start of the message. A world another
+/// replica holds adds a `google.rpc.ErrorInfo` (reason `ELSEWHERE`) whose metadata name
+/// the owner, under the keys of the gRPC metadata elsewhere.
 fn rpc_status(e: &AppError) -> dm::google::rpc::Status {
     let s = status(e);
+    let details = e
+        .owner
+        .as_deref()
+        .map(|owner| {
+            let metadata = [
+                (OWNER_KEY, Some(&owner.replica)),
+                (OWNER_HTTP_KEY, owner.http.as_ref()),
+                (OWNER_GRPC_KEY, owner.grpc.as_ref()),
+            ]
+            .into_iter()
+            .filter_map(|(k, v)| v.map(|v| (k.to_string(), v.clone())))
+            .collect();
+            let info = ErrorInfo {
+                reason: "ELSEWHERE".into(),
+                domain: "territory".into(),
+                metadata,
+            };
+            prost_types::Any {
+                type_url: "type.googleapis.com/google.rpc.ErrorInfo".into(),
+                value: prost::Message::encode_to_vec(&info),
+            }
+        })
+        .into_iter()
+        .collect();
     dm::google::rpc::Status {
         code: s.code() as i32,
         message: s.message().to_string(),
-        details: Vec::new(),
+        details,
     }
+}
+
+/// `google.rpc.ErrorInfo` (google/rpc/error_details.proto), the one detail we send.
+#[derive(Clone, PartialEq, prost::Message)]
+pub struct ErrorInfo {
+    #[prost(string, tag = "1")]
+    pub reason: String,
+    #[prost(string, tag = "2")]
+    pub domain: String,
+    #[prost(map = "string, string", tag = "3")]
+    pub metadata: std::collections::HashMap<String, String>,
 }
