@@ -266,6 +266,13 @@ export interface CompeteOptions extends WatchOptions {
   onMatchEnded?: (result: CompeteMatchResult) => void;
   /** REST: how long each long-poll for the next match waits (default 30000, at most 60000). */
   pollWaitMs?: number;
+  /**
+   * Replicas: how long, in milliseconds of failures in a row, the session (the long-poll,
+   * the Compete stream) is asked for again at the client's address while the replica that
+   * coordinates the tournament is replaced (a connection lost to it, `tournament_resuming`,
+   * `shutting_down`). Default 60000; 0 throws the first such error, as before.
+   */
+  takeoverTimeoutMs?: number;
 }
 
 /**

@@ -12,11 +12,17 @@
  *
  * Both return the same {@link CompeteSummary}, built from the same calls at the end of
  * each match (`getMatch`) and of the tournament (`getTournament`).
+ *
+ * Both ride through the death of the replica that coordinates the tournament
+ * (`takeover.ts`): the session is asked for again at the client's address until another
+ * replica has taken the tournament over (`takeoverTimeoutMs`); the match the death cut
+ * ends there (its result has `cut`), and the pairing comes again as a new match.
  */
 
 import type { CompeteAgent, CompeteContext, CompeteOptions, TerritoryClient } from "./client.js";
 import type { CompeteStream, CompeteTurn } from "./compete-stream.js";
 import { TerritoryError, type Transport, isTerritoryError } from "./errors.js";
+import { Takeover, cutNote, isLost, pauseFor } from "./takeover.js";
 import {
   type Action,
   ACTIONS,
@@ -122,6 +128,50 @@ async function matchResult(
   };
 }
 
+/** A match whose play a lost connection stopped (its replica went away): what was played of it. */
+interface Cut {
+  cut: true;
+  match: TournamentMatch;
+  moves: number;
+  refused: number;
+  error: TerritoryError;
+}
+
+function isCut(r: CompeteMatchResult | Cut): r is Cut {
+  return (r as Cut).cut === true;
+}
+
+/**
+ * How a cut match went, as the server shows it: read twice at most (the first read may
+ * go to the replica that is gone), and again while it still shows as open (the replica
+ * that took over marks it `interrupted`); `interrupted` when it cannot be read.
+ */
+async function cutResult(client: TerritoryClient, c: Cut): Promise<CompeteMatchResult> {
+  const read = async (): Promise<Match | undefined> => {
+    try {
+      return await client.getMatch(c.match.match_id);
+    } catch {
+      return undefined;
+    }
+  };
+  let m = (await read()) ?? (await read());
+  for (const end = Date.now() + SETTLE_MS; m?.status === "open" && Date.now() < end; ) {
+    await new Promise((resolve) => setTimeout(resolve, 50));
+    m = (await read()) ?? m;
+  }
+  return {
+    match: c.match,
+    status: m === undefined || m.status === "open" ? "interrupted" : m.status,
+    episodes: m?.score.episodes ?? 0,
+    mean_distance: m?.score.mean_distance ?? null,
+    moves: c.moves,
+    refused: c.refused,
+    timeouts: m?.seats[c.match.role].timeouts ?? 0,
+    forfeited_by: m?.forfeited_by ?? null,
+    cut: cutNote(c.error),
+  };
+}
+
 /** An `aborted` error when the signal has fired. */
 function checkAborted(signal: AbortSignal | undefined, transport: Transport, what: string): void {
   if (signal?.aborted) throw new TerritoryError("aborted", `${what}: aborted`, { transport, cause: signal.reason });
@@ -133,49 +183,60 @@ const STEP_MARGIN_MS = 30_000;
 /** Step refusals after which the agent is asked again about the position now. */
 const ASK_AGAIN = new Set(["stale_step", "episode_over"]);
 
-/** Plays one assigned match over the match endpoints. */
+/**
+ * Plays one assigned match over the match endpoints. A connection lost to the match's
+ * replica (with `takeover` riding through one) ends the play: the {@link Cut} returned
+ * holds what was played. `carried`: the cut play of this same match, to go on with.
+ */
 async function playMatch(
   client: TerritoryClient,
   assigned: AssignedMatch,
   game: GameSpec,
   agent: CompeteAgent,
   signal: AbortSignal,
-): Promise<CompeteMatchResult> {
+  takeover?: Takeover,
+  carried?: Cut | null,
+): Promise<CompeteMatchResult | Cut> {
   const match = tournamentMatch(assigned);
   const { match_id: id, token, role } = assigned;
-  let moves = 0;
-  let refused = 0;
+  let moves = carried?.moves ?? 0;
+  let refused = carried?.refused ?? 0;
   let last: StepResult | null = null;
   const now = async () => {
     const view = await client.getMatch(id);
     return view.status === "open" ? observationOf(view, role) : null;
   };
-  let observation = await now();
-  while (observation !== null) {
-    checkAborted(signal, client.transport, `compete ${match.tournament_id}`);
-    const action = await ask(agent, observation, { match, game, last }, client.transport);
-    let result: StepResult;
-    try {
-      moves++;
-      // The step waits for the other seat up to the deadline, whatever the client's time limit.
-      result = await client.step(id, token, action, {
-        expectedStep: observation.step,
-        timeoutMs: assigned.move_deadline_ms + STEP_MARGIN_MS,
-      });
-    } catch (e) {
-      if (isTerritoryError(e, "match_over")) break;
-      if (isTerritoryError(e) && ASK_AGAIN.has(e.code)) {
-        // Too late: the deadline played the seat's default action.
-        refused++;
-        observation = await now();
-        continue;
+  try {
+    let observation = await now();
+    while (observation !== null) {
+      checkAborted(signal, client.transport, `compete ${match.tournament_id}`);
+      const action = await ask(agent, observation, { match, game, last }, client.transport);
+      let result: StepResult;
+      try {
+        moves++;
+        // The step waits for the other seat up to the deadline, whatever the client's time limit.
+        result = await client.step(id, token, action, {
+          expectedStep: observation.step,
+          timeoutMs: assigned.move_deadline_ms + STEP_MARGIN_MS,
+        });
+      } catch (e) {
+        if (isTerritoryError(e, "match_over")) break;
+        if (isTerritoryError(e) && ASK_AGAIN.has(e.code)) {
+          // Too late: the deadline played the seat's default action.
+          refused++;
+          observation = await now();
+          continue;
+        }
+        throw e;
       }
-      throw e;
+      last = result;
+      if (result.match_status !== "open") break;
+      // After an episode's end the server has started the next one already.
+      observation = result.done ? await now() : result.observation;
     }
-    last = result;
-    if (result.match_status !== "open") break;
-    // After an episode's end the server has started the next one already.
-    observation = result.done ? await now() : result.observation;
+  } catch (e) {
+    if (takeover?.enabled && isLost(e)) return { cut: true, match, moves, refused, error: e };
+    throw e;
   }
   return matchResult(client, match, moves, refused);
 }
@@ -208,12 +269,17 @@ export async function competeOverRest(
   options: CompeteOptions = {},
 ): Promise<CompeteSummary> {
   const started = performance.now();
+  const takeover = new Takeover(options.takeoverTimeoutMs);
   const { game } = await client.getTournament(tournamentId);
   const link = linkedSignal(options.signal);
   const { signal } = link;
   let answered = false;
-  /** The next match, or the end: asks again while the long-poll comes back empty. */
+  /**
+   * The next match, or the end: asks again while the long-poll comes back empty, and
+   * while the tournament's coordinator is replaced (up to `takeoverTimeoutMs` of failures).
+   */
   const poll = async (after: string | undefined): Promise<NextMatch | "over"> => {
+    const tries = new Takeover(takeover.timeoutMs);
     for (;;) {
       let next: NextMatch;
       try {
@@ -225,8 +291,13 @@ export async function competeOverRest(
       } catch (e) {
         // The tournament ended between two polls (it is no longer live).
         if (answered && isTerritoryError(e, "tournament_over")) return "over";
-        throw e;
+        const wait = tries.pause(e, answered);
+        if (wait === undefined) throw e;
+        // Its coordinator is gone or being replaced: ask the client's address again.
+        await pauseFor(wait, signal, client.transport, `compete ${tournamentId}`);
+        continue;
       }
+      tries.answered();
       answered = true;
       if (next.match !== null || isTournamentOver(next)) return next;
     }
@@ -234,6 +305,16 @@ export async function competeOverRest(
   let entrant = "";
   let moves = 0;
   const matches: CompeteMatchResult[] = [];
+  /** A match a lost connection cut: ended once the next assignment is another match. */
+  let cut: Cut | null = null;
+  const endCut = async () => {
+    if (cut === null) return;
+    const result = await cutResult(client, cut);
+    cut = null;
+    moves += result.moves;
+    matches.push(result);
+    options.onMatchEnded?.(result);
+  };
   try {
     let pending = poll(undefined);
     for (;;) {
@@ -242,14 +323,28 @@ export async function competeOverRest(
       entrant = next.entrant;
       if (next.match === null) break;
       const assigned = next.match;
+      // The same match again after a lost connection: its replica is alive, play on.
+      const carried: Cut | null = cut !== null && cut.match.match_id === assigned.match_id ? cut : null;
+      if (carried === null) {
+        await endCut();
+        options.onMatchStarted?.(tournamentMatch(assigned));
+      }
+      cut = null;
       pending = poll(assigned.match_id);
       pending.catch(() => undefined); // awaited after the match; an early failure must not go unhandled
-      options.onMatchStarted?.(tournamentMatch(assigned));
-      const result = await playMatch(client, assigned, game, agent, signal);
+      const result = await playMatch(client, assigned, game, agent, signal, takeover, carried);
+      if (isCut(result)) {
+        cut = result;
+        // Not `after` = this match: if it is still offered (its replica is alive), it is
+        // played on. The poll already open goes on by itself until the end.
+        pending = poll(undefined);
+        continue;
+      }
       moves += result.moves;
       matches.push(result);
       options.onMatchEnded?.(result);
     }
+    await endCut();
   } catch (e) {
     if (options.signal?.aborted && !isTerritoryError(e, "aborted")) {
       throw new TerritoryError("aborted", `compete ${tournamentId}: aborted`, { transport: client.transport, cause: e });
@@ -276,7 +371,8 @@ export async function competeOverRest(
  * agent's action, and returns once the server has said the tournament ended.
  *
  * A turn that a newer one (the deadline played the move) or the end of its match has
- * already overtaken is not answered.
+ * already overtaken is not answered. A stream that fails is not opened again (see
+ * {@link competeOverStreams}).
  */
 export async function competeOverStream(
   client: TerritoryClient,
@@ -285,8 +381,66 @@ export async function competeOverStream(
   agent: CompeteAgent,
   options: CompeteOptions = {},
 ): Promise<CompeteSummary> {
+  return competeOn(client, stream, undefined, new Takeover(options.takeoverTimeoutMs), game, agent, options);
+}
+
+/**
+ * Plays a tournament over Compete streams that `open` opens and joins: the first one, and
+ * a new one whenever the stream is lost with its replica (the tournament's coordinator
+ * died) or the join is refused while another replica takes the tournament over, up to
+ * `takeoverTimeoutMs` of failures in a row. The match a lost stream cut ends there; the
+ * server assigns its pairing again as a new match.
+ */
+export async function competeOverStreams(
+  client: TerritoryClient,
+  open: () => Promise<CompeteStream>,
+  game: GameSpec,
+  agent: CompeteAgent,
+  options: CompeteOptions = {},
+): Promise<CompeteSummary> {
+  const takeover = new Takeover(options.takeoverTimeoutMs);
+  const first = await join(open, takeover, false, options.signal, "compete");
+  if (first === "over") throw new TerritoryError("tournament_over", "compete: the tournament is over", { transport: "stream" });
+  return competeOn(client, first, open, takeover, game, agent, options);
+}
+
+/** A stream from `open`, tried again while the failures are those of a takeover; "over" when the tournament ended meanwhile. */
+async function join(
+  open: () => Promise<CompeteStream>,
+  takeover: Takeover,
+  joined: boolean,
+  signal: AbortSignal | undefined,
+  what: string,
+): Promise<CompeteStream | "over"> {
+  for (;;) {
+    checkAborted(signal, "stream", what);
+    try {
+      const stream = await open();
+      takeover.answered();
+      return stream;
+    } catch (e) {
+      if (joined && isTerritoryError(e, "tournament_over")) return "over";
+      const wait = takeover.pause(e, joined);
+      if (wait === undefined) throw e;
+      await pauseFor(wait, signal, "stream", what);
+    }
+  }
+}
+
+/** The play of {@link competeOverStream}; a lost stream is joined again with `reopen`, when given. */
+async function competeOn(
+  client: TerritoryClient,
+  first: CompeteStream,
+  reopen: (() => Promise<CompeteStream>) | undefined,
+  takeover: Takeover,
+  game: GameSpec,
+  agent: CompeteAgent,
+  options: CompeteOptions,
+): Promise<CompeteSummary> {
   const started = performance.now();
+  let stream = first;
   const tournamentId = stream.tournamentId;
+  let entrant = stream.entrant;
   const onAbort = () => stream.cancel();
   if (options.signal?.aborted) onAbort();
   options.signal?.addEventListener("abort", onAbort, { once: true });
@@ -294,7 +448,16 @@ export async function competeOverStream(
   let moves = 0;
   const matches: CompeteMatchResult[] = [];
   try {
-    let current: { match: TournamentMatch; moves: number; refused: number } | null = null;
+    /** The match being played; `cut` once a lost stream cut it. */
+    let current: { match: TournamentMatch; moves: number; refused: number; cut?: TerritoryError } | null = null;
+    const endCut = async () => {
+      if (current?.cut === undefined) return;
+      const { match, moves: played, refused, cut } = current;
+      current = null;
+      const result = await cutResult(client, { cut: true, match, moves: played, refused, error: cut });
+      matches.push(result);
+      options.onMatchEnded?.(result);
+    };
     const turnOf = (turn: CompeteTurn) => {
       if (current === null || current.match.match_id !== turn.match_id) {
         throw new TerritoryError("protocol_error", `a turn of match ${turn.match_id} came outside its match`, {
@@ -304,7 +467,20 @@ export async function competeOverStream(
       return current;
     };
     for (;;) {
-      const message = await stream.next();
+      let message;
+      try {
+        message = await stream.next();
+      } catch (e) {
+        if (reopen === undefined || status !== undefined || !takeover.enabled || !isLost(e)) throw e;
+        // The stream is lost with its replica: join again at the client's address.
+        stream.cancel();
+        if (current !== null && current.cut === undefined) current.cut = e;
+        const again = await join(reopen, takeover, true, options.signal, `compete ${tournamentId}`);
+        if (again === "over") break; // it ended while the stream was down
+        stream = again;
+        entrant = again.entrant;
+        continue;
+      }
       if (message === null) {
         if (status !== undefined) break;
         throw new TerritoryError("stream_ended", "the Compete stream ended before `tournament_ended`", {
@@ -313,6 +489,11 @@ export async function competeOverStream(
       }
       switch (message.type) {
         case "match_started":
+          if (current?.cut !== undefined && current.match.match_id === message.match.match_id) {
+            current.cut = undefined; // the match a lost stream cut goes on: its replica is alive
+            break;
+          }
+          await endCut();
           current = { match: message.match, moves: 0, refused: 0 };
           options.onMatchStarted?.(message.match);
           break;
@@ -345,6 +526,7 @@ export async function competeOverStream(
           break;
       }
     }
+    await endCut();
   } catch (e) {
     stream.cancel();
     if (options.signal?.aborted) {
@@ -357,7 +539,7 @@ export async function competeOverStream(
   const tournament = await client.getTournament(tournamentId);
   return {
     tournament_id: tournamentId,
-    entrant: stream.entrant,
+    entrant,
     status: tournament.status,
     matches,
     moves,

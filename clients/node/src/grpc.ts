@@ -32,7 +32,7 @@ import {
   waitTraining,
 } from "./client.js";
 import { grpcAddress } from "./address.js";
-import { competeOverStream } from "./compete.js";
+import { competeOverStreams } from "./compete.js";
 import { CompeteStream } from "./compete-stream.js";
 import { TerritoryError } from "./errors.js";
 import {
@@ -67,6 +67,7 @@ import { PlaySession, type PlayOptions } from "./play.js";
 import { BatchSession, type PlayBatchOptions, isJoin } from "./play-batch.js";
 import { type ServiceConstructor, type TerritoryServices, findProto, loadServices } from "./proto.js";
 import { Owners, resourceKey } from "./redirect.js";
+import { atOwner } from "./takeover.js";
 import type {
   Action,
   Batch,
@@ -191,7 +192,8 @@ export class GrpcClient implements TerritoryClient {
       const owner = ownerOf(e);
       if (owner === undefined || owner === at) {
         if (at !== this.address && unreachable(e)) this.owners.forget(resource);
-        throw e;
+        // An owner's failure is not this client's address's (compete rides that through).
+        throw at !== this.address ? atOwner(e) : e;
       }
       let result: T;
       try {
@@ -199,7 +201,7 @@ export class GrpcClient implements TerritoryClient {
       } catch (again) {
         if (unreachable(again)) this.owners.forget(resource);
         else this.owners.set(resource, owner);
-        throw again;
+        throw atOwner(again);
       }
       this.owners.set(resource ?? created?.(result), owner);
       return result;
@@ -700,8 +702,15 @@ export class GrpcClient implements TerritoryClient {
     options: CompeteOptions = {},
   ): Promise<CompeteSummary> {
     const { game } = await this.getTournament(tournamentId);
-    const stream = await this.competeStream(tournamentId, token);
-    return competeOverStream(this, stream, game, agent, options);
+    const key = resourceKey("tournaments", tournamentId);
+    let first = true;
+    const open = () => {
+      // A stream lost with its replica: ask this client's address again, not that owner.
+      if (!first) this.owners.forget(key);
+      first = false;
+      return this.competeStream(tournamentId, token);
+    };
+    return competeOverStreams(this, open, game, agent, options);
   }
 
   // ----- lifetime -----

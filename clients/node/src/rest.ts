@@ -30,6 +30,7 @@ import { notRestError, restUrl, speaksOnlyHttp2 } from "./address.js";
 import { competeOverRest } from "./compete.js";
 import { TerritoryError, parseRetryAfter } from "./errors.js";
 import { MAX_REDIRECTS, OWNER_KEY, Owners, REDIRECT_STATUSES, resourceOfPath } from "./redirect.js";
+import { atOwner } from "./takeover.js";
 import type {
   Action,
   AssignedMatch,
@@ -150,6 +151,8 @@ export class RestClient implements TerritoryClient {
         // An owner this client remembered and can no longer reach: ask the base URL next time.
         if (hops === 0 && base !== this.baseUrl) this.owners.forget(resource);
         const error = fetchError(e, `${method} ${url.pathname}`, timer, limit);
+        // Not the base URL's fault: an owner it was sent to (compete rides that through).
+        if (hops > 0 || base !== this.baseUrl) atOwner(error);
         // A port that does not speak HTTP/1.1 may be the gRPC port: say so.
         if (error.code === "connection_failed" && notHttp1(e)) {
           const port = Number(url.port || (url.protocol === "https:" ? 443 : 80));

@@ -645,6 +645,12 @@ export interface CompeteMatchResult {
   timeouts: number;
   /** The seat that forfeited the match, if any. */
   forfeited_by: Role | null;
+  /**
+   * Set when the play of the match stopped early because its replica went away (the
+   * tournament's coordinator died; `status` is then `interrupted`): the error that cut
+   * it. The server plays the pairing again as a new match, another result.
+   */
+  cut?: string;
 }
 
 /** What {@link TerritoryClient.compete} returns once the tournament is over. */

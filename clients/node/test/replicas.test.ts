@@ -6,12 +6,15 @@
  * UNAVAILABLE (gRPC) naming A, the client follows it with the seat or entrant token and
  * sends the resource's later requests to A directly. Each replica's `/metrics` counts
  * what it answered by route and status: the tests read what reached B and what A served.
+ * The last ones kill A (SIGKILL) while an entrant competes through B: `compete` rides
+ * through B's takeover of the tournament, over each transport.
  *
  * Skipped (one reason) where PostgreSQL does not answer, unless TERRITORY_REQUIRE_POSTGRES
  * is set: then they fail.
  */
 
 import assert from "node:assert/strict";
+import { once } from "node:events";
 import { describe, it } from "node:test";
 
 import {
@@ -24,6 +27,7 @@ import {
   type StepResult,
   type TerritoryClient,
   TerritoryError,
+  type TournamentMatch,
 } from "../src/index.js";
 import { agent as greedy } from "../examples/agent.js";
 import { POSTGRES_SKIP, type Replica, about, eventually, withReplicas } from "./helpers/replicas.js";
@@ -315,4 +319,76 @@ describe("real replicas: a tournament made on A, competed through B", { skip: PO
       });
     });
   });
+});
+
+describe("real replicas: compete rides through the death of the tournament's coordinator", { skip: POSTGRES_SKIP }, () => {
+  for (const transport of ["rest", "grpc"] as const) {
+    it(`${transport}: A is killed two moves into the first match; B takes over; compete finishes the tournament`, { timeout: 150_000 }, async () => {
+      await withReplicas(async ({ a, b }) => {
+        const onA = rest(a);
+        const created = await onA
+          .createTournament({
+            preset: "paper-6x6",
+            entrants: [
+              { name: "nash", policy: "nash" },
+              { name: "me", remote: true },
+            ],
+            episodes: 3,
+            seed: 11,
+            moveDeadlineMs: 10_000,
+            graceMs: 120_000,
+          })
+          .finally(() => onA.close());
+        const started: TournamentMatch[] = [];
+        let firstMatchMoves = 0;
+        let killed = false;
+        // A coordinates the tournament (it was made there); B sends the entrant to A.
+        const agent: CompeteAgent = async (observation, context) => {
+          if (started.length === 1 && ++firstMatchMoves === 2 && !killed) {
+            killed = true;
+            const exited = once(a.process, "exit");
+            a.process.kill("SIGKILL"); // no goodbye to anyone
+            await exited;
+          }
+          return greedy(observation, context.game);
+        };
+        const summary = await using(transport === "rest" ? rest(b) : grpc(b), (viaB) =>
+          viaB.compete(created.id, created.tokens["me"]!, agent, { onMatchStarted: (m) => started.push(m) }),
+        );
+        assert.ok(killed, "the coordinator was never killed");
+        assert.equal(summary.status, "finished");
+        assert.equal(summary.entrant, "me");
+        // The cut match, the same pairing again as a new match, then the other role's.
+        assert.equal(started.length, 3, JSON.stringify(started));
+        const [cut, replayed] = started as [TournamentMatch, TournamentMatch];
+        assert.notEqual(replayed.match_id, cut.match_id);
+        assert.deepEqual([replayed.role, replayed.opponent], [cut.role, cut.opponent]);
+        assert.deepEqual(new Set(started.slice(1).map((m) => m.role)), new Set(["invader", "defender"]));
+        assert.deepEqual(
+          summary.matches.map((m) => m.match.match_id),
+          started.map((m) => m.match_id),
+        );
+        const [lost, ...rest_] = summary.matches;
+        assert.equal(lost!.status, "interrupted", JSON.stringify(lost));
+        assert.ok(lost!.cut !== undefined, JSON.stringify(lost));
+        for (const m of rest_) {
+          assert.equal(m.status, "finished", JSON.stringify(m));
+          assert.equal(m.episodes, 3);
+          assert.equal(m.cut, undefined);
+        }
+        // B's view: finished, "me" played its three episodes in each role, forfeited none.
+        await using(rest(b), async (onB) => {
+          const t = await onB.getTournament(created.id);
+          assert.equal(t.status, "finished");
+          for (const role of ["defender", "invader"] as const) {
+            const row = t.standings[role].find((s) => s.name === "me");
+            assert.ok(row !== undefined, `no row of "me" as ${role}`);
+            assert.equal(row.episodes, 3, `${role}: ${JSON.stringify(row)}`);
+            assert.equal(row.forfeits, 0, `${role}: ${JSON.stringify(row)}`);
+          }
+          assert.equal((await onB.getMatch(cut.match_id)).status, "interrupted");
+        });
+      });
+    });
+  }
 });

@@ -5,7 +5,8 @@ client of A, then played with a client of B only: B answers 307 (REST) or UNAVAI
 (gRPC) naming A, the client follows it with the seat or entrant token, and sends the
 resource's later requests to A directly. Each replica's ``/metrics`` counts the
 requests it answered by route and status, so the tests see what reached B and what A
-served.
+served. The last test kills A (SIGKILL) while an entrant competes through B: ``compete``
+rides through B's takeover of the tournament (each transport, blocking and asyncio).
 
 PostgreSQL: ``TERRITORY_TEST_POSTGRES`` (default ``postgres://postgres@127.0.0.1:5432``,
 trust auth) with ``psql`` and ``pg_isready`` on the PATH. Where it does not answer the
@@ -471,3 +472,87 @@ def test_tournament_made_on_a_is_competed_through_b(replicas, transport):
             assert a.requests("grpc")[("/territory.v1.Tournaments/Compete", "OK")] == 1
 
     eventually(counted)
+
+
+# ----- the coordinator dies -----
+
+
+def _compete_through_b(transport: str, b: Replica, tid: str, token: str, agent, started: list):
+    """``compete`` of the ``transport`` asked for, played through B."""
+    if transport.startswith("aio-"):
+        import asyncio
+
+        from territory_client import aio
+
+        async def main():
+            client = (
+                aio.RestClient(b.http_url, timeout=30) if transport == "aio-rest"
+                else aio.GrpcClient(b.grpc_target, timeout=30)
+            )
+            async with client:
+                return await client.compete(tid, token, agent, on_match_start=started.append)
+
+        return asyncio.run(main())
+    if transport == "rest":
+        with RestClient(b.http_url, timeout=30) as client:
+            return client.compete(tid, token, agent, on_match_start=started.append)
+    engine = transport.split("-", 1)[1]
+    with GrpcClient(b.grpc_target, timeout=30) as client:
+        return client.compete(tid, token, agent, on_match_start=started.append, engine=engine)
+
+
+@pytest.mark.parametrize("transport", ["rest", "grpc-h2", "grpc-grpcio", "aio-rest", "aio-grpc"])
+def test_compete_rides_through_the_death_of_the_coordinator(replicas, transport):
+    """The tournament is made on A, which coordinates it; the entrant competes through B
+    (sent to A). A is killed (SIGKILL) two moves into the entrant's first match: its
+    leases run out, B takes the tournament over and plays the cut pairing again as a new
+    match. ``compete`` rides through it (asking B again while B answers that A is gone,
+    then that the tournament is resuming) and ends with the tournament finished, the
+    entrant's three episodes in each role played and nothing forfeited."""
+    a, b = replicas
+    with RestClient(a.http_url, timeout=30) as on_a:
+        created = on_a.create_tournament(
+            "paper-6x6",
+            entrants=[{"name": "nash", "policy": "nash"}, {"name": "me", "remote": True}],
+            episodes=3, seed=11, move_deadline_ms=10_000, grace_ms=120_000,
+        )
+    started: list = []
+    moves = {"first": 0}
+    killed_at: list[float] = []
+    rng = random.Random(5)
+
+    def agent(obs):
+        if len(started) == 1:
+            moves["first"] += 1
+            if moves["first"] == 2 and not killed_at:
+                a.process.kill()  # SIGKILL: no goodbye to anyone
+                a.process.wait()
+                killed_at.append(time.monotonic())
+        return rng.choice(obs.legal_actions)
+
+    summary = _compete_through_b(transport, b, created.id, created.tokens["me"], agent, started)
+    assert killed_at, "the coordinator was never killed"
+    assert summary.status == "finished" and summary.entrant == "me", summary
+
+    # The cut match, then the pairing again as a new match, then the other role's.
+    assert len(started) == 3, started
+    cut, replayed = started[0], started[1]
+    assert replayed.match_id != cut.match_id
+    assert (replayed.role, replayed.opponent) == (cut.role, cut.opponent)
+    assert {s.role for s in started[1:]} == {"invader", "defender"}
+    by_id = {m.assignment.match_id: m for m in summary.matches}
+    assert set(by_id) == {s.match_id for s in started}, summary.matches
+    lost = by_id[cut.match_id]
+    assert lost.status == "interrupted", lost
+    assert any(e.startswith("cut: ") for e in lost.errors), lost.errors
+    for s in started[1:]:
+        m = by_id[s.match_id]
+        assert m.status == "finished" and m.episodes == 3, m
+
+    with RestClient(b.http_url, timeout=30) as on_b:
+        t = on_b.get_tournament(created.id)
+        assert t.status == "finished", t
+        for role in ("defender", "invader"):
+            row = t.standings.row(role, "me")
+            assert row.episodes == 3 and row.forfeits == 0, (role, row)
+        assert on_b.get_match(cut.match_id).status == "interrupted"

@@ -102,7 +102,8 @@ def compete(
     ``transport="grpc"`` (``url`` is ``host:port``; the ``Compete`` stream) or ``"rest"``
     (``url`` is ``http://host:port``; the long-poll and the match endpoints); by default
     the url's form picks it. ``kwargs`` go to :meth:`Client.compete` (``on_match_start``,
-    ``on_match_end``, ...)."""
+    ``on_match_end``, ``takeover_timeout``: seconds of failures in a row while the
+    tournament's coordinating replica is replaced, default 60, ...)."""
     with connect(url, transport) as client:
         return client.compete(tournament_id, token, agent, **kwargs)
 

@@ -58,6 +58,7 @@ from .address import (
     transport_of,
 )
 from .base import REMOTE, EntrantsArg, LearnerArg
+from ._takeover import DEFAULT_TAKEOVER_TIMEOUT, Takeover, at_owner, cut_note, lost
 from .errors import TerritoryError
 from .grpc_client import (
     _OVER,
@@ -89,6 +90,7 @@ from ._redirect import (
     too_many_hops,
 )
 from .rest import (
+    _Cut,
     _error,
     _message,
     _seg,
@@ -195,11 +197,16 @@ class _Client(ABC):
             transport=self.transport,
         )
 
-    async def _played(self, a: Assignment, moves: int, errors: list[str]) -> MatchPlayed:
-        try:
-            m: Optional[Match] = await self.get_match(a.match_id)
-        except TerritoryError:
-            m = None
+    async def _played(
+        self, a: Assignment, moves: int, errors: list[str], tries: int = 1
+    ) -> MatchPlayed:
+        m: Optional[Match] = None
+        for _ in range(tries):  # a cut match is read twice: the first may go to its owner
+            try:
+                m = await self.get_match(a.match_id)
+                break
+            except TerritoryError:
+                m = None
         return MatchPlayed(
             assignment=a,
             status=m.status if m is not None else "unknown",
@@ -521,9 +528,11 @@ class RestClient(_Client):
         while True:
             try:
                 status, payload, reply = await http.request(method, at, body, headers, timeout)
-            except TerritoryError:
+            except TerritoryError as e:
                 if hops == 0 and owner is not None:
                     self._owners.forget(resource_of(path), owner)  # the owner is gone
+                if hops or owner is not None:
+                    at_owner(e, http.base)  # not the base URL's fault (see compete)
                 raise
             location = reply.get("location") if status in REDIRECT_STATUSES else None
             if not location:
@@ -792,20 +801,40 @@ class RestClient(_Client):
         on_match_start: Optional[Callable[[Assignment], Any]] = None,
         on_match_end: Optional[Callable[[MatchPlayed], Any]] = None,
         wait_ms: int = 30_000,
+        takeover_timeout: float = DEFAULT_TAKEOVER_TIMEOUT,
     ) -> CompeteSummary:
         """Plays the tournament over REST as :meth:`territory_client.RestClient.compete`
         does: the long-poll for each match, the match endpoints to play it, and a second
-        long-poll kept open while a match is played (the entrant stays present)."""
+        long-poll kept open while a match is played (the entrant stays present). The
+        death of the tournament's coordinator is ridden through for up to
+        ``takeover_timeout`` seconds of failures in a row, as there."""
+        takeover = Takeover(takeover_timeout)
         played: list[MatchPlayed] = []
         after: Optional[str] = None
         entrant, status = "", None
+        cut: Optional[_Cut] = None  # a match a lost connection cut (see RestClient.compete)
+
+        async def end_cut() -> None:
+            nonlocal cut
+            if cut is None:
+                return
+            result = await self._played(cut.assignment, cut.moves, cut.errors, tries=2)
+            cut = None
+            played.append(result)
+            await _maybe(on_match_end, result)
+
         while True:
             try:
                 nm = await self.next_match(tournament_id, token, wait_ms=wait_ms, after=after)
             except TerritoryError as e:
                 if e.code == "tournament_over" and entrant:
                     break
-                raise
+                pause = takeover.pause(e, joined=bool(entrant))
+                if pause is None:
+                    raise
+                await asyncio.sleep(pause)  # its coordinator is being replaced: ask again
+                continue
+            takeover.answered()
             entrant = nm.entrant
             if nm.match is None:
                 if nm.status in FINAL_TOURNAMENT_STATUSES:
@@ -813,11 +842,15 @@ class RestClient(_Client):
                     break
                 continue
             a = nm.match
-            await _maybe(on_match_start, a)
+            carried = cut if cut is not None and cut.assignment.match_id == a.match_id else None
+            if carried is None:
+                await end_cut()
+                await _maybe(on_match_start, a)
+            cut = None
             stop = asyncio.Event()
             presence = asyncio.create_task(self._presence(tournament_id, token, a.match_id, stop))
             try:
-                result = await self._play_assignment(a, agent)
+                result = await self._play_assignment(a, agent, takeover, carried)
             finally:
                 # The flag as well as the cancellation: asyncio.wait_for (before Python
                 # 3.12) drops a cancellation that arrives as its awaitable completes.
@@ -825,9 +858,13 @@ class RestClient(_Client):
                 presence.cancel()
                 with contextlib.suppress(asyncio.CancelledError, TerritoryError):
                     await presence
+            if isinstance(result, _Cut):
+                cut = result  # not `after` = this match: still offered, it is played on
+                continue
             played.append(result)
             after = a.match_id
             await _maybe(on_match_end, result)
+        await end_cut()
         return await self._summary(tournament_id, entrant, status, played)
 
     async def _presence(
@@ -836,6 +873,7 @@ class RestClient(_Client):
         """Keeps a long-poll open while a match is played (until ``stop`` is set)."""
         while not stop.is_set():
             started = time.monotonic()
+            pause = 0.05
             try:
                 nm = await self.next_match(tournament_id, token, wait_ms=20_000, after=match_id)
                 if nm.status in FINAL_TOURNAMENT_STATUSES:
@@ -843,12 +881,19 @@ class RestClient(_Client):
             except TerritoryError as e:
                 if e.code in ("tournament_over", "wrong_token", "tournament_not_found"):
                     return
-            if time.monotonic() - started < 0.05:
-                await asyncio.sleep(0.05)  # the next match is waiting: no busy loop
+                pause = min(e.retry_after or 0.5, 2.0)  # the coordinator may be gone
+            if time.monotonic() - started < pause:
+                await asyncio.sleep(pause)  # the next match is waiting: no busy loop
 
-    async def _play_assignment(self, a: Assignment, agent: AsyncAgent) -> MatchPlayed:
+    async def _play_assignment(
+        self,
+        a: Assignment,
+        agent: AsyncAgent,
+        takeover: Optional[Takeover] = None,
+        carried: Optional[_Cut] = None,
+    ) -> Union[MatchPlayed, _Cut]:
         token = a.token or ""
-        moves, errors = 0, []
+        moves, errors = (0, []) if carried is None else (carried.moves, carried.errors)
         over = {"match_over", "match_closed", "match_not_found"}
 
         async def fresh() -> tuple[str, Optional[Observation]]:
@@ -857,33 +902,39 @@ class RestClient(_Client):
 
         timeout = max(self.timeout or 0.0, a.move_deadline_ms / 1000 + 30.0)
         path = f"/v1/matches/{_seg(a.match_id)}/step"
-        status, obs = await fresh()
-        while status == "open" and obs is not None:
-            action = await _choose(agent, obs)
-            moves += 1
-            raw = json.dumps({"action": action, "step": obs.step}).encode()
-            try:
-                r = cv.step_from_json(
-                    await self._call("POST", path, token=token, raw=raw, timeout=timeout)
-                )
-            except TerritoryError as e:
-                if e.code in over:
+        try:
+            status, obs = await fresh()
+            while status == "open" and obs is not None:
+                action = await _choose(agent, obs)
+                moves += 1
+                raw = json.dumps({"action": action, "step": obs.step}).encode()
+                try:
+                    r = cv.step_from_json(
+                        await self._call("POST", path, token=token, raw=raw, timeout=timeout)
+                    )
+                except TerritoryError as e:
+                    if e.code in over:
+                        break
+                    if e.code in ("illegal_action", "unknown_action"):
+                        errors.append(f"{e.code}: {e.message}")
+                        continue
+                    if e.code in ("stale_step", "episode_over", "move_pending"):
+                        errors.append(f"{e.code}: {e.message}")
+                        status, obs = await fresh()
+                        continue
+                    raise
+                status = r.match_status
+                if status != "open":
                     break
-                if e.code in ("illegal_action", "unknown_action"):
-                    errors.append(f"{e.code}: {e.message}")
-                    continue
-                if e.code in ("stale_step", "episode_over", "move_pending"):
-                    errors.append(f"{e.code}: {e.message}")
-                    status, obs = await fresh()
-                    continue
+                if r.done:
+                    status, obs = await fresh()  # the server has started the next episode
+                else:
+                    obs = r.observation
+        except TerritoryError as e:
+            if takeover is None or not takeover.enabled or not lost(e):
                 raise
-            status = r.match_status
-            if status != "open":
-                break
-            if r.done:
-                status, obs = await fresh()  # the server has started the next episode
-            else:
-                obs = r.observation
+            errors.append(cut_note(e))  # its replica is gone: the match ends here
+            return _Cut(a, moves, errors)
         return await self._played(a, moves, errors)
 
     async def close(self) -> None:
@@ -1232,63 +1283,119 @@ class GrpcClient(_Client):
         *,
         on_match_start: Optional[Callable[[Assignment], Any]] = None,
         on_match_end: Optional[Callable[[MatchPlayed], Any]] = None,
+        takeover_timeout: float = DEFAULT_TAKEOVER_TIMEOUT,
     ) -> CompeteSummary:
         """Plays the tournament on one ``Compete`` stream, as
-        :meth:`territory_client.GrpcClient.compete` does."""
+        :meth:`territory_client.GrpcClient.compete` does (a stream lost with the
+        tournament's coordinator is joined again, for up to ``takeover_timeout`` seconds
+        of failures in a row)."""
         if not token:
             raise no_entrant_token()
+        takeover = Takeover(takeover_timeout)
         join = pb.CompeteRequest(join=pb.CompeteJoin(tournament_id=tournament_id, token=token))
         key = _tournament_key(tournament_id)
-        call, first = await self._first_answer("_tournaments", "Compete", join, key)
         played: list[MatchPlayed] = []
         entrant, status = "", None
         current: Optional[Assignment] = None
         moves, errors = 0, []
-        try:
-            if first is grpc.aio.EOF:
-                raise TerritoryError(
-                    "stream_ended",
-                    "the server ended the Compete stream before `joined`",
-                    transport="stream",
-                )
-            if first.WhichOneof("kind") != "joined":
-                raise TerritoryError(
-                    "protocol_error", f"expected `joined`, got {first}", transport="stream"
-                )
-            entrant = first.joined.entrant
-            while True:
-                try:
-                    resp = await call.read()
-                except grpc.RpcError as e:
-                    if e.code() == grpc.StatusCode.OK:
+        # Whether the stream of the current match was lost (its match is then cut).
+        cut = False
+
+        async def end_cut() -> None:
+            nonlocal current, cut
+            if current is not None and cut:
+                done = await self._played(current, moves, errors, tries=2)
+                current, cut = None, False
+                played.append(done)
+                await _maybe(on_match_end, done)
+
+        while True:  # one pass per stream: a stream lost with its replica is joined again
+            try:
+                call, first = await self._first_answer("_tournaments", "Compete", join, key)
+            except TerritoryError as e:
+                if e.code == "tournament_over" and entrant:
+                    break  # it ended while the stream was down
+                pause = takeover.pause(e, joined=bool(entrant))
+                if pause is None:
+                    raise
+                await asyncio.sleep(pause)  # its coordinator is being replaced: ask again
+                continue
+            at = self._owners.get(key) or self.target
+            try:
+                if first is grpc.aio.EOF:
+                    raise TerritoryError(
+                        "stream_ended",
+                        "the server ended the Compete stream before `joined`",
+                        transport="stream",
+                    )
+                if first.WhichOneof("kind") != "joined":
+                    raise TerritoryError(
+                        "protocol_error", f"expected `joined`, got {first}", transport="stream"
+                    )
+                entrant = first.joined.entrant
+                takeover.answered()
+                while True:
+                    try:
+                        resp = await call.read()
+                    except grpc.RpcError as e:
+                        if e.code() == grpc.StatusCode.OK:
+                            break
+                        if _core_failure(e):
+                            # A move written as the connection died fails the call so.
+                            raise TerritoryError(
+                                "unavailable",
+                                f"the Compete stream's connection failed ({e.details()})",
+                                grpc_status="UNAVAILABLE",
+                                transport="stream",
+                            ) from None
+                        raise await _rpc_error(e, at, "stream") from None
+                    if resp is grpc.aio.EOF:
                         break
-                    raise await _rpc_error(e, self.target, "stream") from None
-                if resp is grpc.aio.EOF:
-                    break
-                kind = resp.WhichOneof("kind")
-                if kind == "turn":
-                    t = resp.turn
-                    if t.HasField("error"):
-                        errors.append(t.error)
-                    action = await _choose(agent, cv.observation_from_pb(t.observation))
-                    moves += 1
-                    move = pb.CompeteMove(match_id=t.match_id, turn=t.turn, action=_action(action))
-                    with contextlib.suppress(grpc.RpcError, asyncio.InvalidStateError):
-                        await call.write(pb.CompeteRequest(move=move))
-                elif kind == "match_started":
-                    current = cv.assignment_from_pb(tournament_id, resp.match_started)
-                    moves, errors = 0, []
-                    await _maybe(on_match_start, current)
-                elif kind == "match_ended":
-                    if current is not None and current.match_id == resp.match_ended.match_id:
-                        done = await self._played(current, moves, errors)
-                        current = None
-                        played.append(done)
-                        await _maybe(on_match_end, done)
-                elif kind == "tournament_ended":
-                    status = cv.tournament_status_from_pb(resp.tournament_ended)
-        finally:
-            call.cancel()
+                    kind = resp.WhichOneof("kind")
+                    if kind == "turn":
+                        t = resp.turn
+                        if t.HasField("error"):
+                            errors.append(t.error)
+                        action = await _choose(agent, cv.observation_from_pb(t.observation))
+                        moves += 1
+                        move = pb.CompeteMove(
+                            match_id=t.match_id, turn=t.turn, action=_action(action)
+                        )
+                        with contextlib.suppress(grpc.RpcError, asyncio.InvalidStateError):
+                            await call.write(pb.CompeteRequest(move=move))
+                    elif kind == "match_started":
+                        m = resp.match_started
+                        if cut and current is not None and current.match_id == m.match_id:
+                            cut = False  # the match a lost stream cut goes on
+                            continue
+                        await end_cut()
+                        current = cv.assignment_from_pb(tournament_id, m)
+                        moves, errors = 0, []
+                        await _maybe(on_match_start, current)
+                    elif kind == "match_ended":
+                        if current is not None and current.match_id == resp.match_ended.match_id:
+                            done = await self._played(current, moves, errors)
+                            current, cut = None, False
+                            played.append(done)
+                            await _maybe(on_match_end, done)
+                    elif kind == "tournament_ended":
+                        status = cv.tournament_status_from_pb(resp.tournament_ended)
+                break
+            except TerritoryError as e:
+                if status is not None or not takeover.enabled or not lost(e):
+                    raise
+                if at != self.target:
+                    self._owners.forget(key, at)  # ask the target again
+                pause = takeover.pause(e, joined=True)
+                if pause is None:
+                    raise
+                if current is not None and not cut:
+                    cut = True
+                    errors.append(cut_note(e))
+                await asyncio.sleep(pause)
+            finally:
+                call.cancel()
+        await end_cut()
         return await self._summary(tournament_id, entrant, status, played)
 
     async def _first_answer(
@@ -1314,6 +1421,8 @@ class GrpcClient(_Client):
                 if owner is None:
                     if target == sticky and error.grpc_status == "UNAVAILABLE":
                         self._owners.forget(key, sticky)  # the owner is gone
+                    if target != self.target:
+                        at_owner(error, target)  # not the target's fault (see compete)
                     raise error from None
                 target = owner
                 continue
@@ -1336,6 +1445,18 @@ class GrpcClient(_Client):
 
     def __repr__(self) -> str:
         return f"aio.GrpcClient({self.target!r})"
+
+
+def _core_failure(e: grpc.RpcError) -> bool:
+    """Whether a call failed in grpc's core rather than with a status of the server (which
+    always names its error code): INTERNAL ``Internal error from Core``, what a stream
+    gets when a message is written as its connection dies."""
+    try:
+        if e.code() != grpc.StatusCode.INTERNAL or e.details() != "Internal error from Core":
+            return False
+        return not any(k == "x-error-code" for k, _ in (e.trailing_metadata() or ()))
+    except Exception:  # noqa: BLE001 - not an aio call error
+        return False
 
 
 def _auth(token: str) -> tuple[tuple[str, str], ...]:

@@ -6,6 +6,7 @@ import time
 from abc import ABC, abstractmethod
 from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
 
+from ._takeover import DEFAULT_TAKEOVER_TIMEOUT
 from .errors import TerritoryError
 from .types import (
     Assignment,
@@ -45,12 +46,19 @@ EntrantsArg = Union[Sequence[Mapping[str, Any]], Mapping[str, Any]]
 Agent = Callable[[Observation], Union[str, int]]
 
 
-def match_played(client: Client, a: Assignment, moves: int, errors: list[str]) -> MatchPlayed:
-    """What :meth:`Client.compete` returns for one match: read from the match at its end."""
-    try:
-        m: Optional[Match] = client.get_match(a.match_id)
-    except TerritoryError:
-        m = None
+def match_played(
+    client: Client, a: Assignment, moves: int, errors: list[str], tries: int = 1
+) -> MatchPlayed:
+    """What :meth:`Client.compete` returns for one match: read from the match at its end
+    (``tries`` times at most: a match cut by its replica's death is read twice, the first
+    read may go to that replica)."""
+    m: Optional[Match] = None
+    for _ in range(tries):
+        try:
+            m = client.get_match(a.match_id)
+            break
+        except TerritoryError:
+            m = None
     return MatchPlayed(
         assignment=a,
         status=m.status if m is not None else "unknown",
@@ -359,6 +367,7 @@ class Client(ABC):
         *,
         on_match_start: Optional[Callable[[Assignment], None]] = None,
         on_match_end: Optional[Callable[[MatchPlayed], None]] = None,
+        takeover_timeout: float = DEFAULT_TAKEOVER_TIMEOUT,
     ) -> CompeteSummary:
         """Plays a whole tournament as the remote entrant of ``token``: every match the
         server assigns, ``agent(observation) -> action`` choosing each move, until the
@@ -369,7 +378,16 @@ class Client(ABC):
         (illegal) is asked for again; a move the agent is too late for is played by the
         server (the default action) and the agent gets the next position. An exception
         of the agent or of a callback ends the play (the entrant may come back within
-        the tournament's grace period)."""
+        the tournament's grace period).
+
+        Replicas: when the replica that coordinates the tournament dies (another one
+        takes it over within its lease), the session is asked for again at the address
+        the client was made for: after a connection error, ``tournament_resuming`` (its
+        ``Retry-After`` honoured) or ``shutting_down``, for up to ``takeover_timeout``
+        seconds of failures in a row (default 60; 0 raises at once). The match that was
+        cut ends (it is in the summary with its status, ``interrupted`` once the new
+        coordinator marked it, and ``cut: ...`` in its ``errors``); the server then
+        assigns the pairing again as a new match, which is played as any other."""
 
     # ----- lifetime -----
 

@@ -31,6 +31,7 @@ from .base import (
 from ._h2stream import Ended, H2Stream, split_host_port
 from .address import DEFAULT_GRPC, grpc_address, not_grpc_error, speaks_http1
 from ._redirect import OWNER_GRPC, OWNER_HEADER, Owners
+from ._takeover import DEFAULT_TAKEOVER_TIMEOUT, Takeover, at_owner, cut_note, lost
 from .errors import TerritoryError, parse_retry_after
 from .types import (
     Assignment,
@@ -767,65 +768,102 @@ class GrpcClient(Client):
         on_match_start: Optional[Callable[[Assignment], None]] = None,
         on_match_end: Optional[Callable[[MatchPlayed], None]] = None,
         engine: Optional[str] = None,
+        takeover_timeout: float = DEFAULT_TAKEOVER_TIMEOUT,
     ) -> CompeteSummary:
         """Plays the tournament on one ``Compete`` stream: the server sends a turn for
         every move of every match of the entrant, the agent's action answers it.
 
         ``engine``: as for :meth:`play` (``"h2"``: the stream on an HTTP/2 connection
         of its own, driven in this thread; ``"grpcio"``: the client's channel). The
-        stream has no deadline: it lasts as long as the tournament."""
+        stream has no deadline: it lasts as long as the tournament.
+
+        A stream lost with its replica (the tournament's coordinator died) is opened and
+        joined again at this client's target (see :mod:`territory_client._takeover`),
+        for up to ``takeover_timeout`` seconds of failures in a row; the match it cut
+        ends there, and the pairing comes again as a new match once another replica took
+        the tournament over."""
         if not token:
             raise no_entrant_token()
+        takeover = Takeover(takeover_timeout)
         key = _tournament_key(tournament_id)
         join = pb.CompeteRequest(join=pb.CompeteJoin(tournament_id=tournament_id, token=token))
-        stream, first, _ = _first_answer(
-            self,
-            engine,
-            self._owners.get(key) or self.target,
-            key,
-            _COMPETE_PATH,
-            pb.CompeteResponse.FromString,
-            None,
-            join,
-            "the server ended the Compete stream before `joined`",
-        )
         played: list[MatchPlayed] = []
         entrant, status = "", None
-        try:
-            if first.WhichOneof("kind") != "joined":
-                raise TerritoryError(
-                    "protocol_error", f"expected `joined`, got {first}", transport="stream"
+        playing = _Playing(tournament_id)
+
+        def ended(done: Optional[MatchPlayed]) -> None:
+            if done is not None:
+                played.append(done)
+                if on_match_end is not None:
+                    on_match_end(done)
+
+        while True:  # one pass per stream: a stream lost with its replica is joined again
+            try:
+                stream, first, at = _first_answer(
+                    self,
+                    engine,
+                    self._owners.get(key) or self.target,
+                    key,
+                    _COMPETE_PATH,
+                    pb.CompeteResponse.FromString,
+                    None,
+                    join,
+                    "the server ended the Compete stream before `joined`",
                 )
-            entrant = first.joined.entrant
-            playing = _Playing(tournament_id)
-            while True:
-                try:
-                    resp = stream.recv()
-                except Ended:
-                    break
-                kind = resp.WhichOneof("kind")
-                if kind == "turn":
-                    t = resp.turn
-                    move = playing.turn(t, agent)
-                    if move is not None:
-                        try:
-                            stream.send(move)
-                        except Ended:
-                            pass  # the server finished the stream: its last word is read next
-                elif kind == "match_started":
-                    a = playing.start(resp.match_started)
-                    if on_match_start is not None:
-                        on_match_start(a)
-                elif kind == "match_ended":
-                    done = playing.end(self, resp.match_ended)
-                    if done is not None:
-                        played.append(done)
-                        if on_match_end is not None:
-                            on_match_end(done)
-                elif kind == "tournament_ended":
-                    status = cv.tournament_status_from_pb(resp.tournament_ended)
-        finally:
-            stream.cancel()
+            except TerritoryError as e:
+                if e.code == "tournament_over" and entrant:
+                    break  # it ended while the stream was down
+                pause = takeover.pause(e, joined=bool(entrant))
+                if pause is None:
+                    raise
+                time.sleep(pause)  # its coordinator is being replaced: ask again
+                continue
+            try:
+                if first.WhichOneof("kind") != "joined":
+                    raise TerritoryError(
+                        "protocol_error", f"expected `joined`, got {first}", transport="stream"
+                    )
+                entrant = first.joined.entrant
+                takeover.answered()
+                while True:
+                    try:
+                        resp = stream.recv()
+                    except Ended:
+                        break
+                    kind = resp.WhichOneof("kind")
+                    if kind == "turn":
+                        t = resp.turn
+                        move = playing.turn(t, agent)
+                        if move is not None:
+                            try:
+                                stream.send(move)
+                            except Ended:
+                                pass  # the server finished the stream: its last word is next
+                    elif kind == "match_started":
+                        if playing.resumes(resp.match_started):
+                            continue  # the match a lost stream cut goes on
+                        ended(playing.cut_played(self))
+                        a = playing.start(resp.match_started)
+                        if on_match_start is not None:
+                            on_match_start(a)
+                    elif kind == "match_ended":
+                        ended(playing.end(self, resp.match_ended))
+                    elif kind == "tournament_ended":
+                        status = cv.tournament_status_from_pb(resp.tournament_ended)
+                break
+            except TerritoryError as e:
+                if status is not None or not takeover.enabled or not lost(e):
+                    raise
+                if at != self.target:
+                    self._owners.forget(key, at)  # ask the target again
+                pause = takeover.pause(e, joined=True)
+                if pause is None:
+                    raise
+                playing.cut(e)
+                time.sleep(pause)
+            finally:
+                stream.cancel()
+        ended(playing.cut_played(self))
         return compete_summary(self, tournament_id, entrant, status, played)
 
     # ----- lifetime -----
@@ -1039,6 +1077,8 @@ def _first_answer(
             if owner is None:
                 if target == sticky and e.grpc_status == "UNAVAILABLE":
                     client._owners.forget(key, sticky)  # the owner is gone
+                if target != client.target:
+                    at_owner(e, target)  # not the client's target's fault (see compete)
                 raise
             target = owner
             continue
@@ -1072,7 +1112,35 @@ class _Playing:
     def start(self, m: Any) -> Assignment:
         self.assignment = cv.assignment_from_pb(self.tournament_id, m)
         self.moves, self.errors, self.late = 0, [], 0
+        self.lost = False
         return self.assignment
+
+    #: Whether the stream of the current match was lost (see :meth:`cut`).
+    lost = False
+
+    def cut(self, error: TerritoryError) -> None:
+        """The stream was lost while the current match (if any) was played."""
+        if self.assignment is not None and not self.lost:
+            self.lost = True
+            self.errors.append(cut_note(error))
+
+    def resumes(self, m: Any) -> bool:
+        """Whether a ``match_started`` on a stream joined again is the cut match's (its
+        replica is alive after all): it goes on, its moves counted on."""
+        a = self.assignment
+        if self.lost and a is not None and a.match_id == m.match_id:
+            self.lost = False
+            return True
+        return False
+
+    def cut_played(self, client: GrpcClient) -> Optional[MatchPlayed]:
+        """The match a lost stream cut, as played (once another match starts or the
+        tournament ends), or None."""
+        a = self.assignment
+        if a is None or not self.lost:
+            return None
+        self.assignment, self.lost = None, False
+        return match_played(client, a, self.moves, self.errors, tries=2)
 
     def turn(self, t: Any, agent: Agent) -> Optional[Any]:
         """The move answering a turn."""
@@ -1091,7 +1159,7 @@ class _Playing:
         a = self.assignment
         if a is None or a.match_id != m.match_id:
             return None
-        self.assignment = None
+        self.assignment, self.lost = None, False
         return match_played(client, a, self.moves, self.errors)
 
 

@@ -39,6 +39,7 @@ from ._redirect import (
     resource_of,
     too_many_hops,
 )
+from ._takeover import DEFAULT_TAKEOVER_TIMEOUT, Takeover, at_owner, cut_note, lost
 from .errors import TerritoryError, parse_retry_after
 from .types import (
     FINAL_TOURNAMENT_STATUSES,
@@ -203,13 +204,20 @@ class RestClient(Client):
                 payload = resp.read()
             except (OSError, http.client.HTTPException) as e:
                 self._drop(origin)
-                raise TerritoryError(
+                error = TerritoryError(
                     "connection_failed", f"{method} {origin.base}{at}: {e}", transport="rest"
-                ) from e
-            except TerritoryError:
+                )
+                if hops == 0 and owner is not None:
+                    self._owners.forget(resource_of(path), owner)
+                if hops or owner is not None:
+                    at_owner(error, origin.base)
+                raise error from e
+            except TerritoryError as e:
                 if hops == 0 and owner is not None:
                     # The owner is gone: the next request asks the base URL again.
                     self._owners.forget(resource_of(path), owner)
+                if hops or owner is not None:
+                    at_owner(e, origin.base)  # not the base URL's fault (see compete)
                 raise
             if resp.will_close:
                 self._drop(origin)
@@ -584,15 +592,36 @@ class RestClient(Client):
         on_match_start: Optional[Callable[[Assignment], None]] = None,
         on_match_end: Optional[Callable[[MatchPlayed], None]] = None,
         wait_ms: int = 30_000,
+        takeover_timeout: float = DEFAULT_TAKEOVER_TIMEOUT,
     ) -> CompeteSummary:
         """Plays the tournament over REST: the long-poll (``GET
         /v1/tournaments/{id}/next``) for each match, then the match endpoints with the
         match's seat token. While a match is played a second long-poll stays open in a
-        thread, so that the entrant counts as present however long the match lasts."""
+        thread, so that the entrant counts as present however long the match lasts.
+
+        When the replica coordinating the tournament dies, the long-poll is sent again to
+        this client's URL (see :mod:`territory_client._takeover`) for up to
+        ``takeover_timeout`` seconds of failures in a row; a match whose replica went away
+        ends there, and the pairing comes again as a new match once another replica took
+        the tournament over."""
+        takeover = Takeover(takeover_timeout)
         played: list[MatchPlayed] = []
         after: Optional[str] = None
         entrant, status = "", None
+        # A match a lost connection cut: ended once the next assignment is another match.
+        cut: Optional[_Cut] = None
         presence = _Presence(self, tournament_id, token)
+
+        def end_cut() -> None:
+            nonlocal cut
+            if cut is None:
+                return
+            result = match_played(self, cut.assignment, cut.moves, cut.errors, tries=2)
+            cut = None
+            played.append(result)
+            if on_match_end is not None:
+                on_match_end(result)
+
         try:
             while True:
                 try:
@@ -600,7 +629,12 @@ class RestClient(Client):
                 except TerritoryError as e:
                     if e.code == "tournament_over" and entrant:
                         break  # it ended after this entrant's last match
-                    raise  # a tournament over before it joined raises, as over gRPC
+                    pause = takeover.pause(e, joined=bool(entrant))
+                    if pause is None:
+                        raise  # a tournament over before it joined raises, as over gRPC
+                    time.sleep(pause)  # its coordinator is being replaced: ask again
+                    continue
+                takeover.answered()
                 entrant = nm.entrant
                 if nm.match is None:
                     if nm.status in FINAL_TOURNAMENT_STATUSES:
@@ -608,28 +642,47 @@ class RestClient(Client):
                         break
                     continue
                 a = nm.match
-                if on_match_start is not None:
-                    on_match_start(a)
+                # The same match again after a lost connection: its owner is alive, play on.
+                carried = cut if cut is not None and cut.assignment.match_id == a.match_id else None
+                if carried is None:
+                    end_cut()
+                    if on_match_start is not None:
+                        on_match_start(a)
+                cut = None
                 presence.during(a.match_id)
                 try:
-                    result = self._play_assignment(a, agent)
+                    result = self._play_assignment(a, agent, takeover, carried)
                 finally:
                     presence.during(None)
+                if isinstance(result, _Cut):
+                    # Not `after` = this match: if it is still offered, it is played on.
+                    cut = result
+                    continue
                 played.append(result)
                 after = a.match_id
                 if on_match_end is not None:
                     on_match_end(result)
+            end_cut()
         finally:
             presence.stop()
         return compete_summary(self, tournament_id, entrant, status, played)
 
-    def _play_assignment(self, a: Assignment, agent: Agent) -> MatchPlayed:
+    def _play_assignment(
+        self,
+        a: Assignment,
+        agent: Agent,
+        takeover: Optional[Takeover] = None,
+        carried: Optional["_Cut"] = None,
+    ) -> Union[MatchPlayed, "_Cut"]:
         """Plays one match of a tournament over the match endpoints. Observations come
         from the moves' results and, at each episode's start, from the match view (a
         reset would also give it, but abandons an episode the server has already moved on
-        in when this seat was late)."""
+        in when this seat was late).
+
+        A connection lost to the match's replica (with ``takeover`` riding through one)
+        ends the play: the :class:`_Cut` returned holds what was played."""
         token = a.token or ""
-        moves, errors = 0, []
+        moves, errors = (0, []) if carried is None else (carried.moves, carried.errors)
         over = {"match_over", "match_closed", "match_not_found"}
 
         def fresh() -> tuple[str, Optional[Observation]]:
@@ -639,35 +692,41 @@ class RestClient(Client):
         # A step waits for the other seat up to the move's deadline.
         timeout = max(self.timeout or 0.0, a.move_deadline_ms / 1000 + 30.0)
         path = f"/v1/matches/{_seg(a.match_id)}/step"
-        status, obs = fresh()
-        while status == "open" and obs is not None:
-            action = choose(agent, obs)
-            moves += 1
-            raw = json.dumps({"action": action, "step": obs.step}).encode()
-            try:
-                r = cv.step_from_json(
-                    self._call("POST", path, token=token, raw=raw, timeout=timeout)
-                )
-            except TerritoryError as e:
-                if e.code in over:
+        try:
+            status, obs = fresh()
+            while status == "open" and obs is not None:
+                action = choose(agent, obs)
+                moves += 1
+                raw = json.dumps({"action": action, "step": obs.step}).encode()
+                try:
+                    r = cv.step_from_json(
+                        self._call("POST", path, token=token, raw=raw, timeout=timeout)
+                    )
+                except TerritoryError as e:
+                    if e.code in over:
+                        break
+                    if e.code in ("illegal_action", "unknown_action"):
+                        errors.append(f"{e.code}: {e.message}")
+                        continue  # the same position again
+                    if e.code in ("stale_step", "episode_over", "move_pending"):
+                        # The server moved on without this seat (its deadline passed).
+                        errors.append(f"{e.code}: {e.message}")
+                        status, obs = fresh()
+                        continue
+                    raise
+                status = r.match_status
+                if status != "open":
                     break
-                if e.code in ("illegal_action", "unknown_action"):
-                    errors.append(f"{e.code}: {e.message}")
-                    continue  # the same position again
-                if e.code in ("stale_step", "episode_over", "move_pending"):
-                    # The server moved on without this seat (its deadline passed).
-                    errors.append(f"{e.code}: {e.message}")
+                if r.done:
+                    # The server has started the next episode already.
                     status, obs = fresh()
-                    continue
+                else:
+                    obs = r.observation
+        except TerritoryError as e:
+            if takeover is None or not takeover.enabled or not lost(e):
                 raise
-            status = r.match_status
-            if status != "open":
-                break
-            if r.done:
-                # The server has started the next episode already.
-                status, obs = fresh()
-            else:
-                obs = r.observation
+            errors.append(cut_note(e))
+            return _Cut(a, moves, errors)
         return match_played(self, a, moves, errors)
 
     # ----- lifetime -----
@@ -737,6 +796,15 @@ class RestBatchSession:
         self.leave()
 
 
+class _Cut:
+    """A tournament match whose play a lost connection stopped: what was played of it."""
+
+    __slots__ = ("assignment", "moves", "errors")
+
+    def __init__(self, assignment: Assignment, moves: int, errors: list[str]) -> None:
+        self.assignment, self.moves, self.errors = assignment, moves, errors
+
+
 class _Presence:
     """A long-poll kept open in a thread while a match is played over the match
     endpoints. The server counts a remote entrant as present while it has a poll (or a
@@ -777,6 +845,7 @@ class _Presence:
                     return
                 after = self._after
             started = time.monotonic()
+            pause = 0.05
             try:
                 nm = self._client.next_match(self._tid, self._token, wait_ms=20_000, after=after)
                 if nm.status in FINAL_TOURNAMENT_STATUSES:
@@ -784,8 +853,13 @@ class _Presence:
             except TerritoryError as e:
                 if e.code in ("tournament_over", "wrong_token", "tournament_not_found"):
                     return
-            if time.monotonic() - started < 0.05:
-                time.sleep(0.05)  # the next match is waiting: no busy loop until it is taken
+                # The coordinator may be gone (compete rides that through): no busy loop.
+                pause = min(e.retry_after or 0.5, 2.0)
+            if time.monotonic() - started < pause:
+                # The next match is waiting, or the poll failed: no busy loop until then.
+                with self._cond:
+                    if not self._stopped:
+                        self._cond.wait(pause)
 
 
 def match_body(
