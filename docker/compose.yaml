@@ -50,23 +50,20 @@ services:
     environment: &replica-env
       TERRITORY_DB: postgres://territory:territory@postgres:5432/territory
       TERRITORY_LEASE_MS: "10000"
-      TERRITORY_ADVERTISE_HTTP: http://replica1:8080
-      TERRITORY_ADVERTISE_GRPC: replica1:50051
+      TERRITORY_ADVERTISE: replica1
     restart: unless-stopped
 
   replica2:
     <<: *replica
     environment:
       <<: *replica-env
-      TERRITORY_ADVERTISE_HTTP: http://replica2:8080
-      TERRITORY_ADVERTISE_GRPC: replica2:50051
+      TERRITORY_ADVERTISE: replica2
 
   replica3:
     <<: *replica
     environment:
       <<: *replica-env
-      TERRITORY_ADVERTISE_HTTP: http://replica3:8080
-      TERRITORY_ADVERTISE_GRPC: replica3:50051
+      TERRITORY_ADVERTISE: replica3
 
   proxy:
     profiles: ["replicas"]

@@ -1422,3 +1422,14 @@ fn tournament_errors_are_one_line() {
     );
     assert!(e.contains("presets only"), "{e}");
 }
+
+#[test]
+fn serve_refuses_an_advertised_host_that_is_not_one() {
+    for bad in ["http://10.0.0.5", "10.0.0.5:8080", "host/path", ""] {
+        let line = our_error(&["serve", "--advertise", bad, "--db", "sqlite::memory:"]);
+        assert!(
+            line.contains("--advertise must be a host"),
+            "{bad:?}: {line}"
+        );
+    }
+}

@@ -109,6 +109,11 @@ struct Replica {
 
 impl Replica {
     fn start(db: &str) -> Replica {
+        Replica::start_with(db, &[])
+    }
+
+    /// A replica with more `serve` flags.
+    fn start_with(db: &str, extra: &[&str]) -> Replica {
         let mut child = Command::new(env!("CARGO_BIN_EXE_territory"))
             .args([
                 "serve",
@@ -127,6 +132,7 @@ impl Replica {
                 "--pairing-workers",
                 "1",
             ])
+            .args(extra)
             .env_remove("TERRITORY_ADMIN_TOKEN")
             .env("RUST_LOG", "info")
             .stdout(Stdio::null())
@@ -175,6 +181,15 @@ impl Replica {
     fn kill(&mut self) {
         self.child.kill().expect("SIGKILL");
         self.child.wait().expect("reaped");
+    }
+
+    /// Sends the process a signal by name (`STOP`, `CONT`): a pause, and its end.
+    fn signal(&self, name: &str) {
+        let done = Command::new("kill")
+            .args([format!("-{name}"), self.child.id().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(done.success(), "kill -{name}");
     }
 
     fn logged(&self, what: &str) -> bool {
@@ -981,4 +996,139 @@ async fn a_world_held_by_another_replica_is_answered_with_its_owner() {
         );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_replica_paused_past_its_lease_ends_the_matches_the_others_interrupted() {
+    let Some(db) = PgDb::create().await else {
+        return;
+    };
+    let replicas = start_replicas(&db.url, 2);
+    let (a, b) = (&replicas[0], &replicas[1]);
+    let created = post(
+        &format!("{}/v1/matches", a.http),
+        json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "minimax-q"}}),
+    )
+    .await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let token = created["seats"]["invader"]["token"]
+        .as_str()
+        .or_else(|| created["token"].as_str())
+        .unwrap_or_else(|| panic!("a seat token in {created}"))
+        .to_string();
+    let step = |base: String| {
+        let (id, token) = (id.clone(), token.clone());
+        async move {
+            call(
+                reqwest::Method::POST,
+                &format!("{base}/v1/matches/{id}/step"),
+                Some(&token),
+                Some(json!({"action": "right"})),
+            )
+            .await
+        }
+    };
+    let (status, _, body) = step(a.http.clone()).await;
+    assert_eq!(status, 200, "{body}");
+    // The owner stops answering (SIGSTOP) for longer than its lease: the other replica
+    // presumes it dead and marks its match interrupted.
+    a.signal("STOP");
+    let stored = || async {
+        let mut conn = db.connect().await;
+        let status: String = sqlx::query_scalar("SELECT status FROM matches WHERE id = $1")
+            .bind(&id)
+            .fetch_one(&mut conn)
+            .await
+            .unwrap();
+        let _ = conn.close().await;
+        status
+    };
+    let marked = async {
+        let started = Instant::now();
+        while stored().await != "interrupted" {
+            assert!(
+                started.elapsed() < Duration::from_secs(30),
+                "the paused replica's match is never marked"
+            );
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    };
+    marked.await;
+    // It wakes: the match is over there too, and its record stays interrupted.
+    a.signal("CONT");
+    eventually(
+        Duration::from_secs(15),
+        "the woken owner refuses moves on the interrupted match",
+        || async {
+            let (status, _, body) = step(a.http.clone()).await;
+            match status {
+                200 => None,
+                // Still served: the next episode, and look again.
+                _ if body["error"]["code"] == "episode_over" => {
+                    let (status, _, body) = call(
+                        reqwest::Method::POST,
+                        &format!("{}/v1/matches/{id}/reset", a.http),
+                        Some(&token),
+                        None,
+                    )
+                    .await;
+                    assert!(
+                        status == 200 || body["error"]["code"] == "match_over",
+                        "{status} {body}"
+                    );
+                    None
+                }
+                _ => {
+                    assert!(
+                        body["error"]["code"] == "match_over"
+                            || body["error"]["code"] == "match_not_found",
+                        "{status} {body}"
+                    );
+                    Some(())
+                }
+            }
+        },
+    )
+    .await;
+    assert!(
+        a.logged("this replica's lease expired before it was renewed"),
+        "the owner noticed its pause"
+    );
+    assert_eq!(stored().await, "interrupted");
+    let m = get(&format!("{}/v1/matches/{id}", b.http)).await;
+    assert_eq!(m["status"], "interrupted", "{m}");
+    let m = get(&format!("{}/v1/matches/{id}", a.http)).await;
+    assert_eq!(m["status"], "interrupted", "{m}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_replica_advertises_the_host_it_is_given_with_its_bound_ports() {
+    let Some(db) = PgDb::create().await else {
+        return;
+    };
+    let a = start_replicas(&db.url, 1).remove(0);
+    let b = Replica::start_with(&db.url, &["--advertise", "localhost"]);
+    let created = post(
+        &format!("{}/v1/matches", b.http),
+        json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "minimax-q"}}),
+    )
+    .await;
+    let id = created["id"].as_str().unwrap();
+    let (status, headers, body) = call(
+        reqwest::Method::GET,
+        &format!("{}/v1/matches/{id}", a.http),
+        None,
+        None,
+    )
+    .await;
+    assert_eq!(status, 307, "{body}");
+    let port = |addr: &str| addr.rsplit(':').next().unwrap().to_string();
+    assert_eq!(
+        headers["location"].to_str().unwrap(),
+        format!("http://localhost:{}/v1/matches/{id}", port(&b.http))
+    );
+    assert_eq!(
+        headers["x-territory-owner-grpc"].to_str().unwrap(),
+        format!("localhost:{}", port(&b.grpc))
+    );
 }

@@ -47,6 +47,9 @@ pub struct ReplicaConfig {
     /// The gRPC address other replicas send clients to (`host:port`); the bound address
     /// when absent.
     pub advertise_grpc: Option<String>,
+    /// The host other replicas send clients to, with the bound ports, for whichever of the
+    /// two addresses above is absent.
+    pub advertise_host: Option<String>,
 }
 
 impl Default for ReplicaConfig {
@@ -55,6 +58,42 @@ impl Default for ReplicaConfig {
             lease: Duration::from_secs(10),
             advertise_http: None,
             advertise_grpc: None,
+            advertise_host: None,
+        }
+    }
+}
+
+/// The REST base URL and the gRPC address a replica bound to `http` and `grpc` advertises
+/// when none is configured: `host` with the bound ports, else the bound addresses (a
+/// wildcard one as the loopback address, good for one host).
+fn advertised_defaults(
+    host: Option<&str>,
+    http: std::net::SocketAddr,
+    grpc: std::net::SocketAddr,
+) -> (String, String) {
+    match host {
+        Some(host) => {
+            let host = if host.contains(':') && !host.starts_with('[') {
+                format!("[{host}]")
+            } else {
+                host.to_string()
+            };
+            (
+                format!("http://{host}:{}", http.port()),
+                format!("{host}:{}", grpc.port()),
+            )
+        }
+        None => {
+            let reachable = |mut a: std::net::SocketAddr| {
+                if a.ip().is_unspecified() {
+                    a.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
+                }
+                a
+            };
+            (
+                format!("http://{}", reachable(http)),
+                reachable(grpc).to_string(),
+            )
         }
     }
 }
@@ -66,8 +105,12 @@ pub(crate) struct Replica {
     started_at_ms: i64,
     /// What it advertises: REST, gRPC.
     advertised: Mutex<(Option<String>, Option<String>)>,
+    /// The host advertised with the bound ports, where no address is configured.
+    advertise_host: Option<String>,
     /// Wakes the renewal loop early (new work was queued here).
     pub(crate) wake: Notify,
+    /// When its leases were last renewed (0: never).
+    renewed_ms: std::sync::atomic::AtomicI64,
 }
 
 impl Replica {
@@ -77,7 +120,9 @@ impl Replica {
             lease: config.lease.max(Duration::from_millis(300)),
             started_at_ms: now_ms(),
             advertised: Mutex::new((config.advertise_http.clone(), config.advertise_grpc.clone())),
+            advertise_host: config.advertise_host.clone(),
             wake: Notify::new(),
+            renewed_ms: std::sync::atomic::AtomicI64::new(0),
         }
     }
 
@@ -124,20 +169,13 @@ impl App {
         http: std::net::SocketAddr,
         grpc: std::net::SocketAddr,
     ) -> Result<(), AppError> {
-        let reachable = |a: std::net::SocketAddr| {
-            let mut a = a;
-            if a.ip().is_unspecified() {
-                a.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
-            }
-            a
-        };
-        {
-            let mut adv = self.inner.replica.advertised.lock().expect("lock");
-            adv.0
-                .get_or_insert_with(|| format!("http://{}", reachable(http)));
-            adv.1.get_or_insert_with(|| reachable(grpc).to_string());
-        }
         let r = &self.inner.replica;
+        let (h, g) = advertised_defaults(r.advertise_host.as_deref(), http, grpc);
+        {
+            let mut adv = r.advertised.lock().expect("lock");
+            adv.0.get_or_insert(h);
+            adv.1.get_or_insert(g);
+        }
         self.inner
             .store
             .register_replica(&r.record(), r.until(now_ms()))
@@ -275,12 +313,28 @@ impl App {
             tracing::warn!(replica = %r.id, "this replica's lease had been lost; taking it again");
             store.register_replica(&r.record(), r.until(now)).await?;
         }
+
         let holds =
             |kind: LeaseKind, id: &str| held.contains(&(kind.name().to_string(), id.to_string()));
         self.drop_lost_tournaments(|id| {
             !tournaments.contains(id) || holds(LeaseKind::Tournament, id)
         });
         self.mark_lost_trainings(|id| !trainings.contains(id) || holds(LeaseKind::Training, id));
+        // After the lost tournaments stopped: a pairing match ended here is not theirs to
+        // store.
+        let last = r
+            .renewed_ms
+            .swap(now_ms(), std::sync::atomic::Ordering::SeqCst);
+        let lease_ms = r.lease.as_millis() as i64;
+        if store.shared() && last > 0 && now_ms() - last > lease_ms {
+            // Presumed dead meanwhile: the others may have marked its matches interrupted.
+            let n = self.end_matches_interrupted_elsewhere().await?;
+            tracing::warn!(
+                paused_ms = now_ms() - last,
+                matches = n,
+                "this replica's lease expired before it was renewed; the matches others marked interrupted meanwhile ended here"
+            );
+        }
         if store.shared() {
             let n = store
                 .interrupt_orphaned_matches(&r.id, MatchStatus::Interrupted.name(), now)
@@ -357,5 +411,41 @@ impl App {
         if let Err(e) = self.inner.store.renew_leases(&r.id, 0).await {
             tracing::warn!(error = %e, "could not give this replica's leases up");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::advertised_defaults;
+
+    #[test]
+    fn a_replica_advertises_its_host_with_the_bound_ports_or_the_bound_addresses() {
+        let http = "0.0.0.0:8080".parse().unwrap();
+        let grpc = "0.0.0.0:50051".parse().unwrap();
+        assert_eq!(
+            advertised_defaults(Some("10.0.0.5"), http, grpc),
+            ("http://10.0.0.5:8080".into(), "10.0.0.5:50051".into())
+        );
+        assert_eq!(
+            advertised_defaults(Some("replica-2.internal"), http, grpc),
+            (
+                "http://replica-2.internal:8080".into(),
+                "replica-2.internal:50051".into()
+            )
+        );
+        assert_eq!(
+            advertised_defaults(Some("fd00::5"), http, grpc),
+            ("http://[fd00::5]:8080".into(), "[fd00::5]:50051".into())
+        );
+        // No host: the bound addresses, a wildcard one as the loopback address.
+        assert_eq!(
+            advertised_defaults(None, http, grpc),
+            ("http://127.0.0.1:8080".into(), "127.0.0.1:50051".into())
+        );
+        let bound = "192.168.1.7:9000".parse().unwrap();
+        assert_eq!(
+            advertised_defaults(None, bound, grpc),
+            ("http://192.168.1.7:9000".into(), "127.0.0.1:50051".into())
+        );
     }
 }

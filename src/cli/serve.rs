@@ -62,6 +62,10 @@ pub struct ServeArgs {
         value_delimiter = ','
     )]
     pub trusted_proxies: Vec<std::net::IpAddr>,
+    /// The host name or address other replicas send clients to, with the bound ports,
+    /// e.g. 10.0.0.5 (--advertise-http and --advertise-grpc name whole addresses instead).
+    #[arg(long, env = "TERRITORY_ADVERTISE")]
+    pub advertise: Option<String>,
     /// The REST base URL other replicas send clients to, e.g. http://10.0.0.5:8080
     /// (default: the bound address; a wildcard one as 127.0.0.1).
     #[arg(long, env = "TERRITORY_ADVERTISE_HTTP")]
@@ -82,6 +86,20 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
         return Err(CliError::new(
             "--lease-ms must be at least 300 (renewals come every third of it)",
         ));
+    }
+    if let Some(h) = &args.advertise
+        && (h.is_empty()
+            || h.contains('/')
+            || h.contains(char::is_whitespace)
+            || (h.contains(':')
+                && h.trim_start_matches('[')
+                    .trim_end_matches(']')
+                    .parse::<std::net::Ipv6Addr>()
+                    .is_err()))
+    {
+        return Err(CliError::new(format!(
+            "--advertise must be a host name or address such as 10.0.0.5 (no scheme, no port), got {h:?}"
+        )));
     }
     if let Some(u) = &args.advertise_http
         && !(u.starts_with("http://") || u.starts_with("https://"))
@@ -139,6 +157,7 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
                 .advertise_http
                 .map(|u| u.trim_end_matches('/').to_string()),
             advertise_grpc: args.advertise_grpc,
+            advertise_host: args.advertise,
         },
         ..AppConfig::default()
     };

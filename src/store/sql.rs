@@ -237,7 +237,9 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
     upsert_training: TRAININGS.upsert(),
     training_by_id: TRAININGS.select("WHERE id = ?"),
     trainings: TRAININGS.select("ORDER BY created_at_ms, id"),
-    upsert_match: MATCHES.upsert(),
+    // A match marked interrupted (its replica was presumed dead) stays so: a replica
+    // that wakes from a pause longer than its lease cannot write it open again.
+    upsert_match: format!("{} WHERE matches.status <> 'interrupted'", MATCHES.upsert()),
     match_by_id: MATCHES.select("WHERE id = ?"),
     newest_matches: MATCHES.select("ORDER BY created_at_ms DESC, id DESC LIMIT ?"),
     insert_episodes: EPISODES.insert_into(),

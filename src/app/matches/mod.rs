@@ -601,6 +601,26 @@ impl App {
         Ok(view)
     }
 
+    /// Ends here, as interrupted, the open matches whose stored record says interrupted:
+    /// another replica marked them so while this one's lease had expired (a pause longer
+    /// than the lease). How many.
+    pub(crate) async fn end_matches_interrupted_elsewhere(&self) -> Result<usize, AppError> {
+        let mut n = 0;
+        for entry in self.inner.matches.entries() {
+            let id = entry.lock().id().to_string();
+            let stored = match self.inner.store.get_match(&id).await {
+                Ok(rec) => rec,
+                Err(crate::store::StoreError::NotFound(_)) => continue,
+                Err(e) => return Err(e.into()),
+            };
+            if stored.status == MatchStatus::Interrupted.name() {
+                self.finish(&entry, MatchStatus::Interrupted, None).await?;
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+
     /// Closes idle matches as abandoned, and drops finished (forfeited) ones from memory.
     pub(crate) fn spawn_expiry(&self) {
         let app = self.clone();

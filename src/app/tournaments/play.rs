@@ -338,6 +338,10 @@ impl App {
         live: &Arc<Live>,
         results: Vec<(Pairing, PairingResult)>,
     ) -> Result<(), AppError> {
+        if live.lost.load(std::sync::atomic::Ordering::SeqCst) {
+            // Another replica coordinates it now: its pairings are that one's to store.
+            return Ok(());
+        }
         let unix_ms = Now::read().unix_ms;
         let records: Vec<PairingRecord> = results
             .iter()
