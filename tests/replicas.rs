@@ -68,11 +68,16 @@ fn skip(admin: &str, why: &str) -> Option<PgDb> {
     if std::env::var_os("TERRITORY_REQUIRE_POSTGRES").is_some() {
         panic!("PostgreSQL is required (TERRITORY_REQUIRE_POSTGRES) but {admin} failed: {why}");
     }
-    use std::io::Write as _;
-    let _ = writeln!(
-        std::io::stderr(),
-        "replica tests skipped: no PostgreSQL at {admin} ({why}); set TERRITORY_TEST_POSTGRES to one"
-    );
+    // Once for the whole file, straight to the terminal (the harness captures a passing
+    // test's `eprintln!`).
+    static SAID: std::sync::Once = std::sync::Once::new();
+    SAID.call_once(|| {
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "replica tests skipped: no PostgreSQL at {admin} ({why}); set TERRITORY_TEST_POSTGRES to one"
+        );
+    });
     None
 }
 

@@ -559,7 +559,8 @@ impl App {
             }
         };
         let mut stored = self.inner.store.list_episodes(id).await?;
-        stored.extend(current);
+        // An ended match's last episode may have been stored since it was read above.
+        stored.extend(current.filter(|c| stored.iter().all(|s| s.number != c.number)));
         let episodes = stored
             .iter()
             .map(|r| records::episode_view(&spec, r))

@@ -184,6 +184,9 @@ pub(super) struct MatchState {
     recorded_at: Instant,
     paced: Option<Paced>,
     batch: Option<RecordMode>,
+    /// The episode its end recorded as abandoned: readers see it here until it is
+    /// stored and the entry dropped.
+    ended_episode: Option<EpisodeRecord>,
 }
 
 impl MatchState {
@@ -205,6 +208,7 @@ impl MatchState {
             start: 0,
             done: false,
             moves: Vec::new(),
+            ended_episode: None,
             pending: [None, None],
             seq: 0,
             opened: now.at,
@@ -533,20 +537,22 @@ impl MatchState {
     }
 
     /// The current episode as far as it went, when it has moves and is not over (a replay
-    /// shows it last).
+    /// shows it last); once the match ended, the episode its end recorded, if any (on its
+    /// way to the store).
     pub fn current_episode(&self) -> Option<EpisodeRecord> {
-        (!self.done && !self.moves.is_empty()).then(|| {
-            let (invader, defender) = self.game.position(self.start);
-            episode_record(
-                &self.id,
-                self.episode,
-                None,
-                0,
-                [invader, defender],
-                &self.moves,
-                0,
-            )
-        })
+        if self.done || self.moves.is_empty() {
+            return self.ended_episode.clone();
+        }
+        let (invader, defender) = self.game.position(self.start);
+        Some(episode_record(
+            &self.id,
+            self.episode,
+            None,
+            0,
+            [invader, defender],
+            &self.moves,
+            0,
+        ))
     }
 
     /// Records the current episode as abandoned when it has moves and is not over.
@@ -612,6 +618,7 @@ impl MatchState {
         unix_ms: i64,
     ) -> (MatchView, MatchRecord, Option<EpisodeRecord>) {
         let episode = self.abandon_episode(unix_ms);
+        self.ended_episode.clone_from(&episode);
         if self.status.is_open() {
             match by {
                 Some(role) if self.paced.is_some() => {

@@ -225,3 +225,22 @@ fn an_idle_match_expires() {
     assert!(!st.expired(now.at + Duration::from_secs(9), ttl));
     assert!(st.expired(now.at + Duration::from_secs(10), ttl));
 }
+
+/// Between a match's end and the commit of its last episode, a replay reads that episode
+/// from memory: it is in neither place otherwise.
+#[test]
+fn an_ended_match_keeps_its_abandoned_episode_for_readers_until_it_is_stored() {
+    let now = now0();
+    let mut st = two_remote(None, now);
+    let _ = st.act(Role::Invader, Action::Right, Some(0), now).unwrap();
+    let _ = st
+        .act(Role::Defender, Action::Up, Some(0), later(now, 10))
+        .unwrap();
+    let open = st.current_episode().expect("the episode under way");
+    let (_, _, episode) = st.end(MatchStatus::Abandoned, None, 5);
+    let episode = episode.expect("one move: the episode is kept as abandoned");
+    assert_eq!(episode.outcome, "abandoned");
+    let read = st.current_episode().expect("still readable after the end");
+    assert_eq!(read, episode);
+    assert_eq!(read.number, open.number);
+}
