@@ -322,9 +322,9 @@ impl App {
         self.mark_lost_trainings(|id| !trainings.contains(id) || holds(LeaseKind::Training, id));
         // After the lost tournaments stopped: a pairing match ended here is not theirs to
         // store.
-        let last = r
-            .renewed_ms
-            .swap(now_ms(), std::sync::atomic::Ordering::SeqCst);
+        // `now` is when the previous lease's end was computed from, and this renewal
+        // landed before the clock read below.
+        let last = r.renewed_ms.swap(now, std::sync::atomic::Ordering::SeqCst);
         let lease_ms = r.lease.as_millis() as i64;
         if store.shared() && last > 0 && now_ms() - last > lease_ms {
             // Presumed dead meanwhile: the others may have marked its matches interrupted.

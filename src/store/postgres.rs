@@ -780,6 +780,12 @@ async fn write_pairings(
             })?;
     }
     for p in pairings {
+        // The queued row first, as a worker's commit takes it: one lock order for both.
+        sqlx::query(PG.drop_pairing_work.as_str())
+            .bind(&p.tournament_id)
+            .bind(i64::from(p.number))
+            .execute(&mut **tx)
+            .await?;
         let result = bind_pairing(sqlx::query(PG.insert_pairing.as_str()), p)
             .execute(&mut **tx)
             .await;
@@ -797,11 +803,6 @@ async fn write_pairings(
                 }));
             }
         }
-        sqlx::query(PG.drop_pairing_work.as_str())
-            .bind(&p.tournament_id)
-            .bind(i64::from(p.number))
-            .execute(&mut **tx)
-            .await?;
     }
     let mut told = std::collections::BTreeSet::new();
     for p in pairings {

@@ -338,6 +338,12 @@ async fn write_pairings(
             })?;
     }
     for p in pairings {
+        // The queued row first, as a worker's commit takes it: one lock order for both.
+        sqlx::query(SQL.drop_pairing_work.as_str())
+            .bind(&p.tournament_id)
+            .bind(p.number)
+            .execute(&mut **tx)
+            .await?;
         let result = bind_pairing(sqlx::query(SQL.insert_pairing.as_str()), p)
             .execute(&mut **tx)
             .await;
@@ -355,11 +361,6 @@ async fn write_pairings(
                 }));
             }
         }
-        sqlx::query(SQL.drop_pairing_work.as_str())
-            .bind(&p.tournament_id)
-            .bind(p.number)
-            .execute(&mut **tx)
-            .await?;
     }
     Ok(())
 }

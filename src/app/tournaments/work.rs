@@ -16,7 +16,7 @@ use std::collections::HashSet;
 use std::sync::Arc;
 use std::time::Duration;
 
-use tokio::sync::OwnedSemaphorePermit;
+use tokio::sync::{OwnedSemaphorePermit, broadcast};
 
 use super::stored::Stored;
 use super::{Live, TournamentEvent};
@@ -58,10 +58,22 @@ impl App {
             .collect();
         // Listening before queueing: no pairing is stored unheard.
         let mut changes = store.tournament_changes();
-        store.queue_pairings(&work).await?;
+        // A failure to queue is the database's, not the pairings': try again (a stop ends
+        // the wait; the tournament resumes at the next start).
+        while let Err(e) = store.queue_pairings(&work).await {
+            if live.cancelled() {
+                return Ok(());
+            }
+            if !self.is_ready() {
+                return Err(e.into());
+            }
+            tracing::warn!(tournament = %live.id, error = %e, "could not queue pairings; trying again");
+            tokio::time::sleep(POLL_STORED).await;
+        }
         if let Err(e) = self.claim_pairings().await {
             tracing::warn!(tournament = %live.id, error = %e, "could not claim queued pairings");
         }
+        let mut listening = true;
         loop {
             let missing = {
                 let st = live.lock();
@@ -74,11 +86,16 @@ impl App {
             let mut heard = false;
             tokio::select! {
                 _ = live.results_changed.notified() => {}
-                r = changes.recv() => {
+                r = changes.recv(), if listening => {
                     heard = match r {
                         Ok(id) => id == live.id,
-                        // Lagged: something may have been missed. Closed: the poll goes on.
-                        Err(_) => true,
+                        // Something may have been missed.
+                        Err(broadcast::error::RecvError::Lagged(_)) => true,
+                        // The store is closing: the poll goes on alone.
+                        Err(broadcast::error::RecvError::Closed) => {
+                            listening = false;
+                            true
+                        }
                     };
                     // Many pairings stored at once are read back once.
                     while let Ok(id) = changes.try_recv() {
@@ -87,8 +104,12 @@ impl App {
                 }
                 _ = tokio::time::sleep(POLL_STORED) => heard = true,
             }
-            if heard {
-                self.absorb_stored(live).await?;
+            if heard && let Err(e) = self.absorb_stored(live).await {
+                if !self.is_ready() {
+                    return Err(e);
+                }
+                // A read that failed is read again at the next change or poll.
+                tracing::warn!(tournament = %live.id, error = %e, "could not read stored pairings; trying again");
             }
         }
     }
@@ -136,15 +157,18 @@ impl App {
         let r = &self.inner.replica;
         loop {
             match self.play_claimed_pairing(&id).await {
-                Ok(()) => {}
+                Ok(()) => self.release_lease(LeaseKind::Pairing, &id).await,
                 Err(e) if !self.is_ready() => {
                     tracing::info!(pairing = %id, error = %e, "pairing stopped by shutdown; another replica or the next start plays it");
+                    break;
                 }
                 Err(e) => {
+                    // Its lease is kept until it expires: the pairing is tried again then
+                    // (here or elsewhere), not at once in a loop.
                     tracing::warn!(pairing = %id, error = %e, "a queued pairing could not be played; it is claimed again when its lease expires");
+                    break;
                 }
             }
-            self.release_lease(LeaseKind::Pairing, &id).await;
             if !self.is_ready() {
                 break;
             }
@@ -211,8 +235,8 @@ impl App {
         let (defender, invader) = (entrant(pairing.defender)?, entrant(pairing.invader)?);
         let seed = pairing_seed(spec.seed, pairing.index);
         let played = match (
-            self.policy_anywhere(&work.defender_policy).await,
-            self.policy_anywhere(&work.invader_policy).await,
+            self.policy_anywhere(&work.defender_policy).await?,
+            self.policy_anywhere(&work.invader_policy).await?,
         ) {
             (Ok(d), Ok(i)) => {
                 let (game, episodes, match_id) =
@@ -281,13 +305,18 @@ impl App {
         Ok(())
     }
 
-    /// A policy by id, loading the policies other replicas stored when this one lacks it.
-    async fn policy_anywhere(&self, id: &str) -> Result<Arc<StoredPolicy>, AppError> {
+    /// A policy by id, loading the policies other replicas stored when this one lacks it:
+    /// the outer error is the database's (the pairing is tried again later), the inner one
+    /// says that no replica stored such a policy.
+    async fn policy_anywhere(
+        &self,
+        id: &str,
+    ) -> Result<Result<Arc<StoredPolicy>, AppError>, AppError> {
         if let Ok(p) = self.policy(id) {
-            return Ok(p);
+            return Ok(Ok(p));
         }
         self.refresh_policies().await?;
-        self.policy(id)
+        Ok(self.policy(id))
     }
 }
 
