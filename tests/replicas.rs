@@ -250,6 +250,23 @@ fn start_replicas(db: &str, n: usize) -> Vec<Replica> {
     replicas
 }
 
+/// A match on the replica at `base`: a remote invader against the reference Minimax-Q
+/// defender; its id and the invader's token.
+async fn open_remote_match(base: &str) -> (String, String) {
+    let created = post(
+        &format!("{base}/v1/matches"),
+        json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "minimax-q"}}),
+    )
+    .await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let token = created["seats"]["invader"]["token"]
+        .as_str()
+        .or_else(|| created["token"].as_str())
+        .unwrap_or_else(|| panic!("a seat token in {created}"))
+        .to_string();
+    (id, token)
+}
+
 /// A client that does not follow redirects: the tests look at them.
 fn client() -> reqwest::Client {
     reqwest::Client::builder()
@@ -590,17 +607,7 @@ async fn a_match_held_by_another_replica_is_redirected_there_and_interrupted_whe
     };
     let mut replicas = start_replicas(&db.url, 2);
     let (a, b) = (&replicas[0], &replicas[1]);
-    let created = post(
-        &format!("{}/v1/matches", a.http),
-        json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "minimax-q"}}),
-    )
-    .await;
-    let id = created["id"].as_str().unwrap().to_string();
-    let token = created["seats"]["invader"]["token"]
-        .as_str()
-        .or_else(|| created["token"].as_str())
-        .unwrap_or_else(|| panic!("a seat token in {created}"))
-        .to_string();
+    let (id, token) = open_remote_match(&a.http).await;
     // REST: the other replica answers 307 to the same path on the owner.
     let path = format!("/v1/matches/{id}/step?expected_step=0");
     let (status, headers, body) = call(
@@ -1010,17 +1017,7 @@ async fn a_replica_paused_past_its_lease_ends_the_matches_the_others_interrupted
     };
     let replicas = start_replicas(&db.url, 2);
     let (a, b) = (&replicas[0], &replicas[1]);
-    let created = post(
-        &format!("{}/v1/matches", a.http),
-        json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "minimax-q"}}),
-    )
-    .await;
-    let id = created["id"].as_str().unwrap().to_string();
-    let token = created["seats"]["invader"]["token"]
-        .as_str()
-        .or_else(|| created["token"].as_str())
-        .unwrap_or_else(|| panic!("a seat token in {created}"))
-        .to_string();
+    let (id, token) = open_remote_match(&a.http).await;
     let step = |base: String| {
         let (id, token) = (id.clone(), token.clone());
         async move {
@@ -1113,12 +1110,7 @@ async fn a_replica_advertises_the_host_it_is_given_with_its_bound_ports() {
     };
     let a = start_replicas(&db.url, 1).remove(0);
     let b = Replica::start_with(&db.url, &["--advertise", "localhost"]);
-    let created = post(
-        &format!("{}/v1/matches", b.http),
-        json!({"preset": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "minimax-q"}}),
-    )
-    .await;
-    let id = created["id"].as_str().unwrap();
+    let (id, _) = open_remote_match(&b.http).await;
     let (status, headers, body) = call(
         reqwest::Method::GET,
         &format!("{}/v1/matches/{id}", a.http),

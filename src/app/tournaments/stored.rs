@@ -204,18 +204,7 @@ impl Stored {
             .map(serde_json::from_str)
             .transpose()
             .map_err(|e| unreadable(e.to_string()))?;
-        let schedule = round_robin(spec.entrants.len());
-        let results = pairings
-            .iter()
-            .map(|p| {
-                let pairing = schedule.get(p.number as usize).copied().ok_or_else(|| {
-                    unreadable(format!("pairing {} is not in its schedule", p.number))
-                })?;
-                let r: PairingResult = serde_json::from_str(&p.result)
-                    .map_err(|e| unreadable(format!("pairing {}: {e}", p.number)))?;
-                Ok((pairing, r))
-            })
-            .collect::<Result<Vec<_>, AppError>>()?;
+        let results = read_pairings(&rec.id, &spec, pairings)?;
         Ok(Stored {
             spec,
             status,
@@ -238,4 +227,26 @@ impl Stored {
             presence: None,
         })
     }
+}
+
+/// Stored pairings of tournament `id` (of `spec`) as its schedule's pairings and results.
+pub(super) fn read_pairings(
+    id: &str,
+    spec: &Spec,
+    pairings: &[PairingRecord],
+) -> Result<Vec<(Pairing, PairingResult)>, AppError> {
+    let unreadable =
+        |e: String| AppError::internal(format!("stored tournament {id} unreadable: {e}"));
+    let schedule = round_robin(spec.entrants.len());
+    pairings
+        .iter()
+        .map(|p| {
+            let pairing = schedule.get(p.number as usize).copied().ok_or_else(|| {
+                unreadable(format!("pairing {} is not in its schedule", p.number))
+            })?;
+            let r: PairingResult = serde_json::from_str(&p.result)
+                .map_err(|e| unreadable(format!("pairing {}: {e}", p.number)))?;
+            Ok((pairing, r))
+        })
+        .collect()
 }

@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use tokio::sync::{OwnedSemaphorePermit, broadcast};
 
-use super::stored::Stored;
+use super::stored::{Stored, read_pairings};
 use super::{Live, TournamentEvent};
 use crate::app::error::AppError;
 use crate::app::matches::played_match_records;
@@ -125,9 +125,7 @@ impl App {
         if fresh.is_empty() {
             return Ok(());
         }
-        let rec = live.record();
-        let stored = Stored::read(&rec, &fresh)?;
-        live.absorb(stored.results);
+        live.absorb(read_pairings(&live.id, &live.spec, &fresh)?);
         Ok(())
     }
 
