@@ -105,7 +105,7 @@ def run(args, n):
                 "iterations": args.iterations, "seed": k, "eval_every": args.iterations})
             ids.append(t["id"])
         wait_all([f"{first.http}/v1/trainings/{i}" for i in ids],
-                 lambda t: t["status"] in ("finished", "failed"))
+                 lambda t: t["status"] in ("finished", "failed", "interrupted", "cancelled"))
         secs = time.monotonic() - t0
         out["trainings"] = args.trainings
         out["trainings_per_min"] = round(args.trainings * 60 / secs, 2)

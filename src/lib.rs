@@ -11,11 +11,12 @@
 //!    (pure). [`policy`]: policy tables and their JSON form (pure).
 //! 3. [`learn`]: the learners and the training loop (pure; randomness is passed in).
 //!    [`tournament`]: round robins of fixed policies, standings and ratings (pure).
-//!    [`store`]: durable records behind one trait (SQLite).
+//!    [`store`]: durable records behind one trait (SQLite, or PostgreSQL shared by replicas).
 //! 4. [`app`]: the use cases. [`report`]: figures (SVG, PNG), learning curves (CSV) and
 //!    the paper reproduction.
 //! 5. [`http`]: the REST front end (axum). [`grpc`]: the gRPC front end (tonic). Both are
-//!    thin adapters over `app`, never over each other.
+//!    thin adapters over `app`, never over each other. [`net`]: the accepting of their
+//!    connections under the connection limits.
 //! 6. [`cli`]: the commands. [`server`]: configuration, wiring, start-up, shutdown. The
 //!    binary's `main` sits here too.
 
@@ -25,6 +26,7 @@ pub mod game;
 pub mod grpc;
 pub mod http;
 pub mod learn;
+pub mod net;
 pub mod policy;
 pub mod report;
 pub mod rng;

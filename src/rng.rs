@@ -1,7 +1,10 @@
-//! The one random number generator the project uses, so runs stay reproducible.
+//! The random number generators the project uses, so runs stay reproducible.
 //!
 //! `Pcg64Mcg` is a named algorithm (128-bit multiplicative congruential generator with a
-//! permuted output) whose stream does not change between crate versions.
+//! permuted output) whose stream does not change between crate versions: training,
+//! in-process tournaments and a hosted match's starts draw from it, seeded by a recorded
+//! `u64`. It is predictable from its seed, so the moves of a server seat in a match that
+//! an agent plays draw from [`DrawRng`] instead: ChaCha20 keyed by a 256-bit secret.
 
 use rand::{Rng, SeedableRng};
 
@@ -11,6 +14,29 @@ pub type TerritoryRng = rand_pcg::Pcg64Mcg;
 /// A generator seeded from a recorded `u64` seed.
 pub fn seeded(seed: u64) -> TerritoryRng {
     TerritoryRng::seed_from_u64(seed)
+}
+
+/// The key of a [`DrawRng`]: 256 bits.
+pub type DrawSecret = [u8; 32];
+
+/// The generator of a match's server seats: ChaCha20 (a cryptographic stream cipher, its
+/// output unpredictable without the key), keyed by a [`DrawSecret`], from word 0.
+pub type DrawRng = chacha20::ChaCha20Rng;
+
+/// A [`DrawRng`] keyed by `secret`.
+pub fn draws(secret: &DrawSecret) -> DrawRng {
+    DrawRng::from_seed(*secret)
+}
+
+/// The key a reproducible match derives from its public seed (so anyone holding the seed
+/// can compute its server seats' draws: such a match is never rated).
+pub fn seed_secret(seed: u64) -> DrawSecret {
+    let mut rng = seeded(seed ^ 0xD1B5_4A32_D192_ED03);
+    let mut secret = [0u8; 32];
+    for chunk in secret.chunks_mut(8) {
+        chunk.copy_from_slice(&rng.next_u64().to_le_bytes());
+    }
+    secret
 }
 
 /// A uniform draw in `[0, 1)` with 53 bits of precision.

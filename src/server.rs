@@ -47,17 +47,21 @@ pub async fn run(
         tracing::warn!(error = %e.message, "could not advertise this replica's addresses");
     }
     tracing::info!(http = %http.local_addr()?, grpc = %grpc.local_addr()?, replica = %app.replica_id(), "listening");
-    let rest = axum::serve(
+    let rest = crate::http::serve(
         http,
-        crate::http::router(app.clone())
-            .into_make_service_with_connect_info::<std::net::SocketAddr>(),
-    )
-    .with_graceful_shutdown(stopped(stop_rx.clone()));
+        app.clone(),
+        crate::http::router(app.clone()),
+        stopped(stop_rx.clone()),
+    );
     let rpc = crate::grpc::serve(grpc, app.clone(), stopped(stop_rx.clone()));
     let both = async {
-        tokio::join!(async { rest.await.map_err(anyhow::Error::from) }, async {
-            rpc.await.map_err(anyhow::Error::from)
-        })
+        tokio::join!(
+            async {
+                rest.await;
+                Ok::<(), anyhow::Error>(())
+            },
+            async { rpc.await.map_err(anyhow::Error::from) }
+        )
     };
     let drained = async {
         stopped(stop_rx.clone()).await;

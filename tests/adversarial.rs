@@ -26,10 +26,20 @@ use reqwest::Method;
 use serde_json::{Value, json};
 use territory::grpc::pb;
 
+use support::seeds::*;
 use support::*;
 
 /// Episodes per pairing.
 const EPISODES: u64 = 2;
+
+/// The owner token of every tournament [`tournament_of`] created, by id.
+static OWNERS: std::sync::Mutex<std::collections::BTreeMap<String, String>> =
+    std::sync::Mutex::new(std::collections::BTreeMap::new());
+
+/// The owner token of tournament `tid`.
+fn owner(tid: &str) -> String {
+    OWNERS.lock().unwrap()[tid].clone()
+}
 
 /// A tournament with the four entrants of this file; returns its id and the tokens of
 /// `good` and `bad`.
@@ -60,6 +70,10 @@ async fn tournament_of(
         )
         .await
         .ok(201);
+    OWNERS.lock().unwrap().insert(
+        created["id"].as_str().unwrap().to_string(),
+        created["owner_token"].as_str().unwrap().to_string(),
+    );
     let token = |name: &str| {
         created["entrants"]
             .as_array()
@@ -460,7 +474,11 @@ async fn tokens_of_something_else_are_forbidden() {
     good.await.unwrap();
     let server = alone(server);
     server
-        .post(&format!("/v1/tournaments/{other}/cancel"), json!({}))
+        .post_as(
+            &owner(&other),
+            &format!("/v1/tournaments/{other}/cancel"),
+            json!({}),
+        )
         .await
         .ok(200);
     let (t, _) = the_others_are_unharmed(server, &tid).await;
@@ -877,10 +895,14 @@ async fn presence_publish_step_and_cancel_at_once_all_finish() {
     }
     tokio::time::sleep(Duration::from_millis(1500)).await;
     let cancelled = server
-        .post(&format!("/v1/tournaments/{t2}/cancel"), json!({}))
+        .post_as(
+            &owner(&t2),
+            &format!("/v1/tournaments/{t2}/cancel"),
+            json!({}),
+        )
         .await
         .ok(200);
-    assert_eq!(cancelled["status"], "cancelled", "{cancelled}");
+    assert_eq!(cancelled["status"], "cancelling", "{cancelled}");
 
     let finished = tokio::time::timeout(Duration::from_secs(240), async {
         while let Some(r) = players.join_next().await {
@@ -909,4 +931,671 @@ async fn presence_publish_step_and_cancel_at_once_all_finish() {
         "every pairing of the finished tournament is stored once"
     );
     server.stop().await;
+}
+
+/// A request with `token` as `authorization: Bearer` metadata, when given.
+fn bearing<T>(message: T, token: Option<&str>) -> tonic::Request<T> {
+    let mut request = tonic::Request::new(message);
+    if let Some(t) = token {
+        request
+            .metadata_mut()
+            .insert("authorization", format!("Bearer {t}").parse().unwrap());
+    }
+    request
+}
+
+/// A tournament that keeps running (a remote entrant that never comes, with a long
+/// grace period): its id, owner token and the entrant's token.
+async fn running_tournament(server: &Server) -> (String, String, String) {
+    let created = server
+        .post(
+            "/v1/tournaments",
+            json!({
+                "preset": "paper-2x2", "episodes": 1, "grace_ms": 600_000,
+                "entrants": [{"name": "nash", "policy": "nash"}, {"name": "away", "remote": true}]
+            }),
+        )
+        .await
+        .ok(201);
+    let field = |v: &Value| v.as_str().unwrap().to_string();
+    (
+        field(&created["id"]),
+        field(&created["owner_token"]),
+        field(&created["entrants"][1]["token"]),
+    )
+}
+
+/// A training long enough to be running for the whole test: its id and owner token.
+async fn long_training(server: &Server) -> (String, String) {
+    let created = server
+        .post(
+            "/v1/trainings",
+            json!({"preset": "paper-6x6", "defender": "minimax-q", "invader": "minimax-q",
+                   "iterations": 500_000_000u64, "eval_every": 100_000_000u64}),
+        )
+        .await
+        .ok(202);
+    (
+        created["id"].as_str().unwrap().to_string(),
+        created["owner_token"].as_str().unwrap().to_string(),
+    )
+}
+
+/// Only owners change what they own: a stranger's cancel of a tournament or a training,
+/// with no token, another tournament's owner token, an entrant's token or a token never
+/// issued, is refused over REST and gRPC and changes nothing; the owner's cancel is
+/// answered at once, and so is the operator's on a server with an admin token.
+#[tokio::test]
+async fn only_the_owner_or_the_operator_cancels_a_tournament_or_a_training() {
+    let server = spawn_server().await;
+    let (t1, owner1, entrant1) = running_tournament(&server).await;
+    let (t2, owner2, _) = running_tournament(&server).await;
+    let never = "0123456789abcdef0123456789abcdef";
+    let cancel = format!("/v1/tournaments/{t1}/cancel");
+    server
+        .post(&cancel, json!({}))
+        .await
+        .error(401, "missing_token");
+    for (token, status, code) in [
+        (owner2.as_str(), 403, "wrong_token"),
+        (entrant1.as_str(), 403, "wrong_token"),
+        (never, 401, "invalid_token"),
+    ] {
+        server
+            .post_as(token, &cancel, json!({}))
+            .await
+            .error(status, code);
+    }
+    let mut grpc = pb::tournaments_client::TournamentsClient::new(server.channel().await);
+    let message = || pb::CancelTournamentRequest { id: t1.clone() };
+    for (token, code) in [
+        (None, tonic::Code::Unauthenticated),
+        (Some(owner2.as_str()), tonic::Code::PermissionDenied),
+        (Some(never), tonic::Code::Unauthenticated),
+    ] {
+        let refused = grpc
+            .cancel_tournament(bearing(message(), token))
+            .await
+            .expect_err("refused");
+        assert_eq!(refused.code(), code, "{refused:?}");
+    }
+    let t = server.get(&format!("/v1/tournaments/{t1}")).await.ok(200);
+    assert!(
+        ["pending", "running"].contains(&t["status"].as_str().unwrap()),
+        "{t}"
+    );
+
+    // The owners: over REST, and over gRPC.
+    let t = server.post_as(&owner1, &cancel, json!({})).await.ok(200);
+    assert!(
+        ["cancelling", "cancelled"].contains(&t["status"].as_str().unwrap()),
+        "{t}"
+    );
+    assert_eq!(wait_tournament(&server, &t1).await["status"], "cancelled");
+    grpc.cancel_tournament(bearing(
+        pb::CancelTournamentRequest { id: t2.clone() },
+        Some(&owner2),
+    ))
+    .await
+    .expect("the owner cancels over gRPC");
+    assert_eq!(wait_tournament(&server, &t2).await["status"], "cancelled");
+
+    // Trainings: one running, one queued behind it (one worker).
+    let (running, running_owner) = long_training(&server).await;
+    let (queued, queued_owner) = long_training(&server).await;
+    let cancel = format!("/v1/trainings/{running}/cancel");
+    server
+        .post(&cancel, json!({}))
+        .await
+        .error(401, "missing_token");
+    server
+        .post_as(&queued_owner, &cancel, json!({}))
+        .await
+        .error(403, "wrong_token");
+    server
+        .post_as(&owner1, &cancel, json!({}))
+        .await
+        .error(403, "wrong_token");
+    let mut trainings = pb::trainings_client::TrainingsClient::new(server.channel().await);
+    let refused = trainings
+        .cancel_training(bearing(
+            pb::CancelTrainingRequest {
+                id: running.clone(),
+            },
+            Some(&queued_owner),
+        ))
+        .await
+        .expect_err("refused");
+    assert_eq!(refused.code(), tonic::Code::PermissionDenied, "{refused:?}");
+    let v = server
+        .post_as(
+            &queued_owner,
+            &format!("/v1/trainings/{queued}/cancel"),
+            json!({}),
+        )
+        .await
+        .ok(200);
+    assert_eq!(
+        v["status"], "cancelled",
+        "a queued training is cancelled at once: {v}"
+    );
+    let v = trainings
+        .cancel_training(bearing(
+            pb::CancelTrainingRequest {
+                id: running.clone(),
+            },
+            Some(&running_owner),
+        ))
+        .await
+        .expect("the owner cancels over gRPC")
+        .into_inner()
+        .training
+        .unwrap();
+    assert_eq!(
+        v.status(),
+        pb::TrainingStatus::Cancelling,
+        "a running training is cancelling at once: {v:?}"
+    );
+    let v = wait_training(&server, &running).await;
+    assert_eq!(v["status"], "cancelled", "{v}");
+    assert!(
+        v["defender_policy"].is_null() && v["invader_policy"].is_null(),
+        "{v}"
+    );
+    server.stop().await;
+
+    // An operator's admin token keeps its powers.
+    let admin = "operator-secret";
+    let server = spawn_server_with(territory::app::AppConfig {
+        admin_token: Some(admin.into()),
+        ..Default::default()
+    })
+    .await;
+    let created = server
+        .post_admin(
+            Some(admin),
+            "/v1/tournaments",
+            json!({"preset": "paper-2x2", "episodes": 1, "grace_ms": 600_000,
+                   "entrants": [{"name": "nash", "policy": "nash"}, {"name": "away", "remote": true}]}),
+        )
+        .await
+        .ok(201);
+    let id = created["id"].as_str().unwrap();
+    server
+        .post_admin(
+            Some("wrong"),
+            &format!("/v1/tournaments/{id}/cancel"),
+            json!({}),
+        )
+        .await
+        .error(403, "bad_admin_token");
+    server
+        .post_admin(
+            Some(admin),
+            &format!("/v1/tournaments/{id}/cancel"),
+            json!({}),
+        )
+        .await
+        .ok(200);
+    assert_eq!(wait_tournament(&server, id).await["status"], "cancelled");
+    server.stop().await;
+}
+
+/// The training's view once it is over (polled; at most 10 s, far less than the run's
+/// own length).
+async fn wait_training(server: &Server, id: &str) -> Value {
+    let started = Instant::now();
+    loop {
+        let v = server.get(&format!("/v1/trainings/{id}")).await.ok(200);
+        if !["queued", "running", "cancelling"].contains(&v["status"].as_str().unwrap()) {
+            return v;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "the training did not stop: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// A cancel during a learner entrant's training answers at once (`cancelling`), and the
+/// training stops within its next chunk of iterations: the tournament is `cancelled` long
+/// before the entrant's 50,000,000 iterations could have run.
+#[tokio::test]
+async fn a_cancel_during_a_learner_entrants_training_answers_at_once() {
+    let server = spawn_server().await;
+    let created = server
+        .post(
+            "/v1/tournaments",
+            json!({
+                "game": {"width": 12, "height": 12, "territory": [9, 9],
+                         "invader_start": [0, 0], "defender_start": [11, 11]},
+                "episodes": 1,
+                "entrants": [
+                    {"name": "a", "learner": {"algorithm": "minimax-q", "iterations": 50_000_000}},
+                    {"name": "b", "learner": {"algorithm": "wolf-phc", "iterations": 50_000_000}}
+                ]
+            }),
+        )
+        .await
+        .ok(201);
+    let id = created["id"].as_str().unwrap();
+    let owner = created["owner_token"].as_str().unwrap();
+    // Its training is under way.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let t = tokio::time::timeout(
+        Duration::from_secs(5),
+        server.post_as(owner, &format!("/v1/tournaments/{id}/cancel"), json!({})),
+    )
+    .await
+    .expect("the cancel answers at once")
+    .ok(200);
+    assert_eq!(t["status"], "cancelling", "{t}");
+    let started = Instant::now();
+    let t = wait_tournament(&server, id).await;
+    assert_eq!(t["status"], "cancelled", "{t}");
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "the training stopped only after {:?}",
+        started.elapsed()
+    );
+    server.stop().await;
+}
+
+/// Row "the seed copy": an entrant that reads its match's public seed (its own, chosen at
+/// creation) and plays a private copy of the generator one move ahead predicts the server
+/// seat's moves no better than chance, against `random` and against a mixed learned
+/// table, over REST, gRPC, batches and a dm_env_rpc world; a finished match reproduces
+/// exactly from the secret its record reveals, and a `reproducible` match is predicted
+/// exactly, as it says.
+#[tokio::test]
+async fn a_copy_of_the_public_seed_predicts_the_server_no_better_than_chance() {
+    let server = spawn_server().await;
+    let game = territory::game::Game::new(territory::game::preset("paper-6x6").unwrap());
+    for (label, opponent) in [
+        ("random", "paper-6x6/defender/random"),
+        ("mixed", "paper-6x6/defender/minimax-q"),
+    ] {
+        let table = table_of(&server, opponent).await;
+        // REST: one match of 400 moves, the seed the entrant's own.
+        let mut rest = Attack::new();
+        let seed = 7;
+        let created = server
+            .create(json!({"preset": "paper-6x6", "invader": {"remote": true},
+                           "defender": {"policy": opponent}, "seed": seed}))
+            .await;
+        let id = created["id"].as_str().unwrap().to_string();
+        let tok = token(&created, "invader");
+        play_moves(&server, &id, &tok, 400).await;
+        let open = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+        assert!(open["draw_secret"].is_null(), "hidden while open: {open}");
+        assert_eq!(open["reproducible"], false);
+        server
+            .send(
+                Method::DELETE,
+                &format!("/v1/matches/{id}"),
+                Some(&tok),
+                Body::None,
+            )
+            .await
+            .ok(200);
+        let replay = server
+            .get(&format!("/v1/matches/{id}/replay"))
+            .await
+            .ok(200);
+        rest.add(&game, seed, &table, &replay);
+        rest.assert_chance(&format!("REST against {label}"));
+        let view = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+        reproduces(&game, &view, &table, &replay);
+
+        // gRPC: the seed drawn by the server and read from GetMatch.
+        let mut grpc = Attack::new();
+        let mut matches = pb::matches_client::MatchesClient::new(server.channel().await);
+        let created = matches
+            .create_match(pb::CreateMatchRequest {
+                game: Some(pb::GameSelector {
+                    game: Some(pb::game_selector::Game::Preset("paper-6x6".into())),
+                }),
+                invader: Some(pb::Seat {
+                    kind: Some(pb::seat::Kind::Remote(pb::seat::Remote {})),
+                }),
+                defender: Some(pb::Seat {
+                    kind: Some(pb::seat::Kind::Policy(opponent.into())),
+                }),
+                ..Default::default()
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        let (gid, gtok) = (created.id.clone(), created.seats[0].token.clone());
+        let seed = matches
+            .get_match(pb::GetMatchRequest { id: gid.clone() })
+            .await
+            .unwrap()
+            .into_inner()
+            .r#match
+            .unwrap()
+            .seed;
+        let mut done = false;
+        for _ in 0..400 {
+            if done {
+                matches
+                    .reset(bearing(
+                        pb::ResetRequest {
+                            match_id: gid.clone(),
+                        },
+                        Some(&gtok),
+                    ))
+                    .await
+                    .unwrap();
+            }
+            let r = matches
+                .step(bearing(
+                    pb::StepRequest {
+                        match_id: gid.clone(),
+                        action: pb::Action::Right.into(),
+                        ..Default::default()
+                    },
+                    Some(&gtok),
+                ))
+                .await
+                .unwrap()
+                .into_inner();
+            done = r.result.unwrap().done;
+        }
+        matches
+            .close_match(bearing(
+                pb::CloseMatchRequest { id: gid.clone() },
+                Some(&gtok),
+            ))
+            .await
+            .unwrap();
+        let replay = server
+            .get(&format!("/v1/matches/{gid}/replay"))
+            .await
+            .ok(200);
+        grpc.add(&game, seed, &table, &replay);
+        grpc.assert_chance(&format!("gRPC against {label}"));
+
+        // A batch of 4 matches, 150 steps each (match i seeded seed + i).
+        let mut batch = Attack::new();
+        let created = server
+            .post(
+                "/v1/batches",
+                json!({"preset": "paper-6x6", "role": "invader", "opponent": opponent,
+                                        "num_matches": 4, "seed": 11, "record": "full"}),
+            )
+            .await
+            .ok(201);
+        let bid = created["batch"]["id"].as_str().unwrap().to_string();
+        let btok = created["token"].as_str().unwrap().to_string();
+        for k in 0..150 {
+            server
+                .post_as(
+                    &btok,
+                    &format!("/v1/batches/{bid}/step"),
+                    json!({"actions": [k % 4, 3, 1, (k / 3) % 4]}),
+                )
+                .await
+                .ok(200);
+        }
+        server
+            .send(
+                Method::DELETE,
+                &format!("/v1/batches/{bid}"),
+                Some(&btok),
+                Body::None,
+            )
+            .await
+            .ok(200);
+        for (i, mid) in created["batch"]["match_ids"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .enumerate()
+        {
+            let mid = mid.as_str().unwrap();
+            let replay = wait_replay(&server, mid, 150).await;
+            batch.add(&game, 11 + i as u64, &table, &replay);
+        }
+        batch.assert_chance(&format!("a batch against {label}"));
+    }
+
+    // A reproducible match is what it says: the copy predicts every move.
+    let table = table_of(&server, "paper-6x6/defender/random").await;
+    let created = server
+        .create(json!({"preset": "paper-6x6", "invader": {"remote": true},
+                       "defender": {"policy": "random"}, "seed": 3, "reproducible": true}))
+        .await;
+    let id = created["id"].as_str().unwrap().to_string();
+    let tok = token(&created, "invader");
+    play_moves(&server, &id, &tok, 50).await;
+    let view = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+    assert_eq!(view["reproducible"], true);
+    let replay = server
+        .get(&format!("/v1/matches/{id}/replay"))
+        .await
+        .ok(200);
+    reproduces(&game, &view, &table, &replay);
+    server.stop().await;
+}
+
+/// Plays `n` moves of the invader seat over REST, resetting after each episode.
+async fn play_moves(server: &Server, id: &str, token: &str, n: usize) {
+    let mut done = false;
+    for _ in 0..n {
+        if done {
+            server
+                .post_as(token, &format!("/v1/matches/{id}/reset"), json!({}))
+                .await
+                .ok(200);
+        }
+        let r = server
+            .post_as(
+                token,
+                &format!("/v1/matches/{id}/step"),
+                json!({"action": "right"}),
+            )
+            .await
+            .ok(200);
+        done = r["done"] == true;
+    }
+}
+
+/// A batch match's replay once all of its `steps` steps are stored (a batch's episodes
+/// are written in groups after its replies; the step after an episode's end starts the
+/// next one and plays no move, and an episode that was started but saw no move before the
+/// batch closed is not stored).
+async fn wait_replay(server: &Server, id: &str, steps: usize) -> Value {
+    let started = Instant::now();
+    loop {
+        let replay = server
+            .get(&format!("/v1/matches/{id}/replay"))
+            .await
+            .ok(200);
+        let episodes = replay["episodes"].as_array().unwrap();
+        let n: usize = episodes
+            .iter()
+            .map(|e| e["moves"].as_array().unwrap().len())
+            .sum();
+        let last_over = episodes
+            .last()
+            .is_some_and(|e| !e["outcome"].is_null() && e["outcome"] != "open");
+        let starts = episodes.len().saturating_sub(1) + usize::from(last_over);
+        if n + starts >= steps {
+            return replay;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "{n} moves of {steps} steps stored: {replay}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+/// Row "64 x 1024 concurrent batches", scaled to this machine: concurrent creations of
+/// batches and single matches never pass the server's limit of open matches (every match
+/// takes a permit under one lock before it is created); every refusal is 429
+/// `too_many_matches`, and what was created is what is open.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn concurrent_creations_never_pass_the_open_match_limit() {
+    let limit = 1000;
+    let server = Arc::new(
+        spawn_server_with(territory::app::AppConfig {
+            max_open_matches: limit,
+            limits: territory::app::Limits::off(),
+            ..Default::default()
+        })
+        .await,
+    );
+    let mut tasks = tokio::task::JoinSet::new();
+    for k in 0..24 {
+        let server = server.clone();
+        tasks.spawn(async move {
+            if k % 3 == 0 {
+                let r = server
+                    .send(
+                        Method::POST,
+                        "/v1/matches",
+                        None,
+                        Body::Json(json!({"preset": "paper-2x2", "invader": {"remote": true},
+                                          "defender": {"policy": "random"}})),
+                    )
+                    .await;
+                (r.status, 1, r.body)
+            } else {
+                let r = server
+                    .send(
+                        Method::POST,
+                        "/v1/batches",
+                        None,
+                        Body::Json(json!({"preset": "paper-2x2", "role": "invader",
+                                          "opponent": "random", "num_matches": 128})),
+                    )
+                    .await;
+                (r.status, 128, r.body)
+            }
+        });
+    }
+    let mut created = 0;
+    while let Some(r) = tasks.join_next().await {
+        let (status, n, body) = r.unwrap();
+        match status {
+            201 => created += n,
+            429 => assert_eq!(body["error"]["code"], "too_many_matches", "{body}"),
+            other => panic!("{other}: {body}"),
+        }
+    }
+    assert!(
+        created <= limit,
+        "{created} matches created under a limit of {limit}"
+    );
+    assert_eq!(server.app.open_matches(), created);
+    // Full: one more is refused, whoever asks.
+    if created > limit - 1 {
+        server
+            .post(
+                "/v1/matches",
+                json!({"preset": "paper-2x2", "invader": {"remote": true},
+                                        "defender": {"policy": "random"}}),
+            )
+            .await
+            .error(429, "too_many_matches");
+    }
+}
+
+/// Rows "40,000 idle streams" and "PlayBatch never counts", scaled: a `Play` or
+/// `PlayBatch` call counts against its address's stream limit from the moment it opens
+/// (before any `join`), a batch token's streams count against the per-token limit, and a
+/// stream that sends no first message is ended after the join timeout.
+#[tokio::test]
+async fn long_lived_streams_count_when_they_open_and_idle_ones_are_ended() {
+    let server = spawn_server_with(territory::app::AppConfig {
+        limits: territory::app::Limits {
+            streams_per_address: Some(6),
+            ..territory::app::Limits::off()
+        },
+        ..Default::default()
+    })
+    .await;
+    let channel = server.channel().await;
+    // Six idle Play calls are held; the seventh is refused at once.
+    let mut idle = Vec::new();
+    for _ in 0..6 {
+        let (tx, rx) = tokio::sync::mpsc::channel::<pb::PlayRequest>(1);
+        let mut client = pb::matches_client::MatchesClient::new(channel.clone());
+        let stream = client
+            .play(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await
+            .expect("held")
+            .into_inner();
+        idle.push((tx, stream));
+    }
+    let (_tx, rx) = tokio::sync::mpsc::channel::<pb::PlayBatchRequest>(1);
+    let refused = pb::batches_client::BatchesClient::new(channel.clone())
+        .play_batch(tokio_stream::wrappers::ReceiverStream::new(rx))
+        .await
+        .expect_err("over the address's stream limit");
+    assert_eq!(
+        refused.code(),
+        tonic::Code::ResourceExhausted,
+        "{refused:?}"
+    );
+    // The idle ones are ended by the join timeout, and the address's share comes back.
+    let started = Instant::now();
+    for (_tx, mut stream) in idle {
+        let end = tokio::time::timeout(Duration::from_secs(20), stream.message())
+            .await
+            .expect("ended within the join timeout");
+        let status = end.expect_err("ended with a status");
+        assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
+    }
+    assert!(started.elapsed() < Duration::from_secs(15));
+    tokio::time::sleep(Duration::from_millis(200)).await;
+
+    // One batch token, many PlayBatch joins: at most four held at once.
+    let created = server
+        .post(
+            "/v1/batches",
+            json!({"preset": "paper-2x2", "role": "invader",
+                                    "opponent": "random", "num_matches": 2}),
+        )
+        .await
+        .ok(201);
+    let (bid, btok) = (
+        created["batch"]["id"].as_str().unwrap().to_string(),
+        created["token"].as_str().unwrap().to_string(),
+    );
+    let mut held = Vec::new();
+    let mut refusals = 0;
+    for _ in 0..6 {
+        let (tx, rx) = tokio::sync::mpsc::channel::<pb::PlayBatchRequest>(2);
+        tx.send(pb::PlayBatchRequest {
+            seq: Some(1),
+            request: Some(pb::play_batch_request::Request::Join(
+                pb::play_batch_request::Join {
+                    batch_id: bid.clone(),
+                    token: btok.clone(),
+                },
+            )),
+        })
+        .await
+        .unwrap();
+        let mut stream = pb::batches_client::BatchesClient::new(channel.clone())
+            .play_batch(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await
+            .expect("opens")
+            .into_inner();
+        match stream.message().await {
+            Ok(Some(_)) => held.push((tx, stream)),
+            Err(s) if s.code() == tonic::Code::ResourceExhausted => refusals += 1,
+            other => panic!("{other:?}"),
+        }
+        if held.len() + refusals == 6 {
+            break;
+        }
+    }
+    assert_eq!(held.len(), 4, "the per-token limit holds four");
+    assert_eq!(refusals, 2);
+    server.get("/readyz").await.ok(200);
 }

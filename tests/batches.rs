@@ -65,7 +65,8 @@ async fn batch_matches_single_matches(role: &str) {
     let seed = 1000u64;
     let (created, token) = create_batch(
         &server,
-        json!({"preset": "paper-6x6", "role": role, "opponent": "random", "num_matches": n, "seed": seed}),
+        json!({"preset": "paper-6x6", "role": role, "opponent": "random", "num_matches": n,
+               "seed": seed, "reproducible": true}),
     )
     .await;
     let id = created["batch"]["id"].as_str().unwrap().to_string();
@@ -73,7 +74,8 @@ async fn batch_matches_single_matches(role: &str) {
     let opponent = format!("paper-6x6/{}/random", other(role));
     let mut singles = Vec::new();
     for i in 0..n {
-        let mut seats = json!({"preset": "paper-6x6", "seed": seed + i as u64});
+        let mut seats =
+            json!({"preset": "paper-6x6", "seed": seed + i as u64, "reproducible": true});
         seats[role] = json!({"remote": true});
         seats[other(role)] = json!({ "policy": opponent });
         let m = server.create(seats).await;
@@ -576,6 +578,7 @@ fn create_request(seed: u64, n: u32) -> pb::PlayBatchRequest {
                 num_matches: n,
                 seed: Some(seed),
                 record: pb::RecordMode::Unspecified.into(),
+                reproducible: true,
             },
         )),
     }
@@ -613,7 +616,8 @@ async fn play_batch_steps_as_rest_does_and_closes_its_batch_when_it_ends() {
     // The same seed and actions over REST.
     let (created, token) = create_batch(
         &server,
-        json!({"role": "invader", "opponent": "random", "num_matches": 5, "seed": 42}),
+        json!({"role": "invader", "opponent": "random", "num_matches": 5, "seed": 42,
+               "reproducible": true}),
     )
     .await;
     let rest_id = created["batch"]["id"].as_str().unwrap().to_string();

@@ -1348,6 +1348,15 @@ fn a_tournament_in_process_prints_standings_that_follow_from_the_rules() {
         "{}",
         text.stdout
     );
+    // Beside the table, why its order (mean distance) and its ratings may disagree.
+    assert!(
+        text.stdout.contains("rows are ordered by mean distance")
+            && text
+                .stdout
+                .contains("counts wins against that line, not distances"),
+        "{}",
+        text.stdout
+    );
 }
 
 #[test]

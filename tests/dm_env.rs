@@ -543,3 +543,98 @@ async fn reflection_and_health_list_the_environment_service() {
         tonic_health::pb::health_check_response::ServingStatus::Serving as i32
     );
 }
+
+/// Worlds are bounded per connection (16) and go with their creator: a world nobody
+/// joined is destroyed when its creator's stream ends (its match closed, its share of the
+/// limits given back), and a world another connection sits in stays, and that connection
+/// may destroy it.
+#[tokio::test]
+async fn worlds_are_bounded_per_connection_and_unjoined_ones_go_with_their_creator() {
+    let server = spawn_server().await;
+    let mut creator = Conn::open(&server).await;
+    let mut names = Vec::new();
+    for _ in 0..16 {
+        names.push(creator.create(HashMap::new()).await);
+    }
+    let code = creator
+        .refused(Req::CreateWorld(dm::CreateWorldRequest {
+            settings: HashMap::new(),
+        }))
+        .await;
+    assert_eq!(code, "too_many_matches");
+    assert_eq!(server.app.open_matches(), 16);
+    let mut player = Conn::open(&server).await;
+    player.join(&names[0], None).await;
+    drop(creator);
+    let started = std::time::Instant::now();
+    while server.app.open_matches() > 1 {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(5),
+            "{} matches still open after the creator left",
+            server.app.open_matches()
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    // The joined connection leaves, then destroys the world its creator left.
+    player.leave().await;
+    assert!(
+        matches!(player.destroy(&names[0]).await, Res::DestroyWorld(_)),
+        "a joined connection destroys a world whose creator left"
+    );
+    assert_eq!(server.app.open_matches(), 0);
+    server.stop().await;
+}
+
+/// Row "the seed copy" of the fairness attacks, over dm_env_rpc: a world's seed is
+/// public (the match list shows it), yet a private copy of its generator predicts the
+/// world's defender no better than chance, against `random` and the learned mixed table;
+/// the finished world's match reproduces exactly from the secret its record reveals.
+#[tokio::test]
+async fn a_copy_of_a_worlds_public_seed_predicts_its_defender_no_better_than_chance() {
+    use support::seeds::{Attack, reproduces, table_of};
+    let server = spawn_server().await;
+    let game = territory::game::Game::new(territory::game::preset("paper-6x6").unwrap());
+    for (seed, opponent) in [
+        (41, "paper-6x6/defender/random"),
+        (42, "paper-6x6/defender/minimax-q"),
+    ] {
+        let table = table_of(&server, opponent).await;
+        let mut conn = Conn::open(&server).await;
+        let world = conn
+            .create(settings(&[
+                ("seed", int64(seed)),
+                ("opponent", text(opponent)),
+            ]))
+            .await;
+        conn.join(&world, None).await;
+        let mut moves = 0;
+        let mut k = 0;
+        conn.step(None).await;
+        while moves < 400 {
+            let r = conn.step(Some(k % 4)).await;
+            k += 1;
+            moves += 1;
+            if r.state != State::Running as i32 {
+                conn.step(None).await;
+            }
+        }
+        let id = match_of_seed(&server, seed).await["id"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        let open = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+        assert!(open["draw_secret"].is_null(), "hidden while open: {open}");
+        conn.leave().await;
+        assert!(matches!(conn.destroy(&world).await, Res::DestroyWorld(_)));
+        let replay = server
+            .get(&format!("/v1/matches/{id}/replay"))
+            .await
+            .ok(200);
+        let mut attack = Attack::new();
+        attack.add(&game, seed as u64, &table, &replay);
+        attack.assert_chance(&format!("dm_env_rpc against {opponent}"));
+        let view = server.get(&format!("/v1/matches/{id}")).await.ok(200);
+        reproduces(&game, &view, &table, &replay);
+    }
+    server.stop().await;
+}

@@ -1,5 +1,6 @@
 //! The library's floors, checked: every `crate::` and `super::` path in the non-test code
-//! of `src/` names a module on the same floor as the file or on a floor below it.
+//! of `src/` names a module on the same floor as the file or on a floor below it, and the
+//! pure floors name no runtime, transport or database crate.
 //!
 //! The floors are read from the module documentation of `src/lib.rs` (its numbered list),
 //! and ARCHITECTURE.md must list the same floors in the same order. Files and items under
@@ -553,6 +554,69 @@ fn every_module_has_one_floor_and_the_architecture_agrees() {
         floors,
         "ARCHITECTURE.md and src/lib.rs list different floors"
     );
+}
+
+/// The floors that do no I/O: the game, its draws, the solver, policies, learners and
+/// in-process tournaments.
+const PURE: [&str; 6] = ["game", "rng", "solve", "policy", "learn", "tournament"];
+
+/// The crates of a runtime, a transport or a database: none of them in a pure floor.
+const RUNTIME: [&str; 9] = [
+    "tokio",
+    "axum",
+    "tonic",
+    "prost",
+    "sqlx",
+    "hyper",
+    "hyper_util",
+    "tower",
+    "reqwest",
+];
+
+/// Each path in `src` (non-test code) that starts at a crate of [`RUNTIME`], as
+/// `line: crate`.
+fn runtime_paths(src: &str) -> Vec<String> {
+    let (tokens, _) = without_test_items(&lex(src));
+    let mut found = Vec::new();
+    for (k, t) in tokens.iter().enumerate() {
+        if let Tok::Ident(w) = &t.tok {
+            let head = k == 0 || tokens[k - 1].tok != Tok::Path;
+            let path = tokens.get(k + 1).map(|n| &n.tok) == Some(&Tok::Path);
+            if head && path && RUNTIME.contains(&w.as_str()) {
+                found.push(format!("{}: {w}", t.line));
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn the_pure_floors_name_no_runtime_transport_or_database_crate() {
+    let mut found = Vec::new();
+    for (file, path) in library_files() {
+        if path.first().is_some_and(|top| PURE.contains(&top.as_str())) {
+            let shown = file
+                .strip_prefix(root())
+                .unwrap_or(&file)
+                .display()
+                .to_string();
+            found.extend(
+                runtime_paths(&read(&file))
+                    .into_iter()
+                    .map(|u| format!("{shown}:{u}")),
+            );
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "the pure floors use a runtime, transport or database crate:\n{}",
+        found.join("\n")
+    );
+    // The check sees such a path, in a `use` and in an expression, and not in a comment,
+    // a string, a test or the middle of a path.
+    let src = "use tokio::sync::Mutex;\nfn f() { let _ = sqlx::query(\"tonic::x\"); }\n\
+               // axum::Router\nfn g() { a::tokio::x(); }\n#[cfg(test)]\nmod tests { use tonic::Status; }\n";
+    assert_eq!(runtime_paths(src), ["1: tokio", "2: sqlx"]);
 }
 
 fn uses_of(path: &[&str], src: &str) -> Vec<String> {

@@ -183,6 +183,7 @@ fn against_minimax_q(seed: u64) -> pb::CreateMatchRequest {
         defender: policy_seat(DEFENDER),
         seed: Some(seed),
         move_deadline_ms: None,
+        reproducible: false,
     }
 }
 
@@ -474,11 +475,15 @@ async fn presets_and_solutions_round_trip() {
         .await
         .unwrap_err();
     check_error(&e, Code::InvalidArgument, "unknown_preset");
-    let e = games
+    // No game is the default preset's, as `POST /v1/solutions` with `{}` is.
+    let solution = games
         .get_solution(pb::GetSolutionRequest { game: None })
         .await
-        .unwrap_err();
-    check_error(&e, Code::InvalidArgument, "invalid_request");
+        .unwrap()
+        .into_inner()
+        .solution
+        .unwrap();
+    assert_eq!(solution.game_name, territory::app::defaults::PRESET);
     server.shutdown().await.unwrap();
 }
 
@@ -611,6 +616,31 @@ async fn an_admin_token_guards_uploads_and_trainings() {
         .trainings()
         .await
         .start_training(training_request(20_000))
+        .await
+        .unwrap_err();
+    check_error(&e, Code::Unauthenticated, "admin_token_required");
+    // The token comes first: a stranger's malformed request is refused for the token,
+    // as over REST.
+    let mut bad = training_request(20_000);
+    bad.defender = None;
+    let e = server
+        .trainings()
+        .await
+        .start_training(bad)
+        .await
+        .unwrap_err();
+    check_error(&e, Code::Unauthenticated, "admin_token_required");
+    let channel = server.channel().await;
+    let e = TournamentsClient::new(channel)
+        .create_tournament(pb::CreateTournamentRequest::default())
+        .await
+        .unwrap_err();
+    check_error(&e, Code::Unauthenticated, "admin_token_required");
+    let e = policies
+        .upload_policy(pb::UploadPolicyRequest {
+            name: String::new(),
+            document_json: "{".into(),
+        })
         .await
         .unwrap_err();
     check_error(&e, Code::Unauthenticated, "admin_token_required");
@@ -935,7 +965,12 @@ async fn the_same_match_over_the_play_stream() {
 async fn grpc_plays_the_same_episodes_as_the_use_case_layer() {
     let server = spawn_server().await;
     let mut matches = server.matches().await;
-    let (id, token, mut obs) = create(&mut matches, against_minimax_q(1234)).await;
+    // Reproducible: the policy seat's moves draw from the seed, on both sides.
+    let request = pb::CreateMatchRequest {
+        reproducible: true,
+        ..against_minimax_q(1234)
+    };
+    let (id, token, mut obs) = create(&mut matches, request).await;
     let local = server
         .app
         .create_match(
@@ -944,6 +979,7 @@ async fn grpc_plays_the_same_episodes_as_the_use_case_layer() {
                 invader: SeatRequest::Remote,
                 defender: SeatRequest::Policy(DEFENDER.into()),
                 seed: Some(1234),
+                reproducible: true,
                 move_deadline_ms: None,
                 paced: None,
             },
@@ -996,6 +1032,7 @@ async fn bad_requests_get_the_right_codes_and_the_server_goes_on() {
         defender: policy_seat("paper-2x2/defender/nash"),
         seed: Some(3),
         move_deadline_ms: None,
+        reproducible: false,
     };
 
     // Unknown preset, then a good one.
@@ -1305,6 +1342,7 @@ async fn the_play_stream_ends_when_the_opponent_forfeits() {
             defender: remote(),
             seed: Some(9),
             move_deadline_ms: Some(30),
+            reproducible: false,
         })
         .await
         .unwrap()
@@ -1912,6 +1950,7 @@ async fn a_waiting_play_stream_is_told_at_once_when_the_other_seat_closes_the_ma
             defender: remote(),
             seed: Some(3),
             move_deadline_ms: Some(60_000),
+            reproducible: false,
         })
         .await
         .unwrap()

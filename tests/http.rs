@@ -609,6 +609,31 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             "wrong type",
         ),
         create(
+            Body::Json(json!({"invader": "remote", "defender": {"policy": "random"}})),
+            400,
+            "invalid_request",
+            r#"a seat: {"policy": "<id, name or label>"} or {"remote": true}"#,
+            "a seat given as a string",
+        ),
+        create(
+            Body::Json(json!([])),
+            400,
+            "invalid_request",
+            "a JSON object",
+            "an array for a body",
+        ),
+        Bad {
+            what: "a learner entrant given as a label",
+            method: Method::POST,
+            path: "/v1/tournaments".into(),
+            token: None,
+            body: Body::Json(json!({"entrants": [{"name": "a", "learner": "minimax-q"},
+                                                 {"name": "b", "policy": "nash"}]})),
+            status: 400,
+            code: "invalid_learner",
+            says: r#"a learner: {"algorithm": "minimax-q"}"#,
+        },
+        create(
             Body::Json(
                 json!({"preset": "paper-6x6", "game": {}, "invader": {"remote": true}, "defender": {"remote": true}}),
             ),
@@ -723,6 +748,33 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             "unknown_action",
             "jump",
             "unknown action",
+        ),
+        step(
+            &six_id,
+            &six_tok,
+            json!({"action": 3}),
+            400,
+            "unknown_action",
+            "integers are action indices in a batch only",
+            "an integer action",
+        ),
+        step(
+            &six_id,
+            &six_tok,
+            json!({"action": null}),
+            400,
+            "unknown_action",
+            "an action is one of up, down, left, right or stay",
+            "a null action",
+        ),
+        create(
+            Body::Json(
+                json!({"game": "paper-6x6", "invader": {"remote": true}, "defender": {"policy": "random"}}),
+            ),
+            400,
+            "invalid_spec",
+            "a preset is named by `preset`",
+            "a preset's name where a spec goes",
         ),
         step(
             &six_id,
@@ -904,6 +956,11 @@ async fn bad_requests_get_json_errors_and_the_server_keeps_serving() {
             .await;
         assert_eq!(reply.status, bad.status, "{}: {reply:?}", bad.what);
         let message = reply.error(bad.status, bad.code);
+        assert!(
+            !message.contains("expected struct") && !message.contains("expected enum"),
+            "{}: {message:?} names a type of the server's code",
+            bad.what
+        );
         assert!(
             message.contains(bad.says),
             "{}: {message:?} should mention {:?}",
@@ -1089,6 +1146,25 @@ async fn uploads_and_trainings_need_the_admin_token_when_the_server_has_one() {
         .post_admin(Some("guess"), "/v1/trainings", training)
         .await
         .error(403, "bad_admin_token");
+    // The token is read before the body: a stranger's request, well-formed or not, is
+    // refused for the token, as over gRPC.
+    for (path, bad) in [
+        ("/v1/policies", json!({"name": 5})),
+        (
+            "/v1/trainings",
+            json!({"preset": "paper-2x2", "iterations": "many"}),
+        ),
+        ("/v1/tournaments", json!({"entrants": [{"name": "a"}]})),
+    ] {
+        server
+            .post_admin(None, path, bad.clone())
+            .await
+            .error(401, "admin_token_required");
+        server
+            .post_admin(Some("guess"), path, bad)
+            .await
+            .error(403, "bad_admin_token");
+    }
     server.stop().await;
 }
 
@@ -1450,7 +1526,11 @@ async fn the_openapi_document_lists_every_route_and_describes_the_bodies() {
         .post("/v1/trainings", json!({"preset": "paper-2x2", "defender": "random", "invader": "random", "iterations": 100, "seed": 1}))
         .await
         .ok(202);
-    conforms(&doc, "TrainingView", &job);
+    // A training's creation is the training (flattened) with its owner token.
+    assert!(job["owner_token"].is_string(), "{job}");
+    let mut training = job.clone();
+    training.as_object_mut().unwrap().remove("owner_token");
+    conforms(&doc, "TrainingView", &training);
     conforms(&doc, "LearnerSpec", &job["defender"]);
     conforms(
         &doc,
@@ -1948,25 +2028,27 @@ async fn a_running_tournament_is_cancelled() {
         .await
         .ok(200);
     let mid = next["match"]["match_id"].as_str().unwrap().to_string();
+    let owner = created["owner_token"].as_str().unwrap();
     let t = server
-        .post(&format!("/v1/tournaments/{id}/cancel"), json!({}))
+        .post_as(owner, &format!("/v1/tournaments/{id}/cancel"), json!({}))
         .await
         .ok(200);
-    assert_eq!(t["status"], "cancelled");
-    assert_eq!(
-        server.get(&format!("/v1/tournaments/{id}")).await.ok(200)["status"],
-        "cancelled"
+    assert!(
+        ["cancelling", "cancelled"].contains(&t["status"].as_str().unwrap()),
+        "{t}"
     );
+    let t = wait_tournament(&server, &id).await;
+    assert_eq!(t["status"], "cancelled", "{t}");
     assert_eq!(
         server.get(&format!("/v1/matches/{mid}")).await.ok(200)["status"],
         "closed"
     );
     server
-        .post(&format!("/v1/tournaments/{id}/cancel"), json!({}))
+        .post_as(owner, &format!("/v1/tournaments/{id}/cancel"), json!({}))
         .await
         .error(409, "tournament_over");
     server
-        .post("/v1/tournaments/tr_nope/cancel", json!({}))
+        .post_as(owner, "/v1/tournaments/tr_nope/cancel", json!({}))
         .await
         .error(404, "tournament_not_found");
     server.stop().await;
@@ -2176,4 +2258,432 @@ async fn a_remote_entrant_that_connects_late_within_the_grace_period_plays_every
         "paper-6x6/defender/minimax-q"
     );
     server.stop().await;
+}
+
+/// A custom game: a 3x4 board with its territory in a corner.
+fn custom_game(width: u32) -> Value {
+    json!({"width": width, "height": 4, "territory": [width - 1, 3],
+           "invader_start": [0, 0], "defender_start": [width - 1, 2]})
+}
+
+/// `nash` and `random` exist on every game: made on first use, listed with their exact
+/// exploitability (a Nash strategy's is 0), seated over REST and gRPC, entered in a
+/// tournament; a learned label on a custom game says what to do instead.
+#[tokio::test]
+async fn nash_and_random_exist_on_every_game() {
+    use territory::grpc::pb;
+    let server = spawn_server().await;
+    let game = custom_game(3);
+    let created = server
+        .post(
+            "/v1/matches",
+            json!({"game": game, "defender": {"policy": "nash"}, "invader": {"remote": true}}),
+        )
+        .await
+        .ok(201);
+    assert!(
+        created["seats"]["invader"]["token"].is_string(),
+        "{created}"
+    );
+    let policies = server.get("/v1/policies").await.ok(200);
+    let listed = |name_end: &str| -> Value {
+        policies["policies"]
+            .as_array()
+            .expect("a list")
+            .iter()
+            .find(|p| {
+                let n = p["name"].as_str().unwrap();
+                n.starts_with("custom-") && n.ends_with(name_end)
+            })
+            .cloned()
+            .unwrap_or_else(|| panic!("no custom {name_end} in {policies}"))
+    };
+    let nash = listed("/defender/nash");
+    assert_eq!(nash["reference"], true, "{nash}");
+    assert!(
+        nash["exploitability"].as_f64().unwrap().abs() < 1e-6,
+        "{nash}"
+    );
+    // Its name says which game: 12 hex digits of the rules' hash.
+    let name = nash["name"].as_str().unwrap();
+    let hash = name
+        .split('/')
+        .next()
+        .unwrap()
+        .trim_start_matches("custom-");
+    assert!(
+        hash.len() == 12 && hash.chars().all(|c| c.is_ascii_hexdigit()),
+        "{name}"
+    );
+
+    // Over gRPC, `random` on the same game; then both on another game of its own name.
+    let mut matches = pb::matches_client::MatchesClient::new(server.channel().await);
+    let seat = |policy: &str| pb::Seat {
+        kind: Some(pb::seat::Kind::Policy(policy.into())),
+    };
+    let remote = pb::Seat {
+        kind: Some(pb::seat::Kind::Remote(pb::seat::Remote {})),
+    };
+    matches
+        .create_match(pb::CreateMatchRequest {
+            game: Some(pb::GameSelector {
+                game: Some(pb::game_selector::Game::GameJson(game.to_string())),
+            }),
+            invader: Some(seat("random")),
+            defender: Some(remote.clone()),
+            ..Default::default()
+        })
+        .await
+        .expect("random plays the invader of a custom game over gRPC");
+    let policies = server.get("/v1/policies").await.ok(200);
+    let random = policies["policies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == format!("custom-{hash}/invader/random"))
+        .unwrap_or_else(|| panic!("the same game's random: {policies}"));
+    assert!(
+        random["exploitability"].as_f64().unwrap() > 0.01,
+        "{random}"
+    );
+
+    // A tournament of nash against random on a custom game: played, nash ahead.
+    let t = server
+        .post(
+            "/v1/tournaments",
+            json!({"game": custom_game(4), "episodes": 100, "seed": 3, "entrants": [
+                {"name": "n", "policy": "nash"}, {"name": "r", "policy": "random"}]}),
+        )
+        .await
+        .ok(201);
+    let done = wait_tournament(&server, t["id"].as_str().unwrap()).await;
+    assert_eq!(done["status"], "finished", "{done}");
+    let mean = |role: &str, who: &str| row(&done, role, who)["mean_distance"].as_f64().unwrap();
+    assert!(mean("defender", "n") >= mean("defender", "r"), "{done}");
+    let four: Vec<String> = server.get("/v1/policies").await.ok(200)["policies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap().to_string())
+        .filter(|n| n.starts_with("custom-") && !n.starts_with(&format!("custom-{hash}")))
+        .collect();
+    assert_eq!(
+        four.len(),
+        4,
+        "both roles of both, for the 4-wide game: {four:?}"
+    );
+
+    // A learned label has no reference on a custom game: the error says what to do.
+    let m = server
+        .post(
+            "/v1/matches",
+            json!({"game": game, "defender": {"policy": "minimax-q"}, "invader": {"remote": true}}),
+        )
+        .await
+        .error(404, "policy_not_found");
+    for says in [
+        "custom game",
+        "nash",
+        "learner",
+        "train:minimax-q@N",
+        "/v1/trainings",
+        "upload",
+    ] {
+        assert!(m.contains(says), "{says:?} in {m}");
+    }
+    let e = matches
+        .create_match(pb::CreateMatchRequest {
+            game: Some(pb::GameSelector {
+                game: Some(pb::game_selector::Game::GameJson(game.to_string())),
+            }),
+            invader: Some(remote),
+            defender: Some(seat("minimax-q")),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::NotFound);
+    assert!(
+        e.message().starts_with("policy_not_found: no reference"),
+        "{e:?}"
+    );
+    server.stop().await;
+}
+
+/// New solves count against the caller's address (a solved game is answered from
+/// memory), over REST and gRPC, for a solution and for `nash` on a custom game; a game
+/// over the solver's limit says the limit.
+#[tokio::test]
+async fn new_solves_count_against_the_address_and_the_solver_says_its_limit() {
+    use territory::grpc::pb;
+    let server = spawn_server_with(AppConfig {
+        limits: territory::app::Limits {
+            solves_per_address: Some(2),
+            ..territory::app::Limits::off()
+        },
+        max_solve_states: 300,
+        ..AppConfig::default()
+    })
+    .await;
+    server
+        .post("/v1/solutions", json!({"game": custom_game(3)}))
+        .await
+        .ok(200);
+    server
+        .post("/v1/solutions", json!({"game": custom_game(4)}))
+        .await
+        .ok(200);
+    // Solved before: from memory, however often.
+    for _ in 0..3 {
+        server
+            .post("/v1/solutions", json!({"game": custom_game(3)}))
+            .await
+            .ok(200);
+    }
+    let r = server
+        .post("/v1/solutions", json!({"game": custom_game(2)}))
+        .await;
+    let m = r.error(429, "too_many_solves");
+    assert!(m.contains("--max-solves-per-address"), "{m}");
+    let after: u64 = r.headers["retry-after"].to_str().unwrap().parse().unwrap();
+    assert!((1..=60).contains(&after), "{after}");
+    // `nash` on a custom game not solved yet is a new solve too.
+    server
+        .post(
+            "/v1/matches",
+            json!({"game": custom_game(2), "defender": {"policy": "nash"}, "invader": {"remote": true}}),
+        )
+        .await
+        .error(429, "too_many_solves");
+    // A preset's solution is held from the start.
+    server.get("/v1/presets/paper-6x6/solution").await.ok(200);
+    let mut games = pb::games_client::GamesClient::new(server.channel().await);
+    let e = games
+        .get_solution(pb::GetSolutionRequest {
+            game: Some(pb::GameSelector {
+                game: Some(pb::game_selector::Game::GameJson(
+                    custom_game(2).to_string(),
+                )),
+            }),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::ResourceExhausted, "{e:?}");
+    assert!(e.message().starts_with("too_many_solves: "), "{e:?}");
+    // Over the solver's limit (300 live states here), the error names the limit.
+    let big = json!({"width": 5, "height": 5, "territory": [4, 4],
+                     "invader_start": [0, 0], "defender_start": [4, 3]});
+    let m = server
+        .post("/v1/solutions", json!({"game": big}))
+        .await
+        .error(413, "game_too_large");
+    assert!(
+        m.contains("the solver's limit on this server is 300"),
+        "{m}"
+    );
+    server.stop().await;
+}
+
+/// A stored record's JSON without what differs between two creations by design: ids,
+/// tokens, seeds and secrets, and times.
+fn without_ids(v: &Value) -> Value {
+    match v {
+        Value::Object(o) => Value::Object(
+            o.iter()
+                .filter(|(k, _)| {
+                    !(k.as_str() == "id"
+                        || k.ends_with("_id")
+                        || k.contains("token")
+                        || k.contains("seed")
+                        || k.contains("secret")
+                        || k.ends_with("_ms") && k.contains("_at"))
+                })
+                .map(|(k, v)| (k.clone(), without_ids(v)))
+                .collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(without_ids).collect()),
+        other => other.clone(),
+    }
+}
+
+/// The same match, batch, training and tournament, every optional field omitted, over
+/// REST and over gRPC: the stored records agree on every field but ids, tokens, seeds, secrets and times (one
+/// table of defaults in the use-case layer, which each front end maps "absent" to).
+#[tokio::test]
+async fn requests_with_every_optional_field_omitted_store_the_same_over_rest_and_grpc() {
+    use territory::grpc::pb;
+    let server = spawn_server().await;
+    let channel = server.channel().await;
+    let remote = || pb::Seat {
+        kind: Some(pb::seat::Kind::Remote(pb::seat::Remote {})),
+    };
+    let policy = |p: &str| pb::Seat {
+        kind: Some(pb::seat::Kind::Policy(p.into())),
+    };
+
+    let rest_match = server
+        .post(
+            "/v1/matches",
+            json!({"invader": {"remote": true}, "defender": {"policy": "nash"}}),
+        )
+        .await
+        .ok(201)["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let grpc_match = pb::matches_client::MatchesClient::new(channel.clone())
+        .create_match(pb::CreateMatchRequest {
+            invader: Some(remote()),
+            defender: Some(policy("nash")),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .id;
+
+    let rest_training = server
+        .post(
+            "/v1/trainings",
+            json!({"defender": "random", "invader": "random", "iterations": 10}),
+        )
+        .await
+        .ok(202)["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let learner = |a: &str| {
+        Some(pb::Learner {
+            algorithm: a.into(),
+            params_json: String::new(),
+        })
+    };
+    let grpc_training = pb::trainings_client::TrainingsClient::new(channel.clone())
+        .start_training(pb::StartTrainingRequest {
+            defender: learner("random"),
+            invader: learner("random"),
+            iterations: 10,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .training
+        .unwrap()
+        .id;
+
+    let rest_tournament = server
+        .post(
+            "/v1/tournaments",
+            json!({"entrants": [{"name": "n", "policy": "nash"}, {"name": "r", "policy": "random"},
+                                {"name": "q", "learner": {"algorithm": "q-learning"}}]}),
+        )
+        .await
+        .ok(201)["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let entrant = |name: &str, kind| pb::TournamentEntrant {
+        name: name.into(),
+        kind: Some(kind),
+    };
+    let grpc_tournament = pb::tournaments_client::TournamentsClient::new(channel)
+        .create_tournament(pb::CreateTournamentRequest {
+            entrants: vec![
+                entrant("n", pb::tournament_entrant::Kind::Policy("nash".into())),
+                entrant("r", pb::tournament_entrant::Kind::Policy("random".into())),
+                entrant(
+                    "q",
+                    pb::tournament_entrant::Kind::Learner(pb::LearnerEntrant {
+                        learner: learner("q-learning"),
+                        ..Default::default()
+                    }),
+                ),
+            ],
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .id;
+
+    // A batch: over REST a request, over gRPC the `create` of a `PlayBatch` stream (held
+    // open until the server stops).
+    let rest_batch = server
+        .post(
+            "/v1/batches",
+            json!({"role": "invader", "opponent": "random", "num_matches": 2}),
+        )
+        .await
+        .ok(201)["batch"]["match_ids"][0]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let (tx, rx) = tokio::sync::mpsc::channel(1);
+    tx.send(pb::PlayBatchRequest {
+        seq: None,
+        request: Some(pb::play_batch_request::Request::Create(
+            pb::CreateBatchRequest {
+                role: pb::Role::Invader.into(),
+                opponents: vec!["random".into()],
+                num_matches: 2,
+                ..Default::default()
+            },
+        )),
+    })
+    .await
+    .unwrap();
+    let mut inbound = pb::batches_client::BatchesClient::new(server.channel().await)
+        .play_batch(tokio_stream::wrappers::ReceiverStream::new(rx))
+        .await
+        .unwrap()
+        .into_inner();
+    let grpc_batch = match inbound.message().await.unwrap().unwrap().response {
+        Some(pb::play_batch_response::Response::Opened(o)) => o.batch.unwrap().match_ids[0].clone(),
+        other => panic!("expected opened, got {other:?}"),
+    };
+
+    let (_dir, db) = server.stop_keeping_db().await;
+    drop((tx, inbound));
+    let store = territory::store::open(&format!("sqlite://{}", db.display()))
+        .await
+        .expect("the database opens");
+    let json = |s: &str| -> Value { serde_json::from_str(s).expect("stored JSON") };
+    let (a, b) = (
+        store.get_match(&rest_batch).await.unwrap(),
+        store.get_match(&grpc_batch).await.unwrap(),
+    );
+    assert_eq!(
+        without_ids(&json(&a.spec)),
+        without_ids(&json(&b.spec)),
+        "batch members"
+    );
+    let (a, b) = (
+        store.get_match(&rest_match).await.unwrap(),
+        store.get_match(&grpc_match).await.unwrap(),
+    );
+    assert_eq!(
+        without_ids(&json(&a.spec)),
+        without_ids(&json(&b.spec)),
+        "matches"
+    );
+    let (a, b) = (
+        store.get_training(&rest_training).await.unwrap(),
+        store.get_training(&grpc_training).await.unwrap(),
+    );
+    assert_eq!(
+        without_ids(&json(&a.request)),
+        without_ids(&json(&b.request)),
+        "trainings"
+    );
+    assert_eq!(a.total, b.total);
+    let (a, b) = (
+        store.get_tournament(&rest_tournament).await.unwrap(),
+        store.get_tournament(&grpc_tournament).await.unwrap(),
+    );
+    let (sa, sb) = (json(&a.spec), json(&b.spec));
+    assert_eq!(without_ids(&sa), without_ids(&sb), "tournaments");
+    // The omitted fields took the documented defaults.
+    assert_eq!(sa["episodes"], 100, "{sa}");
+    store.close().await;
 }

@@ -704,8 +704,16 @@ fn the_load_tool_drives_matches_and_a_hosted_tournament() {
     let r = run("compete", "4");
     assert!(r["steps"].as_u64().unwrap() > 0, "{r}");
     assert_eq!(r["errors"], 0, "{r}");
-    // The tool cancels its tournament when its window is over.
-    let t = tournament(&server.http, r["tournament"].as_str().unwrap());
+    // The tool cancels its tournament (with the owner token its creation returned) when
+    // its window is over: `cancelling` at once, `cancelled` once its matches are closed.
+    let mut t = tournament(&server.http, r["tournament"].as_str().unwrap());
+    for _ in 0..50 {
+        if t["status"] != "cancelling" {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        t = tournament(&server.http, r["tournament"].as_str().unwrap());
+    }
     assert_eq!(t["status"], "cancelled", "{t}");
     assert!(t["progress"]["done"].as_u64().unwrap() < t["progress"]["total"].as_u64().unwrap());
     server.terminate();

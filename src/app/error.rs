@@ -183,10 +183,15 @@ error_codes! {
     TooFewEntrants = "too_few_entrants",
     /// More tournament entrants than this server takes.
     TooManyEntrants = "too_many_entrants",
+    /// The connection limit (of the server, or of this client address) is reached, or
+    /// this connection serves health checks only.
+    TooManyConnections = "too_many_connections",
     /// The open-match limit (of the server, or of this client address) is reached.
     TooManyMatches = "too_many_matches",
     /// The limit of streams and long-polls held at once (per token or client address).
     TooManyStreams = "too_many_streams",
+    /// This client address asked for its new exact solutions of the minute.
+    TooManySolves = "too_many_solves",
     /// The running-tournament limit (of the server, or of this client address).
     TooManyTournaments = "too_many_tournaments",
     /// The running-training limit of this client address is reached.
@@ -219,6 +224,15 @@ impl fmt::Display for ErrorCode {
     }
 }
 
+/// The longest message [`AppError::cut_echo`] keeps whole, in bytes.
+const MESSAGE_LIMIT: usize = 512;
+
+/// How much of a longer message's start [`AppError::cut_echo`] keeps, in bytes.
+const KEEP_START: usize = 240;
+
+/// How much of a longer message's end [`AppError::cut_echo`] keeps, in bytes.
+const KEEP_END: usize = 200;
+
 /// A failed use case.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AppError {
@@ -246,12 +260,32 @@ pub struct Owner {
 }
 
 impl AppError {
-    /// An error of `kind` with `code` and `message`.
+    /// `message` as a client is sent it: whole up to 512 bytes; a longer one (it echoes a
+    /// long input) keeps its first 240 and last 200 bytes, cut on character boundaries and
+    /// joined by `… (N bytes cut) …`, so that the advice that usually ends a message
+    /// survives. Every error message goes through it: [`AppError::new`],
+    /// [`AppError::public_message`] and the REST front end's own errors.
+    pub fn cut_echo(message: impl Into<String>) -> String {
+        let message = message.into();
+        if message.len() <= MESSAGE_LIMIT {
+            return message;
+        }
+        let head = message.floor_char_boundary(KEEP_START);
+        let tail = message.ceil_char_boundary(message.len() - KEEP_END);
+        format!(
+            "{}… ({} bytes cut) …{}",
+            &message[..head],
+            tail - head,
+            &message[tail..]
+        )
+    }
+
+    /// An error of `kind` with `code` and `message` (cut by [`AppError::cut_echo`]).
     pub fn new(kind: ErrorKind, code: ErrorCode, message: impl Into<String>) -> AppError {
         AppError {
             kind,
             code,
-            message: message.into(),
+            message: AppError::cut_echo(message),
             retry_after: None,
             owner: None,
         }
@@ -311,11 +345,12 @@ impl AppError {
     pub fn internal(detail: impl Into<String>) -> AppError {
         AppError::new(ErrorKind::Internal, ErrorCode::Internal, detail)
     }
-    /// The message a client may see (internal detail is replaced).
+    /// The message a client may see (internal detail is replaced), cut by
+    /// [`AppError::cut_echo`].
     pub fn public_message(&self) -> String {
         match self.kind {
             ErrorKind::Internal => "internal server error; the server log has the detail".into(),
-            _ => self.message.clone(),
+            _ => AppError::cut_echo(self.message.as_str()),
         }
     }
 }
@@ -350,6 +385,71 @@ impl From<StoreError> for AppError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_short_message_is_kept_whole() {
+        for m in ["", "what to fix", &"x".repeat(MESSAGE_LIMIT)] {
+            assert_eq!(AppError::cut_echo(m), m);
+        }
+    }
+
+    #[test]
+    fn a_long_message_keeps_its_start_and_its_end() {
+        let input = "y".repeat(60_000);
+        let m = format!("no policy with id or name {input:?} (GET /v1/policies lists them)");
+        let cut = AppError::cut_echo(m.as_str());
+        assert!(cut.len() <= MESSAGE_LIMIT, "{} bytes", cut.len());
+        assert!(cut.starts_with(&m[..KEEP_START]), "{cut}");
+        assert!(cut.ends_with(&m[m.len() - KEEP_END..]), "{cut}");
+        let gone = m.len() - KEEP_START - KEEP_END;
+        assert!(cut.contains(&format!("… ({gone} bytes cut) …")), "{cut}");
+    }
+
+    #[test]
+    fn a_cut_falls_on_character_boundaries() {
+        // Two, three and four bytes a character, so that 240 and the end's 200 fall inside
+        // one for some of them: the cut keeps whole characters, up to 3 bytes fewer.
+        for c in ['é', '€', '🦀'] {
+            let m: String = std::iter::repeat_n(c, 1000).collect();
+            let cut = AppError::cut_echo(m.as_str());
+            assert!(cut.len() <= MESSAGE_LIMIT, "{c}: {} bytes", cut.len());
+            let (head, tail) = cut.split_once('…').expect("the mark");
+            assert!(
+                head.chars().all(|h| h == c) && (KEEP_START - 3..=KEEP_START).contains(&head.len()),
+                "{c}: {head}"
+            );
+            let tail = tail.rsplit_once('…').expect("the mark").1;
+            assert!(
+                tail.chars().all(|t| t == c) && (KEEP_END - 3..=KEEP_END).contains(&tail.len()),
+                "{c}: {tail}"
+            );
+        }
+    }
+
+    #[test]
+    fn every_constructor_cuts_its_message() {
+        let long = "z".repeat(10_000);
+        for e in [
+            AppError::new(ErrorKind::Conflict, ErrorCode::PolicyExists, long.as_str()),
+            AppError::invalid(ErrorCode::InvalidName, long.as_str()),
+            AppError::not_found(ErrorCode::PolicyNotFound, long.as_str()),
+            AppError::unprocessable(ErrorCode::PolicyMismatch, long.as_str()),
+            AppError::precondition(ErrorCode::MatchOver, long.as_str()),
+            AppError::exhausted(ErrorCode::TooManyMatches, long.as_str(), Duration::ZERO),
+            AppError::internal(long.as_str()),
+            AppError::from(StoreError::NotFound(long.clone())),
+        ] {
+            assert!(
+                e.message.len() <= MESSAGE_LIMIT,
+                "{:?}: {} bytes",
+                e.code,
+                e.message.len()
+            );
+        }
+        let mut e = AppError::invalid(ErrorCode::InvalidName, "short");
+        e.message = long;
+        assert!(e.public_message().len() <= MESSAGE_LIMIT);
+    }
 
     #[test]
     fn every_code_serialises_as_its_name() {

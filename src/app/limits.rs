@@ -3,16 +3,23 @@
 //! open. A caller over a limit is answered 429 (`RESOURCE_EXHAUSTED` over gRPC) with a
 //! `Retry-After`, and everyone else is served as before.
 //!
-//! Per-address limits are off unless set: the project's own load tool, tests and demo run
-//! many agents from 127.0.0.1. A held resource is a [`Permit`]: it is counted while the
-//! permit lives and released when it drops, however its holder ends.
+//! Per-address limits are on by default, each a share of the server's global limit
+//! ([`Limits::shares`]), so that a server started with the README's first command can be
+//! exposed: one stranger cannot take every match, training or tournament slot. The
+//! project's load tool, tests and demo, which run many agents from 127.0.0.1, turn them
+//! off explicitly ([`Limits::off`]). Every limit is per server (per replica, on a shared
+//! database). A held resource is a [`Permit`]: it is counted while the permit lives and
+//! released when it drops, however its holder ends; the server's global limit of open
+//! matches is a count of the same permits, so it is exact under any concurrency.
 
 use std::collections::HashMap;
 use std::net::IpAddr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use super::connections::CONNECTIONS_PER_ADDRESS;
 use super::error::{AppError, ErrorCode};
+use super::solutions::SOLVES_PER_ADDRESS;
 
 /// The limits per caller. `None` is no limit.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -27,18 +34,61 @@ pub struct Limits {
     pub streams_per_address: Option<usize>,
     /// Streams and long-polls one seat or entrant token may hold open.
     pub streams_per_token: Option<usize>,
+    /// Connections one client address may hold, both ports together (a trusted proxy's
+    /// count only against the server's limit).
+    pub connections_per_address: Option<usize>,
+    /// New exact solutions (games not solved before) one client address may ask for in a
+    /// minute: `POST /v1/solutions`, and `nash` or `random` on a custom game.
+    pub solves_per_address: Option<usize>,
 }
 
-impl Default for Limits {
-    fn default() -> Self {
+/// Streams and long-polls one client address may hold open by default.
+pub const STREAMS_PER_ADDRESS: usize = 1024;
+
+/// Streams and long-polls one token may hold open by default: an agent needs one; a
+/// reconnect may overlap the old stream for a moment.
+pub const STREAMS_PER_TOKEN: usize = 4;
+
+impl Limits {
+    /// The per-address shares of a server's global limits: an eighth of its open
+    /// matches, a third of its training slots (workers and queue), a quarter of its
+    /// running tournaments (each at least 1), [`STREAMS_PER_ADDRESS`] streams,
+    /// [`CONNECTIONS_PER_ADDRESS`] connections and [`SOLVES_PER_ADDRESS`] solves a minute.
+    pub fn shares(
+        max_open_matches: usize,
+        training_slots: usize,
+        max_tournaments: usize,
+    ) -> Limits {
+        Limits {
+            matches_per_address: Some((max_open_matches / 8).max(1)),
+            trainings_per_address: Some((training_slots / 3).max(1)),
+            tournaments_per_address: Some((max_tournaments / 4).max(1)),
+            streams_per_address: Some(STREAMS_PER_ADDRESS),
+            streams_per_token: Some(STREAMS_PER_TOKEN),
+            connections_per_address: Some(CONNECTIONS_PER_ADDRESS),
+            solves_per_address: Some(SOLVES_PER_ADDRESS),
+        }
+    }
+
+    /// No per-address limit (the per-token stream limit stays): for a load tool or a test
+    /// that runs many agents from one address.
+    pub fn off() -> Limits {
         Limits {
             matches_per_address: None,
             trainings_per_address: None,
             tournaments_per_address: None,
             streams_per_address: None,
-            // An agent needs one; a reconnect may overlap the old stream for a moment.
-            streams_per_token: Some(4),
+            streams_per_token: Some(STREAMS_PER_TOKEN),
+            connections_per_address: None,
+            solves_per_address: None,
         }
+    }
+}
+
+impl Default for Limits {
+    /// The shares of the default global limits ([`super::AppConfig::default`]).
+    fn default() -> Self {
+        Limits::shares(10_000, 1 + 8, 8)
     }
 }
 
@@ -106,18 +156,21 @@ pub(crate) enum Held {
 }
 
 impl Held {
-    fn refusal(self, whose: &str, limit: usize) -> AppError {
+    fn refusal(self, whose: &str, held: usize, limit: usize, asked: usize) -> AppError {
         let (code, what, after) = match self {
             Held::Match => (ErrorCode::TooManyMatches, "open matches", 1),
             Held::Training => (ErrorCode::TooManyTrainings, "trainings", 5),
             Held::Tournament => (ErrorCode::TooManyTournaments, "running tournaments", 10),
             Held::Stream => (ErrorCode::TooManyStreams, "open streams and long-polls", 1),
         };
+        let more = if asked > 1 {
+            format!("; {asked} more do not fit: ask for fewer, end some, or retry later")
+        } else {
+            "; end one or retry later".into()
+        };
         AppError::exhausted(
             code,
-            format!(
-                "{whose} holds {limit} {what}, the limit of this server; end one or retry later"
-            ),
+            format!("{whose} holds {held} {what} and this server's limit is {limit}{more}"),
             Duration::from_secs(after),
         )
     }
@@ -126,6 +179,8 @@ impl Held {
 /// Who a count belongs to.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 enum Key {
+    /// Everyone: the server's global limit.
+    Server,
     Address(IpAddr),
     /// A token, by hash.
     Token([u8; 32]),
@@ -169,7 +224,27 @@ impl Limiter {
         per_address: Option<usize>,
         token: Option<(&[u8; 32], Option<usize>)>,
     ) -> Result<Permit, AppError> {
+        let mut permits = self.acquire_many(held, caller, per_address, None, token, 1)?;
+        Ok(permits.pop().expect("one permit"))
+    }
+
+    /// Counts `n` of `held` at once, each its own permit: for the caller's address (under
+    /// `per_address`), for the whole server (under `global`) and, when given, for a token
+    /// (under `per_token`). All `n` or none: a refusal counts nothing. Every check and
+    /// count happens under one lock, so concurrent callers never pass a limit together.
+    pub(crate) fn acquire_many(
+        &self,
+        held: Held,
+        caller: &Caller,
+        per_address: Option<usize>,
+        global: Option<usize>,
+        token: Option<(&[u8; 32], Option<usize>)>,
+        n: usize,
+    ) -> Result<Vec<Permit>, AppError> {
         let mut wanted: Vec<((Held, Key), usize, &str)> = Vec::new();
+        if let Some(max) = global {
+            wanted.push(((held, Key::Server), max, "this server"));
+        }
         if let (Some(addr), Some(max)) = (caller.address, per_address) {
             wanted.push(((held, Key::Address(addr)), max, "this client address"));
         }
@@ -178,19 +253,21 @@ impl Limiter {
         }
         let mut counts = self.counts.lock().expect("lock");
         for (key, max, whose) in &wanted {
-            if counts.get(key).copied().unwrap_or(0) >= *max {
-                return Err(held.refusal(whose, *max));
+            let now = counts.get(key).copied().unwrap_or(0);
+            if now + n > *max {
+                return Err(held.refusal(whose, now, *max, n));
             }
         }
-        let mut keys = Vec::with_capacity(wanted.len());
-        for (key, _, _) in wanted {
-            *counts.entry(key.clone()).or_insert(0) += 1;
-            keys.push(key);
+        for (key, _, _) in &wanted {
+            *counts.entry(key.clone()).or_insert(0) += n;
         }
-        Ok(Permit {
-            counts: self.counts.clone(),
-            keys,
-        })
+        let keys: Vec<(Held, Key)> = wanted.into_iter().map(|(k, _, _)| k).collect();
+        Ok((0..n)
+            .map(|_| Permit {
+                counts: self.counts.clone(),
+                keys: keys.clone(),
+            })
+            .collect())
     }
 
     /// How many `held` the caller's address holds now.
@@ -220,6 +297,47 @@ mod tests {
         assert_eq!(behind("10.0.0.1", &headers), Caller::at(ip("1.2.3.4")));
         // No header: the proxy itself.
         assert_eq!(behind("10.0.0.1", &[]), Caller::at(ip("10.0.0.1")));
+    }
+
+    #[test]
+    fn per_address_limits_are_on_by_default_as_shares_of_the_global_ones() {
+        let config = crate::app::AppConfig::default();
+        let l = &config.limits;
+        assert_eq!(l.matches_per_address, Some(config.max_open_matches / 8));
+        assert_eq!(
+            l.trainings_per_address,
+            Some((config.training_workers + config.training_queue) / 3)
+        );
+        assert_eq!(
+            l.tournaments_per_address,
+            Some(config.max_running_tournaments / 4)
+        );
+        assert_eq!(l.streams_per_address, Some(STREAMS_PER_ADDRESS));
+        assert_eq!(Limits::off().matches_per_address, None);
+    }
+
+    #[test]
+    fn many_permits_are_taken_all_or_none_under_the_global_limit() {
+        let limiter = Limiter::default();
+        let me = Caller::at("10.0.0.1".parse().unwrap());
+        let other = Caller::at("10.0.0.2".parse().unwrap());
+        let mine = limiter
+            .acquire_many(Held::Match, &me, None, Some(10), None, 8)
+            .unwrap();
+        assert_eq!(mine.len(), 8);
+        // Three more do not fit, whoever asks: nothing is counted.
+        let e = limiter
+            .acquire_many(Held::Match, &other, None, Some(10), None, 3)
+            .unwrap_err();
+        assert_eq!(e.code, ErrorCode::TooManyMatches);
+        let two = limiter
+            .acquire_many(Held::Match, &other, None, Some(10), None, 2)
+            .unwrap();
+        drop(mine);
+        assert_eq!(two.len(), 2);
+        limiter
+            .acquire_many(Held::Match, &me, None, Some(10), None, 8)
+            .unwrap();
     }
 
     #[test]

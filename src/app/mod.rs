@@ -6,12 +6,15 @@
 //! few microseconds and never across an `.await`; CPU-heavy work (training, exact solves,
 //! reference policies) runs on the blocking pool.
 
+pub mod connections;
+pub mod defaults;
 mod error;
 mod limits;
 mod matches;
 mod metrics;
 mod policies;
 mod replicas;
+mod solutions;
 pub mod states;
 mod tokens;
 mod tournaments;
@@ -19,11 +22,15 @@ mod trainings;
 pub mod views;
 mod worlds;
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+pub use connections::{
+    Admission, ConnectionLimits, Connections, HEALTH_ONLY, Slot, is_health_check,
+    too_many_connections,
+};
 pub use error::{AppError, ErrorCode, ErrorKind, Owner};
 pub use limits::{Caller, Limits, Permit};
 pub use matches::{
@@ -88,6 +95,8 @@ pub struct AppConfig {
     pub tournament_grace: Duration,
     /// Capacity per client address and per token.
     pub limits: Limits,
+    /// Connections on both ports together (the per-address share is in `limits`).
+    pub connections: ConnectionLimits,
     /// Proxies whose `X-Forwarded-For` names the client (none: the peer is the client).
     pub trusted_proxies: Vec<std::net::IpAddr>,
     /// Leases and advertised addresses, for several servers on one database.
@@ -115,6 +124,7 @@ impl Default for AppConfig {
             pairing_workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
             tournament_grace: Duration::from_secs(30),
             limits: Limits::default(),
+            connections: ConnectionLimits::default(),
             trusted_proxies: Vec::new(),
             replica: ReplicaConfig::default(),
         }
@@ -131,8 +141,8 @@ struct Inner {
     config: AppConfig,
     store: Arc<dyn Store>,
     policies: policies::Registry,
-    /// Exact solutions by the spec's JSON text.
-    solutions: Mutex<HashMap<String, Arc<NashSolution>>>,
+    /// Exact solutions by the spec's JSON text (bounded), and solves per address.
+    solutions: solutions::Solutions,
     matches: matches::Matches,
     trainings: trainings::Trainings,
     tournaments: tournaments::Tournaments,
@@ -141,6 +151,7 @@ struct Inner {
     /// dm_env_rpc worlds: which match each is, and who sits in it.
     worlds: worlds::Worlds,
     limiter: limits::Limiter,
+    connections: Arc<Connections>,
     metrics: Metrics,
     ready: AtomicBool,
     /// This process among the servers of the database.
@@ -189,13 +200,23 @@ pub(crate) fn random_seed() -> u64 {
     u64::from_str_radix(&random_hex(8), 16).unwrap_or(0) & ((1 << 53) - 1)
 }
 
-/// The preset a spec is, or `custom`.
-pub fn game_name(spec: &GameSpec) -> String {
+/// The preset a spec is, if it is one.
+fn preset_of(spec: &GameSpec) -> Option<&'static str> {
     PRESET_NAMES
         .iter()
+        .copied()
         .find(|n| preset(n).as_ref() == Some(spec))
-        .map(|n| n.to_string())
-        .unwrap_or_else(|| "custom".into())
+}
+
+/// The preset a spec is, or `custom`.
+pub fn game_name(spec: &GameSpec) -> String {
+    preset_of(spec).unwrap_or("custom").to_string()
+}
+
+/// Whether `spec` is no preset: its references are made on first use, and its solves are
+/// held to the solver's limit and counted per caller.
+pub(crate) fn is_custom(spec: &GameSpec) -> bool {
+    preset_of(spec).is_none()
 }
 
 /// `n` random bytes from the operating system, hex-encoded.
@@ -242,6 +263,8 @@ impl App {
     /// the background tasks (match expiry, the episode writer). Needs a tokio runtime.
     pub async fn start(config: AppConfig, store: Arc<dyn Store>) -> Result<App, AppError> {
         let replica = replicas::Replica::new(&config.replica);
+        let solutions =
+            solutions::Solutions::new(solutions::SOLUTION_CACHE, config.limits.solves_per_address);
         let app = App {
             inner: Arc::new(Inner {
                 matches: matches::Matches::new(store.clone(), replica.id.clone()),
@@ -252,10 +275,15 @@ impl App {
                 )),
                 worlds: Default::default(),
                 limiter: Default::default(),
+                connections: Connections::new(
+                    config.connections.clone(),
+                    config.limits.connections_per_address,
+                    config.trusted_proxies.clone(),
+                ),
                 config,
                 store,
                 policies: Default::default(),
-                solutions: Mutex::new(HashMap::new()),
+                solutions,
                 metrics: Metrics::default(),
                 ready: AtomicBool::new(false),
                 replica,
@@ -310,6 +338,11 @@ impl App {
         &self.inner.config
     }
 
+    /// The connections both front ends hold.
+    pub fn connections(&self) -> &Arc<Connections> {
+        &self.inner.connections
+    }
+
     /// Counters for `/metrics`.
     pub fn metrics(&self) -> &Metrics {
         &self.inner.metrics
@@ -330,7 +363,16 @@ impl App {
         self.inner.trainings.active()
     }
 
-    fn check_admin(&self, given: Option<&str>) -> Result<(), AppError> {
+    /// Whether the server is stopping: long work (a training, a learner entrant's
+    /// preparation) ends at its next look.
+    pub(crate) fn is_stopping(&self) -> bool {
+        self.inner.stopping.load(Ordering::SeqCst)
+    }
+
+    /// The admin token, where the server has one: 401 `admin_token_required` without it,
+    /// 403 `bad_admin_token` for a wrong one. Each transport checks it before it reads the
+    /// rest of a guarded request, so that a stranger's request gets the same answer on both.
+    pub(crate) fn check_admin(&self, given: Option<&str>) -> Result<(), AppError> {
         let Some(want) = &self.inner.config.admin_token else {
             return Ok(());
         };
@@ -362,23 +404,43 @@ impl App {
             .collect()
     }
 
-    /// The exact solution of `spec` (cached), solved on the blocking pool.
+    /// The exact solution of `spec` (cached), solved on the blocking pool, for the
+    /// server's own work (uncounted).
     pub(crate) async fn nash(&self, spec: &GameSpec) -> Result<Arc<NashSolution>, AppError> {
+        self.nash_for(spec, &Caller::default()).await
+    }
+
+    /// The exact solution of `spec` for `caller`: from the cache, or solved anew, which
+    /// counts against the caller's solves a minute ([`Limits::solves_per_address`]).
+    pub(crate) async fn nash_for(
+        &self,
+        spec: &GameSpec,
+        caller: &Caller,
+    ) -> Result<Arc<NashSolution>, AppError> {
         let key = spec.to_json().to_string();
-        if let Some(s) = self.inner.solutions.lock().expect("lock").get(&key) {
-            return Ok(s.clone());
+        if let Some(s) = self.inner.solutions.get(&key) {
+            return Ok(s);
         }
+        // The presets are solved at start whatever their size, and a fixed few: only a
+        // custom game is held to the solver's limit and counts as the caller's solve.
+        let custom = is_custom(spec);
         let game = Game::new(spec.clone());
         let live = game.live_states().count();
-        if live > self.inner.config.max_solve_states {
+        if custom && live > self.inner.config.max_solve_states {
             return Err(AppError::new(
                 ErrorKind::TooLarge,
                 ErrorCode::GameTooLarge,
                 format!(
-                    "the game has {live} live states; this server solves at most {}",
+                    "the game has {live} live states; the solver's limit on this server is {} \
+                     (a smaller grid or fewer actions fits)",
                     self.inner.config.max_solve_states
                 ),
             ));
+        }
+        if custom {
+            self.inner
+                .solutions
+                .admit(caller, std::time::Instant::now())?;
         }
         let solved = tokio::task::spawn_blocking(move || {
             crate::solve::shapley(
@@ -390,18 +452,18 @@ impl App {
         .await
         .map_err(|e| AppError::internal(format!("solver panicked: {e}")))?;
         let solved = Arc::new(solved);
-        self.inner
-            .solutions
-            .lock()
-            .expect("lock")
-            .insert(key, solved.clone());
+        self.inner.solutions.insert(key, solved.clone());
         Ok(solved)
     }
 
     /// The exact solution of a preset or a spec.
-    pub async fn solution(&self, game: &GameInput) -> Result<SolutionView, AppError> {
+    pub async fn solution(
+        &self,
+        game: &GameInput,
+        caller: &Caller,
+    ) -> Result<SolutionView, AppError> {
         let spec = game.resolve()?;
-        let nash = self.nash(&spec).await?;
+        let nash = self.nash_for(&spec, caller).await?;
         let g = Game::new(spec.clone());
         let at_start = |role| {
             g.start_state().map(|s| {

@@ -1,7 +1,7 @@
 //! The policy registry: reference policies (the learned ones shipped as policy documents
-//! in `references/`, embedded in the binary; `nash` and `random` built at start),
-//! uploads, look-ups by id or name, and their exact exploitability from the start and
-//! over every start.
+//! in `references/`, embedded in the binary; `nash` and `random` built at start for the
+//! presets, and on first use for any other game), uploads, look-ups by id or name, and
+//! their exact exploitability from the start and over every start.
 //!
 //! References carry a version (`learn::references::REFERENCE_VERSION`, in each document's
 //! metadata). At start, a stored reference whose content differs from the shipped one of
@@ -15,8 +15,9 @@ use rust_embed::RustEmbed;
 use sha2::{Digest, Sha256};
 
 use super::error::{AppError, ErrorCode, ErrorKind};
+use super::limits::Caller;
 use super::views::PolicyView;
-use super::{App, game_name, now_ms};
+use super::{App, game_name, is_custom, now_ms};
 use crate::game::{Game, GameSpec, PRESET_NAMES, Role, preset};
 use crate::learn::references::{Manifest, plans, read_set};
 use crate::policy::{Policy, PolicyMeta, PolicyTable};
@@ -152,21 +153,8 @@ pub fn reference_policies(
     let mut out = Vec::new();
     let named = |role: Role, algo: &str| format!("{preset_name}/{role}/{algo}");
     for role in Role::BOTH {
-        for (algo, table) in [
-            ("nash", nash.policy(role).clone()),
-            ("random", PolicyTable::uniform(&game, role)),
-        ] {
-            let policy = Policy {
-                game: spec.clone(),
-                meta: PolicyMeta {
-                    algorithm: algo.into(),
-                    parameters: serde_json::json!({}),
-                    iterations: 0,
-                    seed: 0,
-                },
-                table,
-            };
-            out.push((named(role, algo), policy));
+        for algo in CONSTRUCTED {
+            out.push((named(role, algo), constructed(&game, &nash, role, algo)));
         }
     }
     progress(&format!("loading the shipped references of {preset_name}"));
@@ -174,6 +162,28 @@ pub fn reference_policies(
     let prefix = format!("{preset_name}/");
     out.extend(shipped.into_iter().filter(|(n, _)| n.starts_with(&prefix)));
     out
+}
+
+/// The references every game has, made rather than learned: the exact solution and the
+/// uniform policy.
+pub const CONSTRUCTED: [&str; 2] = ["nash", "random"];
+
+/// The constructed reference `algo` (one of [`CONSTRUCTED`]) for `role` of `game`.
+fn constructed(game: &Game, nash: &crate::solve::NashSolution, role: Role, algo: &str) -> Policy {
+    let table = match algo {
+        "nash" => nash.policy(role).clone(),
+        _ => PolicyTable::uniform(game, role),
+    };
+    Policy {
+        game: game.spec().clone(),
+        meta: PolicyMeta {
+            algorithm: algo.into(),
+            parameters: serde_json::json!({}),
+            iterations: 0,
+            seed: 0,
+        },
+        table,
+    }
 }
 
 /// The version of a reference document (its metadata), when it has one.
@@ -300,8 +310,18 @@ impl App {
         name: String,
         policy: Policy,
     ) -> Result<String, AppError> {
+        self.store_once(name, policy, false).await
+    }
+
+    /// [`App::store_policy_once`], as a reference or not.
+    async fn store_once(
+        &self,
+        name: String,
+        policy: Policy,
+        reference: bool,
+    ) -> Result<String, AppError> {
         let hash = policy.content_hash();
-        match self.store_policy(name.clone(), policy, false).await {
+        match self.store_policy(name.clone(), policy, reference).await {
             Ok(view) => Ok(view.id),
             Err(e) if e.kind == ErrorKind::Conflict => {
                 let rec = self.inner.store.get_policy_by_name(&name).await?;
@@ -378,17 +398,10 @@ impl App {
     /// the error lists the full names it stands for.
     pub fn policy(&self, id_or_name: &str) -> Result<Arc<StoredPolicy>, AppError> {
         self.inner.policies.get(id_or_name).ok_or_else(|| {
-            let suffix = format!("/{id_or_name}");
             let full: Vec<String> = if id_or_name.contains('/') {
                 Vec::new()
             } else {
-                self.inner
-                    .policies
-                    .list()
-                    .into_iter()
-                    .filter(|p| p.reference && p.name.ends_with(&suffix))
-                    .map(|p| p.name)
-                    .collect()
+                self.references_labelled(id_or_name)
             };
             let message = if full.is_empty() {
                 format!("no policy with id or name {id_or_name:?} (GET /v1/policies lists them)")
@@ -468,6 +481,52 @@ impl App {
         self.store_policy(name.to_string(), policy, false).await
     }
 
+    /// Makes the constructed references ([`CONSTRUCTED`]) of a custom game that `wanted`
+    /// names (a label and the role it would play), as the presets' are made at start:
+    /// solved (a new solve counts against `caller`'s solves a minute; the uniform policy
+    /// needs the solution for its exploitability), stored and listed under
+    /// [`reference_game`]`/ROLE/LABEL`, and from then on found by [`App::seat_policy`].
+    pub(crate) async fn make_references(
+        &self,
+        wanted: &[(&str, Role)],
+        spec: &GameSpec,
+        caller: &Caller,
+    ) -> Result<(), AppError> {
+        if !is_custom(spec) {
+            return Ok(());
+        }
+        for &(label, role) in wanted {
+            let Some(algo) = CONSTRUCTED.into_iter().find(|c| *c == label) else {
+                continue;
+            };
+            let name = format!("{}/{role}/{algo}", reference_game(spec));
+            if self.inner.policies.get(&name).is_some() {
+                continue;
+            }
+            let nash = self.nash_for(spec, caller).await?;
+            let policy = constructed(&Game::new(spec.clone()), &nash, role, algo);
+            self.store_once(name, policy, true).await?;
+        }
+        Ok(())
+    }
+
+    /// The full names of the references whose label (the last part) is `label`.
+    fn references_labelled(&self, label: &str) -> Vec<String> {
+        let suffix = format!("/{label}");
+        self.inner
+            .policies
+            .list()
+            .into_iter()
+            .filter(|p| p.reference && p.name.ends_with(&suffix))
+            .map(|p| p.name)
+            .collect()
+    }
+
+    /// Whether `label` is the label of a learned reference (`minimax-q`).
+    fn is_learned_label(&self, label: &str) -> bool {
+        !CONSTRUCTED.contains(&label) && !self.references_labelled(label).is_empty()
+    }
+
     /// A policy able to play `role` in `spec`.
     pub(crate) fn seat_policy(
         &self,
@@ -475,11 +534,29 @@ impl App {
         spec: &GameSpec,
         role: Role,
     ) -> Result<Arc<StoredPolicy>, AppError> {
-        // A bare label (`minimax-q`) names the preset's reference policy for the role.
-        let full = format!("{}/{role}/{id_or_name}", super::game_name(spec));
+        // A bare label (`minimax-q`) names the game's reference policy for the role.
+        let full = format!("{}/{role}/{id_or_name}", reference_game(spec));
         let p = match self.policy(id_or_name) {
             Err(e) if !id_or_name.contains('/') && !id_or_name.starts_with("pol_") => {
-                self.policy(&full).map_err(|_| e)?
+                self.policy(&full).map_err(|_| {
+                    if is_custom(spec) && self.is_learned_label(id_or_name) {
+                        AppError::not_found(
+                            ErrorCode::PolicyNotFound,
+                            format!(
+                                "no reference {id_or_name:?} exists for this custom game: \
+                                 the learned references are trained for the presets only \
+                                 (GET /v1/presets), while `nash` and `random` exist for every \
+                                 game; for a {id_or_name} on this game, enter a learner entrant \
+                                 in a tournament ({{\"learner\": {{\"algorithm\": \
+                                 \"{id_or_name}\"}}}}, or `train:{id_or_name}@N` in \
+                                 `territory tournament`), train one (POST /v1/trainings), or \
+                                 upload a policy (POST /v1/policies)"
+                            ),
+                        )
+                    } else {
+                        e
+                    }
+                })?
             }
             other => other?,
         };
@@ -490,6 +567,18 @@ impl App {
             )
         })?;
         Ok(p)
+    }
+}
+
+/// The game part of a reference policy's name: the preset's name, or for any other game
+/// `custom-` and 12 hex digits of a SHA-256 of its rules, so that each custom game's
+/// references have names of their own.
+pub fn reference_game(spec: &GameSpec) -> String {
+    if is_custom(spec) {
+        let digest = Sha256::digest(spec.to_json().to_string().as_bytes());
+        format!("custom-{}", &hex::encode(digest)[..12])
+    } else {
+        game_name(spec)
     }
 }
 

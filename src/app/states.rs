@@ -88,10 +88,13 @@ named_enum! {
         Running = "running",
         /// Every pairing is stored.
         Finished = "finished",
-        /// Cancelled by an operator; stored pairings stay.
+        /// Cancelled by its owner or an operator; stored pairings stay.
         Cancelled = "cancelled",
         /// Its preparation failed (see its error).
         Failed = "failed",
+        /// Cancelled; its work (training learner entrants, open matches) is stopping,
+        /// then it is `cancelled`.
+        Cancelling = "cancelling",
     }
 }
 
@@ -118,13 +121,20 @@ named_enum! {
         Failed = "failed",
         /// Cut by a server stop or crash.
         Interrupted = "interrupted",
+        /// Cancelled; its worker is stopping, then it is `cancelled`.
+        Cancelling = "cancelling",
+        /// Cancelled by its owner or an operator before it finished; no policy is stored.
+        Cancelled = "cancelled",
     }
 }
 
 impl TrainingStatus {
     /// Whether it no longer changes.
     pub fn is_final(self) -> bool {
-        !matches!(self, TrainingStatus::Queued | TrainingStatus::Running)
+        !matches!(
+            self,
+            TrainingStatus::Queued | TrainingStatus::Running | TrainingStatus::Cancelling
+        )
     }
 }
 

@@ -53,6 +53,43 @@ pub enum Refused {
 }
 
 impl App {
+    /// Whether a caller may change what an owner token opens (a tournament, a training):
+    /// the operator's admin token when the server has one, or the owner token the creation
+    /// returned, whose hash (hex) is `owner_hash` (`None` for a record from before owner
+    /// tokens: only the operator may change it). `what` names it in the refusal.
+    pub(crate) async fn check_owner(
+        &self,
+        owner_hash: Option<&str>,
+        admin: Option<&str>,
+        token: Option<&str>,
+        what: &str,
+    ) -> Result<(), AppError> {
+        if let (Some(_), Some(_)) = (admin, &self.inner.config.admin_token) {
+            return self.check_admin(admin);
+        }
+        let Some(token) = token.filter(|t| !t.is_empty()) else {
+            return Err(AppError::new(
+                ErrorKind::Unauthenticated,
+                ErrorCode::MissingToken,
+                format!(
+                    "changing {what} needs its owner token (the `owner_token` its creation \
+                     returned) as Authorization: Bearer <token> (REST) or authorization \
+                     metadata (gRPC), or the operator's x-admin-token"
+                ),
+            ));
+        };
+        let given = hash(token);
+        let owns = owner_hash
+            .and_then(|h| hex::decode(h).ok())
+            .and_then(|h| TokenHash::try_from(h.as_slice()).ok())
+            .is_some_and(|want| same(&want, &given));
+        if owns {
+            Ok(())
+        } else {
+            Err(self.refused(Refused::NotHere(given), what).await)
+        }
+    }
+
     /// The error for a refused token: 401 `missing_token`, 401 `invalid_token` or 403
     /// `wrong_token`. `what` names what the token was sent to (`this match`, ...).
     pub(crate) async fn refused(&self, refused: Refused, what: &str) -> AppError {

@@ -12,10 +12,12 @@ use tokio::sync::{Semaphore, watch};
 use super::error::{AppError, ErrorCode, ErrorKind};
 use super::limits::{Caller, Held};
 use super::states::TrainingStatus;
-use super::views::TrainingView;
-use super::{App, AppConfig, GameInput, game_name, now_ms, random_hex};
+use super::views::{CreatedTraining, TrainingView};
+use super::{App, AppConfig, GameInput, game_name, now_ms, random_hex, tokens};
 use crate::game::{Game, Role};
-use crate::learn::{AnyLearner, LearnerSpec, TrainConfig, build_learner, train, trained_policy};
+use crate::learn::{
+    AnyLearner, LearnerSpec, TrainConfig, build_learner, train_until, trained_policy,
+};
 use crate::store::TrainingRecord;
 
 /// A request to train a defender and an invader against each other.
@@ -60,6 +62,11 @@ impl Trainings {
         }
     }
 
+    /// The job of training `id` when it runs here (its progress channel).
+    fn job(&self, id: &str) -> Option<watch::Sender<TrainingView>> {
+        self.jobs.read().expect("lock").get(id).cloned()
+    }
+
     /// A worker slot (tournaments train their learner entrants on the same workers).
     pub(crate) async fn permit(&self) -> Option<tokio::sync::OwnedSemaphorePermit> {
         self.workers.clone().acquire_owned().await.ok()
@@ -98,7 +105,7 @@ impl App {
         req: TrainingRequest,
         admin: Option<&str>,
         caller: &Caller,
-    ) -> Result<TrainingView, AppError> {
+    ) -> Result<CreatedTraining, AppError> {
         self.check_admin(admin)?;
         let spec = req.game.resolve()?;
         let game = Game::new(spec.clone());
@@ -147,7 +154,7 @@ impl App {
             .iter()
             .any(|s| s.algorithm == crate::learn::Algorithm::Nash)
         {
-            Some(self.nash(&spec).await?)
+            Some(self.nash_for(&spec, caller).await?)
         } else {
             None
         };
@@ -180,6 +187,7 @@ impl App {
         let now = now_ms();
         let id = format!("t_{}", random_hex(8));
         let seed = req.seed.unwrap_or_else(super::random_seed);
+        let (owner_token, owner_hash) = tokens::issue();
         let view = TrainingView {
             id: id.clone(),
             status: TrainingStatus::Queued,
@@ -199,6 +207,7 @@ impl App {
         let request = serde_json::json!({
             "game": spec.to_json(), "defender": req.defender, "invader": req.invader,
             "iterations": req.iterations, "seed": seed, "eval_every": eval_every, "eval_episodes": eval_episodes,
+            "owner_token_hash": hex::encode(owner_hash),
         })
         .to_string();
         // A worker free here runs it at once (its lease taken before it is stored, so that
@@ -214,12 +223,17 @@ impl App {
             },
             None => None,
         };
-        if let Err(e) = self
-            .inner
-            .store
-            .upsert_training(&record(&view, &request))
-            .await
-        {
+        let stored = async {
+            self.inner
+                .store
+                .insert_tokens(&[tokens::record(&owner_hash, &id, now)])
+                .await?;
+            self.inner
+                .store
+                .upsert_training(&record(&view, &request))
+                .await
+        };
+        if let Err(e) = stored.await {
             t.active.fetch_sub(1, Ordering::SeqCst);
             if here.is_some() {
                 self.release_lease(crate::store::LeaseKind::Training, &id)
@@ -238,6 +252,81 @@ impl App {
             app.until_training_ends(&id).await;
             app.inner.trainings.active.fetch_sub(1, Ordering::SeqCst);
         });
+        Ok(CreatedTraining {
+            training: view,
+            owner_token,
+        })
+    }
+
+    /// Cancels a queued or running training for its owner (the owner token its creation
+    /// returned) or the operator (the admin token). Answers at once: a job running here is
+    /// `cancelling` until its worker stops (within a second; it stores no policy), then
+    /// `cancelled`; a queued one is `cancelled` at once; one running on another replica is
+    /// answered with that replica's address; one already over is returned as it is.
+    pub async fn cancel_training(
+        &self,
+        id: &str,
+        admin: Option<&str>,
+        owner: Option<&str>,
+    ) -> Result<TrainingView, AppError> {
+        let rec = self
+            .inner
+            .store
+            .get_training(id)
+            .await
+            .map_err(|e| match e {
+                crate::store::StoreError::NotFound(_) => training_not_found(id),
+                e => e.into(),
+            })?;
+        let request: serde_json::Value = serde_json::from_str(&rec.request)
+            .map_err(|e| AppError::internal(format!("stored training {id}: {e}")))?;
+        self.check_owner(
+            request["owner_token_hash"].as_str(),
+            admin,
+            owner,
+            &format!("training {id:?}"),
+        )
+        .await?;
+        let local = self.inner.trainings.job(id);
+        if let Some(tx) = local {
+            tx.send_modify(|v| {
+                if !v.status.is_final() {
+                    v.status = TrainingStatus::Cancelling;
+                    v.updated_at_ms = now_ms();
+                }
+            });
+            return Ok(tx.borrow().clone());
+        }
+        let mut view = view_of_record(&rec)?;
+        if view.status.is_final() {
+            return Ok(view);
+        }
+        let kind = crate::store::LeaseKind::Training;
+        if let Some(holder) = self.holder(kind, id).await? {
+            return Err(AppError::elsewhere(&format!("training {id:?}"), holder));
+        }
+        // Queued, or left by a replica that died: cancelled here, under its lease so that
+        // no replica claims it meanwhile.
+        if !self.take_lease(kind, id).await? {
+            return Err(AppError {
+                retry_after: Some(std::time::Duration::from_secs(1)),
+                ..AppError::new(
+                    ErrorKind::Unavailable,
+                    ErrorCode::NotReady,
+                    format!("training {id:?} is being claimed this moment: retry"),
+                )
+            });
+        }
+        view.status = TrainingStatus::Cancelled;
+        view.updated_at_ms = now_ms();
+        let written = self
+            .inner
+            .store
+            .upsert_training_leased(&record(&view, &rec.request), &self.inner.replica.id)
+            .await;
+        self.release_lease(kind, id).await;
+        written?;
+        self.inner.trainings.ended.notify_waiters();
         Ok(view)
     }
 
@@ -248,20 +337,20 @@ impl App {
             let ended = self.inner.trainings.ended.notified();
             tokio::pin!(ended);
             ended.as_mut().enable();
-            let rx = self
-                .inner
-                .trainings
-                .jobs
-                .read()
-                .expect("lock")
-                .get(id)
-                .map(|tx| tx.subscribe());
+            let rx = self.inner.trainings.job(id).map(|tx| tx.subscribe());
             if let Some(mut rx) = rx {
                 let _ = rx.wait_for(|v| v.status.is_final()).await;
                 return;
             }
             match self.inner.store.get_training(id).await {
-                Ok(rec) if !matches!(rec.status.as_str(), "queued" | "running") => return,
+                Ok(rec)
+                    if rec
+                        .status
+                        .parse::<TrainingStatus>()
+                        .map_or(true, |s| s.is_final()) =>
+                {
+                    return;
+                }
                 Err(crate::store::StoreError::NotFound(_)) => return,
                 _ => {}
             }
@@ -328,6 +417,16 @@ impl App {
         let rec = self.inner.store.get_training(id).await?;
         let request = rec.request.clone();
         let mut view = view_of_record(&rec)?;
+        if view.status == TrainingStatus::Cancelling {
+            // Cancelled while its runner stopped.
+            view.status = TrainingStatus::Cancelled;
+            view.updated_at_ms = now_ms();
+            self.inner
+                .store
+                .upsert_training_leased(&record(&view, &request), &me)
+                .await?;
+            return Ok(());
+        }
         let planned = self.plan(&rec).await;
         let (game, defender, invader, config) = match planned {
             Ok(p) => p,
@@ -366,21 +465,26 @@ impl App {
             )));
         }
         let progress_tx = tx.clone();
+        let app = self.clone();
         let mut work = tokio::task::spawn_blocking(move || {
             let (mut d, mut i) = (defender, invader);
-            let run = train(&game, &mut d, &mut i, &config, &mut |done, curve| {
+            // A cancel, or a server stop: the run ends within a chunk of iterations.
+            let stop =
+                || progress_tx.borrow().status == TrainingStatus::Cancelling || app.is_stopping();
+            let progress = &mut |done, curve: &[_]| {
                 progress_tx.send_modify(|v| {
                     v.done = done;
                     if curve.len() > v.curve.len() {
                         v.curve.extend_from_slice(&curve[v.curve.len()..]);
                     }
                 });
-            });
+            };
+            let run = train_until(&game, &mut d, &mut i, &config, progress, &stop)?;
             let policies = [
                 trained_policy(&d, &game, &config),
                 trained_policy(&i, &game, &config),
             ];
-            (run, policies)
+            Some((run, policies))
         });
         // Progress reaches the store (and the other replicas) every second.
         let joined = loop {
@@ -396,7 +500,27 @@ impl App {
         };
         drop(permit);
         let outcome = match joined {
-            Ok((run, [dp, ip])) => {
+            Ok(None) if self.is_stopping() => {
+                // A server stop: the job stays running in the store, and the next start
+                // (or another replica) takes it from there.
+                return Ok(());
+            }
+            // Cancelled: stopped early, or (the cancel came as the last chunk ended)
+            // finished; either way it stores no policy.
+            Ok(None) | Ok(Some(_)) if tx.borrow().status == TrainingStatus::Cancelling => {
+                tx.send_modify(|v| {
+                    v.status = TrainingStatus::Cancelled;
+                    v.updated_at_ms = now_ms();
+                });
+                write(&tx).await?;
+                return Ok(());
+            }
+            Ok(None) => {
+                return Err(AppError::internal(format!(
+                    "training {id}: stopped without a cancel or a server stop"
+                )));
+            }
+            Ok(Some((run, [dp, ip]))) => {
                 let stored = async {
                     let d = self
                         .store_policy_once(
@@ -498,7 +622,7 @@ impl App {
 
     /// A training job: live from memory, or from the store after a restart.
     pub async fn get_training(&self, id: &str) -> Result<TrainingView, AppError> {
-        if let Some(tx) = self.inner.trainings.jobs.read().expect("lock").get(id) {
+        if let Some(tx) = self.inner.trainings.job(id) {
             return Ok(tx.borrow().clone());
         }
         let rec = self
@@ -507,9 +631,7 @@ impl App {
             .get_training(id)
             .await
             .map_err(|e| match e {
-                crate::store::StoreError::NotFound(_) => {
-                    AppError::not_found(ErrorCode::TrainingNotFound, format!("no training {id:?}"))
-                }
+                crate::store::StoreError::NotFound(_) => training_not_found(id),
                 e => e.into(),
             })?;
         view_of_record(&rec)
@@ -519,7 +641,7 @@ impl App {
     pub async fn list_trainings(&self) -> Result<Vec<TrainingView>, AppError> {
         let mut out = Vec::new();
         for rec in self.inner.store.list_trainings().await? {
-            match self.inner.trainings.jobs.read().expect("lock").get(&rec.id) {
+            match self.inner.trainings.job(&rec.id) {
                 Some(tx) => out.push(tx.borrow().clone()),
                 None => out.push(view_of_record(&rec)?),
             }
@@ -532,7 +654,7 @@ impl App {
         &self,
         id: &str,
     ) -> Result<watch::Receiver<TrainingView>, AppError> {
-        if let Some(tx) = self.inner.trainings.jobs.read().expect("lock").get(id) {
+        if let Some(tx) = self.inner.trainings.job(id) {
             return Ok(tx.subscribe());
         }
         // A job that is over, queued, or running on another replica: its stored state,
@@ -551,14 +673,7 @@ impl App {
     /// Feeds `tx` with the training's state until it is over or nobody watches.
     async fn relay_training(&self, id: &str, tx: watch::Sender<TrainingView>) {
         while !tx.is_closed() {
-            let local = self
-                .inner
-                .trainings
-                .jobs
-                .read()
-                .expect("lock")
-                .get(id)
-                .map(|j| j.subscribe());
+            let local = self.inner.trainings.job(id).map(|j| j.subscribe());
             if let Some(mut job) = local {
                 loop {
                     let v = job.borrow_and_update().clone();
@@ -590,6 +705,10 @@ impl App {
             tokio::time::sleep(std::time::Duration::from_millis(200)).await;
         }
     }
+}
+
+fn training_not_found(id: &str) -> AppError {
+    AppError::not_found(ErrorCode::TrainingNotFound, format!("no training {id:?}"))
 }
 
 fn view_of_record(rec: &TrainingRecord) -> Result<TrainingView, AppError> {

@@ -112,8 +112,11 @@ pub struct BatchView {
     pub opponents: Vec<String>,
     /// What is kept of each finished episode.
     pub record: RecordMode,
-    /// The seed of match 0 (match i draws from `seed + i`).
+    /// The seed of match 0 (match i's starts draw from `seed + i`).
     pub seed: u64,
+    /// Whether the opponents' moves draw from the seeds too (see `MatchView`).
+    #[serde(default)]
+    pub reproducible: bool,
     /// The agent's actions: action index k in a step means `actions[k]`.
     pub actions: Vec<Action>,
     /// The opponent's actions, which `opponent_action` indexes.
@@ -232,8 +235,21 @@ pub struct MatchView {
     pub game: serde_json::Value,
     /// The seats.
     pub seats: BTreeMap<Role, SeatView>,
-    /// The seed of the server's draws (starts, server policies).
+    /// The public seed: it fixes every episode's start (the `Pcg64Mcg` stream of this
+    /// seed, one start drawn an episode). It reproduces the server seats' moves only when
+    /// `reproducible`.
     pub seed: u64,
+    /// Whether the server seats' moves draw from the seed (`reproducible: true` at
+    /// creation: such a match is never rated nor part of a tournament). Otherwise they
+    /// draw from ChaCha20 keyed by a secret of 256 bits that nobody outside the server
+    /// knows while the match is open.
+    #[serde(default)]
+    pub reproducible: bool,
+    /// The hex key of the server seats' ChaCha20 draws (one `u64` a draw, from word 0):
+    /// shown once the match is over, so that it can be reproduced exactly (or always,
+    /// for a reproducible match, whose key derives from its seed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub draw_secret: Option<String>,
     /// Per-move deadline.
     pub move_deadline_ms: u64,
     /// Current episode number.
@@ -393,6 +409,17 @@ pub struct TrainingView {
     pub updated_at_ms: i64,
 }
 
+/// A training job as its creation returns it: the job and its owner's token.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct CreatedTraining {
+    /// The job.
+    #[serde(flatten)]
+    pub training: TrainingView,
+    /// The owner's token, returned only here: it cancels the job (`Authorization:
+    /// Bearer`). The server keeps only its SHA-256.
+    pub owner_token: String,
+}
+
 /// The exact solution of a game.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct SolutionView {
@@ -526,6 +553,9 @@ pub struct CreatedTournament {
     pub status: TournamentStatus,
     /// The entrants, with the tokens of remote ones.
     pub entrants: Vec<CreatedEntrant>,
+    /// The owner's token, returned only here: it cancels the tournament
+    /// (`Authorization: Bearer`). The server keeps only its SHA-256.
+    pub owner_token: String,
 }
 
 /// A match a remote entrant is to play.

@@ -22,6 +22,10 @@ use super::{App, GameInput, random_hex};
 use crate::game::{GameSpec, Role};
 use crate::store::LeaseKind;
 
+/// Worlds one connection may have created and not destroyed; each also counts as an open
+/// match of its creator's address.
+pub const WORLDS_PER_CONNECTION: usize = 16;
+
 /// The lease id of world `name`: a hash, so that the store never holds the credential.
 fn world_key(name: &str) -> String {
     use sha2::Digest as _;
@@ -50,8 +54,11 @@ pub struct CreateWorld {
     pub game: GameInput,
     /// The opponent.
     pub opponent: Opponent,
-    /// Seed of the server's draws; drawn when absent.
+    /// Seed of the episodes' starts (and of the opponent's moves when `reproducible`);
+    /// drawn when absent.
     pub seed: Option<u64>,
+    /// Whether the opponent's moves draw from the seed too (see [`CreateMatch`]).
+    pub reproducible: bool,
     /// Per-move deadline in milliseconds (the server's default when absent).
     pub move_deadline_ms: Option<u64>,
 }
@@ -60,9 +67,10 @@ impl Default for CreateWorld {
     /// paper-6x6, the agent as invader against the reference Minimax-Q defender.
     fn default() -> Self {
         CreateWorld {
-            game: GameInput::Preset("paper-6x6".into()),
+            game: GameInput::Preset(super::defaults::PRESET.into()),
             opponent: Opponent::Policy("minimax-q".into()),
             seed: None,
+            reproducible: false,
             move_deadline_ms: None,
         }
     }
@@ -106,6 +114,11 @@ struct World {
     seats: [Option<WorldSeat>; 2],
     /// Counts `ResetWorld`s, so that joined agents learn of one.
     resets: u64,
+    /// Every connection that has joined it: once its creator's stream has ended, one of
+    /// them may reset or destroy it (after leaving it, as the protocol wants).
+    members: Vec<ConnectionId>,
+    /// Whether its creator's stream has ended.
+    creator_gone: bool,
 }
 
 #[derive(Debug)]
@@ -144,10 +157,30 @@ impl App {
         conn: ConnectionId,
         caller: &Caller,
     ) -> Result<String, AppError> {
+        let mine = self
+            .inner
+            .worlds
+            .lock()
+            .values()
+            .filter(|w| w.creator == conn && self.inner.matches.contains(&w.match_id))
+            .count();
+        if mine >= WORLDS_PER_CONNECTION {
+            return Err(AppError::exhausted(
+                ErrorCode::TooManyMatches,
+                format!(
+                    "this connection holds {mine} worlds, the limit of a connection \
+                     ({WORLDS_PER_CONNECTION}); destroy one first"
+                ),
+                std::time::Duration::from_secs(1),
+            ));
+        }
         let spec = req.game.resolve()?;
         let (invader, defender) = match &req.opponent {
             Opponent::Remote => (SeatRequest::Remote, SeatRequest::Remote),
             Opponent::Policy(name) => {
+                // A custom game's `nash` or `random` opponent defends, as a preset's does.
+                self.make_references(&[(name.as_str(), Role::Defender)], &spec, caller)
+                    .await?;
                 let role = self.opponent_role(name, &spec)?;
                 let p = SeatRequest::Policy(name.clone());
                 match role {
@@ -163,6 +196,7 @@ impl App {
                     invader,
                     defender,
                     seed: req.seed,
+                    reproducible: req.reproducible,
                     move_deadline_ms: req.move_deadline_ms,
                     paced: None,
                 },
@@ -204,6 +238,8 @@ impl App {
                     creator: conn,
                     seats,
                     resets: 0,
+                    members: Vec::new(),
+                    creator_gone: false,
                 },
             );
         }
@@ -294,6 +330,9 @@ impl App {
             .as_mut()
             .expect("a free seat is remote");
         seat.joined = Some(conn);
+        if !world.members.contains(&conn) {
+            world.members.push(conn);
+        }
         Ok((
             JoinedWorld {
                 world: name.to_string(),
@@ -304,6 +343,32 @@ impl App {
             },
             world.resets,
         ))
+    }
+
+    /// The end of connection `conn`'s stream: every world it created that no connection
+    /// has joined is destroyed with its match (a world another connection sits in stays,
+    /// and may be destroyed by that connection).
+    pub async fn connection_ended(&self, conn: ConnectionId) {
+        for w in self.inner.worlds.lock().values_mut() {
+            if w.creator == conn {
+                w.creator_gone = true;
+            }
+        }
+        let unjoined: Vec<String> = self
+            .inner
+            .worlds
+            .lock()
+            .iter()
+            .filter(|(_, w)| {
+                w.creator == conn && w.seats.iter().flatten().all(|s| s.joined.is_none())
+            })
+            .map(|(n, _)| n.clone())
+            .collect();
+        for name in unjoined {
+            if let Err(e) = self.destroy_world(&name, conn).await {
+                tracing::debug!(error = %e.message, "a world left by its creator could not be destroyed");
+            }
+        }
     }
 
     /// Frees the seat `conn` holds in world `name` (nothing when it holds none).
@@ -336,7 +401,9 @@ impl App {
         Ok(world.resets)
     }
 
-    /// Closes world `name` and its match; refused while a connection is joined to it.
+    /// Closes world `name` and its match, for its creator or a connection joined to it
+    /// (or, once its creator's stream ended, one that was); refused while a connection is
+    /// joined to it.
     pub async fn destroy_world(&self, name: &str, conn: ConnectionId) -> Result<(), AppError> {
         if !self.inner.worlds.lock().contains_key(name) {
             return Err(self.missing_world(name).await);
@@ -368,7 +435,7 @@ impl App {
 }
 
 /// The match of world `name`, a seat token to act with, and whether a connection is
-/// joined, when `conn` created the world or sits in it.
+/// joined, when `conn` created the world, sits in it, or (its creator gone) sat in it.
 fn member(
     worlds: &HashMap<String, World>,
     name: &str,
@@ -376,7 +443,8 @@ fn member(
 ) -> Result<(String, String, bool), AppError> {
     let world = worlds.get(name).ok_or_else(|| world_not_found(name))?;
     let joined = world.seats.iter().flatten().any(|s| s.joined == Some(conn));
-    if world.creator != conn && !joined {
+    let orphan_member = world.creator_gone && world.members.contains(&conn);
+    if world.creator != conn && !joined && !orphan_member {
         return Err(AppError::new(
             super::ErrorKind::PermissionDenied,
             ErrorCode::NotWorldMember,

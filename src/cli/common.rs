@@ -9,6 +9,14 @@ use crate::learn::{AnyLearner, Fixed, LearnerSpec, build_learner};
 use crate::policy::Policy;
 use crate::solve::NashSolution;
 
+/// The address `serve` listens on for REST by default, and the one the commands that talk
+/// to a server reach it at (as `http://` + this).
+pub const DEFAULT_HTTP: &str = "127.0.0.1:8080";
+
+/// The address `serve` listens on for gRPC by default, and the one the commands that talk
+/// to a server reach it at.
+pub const DEFAULT_GRPC: &str = "127.0.0.1:50051";
+
 /// A command's failure, printed as one line: `error: <message>`.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]

@@ -52,7 +52,7 @@ pub struct LoadgenArgs {
     #[arg(long, default_value = "http://127.0.0.1:8080")]
     pub http: String,
     /// The server's gRPC address (`host:port` or `http://host:port`).
-    #[arg(long, default_value = "http://127.0.0.1:50051")]
+    #[arg(long, default_value = super::common::DEFAULT_GRPC)]
     pub grpc: String,
     /// Concurrent agents, each in its own match.
     #[arg(long, default_value_t = 64)]
@@ -283,6 +283,7 @@ async fn agent(
                 num_matches: args.batch,
                 seed: Some(k as u64 * u64::from(args.batch)),
                 record: record.into(),
+                reproducible: false,
             };
             tx.send(pb::PlayBatchRequest {
                 seq: Some(0),
@@ -406,6 +407,7 @@ async fn agent(
                     defender: Some(seat(Some(args.opponent.clone()))),
                     seed: Some(k as u64),
                     move_deadline_ms: None,
+                    reproducible: false,
                 })
                 .await
                 .map_err(|s| CliError::new(format!("creating a match failed: {}", s.message())))?
@@ -630,6 +632,7 @@ async fn compete_load(args: &LoadgenArgs) -> Result<(), CliError> {
     let elapsed = started.elapsed().as_secs_f64();
     let _ = client
         .post(format!("{}/v1/tournaments/{id}/cancel", args.http))
+        .bearer_auth(created["owner_token"].as_str().unwrap_or_default())
         .send()
         .await;
     report(args, all, elapsed, Some(&id));
@@ -829,7 +832,7 @@ mod tests {
     fn args(json: bool) -> LoadgenArgs {
         LoadgenArgs {
             http: "http://127.0.0.1:8080".into(),
-            grpc: "http://127.0.0.1:50051".into(),
+            grpc: "127.0.0.1:50051".into(),
             agents: 2,
             transport: Transport::Rest,
             batch: 64,
@@ -857,6 +860,24 @@ mod tests {
             got >= want && got - want <= want * 1e-3,
             "{what}: {got} us, want {want} us"
         );
+    }
+
+    #[test]
+    fn the_default_addresses_are_those_serve_listens_on() {
+        use clap::Parser as _;
+        let parsed = |argv: &[&str]| super::super::Cli::try_parse_from(argv).unwrap().command;
+        let super::super::Command::Loadgen(load) = parsed(&["territory", "loadgen"]) else {
+            panic!("loadgen")
+        };
+        let super::super::Command::Serve(serve) = parsed(&["territory", "serve"]) else {
+            panic!("serve")
+        };
+        assert_eq!(
+            load.grpc,
+            serve.grpc.to_string(),
+            "host:port, as serve prints it"
+        );
+        assert_eq!(load.http, format!("http://{}", serve.http));
     }
 
     #[test]

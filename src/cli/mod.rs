@@ -28,7 +28,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run the game server: REST and gRPC, with the reference policies ready.
-    Serve(serve::ServeArgs),
+    Serve(Box<serve::ServeArgs>),
     /// Drive a running server with concurrent agents and report steps/s and latency.
     Loadgen(loadgen::LoadgenArgs),
     /// Solve a game exactly (Shapley value iteration): the value and both Nash policies.
@@ -48,7 +48,7 @@ pub enum Command {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
-        Command::Serve(a) => serve::run(a),
+        Command::Serve(a) => serve::run(*a),
         Command::Loadgen(a) => loadgen::run(a),
         Command::Solve(a) => solve::run(a),
         Command::Train(a) => train::run(a),

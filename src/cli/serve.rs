@@ -12,10 +12,10 @@ use crate::app::{AppConfig, Limits};
 #[derive(Debug, Args)]
 pub struct ServeArgs {
     /// Address of the REST API (port 0: any free port; the bound address is logged).
-    #[arg(long, env = "TERRITORY_HTTP", default_value = "127.0.0.1:8080")]
+    #[arg(long, env = "TERRITORY_HTTP", default_value = super::common::DEFAULT_HTTP)]
     pub http: SocketAddr,
     /// Address of the gRPC API (port 0: any free port).
-    #[arg(long, env = "TERRITORY_GRPC", default_value = "127.0.0.1:50051")]
+    #[arg(long, env = "TERRITORY_GRPC", default_value = super::common::DEFAULT_GRPC)]
     pub grpc: SocketAddr,
     /// Database URL: sqlite://PATH (created if missing), or postgres://USER@HOST:PORT/DB
     /// (several servers may share one: each is a replica).
@@ -39,18 +39,43 @@ pub struct ServeArgs {
     /// When set, uploads, trainings and tournaments need this token (`x-admin-token`).
     #[arg(long, env = "TERRITORY_ADMIN_TOKEN", hide_env_values = true)]
     pub admin_token: Option<String>,
-    /// Open matches one client address may hold at once (default: no limit).
+    /// Open matches one client address may hold at once (0: no limit; default: an eighth
+    /// of --max-open-matches).
     #[arg(long, env = "TERRITORY_MAX_MATCHES_PER_ADDRESS")]
     pub max_matches_per_address: Option<usize>,
-    /// Queued or running trainings one client address may hold (default: no limit).
+    /// Queued or running trainings one client address may hold (0: no limit; default: a
+    /// third of the training slots, workers and queue).
     #[arg(long, env = "TERRITORY_MAX_TRAININGS_PER_ADDRESS")]
     pub max_trainings_per_address: Option<usize>,
-    /// Running tournaments one client address may hold (default: no limit).
+    /// Running tournaments one client address may hold (0: no limit; default: a quarter
+    /// of the server's running tournaments).
     #[arg(long, env = "TERRITORY_MAX_TOURNAMENTS_PER_ADDRESS")]
     pub max_tournaments_per_address: Option<usize>,
-    /// Streams and long-polls one client address may hold open (default: no limit).
+    /// Streams and long-polls one client address may hold open (0: no limit; default
+    /// 1024).
     #[arg(long, env = "TERRITORY_MAX_STREAMS_PER_ADDRESS")]
     pub max_streams_per_address: Option<usize>,
+    /// Connections the server holds at most, both ports together (0: no limit); past it,
+    /// --health-slots more serve health checks only and the rest are refused.
+    #[arg(long, env = "TERRITORY_MAX_CONNECTIONS", default_value_t = crate::app::connections::MAX_CONNECTIONS)]
+    pub max_connections: usize,
+    /// Connections one client address may hold, both ports together (0: no limit;
+    /// default 256; a --trusted-proxy counts only against --max-connections).
+    #[arg(long, env = "TERRITORY_MAX_CONNECTIONS_PER_ADDRESS")]
+    pub max_connections_per_address: Option<usize>,
+    /// New exact solutions (games not solved before: POST /v1/solutions, `nash` or
+    /// `random` on a custom game) one client address may ask for in a minute (0: no
+    /// limit; default 30).
+    #[arg(long, env = "TERRITORY_MAX_SOLVES_PER_ADDRESS")]
+    pub max_solves_per_address: Option<usize>,
+    /// Connections past --max-connections that serve /healthz, /readyz and gRPC health
+    /// only.
+    #[arg(long, env = "TERRITORY_HEALTH_SLOTS", default_value_t = crate::app::connections::HEALTH_SLOTS)]
+    pub health_slots: usize,
+    /// Seconds a connection may take to send a request's head (REST) or the HTTP/2
+    /// preface (gRPC), and an HTTP/1 connection may sit idle between requests.
+    #[arg(long, env = "TERRITORY_HEADER_READ_TIMEOUT_SECS", default_value_t = crate::app::connections::HEADER_READ_TIMEOUT.as_secs())]
+    pub header_read_timeout_secs: u64,
     /// Streams and long-polls one seat or entrant token may hold open (0: no limit).
     #[arg(long, env = "TERRITORY_MAX_STREAMS_PER_TOKEN", default_value_t = 4)]
     pub max_streams_per_token: usize,
@@ -110,30 +135,26 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
     }
     if args.max_open_matches == 0
         || args.match_ttl_secs == 0
+        || args.header_read_timeout_secs == 0
         || args.training_workers == 0
         || args.pairing_workers == Some(0)
     {
         return Err(CliError::new(
-            "--max-open-matches, --match-ttl-secs, --training-workers and --pairing-workers must be at least 1",
+            "--max-open-matches, --match-ttl-secs, --header-read-timeout-secs, --training-workers and --pairing-workers must be at least 1",
         ));
     }
-    let per_address = [
-        ("--max-matches-per-address", args.max_matches_per_address),
-        (
-            "--max-trainings-per-address",
-            args.max_trainings_per_address,
-        ),
-        (
-            "--max-tournaments-per-address",
-            args.max_tournaments_per_address,
-        ),
-        ("--max-streams-per-address", args.max_streams_per_address),
-    ];
-    if let Some((flag, _)) = per_address.iter().find(|(_, v)| *v == Some(0)) {
-        return Err(CliError::new(format!(
-            "{flag} must be at least 1 (leave it out for no limit)"
-        )));
-    }
+    let defaults = AppConfig::default();
+    let shares = Limits::shares(
+        args.max_open_matches,
+        args.training_workers + defaults.training_queue,
+        defaults.max_running_tournaments,
+    );
+    // Given: that many, 0 none; absent: the share of the global limit.
+    let per_address = |given: Option<usize>, share: Option<usize>| match given {
+        Some(0) => None,
+        Some(n) => Some(n),
+        None => share,
+    };
     let config = AppConfig {
         max_open_matches: args.max_open_matches,
         match_ttl: Duration::from_secs(args.match_ttl_secs),
@@ -143,12 +164,34 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
             .unwrap_or(AppConfig::default().pairing_workers),
         admin_token: args.admin_token.filter(|t| !t.is_empty()),
         limits: Limits {
-            matches_per_address: args.max_matches_per_address,
-            trainings_per_address: args.max_trainings_per_address,
-            tournaments_per_address: args.max_tournaments_per_address,
-            streams_per_address: args.max_streams_per_address,
+            matches_per_address: per_address(
+                args.max_matches_per_address,
+                shares.matches_per_address,
+            ),
+            trainings_per_address: per_address(
+                args.max_trainings_per_address,
+                shares.trainings_per_address,
+            ),
+            tournaments_per_address: per_address(
+                args.max_tournaments_per_address,
+                shares.tournaments_per_address,
+            ),
+            streams_per_address: per_address(
+                args.max_streams_per_address,
+                shares.streams_per_address,
+            ),
             streams_per_token: (args.max_streams_per_token > 0)
                 .then_some(args.max_streams_per_token),
+            connections_per_address: per_address(
+                args.max_connections_per_address,
+                shares.connections_per_address,
+            ),
+            solves_per_address: per_address(args.max_solves_per_address, shares.solves_per_address),
+        },
+        connections: crate::app::ConnectionLimits {
+            max: (args.max_connections > 0).then_some(args.max_connections),
+            health_slots: args.health_slots,
+            header_read_timeout: Duration::from_secs(args.header_read_timeout_secs),
         },
         trusted_proxies: args.trusted_proxies,
         replica: crate::app::ReplicaConfig {

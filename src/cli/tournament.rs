@@ -267,8 +267,9 @@ pub fn run(args: TournamentArgs) -> Result<(), CliError> {
         preparation.as_secs_f64()
     );
     println!(
-        "a defender wins an episode that ends farther than {threshold:.3}, the mean distance of Nash play\n"
+        "a defender wins an episode that ends farther than {threshold:.3}, the mean distance of Nash play"
     );
+    println!("{RATING_NOTE}\n");
     print_role("defender", &table.defender);
     print_role("invader", &table.invader);
     print_pairwise(&table);
@@ -314,6 +315,10 @@ fn reference_pair(
     };
     Ok([find(Role::Defender)?, find(Role::Invader)?])
 }
+
+/// Why a table's order and its ratings may disagree.
+pub const RATING_NOTE: &str = "rows are ordered by mean distance; the rating (Bradley-Terry) \
+     counts wins against that line, not distances, so the two orders may differ";
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "-".into(), |x| format!("{x:.digits$}"))

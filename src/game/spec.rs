@@ -304,6 +304,9 @@ pub const MAX_STEPS: u32 = 1_000_000;
 /// and the cells is optional, absent or `null`, and takes its default.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[serde(
+    expecting = "a game spec object (width, height, territory, invader_start, defender_start, ...); a preset is named by `preset` beside it instead"
+)]
 struct RawSpec {
     width: u32,
     height: u32,

@@ -17,7 +17,7 @@ use crate::app::{App, AppError, BatchEntry, Caller, CreateBatch, ErrorCode, Reco
 use crate::game::Role;
 
 use super::convert::game;
-use super::error::{caller, play_error, reply, seat_token, shutting_down, status};
+use super::error::{caller, play_error, reply, seat_token, shutting_down, status, unreadable};
 use super::pb::{self, batches_server::Batches, play_batch_request, play_batch_response};
 use super::{Stopping, detached};
 
@@ -49,6 +49,12 @@ impl Batches for BatchesService {
     ) -> Result<Response<Self::PlayBatchStream>, Status> {
         let metadata_token = seat_token(request.metadata());
         let caller = caller(&self.app, &request);
+        // The address's share of the stream limits from the call's start; the batch
+        // token's once it is opened.
+        let opened = self
+            .app
+            .hold_stream(&caller, None)
+            .map_err(|e| status(&e))?;
         let (tx, rx) = mpsc::channel(BUFFER);
         let mut session = Session {
             app: self.app.clone(),
@@ -58,6 +64,7 @@ impl Batches for BatchesService {
             tx,
         };
         tokio::spawn(async move {
+            let _opened = opened;
             let code = session.run(metadata_token).await;
             tracing::debug!(?code, "PlayBatch: the stream ended");
         });
@@ -112,6 +119,8 @@ struct Held {
     token: String,
     /// Whether this stream created it (and closes it when it ends).
     owned: bool,
+    /// The stream's share of the token's stream limit.
+    _permit: Option<crate::app::Permit>,
 }
 
 impl Session {
@@ -204,7 +213,9 @@ impl Session {
         }
     }
 
-    /// The next request; `Err(OK)` when the client finished sending.
+    /// The next request; `Err(OK)` when the client finished sending; another code when it
+    /// went away, sent a message that does not decode or the server is stopping (then the
+    /// client has been told).
     async fn next(&mut self) -> Result<pb::PlayBatchRequest, Code> {
         tokio::select! {
             message = self.inbound.message() => match message {
@@ -212,7 +223,10 @@ impl Session {
                 Ok(None) => Err(Code::Ok),
                 Err(s) => {
                     tracing::debug!(error = %s, "PlayBatch: the client's stream failed");
-                    Err(s.code())
+                    match unreadable(&s, "territory.v1.PlayBatchRequest") {
+                        Some(e) => Err(self.fail(e).await),
+                        None => Err(s.code()),
+                    }
                 }
             },
             _ = self.stopping.wait() => Err(self.fail(shutting_down()).await),
@@ -239,16 +253,17 @@ impl Session {
         &mut self,
         metadata_token: Result<Option<String>, AppError>,
     ) -> Result<Held, Code> {
-        let first = match self.next().await {
-            Ok(r) => r,
-            Err(Code::Ok) => {
+        let first = match tokio::time::timeout(super::JOIN_TIMEOUT, self.next()).await {
+            Err(_) => return Err(self.fail(super::no_join_in_time("create` or `join")).await),
+            Ok(Ok(r)) => r,
+            Ok(Err(Code::Ok)) => {
                 let e = AppError::invalid(
                     ErrorCode::JoinFirst,
                     "the stream ended before a `create` or `join`",
                 );
                 return Err(self.fail(e).await);
             }
-            Err(code) => return Err(code),
+            Ok(Err(code)) => return Err(code),
         };
         let app = self.app.clone();
         let opened = match first.request {
@@ -264,6 +279,7 @@ impl Session {
                         id: c.batch.id.clone(),
                         token: c.token.clone(),
                         owned: true,
+                        _permit: None,
                     };
                     (held, c.batch, c.token, c.observations)
                 })
@@ -280,6 +296,7 @@ impl Session {
                         id: j.batch_id,
                         token,
                         owned: false,
+                        _permit: None,
                     };
                     Ok::<_, AppError>((held, batch, String::new(), obs))
                 }
@@ -291,9 +308,32 @@ impl Session {
                  `join` (a batch id and its token)",
             )),
         };
+        // A batch's token counts its streams like a seat token.
+        let opened = opened
+            .map_err(|e| (e, None))
+            .and_then(|(held, batch, token, obs)| {
+                let permit = self.app.hold_stream(&Caller::default(), Some(&held.token));
+                match permit {
+                    Ok(p) => Ok((
+                        Held {
+                            _permit: Some(p),
+                            ..held
+                        },
+                        batch,
+                        token,
+                        obs,
+                    )),
+                    Err(e) => Err((e, held.owned.then_some(held.id))),
+                }
+            });
         let (held, batch, token, obs) = match opened {
             Ok(o) => o,
-            Err(e) => return Err(self.fail(e).await),
+            Err((e, created)) => {
+                if let Some(id) = created {
+                    self.app.drop_batch(&id).await;
+                }
+                return Err(self.fail(e).await);
+            }
         };
         let answer = play_batch_response::Response::Opened(play_batch_response::Opened {
             batch: Some(batch.into()),
@@ -335,16 +375,14 @@ impl TryFrom<pb::CreateBatchRequest> for CreateBatch {
             pb::RecordMode::Summary => RecordMode::Summary,
             pb::RecordMode::None => RecordMode::None,
         };
-        let game = match r.game {
-            Some(g) => game(Some(g))?,
-            None => crate::app::GameInput::Preset("paper-6x6".into()),
-        };
+        let game = game(r.game)?;
         Ok(CreateBatch {
             game,
             role,
             opponents: r.opponents,
             num_matches: r.num_matches,
             seed: r.seed,
+            reproducible: r.reproducible,
             record,
         })
     }
@@ -379,6 +417,7 @@ impl From<BatchView> for pb::Batch {
             open_matches: b.open_matches,
             steps: b.steps,
             created_at_ms: b.created_at_ms,
+            reproducible: b.reproducible,
         }
     }
 }

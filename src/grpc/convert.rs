@@ -5,6 +5,7 @@
 
 use std::collections::BTreeMap;
 
+use crate::app::defaults;
 use crate::app::views::{
     CreatedMatch, EpisodeView, JointActions, MatchView, MoveView, Observation, OutcomeView,
     PolicyView, PresetView, ReplayView, Score, SeatView, SolutionView, StepResult, TrainingView,
@@ -45,9 +46,12 @@ impl TryFrom<pb::GameSelector> for GameInput {
     }
 }
 
-/// The game of a request's `game` field.
+/// The game of a request's `game` field; absent, [`defaults::PRESET`] (as over REST).
 pub(crate) fn game(g: Option<pb::GameSelector>) -> Result<GameInput, AppError> {
-    required(g, "game")?.try_into()
+    match g {
+        Some(g) => g.try_into(),
+        None => Ok(GameInput::Preset(defaults::PRESET.into())),
+    }
 }
 
 /// A seat of a `CreateMatchRequest` field.
@@ -70,6 +74,7 @@ impl TryFrom<pb::CreateMatchRequest> for CreateMatch {
             invader: seat(r.invader, "invader")?,
             defender: seat(r.defender, "defender")?,
             seed: r.seed,
+            reproducible: r.reproducible,
             move_deadline_ms: r.move_deadline_ms,
             paced: None,
         })
@@ -134,16 +139,9 @@ pub(crate) fn action(value: i32) -> Result<Action, AppError> {
     }
 }
 
-/// The `limit` of a list request: 1 to 1000, 0 meaning the default of 100 (as REST).
-pub(crate) fn limit(value: u32) -> Result<u32, AppError> {
-    match value {
-        0 => Ok(100),
-        1..=1000 => Ok(value),
-        _ => Err(AppError::invalid(
-            ErrorCode::InvalidRequest,
-            format!("`limit` must be between 1 and 1000 (0 for 100), got {value}"),
-        )),
-    }
+/// The `limit` of a list request: 0 is absent, the list's default.
+pub(crate) fn limit(list: defaults::ListLimit, value: u32) -> Result<u32, AppError> {
+    list.take((value != 0).then_some(value))
 }
 
 // ----- answers -----
@@ -227,6 +225,8 @@ impl From<TrainingStatus> for pb::TrainingStatus {
             TrainingStatus::Finished => pb::TrainingStatus::Finished,
             TrainingStatus::Failed => pb::TrainingStatus::Failed,
             TrainingStatus::Interrupted => pb::TrainingStatus::Interrupted,
+            TrainingStatus::Cancelling => pb::TrainingStatus::Cancelling,
+            TrainingStatus::Cancelled => pb::TrainingStatus::Cancelled,
         }
     }
 }
@@ -239,6 +239,7 @@ impl From<TournamentStatus> for pb::TournamentStatus {
             TournamentStatus::Finished => pb::TournamentStatus::Finished,
             TournamentStatus::Cancelled => pb::TournamentStatus::Cancelled,
             TournamentStatus::Failed => pb::TournamentStatus::Failed,
+            TournamentStatus::Cancelling => pb::TournamentStatus::Cancelling,
         }
     }
 }
@@ -491,6 +492,8 @@ impl From<MatchView> for pb::Match {
             forfeited_by: m.forfeited_by.map(role),
             created_at_ms: m.created_at_ms,
             updated_at_ms: m.updated_at_ms,
+            reproducible: m.reproducible,
+            draw_secret: m.draw_secret,
         }
     }
 }

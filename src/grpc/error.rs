@@ -37,7 +37,8 @@ pub(crate) fn code_of(kind: ErrorKind) -> Code {
     }
 }
 
-/// The client's view of an error: logged when internal, never with the detail sent.
+/// The client's view of an error: logged when internal, never with the detail sent; cut
+/// by [`AppError::cut_echo`] (see [`AppError::public_message`]).
 fn public(e: &AppError) -> String {
     if e.kind == ErrorKind::Internal {
         tracing::error!(code = e.code.name(), detail = %e.message, "internal error");
@@ -77,6 +78,37 @@ pub(crate) fn play_error(e: &AppError) -> super::pb::PlayError {
         status_code: code_of(e.kind) as i32,
         code: e.code.name().to_string(),
         message: public(e),
+    }
+}
+
+/// Why a request stream's next message could not be read, when the fault is the message
+/// itself: bytes that do not decode as `expected` (the protobuf type the stream carries,
+/// e.g. `territory.v1.PlayRequest`) are 400 `invalid_request`, a message over the size
+/// limit 413 `body_too_large` (both INVALID_ARGUMENT). `None` when the transport failed
+/// (the client went away), with nobody left to tell.
+pub(crate) fn unreadable(s: &Status, expected: &str) -> Option<AppError> {
+    // tonic-prost reports a message that does not decode as INTERNAL with the text of
+    // prost's `DecodeError`; tonic reports one over the size limit as OUT_OF_RANGE.
+    match s.code() {
+        Code::Internal if s.message().starts_with("failed to decode Protobuf message") => {
+            Some(AppError::invalid(
+                ErrorCode::InvalidRequest,
+                format!(
+                    "a message on this stream could not be decoded as a {expected} ({}); \
+                     the call ends",
+                    s.message()
+                ),
+            ))
+        }
+        Code::OutOfRange => Some(AppError::new(
+            ErrorKind::TooLarge,
+            ErrorCode::BodyTooLarge,
+            format!(
+                "a message on this stream is larger than the server takes ({}); the call ends",
+                s.message()
+            ),
+        )),
+        _ => None,
     }
 }
 
@@ -131,7 +163,8 @@ pub(crate) fn caller<T>(app: &App, request: &tonic::Request<T>) -> Caller {
     Caller::behind(peer.ip(), forwarded, &app.config().trusted_proxies)
 }
 
-/// The seat token of `authorization: Bearer <token>`, when the metadata has one.
+/// The seat token of `authorization: Bearer <token>`, when the metadata has one; any other
+/// `authorization` is UNAUTHENTICATED `bad_authorization`, as over REST.
 pub(crate) fn seat_token(metadata: &MetadataMap) -> Result<Option<String>, AppError> {
     let Some(value) = metadata.get("authorization") else {
         return Ok(None);
@@ -144,18 +177,23 @@ pub(crate) fn seat_token(metadata: &MetadataMap) -> Result<Option<String>, AppEr
         )
     };
     let value = value.to_str().map_err(|_| malformed())?;
-    let (scheme, token) = value.split_once(' ').ok_or_else(malformed)?;
-    if !scheme.eq_ignore_ascii_case("bearer") {
+    // `Bearer` with no token is no token (`missing_token`, as over REST).
+    if value.trim().eq_ignore_ascii_case("bearer") {
+        return Ok(None);
+    }
+    let (scheme, token) = value.trim().split_once(' ').ok_or_else(malformed)?;
+    let token = token.trim();
+    if !scheme.eq_ignore_ascii_case("bearer") || token.is_empty() {
         return Err(malformed());
     }
-    Ok(Some(token.trim().to_string()))
+    Ok(Some(token.to_string()))
 }
 
 /// The admin token of `x-admin-token`, when the metadata has one.
 pub(crate) fn admin_token(metadata: &MetadataMap) -> Result<Option<String>, AppError> {
     match metadata.get("x-admin-token") {
         None => Ok(None),
-        Some(v) => v.to_str().map(|s| Some(s.to_string())).map_err(|_| {
+        Some(v) => v.to_str().map(|s| Some(s.trim().to_string())).map_err(|_| {
             AppError::new(
                 ErrorKind::Unauthenticated,
                 ErrorCode::BadAdminToken,
@@ -163,6 +201,14 @@ pub(crate) fn admin_token(metadata: &MetadataMap) -> Result<Option<String>, AppE
             )
         }),
     }
+}
+
+/// The admin token of a guarded operation (an upload, a training, a tournament), checked
+/// before the rest of the request is read, as over REST ([`App::check_admin`]).
+pub(crate) fn operator(app: &App, metadata: &MetadataMap) -> Result<Option<String>, AppError> {
+    let token = admin_token(metadata)?;
+    app.check_admin(token.as_deref())?;
+    Ok(token)
 }
 
 #[cfg(test)]
@@ -213,11 +259,56 @@ mod tests {
     }
 
     #[test]
+    fn a_long_message_is_cut() {
+        let mut e = AppError::not_found(ErrorCode::PolicyNotFound, "no policy");
+        e.message = format!(
+            "no policy {:?} (GET /v1/policies lists them)",
+            "x".repeat(60_000)
+        );
+        let s = status(&e);
+        assert!(s.message().len() < 1024, "{} bytes", s.message().len());
+        assert!(s.message().ends_with("lists them)"), "{}", s.message());
+        assert!(play_error(&e).message.len() < 1024);
+    }
+
+    #[test]
     fn internal_detail_is_not_sent() {
         let s = status(&AppError::internal("disk on fire at /var/db"));
         assert_eq!(s.code(), Code::Internal);
         assert!(!s.message().contains("disk"), "{}", s.message());
         assert!(s.message().starts_with("internal: "));
+    }
+
+    #[test]
+    fn a_message_that_does_not_decode_is_the_clients_fault_and_a_broken_transport_is_not() {
+        let decode = prost::Message::decode(&[0xff_u8; 32][..])
+            .map(|_: super::super::pb::PlayRequest| ())
+            .unwrap_err();
+        // As tonic-prost reports it.
+        let e = unreadable(
+            &Status::internal(decode.to_string()),
+            "territory.v1.PlayRequest",
+        )
+        .expect("the client's fault");
+        assert_eq!(
+            (e.kind, e.code),
+            (ErrorKind::InvalidArgument, ErrorCode::InvalidRequest)
+        );
+        assert!(
+            e.message.contains("territory.v1.PlayRequest"),
+            "{}",
+            e.message
+        );
+        let e = unreadable(&Status::out_of_range("found 5000000 bytes"), "x").expect("too large");
+        assert_eq!(status(&e).code(), Code::InvalidArgument);
+        assert_eq!(e.code, ErrorCode::BodyTooLarge);
+        for gone in [
+            Status::internal("h2 protocol error: http2 error"),
+            Status::cancelled("the client went away"),
+            Status::unknown("connection reset"),
+        ] {
+            assert_eq!(unreadable(&gone, "x"), None, "{gone:?}");
+        }
     }
 
     #[test]
@@ -231,7 +322,15 @@ mod tests {
             seat_token(&metadata("authorization", "bearer abc")),
             Ok(Some("abc".into()))
         );
-        for bad in ["abc", "Basic abc"] {
+        assert_eq!(
+            seat_token(&metadata("authorization", " bearer  abc ")),
+            Ok(Some("abc".into()))
+        );
+        // `Bearer` with no token is no token: the use case answers `missing_token`.
+        for none in ["Bearer", "Bearer  "] {
+            assert_eq!(seat_token(&metadata("authorization", none)), Ok(None));
+        }
+        for bad in ["abc", "Basic abc", "Token abc"] {
             let e = seat_token(&metadata("authorization", bad)).unwrap_err();
             assert_eq!(
                 (e.kind, e.code),

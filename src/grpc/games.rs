@@ -2,10 +2,10 @@
 
 use tonic::{Request, Response, Status};
 
-use crate::app::{App, AppError, ErrorCode, GameInput};
+use crate::app::{App, AppError, ErrorCode};
 
-use super::convert::required;
-use super::error::reply;
+use super::convert::game;
+use super::error::{caller, reply};
 use super::pb::{self, games_server::Games};
 
 /// The Games service over the use cases.
@@ -57,9 +57,10 @@ impl Games for GamesService {
         &self,
         request: Request<pb::GetSolutionRequest>,
     ) -> Result<Response<pb::GetSolutionResponse>, Status> {
+        let caller = caller(&self.app, &request);
         let result = async {
-            let game = GameInput::try_from(required(request.into_inner().game, "game")?)?;
-            let solution = self.app.solution(&game).await?;
+            let game = game(request.into_inner().game)?;
+            let solution = self.app.solution(&game, &caller).await?;
             Ok::<_, AppError>(pb::GetSolutionResponse {
                 solution: Some(solution.into()),
             })

@@ -17,6 +17,7 @@ mod dm_env;
 pub use dm_env::ErrorInfo;
 mod error;
 mod games;
+mod health_only;
 mod matches;
 mod play;
 mod policies;
@@ -28,8 +29,6 @@ use std::time::Duration;
 
 use tokio::net::TcpListener;
 use tokio::sync::watch;
-use tokio_stream::StreamExt as _;
-use tokio_stream::wrappers::TcpListenerStream;
 use tonic::transport::Server;
 
 use crate::app::App;
@@ -45,15 +44,20 @@ pub mod pb {
         tonic::include_file_descriptor_set!("territory_descriptor");
 }
 
-/// What the server reads from the bytes of one `Play` or `Compete` request message: the
-/// protobuf decoding the streams do and the reading of its action the handlers do. The
-/// fuzz targets in `fuzz/` drive these; the handlers call the same functions.
+/// What the server reads from the bytes of one request message of a stream (`Play`,
+/// `Compete`, `PlayBatch`, dm_env_rpc's `Process`): the protobuf decoding the streams do
+/// and the reading the handlers do, with the same functions (the conversion of an action,
+/// of a batch's `create`, of dm_env_rpc's settings and tensors). The fuzz targets in
+/// `fuzz/` drive these.
 #[doc(hidden)]
 pub mod inbound {
     use prost::Message as _;
 
     use super::convert;
-    use super::pb::{self, compete_request, play_request};
+    use super::dm_env::tensor;
+    use super::dm_pb::{self, environment_request::Payload as Req};
+    use super::pb::{self, compete_request, play_batch_request, play_request};
+    use crate::app::CreateBatch;
     use crate::game::Action;
 
     /// One `Play` request: its action when it is an `act`.
@@ -75,6 +79,95 @@ pub mod inbound {
                 .map(Some)
                 .map_err(|e| e.to_string()),
             _ => Ok(None),
+        }
+    }
+
+    /// One `PlayBatch` request: a `create` read into the use case's request as the
+    /// session reads it (its game spec included). The other requests carry only what the
+    /// use case checks against the open batch.
+    pub fn play_batch(bytes: &[u8]) -> Result<(), String> {
+        let request = pb::PlayBatchRequest::decode(bytes).map_err(|e| e.to_string())?;
+        match request.request {
+            Some(play_batch_request::Request::Create(c)) => CreateBatch::try_from(c)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
+            _ => Ok(()),
+        }
+    }
+
+    /// One dm_env_rpc `EnvironmentRequest`: its settings, requested observations and
+    /// action read as the session reads them (the action for a seat of five actions, then
+    /// of fewer, down to the first that refuses it).
+    pub fn dm_env(bytes: &[u8]) -> Result<(), String> {
+        let request = dm_pb::EnvironmentRequest::decode(bytes).map_err(|e| e.to_string())?;
+        let read = match request.payload {
+            Some(Req::CreateWorld(r)) => tensor::create_settings(&r.settings).map(|_| ()),
+            Some(Req::JoinWorld(r)) => tensor::join_settings(&r.settings).map(|_| ()),
+            Some(Req::Step(r)) => {
+                tensor::check_requested(&r.requested_observations).and_then(|()| {
+                    (1..=Action::ALL.len())
+                        .rev()
+                        .try_for_each(|n| tensor::action_index(&r.actions, n).map(|_| ()))
+                })
+            }
+            Some(Req::Reset(r)) => tensor::no_settings("Reset", &r.settings),
+            Some(Req::ResetWorld(r)) => tensor::no_settings("ResetWorld", &r.settings),
+            _ => Ok(()),
+        };
+        read.map_err(|e| e.to_string())
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use std::collections::HashMap;
+
+        use super::*;
+        use crate::grpc::dm_pb::tensor::{Int32Array, Payload};
+
+        #[test]
+        fn a_batch_create_is_read_with_its_game() {
+            let create = |game_json: &str| {
+                pb::PlayBatchRequest {
+                    seq: None,
+                    request: Some(play_batch_request::Request::Create(
+                        pb::CreateBatchRequest {
+                            game: Some(pb::GameSelector {
+                                game: Some(pb::game_selector::Game::GameJson(game_json.into())),
+                            }),
+                            role: pb::Role::Invader.into(),
+                            ..Default::default()
+                        },
+                    )),
+                }
+                .encode_to_vec()
+            };
+            let spec = r#"{"width":3,"height":3,"territory":[2,2],"invader_start":[0,0],"defender_start":"random"}"#;
+            assert_eq!(play_batch(&create(spec)), Ok(()));
+            let refused = play_batch(&create("{\"width\": 0}")).expect_err("refused");
+            assert!(refused.starts_with("invalid_spec"), "{refused}");
+        }
+
+        #[test]
+        fn a_dm_env_action_is_read_with_its_shape() {
+            let step = |shape: Vec<i32>| {
+                let action = dm_pb::Tensor {
+                    payload: Some(Payload::Int32s(Int32Array { array: vec![1] })),
+                    shape,
+                };
+                dm_pb::EnvironmentRequest {
+                    payload: Some(Req::Step(dm_pb::StepRequest {
+                        actions: HashMap::from([(tensor::ACTION, action)]),
+                        requested_observations: vec![1],
+                    })),
+                }
+                .encode_to_vec()
+            };
+            assert_eq!(
+                dm_env(&step(vec![])),
+                Err("invalid_tensor: `action` must be between 0 and 0, got 1".into())
+            );
+            let refused = dm_env(&step(vec![3])).expect_err("refused");
+            assert!(refused.contains("shape [3]"), "{refused}");
         }
     }
 }
@@ -102,6 +195,27 @@ pub mod dm_pb {
     /// The encoded descriptor set of `dm_env_rpc.v1`, as server reflection serves it.
     pub const FILE_DESCRIPTOR_SET: &[u8] =
         tonic::include_file_descriptor_set!("dm_env_rpc_descriptor");
+}
+
+/// How long a long-lived stream (`Play`, `PlayBatch`, `Compete`) may stay open before its
+/// first message (`join`, `create`): a stream that never joins is ended with
+/// `INVALID_ARGUMENT` (`join_first`), so idle streams cannot pile up.
+pub const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Streams one HTTP/2 connection may have open at once (`SETTINGS_MAX_CONCURRENT_STREAMS`);
+/// a client past it waits for a slot, as HTTP/2 says.
+pub const MAX_STREAMS_PER_CONNECTION: u32 = 256;
+
+/// The refusal of a stream whose first message (`what`) did not come within
+/// [`JOIN_TIMEOUT`].
+pub(crate) fn no_join_in_time(what: &str) -> crate::app::AppError {
+    crate::app::AppError::invalid(
+        crate::app::ErrorCode::JoinFirst,
+        format!(
+            "no `{what}` within {} s of the stream's start; send it first",
+            JOIN_TIMEOUT.as_secs()
+        ),
+    )
 }
 
 use dm_pb::environment_server::EnvironmentServer;
@@ -178,19 +292,17 @@ pub async fn serve(
         tracing::info!("gRPC: shutting down, ending open streams");
     };
 
-    // Agents exchange small frames in lock step: switch Nagle's algorithm off, which
-    // tonic's own `tcp_nodelay` cannot do for a listener we hand it.
-    let incoming = TcpListenerStream::new(listener).map(|conn| {
-        let conn = conn?;
-        conn.set_nodelay(true)?;
-        Ok::<_, std::io::Error>(conn)
-    });
+    // Every connection counted, with Nagle's algorithm off (agents exchange small frames
+    // in lock step), which tonic's own `tcp_nodelay` cannot do for a listener we hand it.
+    let incoming = crate::net::Incoming::new(listener, app.connections().clone());
 
     Server::builder()
         .layer(count::CountLayer::new(app.clone(), served_methods()))
+        .layer(health_only::HealthOnlyLayer::new(app.connections().clone()))
         // Notice agents whose connection died without a reset.
         .http2_keepalive_interval(Some(Duration::from_secs(30)))
         .http2_keepalive_timeout(Some(Duration::from_secs(10)))
+        .max_concurrent_streams(Some(MAX_STREAMS_PER_CONNECTION))
         .add_service(health_service)
         .add_service(reflection_v1)
         .add_service(reflection_v1alpha)

@@ -21,7 +21,7 @@ use tonic::{Code, Request, Status, Streaming};
 use crate::app::{App, AppError, Caller, ErrorCode, Permit};
 
 use super::convert::action;
-use super::error::{caller, play_error, seat_token, shutting_down, status};
+use super::error::{caller, play_error, seat_token, shutting_down, status, unreadable};
 use super::pb::{self, play_request, play_response};
 use super::{Stopping, detached};
 
@@ -30,27 +30,30 @@ const PLAY_BUFFER: usize = 32;
 
 type Tx = mpsc::Sender<Result<pb::PlayResponse, Status>>;
 
-/// Starts the session of one Play call; returns its response stream.
+/// Starts the session of one Play call; returns its response stream. The call counts
+/// against its address's stream limit from its start (refused with `RESOURCE_EXHAUSTED`
+/// over it), and against its seat token's once joined.
 pub(crate) fn start(
     app: App,
     stopping: Stopping,
     request: Request<Streaming<pb::PlayRequest>>,
-) -> ReceiverStream<Result<pb::PlayResponse, Status>> {
+) -> Result<ReceiverStream<Result<pb::PlayResponse, Status>>, Status> {
     let metadata_token = seat_token(request.metadata());
     let caller = caller(&app, &request);
+    let opened = app.hold_stream(&caller, None).map_err(|e| status(&e))?;
     let (tx, rx) = mpsc::channel(PLAY_BUFFER);
     let mut session = Session {
         app,
         stopping,
-        caller,
         inbound: request.into_inner(),
         tx,
     };
     tokio::spawn(async move {
+        let _opened = opened;
         let code = session.run(metadata_token).await;
         tracing::debug!(?code, "Play: the stream ended");
     });
-    ReceiverStream::new(rx)
+    Ok(ReceiverStream::new(rx))
 }
 
 /// One Play call.
@@ -59,8 +62,6 @@ struct Session {
     app: App,
     /// Ends the session when the server shuts down.
     stopping: Stopping,
-    /// Who holds the stream (for the stream limits).
-    caller: Caller,
     /// The client's requests.
     inbound: Streaming<pb::PlayRequest>,
     /// The responses, drained by tonic.
@@ -121,7 +122,8 @@ impl Session {
     }
 
     /// The next request. `Err(OK)` when the client finished sending; another code when it
-    /// went away or the server is stopping (then the client has been told).
+    /// went away, sent a message that does not decode or the server is stopping (then the
+    /// client has been told).
     async fn next(&mut self) -> Result<pb::PlayRequest, Code> {
         tokio::select! {
             message = self.inbound.message() => match message {
@@ -129,7 +131,10 @@ impl Session {
                 Ok(None) => Err(Code::Ok),
                 Err(s) => {
                     tracing::debug!(error = %s, "Play: the client's stream failed");
-                    Err(s.code())
+                    match unreadable(&s, "territory.v1.PlayRequest") {
+                        Some(e) => Err(self.fail(e).await),
+                        None => Err(s.code()),
+                    }
                 }
             },
             _ = self.stopping.wait() => Err(self.fail(shutting_down()).await),
@@ -158,13 +163,14 @@ impl Session {
         &mut self,
         metadata_token: Result<Option<String>, AppError>,
     ) -> Result<Seat, Code> {
-        let first = match self.next().await {
-            Ok(r) => r,
-            Err(Code::Ok) => {
+        let first = match tokio::time::timeout(super::JOIN_TIMEOUT, self.next()).await {
+            Err(_) => return Err(self.fail(super::no_join_in_time("join")).await),
+            Ok(Ok(r)) => r,
+            Ok(Err(Code::Ok)) => {
                 let e = AppError::invalid(ErrorCode::JoinFirst, "the stream ended before a `join`");
                 return Err(self.fail(e).await);
             }
-            Err(code) => return Err(code),
+            Ok(Err(code)) => return Err(code),
         };
         let Some(play_request::Request::Join(join)) = first.request else {
             let e = AppError::invalid(
@@ -182,7 +188,8 @@ impl Session {
                 Some(token)
             };
             let observation = self.app.observe(&match_id, token.as_deref()).await?;
-            let permit = self.app.hold_stream(&self.caller, token.as_deref())?;
+            // The address's share was taken when the call opened; the token's now.
+            let permit = self.app.hold_stream(&Caller::default(), token.as_deref())?;
             let view = self.app.get_match(&match_id).await?;
             Ok::<_, AppError>((token.unwrap_or_default(), observation, view, permit))
         }

@@ -5,7 +5,7 @@ use tonic::{Request, Response, Status};
 use crate::app::{App, AppError};
 
 use super::detached;
-use super::error::{admin_token, reply};
+use super::error::{operator, reply};
 use super::pb::{self, policies_server::Policies};
 
 /// The Policies service over the use cases.
@@ -56,7 +56,7 @@ impl Policies for PoliciesService {
         request: Request<pb::UploadPolicyRequest>,
     ) -> Result<Response<pb::UploadPolicyResponse>, Status> {
         let result = async {
-            let admin = admin_token(request.metadata())?;
+            let admin = operator(&self.app, request.metadata())?;
             let r = request.into_inner();
             let app = self.app.clone();
             let view = detached(async move {

@@ -11,6 +11,7 @@ use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Code, Request, Response, Status, Streaming};
 
+use crate::app::defaults;
 use crate::app::views::{PairingEvent, TournamentView};
 use crate::app::{
     Agent, AgentMessage, App, AppError, CompeteEvent, EntrantKind, ErrorCode, Stop,
@@ -19,7 +20,9 @@ use crate::app::{
 use crate::learn::LearnerSpec;
 
 use super::convert::{action, game, learner, match_status, role, tournament_status};
-use super::error::{admin_token, caller, reply, shutting_down, status};
+use super::error::{
+    admin_token, caller, operator, reply, seat_token, shutting_down, status, unreadable,
+};
 use super::pb::{self, compete_request, compete_response, tournaments_server::Tournaments};
 use super::{Stopping, detached};
 
@@ -65,7 +68,7 @@ impl TryFrom<pb::CreateTournamentRequest> for TournamentRequest {
                         EntrantKind::Learner {
                             learner,
                             iterations: if l.iterations == 0 {
-                                200_000
+                                defaults::ENTRANT_ITERATIONS
                             } else {
                                 l.iterations
                             },
@@ -83,7 +86,11 @@ impl TryFrom<pb::CreateTournamentRequest> for TournamentRequest {
             .collect::<Result<Vec<_>, AppError>>()?;
         Ok(TournamentRequest {
             game: game(r.game)?,
-            episodes: if r.episodes == 0 { 100 } else { r.episodes },
+            episodes: if r.episodes == 0 {
+                defaults::TOURNAMENT_EPISODES
+            } else {
+                r.episodes
+            },
             seed: r.seed,
             move_deadline_ms: r.move_deadline_ms,
             grace_ms: r.grace_ms,
@@ -186,7 +193,7 @@ impl Tournaments for TournamentsService {
     ) -> Result<Response<pb::CreateTournamentResponse>, Status> {
         let caller = caller(&self.app, &request);
         let result = async {
-            let admin = admin_token(request.metadata())?;
+            let admin = operator(&self.app, request.metadata())?;
             let req = TournamentRequest::try_from(request.into_inner())?;
             let app = self.app.clone();
             let created =
@@ -208,6 +215,7 @@ impl Tournaments for TournamentsService {
                         token: e.token,
                     })
                     .collect(),
+                owner_token: created.owner_token,
             })
         }
         .await;
@@ -234,16 +242,7 @@ impl Tournaments for TournamentsService {
     ) -> Result<Response<pb::ListTournamentsResponse>, Status> {
         let limit = request.into_inner().limit;
         let result = async {
-            let limit = match limit {
-                0 => 50,
-                n @ 1..=500 => n,
-                n => {
-                    return Err(AppError::invalid(
-                        ErrorCode::InvalidRequest,
-                        format!("limit must be between 1 and 500, got {n}"),
-                    ));
-                }
-            };
+            let limit = super::convert::limit(defaults::TOURNAMENT_LIST, limit)?;
             let list = self.app.list_tournaments(limit).await?;
             Ok(pb::ListTournamentsResponse {
                 tournaments: list.into_iter().map(Into::into).collect(),
@@ -259,10 +258,14 @@ impl Tournaments for TournamentsService {
     ) -> Result<Response<pb::CancelTournamentResponse>, Status> {
         let result = async {
             let admin = admin_token(request.metadata())?;
+            let owner = seat_token(request.metadata())?;
             let id = request.into_inner().id;
             let app = self.app.clone();
-            let v =
-                detached(async move { app.cancel_tournament(&id, admin.as_deref()).await }).await?;
+            let v = detached(async move {
+                app.cancel_tournament(&id, admin.as_deref(), owner.as_deref())
+                    .await
+            })
+            .await?;
             Ok::<_, AppError>(pb::CancelTournamentResponse {
                 tournament: Some(v.into()),
             })
@@ -329,7 +332,10 @@ impl Tournaments for TournamentsService {
     ) -> Result<Response<Self::CompeteStream>, Status> {
         let caller = caller(&self.app, &request);
         let mut inbound = request.into_inner();
-        let join = match inbound.message().await {
+        let first = tokio::time::timeout(super::JOIN_TIMEOUT, inbound.message())
+            .await
+            .map_err(|_| status(&super::no_join_in_time("join")))?;
+        let join = match first {
             Ok(Some(pb::CompeteRequest {
                 kind: Some(compete_request::Kind::Join(j)),
             })) => j,
@@ -339,7 +345,7 @@ impl Tournaments for TournamentsService {
                     "the first request of a Compete stream is `join` (tournament id and token)",
                 )));
             }
-            Err(s) => return Err(s),
+            Err(s) => return Err(compete_unreadable(s)),
         };
         let session = self
             .app
@@ -394,9 +400,9 @@ impl Agent for StreamAgent {
                 Ok(None) => Err(Stop::Gone),
                 Err(s) => {
                     // A message that does not decode (not protobuf, over the size limit):
-                    // the call ends with that status, the agent may reconnect.
+                    // the call ends with INVALID_ARGUMENT, the agent may reconnect.
                     tracing::debug!(error = %s, "Compete: a request did not decode");
-                    let _ = self.tx.send(Err(s)).await;
+                    let _ = self.tx.send(Err(compete_unreadable(s))).await;
                     Err(Stop::Gone)
                 }
             },
@@ -410,6 +416,12 @@ impl Agent for StreamAgent {
             _ = self.tx.closed() => Stop::Gone,
         }
     }
+}
+
+/// The status that ends a Compete call whose request could not be read: the client's
+/// fault (see [`unreadable`]) or the transport's own.
+fn compete_unreadable(s: Status) -> Status {
+    unreadable(&s, "territory.v1.CompeteRequest").map_or(s, |e| status(&e))
 }
 
 /// An event of the use case as the stream's message.

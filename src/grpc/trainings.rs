@@ -8,7 +8,7 @@ use tonic::{Code, Request, Response, Status};
 use crate::app::views::TrainingView;
 use crate::app::{App, AppError, TrainingRequest};
 
-use super::error::{admin_token, caller, reply, shutting_down, status};
+use super::error::{admin_token, caller, operator, reply, seat_token, shutting_down, status};
 use super::pb::{self, trainings_server::Trainings};
 use super::{Stopping, detached};
 
@@ -37,13 +37,36 @@ impl Trainings for TrainingsService {
     ) -> Result<Response<pb::StartTrainingResponse>, Status> {
         let caller = caller(&self.app, &request);
         let result = async {
-            let admin = admin_token(request.metadata())?;
+            let admin = operator(&self.app, request.metadata())?;
             let req = TrainingRequest::try_from(request.into_inner())?;
             let app = self.app.clone();
-            let view =
+            let created =
                 detached(async move { app.start_training(req, admin.as_deref(), &caller).await })
                     .await?;
             Ok::<_, AppError>(pb::StartTrainingResponse {
+                training: Some(created.training.into()),
+                owner_token: created.owner_token,
+            })
+        }
+        .await;
+        reply(result)
+    }
+
+    async fn cancel_training(
+        &self,
+        request: Request<pb::CancelTrainingRequest>,
+    ) -> Result<Response<pb::CancelTrainingResponse>, Status> {
+        let result = async {
+            let admin = admin_token(request.metadata())?;
+            let owner = seat_token(request.metadata())?;
+            let id = request.into_inner().id;
+            let app = self.app.clone();
+            let view = detached(async move {
+                app.cancel_training(&id, admin.as_deref(), owner.as_deref())
+                    .await
+            })
+            .await?;
+            Ok::<_, AppError>(pb::CancelTrainingResponse {
                 training: Some(view.into()),
             })
         }

@@ -28,8 +28,23 @@ pub fn document() -> &'static Value {
         exclusive_fields(&mut doc);
         event_streams(&mut doc);
         error_responses(&mut doc);
+        limits(&mut doc);
         doc
     })
+}
+
+/// The README's section on limits (each with its flag and default), from its
+/// "**Limits, per server**" paragraph to the next heading: appended to the document's
+/// description, so that the two never differ.
+fn limits(doc: &mut Value) {
+    const README: &str = include_str!("../../README.md");
+    let start = README
+        .find("**Limits, per server**")
+        .expect("the README has its limits section");
+    let rest = &README[start..];
+    let section = rest[..rest.find("\n#").unwrap_or(rest.len())].trim_end();
+    let description = doc["info"]["description"].as_str().unwrap_or_default();
+    doc["info"]["description"] = Value::String(format!("{description}\n\n{section}"));
 }
 
 /// The JSON Schema (draft 2020-12) of one component, standing alone: the component with
@@ -336,6 +351,7 @@ const ERRORS: &[RouteErrors] = &[
             ),
             (413, &[C::BodyTooLarge, C::GameTooLarge]),
             (422, &[C::InvalidSpec]),
+            (429, &[C::TooManySolves]),
         ],
     ),
     (
@@ -355,7 +371,7 @@ const ERRORS: &[RouteErrors] = &[
             (404, &[C::PolicyNotFound]),
             (413, &[C::BodyTooLarge, C::GameTooLarge]),
             (422, &[C::InvalidSpec, C::PolicyMismatch, C::NoRemoteSeat]),
-            (429, &[C::TooManyMatches]),
+            (429, &[C::TooManyMatches, C::TooManySolves]),
         ],
     ),
     ("get", "/v1/matches", &[(400, &[C::InvalidRequest])]),
@@ -439,7 +455,7 @@ const ERRORS: &[RouteErrors] = &[
                 422,
                 &[C::InvalidSpec, C::PolicyMismatch, C::InvalidOpponents],
             ),
-            (429, &[C::TooManyMatches]),
+            (429, &[C::TooManyMatches, C::TooManySolves]),
         ],
     ),
     ("get", "/v1/batches/{id}", &[(404, &[C::BatchNotFound])]),
@@ -530,7 +546,10 @@ const ERRORS: &[RouteErrors] = &[
                 422,
                 &[C::InvalidSpec, C::InvalidLearner, C::InvalidEvalEvery],
             ),
-            (429, &[C::TrainingQueueFull, C::TooManyTrainings]),
+            (
+                429,
+                &[C::TrainingQueueFull, C::TooManyTrainings, C::TooManySolves],
+            ),
         ],
     ),
     ("get", "/v1/trainings", &[]),
@@ -538,6 +557,18 @@ const ERRORS: &[RouteErrors] = &[
         "get",
         "/v1/trainings/{id}",
         &[(404, &[C::TrainingNotFound])],
+    ),
+    (
+        "post",
+        "/v1/trainings/{id}/cancel",
+        &[
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::BadAdminToken, C::WrongToken]),
+            (404, &[C::TrainingNotFound]),
+        ],
     ),
     (
         "get",
@@ -579,7 +610,7 @@ const ERRORS: &[RouteErrors] = &[
                     C::InvalidLearner,
                 ],
             ),
-            (429, &[C::TooManyTournaments]),
+            (429, &[C::TooManyTournaments, C::TooManySolves]),
         ],
     ),
     ("get", "/v1/tournaments", &[(400, &[C::InvalidRequest])]),
@@ -592,8 +623,11 @@ const ERRORS: &[RouteErrors] = &[
         "post",
         "/v1/tournaments/{id}/cancel",
         &[
-            (401, &[C::AdminTokenRequired]),
-            (403, &[C::BadAdminToken]),
+            (
+                401,
+                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+            ),
+            (403, &[C::BadAdminToken, C::WrongToken]),
             (404, &[C::TournamentNotFound]),
             (409, &[C::TournamentOver]),
         ],
@@ -635,7 +669,10 @@ fn meaning(status: u16) -> &'static str {
         422 => "Well-formed, but against a rule between fields that no schema states",
         307 => "Another replica holds it: the same request to `Location`, with its credentials",
         429 => "A limit is reached: retry after `Retry-After` seconds",
-        503 => "The server is starting, stopping, or did not answer in time",
+        503 => {
+            "The server is starting, stopping, at its connection limits (`Retry-After`), or did \
+             not answer in time"
+        }
         _ => "An error",
     }
 }
@@ -676,6 +713,8 @@ fn error_responses(doc: &mut Value) {
             if !never_busy.contains(&path.as_str()) && path != "/readyz" {
                 add(503, &[C::NotReady, C::ShuttingDown, C::RequestTimeout]);
             }
+            // Any connection may find the server at its connection limits.
+            add(503, &[C::TooManyConnections]);
             // What lives in one replica's memory: another replica sends its requests there.
             let held = [
                 "/v1/matches/{id}",
@@ -777,6 +816,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_description_lists_every_limit_with_its_flag() {
+        let description = document()["info"]["description"].as_str().unwrap();
+        for flag in [
+            "--max-open-matches",
+            "--max-matches-per-address",
+            "--max-streams-per-token",
+            "--max-connections",
+            "--max-connections-per-address",
+            "--health-slots",
+            "--header-read-timeout-secs",
+        ] {
+            assert!(description.contains(&format!("`{flag}`")), "{flag}");
+        }
+        assert!(
+            description.contains("| 8,192; 0: no limit |"),
+            "{description}"
+        );
+    }
+
+    #[test]
     fn integer_formats_carry_their_bounds() {
         let mut v = json!({"a": {"type": "integer", "format": "uint64", "minimum": 1},
                            "b": {"type": ["integer", "null"], "format": "uint32"}});
@@ -857,6 +916,8 @@ mod tests {
             "not_ready",
             "shutting_down",
             "request_timeout",
+            // Added by rule to every route (a connection over the connection limits).
+            "too_many_connections",
             // Added by rule to the routes of what one replica holds (see error_responses).
             "elsewhere",
             "tournament_resuming",

@@ -15,6 +15,7 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::error::ApiError;
 use super::extract::Contract;
+use crate::app::defaults;
 use crate::app::views::{
     MatchView, Observation, PerRole, PolicyView, PresetView, TournamentView, TrainingView,
 };
@@ -25,10 +26,7 @@ use crate::app::{
 use crate::game::{Action, GameSpec, Role};
 use crate::learn::LearnerSpec;
 
-/// The preset a request plays when it names no game.
-pub const DEFAULT_PRESET: &str = "paper-6x6";
-
-/// The game of a request: `preset` or `game`, at most one (neither: [`DEFAULT_PRESET`]).
+/// The game of a request: `preset` or `game`, at most one (neither: [`defaults::PRESET`]).
 fn game_input(preset: Option<String>, game: Option<Value>) -> Result<GameInput, ApiError> {
     match (preset, game) {
         (Some(name), None) => Ok(GameInput::Preset(name)),
@@ -38,13 +36,14 @@ fn game_input(preset: Option<String>, game: Option<Value>) -> Result<GameInput, 
         (Some(_), Some(_)) => Err(ApiError::invalid_request(
             "give either \"preset\" or \"game\", not both",
         )),
-        (None, None) => Ok(GameInput::Preset(DEFAULT_PRESET.into())),
+        (None, None) => Ok(GameInput::Preset(defaults::PRESET.into())),
     }
 }
 
 /// `POST /v1/matches`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `CreateMatchRequest` schema of /openapi.json")]
 #[schema(example = json!({
     "preset": "paper-6x6", "invader": {"remote": true},
     "defender": {"policy": "paper-6x6/defender/minimax-q"}, "seed": 7, "move_deadline_ms": 5000
@@ -60,8 +59,14 @@ pub struct CreateMatchRequest {
     pub invader: SeatChoice,
     /// The defender's seat.
     pub defender: SeatChoice,
-    /// Seed of the server's draws (random starts, policy seats); drawn when absent.
+    /// Seed of the episodes' starts; drawn when absent. It reproduces the policy seat's
+    /// moves only with `reproducible`: otherwise they draw from a secret key, shown as
+    /// `draw_secret` once the match is over.
     pub seed: Option<u64>,
+    /// `true`: the policy seat's moves draw from the seed too (an opponent a learner can
+    /// reproduce while it plays). Such a match is never rated nor part of a tournament.
+    /// Default false.
+    pub reproducible: Option<bool>,
     /// Per-move deadline; the server's default (5000) when absent.
     #[schema(minimum = 1, maximum = 600000)]
     pub move_deadline_ms: Option<u64>,
@@ -82,6 +87,7 @@ pub enum Preset {
 /// A seat: `{"remote": true}` (the reply holds its token) or `{"policy": "<id or name>"}`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a seat: {\"policy\": \"<id, name or label>\"} or {\"remote\": true}")]
 pub struct SeatChoice {
     /// `true`: a remote agent plays this seat.
     pub remote: Option<bool>,
@@ -113,6 +119,7 @@ impl TryFrom<CreateMatchRequest> for CreateMatch {
             invader: r.invader.try_into()?,
             defender: r.defender.try_into()?,
             seed: r.seed,
+            reproducible: r.reproducible.unwrap_or(false),
             move_deadline_ms: r.move_deadline_ms,
             paced: None,
         })
@@ -122,6 +129,7 @@ impl TryFrom<CreateMatchRequest> for CreateMatch {
 /// `POST /v1/batches`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `CreateBatchRequest` schema of /openapi.json")]
 #[schema(example = json!({
     "preset": "paper-6x6", "role": "invader", "opponent": "minimax-q", "num_matches": 64,
     "seed": 7, "record": "summary"
@@ -144,8 +152,13 @@ pub struct CreateBatchRequest {
     /// How many matches.
     #[schema(minimum = 1, maximum = 1024)]
     pub num_matches: u32,
-    /// Match i draws from seed `seed + i`; drawn when absent.
+    /// Match i's starts draw from seed `seed + i`; drawn when absent. The opponents' moves
+    /// draw from it only with `reproducible` (otherwise from a secret key a match, shown
+    /// once the match is over).
     pub seed: Option<u64>,
+    /// `true`: match i's opponent moves draw from seed `seed + i` too, and a `reset`
+    /// with a seed reproduces them as well. Default false.
+    pub reproducible: Option<bool>,
     /// What is kept of each finished episode (`summary` when absent).
     pub record: Option<RecordMode>,
 }
@@ -169,6 +182,7 @@ impl TryFrom<CreateBatchRequest> for CreateBatch {
             opponents,
             num_matches: r.num_matches,
             seed: r.seed,
+            reproducible: r.reproducible.unwrap_or(false),
             record: r.record.unwrap_or_default(),
         })
     }
@@ -177,6 +191,7 @@ impl TryFrom<CreateBatchRequest> for CreateBatch {
 /// `POST /v1/batches/{id}/step`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `StepBatchRequest` schema of /openapi.json")]
 #[schema(example = json!({"actions": [0, 3, 4, 1]}))]
 pub struct StepBatchRequest {
     /// One action index per match, in column order: index k is the batch's `actions[k]`.
@@ -187,23 +202,40 @@ pub struct StepBatchRequest {
 /// `POST /v1/batches/{id}/reset`.
 #[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `ResetBatchRequest` schema of /openapi.json")]
 #[schema(example = json!({"seed": 7}))]
 pub struct ResetBatchRequest {
-    /// When given, match i first draws anew from seed `seed + i`.
+    /// When given, match i's starts (and, in a reproducible batch, its opponent's moves)
+    /// first draw anew from seed `seed + i`.
     pub seed: Option<u64>,
 }
 
 /// `POST /v1/matches/{id}/step`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `StepRequest` schema of /openapi.json")]
 #[schema(example = json!({"action": "right", "step": 0}))]
 pub struct StepRequest {
     /// One of the seat's `legal_actions`.
     #[schema(value_type = Action)]
+    #[serde(deserialize_with = "action_name")]
     pub action: String,
     /// The `step` of the observation this action answers; refused as `stale_step` when
     /// the match has moved on without it.
     pub step: Option<u32>,
+}
+
+/// A match step's action is a name; an integer is an action index only in a batch step,
+/// where the batch lists its actions. Every client says the same of a non-name.
+fn action_name<'de, D: serde::Deserializer<'de>>(d: D) -> Result<String, D::Error> {
+    use serde::de::Error;
+    match Value::deserialize(d)? {
+        Value::String(s) => Ok(s),
+        other => Err(D::Error::custom(format!(
+            "unknown action {other}: an action is one of up, down, left, right or stay \
+             (integers are action indices in a batch only)"
+        ))),
+    }
 }
 
 /// A step: the action and the step it answers.
@@ -222,20 +254,10 @@ impl TryFrom<StepRequest> for (Action, Option<u32>) {
     }
 }
 
-/// A `limit` query of a list.
-fn list_limit(limit: Option<u32>, default: u32, max: u32) -> Result<u32, ApiError> {
-    match limit {
-        None => Ok(default),
-        Some(n) if (1..=max).contains(&n) => Ok(n),
-        Some(n) => Err(ApiError::invalid_request(format!(
-            "limit must be between 1 and {max}, got {n}"
-        ))),
-    }
-}
-
 /// `GET /v1/matches` query.
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "query parameters: see the operation in /openapi.json")]
 #[into_params(parameter_in = Query)]
 pub struct ListMatchesQuery {
     /// At most this many matches (default 100), open ones first.
@@ -246,13 +268,14 @@ pub struct ListMatchesQuery {
 impl ListMatchesQuery {
     /// The validated limit.
     pub fn limit(&self) -> Result<u32, ApiError> {
-        list_limit(self.limit, 100, 1000)
+        Ok(defaults::MATCH_LIST.take(self.limit)?)
     }
 }
 
 /// `POST /v1/solutions`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `SolutionRequest` schema of /openapi.json")]
 #[schema(example = json!({"preset": "paper-2x2"}))]
 pub struct SolutionRequest {
     /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
@@ -274,6 +297,7 @@ impl TryFrom<SolutionRequest> for GameInput {
 /// `POST /v1/policies`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `UploadPolicyRequest` schema of /openapi.json")]
 pub struct UploadPolicyRequest {
     /// The new policy's unique name: 1 to 200 characters, no control characters, not
     /// blank (leading and trailing spaces are dropped).
@@ -301,6 +325,7 @@ impl TryFrom<UploadPolicyRequest> for (String, String) {
 /// `POST /v1/trainings`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `StartTrainingRequest` schema of /openapi.json")]
 #[schema(example = json!({
     "preset": "paper-2x2", "defender": "minimax-q",
     "invader": {"algorithm": "wolf-phc", "params": {}}, "iterations": 20000, "seed": 1
@@ -458,6 +483,7 @@ pub struct TrainingList {
 /// `POST /v1/tournaments`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "a JSON object: the `CreateTournamentRequest` schema of /openapi.json")]
 #[schema(example = json!({
     "preset": "paper-6x6", "episodes": 200, "seed": 1,
     "entrants": [
@@ -495,6 +521,9 @@ pub struct CreateTournamentRequest {
 /// `"remote": true`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(
+    expecting = "an entrant: {\"name\": ..., and one of \"policy\": LABEL, \"defender\" with \"invader\", \"learner\": {\"algorithm\": ...}, \"remote\": true}"
+)]
 pub struct EntrantRequest {
     /// Its name: 1 to 64 letters, digits, `-`, `_`, `.`.
     #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
@@ -516,6 +545,9 @@ pub struct EntrantRequest {
 /// A learner entrant.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[serde(
+    expecting = "a learner: {\"algorithm\": \"minimax-q\"} (with optional \"params\", \"iterations\", \"opponent\")"
+)]
 pub struct LearnerEntrant {
     /// `ALGO` or `ALGO:key=value,...` (see `learner` of `POST /v1/trainings`).
     #[schema(schema_with = learner_schema)]
@@ -570,7 +602,7 @@ impl TryFrom<CreateTournamentRequest> for TournamentRequest {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(TournamentRequest {
             game: game_input(r.preset, r.game)?,
-            episodes: r.episodes.unwrap_or(DEFAULT_TOURNAMENT_EPISODES),
+            episodes: r.episodes.unwrap_or(defaults::TOURNAMENT_EPISODES),
             seed: r.seed,
             move_deadline_ms: r.move_deadline_ms,
             grace_ms: r.grace_ms,
@@ -578,12 +610,6 @@ impl TryFrom<CreateTournamentRequest> for TournamentRequest {
         })
     }
 }
-
-/// Episodes per pairing when a tournament does not say.
-pub const DEFAULT_TOURNAMENT_EPISODES: u32 = 100;
-
-/// Training iterations of a learner entrant that does not say.
-pub const DEFAULT_ENTRANT_ITERATIONS: u64 = 200_000;
 
 fn entrant_kind(e: EntrantRequest) -> Result<EntrantKind, ApiError> {
     let bad = |m: &str| {
@@ -640,7 +666,7 @@ fn entrant_kind(e: EntrantRequest) -> Result<EntrantKind, ApiError> {
             };
             Ok(EntrantKind::Learner {
                 learner: spec,
-                iterations: l.iterations.unwrap_or(DEFAULT_ENTRANT_ITERATIONS),
+                iterations: l.iterations.unwrap_or(defaults::ENTRANT_ITERATIONS),
                 opponent,
             })
         }
@@ -659,6 +685,7 @@ pub struct TournamentList {
 /// `GET /v1/tournaments` query.
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "query parameters: see the operation in /openapi.json")]
 #[into_params(parameter_in = Query)]
 pub struct ListTournamentsQuery {
     /// At most this many (default 50).
@@ -669,13 +696,14 @@ pub struct ListTournamentsQuery {
 impl ListTournamentsQuery {
     /// The validated limit.
     pub fn limit(&self) -> Result<u32, ApiError> {
-        list_limit(self.limit, 50, 500)
+        Ok(defaults::TOURNAMENT_LIST.take(self.limit)?)
     }
 }
 
 /// `GET /v1/tournaments/{id}/next` query.
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
+#[serde(expecting = "query parameters: see the operation in /openapi.json")]
 #[into_params(parameter_in = Query)]
 pub struct NextMatchQuery {
     /// Wait this long for a match (default 30000).
@@ -688,14 +716,7 @@ pub struct NextMatchQuery {
 impl NextMatchQuery {
     /// The validated wait.
     pub fn wait(&self) -> Result<std::time::Duration, ApiError> {
-        let max = crate::app::MAX_POLL_WAIT.as_millis() as u64;
-        match self.wait_ms {
-            None => Ok(std::time::Duration::from_millis(30_000)),
-            Some(ms) if ms <= max => Ok(std::time::Duration::from_millis(ms)),
-            Some(ms) => Err(ApiError::invalid_request(format!(
-                "wait_ms must be at most {max}, got {ms}"
-            ))),
-        }
+        Ok(defaults::poll_wait(self.wait_ms)?)
     }
 }
 
@@ -855,7 +876,7 @@ mod tests {
             create(json!({"preset": "paper-2x2", "game": {}, "invader": seats, "defender": seats}));
         assert_eq!(both.unwrap_err().code(), ErrorCode::InvalidRequest);
         let neither = create(json!({"invader": seats, "defender": seats})).unwrap();
-        assert!(matches!(neither.game, GameInput::Preset(p) if p == DEFAULT_PRESET));
+        assert!(matches!(neither.game, GameInput::Preset(p) if p == defaults::PRESET));
         let null =
             create(json!({"preset": null, "game": null, "invader": seats, "defender": seats}));
         assert!(null.is_ok());

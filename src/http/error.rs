@@ -76,12 +76,13 @@ pub struct ErrorDetail {
 }
 
 impl ApiError {
-    /// An error with this status, code and message.
+    /// An error with this status, code and message, cut by [`AppError::cut_echo`] (the
+    /// messages of extractors' rejections and of serde echo what the client sent).
     pub fn new(status: StatusCode, code: ErrorCode, message: impl Into<String>) -> ApiError {
         ApiError {
             status,
             code,
-            message: message.into(),
+            message: AppError::cut_echo(message),
             retry_after: None,
             owner: None,
         }

@@ -70,17 +70,35 @@ where
     async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
         let axum::Json(mut value) = axum::Json::<Value>::from_request(req, state).await?;
         integral_numbers(&mut value);
+        // A field of the wrong type gets the code of its place, as a schema violation
+        // there does: the same mistake has one code however it is caught.
         let body: T = serde_path_to_error::deserialize(&value).map_err(|e| {
             let at = e.path().to_string();
+            let code = T::code_at(&pointer(e.path()), "type");
             let e = e.into_inner();
-            if at == "." {
-                ApiError::invalid_request(format!("the body: {e}"))
+            let message = if at == "." {
+                format!("the body: {e}")
             } else {
-                ApiError::invalid_request(format!("`{at}`: {e}"))
-            }
+                format!("`{at}`: {e}")
+            };
+            ApiError::new(StatusCode::BAD_REQUEST, code, message)
         })?;
         Ok(Json { body, value })
     }
+}
+
+/// A deserializer's path as a JSON pointer (`/entrants/0/name`), as [`Contract::code_at`]
+/// reads places.
+fn pointer(path: &serde_path_to_error::Path) -> String {
+    use serde_path_to_error::Segment;
+    path.iter()
+        .filter_map(|s| match s {
+            Segment::Seq { index } => Some(format!("/{index}")),
+            Segment::Map { key } => Some(format!("/{key}")),
+            Segment::Enum { variant } => Some(format!("/{variant}")),
+            Segment::Unknown => None,
+        })
+        .collect()
 }
 
 /// Numbers with no fractional part become integers, where one holds them exactly: JSON
@@ -139,14 +157,15 @@ where
 }
 
 /// The seat token of `Authorization: Bearer <token>`, if the request has one. A missing
-/// or non-Bearer header is `None`: the use case answers 401 `missing_token`.
+/// header is `None` (the use case answers 401 `missing_token`); any other `Authorization`
+/// is refused with 401 `bad_authorization`.
 pub struct SeatToken(pub Option<String>);
 
 impl<S: Send + Sync> FromRequestParts<S> for SeatToken {
-    type Rejection = std::convert::Infallible;
+    type Rejection = ApiError;
 
-    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
-        Ok(SeatToken(bearer(&parts.headers)))
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, ApiError> {
+        bearer(&parts.headers).map(SeatToken)
     }
 }
 
@@ -166,6 +185,21 @@ impl<S: Send + Sync> FromRequestParts<S> for AdminToken {
             .and_then(|v| v.to_str().ok())
             .map(|v| v.trim().to_string());
         Ok(AdminToken(token))
+    }
+}
+
+/// The admin token of a guarded operation (an upload, a training, a tournament), checked
+/// before the body is read (401 `admin_token_required`, 403 `bad_admin_token`), so that
+/// a stranger's request, well-formed or not, is refused for the token, as over gRPC.
+pub struct Operator(pub Option<String>);
+
+impl FromRequestParts<App> for Operator {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, app: &App) -> Result<Self, ApiError> {
+        let Ok(AdminToken(token)) = AdminToken::from_request_parts(parts, app).await;
+        app.check_admin(token.as_deref())?;
+        Ok(Operator(token))
     }
 }
 
@@ -194,12 +228,35 @@ impl FromRequestParts<App> for ClientCaller {
     }
 }
 
-/// The token of an `Authorization: Bearer <token>` header (the scheme is case-insensitive).
-fn bearer(headers: &HeaderMap) -> Option<String> {
-    let value = headers.get(header::AUTHORIZATION)?.to_str().ok()?;
-    let (scheme, token) = value.trim().split_once(' ')?;
-    let token = token.trim();
-    (scheme.eq_ignore_ascii_case("bearer") && !token.is_empty()).then(|| token.to_string())
+/// The token of an `Authorization: Bearer <token>` header (the scheme is case-insensitive);
+/// `None` without the header, 401 `bad_authorization` for any other value.
+fn bearer(headers: &HeaderMap) -> Result<Option<String>, ApiError> {
+    let Some(value) = headers.get(header::AUTHORIZATION) else {
+        return Ok(None);
+    };
+    // `Bearer` with no token is no token (401 `missing_token`, as over gRPC).
+    if value
+        .to_str()
+        .is_ok_and(|v| v.trim().eq_ignore_ascii_case("bearer"))
+    {
+        return Ok(None);
+    }
+    value
+        .to_str()
+        .ok()
+        .and_then(|v| v.trim().split_once(' '))
+        .filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"))
+        .map(|(_, token)| token.trim())
+        .filter(|token| !token.is_empty())
+        .map(|token| Some(token.to_string()))
+        .ok_or_else(|| {
+            ApiError::new(
+                StatusCode::UNAUTHORIZED,
+                ErrorCode::BadAuthorization,
+                "the Authorization header must be `Bearer <token>` (the token this server \
+                 issued for the match, batch or tournament)",
+            )
+        })
 }
 
 #[cfg(test)]
@@ -207,10 +264,10 @@ mod tests {
     use super::*;
     use axum::http::HeaderValue;
 
-    fn auth(v: &str) -> Option<String> {
+    fn auth(v: &str) -> Result<Option<String>, (StatusCode, ErrorCode)> {
         let mut h = HeaderMap::new();
         h.insert(header::AUTHORIZATION, HeaderValue::from_str(v).unwrap());
-        bearer(&h)
+        bearer(&h).map_err(|e| (e.status(), e.code()))
     }
 
     #[test]
@@ -225,12 +282,18 @@ mod tests {
     }
 
     #[test]
-    fn bearer_tokens_are_read_and_other_schemes_are_not() {
-        assert_eq!(auth("Bearer abc"), Some("abc".into()));
-        assert_eq!(auth("bearer  abc "), Some("abc".into()));
-        assert_eq!(auth("Basic abc"), None);
-        assert_eq!(auth("Bearer"), None);
-        assert_eq!(auth("Bearer "), None);
-        assert_eq!(bearer(&HeaderMap::new()), None);
+    fn bearer_tokens_are_read_and_anything_else_is_bad_authorization() {
+        assert_eq!(auth("Bearer abc"), Ok(Some("abc".into())));
+        assert_eq!(auth(" bearer  abc "), Ok(Some("abc".into())));
+        assert_eq!(auth("Bearer"), Ok(None));
+        assert_eq!(auth("Bearer "), Ok(None));
+        for bad in ["Basic abc", "abc", ""] {
+            assert_eq!(
+                auth(bad),
+                Err((StatusCode::UNAUTHORIZED, ErrorCode::BadAuthorization)),
+                "{bad:?}"
+            );
+        }
+        assert!(matches!(bearer(&HeaderMap::new()), Ok(None)));
     }
 }

@@ -5,7 +5,7 @@ use axum::http::StatusCode;
 
 use super::dto::{PresetList, SolutionRequest};
 use super::error::ApiError;
-use super::extract::{Json, Path};
+use super::extract::{ClientCaller, Json, Path};
 use crate::app::views::{PresetView, SolutionView};
 use crate::app::{App, ErrorCode, GameInput};
 
@@ -58,11 +58,13 @@ pub async fn get(
 )]
 pub async fn preset_solution(
     State(app): State<App>,
+    ClientCaller(caller): ClientCaller,
     Path(name): Path<String>,
 ) -> Result<axum::Json<SolutionView>, ApiError> {
     let preset = preset(&app, &name)?;
     Ok(axum::Json(
-        app.solution(&GameInput::Preset(preset.name)).await?,
+        app.solution(&GameInput::Preset(preset.name), &caller)
+            .await?,
     ))
 }
 
@@ -76,8 +78,9 @@ pub async fn preset_solution(
 )]
 pub async fn solve(
     State(app): State<App>,
+    ClientCaller(caller): ClientCaller,
     body: Json<SolutionRequest>,
 ) -> Result<axum::Json<SolutionView>, ApiError> {
     let game: GameInput = body.convert()?;
-    Ok(axum::Json(app.solution(&game).await?))
+    Ok(axum::Json(app.solution(&game, &caller).await?))
 }

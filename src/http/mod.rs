@@ -14,6 +14,7 @@ mod games;
 mod matches;
 mod ops;
 mod policies;
+mod serve;
 mod sse;
 mod tournaments;
 mod trainings;
@@ -35,6 +36,7 @@ use utoipa::{Modify, OpenApi};
 pub use error::{ApiError, ErrorBody, ErrorDetail, status_of};
 pub use extract::ADMIN_HEADER;
 pub use ops::PROMETHEUS_CONTENT_TYPE;
+pub use serve::serve;
 
 use crate::app::{App, ErrorCode, detached};
 
@@ -166,6 +168,7 @@ fn table() -> Table {
         .add(Post, "/v1/trainings", trainings::start)
         .add(Get, "/v1/trainings", trainings::list)
         .add(Get, "/v1/trainings/{id}", trainings::get)
+        .add(Post, "/v1/trainings/{id}/cancel", trainings::cancel)
         .add(Get, "/v1/trainings/{id}/events", trainings::events)
         .add(Post, "/v1/tournaments", tournaments::create)
         .add(Get, "/v1/tournaments", tournaments::list)
@@ -278,6 +281,7 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         trainings::start,
         trainings::list,
         trainings::get,
+        trainings::cancel,
         trainings::events,
         tournaments::create,
         tournaments::list,

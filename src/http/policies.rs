@@ -11,7 +11,7 @@ use axum::response::IntoResponse;
 use super::detached;
 use super::dto::{PolicyList, PolicyReply, UploadPolicyRequest};
 use super::error::ApiError;
-use super::extract::{AdminToken, Json, Path};
+use super::extract::{Json, Operator, Path};
 use crate::app::views::PolicyView;
 use crate::app::{App, AppError};
 
@@ -70,7 +70,7 @@ pub async fn schema() -> impl IntoResponse {
 )]
 pub async fn upload(
     State(app): State<App>,
-    AdminToken(admin): AdminToken,
+    Operator(admin): Operator,
     body: Json<UploadPolicyRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
     let (name, document): (String, String) = body.convert()?;

@@ -8,7 +8,7 @@ use axum::response::IntoResponse;
 use super::detached;
 use super::dto::{CreateTournamentRequest, ListTournamentsQuery, NextMatchQuery, TournamentList};
 use super::error::ApiError;
-use super::extract::{AdminToken, ClientCaller, Json, Path, Query, SeatToken};
+use super::extract::{AdminToken, ClientCaller, Json, Operator, Path, Query, SeatToken};
 use crate::app::views::{CreatedTournament, NextMatch, TournamentView};
 use crate::app::{App, TournamentRequest};
 
@@ -24,7 +24,7 @@ use crate::app::{App, TournamentRequest};
 )]
 pub async fn create(
     State(app): State<App>,
-    AdminToken(admin): AdminToken,
+    Operator(admin): Operator,
     ClientCaller(caller): ClientCaller,
     body: Json<CreateTournamentRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
@@ -69,21 +69,30 @@ pub async fn get(
     Ok(axum::Json(app.get_tournament(&id).await?))
 }
 
-/// Cancels a running tournament: open matches are closed, stored pairings stay.
+/// Cancels a running tournament for its owner (the `owner_token` its creation returned, as
+/// `Authorization: Bearer`) or the operator (`x-admin-token`). Answers at once with the
+/// tournament as it is then: `cancelling` until its work (training learner entrants, open
+/// matches) has stopped, within a second; then `cancelled`. Open matches are closed,
+/// stored pairings stay.
 #[utoipa::path(
     post, path = "/v1/tournaments/{id}/cancel", tag = "tournaments", operation_id = "cancel_tournament",
     params(("id" = String, Path, description = "Tournament id")),
-    security((), ("admin_token" = [])),
+    security(("seat_token" = []), ("admin_token" = [])),
     responses(
-        (status = 200, description = "The cancelled tournament", body = TournamentView),
+        (status = 200, description = "The tournament, cancelling (or already over)", body = TournamentView),
     )
 )]
 pub async fn cancel(
     State(app): State<App>,
     AdminToken(admin): AdminToken,
+    SeatToken(owner): SeatToken,
     Path(id): Path<String>,
 ) -> Result<axum::Json<TournamentView>, ApiError> {
-    let view = detached(async move { app.cancel_tournament(&id, admin.as_deref()).await }).await?;
+    let view = detached(async move {
+        app.cancel_tournament(&id, admin.as_deref(), owner.as_deref())
+            .await
+    })
+    .await?;
     Ok(axum::Json(view))
 }
 

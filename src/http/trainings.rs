@@ -1,4 +1,4 @@
-//! `/v1/trainings`: start a job, list, look, and follow one as Server-Sent Events.
+//! `/v1/trainings`: start a job, list, look, cancel, and follow one as Server-Sent Events.
 
 use std::convert::Infallible;
 
@@ -12,22 +12,23 @@ use tokio_stream::wrappers::ReceiverStream;
 use super::detached;
 use super::dto::{StartTrainingRequest, TrainingList};
 use super::error::ApiError;
-use super::extract::{AdminToken, ClientCaller, Json, Path};
-use crate::app::views::TrainingView;
+use super::extract::{AdminToken, ClientCaller, Json, Operator, Path, SeatToken};
+use crate::app::views::{CreatedTraining, TrainingView};
 use crate::app::{App, TrainingRequest};
 
-/// Queues a training job (a defender and an invader learning against each other).
+/// Queues a training job (a defender and an invader learning against each other). The
+/// reply carries the job's `owner_token`, returned only here: it cancels the job.
 #[utoipa::path(
     post, path = "/v1/trainings", tag = "trainings", operation_id = "start_training",
     request_body = StartTrainingRequest,
     security((), ("admin_token" = [])),
     responses(
-        (status = 202, description = "Queued", body = TrainingView),
+        (status = 202, description = "Queued", body = CreatedTraining),
     )
 )]
 pub async fn start(
     State(app): State<App>,
-    AdminToken(admin): AdminToken,
+    Operator(admin): Operator,
     ClientCaller(caller): ClientCaller,
     body: Json<StartTrainingRequest>,
 ) -> Result<impl IntoResponse, ApiError> {
@@ -61,6 +62,32 @@ pub async fn get(
     Path(id): Path<String>,
 ) -> Result<axum::Json<TrainingView>, ApiError> {
     Ok(axum::Json(app.get_training(&id).await?))
+}
+
+/// Cancels a queued or running job for its owner (the `owner_token` its creation returned,
+/// as `Authorization: Bearer`) or the operator (`x-admin-token`). Answers at once: a running
+/// job is `cancelling` until its worker stops (within a second; it stores no policy), then
+/// `cancelled`; a queued one is `cancelled`; one already over is returned as it is.
+#[utoipa::path(
+    post, path = "/v1/trainings/{id}/cancel", tag = "trainings", operation_id = "cancel_training",
+    params(("id" = String, Path, description = "Job id")),
+    security(("seat_token" = []), ("admin_token" = [])),
+    responses(
+        (status = 200, description = "The job, cancelling, cancelled, or already over", body = TrainingView),
+    )
+)]
+pub async fn cancel(
+    State(app): State<App>,
+    AdminToken(admin): AdminToken,
+    SeatToken(owner): SeatToken,
+    Path(id): Path<String>,
+) -> Result<axum::Json<TrainingView>, ApiError> {
+    let view = detached(async move {
+        app.cancel_training(&id, admin.as_deref(), owner.as_deref())
+            .await
+    })
+    .await?;
+    Ok(axum::Json(view))
 }
 
 /// Follows a job: one `progress` event (data: the job as JSON) per update, the last one

@@ -24,7 +24,9 @@ pub use phc::{Clock, Phc, PhcParams};
 pub use q_learning::{QLearning, QLearningParams};
 pub use smooth_fp::{SmoothFp, SmoothFpParams};
 pub use spec::{ALGORITHMS, Algorithm, LearnError, LearnerSpec, build_learner};
-pub use train::{CurvePoint, TrainConfig, TrainRun, log_grid, simulate, train, trained_policy};
+pub use train::{
+    CurvePoint, TrainConfig, TrainRun, log_grid, simulate, train, train_until, trained_policy,
+};
 
 use crate::game::{Game, Role, StateId};
 use crate::policy::{Policy, PolicyMeta, PolicyTable};

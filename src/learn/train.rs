@@ -164,6 +164,21 @@ pub fn train<D: Learner, I: Learner>(
     config: &TrainConfig,
     progress: &mut dyn FnMut(u64, &[CurvePoint]),
 ) -> TrainRun {
+    train_until(game, defender, invader, config, progress, &|| false)
+        .expect("a run that is never stopped finishes")
+}
+
+/// [`train`], asking `stop` between two chunks of iterations (at most 65,536 joint moves
+/// apart, and before every test): `None` when it said to stop, the players left as they
+/// were then.
+pub fn train_until<D: Learner, I: Learner>(
+    game: &Game,
+    defender: &mut D,
+    invader: &mut I,
+    config: &TrainConfig,
+    progress: &mut dyn FnMut(u64, &[CurvePoint]),
+    stop: &dyn Fn() -> bool,
+) -> Option<TrainRun> {
     assert_eq!(
         defender.role(),
         Role::Defender,
@@ -211,15 +226,18 @@ pub fn train<D: Learner, I: Learner>(
     let mut episodes = 0u64;
     let mut done = 0u64;
     while done < config.iterations {
-        let mut stop = (done + PROGRESS_CHUNK).min(config.iterations);
+        if stop() {
+            return None;
+        }
+        let mut until = (done + PROGRESS_CHUNK).min(config.iterations);
         if let Some(tests) = done.checked_div(config.eval_every) {
-            stop = stop.min((tests + 1) * config.eval_every);
+            until = until.min((tests + 1) * config.eval_every);
         }
         while extra.next_if(|&t| t <= done).is_some() {}
         if let Some(&t) = extra.peek() {
-            stop = stop.min(t);
+            until = until.min(t);
         }
-        for _ in done..stop {
+        for _ in done..until {
             let a_d = defender.act(state, &mut rng);
             let a_i = invader.act(state, &mut rng);
             let step = game.step(state, a_i, a_d);
@@ -249,10 +267,13 @@ pub fn train<D: Learner, I: Learner>(
                 state = step.state;
             }
         }
-        done = stop;
+        done = until;
         let at_eval = (config.eval_every > 0 && done.is_multiple_of(config.eval_every))
             || extra.peek() == Some(&done);
         if testing && (at_eval || done == config.iterations) {
+            if stop() {
+                return None;
+            }
             curve.push(test(
                 game,
                 defender,
@@ -265,7 +286,7 @@ pub fn train<D: Learner, I: Learner>(
         }
         progress(done, &curve);
     }
-    TrainRun { curve, episodes }
+    Some(TrainRun { curve, episodes })
 }
 
 fn test<D: Learner, I: Learner>(

@@ -43,7 +43,7 @@ static CLAIM_TRAINING: LazyLock<String> = LazyLock::new(|| {
     super::sql::numbered(&claim_work(
         "trainings",
         "training",
-        "w.status IN ('queued', 'running')",
+        "w.status IN ('queued', 'running', 'cancelling')",
         "FOR UPDATE OF w SKIP LOCKED",
     ))
 });
@@ -51,7 +51,7 @@ static CLAIM_TOURNAMENT: LazyLock<String> = LazyLock::new(|| {
     super::sql::numbered(&claim_work(
         "tournaments",
         "tournament",
-        "w.status IN ('pending', 'running')",
+        "w.status IN ('pending', 'running', 'cancelling')",
         "FOR UPDATE OF w SKIP LOCKED",
     ))
 });

@@ -239,7 +239,13 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
     trainings: TRAININGS.select("ORDER BY created_at_ms, id"),
     // A match marked interrupted (its replica was presumed dead) stays so: a replica
     // that wakes from a pause longer than its lease cannot write it open again.
-    upsert_match: format!("{} WHERE matches.status <> 'interrupted'", MATCHES.upsert()),
+    // Nor does a record that is over become open again: a stale `open` record (a batch
+    // reset racing its close) never overwrites the final one.
+    upsert_match: format!(
+        "{} WHERE matches.status <> 'interrupted' \
+         AND (matches.status = 'open' OR excluded.status <> 'open')",
+        MATCHES.upsert()
+    ),
     match_by_id: MATCHES.select("WHERE id = ?"),
     newest_matches: MATCHES.select("ORDER BY created_at_ms DESC, id DESC LIMIT ?"),
     insert_episodes: EPISODES.insert_into(),

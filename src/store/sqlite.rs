@@ -115,7 +115,7 @@ static CLAIM_TRAINING: std::sync::LazyLock<String> = std::sync::LazyLock::new(||
     claim_work(
         "trainings",
         "training",
-        "w.status IN ('queued', 'running')",
+        "w.status IN ('queued', 'running', 'cancelling')",
         "",
     )
 });
@@ -123,7 +123,7 @@ static CLAIM_TOURNAMENT: std::sync::LazyLock<String> = std::sync::LazyLock::new(
     claim_work(
         "tournaments",
         "tournament",
-        "w.status IN ('pending', 'running')",
+        "w.status IN ('pending', 'running', 'cancelling')",
         "",
     )
 });

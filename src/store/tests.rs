@@ -372,6 +372,12 @@ async fn matches_upsert_round_trip_and_list_newest_first(db: &Db) {
     m.updated_at_ms = 99;
     store.upsert_match(&m).await.unwrap();
     assert_eq!(store.get_match("m1").await.unwrap(), m);
+    // A stale `open` record written late never reopens the final one.
+    store
+        .upsert_match(&a_match("m1", "open", 100))
+        .await
+        .unwrap();
+    assert_eq!(store.get_match("m1").await.unwrap(), m);
 
     let m3 = a_match("m3", "open", 30);
     let m2 = a_match("m2", "open", 20);

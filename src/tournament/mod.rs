@@ -17,7 +17,9 @@ pub mod ratings;
 use serde::{Deserialize, Serialize};
 
 use crate::game::{Game, OutcomeKind, Role, StateId};
-use crate::learn::{AnyLearner, Fixed, Learner, LearnerSpec, TrainConfig, build_learner, train};
+use crate::learn::{
+    AnyLearner, Fixed, Learner, LearnerSpec, TrainConfig, build_learner, train_until,
+};
 use crate::policy::{Policy, PolicyTable};
 use crate::rng::{sample, seeded};
 use crate::solve::NashSolution;
@@ -202,7 +204,8 @@ pub fn play_pairing(
 /// defender and invader learn against each other), or each role against a fixed policy of
 /// the other (`opponents` = `[defender, invader]`; the entrant's defender learns against
 /// the fixed invader and its invader against the fixed defender). Returns the entrant's
-/// `[defender, invader]` policies.
+/// `[defender, invader]` policies, or `None` when `cancelled` said to stop (it is asked
+/// every 65,536 iterations).
 pub fn train_entrant(
     game: &Game,
     spec: &LearnerSpec,
@@ -210,7 +213,8 @@ pub fn train_entrant(
     seed: u64,
     opponents: Option<[&PolicyTable; 2]>,
     nash: Option<&NashSolution>,
-) -> Result<[Policy; 2], String> {
+    cancelled: &dyn Fn() -> bool,
+) -> Result<Option<[Policy; 2]>, String> {
     let config = TrainConfig {
         iterations,
         seed,
@@ -222,20 +226,26 @@ pub fn train_entrant(
     let (d, i) = match opponents {
         None => {
             let (mut d, mut i) = (build(Role::Defender)?, build(Role::Invader)?);
-            train(game, &mut d, &mut i, &config, &mut |_, _| {});
+            if train_until(game, &mut d, &mut i, &config, &mut |_, _| {}, cancelled).is_none() {
+                return Ok(None);
+            }
             (d, i)
         }
         Some([opp_d, opp_i]) => {
             let (mut d, mut i) = (build(Role::Defender)?, build(Role::Invader)?);
-            train(game, &mut d, &mut fixed(opp_i), &config, &mut |_, _| {});
-            train(game, &mut fixed(opp_d), &mut i, &config, &mut |_, _| {});
+            let quiet = &mut |_: u64, _: &[_]| {};
+            if train_until(game, &mut d, &mut fixed(opp_i), &config, quiet, cancelled).is_none()
+                || train_until(game, &mut fixed(opp_d), &mut i, &config, quiet, cancelled).is_none()
+            {
+                return Ok(None);
+            }
             (d, i)
         }
     };
-    Ok([
+    Ok(Some([
         d.to_policy(game, iterations, seed),
         i.to_policy(game, iterations, seed),
-    ])
+    ]))
 }
 
 /// An entrant as the standings see it.
@@ -318,10 +328,14 @@ pub fn standings(
     threshold: f64,
 ) -> Standings {
     let n = entrants.len();
+    // Floating sums depend on their order: read the results in schedule order, so that
+    // every reader of the same results (a live event, a stored view) gets the same bits.
+    let mut results: Vec<&(Pairing, PairingResult)> = results.iter().collect();
+    results.sort_by_key(|(p, _)| (p.index, p.defender, p.invader));
     let mut matrix = vec![vec![None; n]; n];
     // Per role and entrant: the results it took part in.
     let mut sums = vec![[Totals::default(), Totals::default()]; n];
-    for (p, r) in results {
+    for (p, r) in results.iter().copied() {
         matrix[p.defender][p.invader] = r.mean_distance();
         sums[p.defender][0].add(r, Role::Defender);
         sums[p.invader][1].add(r, Role::Invader);

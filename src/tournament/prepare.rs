@@ -71,14 +71,15 @@ pub fn nash_threshold(game: &Game, nash: &NashSolution) -> f64 {
     .mean_distance
 }
 
-/// Prepares entrant `k` of a tournament seeded `seed`: trains it if it learns, and
-/// computes its exploitability.
+/// Prepares entrant `k` of a tournament seeded `seed`: trains it if it learns (asking
+/// `cancelled` as it trains), and computes its exploitability.
 pub fn prepare_entrant(
     game: &Game,
     nash: &NashSolution,
     k: usize,
     plan: &Plan,
     seed: u64,
+    cancelled: &dyn Fn() -> bool,
 ) -> Result<PreparedEntrant, PrepareError> {
     match plan {
         Plan::Remote => Ok(PreparedEntrant {
@@ -102,8 +103,10 @@ pub fn prepare_entrant(
                 entrant_seed(seed, k),
                 opponents,
                 Some(nash),
+                cancelled,
             )
-            .map_err(|e| PrepareError::Learner(k, e))?;
+            .map_err(|e| PrepareError::Learner(k, e))?
+            .ok_or(PrepareError::Cancelled)?;
             let exploitability = exploitability_of(game, nash, [&d.table, &i.table]);
             Ok(PreparedEntrant {
                 trained: Some([d, i]),
@@ -114,7 +117,7 @@ pub fn prepare_entrant(
 }
 
 /// Prepares every entrant in order (see [`prepare_entrant`]), asking `cancelled` before
-/// each one.
+/// each one and while one trains.
 pub fn prepare(
     game: &Game,
     nash: &NashSolution,
@@ -129,7 +132,7 @@ pub fn prepare(
             if cancelled() {
                 return Err(PrepareError::Cancelled);
             }
-            prepare_entrant(game, nash, k, plan, seed)
+            prepare_entrant(game, nash, k, plan, seed, cancelled)
         })
         .collect()
 }

@@ -278,3 +278,38 @@ fn no_games_no_ratings() {
     assert!(ratings::fit(3, &[]).is_none());
     assert!(ratings::fit(0, &[]).is_none());
 }
+
+/// The standings are a function of the set of results, not of the order they arrive in:
+/// a live event (results in the order pairings finish) and a stored read (results in
+/// schedule order) show the same numbers to the last bit.
+#[test]
+fn standings_do_not_depend_on_the_order_of_the_results() {
+    let n = 5;
+    let infos: Vec<EntrantInfo> = (0..n)
+        .map(|k| EntrantInfo {
+            name: format!("e{k}"),
+            exploitability: [None, None],
+        })
+        .collect();
+    let mut rng = seeded(11);
+    let results: Vec<(Pairing, PairingResult)> = round_robin(n)
+        .into_iter()
+        .map(|p| {
+            let d: Vec<u32> = (0..40).map(|_| (unit_f64(&mut rng) * 6.0) as u32).collect();
+            (p, result(&d))
+        })
+        .collect();
+    let in_order = standings(&infos, &results, 2.0);
+    for shift in 1..results.len() {
+        let mut other = results.clone();
+        other.rotate_left(shift);
+        if shift % 2 == 1 {
+            other.reverse();
+        }
+        assert_eq!(
+            standings(&infos, &other, 2.0),
+            in_order,
+            "rotated by {shift}"
+        );
+    }
+}

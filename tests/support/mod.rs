@@ -18,6 +18,8 @@ use tokio::sync::oneshot;
 
 use territory::app::{App, AppConfig};
 
+pub mod seeds;
+
 pub const DEFENDER: &str = "paper-6x6/defender/minimax-q";
 pub const ADMIN: &str = "s3cret";
 
@@ -65,8 +67,14 @@ pub struct Server {
     _dir: TempDir,
 }
 
+/// A server with the default configuration, less the per-address limits: the tests run
+/// many agents from 127.0.0.1.
 pub async fn spawn_server() -> Server {
-    spawn_server_with(AppConfig::default()).await
+    spawn_server_with(AppConfig {
+        limits: territory::app::Limits::off(),
+        ..AppConfig::default()
+    })
+    .await
 }
 
 pub async fn spawn_server_with(config: AppConfig) -> Server {
@@ -148,6 +156,15 @@ pub enum Body {
 }
 
 impl Server {
+    /// A gRPC channel to the server.
+    pub async fn channel(&self) -> tonic::transport::Channel {
+        tonic::transport::Channel::from_shared(self.grpc.clone())
+            .expect("uri")
+            .connect()
+            .await
+            .expect("connect")
+    }
+
     pub async fn send(&self, method: Method, path: &str, token: Option<&str>, body: Body) -> Reply {
         let mut req = self.client.request(method, format!("{}{path}", self.base));
         if let Some(t) = token {

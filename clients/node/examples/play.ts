@@ -36,7 +36,10 @@ Options:
                     {preset}/{opponent's role}/NAME (default minimax-q)
   --role ROLE       the seat the agent plays: invader or defender (default invader)
   --preset NAME     the game of a short policy name (default paper-6x6)
-  --seed N          seed of the server's draws (default 1)
+  --seed N          seed of the episodes' starts (default 1)
+  --reproducible    the opponent's moves draw from the seed too, so that the same
+                    seed and agent replay the same match (never rated); otherwise
+                    from a secret key, revealed as the match's draw_secret at its end
   --json            print one JSON summary instead of text
   -h, --help        this help
 
@@ -50,6 +53,8 @@ export interface PlayConfig {
   role: Role;
   preset: string;
   seed: number;
+  /** The opponent's moves draw from the seed too. */
+  reproducible?: boolean;
 }
 
 /** One finished episode. */
@@ -76,6 +81,10 @@ export interface MatchReport {
   seconds: number;
   /** The server's score when the match closed. */
   server_score: PlayEnd["match"]["score"];
+  /** Whether the opponent's moves drew from the seed (`--reproducible`). */
+  reproducible: boolean;
+  /** The key of the opponent's draws, revealed when the match closed. */
+  draw_secret: string | null;
 }
 
 /** Plays the match; `onEpisode` sees each episode as it ends. */
@@ -101,6 +110,7 @@ export async function playMatch(
       [config.role]: "remote",
       [opponent]: policy.id,
       seed: config.seed,
+      reproducible: config.reproducible ?? false,
     });
     const started = performance.now();
     const session = await client.play(created.id, created.token);
@@ -155,6 +165,8 @@ export async function playMatch(
       steps,
       seconds,
       server_score: end.match.score,
+      reproducible: end.match.reproducible,
+      draw_secret: end.match.draw_secret,
     };
   } finally {
     client.close();
@@ -173,6 +185,7 @@ export function parseFlags(argv: string[]): { help: true } | { json: boolean; co
       role: { type: "string", default: "invader" },
       preset: { type: "string", default: "paper-6x6" },
       seed: { type: "string", default: "1" },
+      reproducible: { type: "boolean", default: false },
       json: { type: "boolean", default: false },
       help: { type: "boolean", short: "h", default: false },
     },
@@ -195,6 +208,7 @@ export function parseFlags(argv: string[]): { help: true } | { json: boolean; co
       role: values.role,
       preset: values.preset,
       seed: integer("seed", values.seed, 0),
+      reproducible: values.reproducible,
     },
   };
 }
@@ -234,10 +248,26 @@ export async function main(argv: string[]): Promise<number> {
     }
     return 0;
   } catch (e) {
-    const what = e instanceof TerritoryError ? `${e.code}: ${e.message}` : e instanceof Error ? e.message : String(e);
-    console.error(`error: ${what}`);
+    console.error(`error: ${errorLine(e)}`);
     return 1;
   }
+}
+
+/**
+ * The error as one line, its advice fitted to this program: it plays over gRPC only, so
+ * a REST address is answered with the flag to pass, not with the client's advice to use
+ * a RestClient, which this program cannot.
+ */
+export function errorLine(e: unknown): string {
+  if (!(e instanceof TerritoryError)) return e instanceof Error ? e.message : String(e);
+  let message = e.message;
+  if (e.code === "wrong_port") {
+    message = message.replace(/ For the REST API, use new RestClient\([^)]*\)\.$/, "");
+    message += ` This example plays over gRPC: pass the gRPC address, --url ${DEFAULT_GRPC} (or the address \`territory serve --grpc\` listens on).`;
+  } else if (e.code === "unavailable" || e.code === "connection_failed") {
+    message = message.replace(/or pass the address of a running server \(host:port of its gRPC port\)$/, "or pass its gRPC address with --url host:port");
+  }
+  return `${e.code}: ${message}`;
 }
 
 // Run as a program (also through npm's `territory-play` link), not when imported.

@@ -80,11 +80,12 @@ export function parseFlags(argv: string[]): { help: true } | { json: boolean; co
       tournament: { type: "string" },
       token: { type: "string" },
       create: { type: "boolean", default: false },
-      opponents: { type: "string", default: "minimax-q,random" },
-      preset: { type: "string", default: "paper-6x6" },
-      episodes: { type: "string", default: "20" },
-      deadline: { type: "string", default: "5000" },
-      seed: { type: "string", default: "1" },
+      // No defaults here: given without --create, they would do nothing (refused below).
+      opponents: { type: "string" },
+      preset: { type: "string" },
+      episodes: { type: "string" },
+      deadline: { type: "string" },
+      seed: { type: "string" },
       json: { type: "boolean", default: false },
       help: { type: "boolean", short: "h", default: false },
     },
@@ -110,7 +111,7 @@ export function parseFlags(argv: string[]): { help: true } | { json: boolean; co
     if (values.tournament !== undefined || values.token !== undefined) {
       throw new Error("--create makes its own tournament: leave out --tournament and --token");
     }
-    const opponents = values.opponents.split(",").map((s) => s.trim()).filter((s) => s !== "");
+    const opponents = (values.opponents ?? "minimax-q,random").split(",").map((s) => s.trim()).filter((s) => s !== "");
     if (opponents.length === 0) throw new Error("--opponents needs at least one policy");
     return {
       json: values.json,
@@ -121,13 +122,20 @@ export function parseFlags(argv: string[]): { help: true } | { json: boolean; co
         token: undefined,
         create: {
           opponents,
-          preset: values.preset,
-          episodes: integer("episodes", values.episodes, 1),
-          deadlineMs: integer("deadline", values.deadline, 1),
-          seed: integer("seed", values.seed, 0),
+          preset: values.preset ?? "paper-6x6",
+          episodes: integer("episodes", values.episodes ?? "20", 1),
+          deadlineMs: integer("deadline", values.deadline ?? "5000", 1),
+          seed: integer("seed", values.seed ?? "1", 0),
         },
       },
     };
+  }
+  const createOnly = (["opponents", "preset", "episodes", "deadline", "seed"] as const).filter((f) => values[f] !== undefined);
+  if (createOnly.length > 0) {
+    throw new Error(
+      `${createOnly.map((f) => `--${f}`).join(", ")} ${createOnly.length > 1 ? "shape" : "shapes"} the tournament --create makes: ` +
+        "pass --create, or leave them out to join the tournament of --tournament",
+    );
   }
   if (values.tournament === undefined || values.token === undefined) {
     throw new Error("give --tournament and --token (or --create)");

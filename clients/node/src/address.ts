@@ -184,12 +184,56 @@ export async function speaksHttp1(host: string, port: number): Promise<boolean> 
   return head.toString("latin1") === "HTTP/1.";
 }
 
-/** Whether `host:port` answers the HTTP/2 preface with a SETTINGS frame (a probe, made only after an HTTP/1.1 request failed). */
+/**
+ * Whether `host:port` answers the HTTP/2 preface with a SETTINGS frame and does not answer
+ * an HTTP/1.1 request (probes, made only after an HTTP/1.1 request failed: the REST port
+ * speaks both, so a REST request that failed there for another reason, a body the server
+ * stopped reading, is not taken for one sent to the gRPC port).
+ */
 export async function speaksOnlyHttp2(host: string, port: number): Promise<boolean> {
   const preface = Buffer.concat([
     Buffer.from("PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n", "latin1"),
     Buffer.from([0, 0, 0, 4, 0, 0, 0, 0, 0]),
   ]);
   const head = await probe(host, port, preface, 9);
-  return head.length === 9 && head[3] === 0x04;
+  return head.length === 9 && head[3] === 0x04 && !(await speaksHttp1(host, port));
+}
+
+/**
+ * A request body of more than this many bytes may be refused by the server before it has
+ * read it all (its limit is 64 KiB, 16 MiB for a policy upload).
+ */
+export const BODY_LIMIT = 65_536;
+
+/**
+ * The error of a REST request whose connection failed while its body of `size` bytes (more
+ * than {@link BODY_LIMIT}) was sent, with no answer that could be read: the body is most
+ * likely past the server's limit (the server answers such a body 413 `body_too_large` and
+ * closes the connection without reading the rest; the client reports that answer where it
+ * could read it).
+ */
+export function bodyTooLargeError(what: string, size: number, cause: unknown): TerritoryError {
+  const reason = cause instanceof Error && cause.cause instanceof Error ? `; ${cause.cause.message}` : "";
+  return new TerritoryError(
+    "connection_failed",
+    `${what}: the server closed the connection before it read the request's body (${size} bytes${reason}): the body ` +
+      `is most likely too large for the server, which takes at most ${BODY_LIMIT} bytes (16777216 for a policy upload) ` +
+      "and answers a larger one 413 body_too_large",
+    { transport: "rest", cause },
+  );
+}
+
+/** What to do when nothing listens at a client's address (connection refused); which port is which. */
+export function refusedAdvice(transport: Transport): string {
+  const form = transport === "rest" ? "http://host:port of its REST port" : "host:port of its gRPC port";
+  return (
+    "; nothing is listening there: start the server (`territory serve`, or `cargo run --release -- serve` from the " +
+    `repository), which listens on ${DEFAULT_REST} for REST and ${DEFAULT_GRPC} for gRPC, or pass the address of a ` +
+    `running server (${form})`
+  );
+}
+
+/** Whether an error's text says the connection was refused (no server at the address). */
+export function isRefused(text: string): boolean {
+  return /ECONNREFUSED|Connection refused/.test(text);
 }

@@ -5,6 +5,7 @@ import type {
   Action,
   Batch,
   BatchObservations,
+  CancelOptions,
   CompeteSummary,
   CompeteMatchResult,
   CreatedBatch,
@@ -22,6 +23,7 @@ import type {
   Replay,
   Role,
   Solution,
+  StartedTraining,
   StepResult,
   Tournament,
   TournamentEvent,
@@ -71,12 +73,19 @@ export interface CreateMatchOptions {
   /** The defender's seat (default `"remote"`). */
   defender?: SeatArg;
   /**
-   * Seed of the server's draws (random starts, policy seats): the same seed and the same
-   * actions give the same match. Drawn by the server when absent.
+   * Seed of every episode's start; drawn by the server when absent. It reproduces the
+   * policy seat's moves only with `reproducible`: otherwise they draw from ChaCha20 keyed
+   * by a secret of the match, revealed as the match's `draw_secret` once it is over.
    */
   seed?: number;
   /** Per-move deadline in milliseconds (the server's default when absent). */
   moveDeadlineMs?: number;
+  /**
+   * The policy seat's moves draw from the seed too, so that the same seed and the same
+   * actions give the same match (an opponent a learner can reproduce; never rated).
+   * Default false.
+   */
+  reproducible?: boolean;
 }
 
 /** Options of {@link TerritoryClient.step}. */
@@ -115,12 +124,18 @@ export interface CreateBatchOptions {
   /** 1 to 1024. */
   numMatches: number;
   /**
-   * Match i draws from seed `seed + i` (wrapping): it plays exactly as a single match
-   * created with that seed and the same opponent. Drawn by the server when absent.
+   * Match i's starts draw from seed `seed + i` (wrapping); drawn by the server when absent.
+   * With `reproducible`, its opponent's moves too: it then plays exactly as a single match
+   * created with that seed, `reproducible`, and the same opponent.
    */
   seed?: number;
   /** What the batch keeps of each finished episode (the server's default: `summary`). */
   record?: RecordMode;
+  /**
+   * The opponents' moves draw from the seeds too (and a reset with a seed replays them);
+   * otherwise from a secret key a match. Default false.
+   */
+  reproducible?: boolean;
 }
 
 /** The other seat. */
@@ -328,7 +343,8 @@ export interface TerritoryClient {
   stepBatch(batchId: string, token: string, actions: number[]): Promise<BatchObservations>;
   /**
    * Starts a new episode in every open match (one being played is abandoned); with
-   * `seed`, match i first draws anew from `seed + i`.
+   * `seed`, match i's starts first draw anew from `seed + i` (and its opponent's moves, in
+   * a reproducible batch).
    */
   resetBatch(batchId: string, token: string, seed?: number): Promise<BatchObservations>;
   /** A batch (`batch_not_found` when there is none, or it was closed: a closed batch is forgotten). */
@@ -345,32 +361,56 @@ export interface TerritoryClient {
   uploadPolicy(name: string, document: JsonObject, options?: { adminToken?: string }): Promise<Policy>;
 
   // ----- trainings -----
-  /** Queues a training job: a defender and an invader learner learning against each other. */
-  startTraining(options: StartTrainingOptions): Promise<Training>;
+  /**
+   * Queues a training job: a defender and an invader learner learning against each other.
+   * The reply's `owner_token` (given only here) cancels the job; this client remembers it.
+   */
+  startTraining(options: StartTrainingOptions): Promise<StartedTraining>;
   /** A training job. */
   getTraining(trainingId: string): Promise<Training>;
   /** Every training job, oldest first. */
   listTrainings(): Promise<Training[]>;
   /**
    * Follows a job: yields it now, then after every progress update; the last one yielded
-   * is finished, failed or interrupted (REST: Server-Sent Events; gRPC: WatchTraining).
+   * is final: finished, failed, interrupted or cancelled (REST: Server-Sent Events; gRPC:
+   * WatchTraining).
    */
   watchTraining(trainingId: string, options?: WatchOptions): AsyncIterable<Training>;
   /** Follows a job to its end and returns its final state. */
   waitTraining(trainingId: string, options?: WaitOptions): Promise<Training>;
+  /**
+   * Cancels a queued or running job, for its owner or the operator: the owner token sent
+   * is `ownerToken`, else the one this client got when it started the job (none for
+   * another client's job: `missing_token`, 401); `adminToken` is the operator's. Answers
+   * at once: a running job is `cancelling` (then `cancelled` within about a second, with
+   * no policy stored), a queued one `cancelled`, one already over as it is. A token issued
+   * for something else: `wrong_token` (403); one never issued: `invalid_token` (401).
+   */
+  cancelTraining(trainingId: string, options?: CancelOptions): Promise<Training>;
 
   // ----- tournaments -----
   /**
    * Creates a tournament and starts it: learner entrants train first, then every entrant
-   * meets every other one in both roles. The reply holds the remote entrants' tokens.
+   * meets every other one in both roles. The reply holds the remote entrants' tokens and
+   * the tournament's `owner_token` (given only here), which this client remembers for
+   * `cancelTournament`.
    */
   createTournament(options: CreateTournamentOptions): Promise<CreatedTournament>;
   /** A tournament with its standings (`tournament_not_found` when there is none). */
   getTournament(tournamentId: string): Promise<Tournament>;
   /** Recent tournaments, newest first (`limit`: 1 to 500, default 50). */
   listTournaments(options?: { limit?: number }): Promise<Tournament[]>;
-  /** Cancels a running tournament (stored pairings stay); `tournament_over` when it is over. */
-  cancelTournament(tournamentId: string, options?: { adminToken?: string }): Promise<Tournament>;
+  /**
+   * Cancels a running tournament, for its owner or the operator (stored pairings stay):
+   * the owner token sent is `ownerToken`, else the one this client got when it created the
+   * tournament (none for another client's: `missing_token`, 401); `adminToken` is the
+   * operator's. Answers at once with the tournament `cancelling`; it is `cancelled` once
+   * its work has stopped, within about a second (`waitTournament` returns then). A token
+   * issued for something else (another tournament's owner token, an entrant's token):
+   * `wrong_token` (403); one never issued: `invalid_token` (401); over already:
+   * `tournament_over` (409).
+   */
+  cancelTournament(tournamentId: string, options?: CancelOptions): Promise<Tournament>;
   /**
    * Follows a tournament: a `tournament` event now, `match_started` and `match_finished`
    * events as pairings start and finish, a `tournament` event after finished pairings, and

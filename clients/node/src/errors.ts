@@ -74,7 +74,7 @@ export class TerritoryError extends Error {
   readonly transport: Transport;
   /**
    * For a limit the server reached (429 / RESOURCE_EXHAUSTED: `too_many_matches`,
-   * `too_many_streams`, `training_queue_full`, ...): how long it asks the caller to wait
+   * `too_many_streams`, `too_many_solves`, ...): how long it asks the caller to wait
    * before trying again, in milliseconds, from the reply's `Retry-After` header (gRPC:
    * `retry-after` metadata). Undefined when the server gave none.
    */

@@ -6,7 +6,8 @@
 
 import * as grpc from "@grpc/grpc-js";
 
-import { grpcAddress, notGrpcError } from "./address.js";
+import { grpcAddress, isRefused, notGrpcError, refusedAdvice } from "./address.js";
+import { unknownAction } from "./args.js";
 import { OWNER_GRPC_KEY } from "./redirect.js";
 import {
   type CreateBatchOptions,
@@ -73,16 +74,13 @@ export function selector(game: GameArg): Record<string, string> {
 }
 
 /**
- * The `Action` enum name of an action word. An unknown word is sent as
- * ACTION_UNSPECIFIED, so the server refuses it with `unknown_action`, as REST does.
+ * The `Action` enum name of an action word. Anything else is refused here as
+ * `unknown_action` (INVALID_ARGUMENT), with the words REST uses: the proto has no value
+ * for a word that is no action, and a number is no action name (see `unknownAction`).
  */
-export function actionValue(action: string, transport: Transport = "grpc"): string {
-  if (!["up", "down", "left", "right", "stay"].includes(action)) {
-    // Refused here, with the words REST uses: the proto has no value for it.
-    throw new TerritoryError("unknown_action", `unknown action ${JSON.stringify(action)} (expected up, down, left, right or stay)`, {
-      grpcCode: grpc.status.INVALID_ARGUMENT,
-      transport,
-    });
+export function actionValue(action: unknown, transport: Transport = "grpc"): string {
+  if (typeof action !== "string" || !["up", "down", "left", "right", "stay"].includes(action)) {
+    throw unknownAction(action, transport);
   }
   return `ACTION_${action.toUpperCase()}`;
 }
@@ -153,6 +151,9 @@ export function grpcError(err: grpc.ServiceError, transport: Transport): Territo
       message = m[2] as string;
     } else {
       code = (grpc.status[err.code] ?? "unknown").toLowerCase();
+      // grpc-js ends its connection errors with an empty "Resolution note: ".
+      message = message.replace(/\.?\s*Resolution note:\s*$/, "");
+      if (err.code === grpc.status.UNAVAILABLE && isRefused(message)) message += refusedAdvice("grpc");
     }
   }
   return new TerritoryError(code, message, { grpcCode: err.code, transport, retryAfterMs, cause: err });
@@ -320,6 +321,8 @@ export function match(m: Wire): Match {
     game: spec(m.game_json),
     seats,
     seed: m.seed,
+    reproducible: m.reproducible === true,
+    draw_secret: opt(m.draw_secret),
     move_deadline_ms: m.move_deadline_ms,
     episode: m.episode,
     step: m.step,
@@ -444,6 +447,7 @@ export function createBatchRequest(options: CreateBatchOptions): Record<string, 
   };
   if (options.seed !== undefined) request["seed"] = options.seed;
   if (options.record !== undefined) request["record"] = recordValue(options.record);
+  if (options.reproducible) request["reproducible"] = true;
   return request;
 }
 
@@ -459,6 +463,7 @@ export function batch(b: Wire): Batch {
     // UNSPECIFIED is the server's default.
     record: (word(b.record, "RECORD_MODE") ?? "summary") as RecordMode,
     seed: b.seed,
+    reproducible: b.reproducible === true,
     actions: (b.actions as Wire[]).map(action),
     opponent_actions: (b.opponent_actions as Wire[]).map(action),
     open_matches: b.open_matches,

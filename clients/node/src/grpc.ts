@@ -32,6 +32,7 @@ import {
   waitTraining,
 } from "./client.js";
 import { grpcAddress } from "./address.js";
+import { checkMatchAndToken, checkOpponents, checkSeats, checkStep } from "./args.js";
 import { competeOverStreams } from "./compete.js";
 import { CompeteStream } from "./compete-stream.js";
 import { TerritoryError } from "./errors.js";
@@ -67,8 +68,11 @@ import { PlaySession, type PlayOptions } from "./play.js";
 import { BatchSession, type PlayBatchOptions, isJoin } from "./play-batch.js";
 import { type ServiceConstructor, type TerritoryServices, findProto, loadServices } from "./proto.js";
 import { Owners, resourceKey } from "./redirect.js";
+import { OwnerTokens } from "./owner-tokens.js";
 import { atOwner } from "./takeover.js";
 import type {
+  CancelOptions,
+  StartedTraining,
   Action,
   Batch,
   BatchObservations,
@@ -124,6 +128,8 @@ export class GrpcClient implements TerritoryClient {
   private readonly stubs = new Map<string, Stubs>();
   /** The owning replica's gRPC address of each resource a call was redirected for. */
   private readonly owners = new Owners();
+  /** The owner tokens of the tournaments and training jobs this client created. */
+  private readonly ownerTokens = new OwnerTokens();
   /** The batches {@link createBatch} made, each held open by its `PlayBatch` stream. */
   private readonly held = new Map<string, BatchSession>();
   /** The Matches service client of this client's address (also used by {@link PlaySession}). */
@@ -318,6 +324,7 @@ export class GrpcClient implements TerritoryClient {
   // ----- matches -----
 
   async createMatch(options: CreateMatchOptions = {}): Promise<CreatedMatch> {
+    checkSeats(options, "grpc");
     oneGame(options);
     const presetName = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
     const seat = (s: string | undefined, role: Role) =>
@@ -329,10 +336,12 @@ export class GrpcClient implements TerritoryClient {
     };
     if (options.seed !== undefined) request["seed"] = options.seed;
     if (options.moveDeadlineMs !== undefined) request["move_deadline_ms"] = options.moveDeadlineMs;
+    if (options.reproducible) request["reproducible"] = true;
     return createdMatch(await this.unary("matches", "CreateMatch", request));
   }
 
   async step(matchId: string, token: string, action: Action, options: StepOptions = {}): Promise<StepResult> {
+    checkStep(matchId, token, action, "grpc");
     const request: Record<string, unknown> = { match_id: matchId, action: actionValue(action) };
     if (options.expectedStep !== undefined) request["expected_step"] = options.expectedStep;
     const r = await this.unary(
@@ -347,6 +356,7 @@ export class GrpcClient implements TerritoryClient {
   }
 
   async reset(matchId: string, token: string): Promise<Observation> {
+    checkMatchAndToken("reset(matchId, token)", matchId, token, "grpc");
     const r = await this.unary(
       "matches",
       "Reset",
@@ -389,6 +399,7 @@ export class GrpcClient implements TerritoryClient {
   }
 
   async closeMatch(matchId: string, token: string): Promise<Match> {
+    checkMatchAndToken("closeMatch(matchId, token)", matchId, token, "grpc");
     const r = await this.unary(
       "matches",
       "CloseMatch",
@@ -406,6 +417,11 @@ export class GrpcClient implements TerritoryClient {
    * goes on. Rejects with the join's error (e.g. `invalid_token`, `wrong_token`).
    */
   play(matchId: string, token: string, options: PlayOptions = {}): Promise<PlaySession> {
+    try {
+      checkMatchAndToken("play(matchId, token)", matchId, token, "grpc");
+    } catch (e) {
+      return Promise.reject(e);
+    }
     return this.redirected(resourceKey("matches", matchId), (address) =>
       PlaySession.open(this.service("matches", address), matchId, token, options).catch((e: unknown) => {
         throw portHint(e, address);
@@ -423,6 +439,13 @@ export class GrpcClient implements TerritoryClient {
    * goes on. Rejects with the create's or the join's error.
    */
   playBatch(options: PlayBatchOptions): Promise<BatchSession> {
+    if (!isJoin(options)) {
+      try {
+        checkOpponents("playBatch", options, "grpc");
+      } catch (e) {
+        return Promise.reject(e);
+      }
+    }
     return this.redirected(
       isJoin(options) ? resourceKey("batches", options.batchId) : undefined,
       (address) =>
@@ -440,6 +463,7 @@ export class GrpcClient implements TerritoryClient {
    * stream yourself.
    */
   async createBatch(options: CreateBatchOptions): Promise<CreatedBatch> {
+    checkOpponents("createBatch", options, "grpc");
     const session = await this.playBatch(options).catch((e: unknown) => {
       throw unaryError(e);
     });
@@ -540,7 +564,7 @@ export class GrpcClient implements TerritoryClient {
 
   // ----- trainings -----
 
-  async startTraining(options: StartTrainingOptions): Promise<Training> {
+  async startTraining(options: StartTrainingOptions): Promise<StartedTraining> {
     oneGame(options);
     const presetName = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
     const request: Record<string, unknown> = {
@@ -553,6 +577,20 @@ export class GrpcClient implements TerritoryClient {
     if (options.evalEvery !== undefined) request["eval_every"] = options.evalEvery;
     if (options.evalEpisodes !== undefined) request["eval_episodes"] = options.evalEpisodes;
     const r = await this.unary("trainings", "StartTraining", request, { adminToken: options.adminToken });
+    const started: StartedTraining = { ...training(r.training), owner_token: r.owner_token };
+    this.ownerTokens.remember("training", started.id, started.owner_token);
+    return started;
+  }
+
+  async cancelTraining(trainingId: string, options: CancelOptions = {}): Promise<Training> {
+    const r = await this.unary(
+      "trainings",
+      "CancelTraining",
+      { id: trainingId },
+      { token: this.ownerTokens.pick("training", trainingId, options.ownerToken), adminToken: options.adminToken },
+      this.timeoutMs,
+      resourceKey("trainings", trainingId),
+    );
     return training(r.training);
   }
 
@@ -616,7 +654,8 @@ export class GrpcClient implements TerritoryClient {
     }));
     const tokens: Record<string, string> = {};
     for (const e of entrants) if (e.token !== null) tokens[e.name] = e.token;
-    return { id: r.id, status: tournamentStatus(r), entrants, tokens };
+    this.ownerTokens.remember("tournament", r.id, r.owner_token);
+    return { id: r.id, status: tournamentStatus(r), entrants, tokens, owner_token: r.owner_token };
   }
 
   async getTournament(tournamentId: string): Promise<Tournament> {
@@ -637,12 +676,15 @@ export class GrpcClient implements TerritoryClient {
     return (r.tournaments as Wire[]).map(tournament);
   }
 
-  async cancelTournament(tournamentId: string, options: { adminToken?: string } = {}): Promise<Tournament> {
+  async cancelTournament(tournamentId: string, options: CancelOptions = {}): Promise<Tournament> {
     const r = await this.unary(
       "tournaments",
       "CancelTournament",
       { id: tournamentId },
-      { adminToken: options.adminToken },
+      {
+        token: this.ownerTokens.pick("tournament", tournamentId, options.ownerToken),
+        adminToken: options.adminToken,
+      },
       this.timeoutMs,
       resourceKey("tournaments", tournamentId),
     );

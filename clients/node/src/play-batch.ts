@@ -174,7 +174,8 @@ export class BatchSession {
 
   /**
    * Starts a new episode in every open match (one being played is abandoned); with
-   * `seed`, match i first draws anew from `seed + i`.
+   * `seed`, match i's starts first draw anew from `seed + i` (and its opponent's moves, in
+   * a reproducible batch).
    */
   reset(seed?: number): Promise<BatchObservations> {
     return this.request("reset", { reset: seed === undefined ? {} : { seed } });

@@ -26,12 +26,19 @@ import {
   waitTournament,
   waitTraining,
 } from "./client.js";
-import { notRestError, restUrl, speaksOnlyHttp2 } from "./address.js";
+import { request as httpRequest } from "node:http";
+import { request as httpsRequest } from "node:https";
+
+import { BODY_LIMIT, bodyTooLargeError, isRefused, notRestError, refusedAdvice, restUrl, speaksOnlyHttp2 } from "./address.js";
+import { checkMatchAndToken, checkOpponents, checkSeats, checkStep } from "./args.js";
 import { competeOverRest } from "./compete.js";
 import { TerritoryError, parseRetryAfter } from "./errors.js";
 import { MAX_REDIRECTS, OWNER_KEY, Owners, REDIRECT_STATUSES, resourceOfPath } from "./redirect.js";
+import { OwnerTokens } from "./owner-tokens.js";
 import { atOwner } from "./takeover.js";
 import type {
+  CancelOptions,
+  StartedTraining,
   Action,
   AssignedMatch,
   Batch,
@@ -105,6 +112,8 @@ export class RestClient implements TerritoryClient {
   private readonly headers: Record<string, string>;
   /** The owning replica's base URL of each resource a request was redirected for. */
   private readonly owners = new Owners();
+  /** The owner tokens of the tournaments and training jobs this client created. */
+  private readonly ownerTokens = new OwnerTokens();
 
   constructor(baseUrl: string, options: RestClientOptions = {}) {
     this.baseUrl = restUrl(baseUrl);
@@ -136,6 +145,8 @@ export class RestClient implements TerritoryClient {
     if (call.token !== undefined) headers["authorization"] = `Bearer ${call.token}`;
     if (call.adminToken !== undefined) headers["x-admin-token"] = call.adminToken;
     const body = call.body === undefined ? null : JSON.stringify(call.body);
+    // A body the server may stop reading goes over node:http, whose answer is read while it is sent.
+    const large = body !== null && Buffer.byteLength(body) > BODY_LIMIT ? Buffer.from(body) : undefined;
     const signals: AbortSignal[] = [];
     if (call.signal) signals.push(call.signal);
     const limit =
@@ -146,7 +157,9 @@ export class RestClient implements TerritoryClient {
     for (let hops = 0; ; hops++) {
       let response: Response;
       try {
-        response = await fetch(url, { method, headers, body, signal, redirect: "manual" });
+        response = large
+          ? await sendLarge(url, method, headers, large, signal)
+          : await fetch(url, { method, headers, body, signal, redirect: "manual" });
       } catch (e) {
         // An owner this client remembered and can no longer reach: ask the base URL next time.
         if (hops === 0 && base !== this.baseUrl) this.owners.forget(resource);
@@ -154,10 +167,12 @@ export class RestClient implements TerritoryClient {
         // Not the base URL's fault: an owner it was sent to (compete rides that through).
         if (hops > 0 || base !== this.baseUrl) atOwner(error);
         // A port that does not speak HTTP/1.1 may be the gRPC port: say so.
-        if (error.code === "connection_failed" && notHttp1(e)) {
+        const unsent = large !== undefined && writeFailed(e);
+        if (error.code === "connection_failed" && (notHttp1(e) || unsent)) {
           const port = Number(url.port || (url.protocol === "https:" ? 443 : 80));
           const host = url.hostname.replace(/^\[|\]$/g, "");
           if (await speaksOnlyHttp2(host, port)) throw notRestError(`${method} ${url.href}`, host, port);
+          if (unsent) throw bodyTooLargeError(`${method} ${url.href}`, large.length, e);
         }
         throw error;
       }
@@ -218,6 +233,7 @@ export class RestClient implements TerritoryClient {
   // ----- matches -----
 
   async createMatch(options: CreateMatchOptions = {}): Promise<CreatedMatch> {
+    checkSeats(options, "rest");
     const preset = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
     const seat = (s: string | undefined, role: Role) =>
       (s ?? REMOTE) === REMOTE ? { remote: true } : { policy: policyName(s as string, preset, role) };
@@ -229,10 +245,12 @@ export class RestClient implements TerritoryClient {
     if (options.game !== undefined) body["game"] = options.game;
     if (options.seed !== undefined) body["seed"] = options.seed;
     if (options.moveDeadlineMs !== undefined) body["move_deadline_ms"] = options.moveDeadlineMs;
+    if (options.reproducible) body["reproducible"] = true;
     return createdMatch(await this.json("POST", "/v1/matches", { body }));
   }
 
   async step(matchId: string, token: string, action: Action, options: StepOptions = {}): Promise<StepResult> {
+    checkStep(matchId, token, action, "rest");
     const body: Record<string, unknown> = { action };
     if (options.expectedStep !== undefined) body["step"] = options.expectedStep;
     return stepResult(
@@ -245,6 +263,7 @@ export class RestClient implements TerritoryClient {
   }
 
   async reset(matchId: string, token: string): Promise<Observation> {
+    checkMatchAndToken("reset(matchId, token)", matchId, token, "rest");
     const body = await this.json("POST", `/v1/matches/${encodeURIComponent(matchId)}/reset`, { token });
     return observation(body.observation);
   }
@@ -263,12 +282,14 @@ export class RestClient implements TerritoryClient {
   }
 
   async closeMatch(matchId: string, token: string): Promise<Match> {
+    checkMatchAndToken("closeMatch(matchId, token)", matchId, token, "rest");
     return match(await this.json("DELETE", `/v1/matches/${encodeURIComponent(matchId)}`, { token }));
   }
 
   // ----- batches -----
 
   async createBatch(options: CreateBatchOptions): Promise<CreatedBatch> {
+    checkOpponents("createBatch", options, "rest");
     const preset = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
     const other = otherRole(options.role);
     const body: Record<string, unknown> = { role: options.role, num_matches: options.numMatches };
@@ -279,6 +300,7 @@ export class RestClient implements TerritoryClient {
     if (options.opponents !== undefined) body["opponents"] = options.opponents.map((o) => policyName(o, preset, other));
     if (options.seed !== undefined) body["seed"] = options.seed;
     if (options.record !== undefined) body["record"] = options.record;
+    if (options.reproducible) body["reproducible"] = true;
     const c = await this.json("POST", "/v1/batches", { body });
     const b = batch(c.batch);
     return { batch: b, token: c.token, observations: batchObservations(c.observations) };
@@ -326,7 +348,7 @@ export class RestClient implements TerritoryClient {
 
   // ----- trainings -----
 
-  async startTraining(options: StartTrainingOptions): Promise<Training> {
+  async startTraining(options: StartTrainingOptions): Promise<StartedTraining> {
     const preset = options.game === undefined ? (options.preset ?? "paper-6x6") : options.preset;
     const body: Record<string, unknown> = {
       defender: learnerArg(options.defender),
@@ -338,7 +360,20 @@ export class RestClient implements TerritoryClient {
     if (options.game !== undefined) body["game"] = options.game;
     if (options.evalEvery !== undefined) body["eval_every"] = options.evalEvery;
     if (options.evalEpisodes !== undefined) body["eval_episodes"] = options.evalEpisodes;
-    return training(await this.json("POST", "/v1/trainings", { body, adminToken: options.adminToken }));
+    const t = await this.json("POST", "/v1/trainings", { body, adminToken: options.adminToken });
+    const started: StartedTraining = { ...training(t), owner_token: t.owner_token };
+    this.ownerTokens.remember("training", started.id, started.owner_token);
+    return started;
+  }
+
+  async cancelTraining(trainingId: string, options: CancelOptions = {}): Promise<Training> {
+    const token = this.ownerTokens.pick("training", trainingId, options.ownerToken);
+    return training(
+      await this.json("POST", `/v1/trainings/${encodeURIComponent(trainingId)}/cancel`, {
+        ...(token === undefined ? {} : { token }),
+        adminToken: options.adminToken,
+      }),
+    );
   }
 
   async getTraining(trainingId: string): Promise<Training> {
@@ -406,7 +441,8 @@ export class RestClient implements TerritoryClient {
     const entrants = (c.entrants as Wire[]).map((e) => ({ name: e.name, kind: e.kind, token: e.token ?? null }));
     const tokens: Record<string, string> = {};
     for (const e of entrants) if (e.token !== null) tokens[e.name] = e.token;
-    return { id: c.id, status: c.status, entrants, tokens };
+    this.ownerTokens.remember("tournament", c.id, c.owner_token);
+    return { id: c.id, status: c.status, entrants, tokens, owner_token: c.owner_token };
   }
 
   async getTournament(tournamentId: string): Promise<Tournament> {
@@ -418,9 +454,11 @@ export class RestClient implements TerritoryClient {
     return (body.tournaments as Wire[]).map(tournament);
   }
 
-  async cancelTournament(tournamentId: string, options: { adminToken?: string } = {}): Promise<Tournament> {
+  async cancelTournament(tournamentId: string, options: CancelOptions = {}): Promise<Tournament> {
+    const token = this.ownerTokens.pick("tournament", tournamentId, options.ownerToken);
     return tournament(
       await this.json("POST", `/v1/tournaments/${encodeURIComponent(tournamentId)}/cancel`, {
+        ...(token === undefined ? {} : { token }),
         adminToken: options.adminToken,
       }),
     );
@@ -524,6 +562,80 @@ async function elsewhereError(
 
 /** The error of a request that got no reply. */
 /** Whether a failed fetch looks like a server that does not speak HTTP/1.1 (reset, or not a response). */
+/** Whether a request failed because its connection broke while the body was being sent. */
+function writeFailed(e: unknown): boolean {
+  const cause = e instanceof Error ? (e.cause as { code?: string } | undefined) : undefined;
+  return cause?.code === "EPIPE" || cause?.code === "ECONNRESET";
+}
+
+/** The pieces a large body is written in, a turn of the event loop between them. */
+const PIECE = 65_536;
+
+/**
+ * Sends a request whose body is larger than {@link BODY_LIMIT}, over `node:http` on a
+ * connection of its own, and resolves with the reply as soon as it has arrived, the body
+ * all sent or not: the server answers a body past its limit 413 `body_too_large` and
+ * closes the connection without reading the rest, so sending it fails after the answer.
+ * `fetch` fails the request on that write error, reply or not; here the body goes in
+ * pieces, each after the event loop has read what arrived, and no more is sent once the
+ * reply has begun. A connection that broke with no reply read (the answer and the reset
+ * arrived between two reads) is tried once more: a body not all received was not acted on.
+ */
+async function sendLarge(url: URL, method: string, headers: Record<string, string>, body: Buffer, signal: AbortSignal | null): Promise<Response> {
+  try {
+    return await sendLargeOnce(url, method, headers, body, signal);
+  } catch (e) {
+    if (!writeFailed(e) || signal?.aborted) throw e;
+    return await sendLargeOnce(url, method, headers, body, signal);
+  }
+}
+
+function sendLargeOnce(url: URL, method: string, headers: Record<string, string>, body: Buffer, signal: AbortSignal | null): Promise<Response> {
+  return new Promise((resolve, reject) => {
+    let answered = false;
+    const send = url.protocol === "https:" ? httpsRequest : httpRequest;
+    const options = { method, headers: { ...headers, "content-length": String(body.length) }, agent: false, ...(signal ? { signal } : {}) };
+    const req = send(url, options, (res) => {
+      answered = true;
+      const chunks: Buffer[] = [];
+      res.on("data", (chunk: Buffer) => chunks.push(chunk));
+      res.on("error", (e) => reject(e.name === "AbortError" ? e : new Error("the reply failed", { cause: e })));
+      res.on("end", () => {
+        req.destroy(); // the rest of the body, if any, is not sent
+        const status = res.statusCode ?? 0;
+        const replyHeaders = new Headers();
+        for (const [name, value] of Object.entries(res.headers)) {
+          for (const one of Array.isArray(value) ? value : value === undefined ? [] : [value]) replyHeaders.append(name, one);
+        }
+        const none = status === 204 || status === 205 || status === 304;
+        resolve(new Response(none ? null : Buffer.concat(chunks), { status, headers: replyHeaders }));
+      });
+    });
+    req.on("error", (e) => {
+      if (!answered) reject(e.name === "AbortError" ? e : new Error("the request failed", { cause: e }));
+    });
+    const write = (piece: Buffer, last: boolean) =>
+      new Promise<boolean>((done) => {
+        const closed = () => done(false);
+        req.once("close", closed);
+        const written = (e?: Error | null) => {
+          req.off("close", closed);
+          done(!e);
+        };
+        if (last) req.end(piece, () => written());
+        else req.write(piece, written);
+      });
+    void (async () => {
+      for (let at = 0; at < body.length; at += PIECE) {
+        if (answered || req.destroyed) return;
+        if (!(await write(body.subarray(at, at + PIECE), at + PIECE >= body.length))) return;
+        // A turn of the event loop with a poll in it: a reply that arrived is read before the next write.
+        await new Promise((r) => setTimeout(r, 0));
+      }
+    })();
+  });
+}
+
 function notHttp1(e: unknown): boolean {
   const cause = e instanceof Error ? (e.cause as { code?: string; message?: string } | undefined) : undefined;
   const text = `${cause?.code ?? ""} ${cause?.message ?? ""}`;
@@ -539,7 +651,8 @@ function fetchError(e: unknown, what: string, timer: AbortSignal | undefined, ti
   }
   const cause = e instanceof Error && e.cause instanceof Error ? `: ${e.cause.message}` : "";
   const message = e instanceof Error ? e.message : String(e);
-  return new TerritoryError("connection_failed", `${what}: ${message}${cause}`, { transport: "rest", cause: e });
+  const advice = isRefused(`${message}${cause}`) ? refusedAdvice("rest") : "";
+  return new TerritoryError("connection_failed", `${what}: ${message}${cause}${advice}`, { transport: "rest", cause: e });
 }
 
 // ----- Server-Sent Events -----
@@ -677,6 +790,8 @@ function match(m: Wire): Match {
     game: m.game,
     seats: { invader: seatInfo("invader", m.seats.invader), defender: seatInfo("defender", m.seats.defender) },
     seed: m.seed,
+    reproducible: m.reproducible ?? false,
+    draw_secret: m.draw_secret ?? null,
     move_deadline_ms: m.move_deadline_ms,
     episode: m.episode,
     step: m.step,
@@ -708,6 +823,7 @@ function batch(b: Wire): Batch {
     opponents: [...b.opponents],
     record: b.record ?? "summary",
     seed: b.seed,
+    reproducible: b.reproducible ?? false,
     actions: [...b.actions],
     opponent_actions: [...b.opponent_actions],
     open_matches: b.open_matches,

@@ -39,14 +39,25 @@ export type MatchStatus =
   | "interrupted"
   | "forfeited";
 
-/** The state of a training job. */
-export type TrainingStatus = "queued" | "running" | "finished" | "failed" | "interrupted";
+/**
+ * The state of a training job: `cancelling` is a running job its owner or the operator
+ * cancelled, until its worker stops (then `cancelled`: it stored no policy).
+ */
+export type TrainingStatus =
+  | "queued"
+  | "running"
+  | "finished"
+  | "failed"
+  | "interrupted"
+  | "cancelling"
+  | "cancelled";
 
-/** Training statuses after which a job does not change. */
+/** Training statuses after which a job does not change (not `queued`, `running`, `cancelling`). */
 export const FINAL_TRAINING_STATUSES: ReadonlySet<TrainingStatus> = new Set([
   "finished",
   "failed",
   "interrupted",
+  "cancelled",
 ]);
 
 /** A cell: `x` is the column (0 = left), `y` the row (0 = top). */
@@ -184,8 +195,23 @@ export interface Match {
   game: GameSpec;
   /** Role -> seat. */
   seats: Record<Role, SeatInfo>;
-  /** The seed of the server's draws (starts, server policies). */
+  /**
+   * The public seed: it fixes every episode's start. It reproduces the server seats' moves
+   * only when `reproducible`.
+   */
   seed: number;
+  /**
+   * Whether the server seats' moves draw from the seed too (asked for at creation with
+   * `reproducible: true`; such a match is never rated). Otherwise they draw from ChaCha20
+   * keyed by a 256-bit secret of the match.
+   */
+  reproducible: boolean;
+  /**
+   * The hex key of the server seats' ChaCha20 draws: null while a match that is not
+   * reproducible is open, revealed once it is over (so that it can be replayed exactly);
+   * always set for a reproducible match (its key derives from the seed).
+   */
+  draw_secret: string | null;
   move_deadline_ms: number;
   /** Current episode number. */
   episode: number;
@@ -335,7 +361,30 @@ export interface Training {
   updated_at_ms: number;
 }
 
-/** Whether a training job will not change any more (finished, failed or interrupted). */
+/** A training job as `startTraining` returns it: the job and its owner token. */
+export interface StartedTraining extends Training {
+  /**
+   * The job's owner token, given only here: it cancels the job (`cancelTraining`). The
+   * client that started the job remembers it and sends it itself.
+   */
+  owner_token: string;
+}
+
+/** Options of `cancelTournament` and `cancelTraining`. */
+export interface CancelOptions {
+  /**
+   * The owner token to send (as `authorization: Bearer`); without it, the one this client
+   * got when it created the tournament or started the job (if it did).
+   */
+  ownerToken?: string;
+  /** The operator's admin token (`x-admin-token`): it cancels anything. */
+  adminToken?: string;
+}
+
+/**
+ * Whether a training job will not change any more (finished, failed, interrupted or
+ * cancelled; not while `cancelling`).
+ */
 export function isFinal(training: Pick<Training, "status">): boolean {
   return FINAL_TRAINING_STATUSES.has(training.status);
 }
@@ -374,8 +423,16 @@ export interface Batch {
   /** The opponent's policy id in each match. */
   opponents: string[];
   record: RecordMode;
-  /** The seed of match 0: match i draws from `seed + i` (wrapping at 2^64). */
+  /**
+   * The seed of match 0: match i's starts draw from `seed + i` (wrapping at 2^64), and its
+   * opponent's moves too when `reproducible`.
+   */
   seed: number;
+  /**
+   * Whether the opponents' moves draw from the seeds too (`reproducible: true` at
+   * creation; then a reset with a seed replays them as well).
+   */
+  reproducible: boolean;
   /** The agent's actions: an action index k of a step means `actions[k]`. */
   actions: Action[];
   /** The opponent's actions: `opponent_action` of the observations indexes these. */
@@ -444,13 +501,16 @@ export interface CreatedBatch {
 
 // ----- tournaments -----
 
-/** The state of a tournament (`pending`: training learners and computing exploitability). */
-export type TournamentStatus = "pending" | "running" | "finished" | "cancelled" | "failed";
+/**
+ * The state of a tournament (`pending`: training learners and computing exploitability;
+ * `cancelling`: cancelled, its work stopping, within about a second, then `cancelled`).
+ */
+export type TournamentStatus = "pending" | "running" | "cancelling" | "finished" | "cancelled" | "failed";
 
-/** Tournament statuses after which a tournament does not change. */
+/** Tournament statuses after which a tournament does not change (not `pending`, `running`, `cancelling`). */
 export const FINAL_TOURNAMENT_STATUSES: ReadonlySet<TournamentStatus> = new Set(["finished", "cancelled", "failed"]);
 
-/** Whether a tournament will not change any more (finished, cancelled or failed). */
+/** Whether a tournament will not change any more (finished, cancelled or failed; not while `cancelling`). */
 export function isTournamentOver(tournament: { status: string }): boolean {
   return FINAL_TOURNAMENT_STATUSES.has(tournament.status as TournamentStatus);
 }
@@ -550,7 +610,7 @@ export interface CreatedEntrant {
   token: string | null;
 }
 
-/** A tournament just created: its id and the tokens of its remote entrants. */
+/** A tournament just created: its id, its owner token and the tokens of its remote entrants. */
 export interface CreatedTournament {
   id: string;
   /** `pending`. */
@@ -558,6 +618,11 @@ export interface CreatedTournament {
   entrants: CreatedEntrant[];
   /** Remote entrant name -> its token. */
   tokens: Record<string, string>;
+  /**
+   * The tournament's owner token, given only here: it cancels the tournament
+   * (`cancelTournament`). The client that created it remembers it and sends it itself.
+   */
+  owner_token: string;
 }
 
 /** A match a remote entrant plays in a tournament. */

@@ -91,6 +91,7 @@ for (const transport of TRANSPORTS) {
       assert.match(batch.opponents[0] as string, /^pol_/);
       assert.equal(batch.record, "summary");
       assert.equal(batch.seed, 11);
+      assert.equal(batch.reproducible, false);
       assert.deepEqual(batch.actions, batch.game.invader_actions);
       assert.deepEqual(batch.opponent_actions, batch.game.defender_actions);
       assert.equal(batch.open_matches, 4);
@@ -132,6 +133,9 @@ for (const transport of TRANSPORTS) {
       assert.equal(m.status, "open");
       assert.equal(m.step, 1);
       assert.equal(m.seed, 13, "match i draws from seed + i");
+      // Not reproducible: the opponent's key is hidden while the match is open.
+      assert.equal(m.reproducible, false);
+      assert.equal(m.draw_secret, null);
       assert.deepEqual(m.invader, o.invader[2]);
       assert.deepEqual(m.defender, o.defender[2]);
       assert.equal(m.seats.invader.kind, "remote");
@@ -150,7 +154,14 @@ for (const transport of TRANSPORTS) {
       assert.equal(closed.open_matches, 0);
       assert.equal(closed.steps, 1);
       // A closed batch is forgotten; its matches stay.
-      for (const id of batch.match_ids) assert.equal((await c.getMatch(id)).status, "closed");
+      const secrets = new Set<string | null>();
+      for (const id of batch.match_ids) {
+        const over = await c.getMatch(id);
+        assert.equal(over.status, "closed");
+        assert.match(over.draw_secret ?? "", /^[0-9a-f]{64}$/, "revealed once the match is over");
+        secrets.add(over.draw_secret);
+      }
+      assert.equal(secrets.size, 4, "a key of its own for every match");
       await refused(c.getBatch(batch.id), "batch_not_found");
       await refused(c.stepBatch(batch.id, token, [right, right, right, right]), "batch_not_found");
       await refused(c.closeBatch(batch.id, token), "batch_not_found");
@@ -337,7 +348,8 @@ async function script(
 }
 
 describe("batches over both transports", () => {
-  const options = { role: "invader" as const, opponent: "random", numMatches: 6, seed: 77 };
+  // Reproducible: the opponents' moves draw from the seeds too.
+  const options = { role: "invader" as const, opponent: "random", numMatches: 6, seed: 77, reproducible: true };
 
   it("the same seed gives the same columns over REST, gRPC and the PlayBatch stream", T, async () => {
     const viaClient = (c: TerritoryClient) =>
@@ -382,13 +394,20 @@ describe("batches over both transports", () => {
   it("match i plays exactly as a single match created with seed + i", T, async () => {
     const n = 3;
     const seed = 40;
-    const { batch, token, observations } = await f.rest.createBatch({ role: "invader", opponent: "random", numMatches: n, seed });
+    const { batch, token, observations } = await f.rest.createBatch({
+      role: "invader",
+      opponent: "random",
+      numMatches: n,
+      seed,
+      reproducible: true,
+    });
+    assert.equal(batch.reproducible, true);
     const replies: BatchObservations[] = [];
     let o = observations;
     for (let k = 0; k < 10; k++) replies.push((o = await f.rest.stepBatch(batch.id, token, greedy(batch, o))));
     await f.rest.closeBatch(batch.id, token);
     for (let i = 0; i < n; i++) {
-      const m = await f.rest.createMatch({ invader: "remote", defender: "random", seed: seed + i });
+      const m = await f.rest.createMatch({ invader: "remote", defender: "random", seed: seed + i, reproducible: true });
       let prev = observations;
       for (const r of replies) {
         if (r.entry[i] !== "moved") break;

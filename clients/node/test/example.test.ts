@@ -32,7 +32,7 @@ describe("examples/play", () => {
   it("--help lists the flags", T, async () => {
     const r = await run(["--help"]);
     assert.equal(r.code, 0);
-    for (const flag of ["--url", "--episodes", "--policy", "--role", "--seed", "--json"]) {
+    for (const flag of ["--url", "--episodes", "--policy", "--role", "--seed", "--reproducible", "--json"]) {
       assert.ok(r.stdout.includes(flag), flag);
     }
   });
@@ -67,6 +67,24 @@ describe("examples/play", () => {
     const m = await f.grpc.getMatch(report.match_id);
     assert.equal(m.status, "closed");
     assert.equal(m.score.episodes, 4);
+    // Not reproducible: the opponent's key, revealed once the match closed.
+    assert.equal(report.reproducible, false);
+    assert.match(report.draw_secret ?? "", /^[0-9a-f]{64}$/);
+    assert.equal(m.draw_secret, report.draw_secret);
+  });
+
+  it("--reproducible: the same seed and agent replay the same match", T, async () => {
+    const flags = ["--url", f.server.grpc, "--episodes", "3", "--policy", "random", "--seed", "5", "--json"];
+    const runs = [];
+    for (let k = 0; k < 2; k++) {
+      const r = await run([...flags, "--reproducible"]);
+      assert.equal(r.code, 0, r.stderr);
+      runs.push(JSON.parse(r.stdout) as MatchReport);
+    }
+    const [a, b] = runs as [MatchReport, MatchReport];
+    assert.equal(a.reproducible, true);
+    assert.deepEqual(a.episodes, b.episodes);
+    assert.equal(a.draw_secret, b.draw_secret, "a reproducible match's key is its seed's");
   });
 
   it("plays the defender seat too", T, async () => {

@@ -3,7 +3,15 @@
 import assert from "node:assert/strict";
 import { describe, it } from "node:test";
 
-import { type GameSpec, type Training, TerritoryError, isFinal } from "../src/index.js";
+import {
+  type Action,
+  type GameSpec,
+  type Observation,
+  type Training,
+  TerritoryError,
+  isFinal,
+  policyDocument,
+} from "../src/index.js";
 import { TRANSPORTS, clientOf, useServer } from "./helpers/fixture.js";
 
 const f = useServer();
@@ -164,6 +172,86 @@ for (const transport of TRANSPORTS) {
       await c.closeMatch(created.id, created.tokens.defender as string);
     });
 
+    it("reveals a match's draw_secret only once it is over; a reproducible one's at once", T, async () => {
+      const c = clientOf(f, transport);
+      const m = await c.createMatch({ invader: "remote", defender: "random", seed: 31 });
+      const open = await c.getMatch(m.id);
+      assert.equal(open.reproducible, false);
+      assert.equal(open.draw_secret, null, "hidden while the match is open");
+      let r = await c.step(m.id, m.token, "right");
+      while (!r.done) r = await c.step(m.id, m.token, r.observation.invader.y < 4 ? "down" : "right");
+      await c.reset(m.id, m.token);
+      const between = await c.getMatch(m.id);
+      assert.equal(between.score.episodes, 1);
+      assert.equal(between.draw_secret, null, "an episode over is not the match over");
+      const listed = (await c.listMatches({ limit: 1000 })).find((x) => x.id === m.id);
+      assert.equal(listed?.draw_secret, null);
+      const closed = await c.closeMatch(m.id, m.token);
+      assert.equal(closed.status, "closed");
+      assert.match(closed.draw_secret ?? "", /^[0-9a-f]{64}$/);
+      assert.equal((await c.getMatch(m.id)).draw_secret, closed.draw_secret);
+      // Another match with the same seed has a key of its own.
+      const other = await c.createMatch({ invader: "remote", defender: "random", seed: 31 });
+      const revealed = (await c.closeMatch(other.id, other.token)).draw_secret;
+      assert.match(revealed ?? "", /^[0-9a-f]{64}$/);
+      assert.notEqual(revealed, closed.draw_secret);
+      // Reproducible: the key derives from the seed, shown from the start.
+      const keys: (string | null)[] = [];
+      for (let k = 0; k < 2; k++) {
+        const rep = await c.createMatch({ invader: "remote", defender: "random", seed: 31, reproducible: true });
+        const seen = await c.getMatch(rep.id);
+        assert.equal(seen.reproducible, true);
+        assert.match(seen.draw_secret ?? "", /^[0-9a-f]{64}$/);
+        keys.push(seen.draw_secret);
+        await c.closeMatch(rep.id, rep.token);
+      }
+      assert.equal(keys[0], keys[1], "the seed's key");
+      assert.notEqual(keys[0], closed.draw_secret);
+    });
+
+    it("a seed fixes the starts; only reproducible matches share the opponent's moves", T, async () => {
+      const c = clientOf(f, transport);
+      // Random starts, against a uniformly random defender uploaded for that game.
+      const six = (await c.getPreset("paper-6x6")).game;
+      const game: GameSpec = { ...six, invader_start: "random", defender_start: "random" };
+      const name = `tests/operations/uniform-${transport}-${Date.now()}`;
+      const uniform = await c.uploadPolicy(name, policyDocument({ game, role: "defender", probabilities: {} }));
+      const toward = (o: Observation): Action => {
+        const { x: tx, y: ty } = o.territory;
+        if (o.invader.x !== tx) return o.invader.x < tx ? "right" : "left";
+        return o.invader.y < ty ? "down" : "up";
+      };
+      const run = async (seed: number, reproducible: boolean) => {
+        const m = await c.createMatch({ game, invader: "remote", defender: uniform.id, seed, reproducible });
+        const starts: string[] = [];
+        const moves: string[] = [];
+        let o = m.observation;
+        for (let e = 0; e < 6; e++) {
+          starts.push(JSON.stringify([o.invader, o.defender]));
+          const played: string[] = [];
+          while (!o.done) {
+            const r = await c.step(m.id, m.token, toward(o));
+            played.push(r.actions.defender);
+            o = r.observation;
+          }
+          moves.push(played.join(","));
+          o = await c.reset(m.id, m.token);
+        }
+        const closed = await c.closeMatch(m.id, m.token);
+        assert.equal(closed.reproducible, reproducible);
+        assert.equal(closed.seed, seed);
+        return { starts, moves, secret: closed.draw_secret };
+      };
+      const [a, b] = [await run(5, false), await run(5, false)];
+      assert.deepEqual(a.starts, b.starts, "the seed fixes every episode's start");
+      assert.notDeepEqual(a.moves, b.moves, "the defender's moves draw from each match's own key");
+      assert.notEqual(a.secret, b.secret);
+      assert.notDeepEqual((await run(6, false)).starts, a.starts);
+      const [r1, r2] = [await run(5, true), await run(5, true)];
+      assert.deepEqual(r1.starts, a.starts, "the same starts, reproducible or not");
+      assert.deepEqual(r1.moves, r2.moves, "reproducible: the defender's moves draw from the seed");
+    });
+
     it("refuses a stale step", T, async () => {
       const c = clientOf(f, transport);
       const m = await c.createMatch({ invader: "remote", defender: "random", seed: 3 });
@@ -174,6 +262,60 @@ for (const transport of TRANSPORTS) {
         return true;
       });
       await c.closeMatch(m.id, m.token);
+    });
+  });
+
+  describe(`${transport}: nash on every game, learned labels on the presets only`, () => {
+    /** A custom game, solved by the server on first use. */
+    const CUSTOM: GameSpec = { width: 3, height: 4, territory: [2, 3], invader_start: [0, 0], defender_start: [2, 2] };
+
+    for (const [seat, remote] of [
+      ["defender", "invader"],
+      ["invader", "defender"],
+    ] as const) {
+      it(`seats nash as the ${seat} of a custom game and plays an episode to its end`, T, async () => {
+        const c = clientOf(f, transport);
+        const created = await c.createMatch({ game: CUSTOM, seed: 1, [seat]: "nash", [remote]: "remote" });
+        const token = created.tokens[remote]!;
+        let name: string | null;
+        try {
+          name = (await c.getMatch(created.id)).seats[seat].policy;
+          assert.match(name ?? "", new RegExp(`^custom-[0-9a-f]{12}/${seat}/nash$`));
+          let o = created.observation;
+          assert.equal(o.role, remote);
+          let steps = 0;
+          let outcome = null;
+          while (!o.done) {
+            assert.ok(++steps < 400, "the episode did not end");
+            const { x: tx, y: ty } = o.territory;
+            const toward: Action = o.invader.x !== tx ? (o.invader.x < tx ? "right" : "left") : o.invader.y < ty ? "down" : "up";
+            const r = await c.step(created.id, token, remote === "invader" ? toward : o.legal_actions[0]!);
+            o = r.observation;
+            outcome = r.outcome;
+          }
+          assert.ok(outcome, "a finished step has an outcome");
+          assert.ok(["capture", "invasion", "truncated"].includes(outcome.kind));
+        } finally {
+          await c.closeMatch(created.id, token);
+        }
+        const listed = (await c.listPolicies()).find((p) => p.name === name);
+        assert.ok(listed, `${name} is listed`);
+        assert.equal(listed.algorithm, "nash");
+        assert.equal(listed.role, seat);
+        assert.ok(Math.abs(listed.exploitability ?? NaN) < 1e-9, `exploitability ${listed.exploitability}`);
+      });
+    }
+
+    it("refuses a learned label on a custom game, saying to enter a learner entrant", T, async () => {
+      const c = clientOf(f, transport);
+      await assert.rejects(c.createMatch({ game: CUSTOM, invader: "remote", defender: "minimax-q", seed: 1 }), (e: unknown) => {
+        assert.ok(e instanceof TerritoryError, String(e));
+        assert.equal(e.code, "policy_not_found", e.message);
+        assert.equal(e.status, 404);
+        assert.match(e.message, /learner entrant/);
+        assert.match(e.message, /minimax-q/);
+        return true;
+      });
     });
   });
 
@@ -323,7 +465,7 @@ describe("both transports give the same results", () => {
       Object.fromEntries(Object.entries(x).filter(([k]) => !keys.includes(k)));
     const runs = [];
     for (const c of f.clients) {
-      const m = await c.createMatch({ preset: "paper-6x6", invader: "remote", defender: "random", seed: 42 });
+      const m = await c.createMatch({ preset: "paper-6x6", invader: "remote", defender: "random", seed: 42, reproducible: true });
       const steps = [];
       for (const a of ["right", "down", "right", "down", "down", "right", "down", "right"] as const) {
         const r = await c.step(m.id, m.token, a);

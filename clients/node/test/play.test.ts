@@ -11,9 +11,13 @@ const f = useServer();
 /** No test may hang the run. */
 const T = { timeout: 30_000 };
 
-/** Opens a paper-6x6 match against a server defender and joins its invader seat. */
-async function joined(defender = "minimax-q", seed = 7): Promise<PlaySession> {
-  const m = await f.grpc.createMatch({ invader: "remote", defender, seed });
+/**
+ * Opens a paper-6x6 match against a server defender and joins its invader seat
+ * (`reproducible`: the defender's moves draw from the seed, so the match plays the same
+ * every run).
+ */
+async function joined(defender = "minimax-q", seed = 7, reproducible = false): Promise<PlaySession> {
+  const m = await f.grpc.createMatch({ invader: "remote", defender, seed, reproducible });
   return f.grpc.play(m.id, m.token);
 }
 
@@ -76,7 +80,8 @@ describe("Play: join", () => {
 
 describe("Play: requests", () => {
   it("answers pipelined requests in order, one answer each", T, async () => {
-    const s = await joined("random", 3);
+    // Reproducible: the same defender's moves every run (no capture before the last move).
+    const s = await joined("random", 3, true);
     // Send everything at once; an illegal action in the middle is refused on its own.
     const actions: Action[] = ["right", "down", "stay", "right", "down", "stay", "right"];
     const answers = await Promise.allSettled(actions.map((a) => s.act(a)));
@@ -138,7 +143,7 @@ describe("Play: requests", () => {
   it("plays exactly what unary Step plays", T, async () => {
     const actions: Action[] = ["right", "down", "down", "right", "down", "right", "down", "right"];
     const play = async (stream: boolean) => {
-      const m = await f.grpc.createMatch({ invader: "remote", defender: "wolf-phc", seed: 99 });
+      const m = await f.grpc.createMatch({ invader: "remote", defender: "wolf-phc", seed: 99, reproducible: true });
       const out: StepResult[] = [];
       const s = stream ? await f.grpc.play(m.id, m.token) : undefined;
       for (const a of actions) {

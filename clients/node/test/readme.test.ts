@@ -1,6 +1,7 @@
 /**
- * The README's TypeScript, run: every ```ts block in order, as one program, type-checked
- * and run against a real server (batches included). The tournament block plays its remote entrant alongside
+ * The README's TypeScript, run: every ```ts block in order, each in a scope of its own (each
+ * runs alone, as a reader copies it), as one program, type-checked and run against a real
+ * server (batches included). The tournament block plays its remote entrant alongside
  * watching, so the run ends (watching first would wait for an entrant that never joins).
  */
 
@@ -17,8 +18,8 @@ const f = useServer();
 describe("README.md", () => {
   it("runs its TypeScript blocks in order", { timeout: 180_000 }, async () => {
     const blocks = tsBlocks(readDoc(join(PACKAGE_ROOT, "README.md")));
-    assert.equal(blocks.length, 6);
-    const { stdout } = await compileAndRun("readme", withServer(program(blocks), f.server));
+    assert.equal(blocks.length, 7);
+    const { stdout } = await compileAndRun("readme", withServer(program(blocks, { scoped: true }), f.server));
     const lines = stdout.trim().split("\n");
     // The quick start: an episode's outcome, the score, the refused token.
     assert.ok(lines.some((l) => /kind: '(capture|invasion)'/.test(l)), stdout);
@@ -30,6 +31,10 @@ describe("README.md", () => {
     assert.ok(lines.includes("moved 1 reset"), stdout);
     // The training's progress ends finished.
     assert.ok(lines.some((l) => l.startsWith("finished 20000 ")), stdout);
+    // A job cancelled by the client that started it: cancelling (or cancelled, if it was
+    // queued), then cancelled with no policy.
+    assert.ok(lines.includes("cancelling") || lines.includes("cancelled"), stdout);
+    assert.ok(lines.includes("cancelled null"), stdout);
     // The uploaded table and its exact exploitability (a number, not null).
     assert.ok(lines.some((l) => /^pol_[0-9a-f]+ \d/.test(l)), stdout);
     // The remote entrant played its six matches (three opponents, two roles).

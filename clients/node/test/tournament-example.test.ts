@@ -59,6 +59,12 @@ describe("examples/tournament-agent", () => {
     }
   });
 
+  it("refuses --create's flags without --create, which would do nothing (status 2, one line)", T, async () => {
+    const r = await run(["--tournament", "tr_x", "--token", "t", "--opponents", "nash", "--episodes", "5"]);
+    assert.equal(r.code, 2);
+    assert.match(r.stderr, /^error: --opponents, --episodes shape the tournament --create makes: pass --create, or leave them out/);
+  });
+
   it("gRPC: plays a whole tournament, printing each match and the final standings", T, async () => {
     const t = await small();
     const r = await run(["--url", f.server.grpc, "--tournament", t.id, "--token", t.tokens["me"]!]);

@@ -422,12 +422,23 @@ describe("cancelling a tournament", () => {
         ],
       });
       await until(c, t.id, (x) => x.status === "running");
+      // The client created it: it sends the owner token itself. The answer comes at once,
+      // cancelling until its work has stopped (or cancelled already), then cancelled.
       const cancelled = await c.cancelTournament(t.id);
       assert.equal(cancelled.id, t.id);
-      assert.equal(cancelled.status, "cancelled");
+      assert.ok(["cancelling", "cancelled"].includes(cancelled.status), cancelled.status);
+      await until(c, t.id, (x) => x.status === "cancelled", 10_000);
       const [a, b] = await Promise.all([f.rest.getTournament(t.id), f.grpc.getTournament(t.id)]);
       assert.equal(a.status, "cancelled");
       assert.deepEqual(a, b);
+      // Over: refused (in the instant between its final event and the end of its run on
+      // the server, the cancel still answers it, cancelled: asked again).
+      for (let i = 0; i < 100; i++) {
+        const again = await c.cancelTournament(t.id).catch(() => null);
+        if (again === null) break;
+        assert.equal(again.status, "cancelled");
+        await sleep(20);
+      }
       await refused(c.cancelTournament(t.id), "tournament_over", { http: 409, grpc: 9 });
       await refused(f.rest.nextMatch(t.id, t.tokens["away"]!, { waitMs: 10 }), "tournament_over", { http: 409 });
       await refused(c.compete(t.id, t.tokens["away"]!, agent), "tournament_over", { http: 409, grpc: 9 });
@@ -462,8 +473,9 @@ describe("cancelling a tournament", () => {
     });
     await both;
     await sleep(200);
-    const cancelled = await f.rest.cancelTournament(t.id);
-    assert.equal(cancelled.status, "cancelled");
+    // Another client than the creator, with the creation's owner token.
+    const cancelled = await f.rest.cancelTournament(t.id, { ownerToken: t.owner_token });
+    assert.ok(["cancelling", "cancelled"].includes(cancelled.status), cancelled.status);
     const end = Date.now() + 20_000;
     while (results.length < 2 && Date.now() < end) await sleep(20);
     assert.equal(results.length, 2);

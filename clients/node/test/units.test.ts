@@ -217,8 +217,10 @@ describe("the example agent", () => {
     assert.ok(!("help" in f));
     assert.deepEqual(f, {
       json: true,
-      config: { url: "h:1", episodes: 3, policy: "nash", role: "invader", preset: "paper-6x6", seed: 1 },
+      config: { url: "h:1", episodes: 3, policy: "nash", role: "invader", preset: "paper-6x6", seed: 1, reproducible: false },
     });
+    const r = parseFlags(["--url", "h:1", "--seed", "4", "--reproducible"]);
+    assert.ok(!("help" in r) && r.config.seed === 4 && r.config.reproducible === true);
     assert.throws(() => parseFlags(["--episodes", "0"]), /--episodes/);
     assert.throws(() => parseFlags(["--role", "king"]), /--role/);
     assert.throws(() => parseFlags(["--nope"]));

@@ -140,8 +140,19 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv=None) -> int:
+    args = parse_args(argv)
+    stream = (args.transport or ("rest" if args.url and transport_of(args.url) == "rest" else "stream")) == "stream"
+    ignored = [f for f, v in (("--engine", args.engine), ("--raw", args.raw)) if v] if not stream else []
+    if ignored:
+        # A flag that would do nothing is a mistake to point out, not to ignore.
+        print(
+            f"error: {' and '.join(ignored)} {'apply' if len(ignored) > 1 else 'applies'} to the Play stream only: pass --transport stream "
+            "(with a host:port --url), or leave them out",
+            file=sys.stderr,
+        )
+        return 2
     try:
-        return run(parse_args(argv))
+        return run(args)
     except TerritoryError as e:  # a bad --url, a refusal: one line, no traceback
         print(f"error: {e.code}: {e.message}", file=sys.stderr)
         return 2 if e.code == "invalid_address" else 1

@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from territory_client import TerritoryEnv, TerritoryError
+from territory_client import TerritoryEnv, TerritoryError, transport_of
 from territory_client.policy import policy_document
 
 
@@ -124,8 +124,10 @@ def run(args: argparse.Namespace) -> int:
     )
     rng = np.random.default_rng(args.seed)
     q = np.zeros((env.observation_space["state_id"].n, env.action_space.n))
+    # The transport the environment plays over: the flag's, else the one --url's form picks.
+    used = args.transport or (transport_of(args.url) if args.url else "grpc")
     print(
-        f"Q-learning {args.role} against {env.opponent} over {args.transport}: {args.episodes} episodes"
+        f"Q-learning {args.role} against {env.opponent} over {used}: {args.episodes} episodes"
     )
     print(
         f"{'episodes':>13} {'epsilon':>7} {'mean return':>11} {'mean distance':>13} {'invasions':>9} {'steps/s':>8}"
@@ -185,9 +187,20 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.admin_token is not None and not args.upload:
+        print(
+            "error: --admin-token is sent with the upload only: pass --upload NAME, or leave --admin-token out",
+            file=sys.stderr,
+        )
+        return 2
     try:
-        return run(parse_args(argv))
-    except TerritoryError as e:  # a bad --url, a refusal: one line, no traceback
+        return run(args)
+    except TerritoryError as e:
+        if e.code in ("policy_not_found", "policy_mismatch"):
+            # Raised by the match's creation, before any move: the flag is what to fix.
+            print(f"error: --opponent {args.opponent}: {e.message}", file=sys.stderr)
+            return 2  # a bad --url, a refusal: one line, no traceback
         print(f"error: {e.code}: {e.message}", file=sys.stderr)
         return 2 if e.code == "invalid_address" else 1
 

@@ -36,7 +36,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         "--opponent",
-        default="random",
+        default=None,
         help="server policy of the other seat, e.g. minimax-q or paper-6x6/defender/nash (default random)",
     )
     p.add_argument("--episodes", type=int, default=20, help="episodes to play (default 20)")
@@ -93,9 +93,25 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.role == "both" and args.opponent is not None:
+        # A flag that would do nothing is a mistake to point out, not to ignore.
+        print(
+            f"error: --opponent {args.opponent} names the server policy of the other seat, and with "
+            "--role both (the default) both seats are played here: pass --role invader or "
+            "--role defender, or leave --opponent out",
+            file=sys.stderr,
+        )
+        return 2
+    if args.opponent is None and args.role != "both":
+        args.opponent = "random"
     try:
-        return run(parse_args(argv))
+        return run(args)
     except TerritoryError as e:  # a bad --url, a refusal: one line, no traceback
+        if e.code in ("policy_not_found", "policy_mismatch") and args.opponent is not None:
+            # Raised by the match's creation, before any move: the flag is what to fix.
+            print(f"error: --opponent {args.opponent}: {e.message}", file=sys.stderr)
+            return 2
         print(f"error: {e.code}: {e.message}", file=sys.stderr)
         return 2 if e.code == "invalid_address" else 1
 

@@ -1,19 +1,29 @@
 #!/usr/bin/env python3
-"""Tabular Q-learning over many matches at once: an invader learns in a server batch.
+"""Tabular Q-learning over many matches at once: both seats learn in server batches.
 
-The agent plays the invader of 64 paper-6x6 matches (by default) against
-`paper-6x6/defender/minimax-q`, all stepped by one message a step
-(`TerritoryVectorEnv`: the PlayBatch stream over gRPC, or REST). It keeps one Q-table
-over the server's dense `state_id`, explores epsilon-greedily (the same table for every
-match) and updates it with every match's transition, with NumPy and no loop over the
-matches. It prints its learning curve, per chunk of steps: the episodes that ended, their
-mean return, the invasion and capture rates, the mean terminal distance and the
-env-steps per second. Then it turns the greedy Q-table into a `territory-policy/v1`
+Each role in turn (`--role both`, the default; or `invader`, `defender`) plays 64
+paper-6x6 matches (by default) against `--opponent`: one server policy
+(`minimax-q`, i.e. `paper-6x6/{other role}/minimax-q`, by default) or a mixture, one a
+match in turn (`--opponent nash,random,minimax-q`), all stepped by one message a step
+(`TerritoryVectorEnv`: the PlayBatch stream over gRPC, or REST). It keeps one Q-table a
+role over the server's dense `state_id`, explores epsilon-greedily (the same table for
+every match) and updates it with every match's transition, with NumPy and no loop over
+the matches. It prints each role's learning curve, per chunk of steps: the episodes that
+ended, their mean return, the invasion and capture rates, the mean terminal distance and
+the env-steps per second. Then it turns each greedy Q-table into a `territory-policy/v1`
 document, uploads it, and prints the server's exact evaluation of it: its
-exploitability (what a best-responding defender gains over the game's value).
+exploitability, what a best-responding opponent gains against it over the game's value
+(0 for a Nash policy). A table that learned to beat one fixed opponent is a best
+response to that opponent, not a step toward Nash: its exploitability stays well above
+0, however long it trains.
+
+With `--tournament` it then enters the pair (the uploaded defender and invader, one
+entrant) in a round-robin tournament against the reference policies (nash, minimax-q,
+random), waits for it to finish and prints both roles' standings.
 
     python examples/vector_q_learning.py --url 127.0.0.1:50051
-    python examples/vector_q_learning.py --envs 128 --steps 4000 --opponent random
+    python examples/vector_q_learning.py --opponent nash,random,minimax-q --tournament
+    python examples/vector_q_learning.py --role invader --envs 128 --steps 4000 --opponent random
     python examples/vector_q_learning.py --url http://127.0.0.1:8080    # over REST
 
 Autoreset is Gymnasium's NEXT_STEP: the step after an episode ended starts the next one
@@ -28,9 +38,14 @@ import time
 import uuid
 
 import numpy as np
+from tournament_agent import standings_table
 
-from territory_client import TerritoryError, TerritoryVectorEnv
+from territory_client import TerritoryError, TerritoryVectorEnv, connect, transport_of
+from territory_client.address import DEFAULT_GRPC, DEFAULT_REST
 from territory_client.policy import policy_document
+
+#: The tournament's other entrants with --tournament: the server's reference policies.
+REFERENCES = ("nash", "minimax-q", "random")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -48,10 +63,18 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument("--preset", default="paper-6x6", help="preset game (default paper-6x6)")
     p.add_argument(
+        "--role",
+        choices=["both", "invader", "defender"],
+        default="both",
+        help="the seat that learns: both (the default: the invader, then the defender, "
+        "each in its own batch), invader or defender",
+    )
+    p.add_argument(
         "--opponent",
         default="minimax-q",
-        help="the defender's server policy (default minimax-q, i.e. "
-        "{preset}/defender/minimax-q; random, nash, a policy name or id)",
+        help="the other seat's server policy (default minimax-q, i.e. "
+        "{preset}/{other role}/minimax-q; random, nash, a policy name or id), or a "
+        "comma-separated mixture, one a match in turn (nash,random,minimax-q)",
     )
     p.add_argument("--envs", type=int, default=64, help="matches in the batch (default 64)")
     p.add_argument(
@@ -86,15 +109,52 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         "--name",
-        help="the uploaded policy's name (default examples/vector-q-learning/<random>)",
+        help="the uploaded policy's name (default examples/vector-q-learning/<random>); "
+        "with --role both, NAME/invader and NAME/defender",
     )
     p.add_argument(
         "--no-upload",
         action="store_true",
         help="skip the upload and the exact evaluation",
     )
-    p.add_argument("--admin-token", help="the server's admin token, when it asks for one")
-    return p.parse_args(argv)
+    p.add_argument(
+        "--tournament",
+        action="store_true",
+        help="enter the uploaded pair (--role both) as one entrant in a tournament against "
+        "the reference policies (nash, minimax-q, random) and print its standings",
+    )
+    p.add_argument(
+        "--tournament-episodes",
+        type=int,
+        default=20,
+        help="with --tournament: episodes per pairing (default 20)",
+    )
+    p.add_argument(
+        "--entrant",
+        default="vector-q",
+        help="with --tournament: the pair's entrant name (default vector-q)",
+    )
+    p.add_argument(
+        "--admin-token",
+        help="the server's admin token, when it asks for one (sent with the uploads and "
+        "the tournament)",
+    )
+    args = p.parse_args(argv)
+    if args.tournament and args.role != "both":
+        p.exit(2, f"error: --tournament enters a defender and an invader: use --role both, not --role {args.role}\n")
+    if args.tournament and args.no_upload:
+        p.exit(2, "error: --tournament enters the uploaded policies: drop --no-upload\n")
+    if args.tournament and args.entrant in REFERENCES:
+        p.exit(2, f"error: --entrant {args.entrant} is the name of a reference entrant\n")
+    return args
+
+
+def opponents(spec: str, num_envs: int):
+    """``--opponent``: one policy for every match, or a mixture, one a match in turn."""
+    names = [n.strip() for n in spec.split(",") if n.strip()]
+    if len(names) <= 1:
+        return spec.strip()
+    return [names[i % len(names)] for i in range(num_envs)]
 
 
 class Chunk:
@@ -124,13 +184,15 @@ class Chunk:
         )
 
 
-def run(args: argparse.Namespace) -> int:
+def train(args: argparse.Namespace, role: str):
+    """Q-learning of ``role`` in one batch: (the Q-table, transitions, the game, the
+    opponent as the server named it)."""
     env = TerritoryVectorEnv(
         args.url,
         args.envs,
         preset=args.preset,
-        role="invader",
-        opponent=args.opponent,
+        role=role,
+        opponent=opponents(args.opponent, args.envs),
         transport=args.transport,
         record="none",  # the learning curve is printed here; the server keeps the scores
     )
@@ -139,8 +201,9 @@ def run(args: argparse.Namespace) -> int:
     q = np.zeros((env.single_observation_space["state_id"].n, k))
     try:
         obs, _ = env.reset(seed=args.seed)
+        against = env.opponent if isinstance(env.opponent, str) else mixture(env.opponent)
         print(
-            f"Q-learning invader in {n} matches against {env.opponent} over "
+            f"Q-learning {role} in {n} matches against {against} over "
             f"{env.transport}: {args.steps} steps x {n} matches"
         )
         print(
@@ -195,49 +258,124 @@ def run(args: argparse.Namespace) -> int:
             f"{transitions} transitions ({args.steps * n} env-steps) in {elapsed:.1f} s: "
             f"{args.steps * n / elapsed:,.0f} env-steps/s; batch {env.batch_id}"
         )
-        if not args.no_upload:
-            # The table by state id, rows in the invader's action order: greedy (ties
-            # shared evenly), or softmax(Q / T).
-            if args.temperature > 0:
-                z = np.exp((q - q.max(axis=1, keepdims=True)) / args.temperature)
-                table = {"probabilities": z / z.sum(axis=1, keepdims=True)}
-                how = f"softmax(Q / {args.temperature:g})"
-            else:
-                table = {"q_values": q}
-                how = "greedy"
-            document = policy_document(
-                env.game,
-                "invader",
-                **table,
-                algorithm="q-learning",
-                parameters={
-                    "alpha": args.alpha,
-                    "gamma": args.gamma,
-                    "epsilon": args.epsilon,
-                    "envs": n,
-                    "temperature": args.temperature,
-                },
-                iterations=transitions,
-                seed=args.seed,
-            )
-            name = args.name or f"examples/vector-q-learning/{uuid.uuid4().hex[:8]}"
-            stored = env.client.upload_policy(name, document, admin_token=args.admin_token)
-            ex = stored.exploitability
-            print(
-                f"uploaded {stored.name} ({stored.id}), the Q-table played {how}: "
-                "exploitability " + ("unknown" if ex is None else f"{ex:.4f}")
-            )
-            if args.preset:
-                # For scale: the uniformly random invader's, from the server's reference.
-                uniform = env.client.get_policy(f"{args.preset}/invader/random").policy
-                if uniform.exploitability is not None:
-                    print(
-                        f"for scale: {uniform.name} {uniform.exploitability:.4f}, a Nash "
-                        "policy 0 (a best-responding defender's gain over the game's value)"
-                    )
+        return q, transitions, env.game, against
     finally:
         env.close()
+
+
+def mixture(names) -> str:
+    """A mixture of opponents, e.g. ``a mixture of 3 policies (nash x3, random x3)``."""
+    counts = {}
+    for name in names:
+        counts[name] = counts.get(name, 0) + 1
+    parts = ", ".join(f"{name} x{c}" for name, c in counts.items())
+    return f"a mixture of {len(counts)} policies ({parts})"
+
+
+def upload(client, args, role, q, transitions, game, name):
+    """Uploads ``role``'s table as a policy document and prints the server's exact
+    exploitability of it; returns the stored policy."""
+    # The table by state id, rows in the role's action order: greedy (ties shared
+    # evenly), or softmax(Q / T).
+    if args.temperature > 0:
+        z = np.exp((q - q.max(axis=1, keepdims=True)) / args.temperature)
+        table = {"probabilities": z / z.sum(axis=1, keepdims=True)}
+        how = f"softmax(Q / {args.temperature:g})"
+    else:
+        table = {"q_values": q}
+        how = "greedy"
+    document = policy_document(
+        game,
+        role,
+        **table,
+        algorithm="q-learning",
+        parameters={
+            "alpha": args.alpha,
+            "gamma": args.gamma,
+            "epsilon": args.epsilon,
+            "envs": args.envs,
+            "temperature": args.temperature,
+            "opponent": args.opponent,
+        },
+        iterations=transitions,
+        seed=args.seed,
+    )
+    stored = client.upload_policy(name, document, admin_token=args.admin_token)
+    ex = stored.exploitability
+    print(
+        f"uploaded {stored.name} ({stored.id}), the {role}'s Q-table played {how}: "
+        "exploitability " + ("unknown" if ex is None else f"{ex:.4f}")
+    )
+    if args.preset:
+        # For scale: the uniformly random policy's, from the server's reference.
+        uniform = client.get_policy(f"{args.preset}/{role}/random").policy
+        if uniform.exploitability is not None:
+            print(
+                f"for scale: {uniform.name} {uniform.exploitability:.4f}, a Nash "
+                f"policy 0 (a best-responding opponent's gain over the game's value)"
+            )
+    return stored
+
+
+def tournament(client, args, stored: dict) -> None:
+    """The uploaded pair as one entrant against the reference policies, to the end."""
+    entrants = [
+        {"name": args.entrant, "defender": stored["defender"].id, "invader": stored["invader"].id}
+    ] + [{"name": r, "policy": r} for r in REFERENCES]
+    created = client.create_tournament(
+        args.preset,
+        entrants=entrants,
+        episodes=args.tournament_episodes,
+        seed=args.seed,
+        admin_token=args.admin_token,
+    )
+    print(
+        f"tournament {created.id}: {args.entrant} (defender {stored['defender'].name}, "
+        f"invader {stored['invader'].name}) against {', '.join(REFERENCES)}, "
+        f"{args.tournament_episodes} episodes a pairing"
+    )
+    final = None
+    for event in client.watch_tournament(created.id):
+        if event.kind == "tournament" and event.tournament is not None:
+            final = event.tournament
+    if final is None or not final.finished:
+        final = client.get_tournament(created.id)
+    print(f"tournament {final.id} {final.status}")
+    for role in ("defender", "invader"):
+        print("\n".join(standings_table(final, role)))
+    for role in ("defender", "invader"):
+        rows = getattr(final.standings, role)
+        place = [s.name for s in rows].index(args.entrant) + 1
+        print(f"{args.entrant} as {role}: {place} of {len(rows)}")
+
+
+def run(args: argparse.Namespace) -> int:
+    roles = ("invader", "defender") if args.role == "both" else (args.role,)
+    base = args.name or f"examples/vector-q-learning/{uuid.uuid4().hex[:8]}"
+    stored = {}
+    client = None
+    try:
+        for role in roles:
+            q, transitions, game, _ = train(args, role)
+            if args.no_upload:
+                continue
+            if client is None:
+                client = connect_like(args)
+            name = base if len(roles) == 1 else f"{base}/{role}"
+            stored[role] = upload(client, args, role, q, transitions, game, name)
+        if args.tournament:
+            tournament(client, args, stored)
+    finally:
+        if client is not None:
+            client.close()
     return 0
+
+
+def connect_like(args: argparse.Namespace):
+    """A client of the server and transport the batches used."""
+    transport = args.transport or ("grpc" if args.url is None else transport_of(args.url))
+    default = DEFAULT_GRPC if transport == "grpc" else DEFAULT_REST
+    return connect(args.url or default, transport=transport)
 
 
 def main(argv=None) -> int:

@@ -51,7 +51,7 @@ async def aplay_plan(client, match_id: str, token: str) -> None:
 def test_the_same_results_as_the_blocking_client(server, transport):
     """A seeded match played the same way gives the same match and replay."""
     with sync_client(server, transport) as s:
-        m = s.create_match("paper-6x6", defender="minimax-q", seed=11)
+        m = s.create_match("paper-6x6", defender="minimax-q", seed=11, reproducible=True)
         play_plan(s, m.id, m.tokens["invader"])
         want_match, want_replay = s.get_match(m.id), s.replay(m.id)
         presets, solution = s.list_presets(), s.solution("paper-6x6")
@@ -60,7 +60,10 @@ def test_the_same_results_as_the_blocking_client(server, transport):
     async def main():
         async with aio_client(server, transport) as c:
             assert c.transport == transport
-            created = await c.create_match("paper-6x6", defender="minimax-q", seed=11)
+            created = await c.create_match(
+                "paper-6x6", defender="minimax-q", seed=11, reproducible=True
+            )
+            assert (await c.get_match(created.id)).reproducible
             assert created.observation == m.observation
             await aplay_plan(c, created.id, created.tokens["invader"])
             got_match, got_replay = await c.get_match(created.id), await c.replay(created.id)
@@ -295,17 +298,104 @@ def test_a_tournament_competed_over_both_transports(server):
         assert all(s.episodes == 4 for s in getattr(final.standings, role))
 
 
+async def _until(what, ready, timeout: float = 10.0):
+    deadline = asyncio.get_running_loop().time() + timeout
+    while True:
+        value = await what()
+        if ready(value):
+            return value
+        assert asyncio.get_running_loop().time() < deadline, f"still {value!r}"
+        await asyncio.sleep(0.02)
+
+
+def _refused(e, code: str, status: int, transport: str) -> None:
+    assert (e.value.code, e.value.status, e.value.transport) == (code, status, transport)
+    grpc_status = {401: "UNAUTHENTICATED", 403: "PERMISSION_DENIED", 409: "FAILED_PRECONDITION"}
+    if transport == "rest":
+        assert e.value.http_status == status
+    else:
+        assert e.value.grpc_status == grpc_status[status]
+
+
 @pytest.mark.parametrize("transport", TRANSPORTS)
 def test_cancel_a_tournament(server, transport):
     async def main():
-        async with aio_client(server, transport) as c:
+        async with aio_client(server, transport) as c, aio_client(server, transport) as stranger:
             created = await c.create_tournament(
                 entrants={"nash": "nash", "away": "remote"}, episodes=1, grace_ms=60_000
             )
+            other = await c.create_tournament(
+                entrants={"nash": "nash", "away": "remote"}, episodes=1, grace_ms=60_000
+            )
+            assert created.owner_token and other.owner_token != created.owner_token
+            # Another client instance has no owner token for it.
+            with pytest.raises(TerritoryError) as e:
+                await stranger.cancel_tournament(created.id)
+            _refused(e, "missing_token", 401, transport)
+            with pytest.raises(TerritoryError) as e:
+                await stranger.cancel_tournament(created.id, owner_token=other.owner_token)
+            _refused(e, "wrong_token", 403, transport)
+            assert (await c.get_tournament(created.id)).status in ("pending", "running")
+            # The creator's client sends the token it got.
             cancelled = await c.cancel_tournament(created.id)
-            assert cancelled.status == "cancelled"
+            # Cancelling, or cancelled already where nothing was in flight.
+            assert cancelled.status in ("cancelling", "cancelled")
+            last = None
+            async for ev in c.watch_tournament(created.id):
+                last = ev
+            assert last is not None and last.tournament.status == "cancelled"
+            # Over: refused (in the instant between its final event and the end of its
+            # run on the server, the cancel still answers it, cancelled: asked again).
+            for _ in range(100):
+                try:
+                    again = await c.cancel_tournament(created.id)
+                except TerritoryError:
+                    break
+                assert again.status == "cancelled"
+                await asyncio.sleep(0.02)
             with pytest.raises(TerritoryError) as e:
                 await c.cancel_tournament(created.id)
-            assert e.value.code == "tournament_over"
+            _refused(e, "tournament_over", 409, transport)
+            # Whoever holds the token may cancel.
+            t = await stranger.cancel_tournament(other.id, owner_token=other.owner_token)
+            assert t.status in ("cancelling", "cancelled")
+            await _until(
+                lambda: c.get_tournament(other.id), lambda t: t.status == "cancelled"
+            )
+
+    run(main())
+
+
+@pytest.mark.parametrize("transport", TRANSPORTS)
+def test_cancel_a_training(server, transport):
+    async def main():
+        async with aio_client(server, transport) as c, aio_client(server, transport) as stranger:
+            job = await c.start_training(
+                defender="q-learning", invader="q-learning", iterations=1_000_000_000, seed=3
+            )
+            try:
+                assert job.owner_token and job.status in ("queued", "running")
+                with pytest.raises(TerritoryError) as e:
+                    await stranger.cancel_training(job.id)
+                _refused(e, "missing_token", 401, transport)
+                with pytest.raises(TerritoryError) as e:
+                    await stranger.cancel_training(job.id, owner_token="0" * 32)
+                _refused(e, "invalid_token", 401, transport)
+                now = await _until(
+                    lambda: c.get_training(job.id), lambda t: t.status != "queued", 120
+                )
+                assert now.status == "running"
+                t = await c.cancel_training(job.id)
+                # Cancelling (or cancelled, where the worker stopped before the reply).
+                assert t.status in ("cancelling", "cancelled")
+                assert t.finished == (t.status == "cancelled")
+            except BaseException:
+                await c.cancel_training(job.id)
+                raise
+            final = await c.wait_training(job.id, timeout=10)
+            assert final.status == "cancelled" and final.defender_policy is None
+            with pytest.raises(TerritoryError) as e:
+                await c.get_policy(f"trainings/{job.id}/defender/q-learning")
+            assert e.value.code == "policy_not_found"
 
     run(main())

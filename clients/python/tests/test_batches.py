@@ -82,6 +82,12 @@ def test_a_batch_from_creation_to_close(client, rest):
         assert m.status == "open" and m.seats["defender"].policy_id == mq
         assert m.seats["invader"].kind == "remote"
     assert [client.get_match(mid).seed for mid in b.match_ids] == [11, 12, 13, 14, 15]
+    # Not reproducible: the opponents draw from a secret key a match, hidden while open.
+    assert not b.reproducible and not client.get_batch(b.id).reproducible
+    assert all(
+        (m.reproducible, m.draw_secret) == (False, None)
+        for m in map(client.get_match, b.match_ids)
+    )
 
     o = session.step([3, 3, 1, 1, 0])  # right, right, down, down, up
     assert (o.entry == BATCH_MOVED).all() and (o.step == 1).all()
@@ -102,6 +108,8 @@ def test_a_batch_from_creation_to_close(client, rest):
     closed = session.close()
     assert closed.id == b.id and closed.open_matches == 0
     assert all(client.get_match(mid).status == "closed" for mid in b.match_ids)
+    secrets = [client.get_match(mid).draw_secret for mid in b.match_ids]
+    assert all(s is not None and len(s) == 64 for s in secrets) and len(set(secrets)) == 5
     with pytest.raises(TerritoryError) as e:
         client.get_batch(b.id)
     assert e.value.code == "batch_not_found" and e.value.status == 404
@@ -224,26 +232,54 @@ def test_the_wire_errors_are_the_servers(server, rest, grpc_client):
 
 
 def test_the_same_seed_plays_the_same_batch(client):
+    """Reproducible batches against a random opponent: one seed, one play; another seed,
+    another (Minimax-Q plays nearly purely here, so its moves would hardly tell)."""
     runs = []
     for _ in range(2):
-        with client.play_batch(num_matches=4, opponent="minimax-q", seed=21) as s:
+        with client.play_batch(num_matches=4, opponent="random", seed=21, reproducible=True) as s:
+            assert s.batch.reproducible
             runs.append([s.observations, *play(s, 150, seed=1)])
             s.close()
     assert all(same(a, b) for a, b in zip(*runs))
-    with client.play_batch(num_matches=4, opponent="minimax-q", seed=22) as s:
+    with client.play_batch(num_matches=4, opponent="random", seed=22, reproducible=True) as s:
         other = [s.observations, *play(s, 150, seed=1)]
         s.close()
     assert not all(same(a, b) for a, b in zip(runs[0], other))
 
 
+def test_a_batch_without_reproducible_shares_only_the_starts(client):
+    """Two batches with one seed, not reproducible: the same starts (paper-6x6's are
+    fixed), the random opponents' moves their own; reproducible: the same moves."""
+    def run(reproducible):
+        with client.play_batch(
+            num_matches=4, opponent="random", seed=61, reproducible=reproducible
+        ) as s:
+            assert s.batch.reproducible == reproducible
+            assert client.get_batch(s.batch.id).reproducible == reproducible
+            assert all(
+                client.get_match(m).reproducible == reproducible for m in s.batch.match_ids
+            )
+            replies = [s.observations, *play(s, 60, seed=3)]
+            s.close()
+        return replies
+
+    a, b = run(False), run(False)
+    assert same(a[0], b[0])
+    assert not all(np.array_equal(x.opponent_action, y.opponent_action) for x, y in zip(a, b))
+    r1, r2 = run(True), run(True)
+    assert same(r1[0], a[0]) and all(same(x, y) for x, y in zip(r1, r2))
+
+
 def test_match_i_draws_from_seed_plus_i(client):
     """Match i of a batch with seed s plays as match 0 of a batch with seed s + i."""
     actions = np.random.default_rng(4).integers(0, 4, (200, 3))
-    with client.play_batch(num_matches=3, opponent="minimax-q", seed=40) as s:
+    with client.play_batch(num_matches=3, opponent="minimax-q", seed=40, reproducible=True) as s:
         wide = [s.step(a) for a in actions]
         s.close()
     for i in range(3):
-        with client.play_batch(num_matches=1, opponent="minimax-q", seed=40 + i) as s:
+        with client.play_batch(
+            num_matches=1, opponent="minimax-q", seed=40 + i, reproducible=True
+        ) as s:
             single = [s.step(a[i : i + 1]) for a in actions]
             s.close()
         for w, o in zip(wide, single):
@@ -252,7 +288,7 @@ def test_match_i_draws_from_seed_plus_i(client):
 
 
 def test_reset_with_a_seed_replays_the_draws(client):
-    with client.play_batch(num_matches=4, opponent="minimax-q", seed=7) as s:
+    with client.play_batch(num_matches=4, opponent="minimax-q", seed=7, reproducible=True) as s:
         first = play(s, 120, seed=2)
         o = s.reset(seed=7)
         assert (o.entry == BATCH_RESET).all() and (o.step == 0).all()
@@ -274,7 +310,9 @@ def test_reset_with_a_seed_replays_the_draws(client):
 def test_rest_and_grpc_agree(rest, grpc_client):
     runs = []
     for client in (rest, grpc_client):
-        with client.play_batch(num_matches=6, opponent="minimax-q", seed=99) as s:
+        with client.play_batch(
+            num_matches=6, opponent="minimax-q", seed=99, reproducible=True
+        ) as s:
             runs.append([s.observations, *play(s, 200, seed=9), s.reset(seed=5), *play(s, 50)])
             s.close()
     assert len(runs[0]) == len(runs[1])
@@ -283,7 +321,9 @@ def test_rest_and_grpc_agree(rest, grpc_client):
 
 @pytest.mark.parametrize("engine", ["h2", "grpcio"])
 def test_both_engines(grpc_client, engine):
-    with grpc_client.play_batch(num_matches=4, opponent="random", seed=2, engine=engine) as s:
+    with grpc_client.play_batch(
+        num_matches=4, opponent="random", seed=2, engine=engine, reproducible=True
+    ) as s:
         assert s.engine == engine
         replies = [s.observations, *play(s, 80, seed=3)]
         with pytest.raises(TerritoryError):
@@ -291,7 +331,7 @@ def test_both_engines(grpc_client, engine):
         replies.append(s.step([1, 1, 1, 1]))
         s.close()
         assert not s.is_open
-    with grpc_client.play_batch(num_matches=4, opponent="random", seed=2) as s:
+    with grpc_client.play_batch(num_matches=4, opponent="random", seed=2, reproducible=True) as s:
         other = [s.observations, *play(s, 80, seed=3), s.step([1, 1, 1, 1])]
         s.close()
     assert all(same(a, b) for a, b in zip(replies, other))

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import threading
+import uuid
 
 import pytest
 
@@ -19,6 +21,7 @@ from territory_client import (
     TerritoryError,
     Training,
 )
+from territory_client.policy import policy_document
 
 SMALL_GAME = {
     "width": 3,
@@ -127,6 +130,95 @@ def test_a_match_from_creation_to_close(client):
     assert e.value.code == "match_over"
 
 
+def test_draw_secret_is_revealed_once_the_match_is_over(client):
+    """A match created without ``reproducible`` draws its policy seat's moves from a
+    secret key: None while the match is open (also between episodes), revealed once it is
+    over. A reproducible match's key derives from its seed: it is shown from the start."""
+    created = client.create_match("paper-6x6", defender="random", seed=31)
+    token = created.tokens["invader"]
+    m = client.get_match(created.id)
+    assert (m.status, m.seed, m.reproducible, m.draw_secret) == ("open", 31, False, None)
+    play_to_end(client, created.id, token)
+    client.reset(created.id, token)
+    m = client.get_match(created.id)
+    assert m.status == "open" and m.score.episodes == 1 and m.draw_secret is None
+    listed = {x.id: x for x in client.list_matches(limit=1000)}
+    assert listed[created.id].draw_secret is None and not listed[created.id].reproducible
+    closed = client.close_match(created.id, token)
+    assert closed.status == "closed" and not closed.reproducible
+    secret = closed.draw_secret
+    assert secret is not None and re.fullmatch(r"[0-9a-f]{64}", secret), secret
+    assert client.get_match(created.id).draw_secret == secret
+    listed = {x.id: x for x in client.list_matches(limit=1000)}
+    assert listed[created.id].draw_secret == secret
+
+    # Another match with the same seed has a key of its own.
+    other = client.create_match("paper-6x6", defender="random", seed=31)
+    assert client.get_match(other.id).draw_secret is None
+    revealed = client.close_match(other.id, other.tokens["invader"]).draw_secret
+    assert revealed is not None and revealed != secret
+
+    # Reproducible: the key of the seed, the same for every match with that seed.
+    keys = []
+    for _ in range(2):
+        rep = client.create_match("paper-6x6", defender="random", seed=31, reproducible=True)
+        m = client.get_match(rep.id)
+        assert m.status == "open" and m.reproducible and m.draw_secret is not None
+        keys.append(m.draw_secret)
+        assert client.close_match(rep.id, rep.tokens["invader"]).draw_secret == m.draw_secret
+    assert keys[0] == keys[1] and keys[0] not in (secret, revealed)
+
+
+def _toward(obs):
+    """The invader's step toward the territory."""
+    (x, y), (tx, ty) = obs.invader, obs.territory
+    if x != tx:
+        return "right" if x < tx else "left"
+    return "down" if y < ty else "up"
+
+
+def test_a_seed_fixes_the_starts_and_reproducible_the_moves_too(client, rest):
+    """A game with random starts against a uniformly random defender: two matches with
+    one seed share every episode's start, reproducible or not; only reproducible ones
+    share the defender's moves."""
+    game = {
+        **rest.get_preset("paper-6x6").game,
+        "invader_start": "random",
+        "defender_start": "random",
+    }
+    name = f"tests/clients/uniform-{uuid.uuid4().hex[:8]}"
+    uniform = rest.upload_policy(name, policy_document(game, "defender", probabilities={}))
+
+    def run(seed, reproducible=False, episodes=6):
+        created = client.create_match(
+            None, game=game, defender=uniform.id, seed=seed, reproducible=reproducible
+        )
+        token = created.tokens["invader"]
+        obs, starts, moves = created.observation, [], []
+        for _ in range(episodes):
+            starts.append((obs.invader, obs.defender))
+            played = []
+            while not obs.done:
+                r = client.step(created.id, token, _toward(obs))
+                played.append(r.actions.defender)
+                obs = r.observation
+            moves.append(tuple(played))
+            obs = client.reset(created.id, token)
+        closed = client.close_match(created.id, token)
+        assert closed.reproducible == reproducible and closed.seed == seed
+        return starts, moves, closed.draw_secret
+
+    a, b = run(seed=5), run(seed=5)
+    assert a[0] == b[0], "the seed fixes every episode's start"
+    assert a[1] != b[1], "the defender's moves draw from each match's own secret"
+    assert a[2] != b[2]
+    assert run(seed=6)[0] != a[0]
+    r1, r2 = run(seed=5, reproducible=True), run(seed=5, reproducible=True)
+    assert r1[0] == r2[0] == a[0], "the same starts, reproducible or not"
+    assert r1[1] == r2[1], "reproducible: the defender's moves draw from the seed"
+    assert sum(map(len, r1[1])) >= 6
+
+
 def test_short_reference_names_and_custom_games(client):
     created = client.create_match("paper-2x2", invader="nash", defender="remote", seed=3)
     m = client.get_match(created.id)
@@ -139,6 +231,49 @@ def test_short_reference_names_and_custom_games(client):
     assert set(custom.tokens) == {"invader", "defender"}
     assert client.get_match(custom.id).game_name == "custom"
     client.close_match(custom.id, custom.tokens["invader"])
+
+
+NASH_GAME = {"width": 3, "height": 4, "territory": [2, 3], "invader_start": [0, 0], "defender_start": [2, 2]}
+
+
+@pytest.mark.parametrize("seat", ["defender", "invader"])
+def test_nash_plays_a_custom_game_to_its_end(client, seat):
+    """``nash`` exists on every game: seated on a custom game, it is solved on first use,
+    stored and listed as ``custom-HASH/ROLE/nash`` (exploitability 0), and plays an
+    episode against the remote seat to its end."""
+    remote = "invader" if seat == "defender" else "defender"
+    created = client.create_match(None, game=NASH_GAME, seed=1, **{seat: "nash", remote: "remote"})
+    token = created.tokens[remote]
+    try:
+        name = client.get_match(created.id).seats[seat].policy
+        assert re.fullmatch(rf"custom-[0-9a-f]{{12}}/{seat}/nash", name), name
+        obs, steps = created.observation, 0
+        assert obs.role == remote
+        while not obs.done:
+            steps += 1
+            assert steps < 400, "the episode did not end"
+            action = _toward(obs) if remote == "invader" else obs.legal_actions[0]
+            r = client.step(created.id, token, action)
+            obs = r.observation
+        assert r.done and r.outcome is not None and steps >= 1
+    finally:
+        client.close_match(created.id, token)
+    listed = {p.name: p for p in client.list_policies()}
+    assert name in listed, sorted(listed)
+    assert listed[name].algorithm == "nash" and listed[name].role == seat
+    assert listed[name].exploitability == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_learned_label_on_a_custom_game_says_what_to_do_instead(client):
+    """The learned labels (``minimax-q``, ...) exist for the presets only: on a custom game
+    the seat is policy_not_found, and the message says to enter a learner entrant (or
+    train or upload one)."""
+    with pytest.raises(TerritoryError) as e:
+        client.create_match(None, game=NASH_GAME, defender="minimax-q", seed=1)
+    assert e.value.code == "policy_not_found", e.value
+    assert e.value.status == 404
+    assert "learner entrant" in e.value.message, e.value.message
+    assert "minimax-q" in e.value.message
 
 
 def test_both_seats_remote_move_together(client):
@@ -271,10 +406,11 @@ def _same(a, b, **ignore):
 
 
 def test_both_transports_give_the_same_results(rest, grpc_client):
-    """The same seed and actions give equal dataclasses over REST and gRPC."""
+    """The same seed and actions give equal dataclasses over REST and gRPC (reproducible
+    matches: the policy seat's moves draw from the seed too)."""
     runs = {}
     for c in (rest, grpc_client):
-        created = c.create_match("paper-6x6", defender="minimax-q", seed=123)
+        created = c.create_match("paper-6x6", defender="minimax-q", seed=123, reproducible=True)
         token = created.tokens["invader"]
         steps = play_to_end(c, created.id, token, actions=("down", "right", "right", "down"))
         reset = c.reset(created.id, token)

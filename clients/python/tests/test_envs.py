@@ -97,6 +97,37 @@ def test_the_same_seed_gives_the_same_trajectory(url, transport):
     other.close()
 
 
+@pytest.mark.parametrize("transport", TRANSPORTS)
+def test_a_seeded_env_plays_a_reproducible_match(url, transport, rest):
+    """A seed asks for a reproducible opponent (never rated); a match opened without one
+    is not reproducible; ``reproducible=`` overrides both."""
+    env = make(url, transport, ("invader",), opponent="random")
+    env.reset(seed=12)
+    m = rest.get_match(env.match_id)
+    assert (m.seed, m.reproducible) == (12, True) and m.draw_secret is not None
+    first = env.match_id
+    env.reset()  # the next episode of the same match
+    assert env.match_id == first
+    env.reset(options={"new_match": True})
+    m = rest.get_match(env.match_id)
+    assert env.match_id != first and (m.reproducible, m.draw_secret) == (False, None)
+    env.close()
+    assert rest.get_match(m.id).draw_secret is not None  # over: revealed
+    # reproducible=False: the seed fixes the starts only.
+    env = TerritoryEnv(
+        url(transport), opponent="random", transport=transport, reproducible=False
+    )
+    env.reset(seed=12)
+    m = rest.get_match(env.match_id)
+    assert (m.seed, m.reproducible, m.draw_secret) == (12, False, None)
+    env.close()
+    # reproducible=True: every match, also one with a seed the server draws.
+    env = make(url, transport, ("defender",), opponent="random", reproducible=True)
+    env.reset()
+    assert rest.get_match(env.match_id).reproducible
+    env.close()
+
+
 def test_transports_give_the_same_trajectory(url):
     runs = []
     for transport in TRANSPORTS:

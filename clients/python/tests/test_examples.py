@@ -146,13 +146,15 @@ def test_bench(url, transport):
 
 @pytest.mark.parametrize("transport", ["grpc", "rest"])
 def test_vector_q_learning(url, rest, transport):
-    """The vector example on a small budget: its curve, then its table uploaded and the
-    server's exact exploitability of it."""
+    """The vector example on a small budget, one role: its curve, then its table uploaded
+    and the server's exact exploitability of it."""
     name = f"tests/vector-q-learning/{uuid.uuid4().hex[:8]}"
     out = run(
         str(EXAMPLES / "vector_q_learning.py"),
         "--url",
         url(transport),
+        "--role",
+        "invader",
         "--envs",
         "8",
         "--steps",
@@ -167,7 +169,7 @@ def test_vector_q_learning(url, rest, transport):
     assert f"in 8 matches against paper-6x6/defender/minimax-q over {transport}" in out
     assert re.search(r"^960 env-steps|\(960 env-steps\)", out, re.M), out
     m = re.search(
-        rf"^uploaded {re.escape(name)} \((pol_\w+)\), the Q-table played greedy: "
+        rf"^uploaded {re.escape(name)} \((pol_\w+)\), the invader's Q-table played greedy: "
         r"exploitability (\d+\.\d{4})$",
         out,
         re.M,
@@ -177,6 +179,79 @@ def test_vector_q_learning(url, rest, transport):
     assert listed.id == m.group(1) and listed.algorithm == "q-learning"
     assert f"{listed.exploitability:.4f}" == m.group(2)
     assert "for scale: paper-6x6/invader/random 3.7985" in out
+
+
+@pytest.mark.parametrize("transport", ["grpc", "rest"])
+def test_vector_q_learning_trains_both_roles_and_enters_the_pair_in_a_tournament(
+    url, rest, transport
+):
+    """By default the vector example trains the invader, then the defender (here against
+    a mixture of the reference policies, one a match in turn); uploads both tables; and
+    with --tournament enters the pair, as one entrant, in a round-robin against nash,
+    minimax-q and random, which finishes with the entrant in both roles' standings."""
+    name = f"tests/vector-pair/{uuid.uuid4().hex[:8]}"
+    entrant = f"pair-{uuid.uuid4().hex[:6]}"
+    out = run(
+        str(EXAMPLES / "vector_q_learning.py"),
+        "--url",
+        url(transport),
+        "--envs",
+        "6",
+        "--steps",
+        "60",
+        "--chunk",
+        "60",
+        "--opponent",
+        "nash,random,minimax-q",
+        "--name",
+        name,
+        "--tournament",
+        "--tournament-episodes",
+        "2",
+        "--entrant",
+        entrant,
+    )
+    for role, other in (("invader", "defender"), ("defender", "invader")):
+        assert (
+            f"Q-learning {role} in 6 matches against a mixture of 3 policies "
+            f"(paper-6x6/{other}/nash x2, paper-6x6/{other}/random x2, "
+            f"paper-6x6/{other}/minimax-q x2) over {transport}"
+        ) in out, out
+    policies = {p.name: p for p in rest.list_policies()}
+    uploaded = {}
+    for role in ("invader", "defender"):
+        m = re.search(
+            rf"^uploaded {re.escape(name)}/{role} \((pol_\w+)\), the {role}'s Q-table "
+            r"played greedy: exploitability (\d+\.\d{4})$",
+            out,
+            re.M,
+        )
+        assert m, out
+        stored = policies[f"{name}/{role}"]
+        assert (stored.id, stored.role, stored.algorithm) == (m.group(1), role, "q-learning")
+        assert f"{stored.exploitability:.4f}" == m.group(2)
+        uploaded[role] = stored
+    m = re.search(r"^tournament (tr_\w+): ", out, re.M)
+    assert m, out
+    t = rest.get_tournament(m.group(1))
+    assert t.status == "finished", t.status
+    assert [e.name for e in t.entrants] == [entrant, "nash", "minimax-q", "random"]
+    pair = t.entrants[0]
+    assert (pair.kind, pair.defender_policy, pair.invader_policy) == (
+        "policy",
+        uploaded["defender"].id,
+        uploaded["invader"].id,
+    )
+    for role in ("defender", "invader"):
+        rows = getattr(t.standings, role)
+        assert sorted(r.name for r in rows) == sorted([entrant, "nash", "minimax-q", "random"])
+        row = t.standings.row(role, entrant)
+        assert row.episodes == 3 * 2  # three opponents, two episodes a pairing
+        assert row.exploitability == pytest.approx(uploaded[role].exploitability)
+        place = [r.name for r in rows].index(entrant) + 1
+        assert f"{entrant} as {role}: {place} of 4" in out
+    assert f"tournament {t.id} finished" in out
+    assert "defender standings (higher mean distance is better):" in out
 
 
 def test_vector_q_learning_softmax(url):
@@ -195,7 +270,8 @@ def test_vector_q_learning_softmax(url):
         "--temperature",
         "0.5",
     )
-    assert "the Q-table played softmax(Q / 0.5): exploitability" in out
+    for role in ("invader", "defender"):
+        assert f"the {role}'s Q-table played softmax(Q / 0.5): exploitability" in out
 
 
 def test_vector_bench(server):

@@ -13,7 +13,9 @@ def engine(request):
 
 
 def test_join_act_reset_close(grpc_client, engine):
-    created = grpc_client.create_match("paper-6x6", defender="minimax-q", seed=7)
+    created = grpc_client.create_match(
+        "paper-6x6", defender="minimax-q", seed=7, reproducible=True
+    )
     s = grpc_client.play(created.id, created.tokens["invader"], engine=engine)
     assert s.engine == engine and s.role == "invader"
     assert s.observation == created.observation
@@ -25,8 +27,9 @@ def test_join_act_reset_close(grpc_client, engine):
         assert s.observation == r.observation
         if r.done:
             break
-    # The same seed and actions over unary calls give the same results.
-    other = grpc_client.create_match("paper-6x6", defender="minimax-q", seed=7)
+    # The same seed and actions over unary calls give the same results (reproducible: the
+    # policy seat's moves draw from the seed too).
+    other = grpc_client.create_match("paper-6x6", defender="minimax-q", seed=7, reproducible=True)
     unary = [
         grpc_client.step(other.id, other.tokens["invader"], "right" if k % 2 else "down")
         for k in range(len(results))

@@ -41,9 +41,9 @@ def test_every_stored_policy_hashes_as_the_server_hashes_it(rest):
     for p in policies:
         doc = rest.get_policy(p.id).document
         assert content_hash(doc) == p.hash == doc["hash"], p.name
-        rebuilt = policy_document(
-            rest.get_preset(p.game).game, p.role, probabilities=table_of(doc), algorithm="copy"
-        )
+        # A policy of a custom game (uploaded by another test) carries its game itself.
+        game = doc["game"] if p.game == "custom" else rest.get_preset(p.game).game
+        rebuilt = policy_document(game, p.role, probabilities=table_of(doc), algorithm="copy")
         assert rebuilt["hash"] == p.hash, p.name
         assert rebuilt["states"] == doc["states"], p.name
 
@@ -261,3 +261,42 @@ def test_the_admin_token(admin_server, transport):
         # Matches need no token.
         m = client.create_match(defender="nash")
         client.close_match(m.id, m.tokens["invader"])
+
+
+@pytest.mark.parametrize("transport", ["rest", "grpc"])
+def test_the_admin_token_cancels_anything(admin_server, transport):
+    """The operator's admin token cancels a tournament or a training it did not create;
+    a wrong one is refused; the creator's client needs none (its owner token does)."""
+    url = admin_server.http_url if transport == "rest" else admin_server.grpc_target
+    kind = RestClient if transport == "rest" else GrpcClient
+    with kind(url) as creator, kind(url) as operator:
+        waiting = dict(entrants={"nash": "nash", "away": "remote"}, episodes=1, grace_ms=60_000)
+        created = creator.create_tournament(**waiting, admin_token=ADMIN)
+        mine = creator.create_tournament(**waiting, admin_token=ADMIN)
+        job = creator.start_training(
+            defender="q-learning", invader="q-learning", iterations=1_000_000_000, admin_token=ADMIN
+        )
+        try:
+            for cancel, what in (
+                (operator.cancel_tournament, created.id),
+                (operator.cancel_training, job.id),
+            ):
+                with pytest.raises(TerritoryError) as e:
+                    cancel(what, admin_token="wrong")
+                assert (e.value.code, e.value.status) == ("bad_admin_token", 403)
+                with pytest.raises(TerritoryError) as e:
+                    cancel(what)
+                assert (e.value.code, e.value.status) == ("missing_token", 401)
+            t = operator.cancel_tournament(created.id, admin_token=ADMIN)
+            assert t.status in ("cancelling", "cancelled")
+            j = operator.cancel_training(job.id, admin_token=ADMIN)
+            assert j.status in ("cancelling", "cancelled")
+            # The creator's client cancels its own with the owner token it kept.
+            assert creator.cancel_tournament(mine.id).status in ("cancelling", "cancelled")
+        finally:
+            creator.cancel_training(job.id)
+        final = creator.wait_training(job.id, timeout=10)
+        assert final.status == "cancelled" and final.defender_policy is None
+        for t in (created, mine):
+            last = list(creator.watch_tournament(t.id))[-1]
+            assert last.tournament.status == "cancelled"

@@ -98,3 +98,21 @@ def test_the_python_readme_examples_run(server, capsys):
     # The tournament: six matches of 20 episodes for the remote entrant, then its row.
     assert "\nfinished 6 120\n" in out, out
     assert "Standing(name='me', episodes=60, " in out
+
+
+@pytest.mark.skipif(shutil.which("curl") is None, reason="curl is not installed")
+def test_the_readme_says_what_curl_prints_for_http1_on_the_grpc_port(server):
+    """The protocol's paragraph on addresses quotes curl's own words for an HTTP/1.1
+    request sent to the gRPC port."""
+    proc = subprocess.run(
+        ["curl", "-sS", f"http://{server.grpc_target}/v1/presets"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+    )
+    assert proc.returncode != 0
+    said = proc.stderr.strip()
+    assert said, proc
+    text = " ".join(README.read_text(encoding="utf-8").split())
+    assert f"(curl says `{said}`)" in text, said

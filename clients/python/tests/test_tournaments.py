@@ -313,7 +313,12 @@ def test_next_match(rest):
         assert r.observation.step == 1
     finally:
         cancelled = rest.cancel_tournament(created.id)
-    assert cancelled.status == "cancelled"
+    assert cancelled.status in ("cancelling", "cancelled")
+    # Cancelled once its work has stopped (within about a second): its match is closed.
+    deadline = time.monotonic() + 10
+    while rest.get_tournament(created.id).status != "cancelled":
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
     assert rest.get_match(a.match_id).status != "open"
 
 
@@ -379,12 +384,23 @@ def test_cancel(client):
     while client.get_tournament(created.id).status == "pending":
         assert time.monotonic() < deadline
         time.sleep(0.05)
+    # The client created it: it sends the tournament's owner token itself. The answer
+    # comes at once: cancelling until its work has stopped (or cancelled already).
     t = client.cancel_tournament(created.id)
-    assert t.status == "cancelled" and t.finished and t.progress.done < t.progress.total
+    assert t.status in ("cancelling", "cancelled") and t.progress.done < t.progress.total
     watcher.join(timeout=30)
     assert not watcher.is_alive()
     assert events[0].kind == "tournament"
     assert events[-1].kind == "tournament" and events[-1].tournament.status == "cancelled"
+    assert events[-1].tournament.finished
+    # Over: refused (in the instant between its final event and the end of its run on the
+    # server, the cancel still answers it, cancelled: asked again).
+    for _ in range(100):
+        try:
+            assert client.cancel_tournament(created.id).status == "cancelled"
+        except TerritoryError:
+            break
+        time.sleep(0.02)
     with pytest.raises(TerritoryError) as e:
         client.cancel_tournament(created.id)
     assert e.value.code == "tournament_over" and e.value.status == 409
@@ -613,6 +629,7 @@ def test_the_status_enum_comes_before_the_deprecated_word():
         return cv.tournament_status_from_pb(pb.Tournament(**fields))
 
     assert status(status_enum=pb.TOURNAMENT_STATUS_CANCELLED) == "cancelled"
+    assert status(status_enum=pb.TOURNAMENT_STATUS_CANCELLING, status="running") == "cancelling"
     assert status(status_enum=pb.TOURNAMENT_STATUS_FAILED, status="running") == "failed"
     assert status(status="pending") == "pending"  # a server older than the enum
     ended = pb.CompeteTournamentEnded(status_enum=pb.TOURNAMENT_STATUS_FINISHED)

@@ -168,6 +168,40 @@ def test_the_same_seed_gives_the_same_trajectory(url, transport):
     assert data_equivalence(runs[0], again)
 
 
+@pytest.mark.parametrize("transport", TRANSPORTS)
+def test_a_seeded_batch_is_reproducible(url, transport, rest):
+    """A seed asks for a reproducible batch: a seeded reset of a batch that is not goes on
+    in a new one; ``reproducible=False`` keeps the seed to the starts."""
+    env = make(url, transport, num_envs=2, opponent="random")
+    env.reset()
+    assert not env.batch.reproducible
+    assert [rest.get_match(m).draw_secret for m in env.match_ids] == [None, None]
+    first, first_matches = env.batch_id, env.match_ids
+    env.reset(seed=3)
+    assert env.batch_id != first and env.batch.reproducible and env.batch.seed == 3
+    assert all(rest.get_match(m).reproducible for m in env.match_ids)
+    for m in map(rest.get_match, first_matches):
+        assert m.status == "closed" and m.draw_secret is not None
+    second = env.batch_id
+    env.reset(seed=4)  # already reproducible: reseeded where it is
+    env.reset()
+    assert env.batch_id == second
+    env.close()
+    # The constructor's seed counts as a seed.
+    env = make(url, transport, num_envs=2, opponent="random", seed=5)
+    env.reset()
+    assert env.batch.reproducible and env.batch.seed == 5
+    env.close()
+    env = make(url, transport, num_envs=2, opponent="random", reproducible=False)
+    env.reset(seed=3)
+    assert not env.batch.reproducible and env.batch.seed == 3
+    kept = env.batch_id
+    env.reset(seed=4)
+    assert env.batch_id == kept
+    assert [rest.get_match(m).draw_secret for m in env.match_ids] == [None, None]
+    env.close()
+
+
 def test_rest_and_grpc_agree(url):
     runs = []
     for transport in TRANSPORTS:

@@ -11,7 +11,9 @@
 //!
 //! Finished episodes reset in Gymnasium's `NEXT_STEP` manner: the step after an episode
 //! ended starts the next one and ignores that match's action. Match i of a batch created
-//! with seed `s` draws from `s + i`, exactly as a single match created with that seed.
+//! with seed `s` draws its starts from `s + i`, exactly as a single match created with
+//! that seed; its opponent's moves draw from a secret key of its own, or, in a batch
+//! created `reproducible`, from `s + i` too.
 //!
 //! Storage fits the rate: the kept episodes of a batch are buffered and handed to the
 //! episode writer in groups ([`FLUSH_EPISODES`] episodes or [`FLUSH_EVERY`], whichever
@@ -32,13 +34,12 @@ use tokio::sync::{Mutex, oneshot, watch};
 use super::registry::Entry;
 use super::state::{Column, MatchInit, MatchState, Seat, SeatKind, Submitted};
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
-use crate::app::limits::{Caller, Held};
+use crate::app::limits::Caller;
 use crate::app::states::{BatchEntry, MatchStatus, RecordMode};
 use crate::app::tokens::{self, Refused, TokenHash};
 use crate::app::views::{BatchMatchError, BatchObservations, BatchView, CreatedBatch};
 use crate::app::{App, GameInput, Now, game_name, random_hex, random_seed};
 use crate::game::{Game, OutcomeKind, Role};
-use crate::rng::seeded;
 use crate::store::{EpisodeRecord, LeaseKind};
 
 /// The most matches in one batch.
@@ -63,8 +64,10 @@ pub struct CreateBatch {
     pub opponents: Vec<String>,
     /// How many matches (1 to [`MAX_BATCH`]).
     pub num_matches: u32,
-    /// Match i draws from `seed + i`; drawn when absent.
+    /// Match i's starts draw from `seed + i`; drawn when absent.
     pub seed: Option<u64>,
+    /// Whether match i's opponent moves draw from `seed + i` too (see [`CreateMatch`]).
+    pub reproducible: bool,
     /// What is kept of each finished episode.
     pub record: RecordMode,
 }
@@ -78,6 +81,7 @@ pub(crate) struct Batch {
     game: Arc<Game>,
     game_name: String,
     seed: u64,
+    reproducible: bool,
     entries: Vec<Arc<Entry>>,
     match_ids: Vec<String>,
     opponents: Vec<String>,
@@ -111,6 +115,7 @@ impl Batch {
             opponents: self.opponents.clone(),
             record: self.record,
             seed: self.seed,
+            reproducible: self.reproducible,
             actions: self.game.legal_actions(self.role).to_vec(),
             opponent_actions: self.game.legal_actions(self.role.other()).to_vec(),
             open_matches: open as u32,
@@ -235,19 +240,9 @@ impl App {
         let spec = req.game.resolve()?;
         let game = Arc::new(Game::new(spec.clone()));
         self.check_playable(&game)?;
-        let open = self.inner.matches.len();
-        if open + n > cfg.max_open_matches {
-            return Err(AppError::exhausted(
-                ErrorCode::TooManyMatches,
-                format!(
-                    "{open} matches are open and this server holds at most {}; a batch of {n} \
-                     does not fit: make it smaller, close some, or retry later",
-                    cfg.max_open_matches
-                ),
-                Duration::from_secs(1),
-            ));
-        }
         let other = req.role.other();
+        let labels: Vec<_> = req.opponents.iter().map(|o| (o.as_str(), other)).collect();
+        self.make_references(&labels, &spec, caller).await?;
         let mut by_name = HashMap::new();
         let mut policies = Vec::with_capacity(n);
         for i in 0..n {
@@ -262,17 +257,9 @@ impl App {
             };
             policies.push(p);
         }
-        // Every permit or none: a refusal drops the ones taken.
-        let permits = (0..n)
-            .map(|_| {
-                self.inner.limiter.acquire(
-                    Held::Match,
-                    caller,
-                    cfg.limits.matches_per_address,
-                    None,
-                )
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        // Every permit or none, under one lock: concurrent batches never pass the limits
+        // together.
+        let permits = self.match_permits(caller, n)?;
         let (token, token_hash) = tokens::issue();
         let seed = req.seed.unwrap_or_else(random_seed);
         let id = format!("b_{}", random_hex(8));
@@ -298,7 +285,7 @@ impl App {
                     seats,
                     seed: match_seed,
                     deadline: cfg.default_move_deadline,
-                    rng: seeded(match_seed),
+                    draws: super::draws_for(req.reproducible, match_seed),
                     paced: None,
                     batch: Some(req.record),
                 },
@@ -329,6 +316,7 @@ impl App {
             game,
             game_name: name,
             seed,
+            reproducible: req.reproducible,
             entries,
             match_ids,
             opponents: policies.iter().map(|p| p.view.id.clone()).collect(),
@@ -540,7 +528,8 @@ impl App {
     }
 
     /// Ends a batch: its kept episodes are written, its open matches end with `status`
-    /// in one transaction, and the batch leaves memory.
+    /// (in one transaction, or in the writer's chunks when they are many), and the batch
+    /// leaves memory.
     async fn end_batch(&self, batch: &Arc<Batch>, status: MatchStatus) -> Result<(), AppError> {
         let mut run = batch.run.lock().await;
         let unix_ms = Now::read().unix_ms;

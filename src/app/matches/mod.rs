@@ -25,18 +25,17 @@ pub use batch::{CreateBatch, MAX_BATCH};
 pub(crate) use records::played_match_records;
 use registry::Entry;
 pub(crate) use registry::Matches;
+use state::{Draws, MatchInit, MatchState, Moved, Pace, Seat, SeatKind, Submitted};
 pub use state::{FORFEIT_AFTER, Paced};
-use state::{MatchInit, MatchState, Moved, Pace, Seat, SeatKind, Submitted};
 
 use super::error::{AppError, ErrorCode, ErrorKind};
-use super::limits::{Caller, Held};
+use super::limits::{Caller, Held, Permit};
 use super::states::MatchStatus;
 use super::views::{
     CreatedMatch, LiveMatchView, MatchView, Observation, ReplayView, SeatToken, StepResult,
 };
 use super::{App, GameInput, Now, game_name, random_seed, tokens};
 use crate::game::{Action, Game, Role};
-use crate::rng::seeded;
 use crate::store::{MatchRecord, StoreError};
 
 /// Who sits in a seat.
@@ -57,12 +56,28 @@ pub struct CreateMatch {
     pub invader: SeatRequest,
     /// The defender's seat.
     pub defender: SeatRequest,
-    /// Seed of the server's draws (random starts, server policies); drawn when absent.
+    /// Seed of the episodes' starts (and of the server seats' moves when `reproducible`);
+    /// drawn when absent.
     pub seed: Option<u64>,
+    /// Whether the server seats' moves draw from the seed too (a learner's reproducible
+    /// opponent), instead of from a secret key revealed when the match is over.
+    pub reproducible: bool,
     /// Per-move deadline in milliseconds (the server's default when absent).
     pub move_deadline_ms: Option<u64>,
     /// A match the server paces (tournament matches); `None`: the seats pace it.
     pub paced: Option<Paced>,
+}
+
+/// The draws of a match's server seats: from `seed` when `reproducible`, else keyed by a
+/// fresh secret of 256 bits from the operating system.
+pub(crate) fn draws_for(reproducible: bool, seed: u64) -> Draws {
+    if reproducible {
+        Draws::of_seed(seed)
+    } else {
+        let mut secret = [0u8; 32];
+        getrandom::fill(&mut secret).expect("the operating system's random source works");
+        Draws::secret(secret)
+    }
 }
 
 /// A watcher of one match (see [`App::follow_match`]).
@@ -185,6 +200,20 @@ impl App {
         })
     }
 
+    /// `n` open-match permits for `caller`: counted against its address's limit and the
+    /// server's, all at once or none.
+    pub(crate) fn match_permits(&self, caller: &Caller, n: usize) -> Result<Vec<Permit>, AppError> {
+        let cfg = &self.inner.config;
+        self.inner.limiter.acquire_many(
+            Held::Match,
+            caller,
+            cfg.limits.matches_per_address,
+            Some(cfg.max_open_matches),
+            None,
+            n,
+        )
+    }
+
     /// Opens a match for `caller` (whose open matches count against its address's limit).
     pub async fn create_match(
         &self,
@@ -198,16 +227,6 @@ impl App {
         let spec = req.game.resolve()?;
         let game = Game::new(spec.clone());
         self.check_playable(&game)?;
-        let open = self.inner.matches.len();
-        if open >= cfg.max_open_matches {
-            return Err(AppError::exhausted(
-                ErrorCode::TooManyMatches,
-                format!(
-                    "{open} matches are open, the limit of this server; close one or retry later"
-                ),
-                Duration::from_secs(1),
-            ));
-        }
         let deadline = match req.move_deadline_ms {
             None => cfg.default_move_deadline,
             Some(ms) if ms == 0 || Duration::from_millis(ms) > cfg.max_move_deadline => {
@@ -221,6 +240,17 @@ impl App {
             }
             Some(ms) => Duration::from_millis(ms),
         };
+        let labels = [
+            (Role::Invader, &req.invader),
+            (Role::Defender, &req.defender),
+        ]
+        .into_iter()
+        .filter_map(|(role, seat)| match seat {
+            SeatRequest::Policy(name) => Some((name.as_str(), role)),
+            SeatRequest::Remote => None,
+        })
+        .collect::<Vec<_>>();
+        self.make_references(&labels, &spec, caller).await?;
         let mut tokens = BTreeMap::new();
         let mut hashes = Vec::new();
         let mut seat = |role: Role, r: &SeatRequest| -> Result<Seat, AppError> {
@@ -245,12 +275,7 @@ impl App {
                 "at least one seat must be remote ({\"remote\": true}); policy-against-policy play is a tournament",
             ));
         }
-        let permit = self.inner.limiter.acquire(
-            Held::Match,
-            caller,
-            cfg.limits.matches_per_address,
-            None,
-        )?;
+        let permit = self.match_permits(caller, 1)?.pop().expect("one permit");
         let seed = req.seed.unwrap_or_else(random_seed);
         let id = format!("m_{}", super::random_hex(8));
         let now = Now::read();
@@ -262,7 +287,7 @@ impl App {
                 seats,
                 seed,
                 deadline,
-                rng: seeded(seed),
+                draws: draws_for(req.reproducible, seed),
                 paced: req.paced,
                 batch: None,
             },

@@ -147,6 +147,12 @@ pub(super) fn stored_view(rec: &MatchRecord) -> Result<MatchView, AppError> {
         .status
         .parse::<MatchStatus>()
         .map_err(|e| AppError::internal(format!("stored match {}: {e}", rec.id)))?;
+    // A match that ended without a final summary (interrupted by a crash) shows its key too.
+    if !view.status.is_open() && view.draw_secret.is_none() {
+        let spec: serde_json::Value = serde_json::from_str(&rec.spec)
+            .map_err(|e| AppError::internal(format!("stored match {} unreadable: {e}", rec.id)))?;
+        view.draw_secret = spec["draw_secret"].as_str().map(String::from);
+    }
     Ok(view)
 }
 
@@ -194,6 +200,10 @@ pub(crate) fn played_match_records(
         game: spec.to_json(),
         seats: seat_views,
         seed,
+        // Two server policies, played in one go from the pairing's seed: nobody plays
+        // against these draws, so the seed reproduces the whole match.
+        reproducible: true,
+        draw_secret: None,
         move_deadline_ms: 0,
         episode: result.episodes,
         step: 0,

@@ -57,12 +57,21 @@ struct Commit {
     done: oneshot::Sender<Result<(), AppError>>,
 }
 
+/// Rows (match and episode records) of a small commit, and of each chunk of a large one.
+/// A large commit (a batch's creation, its groups of episodes, its end) is written in
+/// chunks of this many rows, each in a transaction of its own, and the small commits of
+/// single moves that wait meanwhile go first: a move waits behind at most one chunk,
+/// never behind the thousands of rows of a batch of 1024 matches.
+const CHUNK_ROWS: usize = 256;
+
 /// The open matches and the writer that commits their episodes in groups.
 pub(crate) struct Matches {
     map: RwLock<HashMap<String, Arc<Entry>>>,
     /// Open batches by id (their matches are in `map` too).
     batches: RwLock<HashMap<String, Arc<Batch>>>,
     writer: mpsc::Sender<Commit>,
+    /// The chunks of large commits, which the writer takes when no small one waits.
+    bulk: mpsc::Sender<Commit>,
     /// This server's replica id, written as the owner of every match record it writes.
     replica: String,
 }
@@ -70,11 +79,13 @@ pub(crate) struct Matches {
 impl Matches {
     pub(crate) fn new(store: Arc<dyn Store>, replica: String) -> Matches {
         let (tx, rx) = mpsc::channel(4096);
-        tokio::spawn(write_loop(store, rx, replica.clone()));
+        let (bulk, bulk_rx) = mpsc::channel(64);
+        tokio::spawn(write_loop(store, rx, bulk_rx, replica.clone()));
         Matches {
             map: RwLock::new(HashMap::new()),
             batches: RwLock::new(HashMap::new()),
             writer: tx,
+            bulk,
             replica,
         }
     }
@@ -133,7 +144,8 @@ impl Matches {
             .collect()
     }
 
-    /// Commits records in one transaction (grouped with whatever else is waiting).
+    /// Commits records: in one transaction (grouped with whatever else is waiting) when
+    /// they are at most [`CHUNK_ROWS`], else in chunks of that many.
     pub(super) async fn commit(
         &self,
         matches: Vec<MatchRecord>,
@@ -144,27 +156,61 @@ impl Matches {
             .map_err(|_| AppError::internal("the episode writer stopped"))?
     }
 
-    /// Hands records to the writer; the receiver tells when they are committed.
+    /// Hands records to the writer; the receiver tells when they are committed (all of
+    /// them, or the first failure).
     pub(super) async fn commit_later(
         &self,
         matches: Vec<MatchRecord>,
         episodes: Vec<EpisodeRecord>,
     ) -> Result<oneshot::Receiver<Result<(), AppError>>, AppError> {
+        let stopping = |_| {
+            AppError::new(
+                ErrorKind::Unavailable,
+                ErrorCode::ShuttingDown,
+                "the server is stopping",
+            )
+        };
         let (done, wait) = oneshot::channel();
-        self.writer
-            .send(Commit {
-                matches,
-                episodes,
-                done,
-            })
-            .await
-            .map_err(|_| {
-                AppError::new(
-                    ErrorKind::Unavailable,
-                    ErrorCode::ShuttingDown,
-                    "the server is stopping",
-                )
-            })?;
+        if matches.len() + episodes.len() <= CHUNK_ROWS {
+            self.writer
+                .send(Commit {
+                    matches,
+                    episodes,
+                    done,
+                })
+                .await
+                .map_err(stopping)?;
+            return Ok(wait);
+        }
+        let mut chunks = Vec::new();
+        let mut matches = matches.into_iter().peekable();
+        let mut episodes = episodes.into_iter().peekable();
+        while matches.peek().is_some() || episodes.peek().is_some() {
+            let m: Vec<MatchRecord> = matches.by_ref().take(CHUNK_ROWS).collect();
+            let e: Vec<EpisodeRecord> = episodes.by_ref().take(CHUNK_ROWS - m.len()).collect();
+            let (chunk_done, chunk_wait) = oneshot::channel();
+            self.bulk
+                .send(Commit {
+                    matches: m,
+                    episodes: e,
+                    done: chunk_done,
+                })
+                .await
+                .map_err(stopping)?;
+            chunks.push(chunk_wait);
+        }
+        tokio::spawn(async move {
+            let mut result = Ok(());
+            for chunk in chunks {
+                let stored = chunk
+                    .await
+                    .unwrap_or_else(|_| Err(AppError::internal("the episode writer stopped")));
+                if result.is_ok() {
+                    result = stored;
+                }
+            }
+            let _ = done.send(result);
+        });
         Ok(wait)
     }
 
@@ -194,9 +240,21 @@ impl Matches {
     }
 }
 
-/// Commits what arrives, grouping everything waiting into one transaction.
-async fn write_loop(store: Arc<dyn Store>, mut rx: mpsc::Receiver<Commit>, replica: String) {
-    while let Some(first) = rx.recv().await {
+/// Commits what arrives, grouping the small commits waiting into one transaction, with at
+/// most one chunk of a large commit, taken only when no small commit waits first.
+async fn write_loop(
+    store: Arc<dyn Store>,
+    mut rx: mpsc::Receiver<Commit>,
+    mut bulk: mpsc::Receiver<Commit>,
+    replica: String,
+) {
+    loop {
+        let first = tokio::select! {
+            biased;
+            Some(c) = rx.recv() => c,
+            Some(c) = bulk.recv() => c,
+            else => break,
+        };
         let mut batch = vec![first];
         while batch.len() < 512 {
             match rx.try_recv() {

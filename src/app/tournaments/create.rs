@@ -119,10 +119,22 @@ impl App {
             matches!(k, EntrantKind::Learner { learner, .. } if learner.algorithm == crate::learn::Algorithm::Nash)
         });
         let nash = if need_nash {
-            Some(self.nash(&spec).await?)
+            Some(self.nash_for(&spec, caller).await?)
         } else {
             None
         };
+        let labels: Vec<_> = req
+            .entrants
+            .iter()
+            .flat_map(|(_, kind)| match kind {
+                EntrantKind::Policies { defender, invader } => vec![
+                    (defender.as_str(), Role::Defender),
+                    (invader.as_str(), Role::Invader),
+                ],
+                _ => Vec::new(),
+            })
+            .collect();
+        self.make_references(&labels, &spec, caller).await?;
         let id = format!("tr_{}", crate::app::random_hex(8));
         let now = Now::read();
         let mut names = HashSet::new();
@@ -223,6 +235,8 @@ impl App {
             None,
         )?;
         let seed = req.seed.unwrap_or_else(random_seed);
+        let (owner_token, owner_hash) = tokens::issue();
+        issued.push(tokens::record(&owner_hash, &id, now.unix_ms));
         let stored = Spec {
             game: spec.to_json(),
             game_name: game_name(&spec),
@@ -231,6 +245,7 @@ impl App {
             move_deadline_ms: deadline,
             grace_ms: grace,
             entrants,
+            owner_token_hash: Some(hex::encode(owner_hash)),
         };
         let live = self.live_tournament(id.clone(), stored, now.unix_ms, None, Some(permit))?;
         self.inner.store.insert_tokens(&issued).await?;
@@ -242,6 +257,7 @@ impl App {
             id,
             status: TournamentStatus::Pending,
             entrants: created,
+            owner_token,
         })
     }
 }

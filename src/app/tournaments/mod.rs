@@ -379,6 +379,7 @@ impl App {
             return Ok(());
         }
         tracing::info!(tournament = %rec.id, done = stored.results.len(), "resuming a tournament");
+        let cancelling = stored.status == TournamentStatus::Cancelling;
         let live = self.live_tournament(
             rec.id,
             stored.spec,
@@ -386,6 +387,10 @@ impl App {
             Some((stored.prepared, stored.results)),
             None,
         )?;
+        // Cancelled while its coordinator stopped: it ends cancelled here.
+        if cancelling {
+            live.cancel.send_replace(true);
+        }
         self.launch(live);
         Ok(())
     }
@@ -474,26 +479,43 @@ impl App {
         }
     }
 
-    /// Cancels a running tournament (the admin token is needed when the server has one).
+    /// Cancels a running tournament for its owner (the owner token its creation returned)
+    /// or the operator (the admin token). Answers at once with the tournament as it is
+    /// then: `cancelling` until its work (a learner entrant's training, its open matches)
+    /// has stopped, within a second; then it is `cancelled`.
     pub async fn cancel_tournament(
         &self,
         id: &str,
         admin: Option<&str>,
+        owner: Option<&str>,
     ) -> Result<TournamentView, AppError> {
-        self.check_admin(admin)?;
+        let what = format!("tournament {id:?}");
         let Some(live) = self.inner.tournaments.get(id) else {
+            // Authorised first, so that a stranger learns nothing more than the list shows.
+            if let Ok(rec) = self.inner.store.get_tournament(id).await {
+                let spec: Spec = serde_json::from_str(&rec.spec)
+                    .map_err(|e| AppError::internal(format!("stored tournament {id}: {e}")))?;
+                self.check_owner(spec.owner_token_hash.as_deref(), admin, owner, &what)
+                    .await?;
+            }
             return Err(self.not_live(id).await);
         };
-        live.cancel.send_replace(true);
-        let mut rx = live.view.subscribe();
-        let view = rx
-            .wait_for(|v| v.status.is_final())
-            .await
-            .map(|v| v.clone());
-        match view {
-            Ok(v) => Ok(v),
-            Err(_) => self.get_tournament(id).await,
+        self.check_owner(live.spec.owner_token_hash.as_deref(), admin, owner, &what)
+            .await?;
+        {
+            let mut st = live.lock();
+            // Over, but not yet out of the live set: over all the same.
+            if st.status.is_final() {
+                return Err(AppError::precondition(
+                    ErrorCode::TournamentOver,
+                    format!("tournament {id:?} is {}", st.status),
+                ));
+            }
+            st.status = TournamentStatus::Cancelling;
         }
+        live.cancel.send_replace(true);
+        live.publish(true);
+        Ok(live.current_view())
     }
 
     /// Follows a tournament: its view now, then every event, until it is over.
@@ -704,6 +726,7 @@ mod tests {
             move_deadline_ms: 100,
             grace_ms: 60_000,
             entrants,
+            owner_token_hash: None,
         };
         let mut presence = Presence::new(&stored.remote(), Duration::from_secs(60));
         presence.start_play(Instant::now());

@@ -48,7 +48,9 @@ impl App {
         }
         {
             let mut st = live.lock();
-            st.status = TournamentStatus::Running;
+            if st.status != TournamentStatus::Cancelling {
+                st.status = TournamentStatus::Running;
+            }
             st.presence.start_play(Instant::now());
         }
         let me = self.replica_id().to_string();
@@ -129,13 +131,20 @@ impl App {
         let learns = plans.iter().any(|p| matches!(p, Plan::Learner { .. }));
         // Training shares the training jobs' workers.
         let _permit = if learns {
-            Some(self.inner.trainings.permit().await)
+            let mut cancel = live.cancel.subscribe();
+            tokio::select! {
+                permit = self.inner.trainings.permit() => Some(permit),
+                _ = cancel.wait_for(|c| *c) => return Ok(None),
+            }
         } else {
             None
         };
         let (game, seed, cancel) = (live.game.clone(), live.spec.seed, live.cancel.subscribe());
+        let app = self.clone();
         let prepared = tokio::task::spawn_blocking(move || {
-            let prepared = prepare(&game, &nash, &plans, seed, &|| *cancel.borrow());
+            // A cancel, or a server stop: a learner entrant's training ends within a chunk.
+            let stop = || *cancel.borrow() || app.is_stopping();
+            let prepared = prepare(&game, &nash, &plans, seed, &stop);
             let threshold = nash_threshold(&game, &nash);
             prepared.map(|p| (p, threshold))
         })
@@ -143,6 +152,15 @@ impl App {
         .map_err(|e| AppError::internal(format!("preparation panicked: {e}")))?;
         let (entrants, nash_distance) = match prepared {
             Ok(p) => p,
+            Err(PrepareError::Cancelled) if !live.cancelled() => {
+                // Not cancelled: the server stops, and the tournament resumes at its next
+                // start.
+                return Err(AppError::new(
+                    ErrorKind::Unavailable,
+                    ErrorCode::ShuttingDown,
+                    "the server is stopping",
+                ));
+            }
             Err(PrepareError::Cancelled) => return Ok(None),
             Err(PrepareError::Learner(k, m)) => {
                 return Err(AppError::invalid(
@@ -376,6 +394,8 @@ impl App {
                     invader,
                     defender,
                     seed: Some(pairing_seed(live.spec.seed, p.index)),
+                    // A rated match: its server seats draw from a secret key.
+                    reproducible: false,
                     move_deadline_ms: Some(live.spec.move_deadline_ms),
                     paced: Some(Paced {
                         episodes: live.spec.episodes,

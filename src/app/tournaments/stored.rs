@@ -71,6 +71,10 @@ pub(super) struct Spec {
     pub move_deadline_ms: u64,
     pub grace_ms: u64,
     pub entrants: Vec<StoredEntrant>,
+    /// The hex SHA-256 of the owner token its creation returned (absent in tournaments
+    /// stored before owner tokens: only the operator cancels those).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub owner_token_hash: Option<String>,
 }
 
 impl Spec {

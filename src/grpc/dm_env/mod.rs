@@ -14,7 +14,7 @@
 //! channel; a step runs detached, and the session stops waiting for it when the client
 //! goes away or the server shuts down. A stream that ends leaves its world.
 
-mod tensor;
+pub(super) mod tensor;
 
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
@@ -27,7 +27,9 @@ use super::dm_pb::{
     self as dm, environment_request::Payload as Req, environment_response::Payload as Res,
     environment_server::Environment,
 };
-use super::error::{OWNER_GRPC_KEY, OWNER_HTTP_KEY, OWNER_KEY, caller, shutting_down, status};
+use super::error::{
+    OWNER_GRPC_KEY, OWNER_HTTP_KEY, OWNER_KEY, caller, shutting_down, status, unreadable,
+};
 use super::{Stopping, detached};
 
 /// Responses that may wait for a slow reader before the session stops reading requests.
@@ -76,6 +78,8 @@ impl Environment for EnvironmentService {
         tokio::spawn(async move {
             let code = session.run().await;
             session.leave();
+            // The worlds it created and nobody joined go with it.
+            session.app.connection_ended(session.conn).await;
             tracing::debug!(?code, "dm_env_rpc Process: the stream ended");
         });
         Ok(Response::new(ReceiverStream::new(rx)))
@@ -128,7 +132,13 @@ impl Session {
                     Ok(None) => return Code::Ok,
                     Err(s) => {
                         tracing::debug!(error = %s, "Process: the client's stream failed");
-                        return s.code();
+                        let Some(e) = unreadable(&s, "dm_env_rpc.v1.EnvironmentRequest") else {
+                            return s.code();
+                        };
+                        let s = status(&e);
+                        let code = s.code();
+                        let _ = self.tx.send(Err(s)).await;
+                        return code;
                     }
                 },
                 _ = self.stopping.wait() => {

@@ -1,5 +1,6 @@
-// The REST API client: JSON requests, the API's error body turned into an Error, and
-// Server-Sent Event streams that stop when the resource reaches a final state.
+// The REST API client: JSON requests, the API's error body turned into an Error,
+// Server-Sent Event streams that stop when the resource reaches a final state, and the
+// owner tokens of what this browser created.
 
 /** An error answered by the API (`{"error": {"code", "message"}}`) or by the network. */
 export class ApiError extends Error {
@@ -53,6 +54,31 @@ export async function api(path, opts = {}) {
     throw new ApiError(res.status, 'http_error', text.slice(0, 200) || res.statusText);
   }
   return data;
+}
+
+const OWNER_KEY = 'territory.owner';
+
+/**
+ * Keeps the owner token a creation returned (`POST /v1/tournaments`, `POST /v1/trainings`)
+ * in this browser's localStorage, keyed by kind (`tournament`, `training`) and id: only
+ * its owner (or the operator) may cancel what it created.
+ */
+export function rememberOwner(kind, id, token) {
+  if (!id || !token) return;
+  try {
+    localStorage.setItem(`${OWNER_KEY}.${kind}.${id}`, token);
+  } catch {
+    // Storage refused (a private window's quota): the page just cannot cancel it later.
+  }
+}
+
+/** The owner token this browser kept for a tournament or a training, or null. */
+export function ownerToken(kind, id) {
+  try {
+    return localStorage.getItem(`${OWNER_KEY}.${kind}.${id}`);
+  } catch {
+    return null;
+  }
 }
 
 /** A path segment, encoded (policy names contain `/`, which the API takes as `%2F`). */

@@ -1,6 +1,8 @@
 // The web application in a real browser against the real server: every page opens, a
 // match advances live, a person plays by keyboard, a tournament's standings appear, the
-// policy page draws arrows, a training draws its curve.
+// policy page draws arrows, a training draws its curve; the browser that created a
+// tournament or a training (it keeps the owner token) cancels it from its page, and any
+// other is told who may.
 
 import assert from 'node:assert/strict';
 import { after, before, describe, test } from 'node:test';
@@ -29,6 +31,20 @@ async function withPage(hash, fn, size) {
   } finally {
     await close();
   }
+}
+
+/**
+ * Records every status the element at `selector` shows (its `data-status`) from now on;
+ * resolves to a function that returns them.
+ */
+async function recordStatuses(page, selector) {
+  await page.evaluate((sel) => {
+    const el = document.querySelector(sel);
+    window.__statuses = [el.dataset.status];
+    new MutationObserver(() => window.__statuses.push(el.dataset.status))
+      .observe(el, { attributes: true, attributeFilter: ['data-status'] });
+  }, selector);
+  return () => page.evaluate(() => window.__statuses);
 }
 
 async function remoteInvaderMatch(extra = {}) {
@@ -173,6 +189,9 @@ describe('matches', () => {
     await withPage(`#/matches/${created.id}`, async (page) => {
       const board = page.locator('#live-board');
       await page.locator('#live-note', { hasText: 'live' }).waitFor();
+      // The heading says what the panel is, then whether it is live: never "Live (live)".
+      await page.locator('#live-note', { hasText: '(live)' }).waitFor();
+      assert.equal((await page.locator('#live-h').textContent()).trim(), 'The board (live)');
       assert.equal(await board.getAttribute('data-invader'), '0,0');
       assert.equal(await board.getAttribute('data-defender'), '0,5');
       assert.equal(await page.locator('#match-step').textContent(), '0');
@@ -345,6 +364,65 @@ describe('trainings', () => {
     });
   });
 
+  test('a training started from the form is cancelled from its page by its creator; another browser may not', async () => {
+    await withPage('#/trainings', async (page) => {
+      await page.locator('#train-preset option').first().waitFor({ state: 'attached' });
+      await page.selectOption('#train-preset', 'paper-6x6');
+      await page.selectOption('#train-defender', 'q-learning');
+      await page.selectOption('#train-invader', 'q-learning');
+      await page.fill('#train-iterations', '1000000000');
+      await page.fill('#train-eval-every', '100000000');
+      await page.fill('#train-eval-episodes', '10');
+      const [createdReply] = await Promise.all([
+        page.waitForResponse((r) => r.url().endsWith('/v1/trainings') && r.request().method() === 'POST'),
+        page.getByRole('button', { name: 'Start training' }).click(),
+      ]);
+      const job = await createdReply.json();
+      try {
+        await page.waitForURL(/#\/trainings\/t_/);
+        const kept = await page.evaluate((id) => localStorage.getItem(`territory.owner.training.${id}`), job.id);
+        assert.equal(kept, job.owner_token);
+        await page.locator('#training-status[data-status="running"]').waitFor({ timeout: 60_000 });
+        // Another browser (no owner token): the button is off and says why.
+        const other = await openPage(browser);
+        try {
+          await other.page.goto(`${server.base}/#/trainings/${job.id}`);
+          await other.page.locator('#training-status[data-status="running"]').waitFor();
+          assert.ok(await other.page.getByRole('button', { name: 'Cancel the training' }).isDisabled());
+          assert.match(await other.page.locator('#training-cancel-note').textContent(), /Only its creator .* may cancel this training/);
+          assert.deepEqual(await axe(other.page), [], 'axe violations on the training page, cancel refused');
+          assert.deepEqual(other.errors, []);
+        } finally {
+          await other.close();
+        }
+        const statuses = await recordStatuses(page, '#training-status');
+        const [reply] = await Promise.all([
+          page.waitForResponse((r) => r.url().endsWith(`/v1/trainings/${job.id}/cancel`)),
+          page.getByRole('button', { name: 'Cancel the training' }).click(),
+        ]);
+        assert.equal(reply.status(), 200);
+        assert.equal(reply.request().headers().authorization, `Bearer ${job.owner_token}`);
+        // Cancelling until the worker stops (cancelled already where it stopped first).
+        const answered = (await reply.json()).status;
+        assert.ok(['cancelling', 'cancelled'].includes(answered), answered);
+        await page.locator('#training-status[data-status="cancelled"]').waitFor({ timeout: 10_000 });
+        const seen = await statuses();
+        assert.equal(seen.at(-1), 'cancelled');
+        if (answered === 'cancelling') assert.ok(seen.includes('cancelling') && seen.indexOf('cancelling') < seen.indexOf('cancelled'), seen.join());
+        assert.ok(await page.getByRole('button', { name: 'Cancel the training' }).isHidden());
+        assert.match(await page.locator('#training-policies').textContent(), /none \(cancelled before it finished\)/);
+        const stored = await rest(server.base, `/v1/trainings/${job.id}`);
+        assert.equal(stored.status, 'cancelled');
+        assert.equal(stored.defender_policy ?? null, null);
+        assert.deepEqual(await axe(page), [], 'axe violations on the cancelled training page');
+        await screenshot(page, 'training-cancelled');
+      } finally {
+        // Never leave the long job on the server's one worker.
+        await rest(server.base, `/v1/trainings/${job.id}/cancel`, { method: 'POST', token: job.owner_token });
+      }
+    });
+  });
+
   test('a refused training shows the API error', async () => {
     const { page, close } = await openPage(browser);
     try {
@@ -393,7 +471,34 @@ describe('tournaments', () => {
     });
   });
 
-  test('a running tournament is shown live and can be cancelled from its page', async () => {
+  test('each standings table says beside it that rows go by mean distance and ratings by wins against the Nash line', async () => {
+    const created = await rest(server.base, '/v1/tournaments', {
+      body: { preset: 'paper-2x2', episodes: 5, seed: 4, entrants: [{ name: 'nash', policy: 'nash' }, { name: 'random', policy: 'random' }] },
+    });
+    await withPage(`#/tournaments/${created.id}`, async (page) => {
+      await page.locator('#tournament-status[data-status="finished"]').waitFor();
+      for (const role of ['defender', 'invader']) {
+        const note = page.locator(`#standings-${role}-note`);
+        assert.ok(await note.isVisible(), `a visible note beside the ${role} standings`);
+        const text = await note.textContent();
+        assert.match(text, /ordered by mean distance/i, text);
+        assert.match(text, /Bradley-Terry/, text);
+        assert.match(text, /wins against the Nash line/, text);
+        assert.match(text, /not distances/, text);
+        assert.match(text, /orders may differ/, text);
+        const table = page.locator(`#standings-${role}`);
+        assert.match(await table.getAttribute('aria-describedby') || '', new RegExp(`\\bstandings-${role}-note\\b`), 'the table is described by its note');
+        const header = table.locator('thead th', { hasText: 'Rating' });
+        assert.equal(await header.count(), 1, 'one Rating column');
+        const title = await header.getAttribute('title');
+        assert.match(title || '', /Bradley-Terry/, `the Rating header's tooltip: ${title}`);
+        assert.match(title || '', /wins against the Nash line/, `the Rating header's tooltip: ${title}`);
+        assert.match(title || '', /not (on )?mean distance/, `the Rating header's tooltip: ${title}`);
+      }
+    });
+  });
+
+  test('a tournament another browser created: the cancel button says who may cancel it, the owner token cancels it', async () => {
     // A remote entrant that never connects keeps the tournament running.
     const created = await rest(server.base, '/v1/tournaments', {
       body: {
@@ -403,14 +508,78 @@ describe('tournaments', () => {
         entrants: [{ name: 'nash', policy: 'nash' }, { name: 'random', policy: 'random' }, { name: 'agent', remote: true }],
       },
     });
+    assert.match(created.owner_token, /^[0-9a-f]{32}$/);
     await withPage(`#/tournaments/${created.id}`, async (page) => {
       await page.locator('#tournament-status[data-status="running"], #tournament-status[data-status="pending"]').waitFor();
       await page.locator('text=(live)').waitFor();
       assert.match(await page.locator('#entrants').textContent(), /remote, not connected/);
-      await page.getByRole('button', { name: 'Cancel the tournament' }).click();
-      await page.locator('#tournament-status[data-status="cancelled"]').waitFor();
-      assert.ok(await page.getByRole('button', { name: 'Cancel the tournament' }).isHidden());
+      // This browser has no owner token for it: the button is off and says why.
+      const button = page.getByRole('button', { name: 'Cancel the tournament' });
+      assert.ok(await button.isDisabled());
+      const note = page.locator('#tournament-cancel-note');
+      assert.match(await note.textContent(), /Only its creator .* or the server\u2019s operator may cancel this tournament/);
+      assert.equal(await button.getAttribute('aria-describedby'), 'tournament-cancel-note');
+      assert.deepEqual(await axe(page), [], 'axe violations on the tournament page, cancel refused');
+      await screenshot(page, 'tournament-not-owner');
+      // The creator's browser keeps the token in its storage: with it, the button cancels.
+      await page.evaluate(([id, token]) => localStorage.setItem(`territory.owner.tournament.${id}`, token), [created.id, created.owner_token]);
+      await page.reload();
+      await page.locator('#tournament-status[data-status="running"], #tournament-status[data-status="pending"]').waitFor();
+      assert.ok(await button.isEnabled());
+      assert.equal(await page.locator('#tournament-cancel-note').count(), 0);
+      const statuses = await recordStatuses(page, '#tournament-status');
+      const [reply] = await Promise.all([
+        page.waitForResponse((r) => r.url().endsWith(`/v1/tournaments/${created.id}/cancel`)),
+        button.click(),
+      ]);
+      assert.equal(reply.status(), 200);
+      assert.equal(reply.request().headers().authorization, `Bearer ${created.owner_token}`);
+      const answered = (await reply.json()).status;
+      assert.ok(['cancelling', 'cancelled'].includes(answered), answered);
+      await page.locator('#tournament-status[data-status="cancelled"]').waitFor({ timeout: 10_000 });
+      assert.ok(await button.isHidden());
+      const seen = await statuses();
+      assert.equal(seen.at(-1), 'cancelled');
+      if (answered === 'cancelling') assert.ok(seen.indexOf('cancelling') < seen.indexOf('cancelled'), seen.join());
+      assert.equal((await rest(server.base, `/v1/tournaments/${created.id}`)).status, 'cancelled');
       await screenshot(page, 'tournament-cancelled');
+    });
+  });
+
+  test('a tournament started from the form keeps its owner token; its page cancels it: cancelling, then cancelled', async () => {
+    await withPage('#/tournaments', async (page) => {
+      await page.locator('#tour-preset option').first().waitFor({ state: 'attached' });
+      await page.selectOption('#tour-preset', 'paper-6x6');
+      await page.fill('#tour-episodes', '10');
+      // A learner trained long before play: the tournament stays pending meanwhile.
+      await page.fill('#tour-learner-name', 'slow');
+      await page.selectOption('#tour-learner-algorithm', 'q-learning');
+      await page.fill('#tour-learner-iterations', '50000000');
+      const [createdReply] = await Promise.all([
+        page.waitForResponse((r) => r.url().endsWith('/v1/tournaments') && r.request().method() === 'POST'),
+        page.getByRole('button', { name: 'Start tournament' }).click(),
+      ]);
+      const created = await createdReply.json();
+      await page.waitForURL(/#\/tournaments\/tr_/);
+      const kept = await page.evaluate((id) => localStorage.getItem(`territory.owner.tournament.${id}`), created.id);
+      assert.equal(kept, created.owner_token);
+      await page.locator('#tournament-status[data-status="pending"]').waitFor();
+      const statuses = await recordStatuses(page, '#tournament-status');
+      const [reply] = await Promise.all([
+        page.waitForResponse((r) => r.url().endsWith(`/v1/tournaments/${created.id}/cancel`)),
+        page.getByRole('button', { name: 'Cancel the tournament' }).click(),
+      ]);
+      assert.equal(reply.status(), 200);
+      const answered = (await reply.json()).status;
+      assert.ok(['cancelling', 'cancelled'].includes(answered), answered);
+      await page.locator('#tournament-status[data-status="cancelled"]').waitFor({ timeout: 10_000 });
+      const seen = await statuses();
+      if (answered === 'cancelling') {
+        assert.ok(seen.includes('cancelling'), seen.join());
+        assert.ok(seen.indexOf('cancelling') < seen.indexOf('cancelled'), seen.join());
+      }
+      assert.ok(await page.getByRole('button', { name: 'Cancel the tournament' }).isHidden());
+      assert.deepEqual(await axe(page), [], 'axe violations on the cancelled tournament page');
     });
   });
 });

@@ -24,9 +24,12 @@ const IMPORT = /^import\s+(type\s+)?(?:\{([\s\S]*?)\}|(\w+))\s+from\s+"([^"]+)";
 
 /**
  * One module of the blocks: every `import ... from "m";` of every block gathered at the
- * top (one per module, its names merged), then the blocks' code in order.
+ * top (one per module, its names merged), then the blocks' code in order. `scoped`: each
+ * block's code in a scope of its own (`{ ... }`), for blocks written to run alone, each
+ * with its own clients (a README's), as opposed to steps that build on each other (the
+ * tutorial's).
  */
-export function program(blocks: string[]): string {
+export function program(blocks: string[], options: { scoped?: boolean } = {}): string {
   const named = new Map<string, Map<string, boolean>>(); // module -> name -> type only
   const defaults = new Map<string, string>();
   const bodies = blocks.map((block) =>
@@ -51,7 +54,8 @@ export function program(blocks: string[]): string {
     const list = [...names].map(([n, t]) => (t ? `type ${n}` : n)).join(", ");
     imports.push(`import { ${list} } from "${from}";`);
   }
-  return `${imports.join("\n")}\n\n${bodies.map((b, i) => `// ----- block ${i + 1}\n${b}`).join("\n\n")}\n`;
+  const code = bodies.map((b, i) => `// ----- block ${i + 1}\n${options.scoped ? `{\n${b}\n}` : b}`);
+  return `${imports.join("\n")}\n\n${code.join("\n\n")}\n`;
 }
 
 /** The addresses a document's code uses, replaced by a test server's. */

@@ -23,7 +23,7 @@ from typing import Optional
 
 from .address import AddressError, grpc_address, rest_url, transport_of
 from .base import REFERENCE_ALGORITHMS, REMOTE, Agent, Client, policy_name
-from .errors import TerritoryError
+from .errors import ArgumentError, TerritoryError
 from .grpc_client import BatchSession, GrpcClient, PlaySession
 from .rest import RestBatchSession, RestClient
 from .types import (
@@ -124,6 +124,7 @@ def __getattr__(name: str):
 __all__ = [
     "ACTIONS",
     "AddressError",
+    "ArgumentError",
     "BATCH_ENTRIES",
     "BATCH_MOVED",
     "BATCH_OUTCOMES",

@@ -63,8 +63,23 @@ MATCH_STATUS_NAMES = {
     5: "interrupted",
     6: "forfeited",
 }
-TRAINING_STATUS_NAMES = {1: "queued", 2: "running", 3: "finished", 4: "failed", 5: "interrupted"}
-TOURNAMENT_STATUS_NAMES = {1: "pending", 2: "running", 3: "finished", 4: "cancelled", 5: "failed"}
+TRAINING_STATUS_NAMES = {
+    1: "queued",
+    2: "running",
+    3: "finished",
+    4: "failed",
+    5: "interrupted",
+    6: "cancelling",
+    7: "cancelled",
+}
+TOURNAMENT_STATUS_NAMES = {
+    1: "pending",
+    2: "running",
+    3: "finished",
+    4: "cancelled",
+    5: "failed",
+    6: "cancelling",
+}
 SEAT_KIND_NAMES = {1: "remote", 2: "policy"}
 
 
@@ -156,6 +171,8 @@ def match_from_json(m: dict[str, Any]) -> Match:
         forfeited_by=m.get("forfeited_by"),
         created_at_ms=m["created_at_ms"],
         updated_at_ms=m["updated_at_ms"],
+        reproducible=bool(m.get("reproducible", False)),
+        draw_secret=m.get("draw_secret"),
     )
 
 
@@ -252,6 +269,7 @@ def training_from_json(t: dict[str, Any]) -> Training:
         error=t.get("error"),
         created_at_ms=t["created_at_ms"],
         updated_at_ms=t["updated_at_ms"],
+        owner_token=t.get("owner_token"),
     )
 
 
@@ -343,6 +361,7 @@ def created_tournament_from_json(c: dict[str, Any]) -> CreatedTournament:
         id=c["id"],
         status=c["status"],
         entrants=tuple(CreatedEntrant(e["name"], e["kind"], e.get("token")) for e in c["entrants"]),
+        owner_token=c.get("owner_token"),
     )
 
 
@@ -506,6 +525,8 @@ def match_from_pb(m: Any) -> Match:
         forfeited_by=None if forfeited_by is None else _name(ROLE_NAMES, forfeited_by),
         created_at_ms=m.created_at_ms,
         updated_at_ms=m.updated_at_ms,
+        reproducible=m.reproducible,
+        draw_secret=_opt(m, "draw_secret"),
     )
 
 
@@ -575,7 +596,9 @@ def solution_from_pb(s: Any) -> Solution:
     )
 
 
-def training_from_pb(t: Any) -> Training:
+def training_from_pb(t: Any, owner_token: Optional[str] = None) -> Training:
+    """A ``Training`` message; ``owner_token`` is the one ``StartTrainingResponse``
+    carries beside it (an empty one reads None)."""
     return Training(
         id=t.id,
         status=_name(TRAINING_STATUS_NAMES, t.status),
@@ -602,6 +625,7 @@ def training_from_pb(t: Any) -> Training:
         error=_opt(t, "error"),
         created_at_ms=t.created_at_ms,
         updated_at_ms=t.updated_at_ms,
+        owner_token=owner_token or None,
     )
 
 
@@ -672,6 +696,7 @@ def created_tournament_from_pb(c: Any) -> CreatedTournament:
         id=c.id,
         status=tournament_status_from_pb(c),
         entrants=tuple(CreatedEntrant(e.name, e.kind, _opt(e, "token")) for e in c.entrants),
+        owner_token=c.owner_token or None,
     )
 
 
@@ -739,6 +764,7 @@ def batch_from_json(b: dict[str, Any]) -> Batch:
         open_matches=b["open_matches"],
         steps=b["steps"],
         created_at_ms=b["created_at_ms"],
+        reproducible=bool(b.get("reproducible", False)),
     )
 
 
@@ -788,6 +814,7 @@ def batch_from_pb(b: Any) -> Batch:
         open_matches=b.open_matches,
         steps=b.steps,
         created_at_ms=b.created_at_ms,
+        reproducible=b.reproducible,
     )
 
 

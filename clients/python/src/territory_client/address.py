@@ -170,15 +170,35 @@ def not_grpc_error(
     )
 
 
-def not_rest_error(url: str, host: str, port: int, cause: BaseException) -> TerritoryError:
+#: A request body of more than this many bytes may be refused by the server before it has
+#: read it all (its limit is 64 KiB, 16 MiB for a policy upload).
+BODY_LIMIT = 65536
+
+
+def not_rest_error(
+    url: str, host: str, port: int, cause: BaseException, body_size: int = 0
+) -> TerritoryError:
     """The error of a REST request whose connection failed: ``wrong_port`` when the port
-    speaks only HTTP/2 (the gRPC port, most likely), else ``connection_failed``."""
+    speaks only HTTP/2 (the gRPC port, most likely), else ``connection_failed``; that one
+    says that the body may be past the server's limit when the connection failed while a
+    body of more than :data:`BODY_LIMIT` bytes was sent (the server answers such a body
+    413 ``body_too_large`` and closes the connection without reading the rest: the
+    client reports that answer where it could still read it)."""
     if speaks_only_http2(host, port):
         return TerritoryError(
             "wrong_port",
             f"{url} does not speak HTTP/1.1 but answers HTTP/2: this looks like the gRPC port; "
             f"the REST API is on the server's other port (`territory serve --http`, "
             f"{DEFAULT_REST} by default). For gRPC, use GrpcClient('{host}:{port}').",
+            transport="rest",
+        )
+    if body_size > BODY_LIMIT:
+        return TerritoryError(
+            "connection_failed",
+            f"{url}: the server closed the connection before it read the request's body "
+            f"({body_size} bytes; {cause}): the body is most likely too large for the "
+            f"server, which takes at most {BODY_LIMIT} bytes (16777216 for a policy "
+            "upload) and answers a larger one 413 body_too_large",
             transport="rest",
         )
     return TerritoryError("connection_failed", f"{url}: {cause}", transport="rest")
@@ -208,8 +228,14 @@ _H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + b"\x00\x00\x00\x04\x00\x00\x
 
 
 def speaks_only_http2(host: str, port: int, timeout: float = 2.0) -> bool:
-    """Whether ``host:port`` answers the HTTP/2 preface with a SETTINGS frame (a probe,
-    made only after an HTTP/1.1 request there failed)."""
+    """Whether ``host:port`` answers the HTTP/2 preface with a SETTINGS frame and does not
+    answer an HTTP/1.1 request (probes, made only after an HTTP/1.1 request there failed:
+    the REST port speaks both, so a REST request that failed there for another reason, a
+    body the server stopped reading, is not taken for one sent to the gRPC port)."""
+    return _answers_http2(host, port, timeout) and not speaks_http1(host, port, timeout)
+
+
+def _answers_http2(host: str, port: int, timeout: float) -> bool:
     try:
         with socket.create_connection((host, port), timeout=timeout) as sock:
             sock.sendall(_H2_PREFACE)
@@ -222,3 +248,23 @@ def speaks_only_http2(host: str, port: int, timeout: float = 2.0) -> bool:
     except OSError:
         return False
     return head[3] == 0x04  # the frame type of SETTINGS
+
+
+def refused_advice(transport: str) -> str:
+    """What to do when nothing listens at a client's address (connection refused): start
+    a server, or give the address of a running one; which port is which."""
+    form = "http://host:port of its REST port" if transport == "rest" else "host:port of its gRPC port"
+    return (
+        "; nothing is listening there: start the server (`territory serve`, or "
+        "`cargo run --release -- serve` from the repository), which listens on "
+        f"{DEFAULT_REST} for REST and {DEFAULT_GRPC} for gRPC, or pass the address of a "
+        f"running server ({form})"
+    )
+
+
+def is_refused(e: object) -> bool:
+    """Whether an error says the connection was refused (no server at the address)."""
+    if isinstance(e, ConnectionRefusedError):
+        return True
+    text = str(e)
+    return "Connection refused" in text or "ECONNREFUSED" in text

@@ -50,16 +50,19 @@ from . import _convert as cv
 from ._pb import territory_pb2 as pb
 from ._pb import territory_pb2_grpc as pb_grpc
 from .address import (
+    BODY_LIMIT,
     DEFAULT_GRPC,
     DEFAULT_REST,
     grpc_address,
+    is_refused,
     not_rest_error,
+    refused_advice,
     rest_url,
     transport_of,
 )
-from .base import REMOTE, EntrantsArg, LearnerArg
+from .base import REMOTE, EntrantsArg, LearnerArg, OwnerTokens
 from ._takeover import DEFAULT_TAKEOVER_TIMEOUT, Takeover, at_owner, cut_note, lost
-from .errors import TerritoryError
+from .errors import TerritoryError, check_step
 from .grpc_client import (
     _OVER,
     _STATUS_NAMES,
@@ -74,6 +77,7 @@ from .grpc_client import (
     match_request,
     no_entrant_token,
     no_next_match,
+    owner_metadata,
     redirect_target,
     rpc_error,
     step_request,
@@ -338,6 +342,38 @@ class _Http:
             return b"", keep
         return await reader.read(), False
 
+    @staticmethod
+    async def _early_reply(
+        writer: asyncio.StreamWriter,
+        reply: Callable[[], Awaitable[tuple[int, bytes, bool, dict[str, str]]]],
+        timeout: Optional[float],
+    ) -> tuple[int, bytes, bool, dict[str, str]]:
+        """The reply to a request with a large body, read while the body is sent: a server
+        refuses a body past its limit (413 ``body_too_large``) and closes the connection
+        without reading the rest, so sending it fails after the answer has arrived. That
+        answer is the reply (the connection is not kept); where none arrived, the send's
+        error."""
+        answer = asyncio.ensure_future(asyncio.wait_for(reply(), timeout))
+
+        def drop() -> None:
+            answer.cancel()
+            if answer.done() and not answer.cancelled():
+                answer.exception()  # retrieved: the send's error is the one raised
+
+        try:
+            await writer.drain()
+        except (ConnectionResetError, BrokenPipeError) as unsent:
+            try:
+                status, payload, _, headers = await asyncio.wait_for(answer, 1.0)
+            except Exception:
+                drop()
+                raise unsent from None
+            return status, payload, False, headers
+        except BaseException:
+            drop()
+            raise
+        return await answer
+
     async def request(
         self,
         method: str,
@@ -354,15 +390,22 @@ class _Http:
             try:
                 conn = self._idle.pop() if self._idle else await self._open()
                 reader, writer = conn
-                writer.write(self._head(method, path, headers, body))
-                await writer.drain()
 
                 async def reply() -> tuple[int, bytes, bool, dict[str, str]]:
                     status, hdrs = await self._status_and_headers(reader, fresh)
                     payload, keep = await self._body(reader, status, hdrs)
                     return status, payload, keep, hdrs
 
-                status, payload, keep, reply_headers = await asyncio.wait_for(reply(), timeout)
+                writer.write(self._head(method, path, headers, body))
+                if body is not None and len(body) > BODY_LIMIT:
+                    status, payload, keep, reply_headers = await self._early_reply(
+                        writer, reply, timeout
+                    )
+                else:
+                    await writer.drain()
+                    status, payload, keep, reply_headers = await asyncio.wait_for(
+                        reply(), timeout
+                    )
             except _Stale:
                 _close(conn)
                 if attempt == 0:
@@ -376,7 +419,10 @@ class _Http:
                 _close(conn)
                 if not fresh and attempt == 0:
                     continue  # a kept-alive connection the server had closed
-                raise await asyncio.to_thread(not_rest_error, what, self.host, self.port, e) from e
+                size = len(body) if body is not None else 0
+                raise await asyncio.to_thread(
+                    not_rest_error, what, self.host, self.port, e, size
+                ) from e
             except asyncio.TimeoutError as e:
                 _close(conn)
                 raise TerritoryError(
@@ -392,7 +438,11 @@ class _Http:
                 ) from e
             except (OSError, asyncio.IncompleteReadError, ValueError) as e:
                 _close(conn)
-                raise TerritoryError("connection_failed", f"{what}: {e}", transport="rest") from e
+                raise TerritoryError(
+                    "connection_failed",
+                    f"{what}: {e}{refused_advice('rest') if is_refused(e) else ''}",
+                    transport="rest",
+                ) from e
             except BaseException:
                 _close(conn)  # cancelled mid-request: the connection's state is unknown
                 raise
@@ -418,7 +468,11 @@ class _Http:
                     self._status_and_headers(reader, True), self.timeout
                 )
             except (OSError, asyncio.IncompleteReadError, asyncio.TimeoutError) as e:
-                raise TerritoryError("connection_failed", f"{what}: {e}", transport="rest") from e
+                raise TerritoryError(
+                    "connection_failed",
+                    f"{what}: {e}{refused_advice('rest') if is_refused(e) else ''}",
+                    transport="rest",
+                ) from e
             if status >= 300:
                 payload, _ = await self._body(reader, status, headers)
                 location = headers.get("location") if status in REDIRECT_STATUSES else None
@@ -504,6 +558,8 @@ class RestClient(_Client):
         self._pools: dict[str, _Http] = {self.url: self._http}
         # Resource -> the base URL of the replica that owns it, once redirected there.
         self._owners = Owners()
+        # The owner tokens of the tournaments and trainings this client created.
+        self._owner_tokens = OwnerTokens()
         self._step_bodies = {a: json.dumps({"action": a}).encode() for a in cv.ACTION_VALUES}
 
     def _pool(self, base: str) -> _Http:
@@ -647,13 +703,17 @@ class RestClient(_Client):
         seed: Optional[int] = None,
         move_deadline_ms: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
+        reproducible: bool = False,
     ) -> CreatedMatch:
-        body = match_body(preset, invader, defender, seed, move_deadline_ms, game)
+        body = match_body(
+            preset, invader, defender, seed, move_deadline_ms, game, reproducible
+        )
         return cv.created_from_json(await self._call("POST", "/v1/matches", body))
 
     async def step(
         self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
     ) -> StepResult:
+        check_step(match_id, token, action, "rest")
         raw = self._step_bodies.get(action) if expected_step is None else None
         if raw is None:
             raw = step_body(action, expected_step)
@@ -714,9 +774,27 @@ class RestClient(_Client):
         body = training_body(
             preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
         )
-        return cv.training_from_json(
+        started = cv.training_from_json(
             await self._call("POST", "/v1/trainings", body, admin_token=admin_token)
         )
+        self._owner_tokens.remember("training", started.id, started.owner_token)
+        return started
+
+    async def cancel_training(
+        self,
+        training_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
+    ) -> Training:
+        """Cancels a queued or running job (see :meth:`territory_client.Client.cancel_training`)."""
+        token = self._owner_tokens.pick("training", training_id, owner_token)
+        reply = await self._call(
+            "POST",
+            f"/v1/trainings/{_seg(training_id)}/cancel",
+            token=token,
+            admin_token=admin_token,
+        )
+        return cv.training_from_json(reply)
 
     async def get_training(self, training_id: str) -> Training:
         return cv.training_from_json(await self._call("GET", f"/v1/trainings/{_seg(training_id)}"))
@@ -749,9 +827,11 @@ class RestClient(_Client):
         admin_token: Optional[str] = None,
     ) -> CreatedTournament:
         body = tournament_body(preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game)
-        return cv.created_tournament_from_json(
+        created = cv.created_tournament_from_json(
             await self._call("POST", "/v1/tournaments", body, admin_token=admin_token)
         )
+        self._owner_tokens.remember("tournament", created.id, created.owner_token)
+        return created
 
     async def get_tournament(self, tournament_id: str) -> Tournament:
         reply = await self._call("GET", f"/v1/tournaments/{_seg(tournament_id)}")
@@ -762,10 +842,19 @@ class RestClient(_Client):
         return [cv.tournament_from_json(t) for t in (await self._call("GET", path))["tournaments"]]
 
     async def cancel_tournament(
-        self, tournament_id: str, *, admin_token: Optional[str] = None
+        self,
+        tournament_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
     ) -> Tournament:
+        """Cancels a running tournament (see
+        :meth:`territory_client.Client.cancel_tournament`): ``cancelling`` at once."""
+        token = self._owner_tokens.pick("tournament", tournament_id, owner_token)
         reply = await self._call(
-            "POST", f"/v1/tournaments/{_seg(tournament_id)}/cancel", admin_token=admin_token
+            "POST",
+            f"/v1/tournaments/{_seg(tournament_id)}/cancel",
+            token=token,
+            admin_token=admin_token,
         )
         return cv.tournament_from_json(reply)
 
@@ -986,6 +1075,8 @@ class GrpcClient(_Client):
         self._replicas: dict[str, _Stubs] = {}
         # Resource (``matches/m_1``) -> the gRPC address of the replica that owns it.
         self._owners = Owners()
+        # The owner tokens of the tournaments and trainings this client created.
+        self._owner_tokens = OwnerTokens()
 
     @property
     def channel(self) -> grpc.aio.Channel:
@@ -1104,13 +1195,17 @@ class GrpcClient(_Client):
         seed: Optional[int] = None,
         move_deadline_ms: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
+        reproducible: bool = False,
     ) -> CreatedMatch:
-        req = match_request(preset, invader, defender, seed, move_deadline_ms, game)
+        req = match_request(
+            preset, invader, defender, seed, move_deadline_ms, game, reproducible
+        )
         return cv.created_from_pb(await self._call("_matches", "CreateMatch", req))
 
     async def step(
         self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
     ) -> StepResult:
+        check_step(match_id, token, action, "grpc")
         req = step_request(match_id, action, expected_step)
         r = await self._call("_matches", "Step", req, _auth(token), _match_key(match_id))
         return cv.step_from_pb(r.result)
@@ -1185,6 +1280,20 @@ class GrpcClient(_Client):
             preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
         )
         r = await self._call("_trainings", "StartTraining", req, admin_metadata(admin_token))
+        started = cv.training_from_pb(r.training, r.owner_token)
+        self._owner_tokens.remember("training", started.id, started.owner_token)
+        return started
+
+    async def cancel_training(
+        self,
+        training_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
+    ) -> Training:
+        """``CancelTraining`` (see :meth:`territory_client.Client.cancel_training`)."""
+        token = self._owner_tokens.pick("training", training_id, owner_token)
+        req = pb.CancelTrainingRequest(id=training_id)
+        r = await self._call("_trainings", "CancelTraining", req, owner_metadata(token, admin_token))
         return cv.training_from_pb(r.training)
 
     async def get_training(self, training_id: str) -> Training:
@@ -1224,7 +1333,9 @@ class GrpcClient(_Client):
     ) -> CreatedTournament:
         req = tournament_request(preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game)
         r = await self._call("_tournaments", "CreateTournament", req, admin_metadata(admin_token))
-        return cv.created_tournament_from_pb(r)
+        created = cv.created_tournament_from_pb(r)
+        self._owner_tokens.remember("tournament", created.id, created.owner_token)
+        return created
 
     async def get_tournament(self, tournament_id: str) -> Tournament:
         req = pb.GetTournamentRequest(id=tournament_id)
@@ -1241,10 +1352,16 @@ class GrpcClient(_Client):
         return [cv.tournament_from_pb(t) for t in r.tournaments]
 
     async def cancel_tournament(
-        self, tournament_id: str, *, admin_token: Optional[str] = None
+        self,
+        tournament_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
     ) -> Tournament:
+        """``CancelTournament`` (see :meth:`territory_client.Client.cancel_tournament`):
+        ``cancelling`` at once."""
+        token = self._owner_tokens.pick("tournament", tournament_id, owner_token)
         req = pb.CancelTournamentRequest(id=tournament_id)
-        md = admin_metadata(admin_token)
+        md = owner_metadata(token, admin_token)
         key = _tournament_key(tournament_id)
         r = await self._call("_tournaments", "CancelTournament", req, md, key)
         return cv.tournament_from_pb(r.tournament)
@@ -1583,7 +1700,7 @@ class PlaySession:
 
     async def submit(self, action: str, *, expected_step: Optional[int] = None) -> None:
         """Sends the seat's action for the current move; :meth:`receive` gets its result."""
-        m = pb.PlayRequest(act=pb.PlayRequest.Act(action=_action(action)))
+        m = pb.PlayRequest(act=pb.PlayRequest.Act(action=_action(action, "stream")))
         if expected_step is not None:
             m.act.expected_step = expected_step
         await self._put(m)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from abc import ABC, abstractmethod
 from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
@@ -30,7 +31,7 @@ from .types import (
     Training,
 )
 
-__all__ = ["Agent", "Client", "REFERENCE_ALGORITHMS", "REMOTE", "policy_name"]
+__all__ = ["Agent", "Client", "OwnerTokens", "REFERENCE_ALGORITHMS", "REMOTE", "policy_name"]
 
 #: The algorithms of the server's reference policies (``{preset}/{role}/{algorithm}``).
 REFERENCE_ALGORITHMS = frozenset({"nash", "random", "minimax-q", "wolf-phc", "q-learning"})
@@ -110,6 +111,28 @@ def check_batch_args(role: str, record: Optional[str]) -> None:
         raise ValueError(f"record is 'full', 'summary' or 'none', got {record!r}")
 
 
+class OwnerTokens:
+    """The owner tokens of what one client created, by kind (``"tournament"``,
+    ``"training"``) and id: the creation's reply carries the token (only there), and the
+    client's cancel sends it by itself. Thread-safe; kept for the client's lifetime."""
+
+    def __init__(self) -> None:
+        self._tokens: dict[tuple[str, str], str] = {}
+        self._lock = threading.Lock()
+
+    def remember(self, kind: str, id: str, token: Optional[str]) -> None:
+        if token:
+            with self._lock:
+                self._tokens[(kind, id)] = token
+
+    def get(self, kind: str, id: str) -> Optional[str]:
+        return self._tokens.get((kind, id))
+
+    def pick(self, kind: str, id: str, given: Optional[str]) -> Optional[str]:
+        """The token a cancel sends: the one given (it wins), else the remembered one."""
+        return given if given is not None else self.get(kind, id)
+
+
 def policy_name(policy: str, preset: Optional[str], role: str) -> str:
     """The full name of a policy argument: a short reference name (``"minimax-q"``) with
     a preset becomes ``"{preset}/{role}/minimax-q"``; anything else is kept as it is."""
@@ -158,11 +181,16 @@ class Client(ABC):
         seed: Optional[int] = None,
         move_deadline_ms: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
+        reproducible: bool = False,
     ) -> CreatedMatch:
         """Opens a match of a preset (or of a full spec ``game``, with ``preset=None``).
 
-        ``seed`` fixes the server's draws (random starts and the policy seats' actions):
-        the same seed and the same actions give the same match.
+        ``seed`` fixes every episode's start (drawn by the server when None). The policy
+        seat's moves draw from ChaCha20 keyed by a secret of the match, revealed as
+        :attr:`Match.draw_secret <territory_client.Match.draw_secret>` once the match is
+        over; with ``reproducible=True`` they draw from the seed too, so that the same
+        seed and the same actions give the same match (an opponent a learner can
+        reproduce; such a match is never rated).
         """
 
     @abstractmethod
@@ -207,11 +235,13 @@ class Client(ABC):
         seed: Optional[int] = None,
         record: Optional[str] = None,
         game: Optional[Mapping[str, Any]] = None,
+        reproducible: bool = False,
     ) -> Any:
         """A new batch of ``num_matches`` matches stepped together, as a session with
         ``step(actions)``, ``reset(seed=None)`` and ``close()`` (gRPC: the ``PlayBatch``
         stream, :class:`~territory_client.BatchSession`; REST:
-        :class:`~territory_client.RestBatchSession`)."""
+        :class:`~territory_client.RestBatchSession`). Match i's starts draw from
+        ``seed + i``; its opponent's moves too only with ``reproducible=True``."""
 
     @abstractmethod
     def get_batch(self, batch_id: str) -> Batch:
@@ -257,7 +287,10 @@ class Client(ABC):
         """Queues a training job: a defender and an invader learner (an algorithm name,
         a :class:`~territory_client.Learner` or ``{"algorithm": ..., "params": {...}}``)
         learning against each other on the server. Without ``seed`` the server draws
-        one (the job's ``seed`` says which)."""
+        one (the job's ``seed`` says which).
+
+        The reply's ``owner_token`` (given only here) cancels the job; this client
+        remembers it, so that its :meth:`cancel_training` needs no token."""
 
     @abstractmethod
     def get_training(self, training_id: str) -> Training:
@@ -270,8 +303,8 @@ class Client(ABC):
     @abstractmethod
     def watch_training(self, training_id: str) -> Iterator[Training]:
         """Follows a job: yields it now, then after every progress update; the last one
-        yielded is finished, failed or interrupted (REST: Server-Sent Events; gRPC:
-        ``WatchTraining``)."""
+        yielded is final: finished, failed, interrupted or cancelled (REST: Server-Sent
+        Events; gRPC: ``WatchTraining``)."""
 
     def wait_training(self, training_id: str, timeout: Optional[float] = None) -> Training:
         """Follows a job to its end and returns its final state (``training_timeout``
@@ -294,6 +327,21 @@ class Client(ABC):
             f"{time.monotonic() - started:.1f} s",
             transport=self.transport,
         )
+
+    @abstractmethod
+    def cancel_training(
+        self,
+        training_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
+    ) -> Training:
+        """Cancels a queued or running job, for its owner or the operator. The owner token
+        sent is ``owner_token``, else the one this client got when it started the job
+        (none for a job another client started: ``missing_token``); ``admin_token`` is the
+        operator's. Answers at once: a running job is ``cancelling`` (it becomes
+        ``cancelled`` within about a second and stores no policy), a queued one
+        ``cancelled``; a job already over is returned as it is. A token issued for
+        something else: ``wrong_token`` (403); one never issued: ``invalid_token``."""
 
     # ----- tournaments -----
 
@@ -321,6 +369,8 @@ class Client(ABC):
         policy, a :class:`~territory_client.Learner` or a dict of the kind's keys).
         The reply's ``tokens`` hold the remote entrants' tokens (given only here).
         ``grace_ms``: how long a remote entrant may be away before it forfeits.
+        The reply's ``owner_token`` (given only here) cancels the tournament; this client
+        remembers it, so that its :meth:`cancel_tournament` needs no token.
         """
 
     @abstractmethod
@@ -333,9 +383,20 @@ class Client(ABC):
 
     @abstractmethod
     def cancel_tournament(
-        self, tournament_id: str, *, admin_token: Optional[str] = None
+        self,
+        tournament_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
     ) -> Tournament:
-        """Cancels a running tournament (its open matches close; stored pairings stay)."""
+        """Cancels a running tournament, for its owner or the operator (its open matches
+        close; stored pairings stay). The owner token sent is ``owner_token``, else the
+        one this client got when it created the tournament (none for another client's
+        tournament: ``missing_token``); ``admin_token`` is the operator's. Answers at
+        once with the tournament ``cancelling``; it is ``cancelled`` once its work has
+        stopped, within about a second (:meth:`watch_tournament` ends there). A token
+        issued for something else (another tournament's owner token, an entrant's
+        token): ``wrong_token`` (403); one never issued: ``invalid_token``; a tournament
+        over already: ``tournament_over`` (409)."""
 
     @abstractmethod
     def watch_tournament(self, tournament_id: str) -> Iterator[TournamentEvent]:

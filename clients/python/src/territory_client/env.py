@@ -19,11 +19,17 @@ read for that transport (``http://host:port`` as the gRPC ``host:port``, ``host:
 ``http://host:port``).
 
 Seeding: ``reset(seed=s)`` opens a new match with server seed ``s`` (closing the one
-before), so the same seed and the same actions give the same trajectory: the server's
-draws (random starts, the policy seat's actions) come from that seed. ``reset()`` without
-a seed starts the next episode of the current match, whose draws continue from where they
-were (and opens a match with a server-drawn seed when there is none yet).
-``options={"new_match": True}`` opens a new match without fixing the seed.
+before), created ``reproducible``: the episodes' starts and the policy seat's moves both
+draw from that seed, so the same seed and the same actions give the same trajectory. A
+seeded environment thus plays a reproducible opponent, and such a match is never rated.
+``reset()`` without a seed starts the next episode of the current match, whose draws
+continue from where they were (and opens a match with a server-drawn seed when there is
+none yet). ``options={"new_match": True}`` opens a new match without fixing the seed. A
+match opened without a seed is not reproducible: the opponent's moves draw from a secret
+key of the match (revealed as its ``draw_secret`` once it is over). The environments'
+``reproducible`` argument overrides this: ``True`` makes every match they open
+reproducible (from its seed, drawn by the server when not given), ``False`` none (a seed
+then fixes the starts only).
 """
 
 from __future__ import annotations
@@ -95,6 +101,7 @@ class _Driver:
         transport: Optional[str],
         move_deadline_ms: Optional[int],
         client: Optional[Client],
+        reproducible: Optional[bool] = None,
     ) -> None:
         if transport is None:
             if client is not None:
@@ -131,6 +138,8 @@ class _Driver:
             other = _other(self.seats[0])
             self.opponent = policy_name(opponent or "random", self.preset, other)
         self.move_deadline_ms = move_deadline_ms
+        #: Whether the matches opened are reproducible: None for "when seeded".
+        self.reproducible = reproducible
         self.match_id: Optional[str] = None
         self.tokens: dict[str, str] = {}
         self.sessions: dict[str, PlaySession] = {}
@@ -150,6 +159,7 @@ class _Driver:
             game=None if self.preset else self.game,
             seed=seed,
             move_deadline_ms=self.move_deadline_ms,
+            reproducible=(seed is not None) if self.reproducible is None else self.reproducible,
             **kwargs,
         )
         self.match_id = created.id
@@ -310,6 +320,13 @@ class TerritoryParallelEnv(ParallelEnv):
         game: a full game spec instead of a preset (then give ``preset=None``).
         move_deadline_ms: the match's per-move deadline (the server's default when None).
         client: an existing client to use instead of ``url`` (not closed by ``close``).
+        reproducible: whether the matches opened draw the opponent's moves from their
+            seed. None (the default): exactly when ``reset`` is given a seed, so that a
+            seeded environment plays a reproducible opponent (such a match is never
+            rated); ``True``: every match; ``False``: none (a seed fixes the starts only).
+
+    ``reset(seed=s)`` opens a new match with seed ``s``: with the same actions it plays
+    the same trajectory, episode after episode (see the module's documentation).
 
     ``agents`` are the seats played here. Observations are dicts: both players' cells
     ``[x, y]``, the territory, the dense ``state_id`` of the position, and
@@ -339,6 +356,7 @@ class TerritoryParallelEnv(ParallelEnv):
         game: Optional[Mapping[str, Any]] = None,
         move_deadline_ms: Optional[int] = None,
         client: Optional[Client] = None,
+        reproducible: Optional[bool] = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode is 'ansi', 'human' or None, got {render_mode!r}")
@@ -353,6 +371,7 @@ class TerritoryParallelEnv(ParallelEnv):
             transport=transport,
             move_deadline_ms=move_deadline_ms,
             client=client,
+            reproducible=reproducible,
         )
         self.render_mode = render_mode
         self.game = self._driver.game
@@ -477,7 +496,10 @@ class TerritoryEnv(gymnasium.Env):
     ``TerritoryEnv(url, preset="paper-6x6", role="invader", opponent="minimax-q")``;
     the other arguments, the observations, actions, rewards and seeding are those of
     :class:`TerritoryParallelEnv` for its one agent. ``terminated`` is a capture or an
-    invasion, ``truncated`` the game's ``max_steps``.
+    invasion, ``truncated`` the game's ``max_steps``. ``reset(seed=s)`` opens a
+    reproducible match with seed ``s`` (the opponent's moves drawn from it too, never
+    rated), so the same seed and actions give the same trajectory; ``reproducible``
+    overrides that as for :class:`TerritoryParallelEnv`.
     """
 
     metadata = {"render_modes": ["ansi", "human"], "render_fps": 4}
@@ -494,6 +516,7 @@ class TerritoryEnv(gymnasium.Env):
         game: Optional[Mapping[str, Any]] = None,
         move_deadline_ms: Optional[int] = None,
         client: Optional[Client] = None,
+        reproducible: Optional[bool] = None,
     ) -> None:
         if role not in ROLES:
             raise ValueError(f"role is 'invader' or 'defender', got {role!r}")
@@ -507,6 +530,7 @@ class TerritoryEnv(gymnasium.Env):
             game=game,
             move_deadline_ms=move_deadline_ms,
             client=client,
+            reproducible=reproducible,
         )
         self.role = role
         self.render_mode = render_mode

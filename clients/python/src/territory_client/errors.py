@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import email.utils
+import json
 import time
 from typing import Optional
 
 __all__ = ["TerritoryError", "HTTP_STATUS_OF_GRPC", "parse_retry_after"]
+
+#: The action names of a match step, in the order of the proto's ``Action`` values.
+ACTION_NAMES = ("up", "down", "left", "right", "stay")
 
 #: The HTTP status the REST API gives the same fault as a gRPC status code (by name). A
 #: REST 422 (a request that breaks a rule its schema cannot state, such as an illegal
@@ -37,7 +41,7 @@ class TerritoryError(Exception):
         grpc_status: the gRPC status code name, e.g. ``INVALID_ARGUMENT`` (None over REST).
         transport: ``rest``, ``grpc`` or ``stream``.
         retry_after: for a limit the server reached (429 / RESOURCE_EXHAUSTED:
-            ``too_many_matches``, ``too_many_streams``, ``training_queue_full``, ...): how
+            ``too_many_matches``, ``too_many_streams``, ``too_many_solves``, ...): how
             long it asks the caller to wait before trying again, in seconds, from the
             reply's ``Retry-After`` header (gRPC: ``retry-after`` metadata). None when the
             server gave none.
@@ -138,3 +142,97 @@ def parse_retry_after(value: Optional[str], now: Optional[float] = None) -> Opti
     if at is None or at.tzinfo is None:
         return None
     return max(0.0, at.timestamp() - (time.time() if now is None else now))
+
+
+class ArgumentError(TerritoryError, TypeError):
+    """An argument of the wrong type or shape, refused at the call before anything is sent
+    (code ``invalid_argument``): the message names the call, the parameter and the shape
+    it takes, e.g. ``create_match: defender is a str: "remote" or a server policy's id,
+    name or label such as "minimax-q"; got a dict ({'policy': 'minimax-q'})``. Also a
+    :class:`TypeError`."""
+
+    def __init__(self, message: str, *, transport: str = "") -> None:
+        super().__init__("invalid_argument", message, transport=transport)
+
+    def __reduce__(self):
+        return (ArgumentError, (self.message,), {"transport": self.transport})
+
+
+SEAT_SHAPE = (
+    "a str: \"remote\" (your agent, which gets a token) or a server policy's id, name or "
+    "label such as \"minimax-q\""
+)
+POLICY_SHAPE = "a str: a server policy's id, name or label such as \"minimax-q\""
+TOKEN_SHAPE = "a str: the seat's token (create_match's reply: match.tokens[role])"
+MATCH_ID_SHAPE = "a str: the match's id (create_match's reply: match.id)"
+
+
+def need_str(call: str, name: str, value: object, shape: str, transport: str = "") -> None:
+    """Raises :class:`ArgumentError` unless ``value`` is a str (an empty one goes to the
+    server, which says what it lacks: ``missing_token``, ``unknown_action``, ...)."""
+    if isinstance(value, str):
+        return
+    if value is None:
+        raise ArgumentError(f"{call}: {name} is missing (None): it is {shape}", transport=transport)
+    shown = repr(value)
+    if len(shown) > 80:
+        shown = shown[:77] + "..."
+    raise ArgumentError(
+        f"{call}: {name} is {shape}; got a {type(value).__name__} ({shown})",
+        transport=transport,
+    )
+
+
+def unknown_action(action: object, transport: str) -> TerritoryError:
+    """The ``unknown_action`` error of a match step's action that is no action name, as the
+    server gives it: 400 over REST, INVALID_ARGUMENT over gRPC (and on a Play stream).
+
+    A match step's action is a name (``up``, ``down``, ``left``, ``right``, ``stay``); an
+    integer is an action index only in a batch step, whose batch lists its actions. So an
+    integer, None or any other value that is not a str is refused before it is sent (the
+    proto's ``Action`` enum would take 3 as ``ACTION_LEFT``), and so is a word that is no
+    action over gRPC (the proto has no value for it), with REST's message."""
+    if isinstance(action, str):
+        message = f"unknown action {json.dumps(action)} (expected up, down, left, right or stay)"
+    else:
+        message = (
+            f"unknown action {action!r}: an action is one of up, down, left, right or stay "
+            "(integers are action indices in a batch only)"
+        )
+    if transport == "rest":
+        return TerritoryError("unknown_action", message, http_status=400, transport=transport)
+    return TerritoryError(
+        "unknown_action", message, grpc_status="INVALID_ARGUMENT", transport=transport
+    )
+
+
+def check_action(action: object, transport: str) -> None:
+    """Raises :func:`unknown_action` unless ``action`` is a str (a str that is no action
+    goes to the REST server, which says so; gRPC's conversion refuses it)."""
+    if not isinstance(action, str):
+        raise unknown_action(action, transport)
+
+
+def check_step(match_id: object, token: object, action: object, transport: str) -> None:
+    """The arguments of ``step(match_id, token, action)``."""
+    call = "step(match_id, token, action)"
+    need_str(call, "match_id", match_id, MATCH_ID_SHAPE, transport)
+    need_str(call, "token", token, TOKEN_SHAPE, transport)
+    check_action(action, transport)
+
+
+def check_seats(invader: object, defender: object, transport: str) -> None:
+    """The seat arguments of ``create_match``."""
+    need_str("create_match", "invader", invader, SEAT_SHAPE, transport)
+    need_str("create_match", "defender", defender, SEAT_SHAPE, transport)
+
+
+def check_opponent(call: str, opponent: object, transport: str) -> None:
+    """A batch's ``opponent``: one policy, or a sequence of one a match."""
+    if isinstance(opponent, str) or opponent is None:
+        need_str(call, "opponent", opponent, POLICY_SHAPE + ", or a list of them, one a match", transport)
+        return
+    if not isinstance(opponent, (list, tuple)):
+        need_str(call, "opponent", opponent, POLICY_SHAPE + ", or a list of them, one a match", transport)
+    for i, o in enumerate(opponent):  # type: ignore[arg-type]
+        need_str(call, f"opponent[{i}]", o, POLICY_SHAPE, transport)

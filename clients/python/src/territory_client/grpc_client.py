@@ -22,6 +22,7 @@ from .base import (
     Client,
     EntrantsArg,
     LearnerArg,
+    OwnerTokens,
     check_batch_args,
     choose,
     compete_summary,
@@ -29,10 +30,24 @@ from .base import (
     policy_name,
 )
 from ._h2stream import Ended, H2Stream, split_host_port
-from .address import DEFAULT_GRPC, grpc_address, not_grpc_error, speaks_http1
+from .address import (
+    DEFAULT_GRPC,
+    grpc_address,
+    is_refused,
+    not_grpc_error,
+    refused_advice,
+    speaks_http1,
+)
 from ._redirect import OWNER_GRPC, OWNER_HEADER, Owners
 from ._takeover import DEFAULT_TAKEOVER_TIMEOUT, Takeover, at_owner, cut_note, lost
-from .errors import TerritoryError, parse_retry_after
+from .errors import (
+    TerritoryError,
+    check_opponent,
+    check_seats,
+    check_step,
+    parse_retry_after,
+    unknown_action,
+)
 from .types import (
     Assignment,
     Batch,
@@ -112,6 +127,8 @@ def rpc_error(
         code, message = m.group(1), m.group(2)
     if not code:
         code = status.name.lower()
+        if status.name == "UNAVAILABLE" and is_refused(details):
+            message += refused_advice("grpc")
     return TerritoryError(
         code,
         message,
@@ -239,8 +256,10 @@ def match_request(
     seed: Optional[int],
     move_deadline_ms: Optional[int],
     game: Optional[Mapping[str, Any]],
+    reproducible: bool = False,
 ) -> Any:
     """The ``CreateMatchRequest``."""
+    check_seats(invader, defender, "grpc")
     short = preset if game is None else None
     req = pb.CreateMatchRequest(
         game=_game(preset, game),
@@ -251,6 +270,8 @@ def match_request(
         req.seed = seed
     if move_deadline_ms is not None:
         req.move_deadline_ms = move_deadline_ms
+    if reproducible:
+        req.reproducible = True
     return req
 
 
@@ -262,9 +283,11 @@ def batch_request(
     seed: Optional[int],
     record: Optional[str],
     game: Optional[Mapping[str, Any]],
+    reproducible: bool = False,
 ) -> Any:
     """The ``CreateBatchRequest``."""
     check_batch_args(role, record)
+    check_opponent("create_batch", opponent, "grpc")
     short = preset if game is None else None
     other = "defender" if role == "invader" else "invader"
     opponents = [opponent] if isinstance(opponent, str) else list(opponent)
@@ -277,6 +300,8 @@ def batch_request(
     )
     if seed is not None:
         req.seed = int(seed)
+    if reproducible:
+        req.reproducible = True
     return req
 
 
@@ -363,6 +388,19 @@ def admin_metadata(admin_token: Optional[str]) -> Optional[tuple[tuple[str, str]
     return (("x-admin-token", admin_token),) if admin_token is not None else None
 
 
+def owner_metadata(
+    owner_token: Optional[str], admin_token: Optional[str]
+) -> Optional[tuple[tuple[str, str], ...]]:
+    """The metadata of a cancel: the owner token as ``authorization: Bearer``, the
+    operator's ``x-admin-token``, either or both (None when neither is given)."""
+    md: tuple[tuple[str, str], ...] = ()
+    if owner_token is not None:
+        md += (("authorization", f"Bearer {owner_token}"),)
+    if admin_token is not None:
+        md += (("x-admin-token", admin_token),)
+    return md or None
+
+
 def no_next_match() -> TerritoryError:
     """What ``next_match`` raises over gRPC (there is no long-poll)."""
     return TerritoryError(
@@ -438,6 +476,8 @@ class GrpcClient(Client):
         # Resource (``matches/m_1``) -> the gRPC address of the replica that owns it.
         self._owners = Owners()
         self._auth: dict[str, tuple[tuple[str, str], ...]] = {}
+        # The owner tokens of the tournaments and trainings this client created.
+        self._owner_tokens = OwnerTokens()
 
     def _md(self, token: Optional[str]) -> Optional[tuple[tuple[str, str], ...]]:
         if token is None:
@@ -527,13 +567,15 @@ class GrpcClient(Client):
         seed: Optional[int] = None,
         move_deadline_ms: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
+        reproducible: bool = False,
     ) -> CreatedMatch:
-        req = match_request(preset, invader, defender, seed, move_deadline_ms, game)
+        req = match_request(preset, invader, defender, seed, move_deadline_ms, game, reproducible)
         return cv.created_from_pb(self._call("_matches", "CreateMatch", req))
 
     def step(
         self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
     ) -> StepResult:
+        check_step(match_id, token, action, "grpc")
         req = step_request(match_id, action, expected_step)
         r = self._call("_matches", "Step", req, self._md(token), _match_key(match_id))
         return cv.step_from_pb(r.result)
@@ -578,14 +620,17 @@ class GrpcClient(Client):
         record: Optional[str] = None,
         game: Optional[Mapping[str, Any]] = None,
         engine: Optional[str] = None,
+        reproducible: bool = False,
     ) -> "BatchSession":
         """Creates a batch on a ``PlayBatch`` stream (see :class:`BatchSession`):
         ``num_matches`` matches (1 to 1024) in which the agent plays ``role`` against
         ``opponent`` (one policy for every match, or a list of one per match; a reference
         algorithm name such as ``"minimax-q"`` is expanded as for :meth:`create_match`).
-        Match i draws from seed ``seed + i``. ``record``: ``"full"``, ``"summary"`` (the
-        default) or ``"none"``. The batch is closed when the stream ends."""
-        req = batch_request(preset, num_matches, role, opponent, seed, record, game)
+        Match i's starts draw from seed ``seed + i``; with ``reproducible=True`` its
+        opponent's moves too (and a reset with a seed replays them), otherwise from a
+        secret key of the match. ``record``: ``"full"``, ``"summary"`` (the default) or
+        ``"none"``. The batch is closed when the stream ends."""
+        req = batch_request(preset, num_matches, role, opponent, seed, record, game, reproducible)
         return BatchSession(self, create=req, engine=engine)
 
     def join_batch(
@@ -643,7 +688,21 @@ class GrpcClient(Client):
             preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
         )
         md = admin_metadata(admin_token)
-        return cv.training_from_pb(self._call("_trainings", "StartTraining", req, md).training)
+        r = self._call("_trainings", "StartTraining", req, md)
+        started = cv.training_from_pb(r.training, r.owner_token)
+        self._owner_tokens.remember("training", started.id, started.owner_token)
+        return started
+
+    def cancel_training(
+        self,
+        training_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
+    ) -> Training:
+        token = self._owner_tokens.pick("training", training_id, owner_token)
+        req = pb.CancelTrainingRequest(id=training_id)
+        md = owner_metadata(token, admin_token)
+        return cv.training_from_pb(self._call("_trainings", "CancelTraining", req, md).training)
 
     def get_training(self, training_id: str) -> Training:
         r = self._call("_trainings", "GetTraining", pb.GetTrainingRequest(id=training_id))
@@ -710,9 +769,11 @@ class GrpcClient(Client):
             preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game
         )
         md = admin_metadata(admin_token)
-        return cv.created_tournament_from_pb(
+        created = cv.created_tournament_from_pb(
             self._call("_tournaments", "CreateTournament", req, md)
         )
+        self._owner_tokens.remember("tournament", created.id, created.owner_token)
+        return created
 
     def get_tournament(self, tournament_id: str) -> Tournament:
         req = pb.GetTournamentRequest(id=tournament_id)
@@ -724,9 +785,13 @@ class GrpcClient(Client):
         return [cv.tournament_from_pb(t) for t in r.tournaments]
 
     def cancel_tournament(
-        self, tournament_id: str, *, admin_token: Optional[str] = None
+        self,
+        tournament_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
     ) -> Tournament:
-        md = admin_metadata(admin_token)
+        token = self._owner_tokens.pick("tournament", tournament_id, owner_token)
+        md = owner_metadata(token, admin_token)
         req = pb.CancelTournamentRequest(id=tournament_id)
         r = self._call("_tournaments", "CancelTournament", req, md, _tournament_key(tournament_id))
         return cv.tournament_from_pb(r.tournament)
@@ -912,15 +977,13 @@ def redirect_target(error: TerritoryError) -> Optional[str]:
     return None
 
 
-def _action(action: str) -> int:
-    try:
-        return cv.ACTION_VALUES[action]
-    except KeyError:
-        raise TerritoryError(
-            "unknown_action",
-            f"unknown action {action!r}; actions are {', '.join(cv.ACTION_VALUES)}",
-            transport="grpc",
-        ) from None
+def _action(action: str, transport: str = "grpc") -> int:
+    """The proto ``Action`` value of an action name; anything else is refused here as
+    ``unknown_action`` (INVALID_ARGUMENT), as the REST server refuses it."""
+    value = cv.ACTION_VALUES.get(action) if isinstance(action, str) else None
+    if value is None:
+        raise unknown_action(action, transport)
+    return value
 
 
 _END = object()
@@ -1333,9 +1396,11 @@ class PlaySession:
 
     def submit(self, action: str, *, expected_step: Optional[int] = None) -> None:
         """Sends the seat's action for the current move; :meth:`receive` gets its result."""
+        if not isinstance(action, str):
+            raise unknown_action(action, "stream")
         request = self._acts.get(action) if expected_step is None else None
         if request is None:
-            m = pb.PlayRequest(act=pb.PlayRequest.Act(action=_action(action)))
+            m = pb.PlayRequest(act=pb.PlayRequest.Act(action=_action(action, "stream")))
             if expected_step is not None:
                 m.act.expected_step = expected_step
             request = (m, None)
@@ -1354,9 +1419,9 @@ class PlaySession:
 
     def act_raw(self, action: str) -> Any:
         """:meth:`act` without the conversion: the ``territory.v1.StepResult`` message."""
-        request = self._acts.get(action)
+        request = self._acts.get(action) if isinstance(action, str) else None
         if request is None:
-            _action(action)
+            _action(action, "stream")
         self._put(request)  # type: ignore[arg-type]
         return self._answer("step")
 
@@ -1454,7 +1519,8 @@ class BatchSession:
     takes a batch made over REST. Then :meth:`step` plays one action index per match
     (into ``batch.actions``) and returns the :class:`~territory_client.BatchObservations`
     (columns as NumPy arrays), :meth:`reset` starts a new episode in every match (with
-    ``seed``: match i draws anew from ``seed + i``) and :meth:`close` closes every match.
+    ``seed``: match i's starts draw anew from ``seed + i``, and its opponent's moves in a
+    reproducible batch) and :meth:`close` closes every match.
 
     A finished episode's match starts its next one at the next step (entry ``reset``,
     reward 0, its action ignored: Gymnasium's ``NEXT_STEP`` autoreset). A refused step
@@ -1685,7 +1751,8 @@ class BatchSession:
 
     def reset(self, seed: Optional[int] = None) -> BatchObservations:
         """Starts a new episode in every open match (one being played is recorded as
-        abandoned); with ``seed``, match i first draws anew from seed ``seed + i``."""
+        abandoned); with ``seed``, match i's starts first draw anew from seed
+        ``seed + i`` (and its opponent's moves, in a reproducible batch)."""
         if seed is None:
             message, data = self._reset
         else:

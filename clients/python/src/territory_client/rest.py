@@ -17,13 +17,21 @@ from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
 from urllib.parse import quote, urlencode, urlsplit
 
 from . import _convert as cv
-from .address import DEFAULT_REST, not_rest_error, rest_url
+from .address import (
+    BODY_LIMIT,
+    DEFAULT_REST,
+    is_refused,
+    not_rest_error,
+    refused_advice,
+    rest_url,
+)
 from .base import (
     REMOTE,
     Agent,
     Client,
     EntrantsArg,
     LearnerArg,
+    OwnerTokens,
     check_batch_args,
     choose,
     compete_summary,
@@ -40,7 +48,7 @@ from ._redirect import (
     too_many_hops,
 )
 from ._takeover import DEFAULT_TAKEOVER_TIMEOUT, Takeover, at_owner, cut_note, lost
-from .errors import TerritoryError, parse_retry_after
+from .errors import TerritoryError, check_opponent, check_seats, check_step, parse_retry_after
 from .types import (
     FINAL_TOURNAMENT_STATUSES,
     Assignment,
@@ -101,6 +109,8 @@ class RestClient(Client):
         self._lock = threading.Lock()
         # Resource -> the base URL of the replica that owns it, once redirected there.
         self._owners = Owners()
+        # The owner tokens of the tournaments and trainings this client created.
+        self._owner_tokens = OwnerTokens()
         # Encoded step bodies, one per action (a step is the hot path).
         self._step_bodies = {a: json.dumps({"action": a}).encode() for a in cv.ACTION_VALUES}
 
@@ -156,13 +166,19 @@ class RestClient(Client):
                 if getattr(conn, "_read_timeout", self.timeout) != want:
                     conn.sock.settimeout(want)  # a long-poll waits longer than a call
                     conn._read_timeout = want  # type: ignore[attr-defined]
-                conn.request(method, origin.prefix + path, body=body, headers=headers)
+                try:
+                    conn.request(method, origin.prefix + path, body=body, headers=headers)
+                except _STALE as unsent:
+                    if body is None or len(body) <= BODY_LIMIT:
+                        raise
+                    return self._early_reply(conn, unsent)
                 return conn.getresponse()
             except _STALE as e:
                 self._drop(origin)
                 if fresh or attempt == 1:
                     # A port that resets HTTP/1.1 requests may be the gRPC port: say so.
-                    raise not_rest_error(what, origin.host, origin.port, e) from e
+                    size = len(body) if body is not None else 0
+                    raise not_rest_error(what, origin.host, origin.port, e, size) from e
             except ssl.SSLError as e:
                 self._drop(origin)
                 raise TerritoryError(
@@ -176,8 +192,26 @@ class RestClient(Client):
                 raise not_rest_error(what, origin.host, origin.port, e) from e
             except (OSError, http.client.HTTPException) as e:
                 self._drop(origin)
-                raise TerritoryError("connection_failed", f"{what}: {e}", transport="rest") from e
+                advice = refused_advice("rest") if is_refused(e) else ""
+                raise TerritoryError(
+                    "connection_failed", f"{what}: {e}{advice}", transport="rest"
+                ) from e
         raise AssertionError("unreachable")
+
+    @staticmethod
+    def _early_reply(
+        conn: http.client.HTTPConnection, unsent: BaseException
+    ) -> http.client.HTTPResponse:
+        """The reply to a request whose body could not all be sent: a server refuses a
+        body past its limit (413 ``body_too_large``) and closes the connection without
+        reading the rest, so sending it fails after the answer has arrived. The
+        connection is not kept. Where no reply can be read, the send's error again."""
+        try:
+            resp = conn.getresponse()
+        except (OSError, http.client.HTTPException):
+            raise unsent from None
+        resp.will_close = True
+        return resp
 
     def _request(
         self,
@@ -204,8 +238,11 @@ class RestClient(Client):
                 payload = resp.read()
             except (OSError, http.client.HTTPException) as e:
                 self._drop(origin)
+                advice = refused_advice("rest") if is_refused(e) else ""
                 error = TerritoryError(
-                    "connection_failed", f"{method} {origin.base}{at}: {e}", transport="rest"
+                    "connection_failed",
+                    f"{method} {origin.base}{at}: {e}{advice}",
+                    transport="rest",
                 )
                 if hops == 0 and owner is not None:
                     self._owners.forget(resource_of(path), owner)
@@ -306,13 +343,15 @@ class RestClient(Client):
         seed: Optional[int] = None,
         move_deadline_ms: Optional[int] = None,
         game: Optional[Mapping[str, Any]] = None,
+        reproducible: bool = False,
     ) -> CreatedMatch:
-        body = match_body(preset, invader, defender, seed, move_deadline_ms, game)
+        body = match_body(preset, invader, defender, seed, move_deadline_ms, game, reproducible)
         return cv.created_from_json(self._call("POST", "/v1/matches", body))
 
     def step(
         self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
     ) -> StepResult:
+        check_step(match_id, token, action, "rest")
         raw = self._step_bodies.get(action) if expected_step is None else None
         if raw is None:
             raw = step_body(action, expected_step)
@@ -351,14 +390,17 @@ class RestClient(Client):
         seed: Optional[int] = None,
         record: Optional[str] = None,
         game: Optional[Mapping[str, Any]] = None,
+        reproducible: bool = False,
     ) -> CreatedBatch:
         """``POST /v1/batches``: ``num_matches`` matches (1 to 1024) in which the agent
         plays ``role`` against ``opponent`` (one policy for every match, or a list of one
         per match; a reference algorithm name such as ``"minimax-q"`` is expanded as for
-        :meth:`create_match`). Match i draws from seed ``seed + i``. ``record``:
+        :meth:`create_match`). Match i's starts draw from seed ``seed + i``; with
+        ``reproducible=True`` its opponent's moves too (and :meth:`reset_batch` with a
+        seed replays them), otherwise from a secret key of the match. ``record``:
         ``"full"``, ``"summary"`` (the server's default) or ``"none"``. The batch stays
         open until :meth:`close_batch` (or its matches expire)."""
-        body = batch_body(preset, num_matches, role, opponent, seed, record, game)
+        body = batch_body(preset, num_matches, role, opponent, seed, record, game, reproducible)
         return cv.created_batch_from_json(self._call("POST", "/v1/batches", body))
 
     def step_batch(self, batch_id: str, token: str, actions: Any) -> BatchObservations:
@@ -376,7 +418,8 @@ class RestClient(Client):
         self, batch_id: str, token: str, *, seed: Optional[int] = None
     ) -> BatchObservations:
         """``POST /v1/batches/{id}/reset``: a new episode in every open match; with
-        ``seed``, match i first draws anew from seed ``seed + i``."""
+        ``seed``, match i's starts first draw anew from seed ``seed + i`` (and its
+        opponent's moves, in a reproducible batch)."""
         body = {} if seed is None else {"seed": int(seed)}
         reply = self._call("POST", f"/v1/batches/{_seg(batch_id)}/reset", body, token=token)
         return cv.batch_observations_from_json(reply)
@@ -399,6 +442,7 @@ class RestClient(Client):
         seed: Optional[int] = None,
         record: Optional[str] = None,
         game: Optional[Mapping[str, Any]] = None,
+        reproducible: bool = False,
     ) -> "RestBatchSession":
         """A new batch as a session (:class:`RestBatchSession`: ``step``, ``reset``,
         ``close``, as :meth:`GrpcClient.play_batch <territory_client.GrpcClient.play_batch>`
@@ -411,6 +455,7 @@ class RestClient(Client):
             seed=seed,
             record=record,
             game=game,
+            reproducible=reproducible,
         )
         return RestBatchSession(self, created.batch, created.token, created.observations)
 
@@ -448,8 +493,26 @@ class RestClient(Client):
         body = training_body(
             preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
         )
-        return cv.training_from_json(
+        started = cv.training_from_json(
             self._call("POST", "/v1/trainings", body, admin_token=admin_token)
+        )
+        self._owner_tokens.remember("training", started.id, started.owner_token)
+        return started
+
+    def cancel_training(
+        self,
+        training_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
+    ) -> Training:
+        token = self._owner_tokens.pick("training", training_id, owner_token)
+        return cv.training_from_json(
+            self._call(
+                "POST",
+                f"/v1/trainings/{_seg(training_id)}/cancel",
+                token=token,
+                admin_token=admin_token,
+            )
         )
 
     def get_training(self, training_id: str) -> Training:
@@ -539,9 +602,11 @@ class RestClient(Client):
         body = tournament_body(
             preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game
         )
-        return cv.created_tournament_from_json(
+        created = cv.created_tournament_from_json(
             self._call("POST", "/v1/tournaments", body, admin_token=admin_token)
         )
+        self._owner_tokens.remember("tournament", created.id, created.owner_token)
+        return created
 
     def get_tournament(self, tournament_id: str) -> Tournament:
         return cv.tournament_from_json(self._call("GET", f"/v1/tournaments/{_seg(tournament_id)}"))
@@ -551,11 +616,18 @@ class RestClient(Client):
         return [cv.tournament_from_json(t) for t in self._call("GET", path)["tournaments"]]
 
     def cancel_tournament(
-        self, tournament_id: str, *, admin_token: Optional[str] = None
+        self,
+        tournament_id: str,
+        owner_token: Optional[str] = None,
+        admin_token: Optional[str] = None,
     ) -> Tournament:
+        token = self._owner_tokens.pick("tournament", tournament_id, owner_token)
         return cv.tournament_from_json(
             self._call(
-                "POST", f"/v1/tournaments/{_seg(tournament_id)}/cancel", admin_token=admin_token
+                "POST",
+                f"/v1/tournaments/{_seg(tournament_id)}/cancel",
+                token=token,
+                admin_token=admin_token,
             )
         )
 
@@ -869,8 +941,10 @@ def match_body(
     seed: Optional[int],
     move_deadline_ms: Optional[int],
     game: Optional[Mapping[str, Any]],
+    reproducible: bool = False,
 ) -> dict[str, Any]:
     """The body of ``POST /v1/matches``."""
+    check_seats(invader, defender, "rest")
     body: dict[str, Any] = {
         "invader": _seat(invader, preset if game is None else None, "invader"),
         "defender": _seat(defender, preset if game is None else None, "defender"),
@@ -883,6 +957,8 @@ def match_body(
         body["seed"] = seed
     if move_deadline_ms is not None:
         body["move_deadline_ms"] = move_deadline_ms
+    if reproducible:
+        body["reproducible"] = True
     return body
 
 
@@ -894,9 +970,11 @@ def batch_body(
     seed: Optional[int],
     record: Optional[str],
     game: Optional[Mapping[str, Any]],
+    reproducible: bool = False,
 ) -> dict[str, Any]:
     """The body of ``POST /v1/batches``."""
     check_batch_args(role, record)
+    check_opponent("create_batch", opponent, "rest")
     short = preset if game is None else None
     other = "defender" if role == "invader" else "invader"
     body: dict[str, Any] = {"role": role, "num_matches": int(num_matches)}
@@ -912,6 +990,8 @@ def batch_body(
         body["seed"] = int(seed)
     if record is not None:
         body["record"] = record
+    if reproducible:
+        body["reproducible"] = True
     return body
 
 

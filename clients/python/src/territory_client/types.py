@@ -69,9 +69,11 @@ __all__ = [
 ACTIONS: tuple[str, ...] = ("up", "down", "left", "right", "stay")
 #: The two seats, invader first.
 ROLES: tuple[str, ...] = ("invader", "defender")
-#: Training statuses after which a job does not change.
-FINAL_TRAINING_STATUSES = frozenset({"finished", "failed", "interrupted"})
-#: Tournament statuses after which a tournament does not change.
+#: Training statuses after which a job does not change (``queued``, ``running`` and
+#: ``cancelling`` are not final).
+FINAL_TRAINING_STATUSES = frozenset({"finished", "failed", "interrupted", "cancelled"})
+#: Tournament statuses after which a tournament does not change (``pending``,
+#: ``running`` and ``cancelling`` are not final).
 FINAL_TOURNAMENT_STATUSES = frozenset({"finished", "cancelled", "failed"})
 
 
@@ -180,6 +182,8 @@ class Match:
     game: dict[str, Any]
     #: Role -> seat.
     seats: dict[str, SeatInfo]
+    #: The public seed: it fixes every episode's start. It reproduces the server seats'
+    #: moves only when :attr:`reproducible`.
     seed: int
     move_deadline_ms: int
     episode: int
@@ -191,6 +195,14 @@ class Match:
     forfeited_by: Optional[str]
     created_at_ms: int
     updated_at_ms: int
+    #: Whether the server seats' moves draw from the seed too (asked for at creation,
+    #: ``reproducible=True``: such a match is never rated). Otherwise they draw from
+    #: ChaCha20 keyed by a 256-bit secret of the match.
+    reproducible: bool = False
+    #: The hex key of the server seats' ChaCha20 draws: None while a match that is not
+    #: reproducible is open, revealed once it is over (so that it can be replayed
+    #: exactly); always set for a reproducible match (its key derives from the seed).
+    draw_secret: Optional[str] = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -301,7 +313,9 @@ class Training:
     """A training job."""
 
     id: str
-    #: ``queued``, ``running``, ``finished``, ``failed`` or ``interrupted``.
+    #: ``queued``, ``running``, ``finished``, ``failed``, ``interrupted``, ``cancelling``
+    #: (cancelled while running: its worker is stopping) or ``cancelled`` (no policy
+    #: stored).
     status: str
     game: str
     defender: Learner
@@ -315,10 +329,15 @@ class Training:
     error: Optional[str]
     created_at_ms: int
     updated_at_ms: int
+    #: The job's owner token: only in the reply of :meth:`~territory_client.Client.start_training`
+    #: (None in every other result). It cancels the job (the client that started the
+    #: job remembers it and sends it itself).
+    owner_token: Optional[str] = None
 
     @property
     def finished(self) -> bool:
-        """Whether the job will not change any more (finished, failed or interrupted)."""
+        """Whether the job will not change any more (finished, failed, interrupted or
+        cancelled; not while ``cancelling``)."""
         return self.status in FINAL_TRAINING_STATUSES
 
 
@@ -412,6 +431,7 @@ class Tournament:
 
     id: str
     #: ``pending`` (learners training, exploitability computed), ``running``,
+    #: ``cancelling`` (cancelled: its work is stopping, within about a second),
     #: ``finished``, ``cancelled`` or ``failed``.
     status: str
     game_name: str
@@ -435,7 +455,8 @@ class Tournament:
 
     @property
     def finished(self) -> bool:
-        """Whether the tournament will not change any more (finished, cancelled or failed)."""
+        """Whether the tournament will not change any more (finished, cancelled or failed;
+        not while ``cancelling``)."""
         return self.status in FINAL_TOURNAMENT_STATUSES
 
 
@@ -456,6 +477,9 @@ class CreatedTournament:
     id: str
     status: str
     entrants: tuple[CreatedEntrant, ...]
+    #: The tournament's owner token (given only once, here): it cancels the tournament
+    #: (the client that created it remembers it and sends it itself).
+    owner_token: Optional[str] = None
 
     @property
     def tokens(self) -> dict[str, str]:
@@ -605,7 +629,8 @@ class Batch:
     opponents: tuple[str, ...]
     #: ``full``, ``summary`` or ``none``.
     record: str
-    #: The seed of match 0 (match i draws from ``seed + i``).
+    #: The seed of match 0 (match i's starts draw from ``seed + i``; its opponent's
+    #: moves too when :attr:`reproducible`).
     seed: int
     #: The agent's actions: action index k of a step means ``actions[k]``.
     actions: tuple[str, ...]
@@ -616,6 +641,9 @@ class Batch:
     #: Steps played.
     steps: int
     created_at_ms: int
+    #: Whether the opponents' moves draw from the seeds too (``reproducible=True`` at
+    #: creation; then a reset with a seed replays them as well).
+    reproducible: bool = False
 
     @property
     def num_matches(self) -> int:

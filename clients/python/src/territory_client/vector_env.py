@@ -69,6 +69,12 @@ class TerritoryVectorEnv(VectorEnv):
             ``host:port`` url) or ``"rest"`` (the default for ``http(s)://``).
         seed: the seed of the batch when the first :meth:`reset` is given none (the
             server draws one when None).
+        reproducible: whether the batch's opponents draw their moves from the seeds
+            too. None (the default): exactly when the batch is seeded (a seed given to
+            :meth:`reset`, or ``seed`` here), so that a seeded environment plays a
+            reproducible opponent (such matches are never rated); ``True``: always;
+            ``False``: never (a seed fixes the starts only; the opponents draw from a
+            secret key per match, each match's ``draw_secret`` once it is over).
         record: what the server keeps of each finished episode: ``"full"`` (every move),
             ``"summary"`` (the server's default) or ``"none"``.
         game: a full game spec instead of a preset (then give ``preset=None``).
@@ -87,11 +93,13 @@ class TerritoryVectorEnv(VectorEnv):
     episode ended (terminated or truncated) starts its next episode, ignores that
     match's action and returns the new episode's first observation with reward 0 and
     both flags false (``infos["entry"]`` is ``"reset"`` there). ``reset(seed=s)`` seeds
-    every match: match i draws from seed ``s + i``, so it plays exactly as a
-    :class:`~territory_client.TerritoryEnv` reset with seed ``s + i`` against the same
-    opponent, given the same actions. ``reset()`` without a seed starts a new episode in
-    every match (the draws go on). The batch is created at the first reset; a reset after
-    it was closed elsewhere (or expired) goes on in a new batch.
+    every match of a reproducible batch: match i's starts and its opponent's moves draw
+    from seed ``s + i``, so it plays exactly as a :class:`~territory_client.TerritoryEnv`
+    reset with seed ``s + i`` against the same opponent, given the same actions (a seeded
+    reset of a batch that is not reproducible goes on in a new, reproducible batch, unless
+    ``reproducible=False``). ``reset()`` without a seed starts a new episode in every
+    match (the draws go on). The batch is created at the first reset; a reset after it
+    was closed elsewhere (or expired) goes on in a new batch.
 
     ``infos`` are arrays, one entry per match, each with its ``"_key"`` mask (Gymnasium's
     vector convention): ``entry`` (``"moved"``, ``"reset"``, or ``"over"`` for a match
@@ -120,6 +128,7 @@ class TerritoryVectorEnv(VectorEnv):
         *,
         client: Optional[Client] = None,
         engine: Optional[str] = None,
+        reproducible: Optional[bool] = None,
     ) -> None:
         if role not in ROLES:
             raise ValueError(f"role is 'invader' or 'defender', got {role!r}")
@@ -171,6 +180,7 @@ class TerritoryVectorEnv(VectorEnv):
         else:
             self._opponent = [policy_name(o, self.preset, other) for o in opponent]
         self._seed = seed
+        self._reproducible = reproducible
         self._record = record
         self._engine = engine
         self._session: Any = None
@@ -279,6 +289,11 @@ class TerritoryVectorEnv(VectorEnv):
 
     # ----- the batch -----
 
+    def _reproducible_for(self, seed: Optional[int]) -> bool:
+        """Whether a batch seeded with ``seed`` (None: drawn by the server) is opened
+        reproducible."""
+        return (seed is not None) if self._reproducible is None else self._reproducible
+
     def _open(self, seed: Optional[int]) -> BatchObservations:
         kwargs = dict(
             num_matches=self.num_envs,
@@ -287,6 +302,7 @@ class TerritoryVectorEnv(VectorEnv):
             seed=seed,
             record=self._record,
             game=None if self.preset else self.game,
+            reproducible=self._reproducible_for(seed),
         )
         if isinstance(self._client, GrpcClient):
             session = self._client.play_batch(self.preset, engine=self._engine, **kwargs)
@@ -327,6 +343,20 @@ class TerritoryVectorEnv(VectorEnv):
             # The stream ended (a created batch closes with it): go on in a new batch.
             self._session.leave()
             self._session = None
+        if (
+            self._session is not None
+            and seed is not None
+            and self._session.batch.reproducible != self._reproducible_for(seed)
+        ):
+            # A seed reproduces the opponents' moves only in a batch created reproducible
+            # (the server fixes that at creation): go on in a new batch.
+            session, self._session = self._session, None
+            try:
+                session.close()
+            except TerritoryError:
+                pass  # already over, or the stream is gone
+            finally:
+                session.leave()
         o = None
         if self._session is not None:
             try:

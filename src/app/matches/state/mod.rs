@@ -16,7 +16,7 @@ use crate::app::tokens::{self, Refused};
 use crate::app::views::{MatchView, Observation, Score};
 use crate::app::{Now, StoredPolicy};
 use crate::game::{Action, Game, OutcomeKind, Role, StateId};
-use crate::rng::{TerritoryRng, sample};
+use crate::rng::{DrawRng, DrawSecret, TerritoryRng, draws, sample, seed_secret, seeded};
 use crate::store::{EpisodeRecord, MatchRecord};
 
 /// Consecutive missed deadlines that forfeit a match.
@@ -138,15 +138,55 @@ pub(super) enum Pace {
     Moved(Box<Moved>),
 }
 
+/// Where a match's server seats draw their moves from: ChaCha20 keyed by a secret that
+/// nobody outside the server knows while the match is open (revealed in its record once
+/// it is over), or, for a reproducible match, keyed by a secret derived from the public
+/// seed. The public seed fixes only the episodes' starts.
+#[derive(Debug)]
+pub(crate) struct Draws {
+    secret: DrawSecret,
+    reproducible: bool,
+    rng: DrawRng,
+}
+
+impl Draws {
+    /// Draws keyed by `secret` (256 bits from the operating system).
+    pub fn secret(secret: DrawSecret) -> Draws {
+        Draws {
+            secret,
+            reproducible: false,
+            rng: draws(&secret),
+        }
+    }
+
+    /// Draws keyed by [`seed_secret`] of the public `seed`: anyone with the seed can
+    /// compute them.
+    pub fn of_seed(seed: u64) -> Draws {
+        let secret = seed_secret(seed);
+        Draws {
+            secret,
+            reproducible: true,
+            rng: draws(&secret),
+        }
+    }
+
+    /// Whether the key derives from the public seed.
+    pub fn reproducible(&self) -> bool {
+        self.reproducible
+    }
+}
+
 /// What a match is made of when it opens.
 pub(super) struct MatchInit {
     pub id: String,
     pub game: Arc<Game>,
     pub game_name: String,
     pub seats: [Seat; 2],
+    /// The public seed: the episodes' starts draw from it.
     pub seed: u64,
     pub deadline: Duration,
-    pub rng: TerritoryRng,
+    /// The server seats' draws.
+    pub draws: Draws,
     pub paced: Option<Paced>,
     /// A match of a batch, and what the batch keeps of its episodes; `None`: an ordinary
     /// match (every move kept, the record rewritten as it goes).
@@ -162,7 +202,10 @@ pub(super) struct MatchState {
     seats: [Seat; 2],
     seed: u64,
     deadline: Duration,
-    rng: TerritoryRng,
+    /// The episodes' starts, from the public seed.
+    starts: TerritoryRng,
+    /// The server seats' moves.
+    draws: Draws,
     status: MatchStatus,
     forfeited_by: Option<Role>,
     episode: u32,
@@ -199,7 +242,8 @@ impl MatchState {
             seats: init.seats,
             seed: init.seed,
             deadline: init.deadline,
-            rng: init.rng,
+            starts: seeded(init.seed),
+            draws: init.draws,
             status: MatchStatus::Open,
             forfeited_by: None,
             episode: 0,
@@ -303,7 +347,10 @@ impl MatchState {
         match &self.seats[k].kind {
             SeatKind::Policy(p) => {
                 let p = p.clone();
-                Some(sample(&mut self.rng, p.policy.table.probs(self.state)))
+                Some(sample(
+                    &mut self.draws.rng,
+                    p.policy.table.probs(self.state),
+                ))
             }
             SeatKind::Remote { .. } => None,
         }
@@ -570,7 +617,7 @@ impl MatchState {
     fn begin_episode(&mut self, now: Instant) {
         self.episode += 1;
         self.step = 0;
-        self.state = self.game.sample_start(&mut self.rng);
+        self.state = self.game.sample_start(&mut self.starts);
         self.start = self.state;
         self.done = false;
         self.moves.clear();
@@ -636,17 +683,38 @@ impl MatchState {
         self.done
     }
 
-    /// A batch's reset with a seed: the match draws anew from `seed` (as a match created
-    /// with it would), and its next episode starts. Returns the abandoned episode, if the
-    /// match keeps it.
+    /// A batch's reset with a seed: the match's starts draw anew from `seed` (as those of
+    /// a match created with it would; so do its server seats' moves when the match is
+    /// reproducible), and its next episode starts. An episode with no move is started
+    /// again under its own number (the replay skips no number). Returns the abandoned
+    /// episode, if the match keeps it.
     pub fn reseed(&mut self, seed: u64, now: Now) -> Result<Option<EpisodeRecord>, AppError> {
         self.check_open()?;
         self.touch(now.at);
+        let unplayed = !self.done && self.moves.is_empty();
         let abandoned = self.abandon_episode(now.unix_ms);
         self.seed = seed;
-        self.rng = crate::rng::seeded(seed);
+        self.starts = seeded(seed);
+        if self.draws.reproducible {
+            self.draws = Draws::of_seed(seed);
+        }
+        if unplayed {
+            self.episode -= 1;
+        }
         self.begin_episode(now.at);
         Ok(abandoned)
+    }
+
+    /// The key of the server seats' draws, as the match shows it: once the match is over,
+    /// or always for a reproducible match (whose key anyone can derive from its seed).
+    pub fn shown_secret(&self) -> Option<String> {
+        (self.draws.reproducible || !self.status.is_open()).then(|| hex::encode(self.draws.secret))
+    }
+
+    /// The key of the server seats' draws, for the store (the views show it only as
+    /// [`shown_secret`](Self::shown_secret) says).
+    pub fn stored_secret(&self) -> String {
+        hex::encode(self.draws.secret)
     }
 
     /// One match's column of a batch reply for a move it just played.

@@ -2,7 +2,6 @@
 
 use super::*;
 use crate::game::preset;
-use crate::rng::seeded;
 
 const TOKENS: [&str; 2] = ["invader-token", "defender-token"];
 
@@ -37,7 +36,7 @@ fn two_remote(paced: Option<Paced>, now: Now) -> MatchState {
             seats: [remote(TOKENS[0]), remote(TOKENS[1])],
             seed: 1,
             deadline: Duration::from_millis(100),
-            rng: seeded(1),
+            draws: Draws::of_seed(1),
             paced,
             batch: None,
         },
@@ -243,4 +242,38 @@ fn an_ended_match_keeps_its_abandoned_episode_for_readers_until_it_is_stored() {
     let read = st.current_episode().expect("still readable after the end");
     assert_eq!(read, episode);
     assert_eq!(read.number, open.number);
+}
+
+/// A seeded reset (a batch's) of an episode with no move starts it again under its own
+/// number, so the replay skips no episode number; one with a move is abandoned and the
+/// next number follows.
+#[test]
+fn a_seeded_reset_of_an_unplayed_episode_keeps_its_number() {
+    let now = now0();
+    let mut st = two_remote(None, now);
+    assert!(st.reseed(5, now).unwrap().is_none());
+    assert_eq!(st.view(0).episode, 1, "no move yet: still episode 1");
+    let _ = st.act(Role::Invader, Action::Right, None, now).unwrap();
+    let _ = st.act(Role::Defender, Action::Up, None, now).unwrap();
+    let abandoned = st.reseed(6, now).unwrap().expect("one move: kept");
+    assert_eq!(abandoned.number, 1);
+    assert_eq!(st.view(0).episode, 2);
+}
+
+/// The key of the server seats' draws shows once the match is over, never while it is
+/// open (a reproducible match shows it always: it derives from the seed).
+#[test]
+fn the_draw_secret_shows_only_once_the_match_is_over() {
+    let now = now0();
+    let mut secret = two_remote(None, now);
+    secret.draws = Draws::secret([7; 32]);
+    assert_eq!(secret.view(0).draw_secret, None);
+    assert!(!secret.view(0).reproducible);
+    let _ = secret.end(MatchStatus::Closed, None, 5);
+    assert_eq!(secret.view(0).draw_secret, Some(hex::encode([7u8; 32])));
+    let reproducible = two_remote(None, now);
+    assert_eq!(
+        reproducible.view(0).draw_secret,
+        Some(hex::encode(crate::rng::seed_secret(1)))
+    );
 }

@@ -61,6 +61,8 @@ impl MatchState {
             game: self.game.spec().to_json(),
             seats,
             seed: self.seed,
+            reproducible: self.draws.reproducible(),
+            draw_secret: self.shown_secret(),
             move_deadline_ms: self.deadline.as_millis() as u64,
             episode: self.episode,
             step: self.step,
@@ -110,7 +112,8 @@ impl MatchState {
             id: self.id.clone(),
             status: self.status.name().into(),
             spec: serde_json::json!({
-                "game": view.game, "seed": self.seed, "move_deadline_ms": view.move_deadline_ms
+                "game": view.game, "seed": self.seed, "move_deadline_ms": view.move_deadline_ms,
+                "draw_secret": self.stored_secret(), "reproducible": view.reproducible,
             })
             .to_string(),
             summary: serde_json::to_string(&view).expect("a view serialises"),

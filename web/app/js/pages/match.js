@@ -52,7 +52,7 @@ export async function render(root, [id], _query, ctx) {
   root.append(
     h('div', { class: 'split' },
       h('section', { class: 'panel', 'aria-labelledby': 'live-h' },
-        h('h2', { id: 'live-h' }, 'Live ', liveNote),
+        h('h2', { id: 'live-h' }, 'The board ', liveNote),
         live.el,
         h('p', { class: 'legend-line' },
           h('span', { class: 'key invader' }, 'I'), ' invader ',

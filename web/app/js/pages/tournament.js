@@ -1,7 +1,8 @@
 // One tournament: standings per role with the exploitability beside the score, ratings
-// with their uncertainty, the pairwise matrix as a heat map, live while it runs.
+// with their uncertainty, the pairwise matrix as a heat map, live while it runs; its
+// creator's browser (which kept the owner token) may cancel it.
 
-import { api, follow, seg } from '../api.js';
+import { api, follow, ownerToken, seg } from '../api.js';
 import { ticks } from '../chart.js';
 import { h, num, pct, s, showError, when } from '../dom.js';
 
@@ -12,10 +13,18 @@ function ci(st) {
   return st.ci95 ? `[${num(st.ci95[0])}, ${num(st.ci95[1])}]` : '';
 }
 
+// Why a table's order and its ratings may disagree (the command line's tournament
+// prints the same note above its tables).
+const RATING_NOTE = 'Rows are ordered by mean distance; the rating (Bradley-Terry) counts wins against the Nash line, '
+  + 'not distances, so the two orders may differ: a defender wins an episode that ends farther out than '
+  + 'the mean distance of exact Nash play, the invader an episode that ends nearer, and a tie counts half to each.';
+const RATING_TITLE = 'Bradley-Terry rating in logits on wins against the Nash line (an episode is a defender\u2019s win '
+  + 'when it ends farther out than exact Nash play\u2019s mean distance), not on mean distance, so its order may differ from the rows\u2019.';
+
 function standingsTable(role, rows) {
   const better = role === 'defender' ? 'higher' : 'lower';
   return h('div', { class: 'table-wrap' },
-    h('table', { class: 'data standings', id: `standings-${role}` },
+    h('table', { class: 'data standings', id: `standings-${role}`, 'aria-describedby': `standings-${role}-note` },
       h('caption', { class: 'sr-only' }, `${role} standings, best first (${better} mean distance is better)`),
       h('thead', {}, h('tr', {},
         h('th', { scope: 'col', class: 'num' }, '#'),
@@ -24,7 +33,7 @@ function standingsTable(role, rows) {
         h('th', { scope: 'col', class: 'num' }, 'Mean distance'),
         h('th', { scope: 'col', class: 'num' }, '95% CI'),
         h('th', { scope: 'col', class: 'num' }, 'Exploitability'),
-        h('th', { scope: 'col', class: 'num' }, 'Rating ± SE'),
+        h('th', { scope: 'col', class: 'num', title: RATING_TITLE }, 'Rating ± SE'),
         h('th', { scope: 'col', class: 'num' }, 'Capture'),
         h('th', { scope: 'col', class: 'num' }, 'Invasion'),
         h('th', { scope: 'col', class: 'num' }, 'Step cap'),
@@ -182,7 +191,21 @@ export async function render(root, [id], _query, ctx) {
   const progressText = h('span', { id: 'tournament-done' });
   const playing = h('p', { id: 'tournament-playing', class: 'muted', 'aria-live': 'polite' });
   const liveNote = h('span', { class: 'muted' });
-  const cancel = h('button', { type: 'button', class: 'secondary', id: 'tournament-cancel' }, 'Cancel the tournament');
+  // Only its owner (the owner token its creation returned, kept by the browser that
+  // created it) or the operator may cancel it.
+  const token = ownerToken('tournament', id);
+  const cancel = h('button', {
+    type: 'button',
+    class: 'secondary',
+    id: 'tournament-cancel',
+    disabled: !token,
+    'aria-describedby': token ? null : 'tournament-cancel-note',
+  }, 'Cancel the tournament');
+  const cancelNote = token
+    ? null
+    : h('span', { class: 'muted', id: 'tournament-cancel-note' },
+      'Only its creator (the browser that started it) or the server\u2019s operator may cancel this tournament.');
+  const cancelRow = h('div', { class: 'form-actions' }, cancel, cancelNote);
   const standings = h('div', { id: 'standings' });
   const ratings = h('div', { class: 'split', id: 'ratings' });
   const pairwise = h('section', { class: 'panel', 'aria-labelledby': 'pw-h' });
@@ -198,23 +221,42 @@ export async function render(root, [id], _query, ctx) {
         h('dt', {}, 'Progress'), h('dd', {}, progress, ' ', progressText),
         h('dt', {}, 'Created'), h('dd', {}, when(view.created_at_ms))),
       playing,
-      h('div', { class: 'form-actions' }, cancel)),
+      cancelRow),
     standings, ratings, pairwise, entrants);
 
+  // The live stream, once followed; closed when the page shows a final state.
+  let stop = null;
+  function endLive() {
+    if (stop) stop();
+    liveNote.textContent = '';
+  }
+
   cancel.addEventListener('click', async () => {
+    if (!token) return;
     cancel.disabled = true;
     try {
-      show(await api(`/v1/tournaments/${seg(id)}/cancel`, { method: 'POST' }));
+      // Answered at once: cancelling until its work has stopped; the live events then
+      // show it cancelled.
+      const v = await api(`/v1/tournaments/${seg(id)}/cancel`, { method: 'POST', token });
+      show(v);
+      if (FINAL.includes(v.status)) endLive();
     } catch (e) {
       showError(e, 'Cancelling the tournament');
-    } finally {
       cancel.disabled = false;
     }
   });
 
+  let shown = null;
   function show(v) {
     if (!v || !v.standings) return;
-    status.textContent = v.status === 'pending' ? 'pending (training learners, computing exploitability)' : v.status;
+    // A reply or an event older than what is shown does not undo a final state, nor
+    // the cancelling a cancel's reply showed.
+    if (shown && FINAL.includes(shown) && !FINAL.includes(v.status)) return;
+    if (shown === 'cancelling' && !FINAL.includes(v.status) && v.status !== 'cancelling') return;
+    shown = v.status;
+    status.textContent = v.status === 'pending'
+      ? 'pending (training learners, computing exploitability)'
+      : v.status === 'cancelling' ? 'cancelling (its work is stopping)' : v.status;
     if (v.error) status.textContent += `: ${v.error}`;
     status.className = `status status-${v.status}`;
     status.dataset.status = v.status;
@@ -225,12 +267,13 @@ export async function render(root, [id], _query, ctx) {
     progress.max = Math.max(1, p.total);
     progress.value = p.done;
     progressText.textContent = `${p.done} of ${p.total} played`;
-    cancel.hidden = FINAL.includes(v.status);
+    cancelRow.hidden = FINAL.includes(v.status) || v.status === 'cancelling';
     if (FINAL.includes(v.status)) playing.textContent = '';
     const st = v.standings;
     standings.replaceChildren(...['defender', 'invader'].map((role) => h('section', { class: 'panel', 'aria-labelledby': `st-${role}-h` },
       h('h2', { id: `st-${role}-h` }, role === 'defender' ? 'Defenders' : 'Invaders'),
       h('p', { class: 'muted' }, role === 'defender' ? 'Best first: the higher the mean terminal distance, the better.' : 'Best first: the lower the mean terminal distance, the better.'),
+      h('p', { class: 'muted', id: `standings-${role}-note` }, RATING_NOTE),
       standingsTable(role, st[role] || []))));
     ratings.replaceChildren(...['defender', 'invader'].map((role) => h('section', { class: 'panel', 'aria-labelledby': `rt-${role}-h` },
       h('h2', { id: `rt-${role}-h` }, `${role === 'defender' ? 'Defender' : 'Invader'} ratings`),
@@ -246,7 +289,7 @@ export async function render(root, [id], _query, ctx) {
   show(view);
   if (FINAL.includes(view.status)) return;
   liveNote.textContent = '(live)';
-  const stop = follow(`/v1/tournaments/${seg(id)}/events`, {
+  stop = follow(`/v1/tournaments/${seg(id)}/events`, {
     tournament: (v) => {
       show(v);
       if (FINAL.includes(v.status)) {

@@ -1,6 +1,6 @@
 // Tournaments: a form that starts a round robin between policies, and the list.
 
-import { api } from '../api.js';
+import { api, rememberOwner } from '../api.js';
 import { field, h, replaceRows, select, showError, when } from '../dom.js';
 
 const REFRESH_MS = 3000;
@@ -95,6 +95,8 @@ export async function render(root, _params, _query, ctx) {
     submit.disabled = true;
     try {
       const t = await api('/v1/tournaments', { body });
+      // Its owner token cancels it: kept for the tournament's page.
+      rememberOwner('tournament', t.id, t.owner_token);
       location.hash = `#/tournaments/${encodeURIComponent(t.id)}`;
     } catch (e) {
       showError(e, 'Starting the tournament');

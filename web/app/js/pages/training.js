@@ -2,13 +2,15 @@
 // distance of the tests against iterations; the start-state probabilities of each player
 // against iterations, with the exact Nash probabilities for comparison; NashConv, both
 // policies' exploitability summed, computed exactly by the solver at each test, from the
-// start and over every start), live while it runs.
+// start and over every start), live while it runs; the browser that started it (which
+// kept the owner token) may cancel it.
 
-import { api, follow, seg } from '../api.js';
+import { api, follow, ownerToken, seg } from '../api.js';
 import { lineChart } from '../chart.js';
 import { h, num, pct, showError, when } from '../dom.js';
 
-const FINAL = ['finished', 'failed', 'interrupted'];
+const FINAL = ['finished', 'failed', 'interrupted', 'cancelled'];
+const RENDER_MS = 250;
 
 function learnerText(l) {
   const params = Object.entries(l.params || {});
@@ -61,6 +63,21 @@ export async function render(root, [id], _query, ctx) {
   const charts = h('div', { class: 'split', id: 'training-charts' });
   const starts = h('div', { class: 'split', id: 'training-start-charts' });
   const liveNote = h('span', { class: 'muted' });
+  // Only its owner (the owner token its creation returned, kept by the browser that
+  // started it) or the operator may cancel it.
+  const token = ownerToken('training', id);
+  const cancel = h('button', {
+    type: 'button',
+    class: 'secondary',
+    id: 'training-cancel',
+    disabled: !token,
+    'aria-describedby': token ? null : 'training-cancel-note',
+  }, 'Cancel the training');
+  const cancelNote = token
+    ? null
+    : h('span', { class: 'muted', id: 'training-cancel-note' },
+      'Only its creator (the browser that started it) or the server\u2019s operator may cancel this training.');
+  const cancelRow = h('div', { class: 'form-actions' }, cancel, cancelNote);
   root.append(
     h('section', { class: 'panel' },
       h('dl', { class: 'facts' },
@@ -72,8 +89,31 @@ export async function render(root, [id], _query, ctx) {
         h('dt', {}, 'Progress'), h('dd', {}, progress, ' ', progressText),
         h('dt', {}, 'Last test'), h('dd', {}, last),
         h('dt', {}, 'Trained policies'), results,
-        h('dt', {}, 'Created'), h('dd', {}, when(job.created_at_ms)))),
+        h('dt', {}, 'Created'), h('dd', {}, when(job.created_at_ms))),
+      cancelRow),
     charts, starts);
+
+  // The live stream, once followed; closed when the page shows a final state.
+  let stop = null;
+  function endLive() {
+    if (stop) stop();
+    liveNote.textContent = '';
+  }
+
+  cancel.addEventListener('click', async () => {
+    if (!token) return;
+    cancel.disabled = true;
+    try {
+      // Answered at once: a running job is cancelling until its worker stops (the live
+      // events then show it cancelled); a queued one is cancelled.
+      const j = await api(`/v1/trainings/${seg(id)}/cancel`, { method: 'POST', token });
+      show(j);
+      if (FINAL.includes(j.status)) endLive();
+    } catch (e) {
+      showError(e, 'Cancelling the training');
+      cancel.disabled = false;
+    }
+  });
 
   let policiesShown = false;
   async function showPolicies(j) {
@@ -96,8 +136,16 @@ export async function render(root, [id], _query, ctx) {
     results.replaceChildren(...links);
   }
 
+  let shown = null;
   function show(j) {
-    status.textContent = j.status;
+    // A reply or an event older than what is shown does not undo a final state, nor
+    // the cancelling a cancel's reply showed.
+    if (shown && FINAL.includes(shown) && !FINAL.includes(j.status)) return;
+    if (shown === 'cancelling' && !FINAL.includes(j.status) && j.status !== 'cancelling') return;
+    shown = j.status;
+    status.textContent = j.status === 'cancelling' ? 'cancelling (its worker is stopping)' : j.status;
+    status.dataset.status = j.status;
+    cancelRow.hidden = FINAL.includes(j.status) || j.status === 'cancelling';
     status.className = `status status-${j.status}`;
     progress.value = j.done;
     progressText.textContent = `${j.done.toLocaleString()} of ${j.iterations.toLocaleString()} iterations`;
@@ -110,7 +158,10 @@ export async function render(root, [id], _query, ctx) {
       last.textContent += `, NashConv ${num(lastPoint.nash_conv, 4)} from the start, ${num(lastPoint.nash_conv_all_starts, 4)} over every start`;
     }
     if (j.error) last.textContent += ` — failed: ${j.error}`;
-    if (!policiesShown) results.textContent = j.status === 'finished' ? '…' : 'when it finishes';
+    if (!policiesShown) {
+      results.textContent = j.status === 'finished' ? '…'
+        : ['cancelling', 'cancelled'].includes(j.status) ? 'none (cancelled before it finished)' : 'when it finishes';
+    }
     const distance = lineChart({
       title: 'Average terminal distance in tests',
       xLabel: 'iterations',
@@ -184,9 +235,24 @@ export async function render(root, [id], _query, ctx) {
   show(job);
   if (FINAL.includes(job.status)) return;
   liveNote.textContent = '(live)';
-  const stop = follow(`/v1/trainings/${seg(id)}/events`, {
+  // A fast job sends a progress event every few milliseconds: the page draws the latest
+  // at most every RENDER_MS (the final state at once), so that it stays responsive.
+  let latest = null;
+  let timer = null;
+  const drawLatest = () => {
+    timer = null;
+    if (latest && latest.status === shown) show(latest);
+    latest = null;
+  };
+  stop = follow(`/v1/trainings/${seg(id)}/events`, {
     progress: (j) => {
-      show(j);
+      if (FINAL.includes(j.status) || j.status !== shown) {
+        latest = null;
+        show(j);
+      } else {
+        latest = j;
+        if (timer === null) timer = setTimeout(drawLatest, RENDER_MS);
+      }
       if (FINAL.includes(j.status)) {
         liveNote.textContent = '';
         return true;
@@ -197,5 +263,8 @@ export async function render(root, [id], _query, ctx) {
     liveNote.textContent = '(not live)';
     showError(e);
   });
-  ctx.onCleanup(stop);
+  ctx.onCleanup(() => {
+    stop();
+    if (timer !== null) clearTimeout(timer);
+  });
 }

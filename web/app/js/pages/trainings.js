@@ -1,6 +1,6 @@
 // Trainings: a form that starts a training job, and the list of jobs.
 
-import { api } from '../api.js';
+import { api, rememberOwner } from '../api.js';
 import { field, h, num, replaceRows, select, showError, when } from '../dom.js';
 
 const REFRESH_MS = 3000;
@@ -70,6 +70,8 @@ export async function render(root, _params, _query, ctx) {
     message.textContent = 'Starting…';
     try {
       const job = await api('/v1/trainings', { body });
+      // Its owner token cancels it: kept for the job's page.
+      rememberOwner('training', job.id, job.owner_token);
       location.hash = `#/trainings/${encodeURIComponent(job.id)}`;
     } catch (e) {
       message.textContent = '';

@@ -48,6 +48,7 @@ class TournamentStatus(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     TOURNAMENT_STATUS_FINISHED: _ClassVar[TournamentStatus]
     TOURNAMENT_STATUS_CANCELLED: _ClassVar[TournamentStatus]
     TOURNAMENT_STATUS_FAILED: _ClassVar[TournamentStatus]
+    TOURNAMENT_STATUS_CANCELLING: _ClassVar[TournamentStatus]
 
 class TrainingStatus(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     __slots__ = ()
@@ -57,6 +58,8 @@ class TrainingStatus(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     TRAINING_STATUS_FINISHED: _ClassVar[TrainingStatus]
     TRAINING_STATUS_FAILED: _ClassVar[TrainingStatus]
     TRAINING_STATUS_INTERRUPTED: _ClassVar[TrainingStatus]
+    TRAINING_STATUS_CANCELLING: _ClassVar[TrainingStatus]
+    TRAINING_STATUS_CANCELLED: _ClassVar[TrainingStatus]
 
 class RecordMode(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     __slots__ = ()
@@ -98,12 +101,15 @@ TOURNAMENT_STATUS_RUNNING: TournamentStatus
 TOURNAMENT_STATUS_FINISHED: TournamentStatus
 TOURNAMENT_STATUS_CANCELLED: TournamentStatus
 TOURNAMENT_STATUS_FAILED: TournamentStatus
+TOURNAMENT_STATUS_CANCELLING: TournamentStatus
 TRAINING_STATUS_UNSPECIFIED: TrainingStatus
 TRAINING_STATUS_QUEUED: TrainingStatus
 TRAINING_STATUS_RUNNING: TrainingStatus
 TRAINING_STATUS_FINISHED: TrainingStatus
 TRAINING_STATUS_FAILED: TrainingStatus
 TRAINING_STATUS_INTERRUPTED: TrainingStatus
+TRAINING_STATUS_CANCELLING: TrainingStatus
+TRAINING_STATUS_CANCELLED: TrainingStatus
 RECORD_MODE_UNSPECIFIED: RecordMode
 RECORD_MODE_FULL: RecordMode
 RECORD_MODE_SUMMARY: RecordMode
@@ -362,6 +368,20 @@ class StartTrainingRequest(_message.Message):
     def __init__(self, game: _Optional[_Union[GameSelector, _Mapping]] = ..., defender: _Optional[_Union[Learner, _Mapping]] = ..., invader: _Optional[_Union[Learner, _Mapping]] = ..., iterations: _Optional[int] = ..., seed: _Optional[int] = ..., eval_every: _Optional[int] = ..., eval_episodes: _Optional[int] = ...) -> None: ...
 
 class StartTrainingResponse(_message.Message):
+    __slots__ = ("training", "owner_token")
+    TRAINING_FIELD_NUMBER: _ClassVar[int]
+    OWNER_TOKEN_FIELD_NUMBER: _ClassVar[int]
+    training: Training
+    owner_token: str
+    def __init__(self, training: _Optional[_Union[Training, _Mapping]] = ..., owner_token: _Optional[str] = ...) -> None: ...
+
+class CancelTrainingRequest(_message.Message):
+    __slots__ = ("id",)
+    ID_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    def __init__(self, id: _Optional[str] = ...) -> None: ...
+
+class CancelTrainingResponse(_message.Message):
     __slots__ = ("training",)
     TRAINING_FIELD_NUMBER: _ClassVar[int]
     training: Training
@@ -521,7 +541,7 @@ class Score(_message.Message):
     def __init__(self, episodes: _Optional[int] = ..., captures: _Optional[int] = ..., invasions: _Optional[int] = ..., truncations: _Optional[int] = ..., abandoned: _Optional[int] = ..., total_distance: _Optional[int] = ..., mean_distance: _Optional[float] = ...) -> None: ...
 
 class Match(_message.Message):
-    __slots__ = ("id", "status", "game_name", "game_json", "seats", "seed", "move_deadline_ms", "episode", "step", "invader", "defender", "done", "score", "forfeited_by", "created_at_ms", "updated_at_ms")
+    __slots__ = ("id", "status", "game_name", "game_json", "seats", "seed", "move_deadline_ms", "episode", "step", "invader", "defender", "done", "score", "forfeited_by", "created_at_ms", "updated_at_ms", "reproducible", "draw_secret")
     ID_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     GAME_NAME_FIELD_NUMBER: _ClassVar[int]
@@ -538,6 +558,8 @@ class Match(_message.Message):
     FORFEITED_BY_FIELD_NUMBER: _ClassVar[int]
     CREATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
     UPDATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
+    REPRODUCIBLE_FIELD_NUMBER: _ClassVar[int]
+    DRAW_SECRET_FIELD_NUMBER: _ClassVar[int]
     id: str
     status: MatchStatus
     game_name: str
@@ -554,21 +576,25 @@ class Match(_message.Message):
     forfeited_by: Role
     created_at_ms: int
     updated_at_ms: int
-    def __init__(self, id: _Optional[str] = ..., status: _Optional[_Union[MatchStatus, str]] = ..., game_name: _Optional[str] = ..., game_json: _Optional[str] = ..., seats: _Optional[_Iterable[_Union[SeatInfo, _Mapping]]] = ..., seed: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ..., episode: _Optional[int] = ..., step: _Optional[int] = ..., invader: _Optional[_Union[Cell, _Mapping]] = ..., defender: _Optional[_Union[Cell, _Mapping]] = ..., done: _Optional[bool] = ..., score: _Optional[_Union[Score, _Mapping]] = ..., forfeited_by: _Optional[_Union[Role, str]] = ..., created_at_ms: _Optional[int] = ..., updated_at_ms: _Optional[int] = ...) -> None: ...
+    reproducible: bool
+    draw_secret: str
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[_Union[MatchStatus, str]] = ..., game_name: _Optional[str] = ..., game_json: _Optional[str] = ..., seats: _Optional[_Iterable[_Union[SeatInfo, _Mapping]]] = ..., seed: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ..., episode: _Optional[int] = ..., step: _Optional[int] = ..., invader: _Optional[_Union[Cell, _Mapping]] = ..., defender: _Optional[_Union[Cell, _Mapping]] = ..., done: _Optional[bool] = ..., score: _Optional[_Union[Score, _Mapping]] = ..., forfeited_by: _Optional[_Union[Role, str]] = ..., created_at_ms: _Optional[int] = ..., updated_at_ms: _Optional[int] = ..., reproducible: _Optional[bool] = ..., draw_secret: _Optional[str] = ...) -> None: ...
 
 class CreateMatchRequest(_message.Message):
-    __slots__ = ("game", "invader", "defender", "seed", "move_deadline_ms")
+    __slots__ = ("game", "invader", "defender", "seed", "move_deadline_ms", "reproducible")
     GAME_FIELD_NUMBER: _ClassVar[int]
     INVADER_FIELD_NUMBER: _ClassVar[int]
     DEFENDER_FIELD_NUMBER: _ClassVar[int]
     SEED_FIELD_NUMBER: _ClassVar[int]
     MOVE_DEADLINE_MS_FIELD_NUMBER: _ClassVar[int]
+    REPRODUCIBLE_FIELD_NUMBER: _ClassVar[int]
     game: GameSelector
     invader: Seat
     defender: Seat
     seed: int
     move_deadline_ms: int
-    def __init__(self, game: _Optional[_Union[GameSelector, _Mapping]] = ..., invader: _Optional[_Union[Seat, _Mapping]] = ..., defender: _Optional[_Union[Seat, _Mapping]] = ..., seed: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ...) -> None: ...
+    reproducible: bool
+    def __init__(self, game: _Optional[_Union[GameSelector, _Mapping]] = ..., invader: _Optional[_Union[Seat, _Mapping]] = ..., defender: _Optional[_Union[Seat, _Mapping]] = ..., seed: _Optional[int] = ..., move_deadline_ms: _Optional[int] = ..., reproducible: _Optional[bool] = ...) -> None: ...
 
 class CreateMatchResponse(_message.Message):
     __slots__ = ("id", "seats", "observation", "observations")
@@ -765,23 +791,25 @@ class PlayResponse(_message.Message):
     def __init__(self, seq: _Optional[int] = ..., joined: _Optional[_Union[PlayResponse.Joined, _Mapping]] = ..., step: _Optional[_Union[StepResult, _Mapping]] = ..., observation: _Optional[_Union[Observation, _Mapping]] = ..., error: _Optional[_Union[PlayError, _Mapping]] = ..., end: _Optional[_Union[PlayResponse.End, _Mapping]] = ...) -> None: ...
 
 class CreateBatchRequest(_message.Message):
-    __slots__ = ("game", "role", "opponents", "num_matches", "seed", "record")
+    __slots__ = ("game", "role", "opponents", "num_matches", "seed", "record", "reproducible")
     GAME_FIELD_NUMBER: _ClassVar[int]
     ROLE_FIELD_NUMBER: _ClassVar[int]
     OPPONENTS_FIELD_NUMBER: _ClassVar[int]
     NUM_MATCHES_FIELD_NUMBER: _ClassVar[int]
     SEED_FIELD_NUMBER: _ClassVar[int]
     RECORD_FIELD_NUMBER: _ClassVar[int]
+    REPRODUCIBLE_FIELD_NUMBER: _ClassVar[int]
     game: GameSelector
     role: Role
     opponents: _containers.RepeatedScalarFieldContainer[str]
     num_matches: int
     seed: int
     record: RecordMode
-    def __init__(self, game: _Optional[_Union[GameSelector, _Mapping]] = ..., role: _Optional[_Union[Role, str]] = ..., opponents: _Optional[_Iterable[str]] = ..., num_matches: _Optional[int] = ..., seed: _Optional[int] = ..., record: _Optional[_Union[RecordMode, str]] = ...) -> None: ...
+    reproducible: bool
+    def __init__(self, game: _Optional[_Union[GameSelector, _Mapping]] = ..., role: _Optional[_Union[Role, str]] = ..., opponents: _Optional[_Iterable[str]] = ..., num_matches: _Optional[int] = ..., seed: _Optional[int] = ..., record: _Optional[_Union[RecordMode, str]] = ..., reproducible: _Optional[bool] = ...) -> None: ...
 
 class Batch(_message.Message):
-    __slots__ = ("id", "role", "game_name", "game_json", "match_ids", "opponents", "record", "seed", "actions", "opponent_actions", "open_matches", "steps", "created_at_ms")
+    __slots__ = ("id", "role", "game_name", "game_json", "match_ids", "opponents", "record", "seed", "actions", "opponent_actions", "open_matches", "steps", "created_at_ms", "reproducible")
     ID_FIELD_NUMBER: _ClassVar[int]
     ROLE_FIELD_NUMBER: _ClassVar[int]
     GAME_NAME_FIELD_NUMBER: _ClassVar[int]
@@ -795,6 +823,7 @@ class Batch(_message.Message):
     OPEN_MATCHES_FIELD_NUMBER: _ClassVar[int]
     STEPS_FIELD_NUMBER: _ClassVar[int]
     CREATED_AT_MS_FIELD_NUMBER: _ClassVar[int]
+    REPRODUCIBLE_FIELD_NUMBER: _ClassVar[int]
     id: str
     role: Role
     game_name: str
@@ -808,7 +837,8 @@ class Batch(_message.Message):
     open_matches: int
     steps: int
     created_at_ms: int
-    def __init__(self, id: _Optional[str] = ..., role: _Optional[_Union[Role, str]] = ..., game_name: _Optional[str] = ..., game_json: _Optional[str] = ..., match_ids: _Optional[_Iterable[str]] = ..., opponents: _Optional[_Iterable[str]] = ..., record: _Optional[_Union[RecordMode, str]] = ..., seed: _Optional[int] = ..., actions: _Optional[_Iterable[_Union[Action, str]]] = ..., opponent_actions: _Optional[_Iterable[_Union[Action, str]]] = ..., open_matches: _Optional[int] = ..., steps: _Optional[int] = ..., created_at_ms: _Optional[int] = ...) -> None: ...
+    reproducible: bool
+    def __init__(self, id: _Optional[str] = ..., role: _Optional[_Union[Role, str]] = ..., game_name: _Optional[str] = ..., game_json: _Optional[str] = ..., match_ids: _Optional[_Iterable[str]] = ..., opponents: _Optional[_Iterable[str]] = ..., record: _Optional[_Union[RecordMode, str]] = ..., seed: _Optional[int] = ..., actions: _Optional[_Iterable[_Union[Action, str]]] = ..., opponent_actions: _Optional[_Iterable[_Union[Action, str]]] = ..., open_matches: _Optional[int] = ..., steps: _Optional[int] = ..., created_at_ms: _Optional[int] = ..., reproducible: _Optional[bool] = ...) -> None: ...
 
 class BatchObservations(_message.Message):
     __slots__ = ("entry", "state_id", "episode", "step", "reward", "terminated", "truncated", "outcome", "distance", "opponent_action", "errors")
@@ -997,16 +1027,18 @@ class CreatedEntrant(_message.Message):
     def __init__(self, name: _Optional[str] = ..., kind: _Optional[str] = ..., token: _Optional[str] = ...) -> None: ...
 
 class CreateTournamentResponse(_message.Message):
-    __slots__ = ("id", "status", "entrants", "status_enum")
+    __slots__ = ("id", "status", "entrants", "status_enum", "owner_token")
     ID_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
     ENTRANTS_FIELD_NUMBER: _ClassVar[int]
     STATUS_ENUM_FIELD_NUMBER: _ClassVar[int]
+    OWNER_TOKEN_FIELD_NUMBER: _ClassVar[int]
     id: str
     status: str
     entrants: _containers.RepeatedCompositeFieldContainer[CreatedEntrant]
     status_enum: TournamentStatus
-    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., entrants: _Optional[_Iterable[_Union[CreatedEntrant, _Mapping]]] = ..., status_enum: _Optional[_Union[TournamentStatus, str]] = ...) -> None: ...
+    owner_token: str
+    def __init__(self, id: _Optional[str] = ..., status: _Optional[str] = ..., entrants: _Optional[_Iterable[_Union[CreatedEntrant, _Mapping]]] = ..., status_enum: _Optional[_Union[TournamentStatus, str]] = ..., owner_token: _Optional[str] = ...) -> None: ...
 
 class GetTournamentRequest(_message.Message):
     __slots__ = ("id",)

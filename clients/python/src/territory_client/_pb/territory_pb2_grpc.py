@@ -404,6 +404,11 @@ class TrainingsStub:
                 request_serializer=territory_dot_v1_dot_territory__pb2.WatchTrainingRequest.SerializeToString,
                 response_deserializer=territory_dot_v1_dot_territory__pb2.WatchTrainingResponse.FromString,
                 _registered_method=True)
+        self.CancelTraining = channel.unary_unary(
+                '/territory.v1.Trainings/CancelTraining',
+                request_serializer=territory_dot_v1_dot_territory__pb2.CancelTrainingRequest.SerializeToString,
+                response_deserializer=territory_dot_v1_dot_territory__pb2.CancelTrainingResponse.FromString,
+                _registered_method=True)
 
 
 class TrainingsServicer:
@@ -442,6 +447,14 @@ class TrainingsServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def CancelTraining(self, request, context):
+        """Cancels a queued or running job: the owner token of its creation in `authorization`,
+        or the operator's `x-admin-token`. Answers at once; the job stops within a second.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_TrainingsServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -464,6 +477,11 @@ def add_TrainingsServicer_to_server(servicer, server):
                     servicer.WatchTraining,
                     request_deserializer=territory_dot_v1_dot_territory__pb2.WatchTrainingRequest.FromString,
                     response_serializer=territory_dot_v1_dot_territory__pb2.WatchTrainingResponse.SerializeToString,
+            ),
+            'CancelTraining': grpc.unary_unary_rpc_method_handler(
+                    servicer.CancelTraining,
+                    request_deserializer=territory_dot_v1_dot_territory__pb2.CancelTrainingRequest.FromString,
+                    response_serializer=territory_dot_v1_dot_territory__pb2.CancelTrainingResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -578,6 +596,33 @@ class Trainings:
             '/territory.v1.Trainings/WatchTraining',
             territory_dot_v1_dot_territory__pb2.WatchTrainingRequest.SerializeToString,
             territory_dot_v1_dot_territory__pb2.WatchTrainingResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def CancelTraining(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/territory.v1.Trainings/CancelTraining',
+            territory_dot_v1_dot_territory__pb2.CancelTrainingRequest.SerializeToString,
+            territory_dot_v1_dot_territory__pb2.CancelTrainingResponse.FromString,
             options,
             channel_credentials,
             insecure,
@@ -1296,7 +1341,9 @@ class TournamentsServicer:
         raise NotImplementedError('Method not implemented!')
 
     def CancelTournament(self, request, context):
-        """Cancels a running tournament (stored pairings stay).
+        """Cancels a running tournament (stored pairings stay): the owner token of its creation
+        in `authorization`, or the operator's `x-admin-token`. Answers at once, `cancelling`
+        until its work has stopped.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
