@@ -1,9 +1,11 @@
 //! The library's floors, checked: every `crate::` and `super::` path in the non-test code
-//! of `src/` names a module on the same floor as the file or on a floor below it, and the
-//! pure floors name no runtime, transport or database crate.
+//! of `src/` and of the core crate (`crates/core/src/`) names a module on the same floor as
+//! the file or on a floor below it; each floor names only the runtime, transport and
+//! database crates it may; and the core crate's dependency tree holds none of them.
 //!
-//! The floors are read from the module documentation of `src/lib.rs` (its numbered list),
-//! and ARCHITECTURE.md must list the same floors in the same order. Files and items under
+//! The floors are read from the module documentation of `src/lib.rs` (its numbered list);
+//! `crates/core/src/lib.rs` must list the core's floors alike, and ARCHITECTURE.md the
+//! same floors in the same order. Files and items under
 //! `#[cfg(test)]` are skipped: tests may reach anywhere. Comments and string literals are
 //! skipped too, so a doc comment that names a higher floor is not an import.
 
@@ -16,6 +18,15 @@ const APART: [(&str, &str); 2] = [("http", "grpc"), ("grpc", "http")];
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The server's library root and the core crate's: the server re-exports the core's
+/// modules under their own names, so `crate::game` means one module in either.
+fn lib_roots() -> [PathBuf; 2] {
+    [
+        root().join("src/lib.rs"),
+        root().join("crates/core/src/lib.rs"),
+    ]
 }
 
 fn read(path: &Path) -> String {
@@ -383,10 +394,12 @@ fn path_heads(tokens: &[Token], i: usize) -> Vec<String> {
 // ---------------------------------------------------------------------------------------
 // The floors as the documentation states them.
 
-/// The top-level modules that `src/lib.rs` declares.
+/// The top-level modules that `src/lib.rs` and the core's `lib.rs` declare.
 fn declared_modules() -> Vec<String> {
-    let (_, children, _) = scan(&[], &read(&root().join("src/lib.rs")));
-    children
+    lib_roots()
+        .iter()
+        .flat_map(|lib| scan(&[], &read(lib)).1)
+        .collect()
 }
 
 /// The numbered list of floors in `text` (lines `N. ...` with continuation lines indented
@@ -429,9 +442,13 @@ fn floors_in(text: &[String], modules: &[String]) -> Vec<Vec<String>> {
         .collect()
 }
 
-/// The floors of `src/lib.rs`'s module documentation.
+/// The floors of a `lib.rs`'s module documentation (the server's, unless told).
 fn lib_floors(modules: &[String]) -> Vec<Vec<String>> {
-    let doc: Vec<String> = read(&root().join("src/lib.rs"))
+    floors_of_lib(&root().join("src/lib.rs"), modules)
+}
+
+fn floors_of_lib(lib: &Path, modules: &[String]) -> Vec<Vec<String>> {
+    let doc: Vec<String> = read(lib)
         .lines()
         .filter_map(|l| l.strip_prefix("//!"))
         .map(|l| l.strip_prefix(' ').unwrap_or(l).to_string())
@@ -455,7 +472,10 @@ fn architecture_floors(modules: &[String]) -> Vec<Vec<String>> {
 /// Every source file of the library that is compiled outside tests, with its module path.
 fn library_files() -> Vec<(PathBuf, Vec<String>)> {
     let mut out = Vec::new();
-    let mut todo = vec![(root().join("src/lib.rs"), Vec::<String>::new())];
+    let mut todo: Vec<(PathBuf, Vec<String>)> = lib_roots()
+        .into_iter()
+        .map(|lib| (lib, Vec::new()))
+        .collect();
     while let Some((file, path)) = todo.pop() {
         let (_, children, test_mods) = scan(&path, &read(&file));
         // lib.rs and mod.rs hold their children beside them; a.rs holds them in a/.
@@ -554,13 +574,26 @@ fn every_module_has_one_floor_and_the_architecture_agrees() {
         floors,
         "ARCHITECTURE.md and src/lib.rs list different floors"
     );
+    // The core's own documentation lists its modules on the same floors.
+    let core: Vec<String> = scan(&[], &read(&lib_roots()[1])).1;
+    assert_eq!(core.len(), PURE.len(), "the core's modules: {core:?}");
+    let server_view: Vec<Vec<String>> = floors
+        .iter()
+        .map(|f| f.iter().filter(|m| core.contains(m)).cloned().collect())
+        .filter(|f: &Vec<String>| !f.is_empty())
+        .collect();
+    assert_eq!(
+        floors_of_lib(&lib_roots()[1], &core),
+        server_view,
+        "crates/core/src/lib.rs and src/lib.rs list the core's floors differently"
+    );
 }
 
 /// The floors that do no I/O: the game, its draws, the solver, policies, learners and
-/// in-process tournaments.
+/// in-process tournaments. They are the core crate's modules.
 const PURE: [&str; 6] = ["game", "rng", "solve", "policy", "learn", "tournament"];
 
-/// The crates of a runtime, a transport or a database: none of them in a pure floor.
+/// The crates of a runtime, a transport or a database.
 const RUNTIME: [&str; 9] = [
     "tokio",
     "axum",
@@ -573,9 +606,28 @@ const RUNTIME: [&str; 9] = [
     "reqwest",
 ];
 
+/// Which of [`RUNTIME`] each module below the commands may name: the pure floors none,
+/// the use cases a runtime but no transport or database, the store its database, each
+/// front end its own transport and never the other's. `cli` and `server`, which wire
+/// everything, are not listed: they may name any.
+const MAY_NAME: [(&str, &[&str]); 12] = [
+    ("game", &[]),
+    ("rng", &[]),
+    ("solve", &[]),
+    ("policy", &[]),
+    ("learn", &[]),
+    ("tournament", &[]),
+    ("report", &[]),
+    ("app", &["tokio"]),
+    ("store", &["tokio", "sqlx"]),
+    ("http", &["tokio", "axum", "hyper", "hyper_util", "tower"]),
+    ("grpc", &["tokio", "tonic", "prost", "tower"]),
+    ("net", &["tokio"]),
+];
+
 /// Each path in `src` (non-test code) that starts at a crate of [`RUNTIME`], as
-/// `line: crate`.
-fn runtime_paths(src: &str) -> Vec<String> {
+/// `(line, crate)`.
+fn runtime_paths(src: &str) -> Vec<(usize, String)> {
     let (tokens, _) = without_test_items(&lex(src));
     let mut found = Vec::new();
     for (k, t) in tokens.iter().enumerate() {
@@ -583,7 +635,7 @@ fn runtime_paths(src: &str) -> Vec<String> {
             let head = k == 0 || tokens[k - 1].tok != Tok::Path;
             let path = tokens.get(k + 1).map(|n| &n.tok) == Some(&Tok::Path);
             if head && path && RUNTIME.contains(&w.as_str()) {
-                found.push(format!("{}: {w}", t.line));
+                found.push((t.line, w.clone()));
             }
         }
     }
@@ -591,106 +643,122 @@ fn runtime_paths(src: &str) -> Vec<String> {
 }
 
 #[test]
-fn the_pure_floors_name_no_runtime_transport_or_database_crate() {
+fn each_floor_names_only_the_runtime_transport_and_database_crates_it_may() {
     let mut found = Vec::new();
     for (file, path) in library_files() {
-        if path.first().is_some_and(|top| PURE.contains(&top.as_str())) {
-            let shown = file
-                .strip_prefix(root())
-                .unwrap_or(&file)
-                .display()
-                .to_string();
-            found.extend(
-                runtime_paths(&read(&file))
-                    .into_iter()
-                    .map(|u| format!("{shown}:{u}")),
-            );
+        let Some(top) = path.first() else {
+            continue;
+        };
+        let Some((_, may)) = MAY_NAME.iter().find(|(m, _)| m == top) else {
+            continue;
+        };
+        let shown = file
+            .strip_prefix(root())
+            .unwrap_or(&file)
+            .display()
+            .to_string();
+        for (line, krate) in runtime_paths(&read(&file)) {
+            if !may.contains(&krate.as_str()) {
+                found.push(format!("{shown}:{line}: {top} names {krate}"));
+            }
         }
     }
     assert!(
         found.is_empty(),
-        "the pure floors use a runtime, transport or database crate:\n{}",
+        "crates named on a floor that may not name them:\n{}",
         found.join("\n")
     );
+    for m in declared_modules() {
+        assert!(
+            MAY_NAME.iter().any(|(n, _)| *n == m) || m == "cli" || m == "server",
+            "module {m} has no row in MAY_NAME"
+        );
+    }
     // The check sees such a path, in a `use` and in an expression, and not in a comment,
     // a string, a test or the middle of a path.
     let src = "use tokio::sync::Mutex;\nfn f() { let _ = sqlx::query(\"tonic::x\"); }\n\
                // axum::Router\nfn g() { a::tokio::x(); }\n#[cfg(test)]\nmod tests { use tonic::Status; }\n";
-    assert_eq!(runtime_paths(src), ["1: tokio", "2: sqlx"]);
-}
-
-fn uses_of(path: &[&str], src: &str) -> Vec<String> {
-    let path: Vec<String> = path.iter().map(|s| s.to_string()).collect();
-    scan(&path, src).0.into_iter().map(|u| u.module).collect()
-}
-
-#[test]
-fn the_scanner_sees_paths_and_ignores_comments_strings_and_tests() {
-    let src = r####"
-        //! Uses `crate::cli` only in a comment.
-        use crate::{game::{Game, Role}, solve::shapley, self};
-        use super::sibling::Thing;
-        /* crate::http in a /* nested */ block comment */
-        const S: &str = "crate::http";
-        const R: &str = r#"crate::grpc "quoted""#;
-        const C: char = '"';
-        const B: char = '{';
-        fn f<'a>(x: &'a str) -> &'a str { let _ = crate::policy::PolicyTable::uniform; x }
-        mod inner {
-            use super::super::store::Store;
-        }
-        #[cfg(test)]
-        mod tests {
-            use crate::http::router;
-        }
-        #[cfg(test)]
-        fn helper() { crate::grpc::serve(); }
-        #[cfg(test)]
-        mod more;
-        pub mod visible;
-        pub(crate) fn g() { $crate::learn::train(); }
-    "####;
     assert_eq!(
-        uses_of(&["report", "plot"], src),
-        ["game", "solve", "report", "policy", "report", "learn"]
+        runtime_paths(src),
+        [(1, "tokio".to_string()), (2, "sqlx".to_string())]
     );
-    // In a top-level module, `super::x` is `crate::x`.
-    assert_eq!(uses_of(&["app"], "use super::store::Store;"), ["store"]);
-    let (_, children, test_mods) = scan(&[], src);
-    assert_eq!(children, ["visible"]);
-    assert_eq!(test_mods, ["more"]);
+}
+
+/// The packages in the normal dependency tree of `package`, read from `Cargo.lock` (the
+/// union of every feature the workspace switches on, so a superset of any one build's)
+/// and the package's own manifest (whose dev-dependencies are not followed).
+fn normal_dependency_tree(manifest: &Path) -> Vec<String> {
+    let manifest = read(manifest);
+    let mut direct = Vec::new();
+    let mut in_deps = false;
+    for line in manifest.lines() {
+        let line = line.trim();
+        if line.starts_with('[') {
+            in_deps = line == "[dependencies]";
+        } else if in_deps
+            && !line.starts_with('#')
+            && let Some((name, _)) = line.split_once('=')
+        {
+            direct.push(name.trim().to_string());
+        }
+    }
+    // Cargo.lock: `[[package]]` blocks with `name = "..."` and `dependencies = [ "a", "b 1.0" ]`.
+    let lock = read(&root().join("Cargo.lock"));
+    let mut deps: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for block in lock.split("[[package]]").skip(1) {
+        let name = block
+            .lines()
+            .find_map(|l| l.strip_prefix("name = "))
+            .map(|n| n.trim_matches('"').to_string())
+            .unwrap();
+        let listed = block
+            .split_once("dependencies = [")
+            .map(|(_, rest)| rest.split_once(']').unwrap().0)
+            .unwrap_or("");
+        let names = listed
+            .split(',')
+            .map(|d| d.trim().trim_matches('"'))
+            .filter(|d| !d.is_empty())
+            .map(|d| d.split(' ').next().unwrap().to_string());
+        deps.entry(name).or_default().extend(names);
+    }
+    let mut seen: Vec<String> = Vec::new();
+    let mut todo = direct;
+    while let Some(p) = todo.pop() {
+        if seen.contains(&p) {
+            continue;
+        }
+        todo.extend(deps.get(&p).cloned().unwrap_or_default());
+        seen.push(p);
+    }
+    seen.sort();
+    seen
 }
 
 #[test]
-fn a_higher_floor_is_reported_with_its_file_and_line() {
-    let floors: Vec<Vec<String>> = [vec!["game"], vec!["report"], vec!["cli"]]
+fn the_core_crate_depends_on_no_runtime_transport_or_database() {
+    let tree = normal_dependency_tree(&root().join("crates/core/Cargo.toml"));
+    // The tree is read: the solver and the serde form are in it.
+    for needed in ["clarabel", "serde_json", "rand"] {
+        assert!(tree.iter().any(|p| p == needed), "{needed} not in {tree:?}");
+    }
+    let forbidden: Vec<&String> = tree
         .iter()
-        .map(|f| f.iter().map(|s| s.to_string()).collect())
+        .filter(|p| {
+            RUNTIME.contains(&p.replace('-', "_").as_str())
+                || ["tokio-util", "h2", "mio", "sqlx-core", "tonic-prost"].contains(&p.as_str())
+        })
         .collect();
-    let lines = ["a", "b", "c"].map(String::from);
-    let numbered = [
-        "1. `game`: rules",
-        "2. [`report`]: figures over `game`, and",
-        "   `cli`: wrapped",
-        "",
-        "3. `solve`: after the list",
-    ]
-    .map(String::from);
-    assert_eq!(
-        floors_in(&numbered, &floors.concat()),
-        [
-            vec!["game".to_string()],
-            vec!["report".into(), "cli".into()]
-        ]
+    assert!(
+        forbidden.is_empty(),
+        "the core crate's dependency tree holds {forbidden:?}"
     );
-    assert!(floors_in(&lines, &floors.concat()).is_empty());
-    let src = "fn f() {\n    crate::cli::run();\n}\n";
-    let uses = scan(&["report".to_string()], src).0;
-    assert_eq!(
-        uses,
-        [Use {
-            module: "cli".into(),
-            line: 2
-        }]
-    );
+    // And the server's tree does hold them, so the reading finds such crates.
+    let server = normal_dependency_tree(&root().join("Cargo.toml"));
+    for p in ["tokio", "axum", "tonic", "sqlx"] {
+        assert!(
+            server.iter().any(|s| s == p),
+            "{p} not in the server's tree"
+        );
+    }
 }

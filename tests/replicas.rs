@@ -1094,10 +1094,14 @@ async fn a_replica_paused_past_its_lease_ends_the_matches_the_others_interrupted
     .await;
     // The renewal that noticed the pause ends the matches first and logs after, and its
     // line reaches this test through a reader thread: wait for it.
-    eventually(Duration::from_secs(10), "the owner noticed its pause", || async {
-        a.logged("this replica's lease expired before it was renewed")
-            .then_some(())
-    })
+    eventually(
+        Duration::from_secs(10),
+        "the owner noticed its pause",
+        || async {
+            a.logged("this replica's lease expired before it was renewed")
+                .then_some(())
+        },
+    )
     .await;
     assert_eq!(stored().await, "interrupted");
     let m = get(&format!("{}/v1/matches/{id}", b.http)).await;

@@ -53,7 +53,8 @@ impl Default for TrainConfig {
 }
 
 /// One test during learning.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CurvePoint {
     /// Iterations done when the test ran.
     pub iteration: u64,

@@ -2,19 +2,20 @@
 //! simultaneous step. Pure: no I/O, no clock, randomness only as an argument.
 //!
 //! ```
-//! use territory::game::{preset, Action, Game, OutcomeKind};
+//! use territory_core::game::{preset, Action, Game, OutcomeKind};
 //!
 //! let game = Game::new(preset("paper-2x2").unwrap());
 //! let s1 = game.start_state().unwrap();
 //! // The invader steps right onto the defender's new cell: captured one cell from the territory.
-//! let i = game.action_index(territory::game::Role::Invader, Action::Right).unwrap();
-//! let d = game.action_index(territory::game::Role::Defender, Action::Up).unwrap();
+//! let i = game.action_index(territory_core::game::Role::Invader, Action::Right).unwrap();
+//! let d = game.action_index(territory_core::game::Role::Defender, Action::Up).unwrap();
 //! let step = game.step(s1, i, d);
 //! assert_eq!(step.outcome.kind, OutcomeKind::Capture);
 //! assert_eq!(step.outcome.distance, 1);
 //! assert_eq!(step.outcome.defender_reward, 1.0);
 //! ```
 
+#[cfg(feature = "openapi")]
 mod schema;
 mod spec;
 
@@ -32,9 +33,8 @@ use crate::rng::below;
 pub type StateId = u32;
 
 /// How a step left the game.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, utoipa::ToSchema,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "lowercase")]
 pub enum OutcomeKind {
     /// The game goes on.

@@ -13,7 +13,8 @@ use super::{
 use crate::game::{Game, Role};
 
 /// The algorithms a player can run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum Algorithm {
     /// Minimax-Q, Littman 1994 (learns).
     #[serde(rename = "minimax-q")]
@@ -134,14 +135,15 @@ pub enum LearnError {
 }
 
 /// An algorithm and the parameters that differ from its defaults.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct LearnerSpec {
     /// The algorithm.
     pub algorithm: Algorithm,
     /// Parameters (JSON object; omitted ones take the algorithm's defaults).
     #[serde(default)]
-    #[schema(value_type = Object)]
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub params: serde_json::Map<String, serde_json::Value>,
 }
 

@@ -63,7 +63,8 @@ pub fn pairing_seed(seed: u64, index: u32) -> u64 {
 }
 
 /// What a pairing produced.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct PairingResult {
     /// Episodes played to their end (capture, invasion or the step cap).
     pub episodes: u32,
@@ -272,7 +273,8 @@ impl EntrantInfo {
 }
 
 /// One row of a role's standings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Standing {
     /// The entrant.
     pub name: String,
@@ -301,7 +303,8 @@ pub struct Standing {
 }
 
 /// Mean terminal distances by pairing: row = the defending entrant, column = the invader.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Pairwise {
     /// Entrant names, in entry order (rows and columns).
     pub entrants: Vec<String>,

@@ -16,7 +16,7 @@
 //! [`solve`] validates its input and picks one of the two.
 //!
 //! ```
-//! use territory::solve::matrix::{solve, solve_small};
+//! use territory_core::solve::matrix::{solve, solve_small};
 //!
 //! // Matching pennies.
 //! let m = [1.0, -1.0, -1.0, 1.0];

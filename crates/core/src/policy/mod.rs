@@ -138,23 +138,24 @@ pub enum PolicyError {
 /// Every live state of the game appears once, with a distribution over the role's actions
 /// (in the order of `actions`) that sums to 1; `hash` (optional on upload) is checked
 /// against the content.
-#[derive(Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-#[schema(as = PolicyDocument)]
+#[cfg_attr(feature = "openapi", schema(as = PolicyDocument))]
 pub struct PolicyFile {
     /// Always `territory-policy/v1`.
-    #[schema(pattern = "^territory-policy/v1$")]
+    #[cfg_attr(feature = "openapi", schema(pattern = "^territory-policy/v1$"))]
     pub format: String,
     /// The role it plays.
     pub role: Role,
     /// The game it was made for.
-    #[schema(value_type = GameSpec)]
+    #[cfg_attr(feature = "openapi", schema(value_type = GameSpec))]
     pub game: serde_json::Value,
     /// The algorithm that made it (free text, e.g. `minimax-q` or `my-agent`).
     pub algorithm: String,
     /// Learner parameters (a JSON object, free-form).
     #[serde(default)]
-    #[schema(value_type = Option<Object>)]
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Object>))]
     pub parameters: Option<serde_json::Map<String, serde_json::Value>>,
     /// Training iterations.
     #[serde(default)]
@@ -163,27 +164,28 @@ pub struct PolicyFile {
     #[serde(default)]
     pub seed: u64,
     /// The role's actions, in the game's order; `probs` follow this order.
-    #[schema(min_items = 1)]
+    #[cfg_attr(feature = "openapi", schema(min_items = 1))]
     pub actions: Vec<Action>,
     /// One entry per live state of the game.
     pub states: Vec<StateEntry>,
     /// `sha256:<hex>` of the content; checked when present.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    #[schema(pattern = "^sha256:[0-9a-f]{64}$")]
+    #[cfg_attr(feature = "openapi", schema(pattern = "^sha256:[0-9a-f]{64}$"))]
     pub hash: Option<String>,
 }
 
 /// One state of a policy document: both cells and the action distribution there.
-#[derive(Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
-#[schema(as = PolicyState)]
+#[cfg_attr(feature = "openapi", schema(as = PolicyState))]
 pub struct StateEntry {
     /// The invader's cell.
     pub invader: Cell,
     /// The defender's cell.
     pub defender: Cell,
     /// Probabilities of the role's actions, in the order of the document's `actions`.
-    #[schema(min_items = 1)]
+    #[cfg_attr(feature = "openapi", schema(min_items = 1))]
     pub probs: Vec<f64>,
 }
 
