@@ -18,7 +18,8 @@
 //! 3. [`learn`]: the learners and the training loop (pure, in the core; randomness is
 //!    passed in). [`tournament`]: round robins of fixed policies, standings and ratings
 //!    (pure, in the core). [`store`]: durable records behind one trait (SQLite, or
-//!    PostgreSQL shared by replicas).
+//!    PostgreSQL shared by replicas). [`states`]: the statuses and kinds of matches,
+//!    tournaments and trainings, as enums with the names the wire and the store write.
 //! 4. [`app`]: the use cases. [`report`]: figures (SVG, PNG), learning curves (CSV) and
 //!    the paper reproduction.
 //! 5. [`http`]: the REST front end (axum). [`grpc`]: the gRPC front end (tonic). Both are
@@ -36,4 +37,5 @@ pub mod http;
 pub mod net;
 pub mod report;
 pub mod server;
+pub mod states;
 pub mod store;

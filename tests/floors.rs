@@ -608,9 +608,10 @@ const RUNTIME: [&str; 9] = [
 
 /// Which of [`RUNTIME`] each module below the commands may name: the pure floors none,
 /// the use cases a runtime but no transport or database, the store its database, each
-/// front end its own transport and never the other's. `cli` and `server`, which wire
+/// front end its own transport and never the other's, the acceptor the runtime and the
+/// gRPC server's connection trait. `cli` and `server`, which wire
 /// everything, are not listed: they may name any.
-const MAY_NAME: [(&str, &[&str]); 12] = [
+const MAY_NAME: [(&str, &[&str]); 13] = [
     ("game", &[]),
     ("rng", &[]),
     ("solve", &[]),
@@ -620,9 +621,11 @@ const MAY_NAME: [(&str, &[&str]); 12] = [
     ("report", &[]),
     ("app", &["tokio"]),
     ("store", &["tokio", "sqlx"]),
+    ("states", &[]),
     ("http", &["tokio", "axum", "hyper", "hyper_util", "tower"]),
     ("grpc", &["tokio", "tonic", "prost", "tower"]),
-    ("net", &["tokio"]),
+    // It hands the gRPC server its accepted connections (`tonic`'s `Connected`).
+    ("net", &["tokio", "tonic"]),
 ];
 
 /// Each path in `src` (non-test code) that starts at a crate of [`RUNTIME`], as
@@ -761,4 +764,58 @@ fn the_core_crate_depends_on_no_runtime_transport_or_database() {
             "{p} not in the server's tree"
         );
     }
+}
+
+/// Each status or kind word of the use cases' enums written as an SQL string literal
+/// (`'open'`) in `src`, as `line: word`.
+fn status_literals(src: &str) -> Vec<String> {
+    use territory::states::{
+        EntrantKindName, EpisodeOutcome, MatchStatus, SeatKind, TournamentStatus, TrainingStatus,
+    };
+    let mut words: Vec<&str> = Vec::new();
+    words.extend(MatchStatus::ALL.iter().map(|s| s.name()));
+    words.extend(TournamentStatus::ALL.iter().map(|s| s.name()));
+    words.extend(TrainingStatus::ALL.iter().map(|s| s.name()));
+    words.extend(EpisodeOutcome::ALL.iter().map(|s| s.name()));
+    words.extend(SeatKind::ALL.iter().map(|s| s.name()));
+    words.extend(EntrantKindName::ALL.iter().map(|s| s.name()));
+    words.sort();
+    words.dedup();
+    let mut found = Vec::new();
+    for (n, line) in src.lines().enumerate() {
+        for w in &words {
+            if line.contains(&format!("'{w}'")) {
+                found.push(format!("{}: {w}", n + 1));
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn the_store_writes_no_status_word_in_its_sql() {
+    let dir = root().join("src/store");
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        // The conformance suite writes records as a use case would; the migrations
+        // (per dialect, in their own folders) are not SQL built in Rust.
+        if path.extension().is_some_and(|e| e == "rs") && !path.ends_with("tests.rs") {
+            let shown = path.strip_prefix(root()).unwrap().display().to_string();
+            found.extend(
+                status_literals(&read(&path))
+                    .into_iter()
+                    .map(|f| format!("{shown}:{f}")),
+            );
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "status words written in the store's SQL (build them from the enums in src/states.rs):\n{}",
+        found.join("\n")
+    );
+    assert_eq!(
+        status_literals("x\n\"WHERE status = 'open' OR kind IN ('remote')\""),
+        ["2: open", "2: remote"]
+    );
 }

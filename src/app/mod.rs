@@ -15,7 +15,6 @@ mod metrics;
 mod policies;
 mod replicas;
 mod solutions;
-pub mod states;
 mod tokens;
 mod tournaments;
 mod trainings;
@@ -27,6 +26,10 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+pub use crate::states::{
+    BatchEntry, EntrantKindName, EpisodeOutcome, MatchStatus, RecordMode, SeatKind,
+    TournamentStatus, TrainingStatus,
+};
 pub use connections::{
     Admission, ConnectionLimits, Connections, HEALTH_ONLY, Slot, is_health_check,
     too_many_connections,
@@ -39,10 +42,6 @@ pub use matches::{
 pub use metrics::{CONTENT_TYPE as METRICS_CONTENT_TYPE, Metrics};
 pub use policies::{REFERENCE_SEED, StoredPolicy, policy_id, reference_budget, reference_policies};
 pub use replicas::ReplicaConfig;
-pub use states::{
-    BatchEntry, EntrantKindName, EpisodeOutcome, MatchStatus, RecordMode, SeatKind,
-    TournamentStatus, TrainingStatus,
-};
 pub use tournaments::{
     Agent, AgentMessage, CompeteEvent, EntrantKind, EntrantSession, MAX_POLL_WAIT, Stop,
     TournamentEvent, TournamentFollower, TournamentRequest, Turn,

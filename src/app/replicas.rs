@@ -32,8 +32,8 @@ use std::time::Duration;
 use tokio::sync::Notify;
 
 use super::error::AppError;
-use super::states::MatchStatus;
 use super::{App, Owner, now_ms, random_hex};
+use crate::states::MatchStatus;
 use crate::store::{LeaseKind, ReplicaRecord, Work};
 
 /// How a server takes part in a deployment of several on one database.

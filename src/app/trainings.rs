@@ -11,13 +11,13 @@ use tokio::sync::{Semaphore, watch};
 
 use super::error::{AppError, ErrorCode, ErrorKind};
 use super::limits::{Caller, Held};
-use super::states::TrainingStatus;
 use super::views::{CreatedTraining, TrainingView};
 use super::{App, AppConfig, GameInput, game_name, now_ms, random_hex, tokens};
 use crate::game::{Game, Role};
 use crate::learn::{
     AnyLearner, LearnerSpec, TrainConfig, build_learner, train_until, trained_policy,
 };
+use crate::states::TrainingStatus;
 use crate::store::TrainingRecord;
 
 /// A request to train a defender and an invader against each other.

@@ -6,12 +6,12 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use super::states::{
+use crate::game::{Action, Cell, GameSpec, OutcomeKind, Role};
+use crate::learn::{CurvePoint, LearnerSpec};
+use crate::states::{
     BatchEntry, EntrantKindName, EpisodeOutcome, MatchStatus, RecordMode, SeatKind,
     TournamentStatus, TrainingStatus,
 };
-use crate::game::{Action, Cell, GameSpec, OutcomeKind, Role};
-use crate::learn::{CurvePoint, LearnerSpec};
 
 /// What one seat sees.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]

@@ -24,7 +24,7 @@ use sqlx::postgres::{PgArguments, PgConnectOptions, PgPoolOptions, Postgres};
 use sqlx::query::Query;
 use sqlx::{ConnectOptions, PgConnection};
 
-use super::sql::{SQL, Statements, claim_work};
+use super::sql::{SQL, Statements, claim};
 use super::{
     EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PairingWorkRecord,
     PolicyRecord, ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
@@ -39,30 +39,9 @@ static PG: LazyLock<Statements> = LazyLock::new(|| SQL.numbered());
 
 /// The claim of each kind of work: the candidate row locked, and skipped by a concurrent
 /// claimer, so that two replicas claiming at once take two different items.
-static CLAIM_TRAINING: LazyLock<String> = LazyLock::new(|| {
-    super::sql::numbered(&claim_work(
-        "trainings",
-        "training",
-        "w.status IN ('queued', 'running', 'cancelling')",
-        "FOR UPDATE OF w SKIP LOCKED",
-    ))
-});
-static CLAIM_TOURNAMENT: LazyLock<String> = LazyLock::new(|| {
-    super::sql::numbered(&claim_work(
-        "tournaments",
-        "tournament",
-        "w.status IN ('pending', 'running', 'cancelling')",
-        "FOR UPDATE OF w SKIP LOCKED",
-    ))
-});
-
-static CLAIM_PAIRING: LazyLock<String> = LazyLock::new(|| {
-    super::sql::numbered(&claim_work(
-        "pairing_work",
-        "pairing",
-        "TRUE",
-        "FOR UPDATE OF w SKIP LOCKED",
-    ))
+static CLAIMS: LazyLock<[String; 3]> = LazyLock::new(|| {
+    [Work::Training, Work::Tournament, Work::Pairing]
+        .map(|w| super::sql::numbered(&claim(w, "FOR UPDATE OF w SKIP LOCKED")))
 });
 
 /// The channel on which every server of the database hears of a tournament written.
@@ -356,23 +335,19 @@ impl Store for PgStore {
     }
 
     async fn close_open_matches(&self, status: &str, now_ms: i64) -> StoreResult<u64> {
-        let done =
-            sqlx::query("UPDATE matches SET status = $1, updated_at_ms = $2 WHERE status = 'open'")
-                .bind(status)
-                .bind(now_ms)
-                .execute(&self.pool)
-                .await?;
+        let done = sqlx::query(PG.close_open_matches.as_str())
+            .bind(status)
+            .bind(now_ms)
+            .execute(&self.pool)
+            .await?;
         Ok(done.rows_affected())
     }
 
     async fn interrupt_trainings(&self, now_ms: i64) -> StoreResult<u64> {
-        let done = sqlx::query(
-            "UPDATE trainings SET status = 'interrupted', updated_at_ms = $1 \
-             WHERE status IN ('queued', 'running')",
-        )
-        .bind(now_ms)
-        .execute(&self.pool)
-        .await?;
+        let done = sqlx::query(PG.interrupt_trainings.as_str())
+            .bind(now_ms)
+            .execute(&self.pool)
+            .await?;
         Ok(done.rows_affected())
     }
 
@@ -593,9 +568,9 @@ impl Store for PgStore {
         until_ms: i64,
     ) -> StoreResult<Option<String>> {
         let sql = match work {
-            Work::Training => CLAIM_TRAINING.as_str(),
-            Work::Tournament => CLAIM_TOURNAMENT.as_str(),
-            Work::Pairing => CLAIM_PAIRING.as_str(),
+            Work::Training => CLAIMS[0].as_str(),
+            Work::Tournament => CLAIMS[1].as_str(),
+            Work::Pairing => CLAIMS[2].as_str(),
         };
         Ok(sqlx::query_scalar(sql)
             .bind(now_ms)

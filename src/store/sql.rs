@@ -6,6 +6,9 @@
 
 use std::sync::LazyLock;
 
+use super::{LeaseKind, Work};
+use crate::states::{MatchStatus, TournamentStatus, TrainingStatus};
+
 /// A table, written down once: every statement on it is built from this column list, and
 /// its record type reads the same names through `sqlx::FromRow`.
 pub(super) struct Table {
@@ -212,13 +215,48 @@ pub(super) struct Statements {
     pub(super) take_pairing_work: String,
     pub(super) drop_pairing_work: String,
     pub(super) withdraw_pairing_work: String,
+    pub(super) close_open_matches: String,
+    pub(super) interrupt_trainings: String,
+}
+
+/// `'a', 'b'`: names as SQL string literals. Every status or lease kind in a statement
+/// comes from its enum through here, so no status word is written in the store's SQL.
+fn quoted(names: &[&str]) -> String {
+    names
+        .iter()
+        .map(|n| format!("'{n}'"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The claim of each kind of work (binds: now, owner, until, now), `lock` appended to the
+/// candidate's query as [`claim_work`] says.
+pub(super) fn claim(work: Work, lock: &str) -> String {
+    let (table, filter) = match work {
+        Work::Training => (
+            "trainings",
+            format!(
+                "w.status IN ({})",
+                quoted(&TrainingStatus::CLAIMABLE.map(TrainingStatus::name))
+            ),
+        ),
+        Work::Tournament => (
+            "tournaments",
+            format!(
+                "w.status IN ({})",
+                quoted(&TournamentStatus::CLAIMABLE.map(TournamentStatus::name))
+            ),
+        ),
+        Work::Pairing => ("pairing_work", "1 = 1".to_string()),
+    };
+    claim_work(table, work.lease().name(), &filter, lock)
 }
 
 /// A claim of the oldest row `w` of `table` that passes `filter` and which nobody holds a
 /// live lease of kind `kind` on. Binds: now, owner, until, now. `lock` is appended to the
 /// candidate's query (PostgreSQL's `FOR UPDATE SKIP LOCKED`: two claimers at once pick
 /// different rows; SQLite has one writer at a time and takes none).
-pub(super) fn claim_work(table: &str, kind: &str, filter: &str, lock: &str) -> String {
+fn claim_work(table: &str, kind: &str, filter: &str, lock: &str) -> String {
     format!(
         "WITH pick AS (SELECT w.id FROM {table} w WHERE {filter} \
          AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.kind = '{kind}' AND l.id = w.id \
@@ -242,9 +280,11 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
     // Nor does a record that is over become open again: a stale `open` record (a batch
     // reset racing its close) never overwrites the final one.
     upsert_match: format!(
-        "{} WHERE matches.status <> 'interrupted' \
-         AND (matches.status = 'open' OR excluded.status <> 'open')",
-        MATCHES.upsert()
+        "{} WHERE matches.status <> {interrupted} \
+         AND (matches.status = {open} OR excluded.status <> {open})",
+        MATCHES.upsert(),
+        interrupted = quoted(&[MatchStatus::Interrupted.name()]),
+        open = quoted(&[MatchStatus::Open.name()]),
     ),
     match_by_id: MATCHES.select("WHERE id = ?"),
     newest_matches: MATCHES.select("ORDER BY created_at_ms DESC, id DESC LIMIT ?"),
@@ -271,11 +311,14 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
     release_lease: "DELETE FROM leases WHERE kind = ? AND id = ? AND owner = ?".into(),
     lease_by_id: "SELECT kind, id, owner, until_ms FROM leases WHERE kind = ? AND id = ?".into(),
     // Binds: status, now, me, now.
-    interrupt_orphans: "UPDATE matches SET status = ?, updated_at_ms = ? \
-                        WHERE status = 'open' AND owner IS NOT NULL AND owner <> ? \
-                        AND NOT EXISTS (SELECT 1 FROM leases WHERE leases.kind = 'replica' \
-                        AND leases.id = matches.owner AND leases.until_ms >= ?)"
-        .into(),
+    interrupt_orphans: format!(
+        "UPDATE matches SET status = ?, updated_at_ms = ? \
+         WHERE status = {open} AND owner IS NOT NULL AND owner <> ? \
+         AND NOT EXISTS (SELECT 1 FROM leases WHERE leases.kind = {replica} \
+         AND leases.id = matches.owner AND leases.until_ms >= ?)",
+        open = quoted(&[MatchStatus::Open.name()]),
+        replica = quoted(&[LeaseKind::Replica.name()]),
+    ),
     insert_pairing_once: format!(
         "{} ON CONFLICT (tournament_id, number) DO NOTHING",
         PAIRINGS.insert()
@@ -283,12 +326,25 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
     queue_pairing: format!("{} ON CONFLICT (id) DO NOTHING", PAIRING_WORK.insert()),
     pairing_work_by_id: PAIRING_WORK.select("WHERE id = ?"),
     // Binds: id, owner. The row goes only with its claimer's lease.
-    take_pairing_work: "DELETE FROM pairing_work WHERE id = ? AND EXISTS (SELECT 1 FROM leases \
-                        WHERE leases.kind = 'pairing' AND leases.id = pairing_work.id \
-                        AND leases.owner = ?)"
-        .into(),
+    take_pairing_work: format!(
+        "DELETE FROM pairing_work WHERE id = ? AND EXISTS (SELECT 1 FROM leases \
+         WHERE leases.kind = {pairing} AND leases.id = pairing_work.id \
+         AND leases.owner = ?)",
+        pairing = quoted(&[LeaseKind::Pairing.name()]),
+    ),
     drop_pairing_work: "DELETE FROM pairing_work WHERE tournament_id = ? AND number = ?".into(),
     withdraw_pairing_work: "DELETE FROM pairing_work WHERE tournament_id = ?".into(),
+    // Binds: status, now.
+    close_open_matches: format!(
+        "UPDATE matches SET status = ?, updated_at_ms = ? WHERE status = {}",
+        quoted(&[MatchStatus::Open.name()])
+    ),
+    // Binds: now.
+    interrupt_trainings: format!(
+        "UPDATE trainings SET status = {}, updated_at_ms = ? WHERE status IN ({})",
+        quoted(&[TrainingStatus::Interrupted.name()]),
+        quoted(&TrainingStatus::CUT_BY_A_STOP.map(TrainingStatus::name))
+    ),
 });
 
 /// `sql` with each `?` placeholder numbered in order (`$1`, `$2`, ...), PostgreSQL's form.
@@ -344,6 +400,8 @@ impl Statements {
             take_pairing_work: numbered(&self.take_pairing_work),
             drop_pairing_work: numbered(&self.drop_pairing_work),
             withdraw_pairing_work: numbered(&self.withdraw_pairing_work),
+            close_open_matches: numbered(&self.close_open_matches),
+            interrupt_trainings: numbered(&self.interrupt_trainings),
         }
     }
 }

@@ -11,7 +11,7 @@ use sqlx::sqlite::{
     SqliteSynchronous,
 };
 
-use super::sql::{SQL, claim_work};
+use super::sql::{SQL, claim};
 use super::{
     EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PairingWorkRecord,
     PolicyRecord, ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
@@ -110,25 +110,10 @@ pub struct SqliteStore {
     changes: tokio::sync::broadcast::Sender<String>,
 }
 
-/// The claim of each kind of work on SQLite.
-static CLAIM_TRAINING: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
-    claim_work(
-        "trainings",
-        "training",
-        "w.status IN ('queued', 'running', 'cancelling')",
-        "",
-    )
+/// The claim of each kind of work on SQLite (one writer at a time: no row lock).
+static CLAIMS: std::sync::LazyLock<[String; 3]> = std::sync::LazyLock::new(|| {
+    [Work::Training, Work::Tournament, Work::Pairing].map(|w| claim(w, ""))
 });
-static CLAIM_TOURNAMENT: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
-    claim_work(
-        "tournaments",
-        "tournament",
-        "w.status IN ('pending', 'running', 'cancelling')",
-        "",
-    )
-});
-static CLAIM_PAIRING: std::sync::LazyLock<String> =
-    std::sync::LazyLock::new(|| claim_work("pairing_work", "pairing", "1 = 1", ""));
 
 impl From<sqlx::Error> for StoreError {
     fn from(e: sqlx::Error) -> Self {
@@ -492,23 +477,19 @@ impl Store for SqliteStore {
     }
 
     async fn close_open_matches(&self, status: &str, now_ms: i64) -> StoreResult<u64> {
-        let done =
-            sqlx::query("UPDATE matches SET status = ?, updated_at_ms = ? WHERE status = 'open'")
-                .bind(status)
-                .bind(now_ms)
-                .execute(&self.pool)
-                .await?;
+        let done = sqlx::query(SQL.close_open_matches.as_str())
+            .bind(status)
+            .bind(now_ms)
+            .execute(&self.pool)
+            .await?;
         Ok(done.rows_affected())
     }
 
     async fn interrupt_trainings(&self, now_ms: i64) -> StoreResult<u64> {
-        let done = sqlx::query(
-            "UPDATE trainings SET status = 'interrupted', updated_at_ms = ? \
-             WHERE status IN ('queued', 'running')",
-        )
-        .bind(now_ms)
-        .execute(&self.pool)
-        .await?;
+        let done = sqlx::query(SQL.interrupt_trainings.as_str())
+            .bind(now_ms)
+            .execute(&self.pool)
+            .await?;
         Ok(done.rows_affected())
     }
 
@@ -732,9 +713,9 @@ impl Store for SqliteStore {
         until_ms: i64,
     ) -> StoreResult<Option<String>> {
         let sql = match work {
-            Work::Training => CLAIM_TRAINING.as_str(),
-            Work::Tournament => CLAIM_TOURNAMENT.as_str(),
-            Work::Pairing => CLAIM_PAIRING.as_str(),
+            Work::Training => CLAIMS[0].as_str(),
+            Work::Tournament => CLAIMS[1].as_str(),
+            Work::Pairing => CLAIMS[2].as_str(),
         };
         Ok(sqlx::query_scalar(sql)
             .bind(now_ms)

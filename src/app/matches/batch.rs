@@ -35,11 +35,11 @@ use super::registry::Entry;
 use super::state::{Column, MatchInit, MatchState, Seat, SeatKind, Submitted};
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
 use crate::app::limits::Caller;
-use crate::app::states::{BatchEntry, MatchStatus, RecordMode};
 use crate::app::tokens::{self, Refused, TokenHash};
 use crate::app::views::{BatchMatchError, BatchObservations, BatchView, CreatedBatch};
 use crate::app::{App, GameInput, Now, game_name, random_hex, random_seed};
 use crate::game::{Game, OutcomeKind, Role};
+use crate::states::{BatchEntry, MatchStatus, RecordMode};
 use crate::store::{EpisodeRecord, LeaseKind};
 
 /// The most matches in one batch.

@@ -30,12 +30,12 @@ pub use state::{FORFEIT_AFTER, Paced};
 
 use super::error::{AppError, ErrorCode, ErrorKind};
 use super::limits::{Caller, Held, Permit};
-use super::states::MatchStatus;
 use super::views::{
     CreatedMatch, LiveMatchView, MatchView, Observation, ReplayView, SeatToken, StepResult,
 };
 use super::{App, GameInput, Now, game_name, random_seed, tokens};
 use crate::game::{Action, Game, Role};
+use crate::states::MatchStatus;
 use crate::store::{MatchRecord, StoreError};
 
 /// Who sits in a seat.

@@ -5,10 +5,10 @@ use serde::Deserialize;
 
 use super::state::{ROLES, slot, timed_out};
 use crate::app::error::AppError;
-use crate::app::states::{EpisodeOutcome, MatchStatus, SeatKind};
 use crate::app::views::{EpisodeView, MatchView, MoveView, Score, SeatView};
 use crate::app::{StoredPolicy, game_name};
 use crate::game::{Cell, Game, GameSpec, Role};
+use crate::states::{EpisodeOutcome, MatchStatus, SeatKind};
 use crate::store::{EpisodeRecord, MatchRecord};
 
 /// One joint move as recorded.

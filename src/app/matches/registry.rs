@@ -12,7 +12,7 @@ use super::state::MatchState;
 use crate::app::Now;
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
 use crate::app::limits::Permit;
-use crate::app::states::MatchStatus;
+use crate::states::MatchStatus;
 use crate::store::{EpisodeRecord, MatchRecord, Store};
 
 /// One match's lock and its move channel.

@@ -14,11 +14,11 @@ use tokio::sync::watch;
 use super::{Live, MAX_POLL_WAIT};
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
 use crate::app::limits::{Caller, Held, Permit};
-use crate::app::states::{MatchStatus, TournamentStatus};
 use crate::app::tokens::{self, Refused};
 use crate::app::views::{Assignment, NextMatch, Observation, StepResult};
 use crate::app::{App, detached};
 use crate::game::Action;
+use crate::states::{MatchStatus, TournamentStatus};
 
 /// A remote entrant's connection (a Compete stream or a long-poll) while it lasts.
 pub struct EntrantSession {

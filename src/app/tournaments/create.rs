@@ -9,10 +9,10 @@ use super::stored::{Spec, StoredEntrant};
 use super::{EntrantKind, TournamentRequest};
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
 use crate::app::limits::{Caller, Held};
-use crate::app::states::TournamentStatus;
 use crate::app::views::{CreatedEntrant, CreatedTournament, PerRole};
 use crate::app::{App, Now, game_name, random_seed, tokens};
 use crate::game::{Game, Role};
+use crate::states::TournamentStatus;
 use crate::store::LeaseKind;
 
 /// Whether a name may name an entrant.

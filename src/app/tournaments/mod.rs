@@ -33,11 +33,11 @@ use stored::{Prepared, Spec, Stored, ViewParts, build_view};
 
 use super::error::{AppError, ErrorCode, ErrorKind};
 use super::limits::Permit;
-use super::states::TournamentStatus;
 use super::tokens::TokenHash;
 use super::views::{Assignment, PairingEvent, TournamentView};
 use super::{App, GameInput, Now};
 use crate::game::Game;
+use crate::states::TournamentStatus;
 use crate::store::{LeaseKind, StoreError, TournamentRecord};
 use crate::tournament::{Pairing, PairingResult};
 

@@ -8,9 +8,9 @@ use serde::{Deserialize, Serialize};
 
 use super::schedule::Presence;
 use crate::app::error::AppError;
-use crate::app::states::{EntrantKindName, TournamentStatus};
 use crate::app::views::{EntrantView, PerRole, Progress, TournamentView};
 use crate::learn::LearnerSpec;
+use crate::states::{EntrantKindName, TournamentStatus};
 use crate::store::{PairingRecord, TournamentRecord};
 use crate::tournament::{EntrantInfo, Pairing, PairingResult, round_robin, standings};
 

@@ -11,12 +11,12 @@ use std::time::{Duration, Instant};
 
 use super::records::{MoveRec, episode_record};
 use crate::app::error::{AppError, ErrorCode};
-use crate::app::states::{BatchEntry, EpisodeOutcome, MatchStatus, RecordMode};
 use crate::app::tokens::{self, Refused};
 use crate::app::views::{MatchView, Observation, Score};
 use crate::app::{Now, StoredPolicy};
 use crate::game::{Action, Game, OutcomeKind, Role, StateId};
 use crate::rng::{DrawRng, DrawSecret, TerritoryRng, draws, sample, seed_secret, seeded};
+use crate::states::{BatchEntry, EpisodeOutcome, MatchStatus, RecordMode};
 use crate::store::{EpisodeRecord, MatchRecord};
 
 /// Consecutive missed deadlines that forfeit a match.

@@ -5,12 +5,12 @@ use std::collections::BTreeMap;
 
 use super::{MatchState, Moved, ROLES, Resolved, SeatKind, slot, timed_out};
 use crate::app::error::{AppError, ErrorCode};
-use crate::app::states::SeatKind as SeatKindName;
 use crate::app::views::{
     JointActions, LiveMatchView, MatchView, MoveView, Observation, OutcomeView, SeatView,
     StepResult, TrailPoint,
 };
 use crate::game::{Role, StateId};
+use crate::states::SeatKind as SeatKindName;
 use crate::store::MatchRecord;
 
 impl MatchState {

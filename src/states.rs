@@ -1,7 +1,8 @@
 //! The states and kinds the use cases speak of, as enums: the REST JSON carries their
-//! serde names, the store their [`name`](MatchStatus::name)s, and gRPC converts them with
+//! serde names, the store their [`name`](MatchStatus::name)s (its statements are built
+//! from them: no status word is written in its SQL), and gRPC converts them with
 //! exhaustive matches, so that a new state does not compile until both front ends and the
-//! store handle it.
+//! store handle it. They sit beside the store, below the use cases, so that both see them.
 
 use std::fmt;
 use std::str::FromStr;
@@ -99,12 +100,17 @@ named_enum! {
 }
 
 impl TournamentStatus {
+    /// The statuses that still change: a replica claims a tournament in one of them that
+    /// nobody holds.
+    pub const CLAIMABLE: [TournamentStatus; 3] = [
+        TournamentStatus::Pending,
+        TournamentStatus::Running,
+        TournamentStatus::Cancelling,
+    ];
+
     /// Whether it no longer changes.
     pub fn is_final(self) -> bool {
-        matches!(
-            self,
-            TournamentStatus::Finished | TournamentStatus::Cancelled | TournamentStatus::Failed
-        )
+        !TournamentStatus::CLAIMABLE.contains(&self)
     }
 }
 
@@ -129,12 +135,21 @@ named_enum! {
 }
 
 impl TrainingStatus {
+    /// The statuses that still change: a replica claims a training in one of them that
+    /// nobody holds.
+    pub const CLAIMABLE: [TrainingStatus; 3] = [
+        TrainingStatus::Queued,
+        TrainingStatus::Running,
+        TrainingStatus::Cancelling,
+    ];
+
+    /// The statuses the store's `interrupt_trainings` marks interrupted.
+    pub const CUT_BY_A_STOP: [TrainingStatus; 2] =
+        [TrainingStatus::Queued, TrainingStatus::Running];
+
     /// Whether it no longer changes.
     pub fn is_final(self) -> bool {
-        !matches!(
-            self,
-            TrainingStatus::Queued | TrainingStatus::Running | TrainingStatus::Cancelling
-        )
+        !TrainingStatus::CLAIMABLE.contains(&self)
     }
 }
 
