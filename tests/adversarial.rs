@@ -1040,8 +1040,22 @@ async fn only_the_owner_or_the_operator_cancels_a_tournament_or_a_training() {
     .expect("the owner cancels over gRPC");
     assert_eq!(wait_tournament(&server, &t2).await["status"], "cancelled");
 
-    // Trainings: one running, one queued behind it (one worker).
+    // Trainings: one running, one queued behind it (one worker). The first is running
+    // once a worker took it, which may be a moment after its creation was answered.
     let (running, running_owner) = long_training(&server).await;
+    let started = Instant::now();
+    while server
+        .get(&format!("/v1/trainings/{running}"))
+        .await
+        .ok(200)["status"]
+        != "running"
+    {
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "the first training never ran"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
     let (queued, queued_owner) = long_training(&server).await;
     let cancel = format!("/v1/trainings/{running}/cancel");
     server

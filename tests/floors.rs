@@ -819,3 +819,45 @@ fn the_store_writes_no_status_word_in_its_sql() {
         ["2: open", "2: remote"]
     );
 }
+
+/// The lines of `src` (non-test code) where `name::` appears anywhere in a path.
+fn lines_naming(src: &str, name: &str) -> Vec<usize> {
+    let (tokens, _) = without_test_items(&lex(src));
+    tokens
+        .windows(2)
+        .filter(|w| w[0].tok == Tok::Ident(name.to_string()) && w[1].tok == Tok::Path)
+        .map(|w| w[0].line)
+        .collect()
+}
+
+#[test]
+fn the_front_ends_name_no_default() {
+    // `app::defaults` is what an absent field means; a front end maps absent to `None`
+    // (or to a use case's `Default`) and the use case applies the default.
+    let mut found = Vec::new();
+    for (file, path) in library_files() {
+        if path
+            .first()
+            .is_some_and(|top| ["http", "grpc"].contains(&top.as_str()))
+        {
+            let shown = file.strip_prefix(root()).unwrap().display().to_string();
+            found.extend(
+                lines_naming(&read(&file), "defaults")
+                    .into_iter()
+                    .map(|l| format!("{shown}:{l}")),
+            );
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "a front end names app::defaults:\n{}",
+        found.join("\n")
+    );
+    assert_eq!(
+        lines_naming(
+            "use crate::app::defaults;\nfn f() { defaults::PRESET }\n// defaults::X\n#[cfg(test)]\nmod t { fn g() { defaults::Y } }\n",
+            "defaults"
+        ),
+        [2]
+    );
+}

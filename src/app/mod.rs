@@ -245,6 +245,13 @@ pub enum GameInput {
     Spec(GameSpec),
 }
 
+/// The game of a request that names none: [`defaults::PRESET`].
+impl Default for GameInput {
+    fn default() -> Self {
+        GameInput::Preset(defaults::PRESET.into())
+    }
+}
+
 impl GameInput {
     /// The spec.
     pub fn resolve(&self) -> Result<GameSpec, AppError> {

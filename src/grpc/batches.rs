@@ -12,11 +12,9 @@ use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Code, Request, Response, Status, Streaming};
 
-use crate::app::views::{BatchObservations, BatchView};
-use crate::app::{App, AppError, BatchEntry, Caller, CreateBatch, ErrorCode, RecordMode};
-use crate::game::Role;
+use crate::app::views::BatchObservations;
+use crate::app::{App, AppError, Caller, CreateBatch, ErrorCode};
 
-use super::convert::game;
 use super::error::{caller, play_error, reply, seat_token, shutting_down, status, unreadable};
 use super::pb::{self, batches_server::Batches, play_batch_request, play_batch_response};
 use super::{Stopping, detached};
@@ -352,113 +350,4 @@ impl Session {
 
 fn observations(o: BatchObservations) -> play_batch_response::Response {
     play_batch_response::Response::Observations(o.into())
-}
-
-// ----- conversions -----
-
-impl TryFrom<pb::CreateBatchRequest> for CreateBatch {
-    type Error = AppError;
-    fn try_from(r: pb::CreateBatchRequest) -> Result<Self, AppError> {
-        let role = match r.role() {
-            pb::Role::Invader => Role::Invader,
-            pb::Role::Defender => Role::Defender,
-            pb::Role::Unspecified => {
-                return Err(AppError::invalid(
-                    ErrorCode::InvalidRequest,
-                    "`role` is required: the agent's seat in every match (ROLE_INVADER or ROLE_DEFENDER)",
-                ));
-            }
-        };
-        let record = match r.record() {
-            pb::RecordMode::Unspecified => RecordMode::default(),
-            pb::RecordMode::Full => RecordMode::Full,
-            pb::RecordMode::Summary => RecordMode::Summary,
-            pb::RecordMode::None => RecordMode::None,
-        };
-        let game = game(r.game)?;
-        Ok(CreateBatch {
-            game,
-            role,
-            opponents: r.opponents,
-            num_matches: r.num_matches,
-            seed: r.seed,
-            reproducible: r.reproducible,
-            record,
-        })
-    }
-}
-
-fn record_mode(m: RecordMode) -> pb::RecordMode {
-    match m {
-        RecordMode::Full => pb::RecordMode::Full,
-        RecordMode::Summary => pb::RecordMode::Summary,
-        RecordMode::None => pb::RecordMode::None,
-    }
-}
-
-impl From<BatchView> for pb::Batch {
-    fn from(b: BatchView) -> Self {
-        let actions = |a: &[crate::game::Action]| {
-            a.iter()
-                .map(|&a| pb::Action::from(a).into())
-                .collect::<Vec<i32>>()
-        };
-        pb::Batch {
-            id: b.id,
-            role: pb::Role::from(b.role).into(),
-            game_name: b.game_name,
-            game_json: b.game.to_string(),
-            match_ids: b.match_ids,
-            opponents: b.opponents,
-            record: record_mode(b.record).into(),
-            seed: b.seed,
-            actions: actions(&b.actions),
-            opponent_actions: actions(&b.opponent_actions),
-            open_matches: b.open_matches,
-            steps: b.steps,
-            created_at_ms: b.created_at_ms,
-            reproducible: b.reproducible,
-        }
-    }
-}
-
-impl From<BatchObservations> for pb::BatchObservations {
-    fn from(o: BatchObservations) -> Self {
-        let entry = |e: &BatchEntry| -> i32 {
-            match e {
-                BatchEntry::Moved => pb::BatchEntry::Moved,
-                BatchEntry::Reset => pb::BatchEntry::Reset,
-                BatchEntry::Over => pb::BatchEntry::Over,
-            }
-            .into()
-        };
-        pb::BatchObservations {
-            entry: o.entry.iter().map(entry).collect(),
-            state_id: o.state_id,
-            episode: o.episode,
-            step: o.step,
-            reward: o.reward,
-            terminated: o.terminated,
-            truncated: o.truncated,
-            outcome: o
-                .outcome
-                .iter()
-                .map(|k| {
-                    k.map_or(pb::OutcomeKind::Unspecified, pb::OutcomeKind::from)
-                        .into()
-                })
-                .collect(),
-            distance: o.distance,
-            opponent_action: o.opponent_action,
-            errors: o
-                .errors
-                .into_iter()
-                .map(|e| pb::BatchMatchError {
-                    index: e.index,
-                    code: e.code,
-                    message: e.message,
-                })
-                .collect(),
-        }
-    }
 }

@@ -60,7 +60,7 @@ impl Matches for MatchesService {
         request: Request<pb::ListMatchesRequest>,
     ) -> Result<Response<pb::ListMatchesResponse>, Status> {
         let result = async {
-            let limit = limit(crate::app::defaults::MATCH_LIST, request.into_inner().limit)?;
+            let limit = limit(request.into_inner().limit);
             let matches = self.app.list_matches(limit).await?;
             Ok::<_, AppError>(pb::ListMatchesResponse {
                 matches: matches.into_iter().map(Into::into).collect(),

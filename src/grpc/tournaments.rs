@@ -11,15 +11,12 @@ use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Code, Request, Response, Status, Streaming};
 
-use crate::app::defaults;
-use crate::app::views::{PairingEvent, TournamentView};
 use crate::app::{
-    Agent, AgentMessage, App, AppError, CompeteEvent, EntrantKind, ErrorCode, Stop,
-    TournamentEvent, TournamentRequest,
+    Agent, AgentMessage, App, AppError, CompeteEvent, ErrorCode, Stop, TournamentEvent,
+    TournamentRequest,
 };
-use crate::learn::LearnerSpec;
 
-use super::convert::{action, game, learner, match_status, role, tournament_status};
+use super::convert::{action, match_status, role, tournament_status};
 use super::error::{
     admin_token, caller, operator, reply, seat_token, shutting_down, status, unreadable,
 };
@@ -37,151 +34,6 @@ pub(crate) struct TournamentsService {
 impl TournamentsService {
     pub(crate) fn new(app: App, stopping: Stopping) -> Self {
         TournamentsService { app, stopping }
-    }
-}
-
-impl TryFrom<pb::CreateTournamentRequest> for TournamentRequest {
-    type Error = AppError;
-    fn try_from(r: pb::CreateTournamentRequest) -> Result<Self, AppError> {
-        let entrants = r
-            .entrants
-            .into_iter()
-            .map(|e| {
-                let bad = |m: &str| {
-                    AppError::invalid(
-                        ErrorCode::InvalidEntrant,
-                        format!("entrant {:?}: {m}", e.name),
-                    )
-                };
-                let kind = match e.kind {
-                    Some(pb::tournament_entrant::Kind::Policy(p)) => EntrantKind::Policies {
-                        defender: p.clone(),
-                        invader: p,
-                    },
-                    Some(pb::tournament_entrant::Kind::Policies(p)) => EntrantKind::Policies {
-                        defender: p.defender,
-                        invader: p.invader,
-                    },
-                    Some(pb::tournament_entrant::Kind::Learner(l)) => {
-                        let learner: LearnerSpec =
-                            learner(l.learner, &format!("entrants.{}.learner", e.name))?;
-                        EntrantKind::Learner {
-                            learner,
-                            iterations: if l.iterations == 0 {
-                                defaults::ENTRANT_ITERATIONS
-                            } else {
-                                l.iterations
-                            },
-                            opponent: l.opponent.map(|o| crate::app::views::PerRole {
-                                defender: o.defender,
-                                invader: o.invader,
-                            }),
-                        }
-                    }
-                    Some(pb::tournament_entrant::Kind::Remote(_)) => EntrantKind::Remote,
-                    None => return Err(bad("give one of policy, policies, learner, remote")),
-                };
-                Ok((e.name, kind))
-            })
-            .collect::<Result<Vec<_>, AppError>>()?;
-        Ok(TournamentRequest {
-            game: game(r.game)?,
-            episodes: if r.episodes == 0 {
-                defaults::TOURNAMENT_EPISODES
-            } else {
-                r.episodes
-            },
-            seed: r.seed,
-            move_deadline_ms: r.move_deadline_ms,
-            grace_ms: r.grace_ms,
-            entrants,
-        })
-    }
-}
-
-// The status words are kept beside `status_enum` for clients older than it.
-#[allow(deprecated)]
-impl From<TournamentView> for pb::Tournament {
-    fn from(v: TournamentView) -> Self {
-        let row = |s: crate::tournament::Standing| pb::StandingRow {
-            name: s.name,
-            episodes: s.episodes,
-            mean_distance: s.mean_distance,
-            ci95_low: s.ci95.map(|c| c[0]),
-            ci95_high: s.ci95.map(|c| c[1]),
-            capture_rate: s.capture_rate,
-            invasion_rate: s.invasion_rate,
-            truncation_rate: s.truncation_rate,
-            timeouts: s.timeouts,
-            forfeits: s.forfeits,
-            rating: s.rating,
-            rating_se: s.rating_se,
-            exploitability: s.exploitability,
-        };
-        let names = v.pairwise.entrants.clone();
-        pb::Tournament {
-            id: v.id,
-            status: v.status.name().into(),
-            status_enum: tournament_status(v.status),
-            failed: v.progress.failed,
-            game_name: v.game_name,
-            game_json: v.game.to_string(),
-            episodes: v.episodes,
-            seed: v.seed,
-            move_deadline_ms: v.move_deadline_ms,
-            grace_ms: v.grace_ms,
-            done: v.progress.done,
-            total: v.progress.total,
-            nash_distance: v.nash_distance,
-            entrants: v
-                .entrants
-                .into_iter()
-                .map(|e| pb::EntrantInfo {
-                    name: e.name,
-                    kind: e.kind.name().into(),
-                    defender_policy: e.defender,
-                    invader_policy: e.invader,
-                    connected: e.connected,
-                    defender_exploitability: e.exploitability.defender,
-                    invader_exploitability: e.exploitability.invader,
-                })
-                .collect(),
-            defender_standings: v.standings.defender.into_iter().map(row).collect(),
-            invader_standings: v.standings.invader.into_iter().map(row).collect(),
-            pairwise: v
-                .pairwise
-                .mean_distance
-                .into_iter()
-                .zip(names)
-                .map(|(cells, defender)| pb::PairwiseRow {
-                    defender,
-                    mean_distance: cells
-                        .into_iter()
-                        .map(|value| pb::OptionalDouble { value })
-                        .collect(),
-                })
-                .collect(),
-            error: v.error,
-            created_at_ms: v.created_at_ms,
-            updated_at_ms: v.updated_at_ms,
-        }
-    }
-}
-
-impl From<PairingEvent> for pb::PairingEvent {
-    fn from(p: PairingEvent) -> Self {
-        let r = p.result.unwrap_or_default();
-        pb::PairingEvent {
-            tournament_id: p.tournament_id,
-            pairing: p.pairing,
-            defender: p.defender,
-            invader: p.invader,
-            match_id: p.match_id,
-            episodes: r.episodes,
-            mean_distance: r.mean_distance(),
-            forfeited_by: r.forfeited_by.map_or(0, role),
-            error: r.error,
-        }
     }
 }
 
@@ -242,7 +94,7 @@ impl Tournaments for TournamentsService {
     ) -> Result<Response<pb::ListTournamentsResponse>, Status> {
         let limit = request.into_inner().limit;
         let result = async {
-            let limit = super::convert::limit(defaults::TOURNAMENT_LIST, limit)?;
+            let limit = super::convert::limit(limit);
             let list = self.app.list_tournaments(limit).await?;
             Ok(pb::ListTournamentsResponse {
                 tournaments: list.into_iter().map(Into::into).collect(),

@@ -15,7 +15,6 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::error::ApiError;
 use super::extract::Contract;
-use crate::app::defaults;
 use crate::app::views::{
     MatchView, Observation, PerRole, PolicyView, PresetView, TournamentView, TrainingView,
 };
@@ -26,7 +25,7 @@ use crate::app::{
 use crate::game::{Action, GameSpec, Role};
 use crate::learn::LearnerSpec;
 
-/// The game of a request: `preset` or `game`, at most one (neither: [`defaults::PRESET`]).
+/// The game of a request: `preset` or `game`, at most one (neither: the default game).
 fn game_input(preset: Option<String>, game: Option<Value>) -> Result<GameInput, ApiError> {
     match (preset, game) {
         (Some(name), None) => Ok(GameInput::Preset(name)),
@@ -36,7 +35,7 @@ fn game_input(preset: Option<String>, game: Option<Value>) -> Result<GameInput, 
         (Some(_), Some(_)) => Err(ApiError::invalid_request(
             "give either \"preset\" or \"game\", not both",
         )),
-        (None, None) => Ok(GameInput::Preset(defaults::PRESET.into())),
+        (None, None) => Ok(GameInput::default()),
     }
 }
 
@@ -263,13 +262,6 @@ pub struct ListMatchesQuery {
     /// At most this many matches (default 100), open ones first.
     #[param(minimum = 1, maximum = 1000)]
     pub limit: Option<u32>,
-}
-
-impl ListMatchesQuery {
-    /// The validated limit.
-    pub fn limit(&self) -> Result<u32, ApiError> {
-        Ok(defaults::MATCH_LIST.take(self.limit)?)
-    }
 }
 
 /// `POST /v1/solutions`.
@@ -602,7 +594,7 @@ impl TryFrom<CreateTournamentRequest> for TournamentRequest {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(TournamentRequest {
             game: game_input(r.preset, r.game)?,
-            episodes: r.episodes.unwrap_or(defaults::TOURNAMENT_EPISODES),
+            episodes: r.episodes,
             seed: r.seed,
             move_deadline_ms: r.move_deadline_ms,
             grace_ms: r.grace_ms,
@@ -664,11 +656,7 @@ fn entrant_kind(e: EntrantRequest) -> Result<EntrantKind, ApiError> {
                     ));
                 }
             };
-            Ok(EntrantKind::Learner {
-                learner: spec,
-                iterations: l.iterations.unwrap_or(defaults::ENTRANT_ITERATIONS),
-                opponent,
-            })
+            Ok(EntrantKind::learner(spec, l.iterations, opponent))
         }
         (None, None, None, None, true) => Ok(EntrantKind::Remote),
         _ => Err(bad(one_of)),
@@ -693,13 +681,6 @@ pub struct ListTournamentsQuery {
     pub limit: Option<u32>,
 }
 
-impl ListTournamentsQuery {
-    /// The validated limit.
-    pub fn limit(&self) -> Result<u32, ApiError> {
-        Ok(defaults::TOURNAMENT_LIST.take(self.limit)?)
-    }
-}
-
 /// `GET /v1/tournaments/{id}/next` query.
 #[derive(Debug, Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
@@ -711,13 +692,6 @@ pub struct NextMatchQuery {
     pub wait_ms: Option<u64>,
     /// Skip this match (the one just finished) if it is still offered.
     pub after: Option<String>,
-}
-
-impl NextMatchQuery {
-    /// The validated wait.
-    pub fn wait(&self) -> Result<std::time::Duration, ApiError> {
-        Ok(defaults::poll_wait(self.wait_ms)?)
-    }
 }
 
 // ----- what each body's schema violations are called -----
@@ -876,7 +850,7 @@ mod tests {
             create(json!({"preset": "paper-2x2", "game": {}, "invader": seats, "defender": seats}));
         assert_eq!(both.unwrap_err().code(), ErrorCode::InvalidRequest);
         let neither = create(json!({"invader": seats, "defender": seats})).unwrap();
-        assert!(matches!(neither.game, GameInput::Preset(p) if p == defaults::PRESET));
+        assert!(matches!(neither.game, GameInput::Preset(p) if p == crate::app::defaults::PRESET));
         let null =
             create(json!({"preset": null, "game": null, "invader": seats, "defender": seats}));
         assert!(null.is_ok());

@@ -86,7 +86,7 @@ pub async fn list(
     State(app): State<App>,
     Query(q): Query<ListMatchesQuery>,
 ) -> Result<axum::Json<MatchList>, ApiError> {
-    let matches = app.list_matches(q.limit()?).await?;
+    let matches = app.list_matches(q.limit).await?;
     Ok(axum::Json(MatchList { matches }))
 }
 

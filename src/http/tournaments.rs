@@ -48,7 +48,7 @@ pub async fn list(
     Query(q): Query<ListTournamentsQuery>,
 ) -> Result<axum::Json<TournamentList>, ApiError> {
     Ok(axum::Json(TournamentList {
-        tournaments: app.list_tournaments(q.limit()?).await?,
+        tournaments: app.list_tournaments(q.limit).await?,
     }))
 }
 
@@ -138,9 +138,14 @@ pub async fn next(
     ClientCaller(caller): ClientCaller,
     Query(q): Query<NextMatchQuery>,
 ) -> Result<axum::Json<NextMatch>, ApiError> {
-    let wait = q.wait()?;
     Ok(axum::Json(
-        app.next_match(&id, token.as_deref(), wait, q.after.as_deref(), &caller)
-            .await?,
+        app.next_match(
+            &id,
+            token.as_deref(),
+            q.wait_ms,
+            q.after.as_deref(),
+            &caller,
+        )
+        .await?,
     ))
 }

@@ -33,7 +33,7 @@ use super::limits::{Caller, Held, Permit};
 use super::views::{
     CreatedMatch, LiveMatchView, MatchView, Observation, ReplayView, SeatToken, StepResult,
 };
-use super::{App, GameInput, Now, game_name, random_seed, tokens};
+use super::{App, GameInput, Now, defaults, game_name, random_seed, tokens};
 use crate::game::{Action, Game, Role};
 use crate::states::MatchStatus;
 use crate::store::{MatchRecord, StoreError};
@@ -539,8 +539,10 @@ impl App {
         }
     }
 
-    /// Recent matches, open ones first.
-    pub async fn list_matches(&self, limit: u32) -> Result<Vec<MatchView>, AppError> {
+    /// Recent matches, open ones first (`limit` absent: [`defaults::MATCH_LIST`]'s
+    /// default).
+    pub async fn list_matches(&self, limit: Option<u32>) -> Result<Vec<MatchView>, AppError> {
+        let limit = defaults::MATCH_LIST.take(limit)?;
         let unix_ms = Now::read().unix_ms;
         let mut out: Vec<MatchView> = self
             .inner

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
 use super::{Live, MAX_POLL_WAIT};
+use crate::app::defaults;
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
 use crate::app::limits::{Caller, Held, Permit};
 use crate::app::tokens::{self, Refused};
@@ -220,15 +221,17 @@ impl App {
         })
     }
 
-    /// Long-poll for a remote entrant's next match.
+    /// Long-poll for a remote entrant's next match (`wait_ms` absent:
+    /// [`defaults::POLL_WAIT`]).
     pub async fn next_match(
         &self,
         id: &str,
         token: Option<&str>,
-        wait: Duration,
+        wait_ms: Option<u64>,
         after: Option<&str>,
         caller: &Caller,
     ) -> Result<NextMatch, AppError> {
+        let wait = defaults::poll_wait(wait_ms)?;
         let session = self.join_tournament(id, token, caller).await?;
         Ok(session.next(wait, after).await)
     }

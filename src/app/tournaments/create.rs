@@ -10,7 +10,7 @@ use super::{EntrantKind, TournamentRequest};
 use crate::app::error::{AppError, ErrorCode, ErrorKind};
 use crate::app::limits::{Caller, Held};
 use crate::app::views::{CreatedEntrant, CreatedTournament, PerRole};
-use crate::app::{App, Now, game_name, random_seed, tokens};
+use crate::app::{App, Now, defaults, game_name, random_seed, tokens};
 use crate::game::{Game, Role};
 use crate::states::TournamentStatus;
 use crate::store::LeaseKind;
@@ -56,22 +56,23 @@ impl App {
                 ),
             ));
         }
-        if req.episodes == 0 || req.episodes > cfg.max_tournament_episodes {
+        let episodes = req.episodes.unwrap_or(defaults::TOURNAMENT_EPISODES);
+        if episodes == 0 || episodes > cfg.max_tournament_episodes {
             return Err(AppError::invalid(
                 ErrorCode::InvalidEpisodes,
                 format!(
-                    "episodes must be between 1 and {} per pairing, got {}",
-                    cfg.max_tournament_episodes, req.episodes
+                    "episodes must be between 1 and {} per pairing, got {episodes}",
+                    cfg.max_tournament_episodes
                 ),
             ));
         }
         let pairings = (n * (n - 1)) as u64;
-        if pairings * u64::from(req.episodes) > cfg.max_tournament_total_episodes {
+        if pairings * u64::from(episodes) > cfg.max_tournament_total_episodes {
             return Err(AppError::unprocessable(
                 ErrorCode::TournamentTooLarge,
                 format!(
                     "{pairings} pairings of {} episodes exceed this server's {} episodes a tournament",
-                    req.episodes, cfg.max_tournament_total_episodes
+                    episodes, cfg.max_tournament_total_episodes
                 ),
             ));
         }
@@ -240,7 +241,7 @@ impl App {
         let stored = Spec {
             game: spec.to_json(),
             game_name: game_name(&spec),
-            episodes: req.episodes,
+            episodes,
             seed,
             move_deadline_ms: deadline,
             grace_ms: grace,

@@ -35,7 +35,7 @@ use super::error::{AppError, ErrorCode, ErrorKind};
 use super::limits::Permit;
 use super::tokens::TokenHash;
 use super::views::{Assignment, PairingEvent, TournamentView};
-use super::{App, GameInput, Now};
+use super::{App, GameInput, Now, defaults};
 use crate::game::Game;
 use crate::states::TournamentStatus;
 use crate::store::{LeaseKind, StoreError, TournamentRecord};
@@ -52,8 +52,8 @@ const STANDINGS_EVERY: Duration = Duration::from_millis(200);
 pub struct TournamentRequest {
     /// The game.
     pub game: GameInput,
-    /// Episodes per pairing.
-    pub episodes: u32,
+    /// Episodes per pairing (absent: [`TOURNAMENT_EPISODES`](crate::app::defaults::TOURNAMENT_EPISODES)).
+    pub episodes: Option<u32>,
     /// Seed (drawn when absent).
     pub seed: Option<u64>,
     /// Per-move deadline of matches with remote entrants (the server's default when absent).
@@ -438,8 +438,13 @@ impl App {
         Ok(self.read_stored(&rec).await?.view(&rec))
     }
 
-    /// Recent tournaments, newest first.
-    pub async fn list_tournaments(&self, limit: u32) -> Result<Vec<TournamentView>, AppError> {
+    /// Recent tournaments, newest first (`limit` absent: [`defaults::TOURNAMENT_LIST`]'s
+    /// default).
+    pub async fn list_tournaments(
+        &self,
+        limit: Option<u32>,
+    ) -> Result<Vec<TournamentView>, AppError> {
+        let limit = defaults::TOURNAMENT_LIST.take(limit)?;
         let mut out = Vec::new();
         for rec in self.inner.store.list_tournaments(limit).await? {
             match self.inner.tournaments.get(&rec.id) {

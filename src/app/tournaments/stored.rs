@@ -41,6 +41,19 @@ pub enum EntrantKind {
 }
 
 impl EntrantKind {
+    /// A learner entrant; `iterations` absent: [`ENTRANT_ITERATIONS`](crate::app::defaults::ENTRANT_ITERATIONS).
+    pub fn learner(
+        learner: LearnerSpec,
+        iterations: Option<u64>,
+        opponent: Option<PerRole<String>>,
+    ) -> EntrantKind {
+        EntrantKind::Learner {
+            learner,
+            iterations: iterations.unwrap_or(crate::app::defaults::ENTRANT_ITERATIONS),
+            opponent,
+        }
+    }
+
     /// Its kind's name.
     pub fn name(&self) -> EntrantKindName {
         match self {

@@ -1,150 +1,19 @@
-//! Prost messages to and from the use cases' types. Requests convert with `TryFrom` (or a
-//! function returning `Result`) and are refused with an `invalid_argument` that names the
-//! field, under the error codes REST uses for the same faults (`invalid_request`,
-//! `invalid_spec`, `invalid_learner`); answers convert with `From`, which cannot fail.
+//! Answers: the use cases' types into prost messages.
 
 use std::collections::BTreeMap;
 
-use crate::app::defaults;
 use crate::app::views::{
-    CreatedMatch, EpisodeView, JointActions, MatchView, MoveView, Observation, OutcomeView,
-    PolicyView, PresetView, ReplayView, Score, SeatView, SolutionView, StepResult, TrainingView,
+    BatchObservations, BatchView, CreatedMatch, EpisodeView, JointActions, MatchView, MoveView,
+    Observation, OutcomeView, PairingEvent, PolicyView, PresetView, ReplayView, Score, SeatView,
+    SolutionView, StepResult, TournamentView, TrainingView,
 };
 use crate::app::{
-    AppError, CreateMatch, EpisodeOutcome, ErrorCode, GameInput, MatchStatus, SeatKind,
-    SeatRequest, TournamentStatus, TrainingRequest, TrainingStatus,
+    BatchEntry, EpisodeOutcome, MatchStatus, RecordMode, SeatKind, TournamentStatus, TrainingStatus,
 };
-use crate::game::{Action, Cell, GameSpec, OutcomeKind, Role};
+use crate::game::{Action, Cell, OutcomeKind, Role};
 use crate::learn::{CurvePoint, LearnerSpec};
 
-use super::pb;
-
-// ----- requests -----
-
-/// A required message field, or `invalid_request` naming it.
-pub(crate) fn required<T>(value: Option<T>, field: &str) -> Result<T, AppError> {
-    value.ok_or_else(|| {
-        AppError::invalid(ErrorCode::InvalidRequest, format!("`{field}` is required"))
-    })
-}
-
-impl TryFrom<pb::GameSelector> for GameInput {
-    type Error = AppError;
-    fn try_from(g: pb::GameSelector) -> Result<Self, AppError> {
-        match g.game {
-            Some(pb::game_selector::Game::Preset(name)) => Ok(GameInput::Preset(name)),
-            Some(pb::game_selector::Game::GameJson(text)) => GameSpec::from_json(&text)
-                .map(GameInput::Spec)
-                .map_err(|e| {
-                    AppError::invalid(ErrorCode::InvalidSpec, format!("`game_json`: {e}"))
-                }),
-            None => Err(AppError::invalid(
-                ErrorCode::InvalidRequest,
-                "`game` must name a `preset` or carry a `game_json` spec",
-            )),
-        }
-    }
-}
-
-/// The game of a request's `game` field; absent, [`defaults::PRESET`] (as over REST).
-pub(crate) fn game(g: Option<pb::GameSelector>) -> Result<GameInput, AppError> {
-    match g {
-        Some(g) => g.try_into(),
-        None => Ok(GameInput::Preset(defaults::PRESET.into())),
-    }
-}
-
-/// A seat of a `CreateMatchRequest` field.
-fn seat(s: Option<pb::Seat>, field: &str) -> Result<SeatRequest, AppError> {
-    match required(s, field)?.kind {
-        Some(pb::seat::Kind::Remote(_)) => Ok(SeatRequest::Remote),
-        Some(pb::seat::Kind::Policy(p)) => Ok(SeatRequest::Policy(p)),
-        None => Err(AppError::invalid(
-            ErrorCode::InvalidRequest,
-            format!("`{field}` must be `remote` or name a `policy`"),
-        )),
-    }
-}
-
-impl TryFrom<pb::CreateMatchRequest> for CreateMatch {
-    type Error = AppError;
-    fn try_from(r: pb::CreateMatchRequest) -> Result<Self, AppError> {
-        Ok(CreateMatch {
-            game: game(r.game)?,
-            invader: seat(r.invader, "invader")?,
-            defender: seat(r.defender, "defender")?,
-            seed: r.seed,
-            reproducible: r.reproducible,
-            move_deadline_ms: r.move_deadline_ms,
-            paced: None,
-        })
-    }
-}
-
-/// A learner of a `StartTrainingRequest` field.
-pub(crate) fn learner(l: Option<pb::Learner>, field: &str) -> Result<LearnerSpec, AppError> {
-    let l = required(l, field)?;
-    let algorithm = l.algorithm.parse().map_err(|e| {
-        AppError::invalid(
-            ErrorCode::InvalidLearner,
-            format!("`{field}.algorithm`: {e}"),
-        )
-    })?;
-    let params = if l.params_json.trim().is_empty() {
-        Default::default()
-    } else {
-        serde_json::from_str(&l.params_json).map_err(|e| {
-            AppError::invalid(
-                ErrorCode::InvalidLearner,
-                format!("`{field}.params_json` must be a JSON object: {e}"),
-            )
-        })?
-    };
-    Ok(LearnerSpec { algorithm, params })
-}
-
-impl TryFrom<pb::StartTrainingRequest> for TrainingRequest {
-    type Error = AppError;
-    fn try_from(r: pb::StartTrainingRequest) -> Result<Self, AppError> {
-        Ok(TrainingRequest {
-            game: game(r.game)?,
-            defender: learner(r.defender, "defender")?,
-            invader: learner(r.invader, "invader")?,
-            iterations: r.iterations,
-            seed: r.seed,
-            eval_every: r.eval_every,
-            eval_episodes: r.eval_episodes,
-        })
-    }
-}
-
-/// The action of a request's `action` field (an `Action` enum value).
-pub(crate) fn action(value: i32) -> Result<Action, AppError> {
-    match pb::Action::try_from(value) {
-        Ok(pb::Action::Up) => Ok(Action::Up),
-        Ok(pb::Action::Down) => Ok(Action::Down),
-        Ok(pb::Action::Left) => Ok(Action::Left),
-        Ok(pb::Action::Right) => Ok(Action::Right),
-        Ok(pb::Action::Stay) => Ok(Action::Stay),
-        Ok(pb::Action::Unspecified) => Err(AppError::invalid(
-            ErrorCode::UnknownAction,
-            "`action` is ACTION_UNSPECIFIED (0): send ACTION_UP (1), ACTION_DOWN (2), ACTION_LEFT (3), \
-             ACTION_RIGHT (4) or ACTION_STAY (5); a client library may send 0 for a name it \
-             does not know (the actions are up, down, left, right, stay)",
-        )),
-        Err(_) => Err(AppError::invalid(
-            ErrorCode::UnknownAction,
-            format!("`action` {value} is not an Action value (1 to 5)"),
-        )),
-    }
-}
-
-/// The `limit` of a list request: 0 is absent, the list's default.
-pub(crate) fn limit(list: defaults::ListLimit, value: u32) -> Result<u32, AppError> {
-    list.take((value != 0).then_some(value))
-}
-
-// ----- answers -----
+use super::super::pb;
 
 impl From<Cell> for pb::Cell {
     fn from(c: Cell) -> Self {
@@ -191,7 +60,7 @@ pub(crate) fn role(r: Role) -> i32 {
     pb::Role::from(r).into()
 }
 
-fn act(a: Action) -> i32 {
+pub(super) fn act(a: Action) -> i32 {
     pb::Action::from(a).into()
 }
 
@@ -531,101 +400,163 @@ impl From<ReplayView> for pb::ReplayResponse {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::app::ErrorKind;
-
-    fn selector(game: pb::game_selector::Game) -> pb::GameSelector {
-        pb::GameSelector { game: Some(game) }
+fn record_mode(m: RecordMode) -> pb::RecordMode {
+    match m {
+        RecordMode::Full => pb::RecordMode::Full,
+        RecordMode::Summary => pb::RecordMode::Summary,
+        RecordMode::None => pb::RecordMode::None,
     }
+}
 
-    #[test]
-    fn a_bad_game_json_names_the_field() {
-        let e = GameInput::try_from(selector(pb::game_selector::Game::GameJson(
-            r#"{"width":0,"height":3,"territory":[1,1],"invader_start":[0,0],"defender_start":[2,2]}"#
-                .into(),
-        )))
-        .unwrap_err();
-        assert_eq!(
-            (e.kind, e.code),
-            (ErrorKind::InvalidArgument, ErrorCode::InvalidSpec)
-        );
-        assert!(e.message.contains("width"), "{}", e.message);
-        let e = GameInput::try_from(pb::GameSelector { game: None }).unwrap_err();
-        assert_eq!(e.code, ErrorCode::InvalidRequest);
-    }
-
-    #[test]
-    fn actions_round_trip_and_unknown_values_are_refused() {
-        for a in Action::ALL {
-            assert_eq!(action(act(a)), Ok(a));
-        }
-        assert_eq!(action(0).unwrap_err().code, ErrorCode::UnknownAction);
-        assert_eq!(action(99).unwrap_err().code, ErrorCode::UnknownAction);
-    }
-
-    #[test]
-    fn every_state_has_its_own_enum_value() {
-        let distinct = |values: Vec<i32>| {
-            let mut sorted = values.clone();
-            sorted.sort_unstable();
-            sorted.dedup();
-            assert_eq!(sorted.len(), values.len(), "{values:?}");
-            assert!(!values.contains(&0), "{values:?}");
+impl From<BatchView> for pb::Batch {
+    fn from(b: BatchView) -> Self {
+        let actions = |a: &[crate::game::Action]| {
+            a.iter()
+                .map(|&a| pb::Action::from(a).into())
+                .collect::<Vec<i32>>()
         };
-        distinct(MatchStatus::ALL.iter().map(|&s| match_status(s)).collect());
-        distinct(
-            TrainingStatus::ALL
-                .iter()
-                .map(|&s| pb::TrainingStatus::from(s) as i32)
-                .collect(),
-        );
-        distinct(
-            TournamentStatus::ALL
-                .iter()
-                .map(|&s| tournament_status(s))
-                .collect(),
-        );
-        distinct(
-            EpisodeOutcome::ALL
-                .iter()
-                .map(|&o| pb::OutcomeKind::from(o) as i32)
-                .collect(),
-        );
-        for k in [
-            OutcomeKind::Capture,
-            OutcomeKind::Invasion,
-            OutcomeKind::Truncated,
-        ] {
-            let episode = EpisodeOutcome::of(k).unwrap();
-            assert_eq!(pb::OutcomeKind::from(episode), pb::OutcomeKind::from(k));
+        pb::Batch {
+            id: b.id,
+            role: pb::Role::from(b.role).into(),
+            game_name: b.game_name,
+            game_json: b.game.to_string(),
+            match_ids: b.match_ids,
+            opponents: b.opponents,
+            record: record_mode(b.record).into(),
+            seed: b.seed,
+            actions: actions(&b.actions),
+            opponent_actions: actions(&b.opponent_actions),
+            open_matches: b.open_matches,
+            steps: b.steps,
+            created_at_ms: b.created_at_ms,
+            reproducible: b.reproducible,
         }
     }
+}
 
-    #[test]
-    fn learner_params_must_be_an_object() {
-        let l = |p: &str| {
-            learner(
-                Some(pb::Learner {
-                    algorithm: "minimax-q".into(),
-                    params_json: p.into(),
-                }),
-                "defender",
-            )
+impl From<BatchObservations> for pb::BatchObservations {
+    fn from(o: BatchObservations) -> Self {
+        let entry = |e: &BatchEntry| -> i32 {
+            match e {
+                BatchEntry::Moved => pb::BatchEntry::Moved,
+                BatchEntry::Reset => pb::BatchEntry::Reset,
+                BatchEntry::Over => pb::BatchEntry::Over,
+            }
+            .into()
         };
-        assert!(l("").unwrap().params.is_empty());
-        assert_eq!(l(r#"{"alpha":0.5}"#).unwrap().params["alpha"], 0.5);
-        let e = l("[1]").unwrap_err();
-        assert!(e.message.contains("defender.params_json"), "{}", e.message);
-        let e = learner(
-            Some(pb::Learner {
-                algorithm: "nope".into(),
-                params_json: String::new(),
-            }),
-            "invader",
-        )
-        .unwrap_err();
-        assert!(e.message.contains("invader.algorithm"), "{}", e.message);
+        pb::BatchObservations {
+            entry: o.entry.iter().map(entry).collect(),
+            state_id: o.state_id,
+            episode: o.episode,
+            step: o.step,
+            reward: o.reward,
+            terminated: o.terminated,
+            truncated: o.truncated,
+            outcome: o
+                .outcome
+                .iter()
+                .map(|k| {
+                    k.map_or(pb::OutcomeKind::Unspecified, pb::OutcomeKind::from)
+                        .into()
+                })
+                .collect(),
+            distance: o.distance,
+            opponent_action: o.opponent_action,
+            errors: o
+                .errors
+                .into_iter()
+                .map(|e| pb::BatchMatchError {
+                    index: e.index,
+                    code: e.code,
+                    message: e.message,
+                })
+                .collect(),
+        }
+    }
+}
+
+// The status words are kept beside `status_enum` for clients older than it.
+#[allow(deprecated)]
+impl From<TournamentView> for pb::Tournament {
+    fn from(v: TournamentView) -> Self {
+        let row = |s: crate::tournament::Standing| pb::StandingRow {
+            name: s.name,
+            episodes: s.episodes,
+            mean_distance: s.mean_distance,
+            ci95_low: s.ci95.map(|c| c[0]),
+            ci95_high: s.ci95.map(|c| c[1]),
+            capture_rate: s.capture_rate,
+            invasion_rate: s.invasion_rate,
+            truncation_rate: s.truncation_rate,
+            timeouts: s.timeouts,
+            forfeits: s.forfeits,
+            rating: s.rating,
+            rating_se: s.rating_se,
+            exploitability: s.exploitability,
+        };
+        let names = v.pairwise.entrants.clone();
+        pb::Tournament {
+            id: v.id,
+            status: v.status.name().into(),
+            status_enum: tournament_status(v.status),
+            failed: v.progress.failed,
+            game_name: v.game_name,
+            game_json: v.game.to_string(),
+            episodes: v.episodes,
+            seed: v.seed,
+            move_deadline_ms: v.move_deadline_ms,
+            grace_ms: v.grace_ms,
+            done: v.progress.done,
+            total: v.progress.total,
+            nash_distance: v.nash_distance,
+            entrants: v
+                .entrants
+                .into_iter()
+                .map(|e| pb::EntrantInfo {
+                    name: e.name,
+                    kind: e.kind.name().into(),
+                    defender_policy: e.defender,
+                    invader_policy: e.invader,
+                    connected: e.connected,
+                    defender_exploitability: e.exploitability.defender,
+                    invader_exploitability: e.exploitability.invader,
+                })
+                .collect(),
+            defender_standings: v.standings.defender.into_iter().map(row).collect(),
+            invader_standings: v.standings.invader.into_iter().map(row).collect(),
+            pairwise: v
+                .pairwise
+                .mean_distance
+                .into_iter()
+                .zip(names)
+                .map(|(cells, defender)| pb::PairwiseRow {
+                    defender,
+                    mean_distance: cells
+                        .into_iter()
+                        .map(|value| pb::OptionalDouble { value })
+                        .collect(),
+                })
+                .collect(),
+            error: v.error,
+            created_at_ms: v.created_at_ms,
+            updated_at_ms: v.updated_at_ms,
+        }
+    }
+}
+
+impl From<PairingEvent> for pb::PairingEvent {
+    fn from(p: PairingEvent) -> Self {
+        let r = p.result.unwrap_or_default();
+        pb::PairingEvent {
+            tournament_id: p.tournament_id,
+            pairing: p.pairing,
+            defender: p.defender,
+            invader: p.invader,
+            match_id: p.match_id,
+            episodes: r.episodes,
+            mean_distance: r.mean_distance(),
+            forfeited_by: r.forfeited_by.map_or(0, role),
+            error: r.error,
+        }
     }
 }
