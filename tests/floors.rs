@@ -766,9 +766,10 @@ fn the_core_crate_depends_on_no_runtime_transport_or_database() {
     }
 }
 
-/// Each status or kind word of the use cases' enums written as an SQL string literal
-/// (`'open'`) in `src`, as `line: word`.
-fn status_literals(src: &str) -> Vec<String> {
+/// Each status or kind word of the use cases' enums, or lease kind, written as an SQL
+/// string literal (`'open'`) in `src`, and with `strings` also as a Rust string (`"open"`,
+/// handed to a statement builder), as `line: word`. Comment lines are skipped.
+fn status_literals(src: &str, strings: bool) -> Vec<String> {
     use territory::states::{
         EntrantKindName, EpisodeOutcome, MatchStatus, SeatKind, TournamentStatus, TrainingStatus,
     };
@@ -779,12 +780,28 @@ fn status_literals(src: &str) -> Vec<String> {
     words.extend(EpisodeOutcome::ALL.iter().map(|s| s.name()));
     words.extend(SeatKind::ALL.iter().map(|s| s.name()));
     words.extend(EntrantKindName::ALL.iter().map(|s| s.name()));
+    use territory::store::LeaseKind;
+    words.extend(
+        [
+            LeaseKind::Replica,
+            LeaseKind::Training,
+            LeaseKind::Tournament,
+            LeaseKind::Batch,
+            LeaseKind::Pairing,
+            LeaseKind::World,
+        ]
+        .map(LeaseKind::name),
+    );
     words.sort();
     words.dedup();
     let mut found = Vec::new();
     for (n, line) in src.lines().enumerate() {
+        if line.trim_start().starts_with("//") {
+            continue;
+        }
         for w in &words {
-            if line.contains(&format!("'{w}'")) {
+            // `'open'` in SQL, or `"open"` handed to a statement builder.
+            if line.contains(&format!("'{w}'")) || (strings && line.contains(&format!("\"{w}\""))) {
                 found.push(format!("{}: {w}", n + 1));
             }
         }
@@ -802,8 +819,11 @@ fn the_store_writes_no_status_word_in_its_sql() {
         // (per dialect, in their own folders) are not SQL built in Rust.
         if path.extension().is_some_and(|e| e == "rs") && !path.ends_with("tests.rs") {
             let shown = path.strip_prefix(root()).unwrap().display().to_string();
+            // `mod.rs` holds the trait, the records and `LeaseKind::name`, the one place
+            // the lease kinds are written; it builds no SQL.
+            let strings = !path.ends_with("mod.rs");
             found.extend(
-                status_literals(&read(&path))
+                status_literals(&read(&path), strings)
                     .into_iter()
                     .map(|f| format!("{shown}:{f}")),
             );
@@ -815,8 +835,15 @@ fn the_store_writes_no_status_word_in_its_sql() {
         found.join("\n")
     );
     assert_eq!(
-        status_literals("x\n\"WHERE status = 'open' OR kind IN ('remote')\""),
-        ["2: open", "2: remote"]
+        status_literals(
+            "x\n\"WHERE status = 'open' OR kind IN ('remote')\"\nquoted(&[\"pairing\"])\n// 'open'\n",
+            true
+        ),
+        ["2: open", "2: remote", "3: pairing"]
+    );
+    assert_eq!(
+        status_literals("LeaseKind::Pairing => \"pairing\",\n", false),
+        Vec::<String>::new()
     );
 }
 
@@ -859,5 +886,81 @@ fn the_front_ends_name_no_default() {
             "defaults"
         ),
         [2]
+    );
+}
+
+fn uses_of(path: &[&str], src: &str) -> Vec<String> {
+    let path: Vec<String> = path.iter().map(|s| s.to_string()).collect();
+    scan(&path, src).0.into_iter().map(|u| u.module).collect()
+}
+
+#[test]
+fn the_scanner_sees_paths_and_ignores_comments_strings_and_tests() {
+    let src = r####"
+        //! Uses `crate::cli` only in a comment.
+        use crate::{game::{Game, Role}, solve::shapley, self};
+        use super::sibling::Thing;
+        /* crate::http in a /* nested */ block comment */
+        const S: &str = "crate::http";
+        const R: &str = r#"crate::grpc "quoted""#;
+        const C: char = '"';
+        const B: char = '{';
+        fn f<'a>(x: &'a str) -> &'a str { let _ = crate::policy::PolicyTable::uniform; x }
+        mod inner {
+            use super::super::store::Store;
+        }
+        #[cfg(test)]
+        mod tests {
+            use crate::http::router;
+        }
+        #[cfg(test)]
+        fn helper() { crate::grpc::serve(); }
+        #[cfg(test)]
+        mod more;
+        pub mod visible;
+        pub(crate) fn g() { $crate::learn::train(); }
+    "####;
+    assert_eq!(
+        uses_of(&["report", "plot"], src),
+        ["game", "solve", "report", "policy", "report", "learn"]
+    );
+    // In a top-level module, `super::x` is `crate::x`.
+    assert_eq!(uses_of(&["app"], "use super::store::Store;"), ["store"]);
+    let (_, children, test_mods) = scan(&[], src);
+    assert_eq!(children, ["visible"]);
+    assert_eq!(test_mods, ["more"]);
+}
+
+#[test]
+fn a_higher_floor_is_reported_with_its_file_and_line() {
+    let floors: Vec<Vec<String>> = [vec!["game"], vec!["report"], vec!["cli"]]
+        .iter()
+        .map(|f| f.iter().map(|s| s.to_string()).collect())
+        .collect();
+    let lines = ["a", "b", "c"].map(String::from);
+    let numbered = [
+        "1. `game`: rules",
+        "2. [`report`]: figures over `game`, and",
+        "   `cli`: wrapped",
+        "",
+        "3. `solve`: after the list",
+    ]
+    .map(String::from);
+    assert_eq!(
+        floors_in(&numbered, &floors.concat()),
+        [
+            vec!["game".to_string()],
+            vec!["report".into(), "cli".into()]
+        ]
+    );
+    assert!(floors_in(&lines, &floors.concat()).is_empty());
+    let src = "fn f() {\n    crate::cli::run();\n}\n";
+    let uses = scan(&["report".to_string()], src).0;
+    assert_eq!(
+        uses,
+        [Use {
+            module: "cli".into(),
+            line: 2
+        }]
     );
 }

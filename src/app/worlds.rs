@@ -67,7 +67,7 @@ impl Default for CreateWorld {
     /// paper-6x6, the agent as invader against the reference Minimax-Q defender.
     fn default() -> Self {
         CreateWorld {
-            game: GameInput::Preset(super::defaults::PRESET.into()),
+            game: GameInput::default(),
             opponent: Opponent::Policy("minimax-q".into()),
             seed: None,
             reproducible: false,

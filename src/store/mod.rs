@@ -229,9 +229,9 @@ impl LeaseKind {
 /// Work that any replica may claim: the rows of a table that still need a runner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Work {
-    /// Trainings `queued` or `running`.
+    /// Trainings that are not final (`TrainingStatus::CLAIMABLE`).
     Training,
-    /// Tournaments `pending` or `running`.
+    /// Tournaments that are not final (`TournamentStatus::CLAIMABLE`).
     Tournament,
     /// Queued pairings of server-side entrants ([`PairingWorkRecord`]).
     Pairing,

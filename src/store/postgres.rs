@@ -24,7 +24,7 @@ use sqlx::postgres::{PgArguments, PgConnectOptions, PgPoolOptions, Postgres};
 use sqlx::query::Query;
 use sqlx::{ConnectOptions, PgConnection};
 
-use super::sql::{SQL, Statements, claim};
+use super::sql::{Claims, SQL, Statements};
 use super::{
     EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PairingWorkRecord,
     PolicyRecord, ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
@@ -39,10 +39,8 @@ static PG: LazyLock<Statements> = LazyLock::new(|| SQL.numbered());
 
 /// The claim of each kind of work: the candidate row locked, and skipped by a concurrent
 /// claimer, so that two replicas claiming at once take two different items.
-static CLAIMS: LazyLock<[String; 3]> = LazyLock::new(|| {
-    [Work::Training, Work::Tournament, Work::Pairing]
-        .map(|w| super::sql::numbered(&claim(w, "FOR UPDATE OF w SKIP LOCKED")))
-});
+static CLAIMS: LazyLock<Claims> =
+    LazyLock::new(|| Claims::new("FOR UPDATE OF w SKIP LOCKED", super::sql::numbered));
 
 /// The channel on which every server of the database hears of a tournament written.
 const TOURNAMENTS_CHANNEL: &str = "territory_tournaments";
@@ -567,11 +565,7 @@ impl Store for PgStore {
         now_ms: i64,
         until_ms: i64,
     ) -> StoreResult<Option<String>> {
-        let sql = match work {
-            Work::Training => CLAIMS[0].as_str(),
-            Work::Tournament => CLAIMS[1].as_str(),
-            Work::Pairing => CLAIMS[2].as_str(),
-        };
+        let sql = CLAIMS.of(work);
         Ok(sqlx::query_scalar(sql)
             .bind(now_ms)
             .bind(owner)

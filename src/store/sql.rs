@@ -154,11 +154,12 @@ impl Table {
 
     /// The upsert, whose update happens only while `owner` (the last placeholder) holds
     /// the lease of kind `kind` on the row: a writer that lost its lease changes nothing.
-    fn upsert_leased(&self, kind: &str) -> String {
+    fn upsert_leased(&self, kind: LeaseKind) -> String {
         format!(
-            "{} WHERE EXISTS (SELECT 1 FROM leases WHERE leases.kind = '{kind}' \
+            "{} WHERE EXISTS (SELECT 1 FROM leases WHERE leases.kind = {} \
              AND leases.id = excluded.id AND leases.owner = ?)",
-            self.upsert()
+            self.upsert(),
+            quoted(&[kind.name()])
         )
     }
 
@@ -219,8 +220,8 @@ pub(super) struct Statements {
     pub(super) interrupt_trainings: String,
 }
 
-/// `'a', 'b'`: names as SQL string literals. Every status or lease kind in a statement
-/// comes from its enum through here, so no status word is written in the store's SQL.
+/// `'a', 'b'`: names as SQL string literals. Every status word and lease kind in a
+/// statement comes from its enum through here, so none is written in the store's SQL.
 fn quoted(names: &[&str]) -> String {
     names
         .iter()
@@ -229,9 +230,35 @@ fn quoted(names: &[&str]) -> String {
         .join(", ")
 }
 
-/// The claim of each kind of work (binds: now, owner, until, now), `lock` appended to the
-/// candidate's query as [`claim_work`] says.
-pub(super) fn claim(work: Work, lock: &str) -> String {
+/// The claim statement of each kind of work (binds: now, owner, until, now), in one
+/// dialect's form: `lock` appended to the candidate's query as [`claim_work`] says, and
+/// `form` applied to the whole (PostgreSQL's numbered placeholders).
+pub(super) struct Claims {
+    training: String,
+    tournament: String,
+    pairing: String,
+}
+
+impl Claims {
+    pub(super) fn new(lock: &str, form: fn(&str) -> String) -> Claims {
+        let of = |work| form(&claim(work, lock));
+        Claims {
+            training: of(Work::Training),
+            tournament: of(Work::Tournament),
+            pairing: of(Work::Pairing),
+        }
+    }
+
+    pub(super) fn of(&self, work: Work) -> &str {
+        match work {
+            Work::Training => &self.training,
+            Work::Tournament => &self.tournament,
+            Work::Pairing => &self.pairing,
+        }
+    }
+}
+
+fn claim(work: Work, lock: &str) -> String {
     let (table, filter) = match work {
         Work::Training => (
             "trainings",
@@ -249,19 +276,20 @@ pub(super) fn claim(work: Work, lock: &str) -> String {
         ),
         Work::Pairing => ("pairing_work", "1 = 1".to_string()),
     };
-    claim_work(table, work.lease().name(), &filter, lock)
+    claim_work(table, work.lease(), &filter, lock)
 }
 
 /// A claim of the oldest row `w` of `table` that passes `filter` and which nobody holds a
 /// live lease of kind `kind` on. Binds: now, owner, until, now. `lock` is appended to the
 /// candidate's query (PostgreSQL's `FOR UPDATE SKIP LOCKED`: two claimers at once pick
 /// different rows; SQLite has one writer at a time and takes none).
-fn claim_work(table: &str, kind: &str, filter: &str, lock: &str) -> String {
+fn claim_work(table: &str, kind: LeaseKind, filter: &str, lock: &str) -> String {
+    let kind = quoted(&[kind.name()]);
     format!(
         "WITH pick AS (SELECT w.id FROM {table} w WHERE {filter} \
-         AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.kind = '{kind}' AND l.id = w.id \
+         AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.kind = {kind} AND l.id = w.id \
          AND l.until_ms >= ?) ORDER BY w.created_at_ms, w.id LIMIT 1 {lock}) \
-         INSERT INTO leases (kind, id, owner, until_ms) SELECT '{kind}', id, ?, ? FROM pick WHERE true \
+         INSERT INTO leases (kind, id, owner, until_ms) SELECT {kind}, id, ?, ? FROM pick WHERE true \
          ON CONFLICT (kind, id) DO UPDATE SET owner = excluded.owner, until_ms = excluded.until_ms \
          WHERE leases.until_ms < ? RETURNING id"
     )
@@ -296,8 +324,8 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
     tournaments_with_status: TOURNAMENTS.select("WHERE status IN ("),
     insert_pairing: PAIRINGS.insert(),
     pairings_of_tournament: PAIRINGS.select("WHERE tournament_id = ? ORDER BY number"),
-    upsert_training_leased: TRAININGS.upsert_leased("training"),
-    upsert_tournament_leased: TOURNAMENTS.upsert_leased("tournament"),
+    upsert_training_leased: TRAININGS.upsert_leased(LeaseKind::Training),
+    upsert_tournament_leased: TOURNAMENTS.upsert_leased(LeaseKind::Tournament),
     upsert_replica: REPLICAS.upsert(),
     replica_by_id: REPLICAS.select("WHERE id = ?"),
     // Binds: kind, id, owner, until, now. Taken when free, expired, or already ours.

@@ -11,7 +11,7 @@ use sqlx::sqlite::{
     SqliteSynchronous,
 };
 
-use super::sql::{SQL, claim};
+use super::sql::{Claims, SQL};
 use super::{
     EpisodeRecord, Exclusive, Lease, LeaseKind, MatchRecord, PairingRecord, PairingWorkRecord,
     PolicyRecord, ReplicaRecord, Store, StoreError, StoreResult, TokenRecord, TournamentRecord,
@@ -111,9 +111,8 @@ pub struct SqliteStore {
 }
 
 /// The claim of each kind of work on SQLite (one writer at a time: no row lock).
-static CLAIMS: std::sync::LazyLock<[String; 3]> = std::sync::LazyLock::new(|| {
-    [Work::Training, Work::Tournament, Work::Pairing].map(|w| claim(w, ""))
-});
+static CLAIMS: std::sync::LazyLock<Claims> =
+    std::sync::LazyLock::new(|| Claims::new("", |s| s.to_string()));
 
 impl From<sqlx::Error> for StoreError {
     fn from(e: sqlx::Error) -> Self {
@@ -712,11 +711,7 @@ impl Store for SqliteStore {
         now_ms: i64,
         until_ms: i64,
     ) -> StoreResult<Option<String>> {
-        let sql = match work {
-            Work::Training => CLAIMS[0].as_str(),
-            Work::Tournament => CLAIMS[1].as_str(),
-            Work::Pairing => CLAIMS[2].as_str(),
-        };
+        let sql = CLAIMS.of(work);
         Ok(sqlx::query_scalar(sql)
             .bind(now_ms)
             .bind(owner)
