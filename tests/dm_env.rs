@@ -9,7 +9,6 @@ use std::collections::HashMap;
 
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
-use tonic::Streaming;
 
 use territory::grpc::dm_pb::environment_client::EnvironmentClient;
 use territory::grpc::dm_pb::{
@@ -17,40 +16,11 @@ use territory::grpc::dm_pb::{
     environment_response::Payload as Res, tensor::Payload,
 };
 
+use support::dm_env::Conn;
 use support::*;
 
-/// One dm_env_rpc connection.
-struct Conn {
-    tx: mpsc::Sender<dm::EnvironmentRequest>,
-    rx: Streaming<dm::EnvironmentResponse>,
-}
-
+/// What this file asks of a dm_env_rpc connection ([`support::dm_env::Conn`]).
 impl Conn {
-    async fn open(server: &Server) -> Conn {
-        let mut client = EnvironmentClient::connect(server.grpc.clone())
-            .await
-            .expect("connect");
-        let (tx, rx) = mpsc::channel(4);
-        let rx = client
-            .process(ReceiverStream::new(rx))
-            .await
-            .expect("Process")
-            .into_inner();
-        Conn { tx, rx }
-    }
-
-    /// Sends one request and reads its one response.
-    async fn send(&mut self, payload: Req) -> Res {
-        self.tx
-            .send(dm::EnvironmentRequest {
-                payload: Some(payload),
-            })
-            .await
-            .expect("send");
-        let r = self.rx.message().await.expect("a response").expect("open");
-        r.payload.expect("a payload")
-    }
-
     /// The error code of a refused request (the start of the status message).
     async fn refused(&mut self, payload: Req) -> String {
         match self.send(payload).await {

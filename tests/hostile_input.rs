@@ -9,13 +9,10 @@ use std::time::Duration;
 
 use reqwest::Method;
 use serde_json::json;
-use tokio::sync::mpsc;
-use tokio_stream::wrappers::ReceiverStream;
 use tonic::codegen::http::uri::PathAndQuery;
 use tonic::transport::Channel;
-use tonic::{Code, Status, Streaming};
+use tonic::{Code, Status};
 
-use territory::grpc::dm_pb::environment_client::EnvironmentClient;
 use territory::grpc::dm_pb::{
     self as dm, environment_request::Payload as Req, environment_response::Payload as Res,
     tensor::Payload,
@@ -25,6 +22,7 @@ use territory::grpc::pb::{
     policies_client::PoliciesClient,
 };
 
+use support::dm_env::Conn;
 use support::*;
 
 /// Bytes that no protobuf message decodes from (a varint of more than ten bytes).
@@ -251,38 +249,8 @@ async fn an_error_echoes_a_few_hundred_bytes_of_a_long_input() {
     server.stop().await;
 }
 
-/// One dm_env_rpc connection.
-struct Conn {
-    tx: mpsc::Sender<dm::EnvironmentRequest>,
-    rx: Streaming<dm::EnvironmentResponse>,
-}
-
+/// What this file asks of a dm_env_rpc connection ([`support::dm_env::Conn`]).
 impl Conn {
-    async fn open(server: &Server) -> Conn {
-        let mut client = EnvironmentClient::connect(server.grpc.clone())
-            .await
-            .expect("connect");
-        let (tx, rx) = mpsc::channel(4);
-        let rx = client
-            .process(ReceiverStream::new(rx))
-            .await
-            .expect("Process")
-            .into_inner();
-        Conn { tx, rx }
-    }
-
-    /// Sends one request and reads its one response.
-    async fn send(&mut self, payload: Req) -> Res {
-        self.tx
-            .send(dm::EnvironmentRequest {
-                payload: Some(payload),
-            })
-            .await
-            .expect("send");
-        let r = self.rx.message().await.expect("a response").expect("open");
-        r.payload.expect("a payload")
-    }
-
     /// The error of a refused request: its stable code and its message.
     async fn refused(&mut self, payload: Req) -> (String, String) {
         match self.send(payload).await {

@@ -18,6 +18,7 @@ use tokio::sync::oneshot;
 
 use territory::app::{App, AppConfig};
 
+pub mod dm_env;
 pub mod seeds;
 
 pub const DEFENDER: &str = "paper-6x6/defender/minimax-q";
