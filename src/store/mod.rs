@@ -5,10 +5,13 @@
 //! parsed here; status fields are plain strings whose vocabulary belongs to the caller.
 //!
 //! [`open`] picks the back end from the URL: [`SqliteStore`] (the embedded default) or
-//! [`PgStore`]. Both run the statements of one description of the tables (`sql.rs`);
-//! each has its migrations (`migrations/`, `migrations-postgres/`), and one conformance
+//! [`PgStore`]. Both are one implementation ([`SqlStore`], `database.rs`), generic over
+//! the driver, of the statements of one description of the tables (`sql.rs`); what
+//! differs is each back end's [`Dialect`](database::Dialect) (`sqlite.rs`, `postgres.rs`).
+//! Each has its migrations (`migrations/`, `migrations-postgres/`), and one conformance
 //! suite (`tests.rs`) runs against both.
 
+mod database;
 mod postgres;
 mod sql;
 mod sqlite;
@@ -18,8 +21,9 @@ mod tests;
 
 use std::sync::Arc;
 
-pub use postgres::PgStore;
-pub use sqlite::SqliteStore;
+pub use database::SqlStore;
+pub use postgres::{PgDatabase, PgStore};
+pub use sqlite::{SqliteFile, SqliteStore};
 
 pub type StoreResult<T> = Result<T, StoreError>;
 

@@ -181,7 +181,7 @@ impl Table {
 }
 
 /// Every statement of the store, built once from the tables above.
-pub(super) struct Statements {
+pub struct Statements {
     pub(super) insert_policy: String,
     pub(super) policy_by_id: String,
     pub(super) policy_by_name: String,
@@ -218,6 +218,9 @@ pub(super) struct Statements {
     pub(super) withdraw_pairing_work: String,
     pub(super) close_open_matches: String,
     pub(super) interrupt_trainings: String,
+    pub(super) rename_policy: String,
+    pub(super) insert_token: String,
+    pub(super) token_by_hash: String,
 }
 
 /// `'a', 'b'`: names as SQL string literals. Every status word and lease kind in a
@@ -233,7 +236,7 @@ fn quoted(names: &[&str]) -> String {
 /// The claim statement of each kind of work (binds: now, owner, until, now), in one
 /// dialect's form: `lock` appended to the candidate's query as [`claim_work`] says, and
 /// `form` applied to the whole (PostgreSQL's numbered placeholders).
-pub(super) struct Claims {
+pub struct Claims {
     training: String,
     tournament: String,
     pairing: String,
@@ -373,6 +376,11 @@ pub(super) static SQL: LazyLock<Statements> = LazyLock::new(|| Statements {
         quoted(&[TrainingStatus::Interrupted.name()]),
         quoted(&TrainingStatus::CUT_BY_A_STOP.map(TrainingStatus::name))
     ),
+    rename_policy: "UPDATE policies SET name = ? WHERE id = ?".into(),
+    insert_token: "INSERT INTO tokens (hash, owner, created_at_ms) VALUES (?, ?, ?) \
+                   ON CONFLICT (hash) DO NOTHING"
+        .into(),
+    token_by_hash: "SELECT 1 FROM tokens WHERE hash = ?".into(),
 });
 
 /// `sql` with each `?` placeholder numbered in order (`$1`, `$2`, ...), PostgreSQL's form.
@@ -430,6 +438,9 @@ impl Statements {
             withdraw_pairing_work: numbered(&self.withdraw_pairing_work),
             close_open_matches: numbered(&self.close_open_matches),
             interrupt_trainings: numbered(&self.interrupt_trainings),
+            rename_policy: numbered(&self.rename_policy),
+            insert_token: numbered(&self.insert_token),
+            token_by_hash: numbered(&self.token_by_hash),
         }
     }
 }
