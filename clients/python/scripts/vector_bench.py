@@ -72,6 +72,12 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--warmup", type=int, default=200, help="untimed steps first (default 200)")
     p.add_argument("--no-rest", action="store_true", help="skip the vector env over REST")
     p.add_argument(
+        "--engine",
+        choices=("h2", "grpcio"),
+        default=None,
+        help="the PlayBatch stream's engine of the vector env over gRPC (default h2)",
+    )
+    p.add_argument(
         "--profile",
         type=int,
         metavar="N",
@@ -145,8 +151,14 @@ def single_run(args, url: str, seed: int) -> float:
 
 
 def vector_run(args, url: str, transport: str, seed: int, profile: int = 0) -> float:
+    engine = args.engine if transport == "grpc" else None
     env = TerritoryVectorEnv(
-        url, args.envs, preset=args.preset, opponent=args.opponent, transport=transport
+        url,
+        args.envs,
+        preset=args.preset,
+        opponent=args.opponent,
+        transport=transport,
+        engine=engine,
     )
     plan = np.random.default_rng(seed).integers(0, env.single_action_space.n, (64, args.envs))
     try:
@@ -180,7 +192,8 @@ def main(argv=None) -> int:
     try:
         print(
             f"{args.preset}, invader against {args.opponent}; single env {args.single_steps} "
-            f"steps a run, vector env {args.envs} envs x {args.vector_steps} steps a run"
+            f"steps a run, vector env {args.envs} envs x {args.vector_steps} steps a run "
+            f"(PlayBatch engine {args.engine or 'h2'})"
         )
         for run in range(args.runs):
             seed = args.seed + run

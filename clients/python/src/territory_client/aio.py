@@ -20,9 +20,12 @@ as coroutines, for agents that play many seats in one event loop.
   errors (:class:`~territory_client.TerritoryError`, with the same codes) as the blocking
   clients; ``watch_training`` and ``watch_tournament`` are async iterators;
   ``compete(id, token, agent)`` takes a plain or an ``async`` agent.
-- gRPC runs on ``grpc.aio``; REST on a small HTTP/1.1 client over asyncio streams (one
-  kept-alive connection per request in flight, a connection of its own for each event
-  stream), with no dependency beyond the blocking client's.
+- Batches as over the blocking clients: ``play_batch`` (:class:`BatchSession` on the
+  gRPC ``PlayBatch`` stream, :class:`RestBatchSession` over REST), ``join_batch``
+  (gRPC), ``get_batch``, ``close_batch``, and over REST ``create_batch``,
+  ``step_batch``, ``reset_batch``.
+- gRPC runs on ``grpc.aio``; REST on ``httpx`` (kept-alive connections, as many as
+  requests in flight; a connection of its own for each event stream).
 - The addresses are those of :mod:`territory_client.address`; :func:`connect` picks the
   transport by the address's form.
 - A client belongs to the event loop it is first used in.
@@ -34,104 +37,82 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from abc import ABC, abstractmethod
 import inspect
 import json
-import socket
-import ssl
 import time
-from typing import Any, AsyncIterator, Awaitable, Callable, Mapping, Optional, Sequence, Union
-from urllib.parse import urlsplit
+from typing import Any, AsyncIterator, Awaitable, Callable, Generator, Optional, Sequence, Union, Mapping
 
 import grpc
 import grpc.aio
+import httpx
 
 from . import _convert as cv
 from ._pb import territory_pb2 as pb
 from ._pb import territory_pb2_grpc as pb_grpc
-from .address import (
-    BODY_LIMIT,
-    DEFAULT_GRPC,
-    DEFAULT_REST,
-    grpc_address,
-    is_refused,
-    not_rest_error,
-    refused_advice,
-    rest_url,
-    transport_of,
-)
-from .base import REMOTE, EntrantsArg, LearnerArg, OwnerTokens
+from .address import BODY_LIMIT, DEFAULT_GRPC, DEFAULT_REST, grpc_address, rest_url, transport_of
+from .base import BatchOperations, Operations, OwnerTokens, arun
 from ._takeover import DEFAULT_TAKEOVER_TIMEOUT, Takeover, at_owner, cut_note, lost
-from .errors import TerritoryError, check_step
+from .errors import TerritoryError
 from .grpc_client import (
     _OVER,
     _STATUS_NAMES,
+    GrpcOps,
+    Rpc,
     _Stubs,
     _action,
-    _game,
+    _batch_key,
     _match_key,
     _tournament_key,
-    admin_metadata,
-    list_matches_request,
-    list_tournaments_request,
-    match_request,
+    batch_request,
     no_entrant_token,
-    no_next_match,
-    owner_metadata,
     redirect_target,
     rpc_error,
-    step_request,
-    tournament_request,
-    training_request,
+    rpc_exchange,
 )
-from ._redirect import (
-    MAX_HOPS,
-    OWNER_HEADER,
-    REDIRECT_STATUSES,
-    Owners,
-    follow,
-    resource_of,
-    too_many_hops,
-)
+from ._redirect import Owners
 from .rest import (
+    Http,
+    RestOps,
+    Send,
+    EventParser,
     _Cut,
-    _error,
-    _message,
     _seg,
-    match_body,
-    next_match_path,
-    step_body,
-    training_body,
-    tournament_body,
+    _url,
+    http_failure,
+    new_pool,
+    rest_exchange,
+    tournament_event,
+    training_event,
 )
 from .types import (
     FINAL_TOURNAMENT_STATUSES,
     Assignment,
+    Batch,
+    BatchObservations,
     CompeteSummary,
-    CreatedMatch,
-    CreatedTournament,
     Match,
     MatchPlayed,
-    NextMatch,
     Observation,
-    Policy,
-    PolicyDocument,
-    Preset,
-    Replay,
-    Solution,
     StepResult,
     Tournament,
     TournamentEvent,
     Training,
 )
 
-__all__ = ["AsyncAgent", "GrpcClient", "PlaySession", "RestClient", "compete", "connect"]
+__all__ = [
+    "AsyncAgent",
+    "BatchSession",
+    "GrpcClient",
+    "PlaySession",
+    "RestBatchSession",
+    "RestClient",
+    "compete",
+    "connect",
+]
 
 #: An agent of :meth:`compete`: the seat's observation -> an action name or an index
 #: into ``observation.legal_actions``, returned or awaited.
 AsyncAgent = Callable[[Observation], Union[str, int, Awaitable[Union[str, int]]]]
-
-_JSON = "application/json"
 
 
 async def _choose(agent: AsyncAgent, observation: Observation) -> str:
@@ -145,28 +126,24 @@ async def _choose(agent: AsyncAgent, observation: Observation) -> str:
     raise TypeError(f"an agent returns an action name or an index, got {action!r}")
 
 
-class _Client(ABC):
-    """What both asyncio clients share: the helpers built on their methods."""
+class _Client(Operations):
+    """What both asyncio clients share: the operations of
+    :class:`~territory_client.base.Operations` (awaited), and the helpers built on them."""
 
-    transport = ""
+    async def _run(self, build: Callable[..., Any], *args: Any) -> Any:
+        op = build(*args)
+        return await arun(self._exchange(op), self._sender(op))
 
-    @abstractmethod
-    async def get_match(self, match_id: str) -> Match:
-        """A match, open or over."""
+    def _exchange(self, op: Any) -> Generator[Any, Any, Any]:
+        raise NotImplementedError
 
-    @abstractmethod
-    async def get_tournament(self, tournament_id: str) -> Tournament:
-        """A tournament with its standings."""
+    def _sender(self, op: Any) -> Callable[[Any], Awaitable[Any]]:
+        raise NotImplementedError
 
-    @abstractmethod
     def watch_training(self, training_id: str) -> AsyncIterator[Training]:
         """Follows a job: yields it now, then after every progress update."""
+        raise NotImplementedError
 
-    @abstractmethod
-    async def get_training(self, training_id: str) -> Training:
-        """A training job."""
-
-    @abstractmethod
     async def close(self) -> None:
         """Closes the client's connections (not any match)."""
 
@@ -248,298 +225,7 @@ class _Client(ABC):
 # ----- REST -----
 
 
-class _Stale(Exception):
-    """A kept-alive connection the server closed before this request reached it."""
-
-
-class _Redirect(Exception):
-    """An event stream's request answered with a redirect (307/308 and a Location)."""
-
-    def __init__(self, status: int, location: str, owner: Optional[str], payload: bytes) -> None:
-        super().__init__(location)
-        self.status, self.location, self.owner, self.payload = status, location, owner, payload
-
-
-class _Http:
-    """HTTP/1.1 over asyncio streams: a pool of kept-alive connections, bodies by
-    ``content-length`` or chunked, an event stream on a connection of its own."""
-
-    def __init__(self, base: str, timeout: Optional[float]) -> None:
-        parts = urlsplit(base)
-        self.base = base
-        self.scheme = parts.scheme
-        self.host = parts.hostname or "127.0.0.1"
-        self.port = parts.port or (443 if parts.scheme == "https" else 80)
-        self.prefix = parts.path.rstrip("/")
-        authority = parts.netloc.rsplit("@", 1)[-1]
-        self.authority = authority
-        self.timeout = timeout
-        self._idle: list[tuple[asyncio.StreamReader, asyncio.StreamWriter]] = []
-
-    async def _open(self) -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
-        context = ssl.create_default_context() if self.scheme == "https" else None
-        reader, writer = await asyncio.wait_for(
-            asyncio.open_connection(self.host, self.port, ssl=context), self.timeout
-        )
-        sock = writer.get_extra_info("socket")
-        if sock is not None:
-            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        return reader, writer
-
-    def _head(
-        self, method: str, path: str, headers: Mapping[str, str], body: Optional[bytes]
-    ) -> bytes:
-        lines = [f"{method} {self.prefix}{path} HTTP/1.1", f"host: {self.authority}"]
-        lines += [f"{k}: {v}" for k, v in headers.items()]
-        lines.append(f"content-length: {len(body or b'')}")
-        return ("\r\n".join(lines) + "\r\n\r\n").encode("latin-1") + (body or b"")
-
-    async def _status_and_headers(
-        self, reader: asyncio.StreamReader, fresh: bool
-    ) -> tuple[int, dict[str, str]]:
-        line = await reader.readline()
-        if not line:
-            raise (
-                _Stale() if not fresh else ConnectionResetError("the server closed the connection")
-            )
-        if not line.startswith(b"HTTP/1."):
-            raise ConnectionResetError(f"not an HTTP/1.1 reply: {line[:40]!r}")
-        status = int(line.split()[1])
-        headers: dict[str, str] = {}
-        while True:
-            h = await reader.readline()
-            if h in (b"\r\n", b"\n", b""):
-                break
-            name, _, value = h.decode("latin-1").partition(":")
-            headers[name.strip().lower()] = value.strip()
-        return status, headers
-
-    @staticmethod
-    async def _chunks(reader: asyncio.StreamReader) -> AsyncIterator[bytes]:
-        while True:
-            size_line = await reader.readline()
-            if not size_line:
-                raise asyncio.IncompleteReadError(b"", None)
-            size = int(size_line.split(b";")[0].strip() or b"0", 16)
-            if size == 0:
-                while (await reader.readline()) not in (b"\r\n", b"\n", b""):
-                    pass  # trailers
-                return
-            data = await reader.readexactly(size)
-            await reader.readexactly(2)
-            yield data
-
-    async def _body(
-        self, reader: asyncio.StreamReader, status: int, headers: dict[str, str]
-    ) -> tuple[bytes, bool]:
-        """The body and whether the connection may be kept."""
-        keep = headers.get("connection", "").lower() != "close"
-        if "chunked" in headers.get("transfer-encoding", "").lower():
-            return b"".join([c async for c in self._chunks(reader)]), keep
-        if "content-length" in headers:
-            return await reader.readexactly(int(headers["content-length"])), keep
-        if status in (204, 304) or 100 <= status < 200:
-            return b"", keep
-        return await reader.read(), False
-
-    @staticmethod
-    async def _early_reply(
-        writer: asyncio.StreamWriter,
-        reply: Callable[[], Awaitable[tuple[int, bytes, bool, dict[str, str]]]],
-        timeout: Optional[float],
-    ) -> tuple[int, bytes, bool, dict[str, str]]:
-        """The reply to a request with a large body, read while the body is sent: a server
-        refuses a body past its limit (413 ``body_too_large``) and closes the connection
-        without reading the rest, so sending it fails after the answer has arrived. That
-        answer is the reply (the connection is not kept); where none arrived, the send's
-        error."""
-        answer = asyncio.ensure_future(asyncio.wait_for(reply(), timeout))
-
-        def drop() -> None:
-            answer.cancel()
-            if answer.done() and not answer.cancelled():
-                answer.exception()  # retrieved: the send's error is the one raised
-
-        try:
-            await writer.drain()
-        except (ConnectionResetError, BrokenPipeError) as unsent:
-            try:
-                status, payload, _, headers = await asyncio.wait_for(answer, 1.0)
-            except Exception:
-                drop()
-                raise unsent from None
-            return status, payload, False, headers
-        except BaseException:
-            drop()
-            raise
-        return await answer
-
-    async def request(
-        self,
-        method: str,
-        path: str,
-        body: Optional[bytes],
-        headers: Mapping[str, str],
-        timeout: Optional[float],
-    ) -> tuple[int, bytes, dict[str, str]]:
-        """The reply's status, body and headers (names in lowercase)."""
-        what = f"{method} {self.base}{path}"
-        for attempt in (0, 1):
-            fresh = not self._idle
-            conn = None
-            try:
-                conn = self._idle.pop() if self._idle else await self._open()
-                reader, writer = conn
-
-                async def reply() -> tuple[int, bytes, bool, dict[str, str]]:
-                    status, hdrs = await self._status_and_headers(reader, fresh)
-                    payload, keep = await self._body(reader, status, hdrs)
-                    return status, payload, keep, hdrs
-
-                writer.write(self._head(method, path, headers, body))
-                if body is not None and len(body) > BODY_LIMIT:
-                    status, payload, keep, reply_headers = await self._early_reply(
-                        writer, reply, timeout
-                    )
-                else:
-                    await writer.drain()
-                    status, payload, keep, reply_headers = await asyncio.wait_for(
-                        reply(), timeout
-                    )
-            except _Stale:
-                _close(conn)
-                if attempt == 0:
-                    continue
-                raise TerritoryError(
-                    "connection_failed",
-                    f"{what}: the server closed the connection",
-                    transport="rest",
-                ) from None
-            except (ConnectionResetError, BrokenPipeError) as e:
-                _close(conn)
-                if not fresh and attempt == 0:
-                    continue  # a kept-alive connection the server had closed
-                size = len(body) if body is not None else 0
-                raise await asyncio.to_thread(
-                    not_rest_error, what, self.host, self.port, e, size
-                ) from e
-            except asyncio.TimeoutError as e:
-                _close(conn)
-                raise TerritoryError(
-                    "connection_failed", f"{what}: no reply within {timeout} s", transport="rest"
-                ) from e
-            except ssl.SSLError as e:
-                _close(conn)
-                raise TerritoryError(
-                    "connection_failed",
-                    f"{what}: TLS failed ({e}); `territory serve` speaks plain HTTP: give "
-                    "http://host:port",
-                    transport="rest",
-                ) from e
-            except (OSError, asyncio.IncompleteReadError, ValueError) as e:
-                _close(conn)
-                raise TerritoryError(
-                    "connection_failed",
-                    f"{what}: {e}{refused_advice('rest') if is_refused(e) else ''}",
-                    transport="rest",
-                ) from e
-            except BaseException:
-                _close(conn)  # cancelled mid-request: the connection's state is unknown
-                raise
-            if keep:
-                self._idle.append(conn)
-            else:
-                _close(conn)
-            return status, payload, reply_headers
-        raise AssertionError("unreachable")
-
-    async def events(self, path: str) -> AsyncIterator[tuple[str, str]]:
-        """The (event, data) pairs of a Server-Sent Events endpoint, on a connection of
-        their own (closed when the iteration ends or is abandoned)."""
-        what = f"GET {self.base}{path}"
-        conn = None
-        try:
-            try:
-                conn = await self._open()
-                reader, writer = conn
-                writer.write(self._head("GET", path, {"accept": "text/event-stream"}, None))
-                await writer.drain()
-                status, headers = await asyncio.wait_for(
-                    self._status_and_headers(reader, True), self.timeout
-                )
-            except (OSError, asyncio.IncompleteReadError, asyncio.TimeoutError) as e:
-                raise TerritoryError(
-                    "connection_failed",
-                    f"{what}: {e}{refused_advice('rest') if is_refused(e) else ''}",
-                    transport="rest",
-                ) from e
-            if status >= 300:
-                payload, _ = await self._body(reader, status, headers)
-                location = headers.get("location") if status in REDIRECT_STATUSES else None
-                if location:
-                    raise _Redirect(status, location, headers.get(OWNER_HEADER), payload)
-                raise _error(
-                    status,
-                    payload,
-                    headers.get("retry-after"),
-                    headers.get(OWNER_HEADER),
-                    headers.get("location"),
-                )
-            if "chunked" in headers.get("transfer-encoding", "").lower():
-                source = self._chunks(reader)
-            else:
-                source = _until_eof(reader)
-            pending = b""
-            event, data = "message", []
-            try:
-                async for chunk in source:
-                    pending += chunk
-                    *lines, pending = pending.split(b"\n")
-                    for raw in lines:
-                        text = raw.decode("utf-8").rstrip("\r")
-                        if not text:
-                            if data:
-                                yield event, "\n".join(data)
-                            event, data = "message", []
-                        elif text.startswith(":"):
-                            continue
-                        else:
-                            name, _, value = text.partition(":")
-                            value = value[1:] if value.startswith(" ") else value
-                            if name == "event":
-                                event = value
-                            elif name == "data":
-                                data.append(value)
-            except (OSError, asyncio.IncompleteReadError) as e:
-                raise TerritoryError(
-                    "connection_failed", f"event stream: {e}", transport="rest"
-                ) from e
-        finally:
-            _close(conn)
-
-    def close(self) -> None:
-        idle, self._idle = self._idle, []
-        for conn in idle:
-            _close(conn)
-
-
-async def _until_eof(reader: asyncio.StreamReader) -> AsyncIterator[bytes]:
-    while True:
-        data = await reader.read(1 << 16)
-        if not data:
-            return
-        yield data
-
-
-def _close(conn: Optional[tuple[asyncio.StreamReader, asyncio.StreamWriter]]) -> None:
-    if conn is not None:
-        try:
-            conn[1].close()
-        except Exception:  # noqa: BLE001 - closing a broken connection
-            pass
-
-
-class RestClient(_Client):
+class RestClient(BatchOperations, _Client):
     """The REST API, as coroutines: ``aio.RestClient("http://127.0.0.1:8080")``.
 
     Every method of :class:`territory_client.RestClient`, ``async``. Requests may run
@@ -549,87 +235,67 @@ class RestClient(_Client):
     resource go straight to its owner)."""
 
     transport = "rest"
+    _ops = RestOps
 
     def __init__(self, url: str = DEFAULT_REST, *, timeout: Optional[float] = 120.0) -> None:
         self.url = rest_url(url)
         self.timeout = timeout
-        self._http = _Http(self.url, timeout)
-        # The connection pools of the servers this client has been sent to, by base URL.
-        self._pools: dict[str, _Http] = {self.url: self._http}
+        self._http = new_pool(httpx.AsyncClient, timeout)
+        self._blocking: Optional[httpx.Client] = None  # for a body past the server's limit
         # Resource -> the base URL of the replica that owns it, once redirected there.
         self._owners = Owners()
         # The owner tokens of the tournaments and trainings this client created.
         self._owner_tokens = OwnerTokens()
-        self._step_bodies = {a: json.dumps({"action": a}).encode() for a in cv.ACTION_VALUES}
 
-    def _pool(self, base: str) -> _Http:
-        pool = self._pools.get(base)
-        if pool is None:
-            pool = self._pools[base] = _Http(base, self.timeout)
-        return pool
+    # ----- transport -----
 
-    async def _request(
-        self,
-        method: str,
-        path: str,
-        body: Optional[bytes],
-        headers: Mapping[str, str],
-        timeout: Optional[float],
-    ) -> tuple[int, bytes, dict[str, str]]:
-        """The final reply of a request, redirects followed (as
-        :meth:`territory_client.RestClient._request` follows them)."""
-        owner = self._owners.get(resource_of(path)) if self._owners else None
-        http = self._http if owner is None else self._pool(owner)
-        at, hops = path, 0
-        while True:
-            try:
-                status, payload, reply = await http.request(method, at, body, headers, timeout)
-            except TerritoryError as e:
-                if hops == 0 and owner is not None:
-                    self._owners.forget(resource_of(path), owner)  # the owner is gone
-                if hops or owner is not None:
-                    at_owner(e, http.base)  # not the base URL's fault (see compete)
-                raise
-            location = reply.get("location") if status in REDIRECT_STATUSES else None
-            if not location:
-                break
-            if hops == MAX_HOPS:
-                raise too_many_hops(
-                    f"{method} {self.url}{path}",
-                    status,
-                    location,
-                    reply.get(OWNER_HEADER),
-                    _message(payload),
-                )
-            base, at = follow(http.base, at, location)
-            http, hops = self._pool(base), hops + 1
-        if hops and at == path:
-            self._owners.put(resource_of(path), http.base)
-        return status, payload, reply
+    def _exchange(self, op: Http) -> Generator[Send, Any, Any]:
+        return rest_exchange(self, op)
 
-    async def _events(self, path: str) -> AsyncIterator[tuple[str, str]]:
-        """The (event, data) pairs of a Server-Sent Events endpoint, redirects followed."""
-        owner = self._owners.get(resource_of(path)) if self._owners else None
-        http = self._http if owner is None else self._pool(owner)
-        at, hops = path, 0
-        while True:
-            try:
-                async for item in http.events(at):
-                    yield item
-                return
-            except _Redirect as r:
-                if hops == MAX_HOPS:
-                    raise too_many_hops(
-                        f"GET {self.url}{path}", r.status, r.location, r.owner, _message(r.payload)
-                    ) from None
-                base, at = follow(http.base, at, r.location)
-                http, hops = self._pool(base), hops + 1
-                if at == path:
-                    self._owners.put(resource_of(path), http.base)
-            except TerritoryError:
-                if hops == 0 and owner is not None:
-                    self._owners.forget(resource_of(path), owner)
-                raise
+    def _sender(self, op: Http) -> Callable[[Send], Awaitable[Any]]:
+        return self._send if op.parse is not None else self._open
+
+    async def _send(self, out: Send) -> httpx.Response:
+        try:
+            return await self._http.request(
+                out.method, _url(out), content=out.data, headers=out.headers, timeout=out.timeout
+            )
+        except httpx.HTTPError as e:
+            if out.data is not None and len(out.data) > BODY_LIMIT:
+                # A server refuses a body past its limit (413 ``body_too_large``) and
+                # closes the connection without reading the rest. An asyncio stream whose
+                # write failed reads nothing more; a blocking one reads that answer: the
+                # request (not read by the server) is sent again from a thread.
+                return await asyncio.to_thread(self._send_blocking, out)
+            # Off the event loop: telling the gRPC port apart probes the address.
+            raise await asyncio.to_thread(http_failure, out, e) from e
+
+    def _send_blocking(self, out: Send) -> httpx.Response:
+        if self._blocking is None:
+            self._blocking = new_pool(httpx.Client, self.timeout)
+        try:
+            return self._blocking.request(
+                out.method, _url(out), content=out.data, headers=out.headers, timeout=out.timeout
+            )
+        except httpx.HTTPError as e:
+            raise http_failure(out, e) from e
+
+    async def _open(self, out: Send) -> httpx.Response:
+        """An event stream's reply, its body left to read (read at once when it is not
+        the stream: a redirect, an error)."""
+        try:
+            request = self._http.build_request(
+                out.method, _url(out), headers=out.headers, timeout=out.timeout
+            )
+            reply = await self._http.send(request, stream=True)
+            if reply.status_code >= 300:
+                try:
+                    await reply.aread()
+                finally:
+                    await reply.aclose()
+            return reply
+        except httpx.HTTPError as e:
+            raise await asyncio.to_thread(http_failure, out, e) from e
 
     async def _call(
         self,
@@ -642,244 +308,82 @@ class RestClient(_Client):
         raw: Optional[bytes] = None,
         timeout: Optional[float] = None,
     ) -> Any:
-        headers = {"accept": _JSON}
-        data = raw
-        if data is None and body is not None:
-            data = json.dumps(body).encode()
-        if data is not None:
-            headers["content-type"] = _JSON
-        if token is not None:
-            headers["authorization"] = f"Bearer {token}"
-        if admin_token is not None:
-            headers["x-admin-token"] = admin_token
-        status, payload, reply_headers = await self._request(
-            method, path, data, headers, self.timeout if timeout is None else timeout
-        )
-        if status >= 300:
-            raise _error(
-                status,
-                payload,
-                reply_headers.get("retry-after"),
-                reply_headers.get(OWNER_HEADER),
-                reply_headers.get("location"),
-            )
+        """The JSON reply of one request (redirects followed, errors raised)."""
+        op = Http(method, path, body, raw=raw, token=token, admin_token=admin_token, timeout=timeout)
+        return await arun(rest_exchange(self, op), self._send)
+
+    async def _events(self, op: Http) -> AsyncIterator[tuple[str, str]]:
+        """The (event, data) pairs of a Server-Sent Events endpoint, redirects followed."""
+        reply = await arun(rest_exchange(self, op), self._open)
+        parser = EventParser()
         try:
-            return json.loads(payload)
-        except ValueError as e:
-            raise TerritoryError(
-                "protocol_error",
-                f"{method} {path}: the reply is not JSON: {payload[:200]!r}",
-                http_status=status,
-                transport="rest",
-            ) from e
+            async for line in reply.aiter_lines():
+                done = parser.line(line)
+                if done is not None:
+                    yield done
+        except httpx.HTTPError as e:
+            raise TerritoryError("connection_failed", f"event stream: {e}", transport="rest") from e
+        finally:
+            await reply.aclose()
 
-    # ----- games -----
+    # ----- batches -----
 
-    async def list_presets(self) -> list[Preset]:
-        return [cv.preset_from_json(p) for p in (await self._call("GET", "/v1/presets"))["presets"]]
-
-    async def get_preset(self, name: str) -> Preset:
-        return cv.preset_from_json(await self._call("GET", f"/v1/presets/{_seg(name)}"))
-
-    async def solution(
-        self, preset: Optional[str] = None, *, game: Optional[Mapping[str, Any]] = None
-    ) -> Solution:
-        if game is not None:
-            reply = await self._call("POST", "/v1/solutions", {"game": dict(game)})
-        elif preset is None:
-            raise ValueError("name a preset or give a game spec")
-        else:
-            reply = await self._call("GET", f"/v1/presets/{_seg(preset)}/solution")
-        return cv.solution_from_json(reply)
-
-    # ----- matches -----
-
-    async def create_match(
+    async def play_batch(
         self,
         preset: Optional[str] = "paper-6x6",
         *,
-        invader: str = REMOTE,
-        defender: str = REMOTE,
+        num_matches: int,
+        role: str = "invader",
+        opponent: Union[str, Sequence[str]] = "random",
         seed: Optional[int] = None,
-        move_deadline_ms: Optional[int] = None,
+        record: Optional[str] = None,
         game: Optional[Mapping[str, Any]] = None,
         reproducible: bool = False,
-    ) -> CreatedMatch:
-        body = match_body(
-            preset, invader, defender, seed, move_deadline_ms, game, reproducible
+    ) -> "RestBatchSession":
+        """A new batch as a session (:class:`RestBatchSession`: ``step``, ``reset``,
+        ``close``, as :meth:`GrpcClient.play_batch` gives over the ``PlayBatch``
+        stream)."""
+        created = await self.create_batch(
+            preset,
+            num_matches=num_matches,
+            role=role,
+            opponent=opponent,
+            seed=seed,
+            record=record,
+            game=game,
+            reproducible=reproducible,
         )
-        return cv.created_from_json(await self._call("POST", "/v1/matches", body))
+        return RestBatchSession(self, created.batch, created.token, created.observations)
 
-    async def step(
-        self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
-    ) -> StepResult:
-        check_step(match_id, token, action, "rest")
-        raw = self._step_bodies.get(action) if expected_step is None else None
-        if raw is None:
-            raw = step_body(action, expected_step)
-        reply = await self._call("POST", f"/v1/matches/{_seg(match_id)}/step", token=token, raw=raw)
-        return cv.step_from_json(reply)
-
-    async def reset(self, match_id: str, token: str) -> Observation:
-        reply = await self._call("POST", f"/v1/matches/{_seg(match_id)}/reset", token=token)
-        return cv.observation_from_json(reply["observation"])
-
-    async def get_match(self, match_id: str) -> Match:
-        return cv.match_from_json(await self._call("GET", f"/v1/matches/{_seg(match_id)}"))
-
-    async def list_matches(self, limit: Optional[int] = None) -> list[Match]:
-        path = "/v1/matches" if limit is None else f"/v1/matches?limit={int(limit)}"
-        return [cv.match_from_json(m) for m in (await self._call("GET", path))["matches"]]
-
-    async def replay(self, match_id: str) -> Replay:
-        return cv.replay_from_json(await self._call("GET", f"/v1/matches/{_seg(match_id)}/replay"))
-
-    async def close_match(self, match_id: str, token: str) -> Match:
-        reply = await self._call("DELETE", f"/v1/matches/{_seg(match_id)}", token=token)
-        return cv.match_from_json(reply)
-
-    # ----- policies -----
-
-    async def list_policies(self) -> list[Policy]:
-        return [
-            cv.policy_from_json(p) for p in (await self._call("GET", "/v1/policies"))["policies"]
-        ]
-
-    async def get_policy(self, policy: str) -> PolicyDocument:
-        return cv.policy_document_from_json(await self._call("GET", f"/v1/policies/{_seg(policy)}"))
-
-    async def upload_policy(
-        self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
-    ) -> Policy:
-        body = {"name": name, "document": dict(document)}
-        return cv.policy_from_json(
-            await self._call("POST", "/v1/policies", body, admin_token=admin_token)
-        )
-
-    # ----- trainings -----
-
-    async def start_training(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        defender: LearnerArg,
-        invader: LearnerArg,
-        iterations: int,
-        seed: Optional[int] = None,
-        eval_every: Optional[int] = None,
-        eval_episodes: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        admin_token: Optional[str] = None,
-    ) -> Training:
-        body = training_body(
-            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
-        )
-        started = cv.training_from_json(
-            await self._call("POST", "/v1/trainings", body, admin_token=admin_token)
-        )
-        self._owner_tokens.remember("training", started.id, started.owner_token)
-        return started
-
-    async def cancel_training(
-        self,
-        training_id: str,
-        owner_token: Optional[str] = None,
-        admin_token: Optional[str] = None,
-    ) -> Training:
-        """Cancels a queued or running job (see :meth:`territory_client.Client.cancel_training`)."""
-        token = self._owner_tokens.pick("training", training_id, owner_token)
-        reply = await self._call(
-            "POST",
-            f"/v1/trainings/{_seg(training_id)}/cancel",
-            token=token,
-            admin_token=admin_token,
-        )
-        return cv.training_from_json(reply)
-
-    async def get_training(self, training_id: str) -> Training:
-        return cv.training_from_json(await self._call("GET", f"/v1/trainings/{_seg(training_id)}"))
-
-    async def list_trainings(self) -> list[Training]:
-        reply = await self._call("GET", "/v1/trainings")
-        return [cv.training_from_json(t) for t in reply["trainings"]]
+    # ----- event streams -----
 
     async def watch_training(self, training_id: str) -> AsyncIterator[Training]:
         """Server-Sent Events of ``GET /v1/trainings/{id}/events``."""
-        async for event, data in self._events(f"/v1/trainings/{_seg(training_id)}/events"):
-            if event in ("progress", "message"):
-                training = cv.training_from_json(json.loads(data))
-                yield training
-                if training.finished:
-                    return
-
-    # ----- tournaments -----
-
-    async def create_tournament(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        entrants: EntrantsArg,
-        episodes: Optional[int] = None,
-        seed: Optional[int] = None,
-        move_deadline_ms: Optional[int] = None,
-        grace_ms: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        admin_token: Optional[str] = None,
-    ) -> CreatedTournament:
-        body = tournament_body(preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game)
-        created = cv.created_tournament_from_json(
-            await self._call("POST", "/v1/tournaments", body, admin_token=admin_token)
-        )
-        self._owner_tokens.remember("tournament", created.id, created.owner_token)
-        return created
-
-    async def get_tournament(self, tournament_id: str) -> Tournament:
-        reply = await self._call("GET", f"/v1/tournaments/{_seg(tournament_id)}")
-        return cv.tournament_from_json(reply)
-
-    async def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
-        path = "/v1/tournaments" if limit is None else f"/v1/tournaments?limit={int(limit)}"
-        return [cv.tournament_from_json(t) for t in (await self._call("GET", path))["tournaments"]]
-
-    async def cancel_tournament(
-        self,
-        tournament_id: str,
-        owner_token: Optional[str] = None,
-        admin_token: Optional[str] = None,
-    ) -> Tournament:
-        """Cancels a running tournament (see
-        :meth:`territory_client.Client.cancel_tournament`): ``cancelling`` at once."""
-        token = self._owner_tokens.pick("tournament", tournament_id, owner_token)
-        reply = await self._call(
-            "POST",
-            f"/v1/tournaments/{_seg(tournament_id)}/cancel",
-            token=token,
-            admin_token=admin_token,
-        )
-        return cv.tournament_from_json(reply)
+        events = self._events(RestOps.watch_training(training_id))
+        try:
+            async for event, data in events:
+                training = training_event(event, data)
+                if training is not None:
+                    yield training
+                    if training.finished:
+                        return
+        finally:
+            await events.aclose()
 
     async def watch_tournament(self, tournament_id: str) -> AsyncIterator[TournamentEvent]:
         """Server-Sent Events of ``GET /v1/tournaments/{id}/events``."""
-        path = f"/v1/tournaments/{_seg(tournament_id)}/events"
-        async for event, data in self._events(path):
-            if event not in ("tournament", "match_started", "match_finished"):
-                continue
-            ev = cv.tournament_event_from_json(event, json.loads(data))
-            yield ev
-            if ev.tournament is not None and ev.tournament.finished:
-                return
+        events = self._events(RestOps.watch_tournament(tournament_id))
+        try:
+            async for event, data in events:
+                ev = tournament_event(event, data)
+                if ev is not None:
+                    yield ev
+                    if ev.tournament is not None and ev.tournament.finished:
+                        return
+        finally:
+            await events.aclose()
 
-    async def next_match(
-        self,
-        tournament_id: str,
-        token: str,
-        *,
-        wait_ms: Optional[int] = None,
-        after: Optional[str] = None,
-    ) -> NextMatch:
-        path, wait_s = next_match_path(tournament_id, wait_ms, after)
-        timeout = max(self.timeout or 0.0, wait_s + 30.0)
-        return cv.next_match_from_json(await self._call("GET", path, token=token, timeout=timeout))
+    # ----- tournaments -----
 
     async def compete(
         self,
@@ -1028,8 +532,9 @@ class RestClient(_Client):
 
     async def close(self) -> None:
         """Closes the client's connections (not any match)."""
-        for pool in self._pools.values():
-            pool.close()
+        await self._http.aclose()
+        if self._blocking is not None:
+            self._blocking.close()
 
     def __repr__(self) -> str:
         return f"aio.RestClient({self.url!r})"
@@ -1053,12 +558,14 @@ async def _rpc_error(e: grpc.RpcError, target: str, transport: str = "grpc") -> 
 class GrpcClient(_Client):
     """The gRPC API, as coroutines over ``grpc.aio``: ``aio.GrpcClient("127.0.0.1:50051")``.
 
-    Every method of :class:`territory_client.GrpcClient`, ``async``, and :meth:`play`
-    for the ``Play`` stream (:class:`PlaySession`). A call sent elsewhere (the resource
+    Every method of :class:`territory_client.GrpcClient`, ``async``: :meth:`play` for
+    the ``Play`` stream (:class:`PlaySession`), :meth:`play_batch` and :meth:`join_batch`
+    for the ``PlayBatch`` stream (:class:`BatchSession`). A call sent elsewhere (the resource
     lives on another replica) is made once more on the owner, as the blocking client
     does it."""
 
     transport = "grpc"
+    _ops = GrpcOps
 
     def __init__(
         self,
@@ -1088,6 +595,7 @@ class GrpcClient(_Client):
             self._trainings = pb_grpc.TrainingsStub(self._channel)
             self._matches = pb_grpc.MatchesStub(self._channel)
             self._tournaments = pb_grpc.TournamentsStub(self._channel)
+            self._batches = pb_grpc.BatchesStub(self._channel)
         return self._channel
 
     def _stub(self, name: str) -> Any:
@@ -1106,40 +614,19 @@ class GrpcClient(_Client):
             stubs = self._replicas[target] = _Stubs(channel)
         return stubs
 
-    async def _call(
-        self,
-        service: str,
-        method: str,
-        request: Any,
-        metadata: Any = None,
-        key: Optional[str] = None,
-    ) -> Any:
-        """A unary call; one sent elsewhere is made once more on the owner (see
-        :meth:`territory_client.GrpcClient._call`)."""
-        sticky = self._owners.get(key)
-        target = self.target if sticky is None else sticky
-        try:
-            return await getattr(getattr(self._on(target), service), method)(
-                request, timeout=self.timeout, metadata=metadata
-            )
-        except grpc.RpcError as e:
-            error = await _rpc_error(e, target)
-        owner = redirect_target(error)
-        if owner is None:
-            if sticky is not None and error.grpc_status == "UNAVAILABLE":
-                self._owners.forget(key, sticky)  # the owner is gone: ask the target again
-            raise error
-        try:
-            reply = await getattr(getattr(self._on(owner), service), method)(
-                request, timeout=self.timeout, metadata=metadata
-            )
-        except grpc.RpcError as e:
-            error = await _rpc_error(e, owner)
-            if error.grpc_status != "UNAVAILABLE":
-                self._owners.put(key, owner)
-            raise error from None
-        self._owners.put(key, owner)
-        return reply
+    def _exchange(self, op: Rpc) -> Generator[str, Any, Any]:
+        return rpc_exchange(self, op)
+
+    def _sender(self, op: Rpc) -> Callable[[str], Awaitable[Any]]:
+        async def send(target: str) -> Any:
+            try:
+                return await getattr(getattr(self._on(target), op.service), op.name)(
+                    op.request, timeout=self.timeout, metadata=op.metadata
+                )
+            except grpc.RpcError as e:
+                raise await _rpc_error(e, target) from None
+
+        return send
 
     async def _watch(
         self, service: str, method: str, request: Any, key: Optional[str] = None
@@ -1168,73 +655,7 @@ class GrpcClient(_Client):
 
     # ----- games -----
 
-    async def list_presets(self) -> list[Preset]:
-        r = await self._call("_games", "ListPresets", pb.ListPresetsRequest())
-        return [cv.preset_from_pb(p) for p in r.presets]
-
-    async def get_preset(self, name: str) -> Preset:
-        r = await self._call("_games", "GetPreset", pb.GetPresetRequest(name=name))
-        return cv.preset_from_pb(r.preset)
-
-    async def solution(
-        self, preset: Optional[str] = None, *, game: Optional[Mapping[str, Any]] = None
-    ) -> Solution:
-        r = await self._call(
-            "_games", "GetSolution", pb.GetSolutionRequest(game=_game(preset, game))
-        )
-        return cv.solution_from_pb(r.solution)
-
-    # ----- matches -----
-
-    async def create_match(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        invader: str = REMOTE,
-        defender: str = REMOTE,
-        seed: Optional[int] = None,
-        move_deadline_ms: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        reproducible: bool = False,
-    ) -> CreatedMatch:
-        req = match_request(
-            preset, invader, defender, seed, move_deadline_ms, game, reproducible
-        )
-        return cv.created_from_pb(await self._call("_matches", "CreateMatch", req))
-
-    async def step(
-        self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
-    ) -> StepResult:
-        check_step(match_id, token, action, "grpc")
-        req = step_request(match_id, action, expected_step)
-        r = await self._call("_matches", "Step", req, _auth(token), _match_key(match_id))
-        return cv.step_from_pb(r.result)
-
-    async def reset(self, match_id: str, token: str) -> Observation:
-        req = pb.ResetRequest(match_id=match_id)
-        r = await self._call("_matches", "Reset", req, _auth(token), _match_key(match_id))
-        return cv.observation_from_pb(r.observation)
-
-    async def get_match(self, match_id: str) -> Match:
-        req = pb.GetMatchRequest(id=match_id)
-        r = await self._call("_matches", "GetMatch", req, None, _match_key(match_id))
-        return cv.match_from_pb(r.match)
-
-    async def list_matches(self, limit: Optional[int] = None) -> list[Match]:
-        r = await self._call("_matches", "ListMatches", list_matches_request(limit))
-        return [cv.match_from_pb(m) for m in r.matches]
-
-    async def replay(self, match_id: str) -> Replay:
-        return cv.replay_from_pb(
-            await self._call(
-                "_matches", "Replay", pb.ReplayRequest(id=match_id), None, _match_key(match_id)
-            )
-        )
-
-    async def close_match(self, match_id: str, token: str) -> Match:
-        req = pb.CloseMatchRequest(id=match_id)
-        r = await self._call("_matches", "CloseMatch", req, _auth(token), _match_key(match_id))
-        return cv.match_from_pb(r.match)
+    # ----- streams -----
 
     async def play(self, match_id: str, token: str) -> "PlaySession":
         """Joins a seat on a ``Play`` stream (see :class:`PlaySession`)."""
@@ -1242,67 +663,37 @@ class GrpcClient(_Client):
         await session._join()
         return session
 
-    # ----- policies -----
+    # ----- batches -----
 
-    async def list_policies(self) -> list[Policy]:
-        r = await self._call("_policies", "ListPolicies", pb.ListPoliciesRequest())
-        return [cv.policy_from_pb(p) for p in r.policies]
-
-    async def get_policy(self, policy: str) -> PolicyDocument:
-        r = await self._call("_policies", "GetPolicy", pb.GetPolicyRequest(policy=policy))
-        return PolicyDocument(
-            policy=cv.policy_from_pb(r.policy), document=json.loads(r.document_json)
-        )
-
-    async def upload_policy(
-        self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
-    ) -> Policy:
-        req = pb.UploadPolicyRequest(name=name, document_json=json.dumps(dict(document)))
-        r = await self._call("_policies", "UploadPolicy", req, admin_metadata(admin_token))
-        return cv.policy_from_pb(r.policy)
-
-    # ----- trainings -----
-
-    async def start_training(
+    async def play_batch(
         self,
         preset: Optional[str] = "paper-6x6",
         *,
-        defender: LearnerArg,
-        invader: LearnerArg,
-        iterations: int,
+        num_matches: int,
+        role: str = "invader",
+        opponent: Union[str, Sequence[str]] = "random",
         seed: Optional[int] = None,
-        eval_every: Optional[int] = None,
-        eval_episodes: Optional[int] = None,
+        record: Optional[str] = None,
         game: Optional[Mapping[str, Any]] = None,
-        admin_token: Optional[str] = None,
-    ) -> Training:
-        req = training_request(
-            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
-        )
-        r = await self._call("_trainings", "StartTraining", req, admin_metadata(admin_token))
-        started = cv.training_from_pb(r.training, r.owner_token)
-        self._owner_tokens.remember("training", started.id, started.owner_token)
-        return started
+        reproducible: bool = False,
+    ) -> "BatchSession":
+        """Creates a batch on a ``PlayBatch`` stream (see :class:`BatchSession`), with
+        the arguments of :meth:`territory_client.GrpcClient.play_batch`. The batch is
+        closed when the stream ends."""
+        req = batch_request(preset, num_matches, role, opponent, seed, record, game, reproducible)
+        session = BatchSession(self, pb.PlayBatchRequest(create=req), None)
+        await session._open_stream()
+        return session
 
-    async def cancel_training(
-        self,
-        training_id: str,
-        owner_token: Optional[str] = None,
-        admin_token: Optional[str] = None,
-    ) -> Training:
-        """``CancelTraining`` (see :meth:`territory_client.Client.cancel_training`)."""
-        token = self._owner_tokens.pick("training", training_id, owner_token)
-        req = pb.CancelTrainingRequest(id=training_id)
-        r = await self._call("_trainings", "CancelTraining", req, owner_metadata(token, admin_token))
-        return cv.training_from_pb(r.training)
+    async def join_batch(self, batch_id: str, token: str) -> "BatchSession":
+        """Plays a batch made over REST (``POST /v1/batches``) on a ``PlayBatch`` stream;
+        the batch stays open when the stream ends."""
+        join = pb.PlayBatchRequest(join=pb.PlayBatchRequest.Join(batch_id=batch_id, token=token))
+        session = BatchSession(self, join, token)
+        await session._open_stream()
+        return session
 
-    async def get_training(self, training_id: str) -> Training:
-        r = await self._call("_trainings", "GetTraining", pb.GetTrainingRequest(id=training_id))
-        return cv.training_from_pb(r.training)
-
-    async def list_trainings(self) -> list[Training]:
-        r = await self._call("_trainings", "ListTrainings", pb.ListTrainingsRequest())
-        return [cv.training_from_pb(t) for t in r.trainings]
+    # ----- event streams -----
 
     async def watch_training(self, training_id: str) -> AsyncIterator[Training]:
         """``WatchTraining``: the job now, then one message per progress update."""
@@ -1316,55 +707,6 @@ class GrpcClient(_Client):
                     return
         finally:
             await messages.aclose()  # type: ignore[attr-defined]
-
-    # ----- tournaments -----
-
-    async def create_tournament(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        entrants: EntrantsArg,
-        episodes: Optional[int] = None,
-        seed: Optional[int] = None,
-        move_deadline_ms: Optional[int] = None,
-        grace_ms: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        admin_token: Optional[str] = None,
-    ) -> CreatedTournament:
-        req = tournament_request(preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game)
-        r = await self._call("_tournaments", "CreateTournament", req, admin_metadata(admin_token))
-        created = cv.created_tournament_from_pb(r)
-        self._owner_tokens.remember("tournament", created.id, created.owner_token)
-        return created
-
-    async def get_tournament(self, tournament_id: str) -> Tournament:
-        req = pb.GetTournamentRequest(id=tournament_id)
-        return cv.tournament_from_pb(
-            (
-                await self._call(
-                    "_tournaments", "GetTournament", req, None, _tournament_key(tournament_id)
-                )
-            ).tournament
-        )
-
-    async def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
-        r = await self._call("_tournaments", "ListTournaments", list_tournaments_request(limit))
-        return [cv.tournament_from_pb(t) for t in r.tournaments]
-
-    async def cancel_tournament(
-        self,
-        tournament_id: str,
-        owner_token: Optional[str] = None,
-        admin_token: Optional[str] = None,
-    ) -> Tournament:
-        """``CancelTournament`` (see :meth:`territory_client.Client.cancel_tournament`):
-        ``cancelling`` at once."""
-        token = self._owner_tokens.pick("tournament", tournament_id, owner_token)
-        req = pb.CancelTournamentRequest(id=tournament_id)
-        md = owner_metadata(token, admin_token)
-        key = _tournament_key(tournament_id)
-        r = await self._call("_tournaments", "CancelTournament", req, md, key)
-        return cv.tournament_from_pb(r.tournament)
 
     async def watch_tournament(self, tournament_id: str) -> AsyncIterator[TournamentEvent]:
         """``WatchTournament``: the tournament now, then its events until it is over."""
@@ -1380,17 +722,7 @@ class GrpcClient(_Client):
         finally:
             await messages.aclose()  # type: ignore[attr-defined]
 
-    async def next_match(
-        self,
-        tournament_id: str,
-        token: str,
-        *,
-        wait_ms: Optional[int] = None,
-        after: Optional[str] = None,
-    ) -> NextMatch:
-        """Not over gRPC (its entrants play on the ``Compete`` stream): raises
-        ``not_supported``, as :meth:`territory_client.GrpcClient.next_match` does."""
-        raise no_next_match()
+    # ----- tournaments -----
 
     async def compete(
         self,
@@ -1754,6 +1086,223 @@ class PlaySession:
         await self._leave()
 
 
+class BatchSession:
+    """A batch on a ``PlayBatch`` stream, as coroutines: ``session = await
+    client.play_batch(num_matches=64, ...)`` (or ``await client.join_batch(id, token)``);
+    then :meth:`step`, :meth:`reset`, :meth:`close` and :meth:`leave`, as
+    :class:`territory_client.BatchSession` has them, with the same replies
+    (:class:`~territory_client.BatchObservations`) and errors. ``batch``, ``token`` and
+    ``observations`` (the last reply) are attributes. A batch created on the stream is
+    closed when the stream ends; a joined one stays open. One coroutine at a time uses a
+    session."""
+
+    def __init__(self, client: GrpcClient, first: Any, token: Optional[str]) -> None:
+        self._client, self._first, self._joined = client, first, token
+        self._call: Any = None
+        self._open = False
+        #: The batch as it was closed, once it has been.
+        self.ended: Optional[Batch] = None
+
+    async def _open_stream(self) -> None:
+        key = _batch_key(self._first.join.batch_id) if self._joined is not None else None
+        # Sent elsewhere (the batch lives on another replica), the stream moves to the owner.
+        self._call, resp = await self._client._first_answer(
+            "_batches", "PlayBatch", self._first, key
+        )
+        if resp is grpc.aio.EOF:
+            self._call.cancel()
+            raise TerritoryError(
+                "stream_ended",
+                "the server ended the PlayBatch stream before `opened`",
+                transport="stream",
+            )
+        if resp.WhichOneof("response") != "opened":
+            self._call.cancel()
+            raise TerritoryError(
+                "protocol_error",
+                f"expected `opened`, got `{resp.WhichOneof('response')}`",
+                transport="stream",
+            )
+        o = resp.opened
+        self._open = True
+        #: The batch when it was opened (its matches, their opponents, the actions).
+        self.batch: Batch = cv.batch_from_pb(o.batch)
+        #: The batch's token.
+        self.token: str = o.token if self._joined is None else self._joined
+        #: The last reply: every match's first observation, then each step's.
+        self.observations: BatchObservations = cv.batch_observations_from_pb(o.observations)
+
+    @property
+    def batch_id(self) -> str:
+        return self.batch.id
+
+    async def _read(self) -> Any:
+        try:
+            resp = await self._call.read()
+        except grpc.RpcError as e:
+            self._open = False
+            self._call.cancel()
+            raise await _rpc_error(e, self._client.target, "stream") from None
+        if resp is grpc.aio.EOF:
+            self._open = False
+            raise TerritoryError(
+                "stream_ended", "the server ended the PlayBatch stream", transport="stream"
+            )
+        return resp
+
+    async def _request(self, message: Any) -> BatchObservations:
+        if not self._open:
+            if self.ended is not None:
+                raise TerritoryError(
+                    "batch_closed",
+                    f"batch {self.batch.id} is closed; open a new one",
+                    grpc_status="FAILED_PRECONDITION",
+                    transport="stream",
+                )
+            raise TerritoryError(
+                "stream_ended", "this PlayBatch session has ended", transport="stream"
+            )
+        with contextlib.suppress(grpc.RpcError, asyncio.InvalidStateError):
+            await self._call.write(message)  # a stream already over says why at read()
+        resp = await self._read()
+        kind = resp.WhichOneof("response")
+        if kind == "observations":
+            return cv.batch_observations_from_pb(resp.observations)
+        if kind == "error":
+            e = resp.error
+            raise TerritoryError(
+                e.code,
+                e.message,
+                grpc_status=_STATUS_NAMES.get(e.status_code, "UNKNOWN"),
+                transport="stream",
+            )
+        if kind == "closed":
+            self.ended = cv.batch_from_pb(resp.closed.batch)
+            await self._leave()
+            raise TerritoryError(
+                "batch_closed",
+                f"batch {self.ended.id} was closed",
+                grpc_status="FAILED_PRECONDITION",
+                transport="stream",
+            )
+        self._open = False
+        self._call.cancel()
+        raise TerritoryError(
+            "protocol_error", f"expected `observations`, got `{kind}`", transport="stream"
+        )
+
+    async def step(self, actions: Any) -> BatchObservations:
+        """Plays one action index per match (a sequence or an integer array, in column
+        order); returns every match's reply."""
+        a = cv.batch_actions(actions)
+        step = pb.PlayBatchRequest(step=pb.PlayBatchRequest.Step(actions=a.tolist()))
+        self.observations = await self._request(step)
+        return self.observations
+
+    async def reset(self, seed: Optional[int] = None) -> BatchObservations:
+        """Starts a new episode in every open match; with ``seed``, match i's starts first
+        draw anew from seed ``seed + i``."""
+        reset = pb.PlayBatchRequest.Reset() if seed is None else pb.PlayBatchRequest.Reset(seed=int(seed))
+        self.observations = await self._request(pb.PlayBatchRequest(reset=reset))
+        return self.observations
+
+    async def close(self) -> Batch:
+        """Closes every match of the batch and ends the stream; returns the closed batch."""
+        if self.ended is not None:
+            await self._leave()
+            return self.ended
+        try:
+            await self._request(pb.PlayBatchRequest(close=pb.PlayBatchRequest.Close()))
+        except TerritoryError:
+            if self.ended is not None:
+                return self.ended
+            raise
+        self._open = False
+        self._call.cancel()
+        raise TerritoryError(
+            "protocol_error", "expected `closed`, got `observations`", transport="stream"
+        )
+
+    async def _leave(self) -> None:
+        if self._open:
+            self._open = False
+            with contextlib.suppress(grpc.RpcError, asyncio.InvalidStateError):
+                await self._call.done_writing()
+            with contextlib.suppress(grpc.RpcError):
+                while (await self._call.read()) is not grpc.aio.EOF:
+                    pass
+
+    async def leave(self) -> None:
+        """Ends the stream: a batch created on it is closed by the server, a joined one
+        stays open."""
+        await self._leave()
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the stream can still carry requests."""
+        return self._open
+
+    async def __aenter__(self) -> "BatchSession":
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self._leave()
+
+
+class RestBatchSession:
+    """A batch played over REST, as coroutines, with the methods of :class:`BatchSession`:
+    :meth:`step`, :meth:`reset`, :meth:`close`. ``batch``, ``token`` and
+    ``observations`` (the last reply) are attributes. :meth:`leave` (and leaving an
+    ``async with`` block) leaves the batch open."""
+
+    def __init__(
+        self,
+        client: RestClient,
+        batch: Batch,
+        token: str,
+        observations: Optional[BatchObservations] = None,
+    ) -> None:
+        self._client = client
+        #: The batch when it was opened.
+        self.batch = batch
+        #: The batch's token.
+        self.token = token
+        #: The last reply.
+        self.observations = observations
+        #: The batch as it was closed, once it has been.
+        self.ended: Optional[Batch] = None
+
+    @property
+    def batch_id(self) -> str:
+        return self.batch.id
+
+    async def step(self, actions: Any) -> BatchObservations:
+        self.observations = await self._client.step_batch(self.batch.id, self.token, actions)
+        return self.observations
+
+    async def reset(self, seed: Optional[int] = None) -> BatchObservations:
+        self.observations = await self._client.reset_batch(self.batch.id, self.token, seed=seed)
+        return self.observations
+
+    async def close(self) -> Batch:
+        if self.ended is None:
+            self.ended = await self._client.close_batch(self.batch.id, self.token)
+        return self.ended
+
+    async def leave(self) -> None:
+        """Nothing to end over REST: the batch stays open."""
+
+    @property
+    def is_open(self) -> bool:
+        return self.ended is None
+
+    async def __aenter__(self) -> "RestBatchSession":
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.leave()
+
+
 def connect(
     url: str, transport: Optional[str] = None, **kwargs: Any
 ) -> Union[RestClient, GrpcClient]:
@@ -1780,3 +1329,4 @@ async def compete(
     :meth:`GrpcClient.compete` and :meth:`RestClient.compete`)."""
     async with connect(url, transport) as client:
         return await client.compete(tournament_id, token, agent, **kwargs)
+

@@ -7,7 +7,7 @@ import queue
 import re
 import threading
 import time
-from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Generator, Iterator, Mapping, Optional, Sequence, Union
 
 import grpc
 import numpy as np
@@ -26,6 +26,7 @@ from .base import (
     check_batch_args,
     choose,
     compete_summary,
+    finish,
     match_played,
     policy_name,
 )
@@ -53,19 +54,11 @@ from .types import (
     Batch,
     BatchObservations,
     CompeteSummary,
-    CreatedMatch,
-    CreatedTournament,
     Match,
     MatchPlayed,
-    NextMatch,
     Observation,
-    Policy,
     PolicyDocument,
-    Preset,
-    Replay,
-    Solution,
     StepResult,
-    Tournament,
     TournamentEvent,
     Training,
 )
@@ -423,6 +416,333 @@ def no_entrant_token() -> TerritoryError:
     )
 
 
+class Rpc:
+    """One unary gRPC call of an operation and how its reply is read: the service's stub
+    (``_matches``, ...), the method, the request, its metadata, ``key`` (the match,
+    batch or tournament it is about: see :func:`rpc_exchange`), ``parse`` (the reply
+    message -> the result) and ``remember`` (the kind of owner token the reply carries)."""
+
+    __slots__ = ("service", "name", "request", "metadata", "key", "parse", "remember")
+
+    def __init__(
+        self,
+        service: str,
+        name: str,
+        request: Any,
+        parse: Callable[[Any], Any],
+        *,
+        metadata: Any = None,
+        key: Optional[str] = None,
+        remember: Optional[str] = None,
+    ) -> None:
+        self.service, self.name, self.request, self.parse = service, name, request, parse
+        self.metadata, self.key, self.remember = metadata, key, remember
+
+
+def _bearer(token: str) -> tuple[tuple[str, str], ...]:
+    return (("authorization", f"Bearer {token}"),)
+
+
+def _no_next_match(*_: Any) -> Rpc:
+    raise no_next_match()
+
+
+class GrpcOps:
+    """Every operation's gRPC call and the reading of its reply."""
+
+    @staticmethod
+    def list_presets() -> Rpc:
+        return Rpc(
+            "_games",
+            "ListPresets",
+            pb.ListPresetsRequest(),
+            lambda r: [cv.preset_from_pb(p) for p in r.presets],
+        )
+
+    @staticmethod
+    def get_preset(name: str) -> Rpc:
+        return Rpc(
+            "_games",
+            "GetPreset",
+            pb.GetPresetRequest(name=name),
+            lambda r: cv.preset_from_pb(r.preset),
+        )
+
+    @staticmethod
+    def solution(preset: Optional[str], game: Optional[Mapping[str, Any]]) -> Rpc:
+        return Rpc(
+            "_games",
+            "GetSolution",
+            pb.GetSolutionRequest(game=_game(preset, game)),
+            lambda r: cv.solution_from_pb(r.solution),
+        )
+
+    @staticmethod
+    def create_match(
+        preset: Optional[str],
+        invader: str,
+        defender: str,
+        seed: Optional[int],
+        move_deadline_ms: Optional[int],
+        game: Optional[Mapping[str, Any]],
+        reproducible: bool,
+    ) -> Rpc:
+        req = match_request(preset, invader, defender, seed, move_deadline_ms, game, reproducible)
+        return Rpc("_matches", "CreateMatch", req, cv.created_from_pb)
+
+    @staticmethod
+    def step(match_id: str, token: str, action: str, expected_step: Optional[int]) -> Rpc:
+        check_step(match_id, token, action, "grpc")
+        return Rpc(
+            "_matches",
+            "Step",
+            step_request(match_id, action, expected_step),
+            lambda r: cv.step_from_pb(r.result),
+            metadata=_bearer(token),
+            key=_match_key(match_id),
+        )
+
+    @staticmethod
+    def reset(match_id: str, token: str) -> Rpc:
+        return Rpc(
+            "_matches",
+            "Reset",
+            pb.ResetRequest(match_id=match_id),
+            lambda r: cv.observation_from_pb(r.observation),
+            metadata=_bearer(token),
+            key=_match_key(match_id),
+        )
+
+    @staticmethod
+    def get_match(match_id: str) -> Rpc:
+        return Rpc(
+            "_matches",
+            "GetMatch",
+            pb.GetMatchRequest(id=match_id),
+            lambda r: cv.match_from_pb(r.match),
+            key=_match_key(match_id),
+        )
+
+    @staticmethod
+    def list_matches(limit: Optional[int]) -> Rpc:
+        return Rpc(
+            "_matches",
+            "ListMatches",
+            list_matches_request(limit),
+            lambda r: [cv.match_from_pb(m) for m in r.matches],
+        )
+
+    @staticmethod
+    def replay(match_id: str) -> Rpc:
+        return Rpc(
+            "_matches",
+            "Replay",
+            pb.ReplayRequest(id=match_id),
+            cv.replay_from_pb,
+            key=_match_key(match_id),
+        )
+
+    @staticmethod
+    def close_match(match_id: str, token: str) -> Rpc:
+        return Rpc(
+            "_matches",
+            "CloseMatch",
+            pb.CloseMatchRequest(id=match_id),
+            lambda r: cv.match_from_pb(r.match),
+            metadata=_bearer(token),
+            key=_match_key(match_id),
+        )
+
+    @staticmethod
+    def get_batch(batch_id: str) -> Rpc:
+        return Rpc(
+            "_batches",
+            "GetBatch",
+            pb.GetBatchRequest(id=batch_id),
+            lambda r: cv.batch_from_pb(r.batch),
+            key=_batch_key(batch_id),
+        )
+
+    @staticmethod
+    def close_batch(batch_id: str, token: str) -> Rpc:
+        return Rpc(
+            "_batches",
+            "CloseBatch",
+            pb.CloseBatchRequest(id=batch_id),
+            lambda r: cv.batch_from_pb(r.batch),
+            metadata=_bearer(token),
+            key=_batch_key(batch_id),
+        )
+
+    @staticmethod
+    def list_policies() -> Rpc:
+        return Rpc(
+            "_policies",
+            "ListPolicies",
+            pb.ListPoliciesRequest(),
+            lambda r: [cv.policy_from_pb(p) for p in r.policies],
+        )
+
+    @staticmethod
+    def get_policy(policy: str) -> Rpc:
+        return Rpc(
+            "_policies",
+            "GetPolicy",
+            pb.GetPolicyRequest(policy=policy),
+            lambda r: PolicyDocument(
+                policy=cv.policy_from_pb(r.policy), document=json.loads(r.document_json)
+            ),
+        )
+
+    @staticmethod
+    def upload_policy(name: str, document: Mapping[str, Any], admin_token: Optional[str]) -> Rpc:
+        return Rpc(
+            "_policies",
+            "UploadPolicy",
+            pb.UploadPolicyRequest(name=name, document_json=json.dumps(dict(document))),
+            lambda r: cv.policy_from_pb(r.policy),
+            metadata=admin_metadata(admin_token),
+        )
+
+    @staticmethod
+    def start_training(
+        preset: Optional[str],
+        defender: LearnerArg,
+        invader: LearnerArg,
+        iterations: int,
+        seed: Optional[int],
+        eval_every: Optional[int],
+        eval_episodes: Optional[int],
+        game: Optional[Mapping[str, Any]],
+        admin_token: Optional[str],
+    ) -> Rpc:
+        req = training_request(
+            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
+        )
+        return Rpc(
+            "_trainings",
+            "StartTraining",
+            req,
+            lambda r: cv.training_from_pb(r.training, r.owner_token),
+            metadata=admin_metadata(admin_token),
+            remember="training",
+        )
+
+    @staticmethod
+    def get_training(training_id: str) -> Rpc:
+        return Rpc(
+            "_trainings",
+            "GetTraining",
+            pb.GetTrainingRequest(id=training_id),
+            lambda r: cv.training_from_pb(r.training),
+        )
+
+    @staticmethod
+    def list_trainings() -> Rpc:
+        return Rpc(
+            "_trainings",
+            "ListTrainings",
+            pb.ListTrainingsRequest(),
+            lambda r: [cv.training_from_pb(t) for t in r.trainings],
+        )
+
+    @staticmethod
+    def cancel_training(
+        training_id: str, owner_token: Optional[str], admin_token: Optional[str]
+    ) -> Rpc:
+        return Rpc(
+            "_trainings",
+            "CancelTraining",
+            pb.CancelTrainingRequest(id=training_id),
+            lambda r: cv.training_from_pb(r.training),
+            metadata=owner_metadata(owner_token, admin_token),
+        )
+
+    @staticmethod
+    def create_tournament(
+        preset: Optional[str],
+        entrants: EntrantsArg,
+        episodes: Optional[int],
+        seed: Optional[int],
+        move_deadline_ms: Optional[int],
+        grace_ms: Optional[int],
+        game: Optional[Mapping[str, Any]],
+        admin_token: Optional[str],
+    ) -> Rpc:
+        req = tournament_request(preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game)
+        return Rpc(
+            "_tournaments",
+            "CreateTournament",
+            req,
+            cv.created_tournament_from_pb,
+            metadata=admin_metadata(admin_token),
+            remember="tournament",
+        )
+
+    @staticmethod
+    def get_tournament(tournament_id: str) -> Rpc:
+        return Rpc(
+            "_tournaments",
+            "GetTournament",
+            pb.GetTournamentRequest(id=tournament_id),
+            lambda r: cv.tournament_from_pb(r.tournament),
+            key=_tournament_key(tournament_id),
+        )
+
+    @staticmethod
+    def list_tournaments(limit: Optional[int]) -> Rpc:
+        return Rpc(
+            "_tournaments",
+            "ListTournaments",
+            list_tournaments_request(limit),
+            lambda r: [cv.tournament_from_pb(t) for t in r.tournaments],
+        )
+
+    @staticmethod
+    def cancel_tournament(
+        tournament_id: str, owner_token: Optional[str], admin_token: Optional[str]
+    ) -> Rpc:
+        return Rpc(
+            "_tournaments",
+            "CancelTournament",
+            pb.CancelTournamentRequest(id=tournament_id),
+            lambda r: cv.tournament_from_pb(r.tournament),
+            metadata=owner_metadata(owner_token, admin_token),
+            key=_tournament_key(tournament_id),
+        )
+
+    #: Not over gRPC: a tournament's entrants play on the ``Compete`` stream, which
+    #: assigns the matches itself (``not_supported``; ``RestClient.next_match`` is the
+    #: long-poll).
+    next_match = staticmethod(_no_next_match)
+
+
+def rpc_exchange(client: Any, op: Rpc) -> Generator[str, Any, Any]:
+    """One unary call over the network, for :func:`~territory_client.base.run`: it yields
+    the target to call (the client's, or the replica that owns the call's resource) and
+    reads the reply. A call refused with UNAVAILABLE and the owner's address
+    (``x-territory-owner-grpc``: the resource lives on another replica) is made once more
+    there, and the resource's later calls go to that owner directly."""
+    key = op.key
+    sticky = client._owners.get(key)
+    try:
+        reply = yield client.target if sticky is None else sticky
+    except TerritoryError as error:
+        owner = redirect_target(error)
+        if owner is None:
+            if sticky is not None and error.grpc_status == "UNAVAILABLE":
+                client._owners.forget(key, sticky)  # the owner is gone: ask the target again
+            raise
+        try:
+            reply = yield owner
+        except TerritoryError as again:
+            if again.grpc_status != "UNAVAILABLE":
+                client._owners.put(key, owner)  # the owner answered (a refusal of its own)
+            raise again from None
+        client._owners.put(key, owner)
+    return finish(client, op, reply)
+
+
 class GrpcClient(Client):
     """The gRPC API of a territory server.
 
@@ -440,6 +760,7 @@ class GrpcClient(Client):
     """
 
     transport = "grpc"
+    _ops = GrpcOps
 
     def __init__(
         self,
@@ -475,19 +796,8 @@ class GrpcClient(Client):
         self._stubs_lock = threading.Lock()
         # Resource (``matches/m_1``) -> the gRPC address of the replica that owns it.
         self._owners = Owners()
-        self._auth: dict[str, tuple[tuple[str, str], ...]] = {}
         # The owner tokens of the tournaments and trainings this client created.
         self._owner_tokens = OwnerTokens()
-
-    def _md(self, token: Optional[str]) -> Optional[tuple[tuple[str, str], ...]]:
-        if token is None:
-            return None
-        md = self._auth.get(token)
-        if md is None:
-            md = (("authorization", f"Bearer {token}"),)
-            if len(self._auth) < 1024:
-                self._auth[token] = md
-        return md
 
     def _on(self, target: str) -> "_Stubs":
         """The stubs of a server: this client's, or a replica's (its channel opened on
@@ -501,107 +811,21 @@ class GrpcClient(Client):
                     stubs = self._stubs[target] = _Stubs(channel)
         return stubs
 
-    def _call(
-        self,
-        service: str,
-        name: str,
-        request: Any,
-        metadata: Any = None,
-        key: Optional[str] = None,
-    ) -> Any:
-        """A unary call. ``key`` names the match, batch or tournament it is about: a call
-        refused with UNAVAILABLE and the owner's address (``x-territory-owner-grpc``:
-        the resource lives on another replica) is made once more there, and the
-        resource's later calls go to that owner directly."""
-        sticky = self._owners.get(key)
-        target = self.target if sticky is None else sticky
-        stubs = self._home if sticky is None else self._on(sticky)
-        try:
-            return getattr(getattr(stubs, service), name)(
-                request, timeout=self.timeout, metadata=metadata
-            )
-        except grpc.RpcError as e:
-            error = rpc_error(e, target=target)
-        owner = redirect_target(error)
-        if owner is None:
-            if sticky is not None and error.grpc_status == "UNAVAILABLE":
-                self._owners.forget(key, sticky)  # the owner is gone: ask the target again
-            raise error
-        try:
-            reply = getattr(getattr(self._on(owner), service), name)(
-                request, timeout=self.timeout, metadata=metadata
-            )
-        except grpc.RpcError as e:
-            error = rpc_error(e, target=owner)
-            if error.grpc_status != "UNAVAILABLE":
-                self._owners.put(key, owner)  # the owner answered (a refusal of its own)
-            raise error from None
-        self._owners.put(key, owner)
-        return reply
+    def _exchange(self, op: Rpc) -> Generator[str, Any, Any]:
+        return rpc_exchange(self, op)
 
-    # ----- games -----
+    def _sender(self, op: Rpc) -> Callable[[str], Any]:
+        def send(target: str) -> Any:
+            try:
+                return getattr(getattr(self._on(target), op.service), op.name)(
+                    op.request, timeout=self.timeout, metadata=op.metadata
+                )
+            except grpc.RpcError as e:
+                raise rpc_error(e, target=target) from None
 
-    def list_presets(self) -> list[Preset]:
-        r = self._call("_games", "ListPresets", pb.ListPresetsRequest())
-        return [cv.preset_from_pb(p) for p in r.presets]
+        return send
 
-    def get_preset(self, name: str) -> Preset:
-        return cv.preset_from_pb(
-            self._call("_games", "GetPreset", pb.GetPresetRequest(name=name)).preset
-        )
-
-    def solution(
-        self, preset: Optional[str] = None, *, game: Optional[Mapping[str, Any]] = None
-    ) -> Solution:
-        r = self._call("_games", "GetSolution", pb.GetSolutionRequest(game=_game(preset, game)))
-        return cv.solution_from_pb(r.solution)
-
-    # ----- matches -----
-
-    def create_match(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        invader: str = REMOTE,
-        defender: str = REMOTE,
-        seed: Optional[int] = None,
-        move_deadline_ms: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        reproducible: bool = False,
-    ) -> CreatedMatch:
-        req = match_request(preset, invader, defender, seed, move_deadline_ms, game, reproducible)
-        return cv.created_from_pb(self._call("_matches", "CreateMatch", req))
-
-    def step(
-        self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
-    ) -> StepResult:
-        check_step(match_id, token, action, "grpc")
-        req = step_request(match_id, action, expected_step)
-        r = self._call("_matches", "Step", req, self._md(token), _match_key(match_id))
-        return cv.step_from_pb(r.result)
-
-    def reset(self, match_id: str, token: str) -> Observation:
-        req = pb.ResetRequest(match_id=match_id)
-        r = self._call("_matches", "Reset", req, self._md(token), _match_key(match_id))
-        return cv.observation_from_pb(r.observation)
-
-    def get_match(self, match_id: str) -> Match:
-        req = pb.GetMatchRequest(id=match_id)
-        r = self._call("_matches", "GetMatch", req, None, _match_key(match_id))
-        return cv.match_from_pb(r.match)
-
-    def list_matches(self, limit: Optional[int] = None) -> list[Match]:
-        r = self._call("_matches", "ListMatches", list_matches_request(limit))
-        return [cv.match_from_pb(m) for m in r.matches]
-
-    def replay(self, match_id: str) -> Replay:
-        req = pb.ReplayRequest(id=match_id)
-        return cv.replay_from_pb(self._call("_matches", "Replay", req, None, _match_key(match_id)))
-
-    def close_match(self, match_id: str, token: str) -> Match:
-        req = pb.CloseMatchRequest(id=match_id)
-        r = self._call("_matches", "CloseMatch", req, self._md(token), _match_key(match_id))
-        return cv.match_from_pb(r.match)
+    # ----- streams -----
 
     def play(self, match_id: str, token: str, *, engine: Optional[str] = None) -> "PlaySession":
         """Joins a seat on a ``Play`` stream (see :class:`PlaySession`)."""
@@ -640,77 +864,7 @@ class GrpcClient(Client):
         the batch stays open when the stream ends."""
         return BatchSession(self, join=(batch_id, token), engine=engine)
 
-    def get_batch(self, batch_id: str) -> Batch:
-        req = pb.GetBatchRequest(id=batch_id)
-        r = self._call("_batches", "GetBatch", req, None, _batch_key(batch_id))
-        return cv.batch_from_pb(r.batch)
-
-    def close_batch(self, batch_id: str, token: str) -> Batch:
-        req = pb.CloseBatchRequest(id=batch_id)
-        r = self._call("_batches", "CloseBatch", req, self._md(token), _batch_key(batch_id))
-        return cv.batch_from_pb(r.batch)
-
-    # ----- policies -----
-
-    def list_policies(self) -> list[Policy]:
-        r = self._call("_policies", "ListPolicies", pb.ListPoliciesRequest())
-        return [cv.policy_from_pb(p) for p in r.policies]
-
-    def get_policy(self, policy: str) -> PolicyDocument:
-        r = self._call("_policies", "GetPolicy", pb.GetPolicyRequest(policy=policy))
-        return PolicyDocument(
-            policy=cv.policy_from_pb(r.policy), document=json.loads(r.document_json)
-        )
-
-    def upload_policy(
-        self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
-    ) -> Policy:
-        req = pb.UploadPolicyRequest(name=name, document_json=json.dumps(dict(document)))
-        md = admin_metadata(admin_token)
-        return cv.policy_from_pb(self._call("_policies", "UploadPolicy", req, md).policy)
-
-    # ----- trainings -----
-
-    def start_training(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        defender: LearnerArg,
-        invader: LearnerArg,
-        iterations: int,
-        seed: Optional[int] = None,
-        eval_every: Optional[int] = None,
-        eval_episodes: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        admin_token: Optional[str] = None,
-    ) -> Training:
-        req = training_request(
-            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
-        )
-        md = admin_metadata(admin_token)
-        r = self._call("_trainings", "StartTraining", req, md)
-        started = cv.training_from_pb(r.training, r.owner_token)
-        self._owner_tokens.remember("training", started.id, started.owner_token)
-        return started
-
-    def cancel_training(
-        self,
-        training_id: str,
-        owner_token: Optional[str] = None,
-        admin_token: Optional[str] = None,
-    ) -> Training:
-        token = self._owner_tokens.pick("training", training_id, owner_token)
-        req = pb.CancelTrainingRequest(id=training_id)
-        md = owner_metadata(token, admin_token)
-        return cv.training_from_pb(self._call("_trainings", "CancelTraining", req, md).training)
-
-    def get_training(self, training_id: str) -> Training:
-        r = self._call("_trainings", "GetTraining", pb.GetTrainingRequest(id=training_id))
-        return cv.training_from_pb(r.training)
-
-    def list_trainings(self) -> list[Training]:
-        r = self._call("_trainings", "ListTrainings", pb.ListTrainingsRequest())
-        return [cv.training_from_pb(t) for t in r.trainings]
+    # ----- event streams -----
 
     def watch_training(self, training_id: str) -> Iterator[Training]:
         """``WatchTraining``: the job now, then one message per progress update."""
@@ -751,51 +905,6 @@ class GrpcClient(Client):
             target = owner
             self._owners.put(key, owner)
 
-    # ----- tournaments -----
-
-    def create_tournament(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        entrants: EntrantsArg,
-        episodes: Optional[int] = None,
-        seed: Optional[int] = None,
-        move_deadline_ms: Optional[int] = None,
-        grace_ms: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        admin_token: Optional[str] = None,
-    ) -> CreatedTournament:
-        req = tournament_request(
-            preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game
-        )
-        md = admin_metadata(admin_token)
-        created = cv.created_tournament_from_pb(
-            self._call("_tournaments", "CreateTournament", req, md)
-        )
-        self._owner_tokens.remember("tournament", created.id, created.owner_token)
-        return created
-
-    def get_tournament(self, tournament_id: str) -> Tournament:
-        req = pb.GetTournamentRequest(id=tournament_id)
-        r = self._call("_tournaments", "GetTournament", req, None, _tournament_key(tournament_id))
-        return cv.tournament_from_pb(r.tournament)
-
-    def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
-        r = self._call("_tournaments", "ListTournaments", list_tournaments_request(limit))
-        return [cv.tournament_from_pb(t) for t in r.tournaments]
-
-    def cancel_tournament(
-        self,
-        tournament_id: str,
-        owner_token: Optional[str] = None,
-        admin_token: Optional[str] = None,
-    ) -> Tournament:
-        token = self._owner_tokens.pick("tournament", tournament_id, owner_token)
-        md = owner_metadata(token, admin_token)
-        req = pb.CancelTournamentRequest(id=tournament_id)
-        r = self._call("_tournaments", "CancelTournament", req, md, _tournament_key(tournament_id))
-        return cv.tournament_from_pb(r.tournament)
-
     def watch_tournament(self, tournament_id: str) -> Iterator[TournamentEvent]:
         """``WatchTournament``: the tournament now, then its events until it is over."""
         req = pb.WatchTournamentRequest(id=tournament_id)
@@ -810,19 +919,6 @@ class GrpcClient(Client):
                     return
         finally:
             messages.close()
-
-    def next_match(
-        self,
-        tournament_id: str,
-        token: str,
-        *,
-        wait_ms: Optional[int] = None,
-        after: Optional[str] = None,
-    ) -> NextMatch:
-        """Not over gRPC: its entrants play on the ``Compete`` stream (:meth:`compete`),
-        which assigns the matches itself and plays the seat without a match token.
-        Raises ``not_supported``; ``RestClient.next_match`` is the long-poll."""
-        raise no_next_match()
 
     def compete(
         self,

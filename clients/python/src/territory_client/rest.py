@@ -1,9 +1,5 @@
-"""The REST client: JSON over HTTP/1.1 with one persistent connection per thread.
-
-Built on the standard library's :mod:`http.client` rather than a general HTTP client:
-a step is one small request, and the per-request overhead of the client decides the
-steps per second an agent gets.
-"""
+"""The REST client: JSON over HTTP, through ``httpx`` (one pool of kept-alive connections,
+shared by the client's threads)."""
 
 from __future__ import annotations
 
@@ -13,12 +9,13 @@ import socket
 import ssl
 import threading
 import time
-from typing import Any, Callable, Iterator, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Generator, Iterator, Mapping, Optional, Sequence, Union
 from urllib.parse import quote, urlencode, urlsplit
+
+import httpx
 
 from . import _convert as cv
 from .address import (
-    BODY_LIMIT,
     DEFAULT_REST,
     is_refused,
     not_rest_error,
@@ -28,6 +25,7 @@ from .address import (
 from .base import (
     REMOTE,
     Agent,
+    BatchOperations,
     Client,
     EntrantsArg,
     LearnerArg,
@@ -35,8 +33,10 @@ from .base import (
     check_batch_args,
     choose,
     compete_summary,
+    finish,
     match_played,
     policy_name,
+    run,
 )
 from ._redirect import (
     MAX_HOPS,
@@ -55,20 +55,8 @@ from .types import (
     Batch,
     BatchObservations,
     CompeteSummary,
-    CreatedBatch,
-    CreatedMatch,
-    CreatedTournament,
-    Match,
     MatchPlayed,
-    NextMatch,
     Observation,
-    Policy,
-    PolicyDocument,
-    Preset,
-    Replay,
-    Solution,
-    StepResult,
-    Tournament,
     TournamentEvent,
     Training,
 )
@@ -76,19 +64,600 @@ from .types import (
 __all__ = ["RestClient", "RestBatchSession"]
 
 _JSON = "application/json"
+_EVENTS = "text/event-stream"
+
+
+class Http:
+    """One REST request of an operation and how its reply is read: ``parse`` takes the
+    reply's JSON (None: the reply is an event stream, handed over open). ``timeout``: the
+    least time the reply may take (a long-poll's), else the client's. ``remember``: the
+    kind of owner token the reply carries (``"training"``, ``"tournament"``)."""
+
+    __slots__ = (
+        "method",
+        "path",
+        "data",
+        "token",
+        "admin_token",
+        "timeout",
+        "parse",
+        "remember",
+        "hot",
+    )
+
+    def __init__(
+        self,
+        method: str,
+        path: str,
+        body: Any = None,
+        *,
+        raw: Optional[bytes] = None,
+        token: Optional[str] = None,
+        admin_token: Optional[str] = None,
+        timeout: Optional[float] = None,
+        parse: Optional[Callable[[Any], Any]] = lambda reply: reply,
+        remember: Optional[str] = None,
+        hot: bool = False,
+    ) -> None:
+        self.method, self.path = method, path
+        self.data = raw if raw is not None or body is None else json.dumps(body).encode()
+        self.token, self.admin_token, self.timeout = token, admin_token, timeout
+        self.parse, self.remember, self.hot = parse, remember, hot
+
+    def headers(self) -> dict[str, str]:
+        headers = {"accept": _JSON if self.parse is not None else _EVENTS}
+        if self.data is not None:
+            headers["content-type"] = _JSON
+        if self.token is not None:
+            # An empty token reads "Bearer" (a header value's trailing space is not sent).
+            headers["authorization"] = f"Bearer {self.token}".rstrip()
+        if self.admin_token is not None:
+            headers["x-admin-token"] = self.admin_token
+        return headers
+
+
+class Send:
+    """What an exchange asks its client to send: a request to one server (``base``)."""
+
+    __slots__ = ("method", "base", "path", "data", "headers", "timeout", "stream", "hot")
+
+    def __init__(
+        self,
+        op: Http,
+        base: str,
+        path: str,
+        headers: dict[str, str],
+        timeout: Optional[float],
+    ) -> None:
+        self.method, self.base, self.path, self.data = op.method, base, path, op.data
+        self.headers, self.timeout = headers, timeout
+        self.stream, self.hot = op.parse is None, op.hot
+
+    @property
+    def what(self) -> str:
+        return f"{self.method} {self.base}{self.path}"
+
+
+def _seg(value: str) -> str:
+    """One path segment, percent-encoded (a policy name's ``/`` included)."""
+    return quote(str(value), safe="")
+
+
+# Encoded step bodies, one per action (a step is the hot path).
+_STEP_BODIES = {a: json.dumps({"action": a}).encode() for a in cv.ACTION_VALUES}
+
+
+class RestOps:
+    """Every operation's REST request and the reading of its reply."""
+
+    @staticmethod
+    def list_presets() -> Http:
+        return Http("GET", "/v1/presets", parse=lambda r: [cv.preset_from_json(p) for p in r["presets"]])
+
+    @staticmethod
+    def get_preset(name: str) -> Http:
+        return Http("GET", f"/v1/presets/{_seg(name)}", parse=cv.preset_from_json)
+
+    @staticmethod
+    def solution(preset: Optional[str], game: Optional[Mapping[str, Any]]) -> Http:
+        if game is not None:
+            return Http("POST", "/v1/solutions", {"game": dict(game)}, parse=cv.solution_from_json)
+        if preset is None:
+            raise ValueError("name a preset or give a game spec")
+        return Http("GET", f"/v1/presets/{_seg(preset)}/solution", parse=cv.solution_from_json)
+
+    @staticmethod
+    def create_match(
+        preset: Optional[str],
+        invader: str,
+        defender: str,
+        seed: Optional[int],
+        move_deadline_ms: Optional[int],
+        game: Optional[Mapping[str, Any]],
+        reproducible: bool,
+    ) -> Http:
+        body = match_body(preset, invader, defender, seed, move_deadline_ms, game, reproducible)
+        return Http("POST", "/v1/matches", body, parse=cv.created_from_json)
+
+    @staticmethod
+    def step(match_id: str, token: str, action: str, expected_step: Optional[int]) -> Http:
+        check_step(match_id, token, action, "rest")
+        raw = _STEP_BODIES.get(action) if expected_step is None else None
+        if raw is None:
+            raw = step_body(action, expected_step)
+        path = f"/v1/matches/{_seg(match_id)}/step"
+        return Http("POST", path, raw=raw, token=token, parse=cv.step_from_json, hot=True)
+
+    @staticmethod
+    def reset(match_id: str, token: str) -> Http:
+        return Http(
+            "POST",
+            f"/v1/matches/{_seg(match_id)}/reset",
+            token=token,
+            parse=lambda r: cv.observation_from_json(r["observation"]),
+        )
+
+    @staticmethod
+    def get_match(match_id: str) -> Http:
+        return Http("GET", f"/v1/matches/{_seg(match_id)}", parse=cv.match_from_json)
+
+    @staticmethod
+    def list_matches(limit: Optional[int]) -> Http:
+        path = "/v1/matches" if limit is None else f"/v1/matches?limit={int(limit)}"
+        return Http("GET", path, parse=lambda r: [cv.match_from_json(m) for m in r["matches"]])
+
+    @staticmethod
+    def replay(match_id: str) -> Http:
+        return Http("GET", f"/v1/matches/{_seg(match_id)}/replay", parse=cv.replay_from_json)
+
+    @staticmethod
+    def close_match(match_id: str, token: str) -> Http:
+        return Http(
+            "DELETE", f"/v1/matches/{_seg(match_id)}", token=token, parse=cv.match_from_json
+        )
+
+    @staticmethod
+    def create_batch(
+        preset: Optional[str],
+        num_matches: int,
+        role: str,
+        opponent: Union[str, Sequence[str]],
+        seed: Optional[int],
+        record: Optional[str],
+        game: Optional[Mapping[str, Any]],
+        reproducible: bool,
+    ) -> Http:
+        body = batch_body(preset, num_matches, role, opponent, seed, record, game, reproducible)
+        return Http("POST", "/v1/batches", body, parse=cv.created_batch_from_json)
+
+    @staticmethod
+    def step_batch(batch_id: str, token: str, actions: Any) -> Http:
+        a = cv.batch_actions(actions)
+        raw = b'{"actions":[' + ",".join(map(str, a.tolist())).encode() + b"]}"
+        return Http(
+            "POST",
+            f"/v1/batches/{_seg(batch_id)}/step",
+            raw=raw,
+            token=token,
+            parse=cv.batch_observations_from_json,
+            hot=True,
+        )
+
+    @staticmethod
+    def reset_batch(batch_id: str, token: str, seed: Optional[int]) -> Http:
+        return Http(
+            "POST",
+            f"/v1/batches/{_seg(batch_id)}/reset",
+            {} if seed is None else {"seed": int(seed)},
+            token=token,
+            parse=cv.batch_observations_from_json,
+        )
+
+    @staticmethod
+    def get_batch(batch_id: str) -> Http:
+        return Http("GET", f"/v1/batches/{_seg(batch_id)}", parse=cv.batch_from_json)
+
+    @staticmethod
+    def close_batch(batch_id: str, token: str) -> Http:
+        return Http(
+            "DELETE", f"/v1/batches/{_seg(batch_id)}", token=token, parse=cv.batch_from_json
+        )
+
+    @staticmethod
+    def list_policies() -> Http:
+        return Http(
+            "GET", "/v1/policies", parse=lambda r: [cv.policy_from_json(p) for p in r["policies"]]
+        )
+
+    @staticmethod
+    def get_policy(policy: str) -> Http:
+        return Http("GET", f"/v1/policies/{_seg(policy)}", parse=cv.policy_document_from_json)
+
+    @staticmethod
+    def upload_policy(name: str, document: Mapping[str, Any], admin_token: Optional[str]) -> Http:
+        body = {"name": name, "document": dict(document)}
+        return Http(
+            "POST", "/v1/policies", body, admin_token=admin_token, parse=cv.policy_from_json
+        )
+
+    @staticmethod
+    def start_training(
+        preset: Optional[str],
+        defender: LearnerArg,
+        invader: LearnerArg,
+        iterations: int,
+        seed: Optional[int],
+        eval_every: Optional[int],
+        eval_episodes: Optional[int],
+        game: Optional[Mapping[str, Any]],
+        admin_token: Optional[str],
+    ) -> Http:
+        body = training_body(
+            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
+        )
+        return Http(
+            "POST",
+            "/v1/trainings",
+            body,
+            admin_token=admin_token,
+            parse=cv.training_from_json,
+            remember="training",
+        )
+
+    @staticmethod
+    def get_training(training_id: str) -> Http:
+        return Http("GET", f"/v1/trainings/{_seg(training_id)}", parse=cv.training_from_json)
+
+    @staticmethod
+    def list_trainings() -> Http:
+        return Http(
+            "GET",
+            "/v1/trainings",
+            parse=lambda r: [cv.training_from_json(t) for t in r["trainings"]],
+        )
+
+    @staticmethod
+    def cancel_training(
+        training_id: str, owner_token: Optional[str], admin_token: Optional[str]
+    ) -> Http:
+        return Http(
+            "POST",
+            f"/v1/trainings/{_seg(training_id)}/cancel",
+            token=owner_token,
+            admin_token=admin_token,
+            parse=cv.training_from_json,
+        )
+
+    @staticmethod
+    def watch_training(training_id: str) -> Http:
+        return Http("GET", f"/v1/trainings/{_seg(training_id)}/events", parse=None)
+
+    @staticmethod
+    def create_tournament(
+        preset: Optional[str],
+        entrants: EntrantsArg,
+        episodes: Optional[int],
+        seed: Optional[int],
+        move_deadline_ms: Optional[int],
+        grace_ms: Optional[int],
+        game: Optional[Mapping[str, Any]],
+        admin_token: Optional[str],
+    ) -> Http:
+        body = tournament_body(preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game)
+        return Http(
+            "POST",
+            "/v1/tournaments",
+            body,
+            admin_token=admin_token,
+            parse=cv.created_tournament_from_json,
+            remember="tournament",
+        )
+
+    @staticmethod
+    def get_tournament(tournament_id: str) -> Http:
+        return Http(
+            "GET", f"/v1/tournaments/{_seg(tournament_id)}", parse=cv.tournament_from_json
+        )
+
+    @staticmethod
+    def list_tournaments(limit: Optional[int]) -> Http:
+        path = "/v1/tournaments" if limit is None else f"/v1/tournaments?limit={int(limit)}"
+        return Http(
+            "GET", path, parse=lambda r: [cv.tournament_from_json(t) for t in r["tournaments"]]
+        )
+
+    @staticmethod
+    def cancel_tournament(
+        tournament_id: str, owner_token: Optional[str], admin_token: Optional[str]
+    ) -> Http:
+        return Http(
+            "POST",
+            f"/v1/tournaments/{_seg(tournament_id)}/cancel",
+            token=owner_token,
+            admin_token=admin_token,
+            parse=cv.tournament_from_json,
+        )
+
+    @staticmethod
+    def watch_tournament(tournament_id: str) -> Http:
+        return Http("GET", f"/v1/tournaments/{_seg(tournament_id)}/events", parse=None)
+
+    @staticmethod
+    def next_match(
+        tournament_id: str, token: str, wait_ms: Optional[int], after: Optional[str]
+    ) -> Http:
+        path, wait_s = next_match_path(tournament_id, wait_ms, after)
+        return Http(
+            "GET", path, token=token, timeout=wait_s + 30.0, parse=cv.next_match_from_json
+        )
+
+
+def rest_exchange(client: Any, op: Http) -> Generator[Send, Any, Any]:
+    """One REST operation over the network, for :func:`~territory_client.base.run`: it
+    yields the requests to send and reads their replies (anything with ``status_code``,
+    ``headers`` and ``content``).
+
+    A 307 or 308 with a ``Location`` (a replica that does not own the resource, see
+    :mod:`territory_client._redirect`) is answered by sending the same method, body and
+    headers, ``authorization`` and ``x-admin-token`` included, to the Location, up to
+    ``MAX_HOPS`` times; then it fails with ``elsewhere``. The owner a resource's request
+    was redirected to gets that resource's later requests directly. A reply of status
+    300 or more is the server's :class:`TerritoryError`."""
+    path = op.path
+    owner = client._owners.get(resource_of(path)) if client._owners else None
+    base = client.url if owner is None else owner
+    headers = op.headers()
+    timeout = client.timeout if op.timeout is None else max(client.timeout or 0.0, op.timeout)
+    at, hops = path, 0
+    while True:
+        try:
+            reply = yield Send(op, base, at, headers, timeout)
+        except TerritoryError as e:
+            if hops == 0 and owner is not None:
+                # The owner is gone: the next request asks the base URL again.
+                client._owners.forget(resource_of(path), owner)
+            if hops or owner is not None:
+                at_owner(e, base)  # not the base URL's fault (see compete)
+            raise
+        status = reply.status_code
+        location = reply.headers.get("location") if status in REDIRECT_STATUSES else None
+        if not location:
+            break
+        if hops == MAX_HOPS:
+            raise too_many_hops(
+                f"{op.method} {client.url}{path}",
+                status,
+                location,
+                reply.headers.get(OWNER_HEADER),
+                _message(reply.content),
+            )
+        base, at = follow(base, at, location)
+        hops += 1
+    if hops and at == path:
+        client._owners.put(resource_of(path), base)
+    if status >= 300:
+        raise _error(
+            status,
+            reply.content,
+            reply.headers.get("retry-after"),
+            reply.headers.get(OWNER_HEADER),
+            reply.headers.get("location"),
+        )
+    if op.parse is None:
+        return reply
+    try:
+        value = json.loads(reply.content)
+    except ValueError as e:
+        raise TerritoryError(
+            "protocol_error",
+            f"{op.method} {path}: the reply is not JSON: {reply.content[:200]!r}",
+            http_status=status,
+            transport="rest",
+        ) from e
+    return finish(client, op, value)
+
+
+def http_failure(out: Send, e: BaseException) -> TerritoryError:
+    """The error of a request that got no reply (``httpx``'s or the standard library's
+    exception): ``wrong_port`` when the port speaks only HTTP/2 (see
+    :func:`~territory_client.address.not_rest_error`), else ``connection_failed``."""
+    parts = urlsplit(out.base)
+    host = parts.hostname or "127.0.0.1"
+    port = parts.port or (443 if parts.scheme == "https" else 80)
+    cause = e.__cause__ or e.__context__
+    if isinstance(e, ssl.SSLError) or isinstance(cause, ssl.SSLError):
+        return TerritoryError(
+            "connection_failed",
+            f"{out.what}: TLS failed ({cause or e}); `territory serve` speaks plain HTTP: "
+            "give http://host:port",
+            transport="rest",
+        )
+    if isinstance(e, (httpx.TimeoutException, socket.timeout)):
+        return TerritoryError(
+            "connection_failed", f"{out.what}: no reply within {out.timeout} s", transport="rest"
+        )
+    refused = any(is_refused(c) for c in _causes(e))
+    if refused or isinstance(e, httpx.ConnectError):
+        advice = refused_advice("rest") if refused else ""
+        return TerritoryError("connection_failed", f"{out.what}: {e}{advice}", transport="rest")
+    # A port that breaks off HTTP/1.1 requests may be the gRPC port: say so.
+    size = len(out.data) if out.data is not None else 0
+    return not_rest_error(out.what, host, port, e, size)
+
+
+def _causes(e: BaseException) -> Iterator[BaseException]:
+    """An exception and the ones it was raised from."""
+    seen: Optional[BaseException] = e
+    for _ in range(8):
+        if seen is None:
+            return
+        yield seen
+        seen = seen.__cause__ or seen.__context__
+
+
+def _url(out: Send) -> str:
+    return out.base + out.path
+
+
+class EventParser:
+    """The events of a ``text/event-stream`` body, fed one line at a time."""
+
+    def __init__(self) -> None:
+        self.event, self.data = "message", []
+
+    def line(self, text: str) -> Optional[tuple[str, str]]:
+        """The (event, data) pair a line completes, if it completes one."""
+        text = text.rstrip("\r\n")
+        if not text:
+            done = (self.event, "\n".join(self.data)) if self.data else None
+            self.event, self.data = "message", []
+            return done
+        if text.startswith(":"):
+            return None
+        name, _, value = text.partition(":")
+        value = value[1:] if value.startswith(" ") else value
+        if name == "event":
+            self.event = value
+        elif name == "data":
+            self.data.append(value)
+        return None
+
+
+def training_event(event: str, data: str) -> Optional[Training]:
+    """The training of a ``watch_training`` event (None: not a progress event)."""
+    if event in ("progress", "message"):
+        return cv.training_from_json(json.loads(data))
+    return None
+
+
+def tournament_event(event: str, data: str) -> Optional[TournamentEvent]:
+    """The event of a ``watch_tournament`` event (None: an event of another kind)."""
+    if event in ("tournament", "match_started", "match_finished"):
+        return cv.tournament_event_from_json(event, json.loads(data))
+    return None
+
+
+def new_pool(cls: Any, timeout: Optional[float]) -> Any:
+    """An ``httpx`` client (``cls``: ``httpx.Client`` or ``httpx.AsyncClient``) sending the
+    headers the requests name and no others of its own (identity encoding, no user
+    agent); redirects are followed by :func:`rest_exchange`."""
+    pool = cls(timeout=timeout, follow_redirects=False, trust_env=False)
+    pool.headers.clear()
+    pool.headers["accept-encoding"] = "identity"
+    return pool
+
+
 # Errors of a kept-alive connection that the server closed in the meantime: the request
 # was not processed, so it is sent once more on a fresh connection.
 _STALE = (http.client.RemoteDisconnected, BrokenPipeError, ConnectionResetError)
 
 
-class RestClient(Client):
+class _Reply:
+    """A reply read with :mod:`http.client` (the attributes ``httpx``'s replies have)."""
+
+    __slots__ = ("status_code", "headers", "content")
+
+    def __init__(self, resp: http.client.HTTPResponse) -> None:
+        self.status_code = resp.status
+        self.content = resp.read()
+        self.headers = _Headers(resp)
+
+
+class _Headers:
+    __slots__ = ("_resp",)
+
+    def __init__(self, resp: http.client.HTTPResponse) -> None:
+        self._resp = resp
+
+    def get(self, name: str, default: Optional[str] = None) -> Optional[str]:
+        return self._resp.getheader(name, default)
+
+
+class _Steps:
+    """The hot calls (a match's step, a batch's step) on one kept-alive
+    :mod:`http.client` connection per thread and server: about half the client time of
+    ``httpx`` for a small request (see the README's "Speed")."""
+
+    def __init__(self) -> None:
+        self._local = threading.local()
+        self._all: list[http.client.HTTPConnection] = []
+        self._lock = threading.Lock()
+
+    def _connection(self, base: str, timeout: Optional[float]) -> http.client.HTTPConnection:
+        conns = getattr(self._local, "conns", None)
+        if conns is None:
+            conns = self._local.conns = {}
+        conn = conns.get(base)
+        if conn is None:
+            parts = urlsplit(base)
+            cls = (
+                http.client.HTTPSConnection
+                if parts.scheme == "https"
+                else http.client.HTTPConnection
+            )
+            conn = cls(parts.hostname or "127.0.0.1", parts.port, timeout=timeout)
+            conn.connect()
+            conn.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            conn._prefix = parts.path.rstrip("/")  # type: ignore[attr-defined]
+            conns[base] = conn
+            with self._lock:
+                self._all.append(conn)
+        elif conn.timeout != timeout:
+            conn.timeout = timeout
+            conn.sock.settimeout(timeout)
+        return conn
+
+    def _drop(self, base: str) -> None:
+        conns = getattr(self._local, "conns", None)
+        conn = conns.pop(base, None) if conns else None
+        if conn is not None:
+            conn.close()
+            with self._lock:
+                if conn in self._all:
+                    self._all.remove(conn)
+
+    def send(self, out: Send) -> _Reply:
+        for attempt in (0, 1):
+            conns = getattr(self._local, "conns", None)
+            fresh = not conns or out.base not in conns
+            try:
+                conn = self._connection(out.base, out.timeout)
+                conn.request(
+                    out.method,
+                    conn._prefix + out.path,  # type: ignore[attr-defined]
+                    body=out.data,
+                    headers=out.headers,
+                )
+                resp = conn.getresponse()
+                reply = _Reply(resp)
+                if resp.will_close:
+                    self._drop(out.base)
+                return reply
+            except _STALE as e:
+                self._drop(out.base)
+                if fresh or attempt == 1:
+                    raise http_failure(out, e) from e
+            except (OSError, http.client.HTTPException) as e:
+                self._drop(out.base)
+                raise http_failure(out, e) from e
+        raise AssertionError("unreachable")
+
+    def close(self) -> None:
+        with self._lock:
+            conns, self._all = self._all, []
+        for c in conns:
+            c.close()
+        self._local = threading.local()
+
+
+class RestClient(BatchOperations, Client):
     """The REST API of a territory server.
 
     ``RestClient("http://127.0.0.1:8080")`` (``host:port`` is read as
     ``http://host:port``; see :mod:`territory_client.address`). Every method of
     :class:`~territory_client.Client`; errors are
     :class:`~territory_client.TerritoryError` with the server's ``code`` and the HTTP
-    status. Safe to share between threads (each thread gets its own connection).
+    status. Safe to share between threads.
 
     A replica that does not own a match, batch or tournament answers ``307`` with the
     owner's ``Location``: the client sends the same request there (method, body and
@@ -97,183 +666,52 @@ class RestClient(Client):
     """
 
     transport = "rest"
+    _ops = RestOps
 
     def __init__(self, url: str = DEFAULT_REST, *, timeout: float = 120.0) -> None:
         self.url = rest_url(url)
-        self._home = _Origin(self.url)
-        # The servers this client has been sent to (replicas owning a resource), by base.
-        self._origins: dict[str, _Origin] = {self.url: self._home}
         self.timeout = timeout
-        self._local = threading.local()
-        self._all: list[http.client.HTTPConnection] = []
-        self._lock = threading.Lock()
+        self._http = new_pool(httpx.Client, timeout)
+        self._steps = _Steps()
         # Resource -> the base URL of the replica that owns it, once redirected there.
         self._owners = Owners()
         # The owner tokens of the tournaments and trainings this client created.
         self._owner_tokens = OwnerTokens()
-        # Encoded step bodies, one per action (a step is the hot path).
-        self._step_bodies = {a: json.dumps({"action": a}).encode() for a in cv.ACTION_VALUES}
 
     # ----- transport -----
 
-    def _origin(self, base: str) -> "_Origin":
-        origin = self._origins.get(base)
-        if origin is None:
-            origin = _Origin(base)
-            if len(self._origins) < 256:
-                self._origins[base] = origin
-        return origin
+    def _exchange(self, op: Http) -> Generator[Send, Any, Any]:
+        return rest_exchange(self, op)
 
-    def _connection(self, origin: "_Origin") -> http.client.HTTPConnection:
-        conns = getattr(self._local, "conns", None)
-        if conns is None:
-            conns = self._local.conns = {}
-        conn = conns.get(origin.base)
-        if conn is None:
-            conn = origin.connection(self.timeout)
-            conn.connect()
-            conn.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            conns[origin.base] = conn
-            with self._lock:
-                self._all.append(conn)
-        return conn
+    def _sender(self, op: Http) -> Callable[[Send], Any]:
+        if op.parse is None:
+            return self._open
+        return self._steps.send if op.hot else self._send
 
-    def _drop(self, origin: "_Origin") -> None:
-        conns = getattr(self._local, "conns", None)
-        conn = conns.pop(origin.base, None) if conns else None
-        if conn is not None:
-            conn.close()
-            with self._lock:
-                if conn in self._all:
-                    self._all.remove(conn)
-
-    def _send(
-        self,
-        method: str,
-        origin: "_Origin",
-        path: str,
-        body: Optional[bytes],
-        headers: dict[str, str],
-        timeout: Optional[float] = None,
-    ) -> http.client.HTTPResponse:
-        what = f"{method} {origin.base}{path}"
-        for attempt in (0, 1):
-            conns = getattr(self._local, "conns", None)
-            fresh = not conns or origin.base not in conns
-            try:
-                conn = self._connection(origin)
-                want = self.timeout if timeout is None else timeout
-                if getattr(conn, "_read_timeout", self.timeout) != want:
-                    conn.sock.settimeout(want)  # a long-poll waits longer than a call
-                    conn._read_timeout = want  # type: ignore[attr-defined]
-                try:
-                    conn.request(method, origin.prefix + path, body=body, headers=headers)
-                except _STALE as unsent:
-                    if body is None or len(body) <= BODY_LIMIT:
-                        raise
-                    return self._early_reply(conn, unsent)
-                return conn.getresponse()
-            except _STALE as e:
-                self._drop(origin)
-                if fresh or attempt == 1:
-                    # A port that resets HTTP/1.1 requests may be the gRPC port: say so.
-                    size = len(body) if body is not None else 0
-                    raise not_rest_error(what, origin.host, origin.port, e, size) from e
-            except ssl.SSLError as e:
-                self._drop(origin)
-                raise TerritoryError(
-                    "connection_failed",
-                    f"{what}: TLS failed ({e}); `territory serve` speaks "
-                    "plain HTTP: give http://host:port",
-                    transport="rest",
-                ) from e
-            except http.client.BadStatusLine as e:
-                self._drop(origin)
-                raise not_rest_error(what, origin.host, origin.port, e) from e
-            except (OSError, http.client.HTTPException) as e:
-                self._drop(origin)
-                advice = refused_advice("rest") if is_refused(e) else ""
-                raise TerritoryError(
-                    "connection_failed", f"{what}: {e}{advice}", transport="rest"
-                ) from e
-        raise AssertionError("unreachable")
-
-    @staticmethod
-    def _early_reply(
-        conn: http.client.HTTPConnection, unsent: BaseException
-    ) -> http.client.HTTPResponse:
-        """The reply to a request whose body could not all be sent: a server refuses a
-        body past its limit (413 ``body_too_large``) and closes the connection without
-        reading the rest, so sending it fails after the answer has arrived. The
-        connection is not kept. Where no reply can be read, the send's error again."""
+    def _send(self, out: Send) -> httpx.Response:
         try:
-            resp = conn.getresponse()
-        except (OSError, http.client.HTTPException):
-            raise unsent from None
-        resp.will_close = True
-        return resp
+            return self._http.request(
+                out.method, _url(out), content=out.data, headers=out.headers, timeout=out.timeout
+            )
+        except httpx.HTTPError as e:
+            raise http_failure(out, e) from e
 
-    def _request(
-        self,
-        method: str,
-        path: str,
-        body: Optional[bytes],
-        headers: dict[str, str],
-        timeout: Optional[float] = None,
-    ) -> tuple[int, bytes, http.client.HTTPResponse]:
-        """The final reply (status, body, response) of a request, redirects followed.
-
-        A 307 or 308 with a ``Location`` (a replica that does not own the resource, see
-        :mod:`territory_client._redirect`) is answered by sending the same method, body
-        and headers, ``authorization`` and ``x-admin-token`` included, to the Location,
-        up to ``MAX_HOPS`` times; then it fails with ``elsewhere``. The owner a
-        resource's request was redirected to gets that resource's later requests
-        directly."""
-        owner = self._owners.get(resource_of(path)) if self._owners else None
-        origin = self._home if owner is None else self._origin(owner)
-        at, hops = path, 0
-        while True:
-            try:
-                resp = self._send(method, origin, at, body, headers, timeout)
-                payload = resp.read()
-            except (OSError, http.client.HTTPException) as e:
-                self._drop(origin)
-                advice = refused_advice("rest") if is_refused(e) else ""
-                error = TerritoryError(
-                    "connection_failed",
-                    f"{method} {origin.base}{at}: {e}{advice}",
-                    transport="rest",
-                )
-                if hops == 0 and owner is not None:
-                    self._owners.forget(resource_of(path), owner)
-                if hops or owner is not None:
-                    at_owner(error, origin.base)
-                raise error from e
-            except TerritoryError as e:
-                if hops == 0 and owner is not None:
-                    # The owner is gone: the next request asks the base URL again.
-                    self._owners.forget(resource_of(path), owner)
-                if hops or owner is not None:
-                    at_owner(e, origin.base)  # not the base URL's fault (see compete)
-                raise
-            if resp.will_close:
-                self._drop(origin)
-            location = resp.getheader("location") if resp.status in REDIRECT_STATUSES else None
-            if not location:
-                break
-            if hops == MAX_HOPS:
-                raise too_many_hops(
-                    f"{method} {self.url}{path}",
-                    resp.status,
-                    location,
-                    resp.getheader(OWNER_HEADER),
-                    _message(payload),
-                )
-            base, at = follow(origin.base, at, location)
-            origin, hops = self._origin(base), hops + 1
-        if hops and at == path:
-            self._owners.put(resource_of(path), origin.base)
-        return resp.status, payload, resp
+    def _open(self, out: Send) -> httpx.Response:
+        """An event stream's reply, its body left to read (read at once when it is not
+        the stream: a redirect, an error)."""
+        try:
+            request = self._http.build_request(
+                out.method, _url(out), headers=out.headers, timeout=out.timeout
+            )
+            reply = self._http.send(request, stream=True)
+            if reply.status_code >= 300:
+                try:
+                    reply.read()
+                finally:
+                    reply.close()
+            return reply
+        except httpx.HTTPError as e:
+            raise http_failure(out, e) from e
 
     def _call(
         self,
@@ -286,151 +724,26 @@ class RestClient(Client):
         raw: Optional[bytes] = None,
         timeout: Optional[float] = None,
     ) -> Any:
-        headers = {"accept": _JSON}
-        data = raw
-        if data is None and body is not None:
-            data = json.dumps(body).encode()
-        if data is not None:
-            headers["content-type"] = _JSON
-        if token is not None:
-            headers["authorization"] = f"Bearer {token}"
-        if admin_token is not None:
-            headers["x-admin-token"] = admin_token
-        status, payload, resp = self._request(method, path, data, headers, timeout)
-        if status >= 300:
-            raise _error(
-                status,
-                payload,
-                resp.getheader("retry-after"),
-                resp.getheader(OWNER_HEADER),
-                resp.getheader("location"),
-            )
+        """The JSON reply of one request (redirects followed, errors raised)."""
+        op = Http(method, path, body, raw=raw, token=token, admin_token=admin_token, timeout=timeout)
+        return run(rest_exchange(self, op), self._send)
+
+    def _events(self, op: Http) -> Iterator[tuple[str, str]]:
+        """The (event, data) pairs of a Server-Sent Events endpoint, on a connection of
+        their own (closed when the iteration ends or is abandoned)."""
+        reply = run(rest_exchange(self, op), self._open)
+        parser = EventParser()
         try:
-            return json.loads(payload)
-        except ValueError as e:
-            raise TerritoryError(
-                "protocol_error",
-                f"{method} {path}: the reply is not JSON: {payload[:200]!r}",
-                http_status=status,
-                transport="rest",
-            ) from e
-
-    # ----- games -----
-
-    def list_presets(self) -> list[Preset]:
-        return [cv.preset_from_json(p) for p in self._call("GET", "/v1/presets")["presets"]]
-
-    def get_preset(self, name: str) -> Preset:
-        return cv.preset_from_json(self._call("GET", f"/v1/presets/{_seg(name)}"))
-
-    def solution(
-        self, preset: Optional[str] = None, *, game: Optional[Mapping[str, Any]] = None
-    ) -> Solution:
-        if game is not None:
-            return cv.solution_from_json(self._call("POST", "/v1/solutions", {"game": dict(game)}))
-        if preset is None:
-            raise ValueError("name a preset or give a game spec")
-        return cv.solution_from_json(self._call("GET", f"/v1/presets/{_seg(preset)}/solution"))
-
-    # ----- matches -----
-
-    def create_match(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        invader: str = REMOTE,
-        defender: str = REMOTE,
-        seed: Optional[int] = None,
-        move_deadline_ms: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        reproducible: bool = False,
-    ) -> CreatedMatch:
-        body = match_body(preset, invader, defender, seed, move_deadline_ms, game, reproducible)
-        return cv.created_from_json(self._call("POST", "/v1/matches", body))
-
-    def step(
-        self, match_id: str, token: str, action: str, *, expected_step: Optional[int] = None
-    ) -> StepResult:
-        check_step(match_id, token, action, "rest")
-        raw = self._step_bodies.get(action) if expected_step is None else None
-        if raw is None:
-            raw = step_body(action, expected_step)
-        return cv.step_from_json(
-            self._call("POST", f"/v1/matches/{_seg(match_id)}/step", token=token, raw=raw)
-        )
-
-    def reset(self, match_id: str, token: str) -> Observation:
-        reply = self._call("POST", f"/v1/matches/{_seg(match_id)}/reset", token=token)
-        return cv.observation_from_json(reply["observation"])
-
-    def get_match(self, match_id: str) -> Match:
-        return cv.match_from_json(self._call("GET", f"/v1/matches/{_seg(match_id)}"))
-
-    def list_matches(self, limit: Optional[int] = None) -> list[Match]:
-        path = "/v1/matches" if limit is None else f"/v1/matches?limit={int(limit)}"
-        return [cv.match_from_json(m) for m in self._call("GET", path)["matches"]]
-
-    def replay(self, match_id: str) -> Replay:
-        return cv.replay_from_json(self._call("GET", f"/v1/matches/{_seg(match_id)}/replay"))
-
-    def close_match(self, match_id: str, token: str) -> Match:
-        return cv.match_from_json(
-            self._call("DELETE", f"/v1/matches/{_seg(match_id)}", token=token)
-        )
+            for line in reply.iter_lines():
+                done = parser.line(line)
+                if done is not None:
+                    yield done
+        except httpx.HTTPError as e:
+            raise TerritoryError("connection_failed", f"event stream: {e}", transport="rest") from e
+        finally:
+            reply.close()
 
     # ----- batches -----
-
-    def create_batch(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        num_matches: int,
-        role: str = "invader",
-        opponent: Union[str, Sequence[str]] = "random",
-        seed: Optional[int] = None,
-        record: Optional[str] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        reproducible: bool = False,
-    ) -> CreatedBatch:
-        """``POST /v1/batches``: ``num_matches`` matches (1 to 1024) in which the agent
-        plays ``role`` against ``opponent`` (one policy for every match, or a list of one
-        per match; a reference algorithm name such as ``"minimax-q"`` is expanded as for
-        :meth:`create_match`). Match i's starts draw from seed ``seed + i``; with
-        ``reproducible=True`` its opponent's moves too (and :meth:`reset_batch` with a
-        seed replays them), otherwise from a secret key of the match. ``record``:
-        ``"full"``, ``"summary"`` (the server's default) or ``"none"``. The batch stays
-        open until :meth:`close_batch` (or its matches expire)."""
-        body = batch_body(preset, num_matches, role, opponent, seed, record, game, reproducible)
-        return cv.created_batch_from_json(self._call("POST", "/v1/batches", body))
-
-    def step_batch(self, batch_id: str, token: str, actions: Any) -> BatchObservations:
-        """``POST /v1/batches/{id}/step``: one action index per match (into the batch's
-        ``actions``), in column order. A finished episode's match starts its next one
-        instead of moving (entry ``reset``). The wrong number of actions is refused as
-        ``batch_size_mismatch``, an index out of range as ``illegal_action`` (422):
-        nothing moved."""
-        a = cv.batch_actions(actions)
-        raw = b'{"actions":[' + ",".join(map(str, a.tolist())).encode() + b"]}"
-        reply = self._call("POST", f"/v1/batches/{_seg(batch_id)}/step", token=token, raw=raw)
-        return cv.batch_observations_from_json(reply)
-
-    def reset_batch(
-        self, batch_id: str, token: str, *, seed: Optional[int] = None
-    ) -> BatchObservations:
-        """``POST /v1/batches/{id}/reset``: a new episode in every open match; with
-        ``seed``, match i's starts first draw anew from seed ``seed + i`` (and its
-        opponent's moves, in a reproducible batch)."""
-        body = {} if seed is None else {"seed": int(seed)}
-        reply = self._call("POST", f"/v1/batches/{_seg(batch_id)}/reset", body, token=token)
-        return cv.batch_observations_from_json(reply)
-
-    def get_batch(self, batch_id: str) -> Batch:
-        return cv.batch_from_json(self._call("GET", f"/v1/batches/{_seg(batch_id)}"))
-
-    def close_batch(self, batch_id: str, token: str) -> Batch:
-        return cv.batch_from_json(
-            self._call("DELETE", f"/v1/batches/{_seg(batch_id)}", token=token)
-        )
 
     def play_batch(
         self,
@@ -459,201 +772,28 @@ class RestClient(Client):
         )
         return RestBatchSession(self, created.batch, created.token, created.observations)
 
-    # ----- policies -----
-
-    def list_policies(self) -> list[Policy]:
-        return [cv.policy_from_json(p) for p in self._call("GET", "/v1/policies")["policies"]]
-
-    def get_policy(self, policy: str) -> PolicyDocument:
-        return cv.policy_document_from_json(self._call("GET", f"/v1/policies/{_seg(policy)}"))
-
-    def upload_policy(
-        self, name: str, document: Mapping[str, Any], *, admin_token: Optional[str] = None
-    ) -> Policy:
-        body = {"name": name, "document": dict(document)}
-        return cv.policy_from_json(
-            self._call("POST", "/v1/policies", body, admin_token=admin_token)
-        )
-
-    # ----- trainings -----
-
-    def start_training(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        defender: LearnerArg,
-        invader: LearnerArg,
-        iterations: int,
-        seed: Optional[int] = None,
-        eval_every: Optional[int] = None,
-        eval_episodes: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        admin_token: Optional[str] = None,
-    ) -> Training:
-        body = training_body(
-            preset, defender, invader, iterations, seed, eval_every, eval_episodes, game
-        )
-        started = cv.training_from_json(
-            self._call("POST", "/v1/trainings", body, admin_token=admin_token)
-        )
-        self._owner_tokens.remember("training", started.id, started.owner_token)
-        return started
-
-    def cancel_training(
-        self,
-        training_id: str,
-        owner_token: Optional[str] = None,
-        admin_token: Optional[str] = None,
-    ) -> Training:
-        token = self._owner_tokens.pick("training", training_id, owner_token)
-        return cv.training_from_json(
-            self._call(
-                "POST",
-                f"/v1/trainings/{_seg(training_id)}/cancel",
-                token=token,
-                admin_token=admin_token,
-            )
-        )
-
-    def get_training(self, training_id: str) -> Training:
-        return cv.training_from_json(self._call("GET", f"/v1/trainings/{_seg(training_id)}"))
-
-    def list_trainings(self) -> list[Training]:
-        return [cv.training_from_json(t) for t in self._call("GET", "/v1/trainings")["trainings"]]
+    # ----- event streams -----
 
     def watch_training(self, training_id: str) -> Iterator[Training]:
         """Server-Sent Events of ``GET /v1/trainings/{id}/events``, on a connection of
         their own (closed when the iteration ends or is abandoned)."""
-        for event, data in self._events(f"/v1/trainings/{_seg(training_id)}/events"):
-            if event in ("progress", "message"):
-                training = cv.training_from_json(json.loads(data))
+        for event, data in self._events(RestOps.watch_training(training_id)):
+            training = training_event(event, data)
+            if training is not None:
                 yield training
                 if training.finished:
                     return
 
-    def _events(self, path: str) -> Iterator[tuple[str, str]]:
-        """The (event, data) pairs of a Server-Sent Events endpoint, on a connection of
-        their own (closed when the iteration ends or is abandoned); redirects are
-        followed as for any request, each hop on a connection of its own."""
-        owner = self._owners.get(resource_of(path)) if self._owners else None
-        origin = self._home if owner is None else self._origin(owner)
-        at, hops = path, 0
-        conn: Optional[http.client.HTTPConnection] = None
-        try:
-            while True:
-                conn = origin.connection(self.timeout)
-                what = f"GET {origin.base}{at}"
-                try:
-                    conn.request("GET", origin.prefix + at, headers={"accept": "text/event-stream"})
-                    resp = conn.getresponse()
-                    location = (
-                        resp.getheader("location") if resp.status in REDIRECT_STATUSES else None
-                    )
-                    payload = resp.read() if location or resp.status >= 300 else b""
-                except (OSError, http.client.HTTPException) as e:
-                    if hops == 0 and owner is not None:
-                        self._owners.forget(resource_of(path), owner)
-                    raise TerritoryError(
-                        "connection_failed", f"{what}: {e}", transport="rest"
-                    ) from e
-                if not location:
-                    break
-                conn.close()
-                conn = None
-                if hops == MAX_HOPS:
-                    raise too_many_hops(
-                        f"GET {self.url}{path}",
-                        resp.status,
-                        location,
-                        resp.getheader(OWNER_HEADER),
-                        _message(payload),
-                    )
-                base, at = follow(origin.base, at, location)
-                origin, hops = self._origin(base), hops + 1
-            if resp.status >= 300:
-                raise _error(
-                    resp.status,
-                    payload,
-                    resp.getheader("retry-after"),
-                    resp.getheader(OWNER_HEADER),
-                    resp.getheader("location"),
-                )
-            if hops and at == path:
-                self._owners.put(resource_of(path), origin.base)
-            yield from _sse(resp)
-        finally:
-            if conn is not None:
-                conn.close()
-
-    # ----- tournaments -----
-
-    def create_tournament(
-        self,
-        preset: Optional[str] = "paper-6x6",
-        *,
-        entrants: EntrantsArg,
-        episodes: Optional[int] = None,
-        seed: Optional[int] = None,
-        move_deadline_ms: Optional[int] = None,
-        grace_ms: Optional[int] = None,
-        game: Optional[Mapping[str, Any]] = None,
-        admin_token: Optional[str] = None,
-    ) -> CreatedTournament:
-        body = tournament_body(
-            preset, entrants, episodes, seed, move_deadline_ms, grace_ms, game
-        )
-        created = cv.created_tournament_from_json(
-            self._call("POST", "/v1/tournaments", body, admin_token=admin_token)
-        )
-        self._owner_tokens.remember("tournament", created.id, created.owner_token)
-        return created
-
-    def get_tournament(self, tournament_id: str) -> Tournament:
-        return cv.tournament_from_json(self._call("GET", f"/v1/tournaments/{_seg(tournament_id)}"))
-
-    def list_tournaments(self, limit: Optional[int] = None) -> list[Tournament]:
-        path = "/v1/tournaments" if limit is None else f"/v1/tournaments?limit={int(limit)}"
-        return [cv.tournament_from_json(t) for t in self._call("GET", path)["tournaments"]]
-
-    def cancel_tournament(
-        self,
-        tournament_id: str,
-        owner_token: Optional[str] = None,
-        admin_token: Optional[str] = None,
-    ) -> Tournament:
-        token = self._owner_tokens.pick("tournament", tournament_id, owner_token)
-        return cv.tournament_from_json(
-            self._call(
-                "POST",
-                f"/v1/tournaments/{_seg(tournament_id)}/cancel",
-                token=token,
-                admin_token=admin_token,
-            )
-        )
-
     def watch_tournament(self, tournament_id: str) -> Iterator[TournamentEvent]:
         """Server-Sent Events of ``GET /v1/tournaments/{id}/events``."""
-        for event, data in self._events(f"/v1/tournaments/{_seg(tournament_id)}/events"):
-            if event not in ("tournament", "match_started", "match_finished"):
-                continue
-            ev = cv.tournament_event_from_json(event, json.loads(data))
-            yield ev
-            if ev.tournament is not None and ev.tournament.finished:
-                return
+        for event, data in self._events(RestOps.watch_tournament(tournament_id)):
+            ev = tournament_event(event, data)
+            if ev is not None:
+                yield ev
+                if ev.tournament is not None and ev.tournament.finished:
+                    return
 
-    def next_match(
-        self,
-        tournament_id: str,
-        token: str,
-        *,
-        wait_ms: Optional[int] = None,
-        after: Optional[str] = None,
-    ) -> NextMatch:
-        path, wait_s = next_match_path(tournament_id, wait_ms, after)
-        reply = self._call(
-            "GET", path, token=token, timeout=max(self.timeout or 0.0, wait_s + 30.0)
-        )
-        return cv.next_match_from_json(reply)
+    # ----- tournaments -----
 
     def compete(
         self,
@@ -804,11 +944,8 @@ class RestClient(Client):
     # ----- lifetime -----
 
     def close(self) -> None:
-        with self._lock:
-            conns, self._all = self._all, []
-        for c in conns:
-            c.close()
-        self._local = threading.local()
+        self._http.close()
+        self._steps.close()
 
     def __repr__(self) -> str:
         return f"RestClient({self.url!r})"
@@ -1074,11 +1211,6 @@ def next_match_path(
     return path, (30_000 if wait_ms is None else min(int(wait_ms), 60_000)) / 1000
 
 
-def _seg(value: str) -> str:
-    """One path segment, percent-encoded (a policy name's ``/`` included)."""
-    return quote(str(value), safe="")
-
-
 def _seat(value: str, preset: Optional[str], role: str) -> dict[str, Any]:
     if value == REMOTE:
         return {"remote": True}
@@ -1132,47 +1264,3 @@ def _message(payload: bytes) -> str:
         return ""
 
 
-class _Origin:
-    """A server a client sends requests to (its base URL, parsed once): the one it was
-    made for, or a replica a redirect sent it to."""
-
-    __slots__ = ("base", "scheme", "host", "port", "prefix")
-
-    def __init__(self, base: str) -> None:
-        parts = urlsplit(base)
-        self.base = base
-        self.scheme = parts.scheme
-        self.host = parts.hostname or "127.0.0.1"
-        self.port = parts.port or (443 if parts.scheme == "https" else 80)
-        self.prefix = parts.path.rstrip("/")
-
-    def connection(self, timeout: Optional[float]) -> http.client.HTTPConnection:
-        """A new connection (not yet connected)."""
-        cls = http.client.HTTPSConnection if self.scheme == "https" else http.client.HTTPConnection
-        return cls(self.host, self.port, timeout=timeout)
-
-
-def _sse(resp: http.client.HTTPResponse) -> Iterator[tuple[str, str]]:
-    """(event, data) pairs of a text/event-stream body."""
-    event, data = "message", []
-    while True:
-        try:
-            line = resp.readline()
-        except (OSError, http.client.HTTPException) as e:
-            raise TerritoryError("connection_failed", f"event stream: {e}", transport="rest") from e
-        if not line:
-            return
-        text = line.decode("utf-8").rstrip("\r\n")
-        if not text:
-            if data:
-                yield event, "\n".join(data)
-            event, data = "message", []
-        elif text.startswith(":"):
-            continue
-        else:
-            name, _, value = text.partition(":")
-            value = value[1:] if value.startswith(" ") else value
-            if name == "event":
-                event = value
-            elif name == "data":
-                data.append(value)
