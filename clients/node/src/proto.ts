@@ -4,10 +4,10 @@
  * Where it is looked for, first found wins:
  * 1. the `protoPath` option of {@link GrpcClient};
  * 2. the `TERRITORY_PROTO` environment variable;
- * 3. the copy this package ships in its own `proto/` folder (committed, and checked
- *    against the repository's `proto/` by `npm run check-proto` and the tests), so that
- *    an installed package, a packed one, or a copy of the folder alone speaks the API
- *    it was built for.
+ * 3. the copy this package ships in its own `proto/` folder (written from the
+ *    repository's `proto/` by every build, `scripts/copy-proto.mjs`, and packed), so
+ *    that an installed package, a packed one, or a copy of the folder made after a build
+ *    speaks the API it was built for.
  */
 
 import { existsSync } from "node:fs";

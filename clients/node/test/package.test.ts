@@ -1,6 +1,7 @@
 /**
- * The package on its own, as a user gets it: a copy of `clients/node` alone (no
- * repository around it) is built and packed, the tarball installed into a fresh project
+ * The package on its own, as a user gets it: a copy of `clients/node` alone, made after a
+ * build (no repository around it; the proto it ships is the copy that build wrote), is
+ * built and packed, the tarball installed into a fresh project
  * by the tutorial's own commands (`clients/TUTORIAL.md`, step 1), and there the
  * tutorial's TypeScript, a copy of `examples/agent.ts` and the packed `territory-play`
  * program are compiled and run against a real server.
@@ -65,6 +66,7 @@ describe("the package from a copy of clients/node alone", () => {
       filter: (src) => !["node_modules", "dist", ".git"].includes(basename(src)) && !src.endsWith(".tgz"),
     });
     assert.ok(!existsSync(join(work, "proto")), "no repository around the copy");
+    assert.ok(existsSync(join(copy, "proto", "territory", "v1", "territory.proto")), "the build wrote the proto");
 
     // Step 1 of the tutorial, as it is written.
     await bash(shBlock("ts:install"), work, 300_000);
@@ -107,5 +109,23 @@ describe("the package from a copy of clients/node alone", () => {
     const report = JSON.parse(play.stdout) as { episodes: unknown[]; server_score: { episodes: number } };
     assert.equal(report.episodes.length, 2);
     assert.equal(report.server_score.episodes, 2);
+  });
+
+  it("a copy with no proto and no repository around it does not pack, and says what to run", async () => {
+    const bare = join(work, "bare", "clients", "node");
+    cpSync(PACKAGE_ROOT, bare, {
+      recursive: true,
+      filter: (src) => !["node_modules", "dist", "proto", ".git"].includes(basename(src)) && !src.endsWith(".tgz"),
+    });
+    const failed = await run("npm", ["pack"], { cwd: bare, env: NPM_ENV, timeout: 60_000 }).then(
+      () => null,
+      (e: { code?: number; stderr?: string }) => e,
+    );
+    assert.ok(failed, "npm pack succeeded without a proto");
+    assert.notEqual(failed.code, 0);
+    const line = (failed.stderr ?? "").split("\n").find((l) => l.startsWith("copy-proto: "));
+    assert.ok(line, failed.stderr);
+    assert.match(line, /^copy-proto: no proto to ship: .*run `npm run build` in clients\/node inside a checkout/);
+    assert.ok(!existsSync(join(bare, "territory-client-0.1.0.tgz")));
   });
 });

@@ -173,7 +173,7 @@ describe("the proto file", () => {
     const repository = readFileSync(join(REPO_ROOT, "proto", "territory", "v1", "territory.proto"));
     assert.ok(
       shipped.equals(repository),
-      "clients/node/proto/territory/v1/territory.proto differs from proto/: run `npm run sync-proto` and commit it",
+      "clients/node/proto/territory/v1/territory.proto differs from proto/: run `npm run build` (it copies the proto)",
     );
   });
   it("an explicit path comes first", () => {
