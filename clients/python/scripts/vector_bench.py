@@ -16,6 +16,7 @@ It prints every run, the medians and the ratio of each vector rate to the single
     python scripts/vector_bench.py --serve target/release/territory --runs 5
     python scripts/vector_bench.py --serve target/release/territory --profile 30
 
+``--engine grpcio`` runs the ``vector grpc`` stream on grpcio instead of the h2 engine.
 ``--serve BIN`` starts ``BIN serve`` on free loopback ports with a temporary database
 for the run (and stops it after). ``--profile N`` prints cProfile's N most expensive
 functions (by own time) of one extra ``vector grpc`` run.

@@ -40,7 +40,17 @@ import contextlib
 import inspect
 import json
 import time
-from typing import Any, AsyncIterator, Awaitable, Callable, Generator, Optional, Sequence, Union, Mapping
+from typing import (
+    Any,
+    AsyncIterator,
+    Awaitable,
+    Callable,
+    Generator,
+    Mapping,
+    Optional,
+    Sequence,
+    Union,
+)
 
 import grpc
 import grpc.aio
@@ -50,7 +60,7 @@ from . import _convert as cv
 from ._pb import territory_pb2 as pb
 from ._pb import territory_pb2_grpc as pb_grpc
 from .address import BODY_LIMIT, DEFAULT_GRPC, DEFAULT_REST, grpc_address, rest_url, transport_of
-from .base import BatchOperations, Operations, OwnerTokens, arun
+from .base import BatchOperations, Operations, OwnerTokens, arun, played_match, summary_of
 from ._takeover import DEFAULT_TAKEOVER_TIMEOUT, Takeover, at_owner, cut_note, lost
 from .errors import TerritoryError
 from .grpc_client import (
@@ -188,15 +198,7 @@ class _Client(Operations):
                 break
             except TerritoryError:
                 m = None
-        return MatchPlayed(
-            assignment=a,
-            status=m.status if m is not None else "unknown",
-            episodes=m.score.episodes if m is not None else 0,
-            mean_distance=m.score.mean_distance if m is not None else None,
-            moves=moves,
-            errors=tuple(errors),
-            match=m,
-        )
+        return played_match(a, moves, errors, m)
 
     async def _summary(
         self, tournament_id: str, entrant: str, status: Optional[str], played: list[MatchPlayed]
@@ -205,15 +207,7 @@ class _Client(Operations):
             t: Optional[Tournament] = await self.get_tournament(tournament_id)
         except TerritoryError:
             t = None
-        if t is not None:
-            status = t.status if status is None or t.finished else status
-        return CompeteSummary(
-            tournament_id=tournament_id,
-            entrant=entrant,
-            status=status or "unknown",
-            matches=tuple(played),
-            tournament=t,
-        )
+        return summary_of(tournament_id, entrant, status, played, t)
 
     async def __aenter__(self):
         return self
@@ -309,7 +303,9 @@ class RestClient(BatchOperations, _Client):
         timeout: Optional[float] = None,
     ) -> Any:
         """The JSON reply of one request (redirects followed, errors raised)."""
-        op = Http(method, path, body, raw=raw, token=token, admin_token=admin_token, timeout=timeout)
+        op = Http(
+            method, path, body, raw=raw, token=token, admin_token=admin_token, timeout=timeout
+        )
         return await arun(rest_exchange(self, op), self._send)
 
     async def _events(self, op: Http) -> AsyncIterator[tuple[str, str]]:
@@ -1202,7 +1198,9 @@ class BatchSession:
     async def reset(self, seed: Optional[int] = None) -> BatchObservations:
         """Starts a new episode in every open match; with ``seed``, match i's starts first
         draw anew from seed ``seed + i``."""
-        reset = pb.PlayBatchRequest.Reset() if seed is None else pb.PlayBatchRequest.Reset(seed=int(seed))
+        reset = pb.PlayBatchRequest.Reset()
+        if seed is not None:
+            reset.seed = int(seed)
         self.observations = await self._request(pb.PlayBatchRequest(reset=reset))
         return self.observations
 

@@ -34,7 +34,16 @@ from .types import (
     Training,
 )
 
-__all__ = ["Agent", "BatchOperations", "Client", "Operations", "OwnerTokens", "REFERENCE_ALGORITHMS", "REMOTE", "policy_name"]
+__all__ = [
+    "Agent",
+    "BatchOperations",
+    "Client",
+    "Operations",
+    "OwnerTokens",
+    "REFERENCE_ALGORITHMS",
+    "REMOTE",
+    "policy_name",
+]
 
 #: The algorithms of the server's reference policies (``{preset}/{role}/{algorithm}``).
 REFERENCE_ALGORITHMS = frozenset({"nash", "random", "minimax-q", "wolf-phc", "q-learning"})
@@ -63,6 +72,14 @@ def match_played(
             break
         except TerritoryError:
             m = None
+    return played_match(a, moves, errors, m)
+
+
+def played_match(
+    a: Assignment, moves: int, errors: list[str], m: Optional[Match]
+) -> MatchPlayed:
+    """A match's :class:`MatchPlayed` from the match as it was read at its end (None: it
+    could not be read)."""
     return MatchPlayed(
         assignment=a,
         status=m.status if m is not None else "unknown",
@@ -85,6 +102,18 @@ def compete_summary(
         t: Optional[Tournament] = client.get_tournament(tournament_id)
     except TerritoryError:
         t = None
+    return summary_of(tournament_id, entrant, status, played, t)
+
+
+def summary_of(
+    tournament_id: str,
+    entrant: str,
+    status: Optional[str],
+    played: list[MatchPlayed],
+    t: Optional[Tournament],
+) -> CompeteSummary:
+    """What :meth:`Client.compete` returns, from the tournament as it was read at the end
+    (None: it could not be read)."""
     if t is not None:
         status = t.status if status is None or t.finished else status
     return CompeteSummary(

@@ -1,5 +1,6 @@
 """The REST client: JSON over HTTP, through ``httpx`` (one pool of kept-alive connections,
-shared by the client's threads)."""
+shared by the client's threads); the calls of a step loop (a match's step and reset, a
+batch's step) through :mod:`http.client`, on one kept-alive connection per thread."""
 
 from __future__ import annotations
 
@@ -71,7 +72,8 @@ class Http:
     """One REST request of an operation and how its reply is read: ``parse`` takes the
     reply's JSON (None: the reply is an event stream, handed over open). ``timeout``: the
     least time the reply may take (a long-poll's), else the client's. ``remember``: the
-    kind of owner token the reply carries (``"training"``, ``"tournament"``)."""
+    kind of owner token the reply carries (``"training"``, ``"tournament"``). ``hot``: a
+    call of a step loop, which the blocking client sends over :mod:`http.client`."""
 
     __slots__ = (
         "method",
@@ -152,7 +154,9 @@ class RestOps:
 
     @staticmethod
     def list_presets() -> Http:
-        return Http("GET", "/v1/presets", parse=lambda r: [cv.preset_from_json(p) for p in r["presets"]])
+        return Http(
+            "GET", "/v1/presets", parse=lambda r: [cv.preset_from_json(p) for p in r["presets"]]
+        )
 
     @staticmethod
     def get_preset(name: str) -> Http:
@@ -195,6 +199,7 @@ class RestOps:
             f"/v1/matches/{_seg(match_id)}/reset",
             token=token,
             parse=lambda r: cv.observation_from_json(r["observation"]),
+            hot=True,
         )
 
     @staticmethod
@@ -574,9 +579,9 @@ class _Headers:
 
 
 class _Steps:
-    """The hot calls (a match's step, a batch's step) on one kept-alive
-    :mod:`http.client` connection per thread and server: about half the client time of
-    ``httpx`` for a small request (see the README's "Speed")."""
+    """The calls of a step loop (a match's step and reset, a batch's step), on one
+    kept-alive :mod:`http.client` connection per thread and server: less than half the
+    time ``httpx`` takes for such a request (see the README's "Speed")."""
 
     def __init__(self) -> None:
         self._local = threading.local()
@@ -725,7 +730,9 @@ class RestClient(BatchOperations, Client):
         timeout: Optional[float] = None,
     ) -> Any:
         """The JSON reply of one request (redirects followed, errors raised)."""
-        op = Http(method, path, body, raw=raw, token=token, admin_token=admin_token, timeout=timeout)
+        op = Http(
+            method, path, body, raw=raw, token=token, admin_token=admin_token, timeout=timeout
+        )
         return run(rest_exchange(self, op), self._send)
 
     def _events(self, op: Http) -> Iterator[tuple[str, str]]:
