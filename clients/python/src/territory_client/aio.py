@@ -38,7 +38,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import inspect
-import json
 import time
 from typing import (
     Any,
@@ -86,8 +85,8 @@ from .rest import (
     Send,
     EventParser,
     _Cut,
-    _seg,
     _url,
+    assignment_play,
     http_failure,
     new_pool,
     rest_exchange,
@@ -481,50 +480,15 @@ class RestClient(BatchOperations, _Client):
         takeover: Optional[Takeover] = None,
         carried: Optional[_Cut] = None,
     ) -> Union[MatchPlayed, _Cut]:
-        token = a.token or ""
-        moves, errors = (0, []) if carried is None else (carried.moves, carried.errors)
-        over = {"match_over", "match_closed", "match_not_found"}
+        """Plays one match of a tournament (see :func:`territory_client.rest.assignment_play`)."""
 
-        async def fresh() -> tuple[str, Optional[Observation]]:
-            m = await self.get_match(a.match_id)
-            return m.status, cv.observation_of_match(m, a.role) if m.status == "open" else None
+        async def send(item: Any) -> Any:
+            if isinstance(item, Observation):
+                return await _choose(agent, item)
+            return await arun(rest_exchange(self, item), self._send)
 
-        timeout = max(self.timeout or 0.0, a.move_deadline_ms / 1000 + 30.0)
-        path = f"/v1/matches/{_seg(a.match_id)}/step"
-        try:
-            status, obs = await fresh()
-            while status == "open" and obs is not None:
-                action = await _choose(agent, obs)
-                moves += 1
-                raw = json.dumps({"action": action, "step": obs.step}).encode()
-                try:
-                    r = cv.step_from_json(
-                        await self._call("POST", path, token=token, raw=raw, timeout=timeout)
-                    )
-                except TerritoryError as e:
-                    if e.code in over:
-                        break
-                    if e.code in ("illegal_action", "unknown_action"):
-                        errors.append(f"{e.code}: {e.message}")
-                        continue
-                    if e.code in ("stale_step", "episode_over", "move_pending"):
-                        errors.append(f"{e.code}: {e.message}")
-                        status, obs = await fresh()
-                        continue
-                    raise
-                status = r.match_status
-                if status != "open":
-                    break
-                if r.done:
-                    status, obs = await fresh()  # the server has started the next episode
-                else:
-                    obs = r.observation
-        except TerritoryError as e:
-            if takeover is None or not takeover.enabled or not lost(e):
-                raise
-            errors.append(cut_note(e))  # its replica is gone: the match ends here
-            return _Cut(a, moves, errors)
-        return await self._played(a, moves, errors)
+        played = await arun(assignment_play(a, takeover, carried), send)
+        return played if isinstance(played, _Cut) else await self._played(*played)
 
     async def close(self) -> None:
         """Closes the client's connections (not any match)."""

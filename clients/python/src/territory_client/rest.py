@@ -893,60 +893,15 @@ class RestClient(BatchOperations, Client):
         takeover: Optional[Takeover] = None,
         carried: Optional["_Cut"] = None,
     ) -> Union[MatchPlayed, "_Cut"]:
-        """Plays one match of a tournament over the match endpoints. Observations come
-        from the moves' results and, at each episode's start, from the match view (a
-        reset would also give it, but abandons an episode the server has already moved on
-        in when this seat was late).
+        """Plays one match of a tournament (see :func:`assignment_play`)."""
 
-        A connection lost to the match's replica (with ``takeover`` riding through one)
-        ends the play: the :class:`_Cut` returned holds what was played."""
-        token = a.token or ""
-        moves, errors = (0, []) if carried is None else (carried.moves, carried.errors)
-        over = {"match_over", "match_closed", "match_not_found"}
+        def send(item: Any) -> Any:
+            if isinstance(item, Observation):
+                return choose(agent, item)
+            return run(rest_exchange(self, item), self._send)
 
-        def fresh() -> tuple[str, Optional[Observation]]:
-            m = self.get_match(a.match_id)
-            return m.status, cv.observation_of_match(m, a.role) if m.status == "open" else None
-
-        # A step waits for the other seat up to the move's deadline.
-        timeout = max(self.timeout or 0.0, a.move_deadline_ms / 1000 + 30.0)
-        path = f"/v1/matches/{_seg(a.match_id)}/step"
-        try:
-            status, obs = fresh()
-            while status == "open" and obs is not None:
-                action = choose(agent, obs)
-                moves += 1
-                raw = json.dumps({"action": action, "step": obs.step}).encode()
-                try:
-                    r = cv.step_from_json(
-                        self._call("POST", path, token=token, raw=raw, timeout=timeout)
-                    )
-                except TerritoryError as e:
-                    if e.code in over:
-                        break
-                    if e.code in ("illegal_action", "unknown_action"):
-                        errors.append(f"{e.code}: {e.message}")
-                        continue  # the same position again
-                    if e.code in ("stale_step", "episode_over", "move_pending"):
-                        # The server moved on without this seat (its deadline passed).
-                        errors.append(f"{e.code}: {e.message}")
-                        status, obs = fresh()
-                        continue
-                    raise
-                status = r.match_status
-                if status != "open":
-                    break
-                if r.done:
-                    # The server has started the next episode already.
-                    status, obs = fresh()
-                else:
-                    obs = r.observation
-        except TerritoryError as e:
-            if takeover is None or not takeover.enabled or not lost(e):
-                raise
-            errors.append(cut_note(e))
-            return _Cut(a, moves, errors)
-        return match_played(self, a, moves, errors)
+        played = run(assignment_play(a, takeover, carried), send)
+        return played if isinstance(played, _Cut) else match_played(self, *played)
 
     # ----- lifetime -----
 
@@ -1076,6 +1031,67 @@ class _Presence:
                 with self._cond:
                     if not self._stopped:
                         self._cond.wait(pause)
+
+
+def assignment_play(
+    a: Assignment, takeover: Optional[Takeover], carried: Optional[_Cut]
+) -> Generator[Any, Any, Any]:
+    """One match of a tournament played over the match endpoints, for
+    :func:`~territory_client.base.run`: it yields the requests to make (:class:`Http`)
+    and the observations to choose an action for, and returns ``(assignment, moves,
+    errors)`` once the match is over. Observations come from the moves' results and, at
+    each episode's start, from the match view (a reset would also give it, but abandons
+    an episode the server has already moved on in when this seat was late).
+
+    A connection lost to the match's replica (with ``takeover`` riding through one) ends
+    the play: the :class:`_Cut` returned holds what was played."""
+    token = a.token or ""
+    moves, errors = (0, []) if carried is None else (carried.moves, carried.errors)
+    over = {"match_over", "match_closed", "match_not_found"}
+
+    def fresh() -> Generator[Any, Any, tuple[str, Optional[Observation]]]:
+        m = yield RestOps.get_match(a.match_id)
+        return m.status, cv.observation_of_match(m, a.role) if m.status == "open" else None
+
+    # A step waits for the other seat up to the move's deadline.
+    timeout = a.move_deadline_ms / 1000 + 30.0
+    path = f"/v1/matches/{_seg(a.match_id)}/step"
+    try:
+        status, obs = yield from fresh()
+        while status == "open" and obs is not None:
+            action = yield obs
+            moves += 1
+            raw = json.dumps({"action": action, "step": obs.step}).encode()
+            try:
+                r = yield Http(
+                    "POST", path, raw=raw, token=token, timeout=timeout, parse=cv.step_from_json
+                )
+            except TerritoryError as e:
+                if e.code in over:
+                    break
+                if e.code in ("illegal_action", "unknown_action"):
+                    errors.append(f"{e.code}: {e.message}")
+                    continue  # the same position again
+                if e.code in ("stale_step", "episode_over", "move_pending"):
+                    # The server moved on without this seat (its deadline passed).
+                    errors.append(f"{e.code}: {e.message}")
+                    status, obs = yield from fresh()
+                    continue
+                raise
+            status = r.match_status
+            if status != "open":
+                break
+            if r.done:
+                # The server has started the next episode already.
+                status, obs = yield from fresh()
+            else:
+                obs = r.observation
+    except TerritoryError as e:
+        if takeover is None or not takeover.enabled or not lost(e):
+            raise
+        errors.append(cut_note(e))  # its replica is gone: the match ends here
+        return _Cut(a, moves, errors)
+    return a, moves, errors
 
 
 def match_body(
