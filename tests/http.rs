@@ -1415,7 +1415,7 @@ async fn the_openapi_document_lists_every_route_and_describes_the_bodies() {
     let routes = territory::http::routes();
     let served: BTreeSet<(String, String)> = routes
         .iter()
-        .map(|r| (r.method.name().to_string(), r.path.replace("{*", "{")))
+        .map(|r| (r.method.name().to_string(), r.documented_path()))
         .collect();
     assert_eq!(documented, served);
     for expected in [
@@ -1436,7 +1436,7 @@ async fn the_openapi_document_lists_every_route_and_describes_the_bodies() {
 
     // And the router really serves them: each documented method reaches a handler (no
     // `not_found` / `method_not_allowed` from the router), every other method is a 405.
-    let paths: BTreeSet<&str> = routes.iter().map(|r| r.path).collect();
+    let paths: BTreeSet<&str> = routes.iter().map(|r| r.path.as_str()).collect();
     for path in paths {
         let url = concrete(path);
         for method in [

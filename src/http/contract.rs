@@ -1,5 +1,5 @@
-//! The OpenAPI document as the server keeps it: the document the types derive
-//! ([`super::ApiDoc`]), plus what a field-by-field derive cannot say, stated here once per
+//! The OpenAPI document as the server keeps it: the document the routes and types declare
+//! (`super::table`), plus what a field-by-field derive cannot say, stated here once per
 //! rule:
 //!
 //! - integer formats carry their bounds (`uint64` up to 2^64 - 1, ...), so that a client
@@ -15,19 +15,19 @@
 use std::sync::OnceLock;
 
 use serde_json::{Map, Value, json};
-use utoipa::OpenApi;
 
-use super::ApiDoc;
+use super::{Errors, Route};
 
 /// The document `/openapi.json` serves (built once).
 pub fn document() -> &'static Value {
     static DOC: OnceLock<Value> = OnceLock::new();
     DOC.get_or_init(|| {
-        let mut doc = serde_json::to_value(ApiDoc::openapi()).expect("the document serialises");
+        let (declared, routes) = super::declared();
+        let mut doc = serde_json::to_value(declared).expect("the document serialises");
         bound_integers(&mut doc);
         exclusive_fields(&mut doc);
         event_streams(&mut doc);
-        error_responses(&mut doc);
+        error_responses(&mut doc, &routes);
         limits(&mut doc);
         doc
     })
@@ -324,339 +324,6 @@ use crate::app::ErrorCode as C;
 /// Codes any body can be refused with (its JSON, its size, its shape).
 const BODY: &[C] = &[C::MalformedJson, C::InvalidRequest];
 
-/// The errors each route may answer, by status: the one list the document's error
-/// responses come from. 503 `not_ready`, `shutting_down` and `request_timeout` can come
-/// from any route but `/healthz`, `/metrics` and this document, and are added to all.
-const ERRORS: &[RouteErrors] = &[
-    ("get", "/readyz", &[]),
-    ("get", "/v1/presets", &[]),
-    ("get", "/v1/presets/{name}", &[(404, &[C::UnknownPreset])]),
-    (
-        "get",
-        "/v1/presets/{name}/solution",
-        &[(404, &[C::UnknownPreset])],
-    ),
-    (
-        "post",
-        "/v1/solutions",
-        &[
-            (
-                400,
-                &[
-                    C::MalformedJson,
-                    C::InvalidRequest,
-                    C::InvalidSpec,
-                    C::UnknownPreset,
-                ],
-            ),
-            (413, &[C::BodyTooLarge, C::GameTooLarge]),
-            (422, &[C::InvalidSpec]),
-            (429, &[C::TooManySolves]),
-        ],
-    ),
-    (
-        "post",
-        "/v1/matches",
-        &[
-            (
-                400,
-                &[
-                    C::MalformedJson,
-                    C::InvalidRequest,
-                    C::InvalidSpec,
-                    C::UnknownPreset,
-                    C::InvalidDeadline,
-                ],
-            ),
-            (404, &[C::PolicyNotFound]),
-            (413, &[C::BodyTooLarge, C::GameTooLarge]),
-            (422, &[C::InvalidSpec, C::PolicyMismatch, C::NoRemoteSeat]),
-            (429, &[C::TooManyMatches, C::TooManySolves]),
-        ],
-    ),
-    ("get", "/v1/matches", &[(400, &[C::InvalidRequest])]),
-    ("get", "/v1/matches/{id}", &[(404, &[C::MatchNotFound])]),
-    (
-        "delete",
-        "/v1/matches/{id}",
-        &[
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::WrongToken]),
-            (404, &[C::MatchNotFound]),
-            (409, &[C::MatchOver]),
-        ],
-    ),
-    (
-        "post",
-        "/v1/matches/{id}/step",
-        &[
-            (
-                400,
-                &[C::MalformedJson, C::InvalidRequest, C::UnknownAction],
-            ),
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::WrongToken]),
-            (404, &[C::MatchNotFound]),
-            (
-                409,
-                &[C::EpisodeOver, C::StaleStep, C::ActionPending, C::MatchOver],
-            ),
-            (413, &[C::BodyTooLarge]),
-            (422, &[C::IllegalAction]),
-        ],
-    ),
-    (
-        "post",
-        "/v1/matches/{id}/reset",
-        &[
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::WrongToken]),
-            (404, &[C::MatchNotFound]),
-            (409, &[C::MovePending, C::MatchOver]),
-        ],
-    ),
-    (
-        "get",
-        "/v1/matches/{id}/replay",
-        &[(404, &[C::MatchNotFound])],
-    ),
-    (
-        "get",
-        "/v1/matches/{id}/events",
-        &[(404, &[C::MatchNotFound]), (429, &[C::TooManyStreams])],
-    ),
-    (
-        "post",
-        "/v1/batches",
-        &[
-            (
-                400,
-                &[
-                    C::MalformedJson,
-                    C::InvalidRequest,
-                    C::InvalidSpec,
-                    C::UnknownPreset,
-                    C::InvalidBatchSize,
-                    C::InvalidOpponents,
-                ],
-            ),
-            (404, &[C::PolicyNotFound]),
-            (413, &[C::BodyTooLarge, C::GameTooLarge]),
-            (
-                422,
-                &[C::InvalidSpec, C::PolicyMismatch, C::InvalidOpponents],
-            ),
-            (429, &[C::TooManyMatches, C::TooManySolves]),
-        ],
-    ),
-    ("get", "/v1/batches/{id}", &[(404, &[C::BatchNotFound])]),
-    (
-        "delete",
-        "/v1/batches/{id}",
-        &[
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::WrongToken]),
-            (404, &[C::BatchNotFound]),
-        ],
-    ),
-    (
-        "post",
-        "/v1/batches/{id}/step",
-        &[
-            (400, &[C::MalformedJson, C::InvalidRequest]),
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::WrongToken]),
-            (404, &[C::BatchNotFound]),
-            (413, &[C::BodyTooLarge]),
-            (422, &[C::BatchSizeMismatch, C::IllegalAction]),
-        ],
-    ),
-    (
-        "post",
-        "/v1/batches/{id}/reset",
-        &[
-            (400, &[C::MalformedJson, C::InvalidRequest]),
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::WrongToken]),
-            (404, &[C::BatchNotFound]),
-        ],
-    ),
-    ("get", "/v1/policies", &[]),
-    (
-        "post",
-        "/v1/policies",
-        &[
-            (
-                400,
-                &[
-                    C::MalformedJson,
-                    C::InvalidRequest,
-                    C::InvalidPolicy,
-                    C::InvalidName,
-                ],
-            ),
-            (401, &[C::AdminTokenRequired]),
-            (403, &[C::BadAdminToken]),
-            (409, &[C::PolicyExists]),
-            (413, &[C::BodyTooLarge, C::GameTooLarge]),
-            (422, &[C::InvalidPolicy]),
-        ],
-    ),
-    ("get", "/v1/policies/{name}", &[(404, &[C::PolicyNotFound])]),
-    ("get", "/v1/schemas/policy.json", &[]),
-    (
-        "post",
-        "/v1/trainings",
-        &[
-            (
-                400,
-                &[
-                    C::MalformedJson,
-                    C::InvalidRequest,
-                    C::InvalidSpec,
-                    C::UnknownPreset,
-                    C::InvalidLearner,
-                    C::InvalidIterations,
-                    C::InvalidEvalEvery,
-                    C::InvalidEvalEpisodes,
-                ],
-            ),
-            (401, &[C::AdminTokenRequired]),
-            (403, &[C::BadAdminToken]),
-            (413, &[C::BodyTooLarge, C::GameTooLarge]),
-            (
-                422,
-                &[C::InvalidSpec, C::InvalidLearner, C::InvalidEvalEvery],
-            ),
-            (
-                429,
-                &[C::TrainingQueueFull, C::TooManyTrainings, C::TooManySolves],
-            ),
-        ],
-    ),
-    ("get", "/v1/trainings", &[]),
-    (
-        "get",
-        "/v1/trainings/{id}",
-        &[(404, &[C::TrainingNotFound])],
-    ),
-    (
-        "post",
-        "/v1/trainings/{id}/cancel",
-        &[
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::BadAdminToken, C::WrongToken]),
-            (404, &[C::TrainingNotFound]),
-        ],
-    ),
-    (
-        "get",
-        "/v1/trainings/{id}/events",
-        &[(404, &[C::TrainingNotFound]), (429, &[C::TooManyStreams])],
-    ),
-    (
-        "post",
-        "/v1/tournaments",
-        &[
-            (
-                400,
-                &[
-                    C::MalformedJson,
-                    C::InvalidRequest,
-                    C::InvalidSpec,
-                    C::UnknownPreset,
-                    C::TooFewEntrants,
-                    C::TooManyEntrants,
-                    C::InvalidEntrant,
-                    C::InvalidLearner,
-                    C::InvalidIterations,
-                    C::InvalidEpisodes,
-                    C::InvalidDeadline,
-                    C::InvalidGrace,
-                ],
-            ),
-            (401, &[C::AdminTokenRequired]),
-            (403, &[C::BadAdminToken]),
-            (404, &[C::PolicyNotFound]),
-            (413, &[C::BodyTooLarge, C::GameTooLarge]),
-            (
-                422,
-                &[
-                    C::InvalidSpec,
-                    C::DuplicateEntrant,
-                    C::TournamentTooLarge,
-                    C::PolicyMismatch,
-                    C::InvalidLearner,
-                ],
-            ),
-            (429, &[C::TooManyTournaments, C::TooManySolves]),
-        ],
-    ),
-    ("get", "/v1/tournaments", &[(400, &[C::InvalidRequest])]),
-    (
-        "get",
-        "/v1/tournaments/{id}",
-        &[(404, &[C::TournamentNotFound])],
-    ),
-    (
-        "post",
-        "/v1/tournaments/{id}/cancel",
-        &[
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::BadAdminToken, C::WrongToken]),
-            (404, &[C::TournamentNotFound]),
-            (409, &[C::TournamentOver]),
-        ],
-    ),
-    (
-        "get",
-        "/v1/tournaments/{id}/events",
-        &[(404, &[C::TournamentNotFound]), (429, &[C::TooManyStreams])],
-    ),
-    (
-        "get",
-        "/v1/tournaments/{id}/next",
-        &[
-            (400, &[C::InvalidRequest]),
-            (
-                401,
-                &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
-            ),
-            (403, &[C::WrongToken]),
-            (404, &[C::TournamentNotFound]),
-            (409, &[C::TournamentOver]),
-            (429, &[C::TooManyStreams]),
-        ],
-    ),
-];
-
-/// A route (method, path template) and its error answers by status.
-type RouteErrors = (&'static str, &'static str, &'static [(u16, &'static [C])]);
-
 /// What a status means, as the document says it.
 fn meaning(status: u16) -> &'static str {
     match status {
@@ -677,16 +344,21 @@ fn meaning(status: u16) -> &'static str {
     }
 }
 
-/// Every route's error responses, from [`ERRORS`]: the error body, its codes, and for 429
-/// the `Retry-After` header. Every path parameter may also be malformed (400).
-fn error_responses(doc: &mut Value) {
+/// Every route's error responses, from its declaration's errors (`routes`) and the rules
+/// below: the error body, its codes, and for 429 the `Retry-After` header. 503
+/// `not_ready`, `shutting_down` and `request_timeout` can come from any route but
+/// `/healthz`, `/metrics`, `/readyz` and this document; every path parameter may be
+/// malformed (400).
+fn error_responses(doc: &mut Value, routes: &[(Route, Errors)]) {
     let never_busy = ["/healthz", "/metrics", "/openapi.json"];
     for (path, item) in doc["paths"].as_object_mut().expect("paths").iter_mut() {
         for (method, op) in item.as_object_mut().expect("a path item").iter_mut() {
-            let listed = ERRORS
+            let listed = routes
                 .iter()
-                .find(|(m, p, _)| m == method && p == path)
-                .map(|(_, _, e)| e.to_vec());
+                .find(|(r, _)| {
+                    r.method.name().eq_ignore_ascii_case(method) && r.documented_path() == *path
+                })
+                .map(|(_, e)| e.to_vec());
             let mut errors: Vec<(u16, Vec<C>)> = listed
                 .unwrap_or_default()
                 .into_iter()
@@ -888,17 +560,11 @@ mod tests {
     }
 
     #[test]
-    fn every_listed_route_is_served_and_every_code_is_in_the_table_of_some_route() {
-        let doc = document();
-        for (method, path, _) in ERRORS {
-            assert!(
-                doc["paths"][path][method].is_object(),
-                "{method} {path} is served"
-            );
-        }
-        let listed: std::collections::BTreeSet<&str> = ERRORS
+    fn every_code_is_in_the_errors_of_some_route() {
+        let (_, routes) = super::super::declared();
+        let listed: std::collections::BTreeSet<&str> = routes
             .iter()
-            .flat_map(|(_, _, e)| e.iter().flat_map(|(_, c)| c.iter().map(|c| c.name())))
+            .flat_map(|(_, e)| e.iter().flat_map(|(_, c)| c.iter().map(|c| c.name())))
             .collect();
         // Codes that are not HTTP answers of a route: the gRPC streams' own, internal ones
         // and those added to every route.

@@ -2,8 +2,10 @@
 //! and the OpenAPI document. A thin adapter over [`crate::app`]: every handler converts
 //! its request, calls one use case and sends the view back; no game logic lives here.
 //!
-//! The router is built from one table ([`routes`]), so the set of served routes can be
-//! compared with `/openapi.json` by a test and the two cannot drift apart unnoticed.
+//! Each route is declared once: its handler's `#[utoipa::path]` says the method, the
+//! path, the bodies and the success answer, and its row in [`table`] the errors it may
+//! answer and its body limit. The router, the document's paths and their error answers
+//! ([`contract`]) are all built from that.
 
 mod batches;
 pub mod contract;
@@ -24,14 +26,15 @@ use std::time::Duration;
 
 use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
-use axum::handler::Handler;
 use axum::http::{Method, StatusCode, Uri};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{MethodFilter, on};
 use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
+use utoipa::openapi::path::PathItem;
 use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
+use utoipa_axum::router::{UtoipaMethodRouter, UtoipaMethodRouterExt};
+use utoipa_axum::routes;
 
 pub use error::{ApiError, ErrorBody, ErrorDetail, status_of};
 pub use extract::ADMIN_HEADER;
@@ -76,111 +79,406 @@ impl Verb {
         }
     }
 
-    fn filter(self) -> MethodFilter {
-        match self {
-            Verb::Get => MethodFilter::GET,
-            Verb::Post => MethodFilter::POST,
-            Verb::Delete => MethodFilter::DELETE,
+    /// The one method of `item`, an operation as `#[utoipa::path]` declares it.
+    fn of(item: &PathItem) -> Verb {
+        match (&item.get, &item.post, &item.delete) {
+            (Some(_), None, None) => Verb::Get,
+            (None, Some(_), None) => Verb::Post,
+            (None, None, Some(_)) => Verb::Delete,
+            _ => panic!("a route is one GET, POST or DELETE operation"),
         }
     }
 }
 
 /// One route the router serves: a method and the path template as axum matches it
 /// (`{id}` is a segment, `{*name}` the rest of the path).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct Route {
     /// The method.
     pub method: Verb,
     /// The path template.
-    pub path: &'static str,
+    pub path: String,
 }
 
-/// The router under construction and the list of what it serves.
+impl Route {
+    /// The path as the document writes it (`{*name}` in axum is `{name}` in OpenAPI).
+    pub fn documented_path(&self) -> String {
+        self.path.replace("{*", "{")
+    }
+}
+
+/// The errors a route may answer, by status (see [`contract`] for those every route adds).
+pub type Errors = &'static [(u16, &'static [ErrorCode])];
+
+/// The router under construction, its document's paths, and what it serves.
 struct Table {
     router: Router<App>,
-    routes: Vec<Route>,
+    doc: utoipa::openapi::OpenApi,
+    routes: Vec<(Route, Errors)>,
 }
 
 impl Table {
     fn new() -> Table {
         Table {
             router: Router::new(),
+            doc: ApiDoc::openapi(),
             routes: Vec::new(),
         }
     }
 
     /// Adds a route whose body may be [`BODY_LIMIT`] bytes.
-    fn add<H, T>(self, method: Verb, path: &'static str, handler: H) -> Table
-    where
-        H: Handler<T, App>,
-        T: 'static,
-    {
-        self.add_with_limit(method, path, handler, BODY_LIMIT)
+    fn add(self, route: UtoipaMethodRouter<App>, errors: Errors) -> Table {
+        self.add_with_limit(route, errors, BODY_LIMIT)
     }
 
-    /// Adds a route whose body may be `limit` bytes.
-    fn add_with_limit<H, T>(
+    /// Adds a route (what `routes!` makes of one handler) whose body may be `limit` bytes.
+    fn add_with_limit(
         mut self,
-        method: Verb,
-        path: &'static str,
-        handler: H,
+        route: UtoipaMethodRouter<App>,
+        errors: Errors,
         limit: usize,
-    ) -> Table
-    where
-        H: Handler<T, App>,
-        T: 'static,
-    {
-        let handler = handler.layer(DefaultBodyLimit::max(limit));
-        self.router = self.router.route(path, on(method.filter(), handler));
-        self.routes.push(Route { method, path });
+    ) -> Table {
+        let (schemas, paths, handler) = route.layer(DefaultBodyLimit::max(limit));
+        for (path, item) in paths.paths {
+            let route = Route {
+                method: Verb::of(&item),
+                path,
+            };
+            self.router = self.router.route(&route.path, handler.clone());
+            self.doc
+                .paths
+                .paths
+                .entry(route.documented_path())
+                .or_default()
+                .merge_operations(item);
+            self.routes.push((route, errors));
+        }
+        self.doc
+            .components
+            .get_or_insert_with(Default::default)
+            .schemas
+            .extend(schemas);
         self
     }
 }
 
+/// Every route, in the order they are served: its handler (whose `#[utoipa::path]` says
+/// the rest) and the errors it may answer by status.
 fn table() -> Table {
-    use Verb::{Delete, Get, Post};
+    use crate::app::ErrorCode as C;
     Table::new()
-        .add(Get, "/healthz", ops::healthz)
-        .add(Get, "/readyz", ops::readyz)
-        .add(Get, "/metrics", ops::metrics)
-        .add(Get, "/openapi.json", ops::openapi)
-        .add(Get, "/v1/presets", games::list)
-        .add(Get, "/v1/presets/{name}", games::get)
-        .add(Get, "/v1/presets/{name}/solution", games::preset_solution)
-        .add(Post, "/v1/solutions", games::solve)
-        .add(Post, "/v1/matches", matches::create)
-        .add(Get, "/v1/matches", matches::list)
-        .add(Get, "/v1/matches/{id}", matches::get)
-        .add(Delete, "/v1/matches/{id}", matches::close)
-        .add(Post, "/v1/matches/{id}/step", matches::step)
-        .add(Post, "/v1/matches/{id}/reset", matches::reset)
-        .add(Get, "/v1/matches/{id}/replay", matches::replay)
-        .add(Get, "/v1/matches/{id}/events", matches::events)
-        .add(Post, "/v1/batches", batches::create)
-        .add(Get, "/v1/batches/{id}", batches::get)
-        .add(Delete, "/v1/batches/{id}", batches::close)
-        .add(Post, "/v1/batches/{id}/step", batches::step)
-        .add(Post, "/v1/batches/{id}/reset", batches::reset)
-        .add(Get, "/v1/policies", policies::list)
-        .add_with_limit(Post, "/v1/policies", policies::upload, POLICY_BODY_LIMIT)
-        .add(Get, "/v1/policies/{*name}", policies::get)
-        .add(Get, "/v1/schemas/policy.json", policies::schema)
-        .add(Post, "/v1/trainings", trainings::start)
-        .add(Get, "/v1/trainings", trainings::list)
-        .add(Get, "/v1/trainings/{id}", trainings::get)
-        .add(Post, "/v1/trainings/{id}/cancel", trainings::cancel)
-        .add(Get, "/v1/trainings/{id}/events", trainings::events)
-        .add(Post, "/v1/tournaments", tournaments::create)
-        .add(Get, "/v1/tournaments", tournaments::list)
-        .add(Get, "/v1/tournaments/{id}", tournaments::get)
-        .add(Post, "/v1/tournaments/{id}/cancel", tournaments::cancel)
-        .add(Get, "/v1/tournaments/{id}/events", tournaments::events)
-        .add(Get, "/v1/tournaments/{id}/next", tournaments::next)
+        .add(routes!(ops::healthz), &[])
+        .add(routes!(ops::readyz), &[])
+        .add(routes!(ops::metrics), &[])
+        .add(routes!(ops::openapi), &[])
+        .add(routes!(games::list), &[])
+        .add(routes!(games::get), &[(404, &[C::UnknownPreset])])
+        .add(
+            routes!(games::preset_solution),
+            &[(404, &[C::UnknownPreset])],
+        )
+        .add(
+            routes!(games::solve),
+            &[
+                (
+                    400,
+                    &[
+                        C::MalformedJson,
+                        C::InvalidRequest,
+                        C::InvalidSpec,
+                        C::UnknownPreset,
+                    ],
+                ),
+                (413, &[C::BodyTooLarge, C::GameTooLarge]),
+                (422, &[C::InvalidSpec]),
+                (429, &[C::TooManySolves]),
+            ],
+        )
+        .add(
+            routes!(matches::create),
+            &[
+                (
+                    400,
+                    &[
+                        C::MalformedJson,
+                        C::InvalidRequest,
+                        C::InvalidSpec,
+                        C::UnknownPreset,
+                        C::InvalidDeadline,
+                    ],
+                ),
+                (404, &[C::PolicyNotFound]),
+                (413, &[C::BodyTooLarge, C::GameTooLarge]),
+                (422, &[C::InvalidSpec, C::PolicyMismatch, C::NoRemoteSeat]),
+                (429, &[C::TooManyMatches, C::TooManySolves]),
+            ],
+        )
+        .add(routes!(matches::list), &[(400, &[C::InvalidRequest])])
+        .add(routes!(matches::get), &[(404, &[C::MatchNotFound])])
+        .add(
+            routes!(matches::close),
+            &[
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::WrongToken]),
+                (404, &[C::MatchNotFound]),
+                (409, &[C::MatchOver]),
+            ],
+        )
+        .add(
+            routes!(matches::step),
+            &[
+                (
+                    400,
+                    &[C::MalformedJson, C::InvalidRequest, C::UnknownAction],
+                ),
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::WrongToken]),
+                (404, &[C::MatchNotFound]),
+                (
+                    409,
+                    &[C::EpisodeOver, C::StaleStep, C::ActionPending, C::MatchOver],
+                ),
+                (413, &[C::BodyTooLarge]),
+                (422, &[C::IllegalAction]),
+            ],
+        )
+        .add(
+            routes!(matches::reset),
+            &[
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::WrongToken]),
+                (404, &[C::MatchNotFound]),
+                (409, &[C::MovePending, C::MatchOver]),
+            ],
+        )
+        .add(routes!(matches::replay), &[(404, &[C::MatchNotFound])])
+        .add(
+            routes!(matches::events),
+            &[(404, &[C::MatchNotFound]), (429, &[C::TooManyStreams])],
+        )
+        .add(
+            routes!(batches::create),
+            &[
+                (
+                    400,
+                    &[
+                        C::MalformedJson,
+                        C::InvalidRequest,
+                        C::InvalidSpec,
+                        C::UnknownPreset,
+                        C::InvalidBatchSize,
+                        C::InvalidOpponents,
+                    ],
+                ),
+                (404, &[C::PolicyNotFound]),
+                (413, &[C::BodyTooLarge, C::GameTooLarge]),
+                (
+                    422,
+                    &[C::InvalidSpec, C::PolicyMismatch, C::InvalidOpponents],
+                ),
+                (429, &[C::TooManyMatches, C::TooManySolves]),
+            ],
+        )
+        .add(routes!(batches::get), &[(404, &[C::BatchNotFound])])
+        .add(
+            routes!(batches::close),
+            &[
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::WrongToken]),
+                (404, &[C::BatchNotFound]),
+            ],
+        )
+        .add(
+            routes!(batches::step),
+            &[
+                (400, &[C::MalformedJson, C::InvalidRequest]),
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::WrongToken]),
+                (404, &[C::BatchNotFound]),
+                (413, &[C::BodyTooLarge]),
+                (422, &[C::BatchSizeMismatch, C::IllegalAction]),
+            ],
+        )
+        .add(
+            routes!(batches::reset),
+            &[
+                (400, &[C::MalformedJson, C::InvalidRequest]),
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::WrongToken]),
+                (404, &[C::BatchNotFound]),
+            ],
+        )
+        .add(routes!(policies::list), &[])
+        .add_with_limit(
+            routes!(policies::upload),
+            &[
+                (
+                    400,
+                    &[
+                        C::MalformedJson,
+                        C::InvalidRequest,
+                        C::InvalidPolicy,
+                        C::InvalidName,
+                    ],
+                ),
+                (401, &[C::AdminTokenRequired]),
+                (403, &[C::BadAdminToken]),
+                (409, &[C::PolicyExists]),
+                (413, &[C::BodyTooLarge, C::GameTooLarge]),
+                (422, &[C::InvalidPolicy]),
+            ],
+            POLICY_BODY_LIMIT,
+        )
+        .add(routes!(policies::get), &[(404, &[C::PolicyNotFound])])
+        .add(routes!(policies::schema), &[])
+        .add(
+            routes!(trainings::start),
+            &[
+                (
+                    400,
+                    &[
+                        C::MalformedJson,
+                        C::InvalidRequest,
+                        C::InvalidSpec,
+                        C::UnknownPreset,
+                        C::InvalidLearner,
+                        C::InvalidIterations,
+                        C::InvalidEvalEvery,
+                        C::InvalidEvalEpisodes,
+                    ],
+                ),
+                (401, &[C::AdminTokenRequired]),
+                (403, &[C::BadAdminToken]),
+                (413, &[C::BodyTooLarge, C::GameTooLarge]),
+                (
+                    422,
+                    &[C::InvalidSpec, C::InvalidLearner, C::InvalidEvalEvery],
+                ),
+                (
+                    429,
+                    &[C::TrainingQueueFull, C::TooManyTrainings, C::TooManySolves],
+                ),
+            ],
+        )
+        .add(routes!(trainings::list), &[])
+        .add(routes!(trainings::get), &[(404, &[C::TrainingNotFound])])
+        .add(
+            routes!(trainings::cancel),
+            &[
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::BadAdminToken, C::WrongToken]),
+                (404, &[C::TrainingNotFound]),
+            ],
+        )
+        .add(
+            routes!(trainings::events),
+            &[(404, &[C::TrainingNotFound]), (429, &[C::TooManyStreams])],
+        )
+        .add(
+            routes!(tournaments::create),
+            &[
+                (
+                    400,
+                    &[
+                        C::MalformedJson,
+                        C::InvalidRequest,
+                        C::InvalidSpec,
+                        C::UnknownPreset,
+                        C::TooFewEntrants,
+                        C::TooManyEntrants,
+                        C::InvalidEntrant,
+                        C::InvalidLearner,
+                        C::InvalidIterations,
+                        C::InvalidEpisodes,
+                        C::InvalidDeadline,
+                        C::InvalidGrace,
+                    ],
+                ),
+                (401, &[C::AdminTokenRequired]),
+                (403, &[C::BadAdminToken]),
+                (404, &[C::PolicyNotFound]),
+                (413, &[C::BodyTooLarge, C::GameTooLarge]),
+                (
+                    422,
+                    &[
+                        C::InvalidSpec,
+                        C::DuplicateEntrant,
+                        C::TournamentTooLarge,
+                        C::PolicyMismatch,
+                        C::InvalidLearner,
+                    ],
+                ),
+                (429, &[C::TooManyTournaments, C::TooManySolves]),
+            ],
+        )
+        .add(routes!(tournaments::list), &[(400, &[C::InvalidRequest])])
+        .add(
+            routes!(tournaments::get),
+            &[(404, &[C::TournamentNotFound])],
+        )
+        .add(
+            routes!(tournaments::cancel),
+            &[
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::BadAdminToken, C::WrongToken]),
+                (404, &[C::TournamentNotFound]),
+                (409, &[C::TournamentOver]),
+            ],
+        )
+        .add(
+            routes!(tournaments::events),
+            &[(404, &[C::TournamentNotFound]), (429, &[C::TooManyStreams])],
+        )
+        .add(
+            routes!(tournaments::next),
+            &[
+                (400, &[C::InvalidRequest]),
+                (
+                    401,
+                    &[C::MissingToken, C::InvalidToken, C::BadAuthorization],
+                ),
+                (403, &[C::WrongToken]),
+                (404, &[C::TournamentNotFound]),
+                (409, &[C::TournamentOver]),
+                (429, &[C::TooManyStreams]),
+            ],
+        )
 }
 
 /// Every route [`router`] serves, in the order they are added.
 pub fn routes() -> Vec<Route> {
-    table().routes
+    table().routes.into_iter().map(|(r, _)| r).collect()
+}
+
+/// The document of every route, as their declarations give it, and each route's errors
+/// (what [`contract::document`] completes).
+fn declared() -> (utoipa::openapi::OpenApi, Vec<(Route, Errors)>) {
+    let table = table();
+    (table.doc, table.routes)
 }
 
 /// The REST API over `app`: the routes of [`routes`], JSON errors for unknown routes
@@ -243,7 +541,8 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
     }
 }
 
-/// The OpenAPI document of [`router`].
+/// What the OpenAPI document of [`router`] says besides its paths (which [`table`]
+/// adds): the title, the components no route names, the credentials, the tags.
 #[derive(OpenApi)]
 #[openapi(
     info(
@@ -251,44 +550,6 @@ async fn limit_time(State(limit): State<Duration>, req: Request, next: Next) -> 
         description = "Game server for the guarding-a-territory grid game (Lu & Schwartz, 2010): \
                        matches between remote agents and server policies, policies, training jobs, \
                        exact solutions. Every 4xx and 5xx has the body {\"error\": {\"code\", \"message\"}}."
-    ),
-    paths(
-        ops::healthz,
-        ops::readyz,
-        ops::metrics,
-        ops::openapi,
-        games::list,
-        games::get,
-        games::preset_solution,
-        games::solve,
-        matches::create,
-        matches::list,
-        matches::get,
-        matches::close,
-        matches::step,
-        matches::reset,
-        matches::replay,
-        matches::events,
-        batches::create,
-        batches::get,
-        batches::close,
-        batches::step,
-        batches::reset,
-        policies::list,
-        policies::upload,
-        policies::get,
-        policies::schema,
-        trainings::start,
-        trainings::list,
-        trainings::get,
-        trainings::cancel,
-        trainings::events,
-        tournaments::create,
-        tournaments::list,
-        tournaments::get,
-        tournaments::cancel,
-        tournaments::events,
-        tournaments::next,
     ),
     components(schemas(
         ErrorBody,
@@ -334,11 +595,6 @@ mod tests {
 
     use super::*;
 
-    /// `{*name}` in axum is `{name}` in OpenAPI.
-    fn openapi_path(path: &str) -> String {
-        path.replace("{*", "{")
-    }
-
     #[test]
     fn the_document_lists_exactly_the_served_routes() {
         let doc = contract::document();
@@ -356,7 +612,7 @@ mod tests {
         }
         let served: BTreeSet<_> = routes()
             .iter()
-            .map(|r| (r.method.name().to_string(), openapi_path(r.path)))
+            .map(|r| (r.method.name().to_string(), r.documented_path()))
             .collect();
         assert_eq!(routes().len(), served.len(), "a route is added twice");
         assert_eq!(documented, served);

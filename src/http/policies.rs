@@ -28,7 +28,7 @@ pub async fn list(State(app): State<App>) -> axum::Json<PolicyList> {
 
 /// A policy by id or name, with its full document.
 #[utoipa::path(
-    get, path = "/v1/policies/{name}", tag = "policies", operation_id = "get_policy",
+    get, path = "/v1/policies/{*name}", tag = "policies", operation_id = "get_policy",
     params(("name" = String, Path, description = "Policy id or name; the `/` of a name may be sent as is or as `%2F`")),
     responses(
         (status = 200, description = "The policy and its document", body = PolicyReply),
