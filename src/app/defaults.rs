@@ -16,6 +16,14 @@ pub const TOURNAMENT_EPISODES: u32 = 100;
 /// Training iterations of a tournament's learner entrant.
 pub const ENTRANT_ITERATIONS: u64 = 200_000;
 
+/// Episodes of each test during a training.
+pub const EVAL_EPISODES: u32 = 200;
+
+/// Iterations between a training's tests: about ten tests in the run.
+pub fn eval_every(iterations: u64) -> u64 {
+    (iterations / 10).max(1)
+}
+
 /// How long a poll for an entrant's next match waits (at most [`MAX_POLL_WAIT`]).
 pub const POLL_WAIT: Duration = Duration::from_secs(30);
 

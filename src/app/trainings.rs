@@ -130,8 +130,10 @@ impl App {
                 ),
             ));
         }
-        let eval_every = req.eval_every.unwrap_or((req.iterations / 10).max(1));
-        let eval_episodes = req.eval_episodes.unwrap_or(200);
+        let eval_every = req
+            .eval_every
+            .unwrap_or(super::defaults::eval_every(req.iterations));
+        let eval_episodes = req.eval_episodes.unwrap_or(super::defaults::EVAL_EPISODES);
         if eval_episodes == 0 || eval_episodes > 100_000 {
             return Err(AppError::invalid(
                 ErrorCode::InvalidEvalEpisodes,

@@ -28,9 +28,77 @@ pub fn document() -> &'static Value {
         exclusive_fields(&mut doc);
         event_streams(&mut doc);
         error_responses(&mut doc, &routes);
+        defaults(&mut doc);
         limits(&mut doc);
         doc
     })
+}
+
+/// What each absent field means, from the use cases' one table ([`crate::app::defaults`])
+/// and the server's default configuration: a `default` on the field's schema, or on the
+/// query parameter's.
+fn defaults(doc: &mut Value) {
+    use crate::app::defaults as d;
+    let config = crate::app::AppConfig::default();
+    let ms = |t: std::time::Duration| json!(t.as_millis() as u64);
+    let schemas = doc["components"]["schemas"]
+        .as_object_mut()
+        .expect("components");
+    for (name, schema) in schemas.iter_mut() {
+        if !name.ends_with("Request") {
+            continue;
+        }
+        let Some(fields) = schema["properties"].as_object_mut() else {
+            continue;
+        };
+        for (field, value) in [
+            ("preset", json!(d::PRESET)),
+            ("move_deadline_ms", ms(config.default_move_deadline)),
+        ] {
+            if let Some(f) = fields.get_mut(field) {
+                f["default"] = value;
+            }
+        }
+    }
+    let mut set = |schema: &str, field: &str, value: Value| {
+        let f = &mut schemas[schema]["properties"][field];
+        assert!(f.is_object(), "{schema} has a field {field}");
+        f["default"] = value;
+    };
+    set(
+        "CreateTournamentRequest",
+        "episodes",
+        json!(d::TOURNAMENT_EPISODES),
+    );
+    set(
+        "CreateTournamentRequest",
+        "grace_ms",
+        ms(config.tournament_grace),
+    );
+    set("LearnerEntrant", "iterations", json!(d::ENTRANT_ITERATIONS));
+    set(
+        "StartTrainingRequest",
+        "eval_episodes",
+        json!(d::EVAL_EPISODES),
+    );
+    for (path, name, value) in [
+        ("/v1/matches", "limit", json!(d::MATCH_LIST.default)),
+        (
+            "/v1/tournaments",
+            "limit",
+            json!(d::TOURNAMENT_LIST.default),
+        ),
+        ("/v1/tournaments/{id}/next", "wait_ms", ms(d::POLL_WAIT)),
+    ] {
+        let parameters = doc["paths"][path]["get"]["parameters"]
+            .as_array_mut()
+            .expect("the operation's parameters");
+        let p = parameters
+            .iter_mut()
+            .find(|p| p["name"] == name)
+            .unwrap_or_else(|| panic!("GET {path} has a parameter {name}"));
+        p["schema"]["default"] = value;
+    }
 }
 
 /// The README's section on limits (each with its flag and default), from its
@@ -603,6 +671,69 @@ mod tests {
                 code.name()
             );
         }
+    }
+
+    /// The document's defaults are what the use cases do with an absent field.
+    #[test]
+    fn the_document_states_what_an_absent_field_means() {
+        use crate::app::{GameInput, defaults as d};
+        let doc = document();
+        let schemas = &doc["components"]["schemas"];
+        let default = |schema: &str, field: &str| &schemas[schema]["properties"][field]["default"];
+        let GameInput::Preset(preset) = GameInput::default() else {
+            panic!("the default game is a preset")
+        };
+        for schema in [
+            "CreateMatchRequest",
+            "CreateBatchRequest",
+            "SolutionRequest",
+            "StartTrainingRequest",
+            "CreateTournamentRequest",
+        ] {
+            assert_eq!(default(schema, "preset"), &json!(preset), "{schema}");
+        }
+        let config = crate::app::AppConfig::default();
+        assert_eq!(
+            default("CreateMatchRequest", "move_deadline_ms"),
+            &json!(config.default_move_deadline.as_millis() as u64)
+        );
+        assert_eq!(
+            default("CreateTournamentRequest", "episodes"),
+            &json!(d::TOURNAMENT_EPISODES)
+        );
+        assert_eq!(
+            default("StartTrainingRequest", "eval_episodes"),
+            &json!(d::EVAL_EPISODES)
+        );
+        let parameter = |path: &str, name: &str| {
+            doc["paths"][path]["get"]["parameters"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|p| p["name"] == name)
+                .unwrap()["schema"]["default"]
+                .clone()
+        };
+        assert_eq!(
+            parameter("/v1/matches", "limit"),
+            json!(d::MATCH_LIST.take(None).unwrap())
+        );
+        assert_eq!(
+            parameter("/v1/tournaments", "limit"),
+            json!(d::TOURNAMENT_LIST.take(None).unwrap())
+        );
+        assert_eq!(
+            parameter("/v1/tournaments/{id}/next", "wait_ms"),
+            json!(d::poll_wait(None).unwrap().as_millis() as u64)
+        );
+        // A response is no request: its fields state no default.
+        assert!(
+            schemas["MatchView"]["properties"]
+                .as_object()
+                .unwrap()
+                .values()
+                .all(|f| f.get("default").is_none())
+        );
     }
 
     #[test]

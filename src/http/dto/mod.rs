@@ -5,7 +5,9 @@
 //! Each request type derives its OpenAPI schema with its real constraints. What one field
 //! cannot say (exactly one of several fields) is stated once per type in
 //! [`super::contract`]. Every optional field takes `null` as absent. The numeric limits
-//! are those of the server's default configuration (a test holds them together).
+//! are those of the server's default configuration (a test holds them together); what an
+//! absent field means is written into the document from the use cases' one table
+//! (`app::defaults`) by [`super::contract`], never here.
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -49,7 +51,7 @@ fn game_input(preset: Option<String>, game: Option<Value>) -> Result<GameInput, 
     "defender": {"policy": "paper-6x6/defender/minimax-q"}, "seed": 7, "move_deadline_ms": 5000
 }))]
 pub struct CreateMatchRequest {
-    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    /// A preset (the default when neither `preset` nor `game` is given).
     #[schema(value_type = Option<Preset>)]
     pub preset: Option<String>,
     /// A full game spec instead of a preset.
@@ -67,7 +69,7 @@ pub struct CreateMatchRequest {
     /// reproduce while it plays). Such a match is never rated nor part of a tournament.
     /// Default false.
     pub reproducible: Option<bool>,
-    /// Per-move deadline; the server's default (5000) when absent.
+    /// Per-move deadline; the server's default when absent.
     #[schema(minimum = 1, maximum = 600000)]
     pub move_deadline_ms: Option<u64>,
 }
@@ -135,7 +137,7 @@ impl TryFrom<CreateMatchRequest> for CreateMatch {
     "seed": 7, "record": "summary"
 }))]
 pub struct CreateBatchRequest {
-    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    /// A preset (the default when neither `preset` nor `game` is given).
     #[schema(value_type = Option<Preset>)]
     pub preset: Option<String>,
     /// A full game spec instead of a preset.
@@ -260,7 +262,7 @@ impl TryFrom<StepRequest> for (Action, Option<u32>) {
 #[serde(expecting = "query parameters: see the operation in /openapi.json")]
 #[into_params(parameter_in = Query)]
 pub struct ListMatchesQuery {
-    /// At most this many matches (default 100), open ones first.
+    /// At most this many matches, open ones first.
     #[param(minimum = 1, maximum = 1000)]
     pub limit: Option<u32>,
 }
@@ -271,7 +273,7 @@ pub struct ListMatchesQuery {
 #[serde(expecting = "a JSON object: the `SolutionRequest` schema of /openapi.json")]
 #[schema(example = json!({"preset": "paper-2x2"}))]
 pub struct SolutionRequest {
-    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    /// A preset (the default when neither `preset` nor `game` is given).
     #[schema(value_type = Option<Preset>)]
     pub preset: Option<String>,
     /// A full game spec instead of a preset.
@@ -324,7 +326,7 @@ impl TryFrom<UploadPolicyRequest> for (String, String) {
     "invader": {"algorithm": "wolf-phc", "params": {}}, "iterations": 20000, "seed": 1
 }))]
 pub struct StartTrainingRequest {
-    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    /// A preset (the default when neither `preset` nor `game` is given).
     #[schema(value_type = Option<Preset>)]
     pub preset: Option<String>,
     /// A full game spec instead of a preset.
@@ -341,10 +343,11 @@ pub struct StartTrainingRequest {
     pub iterations: u64,
     /// Seed of the run; drawn when absent (the job's view shows it).
     pub seed: Option<u64>,
-    /// Test every this many iterations (default: a tenth of the run); at most 10000 tests.
+    /// Test every this many iterations (absent: about ten tests in the run); at most 10000
+    /// tests.
     #[schema(minimum = 1)]
     pub eval_every: Option<u64>,
-    /// Episodes per test (default 200).
+    /// Episodes per test.
     #[schema(minimum = 1, maximum = 100000)]
     pub eval_episodes: Option<u32>,
 }
@@ -487,13 +490,13 @@ pub struct TrainingList {
     ]
 }))]
 pub struct CreateTournamentRequest {
-    /// A preset (`paper-6x6` when neither `preset` nor `game` is given).
+    /// A preset (the default when neither `preset` nor `game` is given).
     #[schema(value_type = Option<Preset>)]
     pub preset: Option<String>,
     /// A full game spec instead of a preset.
     #[schema(value_type = Option<GameSpec>)]
     pub game: Option<Value>,
-    /// Episodes per pairing (each entrant meets each other one in both roles); default 100.
+    /// Episodes per pairing (each entrant meets each other one in both roles).
     #[schema(minimum = 1, maximum = 100000)]
     pub episodes: Option<u32>,
     /// Seed of every pairing's draws; drawn when absent.
@@ -502,7 +505,7 @@ pub struct CreateTournamentRequest {
     #[schema(minimum = 1, maximum = 600000)]
     pub move_deadline_ms: Option<u64>,
     /// How long a remote entrant may be away (no stream, no poll) before it forfeits its
-    /// pairings; the server's default (30000) when absent.
+    /// pairings; the server's default when absent.
     #[schema(maximum = 3600000)]
     pub grace_ms: Option<u64>,
     /// Two entrants or more, with distinct names.
@@ -548,7 +551,7 @@ pub struct LearnerEntrant {
     /// Parameters (merged over those in `algorithm`).
     #[schema(value_type = Option<Object>)]
     pub params: Option<serde_json::Map<String, Value>>,
-    /// Training iterations (default 200000; per role against an opponent).
+    /// Training iterations (per role against an opponent).
     #[schema(minimum = 1, maximum = 50000000)]
     pub iterations: Option<u64>,
     /// `"self"` (the default: self-play), a label or policy name for both roles, or
@@ -677,7 +680,7 @@ pub struct TournamentList {
 #[serde(expecting = "query parameters: see the operation in /openapi.json")]
 #[into_params(parameter_in = Query)]
 pub struct ListTournamentsQuery {
-    /// At most this many (default 50).
+    /// At most this many, newest first.
     #[param(minimum = 1, maximum = 500)]
     pub limit: Option<u32>,
 }
@@ -688,7 +691,7 @@ pub struct ListTournamentsQuery {
 #[serde(expecting = "query parameters: see the operation in /openapi.json")]
 #[into_params(parameter_in = Query)]
 pub struct NextMatchQuery {
-    /// Wait this long for a match (default 30000).
+    /// Wait this long for a match.
     #[param(maximum = 60000)]
     pub wait_ms: Option<u64>,
     /// Skip this match (the one just finished) if it is still offered.
