@@ -1126,31 +1126,119 @@ mod tests {
         m
     }
 
-    /// Checks `count` random games of all families; returns how many needed the fallback.
-    fn run_random(seed: u64, count: usize) -> [usize; FAMILIES] {
+    /// What `run_random` saw of one family's games.
+    #[derive(Clone, Copy, Debug, Default)]
+    struct Fallbacks {
+        /// Games that reached the simplex: no pure saddle point and not `2 x 2`.
+        simplex: usize,
+        /// Games whose fast result failed its certificate, so the double-double ran.
+        fallback: usize,
+    }
+
+    /// Whether `m` reaches the simplex in `solve_small`: no pure saddle point (maximin <
+    /// minimax) and not `2 x 2` (a closed form).
+    fn reaches_simplex(m: &[f64], rows: usize, cols: usize) -> bool {
+        let maximin = (0..rows)
+            .map(|a| {
+                m[a * cols..(a + 1) * cols]
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        let minimax = (0..cols)
+            .map(|o| {
+                (0..rows)
+                    .map(|a| m[a * cols + o])
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .fold(f64::INFINITY, f64::min);
+        maximin < minimax && (rows, cols) != (2, 2)
+    }
+
+    /// Whether `solve_small` runs the fallback on `m`. `FALLBACKS` is shared by every test
+    /// of the binary, and the others run at the same time (`fallback_alone` alone calls the
+    /// fallback 2,000 times), so one solve that moves it proves nothing: a game counts only
+    /// if each of three solves in a row moved it. The fallback is deterministic, so a game
+    /// that takes it moves the counter every time; another test would have to land a
+    /// fallback inside each of three windows of a microsecond or so.
+    fn falls_back(m: &[f64], rows: usize, cols: usize) -> bool {
+        (0..3).all(|_| {
+            let before = FALLBACKS[0].load(std::sync::atomic::Ordering::Relaxed);
+            std::hint::black_box(solve_small(m, rows, cols));
+            FALLBACKS[0].load(std::sync::atomic::Ordering::Relaxed) != before
+        })
+    }
+
+    /// Checks `count` random games of all families against clarabel; returns, per family,
+    /// how many reached the simplex and how many of those needed the fallback.
+    fn run_random(seed: u64, count: usize) -> [Fallbacks; FAMILIES] {
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
-        let mut fallbacks = [0usize; FAMILIES];
+        let mut seen = [Fallbacks::default(); FAMILIES];
         for k in 0..count {
             let rows = rng.random_range(1..=MAX_ACTIONS);
             let cols = rng.random_range(1..=MAX_ACTIONS);
             let family = k % FAMILIES;
             let m = random_matrix(&mut rng, family, rows, cols);
-            let before = FALLBACKS[0].load(std::sync::atomic::Ordering::Relaxed);
             check(&m, rows, cols);
-            if FALLBACKS[0].load(std::sync::atomic::Ordering::Relaxed) != before {
-                fallbacks[family] += 1;
-            }
+            let simplex = reaches_simplex(&m, rows, cols);
+            let fallback = falls_back(&m, rows, cols);
+            assert!(
+                simplex || !fallback,
+                "a game with a saddle point or a closed form fell back: {m:?} ({rows}x{cols})"
+            );
+            seen[family].simplex += usize::from(simplex);
+            seen[family].fallback += usize::from(fallback);
         }
-        fallbacks
+        seen
     }
 
+    /// Random games of every family agree with clarabel, and the double-double fallback
+    /// stays the exception it is meant to be.
+    ///
+    /// The fast simplex runs in `f64` on a tableau with entries in `[1, 2]`, a handful of
+    /// pivots, so its strategies carry rounding errors of about `1e-16` times the condition
+    /// of the final basis; the certificate only sends a game to the fallback when the gap
+    /// of the two security levels exceeds `1e-10` of the range, which needs a basis whose
+    /// condition exceeds about `1e6`. Random games are that ill-conditioned only when their
+    /// entries nearly tie, which is what family 6 (integers plus perturbations of `1e-6` to
+    /// `1e-15`) is built to do. So: in the other families fewer than 1 in 100 of the games
+    /// that reach the simplex fall back (none did, over four seeds); in family 6 fewer than
+    /// 1 in 20 (4 to 10 of about 720, over four seeds), and at least one does, so that the
+    /// fallback is reached through `solve_small`; family 3 (all entries equal) always has a
+    /// saddle point and never reaches the simplex. A fast path that always failed its
+    /// certificate would send every game that reaches the simplex to the fallback, and each
+    /// family but 3 has over a hundred of those.
     #[test]
     fn random_against_clarabel() {
         // 16,000 games, 2,000 of each family.
-        let fallbacks = run_random(0x5eed_2010, 16_000);
-        // Counts may include fallbacks of tests running in parallel; only the families that
-        // are far from singular are expected to stay on the fast path.
-        eprintln!("fallbacks by family: {fallbacks:?}");
+        let seen = run_random(0x5eed_2010, 16_000);
+        eprintln!("games that reached the simplex, and fell back, by family: {seen:?}");
+        for (family, f) in seen.iter().enumerate() {
+            if family == 3 {
+                assert_eq!(
+                    f.simplex, 0,
+                    "all-equal games have a saddle point: {seen:?}"
+                );
+                continue;
+            }
+            assert!(
+                f.simplex >= 100,
+                "family {family}: too few games reached the simplex to say anything: {seen:?}"
+            );
+            let (most, of) = if family == 6 { (1, 20) } else { (1, 100) };
+            assert!(
+                f.fallback * of < f.simplex * most,
+                "family {family}: {} of {} games that reached the simplex fell back, \
+                 {most} in {of} at most: {seen:?}",
+                f.fallback,
+                f.simplex
+            );
+        }
+        assert!(
+            seen[6].fallback > 0,
+            "no near tie reached the fallback, so this says nothing of it: {seen:?}"
+        );
     }
 
     /// Larger games go through clarabel in `solve`.
