@@ -54,7 +54,7 @@ pub mod inbound {
     use prost::Message as _;
 
     use super::convert;
-    use super::dm_env::tensor;
+    use super::dm_env::settings;
     use super::dm_pb::{self, environment_request::Payload as Req};
     use super::pb::{self, compete_request, play_batch_request, play_request};
     use crate::app::CreateBatch;
@@ -101,17 +101,17 @@ pub mod inbound {
     pub fn dm_env(bytes: &[u8]) -> Result<(), String> {
         let request = dm_pb::EnvironmentRequest::decode(bytes).map_err(|e| e.to_string())?;
         let read = match request.payload {
-            Some(Req::CreateWorld(r)) => tensor::create_settings(&r.settings).map(|_| ()),
-            Some(Req::JoinWorld(r)) => tensor::join_settings(&r.settings).map(|_| ()),
+            Some(Req::CreateWorld(r)) => settings::create_settings(&r.settings).map(|_| ()),
+            Some(Req::JoinWorld(r)) => settings::join_settings(&r.settings).map(|_| ()),
             Some(Req::Step(r)) => {
-                tensor::check_requested(&r.requested_observations).and_then(|()| {
+                settings::check_requested(&r.requested_observations).and_then(|()| {
                     (1..=Action::ALL.len())
                         .rev()
-                        .try_for_each(|n| tensor::action_index(&r.actions, n).map(|_| ()))
+                        .try_for_each(|n| settings::action_index(&r.actions, n).map(|_| ()))
                 })
             }
-            Some(Req::Reset(r)) => tensor::no_settings("Reset", &r.settings),
-            Some(Req::ResetWorld(r)) => tensor::no_settings("ResetWorld", &r.settings),
+            Some(Req::Reset(r)) => settings::no_settings("Reset", &r.settings),
+            Some(Req::ResetWorld(r)) => settings::no_settings("ResetWorld", &r.settings),
             _ => Ok(()),
         };
         read.map_err(|e| e.to_string())
@@ -122,6 +122,7 @@ pub mod inbound {
         use std::collections::HashMap;
 
         use super::*;
+        use crate::grpc::dm_env::observations;
         use crate::grpc::dm_pb::tensor::{Int32Array, Payload};
 
         #[test]
@@ -156,7 +157,7 @@ pub mod inbound {
                 };
                 dm_pb::EnvironmentRequest {
                     payload: Some(Req::Step(dm_pb::StepRequest {
-                        actions: HashMap::from([(tensor::ACTION, action)]),
+                        actions: HashMap::from([(observations::ACTION, action)]),
                         requested_observations: vec![1],
                     })),
                 }

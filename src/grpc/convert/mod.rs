@@ -1,6 +1,6 @@
 //! Prost messages to and from the use cases' types, one module per direction, for every
-//! service (batches and tournaments included; dm_env_rpc's tensors are in
-//! `grpc::dm_env::tensor`). Requests ([`requests`]) convert with `TryFrom` (or a function
+//! service (batches and tournaments included; dm_env_rpc's tensors, another protocol's
+//! wire, the same way in `grpc::dm_env::settings` and `grpc::dm_env::observations`). Requests ([`requests`]) convert with `TryFrom` (or a function
 //! returning `Result`) and are refused with an `invalid_argument` that names the field,
 //! under the error codes REST uses for the same faults (`invalid_request`, `invalid_spec`,
 //! `invalid_learner`); an absent field becomes `None` (or the use case's `Default`), never a

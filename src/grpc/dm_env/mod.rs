@@ -6,7 +6,8 @@
 //!
 //! Worlds are matches ([`crate::app`]'s worlds use cases): this module keeps what the
 //! protocol adds per connection (the seat it joined, whether the next step starts an
-//! episode, the `ResetWorld`s it has seen) and converts tensors ([`tensor`]). The first
+//! episode, the `ResetWorld`s it has seen); tensors convert one module a direction
+//! ([`settings`]: what a client sends, [`observations`]: what the server answers). The first
 //! step of an episode ignores its actions and answers RUNNING; a capture or an invasion
 //! answers TERMINATED, a truncation INTERRUPTED. A step without the action plays action 0.
 //!
@@ -14,7 +15,8 @@
 //! channel; a step runs detached, and the session stops waiting for it when the client
 //! goes away or the server shuts down. A stream that ends leaves its world.
 
-pub(super) mod tensor;
+pub(super) mod observations;
+pub(super) mod settings;
 
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
@@ -189,7 +191,7 @@ impl Session {
                 "this server has no extensions",
             )),
             Some(Req::CreateWorld(r)) => {
-                let req = tensor::create_settings(&r.settings)?;
+                let req = settings::create_settings(&r.settings)?;
                 let (app, conn, caller) = (self.app.clone(), self.conn, self.caller.clone());
                 let world_name =
                     detached(async move { app.create_world(req, conn, &caller).await }).await?;
@@ -198,7 +200,7 @@ impl Session {
             Some(Req::JoinWorld(r)) => self.join(r).await,
             Some(Req::Step(r)) => self.step(r).await.map(Res::Step),
             Some(Req::Reset(r)) => {
-                tensor::no_settings("Reset", &r.settings)?;
+                settings::no_settings("Reset", &r.settings)?;
                 let app = self.app.clone();
                 let j = self.joined()?;
                 app.reset(&j.seat.match_id, Some(&j.seat.token)).await?;
@@ -208,7 +210,7 @@ impl Session {
                 }))
             }
             Some(Req::ResetWorld(r)) => {
-                tensor::no_settings("ResetWorld", &r.settings)?;
+                settings::no_settings("ResetWorld", &r.settings)?;
                 let resets = self.app.reset_world(&r.world_name, self.conn).await?;
                 if let Some(j) = self
                     .joined
@@ -239,14 +241,14 @@ impl Session {
                 "this connection is joined to a world; leave it first, or open another connection",
             ));
         }
-        let role = tensor::join_settings(&r.settings)?;
+        let role = settings::join_settings(&r.settings)?;
         let (seat, resets) = self.app.join_world(&r.world_name, role, self.conn).await?;
         // A world whose match is over (expired, say) cannot be played.
         if let Err(e) = self.app.observe(&seat.match_id, Some(&seat.token)).await {
             self.app.leave_world(&seat.world, self.conn);
             return Err(e);
         }
-        let specs = tensor::specs(&seat.spec, seat.role);
+        let specs = observations::specs(&seat.spec, seat.role);
         let actions = seat.spec.actions(seat.role).to_vec();
         tracing::debug!(match_id = %seat.match_id, role = %seat.role, "Process: joined a world");
         self.joined = Some(Joined {
@@ -261,7 +263,7 @@ impl Session {
     }
 
     async fn step(&mut self, r: dm::StepRequest) -> Result<dm::StepResponse, AppError> {
-        tensor::check_requested(&r.requested_observations)?;
+        settings::check_requested(&r.requested_observations)?;
         let app = self.app.clone();
         let resets = {
             let j = self.joined()?;
@@ -270,14 +272,18 @@ impl Session {
         let j = self.joined()?;
         let (id, token) = (j.seat.match_id.clone(), j.seat.token.clone());
         let reply = |j: &Joined, state, o, reward, discount| {
-            let seen = tensor::Seen {
+            let seen = observations::Seen {
                 observation: o,
                 reward,
                 discount,
             };
             dm::StepResponse {
                 state: state as i32,
-                observations: tensor::observations(&r.requested_observations, &seen, &j.actions),
+                observations: observations::observations(
+                    &r.requested_observations,
+                    &seen,
+                    &j.actions,
+                ),
             }
         };
         if j.resets < resets {
@@ -309,7 +315,7 @@ impl Session {
             j.step = o.step;
             return Ok(reply(j, dm::EnvironmentStateType::Running, &o, 0.0, 1.0));
         }
-        let index = tensor::action_index(&r.actions, j.actions.len())?.unwrap_or(0);
+        let index = settings::action_index(&r.actions, j.actions.len())?.unwrap_or(0);
         let (action, expected) = (j.actions[index], j.step);
         let work = async move { app.step(&id, Some(&token), action, Some(expected)).await };
         let result = tokio::select! {
