@@ -21,25 +21,11 @@ trap 'kill "${pids[@]}" 2>/dev/null || true; rm -rf "$dir"' EXIT
 export TERRITORY_MAX_MATCHES_PER_ADDRESS=0 TERRITORY_MAX_STREAMS_PER_ADDRESS=0
 export TERRITORY_MAX_CONNECTIONS_PER_ADDRESS=0
 
-start() { # name binary: serves, and sets $http and $grpc once it is ready
-  "$2" serve --http 127.0.0.1:0 --grpc 127.0.0.1:0 --db "sqlite://$dir/$1.db" >"$dir/$1.log" 2>&1 &
-  pids+=($!)
-  for _ in $(seq 1 150); do
-    line=$(grep -m1 -o 'listening http=[^ ]* grpc=[^ ]*' "$dir/$1.log" | sed 's/\x1b\[[0-9;]*m//g' || true)
-    http=$(echo "$line" | sed -n 's/.*http=\([^ ]*\).*/\1/p')
-    grpc=$(echo "$line" | sed -n 's/.*grpc=\([^ ]*\).*/\1/p')
-    if [ -n "$http" ] && [ -n "$grpc" ] && curl -sf "http://$http/readyz" >/dev/null; then
-      return
-    fi
-    sleep 0.2
-  done
-  echo "the $1 server did not start:" >&2
-  cat "$dir/$1.log" >&2
-  exit 1
-}
-start before "$before"
+# shellcheck source=scripts/serve-lib.sh
+source "$(dirname "$0")/serve-lib.sh"
+serve before "$before" "$dir"
 before_http=$http before_grpc=$grpc
-start after "$after"
+serve after "$after" "$dir"
 after_http=$http after_grpc=$grpc
 configs=(
   "rest 16 agents|--transport rest --agents 16"

@@ -13,17 +13,11 @@ rounds="${1:-3}"
 seconds="${2:-5}"
 bin="${TERRITORY_BIN:-target/release/territory}"
 dir="$(mktemp -d)"
-trap 'kill "$server" 2>/dev/null || true; rm -rf "$dir"' EXIT
-"$bin" serve --http 127.0.0.1:0 --grpc 127.0.0.1:0 --db "sqlite://$dir/t.db" >"$dir/log" 2>&1 &
-server=$!
-for _ in $(seq 1 100); do
-  line=$(grep -m1 -o 'listening http=[^ ]* grpc=[^ ]*' "$dir/log" | sed 's/\x1b\[[0-9;]*m//g' || true)
-  http=$(echo "$line" | sed -n 's/.*http=\([^ ]*\).*/\1/p')
-  grpc=$(echo "$line" | sed -n 's/.*grpc=\([^ ]*\).*/\1/p')
-  if [ -n "$http" ] && [ -n "$grpc" ] && curl -sf "http://$http/readyz" >/dev/null; then break; fi
-  sleep 0.2
-done
-[ -n "${grpc:-}" ] || { echo "the server did not start:"; cat "$dir/log"; exit 1; }
+pids=()
+trap 'kill "${pids[@]}" 2>/dev/null || true; rm -rf "$dir"' EXIT
+# shellcheck source=scripts/serve-lib.sh
+source scripts/serve-lib.sh
+serve t "$bin" "$dir"
 run() { "$bin" loadgen --http "http://$http" --grpc "$grpc" --seconds "$seconds" --json "$@"; }
 configs=(
   "stream|--transport stream --agents 64"
