@@ -1,16 +1,12 @@
 //! The gRPC front end over the wire: the real server (`server::run`, REST and gRPC on
-//! `127.0.0.1:0`) over a fresh SQLite file per test, driven through the generated stubs.
-//!
-//! The first start of a server builds the reference policies (several seconds), so the
-//! binary builds one template database once and every test starts from a copy of it.
+//! `127.0.0.1:0`, started by `support`) over a copy of the template SQLite database per
+//! test, driven through the generated stubs.
 
-use std::net::SocketAddr;
-use std::sync::OnceLock;
+mod support;
+
 use std::time::Duration;
 
-use tempfile::TempDir;
-use tokio::net::TcpListener;
-use tokio::sync::{mpsc, oneshot};
+use tokio::sync::mpsc;
 use tokio_stream::StreamExt as _;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::transport::Channel;
@@ -18,114 +14,17 @@ use tonic::{Code, Request, Status, Streaming};
 
 use territory::app::{App, AppConfig, CreateMatch, GameInput, SeatRequest};
 use territory::grpc::pb::{
-    self, compete_request, compete_response, games_client::GamesClient,
-    matches_client::MatchesClient, play_request, play_response, policies_client::PoliciesClient,
-    tournaments_client::TournamentsClient, trainings_client::TrainingsClient,
+    self, compete_request, compete_response, matches_client::MatchesClient, play_request,
+    play_response, tournaments_client::TournamentsClient,
 };
 
-const DEFENDER: &str = "paper-6x6/defender/minimax-q";
+use support::{DEFENDER, Server, action_name, invader_move, sensible, spawn_server_with};
 
 // ----- the server -----
 
-/// The bytes of a database on which the reference policies are built, shared by every
-/// test (kept in memory, so that no file outlives the test binary).
-fn template() -> &'static [u8] {
-    static TEMPLATE: OnceLock<Vec<u8>> = OnceLock::new();
-    TEMPLATE.get_or_init(|| {
-        let dir = TempDir::new().expect("temp dir");
-        let path = dir.path().join("template.db");
-        let db = path.to_str().expect("utf-8 path").to_string();
-        // Its own runtime on its own thread: the tests' runtimes come and go. Shutting the
-        // app down closes the pool, which checkpoints the WAL into the file.
-        std::thread::spawn(move || {
-            let rt = tokio::runtime::Runtime::new().expect("runtime");
-            rt.block_on(async {
-                let app = start_app(&db, AppConfig::default()).await;
-                app.shutdown().await;
-            });
-        })
-        .join()
-        .expect("the template database builds");
-        std::fs::read(&path).expect("read the template")
-    })
-}
-
-async fn start_app(db: &str, config: AppConfig) -> App {
-    territory::server::start_app(db, config)
-        .await
-        .expect("the app starts")
-}
-
-/// A running server (`server::run`: REST and gRPC) over a copy of the template database.
-struct Server {
-    /// The gRPC listener's address.
-    addr: SocketAddr,
-    /// The REST listener's address.
-    http_addr: SocketAddr,
-    /// The use cases behind the server, for in-process comparisons.
-    app: App,
-    stop: Option<oneshot::Sender<()>>,
-    task: tokio::task::JoinHandle<anyhow::Result<()>>,
-    _dir: TempDir,
-}
-
+/// A server with the default configuration, the per-address limits included.
 async fn spawn_server() -> Server {
-    spawn_server_with(AppConfig::default()).await
-}
-
-async fn spawn_server_with(config: AppConfig) -> Server {
-    let dir = TempDir::new().expect("temp dir");
-    let db = dir.path().join("territory.db");
-    std::fs::write(&db, template()).expect("write the template");
-    let app = start_app(db.to_str().expect("utf-8 path"), config).await;
-    let http = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let grpc = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let addr = grpc.local_addr().expect("address");
-    let http_addr = http.local_addr().expect("address");
-    let (stop, stopped) = oneshot::channel::<()>();
-    let task = tokio::spawn(territory::server::run(http, grpc, app.clone(), async {
-        let _ = stopped.await;
-    }));
-    Server {
-        addr,
-        http_addr,
-        app,
-        stop: Some(stop),
-        task,
-        _dir: dir,
-    }
-}
-
-impl Server {
-    async fn channel(&self) -> Channel {
-        Channel::from_shared(format!("http://{}", self.addr))
-            .expect("uri")
-            .connect()
-            .await
-            .expect("connect")
-    }
-    async fn games(&self) -> GamesClient<Channel> {
-        GamesClient::new(self.channel().await)
-    }
-    async fn policies(&self) -> PoliciesClient<Channel> {
-        PoliciesClient::new(self.channel().await)
-    }
-    async fn trainings(&self) -> TrainingsClient<Channel> {
-        TrainingsClient::new(self.channel().await)
-    }
-    async fn matches(&self) -> MatchesClient<Channel> {
-        MatchesClient::new(self.channel().await)
-    }
-
-    /// Shuts the server down gracefully (which shuts the app down too); returns what
-    /// `server::run` returned.
-    async fn shutdown(mut self) -> anyhow::Result<()> {
-        let _ = self.stop.take().expect("running").send(());
-        tokio::time::timeout(Duration::from_secs(10), self.task)
-            .await
-            .expect("the server stops within 10 s")
-            .expect("the server task")
-    }
+    support::spawn_server_with(AppConfig::default()).await
 }
 
 // ----- helpers -----
@@ -197,28 +96,6 @@ async fn create(
     (created.id, token, created.observation.expect("observation"))
 }
 
-/// The scripted invader: straight for the territory, columns first, then rows, with a
-/// detour up or left every third step so that episodes differ from one another.
-fn invader_action(o: &pb::Observation) -> pb::Action {
-    let (me, goal) = (o.invader.unwrap(), o.territory.unwrap());
-    let wanted = if o.step % 3 == 2 && me.y > 0 {
-        pb::Action::Up
-    } else if me.x < goal.x {
-        pb::Action::Right
-    } else if me.x > goal.x {
-        pb::Action::Left
-    } else if me.y < goal.y {
-        pb::Action::Down
-    } else {
-        pb::Action::Up
-    };
-    assert!(
-        o.legal_actions.contains(&(wanted as i32)),
-        "{wanted:?} is legal"
-    );
-    wanted
-}
-
 /// One joint move as seen by the invader: (invader, defender, outcome kind, distance).
 type Move = (i32, i32, Option<(i32, u32)>);
 
@@ -243,7 +120,7 @@ async fn play_episode_unary(
         let step = obs.step;
         let req = pb::StepRequest {
             match_id: id.into(),
-            action: invader_action(&obs) as i32,
+            action: invader_move(&obs) as i32,
             expected_step: Some(step),
         };
         let r = client
@@ -269,13 +146,8 @@ async fn play_episode_in_process(app: &App, id: &str, token: &str) -> Vec<Move> 
     let mut obs = pb::Observation::from(app.observe(id, Some(token)).await.expect("observe"));
     let mut moves = Vec::new();
     loop {
-        let a = pb::Action::try_from(invader_action(&obs) as i32).unwrap();
-        let action: territory::game::Action = a
-            .as_str_name()
-            .trim_start_matches("ACTION_")
-            .to_ascii_lowercase()
-            .parse()
-            .unwrap();
+        let action: territory::game::Action =
+            action_name(invader_move(&obs) as i32).parse().unwrap();
         let r = pb::StepResult::from(
             app.step(id, Some(token), action, Some(obs.step))
                 .await
@@ -366,7 +238,7 @@ async fn play_episode_stream(
     let mut moves = Vec::new();
     loop {
         *seq += 1;
-        let r = match play.call(*seq, act(invader_action(&obs))).await {
+        let r = match play.call(*seq, act(invader_move(&obs))).await {
             play_response::Response::Step(r) => r,
             other => panic!("expected a step result, got {other:?}"),
         };
@@ -484,7 +356,7 @@ async fn presets_and_solutions_round_trip() {
         .solution
         .unwrap();
     assert_eq!(solution.game_name, territory::app::defaults::PRESET);
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -571,7 +443,7 @@ async fn policies_round_trip() {
         .into_inner()
         .policies;
     assert!(list.iter().any(|p| p.id == uploaded.id));
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -644,7 +516,7 @@ async fn an_admin_token_guards_uploads_and_trainings() {
         .await
         .unwrap_err();
     check_error(&e, Code::Unauthenticated, "admin_token_required");
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 fn training_request(iterations: u64) -> pb::StartTrainingRequest {
@@ -778,7 +650,7 @@ async fn trainings_round_trip_and_watch_until_finished() {
         .await
         .unwrap_err();
     check_error(&e, Code::NotFound, "training_not_found");
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -894,7 +766,7 @@ async fn a_seeded_match_against_minimax_q_over_unary_calls() {
             .len(),
         2
     );
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -958,7 +830,7 @@ async fn the_same_match_over_the_play_stream() {
         play.recv().await.unwrap().is_none(),
         "the stream ends after `end`"
     );
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1019,7 +891,7 @@ async fn grpc_plays_the_same_episodes_as_the_use_case_layer() {
     let direct = pb::ReplayResponse::from(server.app.replay(&local.id).await.unwrap());
     assert_eq!(remote.episodes.len(), 3);
     assert_eq!(remote.episodes, direct.episodes);
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1188,7 +1060,7 @@ async fn bad_requests_get_the_right_codes_and_the_server_goes_on() {
 
     // A method no service has is counted under one label, whatever its path.
     for path in ["/territory.v1.Matches/NoSuchMethod", "/made.up.Service/X"] {
-        let channel = Channel::from_shared(format!("http://{}", server.addr))
+        let channel = Channel::from_shared(server.grpc.clone())
             .expect("uri")
             .connect()
             .await
@@ -1236,7 +1108,7 @@ async fn bad_requests_get_the_right_codes_and_the_server_goes_on() {
             "{line} in\n{metrics}"
         );
     }
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1299,7 +1171,7 @@ async fn a_faulty_play_request_gets_an_error_and_the_stream_goes_on() {
         }
         other => panic!("expected a step, got {other:?}"),
     }
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1326,7 +1198,7 @@ async fn a_failed_join_ends_the_play_call_with_its_code() {
     }
     // The seat still joins.
     Play::open(&server, None).await.join(&id, &token).await;
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1380,7 +1252,7 @@ async fn the_play_stream_ends_when_the_opponent_forfeits() {
         Some(pb::Role::Defender as i32)
     );
     assert!(play.recv().await.unwrap().is_none());
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1412,7 +1284,7 @@ async fn a_client_that_drops_its_play_stream_does_not_break_the_server() {
     let mut seq = 10;
     let moves = play_episode_stream(&mut again, obs, &mut seq).await;
     assert!(!moves.is_empty());
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1422,10 +1294,10 @@ async fn shutdown_ends_open_streams() {
     let (id, token, _) = create(&mut matches, against_minimax_q(13)).await;
     let mut play = Play::open(&server, Some(&token)).await;
     play.join(&id, "").await;
-    let served = tokio::spawn(server.shutdown());
+    let served = tokio::spawn(server.stop());
     let e = play.recv().await.unwrap_err();
     check_error(&e, Code::Unavailable, "shutting_down");
-    served.await.unwrap().expect("serve returns cleanly");
+    served.await.expect("serve returns cleanly");
 }
 
 #[tokio::test]
@@ -1458,7 +1330,7 @@ async fn health_reports_serving() {
         .await
         .unwrap_err();
     assert_eq!(e.code(), Code::NotFound);
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1515,30 +1387,18 @@ async fn reflection_lists_the_services() {
         MessageResponse::FileDescriptorResponse(f) => assert!(!f.file_descriptor_proto.is_empty()),
         other => panic!("expected a file descriptor, got {other:?}"),
     }
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 /// A joint move by action names: (invader, defender, outcome kind and distance).
 type NamedMove = (String, String, Option<(String, u32)>);
-
-/// The action names the REST API uses, by the proto enum value.
-fn action_name(a: i32) -> &'static str {
-    match pb::Action::try_from(a).expect("an action") {
-        pb::Action::Up => "up",
-        pb::Action::Down => "down",
-        pb::Action::Left => "left",
-        pb::Action::Right => "right",
-        pb::Action::Stay => "stay",
-        pb::Action::Unspecified => "unspecified",
-    }
-}
 
 #[tokio::test]
 async fn the_same_seeded_match_over_rest_and_over_grpc_gives_the_same_episodes() {
     let server = spawn_server().await;
     let mut client = server.matches().await;
     let rest = reqwest::Client::new();
-    let base = format!("http://{}", server.http_addr);
+    let base = server.base.clone();
     for seed in [3u64, 11] {
         // gRPC: two episodes.
         let (id, token, obs) = create(&mut client, against_minimax_q(seed)).await;
@@ -1574,18 +1434,7 @@ async fn the_same_seeded_match_over_rest_and_over_grpc_gives_the_same_episodes()
             let mut moves = Vec::new();
             loop {
                 // The same script, fed the REST observation.
-                let cell = |v: &serde_json::Value| pb::Cell {
-                    x: v[0].as_u64().unwrap() as u32,
-                    y: v[1].as_u64().unwrap() as u32,
-                };
-                let o = pb::Observation {
-                    step: obs_json["step"].as_u64().unwrap() as u32,
-                    invader: Some(cell(&obs_json["invader"])),
-                    territory: Some(cell(&obs_json["territory"])),
-                    legal_actions: vec![1, 2, 3, 4],
-                    ..Default::default()
-                };
-                let action = action_name(invader_action(&o) as i32);
+                let action = support::invader_action(&obs_json);
                 let r: serde_json::Value = rest
                     .post(format!("{base}/v1/matches/{rid}/step"))
                     .bearer_auth(&rtoken)
@@ -1653,38 +1502,10 @@ async fn the_same_seeded_match_over_rest_and_over_grpc_gives_the_same_episodes()
         );
         assert!(over_rest.iter().all(|ep| ep.last().unwrap().2.is_some()));
     }
-    server.shutdown().await.expect("clean stop");
+    server.stop().await;
 }
 
 // ----- tournaments -----
-
-/// The greedy remote agent: the invader heads for the territory, the defender for the
-/// invader; an action index of the proto's `Action` enum among the legal ones.
-fn greedy(o: &pb::Observation) -> i32 {
-    let cell = |c: &Option<pb::Cell>| {
-        let c = c.as_ref().expect("a cell");
-        (c.x as i64, c.y as i64)
-    };
-    let (me, target) = if o.role == pb::Role::Invader as i32 {
-        (cell(&o.invader), cell(&o.territory))
-    } else {
-        (cell(&o.defender), cell(&o.invader))
-    };
-    let after = |a: i32| match pb::Action::try_from(a).unwrap() {
-        pb::Action::Up => (me.0, me.1 - 1),
-        pb::Action::Down => (me.0, me.1 + 1),
-        pb::Action::Left => (me.0 - 1, me.1),
-        pb::Action::Right => (me.0 + 1, me.1),
-        _ => me,
-    };
-    *o.legal_actions
-        .iter()
-        .min_by_key(|&&a| {
-            let (x, y) = after(a);
-            (x - target.0).abs() + (y - target.1).abs()
-        })
-        .expect("a legal action")
-}
 
 /// What a Compete session saw.
 #[derive(Default, Debug)]
@@ -1729,7 +1550,7 @@ async fn compete(server: &Server, tid: &str, token: &str, illegal_first: bool) -
                     illegal = false;
                     pb::Action::Stay as i32
                 } else {
-                    greedy(&obs)
+                    sensible(&obs)
                 };
                 tx.send(pb::CompeteRequest {
                     kind: Some(compete_request::Kind::Move(pb::CompeteMove {
@@ -1867,15 +1688,13 @@ async fn a_remote_entrant_competes_over_a_stream_and_watchers_see_every_pairing(
     assert_eq!(agent.kind, "remote");
     assert!(agent.defender_exploitability.is_none());
     // The same standings over REST.
-    let rest: serde_json::Value = reqwest::get(format!(
-        "http://{}/v1/tournaments/{}",
-        server.http_addr, created.id
-    ))
-    .await
-    .unwrap()
-    .json()
-    .await
-    .unwrap();
+    let rest: serde_json::Value =
+        reqwest::get(format!("{}/v1/tournaments/{}", server.base, created.id))
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
     for (k, r) in view.defender_standings.iter().enumerate() {
         let other = &rest["standings"]["defender"][k];
         assert_eq!(other["name"], r.name.as_str());
@@ -1936,7 +1755,7 @@ async fn a_remote_entrant_competes_over_a_stream_and_watchers_see_every_pairing(
         .await
         .unwrap_err();
     assert_eq!(missing.code(), Code::NotFound);
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }
 
 #[tokio::test]
@@ -1989,5 +1808,5 @@ async fn a_waiting_play_stream_is_told_at_once_when_the_other_seat_closes_the_ma
         defender.recv().await.unwrap().is_none(),
         "the call finishes"
     );
-    server.shutdown().await.unwrap();
+    server.stop().await;
 }

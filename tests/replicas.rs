@@ -7,245 +7,54 @@
 //! postgres://postgres@127.0.0.1:5432/postgres) they say so in one line and pass, unless
 //! `TERRITORY_REQUIRE_POSTGRES` is set (CI), which fails them.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex, mpsc};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 use sqlx::Connection as _;
 
+mod support;
+
+use support::eventually;
+use support::pg::PgDb;
+use support::process::Process;
+
 /// The lease of these replicas: short, so that a death is noticed within seconds.
 const LEASE_MS: u64 = 1500;
 
-/// A database of its own on the test server, dropped with this.
-struct PgDb {
-    admin: String,
-    name: String,
-    url: String,
+/// A database of its own on the test server, dropped with it.
+async fn fresh_database() -> Option<PgDb> {
+    PgDb::create("territory_replicas", "replica tests").await
 }
 
-impl PgDb {
-    async fn create() -> Option<PgDb> {
-        let admin = std::env::var("TERRITORY_TEST_POSTGRES")
-            .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/postgres".into());
-        let connected =
-            tokio::time::timeout(Duration::from_secs(5), sqlx::PgConnection::connect(&admin)).await;
-        let mut conn = match connected {
-            Ok(Ok(c)) => c,
-            Ok(Err(e)) => return skip(&admin, &e.to_string()),
-            Err(_) => return skip(&admin, "no answer in 5 s"),
-        };
-        let name =
-            format!("territory_replicas_{}", std::process::id()) + &format!("_{}", rand_suffix());
-        sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE \"{name}\"")))
-            .execute(&mut conn)
-            .await
-            .unwrap();
-        let _ = conn.close().await;
-        let (base, _) = admin.rsplit_once('/').expect("a database in the URL");
-        Some(PgDb {
-            url: format!("{base}/{name}"),
-            admin,
-            name,
-        })
-    }
-
-    async fn connect(&self) -> sqlx::PgConnection {
-        sqlx::PgConnection::connect(&self.url).await.unwrap()
-    }
-}
-
-fn rand_suffix() -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos();
-    format!("{nanos:08x}")
-}
-
-fn skip(admin: &str, why: &str) -> Option<PgDb> {
-    if std::env::var_os("TERRITORY_REQUIRE_POSTGRES").is_some() {
-        panic!("PostgreSQL is required (TERRITORY_REQUIRE_POSTGRES) but {admin} failed: {why}");
-    }
-    // Once for the whole file, straight to the terminal (the harness captures a passing
-    // test's `eprintln!`).
-    static SAID: std::sync::Once = std::sync::Once::new();
-    SAID.call_once(|| {
-        use std::io::Write as _;
-        let _ = writeln!(
-            std::io::stderr(),
-            "replica tests skipped: no PostgreSQL at {admin} ({why}); set TERRITORY_TEST_POSTGRES to one"
-        );
-    });
-    None
-}
-
-impl Drop for PgDb {
-    fn drop(&mut self) {
-        let (admin, name) = (self.admin.clone(), self.name.clone());
-        let _ = std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .enable_all()
-                .build()
-                .unwrap();
-            rt.block_on(async {
-                if let Ok(mut conn) = sqlx::PgConnection::connect(&admin).await {
-                    let _ = sqlx::query(sqlx::AssertSqlSafe(format!(
-                        "DROP DATABASE IF EXISTS \"{name}\" WITH (FORCE)"
-                    )))
-                    .execute(&mut conn)
-                    .await;
-                }
-            });
-        })
-        .join();
-    }
-}
-
-/// One `territory serve` process on ephemeral ports.
-struct Replica {
-    child: Child,
-    http: String,
-    grpc: String,
-    id: String,
-    log: Arc<Mutex<Vec<String>>>,
-}
-
-impl Replica {
-    fn start(db: &str) -> Replica {
-        Replica::start_with(db, &[])
-    }
-
-    /// A replica with more `serve` flags.
-    fn start_with(db: &str, extra: &[&str]) -> Replica {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_territory"))
-            .args([
-                "serve",
-                "--http",
-                "127.0.0.1:0",
-                "--grpc",
-                "127.0.0.1:0",
-                "--db",
-                db,
-            ])
-            .args([
-                "--lease-ms",
-                &LEASE_MS.to_string(),
-                "--training-workers",
-                "1",
-                "--pairing-workers",
-                "1",
-            ])
-            .args(extra)
-            .env_remove("TERRITORY_ADMIN_TOKEN")
-            .env("RUST_LOG", "info")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("the binary starts");
-        let (tx, rx) = mpsc::channel();
-        let log = Arc::new(Mutex::new(Vec::new()));
-        let kept = log.clone();
-        let stderr = child.stderr.take().expect("piped");
-        std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                kept.lock().unwrap().push(line.clone());
-                let _ = tx.send(line);
-            }
-        });
-        let started = Instant::now();
-        loop {
-            let left = Duration::from_secs(180).saturating_sub(started.elapsed());
-            let Ok(line) = rx.recv_timeout(left) else {
-                let _ = child.kill();
-                let _ = child.wait();
-                panic!(
-                    "no `listening` line; log:\n{}",
-                    log.lock().unwrap().join("\n")
-                );
-            };
-            if line.contains("listening") {
-                let field = |name: &str| {
-                    line.split_whitespace()
-                        .find_map(|w| w.strip_prefix(&format!("{name}=")))
-                        .map(|v| v.trim_matches(|c| c == '"' || c == ',').to_string())
-                        .unwrap_or_else(|| panic!("no {name}= in {line}"))
-                };
-                return Replica {
-                    http: format!("http://{}", field("http")),
-                    grpc: field("grpc"),
-                    id: field("replica"),
-                    child,
-                    log,
-                };
-            }
-        }
-    }
-
-    fn kill(&mut self) {
-        self.child.kill().expect("SIGKILL");
-        self.child.wait().expect("reaped");
-    }
-
-    /// Sends the process a signal by name (`STOP`, `CONT`): a pause, and its end.
-    fn signal(&self, name: &str) {
-        let done = Command::new("kill")
-            .args([format!("-{name}"), self.child.id().to_string()])
-            .status()
-            .expect("kill runs");
-        assert!(done.success(), "kill -{name}");
-    }
-
-    fn logged(&self, what: &str) -> bool {
-        self.log.lock().unwrap().iter().any(|l| l.contains(what))
-    }
-
-    /// Whether a log line holds every one of `what`.
-    fn logged_all(&self, what: &[&str]) -> bool {
-        self.log
-            .lock()
-            .unwrap()
-            .iter()
-            .any(|l| what.iter().all(|w| l.contains(w)))
-    }
-}
-
-impl Drop for Replica {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+/// A replica: `territory serve` on `db` with this file's lease and one training and one
+/// pairing worker, and more `serve` flags.
+fn replica(db: &str, extra: &[&str]) -> Process {
+    let lease = LEASE_MS.to_string();
+    let mut flags = vec![
+        "--lease-ms",
+        &lease,
+        "--training-workers",
+        "1",
+        "--pairing-workers",
+        "1",
+    ];
+    flags.extend_from_slice(extra);
+    Process::start(db, &flags)
 }
 
 /// `n` replicas started at once on `db` (a fresh database: they race to build the
-/// reference policies).
-fn start_replicas(db: &str, n: usize) -> Vec<Replica> {
+/// reference policies), once each is ready.
+fn start_replicas(db: &str, n: usize) -> Vec<Process> {
     let handles: Vec<_> = (0..n)
         .map(|_| {
             let db = db.to_string();
-            std::thread::spawn(move || Replica::start(&db))
+            std::thread::spawn(move || replica(&db, &[]))
         })
         .collect();
-    let replicas: Vec<Replica> = handles.into_iter().map(|h| h.join().unwrap()).collect();
-    let client = reqwest::Client::new();
-    let rt = tokio::runtime::Handle::current();
+    let replicas: Vec<Process> = handles.into_iter().map(|h| h.join().unwrap()).collect();
     for r in &replicas {
-        let url = format!("{}/readyz", r.http);
-        let started = Instant::now();
-        loop {
-            let ok = tokio::task::block_in_place(|| {
-                rt.block_on(async { client.get(&url).send().await.map(|r| r.status() == 200) })
-            });
-            if matches!(ok, Ok(true)) {
-                break;
-            }
-            assert!(
-                started.elapsed() < Duration::from_secs(120),
-                "replica never ready"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        r.wait_ready(Duration::from_secs(120));
     }
     replicas
 }
@@ -311,22 +120,6 @@ async fn post(url: &str, body: Value) -> Value {
     v
 }
 
-/// Polls `probe` every 100 ms until it returns `Some`, for at most `limit`.
-async fn eventually<T, F, Fut>(limit: Duration, what: &str, mut probe: F) -> T
-where
-    F: FnMut() -> Fut,
-    Fut: std::future::Future<Output = Option<T>>,
-{
-    let started = Instant::now();
-    loop {
-        if let Some(v) = probe().await {
-            return v;
-        }
-        assert!(started.elapsed() < limit, "{what}: not within {limit:?}");
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-}
-
 async fn lease_owner(db: &PgDb, kind: &str, id: &str) -> Option<(String, i64)> {
     let mut conn = db.connect().await;
     let row: Option<(String, i64)> =
@@ -344,7 +137,7 @@ const ENTRANTS: [&str; 4] = ["nash", "random", "minimax-q", "wolf-phc"];
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
-    let Some(db) = PgDb::create().await else {
+    let Some(db) = fresh_database().await else {
         return;
     };
     let mut replicas = start_replicas(&db.url, 3);
@@ -413,7 +206,7 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
     let id = created["id"].as_str().unwrap().to_string();
     let total = ENTRANTS.len() * (ENTRANTS.len() - 1);
     // Its pairings are work items: replicas other than the coordinator play them too.
-    let played_on = |replicas: &[Replica]| {
+    let played_on = |replicas: &[Process]| {
         replicas
             .iter()
             .filter(|r| r.logged_all(&["played a queued pairing", &id]))
@@ -528,7 +321,7 @@ async fn three_replicas_finish_a_tournament_whose_coordinator_was_killed() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_training_on_a_killed_replica_finishes_on_another_with_the_same_result() {
-    let Some(db) = PgDb::create().await else {
+    let Some(db) = fresh_database().await else {
         return;
     };
     let mut replicas = start_replicas(&db.url, 2);
@@ -602,7 +395,7 @@ async fn a_training_on_a_killed_replica_finishes_on_another_with_the_same_result
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_match_held_by_another_replica_is_redirected_there_and_interrupted_when_it_dies() {
-    let Some(db) = PgDb::create().await else {
+    let Some(db) = fresh_database().await else {
         return;
     };
     let mut replicas = start_replicas(&db.url, 2);
@@ -660,6 +453,8 @@ async fn a_match_held_by_another_replica_is_redirected_there_and_interrupted_whe
     );
     // A live replica's match is never marked interrupted by another; its view is the
     // owner's (the stored one lags behind).
+    // Time itself: three leases pass, in which the owner renews its lease and no other
+    // replica may take the match.
     tokio::time::sleep(Duration::from_millis(3 * LEASE_MS)).await;
     let (status, _, _) = call(
         reqwest::Method::GET,
@@ -729,7 +524,8 @@ async fn follow(
                 let text = resp.text().await.unwrap();
                 let v: Value = serde_json::from_str(&text).unwrap_or(Value::String(text));
                 if status == 503 && v["error"]["code"] == "tournament_resuming" {
-                    // Between the coordinator's death and a takeover: as its Retry-After says.
+                    // Between the coordinator's death and a takeover: ask again, as its
+                    // Retry-After says (the takeover is seen only by asking).
                     assert!(started.elapsed() < Duration::from_secs(60), "{url}: {v}");
                     tokio::time::sleep(Duration::from_millis(500)).await;
                     url = format!("{base}{path}");
@@ -738,7 +534,8 @@ async fn follow(
                 return (status, v);
             }
             Err(e) => {
-                // The owner is gone: ask our replica again until it answers for itself.
+                // The owner is gone: ask our replica again until it answers for itself
+                // (once the owner's lease has run out, seen only by asking).
                 assert!(started.elapsed() < Duration::from_secs(60), "{url}: {e}");
                 tokio::time::sleep(Duration::from_millis(200)).await;
                 url = format!("{base}{path}");
@@ -747,8 +544,8 @@ async fn follow(
     }
 }
 
-/// Plays a tournament match over REST (towards the territory as the invader, towards the
-/// invader as the defender) until it is over, or `moves` moves.
+/// Plays a tournament match over REST with the scripted agents (`support`) until it is
+/// over, or `moves` moves.
 async fn play_assignment(base: &str, a: &Value, moves: Option<usize>) -> Value {
     let (mid, seat) = (
         a["match_id"].as_str().unwrap(),
@@ -773,29 +570,10 @@ async fn play_assignment(base: &str, a: &Value, moves: Option<usize>) -> Value {
             return last;
         }
         let obs = &r["observation"];
-        let at = |who: &str, k: usize| obs[who][k].as_i64().unwrap();
-        let (x, y, dx, dy) = (
-            at("invader", 0),
-            at("invader", 1),
-            at("defender", 0),
-            at("defender", 1),
-        );
         let action = if invader {
-            if x < 4 {
-                "right"
-            } else if y < 4 {
-                "down"
-            } else {
-                "left"
-            }
-        } else if dx < x {
-            "right"
-        } else if dx > x {
-            "left"
-        } else if dy < y {
-            "down"
+            support::invader_action(obs).to_string()
         } else {
-            "up"
+            support::defender_action(obs)
         };
         let (status, r) = follow(
             reqwest::Method::POST,
@@ -819,7 +597,7 @@ async fn play_assignment(base: &str, a: &Value, moves: Option<usize>) -> Value {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_remote_entrant_on_a_dying_replica_reconnects_to_another_and_finishes() {
-    let Some(db) = PgDb::create().await else {
+    let Some(db) = fresh_database().await else {
         return;
     };
     let mut replicas = start_replicas(&db.url, 2);
@@ -945,7 +723,7 @@ async fn a_world_held_by_another_replica_is_answered_with_its_owner() {
         CreateWorldRequest, environment_request::Payload as Req,
         environment_response::Payload as Res,
     };
-    let Some(db) = PgDb::create().await else {
+    let Some(db) = fresh_database().await else {
         return;
     };
     let mut replicas = start_replicas(&db.url, 2);
@@ -995,6 +773,7 @@ async fn a_world_held_by_another_replica_is_answered_with_its_owner() {
     assert!(matches!(agent.join(&name).await, Res::JoinWorld(_)));
     // The owner dies and its world with it: once its lease expired, nobody holds it.
     replicas[0].kill();
+    // Polls: the end of the dead owner's lease is seen only by asking.
     let started = Instant::now();
     loop {
         match other.join(&name).await {
@@ -1012,7 +791,7 @@ async fn a_world_held_by_another_replica_is_answered_with_its_owner() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_replica_paused_past_its_lease_ends_the_matches_the_others_interrupted() {
-    let Some(db) = PgDb::create().await else {
+    let Some(db) = fresh_database().await else {
         return;
     };
     let replicas = start_replicas(&db.url, 2);
@@ -1045,17 +824,12 @@ async fn a_replica_paused_past_its_lease_ends_the_matches_the_others_interrupted
         let _ = conn.close().await;
         status
     };
-    let marked = async {
-        let started = Instant::now();
-        while stored().await != "interrupted" {
-            assert!(
-                started.elapsed() < Duration::from_secs(30),
-                "the paused replica's match is never marked"
-            );
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-    };
-    marked.await;
+    eventually(
+        Duration::from_secs(30),
+        "the paused replica's match marked interrupted",
+        || async { (stored().await == "interrupted").then_some(()) },
+    )
+    .await;
     // It wakes: the match is over there too, and its record stays interrupted.
     a.signal("CONT");
     eventually(
@@ -1112,11 +886,11 @@ async fn a_replica_paused_past_its_lease_ends_the_matches_the_others_interrupted
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_replica_advertises_the_host_it_is_given_with_its_bound_ports() {
-    let Some(db) = PgDb::create().await else {
+    let Some(db) = fresh_database().await else {
         return;
     };
     let a = start_replicas(&db.url, 1).remove(0);
-    let b = Replica::start_with(&db.url, &["--advertise", "localhost"]);
+    let b = replica(&db.url, &["--advertise", "localhost"]);
     let (id, _) = open_remote_match(&b.http).await;
     let (status, headers, body) = call(
         reqwest::Method::GET,

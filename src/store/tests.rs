@@ -11,19 +11,16 @@ fn url(dir: &TempDir) -> String {
     format!("sqlite://{}", dir.path().join("territory.db").display())
 }
 
+/// The PostgreSQL test-database helper the process tests share.
+#[path = "../../tests/support/pg.rs"]
+mod pg;
+
 /// A fresh, empty database of one back end, removed with the fixture: a SQLite file in a
-/// temporary folder, or a PostgreSQL database of its own on the server of
-/// `TERRITORY_TEST_POSTGRES` (default `postgres://postgres@127.0.0.1:5432/postgres`).
+/// temporary folder, or a PostgreSQL database of its own (`pg::PgDb`).
 struct Db {
     url: String,
     _dir: Option<TempDir>,
-    pg: Option<(String, String)>,
-}
-
-/// The PostgreSQL server the tests use (an administrative database on it).
-fn pg_admin_url() -> String {
-    std::env::var("TERRITORY_TEST_POSTGRES")
-        .unwrap_or_else(|_| "postgres://postgres@127.0.0.1:5432/postgres".into())
+    _pg: Option<pg::PgDb>,
 }
 
 impl Db {
@@ -32,86 +29,23 @@ impl Db {
         Db {
             url: url(&dir),
             _dir: Some(dir),
-            pg: None,
+            _pg: None,
         }
     }
 
     /// A new database on the test server; `None` (after one line saying so) when no
     /// server answers, unless `TERRITORY_REQUIRE_POSTGRES` is set (CI), which fails.
     async fn postgres() -> Option<Db> {
-        use sqlx::Connection as _;
-        let admin = pg_admin_url();
-        let connected = tokio::time::timeout(
-            std::time::Duration::from_secs(5),
-            sqlx::PgConnection::connect(&admin),
-        )
-        .await;
-        let mut conn = match connected {
-            Ok(Ok(c)) => c,
-            Ok(Err(e)) => return skip(&admin, &e.to_string()),
-            Err(_) => return skip(&admin, "no answer in 5 s"),
-        };
-        let name = format!("territory_test_{}", crate::app::random_hex(6));
-        sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE \"{name}\"")))
-            .execute(&mut conn)
-            .await
-            .unwrap();
-        let _ = conn.close().await;
-        let (base, _) = admin.rsplit_once('/').expect("a database in the URL");
+        let db = pg::PgDb::create("territory_test", "store conformance on PostgreSQL").await?;
         Some(Db {
-            url: format!("{base}/{name}"),
+            url: db.url.clone(),
             _dir: None,
-            pg: Some((admin, name)),
+            _pg: Some(db),
         })
     }
 
     async fn open(&self) -> Arc<dyn Store> {
         open(&self.url).await.unwrap()
-    }
-}
-
-fn skip(admin: &str, why: &str) -> Option<Db> {
-    if std::env::var_os("TERRITORY_REQUIRE_POSTGRES").is_some() {
-        panic!("PostgreSQL is required (TERRITORY_REQUIRE_POSTGRES) but {admin} failed: {why}");
-    }
-    static SAID: std::sync::Once = std::sync::Once::new();
-    SAID.call_once(|| {
-        // Straight to the terminal: the test harness captures `eprintln!` of a test that
-        // passes, and this line is for whoever runs `cargo test`.
-        use std::io::Write as _;
-        let _ = writeln!(
-            std::io::stderr(),
-            "store conformance on PostgreSQL skipped: no server at {admin} ({why}); set \
-             TERRITORY_TEST_POSTGRES to one"
-        );
-    });
-    None
-}
-
-impl Drop for Db {
-    fn drop(&mut self) {
-        let Some((admin, name)) = self.pg.take() else {
-            return;
-        };
-        // Its own thread and runtime: a test's runtime may be ending.
-        let _ = std::thread::spawn(move || {
-            use sqlx::Connection as _;
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .enable_all()
-                .build()
-                .unwrap();
-            rt.block_on(async {
-                if let Ok(mut conn) = sqlx::PgConnection::connect(&admin).await {
-                    let _ = sqlx::query(sqlx::AssertSqlSafe(format!(
-                        "DROP DATABASE IF EXISTS \"{name}\" WITH (FORCE)"
-                    )))
-                    .execute(&mut conn)
-                    .await;
-                    let _ = conn.close().await;
-                }
-            });
-        })
-        .join();
     }
 }
 

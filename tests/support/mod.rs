@@ -19,6 +19,8 @@ use tokio::sync::oneshot;
 use territory::app::{App, AppConfig};
 
 pub mod dm_env;
+pub mod pg;
+pub mod process;
 pub mod seeds;
 
 pub const DEFENDER: &str = "paper-6x6/defender/minimax-q";
@@ -65,7 +67,8 @@ pub struct Server {
     task: tokio::task::JoinHandle<anyhow::Result<()>>,
     /// The database file.
     pub db: PathBuf,
-    _dir: TempDir,
+    /// The folder of a database copied from the template.
+    _dir: Option<TempDir>,
 }
 
 /// A server with the default configuration, less the per-address limits: the tests run
@@ -82,6 +85,15 @@ pub async fn spawn_server_with(config: AppConfig) -> Server {
     let dir = TempDir::new().expect("temp dir");
     let db = dir.path().join("territory.db");
     std::fs::copy(template(), &db).expect("copy the template");
+    let mut server = spawn_server_on(&db, config).await;
+    server._dir = Some(dir);
+    server
+}
+
+/// A server over the SQLite file `db` as it is (a new file gets the reference policies
+/// built on it), which the caller keeps.
+pub async fn spawn_server_on(db: &Path, config: AppConfig) -> Server {
+    let db = db.to_path_buf();
     let app = territory::server::start_app(db.to_str().expect("utf-8 path"), config)
         .await
         .expect("the app starts");
@@ -101,7 +113,7 @@ pub async fn spawn_server_with(config: AppConfig) -> Server {
         stop: Some(stop),
         task,
         db,
-        _dir: dir,
+        _dir: None,
     }
 }
 
@@ -164,6 +176,24 @@ impl Server {
             .connect()
             .await
             .expect("connect")
+    }
+
+    pub async fn games(&self) -> pb::games_client::GamesClient<tonic::transport::Channel> {
+        pb::games_client::GamesClient::new(self.channel().await)
+    }
+
+    pub async fn policies(&self) -> pb::policies_client::PoliciesClient<tonic::transport::Channel> {
+        pb::policies_client::PoliciesClient::new(self.channel().await)
+    }
+
+    pub async fn trainings(
+        &self,
+    ) -> pb::trainings_client::TrainingsClient<tonic::transport::Channel> {
+        pb::trainings_client::TrainingsClient::new(self.channel().await)
+    }
+
+    pub async fn matches(&self) -> pb::matches_client::MatchesClient<tonic::transport::Channel> {
+        pb::matches_client::MatchesClient::new(self.channel().await)
     }
 
     pub async fn send(&self, method: Method, path: &str, token: Option<&str>, body: Body) -> Reply {
@@ -231,7 +261,8 @@ impl Server {
             .expect("the server stops within 10 s")
             .expect("the server task")
             .expect("the server stops cleanly");
-        (self._dir, self.db)
+        let dir = self._dir.expect("a database copied from the template");
+        (dir, self.db)
     }
 }
 
@@ -301,18 +332,17 @@ pub fn token(created: &Value, role: &str) -> String {
         .to_string()
 }
 
-/// The scripted invader: straight for the territory, columns first, with a detour up
-/// every third step; always one of the legal actions.
-pub fn invader_action(o: &Value) -> &'static str {
-    let (x, y) = (
-        o["invader"][0].as_u64().unwrap(),
-        o["invader"][1].as_u64().unwrap(),
-    );
-    let (gx, gy) = (
-        o["territory"][0].as_u64().unwrap(),
-        o["territory"][1].as_u64().unwrap(),
-    );
-    let step = o["step"].as_u64().unwrap();
+/// The scripted invader, the one every test plays: straight for the territory, columns
+/// first, with a detour up every third step (so that episodes differ from one another);
+/// always one of the legal actions. `me` and `goal` are `(x, y)` cells, `legal` the names
+/// of the seat's actions (`up`, `down`, `left`, `right`, `stay`).
+pub fn scripted_invader(
+    me: (u64, u64),
+    goal: (u64, u64),
+    step: u64,
+    legal: &[&str],
+) -> &'static str {
+    let ((x, y), (gx, gy)) = (me, goal);
     let wanted = if step % 3 == 2 && y > 0 {
         "up"
     } else if x < gx {
@@ -324,12 +354,6 @@ pub fn invader_action(o: &Value) -> &'static str {
     } else {
         "up"
     };
-    let legal: Vec<&str> = o["legal_actions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|a| a.as_str().unwrap())
-        .collect();
     if legal.contains(&wanted) {
         wanted
     } else {
@@ -338,6 +362,46 @@ pub fn invader_action(o: &Value) -> &'static str {
             .find(|a| legal.contains(a))
             .expect("some legal action")
     }
+}
+
+/// The scripted invader on a REST observation.
+pub fn invader_action(o: &Value) -> &'static str {
+    let cell = |k: &str| (o[k][0].as_u64().unwrap(), o[k][1].as_u64().unwrap());
+    let legal: Vec<&str> = o["legal_actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_str().unwrap())
+        .collect();
+    scripted_invader(
+        cell("invader"),
+        cell("territory"),
+        o["step"].as_u64().unwrap(),
+        &legal,
+    )
+}
+
+/// The name REST gives a proto action, by its enum value (`ACTION_UP` is `up`).
+pub fn action_name(a: i32) -> String {
+    pb::Action::try_from(a)
+        .expect("a known action")
+        .as_str_name()
+        .trim_start_matches("ACTION_")
+        .to_ascii_lowercase()
+}
+
+/// The scripted invader on a proto observation.
+pub fn invader_move(o: &pb::Observation) -> pb::Action {
+    let cell = |c: &Option<pb::Cell>| {
+        let c = c.as_ref().expect("a cell");
+        (u64::from(c.x), u64::from(c.y))
+    };
+    let legal: Vec<String> = o.legal_actions.iter().map(|&a| action_name(a)).collect();
+    let legal: Vec<&str> = legal.iter().map(String::as_str).collect();
+    let step = u64::from(o.step);
+    let name = scripted_invader(cell(&o.invader), cell(&o.territory), step, &legal);
+    pb::Action::from_str_name(&format!("ACTION_{}", name.to_ascii_uppercase()))
+        .expect("a proto action")
 }
 
 /// Plays the scripted invader until the episode ends; returns every step result.
@@ -384,31 +448,37 @@ pub async fn read_events(mut resp: reqwest::Response) -> Vec<(String, Value)> {
         .collect()
 }
 
-/// The defender chases the invader: the legal move that most reduces their distance.
-pub fn defender_action(o: &Value) -> String {
-    let at = |k: &str| (o[k][0].as_i64().unwrap(), o[k][1].as_i64().unwrap());
-    let ((ix, iy), (dx, dy)) = (at("invader"), at("defender"));
-    let legal: Vec<String> = o["legal_actions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|a| a.as_str().unwrap().to_string())
-        .collect();
-    let after = |a: &str| match a {
-        "up" => (dx, dy - 1),
-        "down" => (dx, dy + 1),
-        "left" => (dx - 1, dy),
-        "right" => (dx + 1, dy),
-        _ => (dx, dy),
+/// The scripted chaser, the one every test plays: of the seat's legal actions (each with
+/// its name), the first that brings `me` closest to `target` (`(x, y)` cells, Manhattan
+/// distance).
+pub fn scripted_chaser<A: Copy>(me: (i64, i64), target: (i64, i64), legal: &[(A, &str)]) -> A {
+    let after = |name: &str| match name {
+        "up" => (me.0, me.1 - 1),
+        "down" => (me.0, me.1 + 1),
+        "left" => (me.0 - 1, me.1),
+        "right" => (me.0 + 1, me.1),
+        _ => me,
     };
     legal
         .iter()
-        .min_by_key(|a| {
-            let (x, y) = after(a);
-            (x - ix).abs() + (y - iy).abs()
+        .min_by_key(|&&(_, name)| {
+            let (x, y) = after(name);
+            (x - target.0).abs() + (y - target.1).abs()
         })
+        .expect("a legal action")
+        .0
+}
+
+/// The defender on a REST observation: the scripted chaser after the invader.
+pub fn defender_action(o: &Value) -> String {
+    let at = |k: &str| (o[k][0].as_i64().unwrap(), o[k][1].as_i64().unwrap());
+    let legal: Vec<(&str, &str)> = o["legal_actions"]
+        .as_array()
         .unwrap()
-        .clone()
+        .iter()
+        .map(|a| (a.as_str().unwrap(), a.as_str().unwrap()))
+        .collect();
+    scripted_chaser(at("defender"), at("invader"), &legal).to_string()
 }
 
 /// Plays a remote entrant's tournament over REST (long-poll, then the match endpoints)
@@ -469,6 +539,7 @@ pub async fn compete_over_rest(
         }
         let mut obs = first.ok(200)["observation"].clone();
         if let Some(d) = late.take() {
+            // Time itself: the first move comes `d` after the turn began (past its deadline).
             tokio::time::sleep(d).await;
         }
         loop {
@@ -511,19 +582,32 @@ pub async fn compete_over_rest(
     }
 }
 
-pub async fn wait_tournament(server: &Server, id: &str) -> Value {
+/// Polls `probe` every 20 ms until it gives a value; panics with `what` after `limit`.
+/// For what a test can only see by asking (a state over REST, a row in the store).
+pub async fn eventually<T, F, Fut>(limit: Duration, what: &str, mut probe: F) -> T
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Option<T>>,
+{
     let started = Instant::now();
     loop {
-        let t = server.get(&format!("/v1/tournaments/{id}")).await.ok(200);
-        if ["finished", "cancelled", "failed"].contains(&t["status"].as_str().unwrap()) {
-            return t;
+        if let Some(v) = probe().await {
+            return v;
         }
-        assert!(
-            started.elapsed() < Duration::from_secs(120),
-            "the tournament never ended: {t}"
-        );
+        assert!(started.elapsed() < limit, "{what}: not within {limit:?}");
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
+}
+
+/// The tournament's view once it has ended (within 120 s).
+pub async fn wait_tournament(server: &Server, id: &str) -> Value {
+    eventually(Duration::from_secs(120), "the tournament ended", || async {
+        let t = server.get(&format!("/v1/tournaments/{id}")).await.ok(200);
+        ["finished", "cancelled", "failed"]
+            .contains(&t["status"].as_str().unwrap())
+            .then_some(t)
+    })
+    .await
 }
 
 pub fn row<'a>(t: &'a Value, role: &str, name: &str) -> &'a Value {
@@ -594,32 +678,31 @@ impl Competing {
     }
 }
 
-/// A sensible action for the seat of `o`: the invader heads for the territory, the
-/// defender for the invader; always one of the seat's legal actions.
+/// A sensible action for the seat of `o`, by the scripted chaser: the invader heads for
+/// the territory, the defender for the invader; always one of the seat's legal actions.
 pub fn sensible(o: &pb::Observation) -> i32 {
     let cell = |c: &Option<pb::Cell>| {
         let c = c.as_ref().expect("a cell");
-        (c.x as i64, c.y as i64)
+        (i64::from(c.x), i64::from(c.y))
     };
     let (me, target) = if o.role == pb::Role::Invader as i32 {
         (cell(&o.invader), cell(&o.territory))
     } else {
         (cell(&o.defender), cell(&o.invader))
     };
-    let after = |a: i32| match pb::Action::try_from(a) {
-        Ok(pb::Action::Up) => (me.0, me.1 - 1),
-        Ok(pb::Action::Down) => (me.0, me.1 + 1),
-        Ok(pb::Action::Left) => (me.0 - 1, me.1),
-        Ok(pb::Action::Right) => (me.0 + 1, me.1),
-        _ => me,
-    };
-    *o.legal_actions
+    // An action the proto does not know moves nowhere.
+    let names: Vec<String> = o
+        .legal_actions
         .iter()
-        .min_by_key(|&&a| {
-            let (x, y) = after(a);
-            (x - target.0).abs() + (y - target.1).abs()
-        })
-        .expect("a legal action")
+        .map(|&a| pb::Action::try_from(a).map_or_else(|_| String::new(), |_| action_name(a)))
+        .collect();
+    let legal: Vec<(i32, &str)> = o
+        .legal_actions
+        .iter()
+        .zip(&names)
+        .map(|(&a, n)| (a, n.as_str()))
+        .collect();
+    scripted_chaser(me, target, &legal)
 }
 
 /// Plays a tournament on a `Compete` stream until it ends, answering every turn with
@@ -633,6 +716,8 @@ pub async fn compete_grpc(
         let kind = item.expect("the stream carries no error");
         if let pb::compete_response::Kind::Turn(t) = &kind {
             if let Some(d) = delay(t.turn) {
+                // Time itself: the answer comes `d` after the turn (inside or past its
+                // deadline, as the caller chose).
                 tokio::time::sleep(d).await;
             }
             let action = sensible(t.observation.as_ref().expect("an observation"));
