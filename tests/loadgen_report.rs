@@ -1,100 +1,35 @@
 //! The load tool's report against a real server: steps/s and the latency percentiles
 //! (p50, p90, p99, p99.9, max), in JSON and as one text line.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+mod support;
+
+use std::process::Command;
+use std::time::Duration;
 
 use serde_json::Value;
 
-/// A running `territory serve` on ephemeral ports with a temporary database.
+use support::process::{Process, sqlite_url};
+
+/// A running `territory serve` (`support::process`) with a temporary database, which it
+/// outlives by nothing: the process is killed before the folder is removed.
 struct Server {
-    child: Child,
-    http: String,
-    grpc: String,
+    process: Process,
     _dir: tempfile::TempDir,
 }
 
 impl Server {
     fn start() -> Server {
         let dir = tempfile::tempdir().unwrap();
-        let db = dir.path().join("territory.db");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_territory"))
-            .args([
-                "serve",
-                "--http",
-                "127.0.0.1:0",
-                "--grpc",
-                "127.0.0.1:0",
-                "--db",
-            ])
-            .arg(format!("sqlite://{}", db.display()))
-            .env("RUST_LOG", "info")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("the binary starts");
-        let (tx, rx) = mpsc::channel();
-        let stderr = child.stderr.take().expect("piped");
-        std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                let _ = tx.send(line);
-            }
-        });
-        let started = Instant::now();
-        let mut seen = Vec::new();
-        let (http, grpc) = loop {
-            let left = Duration::from_secs(180).saturating_sub(started.elapsed());
-            let line = rx.recv_timeout(left).unwrap_or_else(|_| {
-                panic!("no `listening` line; log so far:\n{}", seen.join("\n"))
-            });
-            let field = |name: &str| {
-                line.split_whitespace()
-                    .find_map(|w| w.strip_prefix(&format!("{name}=")))
-                    .map(|v| v.trim_matches(|c| c == '"' || c == ',').to_string())
-            };
-            if line.contains("listening")
-                && let (Some(h), Some(g)) = (field("http"), field("grpc"))
-            {
-                break (h, g);
-            }
-            seen.push(line);
-        };
-        let server = Server {
-            child,
-            http: format!("http://{http}"),
-            grpc: format!("http://{grpc}"),
-            _dir: dir,
-        };
-        server.wait_ready();
-        server
-    }
-
-    fn wait_ready(&self) {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .unwrap();
-        let url = format!("{}/readyz", self.http);
-        let started = Instant::now();
-        while !rt.block_on(async {
-            reqwest::get(&url)
-                .await
-                .is_ok_and(|r| r.status().is_success())
-        }) {
-            assert!(
-                started.elapsed() < Duration::from_secs(120),
-                "the server never became ready"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        let process = Process::start(&sqlite_url(&dir.path().join("territory.db")), &[]);
+        process.wait_ready(Duration::from_secs(120));
+        Server { process, _dir: dir }
     }
 
     /// `territory loadgen` against this server; its standard output.
     fn loadgen(&self, transport: &str, json: bool) -> String {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_territory"));
-        cmd.args(["loadgen", "--http", &self.http, "--grpc", &self.grpc])
+        let grpc = format!("http://{}", self.process.grpc);
+        cmd.args(["loadgen", "--http", &self.process.http, "--grpc", &grpc])
             .args(["--transport", transport, "--agents", "2", "--seconds", "1"]);
         if json {
             cmd.arg("--json");
@@ -106,13 +41,6 @@ impl Server {
             String::from_utf8_lossy(&out.stderr)
         );
         String::from_utf8(out.stdout).expect("UTF-8")
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
