@@ -5,14 +5,15 @@
 //! holds an older reference gets the shipped one and keeps the old one under a suffix; and
 //! a rebuild of the committed reference documents gives the same content hashes.
 
+mod support;
+
 use std::path::Path;
 use std::process::Command;
-use std::time::Duration;
 
 use serde_json::Value;
 use tempfile::TempDir;
-use tokio::net::TcpListener;
-use tokio::sync::oneshot;
+
+use support::Server;
 
 use territory::app::AppConfig;
 use territory::store::PolicyRecord;
@@ -27,60 +28,17 @@ const LEARNED: [&str; 6] = [
     "model-based",
 ];
 
-/// A running server over the SQLite file `db`.
-struct Server {
-    base: String,
-    client: reqwest::Client,
-    stop: Option<oneshot::Sender<()>>,
-    task: tokio::task::JoinHandle<anyhow::Result<()>>,
-}
-
+/// A server (`support`, the default configuration) over the SQLite file `db`.
 async fn spawn_server(db: &Path) -> Server {
-    let app = territory::server::start_app(db.to_str().expect("utf-8 path"), AppConfig::default())
-        .await
-        .expect("the app starts");
-    let http = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let grpc = TcpListener::bind("127.0.0.1:0").await.expect("bind");
-    let base = format!("http://{}", http.local_addr().expect("address"));
-    let (stop, stopped) = oneshot::channel::<()>();
-    let task = tokio::spawn(territory::server::run(http, grpc, app, async {
-        let _ = stopped.await;
-    }));
-    Server {
-        base,
-        client: reqwest::Client::new(),
-        stop: Some(stop),
-        task,
-    }
+    support::spawn_server_on(db, AppConfig::default()).await
 }
 
-impl Server {
-    async fn get(&self, path: &str) -> Value {
-        let resp = self
-            .client
-            .get(format!("{}{path}", self.base))
-            .send()
-            .await
-            .expect("the server answers");
-        assert_eq!(resp.status().as_u16(), 200, "GET {path}");
-        resp.json().await.expect("a JSON body")
-    }
-
-    async fn policies(&self) -> Vec<Value> {
-        self.get("/v1/policies").await["policies"]
-            .as_array()
-            .expect("a list")
-            .clone()
-    }
-
-    async fn stop(mut self) {
-        let _ = self.stop.take().expect("running").send(());
-        tokio::time::timeout(Duration::from_secs(10), self.task)
-            .await
-            .expect("the server stops within 10 s")
-            .expect("the server task")
-            .expect("the server ran");
-    }
+/// The policies a server lists.
+async fn policies(server: &Server) -> Vec<Value> {
+    server.get("/v1/policies").await.ok(200)["policies"]
+        .as_array()
+        .expect("a list")
+        .clone()
 }
 
 fn num(v: &Value, key: &str) -> f64 {
@@ -112,7 +70,7 @@ fn evaluate(preset: &str, defender: &str, invader: &str) -> Value {
 async fn served_references_meet_their_figures_as_evaluate_computes_them() {
     let dir = TempDir::new().unwrap();
     let server = spawn_server(&dir.path().join("territory.db")).await;
-    let listed = server.policies().await;
+    let listed = policies(&server).await;
     for preset in ["paper-2x2", "paper-6x6"] {
         let (t_start, t_all) = if preset == "paper-2x2" {
             (0.01, 0.01)
@@ -138,7 +96,7 @@ async fn served_references_meet_their_figures_as_evaluate_computes_them() {
 
                 // The listed figures are those of the policy served, as `evaluate` finds
                 // them for the downloaded document.
-                let doc = server.get(&format!("/v1/policies/{name}")).await;
+                let doc = server.get(&format!("/v1/policies/{name}")).await.ok(200);
                 assert_eq!(doc["policy"]["hash"], p["hash"]);
                 let file = dir.path().join(format!("{preset}-{role}-{label}.json"));
                 std::fs::write(&file, doc["document"].to_string()).unwrap();
@@ -233,7 +191,7 @@ async fn an_older_reference_is_kept_under_a_suffix_and_the_shipped_one_takes_its
     for _ in 0..2 {
         // Twice: the second start finds everything current and renames nothing more.
         let server = spawn_server(&db).await;
-        let listed = server.policies().await;
+        let listed = policies(&server).await;
         let kept = listed
             .iter()
             .find(|p| p["id"] == old.id.as_str())
@@ -250,7 +208,7 @@ async fn an_older_reference_is_kept_under_a_suffix_and_the_shipped_one_takes_its
             .count();
         assert_eq!(suffixed, 1);
         // Matches may still seat the old one by its new name.
-        let doc = server.get(&format!("/v1/policies/{name}@v1")).await;
+        let doc = server.get(&format!("/v1/policies/{name}@v1")).await.ok(200);
         assert_eq!(doc["policy"]["id"], old.id.as_str());
         server.stop().await;
     }

@@ -1,128 +1,21 @@
 //! The server as a process: start it on ephemeral ports, kill it (SIGKILL, then SIGTERM),
 //! start it again on the same database, and check that nothing finished was lost.
 
-use std::io::{BufRead, BufReader};
+mod support;
+
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::process::{Command, Stdio};
+use std::time::Duration;
 
 use serde_json::{Value, json};
 
-/// `territory serve` on ephemeral ports over `db`, without an admin token.
-fn serve_command(db: &Path) -> Command {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_territory"));
-    command
-        .args([
-            "serve",
-            "--http",
-            "127.0.0.1:0",
-            "--grpc",
-            "127.0.0.1:0",
-            "--db",
-        ])
-        .arg(format!("sqlite://{}", db.display()))
-        .env_remove("TERRITORY_ADMIN_TOKEN");
-    command
-}
+use support::process::{Process, eventually_blocking, serve_command, sqlite_url};
 
-/// A running `territory serve` and the address of its REST API.
-struct Server {
-    child: Child,
-    http: String,
-    grpc: String,
-    log: mpsc::Receiver<String>,
-}
-
-impl Server {
-    fn start(db: &Path) -> Server {
-        let mut child = serve_command(db)
-            .env("RUST_LOG", "info")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("the binary starts");
-        let (tx, rx) = mpsc::channel();
-        let stderr = child.stderr.take().expect("piped");
-        std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                let _ = tx.send(line);
-            }
-        });
-        let started = Instant::now();
-        let (mut http, mut grpc) = (None, None);
-        let mut seen = Vec::new();
-        while http.is_none() || grpc.is_none() {
-            let left = Duration::from_secs(180).saturating_sub(started.elapsed());
-            let line = rx.recv_timeout(left).unwrap_or_else(|_| {
-                panic!("no `listening` line; log so far:\n{}", seen.join("\n"))
-            });
-            if line.contains("listening") {
-                let field = |name: &str| {
-                    line.split_whitespace()
-                        .find_map(|w| w.strip_prefix(&format!("{name}=")))
-                        .map(|v| v.trim_matches(|c| c == '"' || c == ',').to_string())
-                };
-                http = field("http");
-                grpc = field("grpc");
-            }
-            seen.push(line);
-        }
-        let server = Server {
-            child,
-            http: format!("http://{}", http.unwrap()),
-            grpc: grpc.unwrap(),
-            log: rx,
-        };
-        server.wait_ready();
-        server
-    }
-
-    fn wait_ready(&self) {
-        let started = Instant::now();
-        loop {
-            if let Ok(r) = ureq_get(&format!("{}/readyz", self.http))
-                && r.0 == 200
-            {
-                return;
-            }
-            assert!(
-                started.elapsed() < Duration::from_secs(60),
-                "the server never became ready"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-
-    fn kill(mut self) {
-        self.child.kill().expect("SIGKILL");
-        self.child.wait().expect("reaped");
-    }
-
-    fn terminate(mut self) -> std::process::ExitStatus {
-        let pid = self.child.id().to_string();
-        let status = Command::new("kill")
-            .args(["-TERM", &pid])
-            .status()
-            .expect("kill runs");
-        assert!(status.success());
-        let started = Instant::now();
-        loop {
-            if let Some(s) = self.child.try_wait().expect("try_wait") {
-                let log: Vec<String> = self.log.try_iter().collect();
-                assert!(
-                    log.iter().any(|l| l.contains("stopped")),
-                    "no orderly stop in the log: {log:?}"
-                );
-                return s;
-            }
-            assert!(
-                started.elapsed() < Duration::from_secs(30),
-                "the server did not stop on SIGTERM"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
+/// `territory serve` over the SQLite file `db`, once it is ready.
+fn start(db: &Path) -> Process {
+    let server = Process::start(&sqlite_url(db), &[]);
+    server.wait_ready(Duration::from_secs(60));
+    server
 }
 
 /// A blocking HTTP request through reqwest on a throwaway runtime.
@@ -155,29 +48,27 @@ fn request(
     })
 }
 
-fn ureq_get(url: &str) -> Result<(u16, Value), String> {
-    request("GET", url, None, None)
-}
-
 fn ok(method: &str, url: &str, token: Option<&str>, body: Option<Value>) -> Value {
     let (status, v) = request(method, url, token, body).expect("the request is answered");
     assert!((200..300).contains(&status), "{method} {url}: {status} {v}");
     v
 }
 
-/// Plays the invader's episode to its end (moving right, then down, towards the territory).
-fn play_episode(base: &str, id: &str, token: &str) -> Value {
-    for n in 0..300 {
-        let action = if n % 2 == 0 { "right" } else { "down" };
+/// Plays the scripted invader from `first` (an observation) to the end of its episode;
+/// returns the last step reply.
+fn play_episode(base: &str, id: &str, token: &str, first: &Value) -> Value {
+    let mut obs = first.clone();
+    for _ in 0..300 {
         let r = ok(
             "POST",
             &format!("{base}/v1/matches/{id}/step"),
             Some(token),
-            Some(json!({ "action": action })),
+            Some(json!({ "action": support::invader_action(&obs) })),
         );
         if r["done"] == true {
             return r;
         }
+        obs = r["observation"].clone();
     }
     panic!("the episode never ended");
 }
@@ -191,7 +82,7 @@ fn temp_db() -> (tempfile::TempDir, PathBuf) {
 #[test]
 fn a_killed_server_loses_nothing_it_finished() {
     let (_dir, db) = temp_db();
-    let server = Server::start(&db);
+    let mut server = start(&db);
     let base = server.http.clone();
     assert!(!server.grpc.is_empty());
 
@@ -279,7 +170,7 @@ fn a_killed_server_loses_nothing_it_finished() {
         .as_str()
         .unwrap()
         .to_string();
-    let last = play_episode(&base, &id, &token);
+    let last = play_episode(&base, &id, &token, &created["observation"]);
     ok(
         "POST",
         &format!("{base}/v1/matches/{id}/reset"),
@@ -302,18 +193,10 @@ fn a_killed_server_loses_nothing_it_finished() {
         ),
     );
     let tid = training["id"].as_str().unwrap().to_string();
-    let started = Instant::now();
-    let finished = loop {
+    let finished = eventually_blocking(Duration::from_secs(60), "the training finished", || {
         let t = ok("GET", &format!("{base}/v1/trainings/{tid}"), None, None);
-        if t["status"] == "finished" {
-            break t;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "training stuck: {t}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+        (t["status"] == "finished").then_some(t)
+    });
     let doc = ok(
         "GET",
         &format!("{base}/v1/policies/paper-2x2%2Fdefender%2Fnash"),
@@ -329,7 +212,7 @@ fn a_killed_server_loses_nothing_it_finished() {
 
     server.kill();
 
-    let server = Server::start(&db);
+    let server = start(&db);
     let base = server.http.clone();
     // The finished episode is there, with its moves and outcome; the open match is interrupted.
     let replay = ok("GET", &format!("{base}/v1/matches/{id}/replay"), None, None);
@@ -385,7 +268,7 @@ fn a_killed_server_loses_nothing_it_finished() {
     let id2 = created["id"].as_str().unwrap().to_string();
     let status = server.terminate();
     assert!(status.success(), "exit status {status}");
-    let server = Server::start(&db);
+    let mut server = start(&db);
     let m = ok(
         "GET",
         &format!("{}/v1/matches/{id2}", server.http),
@@ -427,7 +310,7 @@ fn stored_pairings(db: &Path, id: &str) -> Vec<(u32, Option<String>, String, usi
 #[test]
 fn a_tournament_killed_midway_resumes_without_replaying_or_losing_pairings() {
     let (_dir, db) = temp_db();
-    let server = Server::start(&db);
+    let mut server = start(&db);
     let episodes = 10_000u32;
     let created = ok(
         "POST",
@@ -446,24 +329,15 @@ fn a_tournament_killed_midway_resumes_without_replaying_or_losing_pairings() {
     let id = created["id"].as_str().unwrap().to_string();
     let total = 30;
     // Kill it once some pairings are stored and others are not.
-    let started = Instant::now();
-    loop {
+    let t = eventually_blocking(Duration::from_secs(120), "two pairings stored", || {
         let t = tournament(&server.http, &id);
-        let done = t["progress"]["done"].as_u64().unwrap();
         assert_eq!(t["progress"]["total"], total);
-        if done >= 2 {
-            assert!(
-                done < total,
-                "the tournament finished before it could be killed: {t}"
-            );
-            break;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(120),
-            "no pairing stored: {t}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+        (t["progress"]["done"].as_u64().unwrap() >= 2).then_some(t)
+    });
+    assert!(
+        t["progress"]["done"].as_u64().unwrap() < total,
+        "the tournament finished before it could be killed: {t}"
+    );
     server.kill();
     let before = stored_pairings(&db, &id);
     assert!(
@@ -479,20 +353,12 @@ fn a_tournament_killed_midway_resumes_without_replaying_or_losing_pairings() {
         );
     }
 
-    let server = Server::start(&db);
-    let started = Instant::now();
-    let finished = loop {
+    let server = start(&db);
+    let finished = eventually_blocking(Duration::from_secs(300), "the tournament finished", || {
         let t = tournament(&server.http, &id);
-        if t["status"] == "finished" {
-            break t;
-        }
         assert_ne!(t["status"], "failed", "{t}");
-        assert!(
-            started.elapsed() < Duration::from_secs(300),
-            "never finished: {t}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+        (t["status"] == "finished").then_some(t)
+    });
     assert_eq!(finished["progress"]["done"], total);
     server.terminate();
 
@@ -517,7 +383,7 @@ fn a_tournament_killed_midway_resumes_without_replaying_or_losing_pairings() {
     }
 }
 
-/// Plays a tournament match over REST with a simple agent until the match is over
+/// Plays a tournament match over REST with the scripted agents until the match is over
 /// (or only `moves` moves, when given). Returns the last step reply.
 fn play_assignment(base: &str, a: &Value, moves: Option<usize>) -> Value {
     let (mid, seat) = (
@@ -537,30 +403,10 @@ fn play_assignment(base: &str, a: &Value, moves: Option<usize>) -> Value {
             None,
         )["observation"]
             .clone();
-        let (x, y) = (
-            obs["invader"][0].as_i64().unwrap(),
-            obs["invader"][1].as_i64().unwrap(),
-        );
-        let (dx, dy) = (
-            obs["defender"][0].as_i64().unwrap(),
-            obs["defender"][1].as_i64().unwrap(),
-        );
         let action = if invader {
-            if x < 4 {
-                "right"
-            } else if y < 4 {
-                "down"
-            } else {
-                "left"
-            }
-        } else if dx < x {
-            "right"
-        } else if dx > x {
-            "left"
-        } else if dy < y {
-            "down"
+            support::invader_action(&obs).to_string()
         } else {
-            "up"
+            support::defender_action(&obs)
         };
         let (status, r) = request(
             "POST",
@@ -584,7 +430,7 @@ fn play_assignment(base: &str, a: &Value, moves: Option<usize>) -> Value {
 #[test]
 fn a_remote_match_cut_by_a_kill_is_played_again_after_the_restart() {
     let (_dir, db) = temp_db();
-    let server = Server::start(&db);
+    let mut server = start(&db);
     let created = ok(
         "POST",
         &format!("{}/v1/tournaments", server.http),
@@ -619,7 +465,7 @@ fn a_remote_match_cut_by_a_kill_is_played_again_after_the_restart() {
     server.kill();
 
     // After the restart the same token plays on: the cut pairing again, as a new match.
-    let server = Server::start(&db);
+    let server = start(&db);
     assert_eq!(
         ok(
             "GET",
@@ -672,7 +518,7 @@ fn a_remote_match_cut_by_a_kill_is_played_again_after_the_restart() {
 #[test]
 fn the_load_tool_drives_matches_and_a_hosted_tournament() {
     let (_dir, db) = temp_db();
-    let server = Server::start(&db);
+    let server = start(&db);
     let grpc = format!("http://{}", server.grpc);
     let run = |transport: &str, agents: &str| -> Value {
         let out = Command::new(env!("CARGO_BIN_EXE_territory"))
@@ -706,14 +552,14 @@ fn the_load_tool_drives_matches_and_a_hosted_tournament() {
     assert_eq!(r["errors"], 0, "{r}");
     // The tool cancels its tournament (with the owner token its creation returned) when
     // its window is over: `cancelling` at once, `cancelled` once its matches are closed.
-    let mut t = tournament(&server.http, r["tournament"].as_str().unwrap());
-    for _ in 0..50 {
-        if t["status"] != "cancelling" {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-        t = tournament(&server.http, r["tournament"].as_str().unwrap());
-    }
+    let t = eventually_blocking(
+        Duration::from_secs(5),
+        "the tournament left cancelling",
+        || {
+            let t = tournament(&server.http, r["tournament"].as_str().unwrap());
+            (t["status"] != "cancelling").then_some(t)
+        },
+    );
     assert_eq!(t["status"], "cancelled", "{t}");
     assert!(t["progress"]["done"].as_u64().unwrap() < t["progress"]["total"].as_u64().unwrap());
     server.terminate();
@@ -722,7 +568,7 @@ fn the_load_tool_drives_matches_and_a_hosted_tournament() {
 #[test]
 fn a_second_server_on_the_same_database_refuses_in_one_line_and_leaves_the_first_alone() {
     let (_dir, db) = temp_db();
-    let first = Server::start(&db);
+    let mut first = start(&db);
     let base = first.http.clone();
     let created = ok(
         "POST",
@@ -734,22 +580,23 @@ fn a_second_server_on_the_same_database_refuses_in_one_line_and_leaves_the_first
     );
     let id = created["id"].as_str().unwrap().to_string();
 
-    let mut second = serve_command(&db)
+    let second = serve_command(&sqlite_url(&db), &[])
         .env_remove("RUST_LOG")
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .expect("the binary runs");
-    let started = Instant::now();
-    while second.try_wait().expect("try_wait").is_none() {
-        if started.elapsed() > Duration::from_secs(30) {
-            second.kill().expect("SIGKILL");
-            let _ = second.wait();
-            panic!("a second server started on a database another server serves");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let out = second.wait_with_output().expect("its output");
+    // Its exit, waited for on a thread of its own (which reads its output meanwhile).
+    let pid = second.id().to_string();
+    let (tx, exited) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(second.wait_with_output());
+    });
+    let Ok(out) = exited.recv_timeout(Duration::from_secs(30)) else {
+        let _ = Command::new("kill").args(["-KILL", &pid]).status();
+        panic!("a second server started on a database another server serves");
+    };
+    let out = out.expect("its output");
     assert!(!out.status.success(), "the second server started");
     let stderr = String::from_utf8_lossy(&out.stderr);
     // Besides its INFO log, the refusal is one line, the last.

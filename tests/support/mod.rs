@@ -249,20 +249,24 @@ impl Server {
     }
 
     /// Stops the server gracefully and checks that it stopped cleanly.
-    pub async fn stop(self) {
-        self.stop_keeping_db().await;
+    pub async fn stop(mut self) {
+        self.shut().await;
     }
 
     /// Stops the server gracefully; returns its database (deleted with the folder).
     pub async fn stop_keeping_db(mut self) -> (TempDir, PathBuf) {
+        self.shut().await;
+        let dir = self._dir.expect("a database copied from the template");
+        (dir, self.db)
+    }
+
+    async fn shut(&mut self) {
         let _ = self.stop.take().expect("running").send(());
-        tokio::time::timeout(Duration::from_secs(10), self.task)
+        tokio::time::timeout(Duration::from_secs(10), &mut self.task)
             .await
             .expect("the server stops within 10 s")
             .expect("the server task")
             .expect("the server stops cleanly");
-        let dir = self._dir.expect("a database copied from the template");
-        (dir, self.db)
     }
 }
 
