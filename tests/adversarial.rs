@@ -542,7 +542,7 @@ async fn answers_inside_the_deadline_count_and_late_ones_are_dropped() {
             break (t.clone(), t.match_id);
         }
     };
-    // Inside: 300 ms after the turn, 200 ms before the deadline.
+    // Inside: 300 ms after the turn, 200 ms before the deadline (time itself).
     tokio::time::sleep(Duration::from_millis(deadline - 200)).await;
     let inside = sensible(first.observation.as_ref().unwrap());
     c.answer(&mid, first.turn, inside).await;
@@ -568,6 +568,7 @@ async fn answers_inside_the_deadline_count_and_late_ones_are_dropped() {
         third.error.as_deref().unwrap_or("").contains("deadline"),
         "the deadline played the move: {third:?}"
     );
+    // Time itself: the answer to the second turn comes 200 ms after the deadline played it.
     tokio::time::sleep(Duration::from_millis(200)).await;
     let late = sensible(second.observation.as_ref().unwrap());
     c.answer(&mid, second.turn, late).await;
@@ -893,6 +894,7 @@ async fn presence_publish_step_and_cancel_at_once_all_finish() {
             );
         });
     }
+    // Time itself: the cancel comes 1.5 s into the load, while every kind of task runs.
     tokio::time::sleep(Duration::from_millis(1500)).await;
     let cancelled = server
         .post_as(
@@ -1043,19 +1045,18 @@ async fn only_the_owner_or_the_operator_cancels_a_tournament_or_a_training() {
     // Trainings: one running, one queued behind it (one worker). The first is running
     // once a worker took it, which may be a moment after its creation was answered.
     let (running, running_owner) = long_training(&server).await;
-    let started = Instant::now();
-    while server
-        .get(&format!("/v1/trainings/{running}"))
-        .await
-        .ok(200)["status"]
-        != "running"
-    {
-        assert!(
-            started.elapsed() < Duration::from_secs(10),
-            "the first training never ran"
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    eventually(
+        Duration::from_secs(10),
+        "the first training runs",
+        || async {
+            let v = server
+                .get(&format!("/v1/trainings/{running}"))
+                .await
+                .ok(200);
+            (v["status"] == "running").then_some(())
+        },
+    )
+    .await;
     let (queued, queued_owner) = long_training(&server).await;
     let cancel = format!("/v1/trainings/{running}/cancel");
     server
@@ -1158,18 +1159,11 @@ async fn only_the_owner_or_the_operator_cancels_a_tournament_or_a_training() {
 /// The training's view once it is over (polled; at most 10 s, far less than the run's
 /// own length).
 async fn wait_training(server: &Server, id: &str) -> Value {
-    let started = Instant::now();
-    loop {
+    eventually(Duration::from_secs(10), "the training stopped", || async {
         let v = server.get(&format!("/v1/trainings/{id}")).await.ok(200);
-        if !["queued", "running", "cancelling"].contains(&v["status"].as_str().unwrap()) {
-            return v;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(10),
-            "the training did not stop: {v}"
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+        (!["queued", "running", "cancelling"].contains(&v["status"].as_str().unwrap())).then_some(v)
+    })
+    .await
 }
 
 /// A cancel during a learner entrant's training answers at once (`cancelling`), and the
@@ -1195,7 +1189,9 @@ async fn a_cancel_during_a_learner_entrants_training_answers_at_once() {
         .ok(201);
     let id = created["id"].as_str().unwrap();
     let owner = created["owner_token"].as_str().unwrap();
-    // Its training is under way.
+    // Its training is under way. Time itself: the tournament is `pending` from its
+    // creation to the end of its preparation and says nothing of the training's start, so
+    // the cancel comes 500 ms after the creation.
     tokio::time::sleep(Duration::from_millis(500)).await;
     let t = tokio::time::timeout(
         Duration::from_secs(5),
@@ -1421,8 +1417,7 @@ async fn play_moves(server: &Server, id: &str, token: &str, n: usize) {
 /// next one and plays no move, and an episode that was started but saw no move before the
 /// batch closed is not stored).
 async fn wait_replay(server: &Server, id: &str, steps: usize) -> Value {
-    let started = Instant::now();
-    loop {
+    eventually(Duration::from_secs(20), "the moves stored", || async {
         let replay = server
             .get(&format!("/v1/matches/{id}/replay"))
             .await
@@ -1436,15 +1431,9 @@ async fn wait_replay(server: &Server, id: &str, steps: usize) -> Value {
             .last()
             .is_some_and(|e| !e["outcome"].is_null() && e["outcome"] != "open");
         let starts = episodes.len().saturating_sub(1) + usize::from(last_over);
-        if n + starts >= steps {
-            return replay;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(20),
-            "{n} moves of {steps} steps stored: {replay}"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+        (n + starts >= steps).then_some(replay)
+    })
+    .await
 }
 
 /// Row "64 x 1024 concurrent batches", scaled to this machine: concurrent creations of
@@ -1565,6 +1554,8 @@ async fn long_lived_streams_count_when_they_open_and_idle_ones_are_ended() {
         assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
     }
     assert!(started.elapsed() < Duration::from_secs(15));
+    // The server frees an ended stream's share after the client sees its end, and says
+    // nothing when it has: the joins below come 200 ms later (time itself).
     tokio::time::sleep(Duration::from_millis(200)).await;
 
     // One batch token, many PlayBatch joins: at most four held at once.
