@@ -658,20 +658,18 @@ async fn play_batch_steps_as_rest_does_and_closes_its_batch_when_it_ends() {
     // The stream that created the batch ends: the batch closes with it.
     drop(tx);
     drop(inbound);
-    let mut closed = false;
-    for _ in 0..50 {
-        if server
-            .get(&format!("/v1/batches/{}", batch.id))
-            .await
-            .status
-            == 404
-        {
-            closed = true;
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    assert!(closed, "the batch outlived its stream");
+    support::eventually(
+        Duration::from_secs(5),
+        "the batch closed with its stream",
+        || async {
+            let status = server
+                .get(&format!("/v1/batches/{}", batch.id))
+                .await
+                .status;
+            (status == 404).then_some(())
+        },
+    )
+    .await;
     for m in &batch.match_ids {
         assert_eq!(
             server.get(&format!("/v1/matches/{m}")).await.ok(200)["status"],
