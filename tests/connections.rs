@@ -137,6 +137,8 @@ async fn one_address_holds_its_share_and_half_sent_requests_are_closed_in_time()
             .unwrap();
         held.push(s);
     }
+    // Time itself: 300 ms on, well inside the header timeout, four were answered at once
+    // and eight are still held (none answered, none closed).
     tokio::time::sleep(Duration::from_millis(300)).await;
     let answers: Vec<String> = held.iter().map(sent_now).collect();
     let refused: Vec<&String> = answers.iter().filter(|a| !a.is_empty()).collect();
@@ -189,7 +191,12 @@ async fn past_the_connection_limit_health_checks_still_answer_on_both_ports() {
         let from = [127, 0, 1, 2 + (k % 6) as u8];
         held.push(connect_from(from, if k % 2 == 0 { rest } else { grpc }).await);
     }
-    tokio::time::sleep(Duration::from_millis(100)).await;
+    eventually(
+        Duration::from_secs(5),
+        "the strangers' connections counted",
+        || async { (server.app.connections().open() >= max).then_some(()) },
+    )
+    .await;
     assert_eq!(server.app.connections().open(), max);
 
     // The two health slots: one on the gRPC port answers its health check and nothing
@@ -253,10 +260,10 @@ async fn past_the_connection_limit_health_checks_still_answer_on_both_ports() {
 
     // Once the strangers' connections time out, the agent is served again.
     drop(held);
-    let until = Instant::now() + TIMEOUT * 3;
-    while server.app.connections().open() >= max && Instant::now() < until {
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    eventually(TIMEOUT * 3, "the strangers' connections closed", || async {
+        (server.app.connections().open() < max).then_some(())
+    })
+    .await;
     agent_steps(&server, 5).await;
     server.stop().await;
 }

@@ -394,6 +394,8 @@ async fn a_dropped_stream_leaves_and_reset_world_interrupts_the_others() {
                 break;
             }
             Res::Error(s) if s.message.starts_with("seat_taken") => {
+                // Polls: the server frees the seat when it notices the drop, which a
+                // client sees only by asking.
                 tokio::time::sleep(std::time::Duration::from_millis(10)).await;
             }
             other => panic!("{other:?}"),
@@ -536,15 +538,12 @@ async fn worlds_are_bounded_per_connection_and_unjoined_ones_go_with_their_creat
     let mut player = Conn::open(&server).await;
     player.join(&names[0], None).await;
     drop(creator);
-    let started = std::time::Instant::now();
-    while server.app.open_matches() > 1 {
-        assert!(
-            started.elapsed() < std::time::Duration::from_secs(5),
-            "{} matches still open after the creator left",
-            server.app.open_matches()
-        );
-        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
-    }
+    eventually(
+        std::time::Duration::from_secs(5),
+        "the creator's matches closed after it left",
+        || async { (server.app.open_matches() <= 1).then_some(()) },
+    )
+    .await;
     // The joined connection leaves, then destroys the world its creator left.
     player.leave().await;
     assert!(

@@ -1200,20 +1200,10 @@ async fn a_training_job_is_followed_to_the_end_by_polling_and_by_events() {
         );
         read_events(resp).await
     };
-    let polled = async {
-        let deadline = Instant::now() + Duration::from_secs(60);
-        loop {
-            let view = server.get(&format!("/v1/trainings/{id}")).await.ok(200);
-            if view["status"] != "queued" && view["status"] != "running" {
-                return view;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "the job did not finish in 60 s: {view}"
-            );
-            tokio::time::sleep(Duration::from_millis(25)).await;
-        }
-    };
+    let polled = eventually(Duration::from_secs(60), "the job finished", || async {
+        let view = server.get(&format!("/v1/trainings/{id}")).await.ok(200);
+        (view["status"] != "queued" && view["status"] != "running").then_some(view)
+    });
     let (events, polled) = tokio::join!(events, polled);
 
     assert_eq!(polled["status"], "finished", "{polled}");
@@ -1566,18 +1556,11 @@ async fn an_idle_match_expires_as_abandoned_and_keeps_its_moves() {
         .await
         .ok(200);
     // The sweeper runs every TTL/10; wait (bounded) until it has closed the match.
-    let started = std::time::Instant::now();
-    let view = loop {
+    let view = eventually(Duration::from_secs(10), "the match expired", || async {
         let v = server.get(&format!("/v1/matches/{id}")).await.ok(200);
-        if v["status"] != "open" {
-            break v;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(10),
-            "the match never expired: {v}"
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    };
+        (v["status"] != "open").then_some(v)
+    })
+    .await;
     assert_eq!(view["status"], "abandoned");
     assert_eq!(view["score"]["abandoned"], 1);
     let replay = server
@@ -2227,7 +2210,8 @@ async fn a_remote_entrant_that_connects_late_within_the_grace_period_plays_every
         .as_str()
         .unwrap()
         .to_string();
-    // Longer than three deadlines: a match opened before it connects would be forfeited.
+    // Longer than three deadlines: a match opened before it connects would be forfeited
+    // (time itself).
     tokio::time::sleep(Duration::from_millis(600)).await;
     let t = server.get(&format!("/v1/tournaments/{id}")).await.ok(200);
     assert_eq!(
