@@ -8,8 +8,8 @@
 //! with its 95% interval, outcome rates, timeouts and forfeits, a pairwise matrix, and
 //! Bradley-Terry ratings ([`ratings`]).
 //!
-//! Pairings against remote agents are played by the server (see `crate::app`); they give
-//! the same [`PairingResult`].
+//! Pairings against remote agents are played by the server (see the `territory` crate's
+//! `app`); they give the same [`PairingResult`].
 
 pub mod prepare;
 pub mod ratings;
