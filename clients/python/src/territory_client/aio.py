@@ -72,11 +72,14 @@ from .grpc_client import (
     _batch_key,
     _match_key,
     _tournament_key,
+    batch_closed,
+    batch_reply,
     batch_request,
     no_entrant_token,
     redirect_target,
     rpc_error,
     rpc_exchange,
+    unexpected_batch_reply,
 )
 from ._redirect import Owners
 from .rest import (
@@ -1124,32 +1127,16 @@ class BatchSession:
             )
         with contextlib.suppress(grpc.RpcError, asyncio.InvalidStateError):
             await self._call.write(message)  # a stream already over says why at read()
-        resp = await self._read()
-        kind = resp.WhichOneof("response")
+        kind, value = batch_reply(await self._read())
         if kind == "observations":
-            return cv.batch_observations_from_pb(resp.observations)
-        if kind == "error":
-            e = resp.error
-            raise TerritoryError(
-                e.code,
-                e.message,
-                grpc_status=_STATUS_NAMES.get(e.status_code, "UNKNOWN"),
-                transport="stream",
-            )
+            return value
         if kind == "closed":
-            self.ended = cv.batch_from_pb(resp.closed.batch)
+            self.ended = value
             await self._leave()
-            raise TerritoryError(
-                "batch_closed",
-                f"batch {self.ended.id} was closed",
-                grpc_status="FAILED_PRECONDITION",
-                transport="stream",
-            )
+            raise batch_closed(value)
         self._open = False
         self._call.cancel()
-        raise TerritoryError(
-            "protocol_error", f"expected `observations`, got `{kind}`", transport="stream"
-        )
+        raise unexpected_batch_reply(kind)
 
     async def step(self, actions: Any) -> BatchObservations:
         """Plays one action index per match (a sequence or an integer array, in column

@@ -1052,6 +1052,43 @@ class _Stubs:
         self._batches = pb_grpc.BatchesStub(channel)
 
 
+def batch_reply(resp: Any) -> tuple[str, Any]:
+    """A `PlayBatch` reply, read alike by the blocking and the asyncio session:
+    `("observations", BatchObservations)`, `("closed", BatchView)` when the server closed
+    the batch, or `(kind, None)` for a reply of any other kind; an error reply is raised."""
+    kind = resp.WhichOneof("response")
+    if kind == "observations":
+        return kind, cv.batch_observations_from_pb(resp.observations)
+    if kind == "error":
+        e = resp.error
+        raise TerritoryError(
+            e.code,
+            e.message,
+            grpc_status=_STATUS_NAMES.get(e.status_code, "UNKNOWN"),
+            transport="stream",
+        )
+    if kind == "closed":
+        return kind, cv.batch_from_pb(resp.closed.batch)
+    return kind, None
+
+
+def batch_closed(batch: Any) -> TerritoryError:
+    """The error a batch session raises when the server closed its batch."""
+    return TerritoryError(
+        "batch_closed",
+        f"batch {batch.id} was closed",
+        grpc_status="FAILED_PRECONDITION",
+        transport="stream",
+    )
+
+
+def unexpected_batch_reply(kind: Optional[str]) -> TerritoryError:
+    """The error a batch session raises on a reply that is no answer to a step or reset."""
+    return TerritoryError(
+        "protocol_error", f"expected `observations`, got `{kind}`", transport="stream"
+    )
+
+
 def _match_key(match_id: str) -> str:
     return f"matches/{match_id}"
 
@@ -1785,32 +1822,16 @@ class BatchSession:
             fast = wire.decode_observations(item)
             if fast is not None:
                 return fast[1]
-        resp = self._message(item)
-        kind = resp.WhichOneof("response")
+        kind, value = batch_reply(self._message(item))
         if kind == "observations":
-            return cv.batch_observations_from_pb(resp.observations)
-        if kind == "error":
-            e = resp.error
-            raise TerritoryError(
-                e.code,
-                e.message,
-                grpc_status=_STATUS_NAMES.get(e.status_code, "UNKNOWN"),
-                transport="stream",
-            )
+            return value
         if kind == "closed":
-            self.ended = cv.batch_from_pb(resp.closed.batch)
+            self.ended = value
             self._leave()
-            raise TerritoryError(
-                "batch_closed",
-                f"batch {self.ended.id} was closed",
-                grpc_status="FAILED_PRECONDITION",
-                transport="stream",
-            )
+            raise batch_closed(value)
         self._open = False
         self._stream.cancel()
-        raise TerritoryError(
-            "protocol_error", f"expected `observations`, got `{kind}`", transport="stream"
-        )
+        raise unexpected_batch_reply(kind)
 
     def _leave(self) -> None:
         if self._keeper is not None:
