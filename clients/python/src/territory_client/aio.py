@@ -75,6 +75,7 @@ from .grpc_client import (
     batch_closed,
     batch_reply,
     batch_request,
+    batch_session_over,
     no_entrant_token,
     redirect_target,
     rpc_error,
@@ -1115,16 +1116,7 @@ class BatchSession:
 
     async def _request(self, message: Any) -> BatchObservations:
         if not self._open:
-            if self.ended is not None:
-                raise TerritoryError(
-                    "batch_closed",
-                    f"batch {self.batch.id} is closed; open a new one",
-                    grpc_status="FAILED_PRECONDITION",
-                    transport="stream",
-                )
-            raise TerritoryError(
-                "stream_ended", "this PlayBatch session has ended", transport="stream"
-            )
+            raise batch_session_over(self.batch, self.ended)
         with contextlib.suppress(grpc.RpcError, asyncio.InvalidStateError):
             await self._call.write(message)  # a stream already over says why at read()
         kind, value = batch_reply(await self._read())

@@ -1082,6 +1082,19 @@ def batch_closed(batch: Any) -> TerritoryError:
     )
 
 
+def batch_session_over(batch: Any, ended: Any) -> TerritoryError:
+    """The error a batch session raises when asked to play after its stream is over: the
+    batch closed (`ended`, its final view) or the stream ended without closing it."""
+    if ended is not None:
+        return TerritoryError(
+            "batch_closed",
+            f"batch {batch.id} is closed; open a new one",
+            grpc_status="FAILED_PRECONDITION",
+            transport="stream",
+        )
+    return TerritoryError("stream_ended", "this PlayBatch session has ended", transport="stream")
+
+
 def unexpected_batch_reply(kind: Optional[str]) -> TerritoryError:
     """The error a batch session raises on a reply that is no answer to a step or reset."""
     return TerritoryError(
@@ -1785,16 +1798,7 @@ class BatchSession:
 
     def _send(self, message: Optional[Any], data: Optional[bytes]) -> None:
         if not self._open:
-            if self.ended is not None:
-                raise TerritoryError(
-                    "batch_closed",
-                    f"batch {self.batch.id} is closed; open a new one",
-                    grpc_status="FAILED_PRECONDITION",
-                    transport="stream",
-                )
-            raise TerritoryError(
-                "stream_ended", "this PlayBatch session has ended", transport="stream"
-            )
+            raise batch_session_over(self.batch, self.ended)
         if not self._stream.alive():
             # The connection did not survive an idle time (nothing was in flight).
             self._stream.cancel()
